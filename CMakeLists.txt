@@ -1,0 +1,75 @@
+cmake_minimum_required(VERSION 3.22)
+project(splatrel VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# Reproducibility: no -ffast-math, no FMA contraction differences between host builds.
+set(CMAKE_CXX_FLAGS_RELEASE "-O2")
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -ffp-contract=off)
+
+find_package(Vulkan REQUIRED COMPONENTS glslangValidator)
+find_package(Threads REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(glm REQUIRED)
+
+# OpenImageIO's exported include dirs name /usr/include/opencv4, absent without libopencv-dev.
+foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
+  get_target_property(dirs OpenImageIO::OpenImageIO ${prop})
+  if(dirs)
+    list(FILTER dirs EXCLUDE REGEX "opencv4")
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES ${prop} "${dirs}")
+  endif()
+endforeach()
+
+# ---- shaders: GLSL -> SPIR-V -> C arrays embedded in the binary --------------------------------
+file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.comp)
+file(GLOB SHADER_INCLUDES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.glsl ${CMAKE_SOURCE_DIR}/engine/raster/*_layout.h)
+set(SPV_DIR ${CMAKE_BINARY_DIR}/spirv)
+file(MAKE_DIRECTORY ${SPV_DIR})
+set(SPV_HEADERS)
+set(SPV_TABLE "")
+set(SPV_INCLUDES "")
+foreach(src ${SHADER_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  set(out ${SPV_DIR}/${name}.spv.h)
+  add_custom_command(OUTPUT ${out}
+    COMMAND Vulkan::glslangValidator -V --target-env vulkan1.1 -I${CMAKE_SOURCE_DIR}/shaders
+            -I${CMAKE_SOURCE_DIR}/engine/raster --vn spv_${name} -o ${out} ${src} > /dev/null
+    DEPENDS ${src} ${SHADER_INCLUDES}
+    COMMENT "SPIR-V ${name}")
+  list(APPEND SPV_HEADERS ${out})
+  string(APPEND SPV_INCLUDES "#include \"${name}.spv.h\"\n")
+  string(APPEND SPV_TABLE "  {\"${name}\", spv_${name}, sizeof(spv_${name})},\n")
+endforeach()
+configure_file(${CMAKE_SOURCE_DIR}/engine/vulkan/spirv_table.cpp.in ${CMAKE_BINARY_DIR}/spirv_table.cpp @ONLY)
+
+# ---- engine library ------------------------------------------------------------------------------
+file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp ${CMAKE_SOURCE_DIR}/fields/*.cpp)
+add_library(splatrel_engine STATIC ${ENGINE_SOURCES} ${CMAKE_BINARY_DIR}/spirv_table.cpp ${SPV_HEADERS})
+target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${SPV_DIR})
+target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads)
+
+# ---- CLI -----------------------------------------------------------------------------------------
+add_executable(splatrel tools/splatrel.cpp)
+target_link_libraries(splatrel PRIVATE splatrel_engine)
+
+# ---- tests ---------------------------------------------------------------------------------------
+option(SPLATREL_TESTS "Build the test suite" ON)
+if(SPLATREL_TESTS)
+  enable_testing()
+  find_package(Catch2 REQUIRED)
+  include(Catch)
+  add_library(catch_main STATIC tests/catch_main.cpp)
+  target_link_libraries(catch_main PUBLIC Catch2::Catch2)
+  file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
+  add_executable(splatrel_tests ${TEST_SOURCES})
+  target_link_libraries(splatrel_tests PRIVATE splatrel_engine catch_main)
+  target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                             SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
+  add_dependencies(splatrel_tests splatrel)
+  catch_discover_tests(splatrel_tests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
+endif()

@@ -1,0 +1,41 @@
+#pragma once
+#include <glm/glm.hpp>
+
+#include <string>
+
+namespace splatrel {
+
+// A pinhole camera: intrinsics in pixels and a world -> camera transform in the OpenCV convention
+// (x right, y down, z forward). Pixel (i, j) has its center at (i + 0.5, j + 0.5).
+struct Camera {
+  int width = 0, height = 0;
+  float fx = 0, fy = 0, cx = 0, cy = 0;
+  glm::mat4 viewmat{1.0f};  // world -> camera
+  std::string name;         // image file this camera belongs to, for messages
+
+  // Camera center in world coordinates.
+  glm::vec3 center() const {
+    glm::mat3 R(viewmat);
+    glm::vec3 t(viewmat[3]);
+    return -glm::transpose(R) * t;
+  }
+  // Same camera at 1/factor resolution.
+  Camera downscaled(int factor) const {
+    Camera c = *this;
+    c.width = (width + factor - 1) / factor;
+    c.height = (height + factor - 1) / factor;
+    float sx = float(c.width) / float(width), sy = float(c.height) / float(height);
+    c.fx *= sx; c.cx *= sx; c.fy *= sy; c.cy *= sy;
+    return c;
+  }
+};
+
+// Converts a camera-to-world matrix in the OpenGL/Blender convention (camera looks down -z, +y up) to our viewmat.
+inline glm::mat4 viewFromOpenGLCameraToWorld(const glm::mat4& c2w) {
+  glm::mat4 m = c2w;
+  m[1] = -m[1];  // flip camera y and z axes (columns 1 and 2 of the rotation)
+  m[2] = -m[2];
+  return glm::inverse(m);
+}
+
+}  // namespace splatrel

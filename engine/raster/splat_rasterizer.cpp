@@ -1,0 +1,250 @@
+#include "engine/raster/splat_rasterizer.h"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+
+namespace splatrel {
+
+namespace {
+using gpu::KernelArgs;
+constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
+constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_common.glsl)
+constexpr uint32_t kRadixBins = 16;
+// Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
+constexpr uint32_t kSharedBudget = 24 * 1024;
+
+uint32_t groups(size_t n, uint32_t per) { return uint32_t((n + per - 1) / per); }
+uint32_t pow2Floor(uint32_t v) {
+  uint32_t p = 1;
+  while (p * 2 <= v) p *= 2;
+  return p;
+}
+uint32_t bitsFor(uint32_t values) {  // bits needed to hold 0..values-1
+  uint32_t b = 0;
+  while ((1ull << b) < values) ++b;
+  return b;
+}
+}  // namespace
+
+GaussianDeviceArrays::GaussianDeviceArrays(VulkanContext& ctx, const std::string& prefix) {
+  for (int g = 0; g < kParamGroups; ++g)
+    buf[g] = std::make_unique<GpuBuffer>(ctx, prefix + paramGroupName(ParamGroup(g)));
+}
+
+void GaussianDeviceArrays::upload(const GaussianModel& m) {
+  for (int g = 0; g < kParamGroups; ++g) {
+    const auto& v = m.data[g];
+    if (v.empty()) buf[g]->reserve(4);
+    else buf[g]->upload(v.data(), v.size() * sizeof(float));
+  }
+}
+
+void GaussianDeviceArrays::download(GaussianModel& m) const {
+  for (int g = 0; g < kParamGroups; ++g)
+    if (!m.data[g].empty()) buf[g]->download(m.data[g].data(), m.data[g].size() * sizeof(float));
+}
+
+SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
+    : ctx_(&ctx), C_(featureChannels),
+      camera_(ctx, "camera"), splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
+      depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
+      offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
+      isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"),
+      tileB_(ctx, "isect_tile_b"), indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"),
+      outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
+      gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
+      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), dummy_(ctx, "dummy") {
+  if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
+  numSubgroups_ = std::max(1u, 256u / std::max(1u, ctx.subgroupSize()));
+  const uint32_t shared = std::min<uint32_t>(kSharedBudget, ctx.properties().limits.maxComputeSharedMemorySize - 1024);
+  fwdBatch_ = std::clamp(pow2Floor(shared / (48 + 4 * (C_ + 1))), 1u, 256u);
+  const uint32_t V = gpu::GRAD2D_BASE + C_;
+  bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
+  const uint32_t kp = sizeof(KernelArgs);
+  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0);
+  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp);
+  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp);
+  scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
+  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0);
+  ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
+  rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
+  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
+  accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp);
+  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0);
+  seq_ = std::make_unique<CommandSequence>(ctx);
+  dummy_.reserve(16);
+}
+
+SplatRasterizer::~SplatRasterizer() = default;
+
+void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out,
+                                    uint32_t n) {
+  KernelArgs a{n, gatherIdx ? 1u : 0u, 0, 0};
+  seq.dispatch(*scan_, {&in, gatherIdx ? gatherIdx : &dummy_, &out}, &a, 1);
+}
+
+bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB,
+                                GpuBuffer& valsB, uint32_t n, uint32_t bits) {
+  const uint32_t passes = (bits + 3) / 4;
+  const uint32_t nblocks = std::max(1u, groups(n, kRadixBlock));
+  blockHist_.reserve(size_t(kRadixBins) * nblocks * 4);
+  blockOffsets_.reserve((size_t(kRadixBins) * nblocks + 1) * 4);
+  keysB.reserve(size_t(n) * 4);
+  valsB.reserve(size_t(n) * 4);
+  GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
+  for (uint32_t p = 0; p < passes; ++p) {
+    KernelArgs a{n, 4 * p, nblocks, 0};
+    seq.dispatch(*radixCount_, {kin, &blockHist_}, &a, nblocks);
+    scanExclusive(seq, blockHist_, nullptr, blockOffsets_, kRadixBins * nblocks);
+    seq.dispatch(*radixScatter_, {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
+    std::swap(kin, kout);
+    std::swap(vin, vout);
+  }
+  return passes % 2 == 1;
+}
+
+void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree,
+                              const glm::vec3& background) {
+  if (cam.width <= 0 || cam.height <= 0) throw std::runtime_error("camera '" + cam.name + "' has no size");
+  if (shDegree < 0 || shDegree > 3) throw std::runtime_error("SH degree must be 0..3");
+  cam_ = cam;
+  n_ = n;
+  pixels_ = size_t(cam.width) * cam.height;
+  tilesX_ = groups(cam.width, gpu::TILE_SIZE);
+  tilesY_ = groups(cam.height, gpu::TILE_SIZE);
+  const uint32_t tiles = tilesX_ * tilesY_;
+
+  gpu::RasterCamera rc{};
+  rc.viewmat = cam.viewmat;
+  rc.campos = glm::vec4(cam.center(), 1.0f);
+  rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
+  rc.background = glm::vec4(background, 0.0f);
+  rc.dims = glm::uvec4(cam.width, cam.height, tilesX_, tilesY_);
+  rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, 0);
+  camera_.upload(&rc, sizeof(rc));
+
+  splats_.reserve(n * sizeof(gpu::Splat2D));
+  rects_.reserve(n * 16);
+  tileCounts_.reserve(n * 4);
+  depthKeys_.reserve(n * 4);
+  ids_.reserve(n * 4);
+  offsets_.reserve((n + 1) * 4);
+  tileRanges_.reserve(size_t(tiles) * 8);
+  outRgbT_.reserve(pixels_ * 16);
+  outDepth_.reserve(pixels_ * 4);
+  outFeat_.reserve(pixels_ * 4 * std::max(1u, C_));
+  outCount_.reserve(pixels_ * 4);
+
+  fwdTimes_.clear();
+  // Phase 1: project, sort by depth, count intersections.
+  seq_->begin();
+  seq_->dispatch(*project_,
+                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
+                  &depthKeys_, &ids_},
+                 nullptr, groups(n, kProjectGroup));
+  seq_->mark("project");
+  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
+  sortedIds_ = inB ? &idsB_ : &ids_;
+  scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
+  seq_->mark("depth_sort");
+  seq_->submit();
+  fwdTimes_ = seq_->stageTimes();
+  uint32_t total = 0;
+  offsets_.download(&total, 4, n * 4);
+  intersections_ = total;
+
+  // Phase 2: emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
+  isectTile_.reserve(size_t(total) * 4);
+  isectIndex_.reserve(size_t(total) * 4);
+  isectGauss_.reserve(size_t(total) * 4);
+  seq_->begin();
+  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_}, nullptr,
+                 groups(n, kProjectGroup));
+  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
+  sortedTiles_ = tB ? &tileB_ : &isectTile_;
+  sortedIndex_ = tB ? &indexB_ : &isectIndex_;
+  seq_->fill(tileRanges_, 0, size_t(tiles) * 8);
+  KernelArgs ra{total, 0, 0, 0};
+  seq_->dispatch(*ranges_, {sortedTiles_, &tileRanges_}, &ra, groups(total, 256));
+  seq_->mark("tile_sort");
+  seq_->dispatch(*rasterFwd_,
+                 {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                  &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
+                 nullptr, tilesX_, tilesY_);
+  seq_->mark("rasterize_fwd");
+  seq_->submit();
+  for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
+}
+
+void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGrads& pg, GaussianDeviceArrays& grads) {
+  if (pg.rgba.size() != pixels_ * 4) throw std::runtime_error("backward: rgba gradient has the wrong size");
+  if (!pg.depth.empty() && pg.depth.size() != pixels_) throw std::runtime_error("backward: depth gradient has the wrong size");
+  if (!pg.features.empty() && pg.features.size() != pixels_ * C_)
+    throw std::runtime_error("backward: feature gradient has the wrong size");
+  const uint32_t V = gpu::GRAD2D_BASE + C_;
+  gradRgba_.upload(pg.rgba.data(), pg.rgba.size() * 4);
+  if (pg.depth.empty()) {
+    std::vector<float> z(pixels_, 0.0f);
+    gradDepth_.upload(z.data(), z.size() * 4);
+  } else {
+    gradDepth_.upload(pg.depth.data(), pg.depth.size() * 4);
+  }
+  if (C_) {
+    if (pg.features.empty()) {
+      std::vector<float> z(pixels_ * C_, 0.0f);
+      gradFeat_.upload(z.data(), z.size() * 4);
+    } else {
+      gradFeat_.upload(pg.features.data(), pg.features.size() * 4);
+    }
+  } else {
+    gradFeat_.reserve(4);
+  }
+  slots_.reserve(std::max<size_t>(1, intersections_) * V * 4);
+  grad2d_.reserve(std::max<size_t>(1, n_) * V * 4);
+  GaussianModel shape;
+  shape.featureChannels = C_;
+  for (int g = 0; g < kParamGroups; ++g) grads.buf[g]->reserve(std::max<size_t>(1, n_ * shape.width(ParamGroup(g))) * 4);
+
+  seq_->begin();
+  seq_->dispatch(*rasterBwd_,
+                 {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                  &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
+                 nullptr, tilesX_, tilesY_);
+  seq_->mark("rasterize_bwd");
+  KernelArgs aa{uint32_t(n_), V, 0, 0};
+  seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
+  seq_->mark("accumulate");
+  seq_->dispatch(*projectBwd_,
+                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &tileCounts_, &grad2d_,
+                  &grads[ParamGroup::Means], &grads[ParamGroup::LogScales], &grads[ParamGroup::Quats],
+                  &grads[ParamGroup::OpacityLogits], &grads[ParamGroup::ShCoeffs],
+                  C_ ? &grads[ParamGroup::Features] : &dummy_},
+                 nullptr, groups(n_, kProjectGroup));
+  seq_->mark("project_bwd");
+  seq_->submit();
+  bwdTimes_ = seq_->stageTimes();
+}
+
+std::vector<float> SplatRasterizer::readRgbT() const { return outRgbT_.downloadVector<float>(pixels_ * 4); }
+std::vector<float> SplatRasterizer::readDepth() const { return outDepth_.downloadVector<float>(pixels_); }
+std::vector<float> SplatRasterizer::readFeatures() const { return outFeat_.downloadVector<float>(pixels_ * C_); }
+std::vector<uint32_t> SplatRasterizer::readCounts() const { return outCount_.downloadVector<uint32_t>(pixels_); }
+std::vector<float> SplatRasterizer::readGrad2d() const {
+  return grad2d_.downloadVector<float>(n_ * (gpu::GRAD2D_BASE + C_));
+}
+std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return tileCounts_.downloadVector<uint32_t>(n_); }
+
+size_t SplatRasterizer::workBytes() const {
+  size_t s = 0;
+  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
+                             &blockHist_, &blockOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
+                             &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
+                             &gradFeat_, &slots_, &grad2d_})
+    s += b->capacity();
+  return s;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,94 @@
+#pragma once
+#include <array>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "engine/raster/camera.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/raster/raster_layout.h"
+#include "engine/vulkan/command_sequence.h"
+#include "engine/vulkan/compute_kernel.h"
+#include "engine/vulkan/gpu_buffer.h"
+
+namespace splatrel {
+
+// Device copies of the parameter groups (or of their gradients), one buffer per ParamGroup.
+struct GaussianDeviceArrays {
+  GaussianDeviceArrays(VulkanContext& ctx, const std::string& prefix);
+  std::array<std::unique_ptr<GpuBuffer>, kParamGroups> buf;
+  GpuBuffer& operator[](ParamGroup g) { return *buf[int(g)]; }
+  const GpuBuffer& operator[](ParamGroup g) const { return *buf[int(g)]; }
+  // Uploads every group of the model.
+  void upload(const GaussianModel& m);
+  // Downloads every group into m (which must already have the right size).
+  void download(GaussianModel& m) const;
+};
+
+// Per-pixel gradients of the loss with respect to the rasterizer's outputs (host side, pixel-major).
+struct PixelGrads {
+  std::vector<float> rgba;      // 4 per pixel: dL/dr, dL/dg, dL/db, dL/d(alpha)
+  std::vector<float> depth;     // 1 per pixel, may be empty (zero)
+  std::vector<float> features;  // C per pixel, may be empty (zero)
+};
+
+// The tile-based differentiable splat rasterizer: a thin host wrapper per kernel, forward then backward.
+// Forward: ProjectFwd -> depth radix sort -> scan of tile counts -> EmitIntersections -> tile radix sort
+// -> TileRanges -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd -> AccumulateSplatGrads -> ProjectBwd.
+class SplatRasterizer {
+ public:
+  // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life.
+  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels);
+  ~SplatRasterizer();
+
+  // Renders n Gaussians from `cam`; outputs stay on the device until read.
+  void forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree, const glm::vec3& background);
+  // Back-propagates pixel gradients of the last forward into `grads` (resized to n Gaussians).
+  void backward(const GaussianDeviceArrays& params, const PixelGrads& pixelGrads, GaussianDeviceArrays& grads);
+
+  // Outputs of the last forward, pixel-major.
+  std::vector<float> readRgbT() const;       // 4 per pixel: r, g, b (with background), transmittance T
+  std::vector<float> readDepth() const;      // expected depth sum w_i z_i
+  std::vector<float> readFeatures() const;   // C per pixel
+  std::vector<uint32_t> readCounts() const;  // list entries walked up to the last contribution
+  // Screen-space gradient records of the last backward: (GRAD2D_BASE + C) per Gaussian.
+  std::vector<float> readGrad2d() const;
+  // Per-Gaussian tile counts of the last forward (0 = culled).
+  std::vector<uint32_t> readTileCounts() const;
+
+  uint32_t featureChannels() const { return C_; }
+  size_t intersections() const { return intersections_; }
+  // Stage timings of the last forward and backward, milliseconds, from timestamp queries.
+  const std::vector<std::pair<std::string, double>>& forwardTimes() const { return fwdTimes_; }
+  const std::vector<std::pair<std::string, double>>& backwardTimes() const { return bwdTimes_; }
+  // Bytes of device memory held by the rasterizer's work buffers.
+  size_t workBytes() const;
+
+ private:
+  // Stable sort of (keys, vals) pairs of `n` elements on the low `bits` bits; returns true when the result is in
+  // the B buffers (odd pass count).
+  bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
+                 uint32_t n, uint32_t bits);
+  void scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out, uint32_t n);
+
+  VulkanContext* ctx_;
+  uint32_t C_;
+  uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
+  std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
+      accumulate_, projectBwd_;
+  std::unique_ptr<CommandSequence> seq_;
+  // Work buffers.
+  GpuBuffer camera_, splats_, rects_, tileCounts_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
+      blockOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
+      outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, dummy_;
+  const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
+  const GpuBuffer* sortedTiles_ = nullptr;  // tile-sorted keys
+  const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
+  Camera cam_;
+  size_t n_ = 0, pixels_ = 0, intersections_ = 0;
+  uint32_t tilesX_ = 0, tilesY_ = 0;
+  std::vector<std::pair<std::string, double>> fwdTimes_, bwdTimes_;
+};
+
+}  // namespace splatrel

@@ -1,0 +1,91 @@
+#version 450
+// ProjectFwd: one invocation per Gaussian. EWA projection to a 2D splat, tile rectangle, SH color, depth key.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+#include "common.glsl"
+
+layout(local_size_x = 128) in;
+layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std430, binding = 1) readonly buffer MeansBuf { float means[]; };
+layout(std430, binding = 2) readonly buffer ScalesBuf { float log_scales[]; };
+layout(std430, binding = 3) readonly buffer QuatsBuf { float quats[]; };
+layout(std430, binding = 4) readonly buffer OpacityBuf { float opacity_logits[]; };
+layout(std430, binding = 5) readonly buffer ShBuf { float sh[]; };
+layout(std430, binding = 6) writeonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };
+layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };
+layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
+layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };
+
+void main() {
+  uint g = gl_GlobalInvocationID.x;
+  if (g >= cam.counts.x) return;
+  ids[g] = g;
+  tile_counts[g] = 0u;
+  depth_keys[g] = 0xFFFFFFFFu;
+  rects[g] = uvec4(0u);
+
+  vec3 m = vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]);
+  mat3 W = mat3(cam.viewmat);
+  vec3 pc = W * m + cam.viewmat[3].xyz;
+  if (!(pc.z > NEAR_PLANE)) return;  // also rejects NaN
+
+  vec4 q = vec4(quats[4 * g], quats[4 * g + 1], quats[4 * g + 2], quats[4 * g + 3]);
+  q = q / length(q);
+  mat3 R = quatToMat(q);
+  vec3 s = exp(vec3(log_scales[3 * g], log_scales[3 * g + 1], log_scales[3 * g + 2]));
+  mat3 M = mat3(R[0] * s.x, R[1] * s.y, R[2] * s.z);
+  mat3 Sigma = M * transpose(M);
+
+  float fx = cam.intrinsics.x, fy = cam.intrinsics.y;
+  float W_ = float(cam.dims.x), H_ = float(cam.dims.y);
+  float limx = FOV_CLAMP * 0.5 * W_ / fx, limy = FOV_CLAMP * 0.5 * H_ / fy;
+  float z = pc.z;
+  float tx = z * clamp(pc.x / z, -limx, limx);
+  float ty = z * clamp(pc.y / z, -limy, limy);
+  // Rows of T = J W, with J = [[fx/z, 0, -fx tx/z^2], [0, fy/z, -fy ty/z^2]].
+  vec3 wr0 = vec3(W[0][0], W[1][0], W[2][0]);
+  vec3 wr1 = vec3(W[0][1], W[1][1], W[2][1]);
+  vec3 wr2 = vec3(W[0][2], W[1][2], W[2][2]);
+  vec3 T0 = (fx / z) * wr0 - (fx * tx / (z * z)) * wr2;
+  vec3 T1 = (fy / z) * wr1 - (fy * ty / (z * z)) * wr2;
+  vec3 ST0 = Sigma * T0, ST1 = Sigma * T1;
+  float a = dot(T0, ST0) + LOW_PASS;
+  float b = dot(T0, ST1);
+  float c = dot(T1, ST1) + LOW_PASS;
+  float det = a * c - b * b;
+  if (!(det > 0.0)) return;
+  vec3 conic = vec3(c / det, -b / det, a / det);
+  vec2 xy = vec2(fx * pc.x / z + cam.intrinsics.z, fy * pc.y / z + cam.intrinsics.w);
+  float mid = 0.5 * (a + c);
+  float lambda = mid + sqrt(max(0.1, mid * mid - det));
+  float radius = ceil(SIGMA_RADIUS * sqrt(lambda));
+
+  int tw = int(cam.dims.z), th = int(cam.dims.w);
+  float ts = float(TILE_SIZE);
+  int x0 = clamp(int(floor((xy.x - radius) / ts)), 0, tw);
+  int x1 = clamp(int(floor((xy.x + radius) / ts)) + 1, 0, tw);
+  int y0 = clamp(int(floor((xy.y - radius) / ts)), 0, th);
+  int y1 = clamp(int(floor((xy.y + radius) / ts)) + 1, 0, th);
+  if (x1 <= x0 || y1 <= y0) return;
+
+  float Y[16];
+  uint degree = cam.counts.y;
+  vec3 dir = normalize(m - cam.campos.xyz);
+  shBasis(dir, degree, Y);
+  vec3 rgb = vec3(0.5);
+  uint nk = (degree + 1u) * (degree + 1u);
+  for (uint k = 0u; k < nk; ++k) {
+    uint o = (g * SH_SLOTS + k) * 3u;
+    rgb += Y[k] * vec3(sh[o], sh[o + 1u], sh[o + 2u]);
+  }
+  rgb = max(rgb, vec3(0.0));
+
+  float opacity = sigmoid(opacity_logits[g]);
+  splats[g].xy_depth_opacity = vec4(xy, z, opacity);
+  splats[g].conic_radius = vec4(conic, radius);
+  splats[g].rgb = vec4(rgb, 0.0);
+  rects[g] = uvec4(x0, y0, x1, y1);
+  tile_counts[g] = uint((x1 - x0) * (y1 - y0));
+  depth_keys[g] = floatBitsToUint(z);  // z > 0: the bit pattern orders like the value
+}

@@ -1,0 +1,29 @@
+#version 450
+// RadixCount: per block of keys, the histogram of one 4-bit digit. Integer counts: order-independent.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+#include "radix_common.glsl"
+
+layout(local_size_x = RADIX_THREADS) in;
+layout(std430, binding = 0) readonly buffer KeysIn { uint keys[]; };
+layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
+layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks
+
+shared uint s_hist[RADIX_BINS];
+
+void main() {
+  uint t = gl_LocalInvocationID.x, block = gl_WorkGroupID.x;
+  if (t < RADIX_BINS) s_hist[t] = 0u;
+  barrier();
+  uint local[RADIX_BINS];
+  for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = 0u;
+  uint first = block * RADIX_BLOCK + t * RADIX_PER_THREAD;
+  for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
+    uint idx = first + i;
+    if (idx < args.n) local[(keys[idx] >> args.a) & (RADIX_BINS - 1u)]++;
+  }
+  for (uint d = 0u; d < RADIX_BINS; ++d)
+    if (local[d] != 0u) atomicAdd(s_hist[d], local[d]);
+  barrier();
+  if (t < RADIX_BINS) block_hist[t * args.b + block] = s_hist[t];
+}

@@ -1,0 +1,49 @@
+#version 450
+// RadixScatter: stable scatter of one 4-bit digit. Each invocation owns 8 consecutive keys; its offset within
+// the block is the exclusive scan of the per-invocation digit counts, so equal digits keep their order.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+#include "radix_common.glsl"
+
+layout(local_size_x = RADIX_THREADS) in;
+layout(std430, binding = 0) readonly buffer KeysIn { uint keys_in[]; };
+layout(std430, binding = 1) readonly buffer ValsIn { uint vals_in[]; };
+layout(std430, binding = 2) readonly buffer Offsets { uint block_offsets[]; };  // exclusive scan of block_hist
+layout(std430, binding = 3) writeonly buffer KeysOut { uint keys_out[]; };
+layout(std430, binding = 4) writeonly buffer ValsOut { uint vals_out[]; };
+layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks
+
+shared uint s_counts[RADIX_BINS * RADIX_THREADS];  // [digit][thread]
+
+void main() {
+  uint t = gl_LocalInvocationID.x, block = gl_WorkGroupID.x;
+  uint first = block * RADIX_BLOCK + t * RADIX_PER_THREAD;
+  uint local[RADIX_BINS];
+  for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = 0u;
+  for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
+    uint idx = first + i;
+    if (idx < args.n) local[(keys_in[idx] >> args.a) & (RADIX_BINS - 1u)]++;
+  }
+  for (uint d = 0u; d < RADIX_BINS; ++d) s_counts[d * RADIX_THREADS + t] = local[d];
+  barrier();
+  if (t < RADIX_BINS) {  // exclusive scan of one digit's counts over the invocations, in order
+    uint sum = block_offsets[t * args.b + block];
+    for (uint i = 0u; i < RADIX_THREADS; ++i) {
+      uint c = s_counts[t * RADIX_THREADS + i];
+      s_counts[t * RADIX_THREADS + i] = sum;
+      sum += c;
+    }
+  }
+  barrier();
+  for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = s_counts[d * RADIX_THREADS + t];
+  for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
+    uint idx = first + i;
+    if (idx < args.n) {
+      uint k = keys_in[idx];
+      uint d = (k >> args.a) & (RADIX_BINS - 1u);
+      uint dst = local[d]++;
+      keys_out[dst] = k;
+      vals_out[dst] = vals_in[idx];
+    }
+  }
+}

@@ -1,0 +1,94 @@
+#version 450
+// RasterizeToPixelsFwd: one workgroup per 16x16 tile, one invocation per pixel; front-to-back alpha blending of
+// the tile's depth-sorted splats, loaded into shared memory in batches. Writes rgb + transmittance, expected
+// depth, C feature channels and the number of list entries the pixel walked up to its last contribution.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+
+layout(local_size_x = 16, local_size_y = 16) in;
+layout(constant_id = 0) const uint FEAT_C = 0;
+layout(constant_id = 1) const uint BATCH = 64;
+const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
+
+layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 6) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 7) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = 8) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = 9) writeonly buffer OutCount { uint out_count[]; };
+
+shared vec4 s_xyzo[BATCH];
+shared vec4 s_conic[BATCH];
+shared vec4 s_rgb[BATCH];
+shared float s_feat[BATCH * FEAT_ARR];
+shared uint s_alive[2];
+
+void main() {
+  uvec2 tile = gl_WorkGroupID.xy;
+  uint tid = gl_LocalInvocationIndex;
+  uvec2 px = tile * TILE_SIZE + gl_LocalInvocationID.xy;
+  uint W = cam.dims.x, H = cam.dims.y;
+  bool inside = px.x < W && px.y < H;
+  vec2 pf = vec2(px) + 0.5;
+  uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
+
+  float T = 1.0;
+  vec3 C = vec3(0.0);
+  float D = 0.0;
+  float F[FEAT_ARR];
+  for (uint c = 0u; c < FEAT_ARR; ++c) F[c] = 0.0;
+  uint walked = 0u, last = 0u;
+  bool done = !inside;
+
+  if (tid < 2u) s_alive[tid] = 0u;
+  barrier();
+  uint b = 0u;
+  for (uint base = range.x; base < range.y; base += BATCH, ++b) {
+    if (!done) atomicAdd(s_alive[b & 1u], 1u);
+    if (tid == 0u) s_alive[(b + 1u) & 1u] = 0u;
+    uint idx = base + tid;
+    if (tid < BATCH && idx < range.y) {
+      uint g = isect_gauss[sorted_index[idx]];
+      Splat2D s = splats[g];
+      s_xyzo[tid] = s.xy_depth_opacity;
+      s_conic[tid] = s.conic_radius;
+      s_rgb[tid] = s.rgb;
+      for (uint c = 0u; c < FEAT_C; ++c) s_feat[tid * FEAT_ARR + c] = features[g * FEAT_C + c];
+    }
+    barrier();
+    if (s_alive[b & 1u] == 0u) break;
+    uint cnt = min(BATCH, range.y - base);
+    for (uint i = 0u; i < cnt && !done; ++i) {
+      vec4 xyzo = s_xyzo[i];
+      vec3 co = s_conic[i].xyz;
+      vec2 d = xyzo.xy - pf;
+      float power = -0.5 * (co.x * d.x * d.x + co.z * d.y * d.y) - co.y * d.x * d.y;
+      ++walked;
+      if (power > 0.0) continue;
+      float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
+      if (alpha < ALPHA_MIN) continue;
+      float nextT = T * (1.0 - alpha);
+      if (nextT < T_MIN) {
+        done = true;
+        break;
+      }
+      float w = alpha * T;
+      C += w * s_rgb[i].xyz;
+      D += w * xyzo.z;
+      for (uint c = 0u; c < FEAT_C; ++c) F[c] += w * s_feat[i * FEAT_ARR + c];
+      T = nextT;
+      last = walked;
+    }
+    barrier();
+  }
+  if (!inside) return;
+  uint p = px.y * W + px.x;
+  out_rgbt[p] = vec4(C + T * cam.background.xyz, T);
+  out_depth[p] = D;
+  for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[c];
+  out_count[p] = last;
+}

@@ -1,0 +1,42 @@
+#version 450
+// ScanExclusive: out[i] = sum of in[0..i), out[n] = total. One workgroup; each invocation scans a contiguous chunk.
+// Optional gather (args.a = 1): the input is in[idx[i]], so tile counts can be scanned in depth order.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+
+layout(local_size_x = 256) in;
+layout(std430, binding = 0) readonly buffer In { uint in_vals[]; };
+layout(std430, binding = 1) readonly buffer Idx { uint gather_idx[]; };
+layout(std430, binding = 2) writeonly buffer Out { uint out_vals[]; };
+layout(push_constant) uniform Push { KernelArgs args; };  // n, gather
+
+shared uint s_sums[256];
+
+uint load(uint i) { return args.a != 0u ? in_vals[gather_idx[i]] : in_vals[i]; }
+
+void main() {
+  uint t = gl_LocalInvocationID.x;
+  uint n = args.n;
+  uint chunk = (n + 255u) / 256u;
+  uint begin = min(n, t * chunk), end = min(n, begin + chunk);
+  uint sum = 0u;
+  for (uint i = begin; i < end; ++i) sum += load(i);
+  s_sums[t] = sum;
+  barrier();
+  if (t == 0u) {
+    uint acc = 0u;
+    for (uint i = 0u; i < 256u; ++i) {
+      uint v = s_sums[i];
+      s_sums[i] = acc;
+      acc += v;
+    }
+    out_vals[n] = acc;
+  }
+  barrier();
+  uint acc = s_sums[t];
+  for (uint i = begin; i < end; ++i) {
+    uint v = load(i);
+    out_vals[i] = acc;
+    acc += v;
+  }
+}

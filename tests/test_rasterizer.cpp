@@ -1,0 +1,92 @@
+// Forward rasterizer against the plain CPU reference.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "engine/raster/reference_rasterizer.h"
+#include "engine/raster/splat_rasterizer.h"
+#include "tests/gpu_fixture.h"
+#include "tests/random_scenes.h"
+
+using namespace splatrel;
+
+namespace {
+struct Diff {
+  double rgb = 0, alpha = 0, depth = 0, feat = 0;
+  double coverage = 0;  // mean reference alpha: the scene is really on screen
+};
+
+Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree) {
+  glm::vec3 bg(0.2f, 0.5f, 0.9f);
+  GaussianDeviceArrays params(ctx, "p.");
+  params.upload(m);
+  SplatRasterizer r(ctx, m.featureChannels);
+  r.forward(cam, params, m.count, degree, bg);
+  auto rgbt = r.readRgbT();
+  auto depth = r.readDepth();
+  auto feat = r.readFeatures();
+  ReferenceImage ref = referenceRender(cam, ReferenceParams::fromModel(m), degree, glm::dvec3(bg));
+  Diff d;
+  size_t P = size_t(cam.width) * cam.height;
+  for (size_t p = 0; p < P; ++p) {
+    for (int k = 0; k < 3; ++k) d.rgb = std::max(d.rgb, std::abs(rgbt[p * 4 + k] - ref.rgb[p * 3 + k]));
+    d.alpha = std::max(d.alpha, std::abs((1.0 - rgbt[p * 4 + 3]) - ref.alpha[p]));
+    d.coverage += ref.alpha[p] / double(P);
+    // Depth is a sum of w * z with z up to 6: compare relative to the depth scale.
+    d.depth = std::max(d.depth, std::abs(depth[p] - ref.depth[p]) / 6.0);
+    for (uint32_t c = 0; c < m.featureChannels; ++c)
+      d.feat = std::max(d.feat, std::abs(feat[p * m.featureChannels + c] - ref.features[p * m.featureChannels + c]));
+  }
+  return d;
+}
+}  // namespace
+
+TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(64, 48);
+  struct Case { size_t n; uint32_t C; test::SceneKind kind; int degree; };
+  const Case cases[] = {
+      {1, 0, test::SceneKind::Mixed, 0},     {10, 8, test::SceneKind::Mixed, 3},
+      {1000, 0, test::SceneKind::Mixed, 3},  {1000, 16, test::SceneKind::Mixed, 1},
+      {200, 0, test::SceneKind::OffScreen, 2}, {200, 0, test::SceneKind::NearPlane, 3},
+      {200, 0, test::SceneKind::Thin, 3},    {50, 32, test::SceneKind::Large, 3},
+  };
+  uint32_t seed = 1;
+  for (const Case& c : cases) {
+    GaussianModel m = test::randomScene(c.n, c.C, seed++, c.kind);
+    Diff d = compareForward(ctx, m, cam, c.degree);
+    INFO("n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
+              << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " depth=" << d.depth << " feat=" << d.feat);
+    CHECK(d.coverage > (c.n == 1 ? 0.0005 : 0.02));
+    CHECK(d.rgb <= 1e-4);
+    CHECK(d.alpha <= 1e-4);
+    CHECK(d.depth <= 1e-4);
+    CHECK(d.feat <= 1e-4);
+  }
+  CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("image sizes that are not multiples of the tile size render fully", "[rasterizer]") {
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(37, 23);
+  GaussianModel m = test::randomScene(300, 0, 77);
+  Diff d = compareForward(ctx, m, cam, 2);
+  CHECK(d.rgb <= 1e-4);
+  CHECK(d.alpha <= 1e-4);
+}
+
+TEST_CASE("an empty scene renders the background", "[rasterizer]") {
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(20, 20);
+  GaussianModel m;
+  m.resize(0);
+  GaussianDeviceArrays params(ctx, "p.");
+  params.upload(m);
+  SplatRasterizer r(ctx, 0);
+  r.forward(cam, params, 0, 0, glm::vec3(0.25f, 0.5f, 0.75f));
+  auto rgbt = r.readRgbT();
+  for (size_t p = 0; p < 400; ++p) {
+    REQUIRE(rgbt[p * 4] == Approx(0.25f));
+    REQUIRE(rgbt[p * 4 + 3] == 1.0f);
+  }
+}

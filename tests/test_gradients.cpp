@@ -1,0 +1,112 @@
+// Every gradient of the device backward against central finite differences of the double-precision reference.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "engine/raster/reference_rasterizer.h"
+#include "engine/raster/splat_rasterizer.h"
+#include "tests/gpu_fixture.h"
+#include "tests/random_scenes.h"
+
+using namespace splatrel;
+
+namespace {
+// L = sum over pixels of weights . outputs, so dL/doutputs = weights.
+struct LossWeights {
+  std::vector<double> rgb, alpha, depth, feat;
+};
+
+double weightedLoss(const ReferenceImage& img, const LossWeights& w) {
+  double L = 0;
+  for (size_t i = 0; i < img.rgb.size(); ++i) L += w.rgb[i] * img.rgb[i];
+  for (size_t i = 0; i < img.alpha.size(); ++i) L += w.alpha[i] * img.alpha[i] + w.depth[i] * img.depth[i];
+  for (size_t i = 0; i < img.features.size(); ++i) L += w.feat[i] * img.features[i];
+  return L;
+}
+
+struct GroupStats {
+  double median = 0, within = 0;
+  size_t count = 0;
+};
+
+void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed) {
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(48, 40);
+  GaussianModel m = test::randomScene(n, C, seed);
+  const glm::vec3 bg(0.3f, 0.6f, 0.1f);
+  const size_t P = size_t(cam.width) * cam.height;
+  std::mt19937 rng(seed + 100);
+  std::uniform_real_distribution<double> u(-1, 1);
+  LossWeights w;
+  w.rgb.resize(P * 3);
+  w.alpha.resize(P);
+  w.depth.resize(P);
+  w.feat.resize(P * C);
+  for (auto* v : {&w.rgb, &w.alpha, &w.depth, &w.feat})
+    for (auto& x : *v) x = u(rng);
+  for (auto& x : w.depth) x *= 0.2;  // depth values are larger than colors
+
+  GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
+  params.upload(m);
+  SplatRasterizer r(ctx, C);
+  r.forward(cam, params, n, degree, bg);
+  PixelGrads pg;
+  pg.rgba.resize(P * 4);
+  pg.depth.resize(P);
+  pg.features.resize(P * C);
+  for (size_t p = 0; p < P; ++p) {
+    for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = float(w.rgb[p * 3 + k]);
+    pg.rgba[p * 4 + 3] = float(w.alpha[p]);
+    pg.depth[p] = float(w.depth[p]);
+  }
+  for (size_t i = 0; i < P * C; ++i) pg.features[i] = float(w.feat[i]);
+  r.backward(params, pg, grads);
+  GaussianModel g = m;
+  grads.download(g);
+
+  ReferenceParams ref = ReferenceParams::fromModel(m);
+  const glm::dvec3 bgd(bg);
+  const int nk = (degree + 1) * (degree + 1);
+  for (int gi = 0; gi < kParamGroups; ++gi) {
+    ParamGroup group = ParamGroup(gi);
+    const size_t width = m.width(group);
+    std::vector<double> rel;
+    double maxFd = 0;
+    std::vector<std::pair<double, double>> pairs;  // (analytic, finite difference)
+    for (size_t i = 0; i < n; ++i)
+      for (size_t k = 0; k < width; ++k) {
+        if (group == ParamGroup::ShCoeffs && int(k / 3) >= nk) continue;  // coefficients above the degree are unused
+        double& x = ref.data[gi][i * width + k];
+        const double x0 = x, h = 1e-5 * std::max(1.0, std::abs(x0));
+        x = x0 + h;
+        double Lp = weightedLoss(referenceRender(cam, ref, degree, bgd), w);
+        x = x0 - h;
+        double Lm = weightedLoss(referenceRender(cam, ref, degree, bgd), w);
+        x = x0;
+        double fd = (Lp - Lm) / (2 * h);
+        pairs.push_back({g.data[gi][i * width + k], fd});
+        maxFd = std::max(maxFd, std::abs(fd));
+      }
+    if (pairs.empty()) continue;
+    // Entries far below the group's largest gradient are compared on an absolute floor.
+    const double floor = 1e-4 * maxFd + 1e-9;
+    for (auto [a, f] : pairs) rel.push_back(std::abs(a - f) / std::max({std::abs(a), std::abs(f), floor}));
+    std::sort(rel.begin(), rel.end());
+    GroupStats s;
+    s.count = rel.size();
+    s.median = rel[rel.size() / 2];
+    s.within = double(std::count_if(rel.begin(), rel.end(), [](double e) { return e <= 1e-2; })) / double(rel.size());
+    INFO("group " << paramGroupName(group) << ": " << s.count << " entries, median rel err " << s.median
+                  << ", within 1e-2: " << 100 * s.within << "%, worst " << rel.back() << ", max |fd| " << maxFd);
+    CHECK(maxFd > 0);
+    CHECK(s.median < 1e-3);
+    CHECK(s.within >= 0.99);
+  }
+  CHECK(ctx.validationMessages() == 0);
+}
+}  // namespace
+
+TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkGradients(14, 8, 3, 11); }
+TEST_CASE("gradients match finite differences (no features, SH degree 1)", "[gradients]") { checkGradients(20, 0, 1, 12); }

@@ -1,2 +1,247 @@
+// splatrel: the command line. Subcommands: fit, render, eval, export, devices, help.
+#include <nlohmann/json.hpp>
+
 #include <cstdio>
-int main() { std::puts("splatrel"); return 0; }
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "engine/io/dataset.h"
+#include "engine/io/image_io.h"
+#include "engine/io/ply_io.h"
+#include "engine/train/evaluate.h"
+#include "engine/train/trainer.h"
+#include "tools/cli_args.h"
+
+using namespace splatrel;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+const char* kUsage = R"(splatrel - relationship fields on Gaussian splats
+
+usage:
+  splatrel fit DATA -o RUN [options]     optimize Gaussians on posed images
+  splatrel render RUN -o DIR [--camera I | --all-test] [--split train|test]
+  splatrel eval RUN                      PSNR / SSIM on the held-out views (table + RUN/eval.json)
+  splatrel export RUN --ply FILE | --splat FILE
+  splatrel devices                       list Vulkan devices
+  splatrel help
+
+DATA: a folder with transforms_train.json (Blender), transforms.json (nerfstudio) or sparse/0 (COLMAP).
+
+fit options:
+  --steps N            optimization steps (7000)
+  --seed S             random seed (0); same seed + same device = same bits
+  --max-gaussians N    hard cap on the number of Gaussians (300000)
+  --init auto|random|points   initialization (auto: the dataset's point cloud if it has one)
+  --init-points N      random initialization count (50000)
+  --sh-degree D        final SH degree 0..3 (3)
+  --features C         extra feature channels per Gaussian (0)
+  --downscale F        integer image downscale (1)
+  --background COLOR   white | black | R,G,B in [0,1] (white)
+  --test-every N       nerfstudio/COLMAP: hold out every Nth image (8; 0 = none)
+  --checkpoint-every K write RUN/checkpoint.bin every K steps (1000)
+  --log-every K        progress line every K steps (100)
+  --resume             continue from RUN/checkpoint.bin
+  --no-eval            skip the evaluation on held-out views at the end
+common:
+  --device D           Vulkan device: index or name substring (default: first GPU, else lavapipe)
+)";
+
+glm::vec3 parseColor(const std::string& s) {
+  if (s == "white") return glm::vec3(1.0f);
+  if (s == "black") return glm::vec3(0.0f);
+  glm::vec3 c;
+  char comma1, comma2;
+  std::istringstream in(s);
+  if (!(in >> c.x >> comma1 >> c.y >> comma2 >> c.z) || comma1 != ',' || comma2 != ',' || !in.eof())
+    throw std::runtime_error("--background expects white, black or R,G,B; got '" + s + "'");
+  return c;
+}
+
+std::string fmtTime(double s) {
+  char b[32];
+  int m = int(s) / 60, sec = int(s) % 60;
+  std::snprintf(b, sizeof b, "%dm%02ds", m, sec);
+  return b;
+}
+
+json readRunConfig(const std::string& run) {
+  std::string p = (fs::path(run) / "config.json").string();
+  std::ifstream f(p);
+  if (!f) throw std::runtime_error(p + ": not found (is " + run + " a splatrel fit output folder?)");
+  try {
+    return json::parse(f);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(p + ": malformed JSON: " + e.what());
+  }
+}
+
+DatasetOptions datasetOptionsFrom(const json& cfg) {
+  DatasetOptions o;
+  o.downscale = cfg.value("downscale", 1);
+  auto bg = cfg.value("background", std::vector<float>{1, 1, 1});
+  o.background = glm::vec3(bg.at(0), bg.at(1), bg.at(2));
+  o.testEvery = cfg.value("test_every", 8);
+  return o;
+}
+
+GaussianModel loadRunModel(const std::string& run, int* deg) {
+  std::string ply = (fs::path(run) / "point_cloud.ply").string();
+  if (!fs::exists(ply)) throw std::runtime_error(ply + ": not found (has the fit finished?)");
+  return readGaussianPly(ply, deg);
+}
+
+void printEval(const EvalResult& r, const std::string& run) {
+  std::printf("%-24s %8s %8s\n", "view", "PSNR", "SSIM");
+  for (size_t i = 0; i < r.psnr.size(); ++i)
+    if (r.psnr.size() <= 20 || i < 5 || i + 5 >= r.psnr.size()) std::printf("%-24s %8.2f %8.4f\n", r.names[i].c_str(), r.psnr[i], r.ssim[i]);
+    else if (i == 5) std::printf("%-24s\n", "...");
+  std::printf("%-24s %8.2f %8.4f   (%zu views, %.1f s)\n", "mean", r.meanPsnr, r.meanSsim, r.psnr.size(), r.seconds);
+  json j{{"mean_psnr", r.meanPsnr}, {"mean_ssim", r.meanSsim}, {"views", json::array()}};
+  for (size_t i = 0; i < r.psnr.size(); ++i) j["views"].push_back({{"name", r.names[i]}, {"psnr", r.psnr[i]}, {"ssim", r.ssim[i]}});
+  writeFileAtomic((fs::path(run) / "eval.json").string(), j.dump(2) + "\n");
+}
+
+int cmdFit(int argc, char** argv) {
+  cli::Args a(argc, argv, 2,
+              {"-o", "--steps", "--seed", "--max-gaussians", "--init", "--init-points", "--sh-degree", "--features",
+               "--downscale", "--background", "--test-every", "--checkpoint-every", "--log-every", "--device"},
+              {"--resume", "--no-eval"});
+  if (a.positional().size() != 1) throw std::runtime_error("fit takes one DATA folder (see splatrel help)");
+  if (!a.has("-o")) throw std::runtime_error("fit needs -o RUN (the output folder)");
+  const std::string data = a.positional()[0], run = a.str("-o");
+  FitOptions fo;
+  fo.steps = int(a.integer("--steps", fo.steps));
+  fo.seed = uint32_t(a.integer("--seed", 0));
+  long cap = a.integer("--max-gaussians", long(fo.maxGaussians));
+  if (cap < 1) throw std::runtime_error("--max-gaussians must be at least 1");
+  fo.maxGaussians = size_t(cap);
+  fo.init = a.str("--init", "auto");
+  if (fo.init != "auto" && fo.init != "random" && fo.init != "points") throw std::runtime_error("--init must be auto, random or points");
+  long ip = a.integer("--init-points", long(fo.initPoints));
+  if (ip < 1) throw std::runtime_error("--init-points must be at least 1");
+  fo.initPoints = size_t(ip);
+  fo.shDegree = int(a.integer("--sh-degree", 3));
+  long C = a.integer("--features", 0);
+  if (C < 0 || C > 256) throw std::runtime_error("--features must be 0..256");
+  fo.featureChannels = uint32_t(C);
+  fo.background = parseColor(a.str("--background", "white"));
+  fo.checkpointEvery = int(a.integer("--checkpoint-every", 1000));
+  fo.logEvery = std::max(1, int(a.integer("--log-every", 100)));
+  DatasetOptions dopt;
+  dopt.downscale = int(a.integer("--downscale", 1));
+  dopt.background = fo.background;
+  dopt.testEvery = int(a.integer("--test-every", 8));
+
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  std::printf("device: %s\n", ctx.deviceName().c_str());
+  Dataset ds = loadDataset(data, dopt);
+  std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
+              ds.train.size(), ds.test.size(), ds.train[0].camera.width, ds.train[0].camera.height, ds.points.size(), ds.extent);
+  fs::create_directories(run);
+  json cfg{{"data", fs::absolute(data).string()}, {"downscale", dopt.downscale}, {"test_every", dopt.testEvery},
+           {"background", {fo.background.x, fo.background.y, fo.background.z}}, {"steps", fo.steps}, {"seed", fo.seed},
+           {"max_gaussians", fo.maxGaussians}, {"init", fo.init}, {"init_points", fo.initPoints},
+           {"sh_degree", fo.shDegree}, {"features", fo.featureChannels}, {"device", ctx.deviceName()}};
+  writeFileAtomic((fs::path(run) / "config.json").string(), cfg.dump(2) + "\n");
+  Trainer t(ctx, ds, fo, run);
+  if (a.has("--resume")) {
+    if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
+    else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
+  }
+  std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
+  t.run([](const FitProgress& p) {
+    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | %6.2f it/s | ETA %s\n", p.step, p.steps, p.loss,
+                p.psnr, p.gaussians, p.itPerSec, fmtTime(p.etaSec).c_str());
+    std::fflush(stdout);
+  });
+  std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,
+              t.trainSeconds());
+  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.model(), fo.shDegree, ds.test, fo.background), run);
+  return 0;
+}
+
+int cmdRender(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"-o", "--camera", "--split", "--device"}, {"--all-test"});
+  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel render RUN -o DIR [--camera I | --all-test]");
+  const std::string run = a.positional()[0];
+  json cfg = readRunConfig(run);
+  int deg = 0;
+  GaussianModel m = loadRunModel(run, &deg);
+  DatasetOptions dopt = datasetOptionsFrom(cfg);
+  std::string split = a.str("--split", "test");
+  if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
+  Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
+  auto& views = split == "train" ? ds.train : ds.test;
+  std::vector<View> chosen;
+  if (a.has("--camera")) {
+    long i = a.integer("--camera", 0);
+    if (i < 0 || size_t(i) >= views.size()) throw std::runtime_error("--camera " + std::to_string(i) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+    chosen.push_back(views[size_t(i)]);
+  } else if (a.has("--all-test")) {
+    chosen = ds.test;
+  } else {
+    throw std::runtime_error("render needs --camera I or --all-test");
+  }
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  EvalResult r = evaluateViews(ctx, m, deg, chosen, dopt.background, a.str("-o"));
+  std::printf("rendered %zu views to %s (mean PSNR %.2f)\n", chosen.size(), a.str("-o").c_str(), r.meanPsnr);
+  return 0;
+}
+
+int cmdEval(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"--device"}, {});
+  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN");
+  const std::string run = a.positional()[0];
+  json cfg = readRunConfig(run);
+  int deg = 0;
+  GaussianModel m = loadRunModel(run, &deg);
+  DatasetOptions dopt = datasetOptionsFrom(cfg);
+  Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
+  if (ds.test.empty()) throw std::runtime_error(cfg.at("data").get<std::string>() + ": no held-out views to evaluate");
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  printEval(evaluateViews(ctx, m, deg, ds.test, dopt.background), run);
+  return 0;
+}
+
+int cmdExport(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"--ply", "--splat"}, {});
+  if (a.positional().size() != 1 || (!a.has("--ply") && !a.has("--splat"))) throw std::runtime_error("usage: splatrel export RUN --ply FILE | --splat FILE");
+  int deg = 0;
+  GaussianModel m = loadRunModel(a.positional()[0], &deg);
+  if (a.has("--ply")) writeGaussianPly(a.str("--ply"), m, deg);
+  if (a.has("--splat")) writeSplatFile(a.str("--splat"), m);
+  std::printf("exported %zu Gaussians\n", m.count);
+  return 0;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fputs(kUsage, stderr);
+    return 2;
+  }
+  std::string cmd = argv[1];
+  try {
+    if (cmd == "fit") return cmdFit(argc, argv);
+    if (cmd == "render") return cmdRender(argc, argv);
+    if (cmd == "eval") return cmdEval(argc, argv);
+    if (cmd == "export") return cmdExport(argc, argv);
+    if (cmd == "devices") {
+      for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
+      return 0;
+    }
+    if (cmd == "help" || cmd == "--help" || cmd == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    std::fprintf(stderr, "splatrel: unknown command '%s'\n\n%s", cmd.c_str(), kUsage);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "splatrel %s: error: %s\n", cmd.c_str(), e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,432 @@
+#include "engine/io/dataset.h"
+
+#include <glm/gtc/quaternion.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+[[noreturn]] void fail(const std::string& file, const std::string& msg) { throw std::runtime_error(file + ": " + msg); }
+
+json readJson(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) fail(path, "cannot open");
+  try {
+    return json::parse(f);
+  } catch (const json::parse_error& e) {
+    fail(path, std::string("malformed JSON: ") + e.what());
+  }
+}
+
+double number(const json& j, const std::string& key, const std::string& file, const std::string& where) {
+  auto it = j.find(key);
+  if (it == j.end()) fail(file, where + "missing field '" + key + "'");
+  if (!it->is_number()) fail(file, where + "field '" + key + "' is not a number");
+  double v = it->get<double>();
+  if (!std::isfinite(v)) fail(file, where + "field '" + key + "' is not finite");
+  return v;
+}
+
+glm::mat4 matrix4(const json& j, const std::string& file, const std::string& where) {
+  if (!j.is_array() || j.size() < 3) fail(file, where + "'transform_matrix' must be a 4x4 (or 3x4) array");
+  glm::mat4 m(1.0f);
+  for (int r = 0; r < int(j.size()) && r < 4; ++r) {
+    if (!j[r].is_array() || j[r].size() != 4) fail(file, where + "'transform_matrix' row " + std::to_string(r) + " must have 4 numbers");
+    for (int c = 0; c < 4; ++c) {
+      if (!j[r][c].is_number()) fail(file, where + "'transform_matrix' has a non-number");
+      float v = j[r][c].get<float>();
+      if (!std::isfinite(v)) fail(file, where + "'transform_matrix' has a non-finite value");
+      m[c][r] = v;
+    }
+  }
+  return m;
+}
+
+Image loadView(const std::string& path, const DatasetOptions& opt) {
+  Image img = loadImage(path);
+  img = downscale(img, opt.downscale);
+  const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
+  return compositeRgb(img, bg);
+}
+
+std::string resolveImage(const fs::path& base, const std::string& filePath) {
+  fs::path p = base / filePath;
+  if (fs::exists(p)) return p.string();
+  for (const char* ext : {".png", ".jpg", ".jpeg", ".PNG", ".JPG"}) {
+    fs::path q = p;
+    q += ext;
+    if (fs::exists(q)) return q.string();
+  }
+  return p.string();  // loadImage reports it missing
+}
+
+// Blender (camera_angle_x) and nerfstudio (fl_x, ...) frames of one transforms file.
+std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& opt, bool loadImages, bool* distorted) {
+  json j = readJson(file);
+  if (!j.is_object()) fail(file, "top level must be an object");
+  if (!j.contains("frames") || !j["frames"].is_array()) fail(file, "missing array 'frames'");
+  fs::path base = fs::path(file).parent_path();
+  std::vector<View> views;
+  int idx = 0;
+  for (const json& fr : j["frames"]) {
+    std::string where = "frames[" + std::to_string(idx++) + "]: ";
+    if (!fr.is_object()) fail(file, where + "must be an object");
+    if (!fr.contains("file_path") || !fr["file_path"].is_string()) fail(file, where + "missing string 'file_path'");
+    if (!fr.contains("transform_matrix")) fail(file, where + "missing 'transform_matrix'");
+    View v;
+    v.imagePath = resolveImage(base, fr["file_path"].get<std::string>());
+    Image full;
+    int W = 0, H = 0;
+    auto get = [&](const char* key) -> const json* {
+      if (fr.contains(key)) return &fr[key];
+      if (j.contains(key)) return &j[key];
+      return nullptr;
+    };
+    if (get("w") && get("h")) {
+      W = int(get("w")->get<double>());
+      H = int(get("h")->get<double>());
+    }
+    if (loadImages || W == 0) {
+      full = loadImage(v.imagePath);
+      if (W && (full.width != W || full.height != H))
+        fail(file, where + "image " + v.imagePath + " is " + std::to_string(full.width) + "x" + std::to_string(full.height) +
+                       " but 'w'/'h' say " + std::to_string(W) + "x" + std::to_string(H));
+      W = full.width;
+      H = full.height;
+    }
+    Camera cam;
+    cam.width = W;
+    cam.height = H;
+    cam.name = v.imagePath;
+    if (get("fl_x")) {
+      cam.fx = float(number(fr.contains("fl_x") ? fr : j, "fl_x", file, where));
+      cam.fy = get("fl_y") ? float(get("fl_y")->get<double>()) : cam.fx;
+      cam.cx = get("cx") ? float(get("cx")->get<double>()) : 0.5f * W;
+      cam.cy = get("cy") ? float(get("cy")->get<double>()) : 0.5f * H;
+    } else if (get("camera_angle_x")) {
+      double ax = number(fr.contains("camera_angle_x") ? fr : j, "camera_angle_x", file, where);
+      if (!(ax > 0 && ax < M_PI)) fail(file, where + "'camera_angle_x' must be in (0, pi)");
+      cam.fx = float(0.5 * W / std::tan(0.5 * ax));
+      cam.fy = get("camera_angle_y") ? float(0.5 * H / std::tan(0.5 * get("camera_angle_y")->get<double>())) : cam.fx;
+      cam.cx = 0.5f * W;
+      cam.cy = 0.5f * H;
+    } else {
+      fail(file, where + "no intrinsics: expected 'camera_angle_x' or 'fl_x'");
+    }
+    if (!(cam.fx > 0 && cam.fy > 0)) fail(file, where + "focal length must be positive");
+    Distortion d;
+    for (auto [key, dst] : {std::pair{"k1", &d.k1}, {"k2", &d.k2}, {"p1", &d.p1}, {"p2", &d.p2}})
+      if (get(key)) *dst = get(key)->get<double>();
+    if (get("k3") && get("k3")->get<double>() != 0) fail(file, where + "'k3' distortion is not supported; undistort the images first");
+    if (get("camera_model") && get("camera_model")->is_string()) {
+      std::string model = get("camera_model")->get<std::string>();
+      if (model != "OPENCV" && model != "PINHOLE" && model != "SIMPLE_PINHOLE")
+        fail(file, where + "camera_model '" + model + "' is not supported (PINHOLE or OPENCV)");
+    }
+    cam.viewmat = viewFromOpenGLCameraToWorld(matrix4(fr["transform_matrix"], file, where));
+    if (opt.downscale > 1) cam = cam.downscaled(opt.downscale);
+    if (loadImages) {
+      Image img = downscale(full, opt.downscale);
+      const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
+      v.rgb = compositeRgb(img, bg);
+      if (d.any()) v.rgb = undistort(v.rgb, cam, d);
+    }
+    if (d.any() && distorted) *distorted = true;
+    v.camera = cam;
+    views.push_back(std::move(v));
+  }
+  if (views.empty()) fail(file, "'frames' is empty");
+  return views;
+}
+
+// ---- COLMAP ----------------------------------------------------------------------------------------
+struct ColmapCamera {
+  std::string model;
+  int width = 0, height = 0;
+  std::vector<double> params;
+};
+struct ColmapImage {
+  glm::dquat q;
+  glm::dvec3 t;
+  int camera = 0;
+  std::string name;
+};
+
+const char* kModelNames[] = {"SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV", "OPENCV_FISHEYE",
+                             "FULL_OPENCV", "FOV", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE"};
+const int kModelParams[] = {3, 4, 4, 5, 8, 8, 12, 5, 4, 5, 12};
+
+template <class T> T readPod(std::ifstream& f, const std::string& file) {
+  T v;
+  f.read(reinterpret_cast<char*>(&v), sizeof(T));
+  if (!f) fail(file, "truncated binary file");
+  return v;
+}
+
+std::map<int, ColmapCamera> readCamerasBin(const std::string& file) {
+  std::ifstream f(file, std::ios::binary);
+  if (!f) fail(file, "cannot open");
+  std::map<int, ColmapCamera> out;
+  uint64_t n = readPod<uint64_t>(f, file);
+  if (n > 1000000) fail(file, "implausible camera count");
+  for (uint64_t i = 0; i < n; ++i) {
+    int id = readPod<int32_t>(f, file);
+    int model = readPod<int32_t>(f, file);
+    if (model < 0 || model > 10) fail(file, "camera " + std::to_string(id) + ": unknown model id " + std::to_string(model));
+    ColmapCamera c;
+    c.model = kModelNames[model];
+    c.width = int(readPod<uint64_t>(f, file));
+    c.height = int(readPod<uint64_t>(f, file));
+    for (int k = 0; k < kModelParams[model]; ++k) c.params.push_back(readPod<double>(f, file));
+    out[id] = c;
+  }
+  return out;
+}
+
+std::map<int, ColmapCamera> readCamerasTxt(const std::string& file) {
+  std::ifstream f(file);
+  if (!f) fail(file, "cannot open");
+  std::map<int, ColmapCamera> out;
+  std::string line;
+  int lineNo = 0;
+  while (std::getline(f, line)) {
+    ++lineNo;
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream s(line);
+    int id;
+    ColmapCamera c;
+    if (!(s >> id >> c.model >> c.width >> c.height)) fail(file, "line " + std::to_string(lineNo) + ": expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS");
+    double p;
+    while (s >> p) c.params.push_back(p);
+    out[id] = c;
+  }
+  return out;
+}
+
+std::vector<ColmapImage> readImagesBin(const std::string& file) {
+  std::ifstream f(file, std::ios::binary);
+  if (!f) fail(file, "cannot open");
+  std::vector<ColmapImage> out;
+  uint64_t n = readPod<uint64_t>(f, file);
+  if (n > 10000000) fail(file, "implausible image count");
+  for (uint64_t i = 0; i < n; ++i) {
+    ColmapImage im;
+    readPod<int32_t>(f, file);
+    double q[4], t[3];
+    for (double& v : q) v = readPod<double>(f, file);
+    for (double& v : t) v = readPod<double>(f, file);
+    im.q = glm::dquat(q[0], q[1], q[2], q[3]);
+    im.t = glm::dvec3(t[0], t[1], t[2]);
+    im.camera = readPod<int32_t>(f, file);
+    char ch;
+    while ((ch = readPod<char>(f, file)) != 0) im.name += ch;
+    uint64_t np = readPod<uint64_t>(f, file);
+    f.seekg(std::streamoff(np * 24), std::ios::cur);
+    out.push_back(im);
+  }
+  return out;
+}
+
+std::vector<ColmapImage> readImagesTxt(const std::string& file) {
+  std::ifstream f(file);
+  if (!f) fail(file, "cannot open");
+  std::vector<ColmapImage> out;
+  std::string line;
+  int lineNo = 0;
+  bool expectPoints = false;
+  while (std::getline(f, line)) {
+    ++lineNo;
+    if (!line.empty() && line[0] == '#') continue;
+    if (expectPoints) {
+      expectPoints = false;
+      continue;
+    }
+    if (line.empty()) continue;
+    std::istringstream s(line);
+    int id;
+    double q[4], t[3];
+    ColmapImage im;
+    if (!(s >> id >> q[0] >> q[1] >> q[2] >> q[3] >> t[0] >> t[1] >> t[2] >> im.camera >> im.name))
+      fail(file, "line " + std::to_string(lineNo) + ": expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME");
+    im.q = glm::dquat(q[0], q[1], q[2], q[3]);
+    im.t = glm::dvec3(t[0], t[1], t[2]);
+    out.push_back(im);
+    expectPoints = true;
+  }
+  return out;
+}
+
+void readPointsBin(const std::string& file, Dataset& ds) {
+  std::ifstream f(file, std::ios::binary);
+  if (!f) return;
+  uint64_t n = readPod<uint64_t>(f, file);
+  for (uint64_t i = 0; i < n; ++i) {
+    readPod<uint64_t>(f, file);
+    double x = readPod<double>(f, file), y = readPod<double>(f, file), z = readPod<double>(f, file);
+    uint8_t r = readPod<uint8_t>(f, file), g = readPod<uint8_t>(f, file), b = readPod<uint8_t>(f, file);
+    readPod<double>(f, file);
+    uint64_t track = readPod<uint64_t>(f, file);
+    f.seekg(std::streamoff(track * 8), std::ios::cur);
+    ds.points.push_back(glm::vec3(x, y, z));
+    ds.pointColors.push_back(glm::vec3(r, g, b) / 255.0f);
+  }
+}
+
+void readPointsTxt(const std::string& file, Dataset& ds) {
+  std::ifstream f(file);
+  if (!f) return;
+  std::string line;
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream s(line);
+    long id;
+    double x, y, z;
+    int r, g, b;
+    if (s >> id >> x >> y >> z >> r >> g >> b) {
+      ds.points.push_back(glm::vec3(x, y, z));
+      ds.pointColors.push_back(glm::vec3(r, g, b) / 255.0f);
+    }
+  }
+}
+
+void loadColmap(const fs::path& root, const DatasetOptions& opt, Dataset& ds) {
+  fs::path sparse = root / "sparse" / "0";
+  if (!fs::exists(sparse)) sparse = root / "sparse";
+  bool bin = fs::exists(sparse / "cameras.bin");
+  std::string camFile = (sparse / (bin ? "cameras.bin" : "cameras.txt")).string();
+  std::string imgFile = (sparse / (bin ? "images.bin" : "images.txt")).string();
+  auto cams = bin ? readCamerasBin(camFile) : readCamerasTxt(camFile);
+  auto imgs = bin ? readImagesBin(imgFile) : readImagesTxt(imgFile);
+  if (bin) readPointsBin((sparse / "points3D.bin").string(), ds);
+  else readPointsTxt((sparse / "points3D.txt").string(), ds);
+  std::sort(imgs.begin(), imgs.end(), [](const ColmapImage& a, const ColmapImage& b) { return a.name < b.name; });
+  fs::path imageDir = root / "images";
+  for (size_t i = 0; i < imgs.size(); ++i) {
+    const ColmapImage& im = imgs[i];
+    auto it = cams.find(im.camera);
+    if (it == cams.end()) fail(imgFile, "image " + im.name + " names camera " + std::to_string(im.camera) + ", absent from " + camFile);
+    const ColmapCamera& c = it->second;
+    const auto& p = c.params;
+    Camera cam;
+    cam.width = c.width;
+    cam.height = c.height;
+    Distortion d;
+    auto need = [&](size_t k) {
+      if (p.size() < k) fail(camFile, "camera " + std::to_string(im.camera) + " (" + c.model + ") has too few parameters");
+    };
+    if (c.model == "SIMPLE_PINHOLE") { need(3); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); }
+    else if (c.model == "PINHOLE") { need(4); cam.fx = float(p[0]); cam.fy = float(p[1]); cam.cx = float(p[2]); cam.cy = float(p[3]); }
+    else if (c.model == "SIMPLE_RADIAL") { need(4); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); d.k1 = p[3]; }
+    else if (c.model == "RADIAL") { need(5); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); d.k1 = p[3]; d.k2 = p[4]; }
+    else if (c.model == "OPENCV") {
+      need(8); cam.fx = float(p[0]); cam.fy = float(p[1]); cam.cx = float(p[2]); cam.cy = float(p[3]);
+      d.k1 = p[4]; d.k2 = p[5]; d.p1 = p[6]; d.p2 = p[7];
+    } else {
+      fail(camFile, "camera model " + c.model + " is not supported (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV); undistort with colmap image_undistorter");
+    }
+    glm::dmat3 R = glm::mat3_cast(glm::normalize(im.q));
+    glm::dmat4 V(R);
+    V[3] = glm::dvec4(im.t, 1.0);
+    cam.viewmat = glm::mat4(V);
+    View v;
+    v.imagePath = (imageDir / im.name).string();
+    cam.name = v.imagePath;
+    Image full = loadImage(v.imagePath);
+    if (full.width != c.width || full.height != c.height)
+      fail(v.imagePath, "image is " + std::to_string(full.width) + "x" + std::to_string(full.height) + " but " + camFile +
+                            " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
+    if (opt.downscale > 1) cam = cam.downscaled(opt.downscale);
+    const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
+    v.rgb = compositeRgb(downscale(full, opt.downscale), bg);
+    if (d.any()) v.rgb = undistort(v.rgb, cam, d);
+    v.camera = cam;
+    bool isTest = opt.testEvery > 0 && i % size_t(opt.testEvery) == 0;
+    (isTest ? ds.test : ds.train).push_back(std::move(v));
+  }
+  if (ds.train.empty()) fail(imgFile, "no registered images");
+}
+
+void computeExtent(Dataset& ds) {
+  glm::dvec3 c(0.0);
+  for (const View& v : ds.train) c += glm::dvec3(v.camera.center());
+  c /= double(std::max<size_t>(1, ds.train.size()));
+  double r = 0;
+  for (const View& v : ds.train) r = std::max(r, glm::length(glm::dvec3(v.camera.center()) - c));
+  ds.center = glm::vec3(c);
+  ds.extent = float(std::max(1e-3, r * 1.1));
+}
+}  // namespace
+
+Image undistort(const Image& img, const Camera& cam, const Distortion& d) {
+  if (!d.any()) return img;
+  Image out = img;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      double u = (x + 0.5 - cam.cx) / cam.fx, v = (y + 0.5 - cam.cy) / cam.fy;
+      double r2 = u * u + v * v, radial = 1 + d.k1 * r2 + d.k2 * r2 * r2;
+      double ud = u * radial + 2 * d.p1 * u * v + d.p2 * (r2 + 2 * u * u);
+      double vd = v * radial + d.p1 * (r2 + 2 * v * v) + 2 * d.p2 * u * v;
+      double sx = ud * cam.fx + cam.cx - 0.5, sy = vd * cam.fy + cam.cy - 0.5;
+      int x0 = int(std::floor(sx)), y0 = int(std::floor(sy));
+      double fx = sx - x0, fy = sy - y0;
+      for (int c = 0; c < img.channels; ++c) {
+        auto at = [&](int xx, int yy) {
+          xx = std::clamp(xx, 0, img.width - 1);
+          yy = std::clamp(yy, 0, img.height - 1);
+          return double(img.at(xx, yy, c));
+        };
+        double val = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+        out.at(x, y, c) = float(val);
+      }
+    }
+  return out;
+}
+
+Dataset loadDataset(const std::string& path, const DatasetOptions& opt) {
+  if (opt.downscale < 1) throw std::runtime_error("--downscale must be at least 1");
+  Dataset ds;
+  fs::path p(path);
+  if (!fs::exists(p)) throw std::runtime_error(path + ": dataset not found");
+  ds.root = fs::is_directory(p) ? p.string() : p.parent_path().string();
+  if (fs::is_regular_file(p)) {
+    ds.format = "nerfstudio";
+    auto views = loadTransforms(p.string(), opt, true, nullptr);
+    for (size_t i = 0; i < views.size(); ++i)
+      ((opt.testEvery > 0 && i % size_t(opt.testEvery) == 0) ? ds.test : ds.train).push_back(std::move(views[i]));
+  } else if (fs::exists(p / "transforms_train.json")) {
+    ds.format = "blender";
+    ds.train = loadTransforms((p / "transforms_train.json").string(), opt, true, nullptr);
+    for (const char* split : {"transforms_test.json", "transforms_val.json"})
+      if (fs::exists(p / split)) {
+        ds.test = loadTransforms((p / split).string(), opt, opt.loadTestImages, nullptr);
+        break;
+      }
+  } else if (fs::exists(p / "transforms.json")) {
+    ds.format = "nerfstudio";
+    auto views = loadTransforms((p / "transforms.json").string(), opt, true, nullptr);
+    for (size_t i = 0; i < views.size(); ++i)
+      ((opt.testEvery > 0 && i % size_t(opt.testEvery) == 0) ? ds.test : ds.train).push_back(std::move(views[i]));
+    if (ds.train.empty()) std::swap(ds.train, ds.test);
+  } else if (fs::exists(p / "sparse")) {
+    ds.format = "colmap";
+    loadColmap(p, opt, ds);
+  } else {
+    throw std::runtime_error(path + ": not a dataset (expected transforms_train.json, transforms.json or sparse/0)");
+  }
+  computeExtent(ds);
+  return ds;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,50 @@
+#pragma once
+#include <glm/glm.hpp>
+
+#include <string>
+#include <vector>
+
+#include "engine/io/image_io.h"
+#include "engine/raster/camera.h"
+
+namespace splatrel {
+
+// How to read a dataset folder.
+struct DatasetOptions {
+  int downscale = 1;                    // integer image downscale
+  glm::vec3 background{1.0f};           // RGBA images are composited over this color
+  int testEvery = 8;                    // nerfstudio / COLMAP: every Nth image is held out (0 = none)
+  bool loadTestImages = true;           // false: test cameras only (render)
+};
+
+// One posed image.
+struct View {
+  Camera camera;
+  std::string imagePath;
+  Image rgb;  // composited RGB at the camera's resolution
+};
+
+// Posed training and held-out views, plus an optional sparse point cloud for initialization.
+struct Dataset {
+  std::string root;
+  std::string format;  // "blender", "nerfstudio", "colmap"
+  std::vector<View> train, test;
+  std::vector<glm::vec3> points, pointColors;
+  // Center and radius of the training cameras (x 1.1), the scale for learning rates and densification.
+  glm::vec3 center{0.0f};
+  float extent = 1.0f;
+};
+
+// Loads `path`: a folder with transforms_train.json (Blender), transforms.json (nerfstudio), or sparse/0 (COLMAP
+// text or binary), or a transforms file itself. Throws with the file and field on any bad input.
+Dataset loadDataset(const std::string& path, const DatasetOptions& opt);
+
+// Undistortion of pinhole-family models; identity when all coefficients are zero.
+struct Distortion {
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  bool any() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0; }
+};
+// Resamples `img` (taken by `cam` with distortion d) to the ideal pinhole image of the same intrinsics.
+Image undistort(const Image& img, const Camera& cam, const Distortion& d);
+
+}  // namespace splatrel

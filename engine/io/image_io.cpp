@@ -1,0 +1,93 @@
+#include "engine/io/image_io.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <unistd.h>
+
+namespace splatrel {
+
+Image loadImage(const std::string& path) {
+  if (!std::filesystem::exists(path)) throw std::runtime_error(path + ": image file not found");
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw std::runtime_error(path + ": cannot read image (" + OIIO::geterror() + ")");
+  const OIIO::ImageSpec& spec = in->spec();
+  Image img;
+  img.width = spec.width;
+  img.height = spec.height;
+  img.channels = spec.nchannels;
+  img.pixels.resize(size_t(img.width) * img.height * img.channels);
+  if (!in->read_image(0, 0, 0, img.channels, OIIO::TypeDesc::FLOAT, img.pixels.data()))
+    throw std::runtime_error(path + ": cannot decode image (" + in->geterror() + ")");
+  in->close();
+  return img;
+}
+
+void writeFileAtomic(const std::string& path, const std::string& bytes) {
+  std::string tmp = path + ".tmp" + std::to_string(getpid());
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    if (!f) throw std::runtime_error(path + ": cannot write (" + std::strerror(errno) + ")");
+    f.write(bytes.data(), std::streamsize(bytes.size()));
+    if (!f) throw std::runtime_error(path + ": write failed");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+void savePng(const std::string& path, const Image& img, bool sixteenBit) {
+  std::string tmp = path + ".tmp" + std::to_string(getpid()) + ".png";
+  auto out = OIIO::ImageOutput::create(tmp);
+  if (!out) throw std::runtime_error(path + ": cannot create PNG writer");
+  OIIO::ImageSpec spec(img.width, img.height, img.channels, sixteenBit ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8);
+  if (!out->open(tmp, spec)) throw std::runtime_error(path + ": cannot open for writing (" + out->geterror() + ")");
+  std::vector<float> clamped(img.pixels.size());
+  for (size_t i = 0; i < clamped.size(); ++i) clamped[i] = std::clamp(img.pixels[i], 0.0f, 1.0f);
+  if (!out->write_image(OIIO::TypeDesc::FLOAT, clamped.data()))
+    throw std::runtime_error(path + ": PNG write failed (" + out->geterror() + ")");
+  out->close();
+  std::filesystem::rename(tmp, path);
+}
+
+Image downscale(const Image& img, int f) {
+  if (f <= 1) return img;
+  Image o;
+  o.width = (img.width + f - 1) / f;
+  o.height = (img.height + f - 1) / f;
+  o.channels = img.channels;
+  o.pixels.assign(size_t(o.width) * o.height * o.channels, 0.0f);
+  for (int y = 0; y < o.height; ++y)
+    for (int x = 0; x < o.width; ++x) {
+      int n = 0;
+      std::vector<double> acc(o.channels, 0.0);
+      for (int yy = y * f; yy < std::min(img.height, (y + 1) * f); ++yy)
+        for (int xx = x * f; xx < std::min(img.width, (x + 1) * f); ++xx, ++n)
+          for (int c = 0; c < o.channels; ++c) acc[c] += img.at(xx, yy, c);
+      for (int c = 0; c < o.channels; ++c) o.at(x, y, c) = float(acc[c] / n);
+    }
+  return o;
+}
+
+Image compositeRgb(const Image& img, const float bg[3]) {
+  Image o;
+  o.width = img.width;
+  o.height = img.height;
+  o.channels = 3;
+  o.pixels.resize(size_t(o.width) * o.height * 3);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      float a = img.channels == 4 || img.channels == 2 ? img.at(x, y, img.channels - 1) : 1.0f;
+      for (int c = 0; c < 3; ++c) {
+        float v = img.channels >= 3 ? img.at(x, y, c) : img.at(x, y, 0);
+        o.at(x, y, c) = v * a + bg[c] * (1.0f - a);
+      }
+    }
+  return o;
+}
+
+}  // namespace splatrel

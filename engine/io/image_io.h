@@ -1,0 +1,26 @@
+#pragma once
+#include <string>
+#include <vector>
+
+namespace splatrel {
+
+// A float image, channel-interleaved, values in [0, 1] for color.
+struct Image {
+  int width = 0, height = 0, channels = 0;
+  std::vector<float> pixels;
+  float& at(int x, int y, int c) { return pixels[(size_t(y) * width + x) * channels + c]; }
+  float at(int x, int y, int c) const { return pixels[(size_t(y) * width + x) * channels + c]; }
+};
+
+// Reads any image OpenImageIO reads; throws naming the file when it cannot.
+Image loadImage(const std::string& path);
+// Writes an 8-bit PNG (or 16-bit when sixteenBit) through a temporary file and a rename.
+void savePng(const std::string& path, const Image& img, bool sixteenBit = false);
+// Box-filter downscale by an integer factor (partial edge blocks average what they cover).
+Image downscale(const Image& img, int factor);
+// RGB over a background color: RGBA -> RGB with alpha compositing; RGB is returned as is; gray is expanded.
+Image compositeRgb(const Image& img, const float background[3]);
+// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+void writeFileAtomic(const std::string& path, const std::string& bytes);
+
+}  // namespace splatrel

@@ -1,0 +1,155 @@
+#include "engine/io/ply_io.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+
+namespace splatrel {
+
+namespace {
+constexpr double kC0 = 0.28209479177387814;
+}
+
+void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree) {
+  const int K = (shDegree + 1) * (shDegree + 1);
+  const int rest = 3 * K - 3;
+  std::ostringstream h;
+  h << "ply\nformat binary_little_endian 1.0\ncomment splatrel\nelement vertex " << m.count << "\n";
+  for (const char* p : {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"}) h << "property float " << p << "\n";
+  for (int i = 0; i < rest; ++i) h << "property float f_rest_" << i << "\n";
+  h << "property float opacity\n";
+  for (int i = 0; i < 3; ++i) h << "property float scale_" << i << "\n";
+  for (int i = 0; i < 4; ++i) h << "property float rot_" << i << "\n";
+  for (uint32_t c = 0; c < m.featureChannels; ++c) h << "property float feat_" << c << "\n";
+  h << "end_header\n";
+  std::string out = h.str();
+  const size_t stride = 9 + rest + 1 + 3 + 4 + m.featureChannels;
+  std::vector<float> row(stride);
+  out.reserve(out.size() + m.count * stride * 4);
+  const auto& mean = m.group(ParamGroup::Means);
+  const auto& sh = m.group(ParamGroup::ShCoeffs);
+  const auto& ls = m.group(ParamGroup::LogScales);
+  const auto& q = m.group(ParamGroup::Quats);
+  const auto& op = m.group(ParamGroup::OpacityLogits);
+  const auto& ft = m.group(ParamGroup::Features);
+  for (size_t i = 0; i < m.count; ++i) {
+    size_t o = 0;
+    for (int k = 0; k < 3; ++k) row[o++] = mean[3 * i + k];
+    for (int k = 0; k < 3; ++k) row[o++] = 0.0f;
+    const float* s = &sh[i * GaussianModel::kShSlots * 3];
+    for (int c = 0; c < 3; ++c) row[o++] = s[c];
+    for (int c = 0; c < 3; ++c)  // channel-major: all R coefficients, then G, then B
+      for (int k = 1; k < K; ++k) row[o++] = s[k * 3 + c];
+    row[o++] = op[i];
+    for (int k = 0; k < 3; ++k) row[o++] = ls[3 * i + k];
+    for (int k = 0; k < 4; ++k) row[o++] = q[4 * i + k];
+    for (uint32_t c = 0; c < m.featureChannels; ++c) row[o++] = ft[i * m.featureChannels + c];
+    out.append(reinterpret_cast<const char*>(row.data()), stride * 4);
+  }
+  writeFileAtomic(path, out);
+}
+
+GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot open");
+  std::string line;
+  std::getline(f, line);
+  if (line != "ply") throw std::runtime_error(path + ": not a PLY file");
+  size_t count = 0;
+  bool inVertex = false, binary = false;
+  std::vector<std::string> props;
+  while (std::getline(f, line)) {
+    if (line == "end_header") break;
+    std::istringstream s(line);
+    std::string w;
+    s >> w;
+    if (w == "format") {
+      std::string fmt;
+      s >> fmt;
+      binary = fmt == "binary_little_endian";
+    } else if (w == "element") {
+      std::string name;
+      s >> name >> count;
+      inVertex = name == "vertex";
+      if (!inVertex && !props.empty()) break;
+    } else if (w == "property" && inVertex) {
+      std::string type, name;
+      s >> type >> name;
+      if (type != "float" && type != "float32") throw std::runtime_error(path + ": property '" + name + "' is not float32");
+      props.push_back(name);
+    }
+  }
+  if (!binary) throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
+  std::map<std::string, size_t> col;
+  for (size_t i = 0; i < props.size(); ++i) col[props[i]] = i;
+  for (const char* need : {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2", "rot_0",
+                           "rot_1", "rot_2", "rot_3"})
+    if (!col.count(need)) throw std::runtime_error(path + ": missing vertex property '" + need + "'");
+  int rest = 0;
+  while (col.count("f_rest_" + std::to_string(rest))) ++rest;
+  int K = rest / 3 + 1;
+  int deg = int(std::lround(std::sqrt(double(K)))) - 1;
+  if ((deg + 1) * (deg + 1) != K || deg > 3) throw std::runtime_error(path + ": f_rest count " + std::to_string(rest) + " is not 3((d+1)^2-1) for d <= 3");
+  uint32_t C = 0;
+  while (col.count("feat_" + std::to_string(C))) ++C;
+  GaussianModel m;
+  m.featureChannels = C;
+  m.resize(count);
+  std::vector<float> row(props.size());
+  for (size_t i = 0; i < count; ++i) {
+    f.read(reinterpret_cast<char*>(row.data()), std::streamsize(row.size() * 4));
+    if (!f) throw std::runtime_error(path + ": truncated (vertex " + std::to_string(i) + " of " + std::to_string(count) + ")");
+    auto v = [&](const std::string& n) { return row[col[n]]; };
+    for (int k = 0; k < 3; ++k) m.group(ParamGroup::Means)[3 * i + k] = v(std::string(1, "xyz"[k]));
+    float* s = &m.group(ParamGroup::ShCoeffs)[i * GaussianModel::kShSlots * 3];
+    for (int c = 0; c < 3; ++c) s[c] = v("f_dc_" + std::to_string(c));
+    for (int c = 0; c < 3; ++c)
+      for (int k = 1; k < K; ++k) s[k * 3 + c] = v("f_rest_" + std::to_string(c * (K - 1) + k - 1));
+    m.group(ParamGroup::OpacityLogits)[i] = v("opacity");
+    for (int k = 0; k < 3; ++k) m.group(ParamGroup::LogScales)[3 * i + k] = v("scale_" + std::to_string(k));
+    for (int k = 0; k < 4; ++k) m.group(ParamGroup::Quats)[4 * i + k] = v("rot_" + std::to_string(k));
+    for (uint32_t c = 0; c < C; ++c) m.group(ParamGroup::Features)[i * C + c] = v("feat_" + std::to_string(c));
+  }
+  if (shDegree) *shDegree = deg;
+  m.checkFinite(path);
+  return m;
+}
+
+void writeSplatFile(const std::string& path, const GaussianModel& m) {
+  std::vector<size_t> order(m.count);
+  std::iota(order.begin(), order.end(), 0);
+  const auto& ls = m.group(ParamGroup::LogScales);
+  const auto& op = m.group(ParamGroup::OpacityLogits);
+  auto importance = [&](size_t i) {
+    return std::exp(ls[3 * i] + ls[3 * i + 1] + ls[3 * i + 2]) / (1 + std::exp(-op[i]));
+  };
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return importance(a) > importance(b); });
+  std::string out(m.count * 32, '\0');
+  for (size_t r = 0; r < m.count; ++r) {
+    size_t i = order[r];
+    char* p = &out[r * 32];
+    float pos[3], sc[3];
+    for (int k = 0; k < 3; ++k) {
+      pos[k] = m.group(ParamGroup::Means)[3 * i + k];
+      sc[k] = std::exp(ls[3 * i + k]);
+    }
+    std::memcpy(p, pos, 12);
+    std::memcpy(p + 12, sc, 12);
+    const float* s = &m.group(ParamGroup::ShCoeffs)[i * GaussianModel::kShSlots * 3];
+    for (int c = 0; c < 3; ++c) p[24 + c] = char(uint8_t(std::clamp((0.5 + kC0 * s[c]) * 255.0, 0.0, 255.0)));
+    p[27] = char(uint8_t(std::clamp(255.0 / (1 + std::exp(-op[i])), 0.0, 255.0)));
+    const float* q = &m.group(ParamGroup::Quats)[4 * i];
+    double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int k = 0; k < 4; ++k) p[28 + k] = char(uint8_t(std::clamp(q[k] / n * 128.0 + 128.0, 0.0, 255.0)));
+  }
+  writeFileAtomic(path, out);
+}
+
+}  // namespace splatrel

@@ -1,0 +1,40 @@
+#pragma once
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "engine/raster/gaussian_model.h"
+
+namespace splatrel {
+
+// Learning rates per parameter group (3DGS defaults; means are scaled by the scene extent and decay).
+struct LearningRates {
+  double meansInit = 1.6e-4, meansFinal = 1.6e-6;  // times the scene extent, exponential decay over the run
+  double shDc = 2.5e-3, shRest = 2.5e-3 / 20.0, opacity = 5e-2, scales = 5e-3, quats = 1e-3, features = 2.5e-3;
+};
+
+// Host Adam over the Gaussian parameter groups (beta 0.9 / 0.999, eps 1e-15), first and second moments per float.
+class AdamOptimizer {
+ public:
+  AdamOptimizer(const LearningRates& lr, double extent, int totalSteps);
+  // Applies one step with gradients `grads` (same layout as the model) at `step` (0-based).
+  void step(GaussianModel& model, const GaussianModel& grads, int step);
+  // Learning rate of group g at step `step`.
+  double lr(ParamGroup g, int step, bool shRest = false) const;
+  // Keeps the moments of Gaussians with keep[i] (densification prune).
+  void compact(const GaussianModel& shape, const std::vector<uint8_t>& keep);
+  // Appends zero moments for new Gaussians up to model.count.
+  void grow(const GaussianModel& model);
+  // Moments, for checkpoints: [group][0 = m, 1 = v].
+  std::array<std::array<std::vector<float>, 2>, kParamGroups>& moments() { return m_; }
+  // Resets the moments of one Gaussian's group entries (opacity reset).
+  void resetGroup(ParamGroup g);
+
+ private:
+  LearningRates lr_;
+  double extent_;
+  int total_;
+  std::array<std::array<std::vector<float>, 2>, kParamGroups> m_;
+};
+
+}  // namespace splatrel

@@ -1,0 +1,138 @@
+#include "engine/optim/image_loss.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace splatrel {
+
+namespace {
+constexpr int kWin = 11, kHalf = 5;
+constexpr double kC1 = 0.01 * 0.01, kC2 = 0.03 * 0.03;
+
+const std::vector<double>& window() {
+  static std::vector<double> w = [] {
+    std::vector<double> g(kWin);
+    double s = 0;
+    for (int i = 0; i < kWin; ++i) s += g[i] = std::exp(-double((i - kHalf) * (i - kHalf)) / (2 * 1.5 * 1.5));
+    for (double& v : g) v /= s;
+    return g;
+  }();
+  return w;
+}
+
+// Separable Gaussian blur with zero padding of a single-channel plane. The kernel is symmetric, so this is
+// also its own adjoint.
+void blur(const std::vector<double>& in, std::vector<double>& out, int W, int H) {
+  const auto& g = window();
+  std::vector<double> tmp(in.size(), 0.0);
+  out.assign(in.size(), 0.0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      double s = 0;
+      for (int k = -kHalf; k <= kHalf; ++k) {
+        int xx = x + k;
+        if (xx >= 0 && xx < W) s += g[k + kHalf] * in[size_t(y) * W + xx];
+      }
+      tmp[size_t(y) * W + x] = s;
+    }
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      double s = 0;
+      for (int k = -kHalf; k <= kHalf; ++k) {
+        int yy = y + k;
+        if (yy >= 0 && yy < H) s += g[k + kHalf] * tmp[size_t(yy) * W + x];
+      }
+      out[size_t(y) * W + x] = s;
+    }
+}
+}  // namespace
+
+double LossValue::psnr() const { return mse > 0 ? -10.0 * std::log10(mse) : 99.0; }
+
+double ssim(const std::vector<float>& render, const std::vector<float>& target, int W, int H, std::vector<float>* grad) {
+  const size_t P = size_t(W) * H;
+  if (render.size() != P * 3 || target.size() != P * 3) throw std::runtime_error("ssim: image sizes differ");
+  if (grad) grad->assign(P * 3, 0.0f);
+  double total = 0;
+  std::vector<double> x(P), y(P), xx(P), yy(P), xy(P), mx, my, exx, eyy, exy;
+  std::vector<double> gm(P), gexx(P), gexy(P), b1, b2, b3;
+  const double invN = 1.0 / double(P * 3);
+  for (int c = 0; c < 3; ++c) {
+    for (size_t p = 0; p < P; ++p) {
+      x[p] = render[p * 3 + c];
+      y[p] = target[p * 3 + c];
+      xx[p] = x[p] * x[p];
+      yy[p] = y[p] * y[p];
+      xy[p] = x[p] * y[p];
+    }
+    blur(x, mx, W, H);
+    blur(y, my, W, H);
+    blur(xx, exx, W, H);
+    blur(yy, eyy, W, H);
+    blur(xy, exy, W, H);
+    for (size_t p = 0; p < P; ++p) {
+      double mu_x = mx[p], mu_y = my[p];
+      double sxx = exx[p] - mu_x * mu_x, syy = eyy[p] - mu_y * mu_y, sxy = exy[p] - mu_x * mu_y;
+      double A1 = 2 * mu_x * mu_y + kC1, A2 = 2 * sxy + kC2;
+      double B1 = mu_x * mu_x + mu_y * mu_y + kC1, B2 = sxx + syy + kC2;
+      double S = (A1 * A2) / (B1 * B2);
+      total += S;
+      if (grad) {
+        // dS with respect to the blurred maps mu_x, E[x^2], E[xy] (sxx and sxy expanded), times d(mean)/dS.
+        double dExx = -S / B2;
+        double dExy = 2 * A1 / (B1 * B2);
+        double dmu = 2 * mu_y * A2 / (B1 * B2) - 2 * mu_x * S / B1 + 2 * mu_x * S / B2 - mu_y * dExy;
+        gm[p] = dmu * invN;
+        gexx[p] = dExx * invN;
+        gexy[p] = dExy * invN;
+      }
+    }
+    if (grad) {
+      blur(gm, b1, W, H);
+      blur(gexx, b2, W, H);
+      blur(gexy, b3, W, H);
+      for (size_t p = 0; p < P; ++p) (*grad)[p * 3 + c] = float(b1[p] + 2 * x[p] * b2[p] + y[p] * b3[p]);
+    }
+  }
+  return total * invN;
+}
+
+LossValue photometricLoss(const std::vector<float>& render, const std::vector<float>& target, int W, int H, double lambda,
+                          std::vector<float>* grad) {
+  const size_t n = size_t(W) * H * 3;
+  if (render.size() != n || target.size() != n) throw std::runtime_error("loss: image sizes differ");
+  LossValue v;
+  std::vector<float> gs;
+  v.ssim = ssim(render, target, W, H, grad ? &gs : nullptr);
+  double l1 = 0, se = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double d = double(render[i]) - double(target[i]);
+    l1 += std::abs(d);
+    se += d * d;
+  }
+  v.l1 = l1 / double(n);
+  v.mse = se / double(n);
+  v.loss = (1 - lambda) * v.l1 + lambda * (1 - v.ssim);
+  if (grad) {
+    grad->resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      double d = double(render[i]) - double(target[i]);
+      double s = d > 0 ? 1.0 : (d < 0 ? -1.0 : 0.0);
+      (*grad)[i] = float((1 - lambda) * s / double(n) - lambda * gs[i]);
+    }
+  }
+  return v;
+}
+
+double psnr(const std::vector<float>& a, const std::vector<float>& b) {
+  double se = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    double d = std::clamp(double(a[i]), 0.0, 1.0) - double(b[i]);
+    se += d * d;
+  }
+  double mse = se / double(std::max<size_t>(1, a.size()));
+  return mse > 0 ? -10.0 * std::log10(mse) : 99.0;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,380 @@
+#include "engine/train/trainer.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <random>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+#include "engine/io/ply_io.h"
+#include "engine/optim/image_loss.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+
+namespace {
+constexpr double kC0 = 0.28209479177387814;
+constexpr char kCheckpointMagic[8] = {'S', 'P', 'L', 'C', 'K', 'P', 'T', '1'};
+
+float logit(double p) { return float(std::log(p / (1 - p))); }
+
+// Mean distance to the 3 nearest neighbours, on a uniform grid of cells (exact within the searched shell).
+std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
+  std::vector<float> out(pts.size(), 0.01f);
+  if (pts.size() < 4) return out;
+  glm::vec3 lo(1e30f), hi(-1e30f);
+  for (auto& p : pts) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
+  glm::vec3 ext = glm::max(hi - lo, glm::vec3(1e-6f));
+  double cell = std::cbrt(double(ext.x) * ext.y * ext.z / double(pts.size()) * 4.0);
+  glm::ivec3 dims = glm::max(glm::ivec3(1), glm::ivec3(glm::ceil(ext / float(cell))));
+  dims = glm::min(dims, glm::ivec3(256));
+  auto cellOf = [&](const glm::vec3& p) {
+    glm::ivec3 c = glm::ivec3((p - lo) / ext * glm::vec3(dims));
+    return glm::clamp(c, glm::ivec3(0), dims - 1);
+  };
+  std::vector<std::vector<uint32_t>> grid(size_t(dims.x) * dims.y * dims.z);
+  for (uint32_t i = 0; i < pts.size(); ++i) {
+    glm::ivec3 c = cellOf(pts[i]);
+    grid[(size_t(c.z) * dims.y + c.y) * dims.x + c.x].push_back(i);
+  }
+  for (size_t i = 0; i < pts.size(); ++i) {
+    glm::ivec3 c = cellOf(pts[i]);
+    float best[3] = {1e30f, 1e30f, 1e30f};
+    for (int r = 1; r <= 3; ++r) {
+      for (int dz = -r; dz <= r; ++dz)
+        for (int dy = -r; dy <= r; ++dy)
+          for (int dx = -r; dx <= r; ++dx) {
+            if (std::max({std::abs(dx), std::abs(dy), std::abs(dz)}) != r && r > 1) continue;
+            glm::ivec3 q = c + glm::ivec3(dx, dy, dz);
+            if (glm::any(glm::lessThan(q, glm::ivec3(0))) || glm::any(glm::greaterThanEqual(q, dims))) continue;
+            for (uint32_t j : grid[(size_t(q.z) * dims.y + q.y) * dims.x + q.x]) {
+              if (j == i) continue;
+              glm::vec3 d = pts[j] - pts[i];
+              float d2 = glm::dot(d, d);
+              if (d2 < best[2]) {
+                best[2] = d2;
+                std::sort(best, best + 3);
+              }
+            }
+          }
+      if (best[2] < 1e29f) break;
+    }
+    float s = 0;
+    int n = 0;
+    for (float b : best)
+      if (b < 1e29f) { s += b; ++n; }
+    out[i] = n ? std::sqrt(std::max(s / n, 1e-14f)) : 0.01f;
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
+                             int shDegree, const glm::vec3& bg, std::vector<float>* alpha) {
+  dev.upload(m);
+  r.forward(cam, dev, m.count, shDegree, bg);
+  auto rgbt = r.readRgbT();
+  size_t P = size_t(cam.width) * cam.height;
+  std::vector<float> rgb(P * 3);
+  if (alpha) alpha->resize(P);
+  for (size_t p = 0; p < P; ++p) {
+    for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+    if (alpha) (*alpha)[p] = 1.0f - rgbt[p * 4 + 3];
+  }
+  return rgb;
+}
+
+Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir)
+    : ctx_(&ctx), data_(&data), opt_(opt), run_(runDir) {
+  if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
+  if (opt.steps < 1) throw std::runtime_error("--steps must be at least 1");
+  if (opt.maxGaussians < 1) throw std::runtime_error("--max-gaussians must be at least 1");
+  if (opt.shDegree < 0 || opt.shDegree > 3) throw std::runtime_error("--sh-degree must be 0..3");
+  fs::create_directories(run_);
+  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels);
+  dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
+  dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
+  adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
+  initialize();
+}
+
+Trainer::~Trainer() = default;
+
+void Trainer::initialize() {
+  std::mt19937 rng(opt_.seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  bool usePoints = opt_.init == "points" || (opt_.init == "auto" && !data_->points.empty());
+  if (opt_.init == "points" && data_->points.empty()) throw std::runtime_error(data_->root + ": --init points but the dataset has no point cloud");
+  std::vector<glm::vec3> pts, cols;
+  if (usePoints) {
+    pts = data_->points;
+    cols = data_->pointColors;
+    if (pts.size() > opt_.maxGaussians) {  // keep an even subsample under the cap
+      std::vector<glm::vec3> p2, c2;
+      for (size_t i = 0; i < opt_.maxGaussians; ++i) {
+        size_t j = i * pts.size() / opt_.maxGaussians;
+        p2.push_back(pts[j]);
+        c2.push_back(cols[j]);
+      }
+      pts.swap(p2);
+      cols.swap(c2);
+    }
+  } else {
+    // Random points in a cube around the cameras' look-at region: 3DGS uses [-1.3, 1.3]^3 for the synthetic scenes.
+    size_t n = std::min(opt_.initPoints, opt_.maxGaussians);
+    float half = 1.3f * data_->extent / 4.0311f;  // lego: extent 4.03 -> 1.3
+    glm::vec3 c(0.0f);
+    for (size_t i = 0; i < n; ++i) {
+      pts.push_back(c + glm::vec3(u(rng) * 2 - 1, u(rng) * 2 - 1, u(rng) * 2 - 1) * half);
+      cols.push_back(glm::vec3(u(rng), u(rng), u(rng)));
+    }
+  }
+  std::vector<float> scale = nearestNeighbourScale(pts);
+  model_ = GaussianModel();
+  model_.featureChannels = opt_.featureChannels;
+  model_.resize(pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      model_.group(ParamGroup::Means)[3 * i + k] = pts[i][k];
+      model_.group(ParamGroup::LogScales)[3 * i + k] = std::log(scale[i]);
+      model_.group(ParamGroup::ShCoeffs)[i * 48 + k] = float((cols[i][k] - 0.5) / kC0);
+    }
+    model_.group(ParamGroup::Quats)[4 * i] = 1.0f;
+    model_.group(ParamGroup::OpacityLogits)[i] = logit(0.1);
+  }
+  std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
+  for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
+  grads_ = model_;
+  gradAccum_.assign(model_.count, 0.0f);
+  visibleCount_.assign(model_.count, 0);
+  step_ = 0;
+}
+
+int Trainer::activeShDegree() const { return std::min(opt_.shDegree, step_ / std::max(1, opt_.shInterval)); }
+
+size_t Trainer::viewForStep(int step) const {
+  const size_t T = data_->train.size();
+  const size_t epoch = size_t(step) / T;
+  std::vector<size_t> perm(T);
+  std::iota(perm.begin(), perm.end(), 0);
+  std::mt19937 rng(opt_.seed * 7919u + uint32_t(epoch));
+  std::shuffle(perm.begin(), perm.end(), rng);
+  return perm[size_t(step) % T];
+}
+
+double Trainer::stepOnce(size_t viewIndex) {
+  const View& v = data_->train[viewIndex];
+  const Camera& cam = v.camera;
+  const int deg = activeShDegree();
+  std::vector<float> rgb = renderRgb(*raster_, *dparams_, model_, cam, deg, opt_.background);
+  std::vector<float> grad;
+  LossValue lv = photometricLoss(rgb, v.rgb.pixels, cam.width, cam.height, opt_.ssimLambda, &grad);
+  if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
+  const size_t P = size_t(cam.width) * cam.height;
+  PixelGrads pg;
+  pg.rgba.assign(P * 4, 0.0f);
+  for (size_t p = 0; p < P; ++p)
+    for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
+  raster_->backward(*dparams_, pg, *dgrads_);
+  grads_.featureChannels = model_.featureChannels;
+  grads_.resize(model_.count);
+  dgrads_->download(grads_);
+  // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
+  if (step_ < opt_.refineStop) {
+    auto g2 = raster_->readGrad2d();
+    auto tc = raster_->readTileCounts();
+    const size_t V = gpu::GRAD2D_BASE + model_.featureChannels;
+    for (size_t i = 0; i < model_.count; ++i) {
+      if (!tc[i]) continue;
+      double gx = g2[i * V] * cam.width * 0.5, gy = g2[i * V + 1] * cam.height * 0.5;
+      gradAccum_[i] += float(std::sqrt(gx * gx + gy * gy));
+      visibleCount_[i] += 1;
+    }
+  }
+  adam_->step(model_, grads_, step_);
+  lastLoss_ = lv.loss;
+  lastPsnr_ = lv.psnr();
+  ++step_;
+  densify();
+  return lv.loss;
+}
+
+void Trainer::densify() {
+  const int s = step_;
+  if (s >= opt_.refineStop) return;
+  const double extent = data_->extent;
+  if (s > opt_.refineStart && s % opt_.refineEvery == 0) {
+    const size_t n = model_.count;
+    auto& ls = model_.group(ParamGroup::LogScales);
+    auto maxScale = [&](size_t i) { return std::exp(std::max({ls[3 * i], ls[3 * i + 1], ls[3 * i + 2]})); };
+    std::vector<size_t> cand;
+    std::vector<float> avg(n);
+    for (size_t i = 0; i < n; ++i) {
+      avg[i] = visibleCount_[i] ? gradAccum_[i] / float(visibleCount_[i]) : 0.0f;
+      if (avg[i] > opt_.gradThreshold) cand.push_back(i);
+    }
+    const size_t budget = opt_.maxGaussians > n ? opt_.maxGaussians - n : 0;
+    if (cand.size() > budget) {  // the cap: keep the candidates with the largest gradients
+      std::stable_sort(cand.begin(), cand.end(), [&](size_t a, size_t b) { return avg[a] > avg[b]; });
+      cand.resize(budget);
+      std::sort(cand.begin(), cand.end());
+    }
+    std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
+    std::normal_distribution<float> nd(0.0f, 1.0f);
+    for (size_t i : cand) {
+      if (maxScale(i) <= opt_.growScale3d * extent) {
+        model_.appendCopy(i);  // clone
+        continue;
+      }
+      // split: two samples from the Gaussian, scales / 1.6
+      const float* q = &model_.group(ParamGroup::Quats)[4 * i];
+      glm::vec4 qq(q[0], q[1], q[2], q[3]);
+      qq /= glm::length(qq);
+      float w = qq.x, x = qq.y, y = qq.z, z = qq.w;
+      glm::mat3 R(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 2 * (x * y - w * z),
+                  1 - 2 * (x * x + z * z), 2 * (y * z + w * x), 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y));
+      glm::vec3 sc(std::exp(ls[3 * i]), std::exp(ls[3 * i + 1]), std::exp(ls[3 * i + 2]));
+      glm::vec3 mean(model_.group(ParamGroup::Means)[3 * i], model_.group(ParamGroup::Means)[3 * i + 1],
+                     model_.group(ParamGroup::Means)[3 * i + 2]);
+      glm::vec3 o1 = R * (sc * glm::vec3(nd(rng), nd(rng), nd(rng)));
+      glm::vec3 o2 = R * (sc * glm::vec3(nd(rng), nd(rng), nd(rng)));
+      for (int k = 0; k < 3; ++k) ls[3 * i + k] -= std::log(1.6f);
+      model_.appendCopy(i);
+      const size_t j = model_.count - 1;
+      auto& mv = model_.group(ParamGroup::Means);
+      for (int k = 0; k < 3; ++k) {
+        mv[3 * i + k] = mean[k] + o1[k];
+        mv[3 * j + k] = mean[k] + o2[k];
+      }
+    }
+    adam_->grow(model_);
+    // prune: transparent, and (after the first reset) too large
+    const auto& op = model_.group(ParamGroup::OpacityLogits);
+    std::vector<uint8_t> keep(model_.count, 1);
+    size_t kept = 0;
+    for (size_t i = 0; i < model_.count; ++i) {
+      double o = 1 / (1 + std::exp(-double(op[i])));
+      if (o < opt_.pruneOpacity) keep[i] = 0;
+      if (s > opt_.resetEvery && maxScale(i) > opt_.pruneScale3d * extent) keep[i] = 0;
+      kept += keep[i];
+    }
+    if (kept == 0) keep.assign(model_.count, 1);  // never prune everything
+    GaussianModel shape = model_;
+    model_.compact(keep);
+    adam_->compact(shape, keep);
+    gradAccum_.assign(model_.count, 0.0f);
+    visibleCount_.assign(model_.count, 0);
+  }
+  if (s % opt_.resetEvery == 0) {
+    for (auto& o : model_.group(ParamGroup::OpacityLogits)) o = std::min(o, logit(2 * opt_.pruneOpacity));
+    adam_->resetGroup(ParamGroup::OpacityLogits);
+  }
+}
+
+void Trainer::saveCheckpoint() const {
+  std::string out(kCheckpointMagic, 8);
+  auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
+  auto putVec = [&](const std::vector<float>& v) {
+    uint64_t n = v.size();
+    put(&n, 8);
+    put(v.data(), n * 4);
+  };
+  int32_t st = step_;
+  uint64_t count = model_.count;
+  uint32_t C = model_.featureChannels;
+  put(&st, 4);
+  put(&count, 8);
+  put(&C, 4);
+  for (int g = 0; g < kParamGroups; ++g) putVec(model_.data[g]);
+  auto& mom = const_cast<AdamOptimizer&>(*adam_).moments();
+  for (int g = 0; g < kParamGroups; ++g)
+    for (int k = 0; k < 2; ++k) putVec(mom[g][k]);
+  putVec(gradAccum_);
+  std::vector<float> vc(visibleCount_.begin(), visibleCount_.end());
+  putVec(vc);
+  writeFileAtomic((fs::path(run_) / "checkpoint.bin").string(), out);
+}
+
+bool Trainer::resume() {
+  const std::string path = (fs::path(run_) / "checkpoint.bin").string();
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return false;
+  char magic[8];
+  f.read(magic, 8);
+  if (!f || std::memcmp(magic, kCheckpointMagic, 8) != 0) throw std::runtime_error(path + ": not a splatrel checkpoint");
+  auto get = [&](void* p, size_t n) {
+    f.read(static_cast<char*>(p), std::streamsize(n));
+    if (!f) throw std::runtime_error(path + ": truncated checkpoint");
+  };
+  auto getVec = [&](std::vector<float>& v) {
+    uint64_t n;
+    get(&n, 8);
+    if (n > (uint64_t(1) << 34)) throw std::runtime_error(path + ": corrupt checkpoint");
+    v.resize(n);
+    get(v.data(), n * 4);
+  };
+  int32_t st;
+  uint64_t count;
+  uint32_t C;
+  get(&st, 4);
+  get(&count, 8);
+  get(&C, 4);
+  if (C != opt_.featureChannels) throw std::runtime_error(path + ": checkpoint has " + std::to_string(C) + " feature channels, the run asks for " + std::to_string(opt_.featureChannels));
+  model_.featureChannels = C;
+  model_.count = count;
+  for (int g = 0; g < kParamGroups; ++g) {
+    getVec(model_.data[g]);
+    if (model_.data[g].size() != count * model_.width(ParamGroup(g))) throw std::runtime_error(path + ": corrupt checkpoint (group sizes)");
+  }
+  auto& mom = adam_->moments();
+  for (int g = 0; g < kParamGroups; ++g)
+    for (int k = 0; k < 2; ++k) getVec(mom[g][k]);
+  getVec(gradAccum_);
+  std::vector<float> vc;
+  getVec(vc);
+  visibleCount_.assign(vc.begin(), vc.end());
+  step_ = st;
+  grads_ = model_;
+  return true;
+}
+
+void Trainer::run(const std::function<void(const FitProgress&)>& onProgress) {
+  using clock = std::chrono::steady_clock;
+  auto t0 = clock::now();
+  int stepsAtStart = step_;
+  std::ofstream log((fs::path(run_) / "progress.jsonl").string(), std::ios::app);
+  while (step_ < opt_.steps) {
+    auto ts = clock::now();
+    stepOnce(viewForStep(step_));
+    trainSeconds_ += std::chrono::duration<double>(clock::now() - ts).count();
+    bool last = step_ == opt_.steps;
+    if (step_ % opt_.logEvery == 0 || last) {
+      FitProgress p;
+      p.step = step_;
+      p.steps = opt_.steps;
+      p.loss = lastLoss_;
+      p.psnr = lastPsnr_;
+      p.gaussians = model_.count;
+      double el = std::chrono::duration<double>(clock::now() - t0).count();
+      p.itPerSec = (step_ - stepsAtStart) / std::max(1e-9, el);
+      p.etaSec = (opt_.steps - step_) / std::max(1e-9, p.itPerSec);
+      if (onProgress) onProgress(p);
+      log << nlohmann::json{{"step", p.step}, {"loss", p.loss}, {"psnr", p.psnr}, {"gaussians", p.gaussians},
+                            {"it_per_s", p.itPerSec}, {"elapsed_s", el}}.dump()
+          << "\n";
+      log.flush();
+    }
+    if (opt_.checkpointEvery > 0 && (step_ % opt_.checkpointEvery == 0 || last)) saveCheckpoint();
+  }
+  writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), model_, opt_.shDegree);
+}
+
+}  // namespace splatrel

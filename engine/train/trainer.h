@@ -1,0 +1,88 @@
+#pragma once
+#include <glm/glm.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/optim/adam.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/raster/splat_rasterizer.h"
+
+namespace splatrel {
+
+// Everything that shapes a fit; saved to RUN/config.json.
+struct FitOptions {
+  int steps = 7000;
+  uint32_t seed = 0;
+  size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
+  size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
+  std::string init = "auto";       // auto (points if the dataset has them), random, points
+  int shDegree = 3;
+  int shInterval = 1000;           // raise the SH degree every this many steps
+  double ssimLambda = 0.2;
+  uint32_t featureChannels = 0;
+  glm::vec3 background{1.0f};
+  // Densification (gsplat default strategy).
+  double gradThreshold = 0.0002;
+  double pruneOpacity = 0.005;
+  double growScale3d = 0.01;       // times the extent: clone below, split above
+  double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset
+  int refineStart = 500, refineStop = 15000, refineEvery = 100, resetEvery = 3000;
+  int checkpointEvery = 1000;
+  int logEvery = 100;
+  LearningRates lr;
+};
+
+// One line of progress.
+struct FitProgress {
+  int step = 0, steps = 0;
+  double loss = 0, psnr = 0, itPerSec = 0, etaSec = 0;
+  size_t gaussians = 0;
+};
+
+// The fit loop: forward on the device, loss on the host, backward on the device, host Adam, densification.
+class Trainer {
+ public:
+  Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir);
+  ~Trainer();
+  // Loads RUN/checkpoint.bin; returns false when there is none.
+  bool resume();
+  // Runs from the current step to opt.steps, writing checkpoints and RUN/point_cloud.ply.
+  void run(const std::function<void(const FitProgress&)>& onProgress = {});
+  // One optimization step on training view `viewIndex`; returns the loss value.
+  double stepOnce(size_t viewIndex);
+  const GaussianModel& model() const { return model_; }
+  int step() const { return step_; }
+  int activeShDegree() const;
+  // Writes RUN/checkpoint.bin atomically.
+  void saveCheckpoint() const;
+  // Seconds of wall time spent in steps so far.
+  double trainSeconds() const { return trainSeconds_; }
+
+ private:
+  void initialize();
+  void densify();
+  size_t viewForStep(int step) const;
+
+  VulkanContext* ctx_;
+  const Dataset* data_;
+  FitOptions opt_;
+  std::string run_;
+  GaussianModel model_, grads_;
+  std::unique_ptr<AdamOptimizer> adam_;
+  std::unique_ptr<SplatRasterizer> raster_;
+  std::unique_ptr<GaussianDeviceArrays> dparams_, dgrads_;
+  std::vector<float> gradAccum_;
+  std::vector<uint32_t> visibleCount_;
+  int step_ = 0;
+  double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0;
+};
+
+// Renders `cam` with the model; returns interleaved RGB (background included) and optionally alpha.
+std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
+                             int shDegree, const glm::vec3& bg, std::vector<float>* alpha = nullptr);
+
+}  // namespace splatrel

@@ -1,0 +1,81 @@
+#pragma once
+// A small strict argument parser: every flag must be declared; unknown flags and missing values are errors.
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace splatrel::cli {
+
+class Args {
+ public:
+  // valueFlags take a value ("--steps 100" or "--steps=100"); switches take none.
+  Args(int argc, char** argv, int first, const std::set<std::string>& valueFlags, const std::set<std::string>& switches) {
+    for (int i = first; i < argc; ++i) {
+      std::string a = argv[i];
+      if (a.rfind("--", 0) == 0 || (a.size() == 2 && a[0] == '-' && !std::isdigit(a[1]))) {
+        std::string key = a, val;
+        bool hasEq = false;
+        if (auto eq = a.find('='); eq != std::string::npos) {
+          key = a.substr(0, eq);
+          val = a.substr(eq + 1);
+          hasEq = true;
+        }
+        if (valueFlags.count(key)) {
+          if (!hasEq) {
+            if (i + 1 >= argc) throw std::runtime_error("flag " + key + " needs a value");
+            val = argv[++i];
+          }
+          values_[key] = val;
+        } else if (switches.count(key)) {
+          if (hasEq) throw std::runtime_error("flag " + key + " takes no value");
+          switches_.insert(key);
+        } else {
+          throw std::runtime_error("unknown flag '" + key + "' (see splatrel help)");
+        }
+      } else {
+        positional_.push_back(a);
+      }
+    }
+  }
+  bool has(const std::string& k) const { return values_.count(k) || switches_.count(k); }
+  std::string str(const std::string& k, const std::string& def = "") const {
+    auto it = values_.find(k);
+    return it == values_.end() ? def : it->second;
+  }
+  long integer(const std::string& k, long def) const {
+    auto it = values_.find(k);
+    if (it == values_.end()) return def;
+    size_t pos = 0;
+    long v = 0;
+    try {
+      v = std::stol(it->second, &pos);
+    } catch (...) {
+      pos = 0;
+    }
+    if (pos != it->second.size()) throw std::runtime_error("flag " + k + " expects an integer, got '" + it->second + "'");
+    return v;
+  }
+  double real(const std::string& k, double def) const {
+    auto it = values_.find(k);
+    if (it == values_.end()) return def;
+    size_t pos = 0;
+    double v = 0;
+    try {
+      v = std::stod(it->second, &pos);
+    } catch (...) {
+      pos = 0;
+    }
+    if (pos != it->second.size()) throw std::runtime_error("flag " + k + " expects a number, got '" + it->second + "'");
+    return v;
+  }
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  std::map<std::string, std::string> values_;
+  std::set<std::string> switches_;
+  std::vector<std::string> positional_;
+};
+
+}  // namespace splatrel::cli

@@ -12,6 +12,7 @@
 #include "engine/io/ply_io.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
+#include "tools/bench_command.h"
 #include "tools/cli_args.h"
 
 using namespace splatrel;
@@ -26,6 +27,7 @@ usage:
   splatrel render RUN -o DIR [--camera I | --all-test] [--split train|test]
   splatrel eval RUN                      PSNR / SSIM on the held-out views (table + RUN/eval.json)
   splatrel export RUN --ply FILE | --splat FILE
+  splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
   splatrel devices                       list Vulkan devices
   splatrel help
 
@@ -230,6 +232,7 @@ int main(int argc, char** argv) {
     if (cmd == "render") return cmdRender(argc, argv);
     if (cmd == "eval") return cmdEval(argc, argv);
     if (cmd == "export") return cmdExport(argc, argv);
+    if (cmd == "bench") return runBench(argc, argv);
     if (cmd == "devices") {
       for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
       return 0;

@@ -56,7 +56,11 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
       slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), dummy_(ctx, "dummy") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
-  numSubgroups_ = std::max(1u, 256u / std::max(1u, ctx.subgroupSize()));
+  // CPU drivers (lavapipe) pay per subgroup reduction: there each backward invocation owns 8 pixels of the tile.
+  const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  bwdPixelsPerThread_ = cpu ? 32u : 1u;
+  const uint32_t bwdThreads = 256u / bwdPixelsPerThread_;
+  numSubgroups_ = std::max(1u, bwdThreads / std::max(1u, ctx.subgroupSize()));
   const uint32_t shared = std::min<uint32_t>(kSharedBudget, ctx.properties().limits.maxComputeSharedMemorySize - 1024);
   fwdBatch_ = std::clamp(pow2Floor(shared / (48 + 4 * (C_ + 1))), 1u, 256u);
   const uint32_t V = gpu::GRAD2D_BASE + C_;
@@ -69,7 +73,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0);
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
   rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
-  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
+  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, bwdPixelsPerThread_});
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp);
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0);
   seq_ = std::make_unique<CommandSequence>(ctx);

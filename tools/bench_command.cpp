@@ -1,0 +1,136 @@
+#include "tools/bench_command.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include "engine/optim/adam.h"
+#include "engine/optim/image_loss.h"
+#include "engine/raster/splat_rasterizer.h"
+#include "tools/cli_args.h"
+
+namespace splatrel {
+
+namespace {
+using clk = std::chrono::steady_clock;
+double ms(clk::time_point a, clk::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+
+// A scene like a fitted object: N Gaussians in a ball of radius 1 seen from distance 3, sizes shrinking with N.
+GaussianModel benchScene(size_t n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0, 1);
+  std::normal_distribution<float> nd(0, 1);
+  GaussianModel m;
+  m.resize(n);
+  const float s = std::log(0.9f * std::cbrt(4.19f / float(n)));
+  for (size_t i = 0; i < n; ++i) {
+    glm::vec3 p;
+    do p = glm::vec3(u(rng), u(rng), u(rng)) * 2.0f - 1.0f; while (glm::dot(p, p) > 1);
+    for (int k = 0; k < 3; ++k) {
+      m.group(ParamGroup::Means)[3 * i + k] = p[k];
+      m.group(ParamGroup::LogScales)[3 * i + k] = s + 0.5f * nd(rng);
+      m.group(ParamGroup::ShCoeffs)[i * 48 + k] = nd(rng);
+    }
+    for (int k = 0; k < 4; ++k) m.group(ParamGroup::Quats)[4 * i + k] = nd(rng);
+    m.group(ParamGroup::OpacityLogits)[i] = nd(rng);
+  }
+  return m;
+}
+
+Camera benchCamera(int size) {
+  Camera c;
+  c.width = c.height = size;
+  c.fx = c.fy = 1.1f * size;
+  c.cx = c.cy = 0.5f * size;
+  c.viewmat = glm::mat4(1.0f);
+  c.viewmat[3] = glm::vec4(0, 0, 3.0f, 1);
+  c.name = "bench";
+  return c;
+}
+}  // namespace
+
+int runBench(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features"}, {});
+  std::vector<size_t> counts;
+  std::vector<int> sizes;
+  auto parseList = [](const std::string& s, auto& out) {
+    std::stringstream ss(s);
+    std::string tok;
+    while (std::getline(ss, tok, ',')) out.push_back(std::stol(tok));
+  };
+  parseList(a.str("--gaussians", "10000,100000,500000"), counts);
+  parseList(a.str("--sizes", "200,400"), sizes);
+  const int steps = int(a.integer("--steps", 5));
+  const uint32_t C = uint32_t(a.integer("--features", 0));
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  std::printf("device: %s, subgroup size %u, %d timed steps per row (after 1 warm-up), C = %u\n", ctx.deviceName().c_str(),
+              ctx.subgroupSize(), steps, C);
+  const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
+                          "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
+  std::printf("%8s %5s %9s", "N", "px", "isect");
+  for (const char* s : stages) std::printf(" %9s", s);
+  std::printf(" %9s %9s %9s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s");
+  for (int size : sizes)
+    for (size_t n : counts) {
+      GaussianModel m = benchScene(n, 7);
+      m.featureChannels = C;
+      m.resize(n);
+      Camera cam = benchCamera(size);
+      SplatRasterizer r(ctx, C);
+      GaussianDeviceArrays dp(ctx, "bench.p."), dg(ctx, "bench.g.");
+      GaussianModel grads = m;
+      AdamOptimizer adam(LearningRates{}, 1.0, 1000);
+      std::vector<float> target(size_t(size) * size * 3, 0.5f);
+      std::map<std::string, double> acc;
+      for (int it = 0; it <= steps; ++it) {
+        std::map<std::string, double> t;
+        auto t0 = clk::now();
+        dp.upload(m);
+        auto t1 = clk::now();
+        r.forward(cam, dp, n, 3, glm::vec3(1.0f));
+        auto t2 = clk::now();
+        for (auto& [k, v] : r.forwardTimes()) t[k] += v;
+        auto rgbt = r.readRgbT();
+        std::vector<float> rgb(size_t(size) * size * 3);
+        for (size_t p = 0; p < rgb.size() / 3; ++p)
+          for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+        auto t3 = clk::now();
+        std::vector<float> g;
+        photometricLoss(rgb, target, size, size, 0.2, &g);
+        PixelGrads pg;
+        pg.rgba.assign(rgbt.size(), 0.0f);
+        for (size_t p = 0; p < rgb.size() / 3; ++p)
+          for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = g[p * 3 + k];
+        auto t4 = clk::now();
+        r.backward(dp, pg, dg);
+        auto t5 = clk::now();
+        for (auto& [k, v] : r.backwardTimes()) t[k] += v;
+        dg.download(grads);
+        auto t6 = clk::now();
+        adam.step(m, grads, it);
+        auto t7 = clk::now();
+        t["upload"] = ms(t0, t1);
+        t["readback"] = ms(t2, t3);
+        t["loss"] = ms(t3, t4);
+        t["grad_readback"] = ms(t5, t6);
+        t["adam"] = ms(t6, t7);
+        t["total"] = ms(t0, t7);
+        (void)t1;
+        if (it > 0)
+          for (auto& [k, v] : t) acc[k] += v / steps;
+      }
+      // Gaussian-pixel pairs: every intersection covers a 16x16 tile.
+      const double pairs = double(r.intersections()) * 256.0;
+      std::printf("%8zu %5d %9zu", n, size, r.intersections());
+      for (const char* s : stages) std::printf(" %9.2f", acc[s]);
+      std::printf(" %9.1f %9.1f %9.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3), pairs / (acc["rasterize_bwd"] * 1e3));
+      std::fflush(stdout);
+    }
+  return 0;
+}
+
+}  // namespace splatrel

@@ -346,12 +346,13 @@ bool Trainer::resume() {
   return true;
 }
 
-void Trainer::run(const std::function<void(const FitProgress&)>& onProgress) {
+void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int stopAt) {
   using clock = std::chrono::steady_clock;
   auto t0 = clock::now();
   int stepsAtStart = step_;
   std::ofstream log((fs::path(run_) / "progress.jsonl").string(), std::ios::app);
-  while (step_ < opt_.steps) {
+  const int end = stopAt >= 0 ? std::min(stopAt, opt_.steps) : opt_.steps;
+  while (step_ < end) {
     auto ts = clock::now();
     stepOnce(viewForStep(step_));
     trainSeconds_ += std::chrono::duration<double>(clock::now() - ts).count();
@@ -374,6 +375,7 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress) {
     }
     if (opt_.checkpointEvery > 0 && (step_ % opt_.checkpointEvery == 0 || last)) saveCheckpoint();
   }
+  if (step_ < opt_.steps) return;
   writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), model_, opt_.shDegree);
 }
 

@@ -50,8 +50,9 @@ class Trainer {
   ~Trainer();
   // Loads RUN/checkpoint.bin; returns false when there is none.
   bool resume();
-  // Runs from the current step to opt.steps, writing checkpoints and RUN/point_cloud.ply.
-  void run(const std::function<void(const FitProgress&)>& onProgress = {});
+  // Runs from the current step to opt.steps, writing checkpoints and RUN/point_cloud.ply. A stopAt below opt.steps
+  // ends early without the PLY (as an interrupted run would).
+  void run(const std::function<void(const FitProgress&)>& onProgress = {}, int stopAt = -1);
   // One optimization step on training view `viewIndex`; returns the loss value.
   double stepOnce(size_t viewIndex);
   const GaussianModel& model() const { return model_; }

@@ -1,0 +1,110 @@
+// Dataset loaders and PLY: real files, round trips, and clear errors on bad input.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "engine/io/dataset.h"
+#include "engine/io/image_io.h"
+#include "engine/io/ply_io.h"
+#include "tests/random_scenes.h"
+#include "tests/shared_data.h"
+
+using namespace splatrel;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path tempDir(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("splatrel_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+void writeText(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST_CASE("Blender transforms load with intrinsics from camera_angle_x", "[io]") {
+  REQUIRE_SHARED_DATA(dir, "lego-tiny");
+  DatasetOptions o;
+  Dataset ds = loadDataset(dir, o);
+  CHECK(ds.format == "blender");
+  REQUIRE(ds.train.size() == 1);
+  REQUIRE(ds.test.size() == 1);
+  const Camera& c = ds.train[0].camera;
+  CHECK(c.width == 50);
+  CHECK(c.height == 50);
+  CHECK(c.fx == Approx(0.5 * 50 / std::tan(0.5 * 0.6911112070083618)).epsilon(1e-4));
+  CHECK(ds.train[0].rgb.channels == 3);
+  // White background: the corner pixel of an RGBA lego view is transparent, hence white.
+  CHECK(ds.train[0].rgb.at(0, 0, 0) == Approx(1.0f));
+}
+
+TEST_CASE("COLMAP binary model loads and undistorts SIMPLE_RADIAL", "[io]") {
+  REQUIRE_SHARED_DATA(dir, "beer-colmap");
+  DatasetOptions o;
+  o.downscale = 8;
+  Dataset ds = loadDataset(dir, o);
+  CHECK(ds.format == "colmap");
+  CHECK(ds.train.size() + ds.test.size() == 71);
+  CHECK(ds.test.size() == 9);  // every 8th of 71
+  CHECK(ds.points.size() == 4414);
+  CHECK(ds.train[0].camera.width == 90);
+  CHECK(ds.train[0].camera.height == 160);
+}
+
+TEST_CASE("bad dataset input gives a clear error naming the file and field", "[io]") {
+  fs::path d = tempDir("bad");
+  CHECK(errorOf([&] { loadDataset((d / "missing").string(), {}); }).find("not found") != std::string::npos);
+  writeText(d / "transforms.json", "{ \"frames\": [ ");
+  std::string e = errorOf([&] { loadDataset(d.string(), {}); });
+  CHECK(e.find("transforms.json") != std::string::npos);
+  CHECK(e.find("malformed JSON") != std::string::npos);
+  writeText(d / "transforms.json", R"({"fl_x": 10, "frames": [{"file_path": "a.png"}]})");
+  e = errorOf([&] { loadDataset(d.string(), {}); });
+  CHECK(e.find("frames[0]") != std::string::npos);
+  CHECK(e.find("transform_matrix") != std::string::npos);
+  Image img{8, 6, 3, std::vector<float>(8 * 6 * 3, 0.5f)};
+  savePng((d / "a.png").string(), img);
+  writeText(d / "transforms.json",
+            R"({"fl_x": 10, "w": 9, "h": 6, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
+  e = errorOf([&] { loadDataset(d.string(), {}); });
+  CHECK(e.find("a.png is 8x6") != std::string::npos);
+  writeText(d / "transforms.json",
+            R"({"fl_x": 10, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}], "camera_model": "FISHEYE"})");
+  e = errorOf([&] { loadDataset(d.string(), {}); });
+  CHECK(e.find("camera_model 'FISHEYE'") != std::string::npos);
+  fs::remove_all(d);
+}
+
+TEST_CASE("PLY round trip keeps every parameter and feature", "[io]") {
+  fs::path d = tempDir("ply");
+  GaussianModel m = test::randomScene(57, 5, 9);
+  writeGaussianPly((d / "a.ply").string(), m, 3);
+  int deg = -1;
+  GaussianModel r = readGaussianPly((d / "a.ply").string(), &deg);
+  CHECK(deg == 3);
+  REQUIRE(r.count == m.count);
+  REQUIRE(r.featureChannels == 5);
+  for (int g = 0; g < kParamGroups; ++g) CHECK(r.data[g] == m.data[g]);
+  // Degree 1 keeps 9 f_rest values per Gaussian: 3 * (4 - 1).
+  writeGaussianPly((d / "b.ply").string(), m, 1);
+  std::ifstream f(d / "b.ply");
+  std::string header((std::istreambuf_iterator<char>(f)), {});
+  CHECK(header.find("f_rest_8\n") != std::string::npos);
+  CHECK(header.find("f_rest_9\n") == std::string::npos);
+  GaussianModel bad = m;
+  bad.group(ParamGroup::Means)[7] = NAN;
+  writeGaussianPly((d / "c.ply").string(), bad, 0);
+  CHECK(errorOf([&] { readGaussianPly((d / "c.ply").string()); }).find("means") != std::string::npos);
+  fs::remove_all(d);
+}

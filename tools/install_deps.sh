@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages splatrel builds and runs with (as root, non-interactive; sudo otherwise).
+set -euo pipefail
+PKGS="cmake ninja-build g++ pkg-config mesa-vulkan-drivers libvulkan-dev vulkan-validationlayers glslang-tools
+      glslang-dev spirv-tools libglm-dev libtinygltf-dev libstb-dev libopenimageio-dev openimageio-tools
+      nlohmann-json3-dev catch2"
+missing=""
+for p in $PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
+if [ -n "$missing" ]; then
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  echo "installing:$missing"
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $missing
+fi

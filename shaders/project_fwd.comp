@@ -3,6 +3,7 @@
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "common.glsl"
+#include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
@@ -61,12 +62,20 @@ void main() {
   float lambda = mid + sqrt(max(0.1, mid * mid - det));
   float radius = ceil(SIGMA_RADIUS * sqrt(lambda));
 
+  // Exact support: alpha >= 1/255 needs d^T conic d <= 2 ln(opacity / ALPHA_MIN), whose bounding box has the
+  // half-extents sqrt(2 ln(.) * cov_xx) and sqrt(2 ln(.) * cov_yy); one pixel of margin keeps float rounding safe.
+  // The tile rectangle is the 3-sigma one (the 3DGS convention) cut by this box, which drops no contribution.
+  float opacity = sigmoid(opacity_logits[g]);
+  if (!(opacity >= ALPHA_MIN)) return;
+  float level = 2.0 * log(opacity / ALPHA_MIN);
+  vec2 ext = sqrt(level * vec2(a, c)) + 1.0;
+  vec2 rmin = max(xy - radius, xy - ext), rmax = min(xy + radius, xy + ext);
   int tw = int(cam.dims.z), th = int(cam.dims.w);
   float ts = float(TILE_SIZE);
-  int x0 = clamp(int(floor((xy.x - radius) / ts)), 0, tw);
-  int x1 = clamp(int(floor((xy.x + radius) / ts)) + 1, 0, tw);
-  int y0 = clamp(int(floor((xy.y - radius) / ts)), 0, th);
-  int y1 = clamp(int(floor((xy.y + radius) / ts)) + 1, 0, th);
+  int x0 = clamp(int(floor(rmin.x / ts)), 0, tw);
+  int x1 = clamp(int(floor(rmax.x / ts)) + 1, 0, tw);
+  int y0 = clamp(int(floor(rmin.y / ts)), 0, th);
+  int y1 = clamp(int(floor(rmax.y / ts)) + 1, 0, th);
   if (x1 <= x0 || y1 <= y0) return;
 
   float Y[16];
@@ -81,11 +90,15 @@ void main() {
   }
   rgb = max(rgb, vec3(0.0));
 
-  float opacity = sigmoid(opacity_logits[g]);
   splats[g].xy_depth_opacity = vec4(xy, z, opacity);
-  splats[g].conic_radius = vec4(conic, radius);
-  splats[g].rgb = vec4(rgb, 0.0);
+  splats[g].conic_radius = vec4(conic, ext.x);
+  splats[g].rgb = vec4(rgb, ext.y);
+  uint touched = 0u;
+  for (int ty = y0; ty < y1; ++ty)
+    for (int tx = x0; tx < x1; ++tx)
+      if (tileTouchesEllipse(xy, conic, level, uint(tx), uint(ty))) ++touched;
+  if (touched == 0u) return;
   rects[g] = uvec4(x0, y0, x1, y1);
-  tile_counts[g] = uint((x1 - x0) * (y1 - y0));
+  tile_counts[g] = touched;
   depth_keys[g] = floatBitsToUint(z);  // z > 0: the bit pattern orders like the value
 }

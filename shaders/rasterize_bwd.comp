@@ -1,14 +1,15 @@
 #version 450
-// RasterizeToPixelsBwd: one workgroup per tile; each invocation owns PPT pixels of the tile (PPT = 1 on GPUs; 8 on
-// CPU drivers, where subgroup reductions are costly), walking the tile's list back to front and reconstructing
-// transmittance. Each splat's gradient is summed over the invocation's pixels, reduced over the workgroup in a fixed
-// order (subgroupAdd, then the subgroup partials in index order) and written to the splat's own intersection slot:
-// no float atomics, so the same inputs give the same bits.
+// RasterizeToPixelsBwd: one workgroup per tile, walking the tile's list back to front and reconstructing
+// transmittance. GPUs: one invocation per pixel; CPU drivers: 8 invocations of 32 pixels that loop only over the
+// rows and segments of a splat's support box (raster_tile.glsl). Each splat's gradient is summed over the
+// invocation's pixels, reduced over the workgroup in a fixed order (subgroupAdd, then the subgroup partials in
+// index order) and written to the splat's own intersection slot: no float atomics, same inputs give the same bits.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_vote : require
 #include "raster_layout.h"
+#include "raster_tile.glsl"
 
 layout(local_size_x_id = 3) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -18,6 +19,7 @@ layout(constant_id = 3) const uint THREADS = 256;
 layout(constant_id = 4) const uint PPT = 1;      // pixels per invocation: THREADS * PPT = 256
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
+const uint SEG = TILE_SIZE / THREADS;
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
 layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
@@ -39,31 +41,79 @@ shared float s_feat[BATCH * FEAT_ARR];
 shared uint s_slot[BATCH];
 shared float s_part[BATCH * NUM_SG * V];
 
+// Per-pixel state of this invocation's PPT pixels.
+uint count[PPT];
+vec2 pf[PPT];
+vec4 gC[PPT];
+float gD[PPT], Tfinal[PPT], T[PPT], accD[PPT];
+vec3 bgT[PPT], accC[PPT];
+float gF[PPT * FEAT_ARR], accF[PPT * FEAT_ARR];
+// Gradient record of the current splat, summed over this invocation's pixels.
+float v[GRAD2D_BASE];
+float vf[FEAT_ARR];
+bool contributed;
+
+void backPixel(uint q, uint i, uint pos) {
+  if (pos >= count[q]) return;
+  vec4 xyzo = s_xyzo[i];
+  vec4 co4 = s_conic[i];
+  vec4 rgb4 = s_rgb[i];
+  vec2 d = xyzo.xy - pf[q];
+  if (abs(d.x) > co4.w || abs(d.y) > rgb4.w) return;  // outside the exact support box
+  vec3 co = co4.xyz;
+  vec3 rgb = rgb4.xyz;
+  float power = -0.5 * (co.x * d.x * d.x + co.z * d.y * d.y) - co.y * d.x * d.y;
+  float G = exp(power);
+  float raw = xyzo.w * G;
+  float alpha = min(ALPHA_MAX, raw);
+  if (!(power <= 0.0 && alpha >= ALPHA_MIN)) return;
+  contributed = true;
+  float inv = 1.0 / (1.0 - alpha);
+  float Ti = T[q] * inv;
+  float w = alpha * Ti;
+  vec4 g4 = gC[q];
+  float dalpha = dot(g4.xyz, rgb * Ti - (accC[q] + bgT[q]) * inv) + gD[q] * (xyzo.z * Ti - accD[q] * inv) +
+                 g4.w * Tfinal[q] * inv;
+  for (uint c = 0u; c < FEAT_C; ++c) {
+    float f = s_feat[i * FEAT_ARR + c];
+    float gf = gF[q * FEAT_ARR + c];
+    dalpha += gf * (f * Ti - accF[q * FEAT_ARR + c] * inv);
+    vf[c] += w * gf;
+    accF[q * FEAT_ARR + c] += w * f;
+  }
+  accC[q] += w * rgb;
+  accD[q] += w * xyzo.z;
+  T[q] = Ti;
+  v[6] += w * g4.x;
+  v[7] += w * g4.y;
+  v[8] += w * g4.z;
+  v[9] += w * gD[q];
+  if (raw <= ALPHA_MAX) {
+    float dpower = dalpha * alpha;
+    v[5] += dalpha * G;
+    v[0] += -dpower * (co.x * d.x + co.y * d.y);
+    v[1] += -dpower * (co.z * d.y + co.y * d.x);
+    v[2] += -0.5 * dpower * d.x * d.x;
+    v[3] += -dpower * d.x * d.y;
+    v[4] += -0.5 * dpower * d.y * d.y;
+  }
+}
+
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
   uint tid = gl_LocalInvocationIndex;
   uint W = cam.dims.x, H = cam.dims.y;
+  uvec2 origin = tile * TILE_SIZE;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
-
-  // Per-pixel state of the PPT pixels j = tid + THREADS * q of the tile.
-  bool inside[PPT];
-  uint pix[PPT], count[PPT];
-  vec2 pf[PPT];
-  vec4 gC[PPT];
-  float gD[PPT], Tfinal[PPT], T[PPT], accD[PPT];
-  vec3 bgT[PPT], accC[PPT];
-  float gF[PPT * FEAT_ARR], accF[PPT * FEAT_ARR];
   for (uint q = 0u; q < PPT; ++q) {
-    uint j = tid + THREADS * q;
-    uvec2 px = tile * TILE_SIZE + uvec2(j % TILE_SIZE, j / TILE_SIZE);
-    inside[q] = px.x < W && px.y < H;
-    uint p = inside[q] ? px.y * W + px.x : 0u;
-    pix[q] = p;
+    uvec2 px = origin + tilePixel(tid, q, THREADS);
+    bool inside = px.x < W && px.y < H;
+    uint p = inside ? px.y * W + px.x : 0u;
     pf[q] = vec2(px) + 0.5;
-    Tfinal[q] = inside[q] ? out_rgbt[p].w : 1.0;
-    count[q] = inside[q] ? out_count[p] : 0u;
-    gC[q] = inside[q] ? grad_rgba[p] : vec4(0.0);
-    gD[q] = inside[q] ? grad_depth[p] : 0.0;
+    Tfinal[q] = inside ? out_rgbt[p].w : 1.0;
+    count[q] = inside ? out_count[p] : 0u;
+    gC[q] = inside ? grad_rgba[p] : vec4(0.0);
+    gD[q] = inside ? grad_depth[p] : 0.0;
     bgT[q] = Tfinal[q] * cam.background.xyz;
     T[q] = Tfinal[q];
     accC[q] = vec3(0.0);
@@ -72,14 +122,12 @@ void main() {
       gF[q * FEAT_ARR + c] = 0.0;
       accF[q * FEAT_ARR + c] = 0.0;
     }
-    if (inside[q])
+    if (inside)
       for (uint c = 0u; c < FEAT_C; ++c) gF[q * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
   }
 
   uint total = range.y - range.x;
   uint nbatches = (total + BATCH - 1u) / BATCH;
-  float v[GRAD2D_BASE];  // fixed part of the gradient record, summed over this invocation's pixels
-  float vf[FEAT_ARR];    // feature part
   for (uint bi = nbatches; bi-- > 0u;) {
     uint base = range.x + bi * BATCH;
     uint cnt = min(BATCH, range.y - base);
@@ -98,49 +146,15 @@ void main() {
     for (uint i = cnt; i-- > 0u;) {
       for (uint k = 0u; k < GRAD2D_BASE; ++k) v[k] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
-      bool contributed = false;
+      contributed = false;
       uint pos = bi * BATCH + i;  // position in the tile's list
-      vec4 xyzo = s_xyzo[i];
-      vec3 co = s_conic[i].xyz;
-      vec3 rgb = s_rgb[i].xyz;
-      for (uint q = 0u; q < PPT; ++q) {
-        if (pos >= count[q]) continue;
-        vec2 d = xyzo.xy - pf[q];
-        float power = -0.5 * (co.x * d.x * d.x + co.z * d.y * d.y) - co.y * d.x * d.y;
-        float G = exp(power);
-        float raw = xyzo.w * G;
-        float alpha = min(ALPHA_MAX, raw);
-        if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
-        contributed = true;
-        float inv = 1.0 / (1.0 - alpha);
-        float Ti = T[q] * inv;
-        float w = alpha * Ti;
-        vec4 g4 = gC[q];
-        float dalpha = dot(g4.xyz, rgb * Ti - (accC[q] + bgT[q]) * inv) + gD[q] * (xyzo.z * Ti - accD[q] * inv) +
-                       g4.w * Tfinal[q] * inv;
-        for (uint c = 0u; c < FEAT_C; ++c) {
-          float f = s_feat[i * FEAT_ARR + c];
-          float gf = gF[q * FEAT_ARR + c];
-          dalpha += gf * (f * Ti - accF[q * FEAT_ARR + c] * inv);
-          vf[c] += w * gf;
-          accF[q * FEAT_ARR + c] += w * f;
-        }
-        accC[q] += w * rgb;
-        accD[q] += w * xyzo.z;
-        T[q] = Ti;
-        v[6] += w * g4.x;
-        v[7] += w * g4.y;
-        v[8] += w * g4.z;
-        v[9] += w * gD[q];
-        if (raw <= ALPHA_MAX) {
-          float dpower = dalpha * alpha;
-          v[5] += dalpha * G;
-          v[0] += -dpower * (co.x * d.x + co.y * d.y);
-          v[1] += -dpower * (co.z * d.y + co.y * d.x);
-          v[2] += -0.5 * dpower * d.x * d.x;
-          v[3] += -dpower * d.x * d.y;
-          v[4] += -0.5 * dpower * d.y * d.y;
-        }
+      if (SEG > 0u) {
+        ivec2 lo, hi;
+        supportRange(s_xyzo[i].xy, vec2(s_conic[i].w, s_rgb[i].w), vec2(origin), THREADS, lo, hi);
+        for (int r = lo.y; r <= hi.y; ++r)
+          for (int sg = lo.x; sg <= hi.x; ++sg) backPixel(uint(r) * SEG + uint(sg), i, pos);
+      } else {
+        for (uint q = 0u; q < PPT; ++q) backPixel(q, i, pos);
       }
       uint po = (i * NUM_SG + gl_SubgroupID) * V;
       // Subgroups without a contribution write zeros instead of reducing; the condition is uniform within the

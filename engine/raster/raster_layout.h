@@ -46,8 +46,8 @@ struct RasterCamera {
 // A projected Gaussian.
 struct Splat2D {
   vec4 xy_depth_opacity;  // mean2d x, y (pixels), view depth z, activated opacity
-  vec4 conic_radius;      // inverse 2D covariance (A, B, C) with power = -0.5(A dx^2 + C dy^2) - B dx dy; radius
-  vec4 rgb;               // view-dependent color (SH + 0.5, clamped at 0), unused
+  vec4 conic_radius;      // inverse 2D covariance (A, B, C) with power = -0.5(A dx^2 + C dy^2) - B dx dy; support half-width x
+  vec4 rgb;               // view-dependent color (SH + 0.5, clamped at 0); support half-height y
 };
 
 // Small per-dispatch arguments (push constants).

@@ -1,6 +1,7 @@
 #include "engine/raster/splat_rasterizer.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -56,10 +57,22 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
       slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), dummy_(ctx, "dummy") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
-  // CPU drivers (lavapipe) pay per subgroup reduction: there each backward invocation owns 8 pixels of the tile.
+  // CPU drivers (lavapipe) mask divergent lanes instead of skipping work and pay per subgroup reduction: there a
+  // tile is 8 invocations of 32 pixels (one SIMD subgroup) that loop only over a splat's support rows and segments.
   const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
-  bwdPixelsPerThread_ = cpu ? 32u : 1u;
-  const uint32_t bwdThreads = 256u / bwdPixelsPerThread_;
+  // Measured on lavapipe (docs/perf.md): forward is fastest with one pixel per invocation, backward with 32.
+  uint32_t fwdPpt = 1, bwdPpt = cpu ? 32u : 1u;
+  auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
+    if (const char* e = std::getenv(name)) {
+      uint32_t x = uint32_t(std::atoi(e));
+      if (x >= 1 && x <= 32 && (x & (x - 1)) == 0) v = x;
+    }
+  };
+  envPpt("SPLATREL_FWD_PIXELS_PER_THREAD", fwdPpt);
+  envPpt("SPLATREL_BWD_PIXELS_PER_THREAD", bwdPpt);
+  pixelsPerThread_ = bwdPpt;
+  const uint32_t threads = 256u / fwdPpt;
+  const uint32_t bwdThreads = 256u / bwdPpt;
   numSubgroups_ = std::max(1u, bwdThreads / std::max(1u, ctx.subgroupSize()));
   const uint32_t shared = std::min<uint32_t>(kSharedBudget, ctx.properties().limits.maxComputeSharedMemorySize - 1024);
   fwdBatch_ = std::clamp(pow2Floor(shared / (48 + 4 * (C_ + 1))), 1u, 256u);
@@ -70,10 +83,10 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
   radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp);
   radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp);
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
-  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0);
+  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0);
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
-  rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
-  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, bwdPixelsPerThread_});
+  rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
+  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp);
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0);
   seq_ = std::make_unique<CommandSequence>(ctx);
@@ -164,7 +177,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);
   seq_->begin();
-  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_}, nullptr,
+  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
   sortedTiles_ = tB ? &tileB_ : &isectTile_;

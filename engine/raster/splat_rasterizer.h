@@ -74,7 +74,7 @@ class SplatRasterizer {
 
   VulkanContext* ctx_;
   uint32_t C_;
-  uint32_t fwdBatch_, bwdBatch_, numSubgroups_, bwdPixelsPerThread_;
+  uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
   std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;

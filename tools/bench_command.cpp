@@ -11,6 +11,8 @@
 #include "engine/optim/adam.h"
 #include "engine/optim/image_loss.h"
 #include "engine/raster/splat_rasterizer.h"
+#include "engine/vulkan/command_sequence.h"
+#include "engine/vulkan/compute_kernel.h"
 #include "tools/cli_args.h"
 
 namespace splatrel {
@@ -51,6 +53,29 @@ Camera benchCamera(int size) {
   c.name = "bench";
   return c;
 }
+// Nominal FLOP per evaluated Gaussian-pixel pair, counted from the kernels' arithmetic (exp counted as 1).
+constexpr double kFwdFlopPerPair = 25.0;
+constexpr double kBwdFlopPerPair = 70.0;
+
+// Multiply-add peak in GFLOP/s measured with the FmaPeak kernel (timestamps; best of 3).
+double measureFmaPeak(VulkanContext& ctx) {
+  ComputeKernel k(ctx, "fma_peak", 1, sizeof(gpu::KernelArgs));
+  GpuBuffer out(ctx, "fma_out");
+  const uint32_t groups = 512, iters = 4096;
+  out.reserve(size_t(groups) * 256 * 4);
+  CommandSequence seq(ctx);
+  double best = 0;
+  for (int r = 0; r < 3; ++r) {
+    gpu::KernelArgs a{iters, 0, 0, 0};
+    seq.begin();
+    seq.dispatch(k, {&out}, &a, groups);
+    seq.mark("fma");
+    seq.submit();
+    double msv = seq.stageTimes().empty() ? 0 : seq.stageTimes()[0].second;
+    if (msv > 0) best = std::max(best, double(groups) * 256 * iters * 8 * 2 / (msv * 1e6));
+  }
+  return best;
+}
 }  // namespace
 
 int runBench(int argc, char** argv) {
@@ -67,13 +92,14 @@ int runBench(int argc, char** argv) {
   const int steps = int(a.integer("--steps", 5));
   const uint32_t C = uint32_t(a.integer("--features", 0));
   VulkanContext ctx(ContextOptions{a.str("--device")});
-  std::printf("device: %s, subgroup size %u, %d timed steps per row (after 1 warm-up), C = %u\n", ctx.deviceName().c_str(),
-              ctx.subgroupSize(), steps, C);
+  const double peak = measureFmaPeak(ctx);
+  std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; %d timed steps per row (after 1 warm-up), C = %u\n",
+              ctx.deviceName().c_str(), ctx.subgroupSize(), peak, steps, C);
   const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
                           "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   std::printf("%8s %5s %9s", "N", "px", "isect");
   for (const char* s : stages) std::printf(" %9s", s);
-  std::printf(" %9s %9s %9s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s");
+  std::printf(" %9s %9s %9s %8s %8s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s", "fwd_peak", "bwd_peak");
   for (int size : sizes)
     for (size_t n : counts) {
       GaussianModel m = benchScene(n, 7);
@@ -123,11 +149,13 @@ int runBench(int argc, char** argv) {
         if (it > 0)
           for (auto& [k, v] : t) acc[k] += v / steps;
       }
-      // Gaussian-pixel pairs: every intersection covers a 16x16 tile.
+      // Gaussian-pixel pairs: every intersection covers a 16x16 tile (an upper bound of the pairs evaluated).
       const double pairs = double(r.intersections()) * 256.0;
       std::printf("%8zu %5d %9zu", n, size, r.intersections());
       for (const char* s : stages) std::printf(" %9.2f", acc[s]);
-      std::printf(" %9.1f %9.1f %9.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3), pairs / (acc["rasterize_bwd"] * 1e3));
+      const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);
+      std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%%\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
+                  pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak);
       std::fflush(stdout);
     }
   return 0;

@@ -366,6 +366,17 @@ void computeExtent(Dataset& ds) {
   for (const View& v : ds.train) r = std::max(r, glm::length(glm::dvec3(v.camera.center()) - c));
   ds.center = glm::vec3(c);
   ds.extent = float(std::max(1e-3, r * 1.1));
+  // The point nearest to every optical axis (least squares): where the cameras look.
+  glm::dmat3 A(0.0);
+  glm::dvec3 b(0.0);
+  for (const View& v : ds.train) {
+    glm::dmat3 R(glm::dmat4(v.camera.viewmat));
+    glm::dvec3 d = glm::normalize(glm::transpose(R) * glm::dvec3(0, 0, 1));
+    glm::dmat3 P = glm::dmat3(1.0) - glm::outerProduct(d, d);
+    A += P;
+    b += P * glm::dvec3(v.camera.center());
+  }
+  ds.lookAt = std::abs(glm::determinant(A)) > 1e-9 ? glm::vec3(glm::inverse(A) * b) : ds.center;
 }
 }  // namespace
 

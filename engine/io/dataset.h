@@ -33,6 +33,8 @@ struct Dataset {
   // Center and radius of the training cameras (x 1.1), the scale for learning rates and densification.
   glm::vec3 center{0.0f};
   float extent = 1.0f;
+  // The point the training cameras look at (least-squares meeting point of their optical axes).
+  glm::vec3 lookAt{0.0f};
 };
 
 // Loads `path`: a folder with transforms_train.json (Blender), transforms.json (nerfstudio), or sparse/0 (COLMAP

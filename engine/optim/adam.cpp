@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 namespace splatrel {
 
@@ -36,14 +37,26 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     v.resize(p.size(), 0.0f);
     const size_t w = model.width(g);
     const double lrMain = lr(g, step), lrRest = lr(g, step, true);
-    for (size_t i = 0; i < p.size(); ++i) {
-      double gv = gr[i];
-      double mi = b1 * m[i] + (1 - b1) * gv;
-      double vi = b2 * v[i] + (1 - b2) * gv * gv;
-      m[i] = float(mi);
-      v[i] = float(vi);
-      double rate = (g == ParamGroup::ShCoeffs && (i % w) >= 3) ? lrRest : lrMain;
-      p[i] = float(p[i] - rate * (mi / c1) / (std::sqrt(vi / c2) + eps));
+    // Element-wise, so splitting the range over threads leaves the result bit-identical.
+    auto update = [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        double gv = gr[i];
+        if (gv == 0.0 && m[i] == 0.0f && v[i] == 0.0f) continue;  // untouched entries (e.g. SH above the degree)
+        double mi = b1 * m[i] + (1 - b1) * gv;
+        double vi = b2 * v[i] + (1 - b2) * gv * gv;
+        m[i] = float(mi);
+        v[i] = float(vi);
+        double rate = (g == ParamGroup::ShCoeffs && (i % w) >= 3) ? lrRest : lrMain;
+        p[i] = float(p[i] - rate * (mi / c1) / (std::sqrt(vi / c2) + eps));
+      }
+    };
+    const size_t half = p.size() / 2;
+    if (p.size() > 65536) {
+      std::thread t(update, half, p.size());
+      update(0, half);
+      t.join();
+    } else {
+      update(0, p.size());
     }
   }
 }

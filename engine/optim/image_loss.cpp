@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <thread>
 
 namespace splatrel {
 
@@ -50,52 +51,67 @@ void blur(const std::vector<double>& in, std::vector<double>& out, int W, int H)
 
 double LossValue::psnr() const { return mse > 0 ? -10.0 * std::log10(mse) : 99.0; }
 
+namespace {
+// SSIM of one channel; adds d(mean SSIM)/d(render) into grad (interleaved RGB) when it is non-null.
+double ssimChannel(const std::vector<float>& render, const std::vector<float>& target, int W, int H, int c, double invN,
+                   std::vector<float>* grad) {
+  const size_t P = size_t(W) * H;
+  std::vector<double> x(P), y(P), xx(P), yy(P), xy(P), mx, my, exx, eyy, exy;
+  for (size_t p = 0; p < P; ++p) {
+    x[p] = render[p * 3 + c];
+    y[p] = target[p * 3 + c];
+    xx[p] = x[p] * x[p];
+    yy[p] = y[p] * y[p];
+    xy[p] = x[p] * y[p];
+  }
+  blur(x, mx, W, H);
+  blur(y, my, W, H);
+  blur(xx, exx, W, H);
+  blur(yy, eyy, W, H);
+  blur(xy, exy, W, H);
+  std::vector<double> gm(grad ? P : 0), gexx(grad ? P : 0), gexy(grad ? P : 0);
+  double total = 0;
+  for (size_t p = 0; p < P; ++p) {
+    double mu_x = mx[p], mu_y = my[p];
+    double sxx = exx[p] - mu_x * mu_x, syy = eyy[p] - mu_y * mu_y, sxy = exy[p] - mu_x * mu_y;
+    double A1 = 2 * mu_x * mu_y + kC1, A2 = 2 * sxy + kC2;
+    double B1 = mu_x * mu_x + mu_y * mu_y + kC1, B2 = sxx + syy + kC2;
+    double S = (A1 * A2) / (B1 * B2);
+    total += S;
+    if (grad) {
+      // dS with respect to the blurred maps mu_x, E[x^2], E[xy] (sxx and sxy expanded), times d(mean)/dS.
+      double dExx = -S / B2;
+      double dExy = 2 * A1 / (B1 * B2);
+      double dmu = 2 * mu_y * A2 / (B1 * B2) - 2 * mu_x * S / B1 + 2 * mu_x * S / B2 - mu_y * dExy;
+      gm[p] = dmu * invN;
+      gexx[p] = dExx * invN;
+      gexy[p] = dExy * invN;
+    }
+  }
+  if (grad) {
+    std::vector<double> b1, b2, b3;
+    blur(gm, b1, W, H);
+    blur(gexx, b2, W, H);
+    blur(gexy, b3, W, H);
+    for (size_t p = 0; p < P; ++p) (*grad)[p * 3 + c] = float(b1[p] + 2 * x[p] * b2[p] + y[p] * b3[p]);
+  }
+  return total;
+}
+}  // namespace
+
 double ssim(const std::vector<float>& render, const std::vector<float>& target, int W, int H, std::vector<float>* grad) {
   const size_t P = size_t(W) * H;
   if (render.size() != P * 3 || target.size() != P * 3) throw std::runtime_error("ssim: image sizes differ");
   if (grad) grad->assign(P * 3, 0.0f);
-  double total = 0;
-  std::vector<double> x(P), y(P), xx(P), yy(P), xy(P), mx, my, exx, eyy, exy;
-  std::vector<double> gm(P), gexx(P), gexy(P), b1, b2, b3;
   const double invN = 1.0 / double(P * 3);
-  for (int c = 0; c < 3; ++c) {
-    for (size_t p = 0; p < P; ++p) {
-      x[p] = render[p * 3 + c];
-      y[p] = target[p * 3 + c];
-      xx[p] = x[p] * x[p];
-      yy[p] = y[p] * y[p];
-      xy[p] = x[p] * y[p];
-    }
-    blur(x, mx, W, H);
-    blur(y, my, W, H);
-    blur(xx, exx, W, H);
-    blur(yy, eyy, W, H);
-    blur(xy, exy, W, H);
-    for (size_t p = 0; p < P; ++p) {
-      double mu_x = mx[p], mu_y = my[p];
-      double sxx = exx[p] - mu_x * mu_x, syy = eyy[p] - mu_y * mu_y, sxy = exy[p] - mu_x * mu_y;
-      double A1 = 2 * mu_x * mu_y + kC1, A2 = 2 * sxy + kC2;
-      double B1 = mu_x * mu_x + mu_y * mu_y + kC1, B2 = sxx + syy + kC2;
-      double S = (A1 * A2) / (B1 * B2);
-      total += S;
-      if (grad) {
-        // dS with respect to the blurred maps mu_x, E[x^2], E[xy] (sxx and sxy expanded), times d(mean)/dS.
-        double dExx = -S / B2;
-        double dExy = 2 * A1 / (B1 * B2);
-        double dmu = 2 * mu_y * A2 / (B1 * B2) - 2 * mu_x * S / B1 + 2 * mu_x * S / B2 - mu_y * dExy;
-        gm[p] = dmu * invN;
-        gexx[p] = dExx * invN;
-        gexy[p] = dExy * invN;
-      }
-    }
-    if (grad) {
-      blur(gm, b1, W, H);
-      blur(gexx, b2, W, H);
-      blur(gexy, b3, W, H);
-      for (size_t p = 0; p < P; ++p) (*grad)[p * 3 + c] = float(b1[p] + 2 * x[p] * b2[p] + y[p] * b3[p]);
-    }
-  }
-  return total * invN;
+  // One thread per channel: each writes its own channel of grad; the totals are added in channel order.
+  double totals[3] = {0, 0, 0};
+  std::thread t1([&] { totals[1] = ssimChannel(render, target, W, H, 1, invN, grad); });
+  std::thread t2([&] { totals[2] = ssimChannel(render, target, W, H, 2, invN, grad); });
+  totals[0] = ssimChannel(render, target, W, H, 0, invN, grad);
+  t1.join();
+  t2.join();
+  return (totals[0] + totals[1] + totals[2]) * invN;
 }
 
 LossValue photometricLoss(const std::vector<float>& render, const std::vector<float>& target, int W, int H, double lambda,

@@ -130,8 +130,9 @@ void Trainer::initialize() {
   } else {
     // Random points in a cube around the cameras' look-at region: 3DGS uses [-1.3, 1.3]^3 for the synthetic scenes.
     size_t n = std::min(opt_.initPoints, opt_.maxGaussians);
-    float half = 1.3f * data_->extent / 4.0311f;  // lego: extent 4.03 -> 1.3
-    glm::vec3 c(0.0f);
+    // A quarter of the camera extent: 1.3 for the NeRF-synthetic scenes (extent 5.2), as in 3DGS.
+    float half = 0.25f * data_->extent;
+    glm::vec3 c = data_->lookAt;
     for (size_t i = 0; i < n; ++i) {
       pts.push_back(c + glm::vec3(u(rng) * 2 - 1, u(rng) * 2 - 1, u(rng) * 2 - 1) * half);
       cols.push_back(glm::vec3(u(rng), u(rng), u(rng)));

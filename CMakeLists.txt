@@ -15,6 +15,7 @@ find_package(Threads REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(glm REQUIRED)
+find_package(TinyGLTF REQUIRED)
 
 # OpenImageIO's exported include dirs name /usr/include/opencv4, absent without libopencv-dev.
 foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
@@ -27,7 +28,7 @@ endforeach()
 
 # ---- shaders: GLSL -> SPIR-V -> C arrays embedded in the binary --------------------------------
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.comp)
-file(GLOB SHADER_INCLUDES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.glsl ${CMAKE_SOURCE_DIR}/engine/raster/*_layout.h)
+file(GLOB SHADER_INCLUDES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.glsl ${CMAKE_SOURCE_DIR}/engine/*/*_layout.h)
 set(SPV_DIR ${CMAKE_BINARY_DIR}/spirv)
 file(MAKE_DIRECTORY ${SPV_DIR})
 set(SPV_HEADERS)
@@ -38,7 +39,7 @@ foreach(src ${SHADER_SOURCES})
   set(out ${SPV_DIR}/${name}.spv.h)
   add_custom_command(OUTPUT ${out}
     COMMAND Vulkan::glslangValidator -V --target-env vulkan1.1 -I${CMAKE_SOURCE_DIR}/shaders
-            -I${CMAKE_SOURCE_DIR}/engine/raster --vn spv_${name} -o ${out} ${src} > /dev/null
+            -I${CMAKE_SOURCE_DIR}/engine/raster -I${CMAKE_SOURCE_DIR}/engine/scene --vn spv_${name} -o ${out} ${src} > /dev/null
     DEPENDS ${src} ${SHADER_INCLUDES}
     COMMENT "SPIR-V ${name}")
   list(APPEND SPV_HEADERS ${out})
@@ -51,7 +52,7 @@ configure_file(${CMAKE_SOURCE_DIR}/engine/vulkan/spirv_table.cpp.in ${CMAKE_BINA
 file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp ${CMAKE_SOURCE_DIR}/fields/*.cpp)
 add_library(splatrel_engine STATIC ${ENGINE_SOURCES} ${CMAKE_BINARY_DIR}/spirv_table.cpp ${SPV_HEADERS})
 target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${SPV_DIR})
-target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads)
+target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF)
 
 # ---- CLI -----------------------------------------------------------------------------------------
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp)

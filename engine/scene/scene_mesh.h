@@ -1,0 +1,50 @@
+#pragma once
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace splatrel {
+
+// An object of a scene: a glTF node (see docs/formats.md for the naming and `extras` convention).
+struct SceneObject {
+  int id = 0;                 // instance id, 1-based (0 = background in instance maps)
+  std::string name;           // node name
+  std::string className;      // extras.class, else the name without trailing digits/underscores
+  int node = -1;              // glTF node index
+  int parent = 0;             // id of the enclosing object (its node is an ancestor), 0 = none
+  int mesh = -1;              // glTF mesh index of the node (same mesh = "same as"), -1 = several / none
+  glm::vec3 bboxMin{1e30f}, bboxMax{-1e30f};
+  nlohmann::json extras;      // the node's extras, verbatim
+};
+
+// Base color of a material: factor times an optional RGBA8 texture.
+struct SceneMaterial {
+  glm::vec4 baseColor{1.0f};
+  int texture = -1;  // index into SceneMesh::textures
+};
+
+struct SceneTexture {
+  int width = 0, height = 0;
+  std::vector<uint32_t> rgba8;  // packed R | G << 8 | B << 16 | A << 24
+};
+
+// A scene flattened to world-space indexed triangles, with per-triangle material and object.
+struct SceneMesh {
+  std::vector<glm::vec3> positions, normals;
+  std::vector<glm::vec2> uvs;
+  std::vector<glm::uvec3> triangles;
+  std::vector<uint32_t> triangleMaterial, triangleObject;  // object id per triangle
+  std::vector<SceneMaterial> materials;
+  std::vector<SceneTexture> textures;
+  std::vector<SceneObject> objects;  // objects[i].id == i + 1
+  std::vector<std::string> warnings;
+  size_t nodeCount = 0;
+  glm::vec3 boundsMin{1e30f}, boundsMax{-1e30f};
+};
+
+// Loads a .gltf or .glb file; unsupported extensions and features add one warning each (never an error).
+SceneMesh loadGltfScene(const std::string& path);
+
+}  // namespace splatrel

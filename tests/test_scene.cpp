@@ -1,0 +1,138 @@
+// glTF loading and the mesh renderer: a unit cube against analytic ray casting, and the Khronos samples.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "engine/scene/mesh_renderer.h"
+#include "tests/gpu_fixture.h"
+#include "tests/shared_data.h"
+
+using namespace splatrel;
+
+namespace {
+SceneMesh unitCube(const glm::vec3& center) {
+  SceneMesh s;
+  const glm::vec3 c[8] = {{-.5f, -.5f, -.5f}, {.5f, -.5f, -.5f}, {.5f, .5f, -.5f}, {-.5f, .5f, -.5f},
+                          {-.5f, -.5f, .5f},  {.5f, -.5f, .5f},  {.5f, .5f, .5f},  {-.5f, .5f, .5f}};
+  const int f[6][4] = {{0, 1, 2, 3}, {4, 5, 6, 7}, {0, 1, 5, 4}, {2, 3, 7, 6}, {1, 2, 6, 5}, {0, 3, 7, 4}};
+  for (auto& q : f) {
+    uint32_t b = uint32_t(s.positions.size());
+    for (int k = 0; k < 4; ++k) {
+      s.positions.push_back(c[q[k]] + center);
+      s.normals.push_back(glm::vec3(0, 1, 0));
+      s.uvs.push_back(glm::vec2(0));
+    }
+    s.triangles.push_back({b, b + 1, b + 2});
+    s.triangles.push_back({b, b + 2, b + 3});
+    for (int k = 0; k < 2; ++k) { s.triangleMaterial.push_back(0); s.triangleObject.push_back(1); }
+  }
+  s.materials.push_back(SceneMaterial{glm::vec4(0.8f, 0.2f, 0.1f, 1.0f), -1});
+  SceneObject o;
+  o.id = 1;
+  o.name = "cube";
+  s.objects.push_back(o);
+  return s;
+}
+
+Camera lookAtCamera(const glm::vec3& eye, const glm::vec3& target, int w, int h, float f) {
+  Camera c;
+  c.width = w;
+  c.height = h;
+  c.fx = c.fy = f;
+  c.cx = 0.5f * w;
+  c.cy = 0.5f * h;
+  // OpenCV: z forward, y down.
+  glm::vec3 z = glm::normalize(target - eye), x = glm::normalize(glm::cross(z, glm::vec3(0, -1, 0)));
+  if (glm::length(glm::cross(z, glm::vec3(0, -1, 0))) < 1e-4f) x = glm::vec3(1, 0, 0);
+  glm::vec3 y = glm::cross(z, x);
+  glm::mat4 V(1.0f);
+  for (int i = 0; i < 3; ++i) { V[i][0] = x[i]; V[i][1] = y[i]; V[i][2] = z[i]; }
+  V[3] = glm::vec4(-glm::dot(x, eye), -glm::dot(y, eye), -glm::dot(z, eye), 1.0f);
+  c.viewmat = V;
+  return c;
+}
+
+// Entry distance along the camera ray (as camera z) of the box, or -1.
+double rayBox(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& lo, const glm::dvec3& hi) {
+  double t0 = -1e30, t1 = 1e30;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-15) {
+      if (o[a] < lo[a] || o[a] > hi[a]) return -1;
+      continue;
+    }
+    double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+    t0 = std::max(t0, std::min(ta, tb));
+    t1 = std::min(t1, std::max(ta, tb));
+  }
+  return (t1 >= t0 && t0 > 0) ? t0 : -1;
+}
+}  // namespace
+
+TEST_CASE("a unit cube renders the analytic pixel set and depth", "[scene]") {
+  VulkanContext& ctx = test::gpu();
+  const glm::vec3 center(0.2f, -0.1f, 0.3f);
+  SceneMesh cube = unitCube(center);
+  MeshRenderer r(ctx, cube);
+  Camera cam = lookAtCamera(glm::vec3(2.1f, 1.4f, -2.6f), center, 160, 120, 150.0f);
+  MeshView v = r.render(cam);
+  glm::dmat4 c2w = glm::inverse(glm::dmat4(cam.viewmat));
+  glm::dvec3 o(c2w[3]);
+  size_t inter = 0, uni = 0, depthBad = 0, idBad = 0;
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      glm::dvec3 rc((x + 0.5 - cam.cx) / cam.fx, (y + 0.5 - cam.cy) / cam.fy, 1.0);
+      glm::dvec3 d = glm::dmat3(c2w) * rc;  // z component 1 in camera space: t is the camera z
+      double t = rayBox(o, d, glm::dvec3(center) - 0.5, glm::dvec3(center) + 0.5);
+      size_t p = size_t(y) * cam.width + x;
+      bool hit = v.objects[p] != 0, want = t > 0;
+      inter += hit && want;
+      uni += hit || want;
+      if (hit && want && std::abs(v.depth[p] - t) > 1e-3) ++depthBad;
+      if ((v.objects[p] != 0) != (v.depth[p] > 0)) ++idBad;
+    }
+  double iou = double(inter) / double(uni);
+  INFO("IoU " << iou << ", " << inter << " pixels");
+  CHECK(inter > 2000);
+  CHECK(iou > 0.99);
+  CHECK(depthBad == 0);
+  CHECK(idBad == 0);
+  // Camera inside the near range of a face: near-plane clipping keeps the rest of the cube.
+  Camera close = lookAtCamera(glm::vec3(0.2f, -0.1f, -0.205f), center, 64, 64, 40.0f);
+  MeshView vc = r.render(close);
+  size_t covered = 0;
+  for (uint32_t id : vc.objects) covered += id != 0;
+  CHECK(covered == vc.objects.size());
+  CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
+  REQUIRE_SHARED_DATA(dir, "gltf");
+  VulkanContext& ctx = test::gpu();
+  struct Sample { const char* file; size_t nodes; };
+  for (Sample s : {Sample{"/GlassVaseFlowers/glTF/GlassVaseFlowers.gltf", 4}, Sample{"/ToyCar/glTF/ToyCar.gltf", 11}}) {
+    SceneMesh m = loadGltfScene(dir + s.file);
+    INFO(s.file);
+    CHECK(m.nodeCount == s.nodes);
+    CHECK(!m.objects.empty());
+    CHECK(!m.warnings.empty());  // KHR_materials_* extensions
+    glm::vec3 ext = m.boundsMax - m.boundsMin;
+    CHECK(std::isfinite(ext.x));
+    CHECK(glm::length(ext) > 0.0f);
+    CHECK(glm::length(ext) < 100.0f);
+    glm::vec3 c = 0.5f * (m.boundsMin + m.boundsMax);
+    float radius = 0.5f * glm::length(ext);
+    MeshRenderer r(ctx, m);
+    MeshView v = r.render(lookAtCamera(c + glm::vec3(0.3f, 0.5f, 1.0f) * (2.2f * radius / 1.18f), c, 96, 96, 100.0f));
+    size_t covered = 0;
+    double lum = 0;
+    for (size_t p = 0; p < v.objects.size(); ++p)
+      if (v.objects[p]) {
+        ++covered;
+        lum += v.rgba[p * 4] + v.rgba[p * 4 + 1] + v.rgba[p * 4 + 2];
+      }
+    CHECK(covered > 500);
+    CHECK(lum / double(std::max<size_t>(1, covered)) > 0.05);  // shaded, not black
+  }
+  CHECK(ctx.validationMessages() == 0);
+}

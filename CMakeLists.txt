@@ -55,7 +55,7 @@ target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${
 target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF)
 
 # ---- CLI -----------------------------------------------------------------------------------------
-add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp)
+add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_engine)
 
 # ---- tests ---------------------------------------------------------------------------------------

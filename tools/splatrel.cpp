@@ -1,6 +1,7 @@
 // splatrel: the command line. Subcommands: fit, render, eval, export, devices, help.
 #include <nlohmann/json.hpp>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,10 +11,12 @@
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "engine/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
 #include "tools/bench_command.h"
 #include "tools/cli_args.h"
+#include "tools/scene_authoring.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -27,6 +30,8 @@ usage:
   splatrel render RUN -o DIR [--camera I | --all-test] [--split train|test]
   splatrel eval RUN                      PSNR / SSIM on the held-out views (table + RUN/eval.json)
   splatrel export RUN --ply FILE | --splat FILE
+  splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
+  splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit]
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
   splatrel devices                       list Vulkan devices
   splatrel help
@@ -209,6 +214,36 @@ int cmdEval(int argc, char** argv) {
   return 0;
 }
 
+int cmdScene(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device"}, {});
+  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig hemisphere|orbit]");
+  SceneDatasetOptions o;
+  o.views = int(a.integer("--views", 100));
+  if (a.has("--size")) {
+    std::string sz = a.str("--size");
+    auto x = sz.find('x');
+    if (x == std::string::npos) throw std::runtime_error("--size expects WxH, got '" + sz + "'");
+    try {
+      o.width = std::stoi(sz.substr(0, x));
+      o.height = std::stoi(sz.substr(x + 1));
+    } catch (...) {
+      throw std::runtime_error("--size expects WxH, got '" + sz + "'");
+    }
+  }
+  o.rig = a.str("--rig", "hemisphere");
+  o.fovDeg = float(a.real("--fov", 50.0));
+  o.distance = float(a.real("--distance", 1.6));
+  SceneMesh scene = loadGltfScene(a.positional()[0]);
+  for (const auto& w : scene.warnings) std::fprintf(stderr, "warning: %s: %s\n", a.positional()[0].c_str(), w.c_str());
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  auto t0 = std::chrono::steady_clock::now();
+  int n = writeSceneDataset(ctx, scene, o, a.str("-o"));
+  double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("wrote %d views of %zu objects (%zu triangles) at %dx%d to %s in %.1f s\n", n, scene.objects.size(),
+              scene.triangles.size(), o.width, o.height, a.str("-o").c_str(), secs);
+  return 0;
+}
+
 int cmdExport(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"--ply", "--splat"}, {});
   if (a.positional().size() != 1 || (!a.has("--ply") && !a.has("--splat"))) throw std::runtime_error("usage: splatrel export RUN --ply FILE | --splat FILE");
@@ -232,6 +267,13 @@ int main(int argc, char** argv) {
     if (cmd == "render") return cmdRender(argc, argv);
     if (cmd == "eval") return cmdEval(argc, argv);
     if (cmd == "export") return cmdExport(argc, argv);
+    if (cmd == "scene") return cmdScene(argc, argv);
+    if (cmd == "make-scenes") {
+      cli::Args a(argc, argv, 2, {}, {});
+      if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel make-scenes DIR");
+      for (const auto& p : writeAuthoredScenes(a.positional()[0])) std::printf("wrote %s\n", p.c_str());
+      return 0;
+    }
     if (cmd == "bench") return runBench(argc, argv);
     if (cmd == "devices") {
       for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());

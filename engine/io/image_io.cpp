@@ -54,6 +54,31 @@ void savePng(const std::string& path, const Image& img, bool sixteenBit) {
   std::filesystem::rename(tmp, path);
 }
 
+void savePng16(const std::string& path, int w, int h, int channels, const std::vector<uint16_t>& values) {
+  if (values.size() != size_t(w) * h * channels) throw std::runtime_error(path + ": 16-bit image data has the wrong size");
+  std::string tmp = path + ".tmp" + std::to_string(getpid()) + ".png";
+  auto out = OIIO::ImageOutput::create(tmp);
+  if (!out) throw std::runtime_error(path + ": cannot create PNG writer");
+  OIIO::ImageSpec spec(w, h, channels, OIIO::TypeDesc::UINT16);
+  if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::UINT16, values.data()))
+    throw std::runtime_error(path + ": PNG write failed (" + out->geterror() + ")");
+  out->close();
+  std::filesystem::rename(tmp, path);
+}
+
+std::vector<uint16_t> loadPng16(const std::string& path, int* w, int* h, int* c) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw std::runtime_error(path + ": cannot read image (" + OIIO::geterror() + ")");
+  const auto& spec = in->spec();
+  std::vector<uint16_t> v(size_t(spec.width) * spec.height * spec.nchannels);
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT16, v.data()))
+    throw std::runtime_error(path + ": cannot decode image");
+  *w = spec.width;
+  *h = spec.height;
+  *c = spec.nchannels;
+  return v;
+}
+
 Image downscale(const Image& img, int f) {
   if (f <= 1) return img;
   Image o;

@@ -1,4 +1,5 @@
 #pragma once
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,10 @@ struct Image {
 Image loadImage(const std::string& path);
 // Writes an 8-bit PNG (or 16-bit when sixteenBit) through a temporary file and a rename.
 void savePng(const std::string& path, const Image& img, bool sixteenBit = false);
+// Writes a 16-bit PNG of raw integer values (instance ids, depth in fixed point). Atomic.
+void savePng16(const std::string& path, int width, int height, int channels, const std::vector<uint16_t>& values);
+// Reads a 16-bit PNG's raw integer values (channel-interleaved).
+std::vector<uint16_t> loadPng16(const std::string& path, int* width, int* height, int* channels);
 // Box-filter downscale by an integer factor (partial edge blocks average what they cover).
 Image downscale(const Image& img, int factor);
 // RGB over a background color: RGBA -> RGB with alpha compositing; RGB is returned as is; gray is expanded.

@@ -1,0 +1,124 @@
+#include "engine/scene/scene_dataset.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+#include "engine/scene/mesh_renderer.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+// Depth PNGs store millimetres (nerfstudio's depth_unit_scale_factor = 0.001).
+constexpr double kDepthUnit = 0.001;
+
+Camera lookAt(const glm::vec3& eye, const glm::vec3& target, const glm::vec3& up, int w, int h, float fovDeg) {
+  Camera c;
+  c.width = w;
+  c.height = h;
+  c.fx = c.fy = float(0.5 * w / std::tan(0.5 * fovDeg * M_PI / 180.0));
+  c.cx = 0.5f * w;
+  c.cy = 0.5f * h;
+  glm::vec3 z = glm::normalize(target - eye);
+  glm::vec3 x = glm::cross(z, up);  // OpenCV: y = -up, x = y cross z = z cross up
+  if (glm::length(x) < 1e-5f) x = glm::cross(z, glm::vec3(0, 0, 1));
+  x = glm::normalize(x);
+  glm::vec3 y = glm::cross(z, x);
+  glm::mat4 V(1.0f);
+  for (int i = 0; i < 3; ++i) { V[i][0] = x[i]; V[i][1] = y[i]; V[i][2] = z[i]; }
+  V[3] = glm::vec4(-glm::dot(x, eye), -glm::dot(y, eye), -glm::dot(z, eye), 1.0f);
+  c.viewmat = V;
+  return c;
+}
+
+json matrixJson(const glm::mat4& m) {
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m[0][r], m[1][r], m[2][r], m[3][r]});
+  return rows;
+}
+}  // namespace
+
+std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o) {
+  if (o.views < 1) throw std::runtime_error("--views must be at least 1");
+  if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192) throw std::runtime_error("--size must be between 8x8 and 8192x8192");
+  const glm::vec3 center = 0.5f * (s.boundsMin + s.boundsMax);
+  const float radius = 0.5f * glm::length(s.boundsMax - s.boundsMin);
+  const float dist = o.distance * radius;
+  glm::vec3 up = glm::normalize(o.up);
+  glm::vec3 a = glm::normalize(glm::abs(up.x) < 0.9f ? glm::cross(up, glm::vec3(1, 0, 0)) : glm::cross(up, glm::vec3(0, 0, 1)));
+  glm::vec3 b = glm::cross(up, a);
+  std::vector<Camera> cams;
+  for (int i = 0; i < o.views; ++i) {
+    double az, el;
+    if (o.rig == "orbit") {
+      az = 2 * M_PI * i / o.views;
+      el = o.elevationDeg * M_PI / 180.0;
+    } else if (o.rig == "hemisphere") {
+      // Fibonacci spiral over elevations 10..75 degrees: even coverage, no camera straight above.
+      const double golden = M_PI * (3.0 - std::sqrt(5.0));
+      double t = (i + 0.5) / o.views;
+      double lo = std::sin(10 * M_PI / 180), hi = std::sin(75 * M_PI / 180);
+      el = std::asin(lo + (hi - lo) * t);
+      az = golden * i;
+    } else {
+      throw std::runtime_error("--rig must be hemisphere or orbit, got '" + o.rig + "'");
+    }
+    glm::vec3 dir = float(std::cos(el)) * (float(std::cos(az)) * a + float(std::sin(az)) * b) + float(std::sin(el)) * up;
+    Camera c = lookAt(center + dist * dir, center, up, o.width, o.height, o.fovDeg);
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05d", i);
+    c.name = name;
+    cams.push_back(c);
+  }
+  return cams;
+}
+
+int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir) {
+  std::vector<Camera> cams = sceneCameras(s, o);
+  fs::path out(outDir);
+  for (const char* d : {"images", "depth", "instances"}) fs::create_directories(out / d);
+  MeshRenderer r(ctx, s);
+  json frames = json::array();
+  for (const Camera& c : cams) {
+    MeshView v = r.render(c);
+    const size_t P = size_t(c.width) * c.height;
+    Image rgba{c.width, c.height, 4, v.rgba};
+    std::vector<uint16_t> depth(P), inst(P);
+    for (size_t p = 0; p < P; ++p) {
+      depth[p] = uint16_t(std::min(65535.0, std::round(v.depth[p] / kDepthUnit)));
+      if (v.objects[p] > 65535) throw std::runtime_error("more than 65535 objects do not fit a 16-bit instance map");
+      inst[p] = uint16_t(v.objects[p]);
+    }
+    const std::string stem = c.name + ".png";
+    savePng((out / "images" / stem).string(), rgba);
+    savePng16((out / "depth" / stem).string(), c.width, c.height, 1, depth);
+    savePng16((out / "instances" / stem).string(), c.width, c.height, 1, inst);
+    glm::mat4 c2w = glm::inverse(c.viewmat);
+    c2w[1] = -c2w[1];  // OpenCV -> OpenGL camera axes
+    c2w[2] = -c2w[2];
+    frames.push_back({{"file_path", "images/" + stem}, {"depth_file_path", "depth/" + stem},
+                      {"instance_file_path", "instances/" + stem}, {"transform_matrix", matrixJson(c2w)}});
+  }
+  const Camera& c0 = cams.front();
+  json tj{{"camera_model", "PINHOLE"}, {"fl_x", c0.fx}, {"fl_y", c0.fy}, {"cx", c0.cx}, {"cy", c0.cy}, {"w", c0.width},
+          {"h", c0.height}, {"depth_unit_scale_factor", kDepthUnit}, {"frames", frames}};
+  writeFileAtomic((out / "transforms.json").string(), tj.dump(2) + "\n");
+  json objs = json::array();
+  for (const SceneObject& ob : s.objects) {
+    glm::vec3 centroid = 0.5f * (ob.bboxMin + ob.bboxMax);
+    objs.push_back({{"id", ob.id}, {"name", ob.name}, {"class", ob.className}, {"parent", ob.parent},
+                    {"bbox_min", {ob.bboxMin.x, ob.bboxMin.y, ob.bboxMin.z}}, {"bbox_max", {ob.bboxMax.x, ob.bboxMax.y, ob.bboxMax.z}},
+                    {"centroid", {centroid.x, centroid.y, centroid.z}}});
+  }
+  writeFileAtomic((out / "objects.json").string(), json{{"objects", objs}}.dump(2) + "\n");
+  return int(cams.size());
+}
+
+}  // namespace splatrel

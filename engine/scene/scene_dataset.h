@@ -1,0 +1,29 @@
+#pragma once
+#include <string>
+#include <vector>
+
+#include "engine/raster/camera.h"
+#include "engine/scene/scene_mesh.h"
+#include "engine/vulkan/vulkan_context.h"
+
+namespace splatrel {
+
+// How `splatrel scene` places cameras and what it writes.
+struct SceneDatasetOptions {
+  int views = 100;
+  int width = 256, height = 256;
+  std::string rig = "hemisphere";  // hemisphere (Fibonacci points above the floor) or orbit (one ring)
+  float fovDeg = 50.0f;            // horizontal field of view
+  float distance = 1.6f;           // camera distance in units of the scene's bounding radius
+  float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal
+  glm::vec3 up{0, 1, 0};           // world up (glTF is y-up)
+};
+
+// Cameras of a rig around the scene bounds (OpenCV convention, looking at the bounds center).
+std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt);
+
+// Renders every camera and writes DATASET/{transforms.json, objects.json, images/, depth/, instances/}.
+// Returns the number of views written.
+int writeSceneDataset(VulkanContext& ctx, const SceneMesh& scene, const SceneDatasetOptions& opt, const std::string& outDir);
+
+}  // namespace splatrel

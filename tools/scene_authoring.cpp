@@ -1,0 +1,275 @@
+#include "tools/scene_authoring.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+
+#include <glm/glm.hpp>
+
+#include "engine/io/image_io.h"
+
+namespace splatrel {
+
+namespace {
+using nlohmann::json;
+
+std::string base64(const std::vector<uint8_t>& d) {
+  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string s;
+  for (size_t i = 0; i < d.size(); i += 3) {
+    uint32_t v = uint32_t(d[i]) << 16 | (i + 1 < d.size() ? uint32_t(d[i + 1]) << 8 : 0) | (i + 2 < d.size() ? d[i + 2] : 0);
+    s += t[v >> 18 & 63];
+    s += t[v >> 12 & 63];
+    s += i + 1 < d.size() ? t[v >> 6 & 63] : '=';
+    s += i + 2 < d.size() ? t[v & 63] : '=';
+  }
+  return s;
+}
+
+// Accumulates meshes, materials and nodes of one glTF file.
+class GltfBuilder {
+ public:
+  // A box mesh of size (sx, sy, sz) centered at the origin; cached by size and material.
+  int box(glm::vec3 size, int material) { return mesh("box", size, material); }
+  // A cylinder of radius r and height h along y, base at y = 0 (cups, lamps, legs); `open` leaves the top open.
+  int cylinder(float r, float h, int material) { return mesh("cyl", glm::vec3(r, h, r), material); }
+  int material(const std::string& name, glm::vec3 color) {
+    materials_.push_back({{"name", name}, {"pbrMetallicRoughness", {{"baseColorFactor", {color.r, color.g, color.b, 1.0}},
+                                                                   {"metallicFactor", 0.0}, {"roughnessFactor", 0.8}}}});
+    return int(materials_.size()) - 1;
+  }
+  // A node; cls empty = part geometry without an object identity of its own.
+  int node(const std::string& name, const std::string& cls, int meshIndex, glm::vec3 t, float yawDeg = 0, json rel = json()) {
+    json n{{"name", name}, {"translation", {t.x, t.y, t.z}}};
+    if (yawDeg != 0) {
+      double a = yawDeg * M_PI / 360.0;
+      n["rotation"] = {0.0, std::sin(a), 0.0, std::cos(a)};
+    }
+    if (meshIndex >= 0) n["mesh"] = meshIndex;
+    if (!cls.empty()) {
+      n["extras"] = {{"class", cls}};
+      if (!rel.is_null()) n["extras"]["relationships"] = rel;
+    }
+    nodes_.push_back(n);
+    return int(nodes_.size()) - 1;
+  }
+  void child(int parent, int c) {
+    nodes_[parent]["children"].push_back(c);
+    isChild_.push_back(c);
+  }
+  void save(const std::string& path) const {
+    json scene{{"nodes", json::array()}};
+    for (int i = 0; i < int(nodes_.size()); ++i)
+      if (std::find(isChild_.begin(), isChild_.end(), i) == isChild_.end()) scene["nodes"].push_back(i);
+    json j{{"asset", {{"version", "2.0"}, {"generator", "splatrel make-scenes"}}},
+           {"scene", 0}, {"scenes", {scene}}, {"nodes", nodes_}, {"meshes", meshes_}, {"materials", materials_},
+           {"accessors", accessors_}, {"bufferViews", views_},
+           {"buffers", {{{"byteLength", data_.size()}, {"uri", "data:application/octet-stream;base64," + base64(data_)}}}}};
+    writeFileAtomic(path, j.dump(1) + "\n");
+  }
+
+ private:
+  int addView(const void* p, size_t bytes, int target) {
+    while (data_.size() % 4) data_.push_back(0);
+    size_t off = data_.size();
+    data_.resize(off + bytes);
+    std::memcpy(data_.data() + off, p, bytes);
+    views_.push_back({{"buffer", 0}, {"byteOffset", off}, {"byteLength", bytes}, {"target", target}});
+    return int(views_.size()) - 1;
+  }
+  int mesh(const std::string& kind, glm::vec3 s, int material) {
+    std::string key = kind + std::to_string(s.x) + "," + std::to_string(s.y) + "," + std::to_string(s.z) + "/" + std::to_string(material);
+    if (auto it = cache_.find(key); it != cache_.end()) return it->second;
+    std::vector<float> pos, nor, uv;
+    std::vector<uint16_t> idx;
+    auto quad = [&](glm::vec3 c, glm::vec3 u, glm::vec3 v) {  // corner c, edges u, v; normal u x v
+      glm::vec3 n = glm::normalize(glm::cross(u, v));
+      uint16_t b = uint16_t(pos.size() / 3);
+      glm::vec3 q[4] = {c, c + u, c + u + v, c + v};
+      glm::vec2 t[4] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+      for (int k = 0; k < 4; ++k) {
+        pos.insert(pos.end(), {q[k].x, q[k].y, q[k].z});
+        nor.insert(nor.end(), {n.x, n.y, n.z});
+        uv.insert(uv.end(), {t[k].x, t[k].y});
+      }
+      idx.insert(idx.end(), {b, uint16_t(b + 1), uint16_t(b + 2), b, uint16_t(b + 2), uint16_t(b + 3)});
+    };
+    if (kind == "box") {
+      glm::vec3 h = 0.5f * s;
+      quad({-h.x, -h.y, h.z}, {s.x, 0, 0}, {0, s.y, 0});    // +z
+      quad({h.x, -h.y, -h.z}, {-s.x, 0, 0}, {0, s.y, 0});   // -z
+      quad({h.x, -h.y, h.z}, {0, 0, -s.z}, {0, s.y, 0});    // +x
+      quad({-h.x, -h.y, -h.z}, {0, 0, s.z}, {0, s.y, 0});   // -x
+      quad({-h.x, h.y, h.z}, {s.x, 0, 0}, {0, 0, -s.z});    // +y
+      quad({-h.x, -h.y, -h.z}, {s.x, 0, 0}, {0, 0, s.z});   // -y
+    } else {
+      const int seg = 20;
+      const float r = s.x, hgt = s.y;
+      for (int i = 0; i < seg; ++i) {  // side quads
+        float a0 = float(2 * M_PI * i / seg), a1 = float(2 * M_PI * (i + 1) / seg);
+        glm::vec3 p0(r * std::cos(a0), 0, r * std::sin(a0)), p1(r * std::cos(a1), 0, r * std::sin(a1));
+        uint16_t b = uint16_t(pos.size() / 3);
+        glm::vec3 q[4] = {p0, p1, p1 + glm::vec3(0, hgt, 0), p0 + glm::vec3(0, hgt, 0)};
+        float na[4] = {a0, a1, a1, a0};
+        for (int k = 0; k < 4; ++k) {
+          pos.insert(pos.end(), {q[k].x, q[k].y, q[k].z});
+          nor.insert(nor.end(), {std::cos(na[k]), 0.0f, std::sin(na[k])});
+          uv.insert(uv.end(), {float(i) / seg, k >= 2 ? 1.0f : 0.0f});
+        }
+        idx.insert(idx.end(), {b, uint16_t(b + 2), uint16_t(b + 1), b, uint16_t(b + 3), uint16_t(b + 2)});
+      }
+      for (int cap = 0; cap < 2; ++cap) {  // bottom and top disks
+        float y = cap ? hgt : 0.0f, ny = cap ? 1.0f : -1.0f;
+        uint16_t c = uint16_t(pos.size() / 3);
+        pos.insert(pos.end(), {0.0f, y, 0.0f});
+        nor.insert(nor.end(), {0.0f, ny, 0.0f});
+        uv.insert(uv.end(), {0.5f, 0.5f});
+        for (int i = 0; i <= seg; ++i) {
+          float a = float(2 * M_PI * i / seg);
+          pos.insert(pos.end(), {r * std::cos(a), y, r * std::sin(a)});
+          nor.insert(nor.end(), {0.0f, ny, 0.0f});
+          uv.insert(uv.end(), {0.5f + 0.5f * std::cos(a), 0.5f + 0.5f * std::sin(a)});
+        }
+        for (int i = 0; i < seg; ++i) {
+          uint16_t a = uint16_t(c + 1 + i), b = uint16_t(c + 2 + i);
+          if (cap) idx.insert(idx.end(), {c, b, a});
+          else idx.insert(idx.end(), {c, a, b});
+        }
+      }
+    }
+    glm::vec3 lo(1e30f), hi(-1e30f);
+    for (size_t i = 0; i < pos.size(); i += 3) {
+      lo = glm::min(lo, glm::vec3(pos[i], pos[i + 1], pos[i + 2]));
+      hi = glm::max(hi, glm::vec3(pos[i], pos[i + 1], pos[i + 2]));
+    }
+    const size_t nv = pos.size() / 3;
+    int vp = addView(pos.data(), pos.size() * 4, 34962), vn = addView(nor.data(), nor.size() * 4, 34962),
+        vu = addView(uv.data(), uv.size() * 4, 34962), vi = addView(idx.data(), idx.size() * 2, 34963);
+    int a0 = int(accessors_.size());
+    accessors_.push_back({{"bufferView", vp}, {"componentType", 5126}, {"count", nv}, {"type", "VEC3"},
+                          {"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}});
+    accessors_.push_back({{"bufferView", vn}, {"componentType", 5126}, {"count", nv}, {"type", "VEC3"}});
+    accessors_.push_back({{"bufferView", vu}, {"componentType", 5126}, {"count", nv}, {"type", "VEC2"}});
+    accessors_.push_back({{"bufferView", vi}, {"componentType", 5123}, {"count", idx.size()}, {"type", "SCALAR"}});
+    meshes_.push_back({{"name", key}, {"primitives", {{{"attributes", {{"POSITION", a0}, {"NORMAL", a0 + 1}, {"TEXCOORD_0", a0 + 2}}},
+                                                        {"indices", a0 + 3}, {"material", material}}}}});
+    cache_[key] = int(meshes_.size()) - 1;
+    return cache_[key];
+  }
+
+  std::vector<uint8_t> data_;
+  json nodes_ = json::array(), meshes_ = json::array(), materials_ = json::array(), accessors_ = json::array(),
+       views_ = json::array();
+  std::vector<int> isChild_;
+  std::map<std::string, int> cache_;
+};
+
+// Room shell: floor and back wall (and a side wall), shared by the scenes.
+void room(GltfBuilder& b, glm::vec3 floorColor, glm::vec3 wallColor) {
+  b.node("floor", "floor", b.box({4.0f, 0.04f, 4.0f}, b.material("floor", floorColor)), {0, -0.02f, 0});
+  b.node("wall", "wall", b.box({4.0f, 2.6f, 0.06f}, b.material("wall", wallColor)), {0, 1.3f, -2.03f});
+}
+
+// A table with four legs as parts (children): top surface at height h.
+int table(GltfBuilder& b, const std::string& name, glm::vec3 at, glm::vec2 size, float h, int mat) {
+  int t = b.node(name, "table", b.box({size.x, 0.05f, size.y}, mat), {at.x, h - 0.025f, at.z});
+  int leg = b.box({0.06f, h - 0.05f, 0.06f}, mat);
+  int k = 0;
+  for (float sx : {-1.0f, 1.0f})
+    for (float sz : {-1.0f, 1.0f}) {
+      int l = b.node(name + "_leg" + std::to_string(++k), "table leg", leg,
+                     {sx * (0.5f * size.x - 0.06f), -0.5f * (h - 0.05f) - 0.025f + 0.0f, sz * (0.5f * size.y - 0.06f)});
+      b.child(t, l);
+    }
+  return t;
+}
+
+// A shelf against the back wall: two side panels (parts) and boards at the given heights (board objects are parts
+// of the shelf too, so objects can stand on a board).
+int shelf(GltfBuilder& b, glm::vec3 at, const std::vector<float>& boards, int mat) {
+  const float w = 1.0f, d = 0.32f, H = boards.back() + 0.3f;
+  int s = b.node("shelf", "shelf", b.box({w, 0.03f, d}, mat), {at.x, 0.015f, at.z});
+  int side = b.box({0.03f, H, d}, mat);
+  b.child(s, b.node("shelf_side1", "shelf side", side, {-0.5f * w, 0.5f * H, 0}));
+  b.child(s, b.node("shelf_side2", "shelf side", side, {0.5f * w, 0.5f * H, 0}));
+  int board = b.box({w, 0.03f, d}, mat);
+  for (size_t i = 0; i < boards.size(); ++i)
+    b.child(s, b.node("shelf_board" + std::to_string(i + 1), "shelf board", board, {0, boards[i] - 0.015f, 0}));
+  return s;
+}
+}  // namespace
+
+std::vector<std::string> writeAuthoredScenes(const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  std::vector<std::string> out;
+  {  // living room: two identical cups (table / shelf), two identical pictures (hanging / standing on the shelf)
+    GltfBuilder b;
+    room(b, {0.55f, 0.45f, 0.35f}, {0.85f, 0.85f, 0.8f});
+    int wood = b.material("wood", {0.6f, 0.4f, 0.2f});
+    table(b, "table", {0.6f, 0, 0.4f}, {1.2f, 0.7f}, 0.75f, wood);
+    shelf(b, {-1.2f, 0, -1.82f}, {0.5f, 1.0f}, b.material("shelf", {0.35f, 0.25f, 0.2f}));
+    int cup = b.cylinder(0.045f, 0.1f, b.material("cup", {0.9f, 0.9f, 0.95f}));
+    b.node("cup1", "cup", cup, {0.45f, 0.75f, 0.35f});
+    b.node("cup2", "cup", cup, {-1.35f, 1.0f, -1.82f});
+    int frame = b.box({0.4f, 0.3f, 0.03f}, b.material("picture", {0.2f, 0.35f, 0.7f}));
+    b.node("picture1", "picture", frame, {0.6f, 1.6f, -1.985f});
+    b.node("picture2", "picture", frame, {-1.0f, 0.65f, -1.9f});
+    b.node("book", "book", b.box({0.22f, 0.04f, 0.16f}, b.material("book", {0.7f, 0.15f, 0.15f})), {-1.3f, 0.52f, -1.8f});
+    b.node("chair", "chair", b.box({0.45f, 0.9f, 0.45f}, b.material("chair", {0.25f, 0.3f, 0.25f})), {0.6f, 0.45f, 1.1f});
+    b.node("lamp", "lamp", b.cylinder(0.08f, 0.4f, b.material("lamp", {0.95f, 0.85f, 0.3f})), {0.95f, 0.75f, 0.5f});
+    b.node("rug", "rug", b.box({1.6f, 0.01f, 1.0f}, b.material("rug", {0.5f, 0.1f, 0.3f})), {0.6f, 0.005f, 0.5f});
+    b.node("switch", "light switch", b.box({0.08f, 0.12f, 0.02f}, b.material("switch", {0.95f, 0.95f, 0.95f})),
+           {1.6f, 1.2f, -1.99f}, 0, json::array({{{"predicate", "turns on"}, {"object", "lamp"}}}));
+    out.push_back(dir + "/living_room.gltf");
+    b.save(out.back());
+  }
+  {  // kitchen: two identical bowls (counter / inside the cabinet), fruit in a bowl, two identical mugs
+    GltfBuilder b;
+    room(b, {0.7f, 0.7f, 0.65f}, {0.75f, 0.8f, 0.85f});
+    int counterMat = b.material("counter", {0.45f, 0.45f, 0.5f});
+    b.node("counter", "counter", b.box({2.0f, 0.9f, 0.6f}, counterMat), {0.2f, 0.45f, -1.7f});
+    int cab = b.node("cabinet", "cabinet", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet", {0.8f, 0.75f, 0.6f})), {-0.6f, 1.4f, -1.82f});
+    int side = b.box({0.03f, 0.5f, 0.35f}, b.material("cabinet side", {0.8f, 0.75f, 0.6f}));
+    b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.4f, 0.25f, 0}));
+    b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.4f, 0.25f, 0}));
+    b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.5f, 0}));
+    int bowl = b.cylinder(0.1f, 0.06f, b.material("bowl", {0.95f, 0.6f, 0.2f}));
+    b.node("bowl1", "bowl", bowl, {0.5f, 0.9f, -1.65f});
+    b.node("bowl2", "bowl", bowl, {-0.6f, 1.415f, -1.82f});
+    b.node("apple", "apple", b.cylinder(0.035f, 0.06f, b.material("apple", {0.8f, 0.1f, 0.1f})), {0.5f, 0.905f, -1.65f});
+    int mug = b.cylinder(0.04f, 0.09f, b.material("mug", {0.2f, 0.5f, 0.3f}));
+    b.node("mug1", "mug", mug, {0.0f, 0.9f, -1.6f});
+    b.node("mug2", "mug", mug, {1.4f, 0.75f, 0.6f});
+    table(b, "table", {1.2f, 0, 0.6f}, {0.9f, 0.9f}, 0.75f, b.material("table", {0.55f, 0.35f, 0.2f}));
+    b.node("kettle", "kettle", b.cylinder(0.08f, 0.2f, b.material("kettle", {0.7f, 0.7f, 0.75f})), {-0.2f, 0.9f, -1.7f});
+    b.node("clock", "clock", b.cylinder(0.15f, 0.03f, b.material("clock", {0.9f, 0.9f, 0.9f})), {1.0f, 1.9f, -2.0f});
+    b.node("stool", "stool", b.cylinder(0.18f, 0.6f, b.material("stool", {0.3f, 0.2f, 0.15f})), {0.6f, 0.0f, 0.9f});
+    out.push_back(dir + "/kitchen.gltf");
+    b.save(out.back());
+  }
+  {  // office: two identical plants (desk / floor), two identical frames (wall / desk), monitor and keyboard
+    GltfBuilder b;
+    room(b, {0.4f, 0.4f, 0.45f}, {0.9f, 0.88f, 0.8f});
+    table(b, "desk", {0.0f, 0, -1.4f}, {1.6f, 0.8f}, 0.74f, b.material("desk", {0.8f, 0.8f, 0.78f}));
+    b.node("monitor", "monitor", b.box({0.6f, 0.38f, 0.05f}, b.material("monitor", {0.1f, 0.1f, 0.12f})), {0.0f, 0.93f, -1.6f});
+    b.node("keyboard", "keyboard", b.box({0.45f, 0.02f, 0.15f}, b.material("keyboard", {0.3f, 0.3f, 0.3f})), {0.0f, 0.75f, -1.25f});
+    int pot = b.cylinder(0.09f, 0.25f, b.material("plant", {0.2f, 0.6f, 0.25f}));
+    b.node("plant1", "plant", pot, {0.6f, 0.74f, -1.5f});
+    b.node("plant2", "plant", pot, {1.4f, 0.0f, -1.5f});
+    int frame = b.box({0.3f, 0.22f, 0.02f}, b.material("frame", {0.8f, 0.55f, 0.2f}));
+    b.node("frame1", "picture", frame, {-0.5f, 1.5f, -1.99f});
+    b.node("frame2", "picture", frame, {-0.55f, 0.85f, -1.6f});
+    b.node("chair", "chair", b.box({0.5f, 1.0f, 0.5f}, b.material("chair", {0.15f, 0.15f, 0.2f})), {0.0f, 0.5f, -0.5f});
+    b.node("bin", "trash bin", b.cylinder(0.14f, 0.35f, b.material("bin", {0.3f, 0.3f, 0.35f})), {-1.0f, 0.0f, -1.4f});
+    b.node("mouse", "mouse", b.box({0.06f, 0.03f, 0.1f}, b.material("mouse", {0.85f, 0.85f, 0.85f})), {0.35f, 0.755f, -1.25f});
+    out.push_back(dir + "/office.gltf");
+    b.save(out.back());
+  }
+  return out;
+}
+
+}  // namespace splatrel

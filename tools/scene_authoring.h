@@ -1,0 +1,10 @@
+#pragma once
+// The project's own scenes: a small glTF writer for scenes made of boxes and cylinders, and the three authored
+// scenes of assets/scenes (living_room, kitchen, office).
+#include <string>
+#include <vector>
+
+namespace splatrel {
+// Writes the authored scenes into dir as .gltf files (buffers embedded); returns their paths.
+std::vector<std::string> writeAuthoredScenes(const std::string& dir);
+}

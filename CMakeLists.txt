@@ -67,7 +67,7 @@ if(SPLATREL_TESTS)
   add_library(catch_main STATIC tests/catch_main.cpp)
   target_link_libraries(catch_main PUBLIC Catch2::Catch2)
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
-  add_executable(splatrel_tests ${TEST_SOURCES})
+  add_executable(splatrel_tests ${TEST_SOURCES} tools/scene_authoring.cpp)
   target_link_libraries(splatrel_tests PRIVATE splatrel_engine catch_main)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")

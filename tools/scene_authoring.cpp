@@ -192,13 +192,14 @@ int table(GltfBuilder& b, const std::string& name, glm::vec3 at, glm::vec2 size,
 // of the shelf too, so objects can stand on a board).
 int shelf(GltfBuilder& b, glm::vec3 at, const std::vector<float>& boards, int mat) {
   const float w = 1.0f, d = 0.32f, H = boards.back() + 0.3f;
+  // Children are placed relative to the shelf node (the bottom board, centered at y = 0.015).
   int s = b.node("shelf", "shelf", b.box({w, 0.03f, d}, mat), {at.x, 0.015f, at.z});
   int side = b.box({0.03f, H, d}, mat);
-  b.child(s, b.node("shelf_side1", "shelf side", side, {-0.5f * w, 0.5f * H, 0}));
-  b.child(s, b.node("shelf_side2", "shelf side", side, {0.5f * w, 0.5f * H, 0}));
+  b.child(s, b.node("shelf_side1", "shelf side", side, {-0.5f * w - 0.015f, 0.5f * H - 0.015f, 0}));
+  b.child(s, b.node("shelf_side2", "shelf side", side, {0.5f * w + 0.015f, 0.5f * H - 0.015f, 0}));
   int board = b.box({w, 0.03f, d}, mat);
   for (size_t i = 0; i < boards.size(); ++i)
-    b.child(s, b.node("shelf_board" + std::to_string(i + 1), "shelf board", board, {0, boards[i] - 0.015f, 0}));
+    b.child(s, b.node("shelf_board" + std::to_string(i + 1), "shelf board", board, {0, boards[i] - 0.015f - 0.015f, 0}));
   return s;
 }
 }  // namespace
@@ -234,19 +235,19 @@ std::vector<std::string> writeAuthoredScenes(const std::string& dir) {
     b.node("counter", "counter", b.box({2.0f, 0.9f, 0.6f}, counterMat), {0.2f, 0.45f, -1.7f});
     int cab = b.node("cabinet", "cabinet", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet", {0.8f, 0.75f, 0.6f})), {-0.6f, 1.4f, -1.82f});
     int side = b.box({0.03f, 0.5f, 0.35f}, b.material("cabinet side", {0.8f, 0.75f, 0.6f}));
-    b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.4f, 0.25f, 0}));
-    b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.4f, 0.25f, 0}));
-    b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.5f, 0}));
+    b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.415f, 0.235f, 0}));
+    b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.415f, 0.235f, 0}));
+    b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.485f, 0}));
     int bowl = b.cylinder(0.1f, 0.06f, b.material("bowl", {0.95f, 0.6f, 0.2f}));
     b.node("bowl1", "bowl", bowl, {0.5f, 0.9f, -1.65f});
     b.node("bowl2", "bowl", bowl, {-0.6f, 1.415f, -1.82f});
-    b.node("apple", "apple", b.cylinder(0.035f, 0.06f, b.material("apple", {0.8f, 0.1f, 0.1f})), {0.5f, 0.905f, -1.65f});
+    b.node("apple", "apple", b.cylinder(0.035f, 0.06f, b.material("apple", {0.8f, 0.1f, 0.1f})), {0.5f, 0.915f, -1.65f});
     int mug = b.cylinder(0.04f, 0.09f, b.material("mug", {0.2f, 0.5f, 0.3f}));
     b.node("mug1", "mug", mug, {0.0f, 0.9f, -1.6f});
     b.node("mug2", "mug", mug, {1.4f, 0.75f, 0.6f});
     table(b, "table", {1.2f, 0, 0.6f}, {0.9f, 0.9f}, 0.75f, b.material("table", {0.55f, 0.35f, 0.2f}));
     b.node("kettle", "kettle", b.cylinder(0.08f, 0.2f, b.material("kettle", {0.7f, 0.7f, 0.75f})), {-0.2f, 0.9f, -1.7f});
-    b.node("clock", "clock", b.cylinder(0.15f, 0.03f, b.material("clock", {0.9f, 0.9f, 0.9f})), {1.0f, 1.9f, -2.0f});
+    b.node("clock", "clock", b.box({0.3f, 0.3f, 0.03f}, b.material("clock", {0.9f, 0.9f, 0.9f})), {1.0f, 1.9f, -1.985f});
     b.node("stool", "stool", b.cylinder(0.18f, 0.6f, b.material("stool", {0.3f, 0.2f, 0.15f})), {0.6f, 0.0f, 0.9f});
     out.push_back(dir + "/kitchen.gltf");
     b.save(out.back());

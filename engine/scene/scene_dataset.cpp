@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -9,6 +10,7 @@
 
 #include "engine/io/image_io.h"
 #include "engine/scene/mesh_renderer.h"
+#include "engine/scene/scene_relations.h"
 
 namespace splatrel {
 
@@ -44,6 +46,19 @@ json matrixJson(const glm::mat4& m) {
   return rows;
 }
 }  // namespace
+
+nlohmann::json relationshipsJson(const SceneMesh& s, const std::vector<Relation>& rel, const std::string& scan) {
+  const auto& vocab = geometricPredicates();
+  json objects = json::object();
+  for (const auto& o : s.objects) objects[std::to_string(o.id)] = o.className;
+  json rels = json::array();
+  for (const auto& r : rel) {
+    auto it = std::find(vocab.begin(), vocab.end(), r.predicate);
+    int idx = it == vocab.end() ? -1 : int(it - vocab.begin());
+    rels.push_back({r.subject, r.object, idx, r.predicate});
+  }
+  return json{{"predicates", vocab}, {"scans", {{{"scan", scan}, {"objects", objects}, {"relationships", rels}}}}};
+}
 
 std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o) {
   if (o.views < 1) throw std::runtime_error("--views must be at least 1");
@@ -118,6 +133,7 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
                     {"centroid", {centroid.x, centroid.y, centroid.z}}});
   }
   writeFileAtomic((out / "objects.json").string(), json{{"objects", objs}}.dump(2) + "\n");
+  writeFileAtomic((out / "relationships.json").string(), relationshipsJson(s, deriveRelations(s), out.filename().string()).dump(1) + "\n");
   return int(cams.size());
 }
 

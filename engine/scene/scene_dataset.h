@@ -2,7 +2,10 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "engine/raster/camera.h"
+#include "engine/scene/scene_relations.h"
 #include "engine/scene/scene_mesh.h"
 #include "engine/vulkan/vulkan_context.h"
 
@@ -18,6 +21,10 @@ struct SceneDatasetOptions {
   float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal
   glm::vec3 up{0, 1, 0};           // world up (glTF is y-up)
 };
+
+// The 3DSSG-style relationships.json of a scene: objects {id: class}, relationships [s, o, index, predicate]
+// (index into `predicates`, -1 for authored predicates outside it).
+nlohmann::json relationshipsJson(const SceneMesh& scene, const std::vector<Relation>& rel, const std::string& scan);
 
 // Cameras of a rig around the scene bounds (OpenCV convention, looking at the bounds center).
 std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt);

@@ -1,0 +1,32 @@
+#pragma once
+#include <string>
+#include <vector>
+
+#include "engine/scene/scene_mesh.h"
+
+namespace splatrel {
+
+// Thresholds of the geometric relationship rules (metres; docs/formats.md explains each rule).
+struct RelationRules {
+  float contact = 0.01f;         // faces closer than this touch
+  float footprintOverlap = 0.5f; // share of the subject's footprint over its support
+  float flatRatio = 0.25f;       // height / largest horizontal size below this: "lying on", else "standing on"
+  float hangingMinHeight = 0.15f;// wall-contact objects at least this tall "hang on", smaller ones are "attached to"
+  float closeBy = 0.3f;          // box gap under this: "close by"
+  float sizeRatio = 2.0f;        // volume ratio for "bigger than" / "smaller than"
+};
+
+// A ground-truth edge: subject and object ids (SceneObject::id) and a predicate.
+struct Relation {
+  int subject = 0, object = 0;
+  std::string predicate;
+  bool operator==(const Relation& o) const { return subject == o.subject && object == o.object && predicate == o.predicate; }
+};
+
+// Predicates the rules can produce, in their index order (index 0 = "none").
+const std::vector<std::string>& geometricPredicates();
+
+// Relationships from the objects' boxes, hierarchy, meshes and the authored `extras.relationships`; sorted.
+std::vector<Relation> deriveRelations(const SceneMesh& scene, const RelationRules& rules = {});
+
+}  // namespace splatrel

@@ -1,16 +1,19 @@
 #!/usr/bin/env bash
-# One command: install dependencies, build, and fit the default scene (lego-200 while the project's own glTF
-# scenes are being built; see docs/). Output in runs/default/.
+# One command: install dependencies, build, render the project's default scene (assets/scenes/living_room.gltf)
+# into a posed dataset with ground truth, fit it, and render a held-out view. Everything lands in runs/default/.
+# Optional: DATA=folder to fit another dataset instead (Blender, nerfstudio or COLMAP); STEPS=N.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./tools/install_deps.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2 --target splatrel
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
-DATA="${1:-../shared/data/lego-200}"
-if [ ! -d "$DATA" ]; then
-  echo "no dataset at $DATA: pass a folder with transforms_train.json, transforms.json or sparse/0" >&2
-  exit 1
+OUT=runs/default
+mkdir -p "$OUT"
+if [ -z "${DATA:-}" ]; then
+  DATA="$OUT/dataset"
+  ./build/splatrel scene assets/scenes/living_room.gltf -o "$DATA" --views 64 --size 192x192
 fi
-./build/splatrel fit "$DATA" -o runs/default --steps "${STEPS:-2000}" --init-points 20000 --max-gaussians 100000
-./build/splatrel render runs/default --camera 0 -o runs/default/renders
+./build/splatrel fit "$DATA" -o "$OUT/fit" --steps "${STEPS:-1500}"
+./build/splatrel render "$OUT/fit" --camera 0 -o "$OUT/renders"
+echo "done: $OUT/fit/point_cloud.ply (3DGS PLY), $OUT/fit/eval.json, $OUT/renders/"

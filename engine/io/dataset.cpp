@@ -151,6 +151,54 @@ std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& 
   return views;
 }
 
+// Points of a PLY point cloud with x y z (float) and optional red green blue (uchar); other properties skipped.
+void readPointCloudPly(const std::string& path, Dataset& ds) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail(path, "cannot open the point cloud named by 'ply_file_path'");
+  std::string line;
+  size_t count = 0;
+  struct Prop { std::string name; int bytes; };
+  std::vector<Prop> props;
+  bool binary = false;
+  while (std::getline(f, line) && line != "end_header") {
+    std::istringstream s(line);
+    std::string w, type, name;
+    s >> w;
+    if (w == "format") { s >> type; binary = type == "binary_little_endian"; }
+    else if (w == "element") { s >> type >> count; if (type != "vertex") break; }
+    else if (w == "property") {
+      s >> type >> name;
+      int b = type == "float" || type == "int" || type == "uint" || type == "float32" ? 4 : type == "double" ? 8 :
+              type == "uchar" || type == "char" || type == "uint8" ? 1 : type == "ushort" || type == "short" ? 2 : 0;
+      if (!b) fail(path, "unsupported PLY property type '" + type + "'");
+      props.push_back({name, b});
+    }
+  }
+  if (!binary) fail(path, "only binary_little_endian point clouds are supported");
+  std::vector<char> row;
+  size_t stride = 0;
+  for (auto& p : props) stride += p.bytes;
+  row.resize(stride);
+  for (size_t i = 0; i < count; ++i) {
+    f.read(row.data(), std::streamsize(stride));
+    if (!f) fail(path, "truncated point cloud");
+    glm::vec3 p(0.0f), c(0.5f);
+    size_t off = 0;
+    for (auto& pr : props) {
+      if (pr.bytes == 4 && (pr.name == "x" || pr.name == "y" || pr.name == "z")) {
+        float v;
+        std::memcpy(&v, &row[off], 4);
+        p[pr.name[0] - 'x'] = v;
+      } else if (pr.bytes == 1 && (pr.name == "red" || pr.name == "green" || pr.name == "blue")) {
+        c[pr.name == "red" ? 0 : pr.name == "green" ? 1 : 2] = uint8_t(row[off]) / 255.0f;
+      }
+      off += pr.bytes;
+    }
+    ds.points.push_back(p);
+    ds.pointColors.push_back(c);
+  }
+}
+
 // ---- COLMAP ----------------------------------------------------------------------------------------
 struct ColmapCamera {
   std::string model;
@@ -427,6 +475,9 @@ Dataset loadDataset(const std::string& path, const DatasetOptions& opt) {
   } else if (fs::exists(p / "transforms.json")) {
     ds.format = "nerfstudio";
     auto views = loadTransforms((p / "transforms.json").string(), opt, true, nullptr);
+    json tj = readJson((p / "transforms.json").string());
+    if (tj.contains("ply_file_path") && tj["ply_file_path"].is_string())
+      readPointCloudPly((p / tj["ply_file_path"].get<std::string>()).string(), ds);
     for (size_t i = 0; i < views.size(); ++i)
       ((opt.testEvery > 0 && i % size_t(opt.testEvery) == 0) ? ds.test : ds.train).push_back(std::move(views[i]));
     if (ds.train.empty()) std::swap(ds.train, ds.test);

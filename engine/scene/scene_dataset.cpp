@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
@@ -46,6 +47,56 @@ json matrixJson(const glm::mat4& m) {
   return rows;
 }
 }  // namespace
+
+std::vector<SurfacePoint> sampleSurface(const SceneMesh& s, size_t count, uint32_t seed) {
+  std::vector<double> cdf;
+  double total = 0;
+  for (const auto& t : s.triangles) {
+    glm::dvec3 a(s.positions[t.x]), b(s.positions[t.y]), c(s.positions[t.z]);
+    total += 0.5 * glm::length(glm::cross(b - a, c - a));
+    cdf.push_back(total);
+  }
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<SurfacePoint> pts;
+  for (size_t i = 0; i < count && total > 0; ++i) {
+    size_t t = size_t(std::lower_bound(cdf.begin(), cdf.end(), u(rng) * total) - cdf.begin());
+    t = std::min(t, s.triangles.size() - 1);
+    double r1 = std::sqrt(u(rng)), r2 = u(rng);
+    double wa = 1 - r1, wb = r1 * (1 - r2), wc = r1 * r2;
+    const auto& tri = s.triangles[t];
+    SurfacePoint p;
+    p.position = glm::vec3(wa * glm::dvec3(s.positions[tri.x]) + wb * glm::dvec3(s.positions[tri.y]) + wc * glm::dvec3(s.positions[tri.z]));
+    glm::vec2 uv = float(wa) * s.uvs[tri.x] + float(wb) * s.uvs[tri.y] + float(wc) * s.uvs[tri.z];
+    const SceneMaterial& m = s.materials[s.triangleMaterial[t]];
+    glm::vec4 c = m.baseColor;
+    if (m.texture >= 0) {
+      const SceneTexture& tx = s.textures[m.texture];
+      int x = ((int(std::floor(uv.x * tx.width)) % tx.width) + tx.width) % tx.width;
+      int y = ((int(std::floor(uv.y * tx.height)) % tx.height) + tx.height) % tx.height;
+      uint32_t v = tx.rgba8[size_t(y) * tx.width + x];
+      c *= glm::vec4(v & 255, (v >> 8) & 255, (v >> 16) & 255, v >> 24) / 255.0f;
+    }
+    p.color = glm::clamp(glm::vec3(c), 0.0f, 1.0f);
+    p.object = s.triangleObject[t];
+    pts.push_back(p);
+  }
+  return pts;
+}
+
+void writePointCloudPly(const std::string& path, const std::vector<SurfacePoint>& pts) {
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment splatrel scene surface samples\nelement vertex " +
+                    std::to_string(pts.size()) +
+                    "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\n"
+                    "property uchar blue\nproperty ushort instance\nend_header\n";
+  for (const auto& p : pts) {
+    out.append(reinterpret_cast<const char*>(&p.position), 12);
+    for (int k = 0; k < 3; ++k) out.push_back(char(uint8_t(std::lround(p.color[k] * 255.0f))));
+    uint16_t id = uint16_t(p.object);
+    out.append(reinterpret_cast<const char*>(&id), 2);
+  }
+  writeFileAtomic(path, out);
+}
 
 nlohmann::json relationshipsJson(const SceneMesh& s, const std::vector<Relation>& rel, const std::string& scan) {
   const auto& vocab = geometricPredicates();
@@ -122,8 +173,9 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
                       {"instance_file_path", "instances/" + stem}, {"transform_matrix", matrixJson(c2w)}});
   }
   const Camera& c0 = cams.front();
+  writePointCloudPly((out / "points3D.ply").string(), sampleSurface(s, size_t(o.points), 0));
   json tj{{"camera_model", "PINHOLE"}, {"fl_x", c0.fx}, {"fl_y", c0.fy}, {"cx", c0.cx}, {"cy", c0.cy}, {"w", c0.width},
-          {"h", c0.height}, {"depth_unit_scale_factor", kDepthUnit}, {"frames", frames}};
+          {"h", c0.height}, {"depth_unit_scale_factor", kDepthUnit}, {"ply_file_path", "points3D.ply"}, {"frames", frames}};
   writeFileAtomic((out / "transforms.json").string(), tj.dump(2) + "\n");
   json objs = json::array();
   for (const SceneObject& ob : s.objects) {

@@ -20,7 +20,18 @@ struct SceneDatasetOptions {
   float distance = 1.6f;           // camera distance in units of the scene's bounding radius
   float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal
   glm::vec3 up{0, 1, 0};           // world up (glTF is y-up)
+  int points = 20000;              // surface samples written to points3D.ply
 };
+
+// A point on the scene's surface with its color and object id.
+struct SurfacePoint {
+  glm::vec3 position, color;
+  uint32_t object = 0;
+};
+// Area-weighted seeded samples of the triangles, colored by base color x texture.
+std::vector<SurfacePoint> sampleSurface(const SceneMesh& scene, size_t count, uint32_t seed);
+// Binary PLY: x y z (float), red green blue (uchar), instance (ushort). Atomic.
+void writePointCloudPly(const std::string& path, const std::vector<SurfacePoint>& pts);
 
 // The 3DSSG-style relationships.json of a scene: objects {id: class}, relationships [s, o, index, predicate]
 // (index into `predicates`, -1 for authored predicates outside it).

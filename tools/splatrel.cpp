@@ -32,6 +32,8 @@ usage:
   splatrel export RUN --ply FILE | --splat FILE
   splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
   splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit]
+        [--noise default|none --seed S --min-visible F --miss-object P --paraphrase P --wrong P
+         --split-mask P --merge-mask P --no-teacher]
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
   splatrel devices                       list Vulkan devices
   splatrel help
@@ -215,9 +217,28 @@ int cmdEval(int argc, char** argv) {
 }
 
 int cmdScene(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device"}, {});
-  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig hemisphere|orbit]");
+  cli::Args a(argc, argv, 2,
+              {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device", "--noise", "--seed", "--min-visible",
+               "--miss-object", "--paraphrase", "--wrong", "--split-mask", "--merge-mask"},
+              {"--no-teacher"});
+  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig hemisphere|orbit --noise default|none ...]");
   SceneDatasetOptions o;
+  o.teacher = !a.has("--no-teacher");
+  const std::string preset = a.str("--noise", "default");
+  if (preset == "none") o.noise = TeacherNoise::none();
+  else if (preset != "default") throw std::runtime_error("--noise expects 'default' or 'none', got '" + preset + "'");
+  auto rate = [&](const char* flag, float& v) {
+    v = float(a.real(flag, v));
+    if (!(v >= 0.0f && v <= 1.0f)) throw std::runtime_error(std::string("flag ") + flag + " expects a value in [0, 1]");
+  };
+  rate("--min-visible", o.noise.minVisible);
+  rate("--miss-object", o.noise.missObject);
+  rate("--paraphrase", o.noise.paraphrase);
+  rate("--wrong", o.noise.wrong);
+  rate("--split-mask", o.noise.splitMask);
+  rate("--merge-mask", o.noise.mergeMask);
+  if (o.noise.paraphrase + o.noise.wrong > 1.0f) throw std::runtime_error("--paraphrase + --wrong must not exceed 1");
+  o.noise.seed = uint32_t(a.integer("--seed", 0));
   o.views = int(a.integer("--views", 100));
   if (a.has("--size")) {
     std::string sz = a.str("--size");

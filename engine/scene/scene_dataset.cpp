@@ -1,4 +1,5 @@
 #include "engine/scene/scene_dataset.h"
+#include "engine/scene/scene_graph_drawing.h"
 
 #include <nlohmann/json.hpp>
 
@@ -78,6 +79,9 @@ std::vector<SurfacePoint> sampleSurface(const SceneMesh& s, size_t count, uint32
       c *= glm::vec4(v & 255, (v >> 8) & 255, (v >> 16) & 255, v >> 24) / 255.0f;
     }
     p.color = glm::clamp(glm::vec3(c), 0.0f, 1.0f);
+    glm::vec3 n = float(wa) * s.normals[tri.x] + float(wb) * s.normals[tri.y] + float(wc) * s.normals[tri.z];
+    float len = glm::length(n);
+    p.normal = len > 0 ? n / len : glm::vec3(0, 0, 1);
     p.object = s.triangleObject[t];
     pts.push_back(p);
   }
@@ -149,10 +153,17 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
 int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir) {
   std::vector<Camera> cams = sceneCameras(s, o);
   fs::path out(outDir);
+  if (out.filename().empty()) out = out.parent_path();  // "DATASET/" names the same folder as "DATASET"
   for (const char* d : {"images", "depth", "instances"}) fs::create_directories(out / d);
+  if (o.teacher)
+    for (const char* d : {"masks", "answers"}) fs::create_directories(out / d);
+  const std::vector<SurfacePoint> samples = sampleSurface(s, size_t(o.points), 0);
+  const std::vector<Relation> relations = deriveRelations(s);
+  TeacherStats stats;
   MeshRenderer r(ctx, s);
   json frames = json::array();
-  for (const Camera& c : cams) {
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const Camera& c = cams[i];
     MeshView v = r.render(c);
     const size_t P = size_t(c.width) * c.height;
     Image rgba{c.width, c.height, 4, v.rgba};
@@ -169,11 +180,21 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
     glm::mat4 c2w = glm::inverse(c.viewmat);
     c2w[1] = -c2w[1];  // OpenCV -> OpenGL camera axes
     c2w[2] = -c2w[2];
-    frames.push_back({{"file_path", "images/" + stem}, {"depth_file_path", "depth/" + stem},
-                      {"instance_file_path", "instances/" + stem}, {"transform_matrix", matrixJson(c2w)}});
+    json frame{{"file_path", "images/" + stem}, {"depth_file_path", "depth/" + stem},
+               {"instance_file_path", "instances/" + stem}, {"transform_matrix", matrixJson(c2w)}};
+    if (o.teacher) {
+      TeacherView t = simulateTeacherView(s, relations, samples, c, v.objects, v.depth, o.noise, uint32_t(i), stats);
+      savePng16((out / "masks" / stem).string(), c.width, c.height, 1, t.maskMap);
+      writeFileAtomic((out / "masks" / (c.name + ".json")).string(), json{{"image", "images/" + stem}, {"masks", t.masks}}.dump(1) + "\n");
+      writeFileAtomic((out / "answers" / (c.name + ".json")).string(), t.answer.dump(2) + "\n");
+      frame["mask_file_path"] = "masks/" + stem;
+      frame["answer_file_path"] = "answers/" + c.name + ".json";
+    }
+    frames.push_back(frame);
   }
   const Camera& c0 = cams.front();
-  writePointCloudPly((out / "points3D.ply").string(), sampleSurface(s, size_t(o.points), 0));
+  writePointCloudPly((out / "points3D.ply").string(), samples);
+  if (o.teacher) writeFileAtomic((out / "teacher.json").string(), stats.toJson(o.noise).dump(2) + "\n");
   json tj{{"camera_model", "PINHOLE"}, {"fl_x", c0.fx}, {"fl_y", c0.fy}, {"cx", c0.cx}, {"cy", c0.cy}, {"w", c0.width},
           {"h", c0.height}, {"depth_unit_scale_factor", kDepthUnit}, {"ply_file_path", "points3D.ply"}, {"frames", frames}};
   writeFileAtomic((out / "transforms.json").string(), tj.dump(2) + "\n");
@@ -185,7 +206,14 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
                     {"centroid", {centroid.x, centroid.y, centroid.z}}});
   }
   writeFileAtomic((out / "objects.json").string(), json{{"objects", objs}}.dump(2) + "\n");
-  writeFileAtomic((out / "relationships.json").string(), relationshipsJson(s, deriveRelations(s), out.filename().string()).dump(1) + "\n");
+  writeFileAtomic((out / "relationships.json").string(), relationshipsJson(s, relations, out.filename().string()).dump(1) + "\n");
+  std::vector<GraphNode> nodes;
+  for (const SceneObject& ob : s.objects) nodes.push_back({ob.id, std::to_string(ob.id) + " " + ob.className});
+  std::vector<GraphEdge> edges;
+  for (const Relation& rl : relations) edges.push_back({rl.subject, rl.object, rl.predicate});
+  const std::string title = "ground-truth scene graph: " + out.filename().string();
+  writeFileAtomic((out / "scene_graph.svg").string(), sceneGraphSvg(nodes, edges, title));
+  writeFileAtomic((out / "scene_graph.dot").string(), sceneGraphDot(nodes, edges, title));
   return int(cams.size());
 }
 

@@ -7,6 +7,7 @@
 #include "engine/raster/camera.h"
 #include "engine/scene/scene_relations.h"
 #include "engine/scene/scene_mesh.h"
+#include "engine/scene/teacher_sim.h"
 #include "engine/vulkan/vulkan_context.h"
 
 namespace splatrel {
@@ -21,13 +22,10 @@ struct SceneDatasetOptions {
   float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal
   glm::vec3 up{0, 1, 0};           // world up (glTF is y-up)
   int points = 20000;              // surface samples written to points3D.ply
+  bool teacher = true;             // write the simulated teacher (masks/, answers/, teacher.json)
+  TeacherNoise noise;              // its noise (TeacherNoise::none() for a perfect teacher)
 };
 
-// A point on the scene's surface with its color and object id.
-struct SurfacePoint {
-  glm::vec3 position, color;
-  uint32_t object = 0;
-};
 // Area-weighted seeded samples of the triangles, colored by base color x texture.
 std::vector<SurfacePoint> sampleSurface(const SceneMesh& scene, size_t count, uint32_t seed);
 // Binary PLY: x y z (float), red green blue (uchar), instance (ushort). Atomic.
@@ -40,8 +38,8 @@ nlohmann::json relationshipsJson(const SceneMesh& scene, const std::vector<Relat
 // Cameras of a rig around the scene bounds (OpenCV convention, looking at the bounds center).
 std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt);
 
-// Renders every camera and writes DATASET/{transforms.json, objects.json, images/, depth/, instances/}.
-// Returns the number of views written.
+// Renders every camera and writes DATASET/{transforms.json, objects.json, relationships.json, points3D.ply,
+// images/, depth/, instances/} and, with opt.teacher, {masks/, answers/, teacher.json}. Returns the view count.
 int writeSceneDataset(VulkanContext& ctx, const SceneMesh& scene, const SceneDatasetOptions& opt, const std::string& outDir);
 
 }  // namespace splatrel

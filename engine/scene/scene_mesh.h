@@ -44,6 +44,12 @@ struct SceneMesh {
   glm::vec3 boundsMin{1e30f}, boundsMax{-1e30f};
 };
 
+// A point on the scene's surface with its color, normal and object id.
+struct SurfacePoint {
+  glm::vec3 position, color, normal{0, 0, 1};
+  uint32_t object = 0;
+};
+
 // Loads a .gltf or .glb file; unsupported extensions and features add one warning each (never an error).
 SceneMesh loadGltfScene(const std::string& path);
 

@@ -13,6 +13,7 @@
 #include "engine/scene/scene_dataset.h"
 #include "engine/scene/scene_graph_drawing.h"
 #include "engine/scene/teacher_sim.h"
+#include "engine/supervision/llm_answer.h"
 #include "tests/gpu_fixture.h"
 
 using namespace splatrel;
@@ -135,6 +136,18 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
       if (seen.count(r[0].get<int>()) && seen.count(r[1].get<int>())) expected++;
   }
   CHECK(m.predicates == expected);
+  // The answers read back through the LLM answer parser without a problem.
+  size_t parsed = 0;
+  for (const auto& f : tj["frames"]) {
+    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".json"));
+    std::set<int> marks;
+    for (const auto& k : masks["masks"]) marks.insert(k["mark"].get<int>());
+    LlmAnswer a = parseLlmAnswer(slurp(dir / f["answer_file_path"].get<std::string>()), marks, "answer");
+    CHECK(a.problems.empty());
+    CHECK(a.objects.size() == marks.size());
+    for (const auto& r : a.relations) parsed += r.predicates.size();
+  }
+  CHECK(parsed == m.predicates);
   fs::remove_all(dir);
 }
 

@@ -16,6 +16,7 @@ find_package(OpenImageIO CONFIG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
+find_package(CURL REQUIRED)
 
 # OpenImageIO's exported include dirs name /usr/include/opencv4, absent without libopencv-dev.
 foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
@@ -52,7 +53,7 @@ configure_file(${CMAKE_SOURCE_DIR}/engine/vulkan/spirv_table.cpp.in ${CMAKE_BINA
 file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp ${CMAKE_SOURCE_DIR}/fields/*.cpp)
 add_library(splatrel_engine STATIC ${ENGINE_SOURCES} ${CMAKE_BINARY_DIR}/spirv_table.cpp ${SPV_HEADERS})
 target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${SPV_DIR})
-target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF)
+target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF CURL::libcurl)
 
 # ---- CLI -----------------------------------------------------------------------------------------
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp)

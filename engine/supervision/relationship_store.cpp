@@ -1,0 +1,255 @@
+#include "engine/supervision/relationship_store.h"
+
+#include <glm/gtc/packing.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+
+namespace splatrel {
+
+std::string predicateSetPhrase(const std::vector<std::string>& predicates) {
+  std::set<std::string> s(predicates.begin(), predicates.end());
+  s.erase("");
+  std::string out;
+  for (const auto& p : s) out += (out.empty() ? "" : ", ") + p;
+  return out.empty() ? "none" : out;
+}
+
+namespace {
+const char kMagic[] = "splatrel-relstore 1\n";
+}  // namespace
+
+uint32_t RelationshipStore::pairId(size_t image, int subjectMark, int objectMark) const {
+  const StoreImage& im = images_.at(image);
+  if (subjectMark <= 0 || objectMark <= 0 || subjectMark == objectMark) return kNone;
+  uint16_t key = uint16_t((subjectMark << 8) | objectMark);
+  auto it = std::lower_bound(im.pairKeys.begin(), im.pairKeys.end(), key);
+  return it != im.pairKeys.end() && *it == key ? im.pairIds[size_t(it - im.pairKeys.begin())] : kNone;
+}
+
+uint32_t RelationshipStore::lookup(size_t image, int rayX, int rayY, int queryX, int queryY, QueryRole role) const {
+  const StoreImage& im = images_.at(image);
+  int r = im.markAt(rayX, rayY), q = im.markAt(queryX, queryY);
+  if (r == 0 || q == 0) return kUnlabeled;
+  return role == QueryRole::Subject ? pairId(image, q, r) : pairId(image, r, q);
+}
+
+std::vector<float> RelationshipStore::embedding(uint32_t id) const {
+  std::vector<float> v(static_cast<size_t>(dim_));
+  for (int k = 0; k < dim_; ++k) v[k] = glm::unpackHalf1x16(table_.at(size_t(id) * dim_ + k));
+  return v;
+}
+
+size_t RelationshipStore::bytes() const {
+  size_t b = sizeof kMagic - 1 + 4 + encoderId_.size() + 12 + table_.size() * 2;
+  for (const auto& p : phrases_) b += 4 + p.size();
+  for (const auto& im : images_) b += 6 * 4 + im.seg.size() + im.pairKeys.size() * 6;
+  return b;
+}
+
+namespace {
+template <class T> void put(std::string& o, T v) { o.append(reinterpret_cast<const char*>(&v), sizeof v); }
+void putStr(std::string& o, const std::string& s) {
+  put<uint32_t>(o, uint32_t(s.size()));
+  o += s;
+}
+}  // namespace
+
+void RelationshipStore::save(const std::string& path) const {
+  std::string o = kMagic;
+  putStr(o, encoderId_);
+  put<uint32_t>(o, uint32_t(dim_));
+  put<uint32_t>(o, uint32_t(phrases_.size()));
+  put<uint32_t>(o, uint32_t(images_.size()));
+  o.append(reinterpret_cast<const char*>(table_.data()), table_.size() * 2);
+  for (const auto& p : phrases_) putStr(o, p);
+  for (const auto& im : images_) {
+    for (int v : {im.fullWidth, im.fullHeight, im.factor, im.width, im.height}) put<uint32_t>(o, uint32_t(v));
+    put<uint32_t>(o, uint32_t(im.pairKeys.size()));
+    o.append(reinterpret_cast<const char*>(im.seg.data()), im.seg.size());
+    o.append(reinterpret_cast<const char*>(im.pairKeys.data()), im.pairKeys.size() * 2);
+    o.append(reinterpret_cast<const char*>(im.pairIds.data()), im.pairIds.size() * 4);
+  }
+  writeFileAtomic(path, o);
+}
+
+RelationshipStore RelationshipStore::load(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot open the relationship store");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string b = ss.str();
+  size_t p = 0;
+  auto need = [&](size_t n, const char* what) {
+    if (p + n > b.size()) throw std::runtime_error(path + ": truncated relationship store (at " + what + ")");
+  };
+  auto u32 = [&](const char* what) {
+    need(4, what);
+    uint32_t v;
+    std::memcpy(&v, b.data() + p, 4);
+    p += 4;
+    return v;
+  };
+  auto str = [&](const char* what) {
+    uint32_t n = u32(what);
+    need(n, what);
+    std::string s = b.substr(p, n);
+    p += n;
+    return s;
+  };
+  if (b.compare(0, sizeof kMagic - 1, kMagic) != 0) throw std::runtime_error(path + ": not a splatrel relationship store");
+  p = sizeof kMagic - 1;
+  RelationshipStore s;
+  s.encoderId_ = str("encoder");
+  s.dim_ = int(u32("dim"));
+  uint32_t ne = u32("embeddings"), ni = u32("images");
+  if (s.dim_ <= 0 || s.dim_ > 65536 || ne == 0) throw std::runtime_error(path + ": bad header (dim or embedding count)");
+  need(size_t(ne) * s.dim_ * 2, "table");
+  s.table_.resize(size_t(ne) * s.dim_);
+  std::memcpy(s.table_.data(), b.data() + p, s.table_.size() * 2);
+  p += s.table_.size() * 2;
+  for (uint32_t i = 0; i < ne; ++i) s.phrases_.push_back(str("phrases"));
+  for (uint32_t i = 0; i < ni; ++i) {
+    StoreImage im;
+    im.fullWidth = int(u32("image")), im.fullHeight = int(u32("image")), im.factor = int(u32("image"));
+    im.width = int(u32("image")), im.height = int(u32("image"));
+    uint32_t np = u32("image");
+    if (im.factor <= 0 || im.width != (im.fullWidth + im.factor - 1) / im.factor || im.height != (im.fullHeight + im.factor - 1) / im.factor)
+      throw std::runtime_error(path + ": image " + std::to_string(i) + ": inconsistent sizes");
+    need(size_t(im.width) * im.height + size_t(np) * 6, "image data");
+    im.seg.assign(b.begin() + long(p), b.begin() + long(p + size_t(im.width) * im.height));
+    p += im.seg.size();
+    im.pairKeys.resize(np);
+    std::memcpy(im.pairKeys.data(), b.data() + p, size_t(np) * 2);
+    p += size_t(np) * 2;
+    im.pairIds.resize(np);
+    std::memcpy(im.pairIds.data(), b.data() + p, size_t(np) * 4);
+    p += size_t(np) * 4;
+    for (uint32_t id : im.pairIds)
+      if (id >= ne) throw std::runtime_error(path + ": image " + std::to_string(i) + ": embedding id out of range");
+    im.maskArea.assign(256, 0);
+    for (uint8_t m : im.seg) im.maskArea[m]++;
+    s.images_.push_back(std::move(im));
+  }
+  return s;
+}
+
+RelationshipStoreBuilder::RelationshipStoreBuilder(TextEncoder& encoder, int factor) : encoder_(encoder), factor_(factor) {
+  if (factor < 1) throw std::runtime_error("relationship store: the reduction factor must be at least 1");
+}
+
+void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskRegion> masks, const std::vector<MarkRelation>& relations) {
+  StoreImage im;
+  im.fullWidth = width, im.fullHeight = height, im.factor = factor_;
+  im.width = (width + factor_ - 1) / factor_, im.height = (height + factor_ - 1) / factor_;
+  im.seg.assign(size_t(im.width) * im.height, 0);
+  std::set<int> marks;
+  for (auto& m : masks) {
+    if (m.mark < 1 || m.mark > 255) throw std::runtime_error("relationship store: mark " + std::to_string(m.mark) + " outside 1..255");
+    if (m.pixels.size() != size_t(width) * height) throw std::runtime_error("relationship store: mask size differs from the image");
+    m.area = size_t(std::count_if(m.pixels.begin(), m.pixels.end(), [](uint8_t v) { return v != 0; }));
+    marks.insert(m.mark);
+  }
+  // Larger first, so smaller masks are drawn over them; equal areas by mark for determinism.
+  std::stable_sort(masks.begin(), masks.end(), [](const MaskRegion& a, const MaskRegion& b) {
+    return a.area != b.area ? a.area > b.area : a.mark < b.mark;
+  });
+  for (const auto& m : masks)
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) {
+        int cx = std::min(width - 1, x * factor_ + factor_ / 2), cy = std::min(height - 1, y * factor_ + factor_ / 2);
+        if (m.pixels[size_t(cy) * width + cx]) im.seg[size_t(y) * im.width + x] = uint8_t(m.mark);
+      }
+  im.maskArea.assign(256, 0);
+  for (uint8_t m : im.seg) im.maskArea[m]++;
+  std::map<uint16_t, std::vector<std::string>> pairs;
+  for (const auto& r : relations) {
+    if (!marks.count(r.subject) || !marks.count(r.object) || r.subject == r.object || r.predicates.empty()) {
+      ++ignored_;
+      continue;
+    }
+    auto& dst = pairs[uint16_t((r.subject << 8) | r.object)];
+    dst.insert(dst.end(), r.predicates.begin(), r.predicates.end());
+  }
+  std::vector<std::pair<uint16_t, std::string>> pend;
+  for (const auto& [k, preds] : pairs) pend.push_back({k, predicateSetPhrase(preds)});
+  pending_.push_back(std::move(pend));
+  store_.images_.push_back(std::move(im));
+}
+
+void RelationshipStoreBuilder::addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations) {
+  if (markMap.size() != size_t(width) * height) throw std::runtime_error("relationship store: mark map size differs from the image");
+  std::map<int, MaskRegion> byMark;
+  for (size_t p = 0; p < markMap.size(); ++p) {
+    int m = markMap[p];
+    if (m == 0) continue;
+    MaskRegion& r = byMark[m];
+    if (r.pixels.empty()) r.mark = m, r.pixels.assign(markMap.size(), 0);
+    r.pixels[p] = 1;
+  }
+  std::vector<MaskRegion> masks;
+  for (auto& [m, r] : byMark) masks.push_back(std::move(r));
+  addImage(width, height, std::move(masks), relations);
+}
+
+RelationshipStore RelationshipStoreBuilder::finish() {
+  // Every distinct predicate, embedded once; every distinct predicate set, one row.
+  std::set<std::string> predicates{"none"};
+  std::map<std::string, uint32_t> setIds{{"none", 0}};
+  std::vector<std::string> sets{"none"};
+  for (const auto& img : pending_)
+    for (const auto& [k, phrase] : img) {
+      if (setIds.emplace(phrase, uint32_t(sets.size())).second) sets.push_back(phrase);
+      size_t a = 0;
+      while (a <= phrase.size()) {
+        size_t b = phrase.find(", ", a);
+        if (b == std::string::npos) b = phrase.size();
+        predicates.insert(phrase.substr(a, b - a));
+        a = b + 2;
+      }
+    }
+  std::vector<std::string> plist(predicates.begin(), predicates.end());
+  auto vecs = encoder_.encode(plist);
+  std::map<std::string, const std::vector<float>*> vecOf;
+  for (size_t i = 0; i < plist.size(); ++i) vecOf[plist[i]] = &vecs[i];
+  store_.dim_ = encoder_.dim();
+  store_.encoderId_ = encoder_.id();
+  store_.phrases_ = sets;
+  store_.table_.assign(sets.size() * size_t(store_.dim_), 0);
+  for (size_t s = 0; s < sets.size(); ++s) {
+    std::vector<double> mean(size_t(store_.dim_), 0.0);
+    const std::string& phrase = sets[s];
+    size_t a = 0;
+    while (a <= phrase.size()) {
+      size_t b = phrase.find(", ", a);
+      if (b == std::string::npos) b = phrase.size();
+      const auto& v = *vecOf.at(phrase.substr(a, b - a));
+      for (int k = 0; k < store_.dim_; ++k) mean[k] += v[k];
+      a = b + 2;
+    }
+    double n = 0;
+    for (double x : mean) n += x * x;
+    n = n > 0 ? 1.0 / std::sqrt(n) : 0.0;
+    for (int k = 0; k < store_.dim_; ++k) store_.table_[s * store_.dim_ + k] = uint16_t(glm::packHalf1x16(float(mean[k] * n)));
+  }
+  for (size_t i = 0; i < pending_.size(); ++i) {
+    StoreImage& im = store_.images_[i];
+    for (const auto& [k, phrase] : pending_[i]) {
+      im.pairKeys.push_back(k);
+      im.pairIds.push_back(setIds.at(phrase));
+    }
+  }
+  pending_.clear();
+  RelationshipStore out = std::move(store_);
+  store_ = RelationshipStore();
+  return out;
+}
+
+}  // namespace splatrel

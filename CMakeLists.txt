@@ -56,7 +56,7 @@ target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${
 target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF CURL::libcurl)
 
 # ---- CLI -----------------------------------------------------------------------------------------
-add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp)
+add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_engine)
 
 # ---- tests ---------------------------------------------------------------------------------------

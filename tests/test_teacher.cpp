@@ -63,7 +63,7 @@ Measured measure(const fs::path& dir) {
   json tj = readJson(dir / "transforms.json");
   Measured m;
   for (const auto& f : tj["frames"]) {
-    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".json"));
+    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".marks.json"));
     json answer = readJson(dir / f["answer_file_path"].get<std::string>());
     int w = 0, h = 0, c = 0, w2 = 0, h2 = 0;
     std::vector<uint16_t> mm = loadPng16((dir / f["mask_file_path"].get<std::string>()).string(), &w, &h, &c);
@@ -129,7 +129,7 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
   json tj = readJson(dir / "transforms.json");
   size_t expected = 0;
   for (const auto& f : tj["frames"]) {
-    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".json"));
+    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".marks.json"));
     std::set<int> seen;
     for (const auto& k : masks["masks"]) seen.insert(k["object_id"].get<int>());
     for (const auto& r : rel["scans"][0]["relationships"])
@@ -139,7 +139,7 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
   // The answers read back through the LLM answer parser without a problem.
   size_t parsed = 0;
   for (const auto& f : tj["frames"]) {
-    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".json"));
+    json masks = readJson(dir / ("masks/" + fs::path(f["file_path"].get<std::string>()).stem().string() + ".marks.json"));
     std::set<int> marks;
     for (const auto& k : masks["masks"]) marks.insert(k["mark"].get<int>());
     LlmAnswer a = parseLlmAnswer(slurp(dir / f["answer_file_path"].get<std::string>()), marks, "answer");

@@ -17,6 +17,7 @@
 #include "tools/bench_command.h"
 #include "tools/cli_args.h"
 #include "tools/scene_authoring.h"
+#include "tools/supervision_commands.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -34,6 +35,11 @@ usage:
   splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit]
         [--noise default|none --seed S --min-visible F --miss-object P --paraphrase P --wrong P
          --split-mask P --merge-mask P --no-teacher]
+  splatrel som DATA [--max-masks 40]     Set-of-Mark images + prompt per image (DATA/som)
+  splatrel ask DATA --endpoint URL --model NAME [--key-env VAR --answers DIR --redo --no-json-mode
+        --timeout S --retries N --backoff S --max-images N]   ask a multi-modal LLM (OpenAI-compatible)
+  splatrel supervise DATA [--text-encoder hash|table:FILE|http:URL --embedding-model M --answers DIR
+        --factor 4 --max-masks 40 -o FILE]   build the relationship store (DATA/relations/store.bin)
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
   splatrel devices                       list Vulkan devices
   splatrel help
@@ -296,6 +302,9 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (cmd == "bench") return runBench(argc, argv);
+    if (cmd == "som") return cmdSom(argc, argv);
+    if (cmd == "ask") return cmdAsk(argc, argv);
+    if (cmd == "supervise") return cmdSupervise(argc, argv);
     if (cmd == "devices") {
       for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
       return 0;

@@ -185,7 +185,7 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
     if (o.teacher) {
       TeacherView t = simulateTeacherView(s, relations, samples, c, v.objects, v.depth, o.noise, uint32_t(i), stats);
       savePng16((out / "masks" / stem).string(), c.width, c.height, 1, t.maskMap);
-      writeFileAtomic((out / "masks" / (c.name + ".json")).string(), json{{"image", "images/" + stem}, {"masks", t.masks}}.dump(1) + "\n");
+      writeFileAtomic((out / "masks" / (c.name + ".marks.json")).string(), json{{"image", "images/" + stem}, {"masks", t.masks}}.dump(1) + "\n");
       writeFileAtomic((out / "answers" / (c.name + ".json")).string(), t.answer.dump(2) + "\n");
       frame["mask_file_path"] = "masks/" + stem;
       frame["answer_file_path"] = "answers/" + c.name + ".json";

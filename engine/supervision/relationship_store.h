@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/supervision/mask_io.h"
 #include "engine/supervision/text_encoder.h"
 
 namespace splatrel {
@@ -11,13 +12,6 @@ namespace splatrel {
 // Which end of a relationship the query (the clicked point) is: "what is <click> standing on?" puts the query
 // as subject and the rendered pixels as objects; `Object` swaps them ("what is standing on <click>?").
 enum class QueryRole { Subject, Object };
-
-// A mask of one image at full resolution, with its Set-of-Mark number.
-struct MaskRegion {
-  int mark = 0;                  // 1..255
-  std::vector<uint8_t> pixels;   // width x height, nonzero = inside
-  size_t area = 0;
-};
 
 // One related pair of an image: subject and object marks and the predicates the teacher gave.
 struct MarkRelation {

@@ -1,0 +1,185 @@
+#include "engine/supervision/supervision_pipeline.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+#include "engine/supervision/http_client.h"
+#include "engine/supervision/llm_answer.h"
+#include "engine/supervision/mask_io.h"
+#include "engine/supervision/set_of_mark.h"
+#include "engine/supervision/supervision_layout.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+std::string readAll(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+Image rgbOf(const Image& img) {
+  const float white[3] = {1, 1, 1};
+  return compositeRgb(img, white);
+}
+}  // namespace
+
+std::string base64Encode(const std::string& in) {
+  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  size_t i = 0;
+  for (; i + 2 < in.size(); i += 3) {
+    uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8 | uint8_t(in[i + 2]);
+    for (int k = 3; k >= 0; --k) out += t[(v >> (6 * k)) & 63];
+  }
+  if (i + 1 == in.size()) {
+    uint32_t v = uint32_t(uint8_t(in[i])) << 16;
+    out += t[(v >> 18) & 63], out += t[(v >> 12) & 63], out += "==";
+  } else if (i + 2 == in.size()) {
+    uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8;
+    out += t[(v >> 18) & 63], out += t[(v >> 12) & 63], out += t[(v >> 6) & 63], out += '=';
+  }
+  return out;
+}
+
+size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogFn& log) {
+  auto frames = supervisionFrames(dataDir);
+  fs::create_directories(somDir(dataDir));
+  writeFileAtomic((fs::path(somDir(dataDir)) / "prompt.txt").string(), setOfMarkPrompt());
+  size_t n = 0;
+  for (const auto& f : frames) {
+    if (f.maskPath.empty()) {
+      log(f.stem + ": no masks, skipped");
+      continue;
+    }
+    Image rgb = rgbOf(loadImage(f.imagePath));
+    auto masks = somNumbering(loadMasks(f.maskPath, rgb.width, rgb.height), maxMasks);
+    auto map = compositeMarks(masks, rgb.width, rgb.height);
+    auto anchors = markAnchors(map, rgb.width, rgb.height);
+    savePng(somImagePath(dataDir, f.stem), drawSetOfMark(rgb, map, anchors));
+    json marks = json::array();
+    for (const auto& m : masks) {
+      json e{{"mark", m.mark}, {"source_id", m.sourceId}, {"area", m.area}};
+      for (const auto& a : anchors)
+        if (a.mark == m.mark) e["anchor"] = {a.x, a.y};
+      marks.push_back(e);  // a mask hidden entirely under smaller ones has no anchor
+    }
+    writeFileAtomic((fs::path(somDir(dataDir)) / (f.stem + ".json")).string(),
+                    json{{"image", fs::relative(f.imagePath, dataDir).string()}, {"masks_file", fs::relative(f.maskPath, dataDir).string()}, {"marks", marks}}.dump(1) + "\n");
+    ++n;
+  }
+  return n;
+}
+
+AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogFn& log) {
+  if (o.endpoint.empty()) throw std::runtime_error("ask: --endpoint is required (an OpenAI-compatible /v1/chat/completions URL)");
+  if (o.model.empty()) throw std::runtime_error("ask: --model is required");
+  const fs::path answers = o.answersDir.empty() ? fs::path(dataDir) / "answers" : fs::path(o.answersDir);
+  fs::create_directories(answers);
+  auto frames = supervisionFrames(dataDir);
+  const std::string prompt = setOfMarkPrompt();
+  auto headers = bearerHeaderFromEnv(o.keyEnv);
+  AskReport rep;
+  for (const auto& f : frames) {
+    const std::string som = somImagePath(dataDir, f.stem);
+    const fs::path marksFile = fs::path(somDir(dataDir)) / (f.stem + ".json");
+    if (!fs::exists(som) || !fs::exists(marksFile)) continue;  // no masks: nothing to ask
+    const fs::path out = answers / (f.stem + ".txt");
+    std::set<int> marks;
+    for (const auto& m : json::parse(readAll(marksFile.string()))["marks"]) marks.insert(m["mark"].get<int>());
+    if (fs::exists(out)) {
+      bool readable = parseLlmAnswer(readAll(out.string()), marks, out.string()).readable;
+      if (!o.redo || readable) {
+        ++rep.skipped;
+        continue;
+      }
+      log(f.stem + ": stored answer does not parse, asking again");
+    }
+    if (o.maxImages >= 0 && rep.asked + rep.failed >= size_t(o.maxImages)) break;
+    json req{{"model", o.model},
+             {"temperature", 0},
+             {"messages", json::array({{{"role", "user"},
+                                        {"content", json::array({{{"type", "text"}, {"text", prompt}},
+                                                                 {{"type", "image_url"},
+                                                                  {"image_url", {{"url", "data:image/png;base64," + base64Encode(readAll(som))}}}}})}}})}};
+    if (o.jsonMode) req["response_format"] = {{"type", "json_object"}};
+    int tries = 0;
+    HttpResponse r = httpPostJsonWithRetry(o.endpoint, req.dump(), headers, o.timeoutSeconds, o.attempts, o.backoffSeconds, &tries);
+    json meta{{"model", o.model}, {"endpoint", o.endpoint}, {"status", r.status}, {"tries", tries}};
+    if (!r.ok()) {
+      std::string e = f.stem + ": " + (r.status ? "HTTP " + std::to_string(r.status) + ": " + r.body.substr(0, 200) : r.error) +
+                      " (after " + std::to_string(tries) + " tries)";
+      rep.errors.push_back(e);
+      log(e);
+      ++rep.failed;
+      continue;
+    }
+    json body = json::parse(r.body, nullptr, false);
+    std::string content;
+    if (!body.is_discarded() && body.contains("choices") && body["choices"].is_array() && !body["choices"].empty() &&
+        body["choices"][0].contains("message") && body["choices"][0]["message"].contains("content") &&
+        body["choices"][0]["message"]["content"].is_string()) {
+      content = body["choices"][0]["message"]["content"].get<std::string>();
+    } else {
+      std::string e = f.stem + ": reply has no choices[0].message.content: " + r.body.substr(0, 200);
+      rep.errors.push_back(e);
+      log(e);
+      ++rep.failed;
+      continue;
+    }
+    LlmAnswer a = parseLlmAnswer(content, marks, out.string());
+    meta["readable"] = a.readable;
+    meta["relations"] = a.relations.size();
+    meta["problems"] = a.problems;
+    writeFileAtomic(out.string(), content);
+    writeFileAtomic((answers / (f.stem + ".meta.json")).string(), meta.dump(1) + "\n");
+    ++rep.asked;
+    if (!a.readable) ++rep.unparseable;
+    log(f.stem + ": " + std::to_string(a.objects.size()) + " objects, " + std::to_string(a.relations.size()) + " relations" +
+        (a.problems.empty() ? "" : ", " + std::to_string(a.problems.size()) + " problems"));
+  }
+  return rep;
+}
+
+RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir,
+                                        int factor, int maxMasks, SuperviseReport* report) {
+  SuperviseReport rep;
+  RelationshipStoreBuilder b(encoder, factor);
+  for (const auto& f : supervisionFrames(dataDir, answersDir)) {
+    ++rep.frames;
+    Image img = loadImage(f.imagePath);
+    std::vector<MaskRegion> masks;
+    std::vector<MarkRelation> rel;
+    if (!f.maskPath.empty()) {
+      masks = somNumbering(loadMasks(f.maskPath, img.width, img.height), maxMasks);
+      ++rep.withMasks;
+      if (!f.answerPath.empty()) {
+        std::set<int> marks;
+        for (const auto& m : masks) marks.insert(m.mark);
+        LlmAnswer a = parseLlmAnswer(readAll(f.answerPath), marks, f.answerPath);
+        ++rep.withAnswers;
+        rep.problems.insert(rep.problems.end(), a.problems.begin(), a.problems.end());
+        for (const auto& r : a.relations) rel.push_back({r.subject, r.object, r.predicates});
+        rep.relations += rel.size();
+      }
+    }
+    b.addImage(img.width, img.height, std::move(masks), rel);
+  }
+  RelationshipStore s = b.finish();
+  rep.ignoredRelations = b.ignoredRelations();
+  if (report) *report = rep;
+  return s;
+}
+
+}  // namespace splatrel

@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -61,6 +62,21 @@ int cmdSupervise(int argc, char** argv) {
   RelationshipStore s = buildSupervisionStore(data, enc, a.str("--answers"), factor, int(a.integer("--max-masks", 40)), &rep);
   fs::create_directories(fs::path(out).parent_path());
   s.save(out);
+  // Every predicate the answers use, for building a `table:` encoder file (tools/write_embedding_table.py).
+  std::set<std::string> preds;
+  for (size_t i = 0; i < s.embeddings(); ++i) {
+    const std::string& ph = s.phrase(i);
+    size_t a0 = 0;
+    while (a0 <= ph.size()) {
+      size_t b0 = ph.find(", ", a0);
+      if (b0 == std::string::npos) b0 = ph.size();
+      preds.insert(ph.substr(a0, b0 - a0));
+      a0 = b0 + 2;
+    }
+  }
+  std::string phraseList;
+  for (const auto& p : preds) phraseList += p + "\n";
+  writeFileAtomic((fs::path(out).parent_path() / "phrases.txt").string(), phraseList);
   std::string problems;
   for (const auto& p : rep.problems) problems += p + "\n";
   const std::string problemsFile = (fs::path(out).parent_path() / "problems.txt").string();

@@ -34,6 +34,23 @@ void markColor(int mark, float rgb[3]) {
 
 }  // namespace
 
+std::vector<std::string> markGlyphs(const std::string& digits);
+int markGlyphScale(int width, int height);
+
+namespace {
+struct LabelBox {
+  int x0, y0, x1, y1;
+};
+// The dark box a mark's number is drawn in, centred on the anchor and kept inside the image.
+LabelBox labelBoxOf(int W, int H, int x, int y, int mark) {
+  const int s = markGlyphScale(W, H), pad = s + 1;
+  const int digits = int(std::to_string(mark).size());
+  const int bw = (6 * digits - 1) * s + 2 * pad, bh = 7 * s + 2 * pad;
+  int x0 = std::clamp(x - bw / 2, 0, std::max(0, W - bw)), y0 = std::clamp(y - bh / 2, 0, std::max(0, H - bh));
+  return {x0, y0, x0 + bw, y0 + bh};
+}
+}  // namespace
+
 std::vector<std::string> markGlyphs(const std::string& digits) {
   std::vector<std::string> rows(7);
   for (size_t i = 0; i < digits.size(); ++i) {
@@ -62,17 +79,42 @@ std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int
   for (int y = H - 1; y >= 0; --y)
     for (int x = W - 1; x >= 0; --x)
       if (map[size_t(y) * W + x]) relax(x, y, 1, 0, 3), relax(x, y, 0, 1, 3), relax(x, y, 1, 1, 4), relax(x, y, -1, 1, 4);
-  std::map<int, MarkAnchor> best;
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      uint16_t m = map[size_t(y) * W + x];
-      if (!m) continue;
-      float dist = float(d[size_t(y) * W + x]) / 3.0f;
-      auto it = best.find(m);
-      if (it == best.end() || dist > it->second.interior) best[m] = MarkAnchor{m, x, y, dist};
+  // Candidates per mark, most interior first; marks placed smallest first (they have the fewest places), each at
+  // its most interior pixel whose label box does not cover an already placed label.
+  std::map<int, std::vector<std::pair<int, uint32_t>>> cand;  // mark -> (distance, pixel)
+  for (size_t p = 0; p < map.size(); ++p)
+    if (map[p]) cand[map[p]].push_back({d[p], uint32_t(p)});
+  std::vector<int> order;
+  for (auto& [m, c] : cand) {
+    std::stable_sort(c.begin(), c.end(), [](auto& a, auto& b) { return a.first > b.first; });
+    order.push_back(m);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].size() < cand[b].size(); });
+  struct Box { int x0, y0, x1, y1; };
+  std::vector<Box> placed;
+  std::map<int, MarkAnchor> chosen;
+  for (int m : order) {
+    const auto& c = cand[m];
+    size_t pick = 0;
+    for (size_t k = 0; k < c.size(); ++k) {
+      if (c[k].first * 4 < c[0].first) break;  // stay off the outer quarter of the mask
+      int x = int(c[k].second % uint32_t(W)), y = int(c[k].second / uint32_t(W));
+      LabelBox lb = labelBoxOf(W, H, x, y, m);
+      Box b{lb.x0, lb.y0, lb.x1, lb.y1};
+      bool free = true;
+      for (const Box& o : placed) free &= b.x1 <= o.x0 || o.x1 <= b.x0 || b.y1 <= o.y0 || o.y1 <= b.y0;
+      if (free) {
+        pick = k;
+        break;
+      }
     }
+    int x = int(c[pick].second % uint32_t(W)), y = int(c[pick].second / uint32_t(W));
+    LabelBox lb = labelBoxOf(W, H, x, y, m);
+    placed.push_back({lb.x0, lb.y0, lb.x1, lb.y1});
+    chosen[m] = MarkAnchor{m, x, y, float(c[pick].first) / 3.0f};
+  }
   std::vector<MarkAnchor> out;
-  for (auto& [m, a] : best) out.push_back(a);
+  for (auto& [m, a] : chosen) out.push_back(a);
   return out;
 }
 
@@ -97,10 +139,10 @@ Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& map, const st
   for (const MarkAnchor& an : anchors) {
     std::vector<std::string> g = markGlyphs(std::to_string(an.mark));
     int gw = int(g[0].size()) * s, gh = 7 * s;
-    int bw = gw + 2 * pad, bh = gh + 2 * pad;
-    int x0 = std::clamp(an.x - bw / 2, 0, std::max(0, W - bw)), y0 = std::clamp(an.y - bh / 2, 0, std::max(0, H - bh));
-    for (int y = y0; y < std::min(H, y0 + bh); ++y)
-      for (int x = x0; x < std::min(W, x0 + bw); ++x) {
+    LabelBox b = labelBoxOf(W, H, an.x, an.y, an.mark);
+    const int x0 = b.x0, y0 = b.y0;
+    for (int y = y0; y < std::min(H, b.y1); ++y)
+      for (int x = x0; x < std::min(W, b.x1); ++x) {
         int gx = (x - x0 - pad), gy = (y - y0 - pad);
         bool on = gx >= 0 && gy >= 0 && gx < gw && gy < gh && g[gy / s][gx / s] == '#';
         for (int k = 0; k < 3; ++k) out.at(x, y, k) = on ? 1.0f : 0.08f;

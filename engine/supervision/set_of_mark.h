@@ -15,7 +15,9 @@ struct MarkAnchor {
   float interior = 0;
 };
 
-// One anchor per mark present in `markMap` (width x height, 0 = no mask), by increasing mark.
+// One anchor per mark present in `markMap` (width x height, 0 = no mask), by increasing mark: the most interior
+// pixel of the mask whose label box does not cover a label placed before (smaller masks are placed first;
+// candidates stay off the outer quarter of the mask, else the most interior pixel is used).
 std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& markMap, int width, int height);
 
 // Glyph scale for an image: digits are 5x7 cells of scale x scale pixels (legible to a model at any size).

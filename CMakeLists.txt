@@ -73,5 +73,6 @@ if(SPLATREL_TESTS)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
   add_dependencies(splatrel_tests splatrel)
-  catch_discover_tests(splatrel_tests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
+  # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
+  catch_discover_tests(splatrel_tests EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
 endif()

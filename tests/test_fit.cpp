@@ -88,7 +88,7 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) improves over its fi
   fs::remove_all(run);
 }
 
-TEST_CASE("same seed gives byte-identical PLY; resume continues to the same result", "[fit][determinism]") {
+TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
   DatasetOptions d;
   d.downscale = 4;

@@ -95,7 +95,7 @@ struct DenseReference {
 
 }  // namespace
 
-TEST_CASE("relationship store: lookups equal a dense per-pixel-pair reference; file round trip", "[store]") {
+TEST_CASE("relationship store: lookups equal a dense per-pixel-pair reference, file round trip", "[store]") {
   std::mt19937 rng(99);
   HashTextEncoder enc;
   RelationshipStoreBuilder b(enc, 4);

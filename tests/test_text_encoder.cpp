@@ -64,7 +64,7 @@ TEST_CASE("table encoder: reads JSON lines, normalizes, names the file and phras
   fs::remove_all(d);
 }
 
-TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, errors; cache on disk", "[encoder]") {
+TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, errors, cache on disk", "[encoder]") {
   std::atomic<int> calls{0};
   test::LoopbackServer server([&](const test::LoopbackServer::Request& r) -> std::pair<int, std::string> {
     if (calls++ == 0) return {503, "{\"error\": \"warming up\"}"};

@@ -5,6 +5,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "engine/scene/mesh_renderer.h"
+#include "engine/scene/scene_dataset.h"
 #include "tests/gpu_fixture.h"
 #include "tests/shared_data.h"
 
@@ -134,5 +135,23 @@ TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
     CHECK(covered > 500);
     CHECK(lum / double(std::max<size_t>(1, covered)) > 0.05);  // shaded, not black
   }
+  // ToyCar carries 8 perspective cameras: `--rig gltf` renders from each, and each sees the car.
+  SceneMesh car = loadGltfScene(dir + "/ToyCar/glTF/ToyCar.gltf");
+  REQUIRE(car.cameras.size() == 8);
+  SceneDatasetOptions o;
+  o.rig = "gltf";
+  o.width = 64, o.height = 48;
+  auto cams = sceneCameras(car, o);
+  REQUIRE(cams.size() == 8);
+  MeshRenderer r(ctx, car);
+  for (size_t i = 0; i < cams.size(); ++i) {
+    CHECK(glm::length(cams[i].center() - glm::vec3(car.cameras[i].cameraToWorld[3])) < 1e-4f * (1 + glm::length(cams[i].center())));
+    CHECK(cams[i].fy == Approx(24.0f / std::tan(0.5f * car.cameras[i].yfov)));
+    MeshView v = r.render(cams[i]);
+    size_t covered = size_t(std::count_if(v.objects.begin(), v.objects.end(), [](uint32_t id) { return id != 0; }));
+    CHECK(covered > 64 * 48 / 20);
+  }
+  SceneMesh vase = loadGltfScene(dir + "/GlassVaseFlowers/glTF/GlassVaseFlowers.gltf");
+  CHECK_THROWS_WITH(sceneCameras(vase, o), Catch::Contains("no perspective cameras"));
   CHECK(ctx.validationMessages() == 0);
 }

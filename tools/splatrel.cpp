@@ -32,7 +32,7 @@ usage:
   splatrel eval RUN                      PSNR / SSIM on the held-out views (table + RUN/eval.json)
   splatrel export RUN --ply FILE | --splat FILE
   splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
-  splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit]
+  splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit|gltf]
         [--noise default|none --seed S --min-visible F --miss-object P --paraphrase P --wrong P
          --split-mask P --merge-mask P --no-teacher]
   splatrel som DATA [--max-masks 40]     Set-of-Mark images + prompt per image (DATA/som)

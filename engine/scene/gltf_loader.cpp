@@ -175,7 +175,7 @@ SceneMesh loadGltfScene(const std::string& path) {
   for (const auto& n : model.nodes)
     if (n.extras.IsObject() && n.extras.Has("class")) classed = true;
   std::vector<int> nodeObject(model.nodes.size(), 0);
-  bool instancingWarned = false, primitiveWarned = false;
+  bool instancingWarned = false, primitiveWarned = false, orthoWarned = false;
   std::function<void(int, const glm::mat4&, int)> visit = [&](int ni, const glm::mat4& parentM, int owner) {
     const auto& n = model.nodes.at(ni);
     glm::mat4 M = parentM * nodeMatrix(n);
@@ -195,6 +195,23 @@ SceneMesh loadGltfScene(const std::string& path) {
       obj = o.id;
     }
     nodeObject[ni] = obj;
+    if (n.camera >= 0 && n.camera < int(model.cameras.size())) {
+      const auto& cam = model.cameras[n.camera];
+      if (cam.type == "perspective") {
+        SceneCamera sc;
+        sc.name = n.name.empty() ? "camera" + std::to_string(n.camera) : n.name;
+        // The node's rotation and translation only: a camera's scale must not skew its axes.
+        glm::mat4 R = M;
+        for (int k = 0; k < 3; ++k) R[k] = glm::vec4(glm::normalize(glm::vec3(M[k])), 0.0f);
+        sc.cameraToWorld = R;
+        sc.yfov = float(cam.perspective.yfov);
+        sc.aspectRatio = float(cam.perspective.aspectRatio);
+        scene.cameras.push_back(sc);
+      } else if (!orthoWarned) {
+        scene.warnings.push_back("orthographic cameras are not supported and are skipped");
+        orthoWarned = true;
+      }
+    }
     if (n.extensions.count("EXT_mesh_gpu_instancing") && !instancingWarned) {
       scene.warnings.push_back("EXT_mesh_gpu_instancing is not supported: instanced nodes are drawn once");
       instancingWarned = true;

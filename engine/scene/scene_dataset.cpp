@@ -125,6 +125,26 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
   glm::vec3 a = glm::normalize(glm::abs(up.x) < 0.9f ? glm::cross(up, glm::vec3(1, 0, 0)) : glm::cross(up, glm::vec3(0, 0, 1)));
   glm::vec3 b = glm::cross(up, a);
   std::vector<Camera> cams;
+  if (o.rig == "gltf") {  // the file's own cameras, all of them (--views is ignored)
+    if (s.cameras.empty()) throw std::runtime_error("--rig gltf: the scene has no perspective cameras");
+    for (size_t i = 0; i < s.cameras.size(); ++i) {
+      const SceneCamera& sc = s.cameras[i];
+      Camera c;
+      c.width = o.width, c.height = o.height;
+      c.fy = 0.5f * float(o.height) / std::tan(0.5f * sc.yfov);
+      c.fx = c.fy;  // square pixels: a file aspect ratio other than --size widens or narrows the view
+      c.cx = 0.5f * float(o.width), c.cy = 0.5f * float(o.height);
+      glm::mat4 c2w = sc.cameraToWorld;
+      c2w[1] = -c2w[1];  // OpenGL -> OpenCV camera axes
+      c2w[2] = -c2w[2];
+      c.viewmat = glm::inverse(c2w);
+      char name[32];
+      std::snprintf(name, sizeof name, "frame_%05zu", i);
+      c.name = name;
+      cams.push_back(c);
+    }
+    return cams;
+  }
   for (int i = 0; i < o.views; ++i) {
     double az, el;
     if (o.rig == "orbit") {
@@ -138,7 +158,7 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
       el = std::asin(lo + (hi - lo) * t);
       az = golden * i;
     } else {
-      throw std::runtime_error("--rig must be hemisphere or orbit, got '" + o.rig + "'");
+      throw std::runtime_error("--rig must be hemisphere, orbit or gltf, got '" + o.rig + "'");
     }
     glm::vec3 dir = float(std::cos(el)) * (float(std::cos(az)) * a + float(std::sin(az)) * b) + float(std::sin(el)) * up;
     Camera c = lookAt(center + dist * dir, center, up, o.width, o.height, o.fovDeg);

@@ -16,7 +16,7 @@ namespace splatrel {
 struct SceneDatasetOptions {
   int views = 100;
   int width = 256, height = 256;
-  std::string rig = "hemisphere";  // hemisphere (Fibonacci points above the floor) or orbit (one ring)
+  std::string rig = "hemisphere";  // hemisphere (Fibonacci points above the floor), orbit (one ring), gltf (the file's cameras)
   float fovDeg = 50.0f;            // horizontal field of view
   float distance = 1.6f;           // camera distance in units of the scene's bounding radius
   float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal

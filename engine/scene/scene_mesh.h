@@ -30,6 +30,14 @@ struct SceneTexture {
   std::vector<uint32_t> rgba8;  // packed R | G << 8 | B << 16 | A << 24
 };
 
+// A perspective camera of the glTF file (node world transform; glTF cameras look down -Z with +Y up).
+struct SceneCamera {
+  std::string name;
+  glm::mat4 cameraToWorld{1.0f};
+  float yfov = 0.8f;         // vertical field of view, radians
+  float aspectRatio = 0.0f;  // width / height when the file gives one, else 0
+};
+
 // A scene flattened to world-space indexed triangles, with per-triangle material and object.
 struct SceneMesh {
   std::vector<glm::vec3> positions, normals;
@@ -39,6 +47,7 @@ struct SceneMesh {
   std::vector<SceneMaterial> materials;
   std::vector<SceneTexture> textures;
   std::vector<SceneObject> objects;  // objects[i].id == i + 1
+  std::vector<SceneCamera> cameras;  // perspective cameras of the file, in node order
   std::vector<std::string> warnings;
   size_t nodeCount = 0;
   glm::vec3 boundsMin{1e30f}, boundsMax{-1e30f};

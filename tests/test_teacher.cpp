@@ -14,6 +14,7 @@
 #include "engine/scene/scene_graph_drawing.h"
 #include "engine/scene/teacher_sim.h"
 #include "engine/supervision/llm_answer.h"
+#include "engine/supervision/relationship_store.h"
 #include "tests/gpu_fixture.h"
 
 using namespace splatrel;
@@ -37,17 +38,6 @@ std::string slurp(const fs::path& p) {
 
 json readJson(const fs::path& p) { return json::parse(slurp(p)); }
 
-std::vector<std::string> splitPredicates(const std::string& s) {
-  std::vector<std::string> out;
-  size_t a = 0;
-  while (a <= s.size()) {
-    size_t b = s.find(", ", a);
-    if (b == std::string::npos) b = s.size();
-    out.push_back(s.substr(a, b - a));
-    a = b + 2;
-  }
-  return out;
-}
 
 // Rates measured from the files alone, against relationships.json and the instance maps.
 struct Measured {
@@ -89,7 +79,7 @@ Measured measure(const fs::path& dir) {
     for (const auto& r : answer["relationships_affordances"]) {
       auto key = std::make_pair(objectOfMark.at(r["s_id"].get<int>()), objectOfMark.at(r["o_id"].get<int>()));
       const std::set<std::string>& t = truth[key];
-      for (const std::string& p : splitPredicates(r["predicates"].get<std::string>())) {
+      for (const std::string& p : phrasePredicates(r["predicates"].get<std::string>())) {
         m.predicates++;
         if (t.count(p)) {
           m.exact++;

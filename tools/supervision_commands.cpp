@@ -64,16 +64,8 @@ int cmdSupervise(int argc, char** argv) {
   s.save(out);
   // Every predicate the answers use, for building a `table:` encoder file (tools/write_embedding_table.py).
   std::set<std::string> preds;
-  for (size_t i = 0; i < s.embeddings(); ++i) {
-    const std::string& ph = s.phrase(i);
-    size_t a0 = 0;
-    while (a0 <= ph.size()) {
-      size_t b0 = ph.find(", ", a0);
-      if (b0 == std::string::npos) b0 = ph.size();
-      preds.insert(ph.substr(a0, b0 - a0));
-      a0 = b0 + 2;
-    }
-  }
+  for (size_t i = 0; i < s.embeddings(); ++i)
+    for (const auto& p : phrasePredicates(s.phrase(i))) preds.insert(p);
   std::string phraseList;
   for (const auto& p : preds) phraseList += p + "\n";
   writeFileAtomic((fs::path(out).parent_path() / "phrases.txt").string(), phraseList);

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
+#include <sstream>
 #include <unistd.h>
 
 namespace splatrel {
@@ -27,6 +28,14 @@ Image loadImage(const std::string& path) {
     throw std::runtime_error(path + ": cannot decode image (" + in->geterror() + ")");
   in->close();
   return img;
+}
+
+std::string readFileBytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
 }
 
 void writeFileAtomic(const std::string& path, const std::string& bytes) {

@@ -25,6 +25,8 @@ std::vector<uint16_t> loadPng16(const std::string& path, int* width, int* height
 Image downscale(const Image& img, int factor);
 // RGB over a background color: RGBA -> RGB with alpha compositing; RGB is returned as is; gray is expanded.
 Image compositeRgb(const Image& img, const float background[3]);
+// The bytes of a file; throws "PATH: cannot open" when it cannot be read.
+std::string readFileBytes(const std::string& path);
 // Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
 void writeFileAtomic(const std::string& path, const std::string& bytes);
 

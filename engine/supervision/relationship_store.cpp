@@ -26,6 +26,18 @@ namespace {
 const char kMagic[] = "splatrel-relstore 1\n";
 }  // namespace
 
+std::vector<std::string> phrasePredicates(const std::string& phrase) {
+  std::vector<std::string> out;
+  size_t a = 0;
+  while (a <= phrase.size()) {
+    size_t b = phrase.find(", ", a);
+    if (b == std::string::npos) b = phrase.size();
+    out.push_back(phrase.substr(a, b - a));
+    a = b + 2;
+  }
+  return out;
+}
+
 uint32_t RelationshipStore::pairId(size_t image, int subjectMark, int objectMark) const {
   const StoreImage& im = images_.at(image);
   if (subjectMark <= 0 || objectMark <= 0 || subjectMark == objectMark) return kNone;
@@ -207,13 +219,7 @@ RelationshipStore RelationshipStoreBuilder::finish() {
   for (const auto& img : pending_)
     for (const auto& [k, phrase] : img) {
       if (setIds.emplace(phrase, uint32_t(sets.size())).second) sets.push_back(phrase);
-      size_t a = 0;
-      while (a <= phrase.size()) {
-        size_t b = phrase.find(", ", a);
-        if (b == std::string::npos) b = phrase.size();
-        predicates.insert(phrase.substr(a, b - a));
-        a = b + 2;
-      }
+      for (const auto& p : phrasePredicates(phrase)) predicates.insert(p);
     }
   std::vector<std::string> plist(predicates.begin(), predicates.end());
   auto vecs = encoder_.encode(plist);
@@ -225,14 +231,9 @@ RelationshipStore RelationshipStoreBuilder::finish() {
   store_.table_.assign(sets.size() * size_t(store_.dim_), 0);
   for (size_t s = 0; s < sets.size(); ++s) {
     std::vector<double> mean(size_t(store_.dim_), 0.0);
-    const std::string& phrase = sets[s];
-    size_t a = 0;
-    while (a <= phrase.size()) {
-      size_t b = phrase.find(", ", a);
-      if (b == std::string::npos) b = phrase.size();
-      const auto& v = *vecOf.at(phrase.substr(a, b - a));
+    for (const auto& p : phrasePredicates(sets[s])) {
+      const auto& v = *vecOf.at(p);
       for (int k = 0; k < store_.dim_; ++k) mean[k] += v[k];
-      a = b + 2;
     }
     double n = 0;
     for (double x : mean) n += x * x;

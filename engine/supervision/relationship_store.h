@@ -89,5 +89,7 @@ class RelationshipStoreBuilder {
 
 // Canonical phrase of a predicate set: unique, sorted, joined by ", " (the dedup key of the table).
 std::string predicateSetPhrase(const std::vector<std::string>& predicates);
+// The predicates of a canonical phrase (split on ", ").
+std::vector<std::string> phrasePredicates(const std::string& phrase);
 
 }  // namespace splatrel

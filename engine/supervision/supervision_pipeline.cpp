@@ -21,13 +21,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-std::string readAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(path + ": cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 Image rgbOf(const Image& img) {
   const float white[3] = {1, 1, 1};
   return compositeRgb(img, white);
@@ -97,9 +90,9 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
     if (!fs::exists(som) || !fs::exists(marksFile)) continue;  // no masks: nothing to ask
     const fs::path out = answers / (f.stem + ".txt");
     std::set<int> marks;
-    for (const auto& m : json::parse(readAll(marksFile.string()))["marks"]) marks.insert(m["mark"].get<int>());
+    for (const auto& m : json::parse(readFileBytes(marksFile.string()))["marks"]) marks.insert(m["mark"].get<int>());
     if (fs::exists(out)) {
-      bool readable = parseLlmAnswer(readAll(out.string()), marks, out.string()).readable;
+      bool readable = parseLlmAnswer(readFileBytes(out.string()), marks, out.string()).readable;
       if (!o.redo || readable) {
         ++rep.skipped;
         continue;
@@ -112,7 +105,7 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
              {"messages", json::array({{{"role", "user"},
                                         {"content", json::array({{{"type", "text"}, {"text", prompt}},
                                                                  {{"type", "image_url"},
-                                                                  {"image_url", {{"url", "data:image/png;base64," + base64Encode(readAll(som))}}}}})}}})}};
+                                                                  {"image_url", {{"url", "data:image/png;base64," + base64Encode(readFileBytes(som))}}}}})}}})}};
     if (o.jsonMode) req["response_format"] = {{"type", "json_object"}};
     int tries = 0;
     HttpResponse r = httpPostJsonWithRetry(o.endpoint, req.dump(), headers, o.timeoutSeconds, o.attempts, o.backoffSeconds, &tries);
@@ -167,7 +160,7 @@ RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder&
       if (!f.answerPath.empty()) {
         std::set<int> marks;
         for (const auto& m : masks) marks.insert(m.mark);
-        LlmAnswer a = parseLlmAnswer(readAll(f.answerPath), marks, f.answerPath);
+        LlmAnswer a = parseLlmAnswer(readFileBytes(f.answerPath), marks, f.answerPath);
         ++rep.withAnswers;
         rep.problems.insert(rep.problems.end(), a.problems.begin(), a.problems.end());
         for (const auto& r : a.relations) rel.push_back({r.subject, r.object, r.predicates});

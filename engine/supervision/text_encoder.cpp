@@ -41,13 +41,6 @@ std::string hex64(uint64_t h) {
   return b;
 }
 
-std::string readAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(path + ": cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 // Crude English stem: enough to put "stands", "standing" and "stand" on one feature.
 std::string stem(const std::string& w) {
@@ -201,7 +194,7 @@ CachedTextEncoder::CachedTextEncoder(std::unique_ptr<TextEncoder> inner, const s
 // File: "splatrel-emb 1\n" then records [u32 text bytes][text][u32 dim][dim float32].
 void CachedTextEncoder::load() {
   if (!fs::exists(file_)) return;
-  std::string b = readAll(file_);
+  std::string b = readFileBytes(file_);
   const std::string magic = "splatrel-emb 1\n";
   if (b.compare(0, magic.size(), magic) != 0) throw std::runtime_error(file_ + ": not an embedding cache (delete it)");
   size_t p = magic.size();

@@ -2,6 +2,9 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <filesystem>
+#include <tiny_gltf.h>
+#include <unistd.h>
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "engine/scene/mesh_renderer.h"
@@ -154,4 +157,24 @@ TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
   SceneMesh vase = loadGltfScene(dir + "/GlassVaseFlowers/glTF/GlassVaseFlowers.gltf");
   CHECK_THROWS_WITH(sceneCameras(vase, o), Catch::Contains("no perspective cameras"));
   CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("a .glb file loads the same scene as its .gltf", "[scene]") {
+  const std::string src = std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/kitchen.gltf";
+  tinygltf::Model model;
+  tinygltf::TinyGLTF io;
+  std::string err, warn;
+  REQUIRE(io.LoadASCIIFromFile(&model, &err, &warn, src));
+  const std::string glb = (std::filesystem::temp_directory_path() / ("splatrel_kitchen_" + std::to_string(::getpid()) + ".glb")).string();
+  REQUIRE(io.WriteGltfSceneToFile(&model, glb, true, true, false, true));
+  SceneMesh a = loadGltfScene(src), b = loadGltfScene(glb);
+  std::filesystem::remove(glb);
+  REQUIRE(b.objects.size() == a.objects.size());
+  CHECK(b.triangles.size() == a.triangles.size());
+  CHECK(b.positions == a.positions);
+  for (size_t i = 0; i < a.objects.size(); ++i) {
+    CHECK(b.objects[i].name == a.objects[i].name);
+    CHECK(b.objects[i].className == a.objects[i].className);
+  }
+  CHECK_THROWS_WITH(loadGltfScene(glb), Catch::Contains(glb));
 }

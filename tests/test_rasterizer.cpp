@@ -90,3 +90,20 @@ TEST_CASE("an empty scene renders the background", "[rasterizer]") {
     REQUIRE(rgbt[p * 4 + 3] == 1.0f);
   }
 }
+
+TEST_CASE("device memory bookkeeping follows buffer allocations and frees", "[engine]") {
+  VulkanContext& ctx = test::gpu();
+  const uint64_t before = ctx.allocatedBytes();
+  ctx.resetPeakAllocation();
+  {
+    GpuBuffer a(ctx, "test.a"), b(ctx, "test.b");
+    a.reserve(1 << 20);
+    b.reserve(3 << 20);
+    CHECK(ctx.allocatedBytes() >= before + (4u << 20));
+    a.reserve(2 << 20);  // grows: the old allocation is freed
+    CHECK(ctx.allocatedBytes() >= before + (5u << 20));
+    CHECK(ctx.allocatedBytes() < before + (7u << 20));
+  }
+  CHECK(ctx.allocatedBytes() == before);
+  CHECK(ctx.peakAllocatedBytes() >= before + (5u << 20));
+}

@@ -99,9 +99,10 @@ int runBench(int argc, char** argv) {
                           "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   std::printf("%8s %5s %9s", "N", "px", "isect");
   for (const char* s : stages) std::printf(" %9s", s);
-  std::printf(" %9s %9s %9s %8s %8s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s", "fwd_peak", "bwd_peak");
+  std::printf(" %9s %9s %9s %8s %8s %8s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s", "fwd_peak", "bwd_peak", "dev_MiB");
   for (int size : sizes)
     for (size_t n : counts) {
+      ctx.resetPeakAllocation();
       GaussianModel m = benchScene(n, 7);
       m.featureChannels = C;
       m.resize(n);
@@ -154,8 +155,9 @@ int runBench(int argc, char** argv) {
       std::printf("%8zu %5d %9zu", n, size, r.intersections());
       for (const char* s : stages) std::printf(" %9.2f", acc[s]);
       const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);
-      std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%%\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
-                  pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak);
+      std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%% %8.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
+                  pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak,
+                  double(ctx.peakAllocatedBytes()) / double(1 << 20));
       std::fflush(stdout);
     }
   return 0;

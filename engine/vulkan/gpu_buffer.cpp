@@ -19,6 +19,7 @@ struct RawBuffer {
   VkBuffer buffer = VK_NULL_HANDLE;
   VkDeviceMemory memory = VK_NULL_HANDLE;
   void* mapped = nullptr;
+  VkDeviceSize bytes = 0;  // allocation size, for the context's bookkeeping
 };
 
 // Allocates a buffer; `hostOnly` asks for host-visible memory (staging), else device-local is preferred
@@ -56,6 +57,8 @@ RawBuffer allocate(VulkanContext& ctx, size_t bytes, bool hostOnly, const std::s
     vkDestroyBuffer(ctx.device(), rb.buffer, nullptr);
     throw std::runtime_error("out of device memory allocating " + std::to_string(bytes >> 20) + " MiB for '" + name + "'");
   }
+  rb.bytes = req.size;
+  ctx.trackAllocation(int64_t(req.size));
   vkBindBufferMemory(ctx.device(), rb.buffer, rb.memory, 0);
   if (mp.memoryTypes[type].propertyFlags & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT)
     vkCheck(vkMapMemory(ctx.device(), rb.memory, 0, VK_WHOLE_SIZE, 0, &rb.mapped), "vkMapMemory");
@@ -65,7 +68,10 @@ RawBuffer allocate(VulkanContext& ctx, size_t bytes, bool hostOnly, const std::s
 void freeRaw(VulkanContext& ctx, RawBuffer& rb) {
   if (rb.mapped) vkUnmapMemory(ctx.device(), rb.memory);
   if (rb.buffer) vkDestroyBuffer(ctx.device(), rb.buffer, nullptr);
-  if (rb.memory) vkFreeMemory(ctx.device(), rb.memory, nullptr);
+  if (rb.memory) {
+    vkFreeMemory(ctx.device(), rb.memory, nullptr);
+    ctx.trackAllocation(-int64_t(rb.bytes));
+  }
   rb = {};
 }
 }  // namespace
@@ -73,8 +79,9 @@ void freeRaw(VulkanContext& ctx, RawBuffer& rb) {
 GpuBuffer::~GpuBuffer() { release(); }
 
 void GpuBuffer::release() {
-  RawBuffer rb{buffer_, memory_, mapped_};
+  RawBuffer rb{buffer_, memory_, mapped_, allocBytes_};
   freeRaw(*ctx_, rb);
+  allocBytes_ = 0;
   buffer_ = VK_NULL_HANDLE;
   memory_ = VK_NULL_HANDLE;
   mapped_ = nullptr;
@@ -98,6 +105,7 @@ void GpuBuffer::reserve(size_t bytes) {
   buffer_ = rb.buffer;
   memory_ = rb.memory;
   mapped_ = rb.mapped;
+  allocBytes_ = rb.bytes;
   capacity_ = want;
 }
 

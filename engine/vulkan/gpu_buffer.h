@@ -46,6 +46,7 @@ class GpuBuffer {
   VkDeviceMemory memory_ = VK_NULL_HANDLE;
   void* mapped_ = nullptr;
   size_t capacity_ = 0;
+  uint64_t allocBytes_ = 0;  // the memory allocation's size (>= capacity_), reported to the context
 };
 
 }  // namespace splatrel

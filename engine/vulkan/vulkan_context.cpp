@@ -217,4 +217,11 @@ void VulkanContext::endImmediate(VkCommandBuffer cb) {
   vkFreeCommandBuffers(device_, pool_, 1, &cb);
 }
 
+void VulkanContext::trackAllocation(int64_t delta) {
+  int64_t now = allocated_.fetch_add(delta) + delta;
+  int64_t prev = peak_.load();
+  while (now > prev && !peak_.compare_exchange_weak(prev, now)) {
+  }
+}
+
 }  // namespace splatrel

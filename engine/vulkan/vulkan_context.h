@@ -51,6 +51,12 @@ class VulkanContext {
   }
 
   void onValidationMessage(const char* msg);
+  // Device memory bookkeeping (GpuBuffer reports each allocation and free): bytes held now and the high-water mark.
+  void trackAllocation(int64_t deltaBytes);
+  uint64_t allocatedBytes() const { return uint64_t(allocated_.load()); }
+  uint64_t peakAllocatedBytes() const { return uint64_t(peak_.load()); }
+  // Restarts the high-water mark at what is held now.
+  void resetPeakAllocation() { peak_ = allocated_.load(); }
 
  private:
   VkCommandBuffer beginImmediate();
@@ -70,6 +76,7 @@ class VulkanContext {
   double timestampPeriod_ = 0;
   bool validation_ = false;
   std::atomic<uint64_t> validationCount_{0};
+  std::atomic<int64_t> allocated_{0}, peak_{0};
   std::mutex logMutex_;
 };
 

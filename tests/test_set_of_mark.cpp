@@ -144,6 +144,7 @@ TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask, sample f
     }
     CHECK(n == masks.size());
   }
+  CHECK(test::gpu().validationMessages() == 0);
   fs::remove_all(dir);
 }
 

@@ -138,6 +138,7 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
     for (const auto& r : a.relations) parsed += r.predicates.size();
   }
   CHECK(parsed == m.predicates);
+  CHECK(test::gpu().validationMessages() == 0);
   fs::remove_all(dir);
 }
 

@@ -115,7 +115,7 @@ TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyp
   CHECK(somNumbering(masks, 2).size() == 2);
 }
 
-TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask, sample for docs", "[som]") {
+TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask", "[som]") {
   SceneMesh s = loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/office.gltf");
   SceneDatasetOptions o;
   o.views = 3;

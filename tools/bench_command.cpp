@@ -150,8 +150,21 @@ int runBench(int argc, char** argv) {
         if (it > 0)
           for (auto& [k, v] : t) acc[k] += v / steps;
       }
-      // Gaussian-pixel pairs: every intersection covers a 16x16 tile (an upper bound of the pairs evaluated).
-      const double pairs = double(r.intersections()) * 256.0;
+      // Gaussian-pixel pairs evaluated: the pixels inside each visible splat's exact support box (clipped to the
+      // image); the kernels skip, or reject with one compare, every other pixel of an intersected tile.
+      double pairs = 0;
+      {
+        auto sp = r.readSplats();
+        auto tc = r.readTileCounts();
+        for (size_t i = 0; i < sp.size(); ++i) {
+          if (!tc[i]) continue;
+          const float x = sp[i].xy_depth_opacity.x, y = sp[i].xy_depth_opacity.y, ex = sp[i].conic_radius.w, ey = sp[i].rgb.w;
+          // pixel centres c + 0.5 with |c + 0.5 - x| <= ex
+          double x0 = std::max(0.0, std::ceil(x - ex - 0.5)), x1 = std::min(double(size - 1), std::floor(x + ex - 0.5));
+          double y0 = std::max(0.0, std::ceil(y - ey - 0.5)), y1 = std::min(double(size - 1), std::floor(y + ey - 0.5));
+          if (x1 >= x0 && y1 >= y0) pairs += (x1 - x0 + 1) * (y1 - y0 + 1);
+        }
+      }
       std::printf("%8zu %5d %9zu", n, size, r.intersections());
       for (const char* s : stages) std::printf(" %9.2f", acc[s]);
       const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);

@@ -253,6 +253,7 @@ std::vector<float> SplatRasterizer::readGrad2d() const {
   return grad2d_.downloadVector<float>(n_ * (gpu::GRAD2D_BASE + C_));
 }
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return tileCounts_.downloadVector<uint32_t>(n_); }
+std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;

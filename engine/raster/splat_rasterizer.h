@@ -56,6 +56,8 @@ class SplatRasterizer {
   std::vector<float> readGrad2d() const;
   // Per-Gaussian tile counts of the last forward (0 = culled).
   std::vector<uint32_t> readTileCounts() const;
+  // The projected splats of the last forward (one per Gaussian; tile count 0 = culled).
+  std::vector<gpu::Splat2D> readSplats() const;
 
   uint32_t featureChannels() const { return C_; }
   size_t intersections() const { return intersections_; }

@@ -93,7 +93,7 @@ int runBench(int argc, char** argv) {
   const uint32_t C = uint32_t(a.integer("--features", 0));
   VulkanContext ctx(ContextOptions{a.str("--device")});
   const double peak = measureFmaPeak(ctx);
-  std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; %d timed steps per row (after 1 warm-up), C = %u\n",
+  std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; median of %d timed steps per row (after 1 warm-up), C = %u\n",
               ctx.deviceName().c_str(), ctx.subgroupSize(), peak, steps, C);
   const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
                           "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
@@ -112,7 +112,7 @@ int runBench(int argc, char** argv) {
       GaussianModel grads = m;
       AdamOptimizer adam(LearningRates{}, 1.0, 1000);
       std::vector<float> target(size_t(size) * size * 3, 0.5f);
-      std::map<std::string, double> acc;
+      std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
       for (int it = 0; it <= steps; ++it) {
         std::map<std::string, double> t;
         auto t0 = clk::now();
@@ -148,7 +148,13 @@ int runBench(int argc, char** argv) {
         t["total"] = ms(t0, t7);
         (void)t1;
         if (it > 0)
-          for (auto& [k, v] : t) acc[k] += v / steps;
+          for (auto& [k, v] : t) samples[k].push_back(v);
+      }
+      // Median over the timed steps: this machine's timings scatter too much for a mean to mean much.
+      std::map<std::string, double> acc;
+      for (auto& [k, v] : samples) {
+        std::sort(v.begin(), v.end());
+        acc[k] = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
       }
       // Gaussian-pixel pairs evaluated: the pixels inside each visible splat's exact support box (clipped to the
       // image); the kernels skip, or reject with one compare, every other pixel of an intersected tile.

@@ -138,6 +138,18 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
     for (const auto& r : a.relations) parsed += r.predicates.size();
   }
   CHECK(parsed == m.predicates);
+  // The ConceptGraphs-form scene graph holds every object and relationship of relationships.json.
+  json cg = readJson(dir / "scene_graph.json");
+  CHECK(cg["nodes"].size() == s.objects.size());
+  REQUIRE(cg["edges"].size() == rel["scans"][0]["relationships"].size());
+  for (size_t k = 0; k < cg["edges"].size(); ++k) {
+    const auto& e = cg["edges"][k];
+    const auto& r = rel["scans"][0]["relationships"][k];
+    CHECK(e["object1"] == r[0]);
+    CHECK(e["object2"] == r[1]);
+    CHECK(e["object_relation"] == r[3]);
+  }
+  CHECK(cg["nodes"][0]["object_tag"] == s.objects[0].className);
   CHECK(test::gpu().validationMessages() == 0);
   fs::remove_all(dir);
 }

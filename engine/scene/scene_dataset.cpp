@@ -115,6 +115,16 @@ nlohmann::json relationshipsJson(const SceneMesh& s, const std::vector<Relation>
   return json{{"predicates", vocab}, {"scans", {{{"scan", scan}, {"objects", objects}, {"relationships", rels}}}}};
 }
 
+nlohmann::json conceptGraphsJson(const SceneMesh& s, const std::vector<Relation>& rel) {
+  json nodes = json::array(), edges = json::array();
+  for (const auto& o : s.objects) {
+    glm::vec3 c = 0.5f * (o.bboxMin + o.bboxMax), e = o.bboxMax - o.bboxMin;
+    nodes.push_back({{"id", o.id}, {"object_tag", o.className}, {"bbox_center", {c.x, c.y, c.z}}, {"bbox_extent", {e.x, e.y, e.z}}});
+  }
+  for (const auto& r : rel) edges.push_back({{"object1", r.subject}, {"object2", r.object}, {"object_relation", r.predicate}});
+  return json{{"nodes", nodes}, {"edges", edges}};
+}
+
 std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o) {
   if (o.views < 1) throw std::runtime_error("--views must be at least 1");
   if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192) throw std::runtime_error("--size must be between 8x8 and 8192x8192");
@@ -234,6 +244,7 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
   const std::string title = "ground-truth scene graph: " + out.filename().string();
   writeFileAtomic((out / "scene_graph.svg").string(), sceneGraphSvg(nodes, edges, title));
   writeFileAtomic((out / "scene_graph.dot").string(), sceneGraphDot(nodes, edges, title));
+  writeFileAtomic((out / "scene_graph.json").string(), conceptGraphsJson(s, relations).dump(1) + "\n");
   return int(cams.size());
 }
 

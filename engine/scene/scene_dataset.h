@@ -35,6 +35,10 @@ void writePointCloudPly(const std::string& path, const std::vector<SurfacePoint>
 // (index into `predicates`, -1 for authored predicates outside it).
 nlohmann::json relationshipsJson(const SceneMesh& scene, const std::vector<Relation>& rel, const std::string& scan);
 
+// The scene graph in the ConceptGraphs form: {"nodes": [{id, object_tag, bbox_center, bbox_extent}],
+// "edges": [{object1, object2, object_relation}]} (one edge per relationship, ids as in objects.json).
+nlohmann::json conceptGraphsJson(const SceneMesh& scene, const std::vector<Relation>& rel);
+
 // Cameras of a rig around the scene bounds (OpenCV convention, looking at the bounds center).
 std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt);
 

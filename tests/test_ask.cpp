@@ -113,6 +113,26 @@ TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then 
   CHECK(st.phrase(1) == "attached to, standing on");
   for (size_t i = 0; i < st.images(); ++i) CHECK(st.pairId(i, 2, 1) == (hasTwoMarks[i] ? 1u : 0u));
 
+  // Three requests in flight: every image answered once, the same files as one at a time.
+  AskOptions par = o;
+  par.answersDir = (dir / "parallel").string();
+  par.jobs = 3;
+  par.redo = false;
+  const size_t before = server.requests().size();
+  AskReport pr = askDataset(dir.string(), par, [](const std::string&) {});
+  CHECK(pr.asked == 4);
+  CHECK(pr.failed == 0);
+  CHECK(server.requests().size() == before + 4);
+  for (int v = 0; v < 4; ++v) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "frame_%05d.txt", v);
+    std::ifstream a(dir / "parallel" / stem), b(dir / "llm" / stem);
+    std::stringstream sa, sb;
+    sa << a.rdbuf();
+    sb << b.rdbuf();
+    CHECK(sa.str() == sb.str());
+  }
+
   // A server that keeps failing: each image is tried `attempts` times, reported, and no answer is written.
   test::LoopbackServer down([](const test::LoopbackServer::Request&) { return std::pair<int, std::string>{502, "bad gateway"}; });
   AskOptions d = o;

@@ -37,7 +37,7 @@ usage:
          --split-mask P --merge-mask P --no-teacher]
   splatrel som DATA [--max-masks 40]     Set-of-Mark images + prompt per image (DATA/som)
   splatrel ask DATA --endpoint URL --model NAME [--key-env VAR --answers DIR --redo --no-json-mode
-        --timeout S --retries N --backoff S --max-images N]   ask a multi-modal LLM (OpenAI-compatible)
+        --timeout S --retries N --backoff S --max-images N --jobs N]   ask a multi-modal LLM (OpenAI-compatible)
   splatrel supervise DATA [--text-encoder hash|table:FILE|http:URL --embedding-model M --answers DIR
         --factor 4 --max-masks 40 -o FILE]   build the relationship store (DATA/relations/store.bin)
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step

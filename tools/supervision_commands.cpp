@@ -29,7 +29,7 @@ int cmdSom(int argc, char** argv) {
 }
 
 int cmdAsk(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--endpoint", "--model", "--key-env", "--answers", "--timeout", "--retries", "--backoff", "--max-images"},
+  cli::Args a(argc, argv, 2, {"--endpoint", "--model", "--key-env", "--answers", "--timeout", "--retries", "--backoff", "--max-images", "--jobs"},
               {"--redo", "--no-json-mode"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel ask DATA --endpoint URL --model NAME [--redo]");
   AskOptions o;
@@ -43,6 +43,7 @@ int cmdAsk(int argc, char** argv) {
   o.attempts = int(a.integer("--retries", 3)) + 1;
   o.backoffSeconds = a.real("--backoff", o.backoffSeconds);
   o.maxImages = int(a.integer("--max-images", -1));
+  o.jobs = int(a.integer("--jobs", 1));
   if (o.attempts < 1 || o.timeoutSeconds <= 0 || o.backoffSeconds < 0) throw std::runtime_error("--retries, --timeout and --backoff must be non-negative");
   AskReport r = askDataset(a.positional()[0], o, print);
   std::printf("asked %zu, skipped %zu (already answered), failed %zu, unparseable %zu\n", r.asked, r.skipped, r.failed, r.unparseable);

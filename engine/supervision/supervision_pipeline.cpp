@@ -2,6 +2,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <atomic>
+#include <mutex>
+#include <thread>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -78,70 +82,96 @@ size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogF
 AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogFn& log) {
   if (o.endpoint.empty()) throw std::runtime_error("ask: --endpoint is required (an OpenAI-compatible /v1/chat/completions URL)");
   if (o.model.empty()) throw std::runtime_error("ask: --model is required");
+  if (o.jobs < 1) throw std::runtime_error("ask: --jobs must be at least 1");
   const fs::path answers = o.answersDir.empty() ? fs::path(dataDir) / "answers" : fs::path(o.answersDir);
   fs::create_directories(answers);
-  auto frames = supervisionFrames(dataDir);
   const std::string prompt = setOfMarkPrompt();
-  auto headers = bearerHeaderFromEnv(o.keyEnv);
+  const auto headers = bearerHeaderFromEnv(o.keyEnv);
   AskReport rep;
-  for (const auto& f : frames) {
+  std::mutex m;  // guards rep and log
+  auto say = [&](const std::string& line) {
+    std::lock_guard<std::mutex> l(m);
+    log(line);
+  };
+
+  // Which images to ask: those with a Set-of-Mark image and no stored answer (with redo: none that parses).
+  struct Job {
+    std::string stem, som;
+    std::set<int> marks;
+  };
+  std::vector<Job> jobs;
+  for (const auto& f : supervisionFrames(dataDir)) {
     const std::string som = somImagePath(dataDir, f.stem);
     const fs::path marksFile = fs::path(somDir(dataDir)) / (f.stem + ".json");
     if (!fs::exists(som) || !fs::exists(marksFile)) continue;  // no masks: nothing to ask
     const fs::path out = answers / (f.stem + ".txt");
-    std::set<int> marks;
-    for (const auto& m : json::parse(readFileBytes(marksFile.string()))["marks"]) marks.insert(m["mark"].get<int>());
+    Job j{f.stem, som, {}};
+    for (const auto& mk : json::parse(readFileBytes(marksFile.string()))["marks"]) j.marks.insert(mk["mark"].get<int>());
     if (fs::exists(out)) {
-      bool readable = parseLlmAnswer(readFileBytes(out.string()), marks, out.string()).readable;
+      bool readable = parseLlmAnswer(readFileBytes(out.string()), j.marks, out.string()).readable;
       if (!o.redo || readable) {
         ++rep.skipped;
         continue;
       }
       log(f.stem + ": stored answer does not parse, asking again");
     }
-    if (o.maxImages >= 0 && rep.asked + rep.failed >= size_t(o.maxImages)) break;
-    json req{{"model", o.model},
-             {"temperature", 0},
-             {"messages", json::array({{{"role", "user"},
-                                        {"content", json::array({{{"type", "text"}, {"text", prompt}},
-                                                                 {{"type", "image_url"},
-                                                                  {"image_url", {{"url", "data:image/png;base64," + base64Encode(readFileBytes(som))}}}}})}}})}};
-    if (o.jsonMode) req["response_format"] = {{"type", "json_object"}};
-    int tries = 0;
-    HttpResponse r = httpPostJsonWithRetry(o.endpoint, req.dump(), headers, o.timeoutSeconds, o.attempts, o.backoffSeconds, &tries);
-    json meta{{"model", o.model}, {"endpoint", o.endpoint}, {"status", r.status}, {"tries", tries}};
-    if (!r.ok()) {
-      std::string e = f.stem + ": " + (r.status ? "HTTP " + std::to_string(r.status) + ": " + r.body.substr(0, 200) : r.error) +
-                      " (after " + std::to_string(tries) + " tries)";
-      rep.errors.push_back(e);
-      log(e);
-      ++rep.failed;
-      continue;
-    }
-    json body = json::parse(r.body, nullptr, false);
-    std::string content;
-    if (!body.is_discarded() && body.contains("choices") && body["choices"].is_array() && !body["choices"].empty() &&
-        body["choices"][0].contains("message") && body["choices"][0]["message"].contains("content") &&
-        body["choices"][0]["message"]["content"].is_string()) {
-      content = body["choices"][0]["message"]["content"].get<std::string>();
-    } else {
-      std::string e = f.stem + ": reply has no choices[0].message.content: " + r.body.substr(0, 200);
-      rep.errors.push_back(e);
-      log(e);
-      ++rep.failed;
-      continue;
-    }
-    LlmAnswer a = parseLlmAnswer(content, marks, out.string());
-    meta["readable"] = a.readable;
-    meta["relations"] = a.relations.size();
-    meta["problems"] = a.problems;
-    writeFileAtomic(out.string(), content);
-    writeFileAtomic((answers / (f.stem + ".meta.json")).string(), meta.dump(1) + "\n");
-    ++rep.asked;
-    if (!a.readable) ++rep.unparseable;
-    log(f.stem + ": " + std::to_string(a.objects.size()) + " objects, " + std::to_string(a.relations.size()) + " relations" +
-        (a.problems.empty() ? "" : ", " + std::to_string(a.problems.size()) + " problems"));
+    if (o.maxImages >= 0 && jobs.size() >= size_t(o.maxImages)) break;
+    jobs.push_back(std::move(j));
   }
+
+  // Ask with `jobs` requests in flight; every image's files are its own, so the order of completion is free.
+  std::atomic<size_t> next{0}, done{0};
+  auto work = [&] {
+    for (size_t k; (k = next++) < jobs.size();) {
+      const Job& j = jobs[k];
+      const fs::path out = answers / (j.stem + ".txt");
+      json req{{"model", o.model},
+               {"temperature", 0},
+               {"messages", json::array({{{"role", "user"},
+                                          {"content", json::array({{{"type", "text"}, {"text", prompt}},
+                                                                   {{"type", "image_url"},
+                                                                    {"image_url", {{"url", "data:image/png;base64," + base64Encode(readFileBytes(j.som))}}}}})}}})}};
+      if (o.jsonMode) req["response_format"] = {{"type", "json_object"}};
+      int tries = 0;
+      HttpResponse r = httpPostJsonWithRetry(o.endpoint, req.dump(), headers, o.timeoutSeconds, o.attempts, o.backoffSeconds, &tries);
+      const std::string progress = "[" + std::to_string(++done) + "/" + std::to_string(jobs.size()) + "] " + j.stem + ": ";
+      std::string content, error;
+      if (!r.ok()) {
+        error = (r.status ? "HTTP " + std::to_string(r.status) + ": " + r.body.substr(0, 200) : r.error) + " (after " +
+                std::to_string(tries) + " tries)";
+      } else {
+        json body = json::parse(r.body, nullptr, false);
+        if (!body.is_discarded() && body.contains("choices") && body["choices"].is_array() && !body["choices"].empty() &&
+            body["choices"][0].contains("message") && body["choices"][0]["message"].contains("content") &&
+            body["choices"][0]["message"]["content"].is_string())
+          content = body["choices"][0]["message"]["content"].get<std::string>();
+        else
+          error = "reply has no choices[0].message.content: " + r.body.substr(0, 200);
+      }
+      if (!error.empty()) {
+        say(progress + error);
+        std::lock_guard<std::mutex> l(m);
+        rep.errors.push_back(j.stem + ": " + error);
+        ++rep.failed;
+        continue;
+      }
+      LlmAnswer a = parseLlmAnswer(content, j.marks, out.string());
+      json meta{{"model", o.model}, {"endpoint", o.endpoint}, {"status", r.status}, {"tries", tries},
+                {"readable", a.readable}, {"relations", a.relations.size()}, {"problems", a.problems}};
+      writeFileAtomic(out.string(), content);
+      writeFileAtomic((answers / (j.stem + ".meta.json")).string(), meta.dump(1) + "\n");
+      say(progress + std::to_string(a.objects.size()) + " objects, " + std::to_string(a.relations.size()) + " relations" +
+          (a.problems.empty() ? "" : ", " + std::to_string(a.problems.size()) + " problems"));
+      std::lock_guard<std::mutex> l(m);
+      ++rep.asked;
+      if (!a.readable) ++rep.unparseable;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < std::min<int>(o.jobs, int(jobs.size())); ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  std::sort(rep.errors.begin(), rep.errors.end());
   return rep;
 }
 

@@ -26,6 +26,7 @@ struct AskOptions {
   int attempts = 4;                       // tries per image while the server answers 408/429/5xx or not at all
   double backoffSeconds = 2.0;            // first retry wait; doubles each time
   int maxImages = -1;                     // ask at most this many (-1 = all)
+  int jobs = 1;                           // requests in flight at once
 };
 
 struct AskReport {
@@ -34,8 +35,8 @@ struct AskReport {
 };
 
 // `splatrel ask`: sends each Set-of-Mark image with the prompt and stores the reply text as ANSWERS/STEM.txt
-// (atomic) with ANSWERS/STEM.meta.json. Resumable: images with a stored answer are skipped (with `redo`, only
-// those whose answer parses).
+// (atomic) with ANSWERS/STEM.meta.json, `jobs` requests at a time. Resumable: images with a stored answer are
+// skipped (with `redo`, only those whose answer parses). Errors come back sorted by image.
 AskReport askDataset(const std::string& dataDir, const AskOptions& options, const LogFn& log);
 
 // What `splatrel supervise` found while building the store.

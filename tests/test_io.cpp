@@ -47,6 +47,13 @@ TEST_CASE("Blender transforms load with intrinsics from camera_angle_x", "[io]")
   CHECK(ds.train[0].rgb.channels == 3);
   // White background: the corner pixel of an RGBA lego view is transparent, hence white.
   CHECK(ds.train[0].rgb.at(0, 0, 0) == Approx(1.0f));
+  // One training view: the scene is where its axis passes the origin (in front of it), and the scale is that
+  // distance, not the zero spread of a single camera.
+  glm::vec3 pc = glm::vec3(c.viewmat * glm::vec4(ds.lookAt, 1.0f));
+  CHECK(pc.z > 1.0f);
+  CHECK(std::abs(pc.x) < 1e-3f * pc.z);
+  CHECK(std::abs(pc.y) < 1e-3f * pc.z);
+  CHECK(ds.extent == Approx(1.1f * glm::length(c.center() - ds.lookAt)).epsilon(1e-4));
 }
 
 TEST_CASE("COLMAP binary model loads and undistorts SIMPLE_RADIAL", "[io]") {

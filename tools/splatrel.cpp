@@ -169,8 +169,8 @@ int cmdFit(int argc, char** argv) {
   }
   std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
   t.run([](const FitProgress& p) {
-    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | %6.2f it/s | ETA %s\n", p.step, p.steps, p.loss,
-                p.psnr, p.gaussians, p.itPerSec, fmtTime(p.etaSec).c_str());
+    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s\n", p.step,
+                p.steps, p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str());
     std::fflush(stdout);
   });
   std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,

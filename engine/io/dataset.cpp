@@ -424,7 +424,21 @@ void computeExtent(Dataset& ds) {
     A += P;
     b += P * glm::dvec3(v.camera.center());
   }
-  ds.lookAt = std::abs(glm::determinant(A)) > 1e-9 ? glm::vec3(glm::inverse(A) * b) : ds.center;
+  glm::dvec3 meanDir(0.0);
+  for (const View& v : ds.train) meanDir += glm::transpose(glm::dmat3(glm::dmat4(v.camera.viewmat))) * glm::dvec3(0, 0, 1);
+  // Axes that (nearly) meet: their meeting point. One camera or parallel axes: the point of the mean axis nearest
+  // to the world origin when it lies in front of the cameras (synthetic scenes sit there), else one unit ahead.
+  glm::dvec3 look;
+  if (ds.train.size() >= 2 && std::abs(glm::determinant(A)) > 1e-6 * std::pow(double(ds.train.size()), 3)) {
+    look = glm::inverse(A) * b;
+  } else {
+    glm::dvec3 d = glm::length(meanDir) > 0 ? glm::normalize(meanDir) : glm::dvec3(0, 0, 1);
+    double t = glm::dot(-c, d);
+    look = c + d * (t > 1e-3 ? t : 1.0);
+  }
+  ds.lookAt = glm::vec3(look);
+  // Cameras all in one place (a single view): the scene scale is the distance to what they look at.
+  if (r < 1e-6) ds.extent = float(std::max(1e-3, 1.1 * glm::length(look - c)));
 }
 }  // namespace
 

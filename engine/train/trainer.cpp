@@ -365,12 +365,13 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
       p.loss = lastLoss_;
       p.psnr = lastPsnr_;
       p.gaussians = model_.count;
+      p.deviceMiB = double(ctx_->allocatedBytes()) / double(1 << 20);
       double el = std::chrono::duration<double>(clock::now() - t0).count();
       p.itPerSec = (step_ - stepsAtStart) / std::max(1e-9, el);
       p.etaSec = (opt_.steps - step_) / std::max(1e-9, p.itPerSec);
       if (onProgress) onProgress(p);
       log << nlohmann::json{{"step", p.step}, {"loss", p.loss}, {"psnr", p.psnr}, {"gaussians", p.gaussians},
-                            {"it_per_s", p.itPerSec}, {"elapsed_s", el}}.dump()
+                            {"device_mib", p.deviceMiB}, {"it_per_s", p.itPerSec}, {"elapsed_s", el}}.dump()
           << "\n";
       log.flush();
     }

@@ -41,6 +41,7 @@ struct FitProgress {
   int step = 0, steps = 0;
   double loss = 0, psnr = 0, itPerSec = 0, etaSec = 0;
   size_t gaussians = 0;
+  double deviceMiB = 0;  // device memory held by the run's buffers now
 };
 
 // The fit loop: forward on the device, loss on the host, backward on the device, host Adam, densification.

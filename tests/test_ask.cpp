@@ -9,11 +9,11 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 #include "engine/scene/scene_dataset.h"
 #include "engine/supervision/supervision_pipeline.h"
 #include "tests/gpu_fixture.h"
+#include "tests/temp_dir.h"
 #include "tests/loopback_server.h"
 
 using namespace splatrel;
@@ -34,8 +34,7 @@ TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then 
   so.views = 4;
   so.width = so.height = 64;
   so.teacher = true;
-  fs::path dir = fs::temp_directory_path() / ("splatrel_ask_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  fs::path dir = test::freshTempDir("ask");
   writeSceneDataset(test::gpu(), s, so, dir.string());
   REQUIRE(writeSetOfMarkImages(dir.string(), 40, [](const std::string&) {}) == 4);
 

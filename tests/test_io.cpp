@@ -9,6 +9,7 @@
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "tests/temp_dir.h"
 #include "tests/random_scenes.h"
 #include "tests/shared_data.h"
 
@@ -16,12 +17,7 @@ using namespace splatrel;
 namespace fs = std::filesystem;
 
 namespace {
-fs::path tempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("splatrel_test_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path tempDir(const std::string& name) { return test::freshTempDir("test_" + name); }
 void writeText(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
 std::string errorOf(const std::function<void()>& f) {
   try {

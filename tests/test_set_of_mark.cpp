@@ -7,13 +7,13 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <unistd.h>
 
 #include "engine/scene/scene_dataset.h"
 #include "engine/supervision/mask_io.h"
 #include "engine/supervision/set_of_mark.h"
 #include "engine/supervision/supervision_pipeline.h"
 #include "tests/gpu_fixture.h"
+#include "tests/temp_dir.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -121,8 +121,7 @@ TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask", "[som]"
   o.views = 3;
   o.width = o.height = 192;
   o.noise = TeacherNoise::none();
-  fs::path dir = fs::temp_directory_path() / ("splatrel_som_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  fs::path dir = test::freshTempDir("som");
   writeSceneDataset(test::gpu(), s, o, dir.string());
   REQUIRE(writeSetOfMarkImages(dir.string(), 40, [](const std::string&) {}) == 3);
   REQUIRE(fs::exists(dir / "som" / "prompt.txt"));
@@ -161,8 +160,7 @@ TEST_CASE("mask files: COCO RLE round trip, SAM JSON, 16-bit PNG, errors name th
   CHECK_THROWS_WITH(decodeCocoRle("0z", 2, 2), Catch::Contains("outside"));
   CHECK_THROWS_WITH(decodeCocoRle("09", 2, 2), Catch::Contains("exceed"));
 
-  fs::path dir = fs::temp_directory_path() / ("splatrel_masks_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  fs::path dir = test::freshTempDir("masks");
   std::vector<uint8_t> a(12 * 10, 0), b(12 * 10, 0);
   for (int y = 2; y < 8; ++y)
     for (int x = 1; x < 6; ++x) a[size_t(y) * 12 + x] = 1;

@@ -7,7 +7,6 @@
 #include <map>
 #include <set>
 #include <sstream>
-#include <unistd.h>
 
 #include "engine/io/image_io.h"
 #include "engine/scene/scene_dataset.h"
@@ -16,6 +15,7 @@
 #include "engine/supervision/llm_answer.h"
 #include "engine/supervision/relationship_store.h"
 #include "tests/gpu_fixture.h"
+#include "tests/temp_dir.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -23,11 +23,7 @@ using nlohmann::json;
 
 namespace {
 
-fs::path tempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("splatrel_teacher_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
-}
+fs::path tempDir(const std::string& name) { return test::freshTempDir("teacher_" + name); }
 
 std::string slurp(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);

@@ -4,11 +4,11 @@
 
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
 #include "engine/supervision/text_encoder.h"
+#include "tests/temp_dir.h"
 #include "tests/loopback_server.h"
 
 using namespace splatrel;
@@ -16,12 +16,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-fs::path tempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("splatrel_enc_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path tempDir(const std::string& name) { return test::freshTempDir("enc_" + name); }
 std::vector<float> one(TextEncoder& e, const std::string& t) { return e.encode({t}).at(0); }
 }  // namespace
 

@@ -416,16 +416,15 @@ void computeExtent(Dataset& ds) {
   ds.extent = float(std::max(1e-3, r * 1.1));
   // The point nearest to every optical axis (least squares): where the cameras look.
   glm::dmat3 A(0.0);
-  glm::dvec3 b(0.0);
+  glm::dvec3 b(0.0), meanDir(0.0);
   for (const View& v : ds.train) {
     glm::dmat3 R(glm::dmat4(v.camera.viewmat));
     glm::dvec3 d = glm::normalize(glm::transpose(R) * glm::dvec3(0, 0, 1));
     glm::dmat3 P = glm::dmat3(1.0) - glm::outerProduct(d, d);
     A += P;
     b += P * glm::dvec3(v.camera.center());
+    meanDir += d;
   }
-  glm::dvec3 meanDir(0.0);
-  for (const View& v : ds.train) meanDir += glm::transpose(glm::dmat3(glm::dmat4(v.camera.viewmat))) * glm::dvec3(0, 0, 1);
   // Axes that (nearly) meet: their meeting point. One camera or parallel axes: the point of the mean axis nearest
   // to the world origin when it lies in front of the cameras (synthetic scenes sit there), else one unit ahead.
   glm::dvec3 look;

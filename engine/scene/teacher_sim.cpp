@@ -79,27 +79,28 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
     if (area[id] >= size_t(noise.minMaskPixels)) ids.push_back(id);
   std::stable_sort(ids.begin(), ids.end(), [&](uint32_t a, uint32_t b) { return area[a] > area[b]; });
   if (ids.size() > size_t(noise.maxMasks)) ids.resize(noise.maxMasks);
-  // Each mask: the object it comes from and its pixels' label (object id, or object id + split flag).
-  struct Mask { uint32_t object; bool splitHalf; size_t area; };
+  // Each mask: the object it comes from, and whether it is the right half of a split object.
+  struct Mask { uint32_t object; bool splitHalf; };
   std::vector<Mask> masks;
-  std::vector<int> maskOfPixel(P, -1);
-  std::map<uint32_t, int> firstMask;
+  std::vector<int> firstMask(nObj + 1, -1), secondMask(nObj + 1, -1), cut(nObj + 1, 0);
   for (uint32_t id : ids) {
     firstMask[id] = int(masks.size());
-    masks.push_back({id, false, 0});
+    masks.push_back({id, false});
     if (u(rng) < noise.splitMask) {  // split at the median column of the object's pixels
       std::vector<int> xs;
       for (size_t p = 0; p < P; ++p) if (objectMap[p] == id) xs.push_back(int(p % W));
       std::nth_element(xs.begin(), xs.begin() + xs.size() / 2, xs.end());
-      int cut = xs[xs.size() / 2];
-      int second = int(masks.size());
-      masks.push_back({id, true, 0});
-      for (size_t p = 0; p < P; ++p)
-        if (objectMap[p] == id) maskOfPixel[p] = int(p % W) >= cut ? second : firstMask[id];
+      cut[id] = xs[xs.size() / 2];
+      secondMask[id] = int(masks.size());
+      masks.push_back({id, true});
       st.splits++;
-    } else {
-      for (size_t p = 0; p < P; ++p) if (objectMap[p] == id) maskOfPixel[p] = firstMask[id];
     }
+  }
+  std::vector<int> maskOfPixel(P, -1);
+  for (size_t p = 0; p < P; ++p) {
+    const uint32_t id = objectMap[p];
+    if (id == 0 || id > nObj || firstMask[id] < 0) continue;
+    maskOfPixel[p] = secondMask[id] >= 0 && int(p % W) >= cut[id] ? secondMask[id] : firstMask[id];
   }
   if (noise.mergeMask > 0) {  // merge a mask into a touching, larger one
     std::vector<int> into(masks.size(), -1);

@@ -34,9 +34,6 @@ void markColor(int mark, float rgb[3]) {
 
 }  // namespace
 
-std::vector<std::string> markGlyphs(const std::string& digits);
-int markGlyphScale(int width, int height);
-
 namespace {
 struct LabelBox {
   int x0, y0, x1, y1;
@@ -90,8 +87,7 @@ std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int
     order.push_back(m);
   }
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].size() < cand[b].size(); });
-  struct Box { int x0, y0, x1, y1; };
-  std::vector<Box> placed;
+  std::vector<LabelBox> placed;
   std::map<int, MarkAnchor> chosen;
   for (int m : order) {
     const auto& c = cand[m];
@@ -99,18 +95,16 @@ std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int
     for (size_t k = 0; k < c.size(); ++k) {
       if (c[k].first * 4 < c[0].first) break;  // stay off the outer quarter of the mask
       int x = int(c[k].second % uint32_t(W)), y = int(c[k].second / uint32_t(W));
-      LabelBox lb = labelBoxOf(W, H, x, y, m);
-      Box b{lb.x0, lb.y0, lb.x1, lb.y1};
+      LabelBox b = labelBoxOf(W, H, x, y, m);
       bool free = true;
-      for (const Box& o : placed) free &= b.x1 <= o.x0 || o.x1 <= b.x0 || b.y1 <= o.y0 || o.y1 <= b.y0;
+      for (const LabelBox& o : placed) free &= b.x1 <= o.x0 || o.x1 <= b.x0 || b.y1 <= o.y0 || o.y1 <= b.y0;
       if (free) {
         pick = k;
         break;
       }
     }
     int x = int(c[pick].second % uint32_t(W)), y = int(c[pick].second / uint32_t(W));
-    LabelBox lb = labelBoxOf(W, H, x, y, m);
-    placed.push_back({lb.x0, lb.y0, lb.x1, lb.y1});
+    placed.push_back(labelBoxOf(W, H, x, y, m));
     chosen[m] = MarkAnchor{m, x, y, float(c[pick].first) / 3.0f};
   }
   std::vector<MarkAnchor> out;

@@ -38,8 +38,13 @@ set(SPV_INCLUDES "")
 foreach(src ${SHADER_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   set(out ${SPV_DIR}/${name}.spv.h)
+  # The subgroup kernels broadcast from a dynamically uniform lane (SPIR-V 1.5); they run only where Vulkan 1.2 is.
+  set(env vulkan1.1)
+  if(name MATCHES "_subgroup$")
+    set(env vulkan1.2)
+  endif()
   add_custom_command(OUTPUT ${out}
-    COMMAND Vulkan::glslangValidator -V --target-env vulkan1.1 -I${CMAKE_SOURCE_DIR}/shaders
+    COMMAND Vulkan::glslangValidator -V --target-env ${env} -I${CMAKE_SOURCE_DIR}/shaders
             -I${CMAKE_SOURCE_DIR}/engine/raster -I${CMAKE_SOURCE_DIR}/engine/scene --vn spv_${name} -o ${out} ${src} > /dev/null
     DEPENDS ${src} ${SHADER_INCLUDES}
     COMMENT "SPIR-V ${name}")

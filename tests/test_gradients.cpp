@@ -31,7 +31,7 @@ struct GroupStats {
   size_t count = 0;
 };
 
-void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed) {
+void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKernels kernels) {
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(48, 40);
   GaussianModel m = test::randomScene(n, C, seed);
@@ -50,7 +50,7 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed) {
 
   GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
   params.upload(m);
-  SplatRasterizer r(ctx, C);
+  SplatRasterizer r(ctx, C, kernels);
   r.forward(cam, params, n, degree, bg);
   PixelGrads pg;
   pg.rgba.resize(P * 4);
@@ -108,5 +108,12 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed) {
 }
 }  // namespace
 
-TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkGradients(14, 8, 3, 11); }
-TEST_CASE("gradients match finite differences (no features, SH degree 1)", "[gradients]") { checkGradients(20, 0, 1, 12); }
+// Both kernel sets on every device that can run them: the tile kernels are the ones GPUs run.
+void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
+  SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
+  if (SplatRasterizer::subgroupKernelsSupported(test::gpu()))
+    SECTION("subgroup kernels") { checkGradients(n, C, degree, seed, RasterKernels::Subgroup); }
+}
+
+TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkBothKernels(14, 8, 3, 11); }
+TEST_CASE("gradients match finite differences (no features, SH degree 1)", "[gradients]") { checkBothKernels(20, 0, 1, 12); }

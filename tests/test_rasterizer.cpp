@@ -16,11 +16,12 @@ struct Diff {
   double coverage = 0;  // mean reference alpha: the scene is really on screen
 };
 
-Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree) {
+Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree,
+                    RasterKernels kernels = RasterKernels::Auto) {
   glm::vec3 bg(0.2f, 0.5f, 0.9f);
   GaussianDeviceArrays params(ctx, "p.");
   params.upload(m);
-  SplatRasterizer r(ctx, m.featureChannels);
+  SplatRasterizer r(ctx, m.featureChannels, kernels);
   r.forward(cam, params, m.count, degree, bg);
   auto rgbt = r.readRgbT();
   auto depth = r.readDepth();
@@ -51,17 +52,21 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
       {200, 0, test::SceneKind::OffScreen, 2}, {200, 0, test::SceneKind::NearPlane, 3},
       {200, 0, test::SceneKind::Thin, 3},    {50, 32, test::SceneKind::Large, 3},
   };
+  std::vector<RasterKernels> kernels{RasterKernels::Tile};  // the GPU kernels, also run here
+  if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
+  for (RasterKernels k : kernels) {
   uint32_t seed = 1;
   for (const Case& c : cases) {
     GaussianModel m = test::randomScene(c.n, c.C, seed++, c.kind);
-    Diff d = compareForward(ctx, m, cam, c.degree);
-    INFO("n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
+    Diff d = compareForward(ctx, m, cam, c.degree, k);
+    INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
               << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " depth=" << d.depth << " feat=" << d.feat);
     CHECK(d.coverage > (c.n == 1 ? 0.0005 : 0.02));
     CHECK(d.rgb <= 1e-4);
     CHECK(d.alpha <= 1e-4);
     CHECK(d.depth <= 1e-4);
     CHECK(d.feat <= 1e-4);
+  }
   }
   CHECK(ctx.validationMessages() == 0);
 }
@@ -70,9 +75,12 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(37, 23);
   GaussianModel m = test::randomScene(300, 0, 77);
-  Diff d = compareForward(ctx, m, cam, 2);
-  CHECK(d.rgb <= 1e-4);
-  CHECK(d.alpha <= 1e-4);
+  for (RasterKernels k : {RasterKernels::Tile, RasterKernels::Subgroup}) {
+    if (k == RasterKernels::Subgroup && !SplatRasterizer::subgroupKernelsSupported(ctx)) continue;
+    Diff d = compareForward(ctx, m, cam, 2, k);
+    CHECK(d.rgb <= 1e-4);
+    CHECK(d.alpha <= 1e-4);
+  }
 }
 
 TEST_CASE("an empty scene renders the background", "[rasterizer]") {

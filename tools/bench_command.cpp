@@ -8,6 +8,8 @@
 #include <random>
 #include <sstream>
 
+#include "engine/io/dataset.h"
+#include "engine/io/ply_io.h"
 #include "engine/optim/adam.h"
 #include "engine/optim/image_loss.h"
 #include "engine/raster/splat_rasterizer.h"
@@ -76,10 +78,104 @@ double measureFmaPeak(VulkanContext& ctx) {
   }
   return best;
 }
+
+
+// One training step at a time on model m seen from cam against target (interleaved RGB); prints one table row of
+// the median stage times over `steps` timed steps (after one warm-up).
+void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps,
+              uint32_t C, double peak) {
+  const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
+                          "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
+  static bool header = false;
+  if (!header) {
+    header = true;
+    std::printf("%8s %5s %9s", "N", "px", "isect");
+    for (const char* s : stages) std::printf(" %9s", s);
+    std::printf(" %9s %9s %9s %8s %8s %8s %8s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s", "fwd_peak", "bwd_peak", "walk/px", "dev_MiB");
+  }
+  const size_t n = m.count;
+  const int W = cam.width, H = cam.height;
+  ctx.resetPeakAllocation();
+  m.featureChannels = C;
+  m.resize(n);
+  SplatRasterizer r(ctx, C);
+  GaussianDeviceArrays dp(ctx, "bench.p."), dg(ctx, "bench.g.");
+  GaussianModel grads = m;
+  AdamOptimizer adam(LearningRates{}, 1.0, 1000);
+  const size_t P = size_t(W) * H;
+  std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
+  for (int it = 0; it <= steps; ++it) {
+    std::map<std::string, double> t;
+    auto t0 = clk::now();
+    dp.upload(m);
+    auto t1 = clk::now();
+    r.forward(cam, dp, n, 3, glm::vec3(1.0f));
+    auto t2 = clk::now();
+    for (auto& [k, v] : r.forwardTimes()) t[k] += v;
+    auto rgbt = r.readRgbT();
+    std::vector<float> rgb(P * 3);
+    for (size_t p = 0; p < P; ++p)
+      for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+    auto t3 = clk::now();
+    std::vector<float> g;
+    photometricLoss(rgb, target, W, H, 0.2, &g);
+    PixelGrads pg;
+    pg.rgba.assign(rgbt.size(), 0.0f);
+    for (size_t p = 0; p < P; ++p)
+      for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = g[p * 3 + k];
+    auto t4 = clk::now();
+    r.backward(dp, pg, dg);
+    auto t5 = clk::now();
+    for (auto& [k, v] : r.backwardTimes()) t[k] += v;
+    dg.download(grads);
+    auto t6 = clk::now();
+    adam.step(m, grads, it);
+    auto t7 = clk::now();
+    t["upload"] = ms(t0, t1);
+    t["readback"] = ms(t2, t3);
+    t["loss"] = ms(t3, t4);
+    t["grad_readback"] = ms(t5, t6);
+    t["adam"] = ms(t6, t7);
+    t["total"] = ms(t0, t7);
+    if (it > 0)
+      for (auto& [k, v] : t) samples[k].push_back(v);
+  }
+  // Median over the timed steps: this machine's timings scatter too much for a mean to mean much.
+  std::map<std::string, double> acc;
+  for (auto& [k, v] : samples) {
+    std::sort(v.begin(), v.end());
+    acc[k] = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  }
+  // Gaussian-pixel pairs evaluated: the pixels inside each visible splat's exact support box (clipped to the
+  // image); the kernels skip, or reject with one compare, every other pixel of an intersected tile.
+  double pairs = 0;
+  {
+    auto sp = r.readSplats();
+    auto tc = r.readTileCounts();
+    for (size_t i = 0; i < sp.size(); ++i) {
+      if (!tc[i]) continue;
+      const float x = sp[i].xy_depth_opacity.x, y = sp[i].xy_depth_opacity.y, ex = sp[i].conic_radius.w, ey = sp[i].rgb.w;
+      // pixel centres c + 0.5 with |c + 0.5 - x| <= ex
+      double x0 = std::max(0.0, std::ceil(x - ex - 0.5)), x1 = std::min(double(W - 1), std::floor(x + ex - 0.5));
+      double y0 = std::max(0.0, std::ceil(y - ey - 0.5)), y1 = std::min(double(H - 1), std::floor(y + ey - 0.5));
+      if (x1 >= x0 && y1 >= y0) pairs += (x1 - x0 + 1) * (y1 - y0 + 1);
+    }
+  }
+  // List entries each pixel walks up to its last contribution (what a per-pixel loop costs at least).
+  double walk = 0;
+  for (uint32_t c : r.readCounts()) walk += c;
+  std::printf("%8zu %5d %9zu", n, W, r.intersections());
+  for (const char* s : stages) std::printf(" %9.2f", acc[s]);
+  const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);
+  std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%% %8.1f %8.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
+              pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak, walk / double(P),
+              double(ctx.peakAllocatedBytes()) / double(1 << 20));
+  std::fflush(stdout);
+}
 }  // namespace
 
 int runBench(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features"}, {});
+  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features", "--ply", "--data", "--view"}, {});
   std::vector<size_t> counts;
   std::vector<int> sizes;
   auto parseList = [](const std::string& s, auto& out) {
@@ -91,93 +187,26 @@ int runBench(int argc, char** argv) {
   parseList(a.str("--sizes", "200,400"), sizes);
   const int steps = int(a.integer("--steps", 5));
   const uint32_t C = uint32_t(a.integer("--features", 0));
+  if (a.has("--ply") != a.has("--data")) throw std::runtime_error("bench: --ply FILE and --data DATA go together");
   VulkanContext ctx(ContextOptions{a.str("--device")});
   const double peak = measureFmaPeak(ctx);
   std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; median of %d timed steps per row (after 1 warm-up), C = %u\n",
               ctx.deviceName().c_str(), ctx.subgroupSize(), peak, steps, C);
-  const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
-                          "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
-  std::printf("%8s %5s %9s", "N", "px", "isect");
-  for (const char* s : stages) std::printf(" %9s", s);
-  std::printf(" %9s %9s %9s %8s %8s %8s\n", "total_ms", "fwd_Mpx/s", "bwd_Mpx/s", "fwd_peak", "bwd_peak", "dev_MiB");
+  if (a.has("--ply")) {  // a real model against a training view of its dataset
+    GaussianModel m = readGaussianPly(a.str("--ply"));
+    Dataset ds = loadDataset(a.str("--data"), DatasetOptions{});
+    long v = a.integer("--view", 0);
+    if (v < 0 || size_t(v) >= ds.train.size())
+      throw std::runtime_error("bench: --view " + std::to_string(v) + " is out of range: " + a.str("--data") + " has " + std::to_string(ds.train.size()) + " training views");
+    const View& view = ds.train[size_t(v)];
+    std::printf("model: %s, view %s\n", a.str("--ply").c_str(), view.camera.name.c_str());
+    benchRow(ctx, m, view.camera, view.rgb.pixels, steps, C, peak);
+    return 0;
+  }
   for (int size : sizes)
     for (size_t n : counts) {
-      ctx.resetPeakAllocation();
-      GaussianModel m = benchScene(n, 7);
-      m.featureChannels = C;
-      m.resize(n);
-      Camera cam = benchCamera(size);
-      SplatRasterizer r(ctx, C);
-      GaussianDeviceArrays dp(ctx, "bench.p."), dg(ctx, "bench.g.");
-      GaussianModel grads = m;
-      AdamOptimizer adam(LearningRates{}, 1.0, 1000);
       std::vector<float> target(size_t(size) * size * 3, 0.5f);
-      std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
-      for (int it = 0; it <= steps; ++it) {
-        std::map<std::string, double> t;
-        auto t0 = clk::now();
-        dp.upload(m);
-        auto t1 = clk::now();
-        r.forward(cam, dp, n, 3, glm::vec3(1.0f));
-        auto t2 = clk::now();
-        for (auto& [k, v] : r.forwardTimes()) t[k] += v;
-        auto rgbt = r.readRgbT();
-        std::vector<float> rgb(size_t(size) * size * 3);
-        for (size_t p = 0; p < rgb.size() / 3; ++p)
-          for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
-        auto t3 = clk::now();
-        std::vector<float> g;
-        photometricLoss(rgb, target, size, size, 0.2, &g);
-        PixelGrads pg;
-        pg.rgba.assign(rgbt.size(), 0.0f);
-        for (size_t p = 0; p < rgb.size() / 3; ++p)
-          for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = g[p * 3 + k];
-        auto t4 = clk::now();
-        r.backward(dp, pg, dg);
-        auto t5 = clk::now();
-        for (auto& [k, v] : r.backwardTimes()) t[k] += v;
-        dg.download(grads);
-        auto t6 = clk::now();
-        adam.step(m, grads, it);
-        auto t7 = clk::now();
-        t["upload"] = ms(t0, t1);
-        t["readback"] = ms(t2, t3);
-        t["loss"] = ms(t3, t4);
-        t["grad_readback"] = ms(t5, t6);
-        t["adam"] = ms(t6, t7);
-        t["total"] = ms(t0, t7);
-        (void)t1;
-        if (it > 0)
-          for (auto& [k, v] : t) samples[k].push_back(v);
-      }
-      // Median over the timed steps: this machine's timings scatter too much for a mean to mean much.
-      std::map<std::string, double> acc;
-      for (auto& [k, v] : samples) {
-        std::sort(v.begin(), v.end());
-        acc[k] = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-      }
-      // Gaussian-pixel pairs evaluated: the pixels inside each visible splat's exact support box (clipped to the
-      // image); the kernels skip, or reject with one compare, every other pixel of an intersected tile.
-      double pairs = 0;
-      {
-        auto sp = r.readSplats();
-        auto tc = r.readTileCounts();
-        for (size_t i = 0; i < sp.size(); ++i) {
-          if (!tc[i]) continue;
-          const float x = sp[i].xy_depth_opacity.x, y = sp[i].xy_depth_opacity.y, ex = sp[i].conic_radius.w, ey = sp[i].rgb.w;
-          // pixel centres c + 0.5 with |c + 0.5 - x| <= ex
-          double x0 = std::max(0.0, std::ceil(x - ex - 0.5)), x1 = std::min(double(size - 1), std::floor(x + ex - 0.5));
-          double y0 = std::max(0.0, std::ceil(y - ey - 0.5)), y1 = std::min(double(size - 1), std::floor(y + ey - 0.5));
-          if (x1 >= x0 && y1 >= y0) pairs += (x1 - x0 + 1) * (y1 - y0 + 1);
-        }
-      }
-      std::printf("%8zu %5d %9zu", n, size, r.intersections());
-      for (const char* s : stages) std::printf(" %9.2f", acc[s]);
-      const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);
-      std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%% %8.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
-                  pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak,
-                  double(ctx.peakAllocatedBytes()) / double(1 << 20));
-      std::fflush(stdout);
+      benchRow(ctx, benchScene(n, 7), benchCamera(size), target, steps, C, peak);
     }
   return 0;
 }

@@ -120,6 +120,14 @@ void printEval(const EvalResult& r, const std::string& run) {
   writeFileAtomic((fs::path(run) / "eval.json").string(), j.dump(2) + "\n");
 }
 
+// One line per stage: ms per step; device stages indented under the host stage that waits for them.
+void printProfile(const StageProfile& p) {
+  if (p.steps == 0) return;
+  std::printf("time per step (%d steps, %.1f ms/step):", p.steps, p.hostTotal() / p.steps);
+  for (auto& s : p.stages) std::printf(" %s%s %.1f", s.device ? "gpu:" : "", s.name.c_str(), s.ms / p.steps);
+  std::printf("\n");
+}
+
 int cmdFit(int argc, char** argv) {
   cli::Args a(argc, argv, 2,
               {"-o", "--steps", "--seed", "--max-gaussians", "--init", "--init-points", "--sh-degree", "--features",
@@ -175,6 +183,7 @@ int cmdFit(int argc, char** argv) {
   });
   std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,
               t.trainSeconds());
+  printProfile(t.profile());
   if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.model(), fo.shDegree, ds.test, fo.background), run);
   return 0;
 }

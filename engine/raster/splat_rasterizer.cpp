@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 namespace splatrel {
 
@@ -14,6 +15,15 @@ constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_com
 constexpr uint32_t kRadixBins = 16;
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
+// Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Measured on lavapipe (docs/perf.md):
+// walking the list costs a load per entry and block, so fewer, taller blocks win (4 rows: 2.1x, 8 rows: 1.3x the
+// time of 16 on a freshly initialized lego). The rows are unrolled with the feature channels inside, and LLVM's
+// compile time grows faster than their product (C = 32: 6 s at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
+uint32_t subgroupRows(uint32_t C) {
+  uint32_t rows = gpu::TILE_SIZE;
+  while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
+  return rows;
+}
 
 uint32_t groups(size_t n, uint32_t per) { return uint32_t((n + per - 1) / per); }
 uint32_t pow2Floor(uint32_t v) {
@@ -46,7 +56,12 @@ void GaussianDeviceArrays::download(GaussianModel& m) const {
     if (!m.data[g].empty()) buf[g]->download(m.data[g].data(), m.data[g].size() * sizeof(float));
 }
 
-SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
+bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
+  const uint32_t sg = ctx.subgroupSize();
+  return ctx.properties().apiVersion >= VK_API_VERSION_1_2 && sg >= 1 && sg <= gpu::TILE_SIZE && gpu::TILE_SIZE % sg == 0;
+}
+
+SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels)
     : ctx_(&ctx), C_(featureChannels),
       camera_(ctx, "camera"), splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
@@ -57,11 +72,24 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
       slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), dummy_(ctx, "dummy") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
-  // CPU drivers (lavapipe) mask divergent lanes instead of skipping work and pay per subgroup reduction: there a
-  // tile is 8 invocations of 32 pixels (one SIMD subgroup) that loop only over a splat's support rows and segments.
+  // CPU drivers (lavapipe) run every branch of a divergent `if` masked, and turn each buffer or shared-memory load
+  // into a loop over the lanes: they get the subgroup kernels where their SIMD width tiles a 16-pixel row.
   const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
-  // Measured on lavapipe (docs/perf.md): forward is fastest with one pixel per invocation, backward with 32.
-  uint32_t fwdPpt = 1, bwdPpt = cpu ? 32u : 1u;
+  const bool subgroupOk = subgroupKernelsSupported(ctx);
+  if (kernels == RasterKernels::Subgroup && !subgroupOk)
+    throw std::runtime_error(std::string("device ") + ctx.deviceName() + " cannot run the subgroup rasterize kernels");
+  auto layout = [&](const char* env) {
+    if (kernels != RasterKernels::Auto) return kernels == RasterKernels::Subgroup;
+    const char* e = std::getenv(env);  // benchmarking override: subgroup | tile
+    if (e && std::string(e) == "tile") return false;
+    if (e && std::string(e) == "subgroup") return subgroupOk;
+    return cpu && subgroupOk;
+  };
+  const bool fwdSubgroup = layout("SPLATREL_FWD_LAYOUT"), bwdSubgroup = layout("SPLATREL_BWD_LAYOUT");
+  subgroupFwd_ = fwdSubgroup;
+  subgroupBwd_ = bwdSubgroup;
+  // Tile kernels: one pixel per invocation forward; the backward takes SPLATREL_BWD_PIXELS_PER_THREAD for CPU tests.
+  uint32_t fwdPpt = 1, bwdPpt = 1;
   auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
     if (const char* e = std::getenv(name)) {
       uint32_t x = uint32_t(std::atoi(e));
@@ -85,8 +113,24 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels)
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0);
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
-  rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
-  rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
+  if (fwdSubgroup) {
+    uint32_t ppt = subgroupRows(C_);
+    envPpt("SPLATREL_FWD_ROWS_PER_THREAD", ppt);
+    ppt = std::min(ppt, gpu::TILE_SIZE);
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd_subgroup", 10, 0, std::vector<uint32_t>{C_, ppt, 256u / ppt});
+  }
+  else
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
+  if (bwdSubgroup) {
+    uint32_t ppt = subgroupRows(C_);
+    envPpt("SPLATREL_BWD_ROWS_PER_THREAD", ppt);
+    ppt = std::min(ppt, gpu::TILE_SIZE);
+    blocksPerTile_ = 256 / ppt / ctx.subgroupSize();
+    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0, std::vector<uint32_t>{C_, ppt, 256u / ppt});
+  } else {
+    blocksPerTile_ = 1;
+    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
+  }
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp);
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0);
   seq_ = std::make_unique<CommandSequence>(ctx);
@@ -218,7 +262,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   } else {
     gradFeat_.reserve(4);
   }
-  slots_.reserve(std::max<size_t>(1, intersections_) * V * 4);
+  slots_.reserve(std::max<size_t>(1, intersections_) * blocksPerTile_ * V * 4);
   grad2d_.reserve(std::max<size_t>(1, n_) * V * 4);
   GaussianModel shape;
   shape.featureChannels = C_;
@@ -230,7 +274,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                   &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
                  nullptr, tilesX_, tilesY_);
   seq_->mark("rasterize_bwd");
-  KernelArgs aa{uint32_t(n_), V, 0, 0};
+  KernelArgs aa{uint32_t(n_), V, blocksPerTile_, 0};
   seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
   seq_->dispatch(*projectBwd_,

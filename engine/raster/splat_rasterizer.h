@@ -33,13 +33,23 @@ struct PixelGrads {
   std::vector<float> features;  // C per pixel, may be empty (zero)
 };
 
+// Which rasterize kernels run. Tile: rasterize_fwd/bwd.comp, a workgroup sharing batches of splats through shared
+// memory (GPUs). Subgroup: rasterize_*_subgroup.comp, each SIMD subgroup walking the list on its own (CPU drivers).
+// Auto picks by device type; SPLATREL_FWD_LAYOUT / SPLATREL_BWD_LAYOUT = tile | subgroup override it.
+enum class RasterKernels { Auto, Tile, Subgroup };
+
 // The tile-based differentiable splat rasterizer: a thin host wrapper per kernel, forward then backward.
 // Forward: ProjectFwd -> depth radix sort -> scan of tile counts -> EmitIntersections -> tile radix sort
 // -> TileRanges -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd -> AccumulateSplatGrads -> ProjectBwd.
 class SplatRasterizer {
  public:
   // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life.
-  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels);
+  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto);
+  // True when the device can run the subgroup kernels (Vulkan 1.2, subgroup size dividing 16).
+  static bool subgroupKernelsSupported(const VulkanContext& ctx);
+  // The kernels this rasterizer runs, forward and backward.
+  bool subgroupForward() const { return subgroupFwd_; }
+  bool subgroupBackward() const { return subgroupBwd_; }
   ~SplatRasterizer();
 
   // Renders n Gaussians from `cam`; outputs stay on the device until read.
@@ -77,6 +87,8 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
+  uint32_t blocksPerTile_ = 1;
+  bool subgroupFwd_ = false, subgroupBwd_ = false;  // backward gradient slots per intersection (one per subgroup block)
   std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;

@@ -77,6 +77,22 @@ std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
 }
 }  // namespace
 
+void StageProfile::add(const std::string& name, bool device, double v) {
+  for (auto& st : stages)
+    if (st.name == name && st.device == device) {
+      st.ms += v;
+      return;
+    }
+  stages.push_back({name, device, v});
+}
+
+double StageProfile::hostTotal() const {
+  double s = 0;
+  for (auto& st : stages)
+    if (!st.device) s += st.ms;
+  return s;
+}
+
 std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
                              int shDegree, const glm::vec3& bg, std::vector<float>* alpha) {
   dev.upload(m);
@@ -172,19 +188,41 @@ size_t Trainer::viewForStep(int step) const {
 }
 
 double Trainer::stepOnce(size_t viewIndex) {
+  using clock = std::chrono::steady_clock;
+  auto mark = clock::now();
+  auto lap = [&](const char* name) {  // host wall time since the previous lap
+    auto now = clock::now();
+    profile_.add(name, false, std::chrono::duration<double, std::milli>(now - mark).count());
+    mark = now;
+  };
+  auto device = [&](const std::vector<std::pair<std::string, double>>& times) {
+    for (auto& [n, t] : times) profile_.add(n, true, t);
+  };
   const View& v = data_->train[viewIndex];
   const Camera& cam = v.camera;
   const int deg = activeShDegree();
-  std::vector<float> rgb = renderRgb(*raster_, *dparams_, model_, cam, deg, opt_.background);
+  dparams_->upload(model_);
+  lap("upload");
+  raster_->forward(cam, *dparams_, model_.count, deg, opt_.background);
+  lap("forward");
+  device(raster_->forwardTimes());
+  auto rgbt = raster_->readRgbT();
+  const size_t P = size_t(cam.width) * cam.height;
+  std::vector<float> rgb(P * 3);
+  for (size_t p = 0; p < P; ++p)
+    for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+  lap("readback");
   std::vector<float> grad;
   LossValue lv = photometricLoss(rgb, v.rgb.pixels, cam.width, cam.height, opt_.ssimLambda, &grad);
   if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
-  const size_t P = size_t(cam.width) * cam.height;
   PixelGrads pg;
   pg.rgba.assign(P * 4, 0.0f);
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
+  lap("loss");
   raster_->backward(*dparams_, pg, *dgrads_);
+  lap("backward");
+  device(raster_->backwardTimes());
   grads_.featureChannels = model_.featureChannels;
   grads_.resize(model_.count);
   dgrads_->download(grads_);
@@ -200,11 +238,15 @@ double Trainer::stepOnce(size_t viewIndex) {
       visibleCount_[i] += 1;
     }
   }
+  lap("grad_readback");
   adam_->step(model_, grads_, step_);
+  lap("adam");
   lastLoss_ = lv.loss;
   lastPsnr_ = lv.psnr();
   ++step_;
   densify();
+  lap("densify");
+  ++profile_.steps;
   return lv.loss;
 }
 
@@ -278,6 +320,15 @@ void Trainer::densify() {
     for (auto& o : model_.group(ParamGroup::OpacityLogits)) o = std::min(o, logit(2 * opt_.pruneOpacity));
     adam_->resetGroup(ParamGroup::OpacityLogits);
   }
+}
+
+void Trainer::writeProfile() const {
+  nlohmann::json st = nlohmann::json::array();
+  const double n = std::max(1, profile_.steps);
+  for (auto& s : profile_.stages)
+    st.push_back({{"stage", s.name}, {"clock", s.device ? "device" : "host"}, {"ms_per_step", s.ms / n}, {"total_s", s.ms / 1000}});
+  nlohmann::json j{{"steps", profile_.steps}, {"ms_per_step", profile_.hostTotal() / n}, {"stages", st}};
+  writeFileAtomic((fs::path(run_) / "profile.json").string(), j.dump(2) + "\n");
 }
 
 void Trainer::saveCheckpoint() const {
@@ -377,6 +428,7 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
     }
     if (opt_.checkpointEvery > 0 && (step_ % opt_.checkpointEvery == 0 || last)) saveCheckpoint();
   }
+  writeProfile();
   if (step_ < opt_.steps) return;
   writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), model_, opt_.shDegree);
 }

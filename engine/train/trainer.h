@@ -44,6 +44,23 @@ struct FitProgress {
   double deviceMiB = 0;  // device memory held by the run's buffers now
 };
 
+// Milliseconds summed per stage over the steps of a run: device stages from timestamp queries, host stages from
+// the wall clock, in the order they first ran.
+// Host stages cover the whole step; the device stages run inside the host stages forward and backward.
+struct StageProfile {
+  struct Stage {
+    std::string name;
+    bool device = false;
+    double ms = 0;
+  };
+  std::vector<Stage> stages;
+  int steps = 0;
+  // Adds `v` ms to stage `name`.
+  void add(const std::string& name, bool device, double v);
+  // Sum over the host stages (the wall time of the steps).
+  double hostTotal() const;
+};
+
 // The fit loop: forward on the device, loss on the host, backward on the device, host Adam, densification.
 class Trainer {
  public:
@@ -63,10 +80,14 @@ class Trainer {
   void saveCheckpoint() const;
   // Seconds of wall time spent in steps so far.
   double trainSeconds() const { return trainSeconds_; }
+  // Per-stage time of the steps run by this process (not those before a resume).
+  const StageProfile& profile() const { return profile_; }
 
  private:
   void initialize();
   void densify();
+  // Writes RUN/profile.json: ms per step of each stage over the steps this process ran.
+  void writeProfile() const;
   size_t viewForStep(int step) const;
 
   VulkanContext* ctx_;
@@ -80,6 +101,7 @@ class Trainer {
   std::vector<float> gradAccum_;
   std::vector<uint32_t> visibleCount_;
   int step_ = 0;
+  StageProfile profile_;
   double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0;
 };
 

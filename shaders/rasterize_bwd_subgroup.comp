@@ -1,0 +1,160 @@
+#version 450
+// RasterizeToPixelsBwdSubgroup: the backward for CPU drivers (lavapipe), laid out like rasterize_fwd_subgroup.comp:
+// a subgroup owns a block of SG columns x PPT rows of a 16x16 tile and walks the tile's list back to front on its
+// own (no shared memory, no barriers). Per chunk of SG list entries each lane loads one entry (the last entry in
+// lane 0), a ballot keeps those whose support box touches the block before some pixel's last contribution, and each
+// kept entry is broadcast, back-propagated through the block's pixels and summed over them: over the PPT rows in
+// registers, over the lanes with subgroupAdd (a fixed lane order). Lane k keeps entry k's sums and the chunk ends
+// with every lane writing its entry's record to slot (entry * NB + block): AccumulateSplatGrads adds the NB blocks
+// of a tile in index order, so the same inputs give the same bits.
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_ballot : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#include "raster_layout.h"
+
+layout(local_size_x_id = 2) in;
+layout(constant_id = 0) const uint FEAT_C = 0;
+layout(constant_id = 1) const uint PPT = 16;      // rows (pixels) per invocation
+layout(constant_id = 2) const uint THREADS = 16;  // 256 / PPT
+const uint FEAT_ARR = FEAT_C + 1u;
+const uint V = GRAD2D_BASE + FEAT_C;
+
+layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 6) readonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
+layout(std430, binding = 8) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(std430, binding = 9) readonly buffer GradDepth { float grad_depth[]; };
+layout(std430, binding = 10) readonly buffer GradFeat { float grad_feat[]; };
+layout(std430, binding = 11) writeonly buffer Slots { float slots[]; };  // [(intersection * NB + block) * V + k]
+
+void main() {
+  uvec2 tile = gl_WorkGroupID.xy;
+  uint W = cam.dims.x, H = cam.dims.y;
+  uvec2 origin = tile * TILE_SIZE;
+  uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
+  uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
+  uint segs = TILE_SIZE / SG;
+  uint NB = THREADS / SG;  // blocks (subgroups) per tile
+  uint blk = gl_SubgroupID;
+  uint bx = (blk % segs) * SG, by = (blk / segs) * PPT;
+  vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
+  vec2 rectHi = rectLo + vec2(SG - 1u, PPT - 1u);
+  uint pxx = origin.x + bx + lane;
+  float pfx = float(pxx) + 0.5;
+  vec3 bg = cam.background.xyz;
+
+  // Per-pixel state of this lane's PPT pixels.
+  uint count[PPT];
+  vec4 gC[PPT];
+  float gD[PPT], Tfinal[PPT], T[PPT], accD[PPT];
+  vec3 accC[PPT];
+  float gF[PPT * FEAT_ARR], accF[PPT * FEAT_ARR];
+  uint maxCount = 0u;
+  for (uint q = 0u; q < PPT; ++q) {
+    uint pxy = origin.y + by + q;
+    bool inside = pxx < W && pxy < H;
+    uint p = inside ? pxy * W + pxx : 0u;
+    Tfinal[q] = inside ? out_rgbt[p].w : 1.0;
+    count[q] = inside ? out_count[p] : 0u;
+    gC[q] = inside ? grad_rgba[p] : vec4(0.0);
+    gD[q] = inside ? grad_depth[p] : 0.0;
+    T[q] = Tfinal[q];
+    accC[q] = vec3(0.0);
+    accD[q] = 0.0;
+    for (uint c = 0u; c < FEAT_ARR; ++c) {
+      gF[q * FEAT_ARR + c] = 0.0;
+      accF[q * FEAT_ARR + c] = 0.0;
+    }
+    if (inside)
+      for (uint c = 0u; c < FEAT_C; ++c) gF[q * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
+    maxCount = max(maxCount, count[q]);
+  }
+  maxCount = subgroupMax(maxCount);  // list entries past every pixel's last contribution get zero records
+
+  uint total = range.y - range.x;
+  for (uint done = 0u; done < total; done += SG) {
+    // Lane i holds list position top - i: ballot bits in ascending order walk back to front.
+    uint top = total - 1u - done;
+    bool valid = done + lane < total;
+    uint pos = valid ? top - lane : 0u;
+    uint j = valid ? sorted_index[range.x + pos] : 0u;
+    uint g = valid ? isect_gauss[j] : 0u;
+    Splat2D s = splats[g];
+    vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
+    bool hit = valid && pos < maxCount &&
+               all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
+    uint m = subgroupBallot(hit).x;
+    float mine[V];  // this lane's entry: its record summed over the block
+    for (uint k = 0u; k < V; ++k) mine[k] = 0.0;
+    while (m != 0u) {
+      uint k = findLSB(m);
+      m &= m - 1u;
+      vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
+      vec4 co4 = subgroupBroadcast(s.conic_radius, k);
+      vec4 rgb4 = subgroupBroadcast(s.rgb, k);
+      uint pk = subgroupBroadcast(pos, k);
+      uint gk = subgroupBroadcast(g, k);
+      float v[GRAD2D_BASE];
+      float vf[FEAT_ARR];
+      for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
+      for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
+      vec3 co = co4.xyz, rgb = rgb4.xyz;
+      float dx = xyzo.x - pfx;
+      for (uint q = 0u; q < PPT; ++q) {
+        float dy = xyzo.y - (rectLo.y + float(q));
+        if (pk >= count[q] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
+        float power = -0.5 * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
+        float G = exp(power);
+        float raw = xyzo.w * G;
+        float alpha = min(ALPHA_MAX, raw);
+        if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
+        float inv = 1.0 / (1.0 - alpha);
+        float Ti = T[q] * inv;
+        float w = alpha * Ti;
+        vec4 g4 = gC[q];
+        float dalpha = dot(g4.xyz, rgb * Ti - (accC[q] + Tfinal[q] * bg) * inv) + gD[q] * (xyzo.z * Ti - accD[q] * inv) +
+                       g4.w * Tfinal[q] * inv;
+        for (uint c = 0u; c < FEAT_C; ++c) {
+          float f = features[gk * FEAT_C + c];
+          float gf = gF[q * FEAT_ARR + c];
+          dalpha += gf * (f * Ti - accF[q * FEAT_ARR + c] * inv);
+          vf[c] += w * gf;
+          accF[q * FEAT_ARR + c] += w * f;
+        }
+        accC[q] += w * rgb;
+        accD[q] += w * xyzo.z;
+        T[q] = Ti;
+        v[6] += w * g4.x;
+        v[7] += w * g4.y;
+        v[8] += w * g4.z;
+        v[9] += w * gD[q];
+        if (raw <= ALPHA_MAX) {
+          float dpower = dalpha * alpha;
+          v[5] += dalpha * G;
+          v[0] += -dpower * (co.x * dx + co.y * dy);
+          v[1] += -dpower * (co.z * dy + co.y * dx);
+          v[2] += -0.5 * dpower * dx * dx;
+          v[3] += -dpower * dx * dy;
+          v[4] += -0.5 * dpower * dy * dy;
+        }
+      }
+      bool isK = lane == k;
+      for (uint c = 0u; c < GRAD2D_BASE; ++c) {
+        float sum = subgroupAdd(v[c]);
+        if (isK) mine[c] = sum;
+      }
+      for (uint c = 0u; c < FEAT_C; ++c) {
+        float sum = subgroupAdd(vf[c]);
+        if (isK) mine[GRAD2D_BASE + c] = sum;
+      }
+    }
+    if (valid)
+      for (uint c = 0u; c < V; ++c) slots[(j * NB + blk) * V + c] = mine[c];
+  }
+}

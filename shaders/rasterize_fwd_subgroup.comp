@@ -1,0 +1,109 @@
+#version 450
+// RasterizeToPixelsFwdSubgroup: the forward for CPU drivers (lavapipe). One workgroup per 16x16 tile; a subgroup
+// (one SIMD register of SG <= 16 lanes) owns a block of SG columns x PPT rows, a lane one column of it; each subgroup
+// walks the tile's depth-sorted list on its own, without shared memory or barriers. Why: llvmpipe turns every buffer or shared-memory load into a loop over the lanes, so
+// a load costs the same whether the lanes read one address or SG different ones. Here each lane loads a different
+// list entry, a ballot keeps the entries whose support box touches the subgroup's pixels, and only those are
+// broadcast (subgroupBroadcast: one extract + splat) and blended. Same outputs as rasterize_fwd.comp.
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_ballot : require
+#extension GL_KHR_shader_subgroup_vote : require
+#include "raster_layout.h"
+
+layout(local_size_x_id = 2) in;
+layout(constant_id = 0) const uint FEAT_C = 0;
+layout(constant_id = 1) const uint PPT = 1;       // rows (pixels) per invocation
+layout(constant_id = 2) const uint THREADS = 256;  // 256 / PPT
+const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
+
+layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 6) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 7) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = 8) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = 9) writeonly buffer OutCount { uint out_count[]; };
+
+void main() {
+  uvec2 tile = gl_WorkGroupID.xy;
+  uint W = cam.dims.x, H = cam.dims.y;
+  uvec2 origin = tile * TILE_SIZE;
+  uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
+  // Block of this subgroup: columns [bx, bx + SG), rows [by, by + PPT) of the tile.
+  uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
+  uint segs = TILE_SIZE / SG;
+  uint bx = (gl_SubgroupID % segs) * SG, by = (gl_SubgroupID / segs) * PPT;
+  vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
+  vec2 rectHi = rectLo + vec2(SG - 1u, PPT - 1u);
+  uint pxx = origin.x + bx + lane;
+  float pfx = float(pxx) + 0.5;
+
+  float T[PPT], D[PPT];
+  vec3 C[PPT];
+  float F[PPT * FEAT_ARR];
+  uint last[PPT];
+  bool done[PPT];
+  for (uint q = 0u; q < PPT; ++q) {
+    T[q] = 1.0;
+    D[q] = 0.0;
+    C[q] = vec3(0.0);
+    last[q] = 0u;
+    done[q] = !(pxx < W && origin.y + by + q < H);
+    for (uint c = 0u; c < FEAT_ARR; ++c) F[q * FEAT_ARR + c] = 0.0;
+  }
+
+  for (uint base = range.x; base < range.y; base += SG) {
+    bool all_done = true;
+    for (uint q = 0u; q < PPT; ++q) all_done = all_done && done[q];
+    if (subgroupAll(all_done)) break;
+    // Each lane loads one list entry of this chunk.
+    uint l = base + lane;
+    bool valid = l < range.y;
+    uint g = valid ? isect_gauss[sorted_index[l]] : 0u;
+    Splat2D s = splats[g];
+    vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
+    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
+    uint m = subgroupBallot(hit).x;
+    while (m != 0u) {
+      uint k = findLSB(m);
+      m &= m - 1u;
+      vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
+      vec4 co4 = subgroupBroadcast(s.conic_radius, k);
+      vec4 rgb4 = subgroupBroadcast(s.rgb, k);
+      uint gk = subgroupBroadcast(g, k);
+      float dx = xyzo.x - pfx;
+      for (uint q = 0u; q < PPT; ++q) {
+        float dy = xyzo.y - (rectLo.y + float(q));
+        if (done[q] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // outside the exact support box
+        float power = -0.5 * (co4.x * dx * dx + co4.z * dy * dy) - co4.y * dx * dy;
+        if (power > 0.0) continue;
+        float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
+        if (alpha < ALPHA_MIN) continue;
+        float nextT = T[q] * (1.0 - alpha);
+        if (nextT < T_MIN) {
+          done[q] = true;
+          continue;
+        }
+        float w = alpha * T[q];
+        C[q] += w * rgb4.xyz;
+        D[q] += w * xyzo.z;
+        for (uint c = 0u; c < FEAT_C; ++c) F[q * FEAT_ARR + c] += w * features[gk * FEAT_C + c];
+        T[q] = nextT;
+        last[q] = base - range.x + k + 1u;
+      }
+    }
+  }
+  for (uint q = 0u; q < PPT; ++q) {
+    uint pxy = origin.y + by + q;
+    if (pxx >= W || pxy >= H) continue;
+    uint p = pxy * W + pxx;
+    out_rgbt[p] = vec4(C[q] + T[q] * cam.background.xyz, T[q]);
+    out_depth[p] = D[q];
+    for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[q * FEAT_ARR + c];
+    out_count[p] = last[q];
+  }
+}

@@ -21,14 +21,11 @@ layout(std430, binding = 11) writeonly buffer GOpacity { float g_opacity_logits[
 layout(std430, binding = 12) writeonly buffer GSh { float g_sh[]; };
 layout(std430, binding = 13) writeonly buffer GFeat { float g_features[]; };
 
-// d(sum_c grgb_c * sum_k Y_k(d) sh_kc) / d(d) for the SH coefficients of Gaussian g.
-vec3 shDirGrad(vec3 d, uint degree, uint g, vec3 grgb) {
+// d(sum_c grgb_c * sum_k Y_k(d) sh_kc) / d(d) for the SH coefficients shc of one Gaussian.
+vec3 shDirGrad(vec3 d, uint degree, vec3 shc[16], vec3 grgb) {
   if (degree < 1u) return vec3(0.0);
   float c[16];
-  for (uint k = 0u; k < 16u; ++k) {
-    uint o = (g * SH_SLOTS + k) * 3u;
-    c[k] = dot(grgb, vec3(sh[o], sh[o + 1u], sh[o + 2u]));
-  }
+  for (uint k = 0u; k < 16u; ++k) c[k] = dot(grgb, shc[k]);
   float x = d.x, y = d.y, z = d.z;
   vec3 r = vec3(-SH_C1 * c[3], -SH_C1 * c[1], SH_C1 * c[2]);
   if (degree < 2u) return r;
@@ -54,15 +51,16 @@ void main() {
   uint C = cam.counts.z;
   uint V = GRAD2D_BASE + C;
   uint degree = cam.counts.y;
-  for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = 0.0; g_log_scales[3u * g + k] = 0.0; }
-  for (uint k = 0u; k < 4u; ++k) g_quats[4u * g + k] = 0.0;
-  g_opacity_logits[g] = 0.0;
-  for (uint k = 0u; k < SH_SLOTS * 3u; ++k) g_sh[g * SH_SLOTS * 3u + k] = 0.0;
-  for (uint c = 0u; c < C; ++c) g_features[g * C + c] = grad2d[g * V + GRAD2D_BASE + c];
+  // Every output is written once (buffer stores cost a loop over the lanes on CPU drivers).
   if (tile_counts[g] == 0u) {
+    for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = 0.0; g_log_scales[3u * g + k] = 0.0; }
+    for (uint k = 0u; k < 4u; ++k) g_quats[4u * g + k] = 0.0;
+    g_opacity_logits[g] = 0.0;
+    for (uint k = 0u; k < SH_SLOTS * 3u; ++k) g_sh[g * SH_SLOTS * 3u + k] = 0.0;
     for (uint c = 0u; c < C; ++c) g_features[g * C + c] = 0.0;
     return;
   }
+  for (uint c = 0u; c < C; ++c) g_features[g * C + c] = grad2d[g * V + GRAD2D_BASE + c];
   uint gb = g * V;
   vec2 g_xy = vec2(grad2d[gb], grad2d[gb + 1u]);
   vec3 g_conic = vec3(grad2d[gb + 2u], grad2d[gb + 3u], grad2d[gb + 4u]);
@@ -110,19 +108,22 @@ void main() {
   float Y[16];
   shBasis(dir, degree, Y);
   uint nk = (degree + 1u) * (degree + 1u);
+  // The coefficients are loaded once, into a fixed-size array with constant indices (registers, not memory).
+  vec3 shc[16];
   vec3 rgb = vec3(0.5);
-  for (uint k = 0u; k < nk; ++k) {
+  for (uint k = 0u; k < 16u; ++k) {
     uint o = (g * SH_SLOTS + k) * 3u;
-    rgb += Y[k] * vec3(sh[o], sh[o + 1u], sh[o + 2u]);
+    shc[k] = k < nk ? vec3(sh[o], sh[o + 1u], sh[o + 2u]) : vec3(0.0);
+    rgb += Y[k] * shc[k];
   }
   g_rgb *= vec3(greaterThan(rgb, vec3(0.0)));
-  for (uint k = 0u; k < nk; ++k) {
+  for (uint k = 0u; k < 16u; ++k) {  // Y is zero above the active degree
     uint o = (g * SH_SLOTS + k) * 3u;
     g_sh[o] = Y[k] * g_rgb.x;
     g_sh[o + 1u] = Y[k] * g_rgb.y;
     g_sh[o + 2u] = Y[k] * g_rgb.z;
   }
-  vec3 g_dir = shDirGrad(dir, degree, g, g_rgb);
+  vec3 g_dir = shDirGrad(dir, degree, shc, g_rgb);
   vec3 g_m = (g_dir - dir * dot(dir, g_dir)) / vlen;
 
   // ---- conic -> 2D covariance ----

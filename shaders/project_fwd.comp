@@ -18,18 +18,13 @@ layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };
 layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
 layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };
 
-void main() {
-  uint g = gl_GlobalInvocationID.x;
-  if (g >= cam.counts.x) return;
-  ids[g] = g;
-  tile_counts[g] = 0u;
-  depth_keys[g] = 0xFFFFFFFFu;
-  rects[g] = uvec4(0u);
-
+// Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
+bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
+  touched = 0u;
   vec3 m = vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]);
   mat3 W = mat3(cam.viewmat);
   vec3 pc = W * m + cam.viewmat[3].xyz;
-  if (!(pc.z > NEAR_PLANE)) return;  // also rejects NaN
+  if (!(pc.z > NEAR_PLANE)) return false;  // also rejects NaN
 
   vec4 q = vec4(quats[4 * g], quats[4 * g + 1], quats[4 * g + 2], quats[4 * g + 3]);
   q = q / length(q);
@@ -55,7 +50,7 @@ void main() {
   float b = dot(T0, ST1);
   float c = dot(T1, ST1) + LOW_PASS;
   float det = a * c - b * b;
-  if (!(det > 0.0)) return;
+  if (!(det > 0.0)) return false;
   vec3 conic = vec3(c / det, -b / det, a / det);
   vec2 xy = vec2(fx * pc.x / z + cam.intrinsics.z, fy * pc.y / z + cam.intrinsics.w);
   float mid = 0.5 * (a + c);
@@ -66,7 +61,7 @@ void main() {
   // half-extents sqrt(2 ln(.) * cov_xx) and sqrt(2 ln(.) * cov_yy); one pixel of margin keeps float rounding safe.
   // The tile rectangle is the 3-sigma one (the 3DGS convention) cut by this box, which drops no contribution.
   float opacity = sigmoid(opacity_logits[g]);
-  if (!(opacity >= ALPHA_MIN)) return;
+  if (!(opacity >= ALPHA_MIN)) return false;
   float level = 2.0 * log(opacity / ALPHA_MIN);
   vec2 ext = sqrt(level * vec2(a, c)) + 1.0;
   vec2 rmin = max(xy - radius, xy - ext), rmax = min(xy + radius, xy + ext);
@@ -76,7 +71,7 @@ void main() {
   int x1 = clamp(int(floor(rmax.x / ts)) + 1, 0, tw);
   int y0 = clamp(int(floor(rmin.y / ts)), 0, th);
   int y1 = clamp(int(floor(rmax.y / ts)) + 1, 0, th);
-  if (x1 <= x0 || y1 <= y0) return;
+  if (x1 <= x0 || y1 <= y0) return false;
 
   float Y[16];
   uint degree = cam.counts.y;
@@ -84,21 +79,33 @@ void main() {
   shBasis(dir, degree, Y);
   vec3 rgb = vec3(0.5);
   uint nk = (degree + 1u) * (degree + 1u);
-  for (uint k = 0u; k < nk; ++k) {
+  for (uint k = 0u; k < 16u; ++k) {  // constant trip count: Y stays in registers
     uint o = (g * SH_SLOTS + k) * 3u;
-    rgb += Y[k] * vec3(sh[o], sh[o + 1u], sh[o + 2u]);
+    if (k < nk) rgb += Y[k] * vec3(sh[o], sh[o + 1u], sh[o + 2u]);
   }
   rgb = max(rgb, vec3(0.0));
 
-  splats[g].xy_depth_opacity = vec4(xy, z, opacity);
-  splats[g].conic_radius = vec4(conic, ext.x);
-  splats[g].rgb = vec4(rgb, ext.y);
-  uint touched = 0u;
+  sp.xy_depth_opacity = vec4(xy, z, opacity);
+  sp.conic_radius = vec4(conic, ext.x);
+  sp.rgb = vec4(rgb, ext.y);
   for (int ty = y0; ty < y1; ++ty)
     for (int tx = x0; tx < x1; ++tx)
       if (tileTouchesEllipse(xy, conic, level, uint(tx), uint(ty))) ++touched;
-  if (touched == 0u) return;
-  rects[g] = uvec4(x0, y0, x1, y1);
-  tile_counts[g] = touched;
-  depth_keys[g] = floatBitsToUint(z);  // z > 0: the bit pattern orders like the value
+  rect = uvec4(x0, y0, x1, y1);
+  return touched > 0u;
+}
+
+void main() {
+  uint g = gl_GlobalInvocationID.x;
+  if (g >= cam.counts.x) return;
+  Splat2D sp;
+  uvec4 rect;
+  uint touched;
+  // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
+  bool visible = project(g, sp, rect, touched);
+  ids[g] = g;
+  tile_counts[g] = visible ? touched : 0u;
+  depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
+  rects[g] = visible ? rect : uvec4(0u);
+  if (visible) splats[g] = sp;
 }

@@ -1,7 +1,7 @@
 #version 450
 // RasterizeToPixelsBwdSubgroup: the backward for CPU drivers (lavapipe), laid out like rasterize_fwd_subgroup.comp:
-// a subgroup owns a block of SG columns x PPT rows of a 16x16 tile and walks the tile's list back to front on its
-// own (no shared memory, no barriers). Per chunk of SG list entries each lane loads one entry (the last entry in
+// a subgroup owns a block of SG x COLS columns by PPT rows of a 16x16 tile and walks the tile's list back to front
+// on its own (no shared memory, no barriers), from the block's last contribution. Per chunk of SG list entries each lane loads one entry (the last entry in
 // lane 0), a ballot keeps those whose support box touches the block before some pixel's last contribution, and each
 // kept entry is broadcast, back-propagated through the block's pixels and summed over them: over the PPT rows in
 // registers, over the lanes with subgroupAdd (a fixed lane order). Lane k keeps entry k's sums and the chunk ends
@@ -15,8 +15,10 @@
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
-layout(constant_id = 1) const uint PPT = 16;      // rows (pixels) per invocation
-layout(constant_id = 2) const uint THREADS = 16;  // 256 / PPT
+layout(constant_id = 1) const uint PPT = 16;      // rows per invocation
+layout(constant_id = 2) const uint THREADS = 16;  // 256 / (PPT * COLS)
+layout(constant_id = 3) const uint COLS = 1;      // columns per invocation, SG apart
+const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
 
@@ -39,45 +41,44 @@ void main() {
   uvec2 origin = tile * TILE_SIZE;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
   uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
-  uint segs = TILE_SIZE / SG;
+  uint segs = TILE_SIZE / (SG * COLS);
   uint NB = THREADS / SG;  // blocks (subgroups) per tile
   uint blk = gl_SubgroupID;
-  uint bx = (blk % segs) * SG, by = (blk / segs) * PPT;
+  uint bx = (blk % segs) * SG * COLS, by = (blk / segs) * PPT;
   vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
-  vec2 rectHi = rectLo + vec2(SG - 1u, PPT - 1u);
-  uint pxx = origin.x + bx + lane;
-  float pfx = float(pxx) + 0.5;
+  vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
   vec3 bg = cam.background.xyz;
+  float pfx[COLS];
+  for (uint c = 0u; c < COLS; ++c) pfx[c] = float(origin.x + bx + lane + c * SG) + 0.5;
 
-  // Per-pixel state of this lane's PPT pixels.
-  uint count[PPT];
-  vec4 gC[PPT];
-  float gD[PPT], Tfinal[PPT], T[PPT], accD[PPT];
-  vec3 accC[PPT];
-  float gF[PPT * FEAT_ARR], accF[PPT * FEAT_ARR];
+  // Per-pixel state of this lane's NPX pixels.
+  uint count[NPX];
+  vec4 gC[NPX];
+  float gD[NPX], Tfinal[NPX], T[NPX], accD[NPX];
+  vec3 accC[NPX];
+  float gF[NPX * FEAT_ARR], accF[NPX * FEAT_ARR];
   uint maxCount = 0u;
-  for (uint q = 0u; q < PPT; ++q) {
-    uint pxy = origin.y + by + q;
+  for (uint i = 0u; i < NPX; ++i) {
+    uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     bool inside = pxx < W && pxy < H;
     uint p = inside ? pxy * W + pxx : 0u;
-    Tfinal[q] = inside ? out_rgbt[p].w : 1.0;
-    count[q] = inside ? out_count[p] : 0u;
-    gC[q] = inside ? grad_rgba[p] : vec4(0.0);
-    gD[q] = inside ? grad_depth[p] : 0.0;
-    T[q] = Tfinal[q];
-    accC[q] = vec3(0.0);
-    accD[q] = 0.0;
+    Tfinal[i] = inside ? out_rgbt[p].w : 1.0;
+    count[i] = inside ? out_count[p] : 0u;
+    gC[i] = inside ? grad_rgba[p] : vec4(0.0);
+    gD[i] = inside ? grad_depth[p] : 0.0;
+    T[i] = Tfinal[i];
+    accC[i] = vec3(0.0);
+    accD[i] = 0.0;
     for (uint c = 0u; c < FEAT_ARR; ++c) {
-      gF[q * FEAT_ARR + c] = 0.0;
-      accF[q * FEAT_ARR + c] = 0.0;
+      gF[i * FEAT_ARR + c] = 0.0;
+      accF[i * FEAT_ARR + c] = 0.0;
     }
     if (inside)
-      for (uint c = 0u; c < FEAT_C; ++c) gF[q * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
-    maxCount = max(maxCount, count[q]);
+      for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
+    maxCount = max(maxCount, count[i]);
   }
-  maxCount = subgroupMax(maxCount);  // list entries past every pixel's last contribution get zero records
-
-  uint total = range.y - range.x;
+  // The walk starts at the block's last contribution; the host zeroed the slots of the entries after it.
+  uint total = min(range.y - range.x, subgroupMax(maxCount));
   for (uint done = 0u; done < total; done += SG) {
     // Lane i holds list position top - i: ballot bits in ascending order walk back to front.
     uint top = total - 1u - done;
@@ -87,8 +88,7 @@ void main() {
     uint g = valid ? isect_gauss[j] : 0u;
     Splat2D s = splats[g];
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
-    bool hit = valid && pos < maxCount &&
-               all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
+    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
     uint m = subgroupBallot(hit).x;
     float mine[V];  // this lane's entry: its record summed over the block
     for (uint k = 0u; k < V; ++k) mine[k] = 0.0;
@@ -105,35 +105,35 @@ void main() {
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
-      float dx = xyzo.x - pfx;
-      for (uint q = 0u; q < PPT; ++q) {
-        float dy = xyzo.y - (rectLo.y + float(q));
-        if (pk >= count[q] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
+      for (uint i = 0u; i < NPX; ++i) {
+        float dx = xyzo.x - pfx[i / PPT];
+        float dy = xyzo.y - (rectLo.y + float(i % PPT));
+        if (pk >= count[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
         float power = -0.5 * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
         float G = exp(power);
         float raw = xyzo.w * G;
         float alpha = min(ALPHA_MAX, raw);
         if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
         float inv = 1.0 / (1.0 - alpha);
-        float Ti = T[q] * inv;
+        float Ti = T[i] * inv;
         float w = alpha * Ti;
-        vec4 g4 = gC[q];
-        float dalpha = dot(g4.xyz, rgb * Ti - (accC[q] + Tfinal[q] * bg) * inv) + gD[q] * (xyzo.z * Ti - accD[q] * inv) +
-                       g4.w * Tfinal[q] * inv;
+        vec4 g4 = gC[i];
+        float dalpha = dot(g4.xyz, rgb * Ti - (accC[i] + Tfinal[i] * bg) * inv) + gD[i] * (xyzo.z * Ti - accD[i] * inv) +
+                       g4.w * Tfinal[i] * inv;
         for (uint c = 0u; c < FEAT_C; ++c) {
           float f = features[gk * FEAT_C + c];
-          float gf = gF[q * FEAT_ARR + c];
-          dalpha += gf * (f * Ti - accF[q * FEAT_ARR + c] * inv);
+          float gf = gF[i * FEAT_ARR + c];
+          dalpha += gf * (f * Ti - accF[i * FEAT_ARR + c] * inv);
           vf[c] += w * gf;
-          accF[q * FEAT_ARR + c] += w * f;
+          accF[i * FEAT_ARR + c] += w * f;
         }
-        accC[q] += w * rgb;
-        accD[q] += w * xyzo.z;
-        T[q] = Ti;
+        accC[i] += w * rgb;
+        accD[i] += w * xyzo.z;
+        T[i] = Ti;
         v[6] += w * g4.x;
         v[7] += w * g4.y;
         v[8] += w * g4.z;
-        v[9] += w * gD[q];
+        v[9] += w * gD[i];
         if (raw <= ALPHA_MAX) {
           float dpower = dalpha * alpha;
           v[5] += dalpha * G;

@@ -1,6 +1,6 @@
 #version 450
 // RasterizeToPixelsFwdSubgroup: the forward for CPU drivers (lavapipe). One workgroup per 16x16 tile; a subgroup
-// (one SIMD register of SG <= 16 lanes) owns a block of SG columns x PPT rows, a lane one column of it; each subgroup
+// (one SIMD register of SG <= 16 lanes) owns a block of SG x COLS columns by PPT rows, a lane COLS columns SG apart; each subgroup
 // walks the tile's depth-sorted list on its own, without shared memory or barriers. Why: llvmpipe turns every buffer or shared-memory load into a loop over the lanes, so
 // a load costs the same whether the lanes read one address or SG different ones. Here each lane loads a different
 // list entry, a ballot keeps the entries whose support box touches the subgroup's pixels, and only those are
@@ -13,8 +13,10 @@
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
-layout(constant_id = 1) const uint PPT = 1;       // rows (pixels) per invocation
-layout(constant_id = 2) const uint THREADS = 256;  // 256 / PPT
+layout(constant_id = 1) const uint PPT = 1;       // rows per invocation
+layout(constant_id = 2) const uint THREADS = 256;  // 256 / (PPT * COLS)
+layout(constant_id = 3) const uint COLS = 1;       // columns per invocation, SG apart
+const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
@@ -33,32 +35,37 @@ void main() {
   uint W = cam.dims.x, H = cam.dims.y;
   uvec2 origin = tile * TILE_SIZE;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
-  // Block of this subgroup: columns [bx, bx + SG), rows [by, by + PPT) of the tile.
+  // Block of this subgroup: columns [bx, bx + SG * COLS), rows [by, by + PPT) of the tile.
   uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
-  uint segs = TILE_SIZE / SG;
-  uint bx = (gl_SubgroupID % segs) * SG, by = (gl_SubgroupID / segs) * PPT;
+  uint segs = TILE_SIZE / (SG * COLS);
+  uint bx = (gl_SubgroupID % segs) * SG * COLS, by = (gl_SubgroupID / segs) * PPT;
   vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
-  vec2 rectHi = rectLo + vec2(SG - 1u, PPT - 1u);
-  uint pxx = origin.x + bx + lane;
-  float pfx = float(pxx) + 0.5;
+  vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
+  float pfx[COLS];
+  bool colIn[COLS];
+  for (uint c = 0u; c < COLS; ++c) {
+    uint x = origin.x + bx + lane + c * SG;
+    pfx[c] = float(x) + 0.5;
+    colIn[c] = x < W;
+  }
 
-  float T[PPT], D[PPT];
-  vec3 C[PPT];
-  float F[PPT * FEAT_ARR];
-  uint last[PPT];
-  bool done[PPT];
-  for (uint q = 0u; q < PPT; ++q) {
-    T[q] = 1.0;
-    D[q] = 0.0;
-    C[q] = vec3(0.0);
-    last[q] = 0u;
-    done[q] = !(pxx < W && origin.y + by + q < H);
-    for (uint c = 0u; c < FEAT_ARR; ++c) F[q * FEAT_ARR + c] = 0.0;
+  float T[NPX], D[NPX];
+  vec3 C[NPX];
+  float F[NPX * FEAT_ARR];
+  uint last[NPX];
+  bool done[NPX];
+  for (uint i = 0u; i < NPX; ++i) {
+    T[i] = 1.0;
+    D[i] = 0.0;
+    C[i] = vec3(0.0);
+    last[i] = 0u;
+    done[i] = !(colIn[i / PPT] && origin.y + by + i % PPT < H);
+    for (uint c = 0u; c < FEAT_ARR; ++c) F[i * FEAT_ARR + c] = 0.0;
   }
 
   for (uint base = range.x; base < range.y; base += SG) {
     bool all_done = true;
-    for (uint q = 0u; q < PPT; ++q) all_done = all_done && done[q];
+    for (uint i = 0u; i < NPX; ++i) all_done = all_done && done[i];
     if (subgroupAll(all_done)) break;
     // Each lane loads one list entry of this chunk.
     uint l = base + lane;
@@ -75,35 +82,35 @@ void main() {
       vec4 co4 = subgroupBroadcast(s.conic_radius, k);
       vec4 rgb4 = subgroupBroadcast(s.rgb, k);
       uint gk = subgroupBroadcast(g, k);
-      float dx = xyzo.x - pfx;
-      for (uint q = 0u; q < PPT; ++q) {
-        float dy = xyzo.y - (rectLo.y + float(q));
-        if (done[q] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // outside the exact support box
+      for (uint i = 0u; i < NPX; ++i) {
+        float dx = xyzo.x - pfx[i / PPT];
+        float dy = xyzo.y - (rectLo.y + float(i % PPT));
+        if (done[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // outside the exact support box
         float power = -0.5 * (co4.x * dx * dx + co4.z * dy * dy) - co4.y * dx * dy;
         if (power > 0.0) continue;
         float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
         if (alpha < ALPHA_MIN) continue;
-        float nextT = T[q] * (1.0 - alpha);
+        float nextT = T[i] * (1.0 - alpha);
         if (nextT < T_MIN) {
-          done[q] = true;
+          done[i] = true;
           continue;
         }
-        float w = alpha * T[q];
-        C[q] += w * rgb4.xyz;
-        D[q] += w * xyzo.z;
-        for (uint c = 0u; c < FEAT_C; ++c) F[q * FEAT_ARR + c] += w * features[gk * FEAT_C + c];
-        T[q] = nextT;
-        last[q] = base - range.x + k + 1u;
+        float w = alpha * T[i];
+        C[i] += w * rgb4.xyz;
+        D[i] += w * xyzo.z;
+        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * features[gk * FEAT_C + c];
+        T[i] = nextT;
+        last[i] = base - range.x + k + 1u;
       }
     }
   }
-  for (uint q = 0u; q < PPT; ++q) {
-    uint pxy = origin.y + by + q;
+  for (uint i = 0u; i < NPX; ++i) {
+    uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     if (pxx >= W || pxy >= H) continue;
     uint p = pxy * W + pxx;
-    out_rgbt[p] = vec4(C[q] + T[q] * cam.background.xyz, T[q]);
-    out_depth[p] = D[q];
-    for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[q * FEAT_ARR + c];
-    out_count[p] = last[q];
+    out_rgbt[p] = vec4(C[i] + T[i] * cam.background.xyz, T[i]);
+    out_depth[p] = D[i];
+    for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[i * FEAT_ARR + c];
+    out_count[p] = last[i];
   }
 }

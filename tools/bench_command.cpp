@@ -146,24 +146,30 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     std::sort(v.begin(), v.end());
     acc[k] = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
   }
-  // Gaussian-pixel pairs evaluated: the pixels inside each visible splat's exact support box (clipped to the
-  // image); the kernels skip, or reject with one compare, every other pixel of an intersected tile.
+  // Gaussian-pixel pairs evaluated: for each pixel, the entries of its tile's list up to its last contribution
+  // whose exact support box holds the pixel centre (the pairs both kernels compute; the others are skipped or
+  // rejected by the box test). Counted on the host from the tile lists and per-pixel counts of the last forward.
   double pairs = 0;
+  std::vector<uint32_t> counts = r.readCounts();
   {
     auto sp = r.readSplats();
-    auto tc = r.readTileCounts();
-    for (size_t i = 0; i < sp.size(); ++i) {
-      if (!tc[i]) continue;
-      const float x = sp[i].xy_depth_opacity.x, y = sp[i].xy_depth_opacity.y, ex = sp[i].conic_radius.w, ey = sp[i].rgb.w;
-      // pixel centres c + 0.5 with |c + 0.5 - x| <= ex
-      double x0 = std::max(0.0, std::ceil(x - ex - 0.5)), x1 = std::min(double(W - 1), std::floor(x + ex - 0.5));
-      double y0 = std::max(0.0, std::ceil(y - ey - 0.5)), y1 = std::min(double(H - 1), std::floor(y + ey - 0.5));
-      if (x1 >= x0 && y1 >= y0) pairs += (x1 - x0 + 1) * (y1 - y0 + 1);
-    }
+    std::vector<glm::uvec2> ranges;
+    std::vector<uint32_t> lists = r.readTileLists(ranges);
+    const int tilesX = (W + 15) / 16;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const glm::uvec2 rg = ranges[size_t(y / 16) * tilesX + x / 16];
+        const uint32_t walked = counts[size_t(y) * W + x];
+        for (uint32_t i = 0; i < walked && rg.x + i < rg.y; ++i) {
+          const gpu::Splat2D& s = sp[lists[rg.x + i]];
+          if (std::abs(s.xy_depth_opacity.x - (x + 0.5f)) <= s.conic_radius.w && std::abs(s.xy_depth_opacity.y - (y + 0.5f)) <= s.rgb.w)
+            pairs += 1;
+        }
+      }
   }
   // List entries each pixel walks up to its last contribution (what a per-pixel loop costs at least).
   double walk = 0;
-  for (uint32_t c : r.readCounts()) walk += c;
+  for (uint32_t c : counts) walk += c;
   std::printf("%8zu %5d %9zu", n, W, r.intersections());
   for (const char* s : stages) std::printf(" %9.2f", acc[s]);
   const double fwdG = pairs * kFwdFlopPerPair / (acc["rasterize_fwd"] * 1e6), bwdG = pairs * kBwdFlopPerPair / (acc["rasterize_bwd"] * 1e6);

@@ -24,9 +24,26 @@ double AdamOptimizer::lr(ParamGroup g, int step, bool shRest) const {
   }
 }
 
+namespace {
+// One Adam update of n consecutive entries at one learning rate. Float and branch-free so the compiler vectorizes
+// it (the update runs on the host every step over ~60 values per Gaussian); an entry with zero gradient and zero
+// moments (SH above the active degree) gets a zero step, as in gsplat's float Adam.
+void adamSpan(float* p, const float* g, float* m, float* v, size_t n, float rate, float c1, float c2) {
+  constexpr float b1 = 0.9f, b2 = 0.999f, eps = 1e-15f;
+  const float ic1 = 1.0f / c1, ic2 = 1.0f / c2;
+  for (size_t i = 0; i < n; ++i) {
+    const float gv = g[i];
+    const float mi = b1 * m[i] + (1 - b1) * gv;
+    const float vi = b2 * v[i] + (1 - b2) * gv * gv;
+    m[i] = mi;
+    v[i] = vi;
+    p[i] -= rate * (mi * ic1) / (std::sqrt(vi * ic2) + eps);
+  }
+}
+}  // namespace
+
 void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step) {
-  constexpr double b1 = 0.9, b2 = 0.999, eps = 1e-15;
-  const double c1 = 1 - std::pow(b1, step + 1), c2 = 1 - std::pow(b2, step + 1);
+  const float c1 = float(1 - std::pow(0.9, step + 1)), c2 = float(1 - std::pow(0.999, step + 1));
   for (int gi = 0; gi < kParamGroups; ++gi) {
     ParamGroup g = ParamGroup(gi);
     auto& p = model.data[gi];
@@ -36,27 +53,26 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     m.resize(p.size(), 0.0f);
     v.resize(p.size(), 0.0f);
     const size_t w = model.width(g);
-    const double lrMain = lr(g, step), lrRest = lr(g, step, true);
-    // Element-wise, so splitting the range over threads leaves the result bit-identical.
+    const float lrMain = float(lr(g, step)), lrRest = float(lr(g, step, true));
+    // Rows [begin, end) of the group; element-wise, so splitting the rows over threads leaves the bits unchanged.
     auto update = [&](size_t begin, size_t end) {
-      for (size_t i = begin; i < end; ++i) {
-        double gv = gr[i];
-        if (gv == 0.0 && m[i] == 0.0f && v[i] == 0.0f) continue;  // untouched entries (e.g. SH above the degree)
-        double mi = b1 * m[i] + (1 - b1) * gv;
-        double vi = b2 * v[i] + (1 - b2) * gv * gv;
-        m[i] = float(mi);
-        v[i] = float(vi);
-        double rate = (g == ParamGroup::ShCoeffs && (i % w) >= 3) ? lrRest : lrMain;
-        p[i] = float(p[i] - rate * (mi / c1) / (std::sqrt(vi / c2) + eps));
+      if (g != ParamGroup::ShCoeffs) {
+        adamSpan(&p[begin * w], &gr[begin * w], &m[begin * w], &v[begin * w], (end - begin) * w, lrMain, c1, c2);
+        return;
+      }
+      for (size_t r = begin; r < end; ++r) {  // SH: DC at lrMain, the rest at lrRest
+        const size_t o = r * w;
+        adamSpan(&p[o], &gr[o], &m[o], &v[o], 3, lrMain, c1, c2);
+        adamSpan(&p[o + 3], &gr[o + 3], &m[o + 3], &v[o + 3], w - 3, lrRest, c1, c2);
       }
     };
-    const size_t half = p.size() / 2;
+    const size_t rows = w ? p.size() / w : 0;
     if (p.size() > 65536) {
-      std::thread t(update, half, p.size());
-      update(0, half);
+      std::thread t(update, rows / 2, rows);
+      update(0, rows / 2);
       t.join();
     } else {
-      update(0, p.size());
+      update(0, rows);
     }
   }
 }

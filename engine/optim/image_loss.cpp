@@ -23,29 +23,44 @@ const std::vector<double>& window() {
 }
 
 // Separable Gaussian blur with zero padding of a single-channel plane. The kernel is symmetric, so this is
-// also its own adjoint.
+// also its own adjoint. Interior pixels take all 11 taps without bounds checks and rows are blurred whole, so the
+// compiler vectorizes both passes (the loss runs on the host every step).
 void blur(const std::vector<double>& in, std::vector<double>& out, int W, int H) {
-  const auto& g = window();
-  std::vector<double> tmp(in.size(), 0.0);
+  const auto& gv = window();
+  double g[kWin];
+  for (int k = 0; k < kWin; ++k) g[k] = gv[k];
+  std::vector<double> tmp(in.size());
   out.assign(in.size(), 0.0);
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      double s = 0;
-      for (int k = -kHalf; k <= kHalf; ++k) {
-        int xx = x + k;
-        if (xx >= 0 && xx < W) s += g[k + kHalf] * in[size_t(y) * W + xx];
-      }
-      tmp[size_t(y) * W + x] = s;
+  auto edge = [&](const double* r, int x) {
+    double s = 0;
+    for (int k = -kHalf; k <= kHalf; ++k) {
+      int xx = x + k;
+      if (xx >= 0 && xx < W) s += g[k + kHalf] * r[xx];
     }
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
+    return s;
+  };
+  const int x0 = std::min(kHalf, W), x1 = std::max(x0, W - kHalf);
+  for (int y = 0; y < H; ++y) {
+    const double* r = &in[size_t(y) * W];
+    double* t = &tmp[size_t(y) * W];
+    for (int x = 0; x < x0; ++x) t[x] = edge(r, x);
+    for (int x = x0; x < x1; ++x) {
       double s = 0;
-      for (int k = -kHalf; k <= kHalf; ++k) {
-        int yy = y + k;
-        if (yy >= 0 && yy < H) s += g[k + kHalf] * tmp[size_t(yy) * W + x];
-      }
-      out[size_t(y) * W + x] = s;
+      for (int k = 0; k < kWin; ++k) s += g[k] * r[x - kHalf + k];
+      t[x] = s;
     }
+    for (int x = x1; x < W; ++x) t[x] = edge(r, x);
+  }
+  for (int y = 0; y < H; ++y) {
+    double* o = &out[size_t(y) * W];
+    for (int k = -kHalf; k <= kHalf; ++k) {
+      const int yy = y + k;
+      if (yy < 0 || yy >= H) continue;
+      const double gk = g[k + kHalf];
+      const double* t = &tmp[size_t(yy) * W];
+      for (int x = 0; x < W; ++x) o[x] += gk * t[x];
+    }
+  }
 }
 }  // namespace
 

@@ -24,6 +24,14 @@ uint32_t subgroupRows(uint32_t C) {
   while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
   return rows;
 }
+// Columns per invocation (SG apart). 1: with 2 (one block = the whole tile on 8-lane SIMD) the accumulation halves
+// but the rasterize kernels took 1.2x longer on a half-trained lego (docs/perf.md), so it is a benchmarking option.
+uint32_t subgroupCols(uint32_t sg) {
+  uint32_t cols = 1;
+  if (const char* e = std::getenv("SPLATREL_SUBGROUP_COLS")) cols = uint32_t(std::max(1, std::atoi(e)));
+  while (cols > 1 && sg * cols > gpu::TILE_SIZE) cols /= 2;
+  return cols;
+}
 
 uint32_t groups(size_t n, uint32_t per) { return uint32_t((n + per - 1) / per); }
 uint32_t pow2Floor(uint32_t v) {
@@ -117,7 +125,9 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     uint32_t ppt = subgroupRows(C_);
     envPpt("SPLATREL_FWD_ROWS_PER_THREAD", ppt);
     ppt = std::min(ppt, gpu::TILE_SIZE);
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd_subgroup", 10, 0, std::vector<uint32_t>{C_, ppt, 256u / ppt});
+    const uint32_t cols = subgroupCols(ctx.subgroupSize());
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd_subgroup", 10, 0,
+                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols});
   }
   else
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
@@ -125,8 +135,10 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     uint32_t ppt = subgroupRows(C_);
     envPpt("SPLATREL_BWD_ROWS_PER_THREAD", ppt);
     ppt = std::min(ppt, gpu::TILE_SIZE);
-    blocksPerTile_ = 256 / ppt / ctx.subgroupSize();
-    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0, std::vector<uint32_t>{C_, ppt, 256u / ppt});
+    const uint32_t cols = subgroupCols(ctx.subgroupSize());
+    blocksPerTile_ = 256 / (ppt * cols * ctx.subgroupSize());
+    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
+                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols});
   } else {
     blocksPerTile_ = 1;
     rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
@@ -269,6 +281,8 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   for (int g = 0; g < kParamGroups; ++g) grads.buf[g]->reserve(std::max<size_t>(1, n_ * shape.width(ParamGroup(g))) * 4);
 
   seq_->begin();
+  // The subgroup backward writes only the entries up to each block's last contribution.
+  if (subgroupBwd_) seq_->fill(slots_, 0, std::max<size_t>(1, intersections_) * blocksPerTile_ * V * 4);
   seq_->dispatch(*rasterBwd_,
                  {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
@@ -298,6 +312,14 @@ std::vector<float> SplatRasterizer::readGrad2d() const {
 }
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return tileCounts_.downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
+
+std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ranges) const {
+  ranges = tileRanges_.downloadVector<glm::uvec2>(size_t(tilesX_) * tilesY_);
+  std::vector<uint32_t> order = sortedIndex_ ? sortedIndex_->downloadVector<uint32_t>(intersections_) : std::vector<uint32_t>{};
+  std::vector<uint32_t> gauss = isectGauss_.downloadVector<uint32_t>(intersections_);
+  for (auto& o : order) o = gauss[o];
+  return order;
+}
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;

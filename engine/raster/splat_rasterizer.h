@@ -68,6 +68,8 @@ class SplatRasterizer {
   std::vector<uint32_t> readTileCounts() const;
   // The projected splats of the last forward (one per Gaussian; tile count 0 = culled).
   std::vector<gpu::Splat2D> readSplats() const;
+  // The tile lists of the last forward: Gaussian ids in blending order, and per tile its [begin, end) in them.
+  std::vector<uint32_t> readTileLists(std::vector<glm::uvec2>& ranges) const;
 
   uint32_t featureChannels() const { return C_; }
   size_t intersections() const { return intersections_; }

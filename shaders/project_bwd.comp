@@ -9,17 +9,19 @@ layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
 layout(std430, binding = 1) readonly buffer MeansBuf { float means[]; };
 layout(std430, binding = 2) readonly buffer ScalesBuf { float log_scales[]; };
-layout(std430, binding = 3) readonly buffer QuatsBuf { float quats[]; };
+layout(std430, binding = 3) readonly buffer QuatsBuf { vec4 quats4[]; };
 layout(std430, binding = 4) readonly buffer OpacityBuf { float opacity_logits[]; };
-layout(std430, binding = 5) readonly buffer ShBuf { float sh[]; };
+layout(std430, binding = 5) readonly buffer ShBuf { vec4 sh4[]; };  // 12 vec4 = 16 x rgb per Gaussian
 layout(std430, binding = 6) readonly buffer CountBuf { uint tile_counts[]; };
-layout(std430, binding = 7) readonly buffer Grad2dBuf { float grad2d[]; };
+layout(std430, binding = 7) readonly buffer Grad2dBuf { vec4 grad2d[]; };  // gradStride(C) / 4 per Gaussian
 layout(std430, binding = 8) writeonly buffer GMeans { float g_means[]; };
 layout(std430, binding = 9) writeonly buffer GScales { float g_log_scales[]; };
-layout(std430, binding = 10) writeonly buffer GQuats { float g_quats[]; };
+layout(std430, binding = 10) writeonly buffer GQuats { vec4 g_quats4[]; };
 layout(std430, binding = 11) writeonly buffer GOpacity { float g_opacity_logits[]; };
-layout(std430, binding = 12) writeonly buffer GSh { float g_sh[]; };
+layout(std430, binding = 12) writeonly buffer GSh { vec4 g_sh4[]; };
 layout(std430, binding = 13) writeonly buffer GFeat { float g_features[]; };
+
+// SH coefficients, quaternions and gradient records are moved as vec4 (their layouts are vec4-aligned).
 
 // d(sum_c grgb_c * sum_k Y_k(d) sh_kc) / d(d) for the SH coefficients shc of one Gaussian.
 vec3 shDirGrad(vec3 d, uint degree, vec3 shc[16], vec3 grgb) {
@@ -49,30 +51,37 @@ void main() {
   uint g = gl_GlobalInvocationID.x;
   if (g >= cam.counts.x) return;
   uint C = cam.counts.z;
-  uint V = GRAD2D_BASE + C;
+  uint V4 = gradStride(C) / 4u;
   uint degree = cam.counts.y;
   // Every output is written once (buffer stores cost a loop over the lanes on CPU drivers).
   if (tile_counts[g] == 0u) {
     for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = 0.0; g_log_scales[3u * g + k] = 0.0; }
-    for (uint k = 0u; k < 4u; ++k) g_quats[4u * g + k] = 0.0;
+    g_quats4[g] = vec4(0.0);
     g_opacity_logits[g] = 0.0;
-    for (uint k = 0u; k < SH_SLOTS * 3u; ++k) g_sh[g * SH_SLOTS * 3u + k] = 0.0;
+    for (uint k = 0u; k < 12u; ++k) g_sh4[g * 12u + k] = vec4(0.0);
     for (uint c = 0u; c < C; ++c) g_features[g * C + c] = 0.0;
     return;
   }
-  for (uint c = 0u; c < C; ++c) g_features[g * C + c] = grad2d[g * V + GRAD2D_BASE + c];
-  uint gb = g * V;
-  vec2 g_xy = vec2(grad2d[gb], grad2d[gb + 1u]);
-  vec3 g_conic = vec3(grad2d[gb + 2u], grad2d[gb + 3u], grad2d[gb + 4u]);
-  float g_op = grad2d[gb + 5u];
-  vec3 g_rgb = vec3(grad2d[gb + 6u], grad2d[gb + 7u], grad2d[gb + 8u]);
-  float g_z = grad2d[gb + 9u];
+  float rec[GRAD2D_BASE + 2u];  // the first three vec4 of the record: mean2d, conic, opacity, rgb, depth, 2 features
+  for (uint k = 0u; k < 3u; ++k) {
+    vec4 r = grad2d[g * V4 + k];
+    for (uint j = 0u; j < 4u; ++j) rec[4u * k + j] = r[j];
+  }
+  for (uint c = 0u; c < C; ++c) {
+    uint f = GRAD2D_BASE + c;
+    g_features[g * C + c] = f < 12u ? rec[f] : grad2d[g * V4 + f / 4u][f % 4u];
+  }
+  vec2 g_xy = vec2(rec[0], rec[1]);
+  vec3 g_conic = vec3(rec[2], rec[3], rec[4]);
+  float g_op = rec[5];
+  vec3 g_rgb = vec3(rec[6], rec[7], rec[8]);
+  float g_z = rec[9];
 
   // ---- recompute the forward quantities ----
   vec3 m = vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]);
   mat3 W = mat3(cam.viewmat);
   vec3 pc = W * m + cam.viewmat[3].xyz;
-  vec4 qraw = vec4(quats[4 * g], quats[4 * g + 1], quats[4 * g + 2], quats[4 * g + 3]);
+  vec4 qraw = quats4[g];
   float qlen = length(qraw);
   vec4 q = qraw / qlen;
   mat3 R = quatToMat(q);
@@ -109,20 +118,22 @@ void main() {
   shBasis(dir, degree, Y);
   uint nk = (degree + 1u) * (degree + 1u);
   // The coefficients are loaded once, into a fixed-size array with constant indices (registers, not memory).
+  float c48[48];
+  for (uint k = 0u; k < 12u; ++k) {
+    vec4 v = (4u * k < 3u * nk) ? sh4[g * 12u + k] : vec4(0.0);
+    for (uint j = 0u; j < 4u; ++j) c48[4u * k + j] = 4u * k + j < 3u * nk ? v[j] : 0.0;
+  }
   vec3 shc[16];
   vec3 rgb = vec3(0.5);
   for (uint k = 0u; k < 16u; ++k) {
-    uint o = (g * SH_SLOTS + k) * 3u;
-    shc[k] = k < nk ? vec3(sh[o], sh[o + 1u], sh[o + 2u]) : vec3(0.0);
+    shc[k] = vec3(c48[3u * k], c48[3u * k + 1u], c48[3u * k + 2u]);
     rgb += Y[k] * shc[k];
   }
   g_rgb *= vec3(greaterThan(rgb, vec3(0.0)));
-  for (uint k = 0u; k < 16u; ++k) {  // Y is zero above the active degree
-    uint o = (g * SH_SLOTS + k) * 3u;
-    g_sh[o] = Y[k] * g_rgb.x;
-    g_sh[o + 1u] = Y[k] * g_rgb.y;
-    g_sh[o + 2u] = Y[k] * g_rgb.z;
-  }
+  float gs[48];  // Y is zero above the active degree
+  for (uint k = 0u; k < 16u; ++k)
+    for (uint j = 0u; j < 3u; ++j) gs[3u * k + j] = Y[k] * g_rgb[j];
+  for (uint k = 0u; k < 12u; ++k) g_sh4[g * 12u + k] = vec4(gs[4u * k], gs[4u * k + 1u], gs[4u * k + 2u], gs[4u * k + 3u]);
   vec3 g_dir = shDirGrad(dir, degree, shc, g_rgb);
   vec3 g_m = (g_dir - dir * dot(dir, g_dir)) / vlen;
 
@@ -168,5 +179,5 @@ void main() {
   vec4 g_q = (g_qn - q * dot(q, g_qn)) / qlen;
 
   for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = g_m[k]; g_log_scales[3u * g + k] = g_ls[k]; }
-  for (uint k = 0u; k < 4u; ++k) g_quats[4u * g + k] = g_q[k];
+  g_quats4[g] = g_q;
 }

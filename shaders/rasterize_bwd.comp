@@ -18,7 +18,8 @@ layout(constant_id = 2) const uint NUM_SG = 32;  // subgroups per workgroup
 layout(constant_id = 3) const uint THREADS = 256;
 layout(constant_id = 4) const uint PPT = 1;      // pixels per invocation: THREADS * PPT = 256
 const uint FEAT_ARR = FEAT_C + 1u;
-const uint V = GRAD2D_BASE + FEAT_C;
+const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
+const uint VS = gradStride(FEAT_C);     // record stride in the slots
 const uint SEG = TILE_SIZE / THREADS;
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
@@ -32,7 +33,7 @@ layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
 layout(std430, binding = 8) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
 layout(std430, binding = 9) readonly buffer GradDepth { float grad_depth[]; };
 layout(std430, binding = 10) readonly buffer GradFeat { float grad_feat[]; };
-layout(std430, binding = 11) writeonly buffer Slots { float slots[]; };  // [intersection index * V + k]
+layout(std430, binding = 11) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -177,7 +178,7 @@ void main() {
       uint i = o / V, k = o - i * V;
       float sum = 0.0;
       for (uint sg = 0u; sg < NUM_SG; ++sg) sum += s_part[(i * NUM_SG + sg) * V + k];
-      slots[s_slot[i] * V + k] = sum;
+      slots[s_slot[i] * VS + k] = sum;
     }
   }
 }

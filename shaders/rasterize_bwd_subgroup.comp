@@ -21,6 +21,7 @@ layout(constant_id = 3) const uint COLS = 1;      // columns per invocation, SG 
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
+const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
 layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
@@ -33,7 +34,7 @@ layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
 layout(std430, binding = 8) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
 layout(std430, binding = 9) readonly buffer GradDepth { float grad_depth[]; };
 layout(std430, binding = 10) readonly buffer GradFeat { float grad_feat[]; };
-layout(std430, binding = 11) writeonly buffer Slots { float slots[]; };  // [(intersection * NB + block) * V + k]
+layout(std430, binding = 11) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
@@ -90,8 +91,8 @@ void main() {
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
     bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
     uint m = subgroupBallot(hit).x;
-    float mine[V];  // this lane's entry: its record summed over the block
-    for (uint k = 0u; k < V; ++k) mine[k] = 0.0;
+    float mine[V4 * 4u];  // this lane's entry: its record summed over the block
+    for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;
     while (m != 0u) {
       uint k = findLSB(m);
       m &= m - 1u;
@@ -155,6 +156,7 @@ void main() {
       }
     }
     if (valid)
-      for (uint c = 0u; c < V; ++c) slots[(j * NB + blk) * V + c] = mine[c];
+      for (uint c = 0u; c < V4; ++c)
+        slots[(j * NB + blk) * V4 + c] = vec4(mine[4u * c], mine[4u * c + 1u], mine[4u * c + 2u], mine[4u * c + 3u]);
   }
 }

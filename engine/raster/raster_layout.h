@@ -32,6 +32,14 @@ SR_CONST float SIGMA_RADIUS = 3.0;
 SR_CONST uint SH_SLOTS = 16;
 // Per-Gaussian screen-space gradient record: mean2d (2), conic (3), opacity (1), rgb (3), depth (1), then C features.
 SR_CONST uint GRAD2D_BASE = 10;
+// Floats per gradient record in the slot and grad2d buffers: GRAD2D_BASE + C rounded up to whole vec4s, so the
+// kernels move records as vec4 (fewer, aligned accesses; on lavapipe this measured the same as scalar ones).
+// (A macro in GLSL: with a function defined in this header, glslang 12 + lavapipe rendered SH colors wrongly.)
+#ifdef __cplusplus
+constexpr inline uint gradStride(uint C) { return (GRAD2D_BASE + C + 3u) / 4u * 4u; }
+#else
+#define gradStride(C) ((GRAD2D_BASE + (C) + 3u) / 4u * 4u)
+#endif
 
 // One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward).
 struct RasterCamera {

@@ -256,7 +256,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   if (!pg.depth.empty() && pg.depth.size() != pixels_) throw std::runtime_error("backward: depth gradient has the wrong size");
   if (!pg.features.empty() && pg.features.size() != pixels_ * C_)
     throw std::runtime_error("backward: feature gradient has the wrong size");
-  const uint32_t V = gpu::GRAD2D_BASE + C_;
+  const uint32_t V = gpu::gradStride(C_);  // floats per record
   gradRgba_.upload(pg.rgba.data(), pg.rgba.size() * 4);
   if (pg.depth.empty()) {
     std::vector<float> z(pixels_, 0.0f);
@@ -308,7 +308,7 @@ std::vector<float> SplatRasterizer::readDepth() const { return outDepth_.downloa
 std::vector<float> SplatRasterizer::readFeatures() const { return outFeat_.downloadVector<float>(pixels_ * C_); }
 std::vector<uint32_t> SplatRasterizer::readCounts() const { return outCount_.downloadVector<uint32_t>(pixels_); }
 std::vector<float> SplatRasterizer::readGrad2d() const {
-  return grad2d_.downloadVector<float>(n_ * (gpu::GRAD2D_BASE + C_));
+  return grad2d_.downloadVector<float>(n_ * gpu::gradStride(C_));
 }
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return tileCounts_.downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }

@@ -62,7 +62,7 @@ class SplatRasterizer {
   std::vector<float> readDepth() const;      // expected depth sum w_i z_i
   std::vector<float> readFeatures() const;   // C per pixel
   std::vector<uint32_t> readCounts() const;  // list entries walked up to the last contribution
-  // Screen-space gradient records of the last backward: (GRAD2D_BASE + C) per Gaussian.
+  // Screen-space gradient records of the last backward: gradStride(C) floats per Gaussian (GRAD2D_BASE + C used).
   std::vector<float> readGrad2d() const;
   // Per-Gaussian tile counts of the last forward (0 = culled).
   std::vector<uint32_t> readTileCounts() const;

@@ -230,7 +230,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   if (step_ < opt_.refineStop) {
     auto g2 = raster_->readGrad2d();
     auto tc = raster_->readTileCounts();
-    const size_t V = gpu::GRAD2D_BASE + model_.featureChannels;
+    const size_t V = gpu::gradStride(model_.featureChannels);
     for (size_t i = 0; i < model_.count; ++i) {
       if (!tc[i]) continue;
       double gx = g2[i * V] * cam.width * 0.5, gy = g2[i * V + 1] * cam.height * 0.5;

@@ -7,7 +7,7 @@
 layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer SortedIds { uint sorted_ids[]; };
 layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 2) readonly buffer Slots { vec4 slots[]; };
+layout(binding = 2) uniform samplerBuffer slots;  // texel fetches: branch-free gathers on llvmpipe
 layout(std430, binding = 3) writeonly buffer Grad2d { vec4 grad2d[]; };  // [gaussian * V / 4 + k]
 layout(push_constant) uniform Push { KernelArgs args; };  // n = gaussians, a = record stride V, b = NB
 
@@ -19,7 +19,7 @@ void main() {
   uint b = offsets[i] * args.b, e = offsets[i + 1u] * args.b;
   for (uint k = 0u; k < V4; ++k) {
     vec4 sum = vec4(0.0);
-    for (uint s = b; s < e; ++s) sum += slots[s * V4 + k];
+    for (uint s = b; s < e; ++s) sum += texelFetch(slots, int(s * V4 + k));
     grad2d[g * V4 + k] = sum;
   }
 }

@@ -7,23 +7,26 @@
 
 layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
-layout(std430, binding = 1) readonly buffer SortedIds { uint sorted_ids[]; };
-layout(std430, binding = 2) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 3) readonly buffer RectBuf { uvec4 rects[]; };
+layout(binding = 1) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
+layout(binding = 2) uniform usamplerBuffer offsets;
+layout(binding = 3) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
 layout(std430, binding = 4) writeonly buffer IsectTile { uint isect_tile[]; };
 layout(std430, binding = 5) writeonly buffer IsectIndex { uint isect_index[]; };
 layout(std430, binding = 6) writeonly buffer IsectGauss { uint isect_gauss[]; };
-layout(std430, binding = 7) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(binding = 7) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
 void main() {
   uint i = gl_GlobalInvocationID.x;
   if (i >= cam.counts.x) return;
-  uint g = sorted_ids[i];
-  uint o = offsets[i];
-  if (offsets[i + 1u] == o) return;
-  uvec4 r = rects[g];
+  uint g = texelFetch(sorted_ids, int(i)).x;
+  uint o = texelFetch(offsets, int(i)).x;
+  if (texelFetch(offsets, int(i + 1u)).x == o) return;
+  uvec4 r = texelFetch(rects, int(g));
   uint tw = cam.dims.z;
-  Splat2D s = splats[g];
+  Splat2D s;
+  s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
+  s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
+  s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
   float opacity = s.xy_depth_opacity.w;
   float level = 2.0 * log(opacity / ALPHA_MIN);  // same expression as in ProjectFwd
   for (uint y = r.y; y < r.w; ++y)

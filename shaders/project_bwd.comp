@@ -7,13 +7,15 @@
 
 layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
-layout(std430, binding = 1) readonly buffer MeansBuf { float means[]; };
-layout(std430, binding = 2) readonly buffer ScalesBuf { float log_scales[]; };
-layout(std430, binding = 3) readonly buffer QuatsBuf { vec4 quats4[]; };
-layout(std430, binding = 4) readonly buffer OpacityBuf { float opacity_logits[]; };
-layout(std430, binding = 5) readonly buffer ShBuf { vec4 sh4[]; };  // 12 vec4 = 16 x rgb per Gaussian
-layout(std430, binding = 6) readonly buffer CountBuf { uint tile_counts[]; };
-layout(std430, binding = 7) readonly buffer Grad2dBuf { vec4 grad2d[]; };  // gradStride(C) / 4 per Gaussian
+// Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer
+// load is a loop over the lanes with a bounds-check branch per component.
+layout(binding = 1) uniform samplerBuffer means;
+layout(binding = 2) uniform samplerBuffer log_scales;
+layout(binding = 3) uniform samplerBuffer quats4;        // one vec4 per Gaussian
+layout(binding = 4) uniform samplerBuffer opacity_logits;
+layout(binding = 5) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
+layout(binding = 6) uniform usamplerBuffer tile_counts;
+layout(binding = 7) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
 layout(std430, binding = 8) writeonly buffer GMeans { float g_means[]; };
 layout(std430, binding = 9) writeonly buffer GScales { float g_log_scales[]; };
 layout(std430, binding = 10) writeonly buffer GQuats { vec4 g_quats4[]; };
@@ -54,7 +56,7 @@ void main() {
   uint V4 = gradStride(C) / 4u;
   uint degree = cam.counts.y;
   // Every output is written once (buffer stores cost a loop over the lanes on CPU drivers).
-  if (tile_counts[g] == 0u) {
+  if (texelFetch(tile_counts, int(g)).x == 0u) {
     for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = 0.0; g_log_scales[3u * g + k] = 0.0; }
     g_quats4[g] = vec4(0.0);
     g_opacity_logits[g] = 0.0;
@@ -64,12 +66,12 @@ void main() {
   }
   float rec[GRAD2D_BASE + 2u];  // the first three vec4 of the record: mean2d, conic, opacity, rgb, depth, 2 features
   for (uint k = 0u; k < 3u; ++k) {
-    vec4 r = grad2d[g * V4 + k];
+    vec4 r = texelFetch(grad2d, int(g * V4 + k));
     for (uint j = 0u; j < 4u; ++j) rec[4u * k + j] = r[j];
   }
   for (uint c = 0u; c < C; ++c) {
     uint f = GRAD2D_BASE + c;
-    g_features[g * C + c] = f < 12u ? rec[f] : grad2d[g * V4 + f / 4u][f % 4u];
+    g_features[g * C + c] = f < 12u ? rec[f] : texelFetch(grad2d, int(g * V4 + f / 4u))[f % 4u];
   }
   vec2 g_xy = vec2(rec[0], rec[1]);
   vec3 g_conic = vec3(rec[2], rec[3], rec[4]);
@@ -78,14 +80,15 @@ void main() {
   float g_z = rec[9];
 
   // ---- recompute the forward quantities ----
-  vec3 m = vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]);
+  vec3 m = vec3(texelFetch(means, int(3u * g)).x, texelFetch(means, int(3u * g + 1u)).x, texelFetch(means, int(3u * g + 2u)).x);
   mat3 W = mat3(cam.viewmat);
   vec3 pc = W * m + cam.viewmat[3].xyz;
-  vec4 qraw = quats4[g];
+  vec4 qraw = texelFetch(quats4, int(g));
   float qlen = length(qraw);
   vec4 q = qraw / qlen;
   mat3 R = quatToMat(q);
-  vec3 s = exp(vec3(log_scales[3 * g], log_scales[3 * g + 1], log_scales[3 * g + 2]));
+  vec3 s = exp(vec3(texelFetch(log_scales, int(3u * g)).x, texelFetch(log_scales, int(3u * g + 1u)).x,
+                    texelFetch(log_scales, int(3u * g + 2u)).x));
   mat3 M = mat3(R[0] * s.x, R[1] * s.y, R[2] * s.z);
   mat3 Sigma = M * transpose(M);
   float fx = cam.intrinsics.x, fy = cam.intrinsics.y;
@@ -107,7 +110,7 @@ void main() {
   vec3 conic = vec3(c / det, -b / det, a / det);
 
   // ---- opacity ----
-  float op = sigmoid(opacity_logits[g]);
+  float op = sigmoid(texelFetch(opacity_logits, int(g)).x);
   g_opacity_logits[g] = g_op * op * (1.0 - op);
 
   // ---- color (SH) ----
@@ -120,7 +123,7 @@ void main() {
   // The coefficients are loaded once, into a fixed-size array with constant indices (registers, not memory).
   float c48[48];
   for (uint k = 0u; k < 12u; ++k) {
-    vec4 v = (4u * k < 3u * nk) ? sh4[g * 12u + k] : vec4(0.0);
+    vec4 v = (4u * k < 3u * nk) ? texelFetch(sh4, int(g * 12u + k)) : vec4(0.0);
     for (uint j = 0u; j < 4u; ++j) c48[4u * k + j] = 4u * k + j < 3u * nk ? v[j] : 0.0;
   }
   vec3 shc[16];

@@ -7,11 +7,13 @@
 
 layout(local_size_x = 128) in;
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
-layout(std430, binding = 1) readonly buffer MeansBuf { float means[]; };
-layout(std430, binding = 2) readonly buffer ScalesBuf { float log_scales[]; };
-layout(std430, binding = 3) readonly buffer QuatsBuf { float quats[]; };
-layout(std430, binding = 4) readonly buffer OpacityBuf { float opacity_logits[]; };
-layout(std430, binding = 5) readonly buffer ShBuf { float sh[]; };
+layout(binding = 1) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
+layout(binding = 2) uniform samplerBuffer log_scales;
+layout(binding = 3) uniform samplerBuffer quats4;  // one vec4 per Gaussian
+layout(binding = 4) uniform samplerBuffer opacity_logits;
+// SH as a uniform texel buffer of vec4 (12 per Gaussian): llvmpipe fetches texels with branch-free gathers, while
+// each storage-buffer load is a loop over the lanes with a bounds-check branch per component.
+layout(binding = 5) uniform samplerBuffer sh_texels;
 layout(std430, binding = 6) writeonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };
 layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };
@@ -21,15 +23,16 @@ layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   touched = 0u;
-  vec3 m = vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]);
+  vec3 m = vec3(texelFetch(means, int(3u * g)).x, texelFetch(means, int(3u * g + 1u)).x, texelFetch(means, int(3u * g + 2u)).x);
   mat3 W = mat3(cam.viewmat);
   vec3 pc = W * m + cam.viewmat[3].xyz;
   if (!(pc.z > NEAR_PLANE)) return false;  // also rejects NaN
 
-  vec4 q = vec4(quats[4 * g], quats[4 * g + 1], quats[4 * g + 2], quats[4 * g + 3]);
+  vec4 q = texelFetch(quats4, int(g));
   q = q / length(q);
   mat3 R = quatToMat(q);
-  vec3 s = exp(vec3(log_scales[3 * g], log_scales[3 * g + 1], log_scales[3 * g + 2]));
+  vec3 s = exp(vec3(texelFetch(log_scales, int(3u * g)).x, texelFetch(log_scales, int(3u * g + 1u)).x,
+                    texelFetch(log_scales, int(3u * g + 2u)).x));
   mat3 M = mat3(R[0] * s.x, R[1] * s.y, R[2] * s.z);
   mat3 Sigma = M * transpose(M);
 
@@ -60,7 +63,7 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   // Exact support: alpha >= 1/255 needs d^T conic d <= 2 ln(opacity / ALPHA_MIN), whose bounding box has the
   // half-extents sqrt(2 ln(.) * cov_xx) and sqrt(2 ln(.) * cov_yy); one pixel of margin keeps float rounding safe.
   // The tile rectangle is the 3-sigma one (the 3DGS convention) cut by this box, which drops no contribution.
-  float opacity = sigmoid(opacity_logits[g]);
+  float opacity = sigmoid(texelFetch(opacity_logits, int(g)).x);
   if (!(opacity >= ALPHA_MIN)) return false;
   float level = 2.0 * log(opacity / ALPHA_MIN);
   vec2 ext = sqrt(level * vec2(a, c)) + 1.0;
@@ -79,9 +82,11 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   shBasis(dir, degree, Y);
   vec3 rgb = vec3(0.5);
   uint nk = (degree + 1u) * (degree + 1u);
-  for (uint k = 0u; k < 16u; ++k) {  // constant trip count: Y stays in registers
-    uint o = (g * SH_SLOTS + k) * 3u;
-    if (k < nk) rgb += Y[k] * vec3(sh[o], sh[o + 1u], sh[o + 2u]);
+  for (uint q = 0u; q < 4u; ++q) {  // three texels hold four rgb coefficients; Y is zero above the degree
+    if (4u * q >= nk) continue;
+    int t = int(g * 12u + 3u * q);
+    vec4 a = texelFetch(sh_texels, t), b = texelFetch(sh_texels, t + 1), c = texelFetch(sh_texels, t + 2);
+    rgb += Y[4u * q] * a.xyz + Y[4u * q + 1u] * vec3(a.w, b.xy) + Y[4u * q + 2u] * vec3(b.zw, c.x) + Y[4u * q + 3u] * c.yzw;
   }
   rgb = max(rgb, vec3(0.0));
 

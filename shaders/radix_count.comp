@@ -5,7 +5,7 @@
 #include "radix_common.glsl"
 
 layout(local_size_x = RADIX_THREADS) in;
-layout(std430, binding = 0) readonly buffer KeysIn { uint keys[]; };
+layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
 layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
 layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks
 
@@ -20,7 +20,7 @@ void main() {
   uint first = block * RADIX_BLOCK + t * RADIX_PER_THREAD;
   for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
     uint idx = first + i;
-    if (idx < args.n) local[(keys[idx] >> args.a) & (RADIX_BINS - 1u)]++;
+    if (idx < args.n) local[(texelFetch(keys, int(idx)).x >> args.a) & (RADIX_BINS - 1u)]++;
   }
   for (uint d = 0u; d < RADIX_BINS; ++d)
     if (local[d] != 0u) atomicAdd(s_hist[d], local[d]);

@@ -6,8 +6,8 @@
 #include "radix_common.glsl"
 
 layout(local_size_x = RADIX_THREADS) in;
-layout(std430, binding = 0) readonly buffer KeysIn { uint keys_in[]; };
-layout(std430, binding = 1) readonly buffer ValsIn { uint vals_in[]; };
+layout(binding = 0) uniform usamplerBuffer keys_in;  // texel fetches: branch-free gathers on llvmpipe
+layout(binding = 1) uniform usamplerBuffer vals_in;
 layout(std430, binding = 2) readonly buffer Offsets { uint block_offsets[]; };  // exclusive scan of block_hist
 layout(std430, binding = 3) writeonly buffer KeysOut { uint keys_out[]; };
 layout(std430, binding = 4) writeonly buffer ValsOut { uint vals_out[]; };
@@ -22,7 +22,7 @@ void main() {
   for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = 0u;
   for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
     uint idx = first + i;
-    if (idx < args.n) local[(keys_in[idx] >> args.a) & (RADIX_BINS - 1u)]++;
+    if (idx < args.n) local[(texelFetch(keys_in, int(idx)).x >> args.a) & (RADIX_BINS - 1u)]++;
   }
   for (uint d = 0u; d < RADIX_BINS; ++d) s_counts[d * RADIX_THREADS + t] = local[d];
   barrier();
@@ -39,11 +39,11 @@ void main() {
   for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
     uint idx = first + i;
     if (idx < args.n) {
-      uint k = keys_in[idx];
+      uint k = texelFetch(keys_in, int(idx)).x;
       uint d = (k >> args.a) & (RADIX_BINS - 1u);
       uint dst = local[d]++;
       keys_out[dst] = k;
-      vals_out[dst] = vals_in[idx];
+      vals_out[dst] = texelFetch(vals_in, int(idx)).x;
     }
   }
 }

@@ -24,10 +24,11 @@ const uint V = GRAD2D_BASE + FEAT_C;
 const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
-layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
+// Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
+layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(binding = 2) uniform samplerBuffer feature_texels;
+layout(binding = 3) uniform usamplerBuffer sorted_index;
+layout(binding = 4) uniform usamplerBuffer isect_gauss;
 layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = 6) readonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
@@ -85,9 +86,12 @@ void main() {
     uint top = total - 1u - done;
     bool valid = done + lane < total;
     uint pos = valid ? top - lane : 0u;
-    uint j = valid ? sorted_index[range.x + pos] : 0u;
-    uint g = valid ? isect_gauss[j] : 0u;
-    Splat2D s = splats[g];
+    uint j = valid ? texelFetch(sorted_index, int(range.x + pos)).x : 0u;
+    uint g = valid ? texelFetch(isect_gauss, int(j)).x : 0u;
+    Splat2D s;
+    s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
+    s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
+    s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
     bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
     uint m = subgroupBallot(hit).x;
@@ -122,7 +126,7 @@ void main() {
         float dalpha = dot(g4.xyz, rgb * Ti - (accC[i] + Tfinal[i] * bg) * inv) + gD[i] * (xyzo.z * Ti - accD[i] * inv) +
                        g4.w * Tfinal[i] * inv;
         for (uint c = 0u; c < FEAT_C; ++c) {
-          float f = features[gk * FEAT_C + c];
+          float f = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
           float gf = gF[i * FEAT_ARR + c];
           dalpha += gf * (f * Ti - accF[i * FEAT_ARR + c] * inv);
           vf[c] += w * gf;

@@ -20,10 +20,12 @@ const uint NPX = PPT * COLS;                        // pixels per invocation: sl
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
-layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
+// Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
+// storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
+layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(binding = 2) uniform samplerBuffer feature_texels;
+layout(binding = 3) uniform usamplerBuffer sorted_index;
+layout(binding = 4) uniform usamplerBuffer isect_gauss;
 layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = 6) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = 7) writeonly buffer OutDepth { float out_depth[]; };
@@ -70,8 +72,11 @@ void main() {
     // Each lane loads one list entry of this chunk.
     uint l = base + lane;
     bool valid = l < range.y;
-    uint g = valid ? isect_gauss[sorted_index[l]] : 0u;
-    Splat2D s = splats[g];
+    uint g = valid ? texelFetch(isect_gauss, int(texelFetch(sorted_index, int(l)).x)).x : 0u;
+    Splat2D s;
+    s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
+    s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
+    s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
     bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
     uint m = subgroupBallot(hit).x;
@@ -98,7 +103,7 @@ void main() {
         float w = alpha * T[i];
         C[i] += w * rgb4.xyz;
         D[i] += w * xyzo.z;
-        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * features[gk * FEAT_C + c];
+        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
         T[i] = nextT;
         last[i] = base - range.x + k + 1u;
       }

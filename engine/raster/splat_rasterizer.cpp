@@ -115,11 +115,18 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const uint32_t V = gpu::GRAD2D_BASE + C_;
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   const uint32_t kp = sizeof(KernelArgs);
-  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0);
-  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp);
-  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp);
+  // Read-only inputs of the CPU-heavy kernels are uniform texel buffers (branch-free gathers on llvmpipe).
+  const VkFormat noTexel = VK_FORMAT_UNDEFINED, vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT,
+                 uintTexel = VK_FORMAT_R32_UINT;
+  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0, std::vector<uint32_t>{},
+                                             std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
+  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
+  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{},
+                                                  std::vector<VkFormat>{uintTexel, uintTexel});
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
-  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0);
+  const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
+  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
+                                          std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
   if (fwdSubgroup) {
     uint32_t ppt = subgroupRows(C_);
@@ -127,7 +134,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     ppt = std::min(ppt, gpu::TILE_SIZE);
     const uint32_t cols = subgroupCols(ctx.subgroupSize());
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd_subgroup", 10, 0,
-                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols});
+                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
+                                                 std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
   }
   else
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
@@ -138,13 +146,17 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     const uint32_t cols = subgroupCols(ctx.subgroupSize());
     blocksPerTile_ = 256 / (ppt * cols * ctx.subgroupSize());
     rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
-                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols});
+                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
+                                                 std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
   } else {
     blocksPerTile_ = 1;
     rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
   }
-  accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp);
-  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0);
+  accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
+                                                std::vector<VkFormat>{noTexel, noTexel, vec4Texel});
+  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0, std::vector<uint32_t>{},
+                                                std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
+                                                                      uintTexel, vec4Texel});
   seq_ = std::make_unique<CommandSequence>(ctx);
   dummy_.reserve(16);
 }

@@ -5,8 +5,8 @@
 namespace splatrel {
 
 ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint32_t bindings, uint32_t pushBytes,
-                             const std::vector<uint32_t>& specialization)
-    : ctx_(&ctx), name_(shader), bindings_(bindings), pushBytes_(pushBytes) {
+                             const std::vector<uint32_t>& specialization, const std::vector<VkFormat>& texelFormats)
+    : ctx_(&ctx), name_(shader), bindings_(bindings), pushBytes_(pushBytes), texel_(texelFormats) {
   SpirvBlob blob = findSpirv(shader);
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   mi.codeSize = blob.bytes;
@@ -16,7 +16,8 @@ ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint
   std::vector<VkDescriptorSetLayoutBinding> b(bindings);
   for (uint32_t i = 0; i < bindings; ++i) {
     b[i].binding = i;
-    b[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    b[i].descriptorType = texelFormat(i) == VK_FORMAT_UNDEFINED ? VK_DESCRIPTOR_TYPE_STORAGE_BUFFER
+                                                                : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     b[i].descriptorCount = 1;
     b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }

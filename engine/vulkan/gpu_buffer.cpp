@@ -6,8 +6,8 @@
 namespace splatrel {
 
 namespace {
-constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
-                                      VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT |
+                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
 
 int findMemoryType(const VkPhysicalDeviceMemoryProperties& mp, uint32_t bits, VkMemoryPropertyFlags want) {
   for (uint32_t i = 0; i < mp.memoryTypeCount; ++i)
@@ -78,7 +78,24 @@ void freeRaw(VulkanContext& ctx, RawBuffer& rb) {
 
 GpuBuffer::~GpuBuffer() { release(); }
 
+VkBufferView GpuBuffer::texelView(VkFormat format) const {
+  for (auto& [f, v] : views_)
+    if (f == format) return v;
+  if (!buffer_) throw std::logic_error("buffer '" + name_ + "' has no storage for a texel view");
+  VkBufferViewCreateInfo vi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+  vi.buffer = buffer_;
+  vi.format = format;
+  vi.offset = 0;
+  vi.range = VK_WHOLE_SIZE;
+  VkBufferView view;
+  vkCheck(vkCreateBufferView(ctx_->device(), &vi, nullptr, &view), ("vkCreateBufferView " + name_).c_str());
+  views_.emplace_back(format, view);
+  return view;
+}
+
 void GpuBuffer::release() {
+  for (auto& [f, v] : views_) vkDestroyBufferView(ctx_->device(), v, nullptr);
+  views_.clear();
   RawBuffer rb{buffer_, memory_, mapped_, allocBytes_};
   freeRaw(*ctx_, rb);
   allocBytes_ = 0;

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "engine/vulkan/vulkan_context.h"
@@ -37,6 +38,8 @@ class GpuBuffer {
   const std::string& name() const { return name_; }
   // True when the memory is mapped and host-visible (no staging copies).
   bool hostVisible() const { return mapped_ != nullptr; }
+  // A view of the whole buffer as a uniform texel buffer of `format` (made on first use, kept until it reallocates).
+  VkBufferView texelView(VkFormat format) const;
 
  private:
   void release();
@@ -47,6 +50,7 @@ class GpuBuffer {
   void* mapped_ = nullptr;
   size_t capacity_ = 0;
   uint64_t allocBytes_ = 0;  // the memory allocation's size (>= capacity_), reported to the context
+  mutable std::vector<std::pair<VkFormat, VkBufferView>> views_;
 };
 
 }  // namespace splatrel

@@ -97,7 +97,9 @@ void main() {
     uint m = subgroupBallot(hit).x;
     float mine[V4 * 4u];  // this lane's entry: its record summed over the block
     for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;
-    while (m != 0u) {
+    // do-while: llvmpipe runs a loop body once more with every lane off before leaving; checking at the end
+    // spares that pass after the last hit (a chunk without hits still pays one masked pass in the if).
+    if (m != 0u) do {
       uint k = findLSB(m);
       m &= m - 1u;
       vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
@@ -158,7 +160,7 @@ void main() {
         float sum = subgroupAdd(vf[c]);
         if (isK) mine[GRAD2D_BASE + c] = sum;
       }
-    }
+    } while (m != 0u);
     if (valid)
       for (uint c = 0u; c < V4; ++c)
         slots[(j * NB + blk) * V4 + c] = vec4(mine[4u * c], mine[4u * c + 1u], mine[4u * c + 2u], mine[4u * c + 3u]);

@@ -80,7 +80,9 @@ void main() {
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
     bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
     uint m = subgroupBallot(hit).x;
-    while (m != 0u) {
+    // do-while: llvmpipe runs a loop body once more with every lane off before leaving; checking at the end
+    // spares that pass after the last hit (a chunk without hits still pays one masked pass in the if).
+    if (m != 0u) do {
       uint k = findLSB(m);
       m &= m - 1u;
       vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
@@ -107,7 +109,7 @@ void main() {
         T[i] = nextT;
         last[i] = base - range.x + k + 1u;
       }
-    }
+    } while (m != 0u);
   }
   for (uint i = 0u; i < NPX; ++i) {
     uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;

@@ -16,11 +16,12 @@ constexpr uint32_t kRadixBins = 16;
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
 // Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Measured on lavapipe (docs/perf.md):
-// walking the list costs a load per entry and block, so fewer, taller blocks win (4 rows: 2.1x, 8 rows: 1.3x the
-// time of 16 on a freshly initialized lego). The rows are unrolled with the feature channels inside, and LLVM's
-// compile time grows faster than their product (C = 32: 6 s at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
+// each block re-walks the tile's list, while every hit costs all of the block's rows (they are unrolled and masked),
+// so on a half-trained lego 8 rows beat 16 by 10% and 4 rows (1.1x) once list loads became texel fetches. The rows
+// are unrolled with the feature channels inside, and LLVM's compile time grows faster than their product (C = 32:
+// 6 s at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
 uint32_t subgroupRows(uint32_t C) {
-  uint32_t rows = gpu::TILE_SIZE;
+  uint32_t rows = gpu::TILE_SIZE / 2;
   while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
   return rows;
 }

@@ -1,6 +1,8 @@
 // Every gradient of the device backward against central finite differences of the double-precision reference.
 #include <catch2/catch.hpp>
 
+#include <cstdlib>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -111,8 +113,14 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKerne
 // Both kernel sets on every device that can run them: the tile kernels are the ones GPUs run.
 void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
   SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
-  if (SplatRasterizer::subgroupKernelsSupported(test::gpu()))
+  if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
     SECTION("subgroup kernels") { checkGradients(n, C, degree, seed, RasterKernels::Subgroup); }
+    SECTION("subgroup kernels, one block per tile (the fallback when slots would not fit)") {
+      setenv("SPLATREL_BWD_ONE_BLOCK", "1", 1);
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      unsetenv("SPLATREL_BWD_ONE_BLOCK");
+    }
+  }
 }
 
 TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkBothKernels(14, 8, 3, 11); }

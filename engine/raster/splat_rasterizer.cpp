@@ -149,6 +149,14 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
                                                  std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
                                                  std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
+    // One block per tile (16 rows x 16 / SG columns per lane) needs the fewest slots: the fallback for steps whose
+    // slots would pass maxStorageBufferRange (128 MiB on lavapipe). Built on first use.
+    makeOneBlockBwd_ = [this, &ctx, noTexel, vec4Texel, floatTexel, uintTexel] {
+      const uint32_t cols = gpu::TILE_SIZE / ctx.subgroupSize(), rows = gpu::TILE_SIZE;
+      return std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
+                                             std::vector<uint32_t>{C_, rows, 256u / (rows * cols), cols},
+                                             std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
+    };
   } else {
     blocksPerTile_ = 1;
     rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
@@ -287,7 +295,18 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   } else {
     gradFeat_.reserve(4);
   }
-  slots_.reserve(std::max<size_t>(1, intersections_) * blocksPerTile_ * V * 4);
+  // Slots per intersection: one per block of the backward kernel, or one where that would not fit in a buffer.
+  const ComputeKernel* bwd = rasterBwd_.get();
+  uint32_t blocks = blocksPerTile_;
+  const size_t slotLimit = ctx_->properties().limits.maxStorageBufferRange;
+  const bool forceOne = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the fallback
+  if (blocks > 1 && (forceOne || std::max<size_t>(1, intersections_) * blocks * V * 4 > slotLimit) && makeOneBlockBwd_) {
+    if (!oneBlockBwd_) oneBlockBwd_ = makeOneBlockBwd_();
+    bwd = oneBlockBwd_.get();
+    blocks = 1;
+  }
+  const size_t slotBytes = std::max<size_t>(1, intersections_) * blocks * V * 4;
+  slots_.reserve(slotBytes);
   grad2d_.reserve(std::max<size_t>(1, n_) * V * 4);
   GaussianModel shape;
   shape.featureChannels = C_;
@@ -295,13 +314,13 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
 
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
-  if (subgroupBwd_) seq_->fill(slots_, 0, std::max<size_t>(1, intersections_) * blocksPerTile_ * V * 4);
-  seq_->dispatch(*rasterBwd_,
+  if (subgroupBwd_) seq_->fill(slots_, 0, slotBytes);
+  seq_->dispatch(*bwd,
                  {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
                  nullptr, tilesX_, tilesY_);
   seq_->mark("rasterize_bwd");
-  KernelArgs aa{uint32_t(n_), V, blocksPerTile_, 0};
+  KernelArgs aa{uint32_t(n_), V, blocks, 0};
   seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
   seq_->dispatch(*projectBwd_,

@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -89,8 +90,10 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
-  uint32_t blocksPerTile_ = 1;
-  bool subgroupFwd_ = false, subgroupBwd_ = false;  // backward gradient slots per intersection (one per subgroup block)
+  uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)
+  bool subgroupFwd_ = false, subgroupBwd_ = false;
+  std::function<std::unique_ptr<ComputeKernel>()> makeOneBlockBwd_;  // subgroup backward with one block per tile
+  std::unique_ptr<ComputeKernel> oneBlockBwd_;
   std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;

@@ -4,7 +4,7 @@
 #include "raster_layout.h"
 #include "radix_common.glsl"
 
-layout(local_size_x = RADIX_THREADS) in;
+layout(local_size_x_id = 0) in;
 layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
 layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
 layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks

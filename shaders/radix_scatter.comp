@@ -5,7 +5,7 @@
 #include "raster_layout.h"
 #include "radix_common.glsl"
 
-layout(local_size_x = RADIX_THREADS) in;
+layout(local_size_x_id = 0) in;
 layout(binding = 0) uniform usamplerBuffer keys_in;  // texel fetches: branch-free gathers on llvmpipe
 layout(binding = 1) uniform usamplerBuffer vals_in;
 layout(std430, binding = 2) readonly buffer Offsets { uint block_offsets[]; };  // exclusive scan of block_hist

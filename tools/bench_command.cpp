@@ -84,7 +84,7 @@ double measureFmaPeak(VulkanContext& ctx) {
 // the median stage times over `steps` timed steps (after one warm-up).
 void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps,
               uint32_t C, double peak) {
-  const char* stages[] = {"upload", "project", "depth_sort", "tile_sort", "rasterize_fwd", "readback", "loss",
+  const char* stages[] = {"upload", "project", "depth_sort", "emit", "tile_sort", "rasterize_fwd", "readback", "loss",
                           "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   static bool header = false;
   if (!header) {

@@ -121,8 +121,10 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                  uintTexel = VK_FORMAT_R32_UINT;
   project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0, std::vector<uint32_t>{},
                                              std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
-  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
-  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{},
+  const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
+  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{radixThreads},
+                                                std::vector<VkFormat>{uintTexel});
+  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{radixThreads},
                                                   std::vector<VkFormat>{uintTexel, uintTexel});
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
@@ -256,6 +258,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->begin();
   seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
+  seq_->mark("emit");
   bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
   sortedTiles_ = tB ? &tileB_ : &isectTile_;
   sortedIndex_ = tB ? &indexB_ : &isectIndex_;

@@ -1,7 +1,7 @@
 #version 450
 // RasterizeToPixelsBwd: one workgroup per tile, walking the tile's list back to front and reconstructing
-// transmittance. GPUs: one invocation per pixel; CPU drivers: 8 invocations of 32 pixels that loop only over the
-// rows and segments of a splat's support box (raster_tile.glsl). Each splat's gradient is summed over the
+// transmittance; one invocation per pixel (GPUs; CPU drivers run rasterize_bwd_subgroup.comp; PPT > 1 is their
+// former layout, kept for benchmarks, see rasterize_fwd.comp). Each splat's gradient is summed over the
 // invocation's pixels, reduced over the workgroup in a fixed order (subgroupAdd, then the subgroup partials in
 // index order) and written to the splat's own intersection slot: no float atomics, same inputs give the same bits.
 #extension GL_GOOGLE_include_directive : require

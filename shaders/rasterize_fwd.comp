@@ -1,7 +1,8 @@
 #version 450
 // RasterizeToPixelsFwd: one workgroup per 16x16 tile; front-to-back alpha blending of the tile's depth-sorted
-// splats, loaded into shared memory in batches. GPUs: one invocation per pixel. CPU drivers: 8 invocations of 32
-// pixels each, looping only over the rows and segments a splat's support box touches (see raster_tile.glsl).
+// splats, loaded into shared memory in batches; one invocation per pixel (GPUs; CPU drivers run
+// rasterize_fwd_subgroup.comp). PPT > 1 (several pixels per invocation, with row/segment loops over a splat's
+// support box, raster_tile.glsl) is the layout CPU drivers used before, kept for benchmarks.
 // Writes rgb + transmittance, expected depth, C feature channels and the list position of the last contribution.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"

@@ -97,7 +97,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const bool fwdSubgroup = layout("SPLATREL_FWD_LAYOUT"), bwdSubgroup = layout("SPLATREL_BWD_LAYOUT");
   subgroupFwd_ = fwdSubgroup;
   subgroupBwd_ = bwdSubgroup;
-  // Tile kernels: one pixel per invocation forward; the backward takes SPLATREL_BWD_PIXELS_PER_THREAD for CPU tests.
+  // Tile kernels: one pixel per invocation; SPLATREL_{FWD,BWD}_PIXELS_PER_THREAD select the former CPU layout.
   uint32_t fwdPpt = 1, bwdPpt = 1;
   auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
     if (const char* e = std::getenv(name)) {

@@ -152,10 +152,15 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                                                  std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
                                                  std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
     // One block per tile (16 rows x 16 / SG columns per lane) needs the fewest slots: the fallback for steps whose
-    // slots would pass maxStorageBufferRange (128 MiB on lavapipe). Built on first use.
-    makeOneBlockBwd_ = [this, &ctx, noTexel, vec4Texel, floatTexel, uintTexel] {
-      const uint32_t cols = gpu::TILE_SIZE / ctx.subgroupSize(), rows = gpu::TILE_SIZE;
-      return std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
+    // slots would pass maxStorageBufferRange (128 MiB on lavapipe). Built on first use; with more than 8 feature
+    // channels that unroll would take minutes to compile, so there the tile kernel (also one slot) stands in.
+    makeOneBlockBwd_ = [this, noTexel, vec4Texel, floatTexel, uintTexel] {
+      if (C_ > 8)
+        return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
+                                               std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, 256u / pixelsPerThread_,
+                                                                     pixelsPerThread_});
+      const uint32_t cols = gpu::TILE_SIZE / ctx_->subgroupSize(), rows = gpu::TILE_SIZE;
+      return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd_subgroup", 12, 0,
                                              std::vector<uint32_t>{C_, rows, 256u / (rows * cols), cols},
                                              std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
     };

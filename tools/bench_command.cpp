@@ -13,6 +13,7 @@
 #include "engine/optim/adam.h"
 #include "engine/optim/image_loss.h"
 #include "engine/raster/splat_rasterizer.h"
+#include "engine/train/trainer.h"
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
 #include "tools/cli_args.h"
@@ -112,15 +113,12 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     r.forward(cam, dp, n, 3, glm::vec3(1.0f));
     auto t2 = clk::now();
     for (auto& [k, v] : r.forwardTimes()) t[k] += v;
-    auto rgbt = r.readRgbT();
-    std::vector<float> rgb(P * 3);
-    for (size_t p = 0; p < P; ++p)
-      for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+    std::vector<float> rgb = rgbOfRgbT(r.readRgbT());
     auto t3 = clk::now();
     std::vector<float> g;
     photometricLoss(rgb, target, W, H, 0.2, &g);
     PixelGrads pg;
-    pg.rgba.assign(rgbt.size(), 0.0f);
+    pg.rgba.assign(P * 4, 0.0f);
     for (size_t p = 0; p < P; ++p)
       for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = g[p * 3 + k];
     auto t4 = clk::now();

@@ -94,9 +94,9 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     if (e && std::string(e) == "subgroup") return subgroupOk;
     return cpu && subgroupOk;
   };
-  const bool fwdSubgroup = layout("SPLATREL_FWD_LAYOUT"), bwdSubgroup = layout("SPLATREL_BWD_LAYOUT");
-  subgroupFwd_ = fwdSubgroup;
-  subgroupBwd_ = bwdSubgroup;
+  subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
+  subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
+  forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
   // Tile kernels: one pixel per invocation; SPLATREL_{FWD,BWD}_PIXELS_PER_THREAD select the former CPU layout.
   uint32_t fwdPpt = 1, bwdPpt = 1;
   auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
@@ -131,42 +131,23 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
-  if (fwdSubgroup) {
-    uint32_t ppt = subgroupRows(C_);
-    envPpt("SPLATREL_FWD_ROWS_PER_THREAD", ppt);
-    ppt = std::min(ppt, gpu::TILE_SIZE);
-    const uint32_t cols = subgroupCols(ctx.subgroupSize());
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd_subgroup", 10, 0,
-                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
-                                                 std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
-  }
-  else
+  if (subgroupFwd_) {
+    uint32_t rows = subgroupRows(C_);
+    envPpt("SPLATREL_FWD_ROWS_PER_THREAD", rows);
+    rasterFwd_ = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(rows, gpu::TILE_SIZE), subgroupCols(ctx.subgroupSize()));
+  } else {
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
-  if (bwdSubgroup) {
-    uint32_t ppt = subgroupRows(C_);
-    envPpt("SPLATREL_BWD_ROWS_PER_THREAD", ppt);
-    ppt = std::min(ppt, gpu::TILE_SIZE);
+  }
+  if (subgroupBwd_) {
+    uint32_t rows = subgroupRows(C_);
+    envPpt("SPLATREL_BWD_ROWS_PER_THREAD", rows);
+    rows = std::min(rows, gpu::TILE_SIZE);
     const uint32_t cols = subgroupCols(ctx.subgroupSize());
-    blocksPerTile_ = 256 / (ppt * cols * ctx.subgroupSize());
-    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd_subgroup", 12, 0,
-                                                 std::vector<uint32_t>{C_, ppt, 256u / (ppt * cols), cols},
-                                                 std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
-    // One block per tile (16 rows x 16 / SG columns per lane) needs the fewest slots: the fallback for steps whose
-    // slots would pass maxStorageBufferRange (128 MiB on lavapipe). Built on first use; with more than 8 feature
-    // channels that unroll would take minutes to compile, so there the tile kernel (also one slot) stands in.
-    makeOneBlockBwd_ = [this, noTexel, vec4Texel, floatTexel, uintTexel] {
-      if (C_ > 8)
-        return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
-                                               std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, 256u / pixelsPerThread_,
-                                                                     pixelsPerThread_});
-      const uint32_t cols = gpu::TILE_SIZE / ctx_->subgroupSize(), rows = gpu::TILE_SIZE;
-      return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd_subgroup", 12, 0,
-                                             std::vector<uint32_t>{C_, rows, 256u / (rows * cols), cols},
-                                             std::vector<VkFormat>{noTexel, vec4Texel, floatTexel, uintTexel, uintTexel});
-    };
+    blocksPerTile_ = 256 / (rows * cols * ctx.subgroupSize());
+    rasterBwd_ = subgroupKernel("rasterize_bwd_subgroup", 12, rows, cols);
   } else {
     blocksPerTile_ = 1;
-    rasterBwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_bwd", 12, 0, std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, bwdThreads, pixelsPerThread_});
+    rasterBwd_ = tileBackwardKernel();
   }
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
                                                 std::vector<VkFormat>{noTexel, noTexel, vec4Texel});
@@ -178,6 +159,27 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
 }
 
 SplatRasterizer::~SplatRasterizer() = default;
+
+std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
+                                                               uint32_t cols) const {
+  // Read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
+  const VkFormat none = VK_FORMAT_UNDEFINED;
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, 256u / (rows * cols), cols},
+                                         std::vector<VkFormat>{none, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
+                                                               VK_FORMAT_R32_UINT, VK_FORMAT_R32_UINT});
+}
+
+std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
+  return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, 256u / pixelsPerThread_, pixelsPerThread_});
+}
+
+std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel() const {
+  // One block per tile (16 rows x 16 / SG columns per lane) needs the fewest slots. Above 8 feature channels that
+  // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in.
+  if (C_ > 8) return tileBackwardKernel();
+  return subgroupKernel("rasterize_bwd_subgroup", 12, gpu::TILE_SIZE, gpu::TILE_SIZE / ctx_->subgroupSize());
+}
 
 void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out,
                                     uint32_t n) {
@@ -303,13 +305,13 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   } else {
     gradFeat_.reserve(4);
   }
-  // Slots per intersection: one per block of the backward kernel, or one where that would not fit in a buffer.
+  // Slots per intersection: one per block of the backward kernel, or one where that would pass
+  // maxStorageBufferRange (128 MiB on lavapipe): then a one-block kernel, built on first use.
   const ComputeKernel* bwd = rasterBwd_.get();
   uint32_t blocks = blocksPerTile_;
   const size_t slotLimit = ctx_->properties().limits.maxStorageBufferRange;
-  const bool forceOne = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the fallback
-  if (blocks > 1 && (forceOne || std::max<size_t>(1, intersections_) * blocks * V * 4 > slotLimit) && makeOneBlockBwd_) {
-    if (!oneBlockBwd_) oneBlockBwd_ = makeOneBlockBwd_();
+  if (blocks > 1 && (forceOneBlock_ || std::max<size_t>(1, intersections_) * blocks * V * 4 > slotLimit)) {
+    if (!oneBlockBwd_) oneBlockBwd_ = oneBlockBackwardKernel();
     bwd = oneBlockBwd_.get();
     blocks = 1;
   }

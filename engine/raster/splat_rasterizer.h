@@ -1,6 +1,5 @@
 #pragma once
 #include <array>
-#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -48,9 +47,6 @@ class SplatRasterizer {
   SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto);
   // True when the device can run the subgroup kernels (Vulkan 1.2, subgroup size dividing 16).
   static bool subgroupKernelsSupported(const VulkanContext& ctx);
-  // The kernels this rasterizer runs, forward and backward.
-  bool subgroupForward() const { return subgroupFwd_; }
-  bool subgroupBackward() const { return subgroupBwd_; }
   ~SplatRasterizer();
 
   // Renders n Gaussians from `cam`; outputs stay on the device until read.
@@ -85,6 +81,12 @@ class SplatRasterizer {
   // the B buffers (odd pass count).
   bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
                  uint32_t n, uint32_t bits);
+  // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation.
+  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows, uint32_t cols) const;
+  // rasterize_bwd.comp with this rasterizer's batch and layout.
+  std::unique_ptr<ComputeKernel> tileBackwardKernel() const;
+  // The backward with one slot per intersection (the fallback when per-block slots would not fit in a buffer).
+  std::unique_ptr<ComputeKernel> oneBlockBackwardKernel() const;
   void scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out, uint32_t n);
 
   VulkanContext* ctx_;
@@ -92,8 +94,8 @@ class SplatRasterizer {
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
   uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)
   bool subgroupFwd_ = false, subgroupBwd_ = false;
-  std::function<std::unique_ptr<ComputeKernel>()> makeOneBlockBwd_;  // subgroup backward with one block per tile
-  std::unique_ptr<ComputeKernel> oneBlockBwd_;
+  bool forceOneBlock_ = false;
+  std::unique_ptr<ComputeKernel> oneBlockBwd_;  // backward with one slot per intersection, built on first use
   std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;

@@ -93,19 +93,24 @@ double StageProfile::hostTotal() const {
   return s;
 }
 
+std::vector<float> rgbOfRgbT(const std::vector<float>& rgbt) {
+  const size_t P = rgbt.size() / 4;
+  std::vector<float> rgb(P * 3);
+  for (size_t p = 0; p < P; ++p)
+    for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
+  return rgb;
+}
+
 std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
                              int shDegree, const glm::vec3& bg, std::vector<float>* alpha) {
   dev.upload(m);
   r.forward(cam, dev, m.count, shDegree, bg);
   auto rgbt = r.readRgbT();
-  size_t P = size_t(cam.width) * cam.height;
-  std::vector<float> rgb(P * 3);
-  if (alpha) alpha->resize(P);
-  for (size_t p = 0; p < P; ++p) {
-    for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
-    if (alpha) (*alpha)[p] = 1.0f - rgbt[p * 4 + 3];
+  if (alpha) {
+    alpha->resize(rgbt.size() / 4);
+    for (size_t p = 0; p < alpha->size(); ++p) (*alpha)[p] = 1.0f - rgbt[p * 4 + 3];
   }
-  return rgb;
+  return rgbOfRgbT(rgbt);
 }
 
 Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir)
@@ -206,11 +211,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   raster_->forward(cam, *dparams_, model_.count, deg, opt_.background);
   lap("forward");
   device(raster_->forwardTimes());
-  auto rgbt = raster_->readRgbT();
+  std::vector<float> rgb = rgbOfRgbT(raster_->readRgbT());
   const size_t P = size_t(cam.width) * cam.height;
-  std::vector<float> rgb(P * 3);
-  for (size_t p = 0; p < P; ++p)
-    for (int k = 0; k < 3; ++k) rgb[p * 3 + k] = rgbt[p * 4 + k];
   lap("readback");
   std::vector<float> grad;
   LossValue lv = photometricLoss(rgb, v.rgb.pixels, cam.width, cam.height, opt_.ssimLambda, &grad);

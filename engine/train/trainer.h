@@ -105,6 +105,9 @@ class Trainer {
   double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0;
 };
 
+// Interleaved RGB of the rasterizer's rgb + T output (4 floats per pixel).
+std::vector<float> rgbOfRgbT(const std::vector<float>& rgbt);
+
 // Renders `cam` with the model; returns interleaved RGB (background included) and optionally alpha.
 std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
                              int shDegree, const glm::vec3& bg, std::vector<float>* alpha = nullptr);

@@ -11,7 +11,7 @@ layout(binding = 1) uniform usamplerBuffer sorted_ids;  // inputs as texel buffe
 layout(binding = 2) uniform usamplerBuffer offsets;
 layout(binding = 3) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
 layout(std430, binding = 4) writeonly buffer IsectTile { uint isect_tile[]; };
-layout(std430, binding = 5) writeonly buffer IsectIndex { uint isect_index[]; };
+layout(std430, binding = 5) writeonly buffer IsectIndex { uint isect_index[]; };  // unused: the tile sort starts from the identity
 layout(std430, binding = 6) writeonly buffer IsectGauss { uint isect_gauss[]; };
 layout(binding = 7) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
@@ -31,9 +31,8 @@ void main() {
   float level = 2.0 * log(opacity / ALPHA_MIN);  // same expression as in ProjectFwd
   for (uint y = r.y; y < r.w; ++y)
     for (uint x = r.x; x < r.z; ++x) {
-      if (!tileTouchesEllipse(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, x, y)) continue;
+      if (!tileTouchesEllipse(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, x, y, cam.counts.w)) continue;
       isect_tile[o] = y * tw + x;
-      isect_index[o] = o;
       isect_gauss[o] = g;
       ++o;
     }

@@ -18,7 +18,7 @@ layout(std430, binding = 6) writeonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };
 layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };
 layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
-layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };
+layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };  // unused: the depth sort starts from the identity
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
@@ -60,16 +60,17 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   float lambda = mid + sqrt(max(0.1, mid * mid - det));
   float radius = ceil(SIGMA_RADIUS * sqrt(lambda));
 
-  // Exact support: alpha >= 1/255 needs d^T conic d <= 2 ln(opacity / ALPHA_MIN), whose bounding box has the
-  // half-extents sqrt(2 ln(.) * cov_xx) and sqrt(2 ln(.) * cov_yy); one pixel of margin keeps float rounding safe.
-  // The tile rectangle is the 3-sigma one (the 3DGS convention) cut by this box, which drops no contribution.
+  // Support box: the 3-sigma square (the 3DGS convention) cut by the box of the ellipse where alpha >= 1/255, i.e.
+  // d^T conic d <= 2 ln(opacity / ALPHA_MIN), with half-extents sqrt(2 ln(.) * cov_xx), sqrt(2 ln(.) * cov_yy) (one
+  // pixel of margin keeps float rounding safe). The rasterizers test every pixel against this box, so which pixels
+  // a splat reaches does not depend on the tile size.
   float opacity = sigmoid(texelFetch(opacity_logits, int(g)).x);
   if (!(opacity >= ALPHA_MIN)) return false;
   float level = 2.0 * log(opacity / ALPHA_MIN);
-  vec2 ext = sqrt(level * vec2(a, c)) + 1.0;
-  vec2 rmin = max(xy - radius, xy - ext), rmax = min(xy + radius, xy + ext);
+  vec2 ext = min(vec2(radius), sqrt(level * vec2(a, c)) + 1.0);
+  vec2 rmin = xy - ext, rmax = xy + ext;
   int tw = int(cam.dims.z), th = int(cam.dims.w);
-  float ts = float(TILE_SIZE);
+  float ts = float(cam.counts.w);
   int x0 = clamp(int(floor(rmin.x / ts)), 0, tw);
   int x1 = clamp(int(floor(rmax.x / ts)) + 1, 0, tw);
   int y0 = clamp(int(floor(rmin.y / ts)), 0, th);
@@ -95,7 +96,7 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   sp.rgb = vec4(rgb, ext.y);
   for (int ty = y0; ty < y1; ++ty)
     for (int tx = x0; tx < x1; ++tx)
-      if (tileTouchesEllipse(xy, conic, level, uint(tx), uint(ty))) ++touched;
+      if (tileTouchesEllipse(xy, conic, level, uint(tx), uint(ty), cam.counts.w)) ++touched;
   rect = uvec4(x0, y0, x1, y1);
   return touched > 0u;
 }
@@ -108,7 +109,6 @@ void main() {
   uint touched;
   // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
   bool visible = project(g, sp, rect, touched);
-  ids[g] = g;
   tile_counts[g] = visible ? touched : 0u;
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   rects[g] = visible ? rect : uvec4(0u);

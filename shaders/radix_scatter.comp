@@ -1,6 +1,7 @@
 #version 450
 // RadixScatter: stable scatter of one 4-bit digit. Each invocation owns 8 consecutive keys; its offset within
-// the block is the exclusive scan of the per-invocation digit counts, so equal digits keep their order.
+// the block is the exclusive scan of the per-invocation digit counts, so equal digits keep their order. The first
+// pass of a sort takes the key indices as values (the permutation), so nobody writes an identity array.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "radix_common.glsl"
@@ -11,7 +12,7 @@ layout(binding = 1) uniform usamplerBuffer vals_in;
 layout(std430, binding = 2) readonly buffer Offsets { uint block_offsets[]; };  // exclusive scan of block_hist
 layout(std430, binding = 3) writeonly buffer KeysOut { uint keys_out[]; };
 layout(std430, binding = 4) writeonly buffer ValsOut { uint vals_out[]; };
-layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks
+layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks, 1 = values are the key indices
 
 shared uint s_counts[RADIX_BINS * RADIX_THREADS];  // [digit][thread]
 
@@ -43,7 +44,7 @@ void main() {
       uint d = (k >> args.a) & (RADIX_BINS - 1u);
       uint dst = local[d]++;
       keys_out[dst] = k;
-      vals_out[dst] = texelFetch(vals_in, int(idx)).x;
+      vals_out[dst] = args.c != 0u ? idx : texelFetch(vals_in, int(idx)).x;  // first pass: no value array to read
     }
   }
 }

@@ -1,6 +1,6 @@
 #version 450
 // RasterizeToPixelsBwdSubgroup: the backward for CPU drivers (lavapipe), laid out like rasterize_fwd_subgroup.comp:
-// a subgroup owns a block of SG x COLS columns by PPT rows of a 16x16 tile and walks the tile's list back to front
+// a subgroup owns a block of SG x COLS columns by PPT rows of a tile (8x8: the whole tile) and walks the tile's list back to front
 // on its own (no shared memory, no barriers), from the block's last contribution. Per chunk of SG list entries each lane loads one entry (the last entry in
 // lane 0), a ballot keeps those whose support box touches the block before some pixel's last contribution, and each
 // kept entry is broadcast, back-propagated through the block's pixels and summed over them: over the PPT rows in
@@ -18,6 +18,7 @@ layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint PPT = 16;      // rows per invocation
 layout(constant_id = 2) const uint THREADS = 16;  // 256 / (PPT * COLS)
 layout(constant_id = 3) const uint COLS = 1;      // columns per invocation, SG apart
+layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 16)
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
@@ -40,10 +41,10 @@ layout(std430, binding = 11) writeonly buffer Slots { vec4 slots[]; };  // [(int
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
   uint W = cam.dims.x, H = cam.dims.y;
-  uvec2 origin = tile * TILE_SIZE;
+  uvec2 origin = tile * TILE_PX;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
   uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
-  uint segs = TILE_SIZE / (SG * COLS);
+  uint segs = TILE_PX / (SG * COLS);
   uint NB = THREADS / SG;  // blocks (subgroups) per tile
   uint blk = gl_SubgroupID;
   uint bx = (blk % segs) * SG * COLS, by = (blk / segs) * PPT;
@@ -112,15 +113,17 @@ void main() {
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
+      // Branch-free (see rasterize_fwd_subgroup.comp): a pixel that takes no part gets alpha 0 and G 0, which adds
+      // exact zeros and leaves its T and running sums bit for bit as they were.
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
-        if (pk >= count[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
         float power = -0.5 * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
         float G = exp(power);
         float raw = xyzo.w * G;
-        float alpha = min(ALPHA_MAX, raw);
-        if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
+        // before the pixel's last contribution, inside the exact support box, alpha above the cut-off
+        bool ok = pk < count[i] && abs(dx) <= co4.w && abs(dy) <= rgb4.w && power <= 0.0 && min(ALPHA_MAX, raw) >= ALPHA_MIN;
+        float alpha = ok ? min(ALPHA_MAX, raw) : 0.0;
         float inv = 1.0 / (1.0 - alpha);
         float Ti = T[i] * inv;
         float w = alpha * Ti;
@@ -141,15 +144,15 @@ void main() {
         v[7] += w * g4.y;
         v[8] += w * g4.z;
         v[9] += w * gD[i];
-        if (raw <= ALPHA_MAX) {
-          float dpower = dalpha * alpha;
-          v[5] += dalpha * G;
-          v[0] += -dpower * (co.x * dx + co.y * dy);
-          v[1] += -dpower * (co.z * dy + co.y * dx);
-          v[2] += -0.5 * dpower * dx * dx;
-          v[3] += -dpower * dx * dy;
-          v[4] += -0.5 * dpower * dy * dy;
-        }
+        // the clamp at ALPHA_MAX passes no gradient to opacity, conic or mean
+        float dG = ok && raw <= ALPHA_MAX ? dalpha : 0.0;
+        float dpower = dG * alpha;
+        v[5] += dG * G;
+        v[0] += -dpower * (co.x * dx + co.y * dy);
+        v[1] += -dpower * (co.z * dy + co.y * dx);
+        v[2] += -0.5 * dpower * dx * dx;
+        v[3] += -dpower * dx * dy;
+        v[4] += -0.5 * dpower * dy * dy;
       }
       bool isK = lane == k;
       for (uint c = 0u; c < GRAD2D_BASE; ++c) {

@@ -1,5 +1,5 @@
 #version 450
-// RasterizeToPixelsFwdSubgroup: the forward for CPU drivers (lavapipe). One workgroup per 16x16 tile; a subgroup
+// RasterizeToPixelsFwdSubgroup: the forward for CPU drivers (lavapipe). One workgroup per tile (8x8 or 16x16); a subgroup
 // (one SIMD register of SG <= 16 lanes) owns a block of SG x COLS columns by PPT rows, a lane COLS columns SG apart; each subgroup
 // walks the tile's depth-sorted list on its own, without shared memory or barriers. Why: llvmpipe turns every buffer or shared-memory load into a loop over the lanes, so
 // a load costs the same whether the lanes read one address or SG different ones. Here each lane loads a different
@@ -16,6 +16,7 @@ layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint PPT = 1;       // rows per invocation
 layout(constant_id = 2) const uint THREADS = 256;  // 256 / (PPT * COLS)
 layout(constant_id = 3) const uint COLS = 1;       // columns per invocation, SG apart
+layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 16)
 const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
@@ -35,11 +36,11 @@ layout(std430, binding = 9) writeonly buffer OutCount { uint out_count[]; };
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
   uint W = cam.dims.x, H = cam.dims.y;
-  uvec2 origin = tile * TILE_SIZE;
+  uvec2 origin = tile * TILE_PX;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
   // Block of this subgroup: columns [bx, bx + SG * COLS), rows [by, by + PPT) of the tile.
   uint SG = gl_SubgroupSize, lane = gl_SubgroupInvocationID;
-  uint segs = TILE_SIZE / (SG * COLS);
+  uint segs = TILE_PX / (SG * COLS);
   uint bx = (gl_SubgroupID % segs) * SG * COLS, by = (gl_SubgroupID / segs) * PPT;
   vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
   vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
@@ -89,25 +90,24 @@ void main() {
       vec4 co4 = subgroupBroadcast(s.conic_radius, k);
       vec4 rgb4 = subgroupBroadcast(s.rgb, k);
       uint gk = subgroupBroadcast(g, k);
+      // Branch-free blend: llvmpipe executes every side of a divergent branch anyway, and a masked write costs a
+      // select per value; a pixel that takes no part gets alpha 0, which leaves T, C, D and F bit for bit as they were.
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
-        if (done[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // outside the exact support box
         float power = -0.5 * (co4.x * dx * dx + co4.z * dy * dy) - co4.y * dx * dy;
-        if (power > 0.0) continue;
         float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
-        if (alpha < ALPHA_MIN) continue;
-        float nextT = T[i] * (1.0 - alpha);
-        if (nextT < T_MIN) {
-          done[i] = true;
-          continue;
-        }
-        float w = alpha * T[i];
+        // outside the exact support box, or alpha below the cut-off
+        bool ok = !done[i] && abs(dx) <= co4.w && abs(dy) <= rgb4.w && power <= 0.0 && alpha >= ALPHA_MIN;
+        bool stop = ok && T[i] * (1.0 - alpha) < T_MIN;
+        done[i] = done[i] || stop;
+        float a = ok && !stop ? alpha : 0.0;
+        float w = a * T[i];
         C[i] += w * rgb4.xyz;
         D[i] += w * xyzo.z;
         for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
-        T[i] = nextT;
-        last[i] = base - range.x + k + 1u;
+        T[i] = T[i] * (1.0 - a);
+        last[i] = a > 0.0 ? base - range.x + k + 1u : last[i];
       }
     } while (m != 0u);
   }

@@ -1,5 +1,5 @@
 // Exact tile culling: does the ellipse {d : d^T K d <= level} (K = conic, d = pixel - mean) contain the center of
-// any pixel of the tile? Pixel centers of tile (tx, ty) span [16 tx + 0.5, 16 tx + 15.5] in each axis; the minimum of
+// any pixel of the tile? Pixel centers of tile (tx, ty) of size ts span [ts tx + 0.5, ts tx + ts - 0.5]; the minimum of
 // the quadratic over that rectangle is at the mean when it is inside, else on one of the four edges, each a 1D
 // quadratic minimized in closed form. Used identically when counting and when emitting intersections.
 #ifndef SPLATREL_TILE_CULL_GLSL
@@ -11,9 +11,9 @@ float edgeMin(float fixedOffset, float lo, float hi, float kFixed, float kCross,
   return kFixed * fixedOffset * fixedOffset + 2.0 * kCross * fixedOffset * t + kFree * t * t;
 }
 
-bool tileTouchesEllipse(vec2 mean, vec3 conic, float level, uint tx, uint ty) {
-  vec2 lo = vec2(tx, ty) * float(TILE_SIZE) + 0.5 - mean;
-  vec2 hi = lo + float(TILE_SIZE - 1u);
+bool tileTouchesEllipse(vec2 mean, vec3 conic, float level, uint tx, uint ty, uint ts) {
+  vec2 lo = vec2(tx, ty) * float(ts) + 0.5 - mean;
+  vec2 hi = lo + float(ts - 1u);
   if (lo.x <= 0.0 && hi.x >= 0.0 && lo.y <= 0.0 && hi.y >= 0.0) return true;
   float m = min(min(edgeMin(lo.x, lo.y, hi.y, conic.x, conic.y, conic.z), edgeMin(hi.x, lo.y, hi.y, conic.x, conic.y, conic.z)),
                 min(edgeMin(lo.y, lo.x, hi.x, conic.z, conic.y, conic.x), edgeMin(hi.y, lo.x, hi.x, conic.z, conic.y, conic.x)));

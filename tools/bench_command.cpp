@@ -153,10 +153,10 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     auto sp = r.readSplats();
     std::vector<glm::uvec2> ranges;
     std::vector<uint32_t> lists = r.readTileLists(ranges);
-    const int tilesX = (W + 15) / 16;
+    const int ts = int(r.tileSize()), tilesX = (W + ts - 1) / ts;
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x) {
-        const glm::uvec2 rg = ranges[size_t(y / 16) * tilesX + x / 16];
+        const glm::uvec2 rg = ranges[size_t(y / ts) * tilesX + x / ts];
         const uint32_t walked = counts[size_t(y) * W + x];
         for (uint32_t i = 0; i < walked && rg.x + i < rg.y; ++i) {
           const gpu::Splat2D& s = sp[lists[rg.x + i]];

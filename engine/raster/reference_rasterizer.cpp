@@ -42,7 +42,7 @@ struct RefSplat {
   bool visible = false;
   double x = 0, y = 0, depth = 0, opacity = 0, A = 0, B = 0, C = 0;
   glm::dvec3 rgb{0.0};
-  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  double extX = 0, extY = 0;  // support box half-extents (pixels)
 };
 
 RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degree) {
@@ -82,12 +82,14 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
   double mid = 0.5 * (a + c);
   double lambda = mid + std::sqrt(std::max(0.1, mid * mid - det));
   double radius = std::ceil(double(gpu::SIGMA_RADIUS) * std::sqrt(lambda));
-  int tw = (cam.width + 15) / 16, th = (cam.height + 15) / 16;
-  s.x0 = std::clamp(int(std::floor((s.x - radius) / 16)), 0, tw);
-  s.x1 = std::clamp(int(std::floor((s.x + radius) / 16)) + 1, 0, tw);
-  s.y0 = std::clamp(int(std::floor((s.y - radius) / 16)), 0, th);
-  s.y1 = std::clamp(int(std::floor((s.y + radius) / 16)) + 1, 0, th);
-  if (s.x1 <= s.x0 || s.y1 <= s.y0) return s;
+  s.opacity = 1.0 / (1.0 + std::exp(-p.data[int(ParamGroup::OpacityLogits)][g]));
+  if (!(s.opacity >= double(gpu::ALPHA_MIN))) return s;
+  // Support box: the 3-sigma square cut by the box of the ellipse where alpha >= 1/255 (one pixel of margin), as in
+  // ProjectFwd; a pixel outside it gets nothing from this splat, whatever the tiling.
+  double level = 2.0 * std::log(s.opacity / double(gpu::ALPHA_MIN));
+  s.extX = std::min(radius, std::sqrt(level * a) + 1.0);
+  s.extY = std::min(radius, std::sqrt(level * c) + 1.0);
+  if (s.x + s.extX < 0 || s.x - s.extX > cam.width || s.y + s.extY < 0 || s.y - s.extY > cam.height) return s;
   glm::dvec3 dir = glm::normalize(m - glm::dvec3(cam.center()));
   double Y[16];
   shBasis(dir, degree, Y);
@@ -99,7 +101,6 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
     rgb += Y[k] * glm::dvec3(sh[o], sh[o + 1], sh[o + 2]);
   }
   s.rgb = glm::max(rgb, glm::dvec3(0.0));
-  s.opacity = 1.0 / (1.0 + std::exp(-p.data[int(ParamGroup::OpacityLogits)][g]));
   s.depth = z;
   s.visible = true;
   return s;
@@ -125,15 +126,15 @@ ReferenceImage referenceRender(const Camera& cam, const ReferenceParams& p, int 
   const auto& feats = p.data[int(ParamGroup::Features)];
   for (int py = 0; py < cam.height; ++py)
     for (int px = 0; px < cam.width; ++px) {
-      int tx = px / 16, ty = py / 16;
       double cxp = px + 0.5, cyp = py + 0.5;
       double T = 1.0, D = 0.0;
       glm::dvec3 Cc(0.0);
       std::vector<double> F(C, 0.0);
       for (size_t g : order) {
         const RefSplat& s = splats[g];
-        if (!s.visible || tx < s.x0 || tx >= s.x1 || ty < s.y0 || ty >= s.y1) continue;
+        if (!s.visible) continue;
         double dx = s.x - cxp, dy = s.y - cyp;
+        if (std::abs(dx) > s.extX || std::abs(dy) > s.extY) continue;
         double power = -0.5 * (s.A * dx * dx + s.C * dy * dy) - s.B * dx * dy;
         if (power > 0) continue;
         double alpha = std::min(double(gpu::ALPHA_MAX), s.opacity * std::exp(power));

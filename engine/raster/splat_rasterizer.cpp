@@ -97,6 +97,14 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
   subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
   forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
+  // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
+  // block walks its tile's list, and on lego most splats cover a few pixels: with 16x16 tiles a block walked 2.6
+  // times the entries that touch it, and each tile's 4 blocks needed a gradient slot per entry (docs/perf.md).
+  binTile_ = gpu::TILE_SIZE;
+  const uint32_t sgCols = ctx.subgroupSize() * subgroupCols(ctx.subgroupSize());
+  if (subgroupFwd_ && subgroupBwd_ && sgCols <= gpu::SMALL_TILE_SIZE && gpu::SMALL_TILE_SIZE % sgCols == 0)
+    binTile_ = gpu::SMALL_TILE_SIZE;
+  if (const char* e = std::getenv("SPLATREL_TILE_SIZE"); e && std::string(e) == "16") binTile_ = gpu::TILE_SIZE;  // benchmarks  // tests of the one-block fallback
   // Tile kernels: one pixel per invocation; SPLATREL_{FWD,BWD}_PIXELS_PER_THREAD select the former CPU layout.
   uint32_t fwdPpt = 1, bwdPpt = 1;
   auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
@@ -134,16 +142,16 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   if (subgroupFwd_) {
     uint32_t rows = subgroupRows(C_);
     envPpt("SPLATREL_FWD_ROWS_PER_THREAD", rows);
-    rasterFwd_ = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(rows, gpu::TILE_SIZE), subgroupCols(ctx.subgroupSize()));
+    rasterFwd_ = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(rows, binTile_), subgroupCols(ctx.subgroupSize()));
   } else {
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
   }
   if (subgroupBwd_) {
     uint32_t rows = subgroupRows(C_);
     envPpt("SPLATREL_BWD_ROWS_PER_THREAD", rows);
-    rows = std::min(rows, gpu::TILE_SIZE);
+    rows = std::min(rows, binTile_);
     const uint32_t cols = subgroupCols(ctx.subgroupSize());
-    blocksPerTile_ = 256 / (rows * cols * ctx.subgroupSize());
+    blocksPerTile_ = binTile_ * binTile_ / (rows * cols * ctx.subgroupSize());
     rasterBwd_ = subgroupKernel("rasterize_bwd_subgroup", 12, rows, cols);
   } else {
     blocksPerTile_ = 1;
@@ -164,7 +172,7 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shade
                                                                uint32_t cols) const {
   // Read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
   const VkFormat none = VK_FORMAT_UNDEFINED;
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, 256u / (rows * cols), cols},
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, binTile_ * binTile_ / (rows * cols), cols, binTile_},
                                          std::vector<VkFormat>{none, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
                                                                VK_FORMAT_R32_UINT, VK_FORMAT_R32_UINT});
 }
@@ -175,10 +183,11 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel() const {
-  // One block per tile (16 rows x 16 / SG columns per lane) needs the fewest slots. Above 8 feature channels that
-  // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in.
-  if (C_ > 8) return tileBackwardKernel();
-  return subgroupKernel("rasterize_bwd_subgroup", 12, gpu::TILE_SIZE, gpu::TILE_SIZE / ctx_->subgroupSize());
+  // One block per tile (all rows x tile / SG columns per lane) needs the fewest slots. Above 8 feature channels that
+  // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in; it
+  // bins 16x16, so only 16x16 binning gets here with more than one block per tile.
+  if (C_ > 8 && binTile_ == gpu::TILE_SIZE) return tileBackwardKernel();
+  return subgroupKernel("rasterize_bwd_subgroup", 12, binTile_, binTile_ / ctx_->subgroupSize());
 }
 
 void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out,
@@ -189,7 +198,7 @@ void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, c
 
 bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB,
                                 GpuBuffer& valsB, uint32_t n, uint32_t bits) {
-  const uint32_t passes = (bits + 3) / 4;
+  const uint32_t passes = std::max(1u, (bits + 3) / 4);  // at least one: it writes the permutation
   const uint32_t nblocks = std::max(1u, groups(n, kRadixBlock));
   blockHist_.reserve(size_t(kRadixBins) * nblocks * 4);
   blockOffsets_.reserve((size_t(kRadixBins) * nblocks + 1) * 4);
@@ -197,7 +206,7 @@ bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffe
   valsB.reserve(size_t(n) * 4);
   GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
   for (uint32_t p = 0; p < passes; ++p) {
-    KernelArgs a{n, 4 * p, nblocks, 0};
+    KernelArgs a{n, 4 * p, nblocks, p == 0 ? 1u : 0u};
     seq.dispatch(*radixCount_, {kin, &blockHist_}, &a, nblocks);
     scanExclusive(seq, blockHist_, nullptr, blockOffsets_, kRadixBins * nblocks);
     seq.dispatch(*radixScatter_, {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
@@ -214,8 +223,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   cam_ = cam;
   n_ = n;
   pixels_ = size_t(cam.width) * cam.height;
-  tilesX_ = groups(cam.width, gpu::TILE_SIZE);
-  tilesY_ = groups(cam.height, gpu::TILE_SIZE);
+  tilesX_ = groups(cam.width, binTile_);
+  tilesY_ = groups(cam.height, binTile_);
   const uint32_t tiles = tilesX_ * tilesY_;
 
   gpu::RasterCamera rc{};
@@ -224,7 +233,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
   rc.background = glm::vec4(background, 0.0f);
   rc.dims = glm::uvec4(cam.width, cam.height, tilesX_, tilesY_);
-  rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, 0);
+  rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, binTile_);
   camera_.upload(&rc, sizeof(rc));
 
   splats_.reserve(n * sizeof(gpu::Splat2D));

@@ -70,6 +70,8 @@ class SplatRasterizer {
 
   uint32_t featureChannels() const { return C_; }
   size_t intersections() const { return intersections_; }
+  // Binning tile size in pixels of the tile lists (readTileLists): 8 with the subgroup kernels, else 16.
+  uint32_t tileSize() const { return binTile_; }
   // Stage timings of the last forward and backward, milliseconds, from timestamp queries.
   const std::vector<std::pair<std::string, double>>& forwardTimes() const { return fwdTimes_; }
   const std::vector<std::pair<std::string, double>>& backwardTimes() const { return bwdTimes_; }
@@ -77,8 +79,8 @@ class SplatRasterizer {
   size_t workBytes() const;
 
  private:
-  // Stable sort of (keys, vals) pairs of `n` elements on the low `bits` bits; returns true when the result is in
-  // the B buffers (odd pass count).
+  // Stable sort of `n` keys on their low `bits` bits, with the permutation (the original index of each key) as
+  // values: valsA is not read. Returns true when the result is in the B buffers (odd pass count).
   bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
                  uint32_t n, uint32_t bits);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation.
@@ -92,6 +94,7 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
+  uint32_t binTile_ = gpu::TILE_SIZE;  // binning tile size in pixels (8 with the subgroup kernels, else 16)
   uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false;

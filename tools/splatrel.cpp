@@ -53,6 +53,8 @@ fit options:
   --init auto|random|points   initialization (auto: the dataset's point cloud if it has one)
   --init-points N      random initialization count (50000)
   --sh-degree D        final SH degree 0..3 (3)
+  --refine-stop N      no densification, pruning or opacity reset from step N on (15000)
+  --grad-threshold G   densify Gaussians whose mean 2D gradient passes G (0.0002)
   --features C         extra feature channels per Gaussian (0)
   --downscale F        integer image downscale (1)
   --background COLOR   white | black | R,G,B in [0,1] (white)
@@ -131,7 +133,8 @@ void printProfile(const StageProfile& p) {
 int cmdFit(int argc, char** argv) {
   cli::Args a(argc, argv, 2,
               {"-o", "--steps", "--seed", "--max-gaussians", "--init", "--init-points", "--sh-degree", "--features",
-               "--downscale", "--background", "--test-every", "--checkpoint-every", "--log-every", "--device"},
+               "--downscale", "--background", "--test-every", "--checkpoint-every", "--log-every", "--device",
+               "--refine-stop", "--grad-threshold"},
               {"--resume", "--no-eval"});
   if (a.positional().size() != 1) throw std::runtime_error("fit takes one DATA folder (see splatrel help)");
   if (!a.has("-o")) throw std::runtime_error("fit needs -o RUN (the output folder)");
@@ -148,6 +151,10 @@ int cmdFit(int argc, char** argv) {
   if (ip < 1) throw std::runtime_error("--init-points must be at least 1");
   fo.initPoints = size_t(ip);
   fo.shDegree = int(a.integer("--sh-degree", 3));
+  fo.refineStop = int(a.integer("--refine-stop", fo.refineStop));
+  if (fo.refineStop < 0) throw std::runtime_error("--refine-stop must be at least 0");
+  fo.gradThreshold = a.real("--grad-threshold", fo.gradThreshold);
+  if (!(fo.gradThreshold > 0)) throw std::runtime_error("--grad-threshold must be a positive number");
   long C = a.integer("--features", 0);
   if (C < 0 || C > 256) throw std::runtime_error("--features must be 0..256");
   fo.featureChannels = uint32_t(C);
@@ -168,7 +175,8 @@ int cmdFit(int argc, char** argv) {
   json cfg{{"data", fs::absolute(data).string()}, {"downscale", dopt.downscale}, {"test_every", dopt.testEvery},
            {"background", {fo.background.x, fo.background.y, fo.background.z}}, {"steps", fo.steps}, {"seed", fo.seed},
            {"max_gaussians", fo.maxGaussians}, {"init", fo.init}, {"init_points", fo.initPoints},
-           {"sh_degree", fo.shDegree}, {"features", fo.featureChannels}, {"device", ctx.deviceName()}};
+           {"sh_degree", fo.shDegree}, {"features", fo.featureChannels}, {"refine_stop", fo.refineStop},
+           {"grad_threshold", fo.gradThreshold}, {"device", ctx.deviceName()}};
   writeFileAtomic((fs::path(run) / "config.json").string(), cfg.dump(2) + "\n");
   Trainer t(ctx, ds, fo, run);
   if (a.has("--resume")) {

@@ -20,7 +20,9 @@ layout(std430, binding = 8) writeonly buffer GMeans { float g_means[]; };
 layout(std430, binding = 9) writeonly buffer GScales { float g_log_scales[]; };
 layout(std430, binding = 10) writeonly buffer GQuats { vec4 g_quats4[]; };
 layout(std430, binding = 11) writeonly buffer GOpacity { float g_opacity_logits[]; };
-layout(std430, binding = 12) writeonly buffer GSh { vec4 g_sh4[]; };
+// dL/d(rgb) after the clamp at 0: the host multiplies it by the SH basis (SplatRasterizer::downloadGrads), which
+// stores and reads back 3 floats per Gaussian instead of 48.
+layout(std430, binding = 12) writeonly buffer GRgb { float g_rgb_out[]; };
 layout(std430, binding = 13) writeonly buffer GFeat { float g_features[]; };
 
 // SH coefficients, quaternions and gradient records are moved as vec4 (their layouts are vec4-aligned).
@@ -60,7 +62,7 @@ void main() {
     for (uint k = 0u; k < 3u; ++k) { g_means[3u * g + k] = 0.0; g_log_scales[3u * g + k] = 0.0; }
     g_quats4[g] = vec4(0.0);
     g_opacity_logits[g] = 0.0;
-    for (uint k = 0u; k < 12u; ++k) g_sh4[g * 12u + k] = vec4(0.0);
+    for (uint k = 0u; k < 3u; ++k) g_rgb_out[3u * g + k] = 0.0;
     for (uint c = 0u; c < C; ++c) g_features[g * C + c] = 0.0;
     return;
   }
@@ -133,10 +135,7 @@ void main() {
     rgb += Y[k] * shc[k];
   }
   g_rgb *= vec3(greaterThan(rgb, vec3(0.0)));
-  float gs[48];  // Y is zero above the active degree
-  for (uint k = 0u; k < 16u; ++k)
-    for (uint j = 0u; j < 3u; ++j) gs[3u * k + j] = Y[k] * g_rgb[j];
-  for (uint k = 0u; k < 12u; ++k) g_sh4[g * 12u + k] = vec4(gs[4u * k], gs[4u * k + 1u], gs[4u * k + 2u], gs[4u * k + 3u]);
+  for (uint k = 0u; k < 3u; ++k) g_rgb_out[3u * g + k] = g_rgb[k];
   vec3 g_dir = shDirGrad(dir, degree, shc, g_rgb);
   vec3 g_m = (g_dir - dir * dot(dir, g_dir)) / vlen;
 

@@ -66,7 +66,7 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKerne
   for (size_t i = 0; i < P * C; ++i) pg.features[i] = float(w.feat[i]);
   r.backward(params, pg, grads);
   GaussianModel g = m;
-  grads.download(g);
+  r.downloadGrads(grads, m, g);
 
   ReferenceParams ref = ReferenceParams::fromModel(m);
   const glm::dvec3 bgd(bg);

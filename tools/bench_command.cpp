@@ -125,7 +125,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     r.backward(dp, pg, dg);
     auto t5 = clk::now();
     for (auto& [k, v] : r.backwardTimes()) t[k] += v;
-    dg.download(grads);
+    r.downloadGrads(dg, m, grads);
     auto t6 = clk::now();
     adam.step(m, grads, it);
     auto t7 = clk::now();

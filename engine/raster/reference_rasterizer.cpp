@@ -5,6 +5,7 @@
 #include <numeric>
 
 #include "engine/raster/raster_layout.h"
+#include "engine/raster/sh_basis.h"
 
 namespace splatrel {
 
@@ -17,26 +18,7 @@ ReferenceParams ReferenceParams::fromModel(const GaussianModel& m) {
 }
 
 namespace {
-constexpr double kC0 = 0.28209479177387814, kC1 = 0.4886025119029199;
-constexpr double kC2[5] = {1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396};
-constexpr double kC3[7] = {-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154,
-                           -0.4570457994644658, 1.445305721320277, -0.5900435899266435};
-
-void shBasis(const glm::dvec3& d, int degree, double Y[16]) {
-  std::fill(Y, Y + 16, 0.0);
-  double x = d.x, y = d.y, z = d.z;
-  Y[0] = kC0;
-  if (degree < 1) return;
-  Y[1] = -kC1 * y; Y[2] = kC1 * z; Y[3] = -kC1 * x;
-  if (degree < 2) return;
-  double xx = x * x, yy = y * y, zz = z * z;
-  Y[4] = kC2[0] * x * y; Y[5] = kC2[1] * y * z; Y[6] = kC2[2] * (2 * zz - xx - yy); Y[7] = kC2[3] * x * z;
-  Y[8] = kC2[4] * (xx - yy);
-  if (degree < 3) return;
-  Y[9] = kC3[0] * y * (3 * xx - yy); Y[10] = kC3[1] * x * y * z; Y[11] = kC3[2] * y * (4 * zz - xx - yy);
-  Y[12] = kC3[3] * z * (2 * zz - 3 * xx - 3 * yy); Y[13] = kC3[4] * x * (4 * zz - xx - yy);
-  Y[14] = kC3[5] * z * (xx - yy); Y[15] = kC3[6] * x * (xx - 3 * yy);
-}
+void shBasis(const glm::dvec3& d, int degree, double Y[16]) { splatrel::shBasis(d.x, d.y, d.z, degree, Y); }
 
 struct RefSplat {
   bool visible = false;

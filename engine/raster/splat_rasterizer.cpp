@@ -5,6 +5,9 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <thread>
+
+#include "engine/raster/sh_basis.h"
 
 namespace splatrel {
 
@@ -60,9 +63,10 @@ void GaussianDeviceArrays::upload(const GaussianModel& m) {
   }
 }
 
-void GaussianDeviceArrays::download(GaussianModel& m) const {
+void GaussianDeviceArrays::download(GaussianModel& m, bool withSh) const {
   for (int g = 0; g < kParamGroups; ++g)
-    if (!m.data[g].empty()) buf[g]->download(m.data[g].data(), m.data[g].size() * sizeof(float));
+    if (!m.data[g].empty() && (withSh || ParamGroup(g) != ParamGroup::ShCoeffs))
+      buf[g]->download(m.data[g].data(), m.data[g].size() * sizeof(float));
 }
 
 bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
@@ -79,7 +83,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       tileB_(ctx, "isect_tile_b"), indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"),
       outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
-      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), dummy_(ctx, "dummy") {
+      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), rgbGrad_(ctx, "grad_rgb"), dummy_(ctx, "dummy") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
   // CPU drivers (lavapipe) run every branch of a divergent `if` masked, and turn each buffer or shared-memory load
   // into a loop over the lanes: they get the subgroup kernels where their SIMD width tiles a 16-pixel row.
@@ -222,6 +226,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   if (shDegree < 0 || shDegree > 3) throw std::runtime_error("SH degree must be 0..3");
   cam_ = cam;
   n_ = n;
+  shDegree_ = shDegree;
   pixels_ = size_t(cam.width) * cam.height;
   tilesX_ = groups(cam.width, binTile_);
   tilesY_ = groups(cam.height, binTile_);
@@ -327,9 +332,11 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   const size_t slotBytes = std::max<size_t>(1, intersections_) * blocks * V * 4;
   slots_.reserve(slotBytes);
   grad2d_.reserve(std::max<size_t>(1, n_) * V * 4);
+  rgbGrad_.reserve(std::max<size_t>(1, n_) * 3 * 4);
   GaussianModel shape;
   shape.featureChannels = C_;
-  for (int g = 0; g < kParamGroups; ++g) grads.buf[g]->reserve(std::max<size_t>(1, n_ * shape.width(ParamGroup(g))) * 4);
+  for (int g = 0; g < kParamGroups; ++g)  // the SH group stays empty: see downloadGrads
+    grads.buf[g]->reserve(ParamGroup(g) == ParamGroup::ShCoeffs ? 4 : std::max<size_t>(1, n_ * shape.width(ParamGroup(g))) * 4);
 
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
@@ -346,12 +353,41 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                  {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
                   &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &tileCounts_, &grad2d_,
                   &grads[ParamGroup::Means], &grads[ParamGroup::LogScales], &grads[ParamGroup::Quats],
-                  &grads[ParamGroup::OpacityLogits], &grads[ParamGroup::ShCoeffs],
+                  &grads[ParamGroup::OpacityLogits], &rgbGrad_,
                   C_ ? &grads[ParamGroup::Features] : &dummy_},
                  nullptr, groups(n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
+}
+
+void SplatRasterizer::downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const {
+  if (params.count != n_ || out.count != n_) throw std::runtime_error("downloadGrads: the models do not match the last render");
+  grads.download(out, false);
+  const std::vector<float> rgb = rgbGrad_.downloadVector<float>(n_ * 3);
+  const auto& means = params.group(ParamGroup::Means);
+  auto& sh = out.group(ParamGroup::ShCoeffs);
+  const glm::vec3 eye = cam_.center();
+  const int degree = shDegree_;
+  // The same float expressions as ProjectBwd: direction from the camera center, basis, times dL/d(rgb).
+  auto expand = [&](size_t begin, size_t end) {
+    float Y[16];
+    for (size_t g = begin; g < end; ++g) {
+      const glm::vec3 v = glm::vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]) - eye;
+      const glm::vec3 d = v / glm::length(v);
+      shBasis(d.x, d.y, d.z, degree, Y);
+      float* o = &sh[g * GaussianModel::kShSlots * 3];
+      for (uint32_t k = 0; k < GaussianModel::kShSlots; ++k)
+        for (int j = 0; j < 3; ++j) o[3 * k + j] = Y[k] * rgb[3 * g + j];
+    }
+  };
+  if (n_ > 16384) {  // element-wise: splitting over threads leaves the bits unchanged
+    std::thread t(expand, n_ / 2, n_);
+    expand(0, n_ / 2);
+    t.join();
+  } else {
+    expand(0, n_);
+  }
 }
 
 std::vector<float> SplatRasterizer::readRgbT() const { return outRgbT_.downloadVector<float>(pixels_ * 4); }
@@ -377,7 +413,7 @@ size_t SplatRasterizer::workBytes() const {
   for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
                              &blockHist_, &blockOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
-                             &gradFeat_, &slots_, &grad2d_})
+                             &gradFeat_, &slots_, &grad2d_, &rgbGrad_})
     s += b->capacity();
   return s;
 }

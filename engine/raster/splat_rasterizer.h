@@ -22,8 +22,8 @@ struct GaussianDeviceArrays {
   const GpuBuffer& operator[](ParamGroup g) const { return *buf[int(g)]; }
   // Uploads every group of the model.
   void upload(const GaussianModel& m);
-  // Downloads every group into m (which must already have the right size).
-  void download(GaussianModel& m) const;
+  // Downloads every group into m (which must already have the right size); withSh = false skips the SH group.
+  void download(GaussianModel& m, bool withSh = true) const;
 };
 
 // Per-pixel gradients of the loss with respect to the rasterizer's outputs (host side, pixel-major).
@@ -53,6 +53,10 @@ class SplatRasterizer {
   void forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree, const glm::vec3& background);
   // Back-propagates pixel gradients of the last forward into `grads` (resized to n Gaussians).
   void backward(const GaussianDeviceArrays& params, const PixelGrads& pixelGrads, GaussianDeviceArrays& grads);
+  // Reads the gradients of the last backward into `out` (sized like `params`, the model it rendered). The device
+  // leaves the SH group of `grads` alone and writes dL/d(rgb) per Gaussian; this multiplies it by the SH basis of
+  // each view direction on the host (3 floats stored and read back per Gaussian instead of 48).
+  void downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const;
 
   // Outputs of the last forward, pixel-major.
   std::vector<float> readRgbT() const;       // 4 per pixel: r, g, b (with background), transmittance T
@@ -94,6 +98,7 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
+  int shDegree_ = 0;
   uint32_t binTile_ = gpu::TILE_SIZE;  // binning tile size in pixels (8 with the subgroup kernels, else 16)
   uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)
   bool subgroupFwd_ = false, subgroupBwd_ = false;
@@ -105,7 +110,7 @@ class SplatRasterizer {
   // Work buffers.
   GpuBuffer camera_, splats_, rects_, tileCounts_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
       blockOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
-      outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, dummy_;
+      outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* sortedTiles_ = nullptr;  // tile-sorted keys
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices

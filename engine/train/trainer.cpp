@@ -227,7 +227,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   device(raster_->backwardTimes());
   grads_.featureChannels = model_.featureChannels;
   grads_.resize(model_.count);
-  dgrads_->download(grads_);
+  raster_->downloadGrads(*dgrads_, model_, grads_);
   // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
   if (step_ < opt_.refineStop) {
     auto g2 = raster_->readGrad2d();

@@ -24,15 +24,16 @@ const std::vector<double>& window() {
 
 // Separable Gaussian blur with zero padding of a single-channel plane. The kernel is symmetric, so this is
 // also its own adjoint. Interior pixels take all 11 taps without bounds checks and rows are blurred whole, so the
-// compiler vectorizes both passes (the loss runs on the host every step).
-void blur(const std::vector<double>& in, std::vector<double>& out, int W, int H) {
+// compiler vectorizes both passes (the loss runs on the host every step). Float planes: twice the SIMD width of
+// double; the per-pixel SSIM terms and the sums are formed in double (ssimChannel).
+void blur(const std::vector<float>& in, std::vector<float>& out, int W, int H) {
   const auto& gv = window();
-  double g[kWin];
-  for (int k = 0; k < kWin; ++k) g[k] = gv[k];
-  std::vector<double> tmp(in.size());
-  out.assign(in.size(), 0.0);
-  auto edge = [&](const double* r, int x) {
-    double s = 0;
+  float g[kWin];
+  for (int k = 0; k < kWin; ++k) g[k] = float(gv[k]);
+  std::vector<float> tmp(in.size());
+  out.assign(in.size(), 0.0f);
+  auto edge = [&](const float* r, int x) {
+    float s = 0;
     for (int k = -kHalf; k <= kHalf; ++k) {
       int xx = x + k;
       if (xx >= 0 && xx < W) s += g[k + kHalf] * r[xx];
@@ -41,23 +42,23 @@ void blur(const std::vector<double>& in, std::vector<double>& out, int W, int H)
   };
   const int x0 = std::min(kHalf, W), x1 = std::max(x0, W - kHalf);
   for (int y = 0; y < H; ++y) {
-    const double* r = &in[size_t(y) * W];
-    double* t = &tmp[size_t(y) * W];
+    const float* r = &in[size_t(y) * W];
+    float* t = &tmp[size_t(y) * W];
     for (int x = 0; x < x0; ++x) t[x] = edge(r, x);
     for (int x = x0; x < x1; ++x) {
-      double s = 0;
+      float s = 0;
       for (int k = 0; k < kWin; ++k) s += g[k] * r[x - kHalf + k];
       t[x] = s;
     }
     for (int x = x1; x < W; ++x) t[x] = edge(r, x);
   }
   for (int y = 0; y < H; ++y) {
-    double* o = &out[size_t(y) * W];
+    float* o = &out[size_t(y) * W];
     for (int k = -kHalf; k <= kHalf; ++k) {
       const int yy = y + k;
       if (yy < 0 || yy >= H) continue;
-      const double gk = g[k + kHalf];
-      const double* t = &tmp[size_t(yy) * W];
+      const float gk = g[k + kHalf];
+      const float* t = &tmp[size_t(yy) * W];
       for (int x = 0; x < W; ++x) o[x] += gk * t[x];
     }
   }
@@ -71,7 +72,7 @@ namespace {
 double ssimChannel(const std::vector<float>& render, const std::vector<float>& target, int W, int H, int c, double invN,
                    std::vector<float>* grad) {
   const size_t P = size_t(W) * H;
-  std::vector<double> x(P), y(P), xx(P), yy(P), xy(P), mx, my, exx, eyy, exy;
+  std::vector<float> x(P), y(P), xx(P), yy(P), xy(P), mx, my, exx, eyy, exy;
   for (size_t p = 0; p < P; ++p) {
     x[p] = render[p * 3 + c];
     y[p] = target[p * 3 + c];
@@ -84,11 +85,11 @@ double ssimChannel(const std::vector<float>& render, const std::vector<float>& t
   blur(xx, exx, W, H);
   blur(yy, eyy, W, H);
   blur(xy, exy, W, H);
-  std::vector<double> gm(grad ? P : 0), gexx(grad ? P : 0), gexy(grad ? P : 0);
+  std::vector<float> gm(grad ? P : 0), gexx(grad ? P : 0), gexy(grad ? P : 0);
   double total = 0;
   for (size_t p = 0; p < P; ++p) {
-    double mu_x = mx[p], mu_y = my[p];
-    double sxx = exx[p] - mu_x * mu_x, syy = eyy[p] - mu_y * mu_y, sxy = exy[p] - mu_x * mu_y;
+    const double mu_x = mx[p], mu_y = my[p];
+    const double sxx = double(exx[p]) - mu_x * mu_x, syy = double(eyy[p]) - mu_y * mu_y, sxy = double(exy[p]) - mu_x * mu_y;
     double A1 = 2 * mu_x * mu_y + kC1, A2 = 2 * sxy + kC2;
     double B1 = mu_x * mu_x + mu_y * mu_y + kC1, B2 = sxx + syy + kC2;
     double S = (A1 * A2) / (B1 * B2);
@@ -98,17 +99,17 @@ double ssimChannel(const std::vector<float>& render, const std::vector<float>& t
       double dExx = -S / B2;
       double dExy = 2 * A1 / (B1 * B2);
       double dmu = 2 * mu_y * A2 / (B1 * B2) - 2 * mu_x * S / B1 + 2 * mu_x * S / B2 - mu_y * dExy;
-      gm[p] = dmu * invN;
-      gexx[p] = dExx * invN;
-      gexy[p] = dExy * invN;
+      gm[p] = float(dmu * invN);
+      gexx[p] = float(dExx * invN);
+      gexy[p] = float(dExy * invN);
     }
   }
   if (grad) {
-    std::vector<double> b1, b2, b3;
+    std::vector<float> b1, b2, b3;
     blur(gm, b1, W, H);
     blur(gexx, b2, W, H);
     blur(gexy, b3, W, H);
-    for (size_t p = 0; p < P; ++p) (*grad)[p * 3 + c] = float(b1[p] + 2 * x[p] * b2[p] + y[p] * b3[p]);
+    for (size_t p = 0; p < P; ++p) (*grad)[p * 3 + c] = b1[p] + 2.0f * x[p] * b2[p] + y[p] * b3[p];
   }
   return total;
 }

@@ -3,7 +3,7 @@
 // a subgroup owns a block of SG x COLS columns by PPT rows of a tile (8x8: the whole tile) and walks the tile's list back to front
 // on its own (no shared memory, no barriers), from the block's last contribution. Per chunk of SG list entries each lane loads one entry (the last entry in
 // lane 0), a ballot keeps those whose support box touches the block before some pixel's last contribution, and each
-// kept entry is broadcast, back-propagated through the block's pixels and summed over them: over the PPT rows in
+// kept entry is read by every lane (as in the forward), back-propagated through the block's pixels and summed over them: over the PPT rows in
 // registers, over the lanes with subgroupAdd (a fixed lane order). Lane k keeps entry k's sums and the chunk ends
 // with every lane writing its entry's record to slot (entry * NB + block): AccumulateSplatGrads adds the NB blocks
 // of a tile in index order, so the same inputs give the same bits.
@@ -103,11 +103,12 @@ void main() {
     if (m != 0u) do {
       uint k = findLSB(m);
       m &= m - 1u;
-      vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
-      vec4 co4 = subgroupBroadcast(s.conic_radius, k);
-      vec4 rgb4 = subgroupBroadcast(s.rgb, k);
-      uint pk = subgroupBroadcast(pos, k);
+      // One broadcast (the Gaussian id) and three texel fetches at a uniform address (see the forward).
+      uint pk = top - k;
       uint gk = subgroupBroadcast(g, k);
+      vec4 xyzo = texelFetch(splat_texels, int(3u * gk));
+      vec4 co4 = texelFetch(splat_texels, int(3u * gk + 1u));
+      vec4 rgb4 = texelFetch(splat_texels, int(3u * gk + 2u));
       float v[GRAD2D_BASE];
       float vf[FEAT_ARR];
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;

@@ -4,7 +4,8 @@
 // walks the tile's depth-sorted list on its own, without shared memory or barriers. Why: llvmpipe turns every buffer or shared-memory load into a loop over the lanes, so
 // a load costs the same whether the lanes read one address or SG different ones. Here each lane loads a different
 // list entry, a ballot keeps the entries whose support box touches the subgroup's pixels, and only those are
-// broadcast (subgroupBroadcast: one extract + splat) and blended. Same outputs as rasterize_fwd.comp.
+// read by every lane (its id broadcast, its splat fetched again at that uniform address) and blended. Same outputs as
+// rasterize_fwd.comp.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
@@ -86,10 +87,12 @@ void main() {
     if (m != 0u) do {
       uint k = findLSB(m);
       m &= m - 1u;
-      vec4 xyzo = subgroupBroadcast(s.xy_depth_opacity, k);
-      vec4 co4 = subgroupBroadcast(s.conic_radius, k);
-      vec4 rgb4 = subgroupBroadcast(s.rgb, k);
+      // One broadcast (the Gaussian id) and three texel fetches at a uniform address: llvmpipe runs each
+      // broadcast scalar as a loop over the lanes, a fetch is one gather.
       uint gk = subgroupBroadcast(g, k);
+      vec4 xyzo = texelFetch(splat_texels, int(3u * gk));
+      vec4 co4 = texelFetch(splat_texels, int(3u * gk + 1u));
+      vec4 rgb4 = texelFetch(splat_texels, int(3u * gk + 2u));
       // Branch-free blend: llvmpipe executes every side of a divergent branch anyway, and a masked write costs a
       // select per value; a pixel that takes no part gets alpha 0, which leaves T, C, D and F bit for bit as they were.
       for (uint i = 0u; i < NPX; ++i) {

@@ -1,26 +1,22 @@
 #version 450
 // RasterizeToPixelsBwd: one workgroup per tile, walking the tile's list back to front and reconstructing
-// transmittance; one invocation per pixel (GPUs; CPU drivers run rasterize_bwd_subgroup.comp; PPT > 1 is their
-// former layout, kept for benchmarks, see rasterize_fwd.comp). Each splat's gradient is summed over the
-// invocation's pixels, reduced over the workgroup in a fixed order (subgroupAdd, then the subgroup partials in
-// index order) and written to the splat's own intersection slot: no float atomics, same inputs give the same bits.
+// transmittance; one invocation per pixel (GPUs; CPU drivers run rasterize_bwd_subgroup.comp). Each splat's
+// gradient is reduced over the workgroup in a fixed order (subgroupAdd, then the subgroup partials in index order)
+// and written to the splat's own intersection slot: no float atomics, same inputs give the same bits.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_vote : require
 #include "raster_layout.h"
-#include "raster_tile.glsl"
 
-layout(local_size_x_id = 3) in;
+const uint THREADS = TILE_SIZE * TILE_SIZE;
+layout(local_size_x = THREADS) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint BATCH = 16;
 layout(constant_id = 2) const uint NUM_SG = 32;  // subgroups per workgroup
-layout(constant_id = 3) const uint THREADS = 256;
-layout(constant_id = 4) const uint PPT = 1;      // pixels per invocation: THREADS * PPT = 256
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
-const uint SEG = TILE_SIZE / THREADS;
 
 layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
 layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
@@ -42,24 +38,24 @@ shared float s_feat[BATCH * FEAT_ARR];
 shared uint s_slot[BATCH];
 shared float s_part[BATCH * NUM_SG * V];
 
-// Per-pixel state of this invocation's PPT pixels.
-uint count[PPT];
-vec2 pf[PPT];
-vec4 gC[PPT];
-float gD[PPT], Tfinal[PPT], T[PPT], accD[PPT];
-vec3 bgT[PPT], accC[PPT];
-float gF[PPT * FEAT_ARR], accF[PPT * FEAT_ARR];
-// Gradient record of the current splat, summed over this invocation's pixels.
+// State of this invocation's pixel.
+uint count;
+vec2 pf;
+vec4 gC;
+float gD, Tfinal, T, accD;
+vec3 bgT, accC;
+float gF[FEAT_ARR], accF[FEAT_ARR];
+// Gradient record of the current splat at this invocation's pixel.
 float v[GRAD2D_BASE];
 float vf[FEAT_ARR];
 bool contributed;
 
-void backPixel(uint q, uint i, uint pos) {
-  if (pos >= count[q]) return;
+void backPixel(uint i, uint pos) {
+  if (pos >= count) return;
   vec4 xyzo = s_xyzo[i];
   vec4 co4 = s_conic[i];
   vec4 rgb4 = s_rgb[i];
-  vec2 d = xyzo.xy - pf[q];
+  vec2 d = xyzo.xy - pf;
   if (abs(d.x) > co4.w || abs(d.y) > rgb4.w) return;  // outside the exact support box
   vec3 co = co4.xyz;
   vec3 rgb = rgb4.xyz;
@@ -70,25 +66,25 @@ void backPixel(uint q, uint i, uint pos) {
   if (!(power <= 0.0 && alpha >= ALPHA_MIN)) return;
   contributed = true;
   float inv = 1.0 / (1.0 - alpha);
-  float Ti = T[q] * inv;
+  float Ti = T * inv;
   float w = alpha * Ti;
-  vec4 g4 = gC[q];
-  float dalpha = dot(g4.xyz, rgb * Ti - (accC[q] + bgT[q]) * inv) + gD[q] * (xyzo.z * Ti - accD[q] * inv) +
-                 g4.w * Tfinal[q] * inv;
+  vec4 g4 = gC;
+  float dalpha = dot(g4.xyz, rgb * Ti - (accC + bgT) * inv) + gD * (xyzo.z * Ti - accD * inv) +
+                 g4.w * Tfinal * inv;
   for (uint c = 0u; c < FEAT_C; ++c) {
     float f = s_feat[i * FEAT_ARR + c];
-    float gf = gF[q * FEAT_ARR + c];
-    dalpha += gf * (f * Ti - accF[q * FEAT_ARR + c] * inv);
+    float gf = gF[c];
+    dalpha += gf * (f * Ti - accF[c] * inv);
     vf[c] += w * gf;
-    accF[q * FEAT_ARR + c] += w * f;
+    accF[c] += w * f;
   }
-  accC[q] += w * rgb;
-  accD[q] += w * xyzo.z;
-  T[q] = Ti;
+  accC += w * rgb;
+  accD += w * xyzo.z;
+  T = Ti;
   v[6] += w * g4.x;
   v[7] += w * g4.y;
   v[8] += w * g4.z;
-  v[9] += w * gD[q];
+  v[9] += w * gD;
   if (raw <= ALPHA_MAX) {
     float dpower = dalpha * alpha;
     v[5] += dalpha * G;
@@ -106,26 +102,24 @@ void main() {
   uint W = cam.dims.x, H = cam.dims.y;
   uvec2 origin = tile * TILE_SIZE;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];
-  for (uint q = 0u; q < PPT; ++q) {
-    uvec2 px = origin + tilePixel(tid, q, THREADS);
-    bool inside = px.x < W && px.y < H;
-    uint p = inside ? px.y * W + px.x : 0u;
-    pf[q] = vec2(px) + 0.5;
-    Tfinal[q] = inside ? out_rgbt[p].w : 1.0;
-    count[q] = inside ? out_count[p] : 0u;
-    gC[q] = inside ? grad_rgba[p] : vec4(0.0);
-    gD[q] = inside ? grad_depth[p] : 0.0;
-    bgT[q] = Tfinal[q] * cam.background.xyz;
-    T[q] = Tfinal[q];
-    accC[q] = vec3(0.0);
-    accD[q] = 0.0;
-    for (uint c = 0u; c < FEAT_ARR; ++c) {
-      gF[q * FEAT_ARR + c] = 0.0;
-      accF[q * FEAT_ARR + c] = 0.0;
-    }
-    if (inside)
-      for (uint c = 0u; c < FEAT_C; ++c) gF[q * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
+  uvec2 px = origin + uvec2(tid % TILE_SIZE, tid / TILE_SIZE);
+  bool inside = px.x < W && px.y < H;
+  uint p = inside ? px.y * W + px.x : 0u;
+  pf = vec2(px) + 0.5;
+  Tfinal = inside ? out_rgbt[p].w : 1.0;
+  count = inside ? out_count[p] : 0u;
+  gC = inside ? grad_rgba[p] : vec4(0.0);
+  gD = inside ? grad_depth[p] : 0.0;
+  bgT = Tfinal * cam.background.xyz;
+  T = Tfinal;
+  accC = vec3(0.0);
+  accD = 0.0;
+  for (uint c = 0u; c < FEAT_ARR; ++c) {
+    gF[c] = 0.0;
+    accF[c] = 0.0;
   }
+  if (inside)
+    for (uint c = 0u; c < FEAT_C; ++c) gF[c] = grad_feat[p * FEAT_C + c];
 
   uint total = range.y - range.x;
   uint nbatches = (total + BATCH - 1u) / BATCH;
@@ -149,14 +143,7 @@ void main() {
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       contributed = false;
       uint pos = bi * BATCH + i;  // position in the tile's list
-      if (SEG > 0u) {
-        ivec2 lo, hi;
-        supportRange(s_xyzo[i].xy, vec2(s_conic[i].w, s_rgb[i].w), vec2(origin), THREADS, lo, hi);
-        for (int r = lo.y; r <= hi.y; ++r)
-          for (int sg = lo.x; sg <= hi.x; ++sg) backPixel(uint(r) * SEG + uint(sg), i, pos);
-      } else {
-        for (uint q = 0u; q < PPT; ++q) backPixel(q, i, pos);
-      }
+      backPixel(i, pos);
       uint po = (i * NUM_SG + gl_SubgroupID) * V;
       // Subgroups without a contribution write zeros instead of reducing; the condition is uniform within the
       // subgroup, so the reduction order stays fixed.

@@ -109,20 +109,14 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   if (subgroupFwd_ && subgroupBwd_ && sgCols <= gpu::SMALL_TILE_SIZE && gpu::SMALL_TILE_SIZE % sgCols == 0)
     binTile_ = gpu::SMALL_TILE_SIZE;
   if (const char* e = std::getenv("SPLATREL_TILE_SIZE"); e && std::string(e) == "16") binTile_ = gpu::TILE_SIZE;  // benchmarks  // tests of the one-block fallback
-  // Tile kernels: one pixel per invocation; SPLATREL_{FWD,BWD}_PIXELS_PER_THREAD select the former CPU layout.
-  uint32_t fwdPpt = 1, bwdPpt = 1;
-  auto envPpt = [](const char* name, uint32_t& v) {  // benchmarking overrides: 1, 2, 4, ..., 32
+  auto envRows = [](const char* name, uint32_t& v) {  // benchmarking overrides of the subgroup rows: 1, 2, 4, 8, 16
     if (const char* e = std::getenv(name)) {
       uint32_t x = uint32_t(std::atoi(e));
-      if (x >= 1 && x <= 32 && (x & (x - 1)) == 0) v = x;
+      if (x >= 1 && x <= 16 && (x & (x - 1)) == 0) v = x;
     }
   };
-  envPpt("SPLATREL_FWD_PIXELS_PER_THREAD", fwdPpt);
-  envPpt("SPLATREL_BWD_PIXELS_PER_THREAD", bwdPpt);
-  pixelsPerThread_ = bwdPpt;
-  const uint32_t threads = 256u / fwdPpt;
-  const uint32_t bwdThreads = 256u / bwdPpt;
-  numSubgroups_ = std::max(1u, bwdThreads / std::max(1u, ctx.subgroupSize()));
+  // Tile kernels: one invocation per pixel of a 16x16 tile.
+  numSubgroups_ = std::max(1u, 256u / std::max(1u, ctx.subgroupSize()));
   const uint32_t shared = std::min<uint32_t>(kSharedBudget, ctx.properties().limits.maxComputeSharedMemorySize - 1024);
   fwdBatch_ = std::clamp(pow2Floor(shared / (48 + 4 * (C_ + 1))), 1u, 256u);
   const uint32_t V = gpu::GRAD2D_BASE + C_;
@@ -145,14 +139,14 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
   if (subgroupFwd_) {
     uint32_t rows = subgroupRows(C_);
-    envPpt("SPLATREL_FWD_ROWS_PER_THREAD", rows);
+    envRows("SPLATREL_FWD_ROWS_PER_THREAD", rows);
     rasterFwd_ = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(rows, binTile_), subgroupCols(ctx.subgroupSize()));
   } else {
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_, threads, fwdPpt});
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
   }
   if (subgroupBwd_) {
     uint32_t rows = subgroupRows(C_);
-    envPpt("SPLATREL_BWD_ROWS_PER_THREAD", rows);
+    envRows("SPLATREL_BWD_ROWS_PER_THREAD", rows);
     rows = std::min(rows, binTile_);
     const uint32_t cols = subgroupCols(ctx.subgroupSize());
     blocksPerTile_ = binTile_ * binTile_ / (rows * cols * ctx.subgroupSize());
@@ -183,7 +177,7 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shade
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
   return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, 256u / pixelsPerThread_, pixelsPerThread_});
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel() const {

@@ -97,7 +97,7 @@ class SplatRasterizer {
 
   VulkanContext* ctx_;
   uint32_t C_;
-  uint32_t fwdBatch_, bwdBatch_, numSubgroups_, pixelsPerThread_;
+  uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
   int shDegree_ = 0;
   uint32_t binTile_ = gpu::TILE_SIZE;  // binning tile size in pixels (8 with the subgroup kernels, else 16)
   uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)

@@ -115,10 +115,18 @@ void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
   SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
   if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
     SECTION("subgroup kernels") { checkGradients(n, C, degree, seed, RasterKernels::Subgroup); }
-    SECTION("subgroup kernels, one block per tile (the fallback when slots would not fit)") {
+    // 16x16 binning is what devices with 16-lane subgroups get: several blocks per tile, each with its own slots.
+    SECTION("subgroup kernels binning 16x16 tiles") {
+      setenv("SPLATREL_TILE_SIZE", "16", 1);
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      unsetenv("SPLATREL_TILE_SIZE");
+    }
+    SECTION("subgroup kernels binning 16x16 tiles, one block per tile (the fallback when slots would not fit)") {
+      setenv("SPLATREL_TILE_SIZE", "16", 1);
       setenv("SPLATREL_BWD_ONE_BLOCK", "1", 1);
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
       unsetenv("SPLATREL_BWD_ONE_BLOCK");
+      unsetenv("SPLATREL_TILE_SIZE");
     }
   }
 }

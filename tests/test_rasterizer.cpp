@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
@@ -78,6 +79,13 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
   for (RasterKernels k : {RasterKernels::Tile, RasterKernels::Subgroup}) {
     if (k == RasterKernels::Subgroup && !SplatRasterizer::subgroupKernelsSupported(ctx)) continue;
     Diff d = compareForward(ctx, m, cam, 2, k);
+    CHECK(d.rgb <= 1e-4);
+    CHECK(d.alpha <= 1e-4);
+  }
+  if (SplatRasterizer::subgroupKernelsSupported(ctx)) {  // the subgroup kernels binning 16x16 (16-lane devices)
+    setenv("SPLATREL_TILE_SIZE", "16", 1);
+    Diff d = compareForward(ctx, m, cam, 2, RasterKernels::Subgroup);
+    unsetenv("SPLATREL_TILE_SIZE");
     CHECK(d.rgb <= 1e-4);
     CHECK(d.alpha <= 1e-4);
   }

@@ -1,5 +1,5 @@
 #version 450
-// RadixCount: per block of keys, the histogram of one 4-bit digit. Integer counts: order-independent.
+// RadixCount: per block of keys, the histogram of one digit (RADIX_BITS bits). Integer counts: order-independent.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "radix_common.glsl"
@@ -13,7 +13,7 @@ shared uint s_hist[RADIX_BINS];
 
 void main() {
   uint t = gl_LocalInvocationID.x, block = gl_WorkGroupID.x;
-  if (t < RADIX_BINS) s_hist[t] = 0u;
+  for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) s_hist[d] = 0u;
   barrier();
   uint local[RADIX_BINS];
   for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = 0u;
@@ -25,5 +25,5 @@ void main() {
   for (uint d = 0u; d < RADIX_BINS; ++d)
     if (local[d] != 0u) atomicAdd(s_hist[d], local[d]);
   barrier();
-  if (t < RADIX_BINS) block_hist[t * args.b + block] = s_hist[t];
+  for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) block_hist[d * args.b + block] = s_hist[d];
 }

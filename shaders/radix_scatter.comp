@@ -1,5 +1,5 @@
 #version 450
-// RadixScatter: stable scatter of one 4-bit digit. Each invocation owns 8 consecutive keys; its offset within
+// RadixScatter: stable scatter of one digit (RADIX_BITS bits). Each invocation owns 8 consecutive keys; its offset within
 // the block is the exclusive scan of the per-invocation digit counts, so equal digits keep their order. The first
 // pass of a sort takes the key indices as values (the permutation), so nobody writes an identity array.
 #extension GL_GOOGLE_include_directive : require
@@ -27,11 +27,11 @@ void main() {
   }
   for (uint d = 0u; d < RADIX_BINS; ++d) s_counts[d * RADIX_THREADS + t] = local[d];
   barrier();
-  if (t < RADIX_BINS) {  // exclusive scan of one digit's counts over the invocations, in order
-    uint sum = block_offsets[t * args.b + block];
+  for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) {  // exclusive scan of one digit's counts over the invocations
+    uint sum = block_offsets[d * args.b + block];
     for (uint i = 0u; i < RADIX_THREADS; ++i) {
-      uint c = s_counts[t * RADIX_THREADS + i];
-      s_counts[t * RADIX_THREADS + i] = sum;
+      uint c = s_counts[d * RADIX_THREADS + i];
+      s_counts[d * RADIX_THREADS + i] = sum;
       sum += c;
     }
   }

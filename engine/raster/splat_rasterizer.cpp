@@ -15,7 +15,11 @@ namespace {
 using gpu::KernelArgs;
 constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
 constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_common.glsl)
-constexpr uint32_t kRadixBins = 16;
+// Radix digits of 4 or 5 bits: a 5-bit pass costs ~1.35x a 4-bit one on lavapipe (32 counters per invocation), so
+// a sort takes 5-bit digits only where that saves a pass: 10-bit tile ids (8x8 tiles of 200x200) in 2 passes
+// instead of 3 (docs/perf.md).
+uint32_t passesOf(uint32_t bits, uint32_t digit) { return std::max(1u, (bits + digit - 1) / digit); }
+uint32_t digitBits(uint32_t bits) { return passesOf(bits, 5) < passesOf(bits, 4) ? 5u : 4u; }
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
 // Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Measured on lavapipe (docs/perf.md):
@@ -128,10 +132,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0, std::vector<uint32_t>{},
                                              std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
-  radixCount_ = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{radixThreads},
-                                                std::vector<VkFormat>{uintTexel});
-  radixScatter_ = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{radixThreads},
-                                                  std::vector<VkFormat>{uintTexel, uintTexel});
+  for (uint32_t d : {4u, 5u}) {
+    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{radixThreads, d},
+                                                         std::vector<VkFormat>{uintTexel});
+    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{radixThreads, d},
+                                                           std::vector<VkFormat>{uintTexel, uintTexel});
+  }
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
@@ -196,18 +202,20 @@ void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, c
 
 bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB,
                                 GpuBuffer& valsB, uint32_t n, uint32_t bits) {
-  const uint32_t passes = std::max(1u, (bits + 3) / 4);  // at least one: it writes the permutation
+  const uint32_t digit = digitBits(bits);
+  const uint32_t passes = passesOf(bits, digit);  // at least one: it writes the permutation
+  const uint32_t bins = 1u << digit;
   const uint32_t nblocks = std::max(1u, groups(n, kRadixBlock));
-  blockHist_.reserve(size_t(kRadixBins) * nblocks * 4);
-  blockOffsets_.reserve((size_t(kRadixBins) * nblocks + 1) * 4);
+  blockHist_.reserve(size_t(bins) * nblocks * 4);
+  blockOffsets_.reserve((size_t(bins) * nblocks + 1) * 4);
   keysB.reserve(size_t(n) * 4);
   valsB.reserve(size_t(n) * 4);
   GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
   for (uint32_t p = 0; p < passes; ++p) {
-    KernelArgs a{n, 4 * p, nblocks, p == 0 ? 1u : 0u};
-    seq.dispatch(*radixCount_, {kin, &blockHist_}, &a, nblocks);
-    scanExclusive(seq, blockHist_, nullptr, blockOffsets_, kRadixBins * nblocks);
-    seq.dispatch(*radixScatter_, {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
+    KernelArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u};
+    seq.dispatch(*radixCount_[digit - 4], {kin, &blockHist_}, &a, nblocks);
+    scanExclusive(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
+    seq.dispatch(*radixScatter_[digit - 4], {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
     std::swap(kin, kout);
     std::swap(vin, vout);
   }

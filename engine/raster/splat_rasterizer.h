@@ -104,7 +104,8 @@ class SplatRasterizer {
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false;
   std::unique_ptr<ComputeKernel> oneBlockBwd_;  // backward with one slot per intersection, built on first use
-  std::unique_ptr<ComputeKernel> project_, radixCount_, radixScatter_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
+  std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
+  std::unique_ptr<ComputeKernel> project_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.

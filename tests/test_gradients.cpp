@@ -121,6 +121,11 @@ void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
       unsetenv("SPLATREL_TILE_SIZE");
     }
+    SECTION("slots over the buffer limit: 16x16 binning, then one block per tile") {
+      setenv("SPLATREL_SLOT_LIMIT", "1", 1);
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      unsetenv("SPLATREL_SLOT_LIMIT");
+    }
     SECTION("subgroup kernels binning 16x16 tiles, one block per tile (the fallback when slots would not fit)") {
       setenv("SPLATREL_TILE_SIZE", "16", 1);
       setenv("SPLATREL_BWD_ONE_BLOCK", "1", 1);

@@ -105,14 +105,19 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
   subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
   forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
+  slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
+  if (const char* e = std::getenv("SPLATREL_SLOT_LIMIT")) slotLimit_ = std::min<size_t>(slotLimit_, std::strtoull(e, nullptr, 10));  // tests
   // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
   // block walks its tile's list, and on lego most splats cover a few pixels: with 16x16 tiles a block walked 2.6
   // times the entries that touch it, and each tile's 4 blocks needed a gradient slot per entry (docs/perf.md).
-  binTile_ = gpu::TILE_SIZE;
-  const uint32_t sgCols = ctx.subgroupSize() * subgroupCols(ctx.subgroupSize());
+  // forward() falls back to 16x16 for a render whose 8x8 slots would not fit in one buffer.
+  preferredTile_ = gpu::TILE_SIZE;
+  sgCols_ = subgroupCols(ctx.subgroupSize());
+  const uint32_t sgCols = ctx.subgroupSize() * sgCols_;
   if (subgroupFwd_ && subgroupBwd_ && sgCols <= gpu::SMALL_TILE_SIZE && gpu::SMALL_TILE_SIZE % sgCols == 0)
-    binTile_ = gpu::SMALL_TILE_SIZE;
-  if (const char* e = std::getenv("SPLATREL_TILE_SIZE"); e && std::string(e) == "16") binTile_ = gpu::TILE_SIZE;  // benchmarks  // tests of the one-block fallback
+    preferredTile_ = gpu::SMALL_TILE_SIZE;
+  if (const char* e = std::getenv("SPLATREL_TILE_SIZE"); e && std::string(e) == "16") preferredTile_ = gpu::TILE_SIZE;  // benchmarks, tests
+  binTile_ = preferredTile_;
   auto envRows = [](const char* name, uint32_t& v) {  // benchmarking overrides of the subgroup rows: 1, 2, 4, 8, 16
     if (const char* e = std::getenv(name)) {
       uint32_t x = uint32_t(std::atoi(e));
@@ -143,24 +148,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
-  if (subgroupFwd_) {
-    uint32_t rows = subgroupRows(C_);
-    envRows("SPLATREL_FWD_ROWS_PER_THREAD", rows);
-    rasterFwd_ = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(rows, binTile_), subgroupCols(ctx.subgroupSize()));
-  } else {
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
-  }
-  if (subgroupBwd_) {
-    uint32_t rows = subgroupRows(C_);
-    envRows("SPLATREL_BWD_ROWS_PER_THREAD", rows);
-    rows = std::min(rows, binTile_);
-    const uint32_t cols = subgroupCols(ctx.subgroupSize());
-    blocksPerTile_ = binTile_ * binTile_ / (rows * cols * ctx.subgroupSize());
-    rasterBwd_ = subgroupKernel("rasterize_bwd_subgroup", 12, rows, cols);
-  } else {
-    blocksPerTile_ = 1;
-    rasterBwd_ = tileBackwardKernel();
-  }
+  fwdRows_ = bwdRows_ = subgroupRows(C_);
+  envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
+  envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
+  // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
+  if (!subgroupFwd_) rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
+  if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
                                                 std::vector<VkFormat>{noTexel, noTexel, vec4Texel});
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0, std::vector<uint32_t>{},
@@ -173,10 +166,10 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
 SplatRasterizer::~SplatRasterizer() = default;
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
-                                                               uint32_t cols) const {
+                                                               uint32_t cols, uint32_t tile) const {
   // Read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
   const VkFormat none = VK_FORMAT_UNDEFINED;
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, binTile_ * binTile_ / (rows * cols), cols, binTile_},
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile},
                                          std::vector<VkFormat>{none, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
                                                                VK_FORMAT_R32_UINT, VK_FORMAT_R32_UINT});
 }
@@ -186,12 +179,30 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
                                          std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
 }
 
-std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel() const {
+std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {
   // One block per tile (all rows x tile / SG columns per lane) needs the fewest slots. Above 8 feature channels that
-  // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in; it
-  // bins 16x16, so only 16x16 binning gets here with more than one block per tile.
-  if (C_ > 8 && binTile_ == gpu::TILE_SIZE) return tileBackwardKernel();
-  return subgroupKernel("rasterize_bwd_subgroup", 12, binTile_, binTile_ / ctx_->subgroupSize());
+  // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in where
+  // the binning is its 16x16.
+  if (C_ > 8 && tile == gpu::TILE_SIZE) return tileBackwardKernel();
+  return subgroupKernel("rasterize_bwd_subgroup", 12, tile, tile / ctx_->subgroupSize(), tile);
+}
+
+SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile) {
+  auto& k = subgroupSets_[tile == gpu::TILE_SIZE ? 1 : 0];
+  if (!k) {
+    k = std::make_unique<SubgroupKernels>();
+    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(fwdRows_, tile), sgCols_, tile);
+    if (subgroupBwd_) {
+      const uint32_t rows = std::min(bwdRows_, tile);
+      k->blocks = tile * tile / (rows * sgCols_ * ctx_->subgroupSize());
+      k->bwd = subgroupKernel("rasterize_bwd_subgroup", 12, rows, sgCols_, tile);
+    }
+  }
+  return *k;
+}
+
+size_t SplatRasterizer::slotBytes(size_t intersections, uint32_t blocks) const {
+  return std::max<size_t>(1, intersections) * blocks * gpu::gradStride(C_) * 4;
 }
 
 void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out,
@@ -230,18 +241,6 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   n_ = n;
   shDegree_ = shDegree;
   pixels_ = size_t(cam.width) * cam.height;
-  tilesX_ = groups(cam.width, binTile_);
-  tilesY_ = groups(cam.height, binTile_);
-  const uint32_t tiles = tilesX_ * tilesY_;
-
-  gpu::RasterCamera rc{};
-  rc.viewmat = cam.viewmat;
-  rc.campos = glm::vec4(cam.center(), 1.0f);
-  rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
-  rc.background = glm::vec4(background, 0.0f);
-  rc.dims = glm::uvec4(cam.width, cam.height, tilesX_, tilesY_);
-  rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, binTile_);
-  camera_.upload(&rc, sizeof(rc));
 
   splats_.reserve(n * sizeof(gpu::Splat2D));
   rects_.reserve(n * 16);
@@ -249,30 +248,50 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   depthKeys_.reserve(n * 4);
   ids_.reserve(n * 4);
   offsets_.reserve((n + 1) * 4);
-  tileRanges_.reserve(size_t(tiles) * 8);
   outRgbT_.reserve(pixels_ * 16);
   outDepth_.reserve(pixels_ * 4);
   outFeat_.reserve(pixels_ * 4 * std::max(1u, C_));
   outCount_.reserve(pixels_ * 4);
 
   fwdTimes_.clear();
-  // Phase 1: project, sort by depth, count intersections.
-  seq_->begin();
-  seq_->dispatch(*project_,
-                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
-                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
-                  &depthKeys_, &ids_},
-                 nullptr, groups(n, kProjectGroup));
-  seq_->mark("project");
-  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
-  sortedIds_ = inB ? &idsB_ : &ids_;
-  scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
-  seq_->mark("depth_sort");
-  seq_->submit();
-  fwdTimes_ = seq_->stageTimes();
-  uint32_t total = 0;
-  offsets_.download(&total, 4, n * 4);
-  intersections_ = total;
+  // Phase 1: project, sort by depth, count intersections. Binned 8x8, it is run again at 16x16 when the backward's
+  // slots (one per intersection) would pass maxStorageBufferRange: a pure function of this render, so a resumed
+  // run makes the same choice.
+  auto phase1 = [&](uint32_t tile) {
+    binTile_ = tile;
+    tilesX_ = groups(cam.width, binTile_);
+    tilesY_ = groups(cam.height, binTile_);
+    gpu::RasterCamera rc{};
+    rc.viewmat = cam.viewmat;
+    rc.campos = glm::vec4(cam.center(), 1.0f);
+    rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
+    rc.background = glm::vec4(background, 0.0f);
+    rc.dims = glm::uvec4(cam.width, cam.height, tilesX_, tilesY_);
+    rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, binTile_);
+    camera_.upload(&rc, sizeof(rc));
+    seq_->begin();
+    seq_->dispatch(*project_,
+                   {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                    &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
+                    &depthKeys_, &ids_},
+                   nullptr, groups(n, kProjectGroup));
+    seq_->mark("project");
+    bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
+    sortedIds_ = inB ? &idsB_ : &ids_;
+    scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
+    seq_->mark("depth_sort");
+    seq_->submit();
+    for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
+    uint32_t total = 0;
+    offsets_.download(&total, 4, n * 4);
+    intersections_ = total;
+  };
+  phase1(preferredTile_);
+  if (binTile_ != gpu::TILE_SIZE && subgroupBwd_ &&
+      slotBytes(intersections_, subgroupKernels(binTile_).blocks) > slotLimit_)
+    phase1(gpu::TILE_SIZE);
+  const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
+  tileRanges_.reserve(size_t(tiles) * 8);
 
   // Phase 2: emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   isectTile_.reserve(size_t(total) * 4);
@@ -289,7 +308,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   KernelArgs ra{total, 0, 0, 0};
   seq_->dispatch(*ranges_, {sortedTiles_, &tileRanges_}, &ra, groups(total, 256));
   seq_->mark("tile_sort");
-  seq_->dispatch(*rasterFwd_,
+  seq_->dispatch(subgroupFwd_ ? *subgroupKernels(binTile_).fwd : *rasterFwd_,
                  {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
                  nullptr, tilesX_, tilesY_);
@@ -324,15 +343,19 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   // Slots per intersection: one per block of the backward kernel, or one where that would pass
   // maxStorageBufferRange (128 MiB on lavapipe): then a one-block kernel, built on first use.
   const ComputeKernel* bwd = rasterBwd_.get();
-  uint32_t blocks = blocksPerTile_;
-  const size_t slotLimit = ctx_->properties().limits.maxStorageBufferRange;
-  if (blocks > 1 && (forceOneBlock_ || std::max<size_t>(1, intersections_) * blocks * V * 4 > slotLimit)) {
-    if (!oneBlockBwd_) oneBlockBwd_ = oneBlockBackwardKernel();
-    bwd = oneBlockBwd_.get();
-    blocks = 1;
+  uint32_t blocks = 1;
+  if (subgroupBwd_) {
+    SubgroupKernels& k = subgroupKernels(binTile_);
+    bwd = k.bwd.get();
+    blocks = k.blocks;
+    if (blocks > 1 && (forceOneBlock_ || slotBytes(intersections_, blocks) > slotLimit_)) {
+      if (!k.oneBlockBwd) k.oneBlockBwd = oneBlockBackwardKernel(binTile_);
+      bwd = k.oneBlockBwd.get();
+      blocks = 1;
+    }
   }
-  const size_t slotBytes = std::max<size_t>(1, intersections_) * blocks * V * 4;
-  slots_.reserve(slotBytes);
+  const size_t slotSize = slotBytes(intersections_, blocks);
+  slots_.reserve(slotSize);
   grad2d_.reserve(std::max<size_t>(1, n_) * V * 4);
   rgbGrad_.reserve(std::max<size_t>(1, n_) * 3 * 4);
   GaussianModel shape;
@@ -342,7 +365,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
 
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
-  if (subgroupBwd_) seq_->fill(slots_, 0, slotBytes);
+  if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
   seq_->dispatch(*bwd,
                  {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},

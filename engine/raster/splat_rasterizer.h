@@ -74,7 +74,8 @@ class SplatRasterizer {
 
   uint32_t featureChannels() const { return C_; }
   size_t intersections() const { return intersections_; }
-  // Binning tile size in pixels of the tile lists (readTileLists): 8 with the subgroup kernels, else 16.
+  // Binning tile size in pixels of the last forward's tile lists (readTileLists): 8 with the subgroup kernels
+  // (16 where 8x8 slots would not fit), else 16.
   uint32_t tileSize() const { return binTile_; }
   // Stage timings of the last forward and backward, milliseconds, from timestamp queries.
   const std::vector<std::pair<std::string, double>>& forwardTimes() const { return fwdTimes_; }
@@ -87,23 +88,35 @@ class SplatRasterizer {
   // values: valsA is not read. Returns true when the result is in the B buffers (odd pass count).
   bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
                  uint32_t n, uint32_t bits);
+  // The subgroup rasterize kernels for one binning tile size, and the backward's gradient slots per intersection.
+  struct SubgroupKernels {
+    std::unique_ptr<ComputeKernel> fwd, bwd, oneBlockBwd;  // oneBlockBwd: built on first use
+    uint32_t blocks = 1;
+  };
+  // The subgroup kernels binning `tile` x `tile` pixels, built on first use.
+  SubgroupKernels& subgroupKernels(uint32_t tile);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation.
-  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows, uint32_t cols) const;
+  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows, uint32_t cols,
+                                                uint32_t tile) const;
+  // Bytes of the backward's gradient slots for `intersections` entries with `blocks` slots each.
+  size_t slotBytes(size_t intersections, uint32_t blocks) const;
   // rasterize_bwd.comp with this rasterizer's batch and layout.
   std::unique_ptr<ComputeKernel> tileBackwardKernel() const;
   // The backward with one slot per intersection (the fallback when per-block slots would not fit in a buffer).
-  std::unique_ptr<ComputeKernel> oneBlockBackwardKernel() const;
+  std::unique_ptr<ComputeKernel> oneBlockBackwardKernel(uint32_t tile) const;
   void scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out, uint32_t n);
 
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
   int shDegree_ = 0;
-  uint32_t binTile_ = gpu::TILE_SIZE;  // binning tile size in pixels (8 with the subgroup kernels, else 16)
-  uint32_t blocksPerTile_ = 1;  // backward gradient slots per intersection (one per subgroup block)
+  uint32_t preferredTile_ = gpu::TILE_SIZE;  // binning tile size (8 with the subgroup kernels, else 16)
+  uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
+  uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false;
-  std::unique_ptr<ComputeKernel> oneBlockBwd_;  // backward with one slot per intersection, built on first use
+  size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange; SPLATREL_SLOT_LIMIT in tests)
+  std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
   std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
   std::unique_ptr<ComputeKernel> project_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;

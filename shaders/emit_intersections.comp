@@ -21,7 +21,8 @@ void main() {
   uint g = texelFetch(sorted_ids, int(i)).x;
   uint o = texelFetch(offsets, int(i)).x;
   if (texelFetch(offsets, int(i + 1u)).x == o) return;
-  uvec4 r = texelFetch(rects, int(g));
+  uvec4 packed = texelFetch(rects, int(g));  // the rectangles ProjectFwd packed: 16x16, small
+  uvec4 r = unpackTileRect(cam.counts.w == TILE_SIZE ? packed.xy : packed.zw);
   uint tw = cam.dims.z;
   Splat2D s;
   s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));

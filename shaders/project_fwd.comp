@@ -1,5 +1,6 @@
 #version 450
-// ProjectFwd: one invocation per Gaussian. EWA projection to a 2D splat, tile rectangle, SH color, depth key.
+// ProjectFwd: one invocation per Gaussian. EWA projection to a 2D splat, SH color, depth key, and the tiles it
+// touches at 16x16 and, where cam.counts.w names it, at that smaller tile size (the host then picks the binning).
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "common.glsl"
@@ -15,14 +16,15 @@ layout(binding = 4) uniform samplerBuffer opacity_logits;
 // each storage-buffer load is a loop over the lanes with a bounds-check branch per component.
 layout(binding = 5) uniform samplerBuffer sh_texels;
 layout(std430, binding = 6) writeonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };
-layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };
+layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
+layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
 layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
-layout(std430, binding = 10) writeonly buffer IdBuf { uint ids[]; };  // unused: the depth sort starts from the identity
+layout(std430, binding = 10) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
-bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
+bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
   touched = 0u;
+  touchedSmall = 0u;
   vec3 m = vec3(texelFetch(means, int(3u * g)).x, texelFetch(means, int(3u * g + 1u)).x, texelFetch(means, int(3u * g + 2u)).x);
   mat3 W = mat3(cam.viewmat);
   vec3 pc = W * m + cam.viewmat[3].xyz;
@@ -68,14 +70,8 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   if (!(opacity >= ALPHA_MIN)) return false;
   float level = 2.0 * log(opacity / ALPHA_MIN);
   vec2 ext = min(vec2(radius), sqrt(level * vec2(a, c)) + 1.0);
-  vec2 rmin = xy - ext, rmax = xy + ext;
-  int tw = int(cam.dims.z), th = int(cam.dims.w);
-  float ts = float(cam.counts.w);
-  int x0 = clamp(int(floor(rmin.x / ts)), 0, tw);
-  int x1 = clamp(int(floor(rmax.x / ts)) + 1, 0, tw);
-  int y0 = clamp(int(floor(rmin.y / ts)), 0, th);
-  int y1 = clamp(int(floor(rmax.y / ts)) + 1, 0, th);
-  if (x1 <= x0 || y1 <= y0) return false;
+  uvec4 r16 = tileRect(xy, ext, TILE_SIZE, cam.dims.x, cam.dims.y);
+  if (r16.z <= r16.x || r16.w <= r16.y) return false;
 
   float Y[16];
   uint degree = cam.counts.y;
@@ -94,10 +90,14 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched) {
   sp.xy_depth_opacity = vec4(xy, z, opacity);
   sp.conic_radius = vec4(conic, ext.x);
   sp.rgb = vec4(rgb, ext.y);
-  for (int ty = y0; ty < y1; ++ty)
-    for (int tx = x0; tx < x1; ++tx)
-      if (tileTouchesEllipse(xy, conic, level, uint(tx), uint(ty), cam.counts.w)) ++touched;
-  rect = uvec4(x0, y0, x1, y1);
+  touched = tilesTouched(xy, conic, level, r16, TILE_SIZE);
+  uint small = cam.counts.w;
+  uvec4 rs = uvec4(0u);
+  if (small != 0u) {
+    rs = tileRect(xy, ext, small, cam.dims.x, cam.dims.y);
+    touchedSmall = tilesTouched(xy, conic, level, rs, small);
+  }
+  rect = packTileRects(r16, rs);
   return touched > 0u;
 }
 
@@ -106,10 +106,11 @@ void main() {
   if (g >= cam.counts.x) return;
   Splat2D sp;
   uvec4 rect;
-  uint touched;
+  uint touched, touchedSmall;
   // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
-  bool visible = project(g, sp, rect, touched);
+  bool visible = project(g, sp, rect, touched, touchedSmall);
   tile_counts[g] = visible ? touched : 0u;
+  small_tile_counts[g] = visible ? touchedSmall : 0u;
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   rects[g] = visible ? rect : uvec4(0u);
   if (visible) splats[g] = sp;

@@ -114,17 +114,16 @@ void main() {
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
-      // Branch-free (see rasterize_fwd_subgroup.comp): a pixel that takes no part gets alpha 0 and G 0, which adds
-      // exact zeros and leaves its T and running sums bit for bit as they were.
+      // Masked, not branch-free as in the forward: that measured 1.3x slower in the 16-row one-block layout.
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
+        if (pk >= count[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
         float power = -0.5 * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
         float G = exp(power);
         float raw = xyzo.w * G;
-        // before the pixel's last contribution, inside the exact support box, alpha above the cut-off
-        bool ok = pk < count[i] && abs(dx) <= co4.w && abs(dy) <= rgb4.w && power <= 0.0 && min(ALPHA_MAX, raw) >= ALPHA_MIN;
-        float alpha = ok ? min(ALPHA_MAX, raw) : 0.0;
+        float alpha = min(ALPHA_MAX, raw);
+        if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
         float inv = 1.0 / (1.0 - alpha);
         float Ti = T[i] * inv;
         float w = alpha * Ti;
@@ -145,15 +144,15 @@ void main() {
         v[7] += w * g4.y;
         v[8] += w * g4.z;
         v[9] += w * gD[i];
-        // the clamp at ALPHA_MAX passes no gradient to opacity, conic or mean
-        float dG = ok && raw <= ALPHA_MAX ? dalpha : 0.0;
-        float dpower = dG * alpha;
-        v[5] += dG * G;
-        v[0] += -dpower * (co.x * dx + co.y * dy);
-        v[1] += -dpower * (co.z * dy + co.y * dx);
-        v[2] += -0.5 * dpower * dx * dx;
-        v[3] += -dpower * dx * dy;
-        v[4] += -0.5 * dpower * dy * dy;
+        if (raw <= ALPHA_MAX) {
+          float dpower = dalpha * alpha;
+          v[5] += dalpha * G;
+          v[0] += -dpower * (co.x * dx + co.y * dy);
+          v[1] += -dpower * (co.z * dy + co.y * dx);
+          v[2] += -0.5 * dpower * dx * dx;
+          v[3] += -dpower * dx * dy;
+          v[4] += -0.5 * dpower * dy * dy;
+        }
       }
       bool isK = lane == k;
       for (uint c = 0u; c < GRAD2D_BASE; ++c) {

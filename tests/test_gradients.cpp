@@ -114,7 +114,11 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKerne
 void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
   SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
   if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
-    SECTION("subgroup kernels") { checkGradients(n, C, degree, seed, RasterKernels::Subgroup); }
+    SECTION("subgroup kernels, binning 8x8") {
+      setenv("SPLATREL_TILE_SIZE", "8", 1);
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      unsetenv("SPLATREL_TILE_SIZE");
+    }
     // 16x16 binning is what devices with 16-lane subgroups get: several blocks per tile, each with its own slots.
     SECTION("subgroup kernels binning 16x16 tiles") {
       setenv("SPLATREL_TILE_SIZE", "16", 1);

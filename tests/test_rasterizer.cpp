@@ -53,8 +53,11 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
       {200, 0, test::SceneKind::OffScreen, 2}, {200, 0, test::SceneKind::NearPlane, 3},
       {200, 0, test::SceneKind::Thin, 3},    {50, 32, test::SceneKind::Large, 3},
   };
-  std::vector<RasterKernels> kernels{RasterKernels::Tile};  // the GPU kernels, also run here
+  // The GPU kernels (also run here), and the subgroup kernels binning 8x8 (forced: on these random scenes the
+  // rasterizer would often pick 16x16, which the next test case covers).
+  std::vector<RasterKernels> kernels{RasterKernels::Tile};
   if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
+  setenv("SPLATREL_TILE_SIZE", "8", 1);
   for (RasterKernels k : kernels) {
   uint32_t seed = 1;
   for (const Case& c : cases) {
@@ -69,6 +72,7 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
     CHECK(d.feat <= 1e-4);
   }
   }
+  unsetenv("SPLATREL_TILE_SIZE");
   CHECK(ctx.validationMessages() == 0);
 }
 
@@ -76,7 +80,7 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(37, 23);
   GaussianModel m = test::randomScene(300, 0, 77);
-  for (RasterKernels k : {RasterKernels::Tile, RasterKernels::Subgroup}) {
+  for (RasterKernels k : {RasterKernels::Tile, RasterKernels::Subgroup}) {  // subgroup: the binning it picks
     if (k == RasterKernels::Subgroup && !SplatRasterizer::subgroupKernelsSupported(ctx)) continue;
     Diff d = compareForward(ctx, m, cam, 2, k);
     CHECK(d.rgb <= 1e-4);

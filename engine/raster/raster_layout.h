@@ -18,7 +18,7 @@ using uint = uint32_t;
 
 // Tiles of the tile kernels (GPUs) are 16x16 pixels: one workgroup of 256 invocations per tile. The subgroup kernels
 // (CPU drivers) bin into 8x8 tiles, one subgroup's block each (splat_rasterizer.cpp says why); the binning tile size of
-// a render is RasterCamera::counts.w.
+// a render is RasterCamera::counts.w while it rasterizes.
 SR_CONST uint TILE_SIZE = 16;
 SR_CONST uint SMALL_TILE_SIZE = 8;
 // 3DGS constants (graphdeco): near plane, low-pass added to the 2D covariance, alpha clamp and cut-offs.
@@ -51,7 +51,7 @@ struct RasterCamera {
   vec4 intrinsics;  // fx, fy, cx, cy in pixels; pixel (i, j) has its center at (i + 0.5, j + 0.5)
   vec4 background;  // rgb added with the final transmittance
   uvec4 dims;       // width, height, tiles_x, tiles_y
-  uvec4 counts;     // gaussians, sh degree, feature channels C, binning tile size in pixels
+  uvec4 counts;     // gaussians, sh degree, feature channels C, w: see SplatRasterizer::forward (tile sizes)
 };
 
 // A projected Gaussian.

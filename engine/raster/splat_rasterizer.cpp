@@ -14,6 +14,7 @@ namespace splatrel {
 namespace {
 using gpu::KernelArgs;
 constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
+constexpr double kSmallTileMaxGrowth = 1.6;  // 8x8 binning up to this many times the 16x16 intersections (forward())
 constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_common.glsl)
 // Radix digits of 4 or 5 bits: a 5-bit pass costs ~1.35x a 4-bit one on lavapipe (32 counters per invocation), so
 // a sort takes 5-bit digits only where that saves a pass: 10-bit tile ids (8x8 tiles of 200x200) in 2 passes
@@ -81,6 +82,7 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
 SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels)
     : ctx_(&ctx), C_(featureChannels),
       camera_(ctx, "camera"), splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
+      tileCountsSmall_(ctx, "tile_counts_8"), offsetsSmall_(ctx, "offsets_8"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
       offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
       isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"),
@@ -116,7 +118,11 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const uint32_t sgCols = ctx.subgroupSize() * sgCols_;
   if (subgroupFwd_ && subgroupBwd_ && sgCols <= gpu::SMALL_TILE_SIZE && gpu::SMALL_TILE_SIZE % sgCols == 0)
     preferredTile_ = gpu::SMALL_TILE_SIZE;
-  if (const char* e = std::getenv("SPLATREL_TILE_SIZE"); e && std::string(e) == "16") preferredTile_ = gpu::TILE_SIZE;  // benchmarks, tests
+  // Benchmarks and tests: SPLATREL_TILE_SIZE = 16 never bins 8x8, = 8 bins 8x8 wherever the slots fit.
+  if (const char* e = std::getenv("SPLATREL_TILE_SIZE")) {
+    if (std::string(e) == "16") preferredTile_ = gpu::TILE_SIZE;
+    forceSmall_ = std::string(e) == "8";
+  }
   binTile_ = preferredTile_;
   auto envRows = [](const char* name, uint32_t& v) {  // benchmarking overrides of the subgroup rows: 1, 2, 4, 8, 16
     if (const char* e = std::getenv(name)) {
@@ -245,6 +251,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   splats_.reserve(n * sizeof(gpu::Splat2D));
   rects_.reserve(n * 16);
   tileCounts_.reserve(n * 4);
+  tileCountsSmall_.reserve(n * 4);
+  offsetsSmall_.reserve((n + 1) * 4);
   depthKeys_.reserve(n * 4);
   ids_.reserve(n * 4);
   offsets_.reserve((n + 1) * 4);
@@ -254,42 +262,54 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   outCount_.reserve(pixels_ * 4);
 
   fwdTimes_.clear();
-  // Phase 1: project, sort by depth, count intersections. Binned 8x8, it is run again at 16x16 when the backward's
-  // slots (one per intersection) would pass maxStorageBufferRange: a pure function of this render, so a resumed
-  // run makes the same choice.
-  auto phase1 = [&](uint32_t tile) {
-    binTile_ = tile;
-    tilesX_ = groups(cam.width, binTile_);
-    tilesY_ = groups(cam.height, binTile_);
+  // Phase 1: project, sort by depth, count intersections at 16x16 and, where the subgroup kernels could bin 8x8,
+  // also at 8x8; then pick the binning from the two counts (a pure function of this render, so a resumed run
+  // makes the same choice).
+  const bool maySmall = preferredTile_ == gpu::SMALL_TILE_SIZE;
+  // counts.w: phase 1, the small tile size ProjectFwd also counts for (0: none); phase 2, the binning tile size.
+  auto uploadCamera = [&](uint32_t tile, uint32_t countsW) {
     gpu::RasterCamera rc{};
     rc.viewmat = cam.viewmat;
     rc.campos = glm::vec4(cam.center(), 1.0f);
     rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
     rc.background = glm::vec4(background, 0.0f);
-    rc.dims = glm::uvec4(cam.width, cam.height, tilesX_, tilesY_);
-    rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, binTile_);
+    rc.dims = glm::uvec4(cam.width, cam.height, groups(cam.width, tile), groups(cam.height, tile));
+    rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, countsW);
     camera_.upload(&rc, sizeof(rc));
-    seq_->begin();
-    seq_->dispatch(*project_,
-                   {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
-                    &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
-                    &depthKeys_, &ids_},
-                   nullptr, groups(n, kProjectGroup));
-    seq_->mark("project");
-    bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
-    sortedIds_ = inB ? &idsB_ : &ids_;
-    scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
-    seq_->mark("depth_sort");
-    seq_->submit();
-    for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
-    uint32_t total = 0;
-    offsets_.download(&total, 4, n * 4);
-    intersections_ = total;
   };
-  phase1(preferredTile_);
-  if (binTile_ != gpu::TILE_SIZE && subgroupBwd_ &&
-      slotBytes(intersections_, subgroupKernels(binTile_).blocks) > slotLimit_)
-    phase1(gpu::TILE_SIZE);
+  uploadCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
+  seq_->begin();
+  seq_->dispatch(*project_,
+                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
+                  &depthKeys_, &tileCountsSmall_},
+                 nullptr, groups(n, kProjectGroup));
+  seq_->mark("project");
+  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
+  sortedIds_ = inB ? &idsB_ : &ids_;
+  scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
+  if (maySmall) scanExclusive(*seq_, tileCountsSmall_, sortedIds_, offsetsSmall_, uint32_t(n));
+  seq_->mark("depth_sort");
+  seq_->submit();
+  fwdTimes_ = seq_->stageTimes();
+  uint32_t total16 = 0, totalSmall = 0;
+  offsets_.download(&total16, 4, n * 4);
+  if (maySmall) offsetsSmall_.download(&totalSmall, 4, n * 4);
+  // 8x8 binning costs emit and tile-sort work per intersection and saves list walks in the rasterize kernels: it
+  // won where it added few intersections (trained lego: 1.35x, step -18%) and lost on large splats (random bench
+  // scenes: 2.2-3.2x, up to +50%), so it is taken up to kSmallTileMaxGrowth x the 16x16 count, and only where its
+  // one-slot-per-intersection backward fits in a buffer.
+  binTile_ = gpu::TILE_SIZE;
+  if (maySmall && (forceSmall_ || double(totalSmall) <= kSmallTileMaxGrowth * double(total16)) &&
+      slotBytes(totalSmall, subgroupKernels(gpu::SMALL_TILE_SIZE).blocks) <= slotLimit_)
+    binTile_ = gpu::SMALL_TILE_SIZE;
+  const bool small = binTile_ == gpu::SMALL_TILE_SIZE;
+  counts_ = small ? &tileCountsSmall_ : &tileCounts_;
+  offsetsUsed_ = small ? &offsetsSmall_ : &offsets_;
+  intersections_ = small ? totalSmall : total16;
+  tilesX_ = groups(cam.width, binTile_);
+  tilesY_ = groups(cam.height, binTile_);
+  uploadCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
   tileRanges_.reserve(size_t(tiles) * 8);
 
@@ -298,7 +318,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);
   seq_->begin();
-  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
+  seq_->dispatch(*emit_, {&camera_, sortedIds_, offsetsUsed_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
   bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
@@ -372,11 +392,11 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                  nullptr, tilesX_, tilesY_);
   seq_->mark("rasterize_bwd");
   KernelArgs aa{uint32_t(n_), V, blocks, 0};
-  seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
+  seq_->dispatch(*accumulate_, {sortedIds_, offsetsUsed_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
   seq_->dispatch(*projectBwd_,
                  {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
-                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &tileCounts_, &grad2d_,
+                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], counts_, &grad2d_,
                   &grads[ParamGroup::Means], &grads[ParamGroup::LogScales], &grads[ParamGroup::Quats],
                   &grads[ParamGroup::OpacityLogits], &rgbGrad_,
                   C_ ? &grads[ParamGroup::Features] : &dummy_},
@@ -422,7 +442,7 @@ std::vector<uint32_t> SplatRasterizer::readCounts() const { return outCount_.dow
 std::vector<float> SplatRasterizer::readGrad2d() const {
   return grad2d_.downloadVector<float>(n_ * gpu::gradStride(C_));
 }
-std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return tileCounts_.downloadVector<uint32_t>(n_); }
+std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return counts_->downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 
 std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ranges) const {
@@ -435,7 +455,7 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;
-  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
+  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &tileCountsSmall_, &offsetsSmall_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
                              &blockHist_, &blockOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
                              &gradFeat_, &slots_, &grad2d_, &rgbGrad_})

@@ -114,7 +114,7 @@ class SplatRasterizer {
   uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
   uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
-  bool forceOneBlock_ = false;
+  bool forceOneBlock_ = false, forceSmall_ = false;
   size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange; SPLATREL_SLOT_LIMIT in tests)
   std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
   std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
@@ -122,10 +122,12 @@ class SplatRasterizer {
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer camera_, splats_, rects_, tileCounts_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
+  GpuBuffer camera_, splats_, rects_, tileCounts_, tileCountsSmall_, offsetsSmall_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
       blockOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
+  const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
+  const GpuBuffer* offsetsUsed_ = nullptr;  // their exclusive scan in depth order (offsets_ or offsetsSmall_)
   const GpuBuffer* sortedTiles_ = nullptr;  // tile-sorted keys
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
   Camera cam_;

@@ -10,6 +10,7 @@
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "tests/gpu_fixture.h"
+#include "tests/scoped_env.h"
 #include "tests/random_scenes.h"
 
 using namespace splatrel;
@@ -115,27 +116,21 @@ void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
   SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
   if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
     SECTION("subgroup kernels, binning 8x8") {
-      setenv("SPLATREL_TILE_SIZE", "8", 1);
+      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "8"}});
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
-      unsetenv("SPLATREL_TILE_SIZE");
     }
     // 16x16 binning is what devices with 16-lane subgroups get: several blocks per tile, each with its own slots.
     SECTION("subgroup kernels binning 16x16 tiles") {
-      setenv("SPLATREL_TILE_SIZE", "16", 1);
+      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}});
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
-      unsetenv("SPLATREL_TILE_SIZE");
     }
     SECTION("slots over the buffer limit: 16x16 binning, then one block per tile") {
-      setenv("SPLATREL_SLOT_LIMIT", "1", 1);
+      test::ScopedEnv env({{"SPLATREL_SLOT_LIMIT", "1"}});
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
-      unsetenv("SPLATREL_SLOT_LIMIT");
     }
     SECTION("subgroup kernels binning 16x16 tiles, one block per tile (the fallback when slots would not fit)") {
-      setenv("SPLATREL_TILE_SIZE", "16", 1);
-      setenv("SPLATREL_BWD_ONE_BLOCK", "1", 1);
+      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}, {"SPLATREL_BWD_ONE_BLOCK", "1"}});
       checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
-      unsetenv("SPLATREL_BWD_ONE_BLOCK");
-      unsetenv("SPLATREL_TILE_SIZE");
     }
   }
 }

@@ -7,6 +7,7 @@
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "tests/gpu_fixture.h"
+#include "tests/scoped_env.h"
 #include "tests/random_scenes.h"
 
 using namespace splatrel;
@@ -57,7 +58,8 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
   // rasterizer would often pick 16x16, which the next test case covers).
   std::vector<RasterKernels> kernels{RasterKernels::Tile};
   if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
-  setenv("SPLATREL_TILE_SIZE", "8", 1);
+  {
+  test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "8"}});
   for (RasterKernels k : kernels) {
   uint32_t seed = 1;
   for (const Case& c : cases) {
@@ -72,7 +74,7 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
     CHECK(d.feat <= 1e-4);
   }
   }
-  unsetenv("SPLATREL_TILE_SIZE");
+  }
   CHECK(ctx.validationMessages() == 0);
 }
 
@@ -87,9 +89,8 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
     CHECK(d.alpha <= 1e-4);
   }
   if (SplatRasterizer::subgroupKernelsSupported(ctx)) {  // the subgroup kernels binning 16x16 (16-lane devices)
-    setenv("SPLATREL_TILE_SIZE", "16", 1);
+    test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}});
     Diff d = compareForward(ctx, m, cam, 2, RasterKernels::Subgroup);
-    unsetenv("SPLATREL_TILE_SIZE");
     CHECK(d.rgb <= 1e-4);
     CHECK(d.alpha <= 1e-4);
   }

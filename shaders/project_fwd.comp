@@ -2,6 +2,8 @@
 // ProjectFwd: one invocation per Gaussian. EWA projection to a 2D splat, SH color, depth key, and the tiles it
 // touches at 16x16 and, where cam.counts.w names it, at that smaller tile size (the host then picks the binning).
 #extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
 #include "raster_layout.h"
 #include "common.glsl"
 #include "tile_cull.glsl"
@@ -20,6 +22,8 @@ layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };  // pac
 layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
 layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
 layout(std430, binding = 10) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
+// Intersections in all at 16x16 and at the small size (zeroed by the host; integer sums, order-independent).
+layout(std430, binding = 11) buffer Totals { uint totals[2]; };
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
@@ -111,6 +115,13 @@ void main() {
   bool visible = project(g, sp, rect, touched, touchedSmall);
   tile_counts[g] = visible ? touched : 0u;
   small_tile_counts[g] = visible ? touchedSmall : 0u;
+  // Summed over the subgroup first: one atomic per subgroup (atomics on one address from both cores of a CPU
+  // driver contend for its cache line).
+  uint sum16 = subgroupAdd(visible ? touched : 0u), sumSmall = subgroupAdd(visible ? touchedSmall : 0u);
+  if (subgroupElect()) {
+    atomicAdd(totals[0], sum16);
+    atomicAdd(totals[1], sumSmall);
+  }
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   rects[g] = visible ? rect : uvec4(0u);
   if (visible) splats[g] = sp;

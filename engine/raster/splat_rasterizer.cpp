@@ -82,7 +82,7 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
 SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels)
     : ctx_(&ctx), C_(featureChannels),
       camera_(ctx, "camera"), splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
-      tileCountsSmall_(ctx, "tile_counts_8"), offsetsSmall_(ctx, "offsets_8"),
+      tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
       offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
       isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"),
@@ -140,7 +140,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   // Read-only inputs of the CPU-heavy kernels are uniform texel buffers (branch-free gathers on llvmpipe).
   const VkFormat noTexel = VK_FORMAT_UNDEFINED, vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT,
                  uintTexel = VK_FORMAT_R32_UINT;
-  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, 0, std::vector<uint32_t>{},
+  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 12, 0, std::vector<uint32_t>{},
                                              std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
   for (uint32_t d : {4u, 5u}) {
@@ -252,7 +252,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   rects_.reserve(n * 16);
   tileCounts_.reserve(n * 4);
   tileCountsSmall_.reserve(n * 4);
-  offsetsSmall_.reserve((n + 1) * 4);
+  totals_.reserve(16);
   depthKeys_.reserve(n * 4);
   ids_.reserve(n * 4);
   offsets_.reserve((n + 1) * 4);
@@ -279,22 +279,21 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   };
   uploadCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
   seq_->begin();
+  seq_->fill(totals_, 0, 8);
   seq_->dispatch(*project_,
                  {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
                   &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
-                  &depthKeys_, &tileCountsSmall_},
+                  &depthKeys_, &tileCountsSmall_, &totals_},
                  nullptr, groups(n, kProjectGroup));
   seq_->mark("project");
   bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
   sortedIds_ = inB ? &idsB_ : &ids_;
-  scanExclusive(*seq_, tileCounts_, sortedIds_, offsets_, uint32_t(n));
-  if (maySmall) scanExclusive(*seq_, tileCountsSmall_, sortedIds_, offsetsSmall_, uint32_t(n));
   seq_->mark("depth_sort");
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
-  uint32_t total16 = 0, totalSmall = 0;
-  offsets_.download(&total16, 4, n * 4);
-  if (maySmall) offsetsSmall_.download(&totalSmall, 4, n * 4);
+  uint32_t totals[2] = {0, 0};
+  totals_.download(totals, 8, 0);
+  const uint32_t total16 = totals[0], totalSmall = totals[1];
   // 8x8 binning costs emit and tile-sort work per intersection and saves list walks in the rasterize kernels: it
   // won where it added few intersections (trained lego: 1.35x, step -18%) and lost on large splats (random bench
   // scenes: 2.2-3.2x, up to +50%), so it is taken up to kSmallTileMaxGrowth x the 16x16 count, and only where its
@@ -305,7 +304,6 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     binTile_ = gpu::SMALL_TILE_SIZE;
   const bool small = binTile_ == gpu::SMALL_TILE_SIZE;
   counts_ = small ? &tileCountsSmall_ : &tileCounts_;
-  offsetsUsed_ = small ? &offsetsSmall_ : &offsets_;
   intersections_ = small ? totalSmall : total16;
   tilesX_ = groups(cam.width, binTile_);
   tilesY_ = groups(cam.height, binTile_);
@@ -318,7 +316,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);
   seq_->begin();
-  seq_->dispatch(*emit_, {&camera_, sortedIds_, offsetsUsed_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
+  scanExclusive(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
+  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
   bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
@@ -392,7 +391,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                  nullptr, tilesX_, tilesY_);
   seq_->mark("rasterize_bwd");
   KernelArgs aa{uint32_t(n_), V, blocks, 0};
-  seq_->dispatch(*accumulate_, {sortedIds_, offsetsUsed_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
+  seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
   seq_->dispatch(*projectBwd_,
                  {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
@@ -455,7 +454,7 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;
-  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &tileCountsSmall_, &offsetsSmall_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
+  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
                              &blockHist_, &blockOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
                              &gradFeat_, &slots_, &grad2d_, &rgbGrad_})

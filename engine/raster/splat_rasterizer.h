@@ -122,12 +122,11 @@ class SplatRasterizer {
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer camera_, splats_, rects_, tileCounts_, tileCountsSmall_, offsetsSmall_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
+  GpuBuffer camera_, splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
       blockOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
-  const GpuBuffer* offsetsUsed_ = nullptr;  // their exclusive scan in depth order (offsets_ or offsetsSmall_)
   const GpuBuffer* sortedTiles_ = nullptr;  // tile-sorted keys
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
   Camera cam_;

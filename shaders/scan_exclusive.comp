@@ -5,14 +5,14 @@
 #include "raster_layout.h"
 
 layout(local_size_x = 256) in;
-layout(std430, binding = 0) readonly buffer In { uint in_vals[]; };
-layout(std430, binding = 1) readonly buffer Idx { uint gather_idx[]; };
+layout(binding = 0) uniform usamplerBuffer in_vals;  // texel fetches: branch-free gathers on llvmpipe
+layout(binding = 1) uniform usamplerBuffer gather_idx;
 layout(std430, binding = 2) writeonly buffer Out { uint out_vals[]; };
 layout(push_constant) uniform Push { KernelArgs args; };  // n, gather
 
 shared uint s_sums[256];
 
-uint load(uint i) { return args.a != 0u ? in_vals[gather_idx[i]] : in_vals[i]; }
+uint load(uint i) { return texelFetch(in_vals, int(args.a != 0u ? texelFetch(gather_idx, int(i)).x : i)).x; }
 
 void main() {
   uint t = gl_LocalInvocationID.x;

@@ -149,7 +149,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{radixThreads, d},
                                                            std::vector<VkFormat>{uintTexel, uintTexel});
   }
-  scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp);
+  scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
+                                          std::vector<VkFormat>{uintTexel, uintTexel});
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, noTexel, vec4Texel});

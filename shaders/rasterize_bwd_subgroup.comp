@@ -114,13 +114,16 @@ void main() {
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
+      // The exponent in base 2 (see the forward); the gradient terms below are in natural units.
+      const float L2E = 1.4426950408889634;
+      float qa = -0.5 * L2E * co.x, qb = -L2E * co.y, qc = -0.5 * L2E * co.z;
       // Masked, not branch-free as in the forward: that measured 1.3x slower in the 16-row one-block layout.
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
         if (pk >= count[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
-        float power = -0.5 * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
-        float G = exp(power);
+        float power = dx * (qa * dx + qb * dy) + qc * dy * dy;  // base 2: G = e^(natural power)
+        float G = exp2(power);
         float raw = xyzo.w * G;
         float alpha = min(ALPHA_MAX, raw);
         if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;

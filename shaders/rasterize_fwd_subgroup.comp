@@ -95,11 +95,14 @@ void main() {
       vec4 rgb4 = texelFetch(splat_texels, int(3u * gk + 2u));
       // Branch-free blend: llvmpipe executes every side of a divergent branch anyway, and a masked write costs a
       // select per value; a pixel that takes no part gets alpha 0, which leaves T, C, D and F bit for bit as they were.
+      // The exponent in base 2, factored per entry: power2 = qa dx^2 + qb dx dy + qc dy^2 = power * log2(e).
+      const float L2E = 1.4426950408889634;
+      float qa = -0.5 * L2E * co4.x, qb = -L2E * co4.y, qc = -0.5 * L2E * co4.z;
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
-        float power = -0.5 * (co4.x * dx * dx + co4.z * dy * dy) - co4.y * dx * dy;
-        float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
+        float power = dx * (qa * dx + qb * dy) + qc * dy * dy;  // base 2
+        float alpha = min(ALPHA_MAX, xyzo.w * exp2(power));
         // outside the exact support box, or alpha below the cut-off
         bool ok = !done[i] && abs(dx) <= co4.w && abs(dy) <= rgb4.w && power <= 0.0 && alpha >= ALPHA_MIN;
         bool stop = ok && T[i] * (1.0 - alpha) < T_MIN;

@@ -1,6 +1,8 @@
 #version 450
 // EmitIntersections: one invocation per Gaussian in depth order. Writes each (tile, Gaussian) pair at its fixed
 // index offsets[i] + k, so the later stable sort by tile keeps depth order and every pair keeps its slot index.
+// Where ProjectFwd counted an upper bound (large splats, small tiles), the rest of the range is padded with the
+// tile id one past the grid: sorted last, outside every tile's range, their gradient slots stay zero.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
@@ -20,7 +22,8 @@ void main() {
   if (i >= cam.counts.x) return;
   uint g = texelFetch(sorted_ids, int(i)).x;
   uint o = texelFetch(offsets, int(i)).x;
-  if (texelFetch(offsets, int(i + 1u)).x == o) return;
+  uint end = texelFetch(offsets, int(i + 1u)).x;
+  if (end == o) return;
   uvec4 packed = texelFetch(rects, int(g));  // the rectangles ProjectFwd packed: 16x16, small
   uvec4 r = unpackTileRect(cam.counts.w == TILE_SIZE ? packed.xy : packed.zw);
   uint tw = cam.dims.z;
@@ -37,4 +40,8 @@ void main() {
       isect_gauss[o] = g;
       ++o;
     }
+  for (; o < end; ++o) {
+    isect_tile[o] = tw * cam.dims.w;
+    isect_gauss[o] = g;
+  }
 }

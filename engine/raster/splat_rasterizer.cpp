@@ -310,7 +310,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   tilesY_ = groups(cam.height, binTile_);
   uploadCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
-  tileRanges_.reserve(size_t(tiles) * 8);
+  tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the padding entries' range, past the grid
 
   // Phase 2: emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   isectTile_.reserve(size_t(total) * 4);
@@ -321,10 +321,10 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
-  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles));
+  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles + 1));
   sortedTiles_ = tB ? &tileB_ : &isectTile_;
   sortedIndex_ = tB ? &indexB_ : &isectIndex_;
-  seq_->fill(tileRanges_, 0, size_t(tiles) * 8);
+  seq_->fill(tileRanges_, 0, size_t(tiles + 1) * 8);
   KernelArgs ra{total, 0, 0, 0};
   seq_->dispatch(*ranges_, {sortedTiles_, &tileRanges_}, &ra, groups(total, 256));
   seq_->mark("tile_sort");

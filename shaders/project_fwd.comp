@@ -22,8 +22,9 @@ layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };  // pac
 layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
 layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
 layout(std430, binding = 10) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
-// Intersections in all at 16x16 and at the small size (zeroed by the host; integer sums, order-independent).
-layout(std430, binding = 11) buffer Totals { uint totals[2]; };
+// Intersections in all at 16x16 and at the small size, and the smallest and largest depth key of the visible
+// Gaussians (the host sets 0, 0, ~0, 0; integer sums and min / max: order-independent).
+layout(std430, binding = 11) buffer Totals { uint totals[4]; };
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
@@ -121,9 +122,13 @@ void main() {
   // Summed over the subgroup first: one atomic per subgroup (atomics on one address from both cores of a CPU
   // driver contend for its cache line).
   uint sum16 = subgroupAdd(visible ? touched : 0u), sumSmall = subgroupAdd(visible ? touchedSmall : 0u);
-  if (subgroupElect()) {
+  uint key = floatBitsToUint(sp.xy_depth_opacity.z);
+  uint keyMin = subgroupMin(visible ? key : 0xFFFFFFFFu), keyMax = subgroupMax(visible ? key : 0u);
+  if (subgroupElect()) {  // identity values where no lane is visible
     atomicAdd(totals[0], sum16);
     atomicAdd(totals[1], sumSmall);
+    atomicMin(totals[2], keyMin);
+    atomicMax(totals[3], keyMax);
   }
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   rects[g] = visible ? rect : uvec4(0u);

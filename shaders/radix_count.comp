@@ -7,7 +7,7 @@
 layout(local_size_x_id = 0) in;
 layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
 layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
-layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks
+layout(push_constant) uniform Push { RadixArgs args; };
 
 shared uint s_hist[RADIX_BINS];
 
@@ -20,10 +20,10 @@ void main() {
   uint first = block * RADIX_BLOCK + t * RADIX_PER_THREAD;
   for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
     uint idx = first + i;
-    if (idx < args.n) local[(texelFetch(keys, int(idx)).x >> args.a) & (RADIX_BINS - 1u)]++;
+    if (idx < args.n) local[(min(texelFetch(keys, int(idx)).x - args.base, args.top) >> args.shift) & (RADIX_BINS - 1u)]++;
   }
   for (uint d = 0u; d < RADIX_BINS; ++d)
     if (local[d] != 0u) atomicAdd(s_hist[d], local[d]);
   barrier();
-  for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) block_hist[d * args.b + block] = s_hist[d];
+  for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) block_hist[d * args.nblocks + block] = s_hist[d];
 }

@@ -12,7 +12,7 @@ layout(binding = 1) uniform usamplerBuffer vals_in;
 layout(std430, binding = 2) readonly buffer Offsets { uint block_offsets[]; };  // exclusive scan of block_hist
 layout(std430, binding = 3) writeonly buffer KeysOut { uint keys_out[]; };
 layout(std430, binding = 4) writeonly buffer ValsOut { uint vals_out[]; };
-layout(push_constant) uniform Push { KernelArgs args; };  // n, shift, nblocks, 1 = values are the key indices
+layout(push_constant) uniform Push { RadixArgs args; };
 
 shared uint s_counts[RADIX_BINS * RADIX_THREADS];  // [digit][thread]
 
@@ -23,12 +23,12 @@ void main() {
   for (uint d = 0u; d < RADIX_BINS; ++d) local[d] = 0u;
   for (uint i = 0u; i < RADIX_PER_THREAD; ++i) {
     uint idx = first + i;
-    if (idx < args.n) local[(texelFetch(keys_in, int(idx)).x >> args.a) & (RADIX_BINS - 1u)]++;
+    if (idx < args.n) local[(min(texelFetch(keys_in, int(idx)).x - args.base, args.top) >> args.shift) & (RADIX_BINS - 1u)]++;
   }
   for (uint d = 0u; d < RADIX_BINS; ++d) s_counts[d * RADIX_THREADS + t] = local[d];
   barrier();
   for (uint d = t; d < RADIX_BINS; d += RADIX_THREADS) {  // exclusive scan of one digit's counts over the invocations
-    uint sum = block_offsets[d * args.b + block];
+    uint sum = block_offsets[d * args.nblocks + block];
     for (uint i = 0u; i < RADIX_THREADS; ++i) {
       uint c = s_counts[d * RADIX_THREADS + i];
       s_counts[d * RADIX_THREADS + i] = sum;
@@ -41,10 +41,10 @@ void main() {
     uint idx = first + i;
     if (idx < args.n) {
       uint k = texelFetch(keys_in, int(idx)).x;
-      uint d = (k >> args.a) & (RADIX_BINS - 1u);
+      uint d = (min(k - args.base, args.top) >> args.shift) & (RADIX_BINS - 1u);
       uint dst = local[d]++;
       keys_out[dst] = k;
-      vals_out[dst] = args.c != 0u ? idx : texelFetch(vals_in, int(idx)).x;  // first pass: no value array to read
+      vals_out[dst] = args.identity != 0u ? idx : texelFetch(vals_in, int(idx)).x;  // first pass: no value array to read
     }
   }
 }

@@ -73,6 +73,19 @@ struct KernelArgs {
   uint c;
 };
 
+// Push constants of a radix sort pass. Keys are sorted as min(key - base, top): depth keys span a narrow range of
+// float bits (lego: 24 of 32), so rebasing them saves passes; keys past the visible ones (culled) clamp to top.
+struct RadixArgs {
+  uint n;
+  uint shift;
+  uint nblocks;
+  uint identity;  // 1: the values are the key indices (the first pass)
+  uint base;
+  uint top;
+  uint pad0;
+  uint pad1;
+};
+
 #ifdef __cplusplus
 }  // namespace splatrel::gpu
 #endif

@@ -48,11 +48,6 @@ uint32_t pow2Floor(uint32_t v) {
   while (p * 2 <= v) p *= 2;
   return p;
 }
-uint32_t bitsFor(uint32_t values) {  // bits needed to hold 0..values-1
-  uint32_t b = 0;
-  while ((1ull << b) < values) ++b;
-  return b;
-}
 }  // namespace
 
 GaussianDeviceArrays::GaussianDeviceArrays(VulkanContext& ctx, const std::string& prefix) {
@@ -144,9 +139,9 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                                              std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
   for (uint32_t d : {4u, 5u}) {
-    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, kp, std::vector<uint32_t>{radixThreads, d},
+    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d},
                                                          std::vector<VkFormat>{uintTexel});
-    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, kp, std::vector<uint32_t>{radixThreads, d},
+    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d},
                                                            std::vector<VkFormat>{uintTexel, uintTexel});
   }
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
@@ -219,7 +214,8 @@ void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, c
 }
 
 bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB,
-                                GpuBuffer& valsB, uint32_t n, uint32_t bits) {
+                                GpuBuffer& valsB, uint32_t n, uint32_t base, uint32_t top) {
+  const uint32_t bits = std::max(1u, uint32_t(32 - __builtin_clz(std::max(1u, top))));  // bits of 0..top
   const uint32_t digit = digitBits(bits);
   const uint32_t passes = passesOf(bits, digit);  // at least one: it writes the permutation
   const uint32_t bins = 1u << digit;
@@ -230,7 +226,7 @@ bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffe
   valsB.reserve(size_t(n) * 4);
   GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
   for (uint32_t p = 0; p < passes; ++p) {
-    KernelArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u};
+    gpu::RadixArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u, base, top, 0, 0};
     seq.dispatch(*radixCount_[digit - 4], {kin, &blockHist_}, &a, nblocks);
     scanExclusive(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
     seq.dispatch(*radixScatter_[digit - 4], {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
@@ -279,22 +275,23 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     camera_.upload(&rc, sizeof(rc));
   };
   uploadCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
+  const uint32_t totalsInit[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
+  totals_.upload(totalsInit, sizeof(totalsInit));
   seq_->begin();
-  seq_->fill(totals_, 0, 8);
   seq_->dispatch(*project_,
                  {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
                   &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
                   &depthKeys_, &tileCountsSmall_, &totals_},
                  nullptr, groups(n, kProjectGroup));
   seq_->mark("project");
-  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), 32);
-  sortedIds_ = inB ? &idsB_ : &ids_;
-  seq_->mark("depth_sort");
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
-  uint32_t totals[2] = {0, 0};
-  totals_.download(totals, 8, 0);
+  uint32_t totals[4] = {0, 0, 0, 0};
+  totals_.download(totals, sizeof(totals), 0);
   const uint32_t total16 = totals[0], totalSmall = totals[1];
+  // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
+  const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;
+  const uint32_t keyTop = totals[2] <= totals[3] ? totals[3] - totals[2] + 1u : 0u;
   // 8x8 binning costs emit and tile-sort work per intersection and saves list walks in the rasterize kernels: it
   // won where it added few intersections (trained lego: 1.35x, step -18%) and lost on large splats (random bench
   // scenes: 2.2-3.2x, up to +50%), so it is taken up to kSmallTileMaxGrowth x the 16x16 count, and only where its
@@ -311,17 +308,25 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   uploadCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
   tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the padding entries' range, past the grid
-
-  // Phase 2: emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   isectTile_.reserve(size_t(total) * 4);
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);
+  // Both sorts of phase 2 share the radix histograms: sized for the larger before recording, so that neither
+  // reallocates a buffer the other's recorded dispatches use.
+  const size_t radixBlocks = std::max<size_t>(1, groups(std::max<size_t>(n, total), kRadixBlock));
+  blockHist_.reserve(32 * radixBlocks * 4);
+  blockOffsets_.reserve((32 * radixBlocks + 1) * 4);
+
+  // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
+  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
+  sortedIds_ = inB ? &idsB_ : &ids_;
+  seq_->mark("depth_sort");
   scanExclusive(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
   seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
-  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, bitsFor(tiles + 1));
+  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
   sortedTiles_ = tB ? &tileB_ : &isectTile_;
   sortedIndex_ = tB ? &indexB_ : &isectIndex_;
   seq_->fill(tileRanges_, 0, size_t(tiles + 1) * 8);

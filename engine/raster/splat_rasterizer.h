@@ -84,10 +84,10 @@ class SplatRasterizer {
   size_t workBytes() const;
 
  private:
-  // Stable sort of `n` keys on their low `bits` bits, with the permutation (the original index of each key) as
+  // Stable sort of `n` keys by min(key - base, top), with the permutation (the original index of each key) as
   // values: valsA is not read. Returns true when the result is in the B buffers (odd pass count).
   bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
-                 uint32_t n, uint32_t bits);
+                 uint32_t n, uint32_t base, uint32_t top);
   // The subgroup rasterize kernels for one binning tile size, and the backward's gradient slots per intersection.
   struct SubgroupKernels {
     std::unique_ptr<ComputeKernel> fwd, bwd, oneBlockBwd;  // oneBlockBwd: built on first use

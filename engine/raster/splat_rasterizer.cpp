@@ -259,9 +259,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   outCount_.reserve(pixels_ * 4);
 
   fwdTimes_.clear();
-  // Phase 1: project, sort by depth, count intersections at 16x16 and, where the subgroup kernels could bin 8x8,
-  // also at 8x8; then pick the binning from the two counts (a pure function of this render, so a resumed run
-  // makes the same choice).
+  // Phase 1: project; count intersections at 16x16 and, where the subgroup kernels could bin 8x8, also at 8x8,
+  // and find the range of the depth keys. Then pick the binning from the two counts (a pure function of this
+  // render, so a resumed run makes the same choice).
   const bool maySmall = preferredTile_ == gpu::SMALL_TILE_SIZE;
   // counts.w: phase 1, the small tile size ProjectFwd also counts for (0: none); phase 2, the binning tile size.
   auto uploadCamera = [&](uint32_t tile, uint32_t countsW) {

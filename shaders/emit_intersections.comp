@@ -13,9 +13,8 @@ layout(binding = 1) uniform usamplerBuffer sorted_ids;  // inputs as texel buffe
 layout(binding = 2) uniform usamplerBuffer offsets;
 layout(binding = 3) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
 layout(std430, binding = 4) writeonly buffer IsectTile { uint isect_tile[]; };
-layout(std430, binding = 5) writeonly buffer IsectIndex { uint isect_index[]; };  // unused: the tile sort starts from the identity
-layout(std430, binding = 6) writeonly buffer IsectGauss { uint isect_gauss[]; };
-layout(binding = 7) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(std430, binding = 5) writeonly buffer IsectGauss { uint isect_gauss[]; };
+layout(binding = 6) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
 void main() {
   uint i = gl_GlobalInvocationID.x;

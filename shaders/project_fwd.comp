@@ -118,7 +118,7 @@ void main() {
   // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
   bool visible = project(g, sp, rect, touched, touchedSmall);
   tile_counts[g] = visible ? touched : 0u;
-  small_tile_counts[g] = visible ? touchedSmall : 0u;
+  if (cam.counts.w != 0u) small_tile_counts[g] = visible ? touchedSmall : 0u;  // read only when 8x8 may be picked
   // Summed over the subgroup first: one atomic per subgroup (atomics on one address from both cores of a CPU
   // driver contend for its cache line).
   uint sum16 = subgroupAdd(visible ? touched : 0u), sumSmall = subgroupAdd(visible ? touchedSmall : 0u);

@@ -147,8 +147,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{uintTexel, uintTexel});
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
-  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 8, 0, std::vector<uint32_t>{},
-                                          std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, noTexel, vec4Texel});
+  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
+                                          std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
   fwdRows_ = bwdRows_ = subgroupRows(C_);
   envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
@@ -323,7 +323,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
   scanExclusive(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
-  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectIndex_, &isectGauss_, &splats_}, nullptr,
+  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
   bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles

@@ -8,7 +8,7 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 layout(binding = 1) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
 layout(binding = 2) uniform usamplerBuffer offsets;
 layout(binding = 3) uniform usamplerBuffer rects;  // one uvec4 per Gaussian

@@ -6,7 +6,7 @@
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 // Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer
 // load is a loop over the lanes with a bounds-check branch per component.
 layout(binding = 1) uniform samplerBuffer means;

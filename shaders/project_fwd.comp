@@ -9,7 +9,7 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 layout(binding = 1) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
 layout(binding = 2) uniform samplerBuffer log_scales;
 layout(binding = 3) uniform samplerBuffer quats4;  // one vec4 per Gaussian

@@ -18,7 +18,7 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
 
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
 layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };

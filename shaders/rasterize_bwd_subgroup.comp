@@ -24,7 +24,7 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
 const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 // Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
 layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 layout(binding = 2) uniform samplerBuffer feature_texels;

@@ -12,7 +12,7 @@ layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint BATCH = 64;
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
 layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };

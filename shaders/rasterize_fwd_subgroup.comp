@@ -21,7 +21,7 @@ layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 1
 const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-layout(std430, binding = 0) readonly buffer CameraBuf { RasterCamera cam; };
+layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
 // Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
 // storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
 layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian

@@ -133,10 +133,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   const uint32_t kp = sizeof(KernelArgs);
   // Read-only inputs of the CPU-heavy kernels are uniform texel buffers (branch-free gathers on llvmpipe).
+  // The camera (binding 0 of the kernels that read it) is a uniform block.
+  const VkFormat camBlock = ComputeKernel::kUniformBlock;
   const VkFormat noTexel = VK_FORMAT_UNDEFINED, vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT,
                  uintTexel = VK_FORMAT_R32_UINT;
   project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 12, 0, std::vector<uint32_t>{},
-                                             std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
+                                             std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
   for (uint32_t d : {4u, 5u}) {
     radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d},
@@ -148,18 +150,20 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                                           std::vector<VkFormat>{uintTexel, uintTexel});
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
-                                          std::vector<VkFormat>{noTexel, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
+                                          std::vector<VkFormat>{camBlock, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
   fwdRows_ = bwdRows_ = subgroupRows(C_);
   envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
   envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
-  if (!subgroupFwd_) rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_});
+  if (!subgroupFwd_)
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_},
+                                                 std::vector<VkFormat>{camBlock});
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
                                                 std::vector<VkFormat>{noTexel, noTexel, vec4Texel});
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0, std::vector<uint32_t>{},
-                                                std::vector<VkFormat>{noTexel, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
+                                                std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
                                                                       uintTexel, vec4Texel});
   seq_ = std::make_unique<CommandSequence>(ctx);
   dummy_.reserve(16);
@@ -169,16 +173,16 @@ SplatRasterizer::~SplatRasterizer() = default;
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
                                                                uint32_t cols, uint32_t tile) const {
-  // Read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
-  const VkFormat none = VK_FORMAT_UNDEFINED;
+  // The camera as a uniform block; read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
   return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile},
-                                         std::vector<VkFormat>{none, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
+                                         std::vector<VkFormat>{ComputeKernel::kUniformBlock, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
                                                                VK_FORMAT_R32_UINT, VK_FORMAT_R32_UINT});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
   return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_},
+                                         std::vector<VkFormat>{ComputeKernel::kUniformBlock});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {

@@ -12,11 +12,12 @@ CommandSequence::CommandSequence(VulkanContext& ctx, uint32_t maxDispatches) : c
   vkCheck(vkAllocateCommandBuffers(ctx.device(), &ai, &cb_), "vkAllocateCommandBuffers");
   VkFenceCreateInfo fci{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
   vkCheck(vkCreateFence(ctx.device(), &fci, nullptr, &fence_), "vkCreateFence");
-  VkDescriptorPoolSize ps[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, maxDispatches * 16},
-                                 {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, maxDispatches * 4}};
+  VkDescriptorPoolSize ps[3] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, maxDispatches * 16},
+                                 {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, maxDispatches * 4},
+                                 {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, maxDispatches}};
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   pi.maxSets = maxDispatches;
-  pi.poolSizeCount = 2;
+  pi.poolSizeCount = 3;
   pi.pPoolSizes = ps;
   vkCheck(vkCreateDescriptorPool(ctx.device(), &pi, nullptr, &pool_), "vkCreateDescriptorPool");
   if (ctx.timestampPeriodNs() > 0) {
@@ -88,14 +89,12 @@ void CommandSequence::dispatch(const ComputeKernel& k, std::initializer_list<con
     writes[i].dstSet = set;
     writes[i].dstBinding = uint32_t(i);
     writes[i].descriptorCount = 1;
-    const VkFormat f = k.texelFormat(uint32_t(i));
-    if (f == VK_FORMAT_UNDEFINED) {
-      writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-      writes[i].pBufferInfo = &infos[i];
-    } else {
-      views[i] = b->texelView(f);
-      writes[i].descriptorType = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    writes[i].descriptorType = k.descriptorType(uint32_t(i));
+    if (writes[i].descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER) {
+      views[i] = b->texelView(k.texelFormat(uint32_t(i)));
       writes[i].pTexelBufferView = &views[i];
+    } else {
+      writes[i].pBufferInfo = &infos[i];
     }
     ++i;
   }

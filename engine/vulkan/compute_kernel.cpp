@@ -16,8 +16,7 @@ ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint
   std::vector<VkDescriptorSetLayoutBinding> b(bindings);
   for (uint32_t i = 0; i < bindings; ++i) {
     b[i].binding = i;
-    b[i].descriptorType = texelFormat(i) == VK_FORMAT_UNDEFINED ? VK_DESCRIPTOR_TYPE_STORAGE_BUFFER
-                                                                : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    b[i].descriptorType = descriptorType(i);
     b[i].descriptorCount = 1;
     b[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
   }
@@ -46,6 +45,12 @@ ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint
   ci.layout = layout_;
   vkCheck(vkCreateComputePipelines(ctx.device(), VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline_),
           ("vkCreateComputePipelines " + shader).c_str());
+}
+
+VkDescriptorType ComputeKernel::descriptorType(uint32_t binding) const {
+  const VkFormat f = texelFormat(binding);
+  if (f == VK_FORMAT_UNDEFINED) return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  return f == kUniformBlock ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
 }
 
 ComputeKernel::~ComputeKernel() {

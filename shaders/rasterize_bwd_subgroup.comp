@@ -31,11 +31,11 @@ layout(binding = 2) uniform samplerBuffer feature_texels;
 layout(binding = 3) uniform usamplerBuffer sorted_index;
 layout(binding = 4) uniform usamplerBuffer isect_gauss;
 layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 6) readonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
-layout(std430, binding = 8) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
-layout(std430, binding = 9) readonly buffer GradDepth { float grad_depth[]; };
-layout(std430, binding = 10) readonly buffer GradFeat { float grad_feat[]; };
+layout(binding = 6) uniform samplerBuffer out_rgbt;
+layout(binding = 7) uniform usamplerBuffer out_count;
+layout(binding = 8) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(binding = 9) uniform samplerBuffer grad_depth;
+layout(binding = 10) uniform samplerBuffer grad_feat;
 layout(std430, binding = 11) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
 
 void main() {
@@ -65,10 +65,10 @@ void main() {
     uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     bool inside = pxx < W && pxy < H;
     uint p = inside ? pxy * W + pxx : 0u;
-    Tfinal[i] = inside ? out_rgbt[p].w : 1.0;
-    count[i] = inside ? out_count[p] : 0u;
-    gC[i] = inside ? grad_rgba[p] : vec4(0.0);
-    gD[i] = inside ? grad_depth[p] : 0.0;
+    Tfinal[i] = inside ? texelFetch(out_rgbt, int(p)).w : 1.0;
+    count[i] = inside ? texelFetch(out_count, int(p)).x : 0u;
+    gC[i] = inside ? texelFetch(grad_rgba, int(p)) : vec4(0.0);
+    gD[i] = inside ? texelFetch(grad_depth, int(p)).x : 0.0;
     T[i] = Tfinal[i];
     accC[i] = vec3(0.0);
     accD[i] = 0.0;
@@ -77,7 +77,7 @@ void main() {
       accF[i * FEAT_ARR + c] = 0.0;
     }
     if (inside)
-      for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = grad_feat[p * FEAT_C + c];
+      for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = texelFetch(grad_feat, int(p * FEAT_C + c)).x;
     maxCount = max(maxCount, count[i]);
   }
   // The walk starts at the block's last contribution; the host zeroed the slots of the entries after it.

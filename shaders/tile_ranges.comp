@@ -4,7 +4,7 @@
 #include "raster_layout.h"
 
 layout(local_size_x = 256) in;
-layout(std430, binding = 0) readonly buffer Keys { uint tile_keys[]; };
+layout(binding = 0) uniform usamplerBuffer tile_keys;  // texel fetches: branch-free gathers on llvmpipe
 layout(std430, binding = 1) buffer Ranges { uvec2 ranges[]; };
 layout(push_constant) uniform Push { KernelArgs args; };  // n = intersections
 
@@ -12,7 +12,8 @@ void main() {
   uint s = gl_GlobalInvocationID.x;
   uint m = args.n;
   if (s >= m) return;
-  uint t = tile_keys[s];
-  if (s == 0u || tile_keys[s - 1u] != t) ranges[t].x = s;
-  if (s == m - 1u || tile_keys[s + 1u] != t) ranges[t].y = s + 1u;
+  uint t = texelFetch(tile_keys, int(s)).x;
+  uint prev = texelFetch(tile_keys, int(max(s, 1u) - 1u)).x, next = texelFetch(tile_keys, int(min(s + 1u, m - 1u))).x;
+  if (s == 0u || prev != t) ranges[t].x = s;
+  if (s == m - 1u || next != t) ranges[t].y = s + 1u;
 }

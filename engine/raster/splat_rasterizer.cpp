@@ -151,7 +151,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{camBlock, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
-  ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp);
+  ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
   fwdRows_ = bwdRows_ = subgroupRows(C_);
   envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
   envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
@@ -161,7 +161,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                                                  std::vector<VkFormat>{camBlock});
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
-                                                std::vector<VkFormat>{noTexel, noTexel, vec4Texel});
+                                                std::vector<VkFormat>{uintTexel, uintTexel, vec4Texel});
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0, std::vector<uint32_t>{},
                                                 std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
                                                                       uintTexel, vec4Texel});
@@ -173,10 +173,13 @@ SplatRasterizer::~SplatRasterizer() = default;
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
                                                                uint32_t cols, uint32_t tile) const {
-  // The camera as a uniform block; read-only list inputs as uniform texel buffers: splats (3 vec4 each), features, sorted index, isect -> Gaussian.
+  // The camera as a uniform block; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
+  // index, isect -> Gaussian, and in the backward the per-pixel forward outputs and gradients (bindings 6-10).
+  const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT;
+  std::vector<VkFormat> formats{ComputeKernel::kUniformBlock, vec4Texel, floatTexel, uintTexel, uintTexel};
+  if (bindings == 12) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
   return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile},
-                                         std::vector<VkFormat>{ComputeKernel::kUniformBlock, VK_FORMAT_R32G32B32A32_SFLOAT, VK_FORMAT_R32_SFLOAT,
-                                                               VK_FORMAT_R32_UINT, VK_FORMAT_R32_UINT});
+                                         formats);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {

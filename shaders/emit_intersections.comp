@@ -1,8 +1,9 @@
 #version 450
 // EmitIntersections: one invocation per Gaussian in depth order. Writes each (tile, Gaussian) pair at its fixed
 // index offsets[i] + k, so the later stable sort by tile keeps depth order and every pair keeps its slot index.
-// Where ProjectFwd counted an upper bound (large splats, small tiles), the rest of the range is padded with the
-// tile id one past the grid: sorted last, outside every tile's range, their gradient slots stay zero.
+// The tiles are those ProjectFwd counted (the same rowTiles runs), so each range is filled exactly; as a guard
+// against the two kernels rounding differently, a run never writes past its range and a short one is padded with
+// the tile id one past the grid (sorted last, outside every tile's range; their gradient slots stay zero).
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
@@ -32,13 +33,14 @@ void main() {
   s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
   float opacity = s.xy_depth_opacity.w;
   float level = 2.0 * log(opacity / ALPHA_MIN);  // same expression as in ProjectFwd
-  for (uint y = r.y; y < r.w; ++y)
-    for (uint x = r.x; x < r.z; ++x) {
-      if (!tileTouchesEllipse(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, x, y, cam.counts.w)) continue;
+  for (uint y = r.y; y < r.w; ++y) {
+    uvec2 run = rowTiles(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, r, y, cam.counts.w);
+    for (uint x = run.x; x < run.y && o < end; ++x) {
       isect_tile[o] = y * tw + x;
       isect_gauss[o] = g;
       ++o;
     }
+  }
   for (; o < end; ++o) {
     isect_tile[o] = tw * cam.dims.w;
     isect_gauss[o] = g;

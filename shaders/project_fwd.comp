@@ -99,11 +99,8 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
   uint small = cam.counts.w;
   uvec4 rs = uvec4(0u);
   if (small != 0u) {
-    // Exact for small splats; for large ones (many small tiles, where 8x8 binning rarely wins) the rectangle's
-    // area, an upper bound that EmitIntersections pads with entries past the last tile.
     rs = tileRect(xy, ext, small, cam.dims.x, cam.dims.y);
-    uint area = (rs.z - rs.x) * (rs.w - rs.y);
-    touchedSmall = area <= SMALL_TILE_EXACT_AREA ? tilesTouched(xy, conic, level, rs, small) : area;
+    touchedSmall = tilesTouched(xy, conic, level, rs, small);
   }
   rect = packTileRects(r16, rs);
   return touched > 0u;

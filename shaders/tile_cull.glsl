@@ -1,24 +1,33 @@
-// Exact tile culling: does the ellipse {d : d^T K d <= level} (K = conic, d = pixel - mean) contain the center of
-// any pixel of the tile? Pixel centers of tile (tx, ty) of size ts span [ts tx + 0.5, ts tx + ts - 0.5]; the minimum of
-// the quadratic over that rectangle is at the mean when it is inside, else on one of the four edges, each a 1D
-// quadratic minimized in closed form. Used identically when counting and when emitting intersections.
+// Exact tile culling, one row of tiles at a time: which tiles of row ty hold a pixel center that the ellipse
+// {d : d^T K d <= level} (K = conic, d = pixel - mean) reaches? The pixel centers of the row span the band
+// dy in [ts ty + 0.5, ts ty + ts - 0.5] - mean.y; the ellipse cut by that band reaches x from the leftmost to the
+// rightmost point of the cut, each at the ellipse's own extreme point clamped into the band (convexity), and the
+// tiles whose pixel centers meet that interval form a run. O(1) per row, where a test per tile cost ProjectFwd and
+// EmitIntersections a loop over every tile of a large splat's rectangle. Used identically when counting and
+// emitting intersections, so the two agree entry for entry.
 #ifndef SPLATREL_TILE_CULL_GLSL
 #define SPLATREL_TILE_CULL_GLSL
 
-float edgeMin(float fixedOffset, float lo, float hi, float kFixed, float kCross, float kFree) {
-  // q(t) = kFixed f^2 + 2 kCross f t + kFree t^2 over t in [lo, hi]
-  float t = clamp(-kCross * fixedOffset / kFree, lo, hi);
-  return kFixed * fixedOffset * fixedOffset + 2.0 * kCross * fixedOffset * t + kFree * t * t;
-}
-
-bool tileTouchesEllipse(vec2 mean, vec3 conic, float level, uint tx, uint ty, uint ts) {
-  vec2 lo = vec2(tx, ty) * float(ts) + 0.5 - mean;
-  vec2 hi = lo + float(ts - 1u);
-  if (lo.x <= 0.0 && hi.x >= 0.0 && lo.y <= 0.0 && hi.y >= 0.0) return true;
-  float m = min(min(edgeMin(lo.x, lo.y, hi.y, conic.x, conic.y, conic.z), edgeMin(hi.x, lo.y, hi.y, conic.x, conic.y, conic.z)),
-                min(edgeMin(lo.y, lo.x, hi.x, conic.z, conic.y, conic.x), edgeMin(hi.y, lo.x, hi.x, conic.z, conic.y, conic.x)));
+// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that the ellipse reaches; x0 == x1 when none.
+uvec2 rowTiles(vec2 mean, vec3 conic, float level, uvec4 r, uint ty, uint ts) {
   // Margin: a tile whose nearest pixel center has alpha just under 1/255 in float rounding is kept.
-  return m <= level * 1.001 + 1e-3;
+  float L = level * 1.001 + 1e-3;
+  float A = conic.x, B = conic.y, C = conic.z;
+  float det = A * C - B * B;
+  float ylo = float(ty * ts) + 0.5 - mean.y, yhi = ylo + float(ts - 1u);
+  float ymax = sqrt(A * L / det);  // half-height of the ellipse
+  float lo = max(ylo, -ymax), hi = min(yhi, ymax);
+  if (!(lo <= hi)) return uvec2(r.x);
+  // Rightmost point of the ellipse at dy = -B / C x_max with x_max = sqrt(L C / det); the leftmost at -dy.
+  float yr = -B * sqrt(L / (C * det));
+  float dyR = clamp(yr, lo, hi), dyL = clamp(-yr, lo, hi);
+  float xhi = (-B * dyR + sqrt(max(0.0, A * L - det * dyR * dyR))) / A;
+  float xlo = (-B * dyL - sqrt(max(0.0, A * L - det * dyL * dyL))) / A;
+  float t = float(ts);
+  // Tile x holds pixel centers [ts x + 0.5, ts x + ts - 0.5]; clamped as floats first (huge splats).
+  float x0 = clamp(ceil((mean.x + xlo - (t - 0.5)) / t), float(r.x), float(r.z));
+  float x1 = clamp(floor((mean.x + xhi - 0.5) / t) + 1.0, float(r.x), float(r.z));
+  return uvec2(uint(x0), uint(max(x0, x1)));
 }
 
 // Tiles [x0, x1) x [y0, y1) of size ts on a grid of W x H pixels that the support box xy +- ext may touch.
@@ -39,9 +48,10 @@ uvec4 unpackTileRect(uvec2 p) { return uvec4(p.x & 0xFFFFu, p.y & 0xFFFFu, p.x >
 // Tiles of rectangle r (size ts) whose pixel centers the ellipse reaches.
 uint tilesTouched(vec2 mean, vec3 conic, float level, uvec4 r, uint ts) {
   uint n = 0u;
-  for (uint y = r.y; y < r.w; ++y)
-    for (uint x = r.x; x < r.z; ++x)
-      if (tileTouchesEllipse(mean, conic, level, x, y, ts)) ++n;
+  for (uint y = r.y; y < r.w; ++y) {
+    uvec2 run = rowTiles(mean, conic, level, r, y, ts);
+    n += run.y - run.x;
+  }
   return n;
 }
 #endif

@@ -21,10 +21,6 @@ using uint = uint32_t;
 // a render is RasterCamera::counts.w while it rasterizes.
 SR_CONST uint TILE_SIZE = 16;
 SR_CONST uint SMALL_TILE_SIZE = 8;
-// ProjectFwd counts the small tiles a splat touches exactly up to this many tiles in its rectangle, else takes the
-// rectangle's area (an upper bound; the emitted list is padded): the exact count of large splats cost project
-// +10 ms at 100k Gaussians, 400x400, on scenes that then bin 16x16 anyway.
-SR_CONST uint SMALL_TILE_EXACT_AREA = 64;
 // 3DGS constants (graphdeco): near plane, low-pass added to the 2D covariance, alpha clamp and cut-offs.
 SR_CONST float NEAR_PLANE = 0.2;
 SR_CONST float LOW_PASS = 0.3;

@@ -314,7 +314,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   tilesY_ = groups(cam.height, binTile_);
   uploadCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
-  tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the padding entries' range, past the grid
+  tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the range of EmitIntersections' guard entries, past the grid
   isectTile_.reserve(size_t(total) * 4);
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);

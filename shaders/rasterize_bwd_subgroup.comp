@@ -167,7 +167,7 @@ void main() {
         if (isK) mine[GRAD2D_BASE + c] = sum;
       }
     } while (m != 0u);
-    if (valid)
+    if (hit)  // entries without a hit in this block keep the zeros the host filled
       for (uint c = 0u; c < V4; ++c)
         slots[(j * NB + blk) * V4 + c] = vec4(mine[4u * c], mine[4u * c + 1u], mine[4u * c + 2u], mine[4u * c + 3u]);
   }

@@ -2,6 +2,7 @@
 
 #include <cstring>
 #include <stdexcept>
+#include <thread>
 
 namespace splatrel {
 
@@ -9,6 +10,20 @@ namespace {
 constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT |
                                       VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT |
                                       VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+
+// memcpy on two threads above this size: one core copied ~10 GB/s here, two ~1.6x that (the 24 MB of a 100k
+// Gaussian model per step; docs/perf.md).
+constexpr size_t kParallelCopyBytes = size_t(4) << 20;
+void copyBytes(void* dst, const void* src, size_t bytes) {
+  if (bytes < kParallelCopyBytes) {
+    std::memcpy(dst, src, bytes);
+    return;
+  }
+  const size_t half = bytes / 2 / 64 * 64;
+  std::thread t([&] { std::memcpy(static_cast<char*>(dst) + half, static_cast<const char*>(src) + half, bytes - half); });
+  std::memcpy(dst, src, half);
+  t.join();
+}
 
 int findMemoryType(const VkPhysicalDeviceMemoryProperties& mp, uint32_t bits, VkMemoryPropertyFlags want) {
   for (uint32_t i = 0; i < mp.memoryTypeCount; ++i)
@@ -131,7 +146,7 @@ void GpuBuffer::upload(const void* src, size_t bytes, size_t offset) {
   if (bytes == 0) return;
   reserve(offset + bytes);
   if (mapped_) {
-    std::memcpy(static_cast<char*>(mapped_) + offset, src, bytes);
+    copyBytes(static_cast<char*>(mapped_) + offset, src, bytes);
     return;
   }
   RawBuffer staging = allocate(*ctx_, bytes, true, name_ + " (staging)");
@@ -147,7 +162,7 @@ void GpuBuffer::download(void* dst, size_t bytes, size_t offset) const {
   if (bytes == 0) return;
   if (offset + bytes > capacity_) throw std::runtime_error("download past the end of buffer '" + name_ + "'");
   if (mapped_) {
-    std::memcpy(dst, static_cast<const char*>(mapped_) + offset, bytes);
+    copyBytes(dst, static_cast<const char*>(mapped_) + offset, bytes);
     return;
   }
   RawBuffer staging = allocate(*ctx_, bytes, true, name_ + " (staging)");

@@ -96,6 +96,29 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
   }
 }
 
+TEST_CASE("the radix sort's layouts give the same render", "[rasterizer]") {
+  // CPU drivers sort with one subgroup per block (subgroup scans); GPUs with 256 invocations and shared-memory scans,
+  // forced here so that lavapipe runs that path too. A stable sort has one answer: the renders must be identical.
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(64, 48);
+  GaussianModel m = test::randomScene(3000, 0, 91);
+  GaussianDeviceArrays params(ctx, "p.");
+  params.upload(m);
+  auto render = [&] {
+    SplatRasterizer r(ctx, 0);
+    r.forward(cam, params, m.count, 3, glm::vec3(0.3f));
+    return r.readRgbT();
+  };
+  const std::vector<float> base = render();
+  for (const char* threads : {"256", "16"}) {
+    test::ScopedEnv env({{"SPLATREL_RADIX_THREADS", threads}});
+    INFO("radix invocations per block: " << threads);
+    CHECK(render() == base);
+  }
+  CHECK(compareForward(ctx, m, cam, 3).rgb <= 1e-4);
+  CHECK(ctx.validationMessages() == 0);
+}
+
 TEST_CASE("an empty scene renders the background", "[rasterizer]") {
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(20, 20);

@@ -80,6 +80,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
       offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
+      threadOffsets_(ctx, "radix_thread_offsets"),
       isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"),
       tileB_(ctx, "isect_tile_b"), indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"),
       outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
@@ -139,12 +140,17 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
                  uintTexel = VK_FORMAT_R32_UINT;
   project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 12, 0, std::vector<uint32_t>{},
                                              std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
-  const uint32_t radixThreads = cpu ? 16u : 256u;  // radix_common.glsl
+  radixThreads_ = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
+  if (const char* e = std::getenv("SPLATREL_RADIX_THREADS")) {  // tests: the GPU layout on lavapipe
+    const uint32_t v = uint32_t(std::atoi(e));
+    if (v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads_ = v;
+  }
+  const uint32_t radixThreads = radixThreads_, oneSubgroup = radixThreads_ == ctx.subgroupSize() ? 1u : 0u;
   for (uint32_t d : {4u, 5u}) {
-    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 2, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d},
+    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 3, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d, oneSubgroup},
                                                          std::vector<VkFormat>{uintTexel});
-    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 5, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d},
-                                                           std::vector<VkFormat>{uintTexel, uintTexel});
+    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 6, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d, oneSubgroup},
+                                                           std::vector<VkFormat>{uintTexel, uintTexel, uintTexel, uintTexel});
   }
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{uintTexel, uintTexel});
@@ -229,14 +235,15 @@ bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffe
   const uint32_t nblocks = std::max(1u, groups(n, kRadixBlock));
   blockHist_.reserve(size_t(bins) * nblocks * 4);
   blockOffsets_.reserve((size_t(bins) * nblocks + 1) * 4);
+  threadOffsets_.reserve(size_t(bins) * nblocks * radixThreads_ * 4);
   keysB.reserve(size_t(n) * 4);
   valsB.reserve(size_t(n) * 4);
   GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
   for (uint32_t p = 0; p < passes; ++p) {
     gpu::RadixArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u, base, top, 0, 0};
-    seq.dispatch(*radixCount_[digit - 4], {kin, &blockHist_}, &a, nblocks);
+    seq.dispatch(*radixCount_[digit - 4], {kin, &blockHist_, &threadOffsets_}, &a, nblocks);
     scanExclusive(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
-    seq.dispatch(*radixScatter_[digit - 4], {kin, vin, &blockOffsets_, kout, vout}, &a, nblocks);
+    seq.dispatch(*radixScatter_[digit - 4], {kin, vin, &blockOffsets_, &threadOffsets_, kout, vout}, &a, nblocks);
     std::swap(kin, kout);
     std::swap(vin, vout);
   }
@@ -323,6 +330,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   const size_t radixBlocks = std::max<size_t>(1, groups(std::max<size_t>(n, total), kRadixBlock));
   blockHist_.reserve(32 * radixBlocks * 4);
   blockOffsets_.reserve((32 * radixBlocks + 1) * 4);
+  threadOffsets_.reserve(32 * radixBlocks * radixThreads_ * 4);
 
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
@@ -468,7 +476,7 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;
   for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
-                             &blockHist_, &blockOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
+                             &blockHist_, &blockOffsets_, &threadOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
                              &gradFeat_, &slots_, &grad2d_, &rgbGrad_})
     s += b->capacity();

@@ -109,6 +109,7 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
+  uint32_t radixThreads_ = 256;  // invocations per radix workgroup (radix_common.glsl)
   int shDegree_ = 0;
   uint32_t preferredTile_ = gpu::TILE_SIZE;  // binning tile size (8 with the subgroup kernels, else 16)
   uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
@@ -123,7 +124,7 @@ class SplatRasterizer {
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
   GpuBuffer camera_, splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
-      blockOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
+      blockOffsets_, threadOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward

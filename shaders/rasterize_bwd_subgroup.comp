@@ -50,32 +50,31 @@ void main() {
   uint bx = (blk % segs) * SG * COLS, by = (blk / segs) * PPT;
   vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
   vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
-  vec3 bg = cam.background.xyz;
   float pfx[COLS];
   for (uint c = 0u; c < COLS; ++c) pfx[c] = float(origin.x + bx + lane + c * SG) + 0.5;
 
-  // Per-pixel state of this lane's NPX pixels.
+  // Per-pixel state of this lane's NPX pixels. dL/d(alpha) of an entry is T q - S / (1 - alpha) with
+  // q = dL/dC . rgb + dL/dD z + dL/dF . f (the entry's own terms) and S = the same sum over the entries behind it,
+  // weighted by their w, plus the background's terms: one running scalar per pixel instead of the color, depth and
+  // feature sums behind the entry (3 + 1 + C floats; the per-row arithmetic fell by a third).
   uint count[NPX];
   vec4 gC[NPX];
-  float gD[NPX], Tfinal[NPX], T[NPX], accD[NPX];
-  vec3 accC[NPX];
-  float gF[NPX * FEAT_ARR], accF[NPX * FEAT_ARR];
+  float gD[NPX], T[NPX], S[NPX];
+  float gF[NPX * FEAT_ARR];
   uint maxCount = 0u;
+  vec3 bg0 = cam.background.xyz;
   for (uint i = 0u; i < NPX; ++i) {
     uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     bool inside = pxx < W && pxy < H;
     uint p = inside ? pxy * W + pxx : 0u;
-    Tfinal[i] = inside ? texelFetch(out_rgbt, int(p)).w : 1.0;
+    float Tfinal = inside ? texelFetch(out_rgbt, int(p)).w : 1.0;
     count[i] = inside ? texelFetch(out_count, int(p)).x : 0u;
     gC[i] = inside ? texelFetch(grad_rgba, int(p)) : vec4(0.0);
     gD[i] = inside ? texelFetch(grad_depth, int(p)).x : 0.0;
-    T[i] = Tfinal[i];
-    accC[i] = vec3(0.0);
-    accD[i] = 0.0;
-    for (uint c = 0u; c < FEAT_ARR; ++c) {
-      gF[i * FEAT_ARR + c] = 0.0;
-      accF[i * FEAT_ARR + c] = 0.0;
-    }
+    T[i] = Tfinal;
+    // The background is seen through Tfinal (color Tfinal bg), and alpha = 1 - Tfinal: both lose an entry's share.
+    S[i] = Tfinal * (dot(gC[i].xyz, bg0) - gC[i].w);
+    for (uint c = 0u; c < FEAT_ARR; ++c) gF[i * FEAT_ARR + c] = 0.0;
     if (inside)
       for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = texelFetch(grad_feat, int(p * FEAT_C + c)).x;
     maxCount = max(maxCount, count[i]);
@@ -131,17 +130,14 @@ void main() {
         float Ti = T[i] * inv;
         float w = alpha * Ti;
         vec4 g4 = gC[i];
-        float dalpha = dot(g4.xyz, rgb * Ti - (accC[i] + Tfinal[i] * bg) * inv) + gD[i] * (xyzo.z * Ti - accD[i] * inv) +
-                       g4.w * Tfinal[i] * inv;
+        float q = dot(g4.xyz, rgb) + gD[i] * xyzo.z;
         for (uint c = 0u; c < FEAT_C; ++c) {
-          float f = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
           float gf = gF[i * FEAT_ARR + c];
-          dalpha += gf * (f * Ti - accF[i * FEAT_ARR + c] * inv);
+          q += gf * texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
           vf[c] += w * gf;
-          accF[i * FEAT_ARR + c] += w * f;
         }
-        accC[i] += w * rgb;
-        accD[i] += w * xyzo.z;
+        float dalpha = Ti * q - inv * S[i];
+        S[i] += w * q;
         T[i] = Ti;
         v[6] += w * g4.x;
         v[7] += w * g4.y;

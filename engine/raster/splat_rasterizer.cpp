@@ -24,12 +24,14 @@ uint32_t digitBits(uint32_t bits) { return passesOf(bits, 5) < passesOf(bits, 4)
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
 // Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Measured on lavapipe (docs/perf.md):
-// each block re-walks the tile's list, while every hit costs all of the block's rows (they are unrolled and masked),
-// so on a half-trained lego 8 rows beat 16 by 10% and 4 rows (1.1x) once list loads became texel fetches. The rows
-// are unrolled with the feature channels inside, and LLVM's compile time grows faster than their product (C = 32:
-// 6 s at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
-uint32_t subgroupRows(uint32_t C) {
-  uint32_t rows = gpu::TILE_SIZE / 2;
+// each block re-walks the tile's list, while every hit costs all of the block's rows (they are unrolled and masked).
+// The forward takes 8 (16 measured 1.15x slower on the random bench scene binned 16x16, and on a half-trained lego
+// 8 beat 16 by 10%). The backward takes up to 16 where the binning is 16x16: half the blocks write half the gradient
+// slots, which AccumulateSplatGrads reads back (random 100k / 200: bwd +2 ms, accumulate -4 ms). The rows are
+// unrolled with the feature channels inside, and LLVM's compile time grows faster than their product (C = 32: 6 s
+// at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
+uint32_t subgroupRows(uint32_t C, uint32_t maxRows) {
+  uint32_t rows = maxRows;
   while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
   return rows;
 }
@@ -158,7 +160,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{camBlock, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
-  fwdRows_ = bwdRows_ = subgroupRows(C_);
+  fwdRows_ = subgroupRows(C_, gpu::TILE_SIZE / 2);
+  bwdRows_ = subgroupRows(C_, gpu::TILE_SIZE);
   envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
   envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.

@@ -113,6 +113,8 @@ void main() {
       for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
       for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
+      float fk[FEAT_ARR];  // the entry's features, fetched once for all rows
+      for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
       // The exponent in base 2 (see the forward); the gradient terms below are in natural units.
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co.x, qb = -L2E * co.y, qc = -0.5 * L2E * co.z;
@@ -133,7 +135,7 @@ void main() {
         float q = dot(g4.xyz, rgb) + gD[i] * xyzo.z;
         for (uint c = 0u; c < FEAT_C; ++c) {
           float gf = gF[i * FEAT_ARR + c];
-          q += gf * texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+          q += gf * fk[c];
           vf[c] += w * gf;
         }
         float dalpha = Ti * q - inv * S[i];

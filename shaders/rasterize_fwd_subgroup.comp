@@ -98,6 +98,8 @@ void main() {
       // The exponent in base 2, factored per entry: power2 = qa dx^2 + qb dx dy + qc dy^2 = power * log2(e).
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co4.x, qb = -L2E * co4.y, qc = -0.5 * L2E * co4.z;
+      float fk[FEAT_ARR];  // the entry's features, fetched once for all rows
+      for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
@@ -111,7 +113,7 @@ void main() {
         float w = a * T[i];
         C[i] += w * rgb4.xyz;
         D[i] += w * xyzo.z;
-        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * fk[c];
         T[i] = T[i] * (1.0 - a);
         last[i] = a > 0.0 ? base - range.x + k + 1u : last[i];
       }

@@ -12,6 +12,7 @@
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #include "raster_layout.h"
+#include "tile_cull.glsl"
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -19,6 +20,9 @@ layout(constant_id = 1) const uint PPT = 16;      // rows per invocation
 layout(constant_id = 2) const uint THREADS = 16;  // 256 / (PPT * COLS)
 layout(constant_id = 3) const uint COLS = 1;      // columns per invocation, SG apart
 layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 16)
+// 1 where a block is smaller than the binning tile: entries are then also tested against the block with the exact
+// ellipse (the lists hold every entry of the tile; the support box alone kept 10-20% more, each a full pass).
+layout(constant_id = 5) const uint BLOCK_TEST = 1;
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
@@ -93,7 +97,8 @@ void main() {
     s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
     s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
     vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
-    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext));
+    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext)) &&
+               (BLOCK_TEST == 0u || ellipseReachesRect(s.xy_depth_opacity.xy, s.conic_radius.xyz, 2.0 * log(s.xy_depth_opacity.w / ALPHA_MIN), rectLo, rectHi));
     uint m = subgroupBallot(hit).x;
     float mine[V4 * 4u];  // this lane's entry: its record summed over the block
     for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;

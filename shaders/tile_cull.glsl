@@ -8,26 +8,38 @@
 #ifndef SPLATREL_TILE_CULL_GLSL
 #define SPLATREL_TILE_CULL_GLSL
 
-// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that the ellipse reaches; x0 == x1 when none.
-uvec2 rowTiles(vec2 mean, vec3 conic, float level, uvec4 r, uint ty, uint ts) {
-  // Margin: a tile whose nearest pixel center has alpha just under 1/255 in float rounding is kept.
+// The ellipse cut by the band dy in [ylo, yhi] (relative to the mean) reaches dx in [x.x, x.y]; empty: x.x > x.y.
+vec2 bandExtent(vec3 conic, float level, float ylo, float yhi) {
+  // Margin: a pixel center with alpha just under 1/255 in float rounding is kept.
   float L = level * 1.001 + 1e-3;
   float A = conic.x, B = conic.y, C = conic.z;
   float det = A * C - B * B;
-  float ylo = float(ty * ts) + 0.5 - mean.y, yhi = ylo + float(ts - 1u);
   float ymax = sqrt(A * L / det);  // half-height of the ellipse
   float lo = max(ylo, -ymax), hi = min(yhi, ymax);
-  if (!(lo <= hi)) return uvec2(r.x);
+  if (!(lo <= hi)) return vec2(1.0, -1.0);
   // Rightmost point of the ellipse at dy = -B / C x_max with x_max = sqrt(L C / det); the leftmost at -dy.
   float yr = -B * sqrt(L / (C * det));
   float dyR = clamp(yr, lo, hi), dyL = clamp(-yr, lo, hi);
-  float xhi = (-B * dyR + sqrt(max(0.0, A * L - det * dyR * dyR))) / A;
-  float xlo = (-B * dyL - sqrt(max(0.0, A * L - det * dyL * dyL))) / A;
+  return vec2((-B * dyL - sqrt(max(0.0, A * L - det * dyL * dyL))) / A, (-B * dyR + sqrt(max(0.0, A * L - det * dyR * dyR))) / A);
+}
+
+// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that the ellipse reaches; x0 == x1 when none.
+uvec2 rowTiles(vec2 mean, vec3 conic, float level, uvec4 r, uint ty, uint ts) {
+  float ylo = float(ty * ts) + 0.5 - mean.y;
+  vec2 x = bandExtent(conic, level, ylo, ylo + float(ts - 1u));
+  if (!(x.x <= x.y)) return uvec2(r.x);
   float t = float(ts);
   // Tile x holds pixel centers [ts x + 0.5, ts x + ts - 0.5]; clamped as floats first (huge splats).
-  float x0 = clamp(ceil((mean.x + xlo - (t - 0.5)) / t), float(r.x), float(r.z));
-  float x1 = clamp(floor((mean.x + xhi - 0.5) / t) + 1.0, float(r.x), float(r.z));
+  float x0 = clamp(ceil((mean.x + x.x - (t - 0.5)) / t), float(r.x), float(r.z));
+  float x1 = clamp(floor((mean.x + x.y - 0.5) / t) + 1.0, float(r.x), float(r.z));
   return uvec2(uint(x0), uint(max(x0, x1)));
+}
+
+// Does the ellipse reach a pixel center of the rectangle [lo, hi] (pixel-center coordinates)? The rasterizers' test
+// per block: tighter than the support box, whose corners the ellipse leaves empty.
+bool ellipseReachesRect(vec2 mean, vec3 conic, float level, vec2 lo, vec2 hi) {
+  vec2 x = bandExtent(conic, level, lo.y - mean.y, hi.y - mean.y);
+  return x.x <= x.y && mean.x + x.y >= lo.x && mean.x + x.x <= hi.x;
 }
 
 // Tiles [x0, x1) x [y0, y1) of size ts on a grid of W x H pixels that the support box xy +- ext may touch.

@@ -187,8 +187,9 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shade
   const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT;
   std::vector<VkFormat> formats{ComputeKernel::kUniformBlock, vec4Texel, floatTexel, uintTexel, uintTexel};
   if (bindings == 12) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0, std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile},
-                                         formats);
+  const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0,
+                                         std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest}, formats);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {

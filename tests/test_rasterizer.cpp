@@ -96,9 +96,10 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
   }
 }
 
-TEST_CASE("the radix sort's layouts give the same render", "[rasterizer]") {
-  // CPU drivers sort with one subgroup per block (subgroup scans); GPUs with 256 invocations and shared-memory scans,
-  // forced here so that lavapipe runs that path too. A stable sort has one answer: the renders must be identical.
+TEST_CASE("the sorts' layouts give the same render", "[rasterizer]") {
+  // CPU drivers radix-sort with one subgroup per block (subgroup scans); GPUs with 256 invocations and shared-memory
+  // scans, forced here so that lavapipe runs that path too; tile ids go through a counting sort where the grid is
+  // small, else the radix sort. Stable sorts have one answer: the renders must be identical.
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(64, 48);
   GaussianModel m = test::randomScene(3000, 0, 91);
@@ -113,6 +114,12 @@ TEST_CASE("the radix sort's layouts give the same render", "[rasterizer]") {
   for (const char* threads : {"256", "16"}) {
     test::ScopedEnv env({{"SPLATREL_RADIX_THREADS", threads}});
     INFO("radix invocations per block: " << threads);
+    CHECK(render() == base);
+  }
+  // Tile ids by the radix sort (grids of more than COUNTING_SORT_BINS tiles) instead of the counting sort.
+  for (const char* threads : {"8", "256"}) {
+    test::ScopedEnv env({{"SPLATREL_TILE_SORT", "radix"}, {"SPLATREL_RADIX_THREADS", threads}});
+    INFO("tile ids by the radix sort, invocations per block: " << threads);
     CHECK(render() == base);
   }
   CHECK(compareForward(ctx, m, cam, 3).rgb <= 1e-4);

@@ -21,6 +21,11 @@ using uint = uint32_t;
 // a render is RasterCamera::counts.w while it rasterizes.
 SR_CONST uint TILE_SIZE = 16;
 SR_CONST uint SMALL_TILE_SIZE = 8;
+// Tile ids (the padding id included) up to this many are sorted by one counting-sort pass (count_tile_keys.comp)
+// instead of the radix sort; each counting invocation keeps this many counters. Keys per counting invocation: the
+// exclusive scan then covers bins x keys / 8192 entries.
+SR_CONST uint COUNTING_SORT_BINS = 1024;
+SR_CONST uint COUNTING_SORT_BLOCK = 8192;
 // 3DGS constants (graphdeco): near plane, low-pass added to the 2D covariance, alpha clamp and cut-offs.
 SR_CONST float NEAR_PLANE = 0.2;
 SR_CONST float LOW_PASS = 0.3;

@@ -105,6 +105,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
   subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
   forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
+  if (const char* e = std::getenv("SPLATREL_TILE_SORT")) forceRadixTiles_ = std::string(e) == "radix";  // tests
   slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
   if (const char* e = std::getenv("SPLATREL_SLOT_LIMIT")) slotLimit_ = std::min<size_t>(slotLimit_, std::strtoull(e, nullptr, 10));  // tests
   // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
@@ -159,6 +160,11 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
   emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{camBlock, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
+  countTiles_ = std::make_unique<ComputeKernel>(ctx, "count_tile_keys", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
+  scatterTiles_ = std::make_unique<ComputeKernel>(ctx, "scatter_tile_keys", 3, kp, std::vector<uint32_t>{},
+                                                  std::vector<VkFormat>{uintTexel, uintTexel});
+  rangesFromOffsets_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges_from_offsets", 2, kp, std::vector<uint32_t>{},
+                                                       std::vector<VkFormat>{uintTexel});
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
   fwdRows_ = subgroupRows(C_, gpu::TILE_SIZE / 2);
   bwdRows_ = subgroupRows(C_, gpu::TILE_SIZE);
@@ -329,11 +335,17 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   isectTile_.reserve(size_t(total) * 4);
   isectIndex_.reserve(size_t(total) * 4);
   isectGauss_.reserve(size_t(total) * 4);
-  // Both sorts of phase 2 share the radix histograms: sized for the larger before recording, so that neither
+  // Tile ids (with the guard entries' id past the grid) go through one counting-sort pass where there are few
+  // enough of them, else through the radix sort.
+  const uint32_t bins = tiles + 1;
+  const bool counting = bins <= gpu::COUNTING_SORT_BINS && !forceRadixTiles_;
+  const uint32_t countBlocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
+  // Both sorts of phase 2 share the histogram buffers: sized for the larger before recording, so that neither
   // reallocates a buffer the other's recorded dispatches use.
-  const size_t radixBlocks = std::max<size_t>(1, groups(std::max<size_t>(n, total), kRadixBlock));
-  blockHist_.reserve(32 * radixBlocks * 4);
-  blockOffsets_.reserve((32 * radixBlocks + 1) * 4);
+  const size_t radixBlocks = std::max<size_t>(1, groups(std::max<size_t>(n, counting ? 0 : total), kRadixBlock));
+  const size_t histEntries = std::max(32 * radixBlocks, counting ? size_t(bins) * countBlocks : 0);
+  blockHist_.reserve(histEntries * 4);
+  blockOffsets_.reserve((histEntries + 1) * 4);
   threadOffsets_.reserve(32 * radixBlocks * radixThreads_ * 4);
 
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
@@ -345,12 +357,21 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectGauss_, &splats_}, nullptr,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
-  bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
-  sortedTiles_ = tB ? &tileB_ : &isectTile_;
-  sortedIndex_ = tB ? &indexB_ : &isectIndex_;
-  seq_->fill(tileRanges_, 0, size_t(tiles + 1) * 8);
-  KernelArgs ra{total, 0, 0, 0};
-  seq_->dispatch(*ranges_, {sortedTiles_, &tileRanges_}, &ra, groups(total, 256));
+  if (counting) {
+    KernelArgs ca{total, countBlocks, bins, 0};
+    seq_->dispatch(*countTiles_, {&isectTile_, &blockHist_}, &ca, groups(countBlocks, 8));
+    scanExclusive(*seq_, blockHist_, nullptr, blockOffsets_, bins * countBlocks);
+    seq_->dispatch(*scatterTiles_, {&isectTile_, &blockOffsets_, &isectIndex_}, &ca, groups(countBlocks, 8));
+    KernelArgs ra{bins, countBlocks, 0, 0};
+    seq_->dispatch(*rangesFromOffsets_, {&blockOffsets_, &tileRanges_}, &ra, groups(bins, 64));
+    sortedIndex_ = &isectIndex_;
+  } else {
+    bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
+    sortedIndex_ = tB ? &indexB_ : &isectIndex_;
+    seq_->fill(tileRanges_, 0, size_t(tiles + 1) * 8);
+    KernelArgs ra{total, 0, 0, 0};
+    seq_->dispatch(*ranges_, {tB ? &tileB_ : &isectTile_, &tileRanges_}, &ra, groups(total, 256));
+  }
   seq_->mark("tile_sort");
   seq_->dispatch(subgroupFwd_ ? *subgroupKernels(binTile_).fwd : *rasterFwd_,
                  {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,

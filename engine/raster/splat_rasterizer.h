@@ -115,10 +115,11 @@ class SplatRasterizer {
   uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
   uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
-  bool forceOneBlock_ = false, forceSmall_ = false;
+  bool forceOneBlock_ = false, forceSmall_ = false, forceRadixTiles_ = false;
   size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange; SPLATREL_SLOT_LIMIT in tests)
   std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
   std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
+  std::unique_ptr<ComputeKernel> countTiles_, scatterTiles_, rangesFromOffsets_;  // counting sort of tile ids
   std::unique_ptr<ComputeKernel> project_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
@@ -128,7 +129,6 @@ class SplatRasterizer {
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
-  const GpuBuffer* sortedTiles_ = nullptr;  // tile-sorted keys
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
   Camera cam_;
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;

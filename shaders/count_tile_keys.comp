@@ -1,0 +1,22 @@
+#version 450
+// CountTileKeys: the first half of a one-pass stable counting sort of tile ids (at most COUNTING_SORT_BINS of them,
+// the padding id included). One invocation per block of COUNTING_SORT_BLOCK consecutive keys: its histogram in a
+// private array, written as [bin * nblocks + block] for the exclusive scan. A radix sort needed two passes of
+// count + scatter for the 626 ids of 8x8 tiles at 200x200, each scatter writing keys and values (docs/perf.md).
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+
+layout(local_size_x = 8) in;
+layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
+layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [bin * nblocks + block]
+layout(push_constant) uniform Push { KernelArgs args; };  // n = keys, a = nblocks, b = bins
+
+void main() {
+  uint block = gl_GlobalInvocationID.x;
+  if (block >= args.a) return;
+  uint hist[COUNTING_SORT_BINS];
+  for (uint d = 0u; d < COUNTING_SORT_BINS; ++d) hist[d] = 0u;
+  uint first = block * COUNTING_SORT_BLOCK, last = min(args.n, first + COUNTING_SORT_BLOCK);
+  for (uint i = first; i < last; ++i) hist[min(texelFetch(keys, int(i)).x, args.b - 1u)]++;
+  for (uint d = 0u; d < args.b; ++d) block_hist[d * args.a + block] = hist[d];
+}

@@ -1,0 +1,16 @@
+#version 450
+// TileRangesFromOffsets: after the counting sort, tile t's entries are [offsets of bin t in block 0, those of bin
+// t + 1 in block 0): the scan is bin-major, and its last element (bins * nblocks) is the total.
+#extension GL_GOOGLE_include_directive : require
+#include "raster_layout.h"
+
+layout(local_size_x = 64) in;
+layout(binding = 0) uniform usamplerBuffer block_offsets;
+layout(std430, binding = 1) writeonly buffer Ranges { uvec2 ranges[]; };
+layout(push_constant) uniform Push { KernelArgs args; };  // n = bins, a = nblocks
+
+void main() {
+  uint t = gl_GlobalInvocationID.x;
+  if (t >= args.n) return;
+  ranges[t] = uvec2(texelFetch(block_offsets, int(t * args.a)).x, texelFetch(block_offsets, int((t + 1u) * args.a)).x);
+}

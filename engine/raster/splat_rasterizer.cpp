@@ -14,7 +14,9 @@ namespace splatrel {
 namespace {
 using gpu::KernelArgs;
 constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
-constexpr double kSmallTileMaxGrowth = 1.6;  // 8x8 binning up to this many times the 16x16 intersections (forward())
+// 8x8 binning up to this many times the 16x16 intersections (forward()): where the 8x8 tile ids fit the counting
+// sort, and where they need the radix sort.
+constexpr double kSmallTileMaxGrowthCounting = 2.5, kSmallTileMaxGrowthRadix = 1.6;
 constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_common.glsl)
 // Radix digits of 4 or 5 bits: a 5-bit pass costs ~1.35x a 4-bit one on lavapipe (32 counters per invocation), so
 // a sort takes 5-bit digits only where that saves a pass: 10-bit tile ids (8x8 tiles of 200x200) in 2 passes
@@ -316,12 +318,16 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
   const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;
   const uint32_t keyTop = totals[2] <= totals[3] ? totals[3] - totals[2] + 1u : 0u;
-  // 8x8 binning costs emit and tile-sort work per intersection and saves list walks in the rasterize kernels: it
-  // won where it added few intersections (trained lego: 1.35x, step -18%) and lost on large splats (random bench
-  // scenes: 2.2-3.2x, up to +50%), so it is taken up to kSmallTileMaxGrowth x the 16x16 count, and only where its
-  // one-slot-per-intersection backward fits in a buffer.
+  // 8x8 binning costs emit and tile-sort work per intersection and saves list walks and gradient slots in the
+  // rasterize kernels. Measured (docs/perf.md): with its tile ids counting-sorted (grids up to 1024 tiles) it was
+  // as fast or faster up to 2.7x the 16x16 intersections (trained lego 1.35-1.42x: step -17..26%; random bench
+  // scenes at 200x200, 1.8-2.2x: -3..9%, 2.7x: equal); radix-sorted it lost from 2.2x on (400x400: +50%). It is
+  // taken up to those growths, and only where its one-slot-per-intersection backward fits in a buffer.
+  const bool smallCounting = groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE) + 1 <=
+                                 gpu::COUNTING_SORT_BINS && !forceRadixTiles_;
+  const double maxGrowth = smallCounting ? kSmallTileMaxGrowthCounting : kSmallTileMaxGrowthRadix;
   binTile_ = gpu::TILE_SIZE;
-  if (maySmall && (forceSmall_ || double(totalSmall) <= kSmallTileMaxGrowth * double(total16)) &&
+  if (maySmall && (forceSmall_ || double(totalSmall) <= maxGrowth * double(total16)) &&
       slotBytes(totalSmall, subgroupKernels(gpu::SMALL_TILE_SIZE).blocks) <= slotLimit_)
     binTile_ = gpu::SMALL_TILE_SIZE;
   const bool small = binTile_ == gpu::SMALL_TILE_SIZE;

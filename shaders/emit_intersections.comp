@@ -9,13 +9,15 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
-layout(binding = 1) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
-layout(binding = 2) uniform usamplerBuffer offsets;
-layout(binding = 3) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
-layout(std430, binding = 4) writeonly buffer IsectTile { uint isect_tile[]; };
-layout(std430, binding = 5) writeonly buffer IsectGauss { uint isect_gauss[]; };
-layout(binding = 6) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
+layout(binding = 0) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
+layout(binding = 1) uniform usamplerBuffer offsets;
+layout(binding = 2) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
+layout(std430, binding = 3) writeonly buffer IsectTile { uint isect_tile[]; };
+layout(std430, binding = 4) writeonly buffer IsectGauss { uint isect_gauss[]; };
+layout(binding = 5) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
 void main() {
   uint i = gl_GlobalInvocationID.x;

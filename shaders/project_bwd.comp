@@ -6,24 +6,27 @@
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
+vec3 cameraCenter() { return -(transpose(mat3(cam.viewmat)) * cam.viewmat[3].xyz); }  // as Camera::center()
 // Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer
 // load is a loop over the lanes with a bounds-check branch per component.
-layout(binding = 1) uniform samplerBuffer means;
-layout(binding = 2) uniform samplerBuffer log_scales;
-layout(binding = 3) uniform samplerBuffer quats4;        // one vec4 per Gaussian
-layout(binding = 4) uniform samplerBuffer opacity_logits;
-layout(binding = 5) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
-layout(binding = 6) uniform usamplerBuffer tile_counts;
-layout(binding = 7) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
-layout(std430, binding = 8) writeonly buffer GMeans { float g_means[]; };
-layout(std430, binding = 9) writeonly buffer GScales { float g_log_scales[]; };
-layout(std430, binding = 10) writeonly buffer GQuats { vec4 g_quats4[]; };
-layout(std430, binding = 11) writeonly buffer GOpacity { float g_opacity_logits[]; };
+layout(binding = 0) uniform samplerBuffer means;
+layout(binding = 1) uniform samplerBuffer log_scales;
+layout(binding = 2) uniform samplerBuffer quats4;        // one vec4 per Gaussian
+layout(binding = 3) uniform samplerBuffer opacity_logits;
+layout(binding = 4) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
+layout(binding = 5) uniform usamplerBuffer tile_counts;
+layout(binding = 6) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
+layout(std430, binding = 7) writeonly buffer GMeans { float g_means[]; };
+layout(std430, binding = 8) writeonly buffer GScales { float g_log_scales[]; };
+layout(std430, binding = 9) writeonly buffer GQuats { vec4 g_quats4[]; };
+layout(std430, binding = 10) writeonly buffer GOpacity { float g_opacity_logits[]; };
 // dL/d(rgb) after the clamp at 0: the host multiplies it by the SH basis (SplatRasterizer::downloadGrads), which
 // stores and reads back 3 floats per Gaussian instead of 48.
-layout(std430, binding = 12) writeonly buffer GRgb { float g_rgb_out[]; };
-layout(std430, binding = 13) writeonly buffer GFeat { float g_features[]; };
+layout(std430, binding = 11) writeonly buffer GRgb { float g_rgb_out[]; };
+layout(std430, binding = 12) writeonly buffer GFeat { float g_features[]; };
 
 // SH coefficients, quaternions and gradient records are moved as vec4 (their layouts are vec4-aligned).
 
@@ -116,7 +119,7 @@ void main() {
   g_opacity_logits[g] = g_op * op * (1.0 - op);
 
   // ---- color (SH) ----
-  vec3 v = m - cam.campos.xyz;
+  vec3 v = m - cameraCenter();
   float vlen = length(v);
   vec3 dir = v / vlen;
   float Y[16];

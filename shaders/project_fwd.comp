@@ -9,22 +9,25 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
-layout(binding = 1) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
-layout(binding = 2) uniform samplerBuffer log_scales;
-layout(binding = 3) uniform samplerBuffer quats4;  // one vec4 per Gaussian
-layout(binding = 4) uniform samplerBuffer opacity_logits;
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
+vec3 cameraCenter() { return -(transpose(mat3(cam.viewmat)) * cam.viewmat[3].xyz); }  // as Camera::center()
+layout(binding = 0) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
+layout(binding = 1) uniform samplerBuffer log_scales;
+layout(binding = 2) uniform samplerBuffer quats4;  // one vec4 per Gaussian
+layout(binding = 3) uniform samplerBuffer opacity_logits;
 // SH as a uniform texel buffer of vec4 (12 per Gaussian): llvmpipe fetches texels with branch-free gathers, while
 // each storage-buffer load is a loop over the lanes with a bounds-check branch per component.
-layout(binding = 5) uniform samplerBuffer sh_texels;
-layout(std430, binding = 6) writeonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 7) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
-layout(std430, binding = 8) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
-layout(std430, binding = 9) writeonly buffer KeyBuf { uint depth_keys[]; };
-layout(std430, binding = 10) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
+layout(binding = 4) uniform samplerBuffer sh_texels;
+layout(std430, binding = 5) writeonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 6) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
+layout(std430, binding = 7) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
+layout(std430, binding = 8) writeonly buffer KeyBuf { uint depth_keys[]; };
+layout(std430, binding = 9) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
 // Intersections in all at 16x16 and at the small size, and the smallest and largest depth key of the visible
 // Gaussians (the host sets 0, 0, ~0, 0; integer sums and min / max: order-independent).
-layout(std430, binding = 11) buffer Totals { uint totals[4]; };
+layout(std430, binding = 10) buffer Totals { uint totals[4]; };
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
@@ -80,7 +83,7 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
 
   float Y[16];
   uint degree = cam.counts.y;
-  vec3 dir = normalize(m - cam.campos.xyz);
+  vec3 dir = normalize(m - cameraCenter());
   shBasis(dir, degree, Y);
   vec3 rgb = vec3(0.5);
   uint nk = (degree + 1u) * (degree + 1u);

@@ -18,18 +18,20 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
 
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
-layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
-layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 6) readonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 7) readonly buffer OutCount { uint out_count[]; };
-layout(std430, binding = 8) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
-layout(std430, binding = 9) readonly buffer GradDepth { float grad_depth[]; };
-layout(std430, binding = 10) readonly buffer GradFeat { float grad_feat[]; };
-layout(std430, binding = 11) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
+layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = 2) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = 3) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 5) readonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 6) readonly buffer OutCount { uint out_count[]; };
+layout(std430, binding = 7) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(std430, binding = 8) readonly buffer GradDepth { float grad_depth[]; };
+layout(std430, binding = 9) readonly buffer GradFeat { float grad_feat[]; };
+layout(std430, binding = 10) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -38,13 +40,14 @@ shared float s_feat[BATCH * FEAT_ARR];
 shared uint s_slot[BATCH];
 shared float s_part[BATCH * NUM_SG * V];
 
-// State of this invocation's pixel.
+// State of this invocation's pixel. dL/d(alpha) of a splat is T q - S / (1 - alpha), with q its own dot product of
+// the pixel gradients with (rgb, depth, features) and S the same for the splats behind it, weighted by their w, plus
+// the background's terms (as in rasterize_bwd_subgroup.comp).
 uint count;
 vec2 pf;
 vec4 gC;
-float gD, Tfinal, T, accD;
-vec3 bgT, accC;
-float gF[FEAT_ARR], accF[FEAT_ARR];
+float gD, T, S;
+float gF[FEAT_ARR];
 // Gradient record of the current splat at this invocation's pixel.
 float v[GRAD2D_BASE];
 float vf[FEAT_ARR];
@@ -69,17 +72,14 @@ void backPixel(uint i, uint pos) {
   float Ti = T * inv;
   float w = alpha * Ti;
   vec4 g4 = gC;
-  float dalpha = dot(g4.xyz, rgb * Ti - (accC + bgT) * inv) + gD * (xyzo.z * Ti - accD * inv) +
-                 g4.w * Tfinal * inv;
+  float q = dot(g4.xyz, rgb) + gD * xyzo.z;
   for (uint c = 0u; c < FEAT_C; ++c) {
-    float f = s_feat[i * FEAT_ARR + c];
     float gf = gF[c];
-    dalpha += gf * (f * Ti - accF[c] * inv);
+    q += gf * s_feat[i * FEAT_ARR + c];
     vf[c] += w * gf;
-    accF[c] += w * f;
   }
-  accC += w * rgb;
-  accD += w * xyzo.z;
+  float dalpha = Ti * q - inv * S;
+  S += w * q;
   T = Ti;
   v[6] += w * g4.x;
   v[7] += w * g4.y;
@@ -106,18 +106,14 @@ void main() {
   bool inside = px.x < W && px.y < H;
   uint p = inside ? px.y * W + px.x : 0u;
   pf = vec2(px) + 0.5;
-  Tfinal = inside ? out_rgbt[p].w : 1.0;
+  float Tfinal = inside ? out_rgbt[p].w : 1.0;
   count = inside ? out_count[p] : 0u;
   gC = inside ? grad_rgba[p] : vec4(0.0);
   gD = inside ? grad_depth[p] : 0.0;
-  bgT = Tfinal * cam.background.xyz;
   T = Tfinal;
-  accC = vec3(0.0);
-  accD = 0.0;
-  for (uint c = 0u; c < FEAT_ARR; ++c) {
-    gF[c] = 0.0;
-    accF[c] = 0.0;
-  }
+  // The background is seen through Tfinal (color Tfinal bg), and alpha = 1 - Tfinal: both lose a splat's share.
+  S = Tfinal * (dot(gC.xyz, cam.background.xyz) - gC.w);
+  for (uint c = 0u; c < FEAT_ARR; ++c) gF[c] = 0.0;
   if (inside)
     for (uint c = 0u; c < FEAT_C; ++c) gF[c] = grad_feat[p * FEAT_C + c];
 

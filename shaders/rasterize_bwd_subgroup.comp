@@ -28,19 +28,21 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
 const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
-layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
-layout(binding = 2) uniform samplerBuffer feature_texels;
-layout(binding = 3) uniform usamplerBuffer sorted_index;
-layout(binding = 4) uniform usamplerBuffer isect_gauss;
-layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
-layout(binding = 6) uniform samplerBuffer out_rgbt;
-layout(binding = 7) uniform usamplerBuffer out_count;
-layout(binding = 8) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha = 1 - T)
-layout(binding = 9) uniform samplerBuffer grad_depth;
-layout(binding = 10) uniform samplerBuffer grad_feat;
-layout(std430, binding = 11) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
+layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(binding = 1) uniform samplerBuffer feature_texels;
+layout(binding = 2) uniform usamplerBuffer sorted_index;
+layout(binding = 3) uniform usamplerBuffer isect_gauss;
+layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
+layout(binding = 5) uniform samplerBuffer out_rgbt;
+layout(binding = 6) uniform usamplerBuffer out_count;
+layout(binding = 7) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(binding = 8) uniform samplerBuffer grad_depth;
+layout(binding = 9) uniform samplerBuffer grad_feat;
+layout(std430, binding = 10) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;

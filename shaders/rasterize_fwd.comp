@@ -12,16 +12,18 @@ layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint BATCH = 64;
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
-layout(std430, binding = 1) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 2) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 3) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 4) readonly buffer IsectGauss { uint isect_gauss[]; };
-layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 6) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 7) writeonly buffer OutDepth { float out_depth[]; };
-layout(std430, binding = 8) writeonly buffer OutFeat { float out_feat[]; };
-layout(std430, binding = 9) writeonly buffer OutCount { uint out_count[]; };
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
+layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = 2) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = 3) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 5) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 6) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = 7) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = 8) writeonly buffer OutCount { uint out_count[]; };
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];

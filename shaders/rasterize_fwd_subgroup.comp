@@ -25,18 +25,20 @@ layout(constant_id = 5) const uint BLOCK_TEST = 1;
 const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-layout(std140, binding = 0) uniform CameraBuf { RasterCamera cam; };  // a uniform block: see ComputeKernel::kUniformBlock
+// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
+// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
 // storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
-layout(binding = 1) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
-layout(binding = 2) uniform samplerBuffer feature_texels;
-layout(binding = 3) uniform usamplerBuffer sorted_index;
-layout(binding = 4) uniform usamplerBuffer isect_gauss;
-layout(std430, binding = 5) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 6) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 7) writeonly buffer OutDepth { float out_depth[]; };
-layout(std430, binding = 8) writeonly buffer OutFeat { float out_feat[]; };
-layout(std430, binding = 9) writeonly buffer OutCount { uint out_count[]; };
+layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(binding = 1) uniform samplerBuffer feature_texels;
+layout(binding = 2) uniform usamplerBuffer sorted_index;
+layout(binding = 3) uniform usamplerBuffer isect_gauss;
+layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = 5) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = 6) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = 7) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = 8) writeonly buffer OutCount { uint out_count[]; };
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;

@@ -49,10 +49,10 @@ constexpr inline uint gradStride(uint C) { return (GRAD2D_BASE + C + 3u) / 4u * 
 #define gradStride(C) ((GRAD2D_BASE + (C) + 3u) / 4u * 4u)
 #endif
 
-// One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward).
+// One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward). Push constants:
+// 128 bytes, the limit of lavapipe and most GPUs (the kernels compute the camera center from viewmat).
 struct RasterCamera {
   mat4 viewmat;     // world -> camera, column-major
-  vec4 campos;      // camera center in world coordinates (xyz)
   vec4 intrinsics;  // fx, fy, cx, cy in pixels; pixel (i, j) has its center at (i + 0.5, j + 0.5)
   vec4 background;  // rgb added with the final transmittance
   uvec4 dims;       // width, height, tiles_x, tiles_y

@@ -80,7 +80,7 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
 
 SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels)
     : ctx_(&ctx), C_(featureChannels),
-      camera_(ctx, "camera"), splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
+      splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
       tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
       offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
@@ -94,6 +94,9 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   // CPU drivers (lavapipe) run every branch of a divergent `if` masked, and turn each buffer or shared-memory load
   // into a loop over the lanes: they get the subgroup kernels where their SIMD width tiles a 16-pixel row.
   const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  // The counting sort of tile ids runs one invocation per 8192 keys with 1024 private counters: made for CPU
+  // drivers (measured there); GPUs keep the radix sort.
+  countingTiles_ = cpu;
   const bool subgroupOk = subgroupKernelsSupported(ctx);
   if (kernels == RasterKernels::Subgroup && !subgroupOk)
     throw std::runtime_error(std::string("device ") + ctx.deviceName() + " cannot run the subgroup rasterize kernels");
@@ -107,7 +110,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
   subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
   forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
-  if (const char* e = std::getenv("SPLATREL_TILE_SORT")) forceRadixTiles_ = std::string(e) == "radix";  // tests
+  if (const char* e = std::getenv("SPLATREL_TILE_SORT")) countingTiles_ = countingTiles_ && std::string(e) != "radix";  // tests
   slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
   if (const char* e = std::getenv("SPLATREL_SLOT_LIMIT")) slotLimit_ = std::min<size_t>(slotLimit_, std::strtoull(e, nullptr, 10));  // tests
   // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
@@ -139,12 +142,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   const uint32_t kp = sizeof(KernelArgs);
   // Read-only inputs of the CPU-heavy kernels are uniform texel buffers (branch-free gathers on llvmpipe).
-  // The camera (binding 0 of the kernels that read it) is a uniform block.
-  const VkFormat camBlock = ComputeKernel::kUniformBlock;
+  // The camera goes to the kernels that read it as push constants (raster_layout.h).
+  const uint32_t camBytes = sizeof(gpu::RasterCamera);
   const VkFormat noTexel = VK_FORMAT_UNDEFINED, vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT,
                  uintTexel = VK_FORMAT_R32_UINT;
-  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 12, 0, std::vector<uint32_t>{},
-                                             std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
+  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, camBytes, std::vector<uint32_t>{},
+                                             std::vector<VkFormat>{floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   radixThreads_ = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
   if (const char* e = std::getenv("SPLATREL_RADIX_THREADS")) {  // tests: the GPU layout on lavapipe
     const uint32_t v = uint32_t(std::atoi(e));
@@ -160,8 +163,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
                                           std::vector<VkFormat>{uintTexel, uintTexel});
   const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
-  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 7, 0, std::vector<uint32_t>{},
-                                          std::vector<VkFormat>{camBlock, uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
+  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 6, camBytes, std::vector<uint32_t>{},
+                                          std::vector<VkFormat>{uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
   countTiles_ = std::make_unique<ComputeKernel>(ctx, "count_tile_keys", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
   scatterTiles_ = std::make_unique<ComputeKernel>(ctx, "scatter_tile_keys", 3, kp, std::vector<uint32_t>{},
                                                   std::vector<VkFormat>{uintTexel, uintTexel});
@@ -174,13 +177,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
   if (!subgroupFwd_)
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 10, 0, std::vector<uint32_t>{C_, fwdBatch_},
-                                                 std::vector<VkFormat>{camBlock});
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 9, camBytes, std::vector<uint32_t>{C_, fwdBatch_});
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
                                                 std::vector<VkFormat>{uintTexel, uintTexel, vec4Texel});
-  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 14, 0, std::vector<uint32_t>{},
-                                                std::vector<VkFormat>{camBlock, floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
+  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 13, camBytes, std::vector<uint32_t>{},
+                                                std::vector<VkFormat>{floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
                                                                       uintTexel, vec4Texel});
   seq_ = std::make_unique<CommandSequence>(ctx);
   dummy_.reserve(16);
@@ -190,20 +192,19 @@ SplatRasterizer::~SplatRasterizer() = default;
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
                                                                uint32_t cols, uint32_t tile) const {
-  // The camera as a uniform block; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
-  // index, isect -> Gaussian, and in the backward the per-pixel forward outputs and gradients (bindings 6-10).
+  // The camera as push constants; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
+  // index, isect -> Gaussian, and in the backward (11 bindings) the per-pixel forward outputs and gradients (5-9).
   const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT;
-  std::vector<VkFormat> formats{ComputeKernel::kUniformBlock, vec4Texel, floatTexel, uintTexel, uintTexel};
-  if (bindings == 12) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
+  std::vector<VkFormat> formats{vec4Texel, floatTexel, uintTexel, uintTexel};
+  if (bindings == 11) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, 0,
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, uint32_t(sizeof(gpu::RasterCamera)),
                                          std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest}, formats);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
-  return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 12, 0,
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_},
-                                         std::vector<VkFormat>{ComputeKernel::kUniformBlock});
+  return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 11, uint32_t(sizeof(gpu::RasterCamera)),
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {
@@ -211,18 +212,18 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t 
   // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in where
   // the binning is its 16x16.
   if (C_ > 8 && tile == gpu::TILE_SIZE) return tileBackwardKernel();
-  return subgroupKernel("rasterize_bwd_subgroup", 12, tile, tile / ctx_->subgroupSize(), tile);
+  return subgroupKernel("rasterize_bwd_subgroup", 11, tile, tile / ctx_->subgroupSize(), tile);
 }
 
 SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile) {
   auto& k = subgroupSets_[tile == gpu::TILE_SIZE ? 1 : 0];
   if (!k) {
     k = std::make_unique<SubgroupKernels>();
-    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", 10, std::min(fwdRows_, tile), sgCols_, tile);
+    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", 9, std::min(fwdRows_, tile), sgCols_, tile);
     if (subgroupBwd_) {
       const uint32_t rows = std::min(bwdRows_, tile);
       k->blocks = tile * tile / (rows * sgCols_ * ctx_->subgroupSize());
-      k->bwd = subgroupKernel("rasterize_bwd_subgroup", 12, rows, sgCols_, tile);
+      k->bwd = subgroupKernel("rasterize_bwd_subgroup", 11, rows, sgCols_, tile);
     }
   }
   return *k;
@@ -290,25 +291,24 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // render, so a resumed run makes the same choice).
   const bool maySmall = preferredTile_ == gpu::SMALL_TILE_SIZE;
   // counts.w: phase 1, the small tile size ProjectFwd also counts for (0: none); phase 2, the binning tile size.
-  auto uploadCamera = [&](uint32_t tile, uint32_t countsW) {
-    gpu::RasterCamera rc{};
+  auto setCamera = [&](uint32_t tile, uint32_t countsW) {
+    gpu::RasterCamera& rc = camPush_;
+    rc = {};
     rc.viewmat = cam.viewmat;
-    rc.campos = glm::vec4(cam.center(), 1.0f);
     rc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
     rc.background = glm::vec4(background, 0.0f);
     rc.dims = glm::uvec4(cam.width, cam.height, groups(cam.width, tile), groups(cam.height, tile));
     rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, countsW);
-    camera_.upload(&rc, sizeof(rc));
   };
-  uploadCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
+  setCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
   const uint32_t totalsInit[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
   totals_.upload(totalsInit, sizeof(totalsInit));
   seq_->begin();
   seq_->dispatch(*project_,
-                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                 {&params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
                   &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
                   &depthKeys_, &tileCountsSmall_, &totals_},
-                 nullptr, groups(n, kProjectGroup));
+                 &camPush_, groups(n, kProjectGroup));
   seq_->mark("project");
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
@@ -324,7 +324,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // scenes at 200x200, 1.8-2.2x: -3..9%, 2.7x: equal); radix-sorted it lost from 2.2x on (400x400: +50%). It is
   // taken up to those growths, and only where its one-slot-per-intersection backward fits in a buffer.
   const bool smallCounting = groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE) + 1 <=
-                                 gpu::COUNTING_SORT_BINS && !forceRadixTiles_;
+                                 gpu::COUNTING_SORT_BINS && countingTiles_;
   const double maxGrowth = smallCounting ? kSmallTileMaxGrowthCounting : kSmallTileMaxGrowthRadix;
   binTile_ = gpu::TILE_SIZE;
   if (maySmall && (forceSmall_ || double(totalSmall) <= maxGrowth * double(total16)) &&
@@ -335,7 +335,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   intersections_ = small ? totalSmall : total16;
   tilesX_ = groups(cam.width, binTile_);
   tilesY_ = groups(cam.height, binTile_);
-  uploadCamera(binTile_, binTile_);
+  setCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
   tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the range of EmitIntersections' guard entries, past the grid
   isectTile_.reserve(size_t(total) * 4);
@@ -344,7 +344,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // Tile ids (with the guard entries' id past the grid) go through one counting-sort pass where there are few
   // enough of them, else through the radix sort.
   const uint32_t bins = tiles + 1;
-  const bool counting = bins <= gpu::COUNTING_SORT_BINS && !forceRadixTiles_;
+  const bool counting = countingTiles_ && bins <= gpu::COUNTING_SORT_BINS;
   const uint32_t countBlocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
   // Both sorts of phase 2 share the histogram buffers: sized for the larger before recording, so that neither
   // reallocates a buffer the other's recorded dispatches use.
@@ -360,7 +360,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
   scanExclusive(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
-  seq_->dispatch(*emit_, {&camera_, sortedIds_, &offsets_, &rects_, &isectTile_, &isectGauss_, &splats_}, nullptr,
+  seq_->dispatch(*emit_, {sortedIds_, &offsets_, &rects_, &isectTile_, &isectGauss_, &splats_}, &camPush_,
                  groups(n, kProjectGroup));
   seq_->mark("emit");
   if (counting) {
@@ -380,9 +380,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   }
   seq_->mark("tile_sort");
   seq_->dispatch(subgroupFwd_ ? *subgroupKernels(binTile_).fwd : *rasterFwd_,
-                 {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                 {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
-                 nullptr, tilesX_, tilesY_);
+                 &camPush_, tilesX_, tilesY_);
   seq_->mark("rasterize_fwd");
   seq_->submit();
   for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
@@ -438,20 +438,20 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   // The subgroup backward writes only the entries up to each block's last contribution.
   if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
   seq_->dispatch(*bwd,
-                 {&camera_, &splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                 {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
                   &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
-                 nullptr, tilesX_, tilesY_);
+                 &camPush_, tilesX_, tilesY_);
   seq_->mark("rasterize_bwd");
   KernelArgs aa{uint32_t(n_), V, blocks, 0};
   seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
   seq_->dispatch(*projectBwd_,
-                 {&camera_, &params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
+                 {&params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
                   &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], counts_, &grad2d_,
                   &grads[ParamGroup::Means], &grads[ParamGroup::LogScales], &grads[ParamGroup::Quats],
                   &grads[ParamGroup::OpacityLogits], &rgbGrad_,
                   C_ ? &grads[ParamGroup::Features] : &dummy_},
-                 nullptr, groups(n_, kProjectGroup));
+                 &camPush_, groups(n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
@@ -506,7 +506,7 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = 0;
-  for (const GpuBuffer* b : {&camera_, &splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
+  for (const GpuBuffer* b : {&splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
                              &blockHist_, &blockOffsets_, &threadOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
                              &gradFeat_, &slots_, &grad2d_, &rgbGrad_})

@@ -115,7 +115,8 @@ class SplatRasterizer {
   uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
   uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
-  bool forceOneBlock_ = false, forceSmall_ = false, forceRadixTiles_ = false;
+  bool forceOneBlock_ = false, forceSmall_ = false;
+  bool countingTiles_ = false;  // tile ids by the counting sort where the grid allows (CPU drivers)
   size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange; SPLATREL_SLOT_LIMIT in tests)
   std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
   std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
@@ -124,13 +125,14 @@ class SplatRasterizer {
       accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer camera_, splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
+  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
       blockOffsets_, threadOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
   Camera cam_;
+  gpu::RasterCamera camPush_{};  // push constants of the current phase of the last render
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;
   uint32_t tilesX_ = 0, tilesY_ = 0;
   std::vector<std::pair<std::string, double>> fwdTimes_, bwdTimes_;

@@ -12,12 +12,11 @@ CommandSequence::CommandSequence(VulkanContext& ctx, uint32_t maxDispatches) : c
   vkCheck(vkAllocateCommandBuffers(ctx.device(), &ai, &cb_), "vkAllocateCommandBuffers");
   VkFenceCreateInfo fci{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
   vkCheck(vkCreateFence(ctx.device(), &fci, nullptr, &fence_), "vkCreateFence");
-  VkDescriptorPoolSize ps[3] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, maxDispatches * 16},
-                                 {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, maxDispatches * 4},
-                                 {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, maxDispatches}};
+  VkDescriptorPoolSize ps[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, maxDispatches * 16},
+                                 {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, maxDispatches * 8}};
   VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   pi.maxSets = maxDispatches;
-  pi.poolSizeCount = 3;
+  pi.poolSizeCount = 2;
   pi.pPoolSizes = ps;
   vkCheck(vkCreateDescriptorPool(ctx.device(), &pi, nullptr, &pool_), "vkCreateDescriptorPool");
   if (ctx.timestampPeriodNs() > 0) {

@@ -48,9 +48,7 @@ ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint
 }
 
 VkDescriptorType ComputeKernel::descriptorType(uint32_t binding) const {
-  const VkFormat f = texelFormat(binding);
-  if (f == VK_FORMAT_UNDEFINED) return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-  return f == kUniformBlock ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+  return texelFormat(binding) == VK_FORMAT_UNDEFINED ? VK_DESCRIPTOR_TYPE_STORAGE_BUFFER : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
 }
 
 ComputeKernel::~ComputeKernel() {

@@ -10,14 +10,10 @@
 namespace splatrel {
 
 // One compute pipeline built from embedded SPIR-V: `bindings` buffers at set 0, bindings 0..n-1 (storage buffers,
-// uniform texel buffers where texelFormats[i] names a format, uniform blocks where it is kUniformBlock), an optional
-// push-constant block, and uint32 specialization constants with ids 0..k-1.
+// or uniform texel buffers where texelFormats[i] names a format), an optional push-constant block, and uint32
+// specialization constants with ids 0..k-1.
 class ComputeKernel {
  public:
-  // texelFormats entry of a binding declared as a uniform block. llvmpipe loads a uniform block member once per
-  // subgroup, while each storage-buffer load is a loop over the lanes: reading the camera matrix from a storage
-  // buffer took half of ProjectFwd (docs/perf.md).
-  static constexpr VkFormat kUniformBlock = VK_FORMAT_MAX_ENUM;
 
   ComputeKernel(VulkanContext& ctx, const std::string& shader, uint32_t bindings, uint32_t pushBytes,
                 const std::vector<uint32_t>& specialization = {}, const std::vector<VkFormat>& texelFormats = {});
@@ -30,8 +26,7 @@ class ComputeKernel {
   VkDescriptorSetLayout setLayout() const { return setLayout_; }
   uint32_t bindings() const { return bindings_; }
   uint32_t pushBytes() const { return pushBytes_; }
-  // VK_FORMAT_UNDEFINED for a storage buffer binding, kUniformBlock for a uniform block, else the texel format of a
-  // uniform texel buffer binding.
+  // VK_FORMAT_UNDEFINED for a storage buffer binding, else the texel format of a uniform texel buffer binding.
   VkFormat texelFormat(uint32_t binding) const { return binding < texel_.size() ? texel_[binding] : VK_FORMAT_UNDEFINED; }
   // The descriptor type of a binding (from texelFormat).
   VkDescriptorType descriptorType(uint32_t binding) const;

@@ -3,6 +3,9 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+
+#include <unistd.h>
 
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
@@ -157,4 +160,34 @@ TEST_CASE("device memory bookkeeping follows buffer allocations and frees", "[en
   }
   CHECK(ctx.allocatedBytes() == before);
   CHECK(ctx.peakAllocatedBytes() >= before + (5u << 20));
+}
+
+TEST_CASE("repeated training steps keep host memory bounded", "[engine]") {
+  // lavapipe 22.3 leaked ~1 MB per step with a uniform-buffer descriptor (docs/perf.md): 400 forward + backward
+  // passes over a small scene must not grow the resident set by more than a few MB.
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(64, 48);
+  GaussianModel m = test::randomScene(500, 0, 5);
+  GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
+  params.upload(m);
+  SplatRasterizer r(ctx, 0);
+  PixelGrads pg;
+  pg.rgba.assign(size_t(cam.width) * cam.height * 4, 1e-3f);
+  auto residentKiB = [] {
+    std::ifstream f("/proc/self/statm");
+    size_t pages = 0, resident = 0;
+    f >> pages >> resident;
+    return resident * size_t(sysconf(_SC_PAGESIZE)) / 1024;
+  };
+  auto step = [&] {
+    r.forward(cam, params, m.count, 3, glm::vec3(0.5f));
+    r.backward(params, pg, grads);
+  };
+  for (int i = 0; i < 50; ++i) step();  // warm-up: kernels built, buffers at size
+  const size_t before = residentKiB();
+  for (int i = 0; i < 400; ++i) step();
+  const size_t after = residentKiB();
+  INFO("resident set " << before << " KiB -> " << after << " KiB over 400 steps");
+  CHECK(after < before + 16 * 1024);
+  CHECK(ctx.validationMessages() == 0);
 }

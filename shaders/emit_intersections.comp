@@ -10,7 +10,7 @@
 
 layout(local_size_x = 128) in;
 // The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(binding = 0) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
 layout(binding = 1) uniform usamplerBuffer offsets;

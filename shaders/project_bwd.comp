@@ -7,7 +7,7 @@
 
 layout(local_size_x = 128) in;
 // The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 vec3 cameraCenter() { return -(transpose(mat3(cam.viewmat)) * cam.viewmat[3].xyz); }  // as Camera::center()
 // Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer

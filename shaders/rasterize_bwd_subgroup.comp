@@ -29,7 +29,7 @@ const uint V = GRAD2D_BASE + FEAT_C;
 const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
 // The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
 layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian

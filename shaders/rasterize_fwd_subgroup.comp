@@ -26,7 +26,7 @@ const uint NPX = PPT * COLS;                        // pixels per invocation: sl
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
 // The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and its uniform blocks leaked ~1 MB per step here.
+// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
 // storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).

@@ -8,6 +8,9 @@ const float SH_C2[5] = float[5](1.0925484305920792, -1.0925484305920792, 0.31539
 const float SH_C3[7] = float[7](-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154,
                                 -0.4570457994644658, 1.445305721320277, -0.5900435899266435);
 
+// Camera center in world coordinates from the world -> camera matrix, as Camera::center().
+vec3 cameraCenter(mat4 viewmat) { return -(transpose(mat3(viewmat)) * viewmat[3].xyz); }
+
 // Real SH basis values for a unit direction, graphdeco ordering, up to `degree`.
 void shBasis(vec3 d, uint degree, out float Y[16]) {
   for (int i = 0; i < 16; ++i) Y[i] = 0.0;

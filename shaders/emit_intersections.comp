@@ -9,8 +9,7 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(binding = 0) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
 layout(binding = 1) uniform usamplerBuffer offsets;
@@ -34,7 +33,7 @@ void main() {
   s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
   s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
   float opacity = s.xy_depth_opacity.w;
-  float level = 2.0 * log(opacity / ALPHA_MIN);  // same expression as in ProjectFwd
+  float level = alphaLevel(opacity);
   for (uint y = r.y; y < r.w; ++y) {
     uvec2 run = rowTiles(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, r, y, cam.counts.w);
     for (uint x = run.x; x < run.y && o < end; ++x) {

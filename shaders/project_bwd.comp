@@ -6,10 +6,8 @@
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-vec3 cameraCenter() { return -(transpose(mat3(cam.viewmat)) * cam.viewmat[3].xyz); }  // as Camera::center()
 // Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer
 // load is a loop over the lanes with a bounds-check branch per component.
 layout(binding = 0) uniform samplerBuffer means;
@@ -119,7 +117,7 @@ void main() {
   g_opacity_logits[g] = g_op * op * (1.0 - op);
 
   // ---- color (SH) ----
-  vec3 v = m - cameraCenter();
+  vec3 v = m - cameraCenter(cam.viewmat);
   float vlen = length(v);
   vec3 dir = v / vlen;
   float Y[16];

@@ -9,10 +9,8 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-vec3 cameraCenter() { return -(transpose(mat3(cam.viewmat)) * cam.viewmat[3].xyz); }  // as Camera::center()
 layout(binding = 0) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
 layout(binding = 1) uniform samplerBuffer log_scales;
 layout(binding = 2) uniform samplerBuffer quats4;  // one vec4 per Gaussian
@@ -76,14 +74,14 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
   // a splat reaches does not depend on the tile size.
   float opacity = sigmoid(texelFetch(opacity_logits, int(g)).x);
   if (!(opacity >= ALPHA_MIN)) return false;
-  float level = 2.0 * log(opacity / ALPHA_MIN);
+  float level = alphaLevel(opacity);
   vec2 ext = min(vec2(radius), sqrt(level * vec2(a, c)) + 1.0);
   uvec4 r16 = tileRect(xy, ext, TILE_SIZE, cam.dims.x, cam.dims.y);
   if (r16.z <= r16.x || r16.w <= r16.y) return false;
 
   float Y[16];
   uint degree = cam.counts.y;
-  vec3 dir = normalize(m - cameraCenter());
+  vec3 dir = normalize(m - cameraCenter(cam.viewmat));
   shBasis(dir, degree, Y);
   vec3 rgb = vec3(0.5);
   uint nk = (degree + 1u) * (degree + 1u);

@@ -18,8 +18,7 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
 
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };

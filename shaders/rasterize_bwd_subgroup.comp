@@ -28,8 +28,7 @@ const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
 const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
 
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
 layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
@@ -98,9 +97,7 @@ void main() {
     s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
     s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
     s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
-    vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
-    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext)) &&
-               (BLOCK_TEST == 0u || ellipseReachesRect(s.xy_depth_opacity.xy, s.conic_radius.xyz, 2.0 * log(s.xy_depth_opacity.w / ALPHA_MIN), rectLo, rectHi));
+    bool hit = valid && splatReachesBlock(s, rectLo, rectHi, BLOCK_TEST != 0u);
     uint m = subgroupBallot(hit).x;
     float mine[V4 * 4u];  // this lane's entry: its record summed over the block
     for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;

@@ -12,8 +12,7 @@ layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint BATCH = 64;
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };

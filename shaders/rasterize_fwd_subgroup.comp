@@ -25,8 +25,7 @@ layout(constant_id = 5) const uint BLOCK_TEST = 1;
 const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
-// The camera as push constants (128 bytes): llvmpipe loads a storage buffer's members in a loop over the lanes
-// (from one, the view matrix took half of ProjectFwd), and uniform blocks leaked ~1 MB per training step on lavapipe.
+// The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
 // storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
@@ -85,9 +84,7 @@ void main() {
     s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
     s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
     s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
-    vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
-    bool hit = valid && all(lessThanEqual(abs(clamp(s.xy_depth_opacity.xy, rectLo, rectHi) - s.xy_depth_opacity.xy), ext)) &&
-               (BLOCK_TEST == 0u || ellipseReachesRect(s.xy_depth_opacity.xy, s.conic_radius.xyz, 2.0 * log(s.xy_depth_opacity.w / ALPHA_MIN), rectLo, rectHi));
+    bool hit = valid && splatReachesBlock(s, rectLo, rectHi, BLOCK_TEST != 0u);
     uint m = subgroupBallot(hit).x;
     // do-while: llvmpipe runs a loop body once more with every lane off before leaving; checking at the end
     // spares that pass after the last hit (a chunk without hits still pays one masked pass in the if).

@@ -8,6 +8,10 @@
 #ifndef SPLATREL_TILE_CULL_GLSL
 #define SPLATREL_TILE_CULL_GLSL
 
+// The ellipse of a splat where alpha >= 1/255: d^T conic d <= alphaLevel(opacity). One expression for ProjectFwd,
+// EmitIntersections and the rasterizers, so counting and emitting agree bit for bit.
+float alphaLevel(float opacity) { return 2.0 * log(opacity / ALPHA_MIN); }
+
 // The ellipse cut by the band dy in [ylo, yhi] (relative to the mean) reaches dx in [x.x, x.y]; empty: x.x > x.y.
 vec2 bandExtent(vec3 conic, float level, float ylo, float yhi) {
   // Margin: a pixel center with alpha just under 1/255 in float rounding is kept.
@@ -40,6 +44,13 @@ uvec2 rowTiles(vec2 mean, vec3 conic, float level, uvec4 r, uint ty, uint ts) {
 bool ellipseReachesRect(vec2 mean, vec3 conic, float level, vec2 lo, vec2 hi) {
   vec2 x = bandExtent(conic, level, lo.y - mean.y, hi.y - mean.y);
   return x.x <= x.y && mean.x + x.y >= lo.x && mean.x + x.x <= hi.x;
+}
+
+// Does splat s reach a pixel center of the block [lo, hi]: its support box, and with `exact` also its ellipse.
+bool splatReachesBlock(Splat2D s, vec2 lo, vec2 hi, bool exact) {
+  vec2 mean = s.xy_depth_opacity.xy, ext = vec2(s.conic_radius.w, s.rgb.w);
+  return all(lessThanEqual(abs(clamp(mean, lo, hi) - mean), ext)) &&
+         (!exact || ellipseReachesRect(mean, s.conic_radius.xyz, alphaLevel(s.xy_depth_opacity.w), lo, hi));
 }
 
 // Tiles [x0, x1) x [y0, y1) of size ts on a grid of W x H pixels that the support box xy +- ext may touch.

@@ -49,8 +49,10 @@ constexpr inline uint gradStride(uint C) { return (GRAD2D_BASE + C + 3u) / 4u * 
 #define gradStride(C) ((GRAD2D_BASE + (C) + 3u) / 4u * 4u)
 #endif
 
-// One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward). Push constants:
-// 128 bytes, the limit of lavapipe and most GPUs (the kernels compute the camera center from viewmat).
+// One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward), passed as push
+// constants: 128 bytes, the limit of lavapipe and most GPUs (the kernels compute the camera center from viewmat).
+// llvmpipe loads a storage buffer's members in a loop over the lanes (from one, the view matrix took half of
+// ProjectFwd), and with a uniform-buffer descriptor lavapipe 22.3 leaked ~1 MB per training step.
 struct RasterCamera {
   mat4 viewmat;     // world -> camera, column-major
   vec4 intrinsics;  // fx, fy, cx, cy in pixels; pixel (i, j) has its center at (i + 0.5, j + 0.5)

@@ -153,11 +153,11 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
     const uint32_t v = uint32_t(std::atoi(e));
     if (v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads_ = v;
   }
-  const uint32_t radixThreads = radixThreads_, oneSubgroup = radixThreads_ == ctx.subgroupSize() ? 1u : 0u;
+  const uint32_t oneSubgroup = radixThreads_ == ctx.subgroupSize() ? 1u : 0u;
   for (uint32_t d : {4u, 5u}) {
-    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 3, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d, oneSubgroup},
+    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 3, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads_, d, oneSubgroup},
                                                          std::vector<VkFormat>{uintTexel});
-    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 6, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads, d, oneSubgroup},
+    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 6, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads_, d, oneSubgroup},
                                                            std::vector<VkFormat>{uintTexel, uintTexel, uintTexel, uintTexel});
   }
   scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},

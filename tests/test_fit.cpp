@@ -7,10 +7,12 @@
 #include <fstream>
 
 #include "engine/io/dataset.h"
+#include "engine/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
 #include "tests/gpu_fixture.h"
 #include "tests/shared_data.h"
+#include "tests/temp_dir.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -70,21 +72,27 @@ TEST_CASE("fit on lego-200 (short) reaches its PSNR bound on held-out views", "[
   fs::remove_all(run);
 }
 
-TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) improves over its first 500 steps", "[fit]") {
+TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR floor on held-out views", "[fit]") {
   REQUIRE_SHARED_DATA(dir, "beer-colmap");
   DatasetOptions d;
-  d.downscale = 8;
+  d.downscale = 8;  // 90x160; the every-8th-image split of the CLI: 62 train, 9 test views
   Dataset ds = loadDataset(dir, d);
+  REQUIRE(ds.test.size() == 9);
   VulkanContext& ctx = test::gpu();
   fs::path run = runDir("beer");
-  FitOptions o = shortOptions(500);
-  o.background = glm::vec3(0.0f);
+  FitOptions o;  // the CLI's defaults, as `splatrel fit beer-colmap --downscale 8 --steps 1500` runs them
+  o.steps = 1500;
+  o.checkpointEvery = 0;
+  o.logEvery = 1000000;
   Trainer t(ctx, ds, o, run.string());
   double before = evaluateViews(ctx, t.model(), 0, ds.test, o.background).meanPsnr;
   t.run();
-  double after = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background).meanPsnr;
-  WARN("beer-colmap at 90x160: test PSNR " << before << " -> " << after << " dB after 500 steps, " << t.model().count << " Gaussians");
-  CHECK(after > before + 3.0);
+  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background);
+  WARN("beer-colmap at 90x160, 1500 steps: test PSNR " << before << " -> " << r.meanPsnr << " dB, SSIM " << r.meanSsim << ", "
+                                                        << t.model().count << " Gaussians");
+  CHECK(r.meanPsnr >= 24.0);  // measured 25.00 dB, SSIM 0.863, 13.6k Gaussians (lavapipe, 2 cores, 24 s)
+  CHECK(r.meanSsim >= 0.83);
+  CHECK(ctx.validationMessages() == 0);
   fs::remove_all(run);
 }
 
@@ -123,4 +131,65 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   CHECK(readBytes(e / "point_cloud.ply") == pa);
   CHECK(ctx.validationMessages() == 0);
   for (auto& p : {a, b, e}) fs::remove_all(p);
+}
+
+TEST_CASE("the refinement schedule leaves the last fifth of every run to optimization", "[fit][schedule]") {
+  FitOptions o;  // defaults: refine from 500, every 100, reset every 3000, stop at 15000
+  for (int steps : {100, 600, 2900, 3000, 3100, 3750, 3800, 6000, 7000, 9000, 15000, 30000, 40000}) {
+    o.steps = steps;
+    RefineSchedule r = RefineSchedule::of(o);
+    INFO("steps " << steps);
+    CHECK(r.end <= steps - steps / 5);
+    CHECK(r.end <= o.refineStop);
+    for (int s = 1; s <= steps; ++s) {
+      if (s >= steps - steps / 5 || s >= o.refineStop) {
+        CHECK_FALSE(r.refines(s));
+        CHECK_FALSE(r.resets(s));
+        CHECK_FALSE(r.gathers(s));
+      }
+    }
+  }
+  o.steps = 3000;  // the beer-colmap case: the reset at the last step is gone
+  CHECK_FALSE(RefineSchedule::of(o).resets(3000));
+  o.steps = 7000;
+  CHECK(RefineSchedule::of(o).resets(3000));
+  CHECK_FALSE(RefineSchedule::of(o).resets(6000));
+  CHECK(RefineSchedule::of(o).refines(5500));
+  o.steps = 30000;  // long runs keep 3DGS' schedule: resets at 3000 .. 12000, refinement until 15000
+  CHECK(RefineSchedule::of(o).resets(12000));
+  CHECK_FALSE(RefineSchedule::of(o).resets(15000));
+  CHECK(RefineSchedule::of(o).refines(14900));
+  CHECK_FALSE(RefineSchedule::of(o).refines(15000));
+}
+
+TEST_CASE("a fit whose step count is the opacity reset interval scores like one 100 steps shorter", "[fit][schedule]") {
+  VulkanContext& ctx = test::gpu();
+  fs::path dir = test::freshTempDir("fit_reset");
+  SceneDatasetOptions so;
+  so.views = 24;
+  so.width = so.height = 64;
+  so.teacher = false;
+  writeSceneDataset(ctx, loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf"), so, (dir / "data").string());
+  DatasetOptions d;
+  d.testEvery = 6;
+  Dataset ds = loadDataset((dir / "data").string(), d);
+  REQUIRE(ds.test.size() == 4);
+  double psnr[2];
+  size_t count[2];
+  for (int k = 0; k < 2; ++k) {
+    FitOptions o = shortOptions(k == 0 ? 400 : 300);
+    o.refineStart = 100;
+    o.refineEvery = 50;
+    o.resetEvery = 400;  // the longer run ends on a multiple of the reset interval
+    Trainer t(ctx, ds, o, (dir / ("run" + std::to_string(k))).string());
+    t.run();
+    psnr[k] = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background).meanPsnr;
+    count[k] = t.model().count;
+  }
+  WARN("living_room at 64x64: 400 steps (reset interval 400) " << psnr[0] << " dB, " << count[0] << " Gaussians; 300 steps "
+                                                                << psnr[1] << " dB, " << count[1] << " Gaussians");
+  CHECK(psnr[0] >= psnr[1] - 0.5);
+  CHECK(psnr[1] > 18.0);
+  CHECK(ctx.validationMessages() == 0);
+  fs::remove_all(dir);
 }

@@ -6,10 +6,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <set>
 #include <sstream>
 
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
+#include "engine/io/option_table.h"
 #include "engine/io/ply_io.h"
 #include "engine/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
@@ -24,7 +26,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-const char* kUsage = R"(splatrel - relationship fields on Gaussian splats
+const char* kUsageTemplate = R"(splatrel - relationship fields on Gaussian splats
 
 usage:
   splatrel fit DATA -o RUN [options]     optimize Gaussians on posed images
@@ -46,36 +48,29 @@ usage:
 
 DATA: a folder with transforms_train.json (Blender), transforms.json (nerfstudio) or sparse/0 (COLMAP).
 
-fit options:
-  --steps N            optimization steps (7000)
-  --seed S             random seed (0); same seed + same device = same bits
-  --max-gaussians N    hard cap on the number of Gaussians (300000)
-  --init auto|random|points   initialization (auto: the dataset's point cloud if it has one)
-  --init-points N      random initialization count (50000)
-  --sh-degree D        final SH degree 0..3 (3)
-  --refine-stop N      no densification, pruning or opacity reset from step N on (15000)
-  --grad-threshold G   densify Gaussians whose mean 2D gradient passes G (0.0002)
-  --features C         extra feature channels per Gaussian (0)
-  --downscale F        integer image downscale (1)
-  --background COLOR   white | black | R,G,B in [0,1] (white)
-  --test-every N       nerfstudio/COLMAP: hold out every Nth image (8; 0 = none)
-  --checkpoint-every K write RUN/checkpoint.bin every K steps (1000)
-  --log-every K        progress line every K steps (100)
-  --resume             continue from RUN/checkpoint.bin
-  --no-eval            skip the evaluation on held-out views at the end
+fit options (defaults in parentheses):
+@FIT_OPTIONS@  --resume                   continue from RUN/checkpoint.bin with RUN/config.json's options (flags given override them)
+  --no-eval                  skip the evaluation on held-out views at the end
 common:
   --device D           Vulkan device: index or name substring (default: first GPU, else lavapipe)
 )";
 
-glm::vec3 parseColor(const std::string& s) {
-  if (s == "white") return glm::vec3(1.0f);
-  if (s == "black") return glm::vec3(0.0f);
-  glm::vec3 c;
-  char comma1, comma2;
-  std::istringstream in(s);
-  if (!(in >> c.x >> comma1 >> c.y >> comma2 >> c.z) || comma1 != ',' || comma2 != ',' || !in.eof())
-    throw std::runtime_error("--background expects white, black or R,G,B; got '" + s + "'");
-  return c;
+// What `fit` reads from its flags and records in RUN/config.json: the fit's options and the dataset reader's.
+struct FitCommandOptions {
+  FitOptions fit;
+  DatasetOptions dataset;
+};
+
+const options::Table<FitCommandOptions>& fitCommandTable() {
+  static const auto table = options::concat(options::lift(fitOptionTable(), &FitCommandOptions::fit),
+                                            options::lift(datasetOptionTable(), &FitCommandOptions::dataset));
+  return table;
+}
+
+std::string usageText() {
+  std::string u = kUsageTemplate;
+  u.replace(u.find("@FIT_OPTIONS@"), 13, options::usage(fitCommandTable()));
+  return u;
 }
 
 std::string fmtTime(double s) {
@@ -96,13 +91,12 @@ json readRunConfig(const std::string& run) {
   }
 }
 
-DatasetOptions datasetOptionsFrom(const json& cfg) {
-  DatasetOptions o;
-  o.downscale = cfg.value("downscale", 1);
-  auto bg = cfg.value("background", std::vector<float>{1, 1, 1});
-  o.background = glm::vec3(bg.at(0), bg.at(1), bg.at(2));
-  o.testEvery = cfg.value("test_every", 8);
-  return o;
+// The dataset options a run was fitted with (keys its config lacks keep their defaults).
+DatasetOptions datasetOptionsFrom(const json& cfg, const std::string& run) {
+  FitCommandOptions o;
+  options::fromJson(fitCommandTable(), cfg, o, (fs::path(run) / "config.json").string());
+  o.dataset.background = o.fit.background;
+  return o.dataset;
 }
 
 GaussianModel loadRunModel(const std::string& run, int* deg) {
@@ -131,53 +125,37 @@ void printProfile(const StageProfile& p) {
 }
 
 int cmdFit(int argc, char** argv) {
-  cli::Args a(argc, argv, 2,
-              {"-o", "--steps", "--seed", "--max-gaussians", "--init", "--init-points", "--sh-degree", "--features",
-               "--downscale", "--background", "--test-every", "--checkpoint-every", "--log-every", "--device",
-               "--refine-stop", "--grad-threshold"},
-              {"--resume", "--no-eval"});
+  const auto& table = fitCommandTable();
+  std::set<std::string> valueFlags{"-o", "--device"}, switches{"--resume", "--no-eval"};
+  for (const auto& o : table) (o.isSwitch() ? switches : valueFlags).insert(o.flag);
+  cli::Args a(argc, argv, 2, valueFlags, switches);
   if (a.positional().size() != 1) throw std::runtime_error("fit takes one DATA folder (see splatrel help)");
   if (!a.has("-o")) throw std::runtime_error("fit needs -o RUN (the output folder)");
   const std::string data = a.positional()[0], run = a.str("-o");
-  FitOptions fo;
-  fo.steps = int(a.integer("--steps", fo.steps));
-  fo.seed = uint32_t(a.integer("--seed", 0));
-  long cap = a.integer("--max-gaussians", long(fo.maxGaussians));
-  if (cap < 1) throw std::runtime_error("--max-gaussians must be at least 1");
-  fo.maxGaussians = size_t(cap);
-  fo.init = a.str("--init", "auto");
-  if (fo.init != "auto" && fo.init != "random" && fo.init != "points") throw std::runtime_error("--init must be auto, random or points");
-  long ip = a.integer("--init-points", long(fo.initPoints));
-  if (ip < 1) throw std::runtime_error("--init-points must be at least 1");
-  fo.initPoints = size_t(ip);
-  fo.shDegree = int(a.integer("--sh-degree", 3));
-  fo.refineStop = int(a.integer("--refine-stop", fo.refineStop));
-  if (fo.refineStop < 0) throw std::runtime_error("--refine-stop must be at least 0");
-  fo.gradThreshold = a.real("--grad-threshold", fo.gradThreshold);
-  if (!(fo.gradThreshold > 0)) throw std::runtime_error("--grad-threshold must be a positive number");
-  long C = a.integer("--features", 0);
-  if (C < 0 || C > 256) throw std::runtime_error("--features must be 0..256");
-  fo.featureChannels = uint32_t(C);
-  fo.background = parseColor(a.str("--background", "white"));
-  fo.checkpointEvery = int(a.integer("--checkpoint-every", 1000));
-  fo.logEvery = std::max(1, int(a.integer("--log-every", 100)));
-  DatasetOptions dopt;
-  dopt.downscale = int(a.integer("--downscale", 1));
-  dopt.background = fo.background;
-  dopt.testEvery = int(a.integer("--test-every", 8));
+  const std::string cfgPath = (fs::path(run) / "config.json").string();
+  // Everything is checked before anything is written: a refused run leaves RUN as it was.
+  FitCommandOptions opt;
+  if (a.has("--resume") && fs::exists(cfgPath)) options::fromJson(table, readRunConfig(run), opt, cfgPath);
+  for (const auto& o : table)
+    if (a.has(o.flag)) o.set(opt, a.str(o.flag));
+  validate(opt.fit);
+  opt.dataset.background = opt.fit.background;
+  FitOptions& fo = opt.fit;
 
   VulkanContext ctx(ContextOptions{a.str("--device")});
   std::printf("device: %s\n", ctx.deviceName().c_str());
-  Dataset ds = loadDataset(data, dopt);
+  Dataset ds = loadDataset(data, opt.dataset);
   std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
               ds.train.size(), ds.test.size(), ds.train[0].camera.width, ds.train[0].camera.height, ds.points.size(), ds.extent);
+  const RefineSchedule sched = RefineSchedule::of(fo);
+  if (sched.end < fo.refineStop && sched.end > sched.start)
+    std::printf("schedule: densification, pruning and opacity resets end at step %d (the last fifth of %d steps only optimizes)\n",
+                sched.end, fo.steps);
   fs::create_directories(run);
-  json cfg{{"data", fs::absolute(data).string()}, {"downscale", dopt.downscale}, {"test_every", dopt.testEvery},
-           {"background", {fo.background.x, fo.background.y, fo.background.z}}, {"steps", fo.steps}, {"seed", fo.seed},
-           {"max_gaussians", fo.maxGaussians}, {"init", fo.init}, {"init_points", fo.initPoints},
-           {"sh_degree", fo.shDegree}, {"features", fo.featureChannels}, {"refine_stop", fo.refineStop},
-           {"grad_threshold", fo.gradThreshold}, {"device", ctx.deviceName()}};
-  writeFileAtomic((fs::path(run) / "config.json").string(), cfg.dump(2) + "\n");
+  json cfg = options::toJson(table, opt);
+  cfg["data"] = fs::absolute(data).string();
+  cfg["device"] = ctx.deviceName();
+  writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   Trainer t(ctx, ds, fo, run);
   if (a.has("--resume")) {
     if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
@@ -203,7 +181,7 @@ int cmdRender(int argc, char** argv) {
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
-  DatasetOptions dopt = datasetOptionsFrom(cfg);
+  DatasetOptions dopt = datasetOptionsFrom(cfg, run);
   std::string split = a.str("--split", "test");
   if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
@@ -214,6 +192,8 @@ int cmdRender(int argc, char** argv) {
     if (i < 0 || size_t(i) >= views.size()) throw std::runtime_error("--camera " + std::to_string(i) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
     chosen.push_back(views[size_t(i)]);
   } else if (a.has("--all-test")) {
+    if (ds.test.empty())
+      throw std::runtime_error(cfg.at("data").get<std::string>() + " has no test views (fit with --test-every N to hold out every Nth image of a nerfstudio or COLMAP dataset; Blender datasets hold out transforms_test.json)");
     chosen = ds.test;
   } else {
     throw std::runtime_error("render needs --camera I or --all-test");
@@ -231,7 +211,7 @@ int cmdEval(int argc, char** argv) {
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
-  DatasetOptions dopt = datasetOptionsFrom(cfg);
+  DatasetOptions dopt = datasetOptionsFrom(cfg, run);
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
   if (ds.test.empty()) throw std::runtime_error(cfg.at("data").get<std::string>() + ": no held-out views to evaluate");
   VulkanContext ctx(ContextOptions{a.str("--device")});
@@ -302,7 +282,7 @@ int cmdExport(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fputs(kUsage, stderr);
+    std::fputs(usageText().c_str(), stderr);
     return 2;
   }
   std::string cmd = argv[1];
@@ -327,10 +307,10 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (cmd == "help" || cmd == "--help" || cmd == "-h") {
-      std::fputs(kUsage, stdout);
+      std::fputs(usageText().c_str(), stdout);
       return 0;
     }
-    std::fprintf(stderr, "splatrel: unknown command '%s'\n\n%s", cmd.c_str(), kUsage);
+    std::fprintf(stderr, "splatrel: unknown command '%s'\n\n%s", cmd.c_str(), usageText().c_str());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "splatrel %s: error: %s\n", cmd.c_str(), e.what());

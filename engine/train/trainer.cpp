@@ -116,9 +116,7 @@ std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, cons
 Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir)
     : ctx_(&ctx), data_(&data), opt_(opt), run_(runDir) {
   if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
-  if (opt.steps < 1) throw std::runtime_error("--steps must be at least 1");
-  if (opt.maxGaussians < 1) throw std::runtime_error("--max-gaussians must be at least 1");
-  if (opt.shDegree < 0 || opt.shDegree > 3) throw std::runtime_error("--sh-degree must be 0..3");
+  validate(opt);
   fs::create_directories(run_);
   raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels);
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
@@ -229,7 +227,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   grads_.resize(model_.count);
   raster_->downloadGrads(*dgrads_, model_, grads_);
   // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
-  if (step_ < opt_.refineStop) {
+  if (RefineSchedule::of(opt_).gathers(step_)) {
     auto g2 = raster_->readGrad2d();
     auto tc = raster_->readTileCounts();
     const size_t V = gpu::gradStride(model_.featureChannels);
@@ -254,9 +252,9 @@ double Trainer::stepOnce(size_t viewIndex) {
 
 void Trainer::densify() {
   const int s = step_;
-  if (s >= opt_.refineStop) return;
+  const RefineSchedule sched = RefineSchedule::of(opt_);
   const double extent = data_->extent;
-  if (s > opt_.refineStart && s % opt_.refineEvery == 0) {
+  if (sched.refines(s)) {
     const size_t n = model_.count;
     auto& ls = model_.group(ParamGroup::LogScales);
     auto maxScale = [&](size_t i) { return std::exp(std::max({ls[3 * i], ls[3 * i + 1], ls[3 * i + 2]})); };
@@ -318,7 +316,7 @@ void Trainer::densify() {
     gradAccum_.assign(model_.count, 0.0f);
     visibleCount_.assign(model_.count, 0);
   }
-  if (s % opt_.resetEvery == 0) {
+  if (sched.resets(s)) {
     for (auto& o : model_.group(ParamGroup::OpacityLogits)) o = std::min(o, logit(2 * opt_.pruneOpacity));
     adam_->resetGroup(ParamGroup::OpacityLogits);
   }

@@ -8,33 +8,11 @@
 
 #include "engine/io/dataset.h"
 #include "engine/optim/adam.h"
+#include "engine/train/fit_options.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/splat_rasterizer.h"
 
 namespace splatrel {
-
-// Everything that shapes a fit; saved to RUN/config.json.
-struct FitOptions {
-  int steps = 7000;
-  uint32_t seed = 0;
-  size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
-  size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
-  std::string init = "auto";       // auto (points if the dataset has them), random, points
-  int shDegree = 3;
-  int shInterval = 1000;           // raise the SH degree every this many steps
-  double ssimLambda = 0.2;
-  uint32_t featureChannels = 0;
-  glm::vec3 background{1.0f};
-  // Densification (gsplat default strategy).
-  double gradThreshold = 0.0002;
-  double pruneOpacity = 0.005;
-  double growScale3d = 0.01;       // times the extent: clone below, split above
-  double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset
-  int refineStart = 500, refineStop = 15000, refineEvery = 100, resetEvery = 3000;
-  int checkpointEvery = 1000;
-  int logEvery = 100;
-  LearningRates lr;
-};
 
 // One line of progress.
 struct FitProgress {

@@ -1,0 +1,84 @@
+#include "engine/train/fit_options.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+namespace splatrel {
+
+using options::choice;
+using options::color;
+using options::number;
+
+void validate(const FitOptions& o) {
+  FitOptions copy = o;
+  for (const auto& opt : fitOptionTable()) {
+    try {
+      opt.load(copy, opt.get(o));  // the range of every option, as the flags and the config check it
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("fit option ") + e.what() + " (flag " + opt.flag + ")");
+    }
+  }
+}
+
+const options::Table<FitOptions>& fitOptionTable() {
+  using F = FitOptions;
+  static const options::Table<F> table = [] {
+    options::Table<F> t = {
+        number("--steps", "steps", &F::steps, 1, 10000000, "N", "optimization steps"),
+        number("--seed", "seed", &F::seed, 0, 4294967295.0, "S", "random seed; same seed + same device = same bits"),
+        number("--max-gaussians", "max_gaussians", &F::maxGaussians, 1, 100000000, "N", "hard cap on the number of Gaussians"),
+        choice("--init", "init", &F::init, {"auto", "random", "points"}, "initialization (auto: the dataset's point cloud if it has one)"),
+        number("--init-points", "init_points", &F::initPoints, 1, 100000000, "N", "random initialization count"),
+        number("--sh-degree", "sh_degree", &F::shDegree, 0, 3, "D", "final SH degree"),
+        number("--sh-interval", "sh_interval", &F::shInterval, 1, 10000000, "K", "raise the SH degree every K steps"),
+        number("--ssim-lambda", "ssim_lambda", &F::ssimLambda, 0, 1, "W", "weight of D-SSIM in the loss (1 - W on L1)"),
+        number("--features", "features", &F::featureChannels, 0, 256, "C", "extra feature channels per Gaussian"),
+        color("--background", "background", &F::background, "white | black | R,G,B in [0,1]"),
+        number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G", "densify Gaussians whose mean 2D gradient passes G"),
+        number("--prune-opacity", "prune_opacity", &F::pruneOpacity, 0, 1, "A", "prune Gaussians below this opacity"),
+        number("--grow-scale3d", "grow_scale3d", &F::growScale3d, 0, 1e6, "S", "clone below, split above this scale (times the extent)"),
+        number("--prune-scale3d", "prune_scale3d", &F::pruneScale3d, 0, 1e6, "S", "prune larger Gaussians after the first reset (times the extent)"),
+        number("--refine-start", "refine_start", &F::refineStart, 0, 10000000, "N", "first densification after step N"),
+        number("--refine-stop", "refine_stop", &F::refineStop, 0, 10000000, "N",
+               "no densification, pruning or opacity reset from step N on, nor in the last fifth of the run"),
+        number("--refine-every", "refine_every", &F::refineEvery, 1, 10000000, "K", "densify and prune every K steps"),
+        number("--reset-every", "reset_every", &F::resetEvery, 1, 10000000, "K", "opacity reset every K steps"),
+        number("--checkpoint-every", "checkpoint_every", &F::checkpointEvery, 0, 10000000, "K", "write RUN/checkpoint.bin every K steps (0: never)"),
+        number("--log-every", "log_every", &F::logEvery, 1, 10000000, "K", "progress line every K steps"),
+    };
+    using L = LearningRates;
+    options::Table<L> lr = {
+        number("--lr-means", "means_init", &L::meansInit, 0, 1, "R", "position learning rate at the start (times the extent)"),
+        number("--lr-means-final", "means_final", &L::meansFinal, 0, 1, "R", "position learning rate at the end (exponential decay)"),
+        number("--lr-sh", "sh_dc", &L::shDc, 0, 1, "R", "learning rate of the base color"),
+        number("--lr-sh-rest", "sh_rest", &L::shRest, 0, 1, "R", "learning rate of the higher SH coefficients"),
+        number("--lr-opacity", "opacity", &L::opacity, 0, 10, "R", "learning rate of the opacity logits"),
+        number("--lr-scales", "scales", &L::scales, 0, 1, "R", "learning rate of the log scales"),
+        number("--lr-quats", "quats", &L::quats, 0, 1, "R", "learning rate of the rotations"),
+        number("--lr-features", "features", &L::features, 0, 10, "R", "learning rate of the feature channels"),
+    };
+    for (auto& o : lr) o.key = "lr_" + o.key;
+    return options::concat(t, options::lift(lr, &F::lr));
+  }();
+  return table;
+}
+
+const options::Table<DatasetOptions>& datasetOptionTable() {
+  using D = DatasetOptions;
+  static const options::Table<D> table = {
+      number("--downscale", "downscale", &D::downscale, 1, 64, "F", "integer image downscale"),
+      number("--test-every", "test_every", &D::testEvery, 0, 1000000, "N", "nerfstudio/COLMAP: hold out every Nth image (0 = none)"),
+  };
+  return table;
+}
+
+RefineSchedule RefineSchedule::of(const FitOptions& o) {
+  RefineSchedule r;
+  r.start = o.refineStart;
+  r.end = std::min(o.refineStop, o.steps - o.steps / 5);
+  r.every = std::max(1, o.refineEvery);
+  r.resetEvery = std::max(1, o.resetEvery);
+  return r;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,60 @@
+#pragma once
+#include <glm/glm.hpp>
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "engine/io/dataset.h"
+#include "engine/io/option_table.h"
+#include "engine/optim/adam.h"
+
+namespace splatrel {
+
+// Everything that shapes a fit; saved to RUN/config.json. The defaults are these initializers, and only these:
+// fitOptionTable() shows them in the usage text and writes them to the config.
+struct FitOptions {
+  int steps = 7000;
+  uint32_t seed = 0;
+  size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
+  size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
+  std::string init = "auto";       // auto (points if the dataset has them), random, points
+  int shDegree = 3;
+  int shInterval = 1000;           // raise the SH degree every this many steps
+  double ssimLambda = 0.2;
+  uint32_t featureChannels = 0;
+  glm::vec3 background{1.0f};
+  // Densification (gsplat default strategy).
+  double gradThreshold = 0.0002;
+  double pruneOpacity = 0.005;
+  double growScale3d = 0.01;       // times the extent: clone below, split above
+  double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset
+  int refineStart = 500, refineStop = 15000, refineEvery = 100, resetEvery = 3000;
+  int checkpointEvery = 1000;
+  int logEvery = 100;
+  LearningRates lr;
+};
+
+// Checks what one flag cannot: relations between options. Throws naming the flags.
+void validate(const FitOptions& o);
+
+// The fit's options: flag, config key, default, help.
+const options::Table<FitOptions>& fitOptionTable();
+// The dataset reader's options that a fit records (downscale, held-out views).
+const options::Table<DatasetOptions>& datasetOptionTable();
+
+// When densification, pruning and opacity resets run. A run never ends on a model that still has to recover from
+// them: all three stop at refine end = min(refineStop, steps - steps / 5), so the last fifth of every run (at
+// least) only optimizes. 3DGS and gsplat stop at half of their 30k steps for the same reason.
+struct RefineSchedule {
+  int start = 0, end = 0, every = 1, resetEvery = 1;
+  static RefineSchedule of(const FitOptions& o);
+  // Whether the step from `step` to step + 1 gathers the 2D gradient statistics that densification reads.
+  bool gathers(int step) const { return step < end; }
+  // Densify + prune after the step that made the step count `s`.
+  bool refines(int s) const { return s > start && s < end && s % every == 0; }
+  // Opacity reset after the step that made the step count `s` (after that step's densification).
+  bool resets(int s) const { return s > 0 && s < end && s % resetEvery == 0; }
+};
+
+}  // namespace splatrel

@@ -1,0 +1,134 @@
+// The splatrel command line as a user runs it: refused runs write nothing, errors name the flag, config.json
+// records every option and --resume reads it back.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "tests/temp_dir.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Result {
+  int code = -1;
+  std::string output;  // stdout and stderr
+};
+Result runCli(const std::string& args) {
+  std::string cmd = std::string(SPLATREL_BINARY) + " " + args + " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p);
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+  int st = pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+nlohmann::json readJson(const fs::path& p) {
+  std::ifstream f(p);
+  return nlohmann::json::parse(f);
+}
+// A tiny posed dataset of the project's own default scene (8 views at 32x32, no teacher).
+fs::path tinyScene(const fs::path& dir) {
+  fs::path d = dir / "scene";
+  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + d.string() +
+                    " --views 8 --size 32x32 --no-teacher");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  return d;
+}
+}  // namespace
+
+TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_refuse");
+  fs::path data = tinyScene(dir);
+  struct Case {
+    std::string flags, message;
+  };
+  for (const Case& c : {Case{"--steps -5", "flag --steps must be in [1, 10000000], got -5"},
+                        Case{"--steps 1e3", "flag --steps expects an integer, got '1e3'"},
+                        Case{"--seed -1", "flag --seed must be in [0, 4294967295]"},
+                        Case{"--grad-threshold nan", "flag --grad-threshold must be in"},
+                        Case{"--init grid", "flag --init must be one of auto|random|points, got 'grid'"},
+                        Case{"--background 2,0,0", "flag --background components must be in [0, 1]"},
+                        Case{"--downscale 0", "flag --downscale must be in [1, 64], got 0"},
+                        Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"}}) {
+    fs::path run = dir / "run";
+    Result r = runCli("fit " + data.string() + " -o " + run.string() + " " + c.flags);
+    INFO(c.flags << " -> " << r.output);
+    CHECK(r.code != 0);
+    CHECK(r.output.find(c.message) != std::string::npos);
+    CHECK_FALSE(fs::exists(run));
+  }
+  // A dataset that cannot be read is refused before RUN exists too.
+  Result r = runCli("fit " + (dir / "missing").string() + " -o " + (dir / "run").string());
+  CHECK(r.code != 0);
+  CHECK(r.output.find("dataset not found") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "run"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("config.json records every fit option, --resume reads it back and flags override it", "[cli]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_config");
+  fs::path data = tinyScene(dir);
+  fs::path run = dir / "run";
+  Result r = runCli("fit " + data.string() + " -o " + run.string() +
+                    " --steps 20 --seed 7 --test-every 0 --init-points 500 --lr-opacity 0.04 --reset-every 10 --checkpoint-every 10 --no-eval");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  nlohmann::json cfg = readJson(run / "config.json");
+  CHECK(cfg.at("seed") == 7);
+  CHECK(cfg.at("test_every") == 0);
+  CHECK(cfg.at("lr_opacity").get<double>() == Approx(0.04));
+  CHECK(cfg.at("reset_every") == 10);
+  CHECK(cfg.at("refine_start") == 500);  // defaults are recorded too
+  CHECK(cfg.at("ssim_lambda").get<double>() == Approx(0.2));
+  CHECK(cfg.contains("data"));
+  // Resume with a longer run: the other options come from config.json.
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --resume --steps 30 --no-eval");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(r.output.find("resumed from") != std::string::npos);
+  CHECK(r.output.find("at step 20") != std::string::npos);
+  nlohmann::json cfg2 = readJson(run / "config.json");
+  CHECK(cfg2.at("steps") == 30);
+  CHECK(cfg2.at("seed") == 7);
+  CHECK(cfg2.at("init_points") == 500);
+  CHECK(cfg2.at("lr_opacity").get<double>() == Approx(0.04));
+  // A damaged config is refused, naming the file and the key.
+  cfg2["sh_degree"] = 9;
+  { std::ofstream(run / "config.json") << cfg2.dump(); }
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --resume");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("config.json: \"sh_degree\" must be in [0, 3], got 9") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("render --all-test on a run without test views says how to get them", "[cli]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_render");
+  fs::path data = tinyScene(dir);
+  fs::path run = dir / "run";
+  Result r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 10 --test-every 0 --init-points 200");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  r = runCli("render " + run.string() + " --all-test -o " + (dir / "renders").string());
+  INFO(r.output);
+  CHECK(r.code != 0);
+  CHECK(r.output.find("has no test views") != std::string::npos);
+  CHECK(r.output.find("--test-every") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "renders"));
+  // With a held-out split the same command renders.
+  fs::path run2 = dir / "run2";
+  REQUIRE(runCli("fit " + data.string() + " -o " + run2.string() + " --steps 10 --test-every 4 --init-points 200").code == 0);
+  r = runCli("render " + run2.string() + " --all-test -o " + (dir / "renders").string());
+  INFO(r.output);
+  CHECK(r.code == 0);
+  CHECK(r.output.find("rendered 2 views") != std::string::npos);
+  fs::remove_all(dir);
+}

@@ -1,0 +1,59 @@
+// The option tables: one definition drives the flags, the usage text and the config both ways.
+#include <catch2/catch.hpp>
+
+#include "engine/train/fit_options.h"
+
+using namespace splatrel;
+
+TEST_CASE("fit options: flags set fields, the config round-trips, bad values name the flag or key", "[options]") {
+  const auto& table = fitOptionTable();
+  FitOptions o;
+  auto set = [&](const std::string& flag, const std::string& v) {
+    for (const auto& opt : table)
+      if (opt.flag == flag) return opt.set(o, v);
+    FAIL("no option " << flag);
+  };
+  set("--steps", "1234");
+  set("--background", "0.5,0.25,0");
+  set("--init", "random");
+  set("--lr-opacity", "0.03");
+  set("--max-gaussians", "77");
+  CHECK(o.steps == 1234);
+  CHECK(o.background == glm::vec3(0.5f, 0.25f, 0.0f));
+  CHECK(o.init == "random");
+  CHECK(o.lr.opacity == 0.03);
+  CHECK(o.maxGaussians == 77);
+  CHECK_THROWS_WITH(set("--steps", "12x"), "flag --steps expects an integer, got '12x'");
+  CHECK_THROWS_WITH(set("--sh-degree", "4"), "flag --sh-degree must be in [0, 3], got 4");
+  CHECK_THROWS_WITH(set("--ssim-lambda", "inf"), Catch::Contains("flag --ssim-lambda must be in [0, 1]"));
+  CHECK_THROWS_WITH(set("--background", "red"), Catch::Contains("expects white, black or R,G,B"));
+  CHECK(o.steps == 1234);  // a refused value leaves the field alone
+
+  nlohmann::json j = options::toJson(table, o);
+  for (const auto& opt : table) CHECK(j.contains(opt.key));  // every option is recorded
+  FitOptions back;
+  options::fromJson(table, j, back, "RUN/config.json");
+  CHECK(options::toJson(table, back) == j);
+  // Keys a config lacks keep their defaults; wrong types and ranges name the file and the key.
+  FitOptions partial;
+  options::fromJson(table, nlohmann::json{{"steps", 10}}, partial, "c.json");
+  CHECK(partial.steps == 10);
+  CHECK(partial.shDegree == FitOptions{}.shDegree);
+  CHECK_THROWS_WITH(options::fromJson(table, nlohmann::json{{"steps", "ten"}}, partial, "c.json"), "c.json: \"steps\" must be a number");
+  CHECK_THROWS_WITH(options::fromJson(table, nlohmann::json{{"steps", 2.5}}, partial, "c.json"), "c.json: \"steps\" must be an integer");
+  CHECK_THROWS_WITH(options::fromJson(table, nlohmann::json{{"background", {1, 1}}}, partial, "c.json"), Catch::Contains("\"background\""));
+  CHECK_THROWS_WITH(options::fromJson(table, nlohmann::json::array(), partial, "c.json"), "c.json: expected a JSON object");
+
+  // The usage text shows each flag once with the struct's default.
+  std::string u = options::usage(table);
+  CHECK(u.find("--steps N") != std::string::npos);
+  CHECK(u.find("(7000)") != std::string::npos);
+  CHECK(u.find("(0.0002)") != std::string::npos);
+  for (const auto& opt : table) CHECK(u.find(opt.flag + " ") != std::string::npos);
+
+  // validate() applies the same ranges to options built in code.
+  FitOptions bad;
+  bad.steps = 0;
+  CHECK_THROWS_WITH(validate(bad), Catch::Contains("(flag --steps)"));
+  CHECK_NOTHROW(validate(FitOptions{}));
+}

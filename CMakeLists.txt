@@ -54,17 +54,22 @@ foreach(src ${SHADER_SOURCES})
 endforeach()
 configure_file(${CMAKE_SOURCE_DIR}/engine/vulkan/spirv_table.cpp.in ${CMAKE_BINARY_DIR}/spirv_table.cpp @ONLY)
 
-# ---- engine library ------------------------------------------------------------------------------
-file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp ${CMAKE_SOURCE_DIR}/fields/*.cpp)
+# ---- engine library: Vulkan, the splat rasterizer, training, datasets, glTF (nothing of relationships) ----------
+file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.cpp)
 add_library(splatrel_engine STATIC ${ENGINE_SOURCES} ${CMAKE_BINARY_DIR}/spirv_table.cpp ${SPV_HEADERS})
 # The host loss and Adam run every step over every pixel / parameter: let GCC vectorize them (-O2 mostly does not).
 set_source_files_properties(engine/optim/adam.cpp engine/optim/image_loss.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${SPV_DIR})
 target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF CURL::libcurl)
 
+# ---- fields library: 2D supervision, scene ground truth and teacher, the feature fields; links the engine ------
+file(GLOB_RECURSE FIELDS_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fields/*.cpp)
+add_library(splatrel_fields STATIC ${FIELDS_SOURCES})
+target_link_libraries(splatrel_fields PUBLIC splatrel_engine)
+
 # ---- CLI -----------------------------------------------------------------------------------------
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp)
-target_link_libraries(splatrel PRIVATE splatrel_engine)
+target_link_libraries(splatrel PRIVATE splatrel_fields)
 
 # ---- tests ---------------------------------------------------------------------------------------
 option(SPLATREL_TESTS "Build the test suite" ON)
@@ -76,10 +81,12 @@ if(SPLATREL_TESTS)
   target_link_libraries(catch_main PUBLIC Catch2::Catch2)
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
   add_executable(splatrel_tests ${TEST_SOURCES} tools/scene_authoring.cpp)
-  target_link_libraries(splatrel_tests PRIVATE splatrel_engine catch_main)
+  target_link_libraries(splatrel_tests PRIVATE splatrel_fields catch_main)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
   add_dependencies(splatrel_tests splatrel)
   # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
   catch_discover_tests(splatrel_tests EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
+  # Layering: engine/ includes nothing of fields/ or tools/, fields/ nothing of tools/.
+  add_test(NAME layering COMMAND ${CMAKE_SOURCE_DIR}/tools/check_layering.sh ${CMAKE_SOURCE_DIR})
 endif()

@@ -10,8 +10,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "engine/scene/scene_dataset.h"
-#include "engine/supervision/supervision_pipeline.h"
+#include "fields/scene/scene_dataset.h"
+#include "fields/supervision/supervision_pipeline.h"
 #include "tests/gpu_fixture.h"
 #include "tests/temp_dir.h"
 #include "tests/loopback_server.h"

@@ -7,7 +7,7 @@
 #include <fstream>
 
 #include "engine/io/dataset.h"
-#include "engine/scene/scene_dataset.h"
+#include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
 #include "tests/gpu_fixture.h"

@@ -6,7 +6,7 @@
 #include <random>
 #include <sstream>
 
-#include "engine/supervision/llm_answer.h"
+#include "fields/supervision/llm_answer.h"
 
 using namespace splatrel;
 

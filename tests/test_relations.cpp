@@ -8,7 +8,7 @@
 #include <set>
 #include <unistd.h>
 
-#include "engine/scene/scene_relations.h"
+#include "fields/scene/scene_relations.h"
 #include "tools/scene_authoring.h"
 
 using namespace splatrel;

@@ -9,8 +9,8 @@
 #include <set>
 #include <unistd.h>
 
-#include "engine/supervision/pair_sampler.h"
-#include "engine/supervision/relationship_store.h"
+#include "fields/supervision/pair_sampler.h"
+#include "fields/supervision/relationship_store.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;

@@ -8,7 +8,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "engine/scene/mesh_renderer.h"
-#include "engine/scene/scene_dataset.h"
+#include "fields/scene/scene_dataset.h"
 #include "tests/gpu_fixture.h"
 #include "tests/shared_data.h"
 

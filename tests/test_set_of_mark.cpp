@@ -8,10 +8,10 @@
 #include <fstream>
 #include <random>
 
-#include "engine/scene/scene_dataset.h"
-#include "engine/supervision/mask_io.h"
-#include "engine/supervision/set_of_mark.h"
-#include "engine/supervision/supervision_pipeline.h"
+#include "fields/scene/scene_dataset.h"
+#include "fields/supervision/mask_io.h"
+#include "fields/supervision/set_of_mark.h"
+#include "fields/supervision/supervision_pipeline.h"
 #include "tests/gpu_fixture.h"
 #include "tests/temp_dir.h"
 

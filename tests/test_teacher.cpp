@@ -9,11 +9,11 @@
 #include <sstream>
 
 #include "engine/io/image_io.h"
-#include "engine/scene/scene_dataset.h"
-#include "engine/scene/scene_graph_drawing.h"
-#include "engine/scene/teacher_sim.h"
-#include "engine/supervision/llm_answer.h"
-#include "engine/supervision/relationship_store.h"
+#include "fields/scene/scene_dataset.h"
+#include "fields/scene/scene_graph_drawing.h"
+#include "fields/scene/teacher_sim.h"
+#include "fields/supervision/llm_answer.h"
+#include "fields/supervision/relationship_store.h"
 #include "tests/gpu_fixture.h"
 #include "tests/temp_dir.h"
 

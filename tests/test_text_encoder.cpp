@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "engine/supervision/text_encoder.h"
+#include "fields/supervision/text_encoder.h"
 #include "tests/temp_dir.h"
 #include "tests/loopback_server.h"
 

@@ -13,7 +13,7 @@
 #include "engine/io/image_io.h"
 #include "engine/io/option_table.h"
 #include "engine/io/ply_io.h"
-#include "engine/scene/scene_dataset.h"
+#include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
 #include "tools/bench_command.h"

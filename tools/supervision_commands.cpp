@@ -7,7 +7,7 @@
 #include <string>
 
 #include "engine/io/image_io.h"
-#include "engine/supervision/supervision_pipeline.h"
+#include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"
 
 namespace splatrel {

@@ -1,5 +1,5 @@
 #pragma once
-// The 2D supervision commands of the CLI: som, ask, supervise (thin wrappers over engine/supervision).
+// The 2D supervision commands of the CLI: som, ask, supervise (thin wrappers over fields/supervision).
 namespace splatrel {
 int cmdSom(int argc, char** argv);        // splatrel som DATA [--max-masks 40]
 int cmdAsk(int argc, char** argv);        // splatrel ask DATA --endpoint URL --model NAME [...]

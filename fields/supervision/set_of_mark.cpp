@@ -1,4 +1,4 @@
-#include "engine/supervision/set_of_mark.h"
+#include "fields/supervision/set_of_mark.h"
 
 #include <algorithm>
 #include <cmath>

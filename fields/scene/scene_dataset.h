@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/raster/camera.h"
-#include "engine/scene/scene_relations.h"
+#include "fields/scene/scene_relations.h"
 #include "engine/scene/scene_mesh.h"
-#include "engine/scene/teacher_sim.h"
+#include "fields/scene/teacher_sim.h"
 #include "engine/vulkan/vulkan_context.h"
 
 namespace splatrel {

@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/supervision/relationship_store.h"
-#include "engine/supervision/text_encoder.h"
+#include "fields/supervision/relationship_store.h"
+#include "fields/supervision/text_encoder.h"
 
 namespace splatrel {
 

@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/supervision/mask_io.h"
-#include "engine/supervision/text_encoder.h"
+#include "fields/supervision/mask_io.h"
+#include "fields/supervision/text_encoder.h"
 
 namespace splatrel {
 

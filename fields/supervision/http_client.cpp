@@ -1,4 +1,4 @@
-#include "engine/supervision/http_client.h"
+#include "fields/supervision/http_client.h"
 
 #include <curl/curl.h>
 

@@ -1,4 +1,4 @@
-#include "engine/supervision/relaxed_json.h"
+#include "fields/supervision/relaxed_json.h"
 
 #include <cctype>
 #include <stdexcept>

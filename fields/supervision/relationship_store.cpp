@@ -1,4 +1,4 @@
-#include "engine/supervision/relationship_store.h"
+#include "fields/supervision/relationship_store.h"
 
 #include <glm/gtc/packing.hpp>
 

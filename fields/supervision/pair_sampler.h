@@ -3,7 +3,7 @@
 #include <random>
 #include <vector>
 
-#include "engine/supervision/relationship_store.h"
+#include "fields/supervision/relationship_store.h"
 
 namespace splatrel {
 

@@ -1,4 +1,4 @@
-#include "engine/scene/teacher_sim.h"
+#include "fields/scene/teacher_sim.h"
 
 #include <algorithm>
 #include <cmath>

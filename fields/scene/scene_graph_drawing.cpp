@@ -1,4 +1,4 @@
-#include "engine/scene/scene_graph_drawing.h"
+#include "fields/scene/scene_graph_drawing.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "engine/supervision/mask_io.h"
+#include "fields/supervision/mask_io.h"
 
 #include <nlohmann/json.hpp>
 

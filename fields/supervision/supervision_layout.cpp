@@ -1,4 +1,4 @@
-#include "engine/supervision/supervision_layout.h"
+#include "fields/supervision/supervision_layout.h"
 
 #include <nlohmann/json.hpp>
 

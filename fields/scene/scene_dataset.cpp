@@ -1,5 +1,5 @@
-#include "engine/scene/scene_dataset.h"
-#include "engine/scene/scene_graph_drawing.h"
+#include "fields/scene/scene_dataset.h"
+#include "fields/scene/scene_graph_drawing.h"
 
 #include <nlohmann/json.hpp>
 
@@ -12,7 +12,7 @@
 
 #include "engine/io/image_io.h"
 #include "engine/scene/mesh_renderer.h"
-#include "engine/scene/scene_relations.h"
+#include "fields/scene/scene_relations.h"
 
 namespace splatrel {
 

@@ -6,7 +6,7 @@
 
 #include "engine/raster/camera.h"
 #include "engine/scene/scene_mesh.h"
-#include "engine/scene/scene_relations.h"
+#include "fields/scene/scene_relations.h"
 
 namespace splatrel {
 

@@ -1,9 +1,9 @@
-#include "engine/supervision/llm_answer.h"
+#include "fields/supervision/llm_answer.h"
 
 #include <algorithm>
 #include <cctype>
 
-#include "engine/supervision/relaxed_json.h"
+#include "fields/supervision/relaxed_json.h"
 
 namespace splatrel {
 

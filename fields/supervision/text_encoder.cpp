@@ -1,4 +1,4 @@
-#include "engine/supervision/text_encoder.h"
+#include "fields/supervision/text_encoder.h"
 
 #include <nlohmann/json.hpp>
 
@@ -11,7 +11,7 @@
 #include <stdexcept>
 
 #include "engine/io/image_io.h"
-#include "engine/supervision/http_client.h"
+#include "fields/supervision/http_client.h"
 
 namespace splatrel {
 

@@ -1,4 +1,4 @@
-#include "engine/supervision/pair_sampler.h"
+#include "fields/supervision/pair_sampler.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "engine/supervision/supervision_pipeline.h"
+#include "fields/supervision/supervision_pipeline.h"
 
 #include <nlohmann/json.hpp>
 
@@ -13,11 +13,11 @@
 #include <stdexcept>
 
 #include "engine/io/image_io.h"
-#include "engine/supervision/http_client.h"
-#include "engine/supervision/llm_answer.h"
-#include "engine/supervision/mask_io.h"
-#include "engine/supervision/set_of_mark.h"
-#include "engine/supervision/supervision_layout.h"
+#include "fields/supervision/http_client.h"
+#include "fields/supervision/llm_answer.h"
+#include "fields/supervision/mask_io.h"
+#include "fields/supervision/set_of_mark.h"
+#include "fields/supervision/supervision_layout.h"
 
 namespace splatrel {
 

@@ -1,4 +1,4 @@
-#include "engine/scene/scene_relations.h"
+#include "fields/scene/scene_relations.h"
 
 #include <algorithm>
 #include <map>

@@ -14,6 +14,8 @@ layout(local_size_x = THREADS) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
 layout(constant_id = 1) const uint BATCH = 16;
 layout(constant_id = 2) const uint NUM_SG = 32;  // subgroups per workgroup
+// 0: the feature gradients reach only the features (the fields do not move the geometry), 1: also alpha.
+layout(constant_id = 3) const uint FEATURES_TO_GEOMETRY = 1;
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
@@ -74,7 +76,7 @@ void backPixel(uint i, uint pos) {
   float q = dot(g4.xyz, rgb) + gD * xyzo.z;
   for (uint c = 0u; c < FEAT_C; ++c) {
     float gf = gF[c];
-    q += gf * s_feat[i * FEAT_ARR + c];
+    if (FEATURES_TO_GEOMETRY != 0u) q += gf * s_feat[i * FEAT_ARR + c];
     vf[c] += w * gf;
   }
   float dalpha = Ti * q - inv * S;

@@ -23,6 +23,8 @@ layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 1
 // 1 where a block is smaller than the binning tile: entries are then also tested against the block with the exact
 // ellipse (the lists hold every entry of the tile; the support box alone kept 10-20% more, each a full pass).
 layout(constant_id = 5) const uint BLOCK_TEST = 1;
+// 0: the feature gradients reach only the features (the fields do not move the geometry), 1: also alpha.
+layout(constant_id = 6) const uint FEATURES_TO_GEOMETRY = 1;
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
@@ -139,7 +141,7 @@ void main() {
         float q = dot(g4.xyz, rgb) + gD[i] * xyzo.z;
         for (uint c = 0u; c < FEAT_C; ++c) {
           float gf = gF[i * FEAT_ARR + c];
-          q += gf * fk[c];
+          if (FEATURES_TO_GEOMETRY != 0u) q += gf * fk[c];
           vf[c] += w * gf;
         }
         float dalpha = Ti * q - inv * S[i];

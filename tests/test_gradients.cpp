@@ -138,3 +138,53 @@ void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
 TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkBothKernels(14, 8, 3, 11); }
 TEST_CASE("gradients match finite differences (no features, SH degree 1)", "[gradients]") { checkBothKernels(20, 0, 1, 12); }
 TEST_CASE("gradients match finite differences (16 features, SH degree 2)", "[gradients]") { checkBothKernels(10, 16, 2, 13); }
+
+namespace {
+// The detached backward: features get their full gradients, the geometry only those of color and depth.
+void checkDetached(RasterKernels kernels) {
+  VulkanContext& ctx = test::gpu();
+  const uint32_t C = 8;
+  Camera cam = test::testCamera(48, 40);
+  GaussianModel m = test::randomScene(30, C, 21);
+  const size_t P = size_t(cam.width) * cam.height;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  PixelGrads full;
+  full.rgba.resize(P * 4);
+  full.depth.resize(P);
+  full.features.resize(P * C);
+  for (auto* v : {&full.rgba, &full.depth, &full.features})
+    for (auto& x : *v) x = u(rng);
+  PixelGrads noFeatures = full;
+  std::fill(noFeatures.features.begin(), noFeatures.features.end(), 0.0f);
+  GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
+  params.upload(m);
+  auto run = [&](bool toGeometry, const PixelGrads& pg) {
+    SplatRasterizer r(ctx, C, kernels, toGeometry);
+    r.forward(cam, params, m.count, 1, glm::vec3(0.5f));
+    r.backward(params, pg, grads);
+    GaussianModel g = m;
+    r.downloadGrads(grads, m, g);
+    return g;
+  };
+  GaussianModel detached = run(false, full), colorOnly = run(true, noFeatures), joint = run(true, full);
+  for (int gi = 0; gi < kParamGroups; ++gi) {
+    INFO("group " << paramGroupName(ParamGroup(gi)));
+    if (ParamGroup(gi) == ParamGroup::Features) {
+      CHECK(detached.data[gi] == joint.data[gi]);
+      CHECK(std::any_of(detached.data[gi].begin(), detached.data[gi].end(), [](float v) { return v != 0.0f; }));
+    } else {
+      CHECK(detached.data[gi] == colorOnly.data[gi]);
+      if (ParamGroup(gi) == ParamGroup::Means) CHECK(detached.data[gi] != joint.data[gi]);  // the features did reach alpha there
+    }
+  }
+  CHECK(ctx.validationMessages() == 0);
+}
+}  // namespace
+
+TEST_CASE("features detached from the geometry: feature gradients as joint, geometry as color-only", "[gradients]") {
+  SECTION("tile kernels") { checkDetached(RasterKernels::Tile); }
+  if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
+    SECTION("subgroup kernels") { checkDetached(RasterKernels::Subgroup); }
+  }
+}

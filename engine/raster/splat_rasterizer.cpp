@@ -78,8 +78,8 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
   return ctx.properties().apiVersion >= VK_API_VERSION_1_2 && sg >= 1 && sg <= gpu::TILE_SIZE && gpu::TILE_SIZE % sg == 0;
 }
 
-SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels)
-    : ctx_(&ctx), C_(featureChannels),
+SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels, bool featuresToGeometry)
+    : ctx_(&ctx), C_(featureChannels), featuresToGeometry_(featuresToGeometry),
       splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
       tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
@@ -198,13 +198,14 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shade
   std::vector<VkFormat> formats{vec4Texel, floatTexel, uintTexel, uintTexel};
   if (bindings == 11) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, uint32_t(sizeof(gpu::RasterCamera)),
-                                         std::vector<uint32_t>{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest}, formats);
+  std::vector<uint32_t> spec{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest};
+  if (bindings == 11) spec.push_back(featuresToGeometry_ ? 1u : 0u);
+  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, uint32_t(sizeof(gpu::RasterCamera)), spec, formats);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
   return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 11, uint32_t(sizeof(gpu::RasterCamera)),
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_});
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {

@@ -43,8 +43,11 @@ enum class RasterKernels { Auto, Tile, Subgroup };
 // -> TileRanges -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd -> AccumulateSplatGrads -> ProjectBwd.
 class SplatRasterizer {
  public:
-  // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life.
-  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto);
+  // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life. featuresToGeometry:
+  // whether the feature channels' pixel gradients also reach the geometry (through alpha); false gives the
+  // features their gradients and the geometry only those of color and depth.
+  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto,
+                  bool featuresToGeometry = true);
   // True when the device can run the subgroup kernels (Vulkan 1.2, subgroup size dividing 16).
   static bool subgroupKernelsSupported(const VulkanContext& ctx);
   ~SplatRasterizer();
@@ -108,6 +111,7 @@ class SplatRasterizer {
 
   VulkanContext* ctx_;
   uint32_t C_;
+  bool featuresToGeometry_ = true;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
   uint32_t radixThreads_ = 256;  // invocations per radix workgroup (radix_common.glsl)
   int shDegree_ = 0;

@@ -17,6 +17,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(CURL REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 # OpenImageIO's exported include dirs name /usr/include/opencv4, absent without libopencv-dev.
 foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
@@ -65,10 +66,13 @@ target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenIma
 # ---- fields library: 2D supervision, scene ground truth and teacher, the feature fields; links the engine ------
 file(GLOB_RECURSE FIELDS_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fields/*.cpp)
 add_library(splatrel_fields STATIC ${FIELDS_SOURCES})
-target_link_libraries(splatrel_fields PUBLIC splatrel_engine)
+target_link_libraries(splatrel_fields PUBLIC splatrel_engine Eigen3::Eigen)
+# Eigen: single-threaded products (deterministic); no OpenMP.
+target_compile_definitions(splatrel_fields PUBLIC EIGEN_DONT_PARALLELIZE)
 
 # ---- CLI -----------------------------------------------------------------------------------------
-add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp)
+add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
+               tools/field_commands.cpp tools/run_files.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_fields)
 
 # ---- tests ---------------------------------------------------------------------------------------

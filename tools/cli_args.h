@@ -28,6 +28,7 @@ class Args {
             val = argv[++i];
           }
           values_[key] = val;
+          all_[key].push_back(val);
         } else if (switches.count(key)) {
           if (hasEq) throw std::runtime_error("flag " + key + " takes no value");
           switches_.insert(key);
@@ -70,10 +71,16 @@ class Args {
     if (pos != it->second.size()) throw std::runtime_error("flag " + k + " expects a number, got '" + it->second + "'");
     return v;
   }
+  // Every value of a repeatable flag, in the order given.
+  std::vector<std::string> all(const std::string& k) const {
+    auto it = all_.find(k);
+    return it == all_.end() ? std::vector<std::string>{} : it->second;
+  }
   const std::vector<std::string>& positional() const { return positional_; }
 
  private:
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_;
   std::set<std::string> switches_;
   std::vector<std::string> positional_;
 };

@@ -3,7 +3,7 @@
 set -euo pipefail
 PKGS="cmake ninja-build g++ pkg-config mesa-vulkan-drivers libvulkan-dev vulkan-validationlayers glslang-tools
       glslang-dev spirv-tools libglm-dev libtinygltf-dev libstb-dev libopenimageio-dev openimageio-tools
-      nlohmann-json3-dev catch2 libcurl4-openssl-dev"
+      nlohmann-json3-dev catch2 libcurl4-openssl-dev libeigen3-dev"
 missing=""
 for p in $PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
 if [ -n "$missing" ]; then

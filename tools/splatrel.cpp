@@ -16,8 +16,11 @@
 #include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
+#include "fields/relation_field.h"
 #include "tools/bench_command.h"
 #include "tools/cli_args.h"
+#include "tools/field_commands.h"
+#include "tools/run_files.h"
 #include "tools/scene_authoring.h"
 #include "tools/supervision_commands.h"
 
@@ -56,17 +59,6 @@ common:
 )";
 
 // What `fit` reads from its flags and records in RUN/config.json: the fit's options and the dataset reader's.
-struct FitCommandOptions {
-  FitOptions fit;
-  DatasetOptions dataset;
-};
-
-const options::Table<FitCommandOptions>& fitCommandTable() {
-  static const auto table = options::concat(options::lift(fitOptionTable(), &FitCommandOptions::fit),
-                                            options::lift(datasetOptionTable(), &FitCommandOptions::dataset));
-  return table;
-}
-
 std::string usageText() {
   std::string u = kUsageTemplate;
   u.replace(u.find("@FIT_OPTIONS@"), 13, options::usage(fitCommandTable()));
@@ -78,17 +70,6 @@ std::string fmtTime(double s) {
   int m = int(s) / 60, sec = int(s) % 60;
   std::snprintf(b, sizeof b, "%dm%02ds", m, sec);
   return b;
-}
-
-json readRunConfig(const std::string& run) {
-  std::string p = (fs::path(run) / "config.json").string();
-  std::ifstream f(p);
-  if (!f) throw std::runtime_error(p + ": not found (is " + run + " a splatrel fit output folder?)");
-  try {
-    return json::parse(f);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(p + ": malformed JSON: " + e.what());
-  }
 }
 
 // The dataset options a run was fitted with (keys its config lacks keep their defaults).
@@ -138,6 +119,12 @@ int cmdFit(int argc, char** argv) {
   if (a.has("--resume") && fs::exists(cfgPath)) options::fromJson(table, readRunConfig(run), opt, cfgPath);
   for (const auto& o : table)
     if (a.has(o.flag)) o.set(opt, a.str(o.flag));
+  if (opt.fields.enabled) {
+    if (a.has("--features") && opt.fit.featureChannels != uint32_t(opt.fields.channels))
+      throw std::runtime_error("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
+                               std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
+    opt.fit.featureChannels = uint32_t(opt.fields.channels);
+  }
   validate(opt.fit);
   opt.dataset.background = opt.fit.background;
   FitOptions& fo = opt.fit;
@@ -156,15 +143,25 @@ int cmdFit(int argc, char** argv) {
   cfg["data"] = fs::absolute(data).string();
   cfg["device"] = ctx.deviceName();
   writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
+  std::unique_ptr<RelationFieldObjective> fields;
+  if (opt.fields.enabled) {
+    fields = std::make_unique<RelationFieldObjective>(ds, data, opt.fields, fo.seed);
+    std::printf("fields: %u latent channels, store %s (%zu images, %zu embeddings, encoder %s), %zu of %zu training views supervised, relation basis %ld, from step %d\n",
+                fo.featureChannels, opt.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").c_str() : opt.fields.store.c_str(),
+                fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
+                ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
+  }
   Trainer t(ctx, ds, fo, run);
+  if (fields) t.setFeatureObjective(fields.get());
   if (a.has("--resume")) {
     if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
     else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
   }
   std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
   t.run([](const FitProgress& p) {
-    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s\n", p.step,
-                p.steps, p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str());
+    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s%s%s\n", p.step,
+                p.steps, p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str(), p.fields.empty() ? "" : " | ",
+                p.fields.c_str());
     std::fflush(stdout);
   });
   std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,
@@ -205,9 +202,10 @@ int cmdRender(int argc, char** argv) {
 }
 
 int cmdEval(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--device"}, {});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN");
+  cli::Args a(argc, argv, 2, {"--device", "--text-encoder"}, {"--fields"});
+  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields]");
   const std::string run = a.positional()[0];
+  if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"));
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
@@ -290,6 +288,7 @@ int main(int argc, char** argv) {
     if (cmd == "fit") return cmdFit(argc, argv);
     if (cmd == "render") return cmdRender(argc, argv);
     if (cmd == "eval") return cmdEval(argc, argv);
+    if (cmd == "query") return cmdQuery(argc, argv);
     if (cmd == "export") return cmdExport(argc, argv);
     if (cmd == "scene") return cmdScene(argc, argv);
     if (cmd == "make-scenes") {

@@ -117,6 +117,19 @@ Option<T> choice(const std::string& flag, const std::string& key, std::string T:
   return o;
 }
 
+// A free-text option (a path, a name); the empty string is allowed and usually means "the default".
+template <class T>
+Option<T> text(const std::string& flag, const std::string& key, std::string T::*field, const std::string& arg, const std::string& help) {
+  Option<T> o{flag, key, arg, help, {}, {}, {}};
+  o.set = [=](T& t, const std::string& s) { t.*field = s; };
+  o.get = [=](const T& t) { return nlohmann::json(t.*field); };
+  o.load = [=](T& t, const nlohmann::json& j) {
+    if (!j.is_string()) throw std::runtime_error("\"" + key + "\" must be a string");
+    t.*field = j.get<std::string>();
+  };
+  return o;
+}
+
 // A switch (no value on the command line; a boolean in the config).
 template <class T>
 Option<T> flag(const std::string& flagName, const std::string& key, bool T::*field, const std::string& help) {
@@ -190,7 +203,8 @@ std::string usage(const Table<T>& table, const T& defaults = T{}) {
     std::string head = "  " + o.flag + (o.isSwitch() ? "" : " " + o.arg);
     if (head.size() < 28) head.resize(28, ' ');
     else head += "\n" + std::string(28, ' ');
-    std::string def = o.isSwitch() ? "" : " (" + detail::show(o.get(defaults)) + ")";
+    const std::string shown = o.isSwitch() ? "" : detail::show(o.get(defaults));
+    std::string def = shown.empty() ? "" : " (" + shown + ")";
     out += head + " " + o.help + def + "\n";
   }
   return out;

@@ -19,6 +19,11 @@ struct Camera {
     glm::vec3 t(viewmat[3]);
     return -glm::transpose(R) * t;
   }
+  // The world point at camera-space depth z on the ray through pixel coordinates (px, py) (centers at +0.5).
+  glm::vec3 pointAt(float px, float py, float z) const {
+    glm::vec4 c((px - cx) / fx * z, (py - cy) / fy * z, z, 1.0f);
+    return glm::vec3(glm::inverse(viewmat) * c);
+  }
   // Same camera at 1/factor resolution.
   Camera downscaled(int factor) const {
     Camera c = *this;

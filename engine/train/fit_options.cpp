@@ -33,6 +33,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--sh-interval", "sh_interval", &F::shInterval, 1, 10000000, "K", "raise the SH degree every K steps"),
         number("--ssim-lambda", "ssim_lambda", &F::ssimLambda, 0, 1, "W", "weight of D-SSIM in the loss (1 - W on L1)"),
         number("--features", "features", &F::featureChannels, 0, 256, "C", "extra feature channels per Gaussian"),
+        options::flag("--features-move-geometry", "features_move_geometry", &F::featuresMoveGeometry,
+                      "let the feature losses move the geometry too (default: only color and depth do)"),
         color("--background", "background", &F::background, "white | black | R,G,B in [0,1]"),
         number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G", "densify Gaussians whose mean 2D gradient passes G"),
         number("--prune-opacity", "prune_opacity", &F::pruneOpacity, 0, 1, "A", "prune Gaussians below this opacity"),

@@ -23,6 +23,7 @@ struct FitOptions {
   int shInterval = 1000;           // raise the SH degree every this many steps
   double ssimLambda = 0.2;
   uint32_t featureChannels = 0;
+  bool featuresMoveGeometry = false;  // the feature losses' gradients also reach the geometry (through alpha)
   glm::vec3 background{1.0f};
   // Densification (gsplat default strategy).
   double gradThreshold = 0.0002;

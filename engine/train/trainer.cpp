@@ -118,7 +118,7 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
   validate(opt);
   fs::create_directories(run_);
-  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels);
+  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry);
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
@@ -209,13 +209,25 @@ double Trainer::stepOnce(size_t viewIndex) {
   raster_->forward(cam, *dparams_, model_.count, deg, opt_.background);
   lap("forward");
   device(raster_->forwardTimes());
-  std::vector<float> rgb = rgbOfRgbT(raster_->readRgbT());
+  std::vector<float> rgbt = raster_->readRgbT();
+  std::vector<float> rgb = rgbOfRgbT(rgbt);
   const size_t P = size_t(cam.width) * cam.height;
   lap("readback");
+  PixelGrads pg;
+  if (objective_ && model_.featureChannels > 0 && objective_->active(step_)) {
+    std::vector<float> feats = raster_->readFeatures(), depth = raster_->readDepth(), alpha(P);
+    for (size_t p = 0; p < P; ++p) {
+      alpha[p] = 1.0f - rgbt[p * 4 + 3];
+      depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
+    }
+    pg.features.assign(P * model_.featureChannels, 0.0f);
+    lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha}, pg.features);
+    if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
+    lap("fields");
+  }
   std::vector<float> grad;
   LossValue lv = photometricLoss(rgb, v.rgb.pixels, cam.width, cam.height, opt_.ssimLambda, &grad);
   if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
-  PixelGrads pg;
   pg.rgba.assign(P * 4, 0.0f);
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
@@ -352,6 +364,11 @@ void Trainer::saveCheckpoint() const {
   putVec(gradAccum_);
   std::vector<float> vc(visibleCount_.begin(), visibleCount_.end());
   putVec(vc);
+  // The feature objective's state (decoders, their moments): length-prefixed, empty without one.
+  std::string obj = objective_ ? objective_->saveState() : std::string();
+  uint64_t on = obj.size();
+  put(&on, 8);
+  out += obj;
   writeFileAtomic((fs::path(run_) / "checkpoint.bin").string(), out);
 }
 
@@ -393,6 +410,13 @@ bool Trainer::resume() {
   std::vector<float> vc;
   getVec(vc);
   visibleCount_.assign(vc.begin(), vc.end());
+  uint64_t on = 0;
+  if (f.peek() != std::char_traits<char>::eof()) get(&on, 8);  // checkpoints before the feature fields end here
+  if (on > (uint64_t(1) << 32)) throw std::runtime_error(path + ": corrupt checkpoint (feature objective state)");
+  std::string obj(on, '\0');
+  if (on) get(obj.data(), on);
+  if (objective_) objective_->loadState(obj, path);
+  else if (on) throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
   step_ = st;
   grads_ = model_;
   return true;
@@ -417,6 +441,7 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
       p.psnr = lastPsnr_;
       p.gaussians = model_.count;
       p.deviceMiB = double(ctx_->allocatedBytes()) / double(1 << 20);
+      if (objective_) p.fields = objective_->progress();
       double el = std::chrono::duration<double>(clock::now() - t0).count();
       p.itPerSec = (step_ - stepsAtStart) / std::max(1e-9, el);
       p.etaSec = (opt_.steps - step_) / std::max(1e-9, p.itPerSec);
@@ -431,6 +456,7 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
   writeProfile();
   if (step_ < opt_.steps) return;
   writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), model_, opt_.shDegree);
+  if (objective_) objective_->writeOutputs(run_);
 }
 
 }  // namespace splatrel

@@ -8,6 +8,7 @@
 
 #include "engine/io/dataset.h"
 #include "engine/optim/adam.h"
+#include "engine/train/feature_objective.h"
 #include "engine/train/fit_options.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/splat_rasterizer.h"
@@ -20,6 +21,7 @@ struct FitProgress {
   double loss = 0, psnr = 0, itPerSec = 0, etaSec = 0;
   size_t gaussians = 0;
   double deviceMiB = 0;  // device memory held by the run's buffers now
+  std::string fields;    // the feature objective's progress text (empty without one)
 };
 
 // Milliseconds summed per stage over the steps of a run: device stages from timestamp queries, host stages from
@@ -44,6 +46,8 @@ class Trainer {
  public:
   Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir);
   ~Trainer();
+  // A loss on the feature channels (not owned; outlives the trainer's runs). Set before resume() and run().
+  void setFeatureObjective(FeatureObjective* objective) { objective_ = objective; }
   // Loads RUN/checkpoint.bin; returns false when there is none.
   bool resume();
   // Runs from the current step to opt.steps, writing checkpoints and RUN/point_cloud.ply. A stopAt below opt.steps
@@ -70,6 +74,7 @@ class Trainer {
 
   VulkanContext* ctx_;
   const Dataset* data_;
+  FeatureObjective* objective_ = nullptr;
   FitOptions opt_;
   std::string run_;
   GaussianModel model_, grads_;
@@ -80,7 +85,7 @@ class Trainer {
   std::vector<uint32_t> visibleCount_;
   int step_ = 0;
   StageProfile profile_;
-  double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0;
+  double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0, lastFieldLoss_ = 0;
 };
 
 // Interleaved RGB of the rasterizer's rgb + T output (4 floats per pixel).

@@ -30,6 +30,10 @@ class PairSampler {
   PairSampler(const RelationshipStore& store, const PairSamplerOptions& options);
   // The next batch: imagesPerBatch x pairsPerImage pairs, grouped by image.
   std::vector<PixelPair> next();
+  // `count` pairs of store image `image`, drawn as next() draws them but from a generator seeded by `seed`: the
+  // same (image, count, seed) gives the same pairs whatever was drawn before (a fit seeds it by step). An image
+  // without masks gives none.
+  std::vector<PixelPair> sampleImage(uint32_t image, int count, uint64_t seed);
   // Images with at least one mask (the others are never drawn).
   size_t usableImages() const { return usable_.size(); }
 
@@ -40,8 +44,9 @@ class PairSampler {
     std::vector<std::vector<uint32_t>> cells;  // reduced pixels of each mark
     std::vector<std::pair<int, int>> related;  // (subject, object) marks present in the map
   };
-  int drawMark(const ImageIndex& ix);
-  void pixelOf(const StoreImage& im, const ImageIndex& ix, int markSlot, uint16_t* x, uint16_t* y);
+  int drawMark(const ImageIndex& ix, std::mt19937_64& rng);
+  void pixelOf(const StoreImage& im, const ImageIndex& ix, int markSlot, uint16_t* x, uint16_t* y, std::mt19937_64& rng);
+  void drawPairs(uint32_t image, int count, std::mt19937_64& rng, std::vector<PixelPair>& out);
   const RelationshipStore& store_;
   PairSamplerOptions opt_;
   std::mt19937_64 rng_;

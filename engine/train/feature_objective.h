@@ -1,0 +1,39 @@
+#pragma once
+// A loss on the rendered feature channels that a higher layer adds to the fit: the trainer knows only channels,
+// what they mean (and their decoders) belongs to the objective.
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+
+namespace splatrel {
+
+// What the trainer rendered for one training view, pixel-major at the view's resolution.
+struct FeatureFrame {
+  const View& view;
+  size_t trainIndex = 0;              // index of the view in Dataset::train
+  int step = 0;                       // the step being taken (0-based)
+  const std::vector<float>& features;  // C per pixel
+  const std::vector<float>& depth;     // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
+  const std::vector<float>& alpha;     // 1 - transmittance
+};
+
+class FeatureObjective {
+ public:
+  virtual ~FeatureObjective() = default;
+  // Whether the step `step` evaluates the loss (e.g. after a warm-up of the geometry).
+  virtual bool active(int step) const = 0;
+  // Adds dL/d(feature) (C per pixel) of the frame into `gradFeatures`, takes a step on its own parameters and
+  // returns the loss.
+  virtual double step(const FeatureFrame& frame, std::vector<float>& gradFeatures) = 0;
+  // Its state (parameters, optimizer moments) for checkpoints, and back.
+  virtual std::string saveState() const = 0;
+  virtual void loadState(const std::string& bytes, const std::string& where) = 0;
+  // Writes what it needs beside the finished model (RUN/...).
+  virtual void writeOutputs(const std::string& runDir) const = 0;
+  // A short progress text ("rel 0.412 inst 0.031"), empty when nothing to say.
+  virtual std::string progress() const { return ""; }
+};
+
+}  // namespace splatrel

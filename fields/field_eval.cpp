@@ -1,0 +1,164 @@
+#include "fields/field_eval.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+#include "fields/supervision/set_of_mark.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+json readJsonFile(const fs::path& p) {
+  std::ifstream f(p);
+  if (!f) throw std::runtime_error(p.string() + ": not found");
+  json j = json::parse(f, nullptr, false);
+  if (j.is_discarded()) throw std::runtime_error(p.string() + ": malformed JSON");
+  return j;
+}
+
+struct Triple {
+  int s, o;
+  std::string predicate;
+};
+
+// stem -> instance map path, from transforms.json's instance_file_path.
+std::map<std::string, std::string> instanceMaps(const std::string& dataDir) {
+  json t = readJsonFile(fs::path(dataDir) / "transforms.json");
+  std::map<std::string, std::string> out;
+  for (const auto& fr : t.at("frames")) {
+    if (!fr.contains("instance_file_path") || !fr.contains("file_path")) continue;
+    out[fs::path(fr["file_path"].get<std::string>()).stem().string()] = (fs::path(dataDir) / fr["instance_file_path"].get<std::string>()).string();
+  }
+  return out;
+}
+}  // namespace
+
+bool hasSceneGroundTruth(const std::string& dataDir) {
+  if (!fs::exists(fs::path(dataDir) / "relationships.json") || !fs::exists(fs::path(dataDir) / "transforms.json")) return false;
+  try {
+    return !instanceMaps(dataDir).empty();
+  } catch (...) {
+    return false;
+  }
+}
+
+FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel& model, int shDegree, const FieldDecoders& dec,
+                                        TextEncoder& encoder, const std::vector<View>& views, const std::string& dataDir,
+                                        const glm::vec3& background, const RelevancyOptions& ro, float minVisible) {
+  auto t0 = std::chrono::steady_clock::now();
+  const fs::path relPath = fs::path(dataDir) / "relationships.json";
+  json rj = readJsonFile(relPath);
+  std::vector<Triple> triples;
+  try {
+    for (const auto& r : rj.at("scans").at(0).at("relationships")) triples.push_back({r.at(0).get<int>(), r.at(1).get<int>(), r.at(3).get<std::string>()});
+  } catch (const json::exception& e) {
+    throw std::runtime_error(relPath.string() + ": scans[0].relationships: " + e.what());
+  }
+  const auto maps = instanceMaps(dataDir);
+  // Embeddings of every predicate and the negatives, once.
+  std::set<std::string> predSet;
+  for (const auto& t : triples) predSet.insert(t.predicate);
+  std::vector<std::string> preds(predSet.begin(), predSet.end());
+  auto predVecs = encoder.encode(preds);
+  std::map<std::string, std::vector<float>> predVec;
+  for (size_t i = 0; i < preds.size(); ++i) predVec[preds[i]] = predVecs[i];
+  const auto negatives = encoder.encode(ro.relationNegatives);
+
+  SplatRasterizer raster(ctx, model.featureChannels);
+  GaussianDeviceArrays dev(ctx, "eval.");
+  FieldEvalResult res;
+  for (const View& v : views) {
+    const std::string stem = fs::path(v.imagePath).stem().string();
+    auto mit = maps.find(stem);
+    if (mit == maps.end()) throw std::runtime_error(dataDir + ": view " + stem + " has no instance map (instance_file_path in transforms.json)");
+    int w = 0, h = 0, ch = 0;
+    std::vector<uint16_t> inst = loadPng16(mit->second, &w, &h, &ch);
+    if (ch != 1 || w != v.camera.width || h != v.camera.height)
+      throw std::runtime_error(mit->second + ": instance map is " + std::to_string(w) + "x" + std::to_string(h) + "x" + std::to_string(ch) +
+                               ", the view is " + std::to_string(v.camera.width) + "x" + std::to_string(v.camera.height) + " (fit without --downscale)");
+    const size_t P = inst.size();
+    std::map<int, size_t> area;
+    for (uint16_t id : inst)
+      if (id) area[id]++;
+    auto visible = [&](int id) { auto it = area.find(id); return it != area.end() && double(it->second) >= minVisible * double(P); };
+    std::map<int, std::pair<int, int>> anchor;
+    for (const auto& a : markAnchors(inst, w, h)) anchor[a.mark] = {a.x, a.y};
+    // The queries of this view: (clicked, predicate, role) -> answers.
+    std::map<std::tuple<int, std::string, int>, std::set<int>> asks;
+    for (const auto& t : triples) {
+      if (!visible(t.s) || !visible(t.o)) continue;
+      asks[{t.s, t.predicate, 0}].insert(t.o);
+      asks[{t.o, t.predicate, 1}].insert(t.s);
+    }
+    if (asks.empty()) continue;
+    FieldView fv = renderFieldView(raster, dev, model, v.camera, shDegree, background);
+    for (const auto& [key, answers] : asks) {
+      const auto& [clicked, pred, roleIdx] = key;
+      const QueryRole role = roleIdx == 0 ? QueryRole::Subject : QueryRole::Object;
+      auto [ax, ay] = anchor.at(clicked);
+      RelationQueryScore q;
+      q.view = stem;
+      q.predicate = pred;
+      q.role = role;
+      q.clicked = clicked;
+      q.answers.assign(answers.begin(), answers.end());
+      QueryPoint qp;
+      try {
+        qp = queryAtPixel(fv, ax, ay);
+      } catch (const std::exception&) {
+        res.queries.push_back(q);  // the model shows background where the object is: a miss
+        continue;
+      }
+      auto rel = relationRelevancy(dec, fv, qp, role, predVec.at(pred), negatives, ro.temperature);
+      std::map<int, double> sum;
+      for (size_t p = 0; p < P; ++p)
+        if (inst[p]) sum[inst[p]] += rel[p];
+      double best = -1;
+      int candidates = 0, answersVisible = 0;
+      for (const auto& [id, ar] : area)
+        if (id != clicked && visible(id)) ++candidates, answersVisible += answers.count(id) ? 1 : 0;
+      q.chance = candidates ? double(answersVisible) / candidates : 0.0;
+      for (const auto& [id, s] : sum) {
+        if (id == clicked || !visible(id)) continue;
+        double mean = s / double(area[id]);
+        if (mean > best) best = mean, q.top = id;
+      }
+      q.hit = answers.count(q.top) > 0;
+      size_t inter = 0, uni = 0;
+      for (size_t p = 0; p < P; ++p) {
+        bool a = rel[p] > ro.threshold, b = inst[p] && answers.count(inst[p]);
+        inter += a && b;
+        uni += a || b;
+      }
+      q.iou = uni ? double(inter) / double(uni) : 0.0;
+      res.queries.push_back(q);
+    }
+  }
+  for (const auto& q : res.queries) {
+    for (PredicateScore* s : {&res.perPredicate[q.predicate], &res.overall}) {
+      s->queries++;
+      s->hitAt1 += q.hit;
+      s->iou += q.iou;
+      s->chance += q.chance;
+    }
+  }
+  auto mean = [](PredicateScore& s) {
+    if (s.queries) s.hitAt1 /= s.queries, s.iou /= s.queries, s.chance /= s.queries;
+  };
+  mean(res.overall);
+  for (auto& [p, s] : res.perPredicate) mean(s);
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,51 @@
+#pragma once
+// Scoring a fitted relationship field against a scene dataset's ground truth (relationships.json, instance maps).
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/vulkan/vulkan_context.h"
+#include "fields/field_query.h"
+
+namespace splatrel {
+
+// One relation query of the protocol: a click on the most interior pixel of one instance of a ground-truth triple,
+// the predicate asked in one role; the answer is the visible instance with the highest mean relevancy (the clicked
+// instance excluded), a hit when it is one of the ground-truth answers.
+struct RelationQueryScore {
+  std::string view, predicate;
+  QueryRole role = QueryRole::Subject;
+  int clicked = 0;             // instance id clicked
+  std::vector<int> answers;    // ground-truth answer ids (visible ones)
+  int top = 0;                 // the field's top instance
+  double iou = 0;              // IoU of relevancy > threshold with the union of the answers' masks
+  bool hit = false;
+  double chance = 0;           // hit@1 of a uniformly random pick among the candidates
+};
+
+struct PredicateScore {
+  int queries = 0;
+  double hitAt1 = 0, iou = 0, chance = 0;
+};
+
+struct FieldEvalResult {
+  std::vector<RelationQueryScore> queries;
+  std::map<std::string, PredicateScore> perPredicate;
+  PredicateScore overall;
+  double seconds = 0;
+};
+
+// The relation-query protocol over `views` (held-out views of a scene dataset at `dataDir`): for every
+// ground-truth triple (s, p, o) with s and o both covering >= minVisible of a view's pixels, a click on s asked
+// p in role Subject (answers: every visible o' with (s, p, o')), and a click on o asked p in role Object
+// (answers: every visible s' with (s', p, o)); each (view, clicked instance, predicate, role) once.
+FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel& model, int shDegree, const FieldDecoders& dec,
+                                        TextEncoder& encoder, const std::vector<View>& views, const std::string& dataDir,
+                                        const glm::vec3& background, const RelevancyOptions& ro, float minVisible = 0.01f);
+
+// True when `dataDir` holds the ground truth the protocol needs (relationships.json and instance maps).
+bool hasSceneGroundTruth(const std::string& dataDir);
+
+}  // namespace splatrel

@@ -1,0 +1,66 @@
+#pragma once
+// Queries of a fitted relationship field: render a view with its latents, pick a query point, score every pixel
+// for a relation phrase against canonical negatives (RelationField's relevancy, after LERF).
+#include <glm/glm.hpp>
+
+#include <string>
+#include <vector>
+
+#include "engine/raster/camera.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/raster/splat_rasterizer.h"
+#include "fields/relation_field.h"
+#include "fields/supervision/relationship_store.h"
+#include "fields/supervision/text_encoder.h"
+
+namespace splatrel {
+
+// How relevancy is computed and shown (docs/fields.md).
+struct RelevancyOptions {
+  float temperature = 10.0f;  // softmax temperature on cosine similarities
+  float threshold = 0.5f;     // maps are shown, and instances count as answers, above this
+  std::vector<std::string> relationNegatives{"none", "next to", "and"};
+  std::vector<std::string> objectNegatives{"object", "things", "stuff", "texture"};
+};
+
+// One view rendered with a field model, pixel-major.
+struct FieldView {
+  Camera camera;
+  std::vector<float> rgb;       // 3 per pixel, background included
+  std::vector<float> alpha;     // 1 - transmittance
+  std::vector<float> depth;     // expected camera depth (sum w z / alpha), 0 on background
+  std::vector<float> features;  // C per pixel
+  std::vector<glm::vec3> points;  // world point of each pixel at its depth
+};
+
+// Renders `cam` with the model's C channels (C = the model's feature channels).
+FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, const Camera& cam,
+                          int shDegree, const glm::vec3& background);
+
+// The query: a 3D point and the latent there.
+struct QueryPoint {
+  glm::vec3 position{0.0f};
+  std::vector<float> feature;  // C
+};
+// The query at pixel (x, y) of a view: its rendered latent and the point at its depth. Throws when the pixel is
+// outside the image or on background (alpha < 0.5).
+QueryPoint queryAtPixel(const FieldView& view, int x, int y);
+
+// The text encoder a field's queries must use: `spec` (hash | table:FILE | http:URL) or, when empty, the one named
+// by the field when it can be rebuilt offline (the hash encoder). Refuses an encoder whose id differs from the
+// field's, naming both.
+std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec);
+
+// Relevancy of every pixel of `view` for relation `phrase` with the query point: role Subject scores "the query
+// <phrase> the pixel" ("what is <click> standing on?"), role Object "the pixel <phrase> the query" ("what is
+// standing on <click>?"). rho = min_i sigmoid(T (cos(r, phrase) - cos(r, negative_i))); 0 on background.
+std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& view, const QueryPoint& query, QueryRole role,
+                                     const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
+                                     float temperature);
+
+// The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
+// build the inputs themselves (per-Gaussian scores, scene graphs).
+std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& inputs, const std::vector<float>& phrase,
+                                             const std::vector<std::vector<float>>& negatives, float temperature);
+
+}  // namespace splatrel

@@ -1,0 +1,377 @@
+#include "fields/relation_field.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+#include "fields/supervision/supervision_layout.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const options::Table<FieldOptions>& fieldOptionTable() {
+  using F = FieldOptions;
+  using options::number;
+  static const options::Table<F> table = {
+      options::flag("--fields", "fields", &F::enabled, "train the relationship, instance fields (needs DATA/relations/store.bin: splatrel supervise)"),
+      options::text("--store", "field_store", &F::store, "FILE", "relationship store (empty: DATA/relations/store.bin)"),
+      number("--field-channels", "field_channels", &F::channels, 1, 256, "C", "latent channels per Gaussian for the fields"),
+      number("--fields-start", "fields_start", &F::start, 0, 10000000, "N", "field losses from step N on (the geometry settles first)"),
+      number("--field-pairs", "field_pairs", &F::pairs, 1, 1000000, "N", "pixel pairs per step"),
+      number("--field-hidden", "field_hidden", &F::hidden, 1, 4096, "W", "width of the relation decoder's hidden layers"),
+      number("--field-basis", "field_basis", &F::basis, 1, 4096, "K", "directions of the text space the relation decoder predicts in"),
+      number("--instance-dim", "instance_dim", &F::instanceDim, 2, 1024, "D", "instance embedding size"),
+      number("--field-lr", "field_lr", &F::lr, 0, 1, "R", "learning rate of the decoders"),
+      number("--none-weight", "none_weight", &F::noneWeight, 0, 1, "W", "weight of pairs whose target is \"none\""),
+      number("--related-fraction", "related_fraction", &F::relatedFraction, -1, 1, "P", "share of pairs with a related target (-1: as the masks fall)"),
+      number("--instance-weight", "instance_weight", &F::instanceWeight, 0, 100, "W", "weight of the instance contrastive loss"),
+      number("--instance-margin", "instance_margin", &F::instanceMargin, 0, 2, "M", "distance different masks are pushed apart"),
+  };
+  return table;
+}
+
+Eigen::MatrixXf spanBasis(const std::vector<std::vector<float>>& vectors, int maxRank) {
+  if (vectors.empty()) throw std::invalid_argument("spanBasis: no vectors");
+  const Eigen::Index n = Eigen::Index(vectors.size()), d = Eigen::Index(vectors[0].size());
+  Eigen::MatrixXd A(n, d);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index k = 0; k < d; ++k) A(i, k) = vectors[size_t(i)][size_t(k)];
+  Eigen::BDCSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinV);
+  const auto& s = svd.singularValues();
+  Eigen::Index rank = 0;
+  while (rank < s.size() && rank < maxRank && s(rank) > 1e-4 * s(0)) ++rank;
+  Eigen::MatrixXd V = svd.matrixV().leftCols(rank);
+  // A fixed sign per direction (largest entry positive), so the basis does not depend on the SVD's choice.
+  for (Eigen::Index r = 0; r < rank; ++r) {
+    Eigen::Index arg;
+    V.col(r).cwiseAbs().maxCoeff(&arg);
+    if (V(arg, r) < 0) V.col(r) *= -1.0;
+  }
+  return V.transpose().cast<float>();
+}
+
+void FieldDecoders::relationInput(const float* fRay, const float* fQuery, const glm::vec3& xRay, const glm::vec3& xQuery,
+                                  Eigen::MatrixXf& X, Eigen::Index col) const {
+  const Eigen::Index C = Eigen::Index(channels);
+  for (Eigen::Index c = 0; c < C; ++c) {
+    X(c, col) = fRay[c];
+    X(C + c, col) = fQuery[c];
+  }
+  const float inv = 1.0f / extent;
+  for (int k = 0; k < 3; ++k) {
+    X(2 * C + k, col) = (xRay[k] - center[k]) * inv;
+    X(2 * C + 3 + k, col) = (xQuery[k] - center[k]) * inv;
+  }
+}
+
+Eigen::VectorXf FieldDecoders::project(const std::vector<float>& e) const {
+  if (int(e.size()) != textDim) throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
+  return relationBasis * Eigen::Map<const Eigen::VectorXf>(e.data(), Eigen::Index(e.size()));
+}
+
+namespace {
+const char kFieldsMagic[] = "splatrel-fields 1\n";
+
+void putFloats(std::string& out, const float* p, size_t n) { out.append(reinterpret_cast<const char*>(p), n * 4); }
+}  // namespace
+
+void FieldDecoders::save(const std::string& path) const {
+  json h{{"encoder_id", encoderId},
+         {"text_dim", textDim},
+         {"channels", channels},
+         {"center", {center.x, center.y, center.z}},
+         {"extent", extent},
+         {"basis_rows", relationBasis.rows()},
+         {"relation_sizes", relation.sizes()},
+         {"instance_sizes", instance.sizes()}};
+  std::string head = h.dump();
+  std::string out = kFieldsMagic;
+  uint32_t hn = uint32_t(head.size());
+  out.append(reinterpret_cast<const char*>(&hn), 4);
+  out += head;
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B = relationBasis;
+  putFloats(out, B.data(), size_t(B.size()));
+  putFloats(out, relation.params().data(), relation.params().size());
+  putFloats(out, instance.params().data(), instance.params().size());
+  writeFileAtomic(path, out);
+}
+
+FieldDecoders FieldDecoders::load(const std::string& path) {
+  if (!fs::exists(path)) throw std::runtime_error(path + ": not found (was the run fitted with --fields?)");
+  const std::string b = readFileBytes(path);
+  const size_t m = sizeof kFieldsMagic - 1;
+  if (b.compare(0, m, kFieldsMagic) != 0) throw std::runtime_error(path + ": not a splatrel fields file");
+  if (b.size() < m + 4) throw std::runtime_error(path + ": truncated (header)");
+  uint32_t hn;
+  std::memcpy(&hn, b.data() + m, 4);
+  if (b.size() < m + 4 + hn) throw std::runtime_error(path + ": truncated (header)");
+  json h = json::parse(b.substr(m + 4, hn), nullptr, false);
+  if (h.is_discarded() || !h.is_object()) throw std::runtime_error(path + ": malformed header");
+  FieldDecoders d;
+  try {
+    d.encoderId = h.at("encoder_id").get<std::string>();
+    d.textDim = h.at("text_dim").get<int>();
+    d.channels = h.at("channels").get<uint32_t>();
+    auto c = h.at("center").get<std::vector<float>>();
+    if (c.size() != 3) throw std::runtime_error("center must have 3 values");
+    d.center = glm::vec3(c[0], c[1], c[2]);
+    d.extent = h.at("extent").get<float>();
+    const int K = h.at("basis_rows").get<int>();
+    auto rs = h.at("relation_sizes").get<std::vector<int>>(), is = h.at("instance_sizes").get<std::vector<int>>();
+    if (d.textDim < 1 || d.textDim > 65536 || K < 1 || K > d.textDim || d.channels < 1 || d.channels > 256 || !(d.extent > 0))
+      throw std::runtime_error("sizes out of range");
+    if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != K || is.size() < 2 || is.front() != int(d.channels))
+      throw std::runtime_error("decoder sizes do not match the channels and the basis");
+    for (int v : rs)
+      if (v < 1 || v > 65536) throw std::runtime_error("relation_sizes out of range");
+    for (int v : is)
+      if (v < 1 || v > 65536) throw std::runtime_error("instance_sizes out of range");
+    d.relation = Mlp(rs, 0);
+    d.instance = Mlp(is, 0);
+    size_t p = m + 4 + hn;
+    auto take = [&](float* dst, size_t n, const char* what) {
+      if (p + n * 4 > b.size()) throw std::runtime_error(std::string("truncated (") + what + ")");
+      std::memcpy(dst, b.data() + p, n * 4);
+      p += n * 4;
+    };
+    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B(K, d.textDim);
+    take(B.data(), size_t(B.size()), "basis");
+    d.relationBasis = B;
+    take(d.relation.params().data(), d.relation.params().size(), "relation decoder");
+    take(d.instance.params().data(), d.instance.params().size(), "instance decoder");
+    if (p != b.size()) throw std::runtime_error("trailing bytes");
+    for (float v : d.relation.params())
+      if (!std::isfinite(v)) throw std::runtime_error("relation decoder holds a non-finite weight");
+  } catch (const json::exception& e) {
+    throw std::runtime_error(path + ": header: " + e.what());
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  return d;
+}
+
+RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::string& dataDir, const FieldOptions& o, uint32_t seed)
+    : opt_(o), seed_(seed) {
+  const std::string storePath = o.store.empty() ? (fs::path(dataDir) / "relations" / "store.bin").string() : o.store;
+  if (!fs::exists(storePath))
+    throw std::runtime_error(storePath + ": no relationship store (build it with `splatrel supervise " + dataDir + "`, or give --store FILE)");
+  store_ = RelationshipStore::load(storePath);
+  // Store images are the dataset's frames in order; training views are matched to them by image file stem.
+  auto frames = supervisionFrames(dataDir);
+  if (frames.size() != store_.images())
+    throw std::runtime_error(storePath + ": " + std::to_string(store_.images()) + " images, but " + dataDir + " has " +
+                             std::to_string(frames.size()) + " frames (rebuild it with splatrel supervise)");
+  std::map<std::string, int> byStem;
+  for (size_t i = 0; i < frames.size(); ++i) byStem[frames[i].stem] = int(i);
+  for (const auto& v : data.train) {
+    auto it = byStem.find(fs::path(v.imagePath).stem().string());
+    int img = it == byStem.end() ? -1 : it->second;
+    if (img >= 0 && store_.image(size_t(img)).maskArea.size() == 256) {
+      bool any = false;
+      for (int mk = 1; mk < 256; ++mk) any = any || store_.image(size_t(img)).maskArea[mk] > 0;
+      if (!any) img = -1;
+    }
+    storeImage_.push_back(img);
+  }
+  if (supervisedViews() == 0) throw std::runtime_error(storePath + ": no training view of " + dataDir + " has masks in the store");
+  PairSamplerOptions so;
+  so.relatedFraction = float(o.relatedFraction);
+  so.role = QueryRole::Subject;
+  so.seed = seed;
+  sampler_ = std::make_unique<PairSampler>(store_, so);
+
+  dec_.encoderId = store_.encoderId();
+  dec_.textDim = store_.dim();
+  dec_.channels = uint32_t(o.channels);
+  dec_.center = data.center;
+  dec_.extent = data.extent;
+  std::vector<std::vector<float>> table;
+  for (uint32_t id = 0; id < store_.embeddings(); ++id) table.push_back(store_.embedding(id));
+  dec_.relationBasis = spanBasis(table, o.basis);
+  const int K = int(dec_.relationBasis.rows());
+  dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, K}, seed * 31u + 1u);
+  dec_.instance = Mlp({o.channels, o.instanceDim}, seed * 31u + 2u);
+  adamRelation_ = VectorAdam(dec_.relation.params().size());
+  adamInstance_ = VectorAdam(dec_.instance.params().size());
+  for (const auto& e : table) {
+    Eigen::VectorXf t = dec_.project(e);
+    float n = t.norm();
+    targetCoords_.push_back(n > 0 ? Eigen::VectorXf(t / n) : t);
+  }
+}
+
+size_t RelationFieldObjective::supervisedViews() const {
+  return size_t(std::count_if(storeImage_.begin(), storeImage_.end(), [](int i) { return i >= 0; }));
+}
+
+double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float>& grad, bool update) {
+  const int img = f.trainIndex < storeImage_.size() ? storeImage_[f.trainIndex] : -1;
+  if (img < 0) return 0.0;
+  const StoreImage& im = store_.image(size_t(img));
+  const Camera& cam = f.view.camera;
+  const int W = cam.width, H = cam.height;
+  const size_t C = dec_.channels;
+  auto pairs = sampler_->sampleImage(uint32_t(img), opt_.pairs, (uint64_t(seed_) << 32) ^ uint64_t(f.step) * 0x9E3779B97F4A7C15ull);
+  const glm::mat4 c2w = glm::inverse(cam.viewmat);
+  auto pixelOf = [&](int sx, int sy) {  // store (full-resolution) pixel -> this view's pixel
+    int x = std::min(W - 1, int((sx + 0.5f) * float(W) / float(im.fullWidth)));
+    int y = std::min(H - 1, int((sy + 0.5f) * float(H) / float(im.fullHeight)));
+    return size_t(y) * size_t(W) + size_t(x);
+  };
+  auto pointOf = [&](size_t p) {
+    float z = f.depth[p];
+    glm::vec4 c(((float(p % size_t(W)) + 0.5f) - cam.cx) / cam.fx * z, ((float(p / size_t(W)) + 0.5f) - cam.cy) / cam.fy * z, z, 1.0f);
+    return glm::vec3(c2w * c);
+  };
+  struct Sample {
+    size_t ray, query;
+    uint32_t target;
+    bool sameMask;
+  };
+  std::vector<Sample> batch;
+  batch.reserve(pairs.size());
+  for (const auto& pp : pairs) {
+    if (pp.target == RelationshipStore::kUnlabeled) continue;
+    size_t r = pixelOf(pp.rayX, pp.rayY), q = pixelOf(pp.queryX, pp.queryY);
+    if (f.alpha[r] < 0.5f || f.alpha[q] < 0.5f) continue;  // background pixels carry no field
+    batch.push_back({r, q, pp.target, im.markAt(pp.rayX, pp.rayY) == im.markAt(pp.queryX, pp.queryY)});
+  }
+  lastPairs_ = batch.size();
+  if (batch.empty()) return 0.0;
+  const Eigen::Index B = Eigen::Index(batch.size());
+  const float invB = 1.0f / float(B);
+
+  // Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
+  Eigen::MatrixXf X(dec_.relationInputs(), B);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const Sample& s = batch[size_t(b)];
+    dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
+  }
+  const Eigen::MatrixXf& Y = dec_.relation.forward(X);
+  Eigen::MatrixXf dY(Y.rows(), B);
+  double relLoss = 0;
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const Sample& s = batch[size_t(b)];
+    const float w = s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
+    const Eigen::VectorXf& t = targetCoords_[s.target];
+    const float yn = std::max(Y.col(b).norm(), 1e-8f);
+    const float cosv = Y.col(b).dot(t) / yn;
+    relLoss += w * (1.0f - cosv);
+    dY.col(b) = -w * invB * (t / yn - cosv * Y.col(b) / (yn * yn));
+  }
+  relLoss *= invB;
+  dec_.relation.zeroGrads();
+  Eigen::MatrixXf dX = dec_.relation.backward(dY);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const Sample& s = batch[size_t(b)];
+    for (size_t c = 0; c < C; ++c) {
+      grad[s.ray * C + c] += dX(Eigen::Index(c), b);
+      grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
+    }
+  }
+  if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
+
+  // Instance: contrastive over the same pixel pairs, on L2-normalized embeddings.
+  double instLoss = 0;
+  if (opt_.instanceWeight > 0) {
+    Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
+    for (Eigen::Index b = 0; b < B; ++b)
+      for (size_t c = 0; c < C; ++c) {
+        Xi(Eigen::Index(c), b) = f.features[batch[size_t(b)].ray * C + c];
+        Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
+      }
+    const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
+    Eigen::MatrixXf A(U.rows(), 2 * B);
+    Eigen::VectorXf norms(2 * B);
+    for (Eigen::Index k = 0; k < 2 * B; ++k) {
+      norms(k) = std::max(U.col(k).norm(), 1e-8f);
+      A.col(k) = U.col(k) / norms(k);
+    }
+    Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
+    const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
+    for (Eigen::Index b = 0; b < B; ++b) {
+      Eigen::VectorXf d = A.col(b) - A.col(B + b);
+      const float dist = d.norm();
+      Eigen::VectorXf g;
+      if (batch[size_t(b)].sameMask) {
+        instLoss += dist * dist;
+        g = 2.0f * d;
+      } else if (dist < margin) {
+        instLoss += (margin - dist) * (margin - dist);
+        g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
+      } else {
+        continue;
+      }
+      dA.col(b) += wI * g;
+      dA.col(B + b) -= wI * g;
+    }
+    instLoss *= opt_.instanceWeight * invB;
+    Eigen::MatrixXf dU(U.rows(), 2 * B);
+    for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
+    dec_.instance.zeroGrads();
+    Eigen::MatrixXf dXi = dec_.instance.backward(dU);
+    for (Eigen::Index b = 0; b < B; ++b)
+      for (size_t c = 0; c < C; ++c) {
+        grad[batch[size_t(b)].ray * C + c] += dXi(Eigen::Index(c), b);
+        grad[batch[size_t(b)].query * C + c] += dXi(Eigen::Index(c), B + b);
+      }
+    if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
+  }
+  lastRelation_ = relLoss;
+  lastInstance_ = instLoss;
+  return relLoss + instLoss;
+}
+
+std::string RelationFieldObjective::saveState() const {
+  std::string out;
+  const auto& rp = dec_.relation.params();
+  const auto& ip = dec_.instance.params();
+  uint64_t n[2] = {rp.size(), ip.size()};
+  out.append(reinterpret_cast<const char*>(n), 16);
+  putFloats(out, rp.data(), rp.size());
+  putFloats(out, ip.data(), ip.size());
+  adamRelation_.save(out);
+  adamInstance_.save(out);
+  return out;
+}
+
+void RelationFieldObjective::loadState(const std::string& b, const std::string& where) {
+  if (b.empty()) return;  // a checkpoint from before the fields started: decoders as initialized
+  auto& rp = dec_.relation.params();
+  auto& ip = dec_.instance.params();
+  uint64_t n[2];
+  if (b.size() < 16) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(n, b.data(), 16);
+  if (n[0] != rp.size() || n[1] != ip.size())
+    throw std::runtime_error(where + ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
+  size_t p = 16;
+  if (p + (n[0] + n[1]) * 4 > b.size()) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(rp.data(), b.data() + p, n[0] * 4);
+  p += n[0] * 4;
+  std::memcpy(ip.data(), b.data() + p, n[1] * 4);
+  p += n[1] * 4;
+  try {
+    adamRelation_.load(b, p);
+    adamInstance_.load(b, p);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(where + ": field decoders: " + e.what());
+  }
+}
+
+void RelationFieldObjective::writeOutputs(const std::string& runDir) const { dec_.save((fs::path(runDir) / "fields.bin").string()); }
+
+std::string RelationFieldObjective::progress() const {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f (%zu pairs)", lastRelation_, lastInstance_, lastPairs_);
+  return buf;
+}
+
+}  // namespace splatrel

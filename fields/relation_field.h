@@ -1,0 +1,103 @@
+#pragma once
+// The relationship field on Gaussian splats, factorized design: every Gaussian carries a latent of C channels,
+// rendered once per view through the rasterizer's feature channels; decoders on the host turn rendered latents
+// into an instance embedding (one pixel) and a relationship feature (a pair of pixels: the rendered "ray" pixel
+// and the query pixel, with their 3D points). docs/fields.md has the design and its measurements.
+#include <Eigen/Dense>
+#include <glm/glm.hpp>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/io/option_table.h"
+#include "engine/optim/vector_adam.h"
+#include "engine/train/feature_objective.h"
+#include "fields/heads/mlp.h"
+#include "fields/supervision/pair_sampler.h"
+#include "fields/supervision/relationship_store.h"
+
+namespace splatrel {
+
+// How `fit --fields` trains the fields (saved to RUN/config.json with the fit's options).
+struct FieldOptions {
+  bool enabled = false;           // train the fields (needs DATA/relations/store.bin, from `splatrel supervise`)
+  std::string store;              // the relationship store; empty: DATA/relations/store.bin
+  int channels = 16;              // latent channels per Gaussian (the fit's --features)
+  int start = 500;                // field losses from this step on (the geometry settles first)
+  int pairs = 4096;               // (ray, query) pixel pairs per step
+  int hidden = 64;                // width of the relation decoder's two hidden layers
+  int basis = 64;                 // the relation decoder predicts in at most this many directions of the text space
+  int instanceDim = 16;           // instance embedding size
+  double lr = 1e-3;               // decoders' learning rate
+  double noneWeight = 0.05;       // weight of pairs whose target is "none"
+  double relatedFraction = 0.5;   // share of sampled pairs with a related target (< 0: as the masks fall)
+  double instanceWeight = 0.1;    // weight of the instance contrastive loss
+  double instanceMargin = 1.0;    // different masks are pushed this far apart
+};
+const options::Table<FieldOptions>& fieldOptionTable();
+
+// Rows: an orthonormal basis of the span of `vectors` (the leading singular directions, at most maxRank; those
+// below 1e-4 of the largest singular value are dropped).
+Eigen::MatrixXf spanBasis(const std::vector<std::vector<float>>& vectors, int maxRank);
+
+// The decoders of a fitted field and what a query needs with them: RUN/fields.bin (docs/formats.md).
+struct FieldDecoders {
+  std::string encoderId;           // the text encoder of the store: queries must embed with the same one
+  int textDim = 0;
+  uint32_t channels = 0;           // C: latent channels per Gaussian
+  glm::vec3 center{0.0f};          // positions enter the decoder as (x - center) / extent
+  float extent = 1.0f;
+  Eigen::MatrixXf relationBasis;   // K x textDim, orthonormal rows: the relation feature is basis^T y
+  Mlp relation;                    // [F_ray, F_query, x_ray, x_query] (2C + 6) -> hidden -> hidden -> K
+  Mlp instance;                    // F (C) -> instanceDim, L2-normalized after
+
+  int relationInputs() const { return 2 * int(channels) + 6; }
+  // Fills column `col` of X (relationInputs() rows) for a (ray, query) pair.
+  void relationInput(const float* fRay, const float* fQuery, const glm::vec3& xRay, const glm::vec3& xQuery, Eigen::MatrixXf& X,
+                     Eigen::Index col) const;
+  // A text embedding (textDim) in basis coordinates (K): r . e = y . project(e) for r = basis^T y.
+  Eigen::VectorXf project(const std::vector<float>& embedding) const;
+
+  void save(const std::string& path) const;  // atomic
+  static FieldDecoders load(const std::string& path);
+};
+
+// The field losses of `fit --fields` (a FeatureObjective of the engine's trainer): per step, pixel pairs of the
+// training view from the store; the relation decoder's cosine loss against the store's target
+// dict[(seg[query], seg[ray])] ("none" down-weighted), and an instance contrastive loss over the same pixels
+// (same mask: pulled together; different masks: pushed past the margin).
+class RelationFieldObjective : public FeatureObjective {
+ public:
+  // `dataDir`: where the dataset's supervision lives (frames are matched to training views by image file stem).
+  RelationFieldObjective(const Dataset& data, const std::string& dataDir, const FieldOptions& options, uint32_t seed);
+  bool active(int step) const override { return step >= opt_.start; }
+  double step(const FeatureFrame& frame, std::vector<float>& gradFeatures) override { return evaluate(frame, gradFeatures, true); }
+  // The loss of a frame and its gradient with respect to the rendered features (added into gradFeatures); with
+  // `update` the decoders take their Adam step too. The pairs depend only on (seed, frame.step).
+  double evaluate(const FeatureFrame& frame, std::vector<float>& gradFeatures, bool update);
+  std::string saveState() const override;
+  void loadState(const std::string& bytes, const std::string& where) override;
+  void writeOutputs(const std::string& runDir) const override;
+  std::string progress() const override;
+
+  const FieldDecoders& decoders() const { return dec_; }
+  const RelationshipStore& store() const { return store_; }
+  // Training views with supervision (masks in the store).
+  size_t supervisedViews() const;
+
+ private:
+  FieldOptions opt_;
+  uint32_t seed_;
+  RelationshipStore store_;
+  std::unique_ptr<PairSampler> sampler_;
+  std::vector<int> storeImage_;  // per training view: its store image, -1 without masks
+  FieldDecoders dec_;
+  VectorAdam adamRelation_, adamInstance_;
+  std::vector<Eigen::VectorXf> targetCoords_;  // per store embedding id: its unit direction in basis coordinates
+  double lastRelation_ = 0, lastInstance_ = 0;
+  size_t lastPairs_ = 0;
+};
+
+}  // namespace splatrel

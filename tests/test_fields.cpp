@@ -1,0 +1,134 @@
+// The relationship field: decoder and loss gradients against finite differences, and fits on the project's
+// scene scored by the relation-query protocol.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "engine/io/dataset.h"
+#include "engine/train/trainer.h"
+#include "fields/field_eval.h"
+#include "fields/field_query.h"
+#include "fields/heads/mlp.h"
+#include "fields/relation_field.h"
+#include "fields/scene/scene_dataset.h"
+#include "fields/supervision/supervision_pipeline.h"
+#include "tests/gpu_fixture.h"
+#include "tests/temp_dir.h"
+
+using namespace splatrel;
+namespace fs = std::filesystem;
+
+namespace {
+// A scene dataset of the default scene with the simulated teacher and its relationship store.
+fs::path supervisedScene(const std::string& name, int views, int size, bool noisy) {
+  fs::path dir = test::freshTempDir(name);
+  SceneDatasetOptions so;
+  so.views = views;
+  so.width = so.height = size;
+  if (!noisy) so.noise = TeacherNoise::none();
+  writeSceneDataset(test::gpu(), loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf"), so, dir.string());
+  HashTextEncoder enc;
+  RelationshipStore st = buildSupervisionStore(dir.string(), enc, "", 4, 40, nullptr);
+  fs::create_directories(dir / "relations");
+  st.save((dir / "relations" / "store.bin").string());
+  return dir;
+}
+
+struct ErrStats {
+  double median = 0, within = 0;
+};
+ErrStats relErrors(const std::vector<std::pair<double, double>>& pairs, double tol) {
+  double maxAbs = 0;
+  for (auto [a, f] : pairs) maxAbs = std::max(maxAbs, std::abs(f));
+  std::vector<double> rel;
+  for (auto [a, f] : pairs) rel.push_back(std::abs(a - f) / std::max({std::abs(a), std::abs(f), 1e-3 * maxAbs + 1e-12}));
+  std::sort(rel.begin(), rel.end());
+  ErrStats s;
+  s.median = rel[rel.size() / 2];
+  s.within = double(std::count_if(rel.begin(), rel.end(), [&](double e) { return e <= tol; })) / double(rel.size());
+  return s;
+}
+}  // namespace
+
+TEST_CASE("Mlp backward matches finite differences (parameters and inputs)", "[fields][gradients]") {
+  Mlp net({7, 9, 6, 4}, 3);
+  std::mt19937 rng(1);
+  std::normal_distribution<float> nd(0.0f, 1.0f);
+  Eigen::MatrixXf X(7, 5), G(4, 5);
+  for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = nd(rng);
+  for (Eigen::Index i = 0; i < G.size(); ++i) G.data()[i] = nd(rng);
+  auto loss = [&](const Eigen::MatrixXf& x) { return double((net.apply(x).array() * G.array()).sum()); };
+  net.forward(X);
+  net.zeroGrads();
+  Eigen::MatrixXf dX = net.backward(G);
+  CHECK((net.apply(X) - net.forward(X)).cwiseAbs().maxCoeff() == 0.0f);  // apply() is forward() without the cache
+  std::vector<std::pair<double, double>> pp, px;
+  auto& p = net.params();
+  for (size_t i = 0; i < p.size(); ++i) {
+    const float x0 = p[i], h = 1e-2f;
+    p[i] = x0 + h;
+    double lp = loss(X);
+    p[i] = x0 - h;
+    double lm = loss(X);
+    p[i] = x0;
+    pp.push_back({net.grads()[i], (lp - lm) / (2 * h)});
+  }
+  for (Eigen::Index i = 0; i < X.size(); ++i) {
+    Eigen::MatrixXf Xp = X, Xm = X;
+    Xp.data()[i] += 1e-2f;
+    Xm.data()[i] -= 1e-2f;
+    px.push_back({dX.data()[i], (loss(Xp) - loss(Xm)) / 2e-2});
+  }
+  ErrStats sp = relErrors(pp, 1e-2), sx = relErrors(px, 1e-2);
+  INFO("params: median " << sp.median << ", within 1e-2 " << sp.within << "; inputs: median " << sx.median << ", within " << sx.within);
+  CHECK(sp.median < 1e-3);
+  CHECK(sp.within >= 0.97);  // a ReLU kink within h of an input moves a few
+  CHECK(sx.median < 1e-3);
+  CHECK(sx.within >= 0.97);
+}
+
+TEST_CASE("field losses: gradients with respect to the rendered features match finite differences", "[fields][gradients]") {
+  fs::path dir = supervisedScene("fields_grad", 4, 32, false);
+  DatasetOptions d;
+  d.testEvery = 0;
+  Dataset ds = loadDataset(dir.string(), d);
+  FieldOptions fo;
+  fo.channels = 6;
+  fo.pairs = 64;
+  fo.hidden = 12;
+  fo.instanceDim = 5;
+  fo.instanceWeight = 0.7;  // both losses carry weight in the check
+  RelationFieldObjective obj(ds, dir.string(), fo, 9);
+  const View& v = ds.train[0];
+  const size_t P = size_t(v.camera.width) * v.camera.height, C = 6;
+  std::mt19937 rng(4);
+  std::normal_distribution<float> nd(0.0f, 0.5f);
+  std::vector<float> feats(P * C), depth(P, 3.0f), alpha(P, 1.0f);
+  for (auto& f : feats) f = nd(rng);
+  auto loss = [&](const std::vector<float>& f, std::vector<float>* g) {
+    std::vector<float> scratch(P * C, 0.0f);
+    double L = obj.evaluate(FeatureFrame{v, 0, 700, f, depth, alpha}, g ? *g : scratch, false);
+    return L;
+  };
+  std::vector<float> grad(P * C, 0.0f);
+  const double L0 = loss(feats, &grad);
+  REQUIRE(L0 > 0);
+  std::vector<std::pair<double, double>> pairs;
+  for (size_t i = 0; i < grad.size(); ++i) {
+    if (grad[i] == 0.0f) continue;  // pixels no pair touched
+    std::vector<float> fp = feats, fm = feats;
+    const float h = 2e-3f;
+    fp[i] += h;
+    fm[i] -= h;
+    pairs.push_back({grad[i], (loss(fp, nullptr) - loss(fm, nullptr)) / (2 * h)});
+  }
+  REQUIRE(pairs.size() > 100);
+  ErrStats s = relErrors(pairs, 5e-2);
+  INFO(pairs.size() << " entries: median rel err " << s.median << ", within 5e-2: " << s.within);
+  CHECK(s.median < 1e-2);
+  CHECK(s.within >= 0.9);
+  fs::remove_all(dir);
+}

@@ -1,0 +1,229 @@
+#include "tools/field_commands.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <sstream>
+
+#include "engine/io/dataset.h"
+#include "engine/io/image_io.h"
+#include "engine/io/ply_io.h"
+#include "fields/field_eval.h"
+#include "fields/field_query.h"
+#include "fields/supervision/set_of_mark.h"
+#include "tools/cli_args.h"
+#include "tools/run_files.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder) {
+  RunFiles rf = loadRun(run);
+  FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
+  if (!hasSceneGroundTruth(rf.dataDir))
+    throw std::runtime_error(rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
+  Dataset ds = loadDataset(rf.dataDir, rf.dataset);
+  if (ds.test.empty()) throw std::runtime_error(rf.dataDir + ": no held-out views to evaluate (fit with --test-every N)");
+  auto enc = queryTextEncoder(dec, textEncoder);
+  VulkanContext ctx(ContextOptions{device});
+  RelevancyOptions ro;
+  FieldEvalResult r = evaluateRelationQueries(ctx, rf.model, rf.shDegree, dec, *enc, ds.test, rf.dataDir, rf.dataset.background, ro);
+  std::printf("%-16s %8s %8s %8s %8s\n", "predicate", "queries", "hit@1", "IoU", "chance");
+  json per = json::object();
+  for (const auto& [p, s] : r.perPredicate) {
+    std::printf("%-16s %8d %8.3f %8.3f %8.3f\n", p.c_str(), s.queries, s.hitAt1, s.iou, s.chance);
+    per[p] = {{"queries", s.queries}, {"hit_at_1", s.hitAt1}, {"iou", s.iou}, {"chance_hit_at_1", s.chance}};
+  }
+  std::printf("%-16s %8d %8.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall", r.overall.queries,
+              r.overall.hitAt1, r.overall.iou, r.overall.chance, ds.test.size(), r.seconds);
+  json q = json::array();
+  for (const auto& s : r.queries)
+    q.push_back({{"view", s.view}, {"predicate", s.predicate}, {"role", s.role == QueryRole::Subject ? "subject" : "object"},
+                 {"clicked", s.clicked}, {"answers", s.answers}, {"top", s.top}, {"hit", s.hit}, {"iou", s.iou}});
+  json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"chance_hit_at_1", r.overall.chance}}},
+                                 {"per_predicate", per}, {"queries", q}}},
+           {"protocol", {{"min_visible", 0.01}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
+  writeFileAtomic((fs::path(run) / "fields_eval.json").string(), out.dump(2) + "\n");
+  return 0;
+}
+
+}  // namespace splatrel
+
+namespace splatrel {
+
+namespace {
+// Viridis (a perceptually uniform colormap) as a polynomial fit, t in [0, 1].
+glm::vec3 viridis(float t) {
+  t = std::clamp(t, 0.0f, 1.0f);
+  const glm::vec3 c0(0.2777273272234177f, 0.005407344544966578f, 0.3340998053353061f), c1(0.1050930431085774f, 1.404613529898575f, 1.384590162594685f),
+      c2(-0.3308618287255563f, 0.214847559468213f, 0.09509516302823659f), c3(-4.634230498983486f, -5.799100973351585f, -19.33244095627987f),
+      c4(6.228269936347081f, 14.17993336680509f, 56.69055662738239f), c5(4.776384997670288f, -13.74514537774601f, -65.35303263337234f),
+      c6(-5.435455855934631f, 4.645852612178535f, 26.3124352495832f);
+  return glm::clamp(c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * (c5 + t * c6))))), glm::vec3(0.0f), glm::vec3(1.0f));
+}
+
+// The render in gray, with the relevancy above the threshold in viridis (threshold -> 1 mapped to 0 -> 1).
+Image heatOverlay(const FieldView& v, const std::vector<float>& rho, float threshold, int markX, int markY) {
+  Image out;
+  out.width = v.camera.width, out.height = v.camera.height, out.channels = 3;
+  out.pixels.resize(size_t(out.width) * out.height * 3);
+  for (size_t p = 0; p < rho.size(); ++p) {
+    float g = 0.299f * v.rgb[p * 3] + 0.587f * v.rgb[p * 3 + 1] + 0.114f * v.rgb[p * 3 + 2];
+    glm::vec3 c(0.35f * g + 0.1f);
+    if (rho[p] > threshold) c = glm::mix(c, viridis((rho[p] - threshold) / (1.0f - threshold)), 0.85f);
+    for (int k = 0; k < 3; ++k) out.pixels[p * 3 + k] = c[k];
+  }
+  for (int d = -3; d <= 3; ++d)  // the click as a red cross
+    for (auto [x, y] : {std::pair{markX + d, markY}, std::pair{markX, markY + d}})
+      if (x >= 0 && y >= 0 && x < out.width && y < out.height) {
+        out.at(x, y, 0) = 1.0f, out.at(x, y, 1) = 0.0f, out.at(x, y, 2) = 0.0f;
+      }
+  return out;
+}
+
+std::string slug(const std::string& s) {
+  std::string o;
+  for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) ? char(std::tolower(static_cast<unsigned char>(c))) : '_';
+  return o.empty() ? "query" : o;
+}
+
+std::pair<float, float> parsePair(const std::string& flag, const std::string& s) {
+  float a, b;
+  char comma = 0;
+  std::istringstream in(s);
+  if (!(in >> a >> comma >> b) || comma != ',' || !in.eof()) throw std::runtime_error("flag " + flag + " expects X,Y; got '" + s + "'");
+  return {a, b};
+}
+}  // namespace
+
+int cmdQuery(int argc, char** argv) {
+  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--role", "--device", "--text-encoder", "--temperature", "--negatives"},
+              {});
+  if (a.positional().size() != 1 || !a.has("-o"))
+    throw std::runtime_error("usage: splatrel query RUN --view I --click X,Y --relation TEXT [--relation TEXT ...] [--role subject|object] -o DIR");
+  const std::string run = a.positional()[0], outDir = a.str("-o");
+  // Everything is checked before anything is written.
+  auto relations = a.all("--relation");
+  if (relations.empty()) throw std::runtime_error("query needs at least one --relation TEXT");
+  for (const auto& r : relations)
+    if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--relation is empty");
+  const std::string roleName = a.str("--role", "subject");
+  if (roleName != "subject" && roleName != "object") throw std::runtime_error("--role must be subject or object, got '" + roleName + "'");
+  const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
+  if (a.has("--click") == a.has("--click-object"))
+    throw std::runtime_error("query needs --click X,Y (a pixel of the view) or --click-object NAME|ID (scene datasets: its most interior pixel)");
+  auto [cxf, cyf] = a.has("--click") ? parsePair("--click", a.str("--click")) : std::pair<float, float>{-1.0f, -1.0f};
+  RelevancyOptions ro;
+  ro.temperature = float(a.real("--temperature", ro.temperature));
+  if (!(ro.temperature > 0)) throw std::runtime_error("--temperature must be positive");
+  if (a.has("--negatives")) {
+    ro.relationNegatives.clear();
+    std::string s = a.str("--negatives");
+    for (size_t p = 0; p <= s.size();) {
+      size_t q = s.find(',', p);
+      if (q == std::string::npos) q = s.size();
+      std::string t = s.substr(p, q - p);
+      if (!t.empty()) ro.relationNegatives.push_back(t);
+      p = q + 1;
+    }
+    if (ro.relationNegatives.empty()) throw std::runtime_error("--negatives needs at least one phrase");
+  }
+  RunFiles rf = loadRun(run);
+  FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
+  if (rf.model.featureChannels != dec.channels)
+    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
+  auto enc = queryTextEncoder(dec, a.str("--text-encoder"));
+  DatasetOptions dopt = rf.dataset;
+  Dataset ds = loadDataset(rf.dataDir, dopt);
+  const std::string split = a.str("--split", "test");
+  if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
+  const auto& views = split == "test" ? ds.test : ds.train;
+  long vi = a.integer("--view", 0);
+  if (vi < 0 || size_t(vi) >= views.size())
+    throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+  const View& view = views[size_t(vi)];
+  VulkanContext ctx(ContextOptions{a.str("--device")});
+  SplatRasterizer raster(ctx, rf.model.featureChannels);
+  GaussianDeviceArrays dev(ctx, "query.");
+  FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, dopt.background);
+  // Instance maps of scene datasets give per-instance scores (and --click-object its pixel).
+  std::vector<uint16_t> inst;
+  std::map<int, std::string> names;
+  {
+    json t = json::parse(std::ifstream(fs::path(rf.dataDir) / "transforms.json"), nullptr, false);
+    const std::string stem = fs::path(view.imagePath).stem().string();
+    if (!t.is_discarded() && t.contains("frames"))
+      for (const auto& fr : t["frames"])
+        if (fr.contains("instance_file_path") && fs::path(fr.value("file_path", "")).stem() == stem) {
+          int w, h, ch;
+          auto m = loadPng16((fs::path(rf.dataDir) / fr["instance_file_path"].get<std::string>()).string(), &w, &h, &ch);
+          if (w == view.camera.width && h == view.camera.height && ch == 1) inst = std::move(m);
+        }
+    json oj = json::parse(std::ifstream(fs::path(rf.dataDir) / "objects.json"), nullptr, false);
+    if (!oj.is_discarded() && oj.contains("objects"))
+      for (const auto& o : oj["objects"]) names[o.value("id", 0)] = o.value("name", "");
+  }
+  int cx = int(cxf), cy = int(cyf);
+  if (a.has("--click-object")) {
+    const std::string want = a.str("--click-object");
+    if (inst.empty()) throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + rf.dataDir + " has none for this view");
+    int id = 0;
+    for (const auto& [i, n] : names)
+      if (n == want || std::to_string(i) == want) id = i;
+    if (id == 0) throw std::runtime_error("--click-object: no object '" + want + "' in " + rf.dataDir + "/objects.json");
+    for (const auto& an : markAnchors(inst, view.camera.width, view.camera.height))
+      if (an.mark == id) cx = an.x, cy = an.y;
+    if (cx < 0) throw std::runtime_error("--click-object: '" + want + "' is not visible in this view");
+  }
+  QueryPoint qp = queryAtPixel(fv, cx, cy);
+  auto phrases = enc->encode(relations);
+  auto negatives = enc->encode(ro.relationNegatives);
+  fs::create_directories(outDir);
+  savePng((fs::path(outDir) / "render.png").string(), Image{view.camera.width, view.camera.height, 3, fv.rgb});
+  json summary{{"run", run}, {"view", view.imagePath}, {"split", split}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
+               {"role", roleName}, {"temperature", ro.temperature}, {"threshold", ro.threshold}, {"negatives", ro.relationNegatives}, {"queries", json::array()}};
+  for (size_t k = 0; k < relations.size(); ++k) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto rho = relationRelevancy(dec, fv, qp, role, phrases[k], negatives, ro.temperature);
+    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const std::string base = (fs::path(outDir) / slug(relations[k])).string();
+    savePng(base + "_heat.png", heatOverlay(fv, rho, ro.threshold, cx, cy));
+    std::vector<uint16_t> raw(rho.size());
+    for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
+    savePng16(base + "_relevancy.png", view.camera.width, view.camera.height, 1, raw);
+    json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
+    if (!inst.empty()) {
+      std::map<int, std::pair<double, size_t>> acc;
+      for (size_t p = 0; p < rho.size(); ++p)
+        if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
+      std::vector<std::pair<double, int>> ranked;
+      for (const auto& [id, s] : acc) ranked.push_back({s.first / double(s.second), id});
+      std::sort(ranked.rbegin(), ranked.rend());
+      json il = json::array();
+      for (const auto& [score, id] : ranked) il.push_back({{"id", id}, {"name", names.count(id) ? names[id] : ""}, {"mean_relevancy", score}, {"pixels", acc[id].second}});
+      q["instances"] = il;
+      const int clicked = inst[size_t(cy) * view.camera.width + cx];
+      q["clicked_instance"] = clicked;
+      std::printf("%s <click: %s> %s: ", roleName == "subject" ? "what is" : "what is", names.count(clicked) ? names[clicked].c_str() : "?", relations[k].c_str());
+      int shown = 0;
+      for (const auto& [score, id] : ranked)
+        if (id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", names[id].c_str(), score);
+      std::printf("  (%.0f ms)\n", ms);
+    } else {
+      std::printf("%s: map written (%.0f ms)\n", relations[k].c_str(), ms);
+    }
+    summary["queries"].push_back(q);
+  }
+  writeFileAtomic((fs::path(outDir) / "query.json").string(), summary.dump(2) + "\n");
+  std::printf("wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), query.json)\n", outDir.c_str());
+  return 0;
+}
+
+}  // namespace splatrel

@@ -1,0 +1,9 @@
+#pragma once
+// The field commands of the CLI: eval --fields and query (over fields/).
+#include <string>
+
+namespace splatrel {
+// `splatrel eval RUN --fields`: the relation-query protocol on the held-out views (table + RUN/fields_eval.json).
+int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder);
+int cmdQuery(int argc, char** argv);  // splatrel query RUN ...
+}  // namespace splatrel

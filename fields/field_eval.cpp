@@ -8,6 +8,7 @@
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <Eigen/Dense>
 
 #include "engine/io/image_io.h"
 #include "fields/supervision/set_of_mark.h"
@@ -73,6 +74,19 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   std::map<std::string, std::vector<float>> predVec;
   for (size_t i = 0; i < preds.size(); ++i) predVec[preds[i]] = predVecs[i];
   const auto negatives = encoder.encode(ro.relationNegatives);
+  // The scene's class vocabulary (objects of relationships.json), in the semantic basis.
+  std::map<int, std::string> classOf;
+  for (const auto& [id, c] : rj.at("scans").at(0).at("objects").items()) classOf[std::stoi(id)] = c.get<std::string>();
+  std::vector<std::string> vocab;
+  for (const auto& [id, c] : classOf)
+    if (std::find(vocab.begin(), vocab.end(), c) == vocab.end()) vocab.push_back(c);
+  std::vector<Eigen::VectorXf> vocabCoords;
+  if (dec.hasSemantic() && !vocab.empty())
+    for (const auto& e : encoder.encode(vocab)) {
+      Eigen::VectorXf t = dec.projectSemantic(e);
+      vocabCoords.push_back(t / std::max(t.norm(), 1e-8f));
+    }
+  int semCorrect = 0;
 
   SplatRasterizer raster(ctx, model.featureChannels);
   GaussianDeviceArrays dev(ctx, "eval.");
@@ -100,8 +114,41 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
       asks[{t.s, t.predicate, 0}].insert(t.o);
       asks[{t.o, t.predicate, 1}].insert(t.s);
     }
-    if (asks.empty()) continue;
+    if (asks.empty() && vocabCoords.empty()) continue;
     FieldView fv = renderFieldView(raster, dev, model, v.camera, shDegree, background);
+    if (!vocabCoords.empty()) {
+      const size_t C = dec.channels;
+      std::map<int, Eigen::VectorXf> meanDir;
+      for (size_t a = 0; a < P; a += 16384) {
+        const size_t n = std::min<size_t>(16384, P - a);
+        Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(n)};
+        for (size_t k = 0; k < n; ++k)
+          for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[(a + k) * C + c];
+        Eigen::MatrixXf Y = dec.semantic.apply(X);
+        for (size_t k = 0; k < n; ++k) {
+          const int id = inst[a + k];
+          if (!id || !visible(id) || fv.alpha[a + k] < 0.5f) continue;
+          auto it = meanDir.find(id);
+          Eigen::VectorXf y = Y.col(Eigen::Index(k)) / std::max(Y.col(Eigen::Index(k)).norm(), 1e-8f);
+          if (it == meanDir.end()) meanDir[id] = y;
+          else it->second += y;
+        }
+      }
+      for (const auto& [id, m] : meanDir) {
+        if (!classOf.count(id)) continue;
+        size_t best = 0;
+        float bestCos = -2;
+        for (size_t c = 0; c < vocabCoords.size(); ++c) {
+          float cs = m.dot(vocabCoords[c]);
+          if (cs > bestCos) bestCos = cs, best = c;
+        }
+        const bool ok = vocab[best] == classOf[id];
+        semCorrect += ok;
+        res.semanticInstances++;
+        res.semanticPerClass[classOf[id]].first += ok;
+        res.semanticPerClass[classOf[id]].second++;
+      }
+    }
     for (const auto& [key, answers] : asks) {
       const auto& [clicked, pred, roleIdx] = key;
       const QueryRole role = roleIdx == 0 ? QueryRole::Subject : QueryRole::Object;
@@ -157,6 +204,10 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   };
   mean(res.overall);
   for (auto& [p, s] : res.perPredicate) mean(s);
+  if (!vocabCoords.empty() && res.semanticInstances) {
+    res.semanticTop1 = double(semCorrect) / res.semanticInstances;
+    res.semanticChance = 1.0 / double(vocab.size());
+  }
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

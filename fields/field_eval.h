@@ -34,6 +34,11 @@ struct FieldEvalResult {
   std::vector<RelationQueryScore> queries;
   std::map<std::string, PredicateScore> perPredicate;
   PredicateScore overall;
+  // Semantic top-1: per visible instance of each view, the scene's class whose name is nearest to the instance's
+  // mean semantic feature, against its true class (-1 when the field has no semantic head).
+  int semanticInstances = 0;
+  double semanticTop1 = -1, semanticChance = 0;
+  std::map<std::string, std::pair<int, int>> semanticPerClass;  // class -> (correct, instances)
   double seconds = 0;
 };
 

@@ -83,6 +83,32 @@ std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eig
   return out;
 }
 
+std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& v, const std::vector<float>& phrase,
+                                   const std::vector<std::vector<float>>& negatives, float temperature) {
+  if (!dec.hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names: rebuild it with splatrel supervise and fit again)");
+  const size_t P = v.alpha.size(), C = dec.channels;
+  const Eigen::VectorXf q = dec.projectSemantic(phrase);
+  std::vector<Eigen::VectorXf> neg;
+  for (const auto& n : negatives) neg.push_back(dec.projectSemantic(n));
+  std::vector<float> out(P, 0.0f);
+  for (size_t a = 0; a < P; a += 16384) {
+    const size_t n = std::min<size_t>(16384, P - a);
+    Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(n)};
+    for (size_t k = 0; k < n; ++k)
+      for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = v.features[(a + k) * C + c];
+    const Eigen::MatrixXf Y = dec.semantic.apply(X);
+    for (size_t k = 0; k < n; ++k) {
+      if (v.alpha[a + k] < 0.5f) continue;
+      const float yn = std::max(Y.col(Eigen::Index(k)).norm(), 1e-8f);
+      const float cq = Y.col(Eigen::Index(k)).dot(q) / yn;
+      float rho = 1.0f;
+      for (const auto& nv : neg) rho = std::min(rho, 1.0f / (1.0f + std::exp(-temperature * (cq - Y.col(Eigen::Index(k)).dot(nv) / yn))));
+      out[a + k] = rho;
+    }
+  }
+  return out;
+}
+
 std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& v, const QueryPoint& query, QueryRole role,
                                      const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives, float temperature) {
   const size_t P = v.alpha.size(), C = dec.channels;

@@ -58,6 +58,11 @@ std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& 
                                      const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
                                      float temperature);
 
+// Open-vocabulary object relevancy of every pixel: the semantic feature against `phrase` and the object negatives
+// ("object", "things", "stuff", "texture"), the same pairwise softmax; 0 on background. Needs the semantic head.
+std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& view, const std::vector<float>& phrase,
+                                   const std::vector<std::vector<float>>& negatives, float temperature);
+
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
 // build the inputs themselves (per-Gaussian scores, scene graphs).
 std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& inputs, const std::vector<float>& phrase,

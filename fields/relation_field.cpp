@@ -31,9 +31,11 @@ const options::Table<FieldOptions>& fieldOptionTable() {
       number("--instance-dim", "instance_dim", &F::instanceDim, 2, 1024, "D", "instance embedding size"),
       number("--field-lr", "field_lr", &F::lr, 0, 1, "R", "learning rate of the decoders"),
       number("--none-weight", "none_weight", &F::noneWeight, 0, 1, "W", "weight of pairs whose target is \"none\""),
+      number("--self-weight", "self_weight", &F::selfWeight, 0, 10, "W", "weight of pairs inside one mask (target \"none\")"),
       number("--related-fraction", "related_fraction", &F::relatedFraction, -1, 1, "P", "share of pairs with a related target (-1: as the masks fall)"),
       number("--instance-weight", "instance_weight", &F::instanceWeight, 0, 100, "W", "weight of the instance contrastive loss"),
       number("--instance-margin", "instance_margin", &F::instanceMargin, 0, 2, "M", "distance different masks are pushed apart"),
+      number("--semantic-weight", "semantic_weight", &F::semanticWeight, 0, 100, "W", "weight of the semantic loss (the teacher's class names)"),
   };
   return table;
 }
@@ -72,6 +74,12 @@ void FieldDecoders::relationInput(const float* fRay, const float* fQuery, const 
   }
 }
 
+Eigen::VectorXf FieldDecoders::projectSemantic(const std::vector<float>& e) const {
+  if (!hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names)");
+  if (int(e.size()) != textDim) throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
+  return semanticBasis * Eigen::Map<const Eigen::VectorXf>(e.data(), Eigen::Index(e.size()));
+}
+
 Eigen::VectorXf FieldDecoders::project(const std::vector<float>& e) const {
   if (int(e.size()) != textDim) throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
   return relationBasis * Eigen::Map<const Eigen::VectorXf>(e.data(), Eigen::Index(e.size()));
@@ -91,7 +99,9 @@ void FieldDecoders::save(const std::string& path) const {
          {"extent", extent},
          {"basis_rows", relationBasis.rows()},
          {"relation_sizes", relation.sizes()},
-         {"instance_sizes", instance.sizes()}};
+         {"instance_sizes", instance.sizes()},
+         {"semantic_basis_rows", semanticBasis.rows()},
+         {"semantic_sizes", hasSemantic() ? semantic.sizes() : std::vector<int>{}}};
   std::string head = h.dump();
   std::string out = kFieldsMagic;
   uint32_t hn = uint32_t(head.size());
@@ -101,6 +111,11 @@ void FieldDecoders::save(const std::string& path) const {
   putFloats(out, B.data(), size_t(B.size()));
   putFloats(out, relation.params().data(), relation.params().size());
   putFloats(out, instance.params().data(), instance.params().size());
+  if (hasSemantic()) {
+    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> S = semanticBasis;
+    putFloats(out, S.data(), size_t(S.size()));
+    putFloats(out, semantic.params().data(), semantic.params().size());
+  }
   writeFileAtomic(path, out);
 }
 
@@ -147,6 +162,19 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     d.relationBasis = B;
     take(d.relation.params().data(), d.relation.params().size(), "relation decoder");
     take(d.instance.params().data(), d.instance.params().size(), "instance decoder");
+    const int Ks = h.value("semantic_basis_rows", 0);
+    if (Ks > 0) {
+      auto ss = h.at("semantic_sizes").get<std::vector<int>>();
+      if (Ks > d.textDim || ss.size() < 2 || ss.front() != int(d.channels) || ss.back() != Ks)
+        throw std::runtime_error("semantic decoder sizes do not match the channels and the basis");
+      for (int v : ss)
+        if (v < 1 || v > 65536) throw std::runtime_error("semantic_sizes out of range");
+      Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> S(Ks, d.textDim);
+      take(S.data(), size_t(S.size()), "semantic basis");
+      d.semanticBasis = S;
+      d.semantic = Mlp(ss, 0);
+      take(d.semantic.params().data(), d.semantic.params().size(), "semantic decoder");
+    }
     if (p != b.size()) throw std::runtime_error("trailing bytes");
     for (float v : d.relation.params())
       if (!std::isfinite(v)) throw std::runtime_error("relation decoder holds a non-finite weight");
@@ -201,6 +229,18 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
   dec_.instance = Mlp({o.channels, o.instanceDim}, seed * 31u + 2u);
   adamRelation_ = VectorAdam(dec_.relation.params().size());
   adamInstance_ = VectorAdam(dec_.instance.params().size());
+  if (store_.classes() > 0) {
+    std::vector<std::vector<float>> classes;
+    for (uint32_t c = 0; c < store_.classes(); ++c) classes.push_back(store_.classEmbedding(c));
+    dec_.semanticBasis = spanBasis(classes, o.basis);
+    dec_.semantic = Mlp({o.channels, o.hidden, int(dec_.semanticBasis.rows())}, seed * 31u + 3u);
+    adamSemantic_ = VectorAdam(dec_.semantic.params().size());
+    for (const auto& e : classes) {
+      Eigen::VectorXf t = dec_.projectSemantic(e);
+      float n = t.norm();
+      classCoords_.push_back(n > 0 ? Eigen::VectorXf(t / n) : t);
+    }
+  }
   for (const auto& e : table) {
     Eigen::VectorXf t = dec_.project(e);
     float n = t.norm();
@@ -260,7 +300,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   double relLoss = 0;
   for (Eigen::Index b = 0; b < B; ++b) {
     const Sample& s = batch[size_t(b)];
-    const float w = s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
+    const float w = s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
     const Eigen::VectorXf& t = targetCoords_[s.target];
     const float yn = std::max(Y.col(b).norm(), 1e-8f);
     const float cosv = Y.col(b).dot(t) / yn;
@@ -325,21 +365,60 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
       }
     if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
   }
+  // Semantic: cosine loss against the teacher's class name of each sampled pixel's mask.
+  double semLoss = 0;
+  if (dec_.hasSemantic() && opt_.semanticWeight > 0) {
+    std::vector<std::pair<size_t, uint32_t>> px;  // pixel, class
+    for (const auto& pp : pairs) {
+      if (pp.target == RelationshipStore::kUnlabeled) continue;
+      for (auto [sx, sy] : {std::pair<int, int>{pp.rayX, pp.rayY}, std::pair<int, int>{pp.queryX, pp.queryY}}) {
+        const uint32_t c = store_.markClass(size_t(img), im.markAt(sx, sy));
+        const size_t p = pixelOf(sx, sy);
+        if (c != RelationshipStore::kUnlabeled && f.alpha[p] >= 0.5f) px.push_back({p, c});
+      }
+    }
+    if (!px.empty()) {
+      const Eigen::Index N = Eigen::Index(px.size());
+      Eigen::MatrixXf Xs(Eigen::Index(C), N);
+      for (Eigen::Index k = 0; k < N; ++k)
+        for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
+      const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
+      Eigen::MatrixXf dYs(Ys.rows(), N);
+      const float w = float(opt_.semanticWeight) / float(N);
+      for (Eigen::Index k = 0; k < N; ++k) {
+        const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
+        const float yn = std::max(Ys.col(k).norm(), 1e-8f);
+        const float cosv = Ys.col(k).dot(t) / yn;
+        semLoss += 1.0f - cosv;
+        dYs.col(k) = -w * (t / yn - cosv * Ys.col(k) / (yn * yn));
+      }
+      semLoss *= opt_.semanticWeight / double(N);
+      dec_.semantic.zeroGrads();
+      Eigen::MatrixXf dXs = dec_.semantic.backward(dYs);
+      for (Eigen::Index k = 0; k < N; ++k)
+        for (size_t c = 0; c < C; ++c) grad[px[size_t(k)].first * C + c] += dXs(Eigen::Index(c), k);
+      if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
+    }
+  }
   lastRelation_ = relLoss;
   lastInstance_ = instLoss;
-  return relLoss + instLoss;
+  lastSemantic_ = semLoss;
+  return relLoss + instLoss + semLoss;
 }
 
 std::string RelationFieldObjective::saveState() const {
   std::string out;
   const auto& rp = dec_.relation.params();
   const auto& ip = dec_.instance.params();
-  uint64_t n[2] = {rp.size(), ip.size()};
-  out.append(reinterpret_cast<const char*>(n), 16);
+  const auto& sp = dec_.semantic.params();
+  uint64_t n[3] = {rp.size(), ip.size(), dec_.hasSemantic() ? sp.size() : 0};
+  out.append(reinterpret_cast<const char*>(n), 24);
   putFloats(out, rp.data(), rp.size());
   putFloats(out, ip.data(), ip.size());
+  if (n[2]) putFloats(out, sp.data(), sp.size());
   adamRelation_.save(out);
   adamInstance_.save(out);
+  if (n[2]) adamSemantic_.save(out);
   return out;
 }
 
@@ -347,20 +426,24 @@ void RelationFieldObjective::loadState(const std::string& b, const std::string& 
   if (b.empty()) return;  // a checkpoint from before the fields started: decoders as initialized
   auto& rp = dec_.relation.params();
   auto& ip = dec_.instance.params();
-  uint64_t n[2];
-  if (b.size() < 16) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(n, b.data(), 16);
-  if (n[0] != rp.size() || n[1] != ip.size())
+  auto& sp = dec_.semantic.params();
+  uint64_t n[3];
+  if (b.size() < 24) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(n, b.data(), 24);
+  if (n[0] != rp.size() || n[1] != ip.size() || n[2] != (dec_.hasSemantic() ? sp.size() : 0))
     throw std::runtime_error(where + ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
-  size_t p = 16;
-  if (p + (n[0] + n[1]) * 4 > b.size()) throw std::runtime_error(where + ": truncated field state");
+  size_t p = 24;
+  if (p + (n[0] + n[1] + n[2]) * 4 > b.size()) throw std::runtime_error(where + ": truncated field state");
   std::memcpy(rp.data(), b.data() + p, n[0] * 4);
   p += n[0] * 4;
   std::memcpy(ip.data(), b.data() + p, n[1] * 4);
   p += n[1] * 4;
+  if (n[2]) std::memcpy(sp.data(), b.data() + p, n[2] * 4);
+  p += n[2] * 4;
   try {
     adamRelation_.load(b, p);
     adamInstance_.load(b, p);
+    if (n[2]) adamSemantic_.load(b, p);
   } catch (const std::exception& e) {
     throw std::runtime_error(where + ": field decoders: " + e.what());
   }
@@ -369,8 +452,8 @@ void RelationFieldObjective::loadState(const std::string& b, const std::string& 
 void RelationFieldObjective::writeOutputs(const std::string& runDir) const { dec_.save((fs::path(runDir) / "fields.bin").string()); }
 
 std::string RelationFieldObjective::progress() const {
-  char buf[96];
-  std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f (%zu pairs)", lastRelation_, lastInstance_, lastPairs_);
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f sem %.4f (%zu pairs)", lastRelation_, lastInstance_, lastSemantic_, lastPairs_);
   return buf;
 }
 

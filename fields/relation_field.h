@@ -31,10 +31,12 @@ struct FieldOptions {
   int basis = 64;                 // the relation decoder predicts in at most this many directions of the text space
   int instanceDim = 16;           // instance embedding size
   double lr = 1e-3;               // decoders' learning rate
-  double noneWeight = 0.05;       // weight of pairs whose target is "none"
+  double noneWeight = 0.05;       // weight of pairs whose target is "none" (the teacher may have missed a relation)
+  double selfWeight = 1.0;        // weight of pairs inside one mask (certainly "none": nothing relates to itself)
   double relatedFraction = 0.5;   // share of sampled pairs with a related target (< 0: as the masks fall)
   double instanceWeight = 0.1;    // weight of the instance contrastive loss
   double instanceMargin = 1.0;    // different masks are pushed this far apart
+  double semanticWeight = 0.5;    // weight of the semantic cosine loss (class names of the teacher's `objects`)
 };
 const options::Table<FieldOptions>& fieldOptionTable();
 
@@ -52,6 +54,10 @@ struct FieldDecoders {
   Eigen::MatrixXf relationBasis;   // K x textDim, orthonormal rows: the relation feature is basis^T y
   Mlp relation;                    // [F_ray, F_query, x_ray, x_query] (2C + 6) -> hidden -> hidden -> K
   Mlp instance;                    // F (C) -> instanceDim, L2-normalized after
+  Eigen::MatrixXf semanticBasis;   // Ks x textDim, orthonormal rows spanning the class-name embeddings (0 rows: no head)
+  Mlp semantic;                    // F (C) -> hidden -> Ks: the semantic feature is semanticBasis^T y
+
+  bool hasSemantic() const { return semanticBasis.rows() > 0; }
 
   int relationInputs() const { return 2 * int(channels) + 6; }
   // Fills column `col` of X (relationInputs() rows) for a (ray, query) pair.
@@ -59,6 +65,8 @@ struct FieldDecoders {
                      Eigen::Index col) const;
   // A text embedding (textDim) in basis coordinates (K): r . e = y . project(e) for r = basis^T y.
   Eigen::VectorXf project(const std::vector<float>& embedding) const;
+  // The same in the semantic basis.
+  Eigen::VectorXf projectSemantic(const std::vector<float>& embedding) const;
 
   void save(const std::string& path) const;  // atomic
   static FieldDecoders load(const std::string& path);
@@ -94,9 +102,10 @@ class RelationFieldObjective : public FeatureObjective {
   std::unique_ptr<PairSampler> sampler_;
   std::vector<int> storeImage_;  // per training view: its store image, -1 without masks
   FieldDecoders dec_;
-  VectorAdam adamRelation_, adamInstance_;
+  VectorAdam adamRelation_, adamInstance_, adamSemantic_;
   std::vector<Eigen::VectorXf> targetCoords_;  // per store embedding id: its unit direction in basis coordinates
-  double lastRelation_ = 0, lastInstance_ = 0;
+  std::vector<Eigen::VectorXf> classCoords_;   // per store class id: its unit direction in the semantic basis
+  double lastRelation_ = 0, lastInstance_ = 0, lastSemantic_ = 0;
   size_t lastPairs_ = 0;
 };
 

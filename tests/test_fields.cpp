@@ -5,9 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 #include "engine/io/dataset.h"
+#include "engine/train/evaluate.h"
 #include "engine/train/trainer.h"
 #include "fields/field_eval.h"
 #include "fields/field_query.h"
@@ -130,5 +132,83 @@ TEST_CASE("field losses: gradients with respect to the rendered features match f
   INFO(pairs.size() << " entries: median rel err " << s.median << ", within 5e-2: " << s.within);
   CHECK(s.median < 1e-2);
   CHECK(s.within >= 0.9);
+  fs::remove_all(dir);
+}
+
+namespace {
+std::string fileBytes(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), {});
+}
+FitOptions fieldFit(int steps, uint32_t C) {
+  FitOptions o;
+  o.steps = steps;
+  o.featureChannels = C;
+  o.checkpointEvery = 0;
+  o.logEvery = 1000000;
+  return o;
+}
+}  // namespace
+
+TEST_CASE("fields on the default scene: relation queries on held-out views beat chance by far", "[fields][fit]") {
+  fs::path dir = supervisedScene("fields_fit", 32, 96, true);  // the teacher's default noise
+  DatasetOptions d;
+  Dataset ds = loadDataset(dir.string(), d);
+  REQUIRE(ds.test.size() == 4);
+  VulkanContext& ctx = test::gpu();
+  FieldOptions fo;
+  fo.enabled = true;
+  fo.start = 300;
+  RelationFieldObjective obj(ds, dir.string(), fo, 0);
+  FitOptions o = fieldFit(900, uint32_t(fo.channels));
+  Trainer t(ctx, ds, o, (dir / "run").string());
+  t.setFeatureObjective(&obj);
+  t.run();
+  REQUIRE(fs::exists(dir / "run" / "fields.bin"));
+  FieldDecoders dec = FieldDecoders::load((dir / "run" / "fields.bin").string());
+  HashTextEncoder enc;
+  FieldEvalResult r = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
+  double psnr = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background).meanPsnr;
+  WARN("living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " relation queries, hit@1 " << r.overall.hitAt1 << " (chance "
+                                                         << r.overall.chance << "), IoU " << r.overall.iou << ", test PSNR " << psnr);
+  CHECK(r.overall.queries >= 20);
+  CHECK(r.overall.hitAt1 >= 0.85);
+  CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
+  CHECK(r.overall.iou >= 0.3);
+  CHECK(psnr >= 25.0);
+  CHECK(ctx.validationMessages() == 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {
+  fs::path dir = supervisedScene("fields_det", 12, 48, true);
+  DatasetOptions d;
+  d.testEvery = 0;
+  Dataset ds = loadDataset(dir.string(), d);
+  VulkanContext& ctx = test::gpu();
+  FieldOptions fo;
+  fo.start = 60;
+  fo.pairs = 512;
+  FitOptions o = fieldFit(200, uint32_t(fo.channels));
+  o.refineStart = 50;
+  o.refineEvery = 50;
+  auto fit = [&](const fs::path& run, int stopAt, bool resume) {
+    RelationFieldObjective obj(ds, dir.string(), fo, 0);
+    Trainer t(ctx, ds, o, run.string());
+    t.setFeatureObjective(&obj);
+    if (resume) REQUIRE(t.resume());
+    t.run({}, stopAt);
+  };
+  fit(dir / "a", -1, false);
+  fit(dir / "b", -1, false);
+  CHECK(fileBytes(dir / "a" / "fields.bin") == fileBytes(dir / "b" / "fields.bin"));
+  CHECK(fileBytes(dir / "a" / "point_cloud.ply") == fileBytes(dir / "b" / "point_cloud.ply"));
+  o.checkpointEvery = 100;  // a checkpoint after the fields started, interrupted at 150, resumed
+  fit(dir / "c", 150, false);
+  CHECK_FALSE(fs::exists(dir / "c" / "fields.bin"));
+  fit(dir / "c", -1, true);
+  CHECK(fileBytes(dir / "c" / "fields.bin") == fileBytes(dir / "a" / "fields.bin"));
+  CHECK(fileBytes(dir / "c" / "point_cloud.ply") == fileBytes(dir / "a" / "point_cloud.ply"));
+  CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }

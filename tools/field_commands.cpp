@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <chrono>
 #include <map>
+#include <set>
+#include <tuple>
 #include <sstream>
 
 #include "engine/io/dataset.h"
@@ -43,12 +45,22 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   }
   std::printf("%-16s %8d %8.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall", r.overall.queries,
               r.overall.hitAt1, r.overall.iou, r.overall.chance, ds.test.size(), r.seconds);
+  json sem = nullptr;
+  if (r.semanticTop1 >= 0) {
+    std::printf("semantic top-1: %.3f over %d visible instances (chance %.3f)\n", r.semanticTop1, r.semanticInstances, r.semanticChance);
+    json pc = json::object();
+    for (const auto& [c, v] : r.semanticPerClass) pc[c] = {{"correct", v.first}, {"instances", v.second}};
+    sem = {{"top1", r.semanticTop1}, {"instances", r.semanticInstances}, {"chance", r.semanticChance}, {"per_class", pc}};
+  } else {
+    std::printf("semantic top-1: the field has no semantic head (its store held no class names: rebuild it with splatrel supervise)\n");
+  }
   json q = json::array();
   for (const auto& s : r.queries)
     q.push_back({{"view", s.view}, {"predicate", s.predicate}, {"role", s.role == QueryRole::Subject ? "subject" : "object"},
                  {"clicked", s.clicked}, {"answers", s.answers}, {"top", s.top}, {"hit", s.hit}, {"iou", s.iou}});
   json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"chance_hit_at_1", r.overall.chance}}},
                                  {"per_predicate", per}, {"queries", q}}},
+           {"semantic", sem},
            {"protocol", {{"min_visible", 0.01}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
   writeFileAtomic((fs::path(run) / "fields_eval.json").string(), out.dump(2) + "\n");
   return 0;
@@ -104,21 +116,24 @@ std::pair<float, float> parsePair(const std::string& flag, const std::string& s)
 }  // namespace
 
 int cmdQuery(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--role", "--device", "--text-encoder", "--temperature", "--negatives"},
+  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives"},
               {});
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel query RUN --view I --click X,Y --relation TEXT [--relation TEXT ...] [--role subject|object] -o DIR");
+    throw std::runtime_error("usage: splatrel query RUN --view I --click X,Y --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
   const std::string run = a.positional()[0], outDir = a.str("-o");
   // Everything is checked before anything is written.
-  auto relations = a.all("--relation");
-  if (relations.empty()) throw std::runtime_error("query needs at least one --relation TEXT");
+  auto relations = a.all("--relation"), objects = a.all("--object");
+  if (relations.empty() && objects.empty()) throw std::runtime_error("query needs at least one --relation TEXT or --object TEXT");
   for (const auto& r : relations)
     if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--relation is empty");
+  for (const auto& r : objects)
+    if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--object is empty");
   const std::string roleName = a.str("--role", "subject");
   if (roleName != "subject" && roleName != "object") throw std::runtime_error("--role must be subject or object, got '" + roleName + "'");
   const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
-  if (a.has("--click") == a.has("--click-object"))
-    throw std::runtime_error("query needs --click X,Y (a pixel of the view) or --click-object NAME|ID (scene datasets: its most interior pixel)");
+  if (a.has("--click") && a.has("--click-object")) throw std::runtime_error("give --click or --click-object, not both");
+  if (!relations.empty() && !a.has("--click") && !a.has("--click-object"))
+    throw std::runtime_error("--relation needs --click X,Y (a pixel of the view) or --click-object NAME|ID (scene datasets: its most interior pixel)");
   auto [cxf, cyf] = a.has("--click") ? parsePair("--click", a.str("--click")) : std::pair<float, float>{-1.0f, -1.0f};
   RelevancyOptions ro;
   ro.temperature = float(a.real("--temperature", ro.temperature));
@@ -140,6 +155,8 @@ int cmdQuery(int argc, char** argv) {
   if (rf.model.featureChannels != dec.channels)
     throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
   auto enc = queryTextEncoder(dec, a.str("--text-encoder"));
+  if (!objects.empty() && !dec.hasSemantic())
+    throw std::runtime_error(run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
   DatasetOptions dopt = rf.dataset;
   Dataset ds = loadDataset(rf.dataDir, dopt);
   const std::string split = a.str("--split", "test");
@@ -170,6 +187,13 @@ int cmdQuery(int argc, char** argv) {
     if (!oj.is_discarded() && oj.contains("objects"))
       for (const auto& o : oj["objects"]) names[o.value("id", 0)] = o.value("name", "");
   }
+  std::vector<std::tuple<int, int, std::string>> truth;  // (subject, object, predicate) of relationships.json
+  {
+    json rj = json::parse(std::ifstream(fs::path(rf.dataDir) / "relationships.json"), nullptr, false);
+    if (!rj.is_discarded() && rj.contains("scans") && rj["scans"].is_array() && !rj["scans"].empty())
+      for (const auto& r : rj["scans"][0].value("relationships", json::array()))
+        if (r.is_array() && r.size() >= 4) truth.emplace_back(r[0].get<int>(), r[1].get<int>(), r[3].get<std::string>());
+  }
   int cx = int(cxf), cy = int(cyf);
   if (a.has("--click-object")) {
     const std::string want = a.str("--click-object");
@@ -182,8 +206,11 @@ int cmdQuery(int argc, char** argv) {
       if (an.mark == id) cx = an.x, cy = an.y;
     if (cx < 0) throw std::runtime_error("--click-object: '" + want + "' is not visible in this view");
   }
-  QueryPoint qp = queryAtPixel(fv, cx, cy);
+  QueryPoint qp;
+  if (!relations.empty()) qp = queryAtPixel(fv, cx, cy);
   auto phrases = enc->encode(relations);
+  auto objectPhrases = enc->encode(objects);
+  auto objectNegatives = enc->encode(ro.objectNegatives);
   auto negatives = enc->encode(ro.relationNegatives);
   fs::create_directories(outDir);
   savePng((fs::path(outDir) / "render.png").string(), Image{view.camera.width, view.camera.height, 3, fv.rgb});
@@ -211,7 +238,33 @@ int cmdQuery(int argc, char** argv) {
       q["instances"] = il;
       const int clicked = inst[size_t(cy) * view.camera.width + cx];
       q["clicked_instance"] = clicked;
-      std::printf("%s <click: %s> %s: ", roleName == "subject" ? "what is" : "what is", names.count(clicked) ? names[clicked].c_str() : "?", relations[k].c_str());
+      // Side by side: render | heat map | the ground-truth answers (green) where the dataset has them.
+      std::set<int> answers;
+      for (const auto& [ts, to, tp] : truth)
+        if (tp == relations[k] && (role == QueryRole::Subject ? ts == clicked : to == clicked)) answers.insert(role == QueryRole::Subject ? to : ts);
+      q["ground_truth"] = std::vector<int>(answers.begin(), answers.end());
+      Image heat = heatOverlay(fv, rho, ro.threshold, cx, cy);
+      const int W = view.camera.width, H = view.camera.height;
+      Image cmp;
+      cmp.width = 3 * W + 8, cmp.height = H, cmp.channels = 3;
+      cmp.pixels.assign(size_t(cmp.width) * H * 3, 1.0f);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          const size_t p = size_t(y) * W + x;
+          float g = 0.35f * (0.299f * fv.rgb[p * 3] + 0.587f * fv.rgb[p * 3 + 1] + 0.114f * fv.rgb[p * 3 + 2]) + 0.1f;
+          glm::vec3 gt = answers.count(inst[p]) ? glm::vec3(0.2f, 0.9f, 0.3f) : inst[p] == clicked ? glm::vec3(0.9f, 0.2f, 0.2f) : glm::vec3(g);
+          for (int c = 0; c < 3; ++c) {
+            cmp.at(x, y, c) = fv.rgb[p * 3 + c];
+            cmp.at(W + 4 + x, y, c) = heat.at(x, y, c);
+            cmp.at(2 * W + 8 + x, y, c) = gt[c];
+          }
+        }
+      savePng(base + "_compare.png", cmp);
+      q["compare"] = base + "_compare.png";
+      if (role == QueryRole::Subject)
+        std::printf("what is <click: %s> %s? ", names.count(clicked) ? names[clicked].c_str() : "?", relations[k].c_str());
+      else
+        std::printf("what is %s <click: %s>? ", relations[k].c_str(), names.count(clicked) ? names[clicked].c_str() : "?");
       int shown = 0;
       for (const auto& [score, id] : ranked)
         if (id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", names[id].c_str(), score);
@@ -221,8 +274,35 @@ int cmdQuery(int argc, char** argv) {
     }
     summary["queries"].push_back(q);
   }
+  for (size_t k = 0; k < objects.size(); ++k) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto rho = objectRelevancy(dec, fv, objectPhrases[k], objectNegatives, ro.temperature);
+    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const std::string base = (fs::path(outDir) / ("object_" + slug(objects[k]))).string();
+    savePng(base + "_heat.png", heatOverlay(fv, rho, ro.threshold, -100, -100));
+    std::vector<uint16_t> raw(rho.size());
+    for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
+    savePng16(base + "_relevancy.png", view.camera.width, view.camera.height, 1, raw);
+    json q{{"object", objects[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
+    std::printf("object \"%s\"", objects[k].c_str());
+    if (!inst.empty()) {
+      std::map<int, std::pair<double, size_t>> acc;
+      for (size_t p = 0; p < rho.size(); ++p)
+        if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
+      std::vector<std::pair<double, int>> ranked;
+      for (const auto& [id, sc] : acc) ranked.push_back({sc.first / double(sc.second), id});
+      std::sort(ranked.rbegin(), ranked.rend());
+      json il = json::array();
+      for (const auto& [score, id] : ranked) il.push_back({{"id", id}, {"name", names.count(id) ? names[id] : ""}, {"mean_relevancy", score}});
+      q["instances"] = il;
+      std::printf(":");
+      for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", names[ranked[i].second].c_str(), ranked[i].first);
+    }
+    std::printf("  (%.0f ms)\n", ms);
+    summary["queries"].push_back(q);
+  }
   writeFileAtomic((fs::path(outDir) / "query.json").string(), summary.dump(2) + "\n");
-  std::printf("wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), query.json)\n", outDir.c_str());
+  std::printf("wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), *_compare.png where the dataset has instance maps, query.json)\n", outDir.c_str());
   return 0;
 }
 

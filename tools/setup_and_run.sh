@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # One command: install dependencies, build, render the project's default scene (assets/scenes/living_room.gltf)
 # into a posed dataset with ground truth and a simulated 2D teacher, build its Set-of-Mark images and
-# relationship store, fit it, and render a held-out view. Everything lands in runs/default/.
-# Optional: DATA=folder to fit another dataset instead (Blender, nerfstudio or COLMAP); STEPS=N.
+# relationship store, fit colors and the relationship field, score the relation queries on held-out views, and
+# answer a few of them as pictures. Everything lands in runs/default/.
+# Optional: DATA=folder to fit another dataset instead (Blender, nerfstudio or COLMAP; the fields are trained when
+# it has DATA/relations/store.bin, from `splatrel supervise`); STEPS=N.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./tools/install_deps.sh
@@ -17,7 +19,17 @@ if [ -z "${DATA:-}" ]; then
   ./build/splatrel som "$DATA" > /dev/null
   ./build/splatrel supervise "$DATA"
 fi
-./build/splatrel fit "$DATA" -o "$OUT/fit" --steps "${STEPS:-1500}"
+FIELDS=""
+[ -f "$DATA/relations/store.bin" ] && FIELDS="--fields"
+./build/splatrel fit "$DATA" -o "$OUT/fit" --steps "${STEPS:-1500}" $FIELDS
 ./build/splatrel render "$OUT/fit" --camera 0 -o "$OUT/renders"
-echo "done: $OUT/fit/point_cloud.ply (3DGS PLY), $OUT/fit/eval.json, $OUT/renders/"
+if [ -n "$FIELDS" ] && [ -f "$DATA/relationships.json" ]; then
+  echo "relation queries on the held-out views (hit@1: the top instance is a true answer; chance: a random pick):"
+  ./build/splatrel eval "$OUT/fit" --fields
+  ./build/splatrel query "$OUT/fit" --view 3 --click-object table --relation "standing on" --relation "close by" -o "$OUT/queries/table"
+  ./build/splatrel query "$OUT/fit" --view 3 --click-object table --relation "standing on" --role object -o "$OUT/queries/on_table"
+fi
+echo "done: $OUT/fit/point_cloud.ply (3DGS PLY with feat_* latents), $OUT/fit/eval.json, $OUT/renders/"
+[ -n "$FIELDS" ] && echo "      $OUT/fit/fields.bin (decoders), $OUT/fit/fields_eval.json, $OUT/queries/*/ (render | heat map | ground truth: *_compare.png)"
 [ "$DATA" = "$OUT/dataset" ] && echo "      $DATA/scene_graph.svg (ground truth), $DATA/som/ (Set-of-Mark), $DATA/relations/store.bin"
+exit 0

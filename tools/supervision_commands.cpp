@@ -74,8 +74,8 @@ int cmdSupervise(int argc, char** argv) {
   for (const auto& p : rep.problems) problems += p + "\n";
   const std::string problemsFile = (fs::path(out).parent_path() / "problems.txt").string();
   writeFileAtomic(problemsFile, problems);
-  std::printf("%zu frames (%zu with masks, %zu with answers), %zu related pairs, %zu distinct predicate sets, encoder %s\n",
-              rep.frames, rep.withMasks, rep.withAnswers, rep.relations, s.embeddings(), s.encoderId().c_str());
+  std::printf("%zu frames (%zu with masks, %zu with answers), %zu related pairs, %zu distinct predicate sets, %zu class names, encoder %s\n",
+              rep.frames, rep.withMasks, rep.withAnswers, rep.relations, s.embeddings(), s.classes(), s.encoderId().c_str());
   std::printf("%zu answer problems (%s); store %.2f MB -> %s\n", rep.problems.size(), problemsFile.c_str(), double(s.bytes()) / 1e6, out.c_str());
   return 0;
 }

@@ -23,7 +23,8 @@ std::string predicateSetPhrase(const std::vector<std::string>& predicates) {
 }
 
 namespace {
-const char kMagic[] = "splatrel-relstore 1\n";
+const char kMagic[] = "splatrel-relstore 2\n";
+const char kMagicV1[] = "splatrel-relstore 1\n";  // before the class names: still read
 }  // namespace
 
 std::vector<std::string> phrasePredicates(const std::string& phrase) {
@@ -53,6 +54,13 @@ uint32_t RelationshipStore::lookup(size_t image, int rayX, int rayY, int queryX,
   return role == QueryRole::Subject ? pairId(image, q, r) : pairId(image, r, q);
 }
 
+std::vector<float> RelationshipStore::classEmbedding(uint32_t id) const {
+  if (id >= classPhrases_.size()) throw std::out_of_range("relationship store: class id out of range");
+  std::vector<float> v(static_cast<size_t>(dim_));
+  for (int k = 0; k < dim_; ++k) v[k] = glm::unpackHalf1x16(classTable_[size_t(id) * dim_ + k]);
+  return v;
+}
+
 std::vector<float> RelationshipStore::embedding(uint32_t id) const {
   std::vector<float> v(static_cast<size_t>(dim_));
   for (int k = 0; k < dim_; ++k) v[k] = glm::unpackHalf1x16(table_.at(size_t(id) * dim_ + k));
@@ -63,6 +71,9 @@ size_t RelationshipStore::bytes() const {
   size_t b = sizeof kMagic - 1 + 4 + encoderId_.size() + 12 + table_.size() * 2;
   for (const auto& p : phrases_) b += 4 + p.size();
   for (const auto& im : images_) b += 6 * 4 + im.seg.size() + im.pairKeys.size() * 6;
+  b += 4 + classTable_.size() * 2;
+  for (const auto& p : classPhrases_) b += 4 + p.size();
+  for (const auto& im : images_) b += 4 + 8 * size_t(std::count_if(im.markClass.begin(), im.markClass.end(), [](uint32_t c) { return c != kUnlabeled; }));
   return b;
 }
 
@@ -88,6 +99,17 @@ void RelationshipStore::save(const std::string& path) const {
     o.append(reinterpret_cast<const char*>(im.seg.data()), im.seg.size());
     o.append(reinterpret_cast<const char*>(im.pairKeys.data()), im.pairKeys.size() * 2);
     o.append(reinterpret_cast<const char*>(im.pairIds.data()), im.pairIds.size() * 4);
+  }
+  // Version 2: the class names, their FP16 table, and per image the (mark, class) pairs.
+  put<uint32_t>(o, uint32_t(classPhrases_.size()));
+  o.append(reinterpret_cast<const char*>(classTable_.data()), classTable_.size() * 2);
+  for (const auto& p : classPhrases_) putStr(o, p);
+  for (const auto& im : images_) {
+    uint32_t n = 0;
+    for (uint32_t c : im.markClass) n += c != kUnlabeled;
+    put<uint32_t>(o, n);
+    for (uint32_t m = 0; m < 256; ++m)
+      if (im.markClass[m] != kUnlabeled) put<uint32_t>(o, m), put<uint32_t>(o, im.markClass[m]);
   }
   writeFileAtomic(path, o);
 }
@@ -116,7 +138,8 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
     p += n;
     return s;
   };
-  if (b.compare(0, sizeof kMagic - 1, kMagic) != 0) throw std::runtime_error(path + ": not a splatrel relationship store");
+  const bool v1 = b.compare(0, sizeof kMagicV1 - 1, kMagicV1) == 0;
+  if (!v1 && b.compare(0, sizeof kMagic - 1, kMagic) != 0) throw std::runtime_error(path + ": not a splatrel relationship store");
   p = sizeof kMagic - 1;
   RelationshipStore s;
   s.encoderId_ = str("encoder");
@@ -148,8 +171,27 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
       if (id >= ne) throw std::runtime_error(path + ": image " + std::to_string(i) + ": embedding id out of range");
     im.maskArea.assign(256, 0);
     for (uint8_t m : im.seg) im.maskArea[m]++;
+    im.markClass.assign(256, kUnlabeled);
     s.images_.push_back(std::move(im));
   }
+  if (v1) return s;
+  uint32_t nc = u32("classes");
+  if (nc > (1u << 20)) throw std::runtime_error(path + ": bad class count");
+  need(size_t(nc) * s.dim_ * 2, "class table");
+  s.classTable_.resize(size_t(nc) * s.dim_);
+  std::memcpy(s.classTable_.data(), b.data() + p, s.classTable_.size() * 2);
+  p += s.classTable_.size() * 2;
+  for (uint32_t i = 0; i < nc; ++i) s.classPhrases_.push_back(str("class names"));
+  for (uint32_t i = 0; i < ni; ++i) {
+    uint32_t n = u32("mark classes");
+    if (n > 256) throw std::runtime_error(path + ": image " + std::to_string(i) + ": bad mark class count");
+    for (uint32_t k = 0; k < n; ++k) {
+      uint32_t m = u32("mark classes"), c = u32("mark classes");
+      if (m == 0 || m > 255 || c >= nc) throw std::runtime_error(path + ": image " + std::to_string(i) + ": mark class out of range");
+      s.images_[i].markClass[m] = c;
+    }
+  }
+  if (p != b.size()) throw std::runtime_error(path + ": trailing bytes after the class names");
   return s;
 }
 
@@ -157,7 +199,8 @@ RelationshipStoreBuilder::RelationshipStoreBuilder(TextEncoder& encoder, int fac
   if (factor < 1) throw std::runtime_error("relationship store: the reduction factor must be at least 1");
 }
 
-void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskRegion> masks, const std::vector<MarkRelation>& relations) {
+void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskRegion> masks, const std::vector<MarkRelation>& relations,
+                                        const std::map<int, std::string>& objects) {
   StoreImage im;
   im.fullWidth = width, im.fullHeight = height, im.factor = factor_;
   im.width = (width + factor_ - 1) / factor_, im.height = (height + factor_ - 1) / factor_;
@@ -193,10 +236,15 @@ void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskR
   std::vector<std::pair<uint16_t, std::string>> pend;
   for (const auto& [k, preds] : pairs) pend.push_back({k, predicateSetPhrase(preds)});
   pending_.push_back(std::move(pend));
+  std::map<int, std::string> cls;
+  for (const auto& [mark, name] : objects)
+    if (marks.count(mark) && !name.empty()) cls[mark] = name;
+  pendingClasses_.push_back(std::move(cls));
   store_.images_.push_back(std::move(im));
 }
 
-void RelationshipStoreBuilder::addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations) {
+void RelationshipStoreBuilder::addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations,
+                                        const std::map<int, std::string>& objects) {
   if (markMap.size() != size_t(width) * height) throw std::runtime_error("relationship store: mark map size differs from the image");
   std::map<int, MaskRegion> byMark;
   for (size_t p = 0; p < markMap.size(); ++p) {
@@ -208,7 +256,7 @@ void RelationshipStoreBuilder::addImage(int width, int height, const std::vector
   }
   std::vector<MaskRegion> masks;
   for (auto& [m, r] : byMark) masks.push_back(std::move(r));
-  addImage(width, height, std::move(masks), relations);
+  addImage(width, height, std::move(masks), relations, objects);
 }
 
 RelationshipStore RelationshipStoreBuilder::finish() {
@@ -248,6 +296,25 @@ RelationshipStore RelationshipStoreBuilder::finish() {
     }
   }
   pending_.clear();
+  // Class names: each distinct one embedded once.
+  std::map<std::string, uint32_t> classIds;
+  for (const auto& img : pendingClasses_)
+    for (const auto& [m, name] : img) classIds.emplace(name, 0);
+  std::vector<std::string> names;
+  for (auto& [name, id] : classIds) id = uint32_t(names.size()), names.push_back(name);
+  store_.classPhrases_ = names;
+  store_.classTable_.assign(names.size() * size_t(store_.dim_), 0);
+  if (!names.empty()) {
+    auto cv = encoder_.encode(names);
+    for (size_t c = 0; c < names.size(); ++c)
+      for (int k = 0; k < store_.dim_; ++k) store_.classTable_[c * store_.dim_ + k] = uint16_t(glm::packHalf1x16(cv[c][size_t(k)]));
+  }
+  for (size_t i = 0; i < pendingClasses_.size(); ++i) {
+    StoreImage& im = store_.images_[i];
+    im.markClass.assign(256, RelationshipStore::kUnlabeled);
+    for (const auto& [m, name] : pendingClasses_[i]) im.markClass[size_t(m)] = classIds.at(name);
+  }
+  pendingClasses_.clear();
   RelationshipStore out = std::move(store_);
   store_ = RelationshipStore();
   return out;

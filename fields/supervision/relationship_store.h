@@ -26,6 +26,7 @@ struct StoreImage {
   std::vector<uint16_t> pairKeys;   // subject << 8 | object, sorted
   std::vector<uint32_t> pairIds;    // embedding id of each key
   std::vector<uint32_t> maskArea;   // reduced pixels per mark (index = mark, 256 entries)
+  std::vector<uint32_t> markClass;  // class id of each mark from the teacher's `objects` answer (256 entries, kUnlabeled: none)
   // Mark under a full-resolution pixel.
   int markAt(int x, int y) const { return seg[size_t(y / factor) * width + size_t(x / factor)]; }
 };
@@ -46,6 +47,16 @@ class RelationshipStore {
   // The predicate set behind an id ("none" for 0), predicates joined by ", ".
   const std::string& phrase(uint32_t id) const { return phrases_.at(id); }
 
+  // The class names of the teacher's `objects` answers, deduplicated, with their embeddings (same encoder).
+  size_t classes() const { return classPhrases_.size(); }
+  const std::string& className(uint32_t id) const { return classPhrases_.at(id); }
+  std::vector<float> classEmbedding(uint32_t id) const;
+  // Class id of a mark of an image (kUnlabeled when the teacher named none).
+  uint32_t markClass(size_t image, int mark) const {
+    const StoreImage& im = images_.at(image);
+    return mark > 0 && mark < 256 ? im.markClass[size_t(mark)] : kUnlabeled;
+  }
+
   size_t images() const { return images_.size(); }
   const StoreImage& image(size_t i) const { return images_.at(i); }
   size_t embeddings() const { return phrases_.size(); }
@@ -63,6 +74,8 @@ class RelationshipStore {
   std::vector<StoreImage> images_;
   std::vector<uint16_t> table_;  // embeddings() x dim FP16
   std::vector<std::string> phrases_;
+  std::vector<uint16_t> classTable_;  // classes() x dim FP16
+  std::vector<std::string> classPhrases_;
   int dim_ = 0;
   std::string encoderId_;
 };
@@ -73,9 +86,12 @@ class RelationshipStoreBuilder {
  public:
   explicit RelationshipStoreBuilder(TextEncoder& encoder, int factor = 4);
   // Masks may overlap (smaller ones win); relations name marks of `masks`, others are ignored and counted.
-  void addImage(int width, int height, std::vector<MaskRegion> masks, const std::vector<MarkRelation>& relations);
+  // `objects`: the teacher's class name per mark (marks not among the masks are ignored).
+  void addImage(int width, int height, std::vector<MaskRegion> masks, const std::vector<MarkRelation>& relations,
+                const std::map<int, std::string>& objects = {});
   // Same, from a 16-bit mark map (0 = no mask).
-  void addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations);
+  void addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations,
+                const std::map<int, std::string>& objects = {});
   RelationshipStore finish();
   size_t ignoredRelations() const { return ignored_; }
 
@@ -84,6 +100,7 @@ class RelationshipStoreBuilder {
   int factor_;
   RelationshipStore store_;
   std::vector<std::vector<std::pair<uint16_t, std::string>>> pending_;  // per image: key -> predicate-set phrase
+  std::vector<std::map<int, std::string>> pendingClasses_;               // per image: mark -> class name
   size_t ignored_ = 0;
 };
 

@@ -184,6 +184,7 @@ RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder&
     Image img = loadImage(f.imagePath);
     std::vector<MaskRegion> masks;
     std::vector<MarkRelation> rel;
+    std::map<int, std::string> objects;
     if (!f.maskPath.empty()) {
       masks = somNumbering(loadMasks(f.maskPath, img.width, img.height), maxMasks);
       ++rep.withMasks;
@@ -194,10 +195,11 @@ RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder&
         ++rep.withAnswers;
         rep.problems.insert(rep.problems.end(), a.problems.begin(), a.problems.end());
         for (const auto& r : a.relations) rel.push_back({r.subject, r.object, r.predicates});
+        objects = a.objects;
         rep.relations += rel.size();
       }
     }
-    b.addImage(img.width, img.height, std::move(masks), rel);
+    b.addImage(img.width, img.height, std::move(masks), rel, objects);
   }
   RelationshipStore s = b.finish();
   rep.ignoredRelations = b.ignoredRelations();

@@ -58,7 +58,9 @@ TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
                         Case{"--init grid", "flag --init must be one of auto|random|points, got 'grid'"},
                         Case{"--background 2,0,0", "flag --background components must be in [0, 1]"},
                         Case{"--downscale 0", "flag --downscale must be in [1, 64], got 0"},
-                        Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"}}) {
+                        Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"},
+                        Case{"--fields", "relations/store.bin: no relationship store (build it with `splatrel supervise"},
+                        Case{"--fields --features 8", "--features 8 differs from --field-channels 16"}}) {
     fs::path run = dir / "run";
     Result r = runCli("fit " + data.string() + " -o " + run.string() + " " + c.flags);
     INFO(c.flags << " -> " << r.output);
@@ -130,5 +132,59 @@ TEST_CASE("render --all-test on a run without test views says how to get them", 
   INFO(r.output);
   CHECK(r.code == 0);
   CHECK(r.output.find("rendered 2 views") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("query: answers from a fitted field, refuses bad input without writing anything", "[cli][fields]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_query");
+  fs::path data = dir / "scene";
+  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 8 --size 48x48");
+  REQUIRE(r.code == 0);
+  REQUIRE(runCli("som " + data.string()).code == 0);
+  r = runCli("supervise " + data.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  fs::path run = dir / "run";
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 60 --fields --fields-start 20 --field-pairs 256 --test-every 4 --no-eval");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  REQUIRE(fs::exists(run / "fields.bin"));
+  fs::path out = dir / "q";
+  struct Case {
+    std::string flags, message;
+  };
+  for (const Case& c : {Case{"--view 0 --click 100,5 --relation 'standing on'", "click 100,5 is outside the 48x48 image"},
+                        Case{"--view 0 --click 0,0 --relation 'standing on'", "is on background"},
+                        Case{"--view 0 --click 20,20 --relation ' '", "--relation is empty"},
+                        Case{"--view 0 --relation 'standing on'", "--relation needs --click X,Y"},
+                        Case{"--view 9 --click 20,20 --relation 'on'", "--view 9 is out of range: the test split has 2 views"},
+                        Case{"--view 0 --click 20,20 --relation on --role above", "--role must be subject or object"},
+                        Case{"--view 0 --click-object nothing --relation on", "no object 'nothing'"},
+                        Case{"--view 0 --click 20,20 --relation on --text-encoder table:/nonexistent.jsonl", "/nonexistent.jsonl"}}) {
+    r = runCli("query " + run.string() + " -o " + out.string() + " " + c.flags);
+    INFO(c.flags << " -> " << r.output);
+    CHECK(r.code != 0);
+    CHECK(r.output.find(c.message) != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  // A run without fields is refused, naming the missing file.
+  fs::path plain = dir / "plain";
+  REQUIRE(runCli("fit " + data.string() + " -o " + plain.string() + " --steps 10 --no-eval").code == 0);
+  r = runCli("query " + plain.string() + " --view 0 --click-object table --relation on -o " + out.string());
+  CHECK(r.code != 0);
+  CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);
+  // A good query writes its maps and the per-instance scores.
+  r = runCli("query " + run.string() + " --view 1 --click-object floor --relation 'standing on' --object cup -o " + out.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"render.png", "standing_on_heat.png", "standing_on_relevancy.png", "standing_on_compare.png", "object_cup_heat.png", "query.json"})
+    CHECK(fs::exists(out / f));
+  nlohmann::json q = readJson(out / "query.json");
+  CHECK(q.at("queries").size() == 2);
+  CHECK(q.at("queries")[0].at("instances").size() > 1);
+  r = runCli("eval " + run.string() + " --fields");
+  INFO(r.output);
+  CHECK(r.code == 0);
+  CHECK(fs::exists(run / "fields_eval.json"));
   fs::remove_all(dir);
 }

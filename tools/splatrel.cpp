@@ -138,11 +138,6 @@ int cmdFit(int argc, char** argv) {
   if (sched.end < fo.refineStop && sched.end > sched.start)
     std::printf("schedule: densification, pruning and opacity resets end at step %d (the last fifth of %d steps only optimizes)\n",
                 sched.end, fo.steps);
-  fs::create_directories(run);
-  json cfg = options::toJson(table, opt);
-  cfg["data"] = fs::absolute(data).string();
-  cfg["device"] = ctx.deviceName();
-  writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   std::unique_ptr<RelationFieldObjective> fields;
   if (opt.fields.enabled) {
     fields = std::make_unique<RelationFieldObjective>(ds, data, opt.fields, fo.seed);
@@ -151,6 +146,11 @@ int cmdFit(int argc, char** argv) {
                 fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
                 ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
   }
+  fs::create_directories(run);
+  json cfg = options::toJson(table, opt);
+  cfg["data"] = fs::absolute(data).string();
+  cfg["device"] = ctx.deviceName();
+  writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   Trainer t(ctx, ds, fo, run);
   if (fields) t.setFeatureObjective(fields.get());
   if (a.has("--resume")) {

@@ -83,6 +83,29 @@ std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eig
   return out;
 }
 
+std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& m, const QueryPoint& query, QueryRole role,
+                                             const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
+                                             float temperature) {
+  if (m.featureChannels != dec.channels) throw std::runtime_error("the model's feature channels differ from the field's");
+  const size_t C = dec.channels;
+  const auto& feat = m.group(ParamGroup::Features);
+  const auto& mean = m.group(ParamGroup::Means);
+  std::vector<float> out(m.count);
+  for (size_t a = 0; a < m.count; a += 16384) {
+    const size_t n = std::min<size_t>(16384, m.count - a);
+    Eigen::MatrixXf X{Eigen::Index(dec.relationInputs()), Eigen::Index(n)};
+    for (size_t k = 0; k < n; ++k) {
+      const size_t i = a + k;
+      const glm::vec3 x(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+      if (role == QueryRole::Subject) dec.relationInput(&feat[i * C], query.feature.data(), x, query.position, X, Eigen::Index(k));
+      else dec.relationInput(query.feature.data(), &feat[i * C], query.position, x, X, Eigen::Index(k));
+    }
+    auto r = relationRelevancyOfInputs(dec, X, phrase, negatives, temperature);
+    std::copy(r.begin(), r.end(), out.begin() + long(a));
+  }
+  return out;
+}
+
 std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& v, const std::vector<float>& phrase,
                                    const std::vector<std::vector<float>>& negatives, float temperature) {
   if (!dec.hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names: rebuild it with splatrel supervise and fit again)");

@@ -63,6 +63,12 @@ std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& 
 std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& view, const std::vector<float>& phrase,
                                    const std::vector<std::vector<float>>& negatives, float temperature);
 
+// Per-Gaussian relevancy: each Gaussian's own latent and center stand for the rendered pixel (a 3D query of the
+// field, for viewers and exports). Same rule and roles as relationRelevancy.
+std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& model, const QueryPoint& query, QueryRole role,
+                                             const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
+                                             float temperature);
+
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
 // build the inputs themselves (per-Gaussian scores, scene graphs).
 std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& inputs, const std::vector<float>& phrase,

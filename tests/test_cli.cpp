@@ -9,6 +9,7 @@
 #include <fstream>
 #include <string>
 
+#include "engine/io/ply_io.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -174,7 +175,8 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   CHECK(r.code != 0);
   CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);
   // A good query writes its maps and the per-instance scores.
-  r = runCli("query " + run.string() + " --view 1 --click-object floor --relation 'standing on' --object cup -o " + out.string());
+  r = runCli("query " + run.string() + " --view 1 --click-object floor --relation 'standing on' --object cup --gaussians " + (dir / "g.ply").string() +
+             " -o " + out.string());
   INFO(r.output);
   REQUIRE(r.code == 0);
   for (const char* f : {"render.png", "standing_on_heat.png", "standing_on_relevancy.png", "standing_on_compare.png", "object_cup_heat.png", "query.json"})
@@ -182,6 +184,12 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   nlohmann::json q = readJson(out / "query.json");
   CHECK(q.at("queries").size() == 2);
   CHECK(q.at("queries")[0].at("instances").size() > 1);
+  // The per-Gaussian relevancy as a PLY property that viewers can color by; the file stays a readable 3DGS PLY.
+  std::ifstream g(dir / "g.ply", std::ios::binary);
+  std::string header(4096, '\0');
+  g.read(header.data(), long(header.size()));
+  CHECK(header.find("property float relevancy_standing_on\nend_header") != std::string::npos);
+  CHECK(splatrel::readGaussianPly((dir / "g.ply").string()).count == splatrel::readGaussianPly((run / "point_cloud.ply").string()).count);
   r = runCli("eval " + run.string() + " --fields");
   INFO(r.output);
   CHECK(r.code == 0);

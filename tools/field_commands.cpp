@@ -116,7 +116,7 @@ std::pair<float, float> parsePair(const std::string& flag, const std::string& s)
 }  // namespace
 
 int cmdQuery(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives"},
+  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians"},
               {});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel query RUN --view I --click X,Y --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
@@ -149,6 +149,12 @@ int cmdQuery(int argc, char** argv) {
       p = q + 1;
     }
     if (ro.relationNegatives.empty()) throw std::runtime_error("--negatives needs at least one phrase");
+  }
+  const std::string gaussiansPly = a.str("--gaussians");
+  if (!gaussiansPly.empty()) {
+    if (relations.empty()) throw std::runtime_error("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
+    fs::path parent = fs::path(gaussiansPly).parent_path();
+    if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
   }
   RunFiles rf = loadRun(run);
   FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
@@ -273,6 +279,21 @@ int cmdQuery(int argc, char** argv) {
       std::printf("%s: map written (%.0f ms)\n", relations[k].c_str(), ms);
     }
     summary["queries"].push_back(q);
+  }
+  if (!gaussiansPly.empty()) {
+    std::vector<PlyProperty> props;
+    json gq = json::array();
+    for (size_t k = 0; k < relations.size(); ++k) {
+      auto t0 = std::chrono::steady_clock::now();
+      auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, phrases[k], negatives, ro.temperature);
+      double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      size_t above = size_t(std::count_if(g.begin(), g.end(), [&](float v) { return v > ro.threshold; }));
+      std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold, ms);
+      props.push_back({"relevancy_" + slug(relations[k]), std::move(g)});
+      gq.push_back({{"relation", relations[k]}, {"property", props.back().name}, {"above_threshold", above}, {"ms", ms}});
+    }
+    writeGaussianPly(gaussiansPly, rf.model, rf.shDegree, props);
+    summary["gaussians"] = {{"ply", gaussiansPly}, {"properties", gq}};
   }
   for (size_t k = 0; k < objects.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();

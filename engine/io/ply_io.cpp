@@ -17,7 +17,9 @@ namespace {
 constexpr double kC0 = 0.28209479177387814;
 }
 
-void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree) {
+void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree, const std::vector<PlyProperty>& extra) {
+  for (const auto& e : extra)
+    if (e.values.size() != m.count) throw std::invalid_argument("writeGaussianPly: property " + e.name + " has " + std::to_string(e.values.size()) + " values for " + std::to_string(m.count) + " Gaussians");
   const int K = (shDegree + 1) * (shDegree + 1);
   const int rest = 3 * K - 3;
   std::ostringstream h;
@@ -28,9 +30,10 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
   for (int i = 0; i < 3; ++i) h << "property float scale_" << i << "\n";
   for (int i = 0; i < 4; ++i) h << "property float rot_" << i << "\n";
   for (uint32_t c = 0; c < m.featureChannels; ++c) h << "property float feat_" << c << "\n";
+  for (const auto& e : extra) h << "property float " << e.name << "\n";
   h << "end_header\n";
   std::string out = h.str();
-  const size_t stride = 9 + rest + 1 + 3 + 4 + m.featureChannels;
+  const size_t stride = 9 + rest + 1 + 3 + 4 + m.featureChannels + extra.size();
   std::vector<float> row(stride);
   out.reserve(out.size() + m.count * stride * 4);
   const auto& mean = m.group(ParamGroup::Means);
@@ -51,6 +54,7 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
     for (int k = 0; k < 3; ++k) row[o++] = ls[3 * i + k];
     for (int k = 0; k < 4; ++k) row[o++] = q[4 * i + k];
     for (uint32_t c = 0; c < m.featureChannels; ++c) row[o++] = ft[i * m.featureChannels + c];
+    for (const auto& e : extra) row[o++] = e.values[i];
     out.append(reinterpret_cast<const char*>(row.data()), stride * 4);
   }
   writeFileAtomic(path, out);

@@ -1,13 +1,21 @@
 #pragma once
 #include <string>
+#include <vector>
 
 #include "engine/raster/gaussian_model.h"
 
 namespace splatrel {
 
+// One extra float property per Gaussian (a per-Gaussian score or label that viewers can color by).
+struct PlyProperty {
+  std::string name;
+  std::vector<float> values;
+};
+
 // Writes the standard 3DGS PLY (binary little endian float32: x y z nx ny nz f_dc_0..2 f_rest_* opacity scale_0..2
-// rot_0..3, raw values) with SH up to `shDegree`, plus feat_0..feat_{C-1} for the feature channels. Atomic.
-void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree);
+// rot_0..3, raw values) with SH up to `shDegree`, plus feat_0..feat_{C-1} for the feature channels, then the
+// `extra` properties in order. Atomic.
+void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree, const std::vector<PlyProperty>& extra = {});
 // Reads a 3DGS PLY written by splatrel or another trainer (extra properties feat_* become features).
 GaussianModel readGaussianPly(const std::string& path, int* shDegree = nullptr);
 // Writes the antimatter15 `.splat` format (32 bytes per splat, sorted by size x opacity). Atomic.

@@ -56,6 +56,8 @@ bool hasSceneGroundTruth(const std::string& dataDir) {
 FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel& model, int shDegree, const FieldDecoders& dec,
                                         TextEncoder& encoder, const std::vector<View>& views, const std::string& dataDir,
                                         const glm::vec3& background, const RelevancyOptions& ro, float minVisible) {
+  if (model.featureChannels != dec.channels)
+    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field's decoders " + std::to_string(dec.channels));
   auto t0 = std::chrono::steady_clock::now();
   const fs::path relPath = fs::path(dataDir) / "relationships.json";
   json rj = readJsonFile(relPath);
@@ -76,7 +78,11 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   const auto negatives = encoder.encode(ro.relationNegatives);
   // The scene's class vocabulary (objects of relationships.json), in the semantic basis.
   std::map<int, std::string> classOf;
-  for (const auto& [id, c] : rj.at("scans").at(0).at("objects").items()) classOf[std::stoi(id)] = c.get<std::string>();
+  try {
+    for (const auto& [id, c] : rj.at("scans").at(0).at("objects").items()) classOf[std::stoi(id)] = c.get<std::string>();
+  } catch (const std::exception& e) {
+    throw std::runtime_error(relPath.string() + ": scans[0].objects: " + e.what());
+  }
   std::vector<std::string> vocab;
   for (const auto& [id, c] : classOf)
     if (std::find(vocab.begin(), vocab.end(), c) == vocab.end()) vocab.push_back(c);

@@ -145,10 +145,26 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       throw std::runtime_error("sizes out of range");
     if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != K || is.size() < 2 || is.front() != int(d.channels))
       throw std::runtime_error("decoder sizes do not match the channels and the basis");
-    for (int v : rs)
-      if (v < 1 || v > 65536) throw std::runtime_error("relation_sizes out of range");
-    for (int v : is)
-      if (v < 1 || v > 65536) throw std::runtime_error("instance_sizes out of range");
+    auto checkSizes = [](const std::vector<int>& v, const char* what) {
+      if (v.size() > 8) throw std::runtime_error(std::string(what) + ": more than 8 layers");
+      for (int x : v)
+        if (x < 1 || x > 65536) throw std::runtime_error(std::string(what) + " out of range");
+    };
+    checkSizes(rs, "relation_sizes");
+    checkSizes(is, "instance_sizes");
+    // Everything the header promises must be in the file before anything that large is allocated.
+    auto mlpFloats = [](const std::vector<int>& v) {
+      size_t n = 0;
+      for (size_t l = 0; l + 1 < v.size(); ++l) n += size_t(v[l + 1]) * size_t(v[l]) + size_t(v[l + 1]);
+      return n;
+    };
+    size_t promised = size_t(K) * size_t(d.textDim) + mlpFloats(rs) + mlpFloats(is);
+    if (h.value("semantic_basis_rows", 0) > 0 && h.contains("semantic_sizes")) {
+      auto ss = h.at("semantic_sizes").get<std::vector<int>>();
+      checkSizes(ss, "semantic_sizes");
+      promised += size_t(h.at("semantic_basis_rows").get<int>()) * size_t(d.textDim) + mlpFloats(ss);
+    }
+    if (promised * 4 != b.size() - (m + 4 + hn)) throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
     d.relation = Mlp(rs, 0);
     d.instance = Mlp(is, 0);
     size_t p = m + 4 + hn;
@@ -167,8 +183,6 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       auto ss = h.at("semantic_sizes").get<std::vector<int>>();
       if (Ks > d.textDim || ss.size() < 2 || ss.front() != int(d.channels) || ss.back() != Ks)
         throw std::runtime_error("semantic decoder sizes do not match the channels and the basis");
-      for (int v : ss)
-        if (v < 1 || v > 65536) throw std::runtime_error("semantic_sizes out of range");
       Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> S(Ks, d.textDim);
       take(S.data(), size_t(S.size()), "semantic basis");
       d.semanticBasis = S;
@@ -176,8 +190,11 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       take(d.semantic.params().data(), d.semantic.params().size(), "semantic decoder");
     }
     if (p != b.size()) throw std::runtime_error("trailing bytes");
-    for (float v : d.relation.params())
-      if (!std::isfinite(v)) throw std::runtime_error("relation decoder holds a non-finite weight");
+    auto finite = [](const float* p, size_t n) { return std::all_of(p, p + n, [](float v) { return std::isfinite(v); }); };
+    if (!finite(d.relation.params().data(), d.relation.params().size()) || !finite(d.instance.params().data(), d.instance.params().size()) ||
+        !finite(d.relationBasis.data(), size_t(d.relationBasis.size())) ||
+        (d.hasSemantic() && (!finite(d.semantic.params().data(), d.semantic.params().size()) || !finite(d.semanticBasis.data(), size_t(d.semanticBasis.size())))))
+      throw std::runtime_error("a decoder holds a non-finite value");
   } catch (const json::exception& e) {
     throw std::runtime_error(path + ": header: " + e.what());
   } catch (const std::runtime_error& e) {
@@ -406,8 +423,24 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   return relLoss + instLoss + semLoss;
 }
 
+namespace {
+// FNV-1a over the bases' bytes: a checkpoint's decoders only mean something in the bases they were trained in.
+uint64_t basisFingerprint(const FieldDecoders& d) {
+  uint64_t h = 1469598103934665603ull;
+  auto mix = [&](const Eigen::MatrixXf& m) {
+    const auto* p = reinterpret_cast<const unsigned char*>(m.data());
+    for (size_t i = 0; i < size_t(m.size()) * sizeof(float); ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  mix(d.relationBasis);
+  mix(d.semanticBasis);
+  return h;
+}
+}  // namespace
+
 std::string RelationFieldObjective::saveState() const {
   std::string out;
+  const uint64_t fp = basisFingerprint(dec_);
+  out.append(reinterpret_cast<const char*>(&fp), 8);
   const auto& rp = dec_.relation.params();
   const auto& ip = dec_.instance.params();
   const auto& sp = dec_.semantic.params();
@@ -424,26 +457,32 @@ std::string RelationFieldObjective::saveState() const {
 
 void RelationFieldObjective::loadState(const std::string& b, const std::string& where) {
   if (b.empty()) return;  // a checkpoint from before the fields started: decoders as initialized
+  uint64_t fp = 0;
+  if (b.size() < 8) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(&fp, b.data(), 8);
+  if (fp != basisFingerprint(dec_))
+    throw std::runtime_error(where + ": the checkpoint's fields were trained on another relationship store (was it rebuilt since?); fit afresh");
+  const std::string body = b.substr(8);
   auto& rp = dec_.relation.params();
   auto& ip = dec_.instance.params();
   auto& sp = dec_.semantic.params();
   uint64_t n[3];
-  if (b.size() < 24) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(n, b.data(), 24);
+  if (body.size() < 24) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(n, body.data(), 24);
   if (n[0] != rp.size() || n[1] != ip.size() || n[2] != (dec_.hasSemantic() ? sp.size() : 0))
     throw std::runtime_error(where + ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
   size_t p = 24;
-  if (p + (n[0] + n[1] + n[2]) * 4 > b.size()) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(rp.data(), b.data() + p, n[0] * 4);
+  if (p + (n[0] + n[1] + n[2]) * 4 > body.size()) throw std::runtime_error(where + ": truncated field state");
+  std::memcpy(rp.data(), body.data() + p, n[0] * 4);
   p += n[0] * 4;
-  std::memcpy(ip.data(), b.data() + p, n[1] * 4);
+  std::memcpy(ip.data(), body.data() + p, n[1] * 4);
   p += n[1] * 4;
-  if (n[2]) std::memcpy(sp.data(), b.data() + p, n[2] * 4);
+  if (n[2]) std::memcpy(sp.data(), body.data() + p, n[2] * 4);
   p += n[2] * 4;
   try {
-    adamRelation_.load(b, p);
-    adamInstance_.load(b, p);
-    if (n[2]) adamSemantic_.load(b, p);
+    adamRelation_.load(body, p);
+    adamInstance_.load(body, p);
+    if (n[2]) adamSemantic_.load(body, p);
   } catch (const std::exception& e) {
     throw std::runtime_error(where + ": field decoders: " + e.what());
   }

@@ -29,6 +29,8 @@ using nlohmann::json;
 int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder) {
   RunFiles rf = loadRun(run);
   FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
+  if (rf.model.featureChannels != dec.channels)
+    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
   if (!hasSceneGroundTruth(rf.dataDir))
     throw std::runtime_error(rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
@@ -128,6 +130,13 @@ int cmdQuery(int argc, char** argv) {
     if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--relation is empty");
   for (const auto& r : objects)
     if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--object is empty");
+  {
+    std::set<std::string> slugs;
+    for (const auto& r : relations)
+      if (!slugs.insert(slug(r)).second) throw std::runtime_error("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
+    for (const auto& r : objects)
+      if (!slugs.insert("object_" + slug(r)).second) throw std::runtime_error("--object '" + r + "' repeats another");
+  }
   const std::string roleName = a.str("--role", "subject");
   if (roleName != "subject" && roleName != "object") throw std::runtime_error("--role must be subject or object, got '" + roleName + "'");
   const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
@@ -179,7 +188,7 @@ int cmdQuery(int argc, char** argv) {
   // Instance maps of scene datasets give per-instance scores (and --click-object its pixel).
   std::vector<uint16_t> inst;
   std::map<int, std::string> names;
-  {
+  try {
     json t = json::parse(std::ifstream(fs::path(rf.dataDir) / "transforms.json"), nullptr, false);
     const std::string stem = fs::path(view.imagePath).stem().string();
     if (!t.is_discarded() && t.contains("frames"))
@@ -192,13 +201,17 @@ int cmdQuery(int argc, char** argv) {
     json oj = json::parse(std::ifstream(fs::path(rf.dataDir) / "objects.json"), nullptr, false);
     if (!oj.is_discarded() && oj.contains("objects"))
       for (const auto& o : oj["objects"]) names[o.value("id", 0)] = o.value("name", "");
+  } catch (const json::exception& e) {
+    throw std::runtime_error(rf.dataDir + ": transforms.json or objects.json: " + e.what());
   }
   std::vector<std::tuple<int, int, std::string>> truth;  // (subject, object, predicate) of relationships.json
-  {
+  try {
     json rj = json::parse(std::ifstream(fs::path(rf.dataDir) / "relationships.json"), nullptr, false);
     if (!rj.is_discarded() && rj.contains("scans") && rj["scans"].is_array() && !rj["scans"].empty())
       for (const auto& r : rj["scans"][0].value("relationships", json::array()))
         if (r.is_array() && r.size() >= 4) truth.emplace_back(r[0].get<int>(), r[1].get<int>(), r[3].get<std::string>());
+  } catch (const json::exception& e) {
+    throw std::runtime_error(rf.dataDir + "/relationships.json: " + e.what());
   }
   int cx = int(cxf), cy = int(cyf);
   if (a.has("--click-object")) {

@@ -146,17 +146,19 @@ int cmdFit(int argc, char** argv) {
                 fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
                 ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
   }
-  fs::create_directories(run);
-  json cfg = options::toJson(table, opt);
-  cfg["data"] = fs::absolute(data).string();
-  cfg["device"] = ctx.deviceName();
-  writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   Trainer t(ctx, ds, fo, run);
   if (fields) t.setFeatureObjective(fields.get());
+  // A checkpoint that does not fit these options is refused before config.json changes.
   if (a.has("--resume")) {
     if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
     else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
   }
+  if (!fields) fs::remove(fs::path(run) / "fields.bin");  // decoders of an earlier fit would not match these latents
+  json cfg = options::toJson(table, opt);
+  cfg["data"] = fs::absolute(data).string();
+  if (!opt.fields.store.empty()) cfg["field_store"] = fs::absolute(opt.fields.store).string();
+  cfg["device"] = ctx.deviceName();
+  writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
   t.run([](const FitProgress& p) {
     std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s%s%s\n", p.step,

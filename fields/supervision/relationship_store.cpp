@@ -156,6 +156,9 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
     im.fullWidth = int(u32("image")), im.fullHeight = int(u32("image")), im.factor = int(u32("image"));
     im.width = int(u32("image")), im.height = int(u32("image"));
     uint32_t np = u32("image");
+    if (im.fullWidth < 1 || im.fullWidth > 65535 || im.fullHeight < 1 || im.fullHeight > 65535 || im.factor < 1 || im.factor > 256)
+      throw std::runtime_error(path + ": image " + std::to_string(i) + ": sizes out of range");
+    if (np > 65536) throw std::runtime_error(path + ": image " + std::to_string(i) + ": too many pairs");
     if (im.factor <= 0 || im.width != (im.fullWidth + im.factor - 1) / im.factor || im.height != (im.fullHeight + im.factor - 1) / im.factor)
       throw std::runtime_error(path + ": image " + std::to_string(i) + ": inconsistent sizes");
     need(size_t(im.width) * im.height + size_t(np) * 6, "image data");
@@ -167,6 +170,8 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
     im.pairIds.resize(np);
     std::memcpy(im.pairIds.data(), b.data() + p, size_t(np) * 4);
     p += size_t(np) * 4;
+    for (size_t k = 1; k < im.pairKeys.size(); ++k)
+      if (im.pairKeys[k] <= im.pairKeys[k - 1]) throw std::runtime_error(path + ": image " + std::to_string(i) + ": pair keys not sorted");
     for (uint32_t id : im.pairIds)
       if (id >= ne) throw std::runtime_error(path + ": image " + std::to_string(i) + ": embedding id out of range");
     im.maskArea.assign(256, 0);

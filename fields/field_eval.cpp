@@ -44,6 +44,51 @@ std::map<std::string, std::string> instanceMaps(const std::string& dataDir) {
 }
 }  // namespace
 
+double adjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b) {
+  if (a.size() != b.size() || a.empty()) throw std::invalid_argument("adjustedRandIndex: labelings of different sizes");
+  std::map<std::pair<int, int>, double> nij;
+  std::map<int, double> ai, bj;
+  for (size_t k = 0; k < a.size(); ++k) nij[{a[k], b[k]}]++, ai[a[k]]++, bj[b[k]]++;
+  auto c2 = [](double x) { return x * (x - 1) / 2; };
+  double sij = 0, sa = 0, sb = 0;
+  for (const auto& [k, v] : nij) sij += c2(v);
+  for (const auto& [k, v] : ai) sa += c2(v);
+  for (const auto& [k, v] : bj) sb += c2(v);
+  const double expected = sa * sb / c2(double(a.size())), maxIndex = 0.5 * (sa + sb);
+  return maxIndex == expected ? 1.0 : (sij - expected) / (maxIndex - expected);
+}
+
+namespace {
+// k-means of unit vectors (columns of X), farthest-point initialization from column 0, fixed iteration count.
+std::vector<int> kmeans(const Eigen::MatrixXf& X, int k, int iterations) {
+  const Eigen::Index n = X.cols();
+  std::vector<int> label(size_t(n), 0);
+  if (n == 0 || k <= 1) return label;
+  Eigen::MatrixXf centers(X.rows(), k);
+  centers.col(0) = X.col(0);
+  Eigen::VectorXf dmin = (X.colwise() - centers.col(0)).colwise().squaredNorm().transpose();
+  for (int c = 1; c < k; ++c) {
+    Eigen::Index far;
+    dmin.maxCoeff(&far);
+    centers.col(c) = X.col(far);
+    dmin = dmin.cwiseMin((X.colwise() - centers.col(c)).colwise().squaredNorm().transpose());
+  }
+  for (int it = 0; it < iterations; ++it) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Eigen::Index best;
+      (centers.colwise() - X.col(i)).colwise().squaredNorm().minCoeff(&best);
+      label[size_t(i)] = int(best);
+    }
+    Eigen::MatrixXf sum = Eigen::MatrixXf::Zero(X.rows(), k);
+    std::vector<int> count(size_t(k), 0);
+    for (Eigen::Index i = 0; i < n; ++i) sum.col(label[size_t(i)]) += X.col(i), count[size_t(label[size_t(i)])]++;
+    for (int c = 0; c < k; ++c)
+      if (count[size_t(c)]) centers.col(c) = sum.col(c) / float(count[size_t(c)]);
+  }
+  return label;
+}
+}  // namespace
+
 bool hasSceneGroundTruth(const std::string& dataDir) {
   if (!fs::exists(fs::path(dataDir) / "relationships.json") || !fs::exists(fs::path(dataDir) / "transforms.json")) return false;
   try {
@@ -120,8 +165,31 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
       asks[{t.s, t.predicate, 0}].insert(t.o);
       asks[{t.o, t.predicate, 1}].insert(t.s);
     }
-    if (asks.empty() && vocabCoords.empty()) continue;
+
     FieldView fv = renderFieldView(raster, dev, model, v.camera, shDegree, background);
+    {
+      // Instance separation on up to 4096 foreground pixels of visible instances, every n-th in pixel order.
+      const size_t C = dec.channels;
+      std::vector<size_t> px;
+      for (size_t p = 0; p < P; ++p)
+        if (inst[p] && visible(inst[p]) && fv.alpha[p] >= 0.5f) px.push_back(p);
+      const size_t stride = std::max<size_t>(1, px.size() / 4096);
+      std::vector<size_t> pick;
+      for (size_t i = 0; i < px.size(); i += stride) pick.push_back(px[i]);
+      std::set<int> ids;
+      for (size_t p : pick) ids.insert(inst[p]);
+      if (ids.size() >= 2) {
+        Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(pick.size())};
+        for (size_t k = 0; k < pick.size(); ++k)
+          for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[pick[k] * C + c];
+        Eigen::MatrixXf U = dec.instance.apply(X);
+        for (Eigen::Index k = 0; k < U.cols(); ++k) U.col(k) /= std::max(U.col(k).norm(), 1e-8f);
+        std::vector<int> truthLabels;
+        for (size_t p : pick) truthLabels.push_back(inst[p]);
+        res.instanceAri += adjustedRandIndex(kmeans(U, int(ids.size()), 20), truthLabels);
+        res.instanceViews++;
+      }
+    }
     if (!vocabCoords.empty()) {
       const size_t C = dec.channels;
       std::map<int, Eigen::VectorXf> meanDir;
@@ -210,6 +278,7 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   };
   mean(res.overall);
   for (auto& [p, s] : res.perPredicate) mean(s);
+  if (res.instanceViews) res.instanceAri /= res.instanceViews;
   if (!vocabCoords.empty() && res.semanticInstances) {
     res.semanticTop1 = double(semCorrect) / res.semanticInstances;
     res.semanticChance = 1.0 / double(vocab.size());

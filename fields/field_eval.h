@@ -39,6 +39,11 @@ struct FieldEvalResult {
   int semanticInstances = 0;
   double semanticTop1 = -1, semanticChance = 0;
   std::map<std::string, std::pair<int, int>> semanticPerClass;  // class -> (correct, instances)
+  // Instance separation: per view, k-means (k = the visible ground-truth instances, farthest-point start) of the
+  // rendered, normalized instance embeddings of the foreground pixels, scored by the adjusted Rand index against
+  // the instance map; the mean over views.
+  double instanceAri = 0;
+  int instanceViews = 0;
   double seconds = 0;
 };
 
@@ -49,6 +54,9 @@ struct FieldEvalResult {
 FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel& model, int shDegree, const FieldDecoders& dec,
                                         TextEncoder& encoder, const std::vector<View>& views, const std::string& dataDir,
                                         const glm::vec3& background, const RelevancyOptions& ro, float minVisible = 0.01f);
+
+// Adjusted Rand index of two labelings of the same items.
+double adjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b);
 
 // True when `dataDir` holds the ground truth the protocol needs (relationships.json and instance maps).
 bool hasSceneGroundTruth(const std::string& dataDir);

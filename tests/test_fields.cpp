@@ -175,6 +175,11 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   CHECK(r.overall.hitAt1 >= 0.85);
   CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
   CHECK(r.overall.iou >= 0.3);
+  WARN("instance ARI " << r.instanceAri << " over " << r.instanceViews << " views, semantic top-1 " << r.semanticTop1 << " over "
+                       << r.semanticInstances << " instances (chance " << r.semanticChance << ")");
+  CHECK(r.instanceViews >= 2);
+  CHECK(r.instanceAri >= 0.7);
+  CHECK(r.semanticTop1 >= 0.8);
   CHECK(psnr >= 25.0);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
@@ -211,4 +216,17 @@ TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed ru
   CHECK(fileBytes(dir / "c" / "point_cloud.ply") == fileBytes(dir / "a" / "point_cloud.ply"));
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
+}
+
+TEST_CASE("adjusted Rand index: 1 for the same partition under other names, near 0 for an unrelated one", "[fields]") {
+  std::vector<int> a{1, 1, 1, 2, 2, 3, 3, 3, 3}, b{7, 7, 7, 5, 5, 9, 9, 9, 9};
+  CHECK(adjustedRandIndex(a, b) == Approx(1.0));
+  // The textbook example (Hubert and Arabie's table): {0,0,0,1,1,1} vs {0,0,1,1,2,2} -> 0.2424...
+  CHECK(adjustedRandIndex({0, 0, 0, 1, 1, 1}, {0, 0, 1, 1, 2, 2}) == Approx(0.24242424).epsilon(1e-6));
+  std::mt19937 rng(3);
+  std::vector<int> x(4000), y(4000);
+  for (auto& v : x) v = int(rng() % 5);
+  for (auto& v : y) v = int(rng() % 5);
+  CHECK(std::abs(adjustedRandIndex(x, y)) < 0.02);
+  CHECK_THROWS(adjustedRandIndex({1, 2}, {1}));
 }

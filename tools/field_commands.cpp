@@ -56,6 +56,8 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   } else {
     std::printf("semantic top-1: the field has no semantic head (its store held no class names: rebuild it with splatrel supervise)\n");
   }
+  std::printf("instance separation: adjusted Rand index %.3f (k-means of the rendered instance embeddings, k = visible instances, mean of %d views)\n",
+              r.instanceAri, r.instanceViews);
   json q = json::array();
   for (const auto& s : r.queries)
     q.push_back({{"view", s.view}, {"predicate", s.predicate}, {"role", s.role == QueryRole::Subject ? "subject" : "object"},
@@ -63,6 +65,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"chance_hit_at_1", r.overall.chance}}},
                                  {"per_predicate", per}, {"queries", q}}},
            {"semantic", sem},
+           {"instance", {{"adjusted_rand_index", r.instanceAri}, {"views", r.instanceViews}, {"clustering", "k-means, k = visible ground-truth instances"}}},
            {"protocol", {{"min_visible", 0.01}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
   writeFileAtomic((fs::path(run) / "fields_eval.json").string(), out.dump(2) + "\n");
   return 0;

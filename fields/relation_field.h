@@ -31,7 +31,7 @@ struct FieldOptions {
   int basis = 64;                 // the relation decoder predicts in at most this many directions of the text space
   int instanceDim = 16;           // instance embedding size
   double lr = 1e-3;               // decoders' learning rate
-  double noneWeight = 0.05;       // weight of pairs whose target is "none" (the teacher may have missed a relation)
+  double noneWeight = 0.5;        // weight of pairs whose target is "none" (lower: the teacher may have missed a relation)
   double selfWeight = 1.0;        // weight of pairs inside one mask (certainly "none": nothing relates to itself)
   double relatedFraction = 0.5;   // share of sampled pairs with a related target (< 0: as the masks fall)
   double instanceWeight = 0.1;    // weight of the instance contrastive loss

@@ -174,7 +174,7 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   CHECK(r.overall.queries >= 20);
   CHECK(r.overall.hitAt1 >= 0.85);
   CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
-  CHECK(r.overall.iou >= 0.3);
+  CHECK(r.overall.iou >= 0.4);  // measured 0.517 (hit@1 0.967, chance 0.262)
   WARN("instance ARI " << r.instanceAri << " over " << r.instanceViews << " views, semantic top-1 " << r.semanticTop1 << " over "
                        << r.semanticInstances << " instances (chance " << r.semanticChance << ")");
   CHECK(r.instanceViews >= 2);

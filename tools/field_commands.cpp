@@ -105,6 +105,30 @@ Image heatOverlay(const FieldView& v, const std::vector<float>& rho, float thres
   return out;
 }
 
+// Instances by mean relevancy over their pixels, highest first: (mean, id, pixels).
+struct RankedInstance {
+  double mean;
+  int id;
+  size_t pixels;
+};
+std::vector<RankedInstance> rankInstances(const std::vector<float>& rho, const std::vector<uint16_t>& inst) {
+  std::map<int, std::pair<double, size_t>> acc;
+  for (size_t p = 0; p < rho.size(); ++p)
+    if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
+  std::vector<RankedInstance> ranked;
+  for (const auto& [id, s] : acc) ranked.push_back({s.first / double(s.second), id, s.second});
+  std::sort(ranked.begin(), ranked.end(), [](const RankedInstance& a, const RankedInstance& b) { return a.mean != b.mean ? a.mean > b.mean : a.id > b.id; });
+  return ranked;
+}
+
+// BASE_heat.png (over the render) and BASE_relevancy.png (16-bit: relevancy x 65535).
+void writeRelevancyMaps(const std::string& base, const FieldView& fv, const std::vector<float>& rho, float threshold, int markX, int markY) {
+  savePng(base + "_heat.png", heatOverlay(fv, rho, threshold, markX, markY));
+  std::vector<uint16_t> raw(rho.size());
+  for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
+  savePng16(base + "_relevancy.png", fv.camera.width, fv.camera.height, 1, raw);
+}
+
 std::string slug(const std::string& s) {
   std::string o;
   for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) ? char(std::tolower(static_cast<unsigned char>(c))) : '_';
@@ -243,20 +267,12 @@ int cmdQuery(int argc, char** argv) {
     auto rho = relationRelevancy(dec, fv, qp, role, phrases[k], negatives, ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / slug(relations[k])).string();
-    savePng(base + "_heat.png", heatOverlay(fv, rho, ro.threshold, cx, cy));
-    std::vector<uint16_t> raw(rho.size());
-    for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
-    savePng16(base + "_relevancy.png", view.camera.width, view.camera.height, 1, raw);
+    writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);
     json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
     if (!inst.empty()) {
-      std::map<int, std::pair<double, size_t>> acc;
-      for (size_t p = 0; p < rho.size(); ++p)
-        if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
-      std::vector<std::pair<double, int>> ranked;
-      for (const auto& [id, s] : acc) ranked.push_back({s.first / double(s.second), id});
-      std::sort(ranked.rbegin(), ranked.rend());
+      const auto ranked = rankInstances(rho, inst);
       json il = json::array();
-      for (const auto& [score, id] : ranked) il.push_back({{"id", id}, {"name", names.count(id) ? names[id] : ""}, {"mean_relevancy", score}, {"pixels", acc[id].second}});
+      for (const auto& r : ranked) il.push_back({{"id", r.id}, {"name", names.count(r.id) ? names[r.id] : ""}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
       q["instances"] = il;
       const int clicked = inst[size_t(cy) * view.camera.width + cx];
       q["clicked_instance"] = clicked;
@@ -288,8 +304,8 @@ int cmdQuery(int argc, char** argv) {
       else
         std::printf("what is %s <click: %s>? ", relations[k].c_str(), names.count(clicked) ? names[clicked].c_str() : "?");
       int shown = 0;
-      for (const auto& [score, id] : ranked)
-        if (id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", names[id].c_str(), score);
+      for (const auto& r : ranked)
+        if (r.id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", names[r.id].c_str(), r.mean);
       std::printf("  (%.0f ms)\n", ms);
     } else {
       std::printf("%s: map written (%.0f ms)\n", relations[k].c_str(), ms);
@@ -316,24 +332,16 @@ int cmdQuery(int argc, char** argv) {
     auto rho = objectRelevancy(dec, fv, objectPhrases[k], objectNegatives, ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / ("object_" + slug(objects[k]))).string();
-    savePng(base + "_heat.png", heatOverlay(fv, rho, ro.threshold, -100, -100));
-    std::vector<uint16_t> raw(rho.size());
-    for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
-    savePng16(base + "_relevancy.png", view.camera.width, view.camera.height, 1, raw);
+    writeRelevancyMaps(base, fv, rho, ro.threshold, -100, -100);
     json q{{"object", objects[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
     std::printf("object \"%s\"", objects[k].c_str());
     if (!inst.empty()) {
-      std::map<int, std::pair<double, size_t>> acc;
-      for (size_t p = 0; p < rho.size(); ++p)
-        if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
-      std::vector<std::pair<double, int>> ranked;
-      for (const auto& [id, sc] : acc) ranked.push_back({sc.first / double(sc.second), id});
-      std::sort(ranked.rbegin(), ranked.rend());
+      const auto ranked = rankInstances(rho, inst);
       json il = json::array();
-      for (const auto& [score, id] : ranked) il.push_back({{"id", id}, {"name", names.count(id) ? names[id] : ""}, {"mean_relevancy", score}});
+      for (const auto& r : ranked) il.push_back({{"id", r.id}, {"name", names.count(r.id) ? names[r.id] : ""}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
       q["instances"] = il;
       std::printf(":");
-      for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", names[ranked[i].second].c_str(), ranked[i].first);
+      for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", names[ranked[i].id].c_str(), ranked[i].mean);
     }
     std::printf("  (%.0f ms)\n", ms);
     summary["queries"].push_back(q);

@@ -9,6 +9,18 @@ endif()
 # Reproducibility: no -ffast-math, no FMA contraction differences between host builds.
 set(CMAKE_CXX_FLAGS_RELEASE "-O2")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -ffp-contract=off)
+# The host decoders of the fields (Eigen) run 4-5x faster with the build machine's vector units (AVX2/FMA:
+# docs/perf.md). The device results already depend on the machine (lavapipe compiles the kernels for the CPU it
+# runs on); scalar code stays uncontracted. OFF for a binary that must run on older x86-64 CPUs.
+option(SPLATREL_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
+include(CheckCXXCompilerFlag)
+if(SPLATREL_NATIVE)
+  check_cxx_compiler_flag(-march=native SPLATREL_HAS_MARCH_NATIVE)
+  if(SPLATREL_HAS_MARCH_NATIVE)
+    # AVX-512 Eigen measured no faster than AVX2 here (docs/perf.md) and trips GCC 12 warnings in its intrinsics.
+    add_compile_options(-march=native -mno-avx512f)
+  endif()
+endif()
 
 find_package(Vulkan REQUIRED COMPONENTS glslangValidator)
 find_package(Threads REQUIRED)

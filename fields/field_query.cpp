@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <thread>
 
 namespace splatrel {
 
@@ -48,6 +49,40 @@ QueryPoint queryAtPixel(const FieldView& v, int x, int y) {
   return q;
 }
 
+QueryPoint queryAtPoint(const GaussianModel& m, const glm::vec3& x) {
+  const size_t C = m.featureChannels;
+  if (C == 0) throw std::runtime_error("the model has no feature channels");
+  const auto& mean = m.group(ParamGroup::Means);
+  const auto& ls = m.group(ParamGroup::LogScales);
+  const auto& quat = m.group(ParamGroup::Quats);
+  const auto& op = m.group(ParamGroup::OpacityLogits);
+  const auto& feat = m.group(ParamGroup::Features);
+  std::vector<double> acc(C, 0.0);
+  double total = 0, nearest = 1e30;
+  for (size_t i = 0; i < m.count; ++i) {
+    const glm::vec3 d = x - glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+    nearest = std::min(nearest, double(glm::length(d)));
+    const glm::vec3 s(std::exp(ls[3 * i]), std::exp(ls[3 * i + 1]), std::exp(ls[3 * i + 2]));
+    if (glm::length(d) > 3.0f * std::max({s.x, s.y, s.z})) continue;
+    const glm::vec3 local = glm::transpose(rotationOfQuat(&quat[4 * i])) * d / s;  // in units of the Gaussian's axes
+    const float q = glm::dot(local, local);
+    if (q > 9.0f) continue;
+    const double w = 1.0 / (1.0 + std::exp(-double(op[i]))) * std::exp(-0.5 * double(q));
+    total += w;
+    for (size_t c = 0; c < C; ++c) acc[c] += w * double(feat[i * C + c]);
+  }
+  if (total < 1e-4) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "point %.4g,%.4g,%.4g is in empty space: no Gaussian covers it (the nearest center is %.3g away)", x.x, x.y, x.z, nearest);
+    throw std::runtime_error(buf);
+  }
+  QueryPoint qp;
+  qp.position = x;
+  qp.feature.resize(C);
+  for (size_t c = 0; c < C; ++c) qp.feature[c] = float(acc[c] / total);
+  return qp;
+}
+
 std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec) {
   std::string s = spec;
   if (s.empty()) {
@@ -83,26 +118,78 @@ std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eig
   return out;
 }
 
+RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const std::vector<float>& phrase,
+                               const std::vector<std::vector<float>>& negatives, float temperature)
+    : dec_(&dec), phrase_(dec.project(phrase)), temperature_(temperature) {
+  if (query.feature.size() != dec.channels) throw std::runtime_error("the query's latent has other channels than the field");
+  for (const auto& n : negatives) negatives_.push_back(dec.project(n));
+  // Decoder input: [F_ray (C), F_query (C), x_ray (3), x_query (3)]; the query fills one side.
+  const int C = int(dec.channels);
+  const bool querySide = role == QueryRole::Subject;  // subject: the query is the decoder's query, the point the ray
+  std::vector<int> rows;
+  Eigen::VectorXf values(C + 3);
+  for (int c = 0; c < C; ++c) {
+    rows.push_back(querySide ? C + c : c);
+    values(c) = query.feature[size_t(c)];
+  }
+  for (int k = 0; k < 3; ++k) {
+    rows.push_back(querySide ? 2 * C + 3 + k : 2 * C + k);
+    values(C + k) = (query.position[k] - dec.center[k]) / dec.extent;
+  }
+  folded_ = dec.relation.withFixedInputs(rows, values);
+}
+
+void RelationScorer::score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
+                           unsigned threads) const {
+  const size_t C = dec_->channels;
+  const float inv = 1.0f / dec_->extent;
+  const glm::vec3 center = dec_->center;
+  const size_t chunk = 1024;
+  auto work = [&](size_t begin, size_t end) {
+    Eigen::MatrixXf X(Eigen::Index(C + 3), Eigen::Index(chunk)), h0, h1, Y;
+    for (size_t a = begin; a < end; a += chunk) {
+      const size_t m = std::min(chunk, end - a);
+      for (size_t k = 0; k < m; ++k) {
+        const size_t i = index ? index[a + k] : a + k;
+        float* col = X.col(Eigen::Index(k)).data();
+        std::copy(features + i * stride, features + i * stride + C, col);
+        for (int d = 0; d < 3; ++d) col[C + size_t(d)] = (positions[3 * i + size_t(d)] - center[d]) * inv;
+      }
+      folded_.applyInto(X.leftCols(Eigen::Index(m)), h0, h1, Y);
+      for (size_t k = 0; k < m; ++k) {
+        const auto y = Y.col(Eigen::Index(k));
+        const float yn = std::max(y.norm(), 1e-8f);
+        const float cq = y.dot(phrase_) / yn;
+        float rho = 1.0f;
+        for (const auto& nv : negatives_) rho = std::min(rho, 1.0f / (1.0f + std::exp(-temperature_ * (cq - y.dot(nv) / yn))));
+        out[a + k] = rho;
+      }
+    }
+  };
+  if (threads == 0) threads = std::clamp(std::thread::hardware_concurrency(), 1u, 8u);
+  const size_t blocks = (n + chunk - 1) / chunk;
+  threads = unsigned(std::min<size_t>(threads, std::max<size_t>(1, blocks / 2)));
+  if (threads <= 1) {
+    work(0, n);
+    return;
+  }
+  std::vector<std::thread> pool;
+  const size_t per = (blocks + threads - 1) / threads * chunk;
+  for (unsigned t = 1; t < threads; ++t) {
+    const size_t b = std::min(n, per * t), e = std::min(n, per * (t + 1));
+    if (b < e) pool.emplace_back(work, b, e);
+  }
+  work(0, std::min(n, per));
+  for (auto& t : pool) t.join();
+}
+
 std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& m, const QueryPoint& query, QueryRole role,
                                              const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
                                              float temperature) {
   if (m.featureChannels != dec.channels) throw std::runtime_error("the model's feature channels differ from the field's");
-  const size_t C = dec.channels;
-  const auto& feat = m.group(ParamGroup::Features);
-  const auto& mean = m.group(ParamGroup::Means);
   std::vector<float> out(m.count);
-  for (size_t a = 0; a < m.count; a += 16384) {
-    const size_t n = std::min<size_t>(16384, m.count - a);
-    Eigen::MatrixXf X{Eigen::Index(dec.relationInputs()), Eigen::Index(n)};
-    for (size_t k = 0; k < n; ++k) {
-      const size_t i = a + k;
-      const glm::vec3 x(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
-      if (role == QueryRole::Subject) dec.relationInput(&feat[i * C], query.feature.data(), x, query.position, X, Eigen::Index(k));
-      else dec.relationInput(query.feature.data(), &feat[i * C], query.position, x, X, Eigen::Index(k));
-    }
-    auto r = relationRelevancyOfInputs(dec, X, phrase, negatives, temperature);
-    std::copy(r.begin(), r.end(), out.begin() + long(a));
-  }
+  RelationScorer(dec, query, role, phrase, negatives, temperature)
+      .score(m.count, m.group(ParamGroup::Features).data(), dec.channels, m.group(ParamGroup::Means).data(), nullptr, out.data());
   return out;
 }
 
@@ -139,20 +226,11 @@ std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& 
   std::vector<size_t> fg;
   for (size_t p = 0; p < P; ++p)
     if (v.alpha[p] >= 0.5f) fg.push_back(p);
-  std::vector<float> out(P, 0.0f);
-  // Chunks bound the decoder's working memory on large views.
-  const size_t chunk = 16384;
-  for (size_t a = 0; a < fg.size(); a += chunk) {
-    const size_t n = std::min(chunk, fg.size() - a);
-    Eigen::MatrixXf X(dec.relationInputs(), Eigen::Index(n));
-    for (size_t k = 0; k < n; ++k) {
-      const size_t p = fg[a + k];
-      if (role == QueryRole::Subject) dec.relationInput(&v.features[p * C], query.feature.data(), v.points[p], query.position, X, Eigen::Index(k));
-      else dec.relationInput(query.feature.data(), &v.features[p * C], query.position, v.points[p], X, Eigen::Index(k));
-    }
-    auto r = relationRelevancyOfInputs(dec, X, phrase, negatives, temperature);
-    for (size_t k = 0; k < n; ++k) out[fg[a + k]] = r[k];
-  }
+  std::vector<float> rho(fg.size()), out(P, 0.0f);
+  static_assert(sizeof(glm::vec3) == 3 * sizeof(float));
+  RelationScorer(dec, query, role, phrase, negatives, temperature)
+      .score(fg.size(), v.features.data(), C, &v.points[0].x, fg.data(), rho.data());
+  for (size_t k = 0; k < fg.size(); ++k) out[fg[k]] = rho[k];
   return out;
 }
 

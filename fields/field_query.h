@@ -46,6 +46,11 @@ struct QueryPoint {
 // outside the image or on background (alpha < 0.5).
 QueryPoint queryAtPixel(const FieldView& view, int x, int y);
 
+// The query at a world point: the latents of the Gaussians around it, each weighted by its opacity times its
+// density there (exp(-d^T Sigma^-1 d / 2), within 3 sigma). Throws where no Gaussian covers the point, naming the
+// distance to the nearest center.
+QueryPoint queryAtPoint(const GaussianModel& model, const glm::vec3& point);
+
 // The text encoder a field's queries must use: `spec` (hash | table:FILE | http:URL) or, when empty, the one named
 // by the field when it can be rebuilt offline (the hash encoder). Refuses an encoder whose id differs from the
 // field's, naming both.
@@ -68,6 +73,26 @@ std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& vi
 std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& model, const QueryPoint& query, QueryRole role,
                                              const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
                                              float temperature);
+
+// Relevancy of many points against one query, relation phrase and role: the relation decoder with the query's side
+// folded into its first layer (Mlp::withFixedInputs), applied in chunks of 1024 points on up to `threads` threads
+// (threads take whole chunks: the bits do not depend on the thread count).
+class RelationScorer {
+ public:
+  RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const std::vector<float>& phrase,
+                 const std::vector<std::vector<float>>& negatives, float temperature);
+  // Scores n points: point k has its latent at features + stride * i and its world position at positions + 3 * i,
+  // i = index ? index[k] : k; out[k] receives its relevancy.
+  void score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
+             unsigned threads = 0) const;
+
+ private:
+  const FieldDecoders* dec_;
+  Mlp folded_;  // inputs: the point's latent (C), then its normalized position (3)
+  Eigen::VectorXf phrase_;
+  std::vector<Eigen::VectorXf> negatives_;
+  float temperature_;
+};
 
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
 // build the inputs themselves (per-Gaussian scores, scene graphs).

@@ -230,3 +230,93 @@ TEST_CASE("adjusted Rand index: 1 for the same partition under other names, near
   CHECK(std::abs(adjustedRandIndex(x, y)) < 0.02);
   CHECK_THROWS(adjustedRandIndex({1, 2}, {1}));
 }
+
+TEST_CASE("Mlp with fixed inputs equals the full network on inputs holding those values", "[fields]") {
+  Mlp full({10, 12, 9, 5}, 7);
+  std::mt19937 rng(11);
+  std::normal_distribution<float> nd;
+  for (auto& p : full.params()) p += 0.1f * nd(rng);  // nonzero biases too
+  const std::vector<int> rows{2, 7, 3};
+  Eigen::VectorXf values(3);
+  values << 0.5f, -1.25f, 2.0f;
+  Mlp folded = full.withFixedInputs(rows, values);
+  REQUIRE(folded.inputs() == 7);
+  Eigen::MatrixXf X = Eigen::MatrixXf::Random(10, 40), Xfree(7, 40);
+  for (size_t k = 0; k < rows.size(); ++k) X.row(rows[k]).setConstant(values(Eigen::Index(k)));
+  for (int r = 0, k = 0; r < 10; ++r)
+    if (std::find(rows.begin(), rows.end(), r) == rows.end()) Xfree.row(k++) = X.row(r);
+  Eigen::MatrixXf h0, h1, Y;
+  folded.applyInto(Xfree, h0, h1, Y);
+  CHECK((Y - full.apply(X)).cwiseAbs().maxCoeff() < 1e-4f);
+  CHECK((folded.apply(Xfree) - Y).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK_THROWS(full.withFixedInputs({2, 2}, Eigen::VectorXf::Zero(2)));
+  CHECK_THROWS(full.withFixedInputs({10}, Eigen::VectorXf::Zero(1)));
+}
+
+TEST_CASE("relation scorer: the folded decoder agrees with the full one, and the threads do not change the bits", "[fields]") {
+  FieldDecoders dec;
+  dec.channels = 4;
+  dec.textDim = 6;
+  dec.center = glm::vec3(0.5f, -0.2f, 1.0f);
+  dec.extent = 2.0f;
+  dec.relationBasis = spanBasis({{1, 0, 0, 0, 0, 0}, {0, 1, 1, 0, 0, 0}, {0, 0, 0, 1, 0, 2}, {0.5f, 0, 0, 0, 1, 0}}, 8);
+  dec.relation = Mlp({dec.relationInputs(), 16, 16, int(dec.relationBasis.rows())}, 3);
+  const std::vector<float> phrase{0.2f, 1, 0.9f, 0, 0.1f, 0}, neg1{1, 0, 0, 0, 0, 0}, neg2{0, 0, 0, 1, 0, 2};
+  std::mt19937 rng(5);
+  std::normal_distribution<float> nd;
+  const size_t n = 5000;
+  std::vector<float> feats(n * 4), pos(n * 3);
+  for (auto& v : feats) v = nd(rng);
+  for (auto& v : pos) v = nd(rng);
+  QueryPoint q;
+  q.position = glm::vec3(0.3f, 0.1f, -0.4f);
+  q.feature = {0.5f, -0.3f, 1.0f, 0.2f};
+  for (QueryRole role : {QueryRole::Subject, QueryRole::Object}) {
+    RelationScorer scorer(dec, q, role, phrase, {neg1, neg2}, 10.0f);
+    std::vector<float> one(n), two(n);
+    scorer.score(n, feats.data(), 4, pos.data(), nullptr, one.data(), 1);
+    scorer.score(n, feats.data(), 4, pos.data(), nullptr, two.data(), 2);
+    CHECK(one == two);
+    Eigen::MatrixXf X(dec.relationInputs(), Eigen::Index(n));
+    for (size_t i = 0; i < n; ++i) {
+      const glm::vec3 x(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]);
+      if (role == QueryRole::Subject) dec.relationInput(&feats[4 * i], q.feature.data(), x, q.position, X, Eigen::Index(i));
+      else dec.relationInput(q.feature.data(), &feats[4 * i], q.position, x, X, Eigen::Index(i));
+    }
+    auto ref = relationRelevancyOfInputs(dec, X, phrase, {neg1, neg2}, 10.0f);
+    double worst = 0;
+    for (size_t i = 0; i < n; ++i) worst = std::max(worst, double(std::abs(ref[i] - one[i])));
+    CHECK(worst < 1e-4);
+    // An index list picks the points (a chunk of 3 takes Eigen's small-product path: not the same bits).
+    std::vector<size_t> idx{4999, 0, 17};
+    std::vector<float> picked(3);
+    scorer.score(3, feats.data(), 4, pos.data(), idx.data(), picked.data());
+    CHECK(picked[0] == Approx(one[4999]).margin(1e-6));
+    CHECK(picked[1] == Approx(one[0]).margin(1e-6));
+    CHECK(picked[2] == Approx(one[17]).margin(1e-6));
+  }
+}
+
+TEST_CASE("query at a world point: the latent of the Gaussians that cover it, empty space is refused", "[fields]") {
+  GaussianModel m;
+  m.featureChannels = 2;
+  m.resize(2);
+  const float means[6] = {0, 0, 0, 1, 0, 0};
+  std::copy(means, means + 6, m.group(ParamGroup::Means).begin());
+  for (size_t i = 0; i < 2; ++i) {
+    for (int k = 0; k < 3; ++k) m.group(ParamGroup::LogScales)[3 * i + k] = std::log(0.1f);
+    m.group(ParamGroup::Quats)[4 * i] = 1.0f;
+    m.group(ParamGroup::OpacityLogits)[i] = 2.0f;
+  }
+  m.group(ParamGroup::Features) = {1, 0, 0, 1};
+  QueryPoint a = queryAtPoint(m, glm::vec3(0.02f, 0, 0));
+  CHECK(a.feature[0] == Approx(1.0f));
+  CHECK(a.feature[1] == Approx(0.0f).margin(1e-6));
+  CHECK(a.position.x == 0.02f);
+  // Halfway between two equal Gaussians: both at 5 sigma, outside their 3 sigma support.
+  CHECK_THROWS_WITH(queryAtPoint(m, glm::vec3(0.5f, 0, 0)), Catch::Contains("in empty space") && Catch::Contains("0.5 away"));
+  // An elongated Gaussian reaches along its long axis: scale 1 along x for the first.
+  m.group(ParamGroup::LogScales)[0] = 0.0f;
+  QueryPoint b = queryAtPoint(m, glm::vec3(0.5f, 0, 0));
+  CHECK(b.feature[0] > 0.99f);
+}

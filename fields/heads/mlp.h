@@ -27,6 +27,11 @@ class Mlp {
   // The last hidden layer's activations (hidden x B) and the output layer, for queries that need only dot
   // products of the output with a few fixed vectors: y . v = h . (W^T v) + b . v.
   Eigen::MatrixXf applyHidden(const Eigen::MatrixXf& X) const;
+  // The same network with the inputs `rows` held at `values`: their first-layer terms fold into its bias, and the
+  // returned network takes the remaining inputs in their order. For queries whose one side is fixed.
+  Mlp withFixedInputs(const std::vector<int>& rows, const Eigen::VectorXf& values) const;
+  // Forward into caller-owned buffers (hidden and output, resized as needed): no allocation in a loop of chunks.
+  void applyInto(const Eigen::Ref<const Eigen::MatrixXf>& X, Eigen::MatrixXf& h0, Eigen::MatrixXf& h1, Eigen::MatrixXf& Y) const;
   Eigen::Map<const Eigen::MatrixXf> outputWeights() const;
   Eigen::Map<const Eigen::VectorXf> outputBias() const;
 

@@ -30,7 +30,10 @@ layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
 // storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
 layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+// Features as vec4 texels where C is a multiple of 4 (a quarter of the gathers), else one float per texel: the
+// host creates the view with the matching format (SplatRasterizer::subgroupKernel).
 layout(binding = 1) uniform samplerBuffer feature_texels;
+const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
 layout(binding = 2) uniform usamplerBuffer sorted_index;
 layout(binding = 3) uniform usamplerBuffer isect_gauss;
 layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
@@ -103,7 +106,17 @@ void main() {
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co4.x, qb = -L2E * co4.y, qc = -0.5 * L2E * co4.z;
       float fk[FEAT_ARR];  // the entry's features, fetched once for all rows
-      for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+      if (FEAT_VEC4) {
+        for (uint c = 0u; c < FEAT_C / 4u; ++c) {
+          vec4 f4 = texelFetch(feature_texels, int(gk * (FEAT_C / 4u) + c));
+          fk[4u * c] = f4.x;
+          fk[4u * c + 1u] = f4.y;
+          fk[4u * c + 2u] = f4.z;
+          fk[4u * c + 3u] = f4.w;
+        }
+      } else {
+        for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+      }
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));

@@ -138,6 +138,8 @@ void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
 TEST_CASE("gradients match finite differences (features, SH degree 3)", "[gradients]") { checkBothKernels(14, 8, 3, 11); }
 TEST_CASE("gradients match finite differences (no features, SH degree 1)", "[gradients]") { checkBothKernels(20, 0, 1, 12); }
 TEST_CASE("gradients match finite differences (16 features, SH degree 2)", "[gradients]") { checkBothKernels(10, 16, 2, 13); }
+// C = 5: the subgroup kernels fetch features as float texels (vec4 texels where C is a multiple of 4).
+TEST_CASE("gradients match finite differences (5 features, SH degree 1)", "[gradients]") { checkBothKernels(12, 5, 1, 14); }
 
 namespace {
 // The detached backward: features get their full gradients, the geometry only those of color and depth.

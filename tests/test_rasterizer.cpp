@@ -56,6 +56,7 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
       {1000, 0, test::SceneKind::Mixed, 3},  {1000, 16, test::SceneKind::Mixed, 1},
       {200, 0, test::SceneKind::OffScreen, 2}, {200, 0, test::SceneKind::NearPlane, 3},
       {200, 0, test::SceneKind::Thin, 3},    {50, 32, test::SceneKind::Large, 3},
+      {300, 5, test::SceneKind::Mixed, 2},  // C not a multiple of 4: features as float texels (else vec4)
   };
   // The GPU kernels (also run here), and the subgroup kernels binning 8x8 (forced: on these random scenes the
   // rasterizer would often pick 16x16, which the next test case covers).

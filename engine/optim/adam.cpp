@@ -52,6 +52,7 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     auto& v = m_[gi][1];
     m.resize(p.size(), 0.0f);
     v.resize(p.size(), 0.0f);
+    if (frozen_[size_t(gi)]) continue;
     const size_t w = model.width(g);
     const float lrMain = float(lr(g, step)), lrRest = float(lr(g, step, true));
     // Rows [begin, end) of the group; element-wise, so splitting the rows over threads leaves the bits unchanged.

@@ -29,12 +29,15 @@ class AdamOptimizer {
   std::array<std::array<std::vector<float>, 2>, kParamGroups>& moments() { return m_; }
   // Resets the moments of one Gaussian's group entries (opacity reset).
   void resetGroup(ParamGroup g);
+  // A frozen group keeps its values: step() leaves it (and its moments) alone.
+  void freeze(ParamGroup g) { frozen_[size_t(g)] = true; }
 
  private:
   LearningRates lr_;
   double extent_;
   int total_;
   std::array<std::array<std::vector<float>, 2>, kParamGroups> m_;
+  std::array<bool, kParamGroups> frozen_{};
 };
 
 }  // namespace splatrel

@@ -1,4 +1,6 @@
 #pragma once
+#include <glm/glm.hpp>
+
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -34,5 +36,14 @@ struct GaussianModel {
   // Throws naming the group and index of the first NaN or infinity.
   void checkFinite(const std::string& what) const;
 };
+
+// The rotation of an unnormalized quaternion (w, x, y, z) as stored in the model (column-major glm).
+inline glm::mat3 rotationOfQuat(const float* q) {
+  glm::vec4 qq(q[0], q[1], q[2], q[3]);
+  qq /= glm::length(qq);
+  const float w = qq.x, x = qq.y, y = qq.z, z = qq.w;
+  return glm::mat3(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 2 * (x * y - w * z), 1 - 2 * (x * x + z * z),
+                   2 * (y * z + w * x), 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y));
+}
 
 }  // namespace splatrel

@@ -195,7 +195,8 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shade
   // The camera as push constants; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
   // index, isect -> Gaussian, and in the backward (11 bindings) the per-pixel forward outputs and gradients (5-9).
   const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT;
-  std::vector<VkFormat> formats{vec4Texel, floatTexel, uintTexel, uintTexel};
+  // Features: vec4 texels where C is a multiple of 4 (FEAT_VEC4 in the shaders), the dummy buffer's float texel at C = 0.
+  std::vector<VkFormat> formats{vec4Texel, C_ > 0 && C_ % 4 == 0 ? vec4Texel : floatTexel, uintTexel, uintTexel};
   if (bindings == 11) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
   std::vector<uint32_t> spec{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest};

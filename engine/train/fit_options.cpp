@@ -1,6 +1,7 @@
 #include "engine/train/fit_options.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <stdexcept>
 
 namespace splatrel {
@@ -18,6 +19,8 @@ void validate(const FitOptions& o) {
       throw std::runtime_error(std::string("fit option ") + e.what() + " (flag " + opt.flag + ")");
     }
   }
+  if (o.freezeGeometry && o.initPly.empty()) throw std::runtime_error("--freeze-geometry needs --init-ply FILE (the splat to keep)");
+  if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly)) throw std::runtime_error("--init-ply " + o.initPly + ": not found");
 }
 
 const options::Table<FitOptions>& fitOptionTable() {
@@ -29,6 +32,9 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--max-gaussians", "max_gaussians", &F::maxGaussians, 1, 100000000, "N", "hard cap on the number of Gaussians"),
         choice("--init", "init", &F::init, {"auto", "random", "points"}, "initialization (auto: the dataset's point cloud if it has one)"),
         number("--init-points", "init_points", &F::initPoints, 1, 100000000, "N", "random initialization count"),
+        options::text("--init-ply", "init_ply", &F::initPly, "FILE", "start from a 3DGS PLY (e.g. one made elsewhere) instead of --init"),
+        options::flag("--freeze-geometry", "freeze_geometry", &F::freezeGeometry,
+                      "with --init-ply: train only the feature channels; the splat stays as it is (no densification)"),
         number("--sh-degree", "sh_degree", &F::shDegree, 0, 3, "D", "final SH degree"),
         number("--sh-interval", "sh_interval", &F::shInterval, 1, 10000000, "K", "raise the SH degree every K steps"),
         number("--ssim-lambda", "ssim_lambda", &F::ssimLambda, 0, 1, "W", "weight of D-SSIM in the loss (1 - W on L1)"),
@@ -77,7 +83,7 @@ const options::Table<DatasetOptions>& datasetOptionTable() {
 RefineSchedule RefineSchedule::of(const FitOptions& o) {
   RefineSchedule r;
   r.start = o.refineStart;
-  r.end = std::min(o.refineStop, o.steps - o.steps / 5);
+  r.end = o.freezeGeometry ? 0 : std::min(o.refineStop, o.steps - o.steps / 5);  // frozen: no refinement at all
   r.every = std::max(1, o.refineEvery);
   r.resetEvery = std::max(1, o.resetEvery);
   return r;

@@ -19,6 +19,8 @@ struct FitOptions {
   size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
   size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
   std::string init = "auto";       // auto (points if the dataset has them), random, points
+  std::string initPly;             // start from this 3DGS PLY (a splat one already has) instead of init
+  bool freezeGeometry = false;     // with initPly: only the feature channels train (no densification)
   int shDegree = 3;
   int shInterval = 1000;           // raise the SH degree every this many steps
   double ssimLambda = 0.2;

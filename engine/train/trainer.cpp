@@ -117,17 +117,38 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
     : ctx_(&ctx), data_(&data), opt_(opt), run_(runDir) {
   if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
   validate(opt);
-  fs::create_directories(run_);
   raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry);
+  // Steps without a feature loss (the warm-up of the fields) render no channels: their gradients would be zero.
+  if (opt.featureChannels > 0) colorRaster_ = std::make_unique<SplatRasterizer>(ctx, 0u, RasterKernels::Auto, false);
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
+  if (opt.freezeGeometry)
+    for (int g = 0; g < kParamGroups; ++g)
+      if (ParamGroup(g) != ParamGroup::Features) adam_->freeze(ParamGroup(g));
   initialize();
+  fs::create_directories(run_);  // after everything that can refuse the options or the initial PLY
 }
 
 Trainer::~Trainer() = default;
 
 void Trainer::initialize() {
+  if (!opt_.initPly.empty()) {  // a trained splat: its Gaussians as they are, fresh random features
+    int degree = 0;
+    model_ = readGaussianPly(opt_.initPly, &degree);
+    if (model_.count > opt_.maxGaussians)
+      throw std::runtime_error(opt_.initPly + ": " + std::to_string(model_.count) + " Gaussians, more than --max-gaussians " + std::to_string(opt_.maxGaussians));
+    model_.featureChannels = opt_.featureChannels;
+    model_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
+    std::mt19937 rng(opt_.seed);
+    std::normal_distribution<float> nd(0.0f, 0.1f);
+    for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
+    grads_ = model_;
+    gradAccum_.assign(model_.count, 0.0f);
+    visibleCount_.assign(model_.count, 0);
+    step_ = 0;
+    return;
+  }
   std::mt19937 rng(opt_.seed);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   bool usePoints = opt_.init == "points" || (opt_.init == "auto" && !data_->points.empty());
@@ -178,7 +199,10 @@ void Trainer::initialize() {
   step_ = 0;
 }
 
-int Trainer::activeShDegree() const { return std::min(opt_.shDegree, step_ / std::max(1, opt_.shInterval)); }
+int Trainer::activeShDegree() const {
+  if (!opt_.initPly.empty()) return opt_.shDegree;  // a trained splat has its SH already
+  return std::min(opt_.shDegree, step_ / std::max(1, opt_.shInterval));
+}
 
 size_t Trainer::viewForStep(int step) const {
   const size_t T = data_->train.size();
@@ -206,16 +230,18 @@ double Trainer::stepOnce(size_t viewIndex) {
   const int deg = activeShDegree();
   dparams_->upload(model_);
   lap("upload");
-  raster_->forward(cam, *dparams_, model_.count, deg, opt_.background);
+  const bool fieldStep = objective_ && model_.featureChannels > 0 && objective_->active(step_);
+  SplatRasterizer& raster = fieldStep || !colorRaster_ ? *raster_ : *colorRaster_;
+  raster.forward(cam, *dparams_, model_.count, deg, opt_.background);
   lap("forward");
-  device(raster_->forwardTimes());
-  std::vector<float> rgbt = raster_->readRgbT();
+  device(raster.forwardTimes());
+  std::vector<float> rgbt = raster.readRgbT();
   std::vector<float> rgb = rgbOfRgbT(rgbt);
   const size_t P = size_t(cam.width) * cam.height;
   lap("readback");
   PixelGrads pg;
-  if (objective_ && model_.featureChannels > 0 && objective_->active(step_)) {
-    std::vector<float> feats = raster_->readFeatures(), depth = raster_->readDepth(), alpha(P);
+  if (fieldStep) {
+    std::vector<float> feats = raster.readFeatures(), depth = raster.readDepth(), alpha(P);
     for (size_t p = 0; p < P; ++p) {
       alpha[p] = 1.0f - rgbt[p * 4 + 3];
       depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
@@ -232,17 +258,23 @@ double Trainer::stepOnce(size_t viewIndex) {
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
   lap("loss");
-  raster_->backward(*dparams_, pg, *dgrads_);
+  raster.backward(*dparams_, pg, *dgrads_);
   lap("backward");
-  device(raster_->backwardTimes());
-  grads_.featureChannels = model_.featureChannels;
+  device(raster.backwardTimes());
+  // The color-only rasterizer has no feature gradients: the features get zeros (Adam leaves them where they are
+  // while their moments are zero, as in a warm-up).
+  grads_.featureChannels = raster.featureChannels();
   grads_.resize(model_.count);
-  raster_->downloadGrads(*dgrads_, model_, grads_);
+  raster.downloadGrads(*dgrads_, model_, grads_);
+  if (grads_.featureChannels != model_.featureChannels) {
+    grads_.featureChannels = model_.featureChannels;
+    grads_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
+  }
   // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
   if (RefineSchedule::of(opt_).gathers(step_)) {
-    auto g2 = raster_->readGrad2d();
-    auto tc = raster_->readTileCounts();
-    const size_t V = gpu::gradStride(model_.featureChannels);
+    auto g2 = raster.readGrad2d();
+    auto tc = raster.readTileCounts();
+    const size_t V = gpu::gradStride(raster.featureChannels());
     for (size_t i = 0; i < model_.count; ++i) {
       if (!tc[i]) continue;
       double gx = g2[i * V] * cam.width * 0.5, gy = g2[i * V + 1] * cam.height * 0.5;
@@ -290,12 +322,7 @@ void Trainer::densify() {
         continue;
       }
       // split: two samples from the Gaussian, scales / 1.6
-      const float* q = &model_.group(ParamGroup::Quats)[4 * i];
-      glm::vec4 qq(q[0], q[1], q[2], q[3]);
-      qq /= glm::length(qq);
-      float w = qq.x, x = qq.y, y = qq.z, z = qq.w;
-      glm::mat3 R(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 2 * (x * y - w * z),
-                  1 - 2 * (x * x + z * z), 2 * (y * z + w * x), 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y));
+      const glm::mat3 R = rotationOfQuat(&model_.group(ParamGroup::Quats)[4 * i]);
       glm::vec3 sc(std::exp(ls[3 * i]), std::exp(ls[3 * i + 1]), std::exp(ls[3 * i + 2]));
       glm::vec3 mean(model_.group(ParamGroup::Means)[3 * i], model_.group(ParamGroup::Means)[3 * i + 1],
                      model_.group(ParamGroup::Means)[3 * i + 2]);

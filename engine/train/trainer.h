@@ -79,7 +79,7 @@ class Trainer {
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
-  std::unique_ptr<SplatRasterizer> raster_;
+  std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
   std::unique_ptr<GaussianDeviceArrays> dparams_, dgrads_;
   std::vector<float> gradAccum_;
   std::vector<uint32_t> visibleCount_;

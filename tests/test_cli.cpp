@@ -4,11 +4,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "tests/temp_dir.h"
 
@@ -61,7 +64,10 @@ TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
                         Case{"--downscale 0", "flag --downscale must be in [1, 64], got 0"},
                         Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"},
                         Case{"--fields", "relations/store.bin: no relationship store (build it with `splatrel supervise"},
-                        Case{"--fields --features 8", "--features 8 differs from --field-channels 16"}}) {
+                        Case{"--fields --features 8", "--features 8 differs from --field-channels 16"},
+                        Case{"--init-ply /nonexistent/splat.ply", "--init-ply /nonexistent/splat.ply: not found"},
+                        Case{"--init-ply " + (dir / "scene" / "transforms.json").string(), "transforms.json"},
+                        Case{"--freeze-geometry", "--freeze-geometry trains only the fields: give --fields too"}}) {
     fs::path run = dir / "run";
     Result r = runCli("fit " + data.string() + " -o " + run.string() + " " + c.flags);
     INFO(c.flags << " -> " << r.output);
@@ -190,6 +196,59 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   g.read(header.data(), long(header.size()));
   CHECK(header.find("property float relevancy_standing_on\nend_header") != std::string::npos);
   CHECK(splatrel::readGaussianPly((dir / "g.ply").string()).count == splatrel::readGaussianPly((run / "point_cloud.ply").string()).count);
+  // The same camera from a file and the query point as a world point: the same render, the click's instance.
+  {
+    nlohmann::json cam = q.at("camera");
+    fs::path camFile = dir / "camera.json";
+    std::ofstream(camFile) << cam.dump();
+    const auto& qp = q.at("query_point");
+    char point[128];
+    std::snprintf(point, sizeof point, "%.9g,%.9g,%.9g", qp[0].get<double>(), qp[1].get<double>(), qp[2].get<double>());
+    fs::path out2 = dir / "q2";
+    r = runCli("query " + run.string() + " --camera " + camFile.string() + " --point " + point + " --relation 'standing on' -o " + out2.string());
+    INFO(r.output);
+    REQUIRE(r.code == 0);
+    // The pose goes through a camera-to-world matrix and back: a last-bit difference may move a pixel by one level.
+    splatrel::Image a = splatrel::loadImage((out / "render.png").string()), b = splatrel::loadImage((out2 / "render.png").string());
+    REQUIRE(a.pixels.size() == b.pixels.size());
+    float worst = 0;
+    for (size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, std::abs(a.pixels[i] - b.pixels[i]));
+    CHECK(worst <= 2.5f / 255.0f);
+    nlohmann::json q2 = readJson(out2 / "query.json");
+    CHECK(q2.at("split") == "camera");
+    CHECK(q2.at("click") == q.at("click"));
+    for (const Case& c : {Case{"--camera " + camFile.string() + " --view 0 --point 0,0,0 --relation on", "give --view I or --camera FILE, not both"},
+                          Case{"--camera " + (dir / "none.json").string() + " --click 20,20 --relation on", "none.json: cannot open"},
+                          Case{"--camera " + (run / "config.json").string() + " --click 20,20 --relation on", "config.json: missing 'transform_matrix'"},
+                          Case{"--camera " + camFile.string() + " --click-object floor --relation on", "--click-object needs a dataset view"},
+                          Case{"--view 0 --point 1,2 --relation on", "--point expects X,Y,Z"},
+                          Case{"--view 0 --point 100,100,100 --relation on", "is in empty space"},
+                          Case{"--view 0 --click 20,20 --point 0,0,0 --relation on", "give one of --click, --click-object and --point"}}) {
+      fs::path bad = dir / "q3";
+      r = runCli("query " + run.string() + " -o " + bad.string() + " " + c.flags);
+      INFO(c.flags << " -> " << r.output);
+      CHECK(r.code != 0);
+      CHECK(r.output.find(c.message) != std::string::npos);
+      CHECK_FALSE(fs::exists(bad));
+    }
+  }
+  // Fields on a splat made elsewhere, its geometry frozen: every Gaussian parameter stays bit for bit.
+  {
+    fs::path frozen = dir / "frozen";
+    r = runCli("fit " + data.string() + " -o " + frozen.string() + " --init-ply " + (plain / "point_cloud.ply").string() +
+               " --freeze-geometry --fields --steps 40 --field-pairs 256 --test-every 4 --no-eval");
+    INFO(r.output);
+    REQUIRE(r.code == 0);
+    auto before = splatrel::readGaussianPly((plain / "point_cloud.ply").string());
+    auto after = splatrel::readGaussianPly((frozen / "point_cloud.ply").string());
+    REQUIRE(after.count == before.count);
+    for (auto g : {splatrel::ParamGroup::Means, splatrel::ParamGroup::LogScales, splatrel::ParamGroup::Quats, splatrel::ParamGroup::OpacityLogits,
+                   splatrel::ParamGroup::ShCoeffs})
+      CHECK(after.group(g) == before.group(g));
+    CHECK(after.featureChannels == 16);
+    CHECK(fs::exists(frozen / "fields.bin"));
+    CHECK(readJson(frozen / "config.json").at("freeze_geometry") == true);
+  }
   r = runCli("eval " + run.string() + " --fields");
   INFO(r.output);
   CHECK(r.code == 0);

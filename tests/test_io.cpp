@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
@@ -110,4 +112,48 @@ TEST_CASE("PLY round trip keeps every parameter and feature", "[io]") {
   writeGaussianPly((d / "c.ply").string(), bad, 0);
   CHECK(errorOf([&] { readGaussianPly((d / "c.ply").string()); }).find("means") != std::string::npos);
   fs::remove_all(d);
+}
+
+TEST_CASE("camera JSON: a camera written by cameraJson reads back, bad files name the field", "[io]") {
+  fs::path dir = test::freshTempDir("camera_json");
+  Camera c;
+  c.width = 64;
+  c.height = 48;
+  c.fx = 70.5f;
+  c.fy = 71.25f;
+  c.cx = 31.0f;
+  c.cy = 25.5f;
+  c.viewmat = glm::inverse(glm::mat4(glm::vec4(0.8f, 0.6f, 0, 0), glm::vec4(-0.6f, 0.8f, 0, 0), glm::vec4(0, 0, 1, 0), glm::vec4(1, 2, 3, 1)));
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return (dir / name).string();
+  };
+  Camera r = loadCameraJson(write("cam.json", cameraJson(c).dump()));
+  CHECK(r.width == 64);
+  CHECK(r.height == 48);
+  CHECK(r.fx == c.fx);
+  CHECK(r.cy == c.cy);
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 4; ++k) CHECK(r.viewmat[i][k] == Approx(c.viewmat[i][k]).margin(1e-5));
+  CHECK(glm::length(r.center() - glm::vec3(1, 2, 3)) < 1e-5f);
+  // Blender style: camera_angle_x.
+  Camera b = loadCameraJson(write("blender.json", R"({"w": 100, "h": 50, "camera_angle_x": 1.5707963, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]})"));
+  CHECK(b.fx == Approx(50.0f));
+  CHECK(b.cx == 50.0f);
+  struct Bad {
+    std::string text, message;
+  };
+  for (const Bad& x : {Bad{"[1, 2]", "top level must be an object"}, Bad{"{\"w\": 10", "malformed JSON"},
+                       Bad{R"({"w": 10, "h": 10, "fl_x": 5})", "missing 'transform_matrix'"},
+                       Bad{R"({"h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "missing field 'w'"},
+                       Bad{R"({"w": 0, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "'w' and 'h' must be whole numbers"},
+                       Bad{R"({"w": 10, "h": 10, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "no intrinsics"},
+                       Bad{R"({"w": 10, "h": 10, "fl_x": "x", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "field 'fl_x' is not a number"},
+                       Bad{R"({"w": 10, "h": 10, "fl_x": 5, "k1": 0.1, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "distortion"},
+                       Bad{R"({"w": 10, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0],[0,0,1,0]]})", "row 1 must have 4 numbers"}}) {
+    const std::string path = write("bad.json", x.text);
+    INFO(x.text);
+    CHECK_THROWS_WITH(loadCameraJson(path), Catch::Contains(path) && Catch::Contains(x.message));
+  }
+  fs::remove_all(dir);
 }

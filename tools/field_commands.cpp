@@ -135,6 +135,16 @@ std::string slug(const std::string& s) {
   return o.empty() ? "query" : o;
 }
 
+glm::vec3 parseTriple(const std::string& flag, const std::string& s) {
+  float v[3];
+  char c1 = 0, c2 = 0;
+  std::istringstream in(s);
+  if (!(in >> v[0] >> c1 >> v[1] >> c2 >> v[2]) || c1 != ',' || c2 != ',' || !in.eof() || !std::isfinite(v[0]) || !std::isfinite(v[1]) ||
+      !std::isfinite(v[2]))
+    throw std::runtime_error("flag " + flag + " expects X,Y,Z (world coordinates); got '" + s + "'");
+  return glm::vec3(v[0], v[1], v[2]);
+}
+
 std::pair<float, float> parsePair(const std::string& flag, const std::string& s) {
   float a, b;
   char comma = 0;
@@ -145,10 +155,10 @@ std::pair<float, float> parsePair(const std::string& flag, const std::string& s)
 }  // namespace
 
 int cmdQuery(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--view", "--split", "--click", "--click-object", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians"},
+  cli::Args a(argc, argv, 2, {"-o", "--view", "--camera", "--split", "--click", "--click-object", "--point", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians"},
               {});
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel query RUN --view I --click X,Y --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
+    throw std::runtime_error("usage: splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z) --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
   const std::string run = a.positional()[0], outDir = a.str("-o");
   // Everything is checked before anything is written.
   auto relations = a.all("--relation"), objects = a.all("--object");
@@ -167,9 +177,16 @@ int cmdQuery(int argc, char** argv) {
   const std::string roleName = a.str("--role", "subject");
   if (roleName != "subject" && roleName != "object") throw std::runtime_error("--role must be subject or object, got '" + roleName + "'");
   const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
-  if (a.has("--click") && a.has("--click-object")) throw std::runtime_error("give --click or --click-object, not both");
-  if (!relations.empty() && !a.has("--click") && !a.has("--click-object"))
-    throw std::runtime_error("--relation needs --click X,Y (a pixel of the view) or --click-object NAME|ID (scene datasets: its most interior pixel)");
+  if (int(a.has("--click")) + int(a.has("--click-object")) + int(a.has("--point")) > 1)
+    throw std::runtime_error("give one of --click, --click-object and --point");
+  if (!relations.empty() && !a.has("--click") && !a.has("--click-object") && !a.has("--point"))
+    throw std::runtime_error("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
+  if (a.has("--camera") && a.has("--view")) throw std::runtime_error("give --view I or --camera FILE, not both");
+  if (a.has("--camera") && a.has("--click-object"))
+    throw std::runtime_error("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
+  const bool hasPoint = a.has("--point");
+  const glm::vec3 point = hasPoint ? parseTriple("--point", a.str("--point")) : glm::vec3(0.0f);
+  const Camera fileCamera = a.has("--camera") ? loadCameraJson(a.str("--camera")) : Camera{};
   auto [cxf, cyf] = a.has("--click") ? parsePair("--click", a.str("--click")) : std::pair<float, float>{-1.0f, -1.0f};
   RelevancyOptions ro;
   ro.temperature = float(a.real("--temperature", ro.temperature));
@@ -205,9 +222,15 @@ int cmdQuery(int argc, char** argv) {
   if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
   const auto& views = split == "test" ? ds.test : ds.train;
   long vi = a.integer("--view", 0);
-  if (vi < 0 || size_t(vi) >= views.size())
-    throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
-  const View& view = views[size_t(vi)];
+  View view;
+  if (a.has("--camera")) {
+    view.camera = fileCamera;
+    view.imagePath = a.str("--camera");
+  } else {
+    if (vi < 0 || size_t(vi) >= views.size())
+      throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+    view = views[size_t(vi)];
+  }
   VulkanContext ctx(ContextOptions{a.str("--device")});
   SplatRasterizer raster(ctx, rf.model.featureChannels);
   GaussianDeviceArrays dev(ctx, "query.");
@@ -218,7 +241,7 @@ int cmdQuery(int argc, char** argv) {
   try {
     json t = json::parse(std::ifstream(fs::path(rf.dataDir) / "transforms.json"), nullptr, false);
     const std::string stem = fs::path(view.imagePath).stem().string();
-    if (!t.is_discarded() && t.contains("frames"))
+    if (!a.has("--camera") && !t.is_discarded() && t.contains("frames"))
       for (const auto& fr : t["frames"])
         if (fr.contains("instance_file_path") && fs::path(fr.value("file_path", "")).stem() == stem) {
           int w, h, ch;
@@ -253,14 +276,28 @@ int cmdQuery(int argc, char** argv) {
     if (cx < 0) throw std::runtime_error("--click-object: '" + want + "' is not visible in this view");
   }
   QueryPoint qp;
-  if (!relations.empty()) qp = queryAtPixel(fv, cx, cy);
+  bool pointHidden = false;
+  if (!relations.empty() && hasPoint) {
+    qp = queryAtPoint(rf.model, point);
+    // The mark on the pictures: the point's pixel where it is in front of the camera and inside the image.
+    const glm::vec4 c = view.camera.viewmat * glm::vec4(point, 1.0f);
+    cx = cy = -100;
+    if (c.z > 1e-6f) {
+      const float px = view.camera.fx * c.x / c.z + view.camera.cx, py = view.camera.fy * c.y / c.z + view.camera.cy;
+      if (px >= 0 && py >= 0 && px < float(view.camera.width) && py < float(view.camera.height)) cx = int(px), cy = int(py);
+    }
+    // The point's instance is the one at its pixel only where the view sees the point, not a surface before it.
+    if (cx >= 0 && std::abs(fv.depth[size_t(cy) * view.camera.width + cx] - c.z) > 0.02f * ds.extent) pointHidden = true;
+  } else if (!relations.empty()) {
+    qp = queryAtPixel(fv, cx, cy);
+  }
   auto phrases = enc->encode(relations);
   auto objectPhrases = enc->encode(objects);
   auto objectNegatives = enc->encode(ro.objectNegatives);
   auto negatives = enc->encode(ro.relationNegatives);
   fs::create_directories(outDir);
   savePng((fs::path(outDir) / "render.png").string(), Image{view.camera.width, view.camera.height, 3, fv.rgb});
-  json summary{{"run", run}, {"view", view.imagePath}, {"split", split}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
+  json summary{{"run", run}, {"view", view.imagePath}, {"split", a.has("--camera") ? "camera" : split}, {"camera", cameraJson(view.camera)}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
                {"role", roleName}, {"temperature", ro.temperature}, {"threshold", ro.threshold}, {"negatives", ro.relationNegatives}, {"queries", json::array()}};
   for (size_t k = 0; k < relations.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();
@@ -274,7 +311,7 @@ int cmdQuery(int argc, char** argv) {
       json il = json::array();
       for (const auto& r : ranked) il.push_back({{"id", r.id}, {"name", names.count(r.id) ? names[r.id] : ""}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
       q["instances"] = il;
-      const int clicked = inst[size_t(cy) * view.camera.width + cx];
+      const int clicked = cx >= 0 && cy >= 0 && !pointHidden ? inst[size_t(cy) * view.camera.width + cx] : 0;
       q["clicked_instance"] = clicked;
       // Side by side: render | heat map | the ground-truth answers (green) where the dataset has them.
       std::set<int> answers;

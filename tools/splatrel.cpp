@@ -124,7 +124,10 @@ int cmdFit(int argc, char** argv) {
       throw std::runtime_error("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
                                std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
     opt.fit.featureChannels = uint32_t(opt.fields.channels);
+    // A frozen splat needs no warm-up of the geometry: the fields train from the first step unless told otherwise.
+    if (opt.fit.freezeGeometry && !a.has("--fields-start") && !(a.has("--resume") && fs::exists(cfgPath))) opt.fields.start = 0;
   }
+  if (opt.fit.freezeGeometry && !opt.fields.enabled) throw std::runtime_error("--freeze-geometry trains only the fields: give --fields too");
   validate(opt.fit);
   opt.dataset.background = opt.fit.background;
   FitOptions& fo = opt.fit;
@@ -156,6 +159,7 @@ int cmdFit(int argc, char** argv) {
   if (!fields) fs::remove(fs::path(run) / "fields.bin");  // decoders of an earlier fit would not match these latents
   json cfg = options::toJson(table, opt);
   cfg["data"] = fs::absolute(data).string();
+  if (!opt.fit.initPly.empty()) cfg["init_ply"] = fs::absolute(opt.fit.initPly).string();
   if (!opt.fields.store.empty()) cfg["field_store"] = fs::absolute(opt.fields.store).string();
   cfg["device"] = ctx.deviceName();
   writeFileAtomic(cfgPath, cfg.dump(2) + "\n");

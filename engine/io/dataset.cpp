@@ -54,13 +54,6 @@ glm::mat4 matrix4(const json& j, const std::string& file, const std::string& whe
   return m;
 }
 
-Image loadView(const std::string& path, const DatasetOptions& opt) {
-  Image img = loadImage(path);
-  img = downscale(img, opt.downscale);
-  const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
-  return compositeRgb(img, bg);
-}
-
 std::string resolveImage(const fs::path& base, const std::string& filePath) {
   fs::path p = base / filePath;
   if (fs::exists(p)) return p.string();
@@ -70,6 +63,51 @@ std::string resolveImage(const fs::path& base, const std::string& filePath) {
     if (fs::exists(q)) return q.string();
   }
   return p.string();  // loadImage reports it missing
+}
+
+// The pinhole intrinsics of a frame (keys of the frame, else of the file's top level `j`), its size W x H.
+Camera frameIntrinsics(const json& fr, const json& j, int W, int H, const std::string& file, const std::string& where, Distortion& d) {
+  auto get = [&](const char* key) -> const json* {
+    if (fr.contains(key)) return &fr[key];
+    if (j.contains(key)) return &j[key];
+    return nullptr;
+  };
+  auto num = [&](const char* key) { return number(fr.contains(key) ? fr : j, key, file, where); };
+  Camera cam;
+  cam.width = W;
+  cam.height = H;
+  if (get("fl_x")) {
+    cam.fx = float(num("fl_x"));
+    cam.fy = get("fl_y") ? float(num("fl_y")) : cam.fx;
+    cam.cx = get("cx") ? float(num("cx")) : 0.5f * W;
+    cam.cy = get("cy") ? float(num("cy")) : 0.5f * H;
+  } else if (get("camera_angle_x")) {
+    double ax = num("camera_angle_x");
+    if (!(ax > 0 && ax < M_PI)) fail(file, where + "'camera_angle_x' must be in (0, pi)");
+    cam.fx = float(0.5 * W / std::tan(0.5 * ax));
+    cam.fy = get("camera_angle_y") ? float(0.5 * H / std::tan(0.5 * get("camera_angle_y")->get<double>())) : cam.fx;
+    cam.cx = 0.5f * W;
+    cam.cy = 0.5f * H;
+  } else {
+    fail(file, where + "no intrinsics: expected 'camera_angle_x' or 'fl_x'");
+  }
+  if (!(cam.fx > 0 && cam.fy > 0)) fail(file, where + "focal length must be positive");
+  d = Distortion{};
+  for (auto [key, dst] : {std::pair{"k1", &d.k1}, {"k2", &d.k2}, {"p1", &d.p1}, {"p2", &d.p2}})
+    if (get(key)) *dst = num(key);
+  if (get("k3") && get("k3")->get<double>() != 0) fail(file, where + "'k3' distortion is not supported; undistort the images first");
+  if (get("camera_model") && get("camera_model")->is_string()) {
+    std::string model = get("camera_model")->get<std::string>();
+    if (model != "OPENCV" && model != "PINHOLE" && model != "SIMPLE_PINHOLE")
+      fail(file, where + "camera_model '" + model + "' is not supported (PINHOLE or OPENCV)");
+  }
+  return cam;
+}
+
+Camera frameCamera(const json& fr, const json& j, int W, int H, const std::string& file, const std::string& where, Distortion& d) {
+  Camera cam = frameIntrinsics(fr, j, W, H, file, where, d);
+  cam.viewmat = viewFromOpenGLCameraToWorld(matrix4(fr["transform_matrix"], file, where));
+  return cam;
 }
 
 // Blender (camera_angle_x) and nerfstudio (fl_x, ...) frames of one transforms file.
@@ -106,36 +144,9 @@ std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& 
       W = full.width;
       H = full.height;
     }
-    Camera cam;
-    cam.width = W;
-    cam.height = H;
-    cam.name = v.imagePath;
-    if (get("fl_x")) {
-      cam.fx = float(number(fr.contains("fl_x") ? fr : j, "fl_x", file, where));
-      cam.fy = get("fl_y") ? float(get("fl_y")->get<double>()) : cam.fx;
-      cam.cx = get("cx") ? float(get("cx")->get<double>()) : 0.5f * W;
-      cam.cy = get("cy") ? float(get("cy")->get<double>()) : 0.5f * H;
-    } else if (get("camera_angle_x")) {
-      double ax = number(fr.contains("camera_angle_x") ? fr : j, "camera_angle_x", file, where);
-      if (!(ax > 0 && ax < M_PI)) fail(file, where + "'camera_angle_x' must be in (0, pi)");
-      cam.fx = float(0.5 * W / std::tan(0.5 * ax));
-      cam.fy = get("camera_angle_y") ? float(0.5 * H / std::tan(0.5 * get("camera_angle_y")->get<double>())) : cam.fx;
-      cam.cx = 0.5f * W;
-      cam.cy = 0.5f * H;
-    } else {
-      fail(file, where + "no intrinsics: expected 'camera_angle_x' or 'fl_x'");
-    }
-    if (!(cam.fx > 0 && cam.fy > 0)) fail(file, where + "focal length must be positive");
     Distortion d;
-    for (auto [key, dst] : {std::pair{"k1", &d.k1}, {"k2", &d.k2}, {"p1", &d.p1}, {"p2", &d.p2}})
-      if (get(key)) *dst = get(key)->get<double>();
-    if (get("k3") && get("k3")->get<double>() != 0) fail(file, where + "'k3' distortion is not supported; undistort the images first");
-    if (get("camera_model") && get("camera_model")->is_string()) {
-      std::string model = get("camera_model")->get<std::string>();
-      if (model != "OPENCV" && model != "PINHOLE" && model != "SIMPLE_PINHOLE")
-        fail(file, where + "camera_model '" + model + "' is not supported (PINHOLE or OPENCV)");
-    }
-    cam.viewmat = viewFromOpenGLCameraToWorld(matrix4(fr["transform_matrix"], file, where));
+    Camera cam = frameCamera(fr, j, W, H, file, where, d);
+    cam.name = v.imagePath;
     if (opt.downscale > 1) cam = cam.downscaled(opt.downscale);
     if (loadImages) {
       Image img = downscale(full, opt.downscale);
@@ -502,6 +513,31 @@ Dataset loadDataset(const std::string& path, const DatasetOptions& opt) {
   }
   computeExtent(ds);
   return ds;
+}
+
+
+Camera loadCameraJson(const std::string& path) {
+  json j = readJson(path);
+  if (!j.is_object()) fail(path, "top level must be an object (w, h, fl_x or camera_angle_x, transform_matrix)");
+  if (!j.contains("transform_matrix")) fail(path, "missing 'transform_matrix' (camera to world, OpenGL convention as in transforms.json)");
+  const double w = number(j, "w", path, ""), h = number(j, "h", path, "");
+  if (!(w >= 1 && h >= 1 && w <= 16384 && h <= 16384 && w == std::floor(w) && h == std::floor(h)))
+    fail(path, "'w' and 'h' must be whole numbers of pixels in 1..16384");
+  Distortion d;
+  Camera cam = frameCamera(j, json::object(), int(w), int(h), path, "", d);
+  if (d.any()) fail(path, "distortion (k1, k2, p1, p2) is not supported for a query camera: renders are pinhole");
+  cam.name = path;
+  return cam;
+}
+
+json cameraJson(const Camera& c) {
+  // OpenCV world->camera back to an OpenGL camera->world: invert, then flip the camera's y and z axes.
+  glm::mat4 c2w = glm::inverse(c.viewmat);
+  c2w[1] = -c2w[1];
+  c2w[2] = -c2w[2];
+  json t = json::array();
+  for (int r = 0; r < 4; ++r) t.push_back({c2w[0][r], c2w[1][r], c2w[2][r], c2w[3][r]});
+  return json{{"w", c.width}, {"h", c.height}, {"fl_x", c.fx}, {"fl_y", c.fy}, {"cx", c.cx}, {"cy", c.cy}, {"transform_matrix", t}};
 }
 
 }  // namespace splatrel

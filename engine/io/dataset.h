@@ -1,5 +1,6 @@
 #pragma once
 #include <glm/glm.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include <string>
 #include <vector>
@@ -40,6 +41,12 @@ struct Dataset {
 // Loads `path`: a folder with transforms_train.json (Blender), transforms.json (nerfstudio), or sparse/0 (COLMAP
 // text or binary), or a transforms file itself. Throws with the file and field on any bad input.
 Dataset loadDataset(const std::string& path, const DatasetOptions& opt);
+
+// One camera from a JSON file: a transforms.json frame with its intrinsics, {"w", "h", "fl_x" [, "fl_y", "cx",
+// "cy"] or "camera_angle_x", "transform_matrix" (camera to world, OpenGL convention)}; clear errors naming the file
+// and the field. cameraJson writes a camera in that form.
+Camera loadCameraJson(const std::string& path);
+nlohmann::json cameraJson(const Camera& camera);
 
 // Undistortion of pinhole-family models; identity when all coefficients are zero.
 struct Distortion {

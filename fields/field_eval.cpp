@@ -255,13 +255,17 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
         if (mean > best) best = mean, q.top = id;
       }
       q.hit = answers.count(q.top) > 0;
-      size_t inter = 0, uni = 0;
+      size_t inter = 0, uni = 0, mapped = 0, truth = 0;
       for (size_t p = 0; p < P; ++p) {
         bool a = rel[p] > ro.threshold, b = inst[p] && answers.count(inst[p]);
         inter += a && b;
         uni += a || b;
+        mapped += a;
+        truth += b;
       }
       q.iou = uni ? double(inter) / double(uni) : 0.0;
+      q.precision = mapped ? double(inter) / double(mapped) : 1.0;
+      q.recall = truth ? double(inter) / double(truth) : 0.0;
       res.queries.push_back(q);
     }
   }
@@ -271,10 +275,12 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
       s->hitAt1 += q.hit;
       s->iou += q.iou;
       s->chance += q.chance;
+      s->precision += q.precision;
+      s->recall += q.recall;
     }
   }
   auto mean = [](PredicateScore& s) {
-    if (s.queries) s.hitAt1 /= s.queries, s.iou /= s.queries, s.chance /= s.queries;
+    if (s.queries) s.hitAt1 /= s.queries, s.iou /= s.queries, s.chance /= s.queries, s.precision /= s.queries, s.recall /= s.queries;
   };
   mean(res.overall);
   for (auto& [p, s] : res.perPredicate) mean(s);

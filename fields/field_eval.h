@@ -21,13 +21,15 @@ struct RelationQueryScore {
   std::vector<int> answers;    // ground-truth answer ids (visible ones)
   int top = 0;                 // the field's top instance
   double iou = 0;              // IoU of relevancy > threshold with the union of the answers' masks
+  double precision = 0;        // share of the map (relevancy > threshold) on the answers (1 for an empty map)
+  double recall = 0;           // share of the answers' pixels in the map
   bool hit = false;
   double chance = 0;           // hit@1 of a uniformly random pick among the candidates
 };
 
 struct PredicateScore {
   int queries = 0;
-  double hitAt1 = 0, iou = 0, chance = 0;
+  double hitAt1 = 0, iou = 0, chance = 0, precision = 0, recall = 0;
 };
 
 struct FieldEvalResult {

@@ -86,7 +86,8 @@ QueryPoint queryAtPoint(const GaussianModel& m, const glm::vec3& x) {
 std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec) {
   std::string s = spec;
   if (s.empty()) {
-    if (dec.encoderId.rfind("hash-", 0) == 0) s = "hash";
+    if (dec.encoderId.rfind("hash-v1-", 0) == 0) s = "hash-v1";
+    else if (dec.encoderId.rfind("hash-", 0) == 0) s = "hash";
     else
       throw std::runtime_error("the field was trained with text encoder '" + dec.encoderId +
                                "': give the same one with --text-encoder table:FILE or http:URL");

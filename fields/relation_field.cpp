@@ -25,6 +25,7 @@ const options::Table<FieldOptions>& fieldOptionTable() {
       options::text("--store", "field_store", &F::store, "FILE", "relationship store (empty: DATA/relations/store.bin)"),
       number("--field-channels", "field_channels", &F::channels, 1, 256, "C", "latent channels per Gaussian for the fields"),
       number("--fields-start", "fields_start", &F::start, 0, 10000000, "N", "field losses from step N on (the geometry settles first)"),
+      number("--fields-every", "fields_every", &F::every, 1, 1000, "K", "field losses on every K-th step from --fields-start (the others are color-only steps)"),
       number("--field-pairs", "field_pairs", &F::pairs, 1, 1000000, "N", "pixel pairs per step"),
       number("--field-hidden", "field_hidden", &F::hidden, 1, 4096, "W", "width of the relation decoder's hidden layers"),
       number("--field-basis", "field_basis", &F::basis, 1, 4096, "K", "directions of the text space the relation decoder predicts in"),

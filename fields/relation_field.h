@@ -26,6 +26,7 @@ struct FieldOptions {
   std::string store;              // the relationship store; empty: DATA/relations/store.bin
   int channels = 16;              // latent channels per Gaussian (the fit's --features)
   int start = 500;                // field losses from this step on (the geometry settles first)
+  int every = 1;                  // then on every this many steps (the others render color only)
   int pairs = 4096;               // (ray, query) pixel pairs per step
   int hidden = 64;                // width of the relation decoder's two hidden layers
   int basis = 64;                 // the relation decoder predicts in at most this many directions of the text space
@@ -80,7 +81,7 @@ class RelationFieldObjective : public FeatureObjective {
  public:
   // `dataDir`: where the dataset's supervision lives (frames are matched to training views by image file stem).
   RelationFieldObjective(const Dataset& data, const std::string& dataDir, const FieldOptions& options, uint32_t seed);
-  bool active(int step) const override { return step >= opt_.start; }
+  bool active(int step) const override { return step >= opt_.start && (step - opt_.start) % opt_.every == 0; }
   double step(const FeatureFrame& frame, std::vector<float>& gradFeatures) override { return evaluate(frame, gradFeatures, true); }
   // The loss of a frame and its gradient with respect to the rendered features (added into gradFeatures); with
   // `update` the decoders take their Adam step too. The pairs depend only on (seed, frame.step).

@@ -142,7 +142,7 @@ TEST_CASE("relationship store: lookups equal a dense per-pixel-pair reference, f
   RelationshipStore l = RelationshipStore::load(f.string());
   CHECK(l.bytes() == s.bytes());
   CHECK(fs::file_size(f) == s.bytes());
-  CHECK(l.encoderId() == "hash-v1-512");
+  CHECK(l.encoderId() == "hash-v2-512");
   for (int t = 0; t < 2000; ++t) {
     size_t i = rng() % imgs.size();
     int rx = int(rng() % imgs[i].w), ry = int(rng() % imgs[i].h), qx = int(rng() % imgs[i].w), qy = int(rng() % imgs[i].h);

@@ -31,8 +31,19 @@ TEST_CASE("hash encoder: deterministic unit vectors, stems and shared words brin
   // Across runs and builds: FNV-1a feature hashing is fixed, so is this value (recorded when it was written).
   HashTextEncoder e2;
   CHECK(one(e2, "standing on") == a);
-  CHECK(cosineSimilarity(a, b) == Approx(0.86207).margin(1e-4));
-  CHECK(e.id() == "hash-v1-512");
+  CHECK(cosineSimilarity(a, b) == Approx(0.70674).margin(1e-4));
+  CHECK(e.id() == "hash-v2-512");
+  // Version 1 (stores built before version 2) gives the same vectors as it always did.
+  HashTextEncoder v1(512, 1);
+  CHECK(v1.id() == "hash-v1-512");
+  CHECK(cosineSimilarity(one(v1, "standing on"), one(v1, "stands on")) == Approx(0.86207).margin(1e-4));
+  CHECK(makeTextEncoder("hash-v1")->id() == "hash-v1-512");
+  CHECK(makeTextEncoder("hash")->id() == "hash-v2-512");
+  // Function words weigh a fifth in version 2: phrases that share only "than" or "on" are far apart, those that
+  // share the content word stay close.
+  CHECK(cosineSimilarity(one(v1, "higher than"), one(v1, "bigger than")) > 0.4f);
+  CHECK(cosineSimilarity(one(e, "higher than"), one(e, "bigger than")) < 0.15f);
+  CHECK(cosineSimilarity(one(e, "standing on"), one(e, "standing in")) > 0.8f);
   auto z = one(e, "   ");
   for (float x : z) CHECK(x == 0.0f);
 }

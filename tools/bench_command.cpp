@@ -7,6 +7,8 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <thread>
+#include <filesystem>
 
 #include "engine/io/dataset.h"
 #include "engine/io/ply_io.h"
@@ -16,7 +18,10 @@
 #include "engine/train/trainer.h"
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
+#include "fields/field_query.h"
+#include "fields/relation_field.h"
 #include "tools/cli_args.h"
+#include "tools/run_files.h"
 
 namespace splatrel {
 
@@ -176,10 +181,100 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
               double(ctx.peakAllocatedBytes()) / double(1 << 20));
   std::fflush(stdout);
 }
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+// The relationship field's costs on a fitted run: the training step without and with the feature channels (the
+// rasterizer's stages, on the run's model and first training view), the field losses on the host, a relevancy map
+// at 256x256 and per-Gaussian relevancy at the run's size and at >= 100k Gaussians. Medians after one warm-up.
+void benchFields(VulkanContext& ctx, const std::string& run, int steps, double peak) {
+  RunFiles rf = loadRun(run);
+  FieldDecoders dec = FieldDecoders::load((std::filesystem::path(run) / "fields.bin").string());
+  Dataset ds = loadDataset(rf.dataDir, rf.dataset);
+  const View& view = ds.train[0];
+  const uint32_t C = rf.model.featureChannels;
+  std::printf("run %s: %zu Gaussians, C = %u, training view %s (%dx%d)\n", run.c_str(), rf.model.count, C, view.camera.name.c_str(),
+              view.camera.width, view.camera.height);
+  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, 0, peak);
+  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, C, peak);
+  // The field losses of one step (what `fit` adds on the host), without the decoders' update.
+  FieldOptions fo = rf.options.fields;
+  fo.enabled = true;
+  RelationFieldObjective obj(ds, rf.dataDir, fo, rf.options.fit.seed);
+  SplatRasterizer raster(ctx, C);
+  GaussianDeviceArrays dev(ctx, "bench.f.");
+  FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, rf.dataset.background);
+  std::vector<double> host;
+  std::vector<float> grad(fv.features.size());
+  for (int it = 0; it <= steps; ++it) {
+    std::fill(grad.begin(), grad.end(), 0.0f);
+    auto t0 = clk::now();
+    obj.evaluate(FeatureFrame{view, 0, fo.start + it, fv.features, fv.depth, fv.alpha}, grad, false);
+    if (it > 0) host.push_back(ms(t0, clk::now()));
+  }
+  std::printf("field losses on the host (relation, instance, semantic; forward + backward of the decoders, %d pairs): %.2f ms\n", fo.pairs,
+              median(host));
+  // A relevancy map at 256x256 from the first test (else training) view, the query at the most central foreground pixel.
+  Camera cam = (ds.test.empty() ? ds.train : ds.test)[0].camera;
+  const float sx = 256.0f / float(cam.width), sy = 256.0f / float(cam.height);
+  cam.width = cam.height = 256;
+  cam.fx *= sx, cam.cx *= sx, cam.fy *= sy, cam.cy *= sy;
+  HashTextEncoder enc;
+  const bool hashEncoder = dec.encoderId == enc.id();
+  std::vector<std::vector<float>> emb;
+  if (hashEncoder) emb = enc.encode({"standing on", "none", "next to", "and"});
+  else
+    for (int k = 0; k < 4; ++k) emb.push_back(std::vector<float>(size_t(dec.textDim), k == 0 ? 1.0f : float(k) * 0.1f));  // timing only
+  const std::vector<std::vector<float>> negatives(emb.begin() + 1, emb.end());
+  std::vector<double> renderMs, decodeMs;
+  FieldView big;
+  QueryPoint qp;
+  for (int it = 0; it <= steps; ++it) {
+    auto t0 = clk::now();
+    big = renderFieldView(raster, dev, rf.model, cam, rf.shDegree, rf.dataset.background);
+    auto t1 = clk::now();
+    if (it == 0) {
+      double best = 1e30;
+      for (int y = 0; y < 256; ++y)
+        for (int x = 0; x < 256; ++x) {
+          const double d = (x - 128.0) * (x - 128.0) + (y - 128.0) * (y - 128.0);
+          if (big.alpha[size_t(y) * 256 + x] >= 0.5f && d < best) best = d, qp = queryAtPixel(big, x, y);
+        }
+      if (best == 1e30) throw std::runtime_error("bench --fields: the 256x256 view shows no object");
+    }
+    auto t2 = clk::now();
+    auto rho = relationRelevancy(dec, big, qp, QueryRole::Subject, emb[0], negatives, 10.0f);
+    auto t3 = clk::now();
+    if (it > 0) renderMs.push_back(ms(t0, t1)), decodeMs.push_back(ms(t2, t3));
+  }
+  size_t fg = size_t(std::count_if(big.alpha.begin(), big.alpha.end(), [](float a) { return a >= 0.5f; }));
+  std::printf("relevancy map 256x256 (%zu foreground pixels): render %.2f ms + decode %.2f ms = %.2f ms%s\n", fg, median(renderMs), median(decodeMs),
+              median(renderMs) + median(decodeMs), hashEncoder ? "" : " (placeholder phrases: the run's encoder is not the hash encoder)");
+  // Per-Gaussian relevancy: the run's model, and the model repeated up to >= 100k Gaussians (the cost is per Gaussian).
+  GaussianModel tiled = rf.model;
+  while (tiled.count < 100000) {
+    GaussianModel next = tiled;
+    next.resize(tiled.count * 2);
+    for (int g = 0; g < kParamGroups; ++g)
+      std::copy(tiled.data[g].begin(), tiled.data[g].end(), next.data[g].begin() + long(tiled.data[g].size()));
+    tiled = std::move(next);
+  }
+  for (const GaussianModel* m : {&rf.model, &tiled}) {
+    std::vector<double> t;
+    for (int it = 0; it <= steps; ++it) {
+      auto t0 = clk::now();
+      auto g = gaussianRelationRelevancy(dec, *m, qp, QueryRole::Subject, emb[0], negatives, 10.0f);
+      if (it > 0) t.push_back(ms(t0, clk::now()));
+    }
+    std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t), std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
+  }
+}
 }  // namespace
 
 int runBench(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features", "--ply", "--data", "--view"}, {});
+  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features", "--ply", "--data", "--view", "--fields"}, {});
   std::vector<size_t> counts;
   std::vector<int> sizes;
   auto parseList = [](const std::string& s, auto& out) {
@@ -196,6 +291,10 @@ int runBench(int argc, char** argv) {
   const double peak = measureFmaPeak(ctx);
   std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; median of %d timed steps per row (after 1 warm-up), C = %u\n",
               ctx.deviceName().c_str(), ctx.subgroupSize(), peak, steps, C);
+  if (a.has("--fields")) {  // the relationship field of a fitted run
+    benchFields(ctx, a.str("--fields"), steps, peak);
+    return 0;
+  }
   if (a.has("--ply")) {  // a real model against a training view of its dataset
     GaussianModel m = readGaussianPly(a.str("--ply"));
     Dataset ds = loadDataset(a.str("--data"), DatasetOptions{});

@@ -39,14 +39,14 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   VulkanContext ctx(ContextOptions{device});
   RelevancyOptions ro;
   FieldEvalResult r = evaluateRelationQueries(ctx, rf.model, rf.shDegree, dec, *enc, ds.test, rf.dataDir, rf.dataset.background, ro);
-  std::printf("%-16s %8s %8s %8s %8s\n", "predicate", "queries", "hit@1", "IoU", "chance");
+  std::printf("%-16s %8s %8s %8s %10s %8s %8s\n", "predicate", "queries", "hit@1", "IoU", "precision", "recall", "chance");
   json per = json::object();
   for (const auto& [p, s] : r.perPredicate) {
-    std::printf("%-16s %8d %8.3f %8.3f %8.3f\n", p.c_str(), s.queries, s.hitAt1, s.iou, s.chance);
-    per[p] = {{"queries", s.queries}, {"hit_at_1", s.hitAt1}, {"iou", s.iou}, {"chance_hit_at_1", s.chance}};
+    std::printf("%-16s %8d %8.3f %8.3f %10.3f %8.3f %8.3f\n", p.c_str(), s.queries, s.hitAt1, s.iou, s.precision, s.recall, s.chance);
+    per[p] = {{"queries", s.queries}, {"hit_at_1", s.hitAt1}, {"iou", s.iou}, {"precision", s.precision}, {"recall", s.recall}, {"chance_hit_at_1", s.chance}};
   }
-  std::printf("%-16s %8d %8.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall", r.overall.queries,
-              r.overall.hitAt1, r.overall.iou, r.overall.chance, ds.test.size(), r.seconds);
+  std::printf("%-16s %8d %8.3f %8.3f %10.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall", r.overall.queries,
+              r.overall.hitAt1, r.overall.iou, r.overall.precision, r.overall.recall, r.overall.chance, ds.test.size(), r.seconds);
   json sem = nullptr;
   if (r.semanticTop1 >= 0) {
     std::printf("semantic top-1: %.3f over %d visible instances (chance %.3f)\n", r.semanticTop1, r.semanticInstances, r.semanticChance);
@@ -61,8 +61,8 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   json q = json::array();
   for (const auto& s : r.queries)
     q.push_back({{"view", s.view}, {"predicate", s.predicate}, {"role", s.role == QueryRole::Subject ? "subject" : "object"},
-                 {"clicked", s.clicked}, {"answers", s.answers}, {"top", s.top}, {"hit", s.hit}, {"iou", s.iou}});
-  json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"chance_hit_at_1", r.overall.chance}}},
+                 {"clicked", s.clicked}, {"answers", s.answers}, {"top", s.top}, {"hit", s.hit}, {"iou", s.iou}, {"precision", s.precision}, {"recall", s.recall}});
+  json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"precision", r.overall.precision}, {"recall", r.overall.recall}, {"chance_hit_at_1", r.overall.chance}}},
                                  {"per_predicate", per}, {"queries", q}}},
            {"semantic", sem},
            {"instance", {{"adjusted_rand_index", r.instanceAri}, {"views", r.instanceViews}, {"clustering", "k-means, k = visible ground-truth instances"}}},

@@ -46,6 +46,7 @@ usage:
   splatrel supervise DATA [--text-encoder hash|table:FILE|http:URL --embedding-model M --answers DIR
         --factor 4 --max-masks 40 -o FILE]   build the relationship store (DATA/relations/store.bin)
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
+  splatrel bench --fields RUN [--steps K]                  the fields of a fitted run: step with/without channels, host losses, 256x256 map, per-Gaussian relevancy
   splatrel devices                       list Vulkan devices
   splatrel help
 

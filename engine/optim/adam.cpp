@@ -42,7 +42,7 @@ void adamSpan(float* p, const float* g, float* m, float* v, size_t n, float rate
 }
 }  // namespace
 
-void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step) {
+void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip) {
   const float c1 = float(1 - std::pow(0.9, step + 1)), c2 = float(1 - std::pow(0.999, step + 1));
   for (int gi = 0; gi < kParamGroups; ++gi) {
     ParamGroup g = ParamGroup(gi);
@@ -52,7 +52,7 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     auto& v = m_[gi][1];
     m.resize(p.size(), 0.0f);
     v.resize(p.size(), 0.0f);
-    if (frozen_[size_t(gi)]) continue;
+    if (frozen_[size_t(gi)] || (skip >> gi & 1u)) continue;
     const size_t w = model.width(g);
     const float lrMain = float(lr(g, step)), lrRest = float(lr(g, step, true));
     // Rows [begin, end) of the group; element-wise, so splitting the rows over threads leaves the bits unchanged.

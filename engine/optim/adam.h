@@ -17,8 +17,9 @@ struct LearningRates {
 class AdamOptimizer {
  public:
   AdamOptimizer(const LearningRates& lr, double extent, int totalSteps);
-  // Applies one step with gradients `grads` (same layout as the model) at `step` (0-based).
-  void step(GaussianModel& model, const GaussianModel& grads, int step);
+  // Applies one step with gradients `grads` (same layout as the model) at `step` (0-based). Groups whose bit is set
+  // in `skip` (1 << group) are left alone this step, moments included: a step that computed no gradient for them.
+  void step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip = 0);
   // Learning rate of group g at step `step`.
   double lr(ParamGroup g, int step, bool shRest = false) const;
   // Keeps the moments of Gaussians with keep[i] (densification prune).

@@ -283,7 +283,9 @@ double Trainer::stepOnce(size_t viewIndex) {
     }
   }
   lap("grad_readback");
-  adam_->step(model_, grads_, step_);
+  // The color-only steps computed no feature gradient: the features keep still (no momentum drift between the
+  // steps of a feature loss that runs every few steps).
+  adam_->step(model_, grads_, step_, &raster == colorRaster_.get() ? 1u << int(ParamGroup::Features) : 0u);
   lap("adam");
   lastLoss_ = lv.loss;
   lastPsnr_ = lv.psnr();

@@ -4,6 +4,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <set>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -65,11 +66,21 @@ float cosineSimilarity(const std::vector<float>& a, const std::vector<float>& b)
 
 // ---- hash ---------------------------------------------------------------------------------------
 
-HashTextEncoder::HashTextEncoder(int dim) : dim_(dim) {
+HashTextEncoder::HashTextEncoder(int dim, int version) : dim_(dim), version_(version) {
   if (dim < 8) throw std::runtime_error("hash text encoder: dimension must be at least 8");
+  if (version != 1 && version != 2) throw std::runtime_error("hash text encoder: version must be 1 or 2");
 }
 
-std::string HashTextEncoder::id() const { return "hash-v1-" + std::to_string(dim_); }
+std::string HashTextEncoder::id() const { return "hash-v" + std::to_string(version_) + "-" + std::to_string(dim_); }
+
+namespace {
+// Words that relate content words rather than name anything: prepositions, articles, copulas, conjunctions.
+bool functionWord(const std::string& w) {
+  static const std::set<std::string> words = {"a", "an", "the", "on", "in", "at", "to", "of", "by", "than", "as", "is", "are", "be",
+                                              "and", "or", "with", "from", "for", "into", "onto", "over", "under", "up", "its", "it"};
+  return words.count(w) > 0;
+}
+}  // namespace
 
 std::vector<std::vector<float>> HashTextEncoder::encode(const std::vector<std::string>& texts) {
   std::vector<std::vector<float>> out;
@@ -85,14 +96,16 @@ std::vector<std::vector<float>> HashTextEncoder::encode(const std::vector<std::s
       uint64_t h = fnv1a(feature);
       v[size_t(h % uint64_t(dim_))] += (h >> 63) ? -w : w;
     };
+    auto weight = [&](const std::string& w) { return version_ >= 2 && functionWord(w) ? 0.2f : 1.0f; };
     for (size_t i = 0; i < words.size(); ++i) {
       const std::string& w = words[i];
-      add("w:" + w, 1.0f);
+      const float ww = weight(w);
+      add("w:" + w, ww);
       const std::string st = stem(w);
-      add("s:" + st, 1.0f);
-      if (i + 1 < words.size()) add("b:" + st + " " + stem(words[i + 1]), 0.5f);
+      add("s:" + st, ww);
+      if (i + 1 < words.size()) add("b:" + st + " " + stem(words[i + 1]), 0.5f * std::max(ww, weight(words[i + 1])));
       const std::string padded = "^" + st + "$";  // trigrams of the stem: inflections do not pull phrases together
-      const float triW = 1.0f / std::sqrt(float(std::max<size_t>(1, padded.size() - 2)));
+      const float triW = ww / std::sqrt(float(std::max<size_t>(1, padded.size() - 2)));
       for (size_t k = 0; k + 3 <= padded.size(); ++k) add("c:" + padded.substr(k, 3), triW);
     }
     normalize(v);
@@ -249,13 +262,14 @@ std::vector<std::vector<float>> CachedTextEncoder::encode(const std::vector<std:
 }
 
 std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model) {
-  if (spec == "hash") return std::make_unique<HashTextEncoder>();
+  if (spec == "hash" || spec == "hash-v2") return std::make_unique<HashTextEncoder>(512, 2);
+  if (spec == "hash-v1") return std::make_unique<HashTextEncoder>(512, 1);
   if (spec.rfind("table:", 0) == 0) return std::make_unique<TableTextEncoder>(spec.substr(6));
   if (spec.rfind("http:", 0) == 0 || spec.rfind("https:", 0) == 0) {
     std::string url = spec.rfind("http:", 0) == 0 && spec.rfind("http://", 0) != 0 ? spec.substr(5) : spec;
     return std::make_unique<HttpTextEncoder>(url, model);
   }
-  throw std::runtime_error("--text-encoder: expected hash, table:FILE or http:URL, got '" + spec + "'");
+  throw std::runtime_error("--text-encoder: expected hash (or hash-v1), table:FILE or http:URL, got '" + spec + "'");
 }
 
 }  // namespace splatrel

@@ -21,15 +21,18 @@ class TextEncoder {
 // `hash`: the built-in offline default. Deterministic 512-d signed feature hashing of words, crude stems,
 // stem bigrams and the stems' character trigrams. Lexical, not semantic: "stands on" is near "standing on" because they
 // share letters, while "on top of" is not (docs/formats.md).
+// Version 2 (the default, "hash") gives English function words ("on", "than", "to", ...) a fifth of a content word's
+// weight: in version 1 ("hash-v1", still read for stores built with it) "higher than" and "bigger than" shared half
+// their features through "than", so a field's answer for one lit the other's objects too (docs/fields.md).
 class HashTextEncoder : public TextEncoder {
  public:
-  explicit HashTextEncoder(int dim = 512);
+  explicit HashTextEncoder(int dim = 512, int version = 2);
   std::string id() const override;
   int dim() const override { return dim_; }
   std::vector<std::vector<float>> encode(const std::vector<std::string>& texts) override;
 
  private:
-  int dim_;
+  int dim_, version_;
 };
 
 // `table:FILE`: phrase -> vector from a JSON-lines file {"text": "...", "embedding": [...]} (tools/ has a script

@@ -121,6 +121,8 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   std::map<std::string, std::vector<float>> predVec;
   for (size_t i = 0; i < preds.size(); ++i) predVec[preds[i]] = predVecs[i];
   const auto negatives = encoder.encode(ro.relationNegatives);
+  std::map<std::string, RelationTerms> terms;
+  for (const auto& p : preds) terms[p] = relationTerms(dec, p, predVec.at(p), negatives, ro.mode);
   // The scene's class vocabulary (objects of relationships.json), in the semantic basis.
   std::map<int, std::string> classOf;
   try {
@@ -240,7 +242,7 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
         res.queries.push_back(q);  // the model shows background where the object is: a miss
         continue;
       }
-      auto rel = relationRelevancy(dec, fv, qp, role, predVec.at(pred), negatives, ro.temperature);
+      auto rel = relationRelevancy(dec, fv, qp, role, terms.at(pred), ro.temperature);
       std::map<int, double> sum;
       for (size_t p = 0; p < P; ++p)
         if (inst[p]) sum[inst[p]] += rel[p];

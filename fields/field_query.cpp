@@ -1,6 +1,7 @@
 #include "fields/field_query.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <stdexcept>
 #include <thread>
@@ -98,32 +99,70 @@ std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const st
   return enc;
 }
 
-std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& X, const std::vector<float>& phrase,
-                                             const std::vector<std::vector<float>>& negatives, float temperature) {
-  const Eigen::VectorXf q = dec.project(phrase);
-  std::vector<Eigen::VectorXf> neg;
+namespace {
+std::string normalizedPhrase(const std::string& t) {
+  std::string o;
+  for (char c : t) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (std::isspace(u)) {
+      if (!o.empty() && o.back() != ' ') o += ' ';
+    } else {
+      o += char(std::tolower(u));
+    }
+  }
+  while (!o.empty() && o.back() == ' ') o.pop_back();
+  return o;
+}
+
+// rho per column of Y (K x n) into out: sigmoid(T (max cos to a positive - max cos to a negative)).
+void scoreOutputs(const Eigen::MatrixXf& Y, Eigen::Index n, const Eigen::MatrixXf& posT, const Eigen::MatrixXf& negT, float T, float* out) {
+  const Eigen::MatrixXf P = posT * Y.leftCols(n), N = negT * Y.leftCols(n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const float yn = std::max(Y.col(k).norm(), 1e-8f);
+    const float pos = P.col(k).maxCoeff() / yn;
+    const float neg = N.rows() ? N.col(k).maxCoeff() / yn : -1.0f;
+    out[k] = 1.0f / (1.0f + std::exp(-T * (pos - neg)));
+  }
+}
+}  // namespace
+
+RelationTerms relationTerms(const FieldDecoders& dec, const std::string& text, const std::vector<float>& phrase,
+                            const std::vector<std::vector<float>>& negatives, RelevancyMode mode) {
+  RelationTerms t;
+  const Eigen::Index K = dec.relationBasis.rows();
+  std::vector<Eigen::VectorXf> pos, neg;
   for (const auto& n : negatives) neg.push_back(dec.project(n));
-  // Only dot products of y with a few vectors and |y| are needed: y itself is K values per column.
+  if (mode == RelevancyMode::Vocabulary && !dec.vocabulary.empty()) {
+    const std::string key = normalizedPhrase(text);
+    std::vector<Eigen::Index> others;
+    for (size_t s = 0; s < dec.vocabulary.size(); ++s) {
+      bool holds = false;
+      for (const auto& p : phrasePredicates(dec.vocabulary[s])) holds = holds || normalizedPhrase(p) == key;
+      if (holds) pos.push_back(dec.vocabularyCoords.col(Eigen::Index(s))), t.matched.push_back(dec.vocabulary[s]);
+      else others.push_back(Eigen::Index(s));
+    }
+    t.vocabulary = !pos.empty();
+    if (t.vocabulary)
+      for (Eigen::Index s : others) neg.push_back(dec.vocabularyCoords.col(s));
+  }
+  if (!t.vocabulary) pos.assign(1, dec.project(phrase));
+  t.positives.resize(K, Eigen::Index(pos.size()));
+  for (size_t i = 0; i < pos.size(); ++i) t.positives.col(Eigen::Index(i)) = pos[i];
+  t.negatives.resize(K, Eigen::Index(neg.size()));
+  for (size_t i = 0; i < neg.size(); ++i) t.negatives.col(Eigen::Index(i)) = neg[i];
+  return t;
+}
+
+std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& X, const RelationTerms& terms, float temperature) {
   const Eigen::MatrixXf Y = dec.relation.apply(X);
   std::vector<float> out(size_t(X.cols()));
-  for (Eigen::Index b = 0; b < X.cols(); ++b) {
-    const float yn = std::max(Y.col(b).norm(), 1e-8f);
-    const float cq = Y.col(b).dot(q) / yn;
-    float rho = 1.0f;
-    for (const auto& nv : neg) {
-      const float cn = Y.col(b).dot(nv) / yn;
-      rho = std::min(rho, 1.0f / (1.0f + std::exp(-temperature * (cq - cn))));
-    }
-    out[size_t(b)] = rho;
-  }
+  scoreOutputs(Y, Y.cols(), terms.positives.transpose(), terms.negatives.transpose(), temperature, out.data());
   return out;
 }
 
-RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const std::vector<float>& phrase,
-                               const std::vector<std::vector<float>>& negatives, float temperature)
-    : dec_(&dec), phrase_(dec.project(phrase)), temperature_(temperature) {
+RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature)
+    : dec_(&dec), positivesT_(terms.positives.transpose()), negativesT_(terms.negatives.transpose()), temperature_(temperature) {
   if (query.feature.size() != dec.channels) throw std::runtime_error("the query's latent has other channels than the field");
-  for (const auto& n : negatives) negatives_.push_back(dec.project(n));
   // Decoder input: [F_ray (C), F_query (C), x_ray (3), x_query (3)]; the query fills one side.
   const int C = int(dec.channels);
   const bool querySide = role == QueryRole::Subject;  // subject: the query is the decoder's query, the point the ray
@@ -157,14 +196,7 @@ void RelationScorer::score(size_t n, const float* features, size_t stride, const
         for (int d = 0; d < 3; ++d) col[C + size_t(d)] = (positions[3 * i + size_t(d)] - center[d]) * inv;
       }
       folded_.applyInto(X.leftCols(Eigen::Index(m)), h0, h1, Y);
-      for (size_t k = 0; k < m; ++k) {
-        const auto y = Y.col(Eigen::Index(k));
-        const float yn = std::max(y.norm(), 1e-8f);
-        const float cq = y.dot(phrase_) / yn;
-        float rho = 1.0f;
-        for (const auto& nv : negatives_) rho = std::min(rho, 1.0f / (1.0f + std::exp(-temperature_ * (cq - y.dot(nv) / yn))));
-        out[a + k] = rho;
-      }
+      scoreOutputs(Y, Eigen::Index(m), positivesT_, negativesT_, temperature_, out + a);
     }
   };
   if (threads == 0) threads = std::clamp(std::thread::hardware_concurrency(), 1u, 8u);
@@ -185,11 +217,10 @@ void RelationScorer::score(size_t n, const float* features, size_t stride, const
 }
 
 std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& m, const QueryPoint& query, QueryRole role,
-                                             const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
-                                             float temperature) {
+                                             const RelationTerms& terms, float temperature) {
   if (m.featureChannels != dec.channels) throw std::runtime_error("the model's feature channels differ from the field's");
   std::vector<float> out(m.count);
-  RelationScorer(dec, query, role, phrase, negatives, temperature)
+  RelationScorer(dec, query, role, terms, temperature)
       .score(m.count, m.group(ParamGroup::Features).data(), dec.channels, m.group(ParamGroup::Means).data(), nullptr, out.data());
   return out;
 }
@@ -221,7 +252,7 @@ std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& v,
 }
 
 std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& v, const QueryPoint& query, QueryRole role,
-                                     const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives, float temperature) {
+                                     const RelationTerms& terms, float temperature) {
   const size_t P = v.alpha.size(), C = dec.channels;
   if (v.features.size() != P * C) throw std::runtime_error("the view's feature channels differ from the field's");
   std::vector<size_t> fg;
@@ -229,7 +260,7 @@ std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& 
     if (v.alpha[p] >= 0.5f) fg.push_back(p);
   std::vector<float> rho(fg.size()), out(P, 0.0f);
   static_assert(sizeof(glm::vec3) == 3 * sizeof(float));
-  RelationScorer(dec, query, role, phrase, negatives, temperature)
+  RelationScorer(dec, query, role, terms, temperature)
       .score(fg.size(), v.features.data(), C, &v.points[0].x, fg.data(), rho.data());
   for (size_t k = 0; k < fg.size(); ++k) out[fg[k]] = rho[k];
   return out;

@@ -15,8 +15,14 @@
 
 namespace splatrel {
 
+// Canonical: the paper's relevancy, the phrase against the canonical negatives. Vocabulary: where the phrase is one
+// of the predicates the field was trained on, every trained predicate set that holds it against every set that does
+// not (and the canonical negatives); other phrases fall back to canonical. docs/fields.md says why.
+enum class RelevancyMode { Vocabulary, Canonical };
+
 // How relevancy is computed and shown (docs/fields.md).
 struct RelevancyOptions {
+  RelevancyMode mode = RelevancyMode::Vocabulary;
   float temperature = 10.0f;  // softmax temperature on cosine similarities
   float threshold = 0.5f;     // maps are shown, and instances count as answers, above this
   std::vector<std::string> relationNegatives{"none", "next to", "and"};
@@ -56,12 +62,23 @@ QueryPoint queryAtPoint(const GaussianModel& model, const glm::vec3& point);
 // field's, naming both.
 std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec);
 
+// The directions a relation phrase is scored with, in the decoder's basis coordinates (columns): rho =
+// sigmoid(T (max_i cos(r, positive_i) - max_j cos(r, negative_j))), which is the paper's min over negatives of the
+// pairwise softmax when there is one positive. Canonical: the phrase itself against `negatives`. Vocabulary (where
+// `text`, normalized, is a predicate of a trained set): the sets holding it against the other sets and `negatives`.
+struct RelationTerms {
+  Eigen::MatrixXf positives, negatives;
+  bool vocabulary = false;  // the vocabulary rule applied (false: canonical)
+  std::vector<std::string> matched;  // the trained sets holding the phrase
+};
+RelationTerms relationTerms(const FieldDecoders& dec, const std::string& text, const std::vector<float>& phrase,
+                            const std::vector<std::vector<float>>& negatives, RelevancyMode mode);
+
 // Relevancy of every pixel of `view` for relation `phrase` with the query point: role Subject scores "the query
 // <phrase> the pixel" ("what is <click> standing on?"), role Object "the pixel <phrase> the query" ("what is
 // standing on <click>?"). rho = min_i sigmoid(T (cos(r, phrase) - cos(r, negative_i))); 0 on background.
 std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& view, const QueryPoint& query, QueryRole role,
-                                     const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
-                                     float temperature);
+                                     const RelationTerms& terms, float temperature);
 
 // Open-vocabulary object relevancy of every pixel: the semantic feature against `phrase` and the object negatives
 // ("object", "things", "stuff", "texture"), the same pairwise softmax; 0 on background. Needs the semantic head.
@@ -71,16 +88,14 @@ std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& vi
 // Per-Gaussian relevancy: each Gaussian's own latent and center stand for the rendered pixel (a 3D query of the
 // field, for viewers and exports). Same rule and roles as relationRelevancy.
 std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& model, const QueryPoint& query, QueryRole role,
-                                             const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives,
-                                             float temperature);
+                                             const RelationTerms& terms, float temperature);
 
 // Relevancy of many points against one query, relation phrase and role: the relation decoder with the query's side
 // folded into its first layer (Mlp::withFixedInputs), applied in chunks of 1024 points on up to `threads` threads
 // (threads take whole chunks: the bits do not depend on the thread count).
 class RelationScorer {
  public:
-  RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const std::vector<float>& phrase,
-                 const std::vector<std::vector<float>>& negatives, float temperature);
+  RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature);
   // Scores n points: point k has its latent at features + stride * i and its world position at positions + 3 * i,
   // i = index ? index[k] : k; out[k] receives its relevancy.
   void score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
@@ -89,14 +104,13 @@ class RelationScorer {
  private:
   const FieldDecoders* dec_;
   Mlp folded_;  // inputs: the point's latent (C), then its normalized position (3)
-  Eigen::VectorXf phrase_;
-  std::vector<Eigen::VectorXf> negatives_;
+  Eigen::MatrixXf positivesT_, negativesT_;  // rows: the terms' directions
   float temperature_;
 };
 
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
 // build the inputs themselves (per-Gaussian scores, scene graphs).
-std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& inputs, const std::vector<float>& phrase,
-                                             const std::vector<std::vector<float>>& negatives, float temperature);
+std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& inputs, const RelationTerms& terms,
+                                             float temperature);
 
 }  // namespace splatrel

@@ -102,7 +102,8 @@ void FieldDecoders::save(const std::string& path) const {
          {"relation_sizes", relation.sizes()},
          {"instance_sizes", instance.sizes()},
          {"semantic_basis_rows", semanticBasis.rows()},
-         {"semantic_sizes", hasSemantic() ? semantic.sizes() : std::vector<int>{}}};
+         {"semantic_sizes", hasSemantic() ? semantic.sizes() : std::vector<int>{}},
+         {"vocabulary", vocabulary}};
   std::string head = h.dump();
   std::string out = kFieldsMagic;
   uint32_t hn = uint32_t(head.size());
@@ -117,6 +118,7 @@ void FieldDecoders::save(const std::string& path) const {
     putFloats(out, S.data(), size_t(S.size()));
     putFloats(out, semantic.params().data(), semantic.params().size());
   }
+  if (!vocabulary.empty()) putFloats(out, vocabularyCoords.data(), size_t(vocabularyCoords.size()));  // column-major, K per set
   writeFileAtomic(path, out);
 }
 
@@ -165,6 +167,11 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       checkSizes(ss, "semantic_sizes");
       promised += size_t(h.at("semantic_basis_rows").get<int>()) * size_t(d.textDim) + mlpFloats(ss);
     }
+    if (h.contains("vocabulary")) {
+      d.vocabulary = h.at("vocabulary").get<std::vector<std::string>>();
+      if (d.vocabulary.size() > 1000000) throw std::runtime_error("vocabulary out of range");
+      promised += size_t(K) * d.vocabulary.size();
+    }
     if (promised * 4 != b.size() - (m + 4 + hn)) throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
     d.relation = Mlp(rs, 0);
     d.instance = Mlp(is, 0);
@@ -189,6 +196,12 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       d.semanticBasis = S;
       d.semantic = Mlp(ss, 0);
       take(d.semantic.params().data(), d.semantic.params().size(), "semantic decoder");
+    }
+    if (!d.vocabulary.empty()) {
+      d.vocabularyCoords.resize(K, Eigen::Index(d.vocabulary.size()));
+      take(d.vocabularyCoords.data(), size_t(d.vocabularyCoords.size()), "vocabulary");
+      if (!std::all_of(d.vocabularyCoords.data(), d.vocabularyCoords.data() + d.vocabularyCoords.size(), [](float v) { return std::isfinite(v); }))
+        throw std::runtime_error("the vocabulary holds a non-finite value");
     }
     if (p != b.size()) throw std::runtime_error("trailing bytes");
     auto finite = [](const float* p, size_t n) { return std::all_of(p, p + n, [](float v) { return std::isfinite(v); }); };
@@ -259,10 +272,13 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
       classCoords_.push_back(n > 0 ? Eigen::VectorXf(t / n) : t);
     }
   }
-  for (const auto& e : table) {
-    Eigen::VectorXf t = dec_.project(e);
+  dec_.vocabularyCoords.resize(K, Eigen::Index(table.size()));
+  for (size_t id = 0; id < table.size(); ++id) {
+    Eigen::VectorXf t = dec_.project(table[id]);
     float n = t.norm();
     targetCoords_.push_back(n > 0 ? Eigen::VectorXf(t / n) : t);
+    dec_.vocabulary.push_back(store_.phrase(uint32_t(id)));
+    dec_.vocabularyCoords.col(Eigen::Index(id)) = targetCoords_.back();
   }
 }
 

@@ -58,6 +58,11 @@ struct FieldDecoders {
   Eigen::MatrixXf semanticBasis;   // Ks x textDim, orthonormal rows spanning the class-name embeddings (0 rows: no head)
   Mlp semantic;                    // F (C) -> hidden -> Ks: the semantic feature is semanticBasis^T y
 
+  // The relations the field was trained on: the store's predicate sets ("none" first) and each one's unit
+  // direction in basis coordinates (columns). Empty in fields.bin files from before it was recorded.
+  std::vector<std::string> vocabulary;
+  Eigen::MatrixXf vocabularyCoords;  // K x vocabulary.size()
+
   bool hasSemantic() const { return semanticBasis.rows() > 0; }
 
   int relationInputs() const { return 2 * int(channels) + 6; }

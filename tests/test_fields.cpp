@@ -174,7 +174,14 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   CHECK(r.overall.queries >= 20);
   CHECK(r.overall.hitAt1 >= 0.85);
   CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
-  CHECK(r.overall.iou >= 0.4);  // measured 0.517 (hit@1 0.967, chance 0.262)
+  CHECK(r.overall.iou >= 0.6);  // measured 0.764 (hit@1 1.0, chance 0.262); 0.517 with the paper's canonical rule and hash-v1
+  RelevancyOptions canonical;
+  canonical.mode = RelevancyMode::Canonical;
+  FieldEvalResult rc = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, canonical);
+  WARN("the canonical rule: hit@1 " << rc.overall.hitAt1 << ", IoU " << rc.overall.iou << " (precision " << rc.overall.precision << ", recall "
+                                    << rc.overall.recall << ")");
+  CHECK(rc.overall.hitAt1 >= 0.85);
+  CHECK(r.overall.iou > rc.overall.iou);  // the vocabulary rule removes the other relations' objects from the maps
   WARN("instance ARI " << r.instanceAri << " over " << r.instanceViews << " views, semantic top-1 " << r.semanticTop1 << " over "
                        << r.semanticInstances << " instances (chance " << r.semanticChance << ")");
   CHECK(r.instanceViews >= 2);
@@ -272,7 +279,8 @@ TEST_CASE("relation scorer: the folded decoder agrees with the full one, and the
   q.position = glm::vec3(0.3f, 0.1f, -0.4f);
   q.feature = {0.5f, -0.3f, 1.0f, 0.2f};
   for (QueryRole role : {QueryRole::Subject, QueryRole::Object}) {
-    RelationScorer scorer(dec, q, role, phrase, {neg1, neg2}, 10.0f);
+    const RelationTerms terms = relationTerms(dec, "", phrase, {neg1, neg2}, RelevancyMode::Canonical);
+    RelationScorer scorer(dec, q, role, terms, 10.0f);
     std::vector<float> one(n), two(n);
     scorer.score(n, feats.data(), 4, pos.data(), nullptr, one.data(), 1);
     scorer.score(n, feats.data(), 4, pos.data(), nullptr, two.data(), 2);
@@ -283,7 +291,7 @@ TEST_CASE("relation scorer: the folded decoder agrees with the full one, and the
       if (role == QueryRole::Subject) dec.relationInput(&feats[4 * i], q.feature.data(), x, q.position, X, Eigen::Index(i));
       else dec.relationInput(q.feature.data(), &feats[4 * i], q.position, x, X, Eigen::Index(i));
     }
-    auto ref = relationRelevancyOfInputs(dec, X, phrase, {neg1, neg2}, 10.0f);
+    auto ref = relationRelevancyOfInputs(dec, X, terms, 10.0f);
     double worst = 0;
     for (size_t i = 0; i < n; ++i) worst = std::max(worst, double(std::abs(ref[i] - one[i])));
     CHECK(worst < 1e-4);
@@ -319,4 +327,51 @@ TEST_CASE("query at a world point: the latent of the Gaussians that cover it, em
   m.group(ParamGroup::LogScales)[0] = 0.0f;
   QueryPoint b = queryAtPoint(m, glm::vec3(0.5f, 0, 0));
   CHECK(b.feature[0] > 0.99f);
+}
+
+TEST_CASE("vocabulary relevancy: sets holding the phrase against the others, canonical for unknown phrases", "[fields]") {
+  // A decoder whose output is its input's first K rows (identity layers on nonnegative inputs), so the relation
+  // feature is chosen directly; the vocabulary's directions are the basis axes.
+  FieldDecoders dec;
+  dec.channels = 4;
+  dec.textDim = 4;
+  dec.relationBasis = Eigen::MatrixXf::Identity(4, 4);
+  dec.relation = Mlp({dec.relationInputs(), 4}, 1);
+  std::fill(dec.relation.params().begin(), dec.relation.params().end(), 0.0f);
+  Eigen::Map<Eigen::MatrixXf> W(dec.relation.params().data(), 4, dec.relationInputs());
+  W.leftCols(4).setIdentity();  // y = F_ray
+  dec.vocabulary = {"none", "standing on", "higher than, standing on", "lying on"};
+  dec.vocabularyCoords = Eigen::MatrixXf::Identity(4, 4);
+  const std::vector<float> none{1, 0, 0, 0}, standing{0, 1, 0, 0}, lying{0, 0, 0, 1};
+  const std::vector<float> higher{0, 0.7071f, 0.7071f, 0};  // an encoder would put "higher than" elsewhere: here half-way
+  auto score = [&](const RelationTerms& t, std::vector<float> r) {
+    Eigen::MatrixXf X = Eigen::MatrixXf::Zero(dec.relationInputs(), 1);
+    for (int k = 0; k < 4; ++k) X(k, 0) = r[size_t(k)];
+    return relationRelevancyOfInputs(dec, X, t, 10.0f)[0];
+  };
+  const RelationTerms st = relationTerms(dec, "Standing  on", standing, {none}, RelevancyMode::Vocabulary);
+  CHECK(st.vocabulary);
+  CHECK(st.matched == std::vector<std::string>{"standing on", "higher than, standing on"});
+  CHECK(st.positives.cols() == 2);
+  CHECK(st.negatives.cols() == 3);  // "none" (canonical), the sets "none" and "lying on"
+  CHECK(score(st, {0, 0, 1, 0}) > 0.99f);  // a pair trained as {higher than, standing on} answers "standing on"
+  CHECK(score(st, {0, 0, 0, 1}) < 0.01f);  // "lying on" does not
+  const RelationTerms hi = relationTerms(dec, "higher than", higher, {none}, RelevancyMode::Vocabulary);
+  CHECK(score(hi, {0, 0, 1, 0}) > 0.99f);
+  CHECK(score(hi, {0, 1, 0, 0}) < 0.01f);  // "standing on" alone: not higher than
+  // Canonical: the phrase against the canonical negatives only; rho = sigmoid(T (cos(r, phrase) - max cos(r, negative))).
+  const RelationTerms can = relationTerms(dec, "higher than", higher, {none, lying}, RelevancyMode::Canonical);
+  CHECK_FALSE(can.vocabulary);
+  CHECK(score(can, {0, 1, 0, 0}) == Approx(1.0f / (1.0f + std::exp(-10.0f * 0.7071f))).epsilon(1e-4));
+  CHECK(score(can, {0.6f, 0.8f, 0, 0}) == Approx(1.0f / (1.0f + std::exp(-10.0f * (0.8f * 0.7071f - 0.6f)))).epsilon(1e-4));
+  // A phrase the field was not trained on falls back to canonical.
+  CHECK_FALSE(relationTerms(dec, "on top of", standing, {none}, RelevancyMode::Vocabulary).vocabulary);
+  // The vocabulary goes through fields.bin.
+  fs::path dir = test::freshTempDir("vocab_bin");
+  dec.instance = Mlp({4, 2}, 2);
+  dec.save((dir / "fields.bin").string());
+  FieldDecoders back = FieldDecoders::load((dir / "fields.bin").string());
+  CHECK(back.vocabulary == dec.vocabulary);
+  CHECK(back.vocabularyCoords == dec.vocabularyCoords);
+  fs::remove_all(dir);
 }

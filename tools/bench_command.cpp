@@ -228,6 +228,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
   else
     for (int k = 0; k < 4; ++k) emb.push_back(std::vector<float>(size_t(dec.textDim), k == 0 ? 1.0f : float(k) * 0.1f));  // timing only
   const std::vector<std::vector<float>> negatives(emb.begin() + 1, emb.end());
+  const RelationTerms terms = relationTerms(dec, "standing on", emb[0], negatives, RelevancyMode::Vocabulary);
   std::vector<double> renderMs, decodeMs;
   FieldView big;
   QueryPoint qp;
@@ -245,7 +246,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
       if (best == 1e30) throw std::runtime_error("bench --fields: the 256x256 view shows no object");
     }
     auto t2 = clk::now();
-    auto rho = relationRelevancy(dec, big, qp, QueryRole::Subject, emb[0], negatives, 10.0f);
+    auto rho = relationRelevancy(dec, big, qp, QueryRole::Subject, terms, 10.0f);
     auto t3 = clk::now();
     if (it > 0) renderMs.push_back(ms(t0, t1)), decodeMs.push_back(ms(t2, t3));
   }
@@ -265,7 +266,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
     std::vector<double> t;
     for (int it = 0; it <= steps; ++it) {
       auto t0 = clk::now();
-      auto g = gaussianRelationRelevancy(dec, *m, qp, QueryRole::Subject, emb[0], negatives, 10.0f);
+      auto g = gaussianRelationRelevancy(dec, *m, qp, QueryRole::Subject, terms, 10.0f);
       if (it > 0) t.push_back(ms(t0, clk::now()));
     }
     std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t), std::clamp(std::thread::hardware_concurrency(), 1u, 8u));

@@ -26,7 +26,16 @@ namespace splatrel {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder) {
+namespace {
+RelevancyMode relevancyModeFlag(const std::string& v) {
+  if (v == "vocabulary") return RelevancyMode::Vocabulary;
+  if (v == "canonical") return RelevancyMode::Canonical;
+  throw std::runtime_error("--relevancy must be vocabulary or canonical, got '" + v + "'");
+}
+
+}  // namespace
+
+int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder, const std::string& relevancy) {
   RunFiles rf = loadRun(run);
   FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
   if (rf.model.featureChannels != dec.channels)
@@ -38,6 +47,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   auto enc = queryTextEncoder(dec, textEncoder);
   VulkanContext ctx(ContextOptions{device});
   RelevancyOptions ro;
+  ro.mode = relevancyModeFlag(relevancy);
   FieldEvalResult r = evaluateRelationQueries(ctx, rf.model, rf.shDegree, dec, *enc, ds.test, rf.dataDir, rf.dataset.background, ro);
   std::printf("%-16s %8s %8s %8s %10s %8s %8s\n", "predicate", "queries", "hit@1", "IoU", "precision", "recall", "chance");
   json per = json::object();
@@ -66,7 +76,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
                                  {"per_predicate", per}, {"queries", q}}},
            {"semantic", sem},
            {"instance", {{"adjusted_rand_index", r.instanceAri}, {"views", r.instanceViews}, {"clustering", "k-means, k = visible ground-truth instances"}}},
-           {"protocol", {{"min_visible", 0.01}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
+           {"protocol", {{"min_visible", 0.01}, {"relevancy", relevancy}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
   writeFileAtomic((fs::path(run) / "fields_eval.json").string(), out.dump(2) + "\n");
   return 0;
 }
@@ -155,7 +165,7 @@ std::pair<float, float> parsePair(const std::string& flag, const std::string& s)
 }  // namespace
 
 int cmdQuery(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--view", "--camera", "--split", "--click", "--click-object", "--point", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians"},
+  cli::Args a(argc, argv, 2, {"-o", "--view", "--camera", "--split", "--click", "--click-object", "--point", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians", "--relevancy"},
               {});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z) --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
@@ -190,6 +200,7 @@ int cmdQuery(int argc, char** argv) {
   auto [cxf, cyf] = a.has("--click") ? parsePair("--click", a.str("--click")) : std::pair<float, float>{-1.0f, -1.0f};
   RelevancyOptions ro;
   ro.temperature = float(a.real("--temperature", ro.temperature));
+  ro.mode = relevancyModeFlag(a.str("--relevancy", "vocabulary"));
   if (!(ro.temperature > 0)) throw std::runtime_error("--temperature must be positive");
   if (a.has("--negatives")) {
     ro.relationNegatives.clear();
@@ -301,11 +312,13 @@ int cmdQuery(int argc, char** argv) {
                {"role", roleName}, {"temperature", ro.temperature}, {"threshold", ro.threshold}, {"negatives", ro.relationNegatives}, {"queries", json::array()}};
   for (size_t k = 0; k < relations.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();
-    auto rho = relationRelevancy(dec, fv, qp, role, phrases[k], negatives, ro.temperature);
+    const RelationTerms terms = relationTerms(dec, relations[k], phrases[k], negatives, ro.mode);
+    auto rho = relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / slug(relations[k])).string();
     writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);
-    json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
+    json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms},
+           {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"}, {"trained_sets", terms.matched}};
     if (!inst.empty()) {
       const auto ranked = rankInstances(rho, inst);
       json il = json::array();
@@ -354,7 +367,7 @@ int cmdQuery(int argc, char** argv) {
     json gq = json::array();
     for (size_t k = 0; k < relations.size(); ++k) {
       auto t0 = std::chrono::steady_clock::now();
-      auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, phrases[k], negatives, ro.temperature);
+      auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, relationTerms(dec, relations[k], phrases[k], negatives, ro.mode), ro.temperature);
       double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       size_t above = size_t(std::count_if(g.begin(), g.end(), [&](float v) { return v > ro.threshold; }));
       std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold, ms);

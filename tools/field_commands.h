@@ -4,6 +4,6 @@
 
 namespace splatrel {
 // `splatrel eval RUN --fields`: the relation-query protocol on the held-out views (table + RUN/fields_eval.json).
-int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder);
+int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder, const std::string& relevancy);
 int cmdQuery(int argc, char** argv);  // splatrel query RUN ...
 }  // namespace splatrel

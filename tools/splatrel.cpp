@@ -209,10 +209,10 @@ int cmdRender(int argc, char** argv) {
 }
 
 int cmdEval(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--device", "--text-encoder"}, {"--fields"});
+  cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy"}, {"--fields"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields]");
   const std::string run = a.positional()[0];
-  if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"));
+  if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"), a.str("--relevancy", "vocabulary"));
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);

@@ -143,6 +143,13 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
 
   SplatRasterizer raster(ctx, model.featureChannels);
   GaussianDeviceArrays dev(ctx, "eval.");
+  // The conditioned design renders its head's features per query.
+  std::unique_ptr<SplatRasterizer> conditionedRaster;
+  std::unique_ptr<GaussianDeviceArrays> conditionedDev;
+  if (dec.conditioned()) {
+    conditionedRaster = std::make_unique<SplatRasterizer>(ctx, uint32_t(dec.projection.cols()));
+    conditionedDev = std::make_unique<GaussianDeviceArrays>(ctx, "eval.conditioned.");
+  }
   FieldEvalResult res;
   for (const View& v : views) {
     const std::string stem = fs::path(v.imagePath).stem().string();
@@ -242,7 +249,9 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
         res.queries.push_back(q);  // the model shows background where the object is: a miss
         continue;
       }
-      auto rel = relationRelevancy(dec, fv, qp, role, terms.at(pred), ro.temperature);
+      auto rel = dec.conditioned() ? conditionedRelationRelevancy(*conditionedRaster, *conditionedDev, model, shDegree, background, dec, fv, qp,
+                                                                  role, terms.at(pred), ro.temperature)
+                                   : relationRelevancy(dec, fv, qp, role, terms.at(pred), ro.temperature);
       std::map<int, double> sum;
       for (size_t p = 0; p < P; ++p)
         if (inst[p]) sum[inst[p]] += rel[p];

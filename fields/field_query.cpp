@@ -154,7 +154,7 @@ RelationTerms relationTerms(const FieldDecoders& dec, const std::string& text, c
 }
 
 std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& X, const RelationTerms& terms, float temperature) {
-  const Eigen::MatrixXf Y = dec.relation.apply(X);
+  const Eigen::MatrixXf Y = dec.conditioned() ? Eigen::MatrixXf(dec.projection * dec.relation.apply(X)) : dec.relation.apply(X);
   std::vector<float> out(size_t(X.cols()));
   scoreOutputs(Y, Y.cols(), terms.positives.transpose(), terms.negatives.transpose(), temperature, out.data());
   return out;
@@ -179,14 +179,15 @@ RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query
   folded_ = dec.relation.withFixedInputs(rows, values);
 }
 
-void RelationScorer::score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
-                           unsigned threads) const {
+template <class Sink>
+void RelationScorer::forChunks(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, unsigned threads,
+                               Sink sink) const {
   const size_t C = dec_->channels;
   const float inv = 1.0f / dec_->extent;
   const glm::vec3 center = dec_->center;
   const size_t chunk = 1024;
   auto work = [&](size_t begin, size_t end) {
-    Eigen::MatrixXf X(Eigen::Index(C + 3), Eigen::Index(chunk)), h0, h1, Y;
+    Eigen::MatrixXf X(Eigen::Index(C + 3), Eigen::Index(chunk)), h0, h1, Y, Z;
     for (size_t a = begin; a < end; a += chunk) {
       const size_t m = std::min(chunk, end - a);
       for (size_t k = 0; k < m; ++k) {
@@ -196,7 +197,7 @@ void RelationScorer::score(size_t n, const float* features, size_t stride, const
         for (int d = 0; d < 3; ++d) col[C + size_t(d)] = (positions[3 * i + size_t(d)] - center[d]) * inv;
       }
       folded_.applyInto(X.leftCols(Eigen::Index(m)), h0, h1, Y);
-      scoreOutputs(Y, Eigen::Index(m), positivesT_, negativesT_, temperature_, out + a);
+      sink(a, Eigen::Index(m), Y, Z);
     }
   };
   if (threads == 0) threads = std::clamp(std::thread::hardware_concurrency(), 1u, 8u);
@@ -214,6 +215,51 @@ void RelationScorer::score(size_t n, const float* features, size_t stride, const
   }
   work(0, std::min(n, per));
   for (auto& t : pool) t.join();
+}
+
+void RelationScorer::score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
+                           unsigned threads) const {
+  forChunks(n, features, stride, positions, index, threads, [&](size_t a, Eigen::Index m, const Eigen::MatrixXf& Y, Eigen::MatrixXf& Z) {
+    if (dec_->conditioned()) {  // head features -> basis coordinates
+      Z.noalias() = dec_->projection * Y.leftCols(m);
+      scoreOutputs(Z, m, positivesT_, negativesT_, temperature_, out + a);
+    } else {
+      scoreOutputs(Y, m, positivesT_, negativesT_, temperature_, out + a);
+    }
+  });
+}
+
+void RelationScorer::headOutputs(size_t n, const float* features, size_t stride, const float* positions, float* out, unsigned threads) const {
+  forChunks(n, features, stride, positions, nullptr, threads, [&](size_t a, Eigen::Index m, const Eigen::MatrixXf& Y, Eigen::MatrixXf&) {
+    for (Eigen::Index k = 0; k < m; ++k) std::copy(Y.col(k).data(), Y.col(k).data() + Y.rows(), out + (a + size_t(k)) * size_t(Y.rows()));
+  });
+}
+
+std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, int shDegree,
+                                                const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
+                                                const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature) {
+  if (!dec.conditioned()) throw std::logic_error("conditionedRelationRelevancy: the field is factorized");
+  const size_t D = size_t(dec.projection.cols()), N = model.count;
+  if (raster.featureChannels() != D) throw std::logic_error("conditionedRelationRelevancy: the rasterizer must render the head's channels");
+  RelationScorer scorer(dec, query, role, terms, temperature);
+  GaussianModel m = model;
+  m.featureChannels = uint32_t(D);
+  m.group(ParamGroup::Features).assign(N * D, 0.0f);
+  scorer.headOutputs(N, model.group(ParamGroup::Features).data(), model.featureChannels, model.group(ParamGroup::Means).data(),
+                     m.group(ParamGroup::Features).data());
+  dev.upload(m);
+  raster.forward(view.camera, dev, N, shDegree, background);
+  const std::vector<float> R = raster.readFeatures();
+  std::vector<size_t> fg;
+  for (size_t p = 0; p < view.alpha.size(); ++p)
+    if (view.alpha[p] >= 0.5f) fg.push_back(p);
+  Eigen::MatrixXf Rm(Eigen::Index(D), Eigen::Index(fg.size()));
+  for (size_t k = 0; k < fg.size(); ++k) std::copy(&R[fg[k] * D], &R[fg[k] * D] + D, Rm.col(Eigen::Index(k)).data());
+  const Eigen::MatrixXf Z = dec.projection * Rm;
+  std::vector<float> rho(fg.size()), out(view.alpha.size(), 0.0f);
+  scoreOutputs(Z, Z.cols(), terms.positives.transpose(), terms.negatives.transpose(), temperature, rho.data());
+  for (size_t k = 0; k < fg.size(); ++k) out[fg[k]] = rho[k];
+  return out;
 }
 
 std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const GaussianModel& m, const QueryPoint& query, QueryRole role,

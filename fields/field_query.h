@@ -100,13 +100,25 @@ class RelationScorer {
   // i = index ? index[k] : k; out[k] receives its relevancy.
   void score(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, float* out,
              unsigned threads = 0) const;
+  // The decoder's raw outputs for the points (the conditioned design's head features, D per point) into out.
+  void headOutputs(size_t n, const float* features, size_t stride, const float* positions, float* out, unsigned threads = 0) const;
 
  private:
   const FieldDecoders* dec_;
+  template <class Sink>
+  void forChunks(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, unsigned threads,
+                 Sink sink) const;
   Mlp folded_;  // inputs: the point's latent (C), then its normalized position (3)
   Eigen::MatrixXf positivesT_, negativesT_;  // rows: the terms' directions
   float temperature_;
 };
+
+// The conditioned design: every Gaussian's head feature for the query (the Gaussian in the ray slot for role
+// Subject, in the query slot for Object), rendered from the view's camera with `raster` (D channels), projected to
+// the basis and scored; 0 on background.
+std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, int shDegree,
+                                                const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
+                                                const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature);
 
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that
 // build the inputs themselves (per-Gaussian scores, scene graphs).

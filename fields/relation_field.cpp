@@ -23,6 +23,10 @@ const options::Table<FieldOptions>& fieldOptionTable() {
   static const options::Table<F> table = {
       options::flag("--fields", "fields", &F::enabled, "train the relationship, instance fields (needs DATA/relations/store.bin: splatrel supervise)"),
       options::text("--store", "field_store", &F::store, "FILE", "relationship store (empty: DATA/relations/store.bin)"),
+      options::choice("--field-design", "field_design", &F::design, {"factorized", "conditioned"},
+                      "factorized: pair decoder on rendered latents; conditioned: per-query head rendered per query (the paper's)"),
+      number("--field-queries", "field_queries", &F::queries, 1, 64, "Q", "conditioned design: query masks per step"),
+      number("--field-render-dims", "field_render_dims", &F::renderDims, 1, 64, "D", "conditioned design: channels rendered per query"),
       number("--field-channels", "field_channels", &F::channels, 1, 256, "C", "latent channels per Gaussian for the fields"),
       number("--fields-start", "fields_start", &F::start, 0, 10000000, "N", "field losses from step N on (the geometry settles first)"),
       number("--fields-every", "fields_every", &F::every, 1, 1000, "K", "field losses on every K-th step from --fields-start (the others are color-only steps)"),
@@ -103,7 +107,9 @@ void FieldDecoders::save(const std::string& path) const {
          {"instance_sizes", instance.sizes()},
          {"semantic_basis_rows", semanticBasis.rows()},
          {"semantic_sizes", hasSemantic() ? semantic.sizes() : std::vector<int>{}},
-         {"vocabulary", vocabulary}};
+         {"vocabulary", vocabulary},
+         {"design", conditioned() ? "conditioned" : "factorized"},
+         {"projection_dims", projection.cols()}};
   std::string head = h.dump();
   std::string out = kFieldsMagic;
   uint32_t hn = uint32_t(head.size());
@@ -119,6 +125,7 @@ void FieldDecoders::save(const std::string& path) const {
     putFloats(out, semantic.params().data(), semantic.params().size());
   }
   if (!vocabulary.empty()) putFloats(out, vocabularyCoords.data(), size_t(vocabularyCoords.size()));  // column-major, K per set
+  if (conditioned()) putFloats(out, projection.data(), size_t(projection.size()));                      // column-major, K x D
   writeFileAtomic(path, out);
 }
 
@@ -146,7 +153,9 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     auto rs = h.at("relation_sizes").get<std::vector<int>>(), is = h.at("instance_sizes").get<std::vector<int>>();
     if (d.textDim < 1 || d.textDim > 65536 || K < 1 || K > d.textDim || d.channels < 1 || d.channels > 256 || !(d.extent > 0))
       throw std::runtime_error("sizes out of range");
-    if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != K || is.size() < 2 || is.front() != int(d.channels))
+    const int Dp = h.value("projection_dims", 0);
+    if (Dp < 0 || Dp > 4096) throw std::runtime_error("projection_dims out of range");
+    if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != (Dp > 0 ? Dp : K) || is.size() < 2 || is.front() != int(d.channels))
       throw std::runtime_error("decoder sizes do not match the channels and the basis");
     auto checkSizes = [](const std::vector<int>& v, const char* what) {
       if (v.size() > 8) throw std::runtime_error(std::string(what) + ": more than 8 layers");
@@ -172,6 +181,7 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       if (d.vocabulary.size() > 1000000) throw std::runtime_error("vocabulary out of range");
       promised += size_t(K) * d.vocabulary.size();
     }
+    promised += size_t(K) * size_t(Dp);
     if (promised * 4 != b.size() - (m + 4 + hn)) throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
     d.relation = Mlp(rs, 0);
     d.instance = Mlp(is, 0);
@@ -202,6 +212,12 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       take(d.vocabularyCoords.data(), size_t(d.vocabularyCoords.size()), "vocabulary");
       if (!std::all_of(d.vocabularyCoords.data(), d.vocabularyCoords.data() + d.vocabularyCoords.size(), [](float v) { return std::isfinite(v); }))
         throw std::runtime_error("the vocabulary holds a non-finite value");
+    }
+    if (Dp > 0) {
+      d.projection.resize(K, Dp);
+      take(d.projection.data(), size_t(d.projection.size()), "projection");
+      if (!std::all_of(d.projection.data(), d.projection.data() + d.projection.size(), [](float v) { return std::isfinite(v); }))
+        throw std::runtime_error("the projection holds a non-finite value");
     }
     if (p != b.size()) throw std::runtime_error("trailing bytes");
     auto finite = [](const float* p, size_t n) { return std::all_of(p, p + n, [](float v) { return std::isfinite(v); }); };
@@ -256,7 +272,18 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
   for (uint32_t id = 0; id < store_.embeddings(); ++id) table.push_back(store_.embedding(id));
   dec_.relationBasis = spanBasis(table, o.basis);
   const int K = int(dec_.relationBasis.rows());
-  dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, K}, seed * 31u + 1u);
+  if (o.design == "conditioned") {
+    if (o.queries * o.renderDims > 256) throw std::runtime_error("--field-queries x --field-render-dims must be at most 256 (rendered channels)");
+    dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, o.renderDims}, seed * 31u + 1u);
+    std::mt19937 rng(seed * 31u + 4u);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const float bound = std::sqrt(3.0f / float(o.renderDims));
+    dec_.projection.resize(K, o.renderDims);
+    for (Eigen::Index i = 0; i < dec_.projection.size(); ++i) dec_.projection.data()[i] = bound * u(rng);
+    adamProjection_ = VectorAdam(size_t(dec_.projection.size()));
+  } else {
+    dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, K}, seed * 31u + 1u);
+  }
   dec_.instance = Mlp({o.channels, o.instanceDim}, seed * 31u + 2u);
   adamRelation_ = VectorAdam(dec_.relation.params().size());
   adamInstance_ = VectorAdam(dec_.instance.params().size());
@@ -309,6 +336,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     size_t ray, query;
     uint32_t target;
     bool sameMask;
+    int queryMark;
   };
   std::vector<Sample> batch;
   batch.reserve(pairs.size());
@@ -316,42 +344,127 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     if (pp.target == RelationshipStore::kUnlabeled) continue;
     size_t r = pixelOf(pp.rayX, pp.rayY), q = pixelOf(pp.queryX, pp.queryY);
     if (f.alpha[r] < 0.5f || f.alpha[q] < 0.5f) continue;  // background pixels carry no field
-    batch.push_back({r, q, pp.target, im.markAt(pp.rayX, pp.rayY) == im.markAt(pp.queryX, pp.queryY)});
+    batch.push_back({r, q, pp.target, im.markAt(pp.rayX, pp.rayY) == im.markAt(pp.queryX, pp.queryY), int(im.markAt(pp.queryX, pp.queryY))});
   }
   lastPairs_ = batch.size();
   if (batch.empty()) return 0.0;
   const Eigen::Index B = Eigen::Index(batch.size());
   const float invB = 1.0f / float(B);
 
-  // Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
-  Eigen::MatrixXf X(dec_.relationInputs(), B);
-  for (Eigen::Index b = 0; b < B; ++b) {
-    const Sample& s = batch[size_t(b)];
-    dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
-  }
-  const Eigen::MatrixXf& Y = dec_.relation.forward(X);
-  Eigen::MatrixXf dY(Y.rows(), B);
+  auto pairWeight = [&](const Sample& s) {
+    return s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
+  };
   double relLoss = 0;
-  for (Eigen::Index b = 0; b < B; ++b) {
-    const Sample& s = batch[size_t(b)];
-    const float w = s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
-    const Eigen::VectorXf& t = targetCoords_[s.target];
-    const float yn = std::max(Y.col(b).norm(), 1e-8f);
-    const float cosv = Y.col(b).dot(t) / yn;
-    relLoss += w * (1.0f - cosv);
-    dY.col(b) = -w * invB * (t / yn - cosv * Y.col(b) / (yn * yn));
-  }
-  relLoss *= invB;
-  dec_.relation.zeroGrads();
-  Eigen::MatrixXf dX = dec_.relation.backward(dY);
-  for (Eigen::Index b = 0; b < B; ++b) {
-    const Sample& s = batch[size_t(b)];
-    for (size_t c = 0; c < C; ++c) {
-      grad[s.ray * C + c] += dX(Eigen::Index(c), b);
-      grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
+  if (dec_.conditioned()) {
+    // The conditioned design (the paper's): the head gives every Gaussian a feature per query; the features of the
+    // Q queries are rendered together (Q x D channels, one pass), projected to the basis and compared with the
+    // targets at the ray pixels. Pairs are kept for the Q query masks with the most pairs (ties: the lower mark),
+    // one query pixel per mask (its first pair's).
+    if (!f.model || !f.renderer || !f.gradGaussianFeatures) throw std::logic_error("the conditioned field design needs the trainer's channel renderer");
+    const GaussianModel& M = *f.model;
+    const size_t N = M.count;
+    std::map<int, size_t> perMark;
+    for (const auto& s : batch) perMark[s.queryMark]++;
+    std::vector<std::pair<size_t, int>> order;
+    for (const auto& [m, n] : perMark) order.push_back({n, m});
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    const size_t Q = std::min(size_t(opt_.queries), order.size());
+    std::map<int, size_t> slotOf;
+    std::vector<size_t> qPixel(Q, 0);
+    for (size_t k = 0; k < Q; ++k) slotOf[order[k].second] = k;
+    std::vector<bool> have(Q, false);
+    std::vector<std::pair<const Sample*, size_t>> used;
+    for (const auto& s : batch) {
+      auto it = slotOf.find(s.queryMark);
+      if (it == slotOf.end()) continue;
+      if (!have[it->second]) have[it->second] = true, qPixel[it->second] = s.query;
+      used.push_back({&s, it->second});
     }
+    lastPairs_ = used.size();
+    const Eigen::Index D = dec_.projection.cols(), K = dec_.projection.rows();
+    const size_t CH = Q * size_t(D);
+    const auto& feat = M.group(ParamGroup::Features);
+    const auto& mean = M.group(ParamGroup::Means);
+    Eigen::MatrixXf X(dec_.relationInputs(), Eigen::Index(N * Q));
+    for (size_t k = 0; k < Q; ++k) {
+      const glm::vec3 xq = pointOf(qPixel[k]);
+      const float* fq = &f.features[qPixel[k] * C];
+      for (size_t i = 0; i < N; ++i)
+        dec_.relationInput(&feat[i * C], fq, glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]), xq, X, Eigen::Index(k * N + i));
+    }
+    const Eigen::MatrixXf& H = dec_.relation.forward(X);  // D x (N Q)
+    std::vector<float> values(N * CH);
+    for (size_t k = 0; k < Q; ++k)
+      for (size_t i = 0; i < N; ++i)
+        for (Eigen::Index j = 0; j < D; ++j) values[i * CH + k * size_t(D) + size_t(j)] = H(j, Eigen::Index(k * N + i));
+    const std::vector<float> R = f.renderer->render(values, uint32_t(CH));
+    std::vector<float> G(R.size(), 0.0f);
+    Eigen::MatrixXf dProj = Eigen::MatrixXf::Zero(K, D);
+    const float invU = 1.0f / float(std::max<size_t>(1, used.size()));
+    for (const auto& [sp, k] : used) {
+      const Sample& s = *sp;
+      Eigen::Map<const Eigen::VectorXf> rr(&R[s.ray * CH + k * size_t(D)], D);
+      const Eigen::VectorXf z = dec_.projection * rr;
+      const float w = pairWeight(s);
+      const Eigen::VectorXf& t = targetCoords_[s.target];
+      const float zn = std::max(z.norm(), 1e-8f);
+      const float cosv = z.dot(t) / zn;
+      relLoss += w * (1.0f - cosv);
+      const Eigen::VectorXf dz = -w * invU * (t / zn - cosv * z / (zn * zn));
+      dProj.noalias() += dz * rr.transpose();
+      Eigen::Map<Eigen::VectorXf>(&G[s.ray * CH + k * size_t(D)], D) += dec_.projection.transpose() * dz;
+    }
+    relLoss *= invU;
+    const std::vector<float> dValues = f.renderer->backward(G);
+    Eigen::MatrixXf dH(D, Eigen::Index(N * Q));
+    for (size_t k = 0; k < Q; ++k)
+      for (size_t i = 0; i < N; ++i)
+        for (Eigen::Index j = 0; j < D; ++j) dH(j, Eigen::Index(k * N + i)) = dValues[i * CH + k * size_t(D) + size_t(j)];
+    dec_.relation.zeroGrads();
+    const Eigen::MatrixXf dX = dec_.relation.backward(dH);
+    auto& gg = *f.gradGaussianFeatures;
+    for (size_t k = 0; k < Q; ++k)
+      for (size_t i = 0; i < N; ++i)
+        for (size_t c = 0; c < C; ++c) {
+          gg[i * C + c] += dX(Eigen::Index(c), Eigen::Index(k * N + i));
+          grad[qPixel[k] * C + c] += dX(Eigen::Index(C + c), Eigen::Index(k * N + i));
+        }
+    if (update) {
+      adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
+      std::vector<float> pv(dec_.projection.data(), dec_.projection.data() + dec_.projection.size()), gv(dProj.data(), dProj.data() + dProj.size());
+      adamProjection_.step(pv, gv, opt_.lr);
+      std::copy(pv.begin(), pv.end(), dec_.projection.data());
+    }
+  } else {
+    // Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
+    Eigen::MatrixXf X(dec_.relationInputs(), B);
+    for (Eigen::Index b = 0; b < B; ++b) {
+      const Sample& s = batch[size_t(b)];
+      dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
+    }
+    const Eigen::MatrixXf& Y = dec_.relation.forward(X);
+    Eigen::MatrixXf dY(Y.rows(), B);
+    for (Eigen::Index b = 0; b < B; ++b) {
+      const Sample& s = batch[size_t(b)];
+      const float w = pairWeight(s);
+      const Eigen::VectorXf& t = targetCoords_[s.target];
+      const float yn = std::max(Y.col(b).norm(), 1e-8f);
+      const float cosv = Y.col(b).dot(t) / yn;
+      relLoss += w * (1.0f - cosv);
+      dY.col(b) = -w * invB * (t / yn - cosv * Y.col(b) / (yn * yn));
+    }
+    relLoss *= invB;
+    dec_.relation.zeroGrads();
+    Eigen::MatrixXf dX = dec_.relation.backward(dY);
+    for (Eigen::Index b = 0; b < B; ++b) {
+      const Sample& s = batch[size_t(b)];
+      for (size_t c = 0; c < C; ++c) {
+        grad[s.ray * C + c] += dX(Eigen::Index(c), b);
+        grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
+      }
+    }
+    if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
   }
-  if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
 
   // Instance: contrastive over the same pixel pairs, on L2-normalized embeddings.
   double instLoss = 0;
@@ -469,6 +582,10 @@ std::string RelationFieldObjective::saveState() const {
   adamRelation_.save(out);
   adamInstance_.save(out);
   if (n[2]) adamSemantic_.save(out);
+  if (dec_.conditioned()) {
+    putFloats(out, dec_.projection.data(), size_t(dec_.projection.size()));
+    adamProjection_.save(out);
+  }
   return out;
 }
 
@@ -500,6 +617,13 @@ void RelationFieldObjective::loadState(const std::string& b, const std::string& 
     adamRelation_.load(body, p);
     adamInstance_.load(body, p);
     if (n[2]) adamSemantic_.load(body, p);
+    if (dec_.conditioned()) {
+      const size_t np = size_t(dec_.projection.size());
+      if (p + np * 4 > body.size()) throw std::runtime_error("truncated (projection)");
+      std::memcpy(dec_.projection.data(), body.data() + p, np * 4);
+      p += np * 4;
+      adamProjection_.load(body, p);
+    }
   } catch (const std::exception& e) {
     throw std::runtime_error(where + ": field decoders: " + e.what());
   }

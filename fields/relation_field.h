@@ -23,6 +23,11 @@ namespace splatrel {
 // How `fit --fields` trains the fields (saved to RUN/config.json with the fit's options).
 struct FieldOptions {
   bool enabled = false;           // train the fields (needs DATA/relations/store.bin, from `splatrel supervise`)
+  // factorized: latents rendered once, the pair decoder on rendered pixels; conditioned (the paper's): a head gives
+  // every Gaussian a feature per sampled query, rendered per query (docs/fields.md compares them).
+  std::string design = "factorized";
+  int queries = 4;                // conditioned: query masks per step (their pairs are kept, the others dropped)
+  int renderDims = 16;            // conditioned: channels the head renders per query (a linear map takes them to the basis)
   std::string store;              // the relationship store; empty: DATA/relations/store.bin
   int channels = 16;              // latent channels per Gaussian (the fit's --features)
   int start = 500;                // field losses from this step on (the geometry settles first)
@@ -57,6 +62,10 @@ struct FieldDecoders {
   Mlp instance;                    // F (C) -> instanceDim, L2-normalized after
   Eigen::MatrixXf semanticBasis;   // Ks x textDim, orthonormal rows spanning the class-name embeddings (0 rows: no head)
   Mlp semantic;                    // F (C) -> hidden -> Ks: the semantic feature is semanticBasis^T y
+  // Design "conditioned": `relation` is the head [F_gaussian, F_query, x_gaussian, x_query] -> renderDims, rendered
+  // per query, and the relation feature of a pixel is basis^T (projection . rendered); empty projection: factorized.
+  Eigen::MatrixXf projection;      // K x renderDims
+  bool conditioned() const { return projection.size() > 0; }
 
   // The relations the field was trained on: the store's predicate sets ("none" first) and each one's unit
   // direction in basis coordinates (columns). Empty in fields.bin files from before it was recorded.
@@ -108,7 +117,7 @@ class RelationFieldObjective : public FeatureObjective {
   std::unique_ptr<PairSampler> sampler_;
   std::vector<int> storeImage_;  // per training view: its store image, -1 without masks
   FieldDecoders dec_;
-  VectorAdam adamRelation_, adamInstance_, adamSemantic_;
+  VectorAdam adamRelation_, adamInstance_, adamSemantic_, adamProjection_;
   std::vector<Eigen::VectorXf> targetCoords_;  // per store embedding id: its unit direction in basis coordinates
   std::vector<Eigen::VectorXf> classCoords_;   // per store class id: its unit direction in the semantic basis
   double lastRelation_ = 0, lastInstance_ = 0, lastSemantic_ = 0;

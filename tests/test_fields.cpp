@@ -136,6 +136,101 @@ TEST_CASE("field losses: gradients with respect to the rendered features match f
 }
 
 namespace {
+// A linear stand-in for the rasterizer: pixel p's channels are sum_i A(p, i) values_i, A fixed, sparse, nonnegative.
+class LinearChannels : public ChannelRenderer {
+ public:
+  LinearChannels(size_t pixels, size_t gaussians, uint32_t seed) : P_(pixels), N_(gaussians), A_(pixels * gaussians, 0.0f) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (auto& a : A_) a = u(rng) < 0.1f ? u(rng) * 0.3f : 0.0f;
+  }
+  std::vector<float> render(const std::vector<float>& v, uint32_t C) override {
+    C_ = C;
+    std::vector<float> out(P_ * C, 0.0f);
+    for (size_t p = 0; p < P_; ++p)
+      for (size_t i = 0; i < N_; ++i)
+        if (float a = A_[p * N_ + i])
+          for (uint32_t c = 0; c < C; ++c) out[p * C + c] += a * v[i * C + c];
+    return out;
+  }
+  std::vector<float> backward(const std::vector<float>& g) override {
+    std::vector<float> out(N_ * C_, 0.0f);
+    for (size_t p = 0; p < P_; ++p)
+      for (size_t i = 0; i < N_; ++i)
+        if (float a = A_[p * N_ + i])
+          for (uint32_t c = 0; c < C_; ++c) out[i * C_ + c] += a * g[p * C_ + c];
+    return out;
+  }
+
+ private:
+  size_t P_, N_;
+  uint32_t C_ = 0;
+  std::vector<float> A_;
+};
+}  // namespace
+
+TEST_CASE("conditioned field design: gradients for the rendered latents and the Gaussians' own match finite differences", "[fields][gradients]") {
+  fs::path dir = supervisedScene("fields_grad_cond", 4, 32, false);
+  DatasetOptions d;
+  d.testEvery = 0;
+  Dataset ds = loadDataset(dir.string(), d);
+  FieldOptions fo;
+  fo.design = "conditioned";
+  fo.channels = 6;
+  fo.pairs = 64;
+  fo.hidden = 12;
+  fo.instanceDim = 5;
+  fo.queries = 2;
+  fo.renderDims = 3;
+  RelationFieldObjective obj(ds, dir.string(), fo, 9);
+  REQUIRE(obj.decoders().conditioned());
+  const View& v = ds.train[0];
+  const size_t P = size_t(v.camera.width) * v.camera.height, C = 6, N = 40;
+  std::mt19937 rng(4);
+  std::normal_distribution<float> nd(0.0f, 0.5f);
+  std::vector<float> feats(P * C), depth(P, 3.0f), alpha(P, 1.0f);
+  for (auto& f : feats) f = nd(rng);
+  GaussianModel m;
+  m.featureChannels = uint32_t(C);
+  m.resize(N);
+  for (auto& x : m.group(ParamGroup::Features)) x = nd(rng);
+  for (auto& x : m.group(ParamGroup::Means)) x = nd(rng);
+  LinearChannels lin(P, N, 5);
+  auto loss = [&](const std::vector<float>& f, const GaussianModel& model, std::vector<float>* g, std::vector<float>* gg) {
+    std::vector<float> scratch(P * C, 0.0f), scratchG(N * C, 0.0f);
+    FeatureFrame fr{v, 0, 700, f, depth, alpha, &model, &lin, gg ? gg : &scratchG};
+    return obj.evaluate(fr, g ? *g : scratch, false);
+  };
+  std::vector<float> grad(P * C, 0.0f), gradG(N * C, 0.0f);
+  const double L0 = loss(feats, m, &grad, &gradG);
+  REQUIRE(L0 > 0);
+  std::vector<std::pair<double, double>> pairs, pairsG;
+  const float h = 2e-3f;
+  for (size_t i = 0; i < grad.size(); ++i) {
+    if (grad[i] == 0.0f) continue;
+    std::vector<float> fp = feats, fm = feats;
+    fp[i] += h;
+    fm[i] -= h;
+    pairs.push_back({grad[i], (loss(fp, m, nullptr, nullptr) - loss(fm, m, nullptr, nullptr)) / (2 * h)});
+  }
+  for (size_t i = 0; i < gradG.size(); ++i) {
+    GaussianModel mp = m, mm = m;
+    mp.group(ParamGroup::Features)[i] += h;
+    mm.group(ParamGroup::Features)[i] -= h;
+    pairsG.push_back({gradG[i], (loss(feats, mp, nullptr, nullptr) - loss(feats, mm, nullptr, nullptr)) / (2 * h)});
+  }
+  REQUIRE(pairs.size() > 100);
+  ErrStats s = relErrors(pairs, 5e-2), sg = relErrors(pairsG, 5e-2);
+  INFO("rendered latents: " << pairs.size() << " entries, median rel err " << s.median << ", within 5e-2: " << s.within);
+  INFO("Gaussian latents: " << pairsG.size() << " entries, median rel err " << sg.median << ", within 5e-2: " << sg.within);
+  CHECK(s.median < 1e-2);
+  CHECK(s.within >= 0.9);
+  CHECK(sg.median < 1e-2);
+  CHECK(sg.within >= 0.9);
+  fs::remove_all(dir);
+}
+
+namespace {
 std::string fileBytes(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(f)), {});

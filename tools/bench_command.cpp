@@ -246,6 +246,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
       if (best == 1e30) throw std::runtime_error("bench --fields: the 256x256 view shows no object");
     }
     auto t2 = clk::now();
+    if (dec.conditioned()) throw std::runtime_error("bench --fields: the conditioned design's maps are timed by query and eval, not here");
     auto rho = relationRelevancy(dec, big, qp, QueryRole::Subject, terms, 10.0f);
     auto t3 = clk::now();
     if (it > 0) renderMs.push_back(ms(t0, t1)), decodeMs.push_back(ms(t2, t3));

@@ -313,7 +313,14 @@ int cmdQuery(int argc, char** argv) {
   for (size_t k = 0; k < relations.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();
     const RelationTerms terms = relationTerms(dec, relations[k], phrases[k], negatives, ro.mode);
-    auto rho = relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
+    std::unique_ptr<SplatRasterizer> craster;
+    std::unique_ptr<GaussianDeviceArrays> cdev;
+    if (dec.conditioned()) {
+      craster = std::make_unique<SplatRasterizer>(ctx, uint32_t(dec.projection.cols()));
+      cdev = std::make_unique<GaussianDeviceArrays>(ctx, "query.conditioned.");
+    }
+    auto rho = dec.conditioned() ? conditionedRelationRelevancy(*craster, *cdev, rf.model, rf.shDegree, dopt.background, dec, fv, qp, role, terms, ro.temperature)
+                                 : relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / slug(relations[k])).string();
     writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);

@@ -6,8 +6,21 @@
 #include <vector>
 
 #include "engine/io/dataset.h"
+#include "engine/raster/gaussian_model.h"
 
 namespace splatrel {
+
+// Renders per-Gaussian channels other than the model's features with the step's Gaussians and view, and
+// back-propagates pixel gradients of its last render to them: for objectives whose channels are computed per step
+// (a query-conditioned head gives each Gaussian a feature per query).
+class ChannelRenderer {
+ public:
+  virtual ~ChannelRenderer() = default;
+  // C values per pixel (pixel-major), `values` holding C per Gaussian, blended with the colors' weights.
+  virtual std::vector<float> render(const std::vector<float>& values, uint32_t C) = 0;
+  // dL/d(values), C per Gaussian, for dL/d(render) (C per pixel) of the last render.
+  virtual std::vector<float> backward(const std::vector<float>& pixelGrads) = 0;
+};
 
 // What the trainer rendered for one training view, pixel-major at the view's resolution.
 struct FeatureFrame {
@@ -17,6 +30,9 @@ struct FeatureFrame {
   const std::vector<float>& features;  // C per pixel
   const std::vector<float>& depth;     // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
   const std::vector<float>& alpha;     // 1 - transmittance
+  const GaussianModel* model = nullptr;       // the Gaussians rendered (their features are the channels above)
+  ChannelRenderer* renderer = nullptr;        // other channels with the same Gaussians and view
+  std::vector<float>* gradGaussianFeatures = nullptr;  // N x C, zero: dL/d(feature) found without the rasterizer
 };
 
 class FeatureObjective {

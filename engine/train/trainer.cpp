@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <numeric>
 #include <random>
 #include <stdexcept>
@@ -214,6 +215,48 @@ size_t Trainer::viewForStep(int step) const {
   return perm[size_t(step) % T];
 }
 
+// The trainer's ChannelRenderer: the step's Gaussians with other per-Gaussian channels, one rasterizer per channel
+// count (kept for the run), the geometry uploaded with the channels.
+class StepChannelRenderer : public ChannelRenderer {
+ public:
+  StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, const GaussianModel& model,
+                      const Camera& cam, int shDegree, const glm::vec3& background)
+      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), params_(ctx, "channels.p."),
+        grads_(ctx, "channels.g.") {}
+  std::vector<float> render(const std::vector<float>& values, uint32_t C) override {
+    if (C == 0 || values.size() != model_.count * C) throw std::invalid_argument("ChannelRenderer: values must hold C per Gaussian");
+    auto& r = rasters_[C];
+    if (!r) r = std::make_unique<SplatRasterizer>(ctx_, C, RasterKernels::Auto, false);
+    GaussianModel m;
+    m.count = model_.count;
+    m.featureChannels = C;
+    for (int g = 0; g < kParamGroups; ++g) m.data[g] = ParamGroup(g) == ParamGroup::Features ? values : model_.data[g];
+    params_.upload(m);
+    r->forward(cam_, params_, m.count, deg_, bg_);
+    raster_ = r.get();
+    return r->readFeatures();
+  }
+  std::vector<float> backward(const std::vector<float>& pixelGrads) override {
+    if (!raster_) throw std::logic_error("ChannelRenderer: backward before render");
+    const uint32_t C = raster_->featureChannels();
+    PixelGrads pg;
+    pg.rgba.assign(size_t(cam_.width) * cam_.height * 4, 0.0f);
+    pg.features = pixelGrads;
+    raster_->backward(params_, pg, grads_);
+    return grads_[ParamGroup::Features].downloadVector<float>(model_.count * C);  // only the channels' gradients
+  }
+
+ private:
+  VulkanContext& ctx_;
+  std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters_;
+  const GaussianModel& model_;
+  Camera cam_;
+  int deg_;
+  glm::vec3 bg_;
+  GaussianDeviceArrays params_, grads_;
+  SplatRasterizer* raster_ = nullptr;
+};
+
 double Trainer::stepOnce(size_t viewIndex) {
   using clock = std::chrono::steady_clock;
   auto mark = clock::now();
@@ -247,7 +290,9 @@ double Trainer::stepOnce(size_t viewIndex) {
       depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
     }
     pg.features.assign(P * model_.featureChannels, 0.0f);
-    lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha}, pg.features);
+    StepChannelRenderer channels(*ctx_, channelRasters_, model_, cam, deg, opt_.background);
+    gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
+    lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
     if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
     lap("fields");
   }
@@ -269,6 +314,9 @@ double Trainer::stepOnce(size_t viewIndex) {
   if (grads_.featureChannels != model_.featureChannels) {
     grads_.featureChannels = model_.featureChannels;
     grads_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
+  } else if (fieldStep && gaussianFeatureGrads_.size() == grads_.group(ParamGroup::Features).size()) {
+    auto& gf = grads_.group(ParamGroup::Features);
+    for (size_t i = 0; i < gf.size(); ++i) gf[i] += gaussianFeatureGrads_[i];
   }
   // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
   if (RefineSchedule::of(opt_).gathers(step_)) {

@@ -2,6 +2,7 @@
 #include <glm/glm.hpp>
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -80,6 +81,8 @@ class Trainer {
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
+  std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
+  std::vector<float> gaussianFeatureGrads_;
   std::unique_ptr<GaussianDeviceArrays> dparams_, dgrads_;
   std::vector<float> gradAccum_;
   std::vector<uint32_t> visibleCount_;

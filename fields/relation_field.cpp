@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <random>
 #include <stdexcept>
 
 #include "engine/io/image_io.h"
@@ -358,8 +359,9 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   if (dec_.conditioned()) {
     // The conditioned design (the paper's): the head gives every Gaussian a feature per query; the features of the
     // Q queries are rendered together (Q x D channels, one pass), projected to the basis and compared with the
-    // targets at the ray pixels. Pairs are kept for the Q query masks with the most pairs (ties: the lower mark),
-    // one query pixel per mask (its first pair's).
+    // targets at the ray pixels. Pairs are kept for Q query masks drawn uniformly among the batch's (seeded by the
+    // step; by pair count the large masks would always win and small objects would never be queries), one query
+    // pixel per mask (its first pair's).
     if (!f.model || !f.renderer || !f.gradGaussianFeatures) throw std::logic_error("the conditioned field design needs the trainer's channel renderer");
     const GaussianModel& M = *f.model;
     const size_t N = M.count;
@@ -367,7 +369,8 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     for (const auto& s : batch) perMark[s.queryMark]++;
     std::vector<std::pair<size_t, int>> order;
     for (const auto& [m, n] : perMark) order.push_back({n, m});
-    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    std::mt19937_64 pick((uint64_t(seed_) << 32) ^ (uint64_t(f.step) * 0xD1B54A32D192ED03ull));
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[size_t(pick() % i)]);  // Fisher-Yates, portable
     const size_t Q = std::min(size_t(opt_.queries), order.size());
     std::map<int, size_t> slotOf;
     std::vector<size_t> qPixel(Q, 0);

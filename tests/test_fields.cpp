@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 
 #include "engine/io/dataset.h"
 #include "engine/train/evaluate.h"
@@ -25,13 +26,13 @@ namespace fs = std::filesystem;
 
 namespace {
 // A scene dataset of the default scene with the simulated teacher and its relationship store.
-fs::path supervisedScene(const std::string& name, int views, int size, bool noisy) {
+fs::path supervisedScene(const std::string& name, int views, int size, bool noisy, const std::string& scene = "living_room") {
   fs::path dir = test::freshTempDir(name);
   SceneDatasetOptions so;
   so.views = views;
   so.width = so.height = size;
   if (!noisy) so.noise = TeacherNoise::none();
-  writeSceneDataset(test::gpu(), loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf"), so, dir.string());
+  writeSceneDataset(test::gpu(), loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/" + scene + ".gltf"), so, dir.string());
   HashTextEncoder enc;
   RelationshipStore st = buildSupervisionStore(dir.string(), enc, "", 4, 40, nullptr);
   fs::create_directories(dir / "relations");
@@ -281,10 +282,54 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
                        << r.semanticInstances << " instances (chance " << r.semanticChance << ")");
   CHECK(r.instanceViews >= 2);
   CHECK(r.instanceAri >= 0.7);
-  CHECK(r.semanticTop1 >= 0.8);
+  CHECK(r.semanticTop1 >= 0.9);
   CHECK(psnr >= 25.0);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
+}
+
+namespace {
+// The issue's goals on each authored scene, with and without teacher noise, at a size CI affords (32 views of
+// 128x128, 1200 steps; the main job's 192x192 / 1500 steps in docs/fields.md score higher).
+void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic) {
+  fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
+  Dataset ds = loadDataset(dir.string(), DatasetOptions{});
+  VulkanContext& ctx = test::gpu();
+  FieldOptions fo;
+  fo.enabled = true;
+  fo.start = 400;
+  RelationFieldObjective obj(ds, dir.string(), fo, 0);
+  FitOptions o = fieldFit(1200, uint32_t(fo.channels));
+  Trainer t(ctx, ds, o, (dir / "run").string());
+  t.setFeatureObjective(&obj);
+  t.run();
+  FieldDecoders dec = FieldDecoders::load((dir / "run" / "fields.bin").string());
+  HashTextEncoder enc;
+  FieldEvalResult r = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
+  std::ostringstream per;
+  for (const auto& [p, ps] : r.perPredicate) per << " " << p << " " << ps.hitAt1 << "/" << ps.iou;
+  WARN(scene << (noisy ? " (default noise)" : " (no noise)") << ": " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1 << ", IoU "
+             << r.overall.iou << ", semantic " << r.semanticTop1 << " (" << r.semanticInstances << "), ARI " << r.instanceAri << "; per predicate"
+             << per.str());
+  CHECK(r.overall.queries >= 5);
+  CHECK(r.overall.hitAt1 >= hit);
+  CHECK(r.overall.iou >= iou);
+  CHECK(r.semanticTop1 >= semantic);
+  CHECK(ctx.validationMessages() == 0);
+  fs::remove_all(dir);
+}
+}  // namespace
+
+TEST_CASE("fields meet the goals on the kitchen (default noise and none)", "[fields][fit][scenes]") {
+  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90);
+  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95);
+}
+TEST_CASE("fields meet the goals on the office (default noise and none)", "[fields][fit][scenes]") {
+  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90);
+  sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95);
+}
+TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {
+  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95);
 }
 
 TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {

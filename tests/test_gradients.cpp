@@ -190,3 +190,5 @@ TEST_CASE("features detached from the geometry: feature gradients as joint, geom
     SECTION("subgroup kernels") { checkDetached(RasterKernels::Subgroup); }
   }
 }
+// 64 channels: what the conditioned field design renders (4 queries x 16).
+TEST_CASE("gradients match finite differences (64 features, SH degree 0)", "[gradients]") { checkBothKernels(8, 64, 0, 15); }

@@ -244,6 +244,27 @@ FitOptions fieldFit(int steps, uint32_t C) {
   o.logEvery = 1000000;
   return o;
 }
+// A 900-step fit with the fields from step 300 (the fit tests' schedule), in DIR/run.
+struct FittedField {
+  GaussianModel model;
+  FieldDecoders dec;
+  FitOptions options;
+};
+FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir) {
+  FieldOptions fo;
+  fo.enabled = true;
+  fo.start = 300;
+  RelationFieldObjective obj(ds, dir.string(), fo, 0);
+  FittedField f;
+  f.options = fieldFit(900, uint32_t(fo.channels));
+  Trainer t(ctx, ds, f.options, (dir / "run").string());
+  t.setFeatureObjective(&obj);
+  t.run();
+  REQUIRE(fs::exists(dir / "run" / "fields.bin"));
+  f.model = t.model();
+  f.dec = FieldDecoders::load((dir / "run" / "fields.bin").string());
+  return f;
+}
 }  // namespace
 
 TEST_CASE("fields on the default scene: relation queries on held-out views beat chance by far", "[fields][fit]") {
@@ -252,19 +273,13 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   Dataset ds = loadDataset(dir.string(), d);
   REQUIRE(ds.test.size() == 4);
   VulkanContext& ctx = test::gpu();
-  FieldOptions fo;
-  fo.enabled = true;
-  fo.start = 300;
-  RelationFieldObjective obj(ds, dir.string(), fo, 0);
-  FitOptions o = fieldFit(900, uint32_t(fo.channels));
-  Trainer t(ctx, ds, o, (dir / "run").string());
-  t.setFeatureObjective(&obj);
-  t.run();
-  REQUIRE(fs::exists(dir / "run" / "fields.bin"));
-  FieldDecoders dec = FieldDecoders::load((dir / "run" / "fields.bin").string());
+  const FittedField fit = fitFields(ctx, ds, dir);
+  const FitOptions& o = fit.options;
+  const FieldDecoders& dec = fit.dec;
+  const GaussianModel& model = fit.model;
   HashTextEncoder enc;
-  FieldEvalResult r = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
-  double psnr = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background).meanPsnr;
+  FieldEvalResult r = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
+  double psnr = evaluateViews(ctx, model, o.shDegree, ds.test, o.background).meanPsnr;
   WARN("living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " relation queries, hit@1 " << r.overall.hitAt1 << " (chance "
                                                          << r.overall.chance << "), IoU " << r.overall.iou << ", test PSNR " << psnr);
   CHECK(r.overall.queries >= 20);
@@ -273,7 +288,7 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   CHECK(r.overall.iou >= 0.6);  // measured 0.764 (hit@1 1.0, chance 0.262); 0.517 with the paper's canonical rule and hash-v1
   RelevancyOptions canonical;
   canonical.mode = RelevancyMode::Canonical;
-  FieldEvalResult rc = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, canonical);
+  FieldEvalResult rc = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, canonical);
   WARN("the canonical rule: hit@1 " << rc.overall.hitAt1 << ", IoU " << rc.overall.iou << " (precision " << rc.overall.precision << ", recall "
                                     << rc.overall.recall << ")");
   CHECK(rc.overall.hitAt1 >= 0.85);
@@ -295,17 +310,12 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
   Dataset ds = loadDataset(dir.string(), DatasetOptions{});
   VulkanContext& ctx = test::gpu();
-  FieldOptions fo;
-  fo.enabled = true;
-  fo.start = 300;
-  RelationFieldObjective obj(ds, dir.string(), fo, 0);
-  FitOptions o = fieldFit(900, uint32_t(fo.channels));
-  Trainer t(ctx, ds, o, (dir / "run").string());
-  t.setFeatureObjective(&obj);
-  t.run();
-  FieldDecoders dec = FieldDecoders::load((dir / "run" / "fields.bin").string());
+  const FittedField fit = fitFields(ctx, ds, dir);
+  const FitOptions& o = fit.options;
+  const FieldDecoders& dec = fit.dec;
+  const GaussianModel& model = fit.model;
   HashTextEncoder enc;
-  FieldEvalResult r = evaluateRelationQueries(ctx, t.model(), o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
+  FieldEvalResult r = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
   std::ostringstream per;
   for (const auto& [p, ps] : r.perPredicate) per << " " << p << " " << ps.hitAt1 << "/" << ps.iou;
   WARN(scene << (noisy ? " (default noise)" : " (no noise)") << ": " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1 << ", IoU "

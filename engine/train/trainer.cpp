@@ -216,13 +216,13 @@ size_t Trainer::viewForStep(int step) const {
 }
 
 // The trainer's ChannelRenderer: the step's Gaussians with other per-Gaussian channels, one rasterizer per channel
-// count (kept for the run), the geometry uploaded with the channels.
+// count and one pair of device arrays (kept for the run, so their buffers are not allocated again each step), the
+// geometry uploaded with the channels.
 class StepChannelRenderer : public ChannelRenderer {
  public:
-  StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, const GaussianModel& model,
-                      const Camera& cam, int shDegree, const glm::vec3& background)
-      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), params_(ctx, "channels.p."),
-        grads_(ctx, "channels.g.") {}
+  StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, GaussianDeviceArrays& params,
+                      GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam, int shDegree, const glm::vec3& background)
+      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), params_(params), grads_(grads) {}
   std::vector<float> render(const std::vector<float>& values, uint32_t C) override {
     if (C == 0 || values.size() != model_.count * C) throw std::invalid_argument("ChannelRenderer: values must hold C per Gaussian");
     auto& r = rasters_[C];
@@ -253,7 +253,7 @@ class StepChannelRenderer : public ChannelRenderer {
   Camera cam_;
   int deg_;
   glm::vec3 bg_;
-  GaussianDeviceArrays params_, grads_;
+  GaussianDeviceArrays &params_, &grads_;
   SplatRasterizer* raster_ = nullptr;
 };
 
@@ -290,7 +290,11 @@ double Trainer::stepOnce(size_t viewIndex) {
       depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
     }
     pg.features.assign(P * model_.featureChannels, 0.0f);
-    StepChannelRenderer channels(*ctx_, channelRasters_, model_, cam, deg, opt_.background);
+    if (!channelParams_) {
+      channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
+      channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
+    }
+    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, opt_.background);
     gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
     lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
     if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));

@@ -82,6 +82,7 @@ class Trainer {
   std::unique_ptr<AdamOptimizer> adam_;
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
+  std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;
   std::vector<float> gaussianFeatureGrads_;
   std::unique_ptr<GaussianDeviceArrays> dparams_, dgrads_;
   std::vector<float> gradAccum_;

@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <map>
 #include <random>
+#include <exception>
 #include <stdexcept>
+#include <thread>
 
 #include "engine/io/image_io.h"
 #include "fields/supervision/supervision_layout.h"
@@ -355,6 +357,95 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   auto pairWeight = [&](const Sample& s) {
     return s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
   };
+  // The instance and semantic losses (their own decoders and moments) on a second thread while this one takes the
+  // relation's; their pixel gradients are added after the relation's, as one thread would.
+  double instLoss = 0, semLoss = 0;
+  Eigen::MatrixXf dXi, dXs;
+  std::vector<std::pair<size_t, uint32_t>> px;  // semantic: pixel, class
+  std::exception_ptr sideError;
+  std::thread side([&] {
+    try {
+      // Instance: contrastive over the same pixel pairs, on L2-normalized embeddings.
+      if (opt_.instanceWeight > 0) {
+        Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
+        for (Eigen::Index b = 0; b < B; ++b)
+          for (size_t c = 0; c < C; ++c) {
+            Xi(Eigen::Index(c), b) = f.features[batch[size_t(b)].ray * C + c];
+            Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
+          }
+        const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
+        Eigen::MatrixXf A(U.rows(), 2 * B);
+        Eigen::VectorXf norms(2 * B);
+        for (Eigen::Index k = 0; k < 2 * B; ++k) {
+          norms(k) = std::max(U.col(k).norm(), 1e-8f);
+          A.col(k) = U.col(k) / norms(k);
+        }
+        Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
+        const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
+        for (Eigen::Index b = 0; b < B; ++b) {
+          Eigen::VectorXf d = A.col(b) - A.col(B + b);
+          const float dist = d.norm();
+          Eigen::VectorXf g;
+          if (batch[size_t(b)].sameMask) {
+            instLoss += dist * dist;
+            g = 2.0f * d;
+          } else if (dist < margin) {
+            instLoss += (margin - dist) * (margin - dist);
+            g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
+          } else {
+            continue;
+          }
+          dA.col(b) += wI * g;
+          dA.col(B + b) -= wI * g;
+        }
+        instLoss *= opt_.instanceWeight * invB;
+        Eigen::MatrixXf dU(U.rows(), 2 * B);
+        for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
+        dec_.instance.zeroGrads();
+        dXi = dec_.instance.backward(dU);
+        if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
+      }
+      // Semantic: cosine loss against the teacher's class name of each sampled pixel's mask.
+      if (dec_.hasSemantic() && opt_.semanticWeight > 0) {
+        for (const auto& pp : pairs) {
+          if (pp.target == RelationshipStore::kUnlabeled) continue;
+          for (auto [sx, sy] : {std::pair<int, int>{pp.rayX, pp.rayY}, std::pair<int, int>{pp.queryX, pp.queryY}}) {
+            const uint32_t c = store_.markClass(size_t(img), im.markAt(sx, sy));
+            const size_t p = pixelOf(sx, sy);
+            if (c != RelationshipStore::kUnlabeled && f.alpha[p] >= 0.5f) px.push_back({p, c});
+          }
+        }
+        if (!px.empty()) {
+          const Eigen::Index N = Eigen::Index(px.size());
+          Eigen::MatrixXf Xs(Eigen::Index(C), N);
+          for (Eigen::Index k = 0; k < N; ++k)
+            for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
+          const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
+          Eigen::MatrixXf dYs(Ys.rows(), N);
+          const float w = float(opt_.semanticWeight) / float(N);
+          for (Eigen::Index k = 0; k < N; ++k) {
+            const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
+            const float yn = std::max(Ys.col(k).norm(), 1e-8f);
+            const float cosv = Ys.col(k).dot(t) / yn;
+            semLoss += 1.0f - cosv;
+            dYs.col(k) = -w * (t / yn - cosv * Ys.col(k) / (yn * yn));
+          }
+          semLoss *= opt_.semanticWeight / double(N);
+          dec_.semantic.zeroGrads();
+          dXs = dec_.semantic.backward(dYs);
+          if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
+        }
+      }
+    } catch (...) {
+      sideError = std::current_exception();
+    }
+  });
+  struct Joiner {  // joins on every way out, an exception of the relation's loss included
+    std::thread& t;
+    ~Joiner() {
+      if (t.joinable()) t.join();
+    }
+  } joiner{side};
   double relLoss = 0;
   if (dec_.conditioned()) {
     // The conditioned design (the paper's): the head gives every Gaussian a feature per query; the features of the
@@ -469,87 +560,16 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
   }
 
-  // Instance: contrastive over the same pixel pairs, on L2-normalized embeddings.
-  double instLoss = 0;
-  if (opt_.instanceWeight > 0) {
-    Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
-    for (Eigen::Index b = 0; b < B; ++b)
-      for (size_t c = 0; c < C; ++c) {
-        Xi(Eigen::Index(c), b) = f.features[batch[size_t(b)].ray * C + c];
-        Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
-      }
-    const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
-    Eigen::MatrixXf A(U.rows(), 2 * B);
-    Eigen::VectorXf norms(2 * B);
-    for (Eigen::Index k = 0; k < 2 * B; ++k) {
-      norms(k) = std::max(U.col(k).norm(), 1e-8f);
-      A.col(k) = U.col(k) / norms(k);
+  side.join();
+  if (sideError) std::rethrow_exception(sideError);
+  // The other losses' pixel gradients after the relation's, in the order of the single-threaded loop (same bits).
+  for (Eigen::Index b = 0; b < dXi.cols() / 2; ++b)
+    for (size_t c = 0; c < C; ++c) {
+      grad[batch[size_t(b)].ray * C + c] += dXi(Eigen::Index(c), b);
+      grad[batch[size_t(b)].query * C + c] += dXi(Eigen::Index(c), dXi.cols() / 2 + b);
     }
-    Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
-    const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
-    for (Eigen::Index b = 0; b < B; ++b) {
-      Eigen::VectorXf d = A.col(b) - A.col(B + b);
-      const float dist = d.norm();
-      Eigen::VectorXf g;
-      if (batch[size_t(b)].sameMask) {
-        instLoss += dist * dist;
-        g = 2.0f * d;
-      } else if (dist < margin) {
-        instLoss += (margin - dist) * (margin - dist);
-        g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
-      } else {
-        continue;
-      }
-      dA.col(b) += wI * g;
-      dA.col(B + b) -= wI * g;
-    }
-    instLoss *= opt_.instanceWeight * invB;
-    Eigen::MatrixXf dU(U.rows(), 2 * B);
-    for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
-    dec_.instance.zeroGrads();
-    Eigen::MatrixXf dXi = dec_.instance.backward(dU);
-    for (Eigen::Index b = 0; b < B; ++b)
-      for (size_t c = 0; c < C; ++c) {
-        grad[batch[size_t(b)].ray * C + c] += dXi(Eigen::Index(c), b);
-        grad[batch[size_t(b)].query * C + c] += dXi(Eigen::Index(c), B + b);
-      }
-    if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
-  }
-  // Semantic: cosine loss against the teacher's class name of each sampled pixel's mask.
-  double semLoss = 0;
-  if (dec_.hasSemantic() && opt_.semanticWeight > 0) {
-    std::vector<std::pair<size_t, uint32_t>> px;  // pixel, class
-    for (const auto& pp : pairs) {
-      if (pp.target == RelationshipStore::kUnlabeled) continue;
-      for (auto [sx, sy] : {std::pair<int, int>{pp.rayX, pp.rayY}, std::pair<int, int>{pp.queryX, pp.queryY}}) {
-        const uint32_t c = store_.markClass(size_t(img), im.markAt(sx, sy));
-        const size_t p = pixelOf(sx, sy);
-        if (c != RelationshipStore::kUnlabeled && f.alpha[p] >= 0.5f) px.push_back({p, c});
-      }
-    }
-    if (!px.empty()) {
-      const Eigen::Index N = Eigen::Index(px.size());
-      Eigen::MatrixXf Xs(Eigen::Index(C), N);
-      for (Eigen::Index k = 0; k < N; ++k)
-        for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
-      const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
-      Eigen::MatrixXf dYs(Ys.rows(), N);
-      const float w = float(opt_.semanticWeight) / float(N);
-      for (Eigen::Index k = 0; k < N; ++k) {
-        const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
-        const float yn = std::max(Ys.col(k).norm(), 1e-8f);
-        const float cosv = Ys.col(k).dot(t) / yn;
-        semLoss += 1.0f - cosv;
-        dYs.col(k) = -w * (t / yn - cosv * Ys.col(k) / (yn * yn));
-      }
-      semLoss *= opt_.semanticWeight / double(N);
-      dec_.semantic.zeroGrads();
-      Eigen::MatrixXf dXs = dec_.semantic.backward(dYs);
-      for (Eigen::Index k = 0; k < N; ++k)
-        for (size_t c = 0; c < C; ++c) grad[px[size_t(k)].first * C + c] += dXs(Eigen::Index(c), k);
-      if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
-    }
-  }
+  for (Eigen::Index k = 0; k < dXs.cols(); ++k)
+    for (size_t c = 0; c < C; ++c) grad[px[size_t(k)].first * C + c] += dXs(Eigen::Index(c), k);
   lastRelation_ = relLoss;
   lastInstance_ = instLoss;
   lastSemantic_ = semLoss;

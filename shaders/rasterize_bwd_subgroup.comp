@@ -25,10 +25,15 @@ layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 1
 layout(constant_id = 5) const uint BLOCK_TEST = 1;
 // 0: the feature gradients reach only the features (the fields do not move the geometry), 1: also alpha.
 layout(constant_id = 6) const uint FEATURES_TO_GEOMETRY = 1;
+// 1: the workgroups take the tiles listed in tile_list (see rasterize_fwd_subgroup.comp).
+layout(constant_id = 7) const uint TILE_LIST = 0;
+// Feature channels of the slot records (FEAT_C, or the rasterizer's C in the kernel without features: zeros in the
+// feature entries, so that AccumulateSplatGrads reads one layout for both dispatches of a render with regions).
+layout(constant_id = 8) const uint SLOT_C = 0;
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
-const uint V4 = gradStride(FEAT_C) / 4u;  // vec4s per record in the slots
+const uint V4 = gradStride(SLOT_C) / 4u;  // vec4s per record in the slots
 
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
@@ -47,9 +52,16 @@ layout(binding = 7) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha =
 layout(binding = 8) uniform samplerBuffer grad_depth;
 layout(binding = 9) uniform samplerBuffer grad_feat;
 layout(std430, binding = 10) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
+layout(binding = 11) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
+  if (TILE_LIST != 0u) {
+    uint slot = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
+    if (slot >= texelFetch(tile_list, 0).x) return;
+    uint id = texelFetch(tile_list, int(slot + 1u)).x;
+    tile = uvec2(id % cam.dims.z, id / cam.dims.z);
+  }
   uint W = cam.dims.x, H = cam.dims.y;
   uvec2 origin = tile * TILE_PX;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];

@@ -22,6 +22,9 @@ layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 1
 // 1 where a block is smaller than the binning tile: entries are then also tested against the block with the exact
 // ellipse (the lists hold every entry of the tile; the support box alone kept 10-20% more, each a full pass).
 layout(constant_id = 5) const uint BLOCK_TEST = 1;
+// 1: the workgroups take the tiles listed in tile_list (SplatRasterizer's feature regions: one dispatch with the
+// feature channels over the listed tiles, one without them over the others).
+layout(constant_id = 6) const uint TILE_LIST = 0;
 const uint NPX = PPT * COLS;                        // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
@@ -41,9 +44,16 @@ layout(std430, binding = 5) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = 6) writeonly buffer OutDepth { float out_depth[]; };
 layout(std430, binding = 7) writeonly buffer OutFeat { float out_feat[]; };
 layout(std430, binding = 8) writeonly buffer OutCount { uint out_count[]; };
+layout(binding = 9) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
+  if (TILE_LIST != 0u) {
+    uint slot = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
+    if (slot >= texelFetch(tile_list, 0).x) return;
+    uint id = texelFetch(tile_list, int(slot + 1u)).x;
+    tile = uvec2(id % cam.dims.z, id / cam.dims.z);
+  }
   uint W = cam.dims.x, H = cam.dims.y;
   uvec2 origin = tile * TILE_PX;
   uvec2 range = ranges[tile.y * cam.dims.z + tile.x];

@@ -192,3 +192,82 @@ TEST_CASE("repeated training steps keep host memory bounded", "[engine]") {
   CHECK(after < before + 16 * 1024);
   CHECK(ctx.validationMessages() == 0);
 }
+
+TEST_CASE("feature regions: features only where asked, everything else as a render without them", "[rasterizer]") {
+  // The fits render the field's channels only in the regions their pixel pairs are drawn from. Inside the regions
+  // the features and every gradient must be those of the full render (with the feature gradients outside set to
+  // zero); colors, depth and counts everywhere; the features outside are 0.
+  VulkanContext& ctx = test::gpu();
+  if (!SplatRasterizer::subgroupKernelsSupported(ctx)) {
+    WARN("skipped: the device cannot run the subgroup kernels (regions render the features everywhere there)");
+    return;
+  }
+  const Camera cam = test::testCamera(72, 56);  // a 5 x 4 region grid, the last row and column partial
+  for (uint32_t C : {8u, 5u})
+    for (const char* tile : {"8", "16"})
+      for (bool toGeometry : {false, true}) {
+        INFO("C = " << C << ", binning " << tile << ", features to geometry " << toGeometry);
+        test::ScopedEnv env({{"SPLATREL_TILE_SIZE", tile}});
+        GaussianModel m = test::randomScene(2000, C, 17 + C);
+        GaussianDeviceArrays params(ctx, "p."), gFull(ctx, "gf."), gReg(ctx, "gr.");
+        params.upload(m);
+        const glm::uvec2 grid = SplatRasterizer::regionGrid(cam.width, cam.height);
+        REQUIRE(grid == glm::uvec2(5, 4));
+        std::vector<uint8_t> regions(grid.x * grid.y, 0);
+        for (size_t r = 0; r < regions.size(); ++r) regions[r] = (r * 7 + 3) % 5 < 2;  // 8 of 20, edges included
+        regions[grid.x * grid.y - 1] = 1;
+        const size_t P = size_t(cam.width) * cam.height;
+        auto inRegion = [&](size_t p) {
+          return regions[(p / size_t(cam.width)) / 16 * grid.x + (p % size_t(cam.width)) / 16] != 0;
+        };
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+        PixelGrads pg;
+        pg.rgba.resize(P * 4);
+        pg.depth.resize(P);
+        pg.features.resize(P * C);
+        for (auto& v : pg.rgba) v = u(rng);
+        for (auto& v : pg.depth) v = 0.1f * u(rng);
+        for (size_t p = 0; p < P; ++p)
+          for (uint32_t c = 0; c < C; ++c) pg.features[p * C + c] = inRegion(p) ? u(rng) : 0.0f;
+
+        SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry), reg(ctx, C, RasterKernels::Subgroup, toGeometry);
+        full.forward(cam, params, m.count, 3, glm::vec3(0.3f));
+        reg.forward(cam, params, m.count, 3, glm::vec3(0.3f), &regions);
+        REQUIRE(reg.renderedRegions());
+        CHECK(reg.tileSize() == full.tileSize());
+        CHECK(reg.tileSize() == uint32_t(std::atoi(tile)));
+        CHECK(reg.readRgbT() == full.readRgbT());
+        CHECK(reg.readDepth() == full.readDepth());
+        CHECK(reg.readCounts() == full.readCounts());
+        const auto fFull = full.readFeatures(), fReg = reg.readFeatures();
+        size_t inside = 0, outsideNonZero = 0, insideDiffer = 0;
+        for (size_t p = 0; p < P; ++p)
+          for (uint32_t c = 0; c < C; ++c) {
+            if (inRegion(p)) {
+              ++inside;
+              insideDiffer += fReg[p * C + c] != fFull[p * C + c];
+            } else {
+              outsideNonZero += fReg[p * C + c] != 0.0f;
+            }
+          }
+        CHECK(inside > 0);
+        CHECK(insideDiffer == 0);
+        CHECK(outsideNonZero == 0);
+
+        full.backward(params, pg, gFull);
+        reg.backward(params, pg, gReg);
+        CHECK(reg.readGrad2d() == full.readGrad2d());
+        GaussianModel a = m, b = m;
+        full.downloadGrads(gFull, m, a);
+        reg.downloadGrads(gReg, m, b);
+        for (int g = 0; g < kParamGroups; ++g) {
+          INFO("group " << paramGroupName(ParamGroup(g)));
+          CHECK(a.data[g] == b.data[g]);
+        }
+        // A mask of the wrong size is refused.
+        std::vector<uint8_t> wrong(3, 1);
+        CHECK_THROWS_WITH(reg.forward(cam, params, m.count, 3, glm::vec3(0.3f), &wrong), Catch::Contains("feature regions"));
+      }
+  CHECK(ctx.validationMessages() == 0);
+}

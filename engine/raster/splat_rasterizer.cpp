@@ -89,7 +89,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       tileB_(ctx, "isect_tile_b"), indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"),
       outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
-      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), rgbGrad_(ctx, "grad_rgb"), dummy_(ctx, "dummy") {
+      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), rgbGrad_(ctx, "grad_rgb"), dummy_(ctx, "dummy"),
+      regionTiles_(ctx, "region_tiles"), colorTiles_(ctx, "color_tiles") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
   // CPU drivers (lavapipe) run every branch of a divergent `if` masked, and turn each buffer or shared-memory load
   // into a loop over the lanes: they get the subgroup kernels where their SIMD width tiles a 16-pixel row.
@@ -190,18 +191,22 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
 
 SplatRasterizer::~SplatRasterizer() = default;
 
-std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows,
-                                                               uint32_t cols, uint32_t tile) const {
+std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, bool backward, uint32_t rows,
+                                                               uint32_t cols, uint32_t tile, uint32_t featC, bool tileList) const {
   // The camera as push constants; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
-  // index, isect -> Gaussian, and in the backward (11 bindings) the per-pixel forward outputs and gradients (5-9).
-  const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT;
+  // index, isect -> Gaussian, in the backward the per-pixel forward outputs and gradients (5-9), and last the tile
+  // list (forward 9, backward 11).
+  const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT,
+                 storage = VK_FORMAT_UNDEFINED;
   // Features: vec4 texels where C is a multiple of 4 (FEAT_VEC4 in the shaders), the dummy buffer's float texel at C = 0.
-  std::vector<VkFormat> formats{vec4Texel, C_ > 0 && C_ % 4 == 0 ? vec4Texel : floatTexel, uintTexel, uintTexel};
-  if (bindings == 11) formats.insert(formats.end(), {VK_FORMAT_UNDEFINED, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel});
+  std::vector<VkFormat> formats{vec4Texel, featC > 0 && featC % 4 == 0 ? vec4Texel : floatTexel, uintTexel, uintTexel};
+  if (backward) formats.insert(formats.end(), {storage, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel, storage, uintTexel});
+  else formats.insert(formats.end(), {storage, storage, storage, storage, storage, uintTexel});
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
-  std::vector<uint32_t> spec{C_, rows, tile * tile / (rows * cols), cols, tile, blockTest};
-  if (bindings == 11) spec.push_back(featuresToGeometry_ ? 1u : 0u);
-  return std::make_unique<ComputeKernel>(*ctx_, shader, bindings, uint32_t(sizeof(gpu::RasterCamera)), spec, formats);
+  std::vector<uint32_t> spec{featC, rows, tile * tile / (rows * cols), cols, tile, blockTest};
+  if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_});
+  else spec.push_back(tileList ? 1u : 0u);
+  return std::make_unique<ComputeKernel>(*ctx_, shader, backward ? 12u : 10u, uint32_t(sizeof(gpu::RasterCamera)), spec, formats);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
@@ -214,21 +219,32 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t 
   // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in where
   // the binning is its 16x16.
   if (C_ > 8 && tile == gpu::TILE_SIZE) return tileBackwardKernel();
-  return subgroupKernel("rasterize_bwd_subgroup", 11, tile, tile / ctx_->subgroupSize(), tile);
+  return subgroupKernel("rasterize_bwd_subgroup", true, tile, tile / ctx_->subgroupSize(), tile, C_, false);
 }
 
 SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile) {
   auto& k = subgroupSets_[tile == gpu::TILE_SIZE ? 1 : 0];
   if (!k) {
     k = std::make_unique<SubgroupKernels>();
-    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", 9, std::min(fwdRows_, tile), sgCols_, tile);
+    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", false, std::min(fwdRows_, tile), sgCols_, tile, C_, false);
     if (subgroupBwd_) {
       const uint32_t rows = std::min(bwdRows_, tile);
       k->blocks = tile * tile / (rows * sgCols_ * ctx_->subgroupSize());
-      k->bwd = subgroupKernel("rasterize_bwd_subgroup", 11, rows, sgCols_, tile);
+      k->bwd = subgroupKernel("rasterize_bwd_subgroup", true, rows, sgCols_, tile, C_, false);
     }
   }
   return *k;
+}
+
+void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
+  if (k.regionFwd[0]) return;
+  // The same layout as the kernels above (the same blocks per tile, so one slot layout), over listed tiles: [0] with
+  // the feature channels, [1] without them.
+  for (int i = 0; i < 2; ++i) {
+    const uint32_t featC = i == 0 ? C_ : 0u;
+    k.regionFwd[i] = subgroupKernel("rasterize_fwd_subgroup", false, std::min(fwdRows_, tile), sgCols_, tile, featC, true);
+    k.regionBwd[i] = subgroupKernel("rasterize_bwd_subgroup", true, std::min(bwdRows_, tile), sgCols_, tile, featC, true);
+  }
 }
 
 size_t SplatRasterizer::slotBytes(size_t intersections, uint32_t blocks) const {
@@ -266,9 +282,13 @@ bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffe
 }
 
 void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree,
-                              const glm::vec3& background) {
+                              const glm::vec3& background, const std::vector<uint8_t>* featureRegions) {
   if (cam.width <= 0 || cam.height <= 0) throw std::runtime_error("camera '" + cam.name + "' has no size");
   if (shDegree < 0 || shDegree > 3) throw std::runtime_error("SH degree must be 0..3");
+  const glm::uvec2 grid = regionGrid(cam.width, cam.height);
+  if (featureRegions && featureRegions->size() != size_t(grid.x) * grid.y)
+    throw std::runtime_error("forward: " + std::to_string(featureRegions->size()) + " feature regions for a " +
+                             std::to_string(grid.x) + " x " + std::to_string(grid.y) + " grid");
   cam_ = cam;
   n_ = n;
   shDegree_ = shDegree;
@@ -356,6 +376,28 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   blockOffsets_.reserve((histEntries + 1) * 4);
   threadOffsets_.reserve(32 * radixBlocks * radixThreads_ * 4);
 
+  // Feature regions: where both passes run the subgroup kernels with per-block slots (the backward's choice, made
+  // here from the same numbers). The tile lists go up before recording (an upload may reallocate).
+  regionMode_ = false;
+  if (featureRegions && C_ > 0 && subgroupFwd_ && subgroupBwd_) {
+    SubgroupKernels& k = subgroupKernels(binTile_);
+    regionMode_ = !(k.blocks > 1 && (forceOneBlock_ || slotBytes(intersections_, k.blocks) > slotLimit_));
+  }
+  if (regionMode_) {
+    buildRegionKernels(subgroupKernels(binTile_), binTile_);
+    std::vector<uint32_t> lists[2] = {{0u}, {0u}};  // [0] tiles with features, [1] the others
+    const uint32_t perRegion = kFeatureRegion / binTile_;
+    for (uint32_t ty = 0; ty < tilesY_; ++ty)
+      for (uint32_t tx = 0; tx < tilesX_; ++tx)
+        lists[(*featureRegions)[size_t(ty / perRegion) * grid.x + tx / perRegion] ? 0 : 1].push_back(ty * tilesX_ + tx);
+    GpuBuffer* bufs[2] = {&regionTiles_, &colorTiles_};
+    for (int i = 0; i < 2; ++i) {
+      regionCounts_[i] = uint32_t(lists[i].size() - 1);
+      lists[i][0] = regionCounts_[i];
+      bufs[i]->upload(lists[i].data(), lists[i].size() * 4);
+    }
+  }
+
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
   bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
@@ -381,10 +423,27 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     seq_->dispatch(*ranges_, {tB ? &tileB_ : &isectTile_, &tileRanges_}, &ra, groups(total, 256));
   }
   seq_->mark("tile_sort");
-  seq_->dispatch(subgroupFwd_ ? *subgroupKernels(binTile_).fwd : *rasterFwd_,
-                 {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                  &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
-                 &camPush_, tilesX_, tilesY_);
+  if (regionMode_) {
+    SubgroupKernels& k = subgroupKernels(binTile_);
+    GpuBuffer* bufs[2] = {&regionTiles_, &colorTiles_};
+    seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
+    for (int i = 0; i < 2; ++i)
+      if (regionCounts_[i])
+        seq_->dispatch(*k.regionFwd[i],
+                       {&splats_, i == 0 ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                        &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, bufs[i]},
+                       &camPush_, tilesX_, groups(regionCounts_[i], tilesX_));
+  } else if (subgroupFwd_) {
+    seq_->dispatch(*subgroupKernels(binTile_).fwd,
+                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                    &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &dummy_},
+                   &camPush_, tilesX_, tilesY_);
+  } else {
+    seq_->dispatch(*rasterFwd_,
+                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                    &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
+                   &camPush_, tilesX_, tilesY_);
+  }
   seq_->mark("rasterize_fwd");
   seq_->submit();
   for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
@@ -439,10 +498,26 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
   if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
-  seq_->dispatch(*bwd,
-                 {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                  &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
-                 &camPush_, tilesX_, tilesY_);
+  if (regionMode_) {
+    SubgroupKernels& k = subgroupKernels(binTile_);
+    GpuBuffer* bufs[2] = {&regionTiles_, &colorTiles_};
+    for (int i = 0; i < 2; ++i)
+      if (regionCounts_[i])
+        seq_->dispatch(*k.regionBwd[i],
+                       {&splats_, i == 0 ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                        &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_, bufs[i]},
+                       &camPush_, tilesX_, groups(regionCounts_[i], tilesX_));
+  } else if (bwd->bindings() == 12) {  // the subgroup kernels (with the unused tile list)
+    seq_->dispatch(*bwd,
+                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                    &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_, &dummy_},
+                   &camPush_, tilesX_, tilesY_);
+  } else {
+    seq_->dispatch(*bwd,
+                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
+                    &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
+                   &camPush_, tilesX_, tilesY_);
+  }
   seq_->mark("rasterize_bwd");
   KernelArgs aa{uint32_t(n_), V, blocks, 0};
   seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
@@ -511,7 +586,7 @@ size_t SplatRasterizer::workBytes() const {
   for (const GpuBuffer* b : {&splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
                              &blockHist_, &blockOffsets_, &threadOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
                              &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
-                             &gradFeat_, &slots_, &grad2d_, &rgbGrad_})
+                             &gradFeat_, &slots_, &grad2d_, &rgbGrad_, &regionTiles_, &colorTiles_})
     s += b->capacity();
   return s;
 }

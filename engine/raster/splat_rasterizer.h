@@ -52,8 +52,21 @@ class SplatRasterizer {
   static bool subgroupKernelsSupported(const VulkanContext& ctx);
   ~SplatRasterizer();
 
-  // Renders n Gaussians from `cam`; outputs stay on the device until read.
-  void forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree, const glm::vec3& background);
+  // Renders n Gaussians from `cam`; outputs stay on the device until read. `featureRegions` (optional): where the
+  // caller needs the feature channels, one flag per kFeatureRegion x kFeatureRegion pixels of the image
+  // (row-major, regionGrid() of them). Tiles outside get the kernels without features: their feature outputs are
+  // 0 and the next backward ignores their feature gradients; colors, depth, and inside the regions the features
+  // and every gradient are those of a render without regions. A hint: kernels that cannot (the tile kernels,
+  // the one-slot backward) render the features everywhere.
+  void forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree, const glm::vec3& background,
+               const std::vector<uint8_t>* featureRegions = nullptr);
+  static constexpr uint32_t kFeatureRegion = gpu::TILE_SIZE;
+  // Regions across and down an image of width x height pixels.
+  static glm::uvec2 regionGrid(int width, int height) {
+    return {uint32_t(width + int(kFeatureRegion) - 1) / kFeatureRegion, uint32_t(height + int(kFeatureRegion) - 1) / kFeatureRegion};
+  }
+  // Whether the last forward skipped the features outside its regions.
+  bool renderedRegions() const { return regionMode_; }
   // Back-propagates pixel gradients of the last forward into `grads` (resized to n Gaussians).
   void backward(const GaussianDeviceArrays& params, const PixelGrads& pixelGrads, GaussianDeviceArrays& grads);
   // Reads the gradients of the last backward into `out` (sized like `params`, the model it rendered). The device
@@ -94,13 +107,17 @@ class SplatRasterizer {
   // The subgroup rasterize kernels for one binning tile size, and the backward's gradient slots per intersection.
   struct SubgroupKernels {
     std::unique_ptr<ComputeKernel> fwd, bwd, oneBlockBwd;  // oneBlockBwd: built on first use
+    // Renders with feature regions: over a tile list, [0] with the feature channels, [1] without (first use).
+    std::unique_ptr<ComputeKernel> regionFwd[2], regionBwd[2];
     uint32_t blocks = 1;
   };
+  void buildRegionKernels(SubgroupKernels& k, uint32_t tile);
   // The subgroup kernels binning `tile` x `tile` pixels, built on first use.
   SubgroupKernels& subgroupKernels(uint32_t tile);
-  // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation.
-  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, uint32_t bindings, uint32_t rows, uint32_t cols,
-                                                uint32_t tile) const;
+  // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation, `featC`
+  // feature channels, over all tiles or (tileList) over the tiles a list names.
+  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, bool backward, uint32_t rows, uint32_t cols,
+                                                uint32_t tile, uint32_t featC, bool tileList) const;
   // Bytes of the backward's gradient slots for `intersections` entries with `blocks` slots each.
   size_t slotBytes(size_t intersections, uint32_t blocks) const;
   // rasterize_bwd.comp with this rasterizer's batch and layout.
@@ -132,6 +149,10 @@ class SplatRasterizer {
   GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
       blockOffsets_, threadOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
+  // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
+  GpuBuffer regionTiles_, colorTiles_;
+  uint32_t regionCounts_[2] = {0, 0};
+  bool regionMode_ = false;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
   const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices

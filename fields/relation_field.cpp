@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "engine/io/image_io.h"
+#include "engine/raster/splat_rasterizer.h"
 #include "fields/supervision/supervision_layout.h"
 
 namespace splatrel {
@@ -34,6 +35,8 @@ const options::Table<FieldOptions>& fieldOptionTable() {
       number("--fields-start", "fields_start", &F::start, 0, 10000000, "N", "field losses from step N on (the geometry settles first)"),
       number("--fields-every", "fields_every", &F::every, 1, 1000, "K", "field losses on every K-th step from --fields-start (the others are color-only steps)"),
       number("--field-pairs", "field_pairs", &F::pairs, 1, 1000000, "N", "pixel pairs per step"),
+      number("--field-area", "field_area", &F::area, 0.01, 1, "F",
+             "share of the view's 16x16 regions with masks a step draws its pairs from and renders latents in (1: all)"),
       number("--field-hidden", "field_hidden", &F::hidden, 1, 4096, "W", "width of the relation decoder's hidden layers"),
       number("--field-basis", "field_basis", &F::basis, 1, 4096, "K", "directions of the text space the relation decoder predicts in"),
       number("--instance-dim", "instance_dim", &F::instanceDim, 2, 1024, "D", "instance embedding size"),
@@ -316,6 +319,35 @@ size_t RelationFieldObjective::supervisedViews() const {
   return size_t(std::count_if(storeImage_.begin(), storeImage_.end(), [](int i) { return i >= 0; }));
 }
 
+std::vector<uint8_t> RelationFieldObjective::featureRegions(const View& view, size_t trainIndex, int step) const {
+  const int img = trainIndex < storeImage_.size() ? storeImage_[trainIndex] : -1;
+  if (img < 0 || opt_.area >= 1.0 || dec_.conditioned()) return {};
+  const StoreImage& im = store_.image(size_t(img));
+  const int W = view.camera.width, H = view.camera.height;
+  const glm::uvec2 grid = SplatRasterizer::regionGrid(W, H);
+  const uint32_t R = SplatRasterizer::kFeatureRegion;
+  // Candidates: the regions holding the center of a masked cell.
+  std::vector<uint8_t> candidate(size_t(grid.x) * grid.y, 0);
+  for (int cy = 0; cy < im.height; ++cy)
+    for (int cx = 0; cx < im.width; ++cx) {
+      if (!im.seg[size_t(cy) * size_t(im.width) + size_t(cx)]) continue;
+      const float sx = (float(cx) + 0.5f) * float(im.factor), sy = (float(cy) + 0.5f) * float(im.factor);
+      const int x = std::min(W - 1, int(sx * float(W) / float(im.fullWidth))), y = std::min(H - 1, int(sy * float(H) / float(im.fullHeight)));
+      candidate[size_t(uint32_t(y) / R) * grid.x + uint32_t(x) / R] = 1;
+    }
+  std::vector<uint32_t> ids;
+  for (uint32_t r = 0; r < candidate.size(); ++r)
+    if (candidate[r]) ids.push_back(r);
+  std::vector<uint8_t> regions(candidate.size(), 0);
+  const size_t k = std::min(ids.size(), std::max<size_t>(1, size_t(std::lround(opt_.area * double(ids.size())))));
+  std::mt19937_64 pick((uint64_t(seed_) << 32) ^ (uint64_t(step) * 0xA24BAED4963EE407ull));
+  for (size_t i = 0; i < k; ++i) {  // a partial Fisher-Yates, portable
+    std::swap(ids[i], ids[i + size_t(pick() % (ids.size() - i))]);
+    regions[ids[i]] = 1;
+  }
+  return regions;
+}
+
 double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float>& grad, bool update) {
   const int img = f.trainIndex < storeImage_.size() ? storeImage_[f.trainIndex] : -1;
   if (img < 0) return 0.0;
@@ -323,13 +355,21 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   const Camera& cam = f.view.camera;
   const int W = cam.width, H = cam.height;
   const size_t C = dec_.channels;
-  auto pairs = sampler_->sampleImage(uint32_t(img), opt_.pairs, (uint64_t(seed_) << 32) ^ uint64_t(f.step) * 0x9E3779B97F4A7C15ull);
-  const glm::mat4 c2w = glm::inverse(cam.viewmat);
   auto pixelOf = [&](int sx, int sy) {  // store (full-resolution) pixel -> this view's pixel
     int x = std::min(W - 1, int((sx + 0.5f) * float(W) / float(im.fullWidth)));
     int y = std::min(H - 1, int((sy + 0.5f) * float(H) / float(im.fullHeight)));
     return size_t(y) * size_t(W) + size_t(x);
   };
+  const uint64_t pairSeed = (uint64_t(seed_) << 32) ^ uint64_t(f.step) * 0x9E3779B97F4A7C15ull;
+  // The step's regions (the trainer rendered the latents there): both pixels of every pair inside them.
+  const std::vector<uint8_t> regions = featureRegions(f.view, f.trainIndex, f.step);
+  const uint32_t gridX = SplatRasterizer::regionGrid(W, H).x, R = SplatRasterizer::kFeatureRegion;
+  auto pairs = regions.empty() ? sampler_->sampleImage(uint32_t(img), opt_.pairs, pairSeed)
+                               : sampler_->sampleImage(uint32_t(img), opt_.pairs, pairSeed, [&](int sx, int sy) {
+                                   const size_t p = pixelOf(sx, sy);
+                                   return regions[(p / size_t(W)) / R * gridX + (p % size_t(W)) / R] != 0;
+                                 });
+  const glm::mat4 c2w = glm::inverse(cam.viewmat);
   auto pointOf = [&](size_t p) {
     float z = f.depth[p];
     glm::vec4 c(((float(p % size_t(W)) + 0.5f) - cam.cx) / cam.fx * z, ((float(p / size_t(W)) + 0.5f) - cam.cy) / cam.fy * z, z, 1.0f);

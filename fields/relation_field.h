@@ -33,6 +33,9 @@ struct FieldOptions {
   int start = 500;                // field losses from this step on (the geometry settles first)
   int every = 1;                  // then on every this many steps (the others render color only)
   int pairs = 4096;               // (ray, query) pixel pairs per step
+  // share of the view's 16x16 regions (of those with masks) a step draws its pairs from and renders the latents
+  // in, drawn anew each step (1: the whole view); the conditioned design renders whole views
+  double area = 0.5;
   int hidden = 64;                // width of the relation decoder's two hidden layers
   int basis = 64;                 // the relation decoder predicts in at most this many directions of the text space
   int instanceDim = 16;           // instance embedding size
@@ -96,6 +99,7 @@ class RelationFieldObjective : public FeatureObjective {
   // `dataDir`: where the dataset's supervision lives (frames are matched to training views by image file stem).
   RelationFieldObjective(const Dataset& data, const std::string& dataDir, const FieldOptions& options, uint32_t seed);
   bool active(int step) const override { return step >= opt_.start && (step - opt_.start) % opt_.every == 0; }
+  std::vector<uint8_t> featureRegions(const View& view, size_t trainIndex, int step) const override;
   double step(const FeatureFrame& frame, std::vector<float>& gradFeatures) override { return evaluate(frame, gradFeatures, true); }
   // The loss of a frame and its gradient with respect to the rendered features (added into gradFeatures); with
   // `update` the decoders take their Adam step too. The pairs depend only on (seed, frame.step).

@@ -254,6 +254,56 @@ TEST_CASE("pair sampler: related fraction and per-mask frequencies match the con
       }
     }
   }
+  SECTION("restricted to allowed pixels: every pixel allowed, the related share kept, masks by their allowed area") {
+    // The fit's regions: the left half of 16-pixel columns (a pattern that cuts the cells of factor 4 nowhere) and
+    // one that cuts them (x % 6 < 3), where a cell gives only its allowed pixels.
+    for (int pattern = 0; pattern < 2; ++pattern) {
+      auto allowed = [&](int x, int y) { return pattern == 0 ? (x / 16) % 2 == 0 && y < 60 : x % 6 < 3; };
+      PairSamplerOptions o;
+      o.relatedFraction = 0.5f;
+      o.seed = 3;
+      PairSampler ps(s, o);
+      for (uint32_t i = 0; i < s.images(); ++i) {
+        INFO("pattern " << pattern << ", image " << i);
+        auto pairs = ps.sampleImage(i, 6000, 77 + i, allowed);
+        REQUIRE(pairs.size() == 6000u);
+        size_t rel = 0;
+        std::map<int, size_t> rays;
+        for (const auto& p : pairs) {
+          CHECK(allowed(p.rayX, p.rayY));
+          CHECK(allowed(p.queryX, p.queryY));
+          CHECK(s.image(i).markAt(p.rayX, p.rayY) != 0);
+          CHECK(p.target == s.lookup(p.image, p.rayX, p.rayY, p.queryX, p.queryY, QueryRole::Subject));
+          rel += p.target != RelationshipStore::kNone;
+        }
+        CHECK(double(rel) / 6000.0 == Approx(0.5).margin(0.03));
+        // Same seed, same pairs.
+        auto again = ps.sampleImage(i, 6000, 77 + i, allowed);
+        CHECK(std::memcmp(pairs.data(), again.data(), pairs.size() * sizeof(PixelPair)) == 0);
+      }
+    }
+    // With a mark-free allowed set nothing is drawn.
+    PairSampler ps(s, PairSamplerOptions{});
+    CHECK(ps.sampleImage(0, 100, 1, [](int, int) { return false; }).empty());
+    // Natural draws inside the allowed set follow each mask's allowed area.
+    PairSamplerOptions o;
+    o.relatedFraction = -1;
+    PairSampler nat(s, o);
+    auto allowed = [](int x, int) { return x < 48; };
+    const StoreImage& im = s.image(1);
+    std::map<int, double> area;
+    double sum = 0;
+    for (int y = 0; y < im.fullHeight; ++y)
+      for (int x = 0; x < 48; ++x)
+        if (int m = im.markAt(x, y)) area[m] += 1, sum += 1;
+    std::map<int, size_t> got;
+    auto pairs = nat.sampleImage(1, 20000, 5, allowed);
+    for (const auto& p : pairs) got[im.markAt(p.rayX, p.rayY)]++;
+    for (const auto& [m, a] : area) {
+      INFO("mark " << m);
+      CHECK(double(got[m]) / double(pairs.size()) == Approx(a / sum).margin(0.02));
+    }
+  }
   SECTION("seeded: same seed same pairs, another seed other pairs") {
     PairSamplerOptions o;
     o.pairsPerImage = 64;

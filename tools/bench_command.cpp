@@ -89,7 +89,7 @@ double measureFmaPeak(VulkanContext& ctx) {
 // One training step at a time on model m seen from cam against target (interleaved RGB); prints one table row of
 // the median stage times over `steps` timed steps (after one warm-up).
 void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps,
-              uint32_t C, double peak) {
+              uint32_t C, double peak, const std::vector<uint8_t>* featureRegions = nullptr) {
   const char* stages[] = {"upload", "project", "depth_sort", "emit", "tile_sort", "rasterize_fwd", "readback", "loss",
                           "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   static bool header = false;
@@ -115,7 +115,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     auto t0 = clk::now();
     dp.upload(m);
     auto t1 = clk::now();
-    r.forward(cam, dp, n, 3, glm::vec3(1.0f));
+    r.forward(cam, dp, n, 3, glm::vec3(1.0f), featureRegions);
     auto t2 = clk::now();
     for (auto& [k, v] : r.forwardTimes()) t[k] += v;
     std::vector<float> rgb = rgbOfRgbT(r.readRgbT());
@@ -197,12 +197,20 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
   const uint32_t C = rf.model.featureChannels;
   std::printf("run %s: %zu Gaussians, C = %u, training view %s (%dx%d)\n", run.c_str(), rf.model.count, C, view.camera.name.c_str(),
               view.camera.width, view.camera.height);
-  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, 0, peak);
-  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, C, peak);
-  // The field losses of one step (what `fit` adds on the host), without the decoders' update.
   FieldOptions fo = rf.options.fields;
   fo.enabled = true;
   RelationFieldObjective obj(ds, rf.dataDir, fo, rf.options.fit.seed);
+  // Rows: C = 0, C in the whole view, C in the regions of the run's --field-area (those of its first field step).
+  const std::vector<uint8_t> regions = obj.featureRegions(view, 0, fo.start);
+  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, 0, peak);
+  benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, C, peak);
+  if (!regions.empty()) {
+    const size_t on = size_t(std::count(regions.begin(), regions.end(), uint8_t(1)));
+    std::printf("the same with the latents in %zu of %zu regions of 16x16 (--field-area %.2f; the fwd/bwd rates count every pixel):\n", on,
+                regions.size(), fo.area);
+    benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, C, peak, &regions);
+  }
+  // The field losses of one step (what `fit` adds on the host), without the decoders' update.
   SplatRasterizer raster(ctx, C);
   GaussianDeviceArrays dev(ctx, "bench.f.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, rf.dataset.background);

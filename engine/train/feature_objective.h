@@ -2,6 +2,7 @@
 // A loss on the rendered feature channels that a higher layer adds to the fit: the trainer knows only channels,
 // what they mean (and their decoders) belongs to the objective.
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -40,6 +41,10 @@ class FeatureObjective {
   virtual ~FeatureObjective() = default;
   // Whether the step `step` evaluates the loss (e.g. after a warm-up of the geometry).
   virtual bool active(int step) const = 0;
+  // Where the step of (view, step) will read the rendered features: one flag per SplatRasterizer::kFeatureRegion
+  // square of pixels (row-major, SplatRasterizer::regionGrid of the view), or empty for everywhere. The trainer
+  // asks before it renders an active step and may leave the features outside at 0.
+  virtual std::vector<uint8_t> featureRegions(const View& view, size_t trainIndex, int step) const { return {}; }
   // Adds dL/d(feature) (C per pixel) of the frame into `gradFeatures`, takes a step on its own parameters and
   // returns the loss.
   virtual double step(const FeatureFrame& frame, std::vector<float>& gradFeatures) = 0;

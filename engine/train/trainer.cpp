@@ -275,7 +275,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   lap("upload");
   const bool fieldStep = objective_ && model_.featureChannels > 0 && objective_->active(step_);
   SplatRasterizer& raster = fieldStep || !colorRaster_ ? *raster_ : *colorRaster_;
-  raster.forward(cam, *dparams_, model_.count, deg, opt_.background);
+  const std::vector<uint8_t> regions = fieldStep ? objective_->featureRegions(v, viewIndex, step_) : std::vector<uint8_t>{};
+  raster.forward(cam, *dparams_, model_.count, deg, opt_.background, regions.empty() ? nullptr : &regions);
   lap("forward");
   device(raster.forwardTimes());
   std::vector<float> rgbt = raster.readRgbT();

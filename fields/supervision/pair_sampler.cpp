@@ -38,13 +38,24 @@ int PairSampler::drawMark(const ImageIndex& ix, std::mt19937_64& rng) {
   return int(std::min<size_t>(ix.cumulative.size() - 1, size_t(std::upper_bound(ix.cumulative.begin(), ix.cumulative.end(), u) - ix.cumulative.begin())));
 }
 
-void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, uint16_t* x, uint16_t* y, std::mt19937_64& rng) {
+void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, uint16_t* x, uint16_t* y, std::mt19937_64& rng,
+                          const std::function<bool(int, int)>* allowed) {
   const auto& cells = ix.cells[size_t(slot)];
   uint32_t c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
   // A random full-resolution pixel of the reduced cell (the cell's label is its supervision).
   int cx = int(c % uint32_t(im.width)), cy = int(c / uint32_t(im.width));
   int x0 = cx * im.factor, y0 = cy * im.factor;
   int w = std::min(im.factor, im.fullWidth - x0), h = std::min(im.factor, im.fullHeight - y0);
+  if (allowed) {  // one of the cell's allowed pixels (the index kept only cells with one)
+    int ok[256][2], n = 0;
+    for (int yy = y0; yy < y0 + h; ++yy)
+      for (int xx = x0; xx < x0 + w && n < 256; ++xx)
+        if ((*allowed)(xx, yy)) ok[n][0] = xx, ok[n][1] = yy, ++n;
+    const int k = std::uniform_int_distribution<int>(0, std::max(0, n - 1))(rng);
+    *x = uint16_t(n ? ok[k][0] : x0);
+    *y = uint16_t(n ? ok[k][1] : y0);
+    return;
+  }
   *x = uint16_t(x0 + std::uniform_int_distribution<int>(0, w - 1)(rng));
   *y = uint16_t(y0 + std::uniform_int_distribution<int>(0, h - 1)(rng));
 }
@@ -55,7 +66,7 @@ std::vector<PixelPair> PairSampler::next() {
   for (size_t k = 0; k < nImg; ++k) std::swap(usable_[k], usable_[k + std::uniform_int_distribution<size_t>(0, usable_.size() - 1 - k)(rng_)]);
   std::vector<PixelPair> out;
   out.reserve(nImg * size_t(opt_.pairsPerImage));
-  for (size_t k = 0; k < nImg; ++k) drawPairs(usable_[k], opt_.pairsPerImage, rng_, out);
+  for (size_t k = 0; k < nImg; ++k) drawPairs(usable_[k], index_[usable_[k]], opt_.pairsPerImage, rng_, out);
   return out;
 }
 
@@ -65,14 +76,49 @@ std::vector<PixelPair> PairSampler::sampleImage(uint32_t image, int count, uint6
   if (index_[image].marks.empty() || count <= 0) return out;
   out.reserve(size_t(count));
   std::mt19937_64 rng(seed);
-  drawPairs(image, count, rng, out);
+  drawPairs(image, index_[image], count, rng, out);
   return out;
 }
 
-void PairSampler::drawPairs(uint32_t i, int count, std::mt19937_64& rng, std::vector<PixelPair>& out) {
+std::vector<PixelPair> PairSampler::sampleImage(uint32_t image, int count, uint64_t seed, const std::function<bool(int, int)>& allowed) {
+  if (image >= index_.size()) throw std::out_of_range("pair sampler: image " + std::to_string(image) + " is not in the store");
+  const StoreImage& im = store_.image(image);
+  const ImageIndex& full = index_[image];
+  if (im.factor > 16) throw std::runtime_error("pair sampler: cells of more than 16 x 16 pixels");
+  // The index of the allowed part: marks with an allowed cell, weighted by the kept share of their area.
+  ImageIndex ix;
+  std::vector<int> slotOf(full.marks.size(), -1);
+  for (size_t s = 0; s < full.marks.size(); ++s) {
+    std::vector<uint32_t> kept;
+    for (uint32_t c : full.cells[s]) {
+      const int x0 = int(c % uint32_t(im.width)) * im.factor, y0 = int(c / uint32_t(im.width)) * im.factor;
+      const int x1 = std::min(x0 + im.factor, im.fullWidth), y1 = std::min(y0 + im.factor, im.fullHeight);
+      bool any = false;
+      for (int y = y0; y < y1 && !any; ++y)
+        for (int x = x0; x < x1 && !any; ++x) any = allowed(x, y);
+      if (any) kept.push_back(c);
+    }
+    if (kept.empty()) continue;
+    const double area = double(im.maskArea[size_t(full.marks[s])]) * double(kept.size()) / double(full.cells[s].size());
+    slotOf[s] = int(ix.marks.size());
+    ix.marks.push_back(full.marks[s]);
+    ix.cells.push_back(std::move(kept));
+    ix.cumulative.push_back((ix.cumulative.empty() ? 0.0 : ix.cumulative.back()) + std::pow(area, double(opt_.maskWeightPower)));
+  }
+  for (auto [a, b] : full.related)
+    if (slotOf[size_t(a)] >= 0 && slotOf[size_t(b)] >= 0) ix.related.push_back({slotOf[size_t(a)], slotOf[size_t(b)]});
+  std::vector<PixelPair> out;
+  if (ix.marks.empty() || count <= 0) return out;
+  out.reserve(size_t(count));
+  std::mt19937_64 rng(seed);
+  drawPairs(image, ix, count, rng, out, &allowed);
+  return out;
+}
+
+void PairSampler::drawPairs(uint32_t i, const ImageIndex& ix, int count, std::mt19937_64& rng, std::vector<PixelPair>& out,
+                            const std::function<bool(int, int)>* allowed) {
   std::uniform_real_distribution<float> u01(0.0f, 1.0f);
   const StoreImage& im = store_.image(i);
-  const ImageIndex& ix = index_[i];
   for (int n = 0; n < count; ++n) {
     int raySlot = 0, querySlot = 0;
     bool wantRelated = opt_.relatedFraction >= 0 && !ix.related.empty() && u01(rng) < opt_.relatedFraction;
@@ -92,8 +138,8 @@ void PairSampler::drawPairs(uint32_t i, int count, std::mt19937_64& rng, std::ve
     }
     PixelPair p;
     p.image = i;
-    pixelOf(im, ix, raySlot, &p.rayX, &p.rayY, rng);
-    pixelOf(im, ix, querySlot, &p.queryX, &p.queryY, rng);
+    pixelOf(im, ix, raySlot, &p.rayX, &p.rayY, rng, allowed);
+    pixelOf(im, ix, querySlot, &p.queryX, &p.queryY, rng, allowed);
     p.target = store_.lookup(i, p.rayX, p.rayY, p.queryX, p.queryY, opt_.role);
     out.push_back(p);
   }

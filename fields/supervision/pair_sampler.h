@@ -1,5 +1,6 @@
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -34,6 +35,10 @@ class PairSampler {
   // same (image, count, seed) gives the same pairs whatever was drawn before (a fit seeds it by step). An image
   // without masks gives none.
   std::vector<PixelPair> sampleImage(uint32_t image, int count, uint64_t seed);
+  // The same, with both pixels of every pair where `allowed(x, y)` (full-resolution pixels) holds: the masks keep
+  // their cells with an allowed pixel (weighted by that share of their area) and a cell gives one of its allowed
+  // pixels. None where no mask has one.
+  std::vector<PixelPair> sampleImage(uint32_t image, int count, uint64_t seed, const std::function<bool(int, int)>& allowed);
   // Images with at least one mask (the others are never drawn).
   size_t usableImages() const { return usable_.size(); }
 
@@ -45,8 +50,10 @@ class PairSampler {
     std::vector<std::pair<int, int>> related;  // (subject, object) marks present in the map
   };
   int drawMark(const ImageIndex& ix, std::mt19937_64& rng);
-  void pixelOf(const StoreImage& im, const ImageIndex& ix, int markSlot, uint16_t* x, uint16_t* y, std::mt19937_64& rng);
-  void drawPairs(uint32_t image, int count, std::mt19937_64& rng, std::vector<PixelPair>& out);
+  void pixelOf(const StoreImage& im, const ImageIndex& ix, int markSlot, uint16_t* x, uint16_t* y, std::mt19937_64& rng,
+               const std::function<bool(int, int)>* allowed);
+  void drawPairs(uint32_t image, const ImageIndex& ix, int count, std::mt19937_64& rng, std::vector<PixelPair>& out,
+                 const std::function<bool(int, int)>* allowed = nullptr);
   const RelationshipStore& store_;
   PairSamplerOptions opt_;
   std::mt19937_64 rng_;

@@ -22,6 +22,7 @@
 #include "tools/field_commands.h"
 #include "tools/run_files.h"
 #include "tools/scene_authoring.h"
+#include "tools/graph_commands.h"
 #include "tools/supervision_commands.h"
 
 using namespace splatrel;
@@ -35,6 +36,12 @@ usage:
   splatrel fit DATA -o RUN [options]     optimize Gaussians on posed images
   splatrel render RUN -o DIR [--camera I | --all-test] [--split train|test]
   splatrel eval RUN                      PSNR / SSIM on the held-out views (table + RUN/eval.json)
+  splatrel eval RUN --fields [--relevancy vocabulary|canonical]   relation queries, semantic, instances (RUN/fields_eval.json)
+  splatrel eval RUN --graph [graph's options]   the scene graph against the ground truth, 3DSSG recalls (RUN/graph_eval.json)
+  splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z)
+        --relation TEXT [--role subject|object] [--object TEXT] [--gaussians FILE.ply] -o DIR   relevancy maps
+  splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5 --split]
+        3D scene graph: instances, labels, relationships (3DSSG + ConceptGraphs JSON, SVG, labelled PLY)
   splatrel export RUN --ply FILE | --splat FILE
   splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
   splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit|gltf]
@@ -209,6 +216,8 @@ int cmdRender(int argc, char** argv) {
 }
 
 int cmdEval(int argc, char** argv) {
+  for (int i = 2; i < argc; ++i)
+    if (std::string(argv[i]) == "--graph") return evalGraph(argc, argv);
   cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy"}, {"--fields"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields]");
   const std::string run = a.positional()[0];
@@ -296,6 +305,7 @@ int main(int argc, char** argv) {
     if (cmd == "render") return cmdRender(argc, argv);
     if (cmd == "eval") return cmdEval(argc, argv);
     if (cmd == "query") return cmdQuery(argc, argv);
+    if (cmd == "graph") return cmdGraph(argc, argv);
     if (cmd == "export") return cmdExport(argc, argv);
     if (cmd == "scene") return cmdScene(argc, argv);
     if (cmd == "make-scenes") {

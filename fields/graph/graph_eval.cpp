@@ -1,0 +1,189 @@
+#include "fields/graph/graph_eval.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+json readJson(const fs::path& p) {
+  std::ifstream f(p);
+  if (!f) throw std::runtime_error(p.string() + ": not found");
+  json j = json::parse(f, nullptr, false);
+  if (j.is_discarded()) throw std::runtime_error(p.string() + ": malformed JSON");
+  return j;
+}
+}  // namespace
+
+GroundTruthGraph loadGroundTruthGraph(const std::string& dataDir) {
+  const fs::path path = fs::path(dataDir) / "relationships.json";
+  json j = readJson(path);
+  GroundTruthGraph g;
+  try {
+    const json& scan = j.at("scans").at(0);
+    for (const auto& [id, c] : scan.at("objects").items()) g.classOf[std::stoi(id)] = c.get<std::string>();
+    for (const auto& r : scan.at("relationships")) g.triples.push_back({r.at(0).get<int>(), r.at(1).get<int>(), r.at(3).get<std::string>()});
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path.string() + ": scans[0]: " + e.what());
+  }
+  return g;
+}
+
+std::vector<int> gaussianGroundTruth(const GaussianModel& m, const std::vector<View>& views, const std::string& dataDir) {
+  const fs::path tpath = fs::path(dataDir) / "transforms.json";
+  json t = readJson(tpath);
+  const double unit = t.value("depth_unit_scale_factor", 0.001);
+  std::map<std::string, std::pair<std::string, std::string>> maps;  // stem -> (instance map, depth map)
+  for (const auto& fr : t.at("frames"))
+    if (fr.contains("instance_file_path") && fr.contains("depth_file_path") && fr.contains("file_path"))
+      maps[fs::path(fr["file_path"].get<std::string>()).stem().string()] = {
+          (fs::path(dataDir) / fr["instance_file_path"].get<std::string>()).string(), (fs::path(dataDir) / fr["depth_file_path"].get<std::string>()).string()};
+  const size_t N = m.count;
+  const auto& mean = m.group(ParamGroup::Means);
+  std::vector<std::map<int, int>> votes(N);
+  size_t used = 0;
+  for (const View& v : views) {
+    auto it = maps.find(fs::path(v.imagePath).stem().string());
+    if (it == maps.end()) continue;
+    int w = 0, h = 0, ch = 0, dw = 0, dh = 0, dch = 0;
+    const std::vector<uint16_t> inst = loadPng16(it->second.first, &w, &h, &ch);
+    const std::vector<uint16_t> depth = loadPng16(it->second.second, &dw, &dh, &dch);
+    if (dw != w || dh != h || ch != 1 || dch != 1)
+      throw std::runtime_error(it->second.second + ": a depth map of another size than its instance map " + it->second.first);
+    ++used;
+    const Camera& c = v.camera;
+    const float sx = float(w) / float(c.width), sy = float(h) / float(c.height);
+    for (size_t i = 0; i < N; ++i) {
+      const glm::vec4 x = c.viewmat * glm::vec4(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2], 1.0f);
+      if (x.z <= 0.05f) continue;
+      const int px = int(std::floor((c.fx * x.x / x.z + c.cx) * sx)), py = int(std::floor((c.fy * x.y / x.z + c.cy) * sy));
+      if (px < 0 || py < 0 || px >= w || py >= h) continue;
+      const size_t p = size_t(py) * size_t(w) + size_t(px);
+      const float z = float(depth[p] * unit);
+      if (inst[p] == 0 || z <= 0 || std::abs(x.z - z) > 0.02f + 0.05f * z) continue;
+      votes[i][int(inst[p])]++;
+    }
+  }
+  if (!used) throw std::runtime_error(dataDir + ": no view has instance and depth maps (instance_file_path, depth_file_path in transforms.json)");
+  std::vector<int> out(N, 0);
+  for (size_t i = 0; i < N; ++i) {
+    int best = 0, bestN = 0, total = 0;
+    for (const auto& [id, n] : votes[i]) {
+      total += n;
+      if (n > bestN) best = id, bestN = n;
+    }
+    if (total >= 2 && 2 * bestN >= total) out[i] = best;
+  }
+  return out;
+}
+
+GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::string>& classes, const std::vector<std::string>& predicates,
+                              const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o) {
+  if (truth.size() != g.gaussianInstance.size()) throw std::invalid_argument("evaluateGraph: the ground truth is for another model");
+  GraphEvalResult r;
+  r.objects = int(gt.classOf.size());
+  std::map<int, size_t> gtSize;
+  std::map<std::pair<int, int>, size_t> overlap;  // (gt object, instance) -> Gaussians
+  for (size_t i = 0; i < truth.size(); ++i) {
+    if (truth[i]) gtSize[truth[i]]++;
+    if (truth[i] && g.gaussianInstance[i]) overlap[{truth[i], g.gaussianInstance[i]}]++;
+  }
+  std::map<int, const GraphInstance*> inst;
+  for (const auto& x : g.instances) inst[x.id] = &x;
+  // An instance's majority object (the object most of its labelled Gaussians belong to).
+  std::map<int, std::pair<int, size_t>> majority;
+  for (const auto& [key, n] : overlap)
+    if (n > majority[key.second].second) majority[key.second] = {key.first, n};
+  std::set<int> observable;
+  for (const auto& [id, cls] : gt.classOf) {
+    if (gtSize[id] < size_t(o.minGaussians)) continue;
+    observable.insert(id);
+    double best = 0;
+    int bestInst = 0;
+    for (const auto& x : g.instances) {
+      auto it = overlap.find({id, x.id});
+      if (it == overlap.end() || majority[x.id].first != id) continue;
+      const double iou = double(it->second) / double(gtSize[id] + x.gaussians.size() - it->second);
+      if (iou > best) best = iou, bestInst = x.id;
+    }
+    if (best >= o.minIoU) r.matchOf[id] = bestInst;
+  }
+  r.observable = int(observable.size());
+  r.matched = int(r.matchOf.size());
+  auto classIndex = [&](const std::string& c) { return int(std::find(classes.begin(), classes.end(), c) - classes.begin()); };
+  std::set<std::string> missingC, missingP;
+  // Objects: the ground-truth class within the matched instance's top k.
+  for (int id : observable) {
+    r.object.total++;
+    auto m = r.matchOf.find(id);
+    const int c = classIndex(gt.classOf.at(id));
+    if (c == int(classes.size())) missingC.insert(gt.classOf.at(id));
+    if (m == r.matchOf.end() || c == int(classes.size())) continue;
+    const auto& p = inst.at(m->second)->classProbs;
+    int rank = 0;
+    for (float v : p) rank += v > p[size_t(c)];
+    for (int k : o.objectK)
+      if (rank < k) r.object.hits[k]++;
+  }
+  // Pairs by (subject, object) instance.
+  std::map<std::pair<int, int>, const GraphRelation*> pairOf;
+  for (const auto& rel : g.pairs) pairOf[{rel.subject, rel.object}] = &rel;
+  r.triples = int(gt.triples.size());
+  for (const auto& tr : gt.triples) {
+    if (!observable.count(tr.s) || !observable.count(tr.o)) continue;
+    r.triplesObservable++;
+    r.predicate.total++, r.triplet.total++;
+    r.predicatePer[tr.predicate].total++, r.tripletPer[tr.predicate].total++;
+    if (std::find(predicates.begin(), predicates.end(), tr.predicate) == predicates.end()) {
+      missingP.insert(tr.predicate);
+      continue;
+    }
+    auto ms = r.matchOf.find(tr.s), mo = r.matchOf.find(tr.o);
+    if (ms == r.matchOf.end() || mo == r.matchOf.end() || ms->second == mo->second) continue;
+    auto pit = pairOf.find({ms->second, mo->second});
+    if (pit == pairOf.end()) continue;
+    r.triplesMatched++;
+    const auto& preds = pit->second->predicates;  // best first
+    float score = 0;
+    int rank = 0;
+    for (size_t k = 0; k < preds.size(); ++k)
+      if (preds[k].first == tr.predicate) score = preds[k].second, rank = int(k);
+    for (int k : o.predicateK)
+      if (rank < k) r.predicate.hits[k]++, r.predicatePer[tr.predicate].hits[k]++;
+    // Triplet: the rank of (class s, class o, predicate) among every class x class x predicate combination of the
+    // pair, scored p_s(a) p_o(b) p(predicate).
+    const int cs = classIndex(gt.classOf.at(tr.s)), co = classIndex(gt.classOf.at(tr.o));
+    if (cs == int(classes.size()) || co == int(classes.size())) continue;
+    const auto& ps = inst.at(ms->second)->classProbs;
+    const auto& po = inst.at(mo->second)->classProbs;
+    const double target = double(ps[size_t(cs)]) * double(po[size_t(co)]) * double(score);
+    std::vector<float> sortedPo(po.begin(), po.end());
+    std::sort(sortedPo.begin(), sortedPo.end());
+    size_t above = 0;  // combinations scoring higher than the ground truth's
+    for (const auto& [name, pv] : preds)
+      for (float a : ps) {
+        const double f = double(a) * double(pv);
+        if (f <= 0) continue;
+        const double need = target / f;  // po[b] > need
+        above += size_t(sortedPo.end() - std::upper_bound(sortedPo.begin(), sortedPo.end(), float(need)));
+      }
+    for (int k : o.tripletK)
+      if (above < size_t(k)) r.triplet.hits[k]++, r.tripletPer[tr.predicate].hits[k]++;
+  }
+  r.missingClasses.assign(missingC.begin(), missingC.end());
+  r.missingPredicates.assign(missingP.begin(), missingP.end());
+  return r;
+}
+
+}  // namespace splatrel

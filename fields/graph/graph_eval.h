@@ -1,0 +1,58 @@
+#pragma once
+// Scoring a predicted scene graph against a scene dataset's ground truth, after the 3DSSG protocol (object R@k,
+// predicate R@k, triplet R@k per ground-truth edge). docs/graphs.md has the matching and scoring rules.
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/raster/gaussian_model.h"
+#include "fields/graph/scene_graph_builder.h"
+
+namespace splatrel {
+
+struct GroundTruthGraph {
+  std::map<int, std::string> classOf;  // object id -> class
+  struct Triple {
+    int s = 0, o = 0;
+    std::string predicate;
+  };
+  std::vector<Triple> triples;
+};
+// DATA/relationships.json (scans[0]); throws naming the file and field.
+GroundTruthGraph loadGroundTruthGraph(const std::string& dataDir);
+
+// The ground-truth object of every Gaussian: its center projected into each view of `views` with an instance and
+// a depth map (transforms.json's instance_file_path, depth_file_path), counted where it lies on the visible
+// surface (|z - depth| <= 2 cm + 5% of z); the object of the majority when it holds at least half of >= 2 votes,
+// else 0.
+std::vector<int> gaussianGroundTruth(const GaussianModel& model, const std::vector<View>& views, const std::string& dataDir);
+
+struct GraphEvalOptions {
+  int minGaussians = 10;    // ground-truth objects with fewer labelled Gaussians are not observable: left out
+  double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU, at least this
+  std::vector<int> objectK{5, 10}, predicateK{3, 5}, tripletK{50, 100};
+};
+
+struct RecallRow {
+  int total = 0;
+  std::map<int, int> hits;  // k -> hits
+  double at(int k) const { return total ? double(hits.count(k) ? hits.at(k) : 0) / double(total) : 0.0; }
+};
+
+struct GraphEvalResult {
+  int objects = 0, observable = 0, matched = 0;  // ground-truth objects: all, observable, matched
+  int triples = 0, triplesObservable = 0, triplesMatched = 0;
+  RecallRow object, predicate, triplet;
+  std::map<std::string, RecallRow> predicatePer, tripletPer;  // per ground-truth predicate
+  std::map<int, int> matchOf;  // ground-truth object -> instance id (observable and matched ones)
+  std::vector<std::string> missingPredicates;  // ground-truth predicates not in the predicate vocabulary
+  std::vector<std::string> missingClasses;     // ground-truth classes not in the class vocabulary
+};
+
+// Scores `g` (built with `classes` and `predicates`) against `gt`, the Gaussians' ground truth from
+// gaussianGroundTruth.
+GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::string>& classes, const std::vector<std::string>& predicates,
+                              const GroundTruthGraph& gt, const std::vector<int>& gaussianTruth, const GraphEvalOptions& options = {});
+
+}  // namespace splatrel

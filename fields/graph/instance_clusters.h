@@ -1,0 +1,38 @@
+#pragma once
+// 3D instances of a fitted field: modes of the Gaussians' instance embeddings, each split into its spatially
+// connected parts (docs/graphs.md has the rule, and why not DBSCAN).
+#include <Eigen/Dense>
+#include <glm/glm.hpp>
+
+#include <cstdint>
+#include <vector>
+
+namespace splatrel {
+
+struct ClusterOptions {
+  float minOpacity = 0.1f;       // Gaussians below (activated opacity) take no part: label -1
+  float radius = 0.0f;           // neighbour distance in world units; 0: radiusFactor x the median nearest-neighbour distance
+  float radiusFactor = 10.0f;
+  float embeddingDistance = 0.7f;  // a Gaussian joins the nearest mode within this distance (unit embeddings; masks are pushed 1 apart)
+  int minPoints = 5;             // a mode needs at least this many samples within half that distance
+  size_t samples = 4000;         // evenly spaced Gaussians the modes are found from
+  size_t minSize = 30;           // clusters with fewer Gaussians are dissolved (label -1)
+};
+
+struct InstanceClusters {
+  std::vector<int> label;                      // per Gaussian: its cluster, or -1
+  std::vector<std::vector<uint32_t>> members;  // per cluster, ascending Gaussian ids; clusters by size, largest first
+  float radius = 0.0f;                         // the neighbour distance used
+  int modes = 0;                               // embedding modes found (before the spatial split)
+};
+
+// positions: N points; embeddings: D x N, unit columns; opacity: N activated opacities. Deterministic: the same
+// inputs give the same clusters (samples and points in index order, clusters numbered by size, ties by discovery).
+InstanceClusters clusterInstances(const std::vector<glm::vec3>& positions, const Eigen::MatrixXf& embeddings,
+                                  const std::vector<float>& opacity, const ClusterOptions& options);
+
+// The median distance from a point to its nearest other point, over up to `samples` evenly spaced points
+// (0 when there are fewer than two points).
+float medianNearestDistance(const std::vector<glm::vec3>& positions, const std::vector<uint8_t>& use, size_t samples = 4096);
+
+}  // namespace splatrel

@@ -1,0 +1,242 @@
+#include "fields/graph/scene_graph_builder.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+namespace splatrel {
+
+using nlohmann::json;
+
+Vocabulary embedVocabulary(TextEncoder& encoder, const std::vector<std::string>& names) {
+  Vocabulary v;
+  v.names = names;
+  v.embeddings = encoder.encode(names);
+  if (v.embeddings.size() != names.size()) throw std::runtime_error("text encoder " + encoder.id() + " returned the wrong number of embeddings");
+  return v;
+}
+
+std::vector<std::string> readVocabularyFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open the vocabulary file");
+  std::vector<std::string> out;
+  std::set<std::string> seen;
+  std::string line;
+  for (int no = 1; std::getline(in, line); ++no) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t b = line.find_first_not_of(" \t"), e = line.find_last_not_of(" \t");
+    if (b == std::string::npos || line[b] == '#') continue;
+    std::string t = line.substr(b, e - b + 1);
+    if (t.size() > 200) throw std::runtime_error(path + ":" + std::to_string(no) + ": a phrase of more than 200 characters");
+    if (!seen.insert(t).second) throw std::runtime_error(path + ":" + std::to_string(no) + ": '" + t + "' repeats an earlier line");
+    out.push_back(t);
+  }
+  if (out.empty()) throw std::runtime_error(path + ": the vocabulary file has no phrase");
+  return out;
+}
+
+std::vector<std::pair<std::string, float>> PredictedGraph::edgesOf(const GraphRelation& r, float threshold) const {
+  std::vector<std::pair<std::string, float>> out;
+  for (const auto& p : r.predicates)
+    if (p.first != "none" && p.second > threshold) out.push_back(p);
+  return out;
+}
+
+namespace {
+float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+
+// rho of one relation feature r (basis coordinates) for a predicate's terms (docs/fields.md).
+float relevancyOf(const Eigen::VectorXf& r, const RelationTerms& t, float temperature) {
+  const float n = std::max(r.norm(), 1e-8f);
+  const float pos = (t.positives.transpose() * r).maxCoeff() / n;
+  const float neg = t.negatives.cols() ? (t.negatives.transpose() * r).maxCoeff() / n : -1.0f;
+  return sigmoid(temperature * (pos - neg));
+}
+}  // namespace
+
+std::vector<float> liftedLatents(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
+                                 const std::vector<View>& views, std::vector<uint16_t>* seenOut) {
+  const size_t N = model.count, C = model.featureChannels;
+  if (C == 0) throw std::runtime_error("liftedLatents: the model has no feature channels");
+  SplatRasterizer raster(ctx, uint32_t(C));
+  GaussianDeviceArrays dev(ctx, "lift.");
+  std::vector<double> acc(N * C, 0.0);
+  std::vector<uint16_t> seen(N, 0);
+  const auto& mean = model.group(ParamGroup::Means);
+  for (const View& v : views) {
+    const FieldView fv = renderFieldView(raster, dev, model, v.camera, shDegree, background);
+    const Camera& c = v.camera;
+    for (size_t i = 0; i < N; ++i) {
+      const glm::vec4 x = c.viewmat * glm::vec4(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2], 1.0f);
+      if (x.z <= 0.05f) continue;
+      const float fx = c.fx * x.x / x.z + c.cx, fy = c.fy * x.y / x.z + c.cy;
+      if (!(fx >= 0 && fy >= 0 && fx < float(c.width) && fy < float(c.height))) continue;
+      const size_t p = size_t(fy) * size_t(c.width) + size_t(fx);
+      if (fv.alpha[p] < 0.5f || std::abs(fv.depth[p] - x.z) > 0.02f + 0.05f * x.z) continue;
+      for (size_t k = 0; k < C; ++k) acc[i * C + k] += fv.features[p * C + k];
+      if (seen[i] < 65535) seen[i]++;
+    }
+  }
+  std::vector<float> out(model.group(ParamGroup::Features));
+  for (size_t i = 0; i < N; ++i)
+    if (seen[i])
+      for (size_t k = 0; k < C; ++k) out[i * C + k] = float(acc[i * C + k] / double(seen[i]));
+  if (seenOut) *seenOut = std::move(seen);
+  return out;
+}
+
+PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
+                               const Vocabulary& predicates, const GraphOptions& opt, const std::vector<float>* latents) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t N = model.count, C = dec.channels;
+  if (model.featureChannels != C) throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field " + std::to_string(C));
+  if (!dec.hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names): instances cannot be labelled");
+  if (classes.names.empty()) throw std::runtime_error("the class vocabulary is empty");
+  if (predicates.names.empty()) throw std::runtime_error("the predicate vocabulary is empty");
+  const auto& mean = model.group(ParamGroup::Means);
+  const auto& logit = model.group(ParamGroup::OpacityLogits);
+  if (latents && latents->size() != N * C) throw std::invalid_argument("buildSceneGraph: latents of another size than the model's features");
+  const auto& feat = latents ? *latents : model.group(ParamGroup::Features);
+  std::vector<glm::vec3> pos(N);
+  std::vector<float> opacity(N);
+  for (size_t i = 0; i < N; ++i) {
+    pos[i] = glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+    opacity[i] = sigmoid(logit[i]);
+  }
+  const Eigen::Map<const Eigen::MatrixXf> F(feat.data(), Eigen::Index(C), Eigen::Index(N));
+  Eigen::MatrixXf E = dec.instance.apply(F);
+  for (Eigen::Index i = 0; i < E.cols(); ++i) E.col(i) /= std::max(E.col(i).norm(), 1e-8f);
+  const InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster);
+
+  PredictedGraph g;
+  g.clusterRadius = cl.radius;
+  g.gaussianInstance.assign(N, 0);
+  // Labels: the semantic head on each Gaussian's latent, opacity-weighted mean per instance, softmax over the classes.
+  const Eigen::MatrixXf S = dec.semantic.apply(F);
+  Eigen::MatrixXf classCoords(S.rows(), Eigen::Index(classes.names.size()));
+  for (size_t c = 0; c < classes.names.size(); ++c) {
+    Eigen::VectorXf t = dec.projectSemantic(classes.embeddings[c]);
+    classCoords.col(Eigen::Index(c)) = t / std::max(t.norm(), 1e-8f);
+  }
+  for (size_t k = 0; k < cl.members.size(); ++k) {
+    GraphInstance inst;
+    inst.id = int(k) + 1;
+    inst.gaussians = cl.members[k];
+    Eigen::VectorXf s = Eigen::VectorXf::Zero(S.rows());
+    double w = 0;
+    glm::dvec3 c(0.0);
+    inst.boxMin = glm::vec3(1e30f), inst.boxMax = glm::vec3(-1e30f);
+    for (uint32_t i : inst.gaussians) {
+      s += opacity[i] * S.col(Eigen::Index(i));
+      c += double(opacity[i]) * glm::dvec3(pos[i]);
+      w += opacity[i];
+      inst.boxMin = glm::min(inst.boxMin, pos[i]);
+      inst.boxMax = glm::max(inst.boxMax, pos[i]);
+      g.gaussianInstance[i] = inst.id;
+    }
+    inst.centroid = glm::vec3(c / std::max(w, 1e-12));
+    const Eigen::VectorXf cosv = classCoords.transpose() * (s / std::max(s.norm(), 1e-8f));
+    Eigen::VectorXf p = (opt.classTemperature * (cosv.array() - cosv.maxCoeff())).exp();
+    p /= p.sum();
+    inst.classProbs.assign(p.data(), p.data() + p.size());
+    std::vector<size_t> order(classes.names.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p(Eigen::Index(a)) > p(Eigen::Index(b)); });
+    for (size_t i = 0; i < order.size() && int(i) < std::max(1, opt.topTags); ++i)
+      inst.tags.push_back({classes.names[order[i]], p(Eigen::Index(order[i]))});
+    g.instances.push_back(std::move(inst));
+  }
+
+  // Relations: each instance in turn is the query (its opacity-weighted mean latent at its member nearest to the
+  // centroid); the relation head on every clustered Gaussian, unit outputs averaged per other instance (opacity
+  // weights), each predicate scored on the mean.
+  std::vector<std::vector<float>> negatives = encoder.encode(opt.relevancy.relationNegatives);
+  std::vector<RelationTerms> terms;
+  for (size_t p = 0; p < predicates.names.size(); ++p)
+    terms.push_back(relationTerms(dec, predicates.names[p], predicates.embeddings[p], negatives, opt.relevancy.mode));
+  std::vector<uint32_t> all;
+  for (const auto& inst : g.instances) all.insert(all.end(), inst.gaussians.begin(), inst.gaussians.end());
+  std::vector<float> allFeat(all.size() * C), allPos(all.size() * 3);
+  for (size_t k = 0; k < all.size(); ++k) {
+    std::copy(&feat[all[k] * C], &feat[all[k] * C] + C, &allFeat[k * C]);
+    for (int d = 0; d < 3; ++d) allPos[k * 3 + size_t(d)] = pos[all[k]][d];
+  }
+  const Eigen::Index K = dec.relationBasis.rows();
+  const Eigen::Index outDim = dec.conditioned() ? dec.projection.cols() : K;
+  std::vector<float> Y(all.size() * size_t(outDim));
+  for (const auto& qi : g.instances) {
+    QueryPoint q;
+    q.feature.assign(C, 0.0f);
+    double w = 0;
+    std::vector<double> acc(C, 0.0);
+    float best = 1e30f;
+    for (uint32_t i : qi.gaussians) {
+      for (size_t c = 0; c < C; ++c) acc[c] += double(opacity[i]) * feat[i * C + c];
+      w += opacity[i];
+      const float d = glm::length(pos[i] - qi.centroid);
+      if (d < best) best = d, q.position = pos[i];
+    }
+    for (size_t c = 0; c < C; ++c) q.feature[c] = float(acc[c] / std::max(w, 1e-12));
+    RelationScorer scorer(dec, q, QueryRole::Subject, terms[0], opt.relevancy.temperature);
+    scorer.headOutputs(all.size(), allFeat.data(), C, allPos.data(), Y.data());
+    size_t offset = 0;
+    for (const auto& oi : g.instances) {
+      const size_t count = oi.gaussians.size();
+      if (oi.id != qi.id) {
+        Eigen::VectorXf r = Eigen::VectorXf::Zero(K);
+        for (size_t k = 0; k < count; ++k) {
+          const Eigen::Map<const Eigen::VectorXf> y(&Y[(offset + k) * size_t(outDim)], outDim);
+          Eigen::VectorXf z = dec.conditioned() ? Eigen::VectorXf(dec.projection * y) : Eigen::VectorXf(y);
+          r += opacity[oi.gaussians[k]] * z / std::max(z.norm(), 1e-8f);
+        }
+        GraphRelation rel;
+        rel.subject = qi.id;
+        rel.object = oi.id;
+        for (size_t p = 0; p < predicates.names.size(); ++p)
+          rel.predicates.push_back({predicates.names[p], relevancyOf(r, terms[p], opt.relevancy.temperature)});
+        std::stable_sort(rel.predicates.begin(), rel.predicates.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+        g.pairs.push_back(std::move(rel));
+      }
+      offset += count;
+    }
+  }
+  g.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return g;
+}
+
+namespace {
+json vec3Json(const glm::vec3& v) { return json::array({v.x, v.y, v.z}); }
+int predicateId(const std::vector<std::string>& predicates, const std::string& p) {
+  return int(std::find(predicates.begin(), predicates.end(), p) - predicates.begin());
+}
+}  // namespace
+
+std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold) {
+  json nodes = json::array(), edges = json::array();
+  for (const auto& inst : g.instances) {
+    json tags = json::array();
+    for (const auto& [t, s] : inst.tags) tags.push_back({{"tag", t}, {"score", s}});
+    nodes.push_back({{"id", inst.id}, {"class", inst.label()}, {"score", inst.labelScore()}, {"tags", tags},
+                     {"centroid", vec3Json(inst.centroid)}, {"bbox_min", vec3Json(inst.boxMin)}, {"bbox_max", vec3Json(inst.boxMax)},
+                     {"gaussians", inst.gaussians.size()}});
+  }
+  for (const auto& r : g.pairs)
+    for (const auto& [p, s] : g.edgesOf(r, threshold))
+      edges.push_back({{"object1", r.subject}, {"object2", r.object}, {"object_relation", p}, {"predicate_id", predicateId(predicates, p)}, {"score", s}});
+  return json({{"nodes", nodes}, {"edges", edges}, {"edge_threshold", threshold}}).dump(1) + "\n";
+}
+
+std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold, const std::string& scan) {
+  json objects = json::object(), rels = json::array();
+  for (const auto& inst : g.instances) objects[std::to_string(inst.id)] = inst.label();
+  for (const auto& r : g.pairs)
+    for (const auto& [p, s] : g.edgesOf(r, threshold)) rels.push_back(json::array({r.subject, r.object, predicateId(predicates, p), p}));
+  return json({{"predicates", predicates}, {"scans", json::array({{{"scan", scan}, {"objects", objects}, {"relationships", rels}}})}}).dump(1) + "\n";
+}
+
+}  // namespace splatrel

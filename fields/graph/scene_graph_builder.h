@@ -1,0 +1,84 @@
+#pragma once
+// A 3D scene graph from a fitted field (`splatrel graph`): instances by clustering the Gaussians' instance
+// embeddings with their positions, labels from the semantic head against a class vocabulary, and for every ordered
+// instance pair the relationship head's predicate scores, aggregated as in RelationField (each instance in turn is
+// the query, the head's features averaged over the other instance). docs/graphs.md has the rules.
+#include <glm/glm.hpp>
+
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/vulkan/vulkan_context.h"
+#include "fields/field_query.h"
+#include "fields/graph/instance_clusters.h"
+#include "fields/relation_field.h"
+#include "fields/supervision/text_encoder.h"
+
+namespace splatrel {
+
+// Phrases with their embeddings (the field's text encoder).
+struct Vocabulary {
+  std::vector<std::string> names;
+  std::vector<std::vector<float>> embeddings;
+};
+Vocabulary embedVocabulary(TextEncoder& encoder, const std::vector<std::string>& names);
+// A vocabulary file: one phrase per line; blank lines and lines starting with '#' skipped; duplicates refused.
+// Throws naming the file and line.
+std::vector<std::string> readVocabularyFile(const std::string& path);
+
+struct GraphOptions {
+  ClusterOptions cluster;
+  int topTags = 5;                // tags kept per node
+  float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
+  float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this
+  RelevancyOptions relevancy;     // the predicates' rule (vocabulary by default), temperature, negatives
+};
+
+struct GraphInstance {
+  int id = 0;                          // 1-based, by size (largest first)
+  std::vector<uint32_t> gaussians;     // ascending
+  glm::vec3 centroid{0.0f}, boxMin{0.0f}, boxMax{0.0f};  // opacity-weighted centroid; box of the centers
+  std::vector<std::pair<std::string, float>> tags;  // top classes with their softmax probability, best first
+  std::vector<float> classProbs;                    // the softmax over the whole class vocabulary
+  const std::string& label() const { return tags.front().first; }
+  float labelScore() const { return tags.front().second; }
+};
+
+struct GraphRelation {
+  int subject = 0, object = 0;                     // instance ids
+  std::vector<std::pair<std::string, float>> predicates;  // every predicate's relevancy, best first ("none" included)
+};
+
+struct PredictedGraph {
+  std::vector<GraphInstance> instances;
+  std::vector<int> gaussianInstance;  // per Gaussian: its instance id, 0 for none
+  std::vector<GraphRelation> pairs;   // every ordered pair of distinct instances
+  float clusterRadius = 0.0f;
+  double seconds = 0.0;
+  // The predicates of pair (s, o) above the threshold, without "none".
+  std::vector<std::pair<std::string, float>> edgesOf(const GraphRelation& r, float threshold) const;
+};
+
+// Per-Gaussian latents lifted from renders: each Gaussian's latent replaced by the mean of the rendered latents at
+// its center's pixel over the views where it lies on the visible surface (|z - rendered depth| <= 2 cm + 5% of z,
+// alpha >= 0.5); Gaussians seen in none keep their own. What the losses supervise are rendered latents (blends),
+// so these are what the heads decode reliably (docs/graphs.md measures both). `seen` (optional) receives the
+// views per Gaussian.
+std::vector<float> liftedLatents(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
+                                 const std::vector<View>& views, std::vector<uint16_t>* seen = nullptr);
+
+// Builds the graph. `classes` labels the instances (needs the semantic head); `predicates` are scored for every
+// pair (the canonical negatives of options.relevancy are embedded with `encoder`). `latents` (N x C, optional)
+// stand in for the model's features (liftedLatents).
+PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
+                               const Vocabulary& predicates, const GraphOptions& options, const std::vector<float>* latents = nullptr);
+
+// The ConceptGraphs-style scene_graph.json (nodes with boxes and top tags, kept edges with scores), 3DSSG-style
+// relationships.json (objects and the kept edges as [s, o, predicate id, predicate]) and the edges kept, as text.
+std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold);
+std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold,
+                                   const std::string& scan);
+
+}  // namespace splatrel

@@ -1,0 +1,277 @@
+#include "tools/graph_commands.h"
+
+#include <nlohmann/json.hpp>
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <set>
+
+#include "engine/io/image_io.h"
+#include "engine/io/ply_io.h"
+#include "fields/graph/graph_eval.h"
+#include "fields/graph/scene_graph_builder.h"
+#include "fields/scene/scene_graph_drawing.h"
+#include "fields/supervision/relationship_store.h"
+#include "tools/cli_args.h"
+#include "tools/run_files.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+// A folder written as a whole: files go to DIR.partial-PID, which replaces DIR at commit().
+class StagedDir {
+ public:
+  explicit StagedDir(const std::string& dir) : dir_(dir), tmp_(dir + ".partial-" + std::to_string(::getpid())) {
+    const fs::path parent = fs::path(dir).parent_path();
+    if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("-o " + dir + ": folder " + parent.string() + " does not exist");
+    if (fs::exists(dir) && !fs::is_directory(dir)) throw std::runtime_error("-o " + dir + ": exists and is not a folder");
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  ~StagedDir() {
+    std::error_code ec;
+    if (!done_) fs::remove_all(tmp_, ec);
+  }
+  std::string path(const std::string& name) const { return (fs::path(tmp_) / name).string(); }
+  void commit() {
+    const std::string old = dir_ + ".old-" + std::to_string(::getpid());
+    if (fs::exists(dir_)) fs::rename(dir_, old);
+    fs::rename(tmp_, dir_);
+    std::error_code ec;
+    fs::remove_all(old, ec);
+    done_ = true;
+  }
+
+ private:
+  std::string dir_, tmp_;
+  bool done_ = false;
+};
+
+std::string fileSlug(const std::string& s) {
+  std::string o;
+  for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) ? char(std::tolower(static_cast<unsigned char>(c))) : '_';
+  return o.empty() ? "x" : o;
+}
+}  // namespace
+
+std::vector<std::string> defaultClassVocabulary(const RunFiles& rf) {
+  // Scene datasets: their objects' classes; otherwise the class names the semantic head was trained on (the store's).
+  const fs::path objects = fs::path(rf.dataDir) / "objects.json";
+  std::vector<std::string> out;
+  std::set<std::string> seen;
+  if (fs::exists(objects)) {
+    json j;
+    try {
+      j = json::parse(readFileBytes(objects.string()));
+      for (const auto& o : j.at("objects"))
+        if (seen.insert(o.at("class").get<std::string>()).second) out.push_back(o.at("class").get<std::string>());
+    } catch (const json::exception& e) {
+      throw std::runtime_error(objects.string() + ": " + e.what());
+    }
+    if (!out.empty()) return out;
+  }
+  const std::string storePath = rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
+  RelationshipStore store = RelationshipStore::load(storePath);
+  for (uint32_t c = 0; c < store.classes(); ++c)
+    if (seen.insert(store.className(c)).second) out.push_back(store.className(c));
+  if (out.empty()) throw std::runtime_error(storePath + ": the store holds no class names: give --classes FILE or --vocab DIR");
+  return out;
+}
+
+std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
+  // The predicates of the sets the field was trained on, "none" first (3DSSG's order: index 0 = none).
+  std::vector<std::string> out{"none"};
+  std::set<std::string> seen{"none"};
+  for (const auto& set : dec.vocabulary)
+    for (const auto& p : phrasePredicates(set))
+      if (seen.insert(p).second) out.push_back(p);
+  if (out.size() == 1) throw std::runtime_error("the field has no trained predicate vocabulary (fitted before it was stored): give --predicates FILE or --vocab DIR");
+  return out;
+}
+
+namespace {
+const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
+                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device"};
+
+// What graph and eval --graph share: the run, its field, the vocabularies and the options, all checked.
+struct GraphSetup {
+  RunFiles rf;
+  FieldDecoders dec;
+  std::unique_ptr<TextEncoder> enc;
+  std::vector<std::string> classNames, predicateNames;
+  GraphOptions go;
+  std::string relevancy, latents, device;
+};
+
+GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
+  if (a.has("--vocab") && (a.has("--classes") || a.has("--predicates"))) throw std::runtime_error("give --vocab DIR or --classes / --predicates, not both");
+  GraphSetup s;
+  GraphOptions& go = s.go;
+  go.edgeThreshold = float(a.real("--threshold", go.edgeThreshold));
+  if (!(go.edgeThreshold > 0 && go.edgeThreshold < 1)) throw std::runtime_error("--threshold must be in (0, 1)");
+  go.cluster.radius = float(a.real("--radius", 0.0));
+  if (!(go.cluster.radius >= 0)) throw std::runtime_error("--radius must be >= 0 (0: from the Gaussians' spacing)");
+  const long minSize = a.integer("--min-size", long(go.cluster.minSize));
+  if (minSize < 1) throw std::runtime_error("--min-size must be at least 1");
+  go.cluster.minSize = size_t(minSize);
+  go.cluster.embeddingDistance = float(a.real("--embedding-distance", go.cluster.embeddingDistance));
+  if (!(go.cluster.embeddingDistance > 0 && go.cluster.embeddingDistance <= 2)) throw std::runtime_error("--embedding-distance must be in (0, 2]");
+  go.topTags = int(a.integer("--top-tags", go.topTags));
+  if (go.topTags < 1) throw std::runtime_error("--top-tags must be at least 1");
+  s.latents = a.str("--latents", "lifted");
+  if (s.latents != "lifted" && s.latents != "own") throw std::runtime_error("--latents must be lifted or own, got '" + s.latents + "'");
+  s.device = a.str("--device");
+  s.relevancy = a.str("--relevancy", "vocabulary");
+  if (s.relevancy != "vocabulary" && s.relevancy != "canonical") throw std::runtime_error("--relevancy must be vocabulary or canonical, got '" + s.relevancy + "'");
+  go.relevancy.mode = s.relevancy == "vocabulary" ? RelevancyMode::Vocabulary : RelevancyMode::Canonical;
+  if (a.has("--vocab")) {
+    const fs::path v = a.str("--vocab");
+    if (!fs::is_directory(v)) throw std::runtime_error("--vocab " + v.string() + ": not a folder (it holds classes.txt and relationships.txt)");
+    s.classNames = readVocabularyFile((v / "classes.txt").string());
+    s.predicateNames = readVocabularyFile((v / "relationships.txt").string());
+  }
+  if (a.has("--classes")) s.classNames = readVocabularyFile(a.str("--classes"));
+  if (a.has("--predicates")) s.predicateNames = readVocabularyFile(a.str("--predicates"));
+  s.rf = loadRun(run);
+  const fs::path fieldsPath = fs::path(run) / "fields.bin";
+  if (!fs::exists(fieldsPath)) throw std::runtime_error(run + ": no fields.bin (fit with --fields to train the relationship field)");
+  s.dec = FieldDecoders::load(fieldsPath.string());
+  if (s.rf.model.featureChannels != s.dec.channels)
+    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(s.rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(s.dec.channels));
+  if (!s.dec.hasSemantic()) throw std::runtime_error(fieldsPath.string() + " has no semantic head (its store held no class names): instances cannot be labelled");
+  if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
+  if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
+  s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"));
+  return s;
+}
+
+PredictedGraph buildGraph(GraphSetup& s, const std::string& run) {
+  const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
+  std::vector<float> lifted;
+  if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
+    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
+    VulkanContext ctx(ContextOptions{s.device});
+    lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train);
+  }
+  PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
+  if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
+  return g;
+}
+}  // namespace
+
+int cmdGraph(int argc, char** argv) {
+  std::set<std::string> flags = kGraphValueFlags;
+  flags.insert("-o");
+  cli::Args a(argc, argv, 2, flags, {"--split"});
+  if (a.positional().size() != 1 || !a.has("-o"))
+    throw std::runtime_error("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
+  const std::string run = a.positional()[0], outDir = a.str("-o");
+  GraphSetup setup = graphSetup(a, run);
+  const RunFiles& rf = setup.rf;
+  const GraphOptions& go = setup.go;
+  const std::vector<std::string>& classNames = setup.classNames;
+  const std::vector<std::string>& predicateNames = setup.predicateNames;
+  const std::string& rel = setup.relevancy;
+  const auto& enc = setup.enc;
+  StagedDir out(outDir);
+  const PredictedGraph g = buildGraph(setup, run);
+  const std::string scan = fs::path(run).filename().string();
+  writeFileAtomic(out.path("scene_graph.json"), graphSceneJson(g, predicateNames, go.edgeThreshold));
+  writeFileAtomic(out.path("relationships.json"), graphRelationshipsJson(g, predicateNames, go.edgeThreshold, scan));
+  json objs = json::array();
+  for (const auto& inst : g.instances)
+    objs.push_back({{"id", inst.id}, {"class", inst.label()}, {"name", inst.label()}, {"score", inst.labelScore()},
+                    {"bbox_min", {inst.boxMin.x, inst.boxMin.y, inst.boxMin.z}}, {"bbox_max", {inst.boxMax.x, inst.boxMax.y, inst.boxMax.z}},
+                    {"centroid", {inst.centroid.x, inst.centroid.y, inst.centroid.z}}, {"gaussians", inst.gaussians.size()}});
+  writeFileAtomic(out.path("objects.json"), json{{"objects", objs}}.dump(2) + "\n");
+  std::vector<GraphNode> nodes;
+  std::vector<GraphEdge> edges;
+  size_t kept = 0;
+  for (const auto& inst : g.instances) nodes.push_back({inst.id, std::to_string(inst.id) + " " + inst.label()});
+  for (const auto& r : g.pairs)
+    for (const auto& [p, s] : g.edgesOf(r, go.edgeThreshold)) edges.push_back({r.subject, r.object, p}), ++kept;
+  const std::string title = "predicted scene graph: " + scan;
+  writeFileAtomic(out.path("scene_graph.svg"), sceneGraphSvg(nodes, edges, title));
+  writeFileAtomic(out.path("scene_graph.dot"), sceneGraphDot(nodes, edges, title));
+  // Labelled Gaussians: instance_id (0 = none) and class_id (index in the class vocabulary, -1 = none).
+  std::vector<float> instanceId(rf.model.count), classId(rf.model.count, -1.0f);
+  for (size_t i = 0; i < rf.model.count; ++i) instanceId[i] = float(g.gaussianInstance[i]);
+  for (const auto& inst : g.instances) {
+    const float c = float(std::find(classNames.begin(), classNames.end(), inst.label()) - classNames.begin());
+    for (uint32_t i : inst.gaussians) classId[i] = c;
+  }
+  writeGaussianPly(out.path("gaussians.ply"), rf.model, rf.shDegree, {{"instance_id", instanceId}, {"class_id", classId}});
+  if (a.has("--split")) {
+    fs::create_directories(out.path("instances"));
+    for (const auto& inst : g.instances) {
+      GaussianModel m = rf.model;
+      std::vector<uint8_t> keep(m.count, 0);
+      for (uint32_t i : inst.gaussians) keep[i] = 1;
+      m.compact(keep);
+      char name[64];
+      std::snprintf(name, sizeof name, "instance_%03d_", inst.id);
+      writeGaussianPly(out.path("instances/" + std::string(name) + fileSlug(inst.label()) + ".ply"), m, rf.shDegree);
+    }
+  }
+  json summary{{"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
+               {"edge_threshold", go.edgeThreshold}, {"cluster_radius", g.clusterRadius}, {"seconds", g.seconds},
+               {"classes", classNames}, {"predicates", predicateNames}, {"relevancy_rule", rel}, {"text_encoder", enc->id()},
+               {"clustered_gaussians", rf.model.count - size_t(std::count(g.gaussianInstance.begin(), g.gaussianInstance.end(), 0))},
+               {"gaussians", rf.model.count}};
+  writeFileAtomic(out.path("graph.json"), summary.dump(2) + "\n");
+  out.commit();
+  std::printf("%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges above %.2f over %zu ordered pairs, %.2f s -> %s\n",
+              g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, go.edgeThreshold,
+              g.pairs.size(), g.seconds, outDir.c_str());
+  for (const auto& inst : g.instances)
+    std::printf("  %3d %-16s %.2f  %6zu Gaussians\n", inst.id, inst.label().c_str(), inst.labelScore(), inst.gaussians.size());
+  return 0;
+}
+
+int evalGraph(int argc, char** argv) {
+  std::set<std::string> flags = kGraphValueFlags;
+  cli::Args a(argc, argv, 2, flags, {"--graph"});
+  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
+  const std::string run = a.positional()[0];
+  GraphSetup setup = graphSetup(a, run);
+  const std::string& data = setup.rf.dataDir;
+  if (!fs::exists(fs::path(data) / "relationships.json"))
+    throw std::runtime_error(data + ": no relationships.json: the graph protocol needs a scene dataset's ground truth (splatrel scene)");
+  const GroundTruthGraph gt = loadGroundTruthGraph(data);
+  const Dataset ds = loadDataset(data, setup.rf.dataset);
+  const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
+  const PredictedGraph g = buildGraph(setup, run);
+  const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth);
+  std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
+              r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
+  std::printf("prediction: %zu instances, %zu ordered pairs, %.2f s\n", g.instances.size(), g.pairs.size(), g.seconds);
+  std::printf("%-16s %8s %8s %8s %9s %9s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100");
+  json per = json::object();
+  for (const auto& [p, row] : r.predicatePer) {
+    const RecallRow& t = r.tripletPer.at(p);
+    std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100));
+    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)}, {"relationship_r100", t.at(100)}};
+  }
+  std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50), r.triplet.at(100));
+  std::printf("objects: R@5 %.3f, R@10 %.3f over %d observable objects\n", r.object.at(5), r.object.at(10), r.object.total);
+  if (!r.missingClasses.empty()) std::printf("(ground-truth classes not in the class vocabulary count as misses: %zu)\n", r.missingClasses.size());
+  if (!r.missingPredicates.empty()) std::printf("(ground-truth predicates not in the predicate vocabulary count as misses: %zu)\n", r.missingPredicates.size());
+  json match = json::object();
+  for (const auto& [o, i] : r.matchOf) match[std::to_string(o)] = i;
+  json out{{"objects", {{"total", r.objects}, {"observable", r.observable}, {"matched", r.matched}, {"r5", r.object.at(5)}, {"r10", r.object.at(10)}}},
+           {"predicates", {{"triples", r.predicate.total}, {"r3", r.predicate.at(3)}, {"r5", r.predicate.at(5)}}},
+           {"relationships", {{"triples", r.triplet.total}, {"r50", r.triplet.at(50)}, {"r100", r.triplet.at(100)}}},
+           {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
+           {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
+           {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds}};
+  writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
+  return 0;
+}
+
+}  // namespace splatrel

@@ -255,3 +255,79 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   CHECK(fs::exists(run / "fields_eval.json"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad input refused without output", "[cli][fields][graph]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_graph");
+  fs::path data = dir / "scene";
+  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 12 --size 48x48");
+  REQUIRE(r.code == 0);
+  REQUIRE(runCli("som " + data.string()).code == 0);
+  REQUIRE(runCli("supervise " + data.string()).code == 0);
+  fs::path run = dir / "run";
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 150 --fields --fields-start 50 --field-pairs 512 --test-every 6 --no-eval");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  fs::path out = dir / "graph";
+  struct Case {
+    std::string flags, message;
+  };
+  const std::string empty = (dir / "empty.txt").string();
+  std::ofstream(empty) << "# nothing\n";
+  for (const Case& c : {Case{"--vocab " + (dir / "nowhere").string(), "not a folder"},
+                        Case{"--classes " + empty, "empty.txt: the vocabulary file has no phrase"},
+                        Case{"--classes " + (dir / "missing.txt").string(), "missing.txt: cannot open"},
+                        Case{"--threshold 2", "--threshold must be in (0, 1)"},
+                        Case{"--latents both", "--latents must be lifted or own"},
+                        Case{"--vocab " + dir.string() + " --classes " + empty, "not both"},
+                        Case{"--colour red", "unknown flag '--colour'"}}) {
+    r = runCli("graph " + run.string() + " -o " + out.string() + " " + c.flags);
+    INFO(c.flags << " -> " << r.output);
+    CHECK(r.code != 0);
+    CHECK(r.output.find(c.message) != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  fs::path plain = dir / "plain";
+  REQUIRE(runCli("fit " + data.string() + " -o " + plain.string() + " --steps 10 --no-eval").code == 0);
+  r = runCli("graph " + plain.string() + " -o " + out.string());
+  CHECK(r.code != 0);
+  CHECK(r.output.find("no fields.bin (fit with --fields") != std::string::npos);
+  CHECK_FALSE(fs::exists(out));
+
+  r = runCli("graph " + run.string() + " -o " + out.string() + " --split");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"scene_graph.json", "relationships.json", "objects.json", "scene_graph.svg", "scene_graph.dot", "gaussians.ply", "graph.json"})
+    CHECK(fs::exists(out / f));
+  const nlohmann::json sg = readJson(out / "scene_graph.json"), rel = readJson(out / "relationships.json");
+  REQUIRE(sg.at("nodes").size() >= 2);
+  CHECK(rel.at("scans")[0].at("objects").size() == sg.at("nodes").size());
+  CHECK(rel.at("predicates")[0] == "none");
+  for (const auto& n : sg.at("nodes")) {
+    CHECK(n.at("tags").size() >= 1);
+    CHECK(n.at("gaussians").get<int>() > 0);
+  }
+  size_t split = 0;
+  for (const auto& e : fs::directory_iterator(out / "instances")) split += e.path().extension() == ".ply";
+  CHECK(split == sg.at("nodes").size());
+  std::ifstream g(out / "gaussians.ply", std::ios::binary);
+  std::string header(8192, '\0');
+  g.read(header.data(), long(header.size()));
+  CHECK(header.find("property float instance_id\nproperty float class_id\nend_header") != std::string::npos);
+  // The same inputs give the same files; a second run replaces the folder.
+  fs::path again = dir / "graph2";
+  REQUIRE(runCli("graph " + run.string() + " -o " + again.string() + " --split").code == 0);
+  for (const char* f : {"scene_graph.json", "relationships.json", "objects.json", "scene_graph.svg", "gaussians.ply"})
+    CHECK(splatrel::readFileBytes((out / f).string()) == splatrel::readFileBytes((again / f).string()));
+  REQUIRE(runCli("graph " + run.string() + " -o " + again.string()).code == 0);
+  CHECK_FALSE(fs::exists(again / "instances"));
+  // The protocol on the same run: recalls printed and written.
+  r = runCli("eval " + run.string() + " --graph");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(r.output.find("objects: R@5") != std::string::npos);
+  const nlohmann::json ev = readJson(run / "graph_eval.json");
+  CHECK(ev.at("objects").at("observable").get<int>() > 0);
+  CHECK(ev.at("relationships").at("r50").get<double>() >= 0.0);
+  r = runCli("eval " + plain.string() + " --graph");
+  CHECK(r.code != 0);
+}

@@ -11,6 +11,7 @@
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "fields/graph/baseline_2d.h"
 #include "fields/graph/graph_eval.h"
 #include "fields/graph/scene_graph_builder.h"
 #include "fields/scene/scene_graph_drawing.h"
@@ -248,6 +249,17 @@ int evalGraph(int argc, char** argv) {
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
   const PredictedGraph g = buildGraph(setup, run);
   const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth);
+  // The 2D-only baselines on the same instances, from the store's teacher answers.
+  const std::string storePath = setup.rf.options.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").string() : setup.rf.options.fields.store;
+  const RelationshipStore store = RelationshipStore::load(storePath);
+  const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames);
+  VulkanContext ctx(ContextOptions{setup.device});
+  const PredictedGraph single = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
+                                              *setup.enc, classes, setup.predicateNames, BaselineMode::SingleView);
+  const PredictedGraph vote = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
+                                            *setup.enc, classes, setup.predicateNames, BaselineMode::Vote);
+  const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth);
+  const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth);
   std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
               r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances, %zu ordered pairs, %.2f s\n", g.instances.size(), g.pairs.size(), g.seconds);
@@ -260,8 +272,20 @@ int evalGraph(int argc, char** argv) {
   }
   std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50), r.triplet.at(100));
   std::printf("objects: R@5 %.3f, R@10 %.3f over %d observable objects\n", r.object.at(5), r.object.at(10), r.object.total);
+  std::printf("\n%-28s %8s %8s %8s %8s %8s %8s\n", "graph (same instances)", "obj R@5", "obj R@10", "pred R@3", "pred R@5", "rel R@50", "rel R@100");
+  auto row = [](const char* name, const GraphEvalResult& x) {
+    std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f\n", name, x.object.at(5), x.object.at(10), x.predicate.at(3), x.predicate.at(5),
+                x.triplet.at(50), x.triplet.at(100));
+  };
+  row("relationship field", r);
+  row("2D baseline, one view", rs);
+  row("2D baseline, vote of views", rv);
   if (!r.missingClasses.empty()) std::printf("(ground-truth classes not in the class vocabulary count as misses: %zu)\n", r.missingClasses.size());
   if (!r.missingPredicates.empty()) std::printf("(ground-truth predicates not in the predicate vocabulary count as misses: %zu)\n", r.missingPredicates.size());
+  auto summaryOf = [](const GraphEvalResult& x) {
+    return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},
+                {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)}};
+  };
   json match = json::object();
   for (const auto& [o, i] : r.matchOf) match[std::to_string(o)] = i;
   json out{{"objects", {{"total", r.objects}, {"observable", r.observable}, {"matched", r.matched}, {"r5", r.object.at(5)}, {"r10", r.object.at(10)}}},
@@ -269,7 +293,8 @@ int evalGraph(int argc, char** argv) {
            {"relationships", {{"triples", r.triplet.total}, {"r50", r.triplet.at(50)}, {"r100", r.triplet.at(100)}}},
            {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
            {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
-           {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds}};
+           {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
+           {"latents", setup.latents}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
   return 0;
 }

@@ -130,9 +130,10 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     const int c = classIndex(gt.classOf.at(id));
     if (c == int(classes.size())) missingC.insert(gt.classOf.at(id));
     if (m == r.matchOf.end() || c == int(classes.size())) continue;
+    // Ties rank pessimistically: a class scoring the same as the true one counts as ahead of it.
     const auto& p = inst.at(m->second)->classProbs;
-    int rank = 0;
-    for (float v : p) rank += v > p[size_t(c)];
+    int rank = -1;
+    for (float v : p) rank += v >= p[size_t(c)];
     for (int k : o.objectK)
       if (rank < k) r.object.hits[k]++;
   }
@@ -156,9 +157,10 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     r.triplesMatched++;
     const auto& preds = pit->second->predicates;  // best first
     float score = 0;
-    int rank = 0;
-    for (size_t k = 0; k < preds.size(); ++k)
-      if (preds[k].first == tr.predicate) score = preds[k].second, rank = int(k);
+    for (const auto& [name, v] : preds)
+      if (name == tr.predicate) score = v;
+    int rank = -1;  // ties pessimistic, as for the classes
+    for (const auto& [name, v] : preds) rank += v >= score;
     for (int k : o.predicateK)
       if (rank < k) r.predicate.hits[k]++, r.predicatePer[tr.predicate].hits[k]++;
     // Triplet: the rank of (class s, class o, predicate) among every class x class x predicate combination of the
@@ -170,14 +172,21 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     const double target = double(ps[size_t(cs)]) * double(po[size_t(co)]) * double(score);
     std::vector<float> sortedPo(po.begin(), po.end());
     std::sort(sortedPo.begin(), sortedPo.end());
-    size_t above = 0;  // combinations scoring higher than the ground truth's
+    // Combinations scoring at least the ground truth's, itself excluded (ties pessimistic: a ground truth scoring 0
+    // is behind every combination).
+    size_t above = 0;
     for (const auto& [name, pv] : preds)
       for (float a : ps) {
         const double f = double(a) * double(pv);
+        if (target <= 0) {
+          above += sortedPo.size();
+          continue;
+        }
         if (f <= 0) continue;
-        const double need = target / f;  // po[b] > need
-        above += size_t(sortedPo.end() - std::upper_bound(sortedPo.begin(), sortedPo.end(), float(need)));
+        const float need = float(target / f);  // po[b] >= need
+        above += size_t(sortedPo.end() - std::lower_bound(sortedPo.begin(), sortedPo.end(), need));
       }
+    above = above > 0 ? above - 1 : 0;
     for (int k : o.tripletK)
       if (above < size_t(k)) r.triplet.hits[k]++, r.tripletPer[tr.predicate].hits[k]++;
   }

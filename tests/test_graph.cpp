@@ -98,7 +98,7 @@ TEST_CASE("instance clusters: boxes told apart by space and embedding, floaters 
   o.minSize = 100;
   const InstanceClusters big = clusterInstances(s.p, s.e, s.opacity, o);
   CHECK(big.members.size() == 3);
-  std::vector<float> clear(s.opacity.size(), 0.05f);
+  std::vector<float> clear(s.opacity.size(), 0.01f);
   CHECK(clusterInstances(s.p, s.e, clear, ClusterOptions{}).members.empty());
   // Mismatched inputs are refused.
   CHECK_THROWS(clusterInstances(s.p, s.e.leftCols(10), s.opacity, o));

@@ -98,7 +98,7 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
 
 namespace {
 const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
-                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device"};
+                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity"};
 
 // What graph and eval --graph share: the run, its field, the vocabularies and the options, all checked.
 struct GraphSetup {
@@ -121,6 +121,9 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   const long minSize = a.integer("--min-size", long(go.cluster.minSize));
   if (minSize < 1) throw std::runtime_error("--min-size must be at least 1");
   go.cluster.minSize = size_t(minSize);
+  go.splitByClass = !a.has("--no-class-split");
+  go.cluster.minOpacity = float(a.real("--min-opacity", go.cluster.minOpacity));
+  if (!(go.cluster.minOpacity >= 0 && go.cluster.minOpacity < 1)) throw std::runtime_error("--min-opacity must be in [0, 1)");
   go.cluster.embeddingDistance = float(a.real("--embedding-distance", go.cluster.embeddingDistance));
   if (!(go.cluster.embeddingDistance > 0 && go.cluster.embeddingDistance <= 2)) throw std::runtime_error("--embedding-distance must be in (0, 2]");
   go.topTags = int(a.integer("--top-tags", go.topTags));
@@ -169,7 +172,7 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run) {
 int cmdGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("-o");
-  cli::Args a(argc, argv, 2, flags, {"--split"});
+  cli::Args a(argc, argv, 2, flags, {"--split", "--no-class-split"});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
   const std::string run = a.positional()[0], outDir = a.str("-o");
@@ -237,7 +240,7 @@ int cmdGraph(int argc, char** argv) {
 
 int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
-  cli::Args a(argc, argv, 2, flags, {"--graph"});
+  cli::Args a(argc, argv, 2, flags, {"--graph", "--no-class-split"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
   GraphSetup setup = graphSetup(a, run);
@@ -263,6 +266,14 @@ int evalGraph(int argc, char** argv) {
   std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
               r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances, %zu ordered pairs, %.2f s\n", g.instances.size(), g.pairs.size(), g.seconds);
+  for (const auto& u : r.unmatched) {
+    if (u.bestInstance)
+      std::printf("  unmatched: object %d (%s, %zu Gaussians): most in instance %d (IoU %.2f), whose majority is object %d (%s)\n", u.object,
+                  gt.classOf.at(u.object).c_str(), u.gaussians, u.bestInstance, u.iou, u.instanceMajority,
+                  gt.classOf.count(u.instanceMajority) ? gt.classOf.at(u.instanceMajority).c_str() : "-");
+    else
+      std::printf("  unmatched: object %d (%s, %zu Gaussians): in no instance\n", u.object, gt.classOf.at(u.object).c_str(), u.gaussians);
+  }
   std::printf("%-16s %8s %8s %8s %9s %9s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100");
   json per = json::object();
   for (const auto& [p, row] : r.predicatePer) {

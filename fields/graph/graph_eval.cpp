@@ -117,7 +117,21 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
       const double iou = double(it->second) / double(gtSize[id] + x.gaussians.size() - it->second);
       if (iou > best) best = iou, bestInst = x.id;
     }
-    if (best >= o.minIoU) r.matchOf[id] = bestInst;
+    if (best >= o.minIoU) {
+      r.matchOf[id] = bestInst;
+      continue;
+    }
+    GraphEvalResult::Unmatched u;
+    u.object = id;
+    u.gaussians = gtSize[id];
+    size_t most = 0;
+    for (const auto& x : g.instances) {
+      auto it = overlap.find({id, x.id});
+      if (it != overlap.end() && it->second > most) most = it->second, u.bestInstance = x.id,
+                                                    u.iou = double(it->second) / double(gtSize[id] + x.gaussians.size() - it->second);
+    }
+    if (u.bestInstance) u.instanceMajority = majority[u.bestInstance].first;
+    r.unmatched.push_back(u);
   }
   r.observable = int(observable.size());
   r.matched = int(r.matchOf.size());

@@ -46,6 +46,14 @@ struct GraphEvalResult {
   RecallRow object, predicate, triplet;
   std::map<std::string, RecallRow> predicatePer, tripletPer;  // per ground-truth predicate
   std::map<int, int> matchOf;  // ground-truth object -> instance id (observable and matched ones)
+  struct Unmatched {
+    int object = 0;
+    size_t gaussians = 0;     // labelled with it
+    int bestInstance = 0;     // the instance holding most of them (0: none)
+    double iou = 0;           // with that instance
+    int instanceMajority = 0;  // the object most of that instance's Gaussians belong to
+  };
+  std::vector<Unmatched> unmatched;  // observable objects without a match, and why
   std::vector<std::string> missingPredicates;  // ground-truth predicates not in the predicate vocabulary
   std::vector<std::string> missingClasses;     // ground-truth classes not in the class vocabulary
 };

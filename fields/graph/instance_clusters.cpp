@@ -67,9 +67,10 @@ float medianNearestDistance(const std::vector<glm::vec3>& p, const std::vector<u
 }
 
 InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::MatrixXf& e, const std::vector<float>& opacity,
-                                  const ClusterOptions& o) {
+                                  const ClusterOptions& o, const std::vector<int>* classes) {
   const size_t N = p.size();
-  if (size_t(e.cols()) != N || opacity.size() != N) throw std::invalid_argument("clusterInstances: positions, embeddings and opacities differ in count");
+  if (size_t(e.cols()) != N || opacity.size() != N || (classes && classes->size() != N))
+    throw std::invalid_argument("clusterInstances: positions, embeddings, opacities and classes differ in count");
   std::vector<uint8_t> use(N);
   for (size_t i = 0; i < N; ++i) use[i] = opacity[i] >= o.minOpacity && std::isfinite(p[i].x + p[i].y + p[i].z) && e.col(Eigen::Index(i)).allFinite() ? 1 : 0;
   InstanceClusters out;
@@ -80,33 +81,47 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
     if (use[i]) ids.push_back(i);
   if (out.radius <= 0 || ids.empty()) return out;
   const float tau = o.embeddingDistance, tau2 = tau * tau;
-  // 1. Modes of the embeddings: samples by density (samples within tau / 2) high to low; a sample farther than
-  // tau from every center so far opens a center, the mean of its samples within tau / 2.
-  const size_t step = std::max<size_t>(1, ids.size() / std::max<size_t>(1, o.samples));
-  std::vector<uint32_t> sample;
-  for (size_t k = 0; k < ids.size(); k += step) sample.push_back(ids[k]);
-  const Eigen::Index S = Eigen::Index(sample.size());
-  Eigen::MatrixXf X(e.rows(), S);
-  for (Eigen::Index k = 0; k < S; ++k) X.col(k) = e.col(Eigen::Index(sample[size_t(k)]));
-  const Eigen::MatrixXf G = X.transpose() * X;  // cosines (unit columns): |a - b|^2 = 2 - 2 cos
-  const float cosHalf = 1.0f - 0.125f * tau2;  // |a - b| <= tau / 2
-  std::vector<int> density(size_t(S), 0);
-  for (Eigen::Index a = 0; a < S; ++a)
-    for (Eigen::Index b = 0; b < S; ++b) density[size_t(a)] += G(a, b) >= cosHalf;
-  std::vector<Eigen::Index> order(static_cast<size_t>(S));
-  for (Eigen::Index k = 0; k < S; ++k) order[size_t(k)] = k;
-  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return density[size_t(a)] > density[size_t(b)]; });
+  // 1. Modes of the embeddings, in rounds: samples by density (samples within tau / 2) high to low; a sample
+  // farther than tau from every center so far opens a center, the mean of its samples within tau / 2. Each round
+  // samples only the Gaussians no center has within tau yet, so small objects (few Gaussians, embeddings of their
+  // own) get modes once the large ones are taken.
   std::vector<Eigen::VectorXf> centers;
-  const float cosTau = 1.0f - 0.5f * tau2;  // |a - b| <= tau
-  for (Eigen::Index a : order) {
-    if (density[size_t(a)] < o.minPoints) break;
-    bool near = false;
-    for (const auto& c : centers) near = near || c.dot(X.col(a)) >= cosTau;
-    if (near) continue;
-    Eigen::VectorXf c = Eigen::VectorXf::Zero(e.rows());
-    for (Eigen::Index b = 0; b < S; ++b)
-      if (G(a, b) >= cosHalf) c += X.col(b);
-    centers.push_back(c / std::max(c.norm(), 1e-8f));
+  const float cosHalf = 1.0f - 0.125f * tau2;  // |a - b| <= tau / 2 for unit vectors
+  const float cosTau = 1.0f - 0.5f * tau2;     // |a - b| <= tau
+  std::vector<uint32_t> rest = ids;
+  for (int round = 0; round < o.rounds && rest.size() >= size_t(o.minPoints); ++round) {
+    const size_t step = std::max<size_t>(1, rest.size() / std::max<size_t>(1, o.samples));
+    std::vector<uint32_t> sample;
+    for (size_t k = 0; k < rest.size(); k += step) sample.push_back(rest[k]);
+    const Eigen::Index S = Eigen::Index(sample.size());
+    Eigen::MatrixXf X(e.rows(), S);
+    for (Eigen::Index k = 0; k < S; ++k) X.col(k) = e.col(Eigen::Index(sample[size_t(k)]));
+    const Eigen::MatrixXf G = X.transpose() * X;  // cosines: |a - b|^2 = 2 - 2 cos
+    std::vector<int> density(static_cast<size_t>(S), 0);
+    for (Eigen::Index a = 0; a < S; ++a)
+      for (Eigen::Index b = 0; b < S; ++b) density[size_t(a)] += G(a, b) >= cosHalf;
+    std::vector<Eigen::Index> order(static_cast<size_t>(S));
+    for (Eigen::Index k = 0; k < S; ++k) order[size_t(k)] = k;
+    std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return density[size_t(a)] > density[size_t(b)]; });
+    const size_t before = centers.size();
+    for (Eigen::Index a : order) {
+      if (density[size_t(a)] < o.minPoints) break;
+      bool near = false;
+      for (const auto& c : centers) near = near || c.dot(X.col(a)) >= cosTau;
+      if (near) continue;
+      Eigen::VectorXf c = Eigen::VectorXf::Zero(e.rows());
+      for (Eigen::Index b = 0; b < S; ++b)
+        if (G(a, b) >= cosHalf) c += X.col(b);
+      centers.push_back(c / std::max(c.norm(), 1e-8f));
+    }
+    if (centers.size() == before) break;
+    std::vector<uint32_t> left;
+    for (uint32_t i : rest) {
+      bool near = false;
+      for (size_t c = before; c < centers.size() && !near; ++c) near = centers[c].dot(e.col(Eigen::Index(i))) >= cosTau;
+      if (!near) left.push_back(i);
+    }
+    rest.swap(left);
   }
   if (centers.empty()) return out;
   // 2. Every Gaussian to its nearest center within tau.
@@ -137,7 +152,7 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
       stack.pop_back();
       parts.back().push_back(j);
       grid.around(p[j], [&](uint32_t k) {
-        if (part[k] >= 0 || mode[k] != mode[j]) return;
+        if (part[k] >= 0 || mode[k] != mode[j] || (classes && (*classes)[k] != (*classes)[j])) return;
         const glm::vec3 d = p[k] - p[j];
         if (glm::dot(d, d) <= r2) part[k] = id, stack.push_back(k);
       });

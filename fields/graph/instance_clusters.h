@@ -10,13 +10,14 @@
 namespace splatrel {
 
 struct ClusterOptions {
-  float minOpacity = 0.1f;       // Gaussians below (activated opacity) take no part: label -1
+  float minOpacity = 0.02f;      // Gaussians below (activated opacity) take no part: label -1 (thin parts are many faint Gaussians)
   float radius = 0.0f;           // neighbour distance in world units; 0: radiusFactor x the median nearest-neighbour distance
   float radiusFactor = 10.0f;
   float embeddingDistance = 0.7f;  // a Gaussian joins the nearest mode within this distance (unit embeddings; masks are pushed 1 apart)
   int minPoints = 5;             // a mode needs at least this many samples within half that distance
-  size_t samples = 4000;         // evenly spaced Gaussians the modes are found from
-  size_t minSize = 30;           // clusters with fewer Gaussians are dissolved (label -1)
+  size_t samples = 4000;         // evenly spaced Gaussians the modes of a round are found from
+  int rounds = 4;                // rounds of mode finding, each on the Gaussians no mode holds yet
+  size_t minSize = 15;           // clusters with fewer Gaussians are dissolved (label -1)
 };
 
 struct InstanceClusters {
@@ -28,8 +29,12 @@ struct InstanceClusters {
 
 // positions: N points; embeddings: D x N, unit columns; opacity: N activated opacities. Deterministic: the same
 // inputs give the same clusters (samples and points in index order, clusters numbered by size, ties by discovery).
+// `classes` (optional, N): a label per Gaussian (e.g. its nearest class by the semantic head); parts then also
+// split where it changes, so that a small object whose embedding sits near its support's (a mouse on a table)
+// stays apart when the semantic head tells them apart.
 InstanceClusters clusterInstances(const std::vector<glm::vec3>& positions, const Eigen::MatrixXf& embeddings,
-                                  const std::vector<float>& opacity, const ClusterOptions& options);
+                                  const std::vector<float>& opacity, const ClusterOptions& options,
+                                  const std::vector<int>* classes = nullptr);
 
 // The median distance from a point to its nearest other point, over up to `samples` evenly spaced points
 // (0 when there are fewer than two points).

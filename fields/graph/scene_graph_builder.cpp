@@ -111,18 +111,28 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
   const Eigen::Map<const Eigen::MatrixXf> F(feat.data(), Eigen::Index(C), Eigen::Index(N));
   Eigen::MatrixXf E = dec.instance.apply(F);
   for (Eigen::Index i = 0; i < E.cols(); ++i) E.col(i) /= std::max(E.col(i).norm(), 1e-8f);
-  const InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster);
-
-  PredictedGraph g;
-  g.clusterRadius = cl.radius;
-  g.gaussianInstance.assign(N, 0);
-  // Labels: the semantic head on each Gaussian's latent, opacity-weighted mean per instance, softmax over the classes.
+  // The semantic head on each Gaussian's latent: its nearest class splits the clusters (opt.splitByClass), and the
+  // opacity-weighted mean per instance gives the instance's softmax over the classes.
   const Eigen::MatrixXf S = dec.semantic.apply(F);
   Eigen::MatrixXf classCoords(S.rows(), Eigen::Index(classes.names.size()));
   for (size_t c = 0; c < classes.names.size(); ++c) {
     Eigen::VectorXf t = dec.projectSemantic(classes.embeddings[c]);
     classCoords.col(Eigen::Index(c)) = t / std::max(t.norm(), 1e-8f);
   }
+  std::vector<int> nearestClass(N, 0);
+  if (opt.splitByClass) {
+    const Eigen::MatrixXf cosv = classCoords.transpose() * S;  // unnormalized columns: the argmax is the same
+    for (size_t i = 0; i < N; ++i) {
+      Eigen::Index best;
+      cosv.col(Eigen::Index(i)).maxCoeff(&best);
+      nearestClass[i] = int(best);
+    }
+  }
+  const InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
+
+  PredictedGraph g;
+  g.clusterRadius = cl.radius;
+  g.gaussianInstance.assign(N, 0);
   for (size_t k = 0; k < cl.members.size(); ++k) {
     GraphInstance inst;
     inst.id = int(k) + 1;

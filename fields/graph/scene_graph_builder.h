@@ -30,6 +30,7 @@ std::vector<std::string> readVocabularyFile(const std::string& path);
 
 struct GraphOptions {
   ClusterOptions cluster;
+  bool splitByClass = true;       // parts also split where the Gaussians' nearest class changes
   int topTags = 5;                // tags kept per node
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
   float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this

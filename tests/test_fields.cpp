@@ -14,6 +14,9 @@
 #include "engine/train/trainer.h"
 #include "fields/field_eval.h"
 #include "fields/field_query.h"
+#include "fields/graph/baseline_2d.h"
+#include "fields/graph/graph_eval.h"
+#include "fields/graph/scene_graph_builder.h"
 #include "fields/heads/mlp.h"
 #include "fields/relation_field.h"
 #include "fields/scene/scene_dataset.h"
@@ -306,7 +309,12 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
 namespace {
 // The issue's goals on each authored scene, with and without teacher noise, at a size CI affords (32 views of
 // 128x128, 900 steps; the main job's 192x192 / 1500 steps are in docs/fields.md).
-void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic) {
+// Scene-graph thresholds of one scene test (eval --graph's recalls, the margins over the 2D baselines): about 0.1
+// below what this size measured (docs/graphs.md has the main job's numbers, higher).
+struct GraphGoals {
+  double objectR5 = 0, predicateR3 = 0, relationshipR50 = 0, overSingle = 0, belowVote = 1;
+};
+void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic, const GraphGoals& graph) {
   fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
   Dataset ds = loadDataset(dir.string(), DatasetOptions{});
   VulkanContext& ctx = test::gpu();
@@ -325,21 +333,42 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   CHECK(r.overall.hitAt1 >= hit);
   CHECK(r.overall.iou >= iou);
   CHECK(r.semanticTop1 >= semantic);
+  // The scene graph of the same fit (graph's defaults) against the ground truth, beside the 2D-only baselines.
+  const std::vector<std::string> classNames = sceneClassVocabulary(dir.string()), predicateNames = trainedPredicateVocabulary(dec);
+  const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
+  const std::vector<float> lifted = liftedLatents(ctx, model, o.shDegree, o.background, ds.train);
+  const PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, GraphOptions{}, &lifted);
+  const GroundTruthGraph gt = loadGroundTruthGraph(dir.string());
+  const std::vector<int> truth = gaussianGroundTruth(model, ds.train, dir.string());
+  const GraphEvalResult ge = evaluateGraph(g, classNames, predicateNames, gt, truth);
+  const RelationshipStore store = RelationshipStore::load((dir / "relations" / "store.bin").string());
+  const GraphEvalResult single = evaluateGraph(baselineGraph(ctx, model, o.shDegree, o.background, ds.train, dir.string(), store, g, enc, classes,
+                                                             predicateNames, BaselineMode::SingleView), classNames, predicateNames, gt, truth);
+  const GraphEvalResult vote = evaluateGraph(baselineGraph(ctx, model, o.shDegree, o.background, ds.train, dir.string(), store, g, enc, classes,
+                                                           predicateNames, BaselineMode::Vote), classNames, predicateNames, gt, truth);
+  WARN(scene << " graph: " << g.instances.size() << " instances, " << ge.matched << "/" << ge.observable << " objects matched; object R@5 "
+             << ge.object.at(5) << ", predicate R@3 " << ge.predicate.at(3) << ", relationship R@50 " << ge.triplet.at(50) << " (baselines: one view "
+             << single.triplet.at(50) << ", vote " << vote.triplet.at(50) << ")");
+  CHECK(ge.object.at(5) >= graph.objectR5);
+  CHECK(ge.predicate.at(3) >= graph.predicateR3);
+  CHECK(ge.triplet.at(50) >= graph.relationshipR50);
+  CHECK(ge.triplet.at(50) >= single.triplet.at(50) + graph.overSingle);
+  CHECK(ge.triplet.at(50) >= vote.triplet.at(50) - graph.belowVote);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }
 }  // namespace
 
 TEST_CASE("fields meet the goals on the kitchen (default noise and none)", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90);
-  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95);
+  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0});
+  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0});
 }
 TEST_CASE("fields meet the goals on the office (default noise and none)", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90);
-  sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95);
+  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0});
+  sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0});
 }
 TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95);
+  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0});
 }
 
 TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {

@@ -19,6 +19,7 @@
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
 #include "fields/field_query.h"
+#include "fields/graph/scene_graph_builder.h"
 #include "fields/relation_field.h"
 #include "tools/cli_args.h"
 #include "tools/run_files.h"
@@ -279,6 +280,23 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
       if (it > 0) t.push_back(ms(t0, clk::now()));
     }
     std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t), std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
+  }
+  // The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
+  // pair's predicates; once per model (each takes seconds).
+  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir), predicateNames = trainedPredicateVocabulary(dec);
+  if (hashEncoder && dec.hasSemantic() && !classNames.empty() && predicateNames.size() > 1) {
+    const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
+    for (const GaussianModel* m : {&rf.model, &tiled}) {
+      auto t0 = clk::now();
+      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, ds.train);
+      auto t1 = clk::now();
+      const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
+      auto t2 = clk::now();
+      std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
+                  m->count, ms(t0, t1), ds.train.size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
+    }
+  } else {
+    std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");
   }
 }
 }  // namespace

@@ -63,22 +63,11 @@ std::string fileSlug(const std::string& s) {
 
 std::vector<std::string> defaultClassVocabulary(const RunFiles& rf) {
   // Scene datasets: their objects' classes; otherwise the class names the semantic head was trained on (the store's).
-  const fs::path objects = fs::path(rf.dataDir) / "objects.json";
-  std::vector<std::string> out;
-  std::set<std::string> seen;
-  if (fs::exists(objects)) {
-    json j;
-    try {
-      j = json::parse(readFileBytes(objects.string()));
-      for (const auto& o : j.at("objects"))
-        if (seen.insert(o.at("class").get<std::string>()).second) out.push_back(o.at("class").get<std::string>());
-    } catch (const json::exception& e) {
-      throw std::runtime_error(objects.string() + ": " + e.what());
-    }
-    if (!out.empty()) return out;
-  }
+  std::vector<std::string> out = sceneClassVocabulary(rf.dataDir);
+  if (!out.empty()) return out;
   const std::string storePath = rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
   RelationshipStore store = RelationshipStore::load(storePath);
+  std::set<std::string> seen;
   for (uint32_t c = 0; c < store.classes(); ++c)
     if (seen.insert(store.className(c)).second) out.push_back(store.className(c));
   if (out.empty()) throw std::runtime_error(storePath + ": the store holds no class names: give --classes FILE or --vocab DIR");
@@ -86,12 +75,7 @@ std::vector<std::string> defaultClassVocabulary(const RunFiles& rf) {
 }
 
 std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
-  // The predicates of the sets the field was trained on, "none" first (3DSSG's order: index 0 = none).
-  std::vector<std::string> out{"none"};
-  std::set<std::string> seen{"none"};
-  for (const auto& set : dec.vocabulary)
-    for (const auto& p : phrasePredicates(set))
-      if (seen.insert(p).second) out.push_back(p);
+  std::vector<std::string> out = trainedPredicateVocabulary(dec);
   if (out.size() == 1) throw std::runtime_error("the field has no trained predicate vocabulary (fitted before it was stored): give --predicates FILE or --vocab DIR");
   return out;
 }

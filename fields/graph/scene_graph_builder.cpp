@@ -40,6 +40,31 @@ std::vector<std::string> readVocabularyFile(const std::string& path) {
   return out;
 }
 
+std::vector<std::string> sceneClassVocabulary(const std::string& dataDir) {
+  const std::string path = dataDir + "/objects.json";
+  std::vector<std::string> out;
+  std::ifstream in(path);
+  if (!in) return out;
+  std::set<std::string> seen;
+  try {
+    const json j = json::parse(in);
+    for (const auto& o : j.at("objects"))
+      if (seen.insert(o.at("class").get<std::string>()).second) out.push_back(o.at("class").get<std::string>());
+  } catch (const json::exception& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  return out;
+}
+
+std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec) {
+  std::vector<std::string> out{"none"};
+  std::set<std::string> seen{"none"};
+  for (const auto& set : dec.vocabulary)
+    for (const auto& p : phrasePredicates(set))
+      if (seen.insert(p).second) out.push_back(p);
+  return out;
+}
+
 std::vector<std::pair<std::string, float>> PredictedGraph::edgesOf(const GraphRelation& r, float threshold) const {
   std::vector<std::pair<std::string, float>> out;
   for (const auto& p : r.predicates)

@@ -28,6 +28,11 @@ Vocabulary embedVocabulary(TextEncoder& encoder, const std::vector<std::string>&
 // Throws naming the file and line.
 std::vector<std::string> readVocabularyFile(const std::string& path);
 
+// A scene dataset's object classes (DATA/objects.json, in order of first appearance; empty when it has none).
+std::vector<std::string> sceneClassVocabulary(const std::string& dataDir);
+// The predicates of the sets a field was trained on, "none" first (3DSSG's order: index 0 = none).
+std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec);
+
 struct GraphOptions {
   ClusterOptions cluster;
   bool splitByClass = true;       // parts also split where the Gaussians' nearest class changes

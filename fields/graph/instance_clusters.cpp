@@ -57,8 +57,9 @@ float medianNearestDistance(const std::vector<glm::vec3>& p, const std::vector<u
   for (size_t k = 0; k < ids.size(); k += step) {
     const uint32_t i = ids[k];
     float best = 2.0f * h;  // censored: nothing within the cells around
-    grid.around(p[i], [&](uint32_t j) {
-      if (j != i) best = std::min(best, glm::length(p[j] - p[i]));
+    grid.around(p[i], [&](uint32_t j) {  // exact duplicates (copies of a Gaussian) left out
+      const float d = glm::length(p[j] - p[i]);
+      if (j != i && d > 0.0f) best = std::min(best, d);
     });
     d.push_back(best);
   }

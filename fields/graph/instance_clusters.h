@@ -36,8 +36,8 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& positions, const
                                   const std::vector<float>& opacity, const ClusterOptions& options,
                                   const std::vector<int>* classes = nullptr);
 
-// The median distance from a point to its nearest other point, over up to `samples` evenly spaced points
-// (0 when there are fewer than two points).
+// The median distance from a point to its nearest other point at a distance above 0 (copies do not count), over up
+// to `samples` evenly spaced points (0 when there are fewer than two points).
 float medianNearestDistance(const std::vector<glm::vec3>& positions, const std::vector<uint8_t>& use, size_t samples = 4096);
 
 }  // namespace splatrel

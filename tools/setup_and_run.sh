@@ -28,8 +28,12 @@ if [ -n "$FIELDS" ] && [ -f "$DATA/relationships.json" ]; then
   ./build/splatrel eval "$OUT/fit" --fields
   ./build/splatrel query "$OUT/fit" --view 3 --click-object table --relation "standing on" --relation "close by" -o "$OUT/queries/table"
   ./build/splatrel query "$OUT/fit" --view 3 --click-object table --relation "standing on" --role object -o "$OUT/queries/on_table"
+  ./build/splatrel graph "$OUT/fit" -o "$OUT/graph" | head -1
+  echo "the scene graph against the ground truth (3DSSG recalls; the 2D-only baselines from the same teacher answers):"
+  ./build/splatrel eval "$OUT/fit" --graph | tail -5
 fi
 echo "done: $OUT/fit/point_cloud.ply (3DGS PLY with feat_* latents), $OUT/fit/eval.json, $OUT/renders/"
 [ -n "$FIELDS" ] && echo "      $OUT/fit/fields.bin (decoders), $OUT/fit/fields_eval.json, $OUT/queries/*/ (render | heat map | ground truth: *_compare.png)"
+[ -n "$FIELDS" ] && [ -d "$OUT/graph" ] && echo "      $OUT/graph/ (scene_graph.json, relationships.json, scene_graph.svg, gaussians.ply with instance_id), $OUT/fit/graph_eval.json"
 [ "$DATA" = "$OUT/dataset" ] && echo "      $DATA/scene_graph.svg (ground truth), $DATA/som/ (Set-of-Mark), $DATA/relations/store.bin"
 exit 0

@@ -330,4 +330,31 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(ev.at("relationships").at("r50").get<double>() >= 0.0);
   r = runCli("eval " + plain.string() + " --graph");
   CHECK(r.code != 0);
+  // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
+  fs::path seg = dir / "segment";
+  for (const Case& c : {Case{"' '", "the query text is empty"},
+                        Case{"'the table'", "cannot find a relation in 'the table'"},
+                        Case{"'the zebra standing on the floor'", "no class like 'zebra'"},
+                        Case{"'the chair standing on the'", "no object after the relation 'standing on'"},
+                        Case{"'the chair standing on the floor' --view 9", "--view 9 is out of range"}}) {
+    r = runCli("segment " + run.string() + " " + c.flags + " -o " + seg.string());
+    INFO(c.flags << " -> " << r.output);
+    CHECK(r.code != 0);
+    CHECK(r.output.find(c.message) != std::string::npos);
+    CHECK_FALSE(fs::exists(seg));
+  }
+  r = runCli("segment " + run.string() + " 'what stands on the floor' --view 0 --view 1 -o " + seg.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"segment.json", "gaussians.ply", "mask_test_000.png", "mask_test_001.png", "picture_test_000.png"}) CHECK(fs::exists(seg / f));
+  const nlohmann::json sj = readJson(seg / "segment.json");
+  CHECK(sj.at("parsed").at("subject") == "");
+  CHECK(sj.at("parsed").at("object") == "floor");
+  CHECK(sj.at("object_class") == "floor");
+  CHECK(sj.at("parsed").at("predicates")[0].get<std::string>().find("stand") != std::string::npos);
+  CHECK(sj.at("candidates").size() >= 1);
+  std::ifstream sp(seg / "gaussians.ply", std::ios::binary);
+  std::string sh(8192, '\0');
+  sp.read(sh.data(), long(sh.size()));
+  CHECK(sh.find("property float segment\nproperty float instance_id\nend_header") != std::string::npos);
 }

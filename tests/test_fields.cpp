@@ -334,7 +334,7 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   CHECK(r.overall.iou >= iou);
   CHECK(r.semanticTop1 >= semantic);
   // The scene graph of the same fit (graph's defaults) against the ground truth, beside the 2D-only baselines.
-  const std::vector<std::string> classNames = sceneClassVocabulary(dir.string()), predicateNames = trainedPredicateVocabulary(dec);
+  const std::vector<std::string> classNames = sceneClassVocabulary(dir.string()), predicateNames = scenePredicateVocabulary(dir.string());
   const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
   const std::vector<float> lifted = liftedLatents(ctx, model, o.shDegree, o.background, ds.train);
   const PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, GraphOptions{}, &lifted);

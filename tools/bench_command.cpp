@@ -283,7 +283,9 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
   }
   // The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
   // pair's predicates; once per model (each takes seconds).
-  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir), predicateNames = trainedPredicateVocabulary(dec);
+  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir);
+  std::vector<std::string> predicateNames = scenePredicateVocabulary(rf.dataDir);
+  if (predicateNames.empty()) predicateNames = trainedPredicateVocabulary(dec);
   if (hashEncoder && dec.hasSemantic() && !classNames.empty() && predicateNames.size() > 1) {
     const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
     for (const GaussianModel* m : {&rf.model, &tiled}) {

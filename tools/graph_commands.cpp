@@ -6,14 +6,17 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <chrono>
 #include <memory>
 #include <set>
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "engine/raster/splat_rasterizer.h"
 #include "fields/graph/baseline_2d.h"
 #include "fields/graph/graph_eval.h"
 #include "fields/graph/scene_graph_builder.h"
+#include "fields/graph/segmentation.h"
 #include "fields/scene/scene_graph_drawing.h"
 #include "fields/supervision/relationship_store.h"
 #include "tools/cli_args.h"
@@ -134,20 +137,22 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
     throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(s.rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(s.dec.channels));
   if (!s.dec.hasSemantic()) throw std::runtime_error(fieldsPath.string() + " has no semantic head (its store held no class names): instances cannot be labelled");
   if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
+  if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
   s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"));
   return s;
 }
 
-PredictedGraph buildGraph(GraphSetup& s, const std::string& run) {
+PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut = nullptr) {
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
   std::vector<float> lifted;
   if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(ContextOptions{s.device});
-    lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train);
+    lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
   }
   PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
+  if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
   if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
   return g;
 }
@@ -224,6 +229,7 @@ int cmdGraph(int argc, char** argv) {
 
 int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
+  flags.insert("--queries");
   cli::Args a(argc, argv, 2, flags, {"--graph", "--no-class-split"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
@@ -231,10 +237,16 @@ int evalGraph(int argc, char** argv) {
   const std::string& data = setup.rf.dataDir;
   if (!fs::exists(fs::path(data) / "relationships.json"))
     throw std::runtime_error(data + ": no relationships.json: the graph protocol needs a scene dataset's ground truth (splatrel scene)");
+  const std::vector<SegmentationQuery> segQueries = a.has("--queries") ? loadSegmentationQueries(a.str("--queries")) : std::vector<SegmentationQuery>{};
   const GroundTruthGraph gt = loadGroundTruthGraph(data);
+  for (const auto& q : segQueries)
+    for (int id : q.answers)
+      if (!gt.classOf.count(id))
+        throw std::runtime_error(a.str("--queries") + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data + "/relationships.json");
   const Dataset ds = loadDataset(data, setup.rf.dataset);
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
-  const PredictedGraph g = buildGraph(setup, run);
+  std::vector<float> latents;
+  const PredictedGraph g = buildGraph(setup, run, &latents);
   const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth);
   // The 2D-only baselines on the same instances, from the store's teacher answers.
   const std::string storePath = setup.rf.options.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").string() : setup.rf.options.fields.store;
@@ -277,6 +289,35 @@ int evalGraph(int argc, char** argv) {
   row("2D baseline, vote of views", rv);
   if (!r.missingClasses.empty()) std::printf("(ground-truth classes not in the class vocabulary count as misses: %zu)\n", r.missingClasses.size());
   if (!r.missingPredicates.empty()) std::printf("(ground-truth predicates not in the predicate vocabulary count as misses: %zu)\n", r.missingPredicates.size());
+  // Relationship-guided segmentation over the query file, answered from the same graph.
+  json seg = nullptr;
+  if (!segQueries.empty()) {
+    const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
+    std::vector<std::vector<int>> answered;
+    std::vector<std::string> errors;
+    for (const auto& q : segQueries) {
+      try {
+        answered.push_back(segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go).kept);
+        errors.emplace_back();
+      } catch (const std::runtime_error& e) {
+        answered.emplace_back();
+        errors.push_back(e.what());
+      }
+    }
+    const SegmentationEval se = evaluateSegmentation(g, truth, segQueries, answered, errors);
+    std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", a.str("--queries").c_str(), se.accuracy, se.meanIoU, se.queries.size());
+    json list = json::array();
+    for (const auto& q : se.queries) {
+      std::string ans, got;
+      for (int x : q.answers) ans += (ans.empty() ? "" : ",") + std::to_string(x);
+      for (int x : q.objects) got += (got.empty() ? "" : ",") + std::to_string(x);
+      std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
+                  q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str());
+      list.push_back({{"text", q.text}, {"answers", q.answers}, {"instances", q.instances}, {"objects", q.objects}, {"iou", q.iou},
+                      {"correct", q.correct}, {"error", q.error}});
+    }
+    seg = {{"queries_file", a.str("--queries")}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
+  }
   auto summaryOf = [](const GraphEvalResult& x) {
     return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},
                 {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)}};
@@ -289,8 +330,127 @@ int evalGraph(int argc, char** argv) {
            {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
            {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
-           {"latents", setup.latents}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
+           {"latents", setup.latents}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
+  return 0;
+}
+
+namespace {
+// Per-Gaussian values rendered as one channel from a camera: blend / alpha per pixel (0 on background), and the
+// render's colors.
+std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
+                                 const Camera& cam, const std::vector<float>& values, std::vector<float>* rgb) {
+  GaussianModel m = model;
+  m.featureChannels = 1;
+  m.group(ParamGroup::Features) = values;
+  SplatRasterizer raster(ctx, 1);
+  GaussianDeviceArrays dev(ctx, "segment.");
+  dev.upload(m);
+  raster.forward(cam, dev, m.count, shDegree, background);
+  const std::vector<float> rgbt = raster.readRgbT(), f = raster.readFeatures();
+  std::vector<float> out(f.size(), 0.0f);
+  if (rgb) rgb->resize(f.size() * 3);
+  for (size_t p = 0; p < f.size(); ++p) {
+    const float a = 1.0f - rgbt[p * 4 + 3];
+    out[p] = a >= 0.5f ? f[p] / a : 0.0f;
+    if (rgb)
+      for (int k = 0; k < 3; ++k) (*rgb)[p * 3 + size_t(k)] = rgbt[p * 4 + size_t(k)];
+  }
+  return out;
+}
+}  // namespace
+
+int cmdSegment(int argc, char** argv) {
+  std::set<std::string> flags = kGraphValueFlags;
+  flags.insert({"-o", "--view", "--split"});
+  cli::Args a(argc, argv, 2, flags, {"--no-class-split"});
+  if (a.positional().size() != 2 || !a.has("-o"))
+    throw std::runtime_error("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
+  const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");
+  if (text.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("the query text is empty");
+  const std::string split = a.str("--split", "test");
+  if (split != "test" && split != "train") throw std::runtime_error("--split must be test or train");
+  GraphSetup setup = graphSetup(a, run);
+  const Dataset ds = loadDataset(setup.rf.dataDir, setup.rf.dataset);
+  const auto& views = split == "test" ? ds.test : ds.train;
+  std::vector<long> viewIds;
+  for (const auto& v : a.all("--view")) {
+    char* end = nullptr;
+    const long i = std::strtol(v.c_str(), &end, 10);
+    if (!end || *end || i < 0 || size_t(i) >= views.size())
+      throw std::runtime_error("--view " + v + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+    viewIds.push_back(i);
+  }
+  if (viewIds.empty() && !views.empty()) viewIds.push_back(0);
+  const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames), predicates = embedVocabulary(*setup.enc, setup.predicateNames);
+  // Everything that can be refused is checked before the work: the text must parse and its nouns name classes.
+  parseRelationQuery(text, *setup.enc, predicates);
+  const auto t0 = std::chrono::steady_clock::now();
+  VulkanContext ctx(ContextOptions{setup.device});
+  std::vector<float> lifted;
+  if (setup.latents == "lifted") lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
+  const SegmentResult r = segmentByRelation(setup.dec, setup.rf.model, *setup.enc, classes, predicates, text, setup.go, lifted.empty() ? nullptr : &lifted);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  StagedDir out(outDir);
+  const size_t N = setup.rf.model.count;
+  std::vector<float> mask(N, 0.0f), objects(N, 0.0f);
+  std::set<int> kept(r.kept.begin(), r.kept.end()), objs(r.objectInstances.begin(), r.objectInstances.end());
+  for (size_t i = 0; i < N; ++i) {
+    mask[i] = kept.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
+    objects[i] = objs.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
+  }
+  writeGaussianPly(out.path("gaussians.ply"), setup.rf.model, setup.rf.shDegree, {{"segment", mask}, {"instance_id", [&] {
+    std::vector<float> v(N);
+    for (size_t i = 0; i < N; ++i) v[i] = float(r.graph.gaussianInstance[i]);
+    return v;
+  }()}});
+  json viewsJson = json::array();
+  for (long vi : viewIds) {
+    const Camera& cam = views[size_t(vi)].camera;
+    std::vector<float> rgb;
+    const std::vector<float> m2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, mask, &rgb);
+    const std::vector<float> o2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, objects, nullptr);
+    const size_t P = m2.size();
+    std::vector<uint16_t> bits(P);
+    Image pic{cam.width, cam.height, 3, rgb};
+    size_t on = 0;
+    for (size_t p = 0; p < P; ++p) {
+      const bool s = m2[p] > 0.5f, o = o2[p] > 0.5f;
+      bits[p] = s ? 65535 : 0;
+      on += s;
+      // The answer tinted red, the object instances green, the rest dimmed.
+      for (int k = 0; k < 3; ++k) {
+        float& c = pic.pixels[p * 3 + size_t(k)];
+        const float tint = s ? (k == 0 ? 1.0f : 0.15f) : o ? (k == 1 ? 0.9f : 0.2f) : -1.0f;
+        c = tint >= 0 ? 0.45f * c + 0.55f * tint : 0.6f * c;
+      }
+    }
+    char name[64];
+    std::snprintf(name, sizeof name, "%s_%03ld", split.c_str(), vi);
+    savePng16(out.path(std::string("mask_") + name + ".png"), cam.width, cam.height, 1, bits);
+    savePng(out.path(std::string("picture_") + name + ".png"), pic);
+    viewsJson.push_back({{"split", split}, {"view", vi}, {"camera", cam.name}, {"mask", std::string("mask_") + name + ".png"},
+                         {"picture", std::string("picture_") + name + ".png"}, {"mask_pixels", on}});
+  }
+  json cands = json::array();
+  for (const auto& c : r.candidates)
+    cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_object", c.bestObject}, {"kept", c.kept}});
+  json j{{"text", text},
+         {"parsed", {{"subject", r.query.subject}, {"relation", r.query.predicateText}, {"predicates", r.query.predicates},
+                     {"object", r.query.object}, {"relation_match", r.query.predicateScore}}},
+         {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"object_instances", r.objectInstances},
+         {"candidates", cands}, {"answer", r.kept}, {"threshold", setup.go.edgeThreshold}, {"seconds", seconds},
+         {"views", viewsJson}, {"instances", r.graph.instances.size()}};
+  writeFileAtomic(out.path("segment.json"), j.dump(2) + "\n");
+  out.commit();
+  std::printf("'%s': subject %s, relation '%s' (%s), object %s (%zu instances): answer",
+              text.c_str(), r.subjectClass.empty() ? "(any)" : r.subjectClass.c_str(), r.query.predicateText.c_str(),
+              [&] { std::string p; for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x; return p; }().c_str(),
+              r.objectClass.c_str(), r.objectInstances.size());
+  if (r.kept.empty()) std::printf(" none");
+  for (int id : r.kept) std::printf(" %d", id);
+  std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
+  for (const auto& c : r.candidates) std::printf("  %3d %-16s %.3f (object %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
   return 0;
 }
 

@@ -209,4 +209,69 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
   return r;
 }
 
+std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path) {
+  json j = readJson(path);
+  std::vector<SegmentationQuery> out;
+  try {
+    for (const auto& q : j.at("queries")) {
+      SegmentationQuery s;
+      s.text = q.at("text").get<std::string>();
+      s.answers = q.at("answers").get<std::vector<int>>();
+      if (s.text.empty() || s.answers.empty()) throw std::runtime_error("query " + std::to_string(out.size()) + ": empty text or no answers");
+      out.push_back(s);
+    }
+  } catch (const json::exception& e) {
+    throw std::runtime_error(path + ": queries[" + std::to_string(out.size()) + "]: " + e.what());
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  if (out.empty()) throw std::runtime_error(path + ": no queries");
+  return out;
+}
+
+SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& truth, const std::vector<SegmentationQuery>& queries,
+                                      const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors) {
+  if (answered.size() != queries.size() || errors.size() != queries.size()) throw std::invalid_argument("evaluateSegmentation: one answer per query");
+  // Each instance's majority object over its labelled Gaussians (at least half of them), else 0.
+  std::map<int, std::map<int, size_t>> counts;
+  std::map<int, size_t> labelled;
+  for (size_t i = 0; i < truth.size(); ++i)
+    if (g.gaussianInstance[i] && truth[i]) counts[g.gaussianInstance[i]][truth[i]]++, labelled[g.gaussianInstance[i]]++;
+  std::map<int, int> objectOf;
+  for (const auto& [inst, byObj] : counts) {
+    int best = 0;
+    size_t n = 0;
+    for (const auto& [o, c] : byObj)
+      if (c > n) best = o, n = c;
+    objectOf[inst] = 2 * n >= labelled[inst] ? best : 0;
+  }
+  SegmentationEval e;
+  for (size_t k = 0; k < queries.size(); ++k) {
+    SegmentationScore s;
+    s.text = queries[k].text;
+    s.error = errors[k];
+    s.answers = queries[k].answers;
+    s.instances = answered[k];
+    std::set<int> objs, want(s.answers.begin(), s.answers.end()), inst(s.instances.begin(), s.instances.end());
+    for (int i : s.instances) {
+      const int o = objectOf.count(i) ? objectOf[i] : 0;
+      s.objects.push_back(o);
+      objs.insert(o);
+    }
+    s.correct = s.error.empty() && objs == want;
+    size_t inter = 0, uni = 0;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      const bool p = inst.count(g.gaussianInstance[i]) > 0, t = want.count(truth[i]) > 0;
+      inter += p && t;
+      uni += p || t;
+    }
+    s.iou = uni ? double(inter) / double(uni) : 0.0;
+    e.accuracy += s.correct;
+    e.meanIoU += s.iou;
+    e.queries.push_back(s);
+  }
+  if (!queries.empty()) e.accuracy /= double(queries.size()), e.meanIoU /= double(queries.size());
+  return e;
+}
+
 }  // namespace splatrel

@@ -63,4 +63,29 @@ struct GraphEvalResult {
 GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::string>& classes, const std::vector<std::string>& predicates,
                               const GroundTruthGraph& gt, const std::vector<int>& gaussianTruth, const GraphEvalOptions& options = {});
 
+// Relationship-guided segmentation queries with their ground-truth answers (object ids): a JSON file
+// {"scene": NAME, "queries": [{"text": "the cup standing on the table", "answers": [13]}, ...]}. Throws naming the
+// file and the query.
+struct SegmentationQuery {
+  std::string text;
+  std::vector<int> answers;
+};
+std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path);
+
+struct SegmentationScore {
+  std::string text, error;        // error: the query could not be answered (its text or nouns did not parse)
+  std::vector<int> answers;       // ground-truth objects
+  std::vector<int> instances;     // the instances answered
+  std::vector<int> objects;       // the objects they are (each instance's majority object; 0 for none)
+  double iou = 0;                 // Gaussians answered vs Gaussians of the answers (ground-truth labels)
+  bool correct = false;           // the objects answered are exactly the answers
+};
+struct SegmentationEval {
+  std::vector<SegmentationScore> queries;
+  double accuracy = 0, meanIoU = 0;
+};
+// Scores answered instance sets against the answers: `answered[k]` are the instance ids answering query k.
+SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& gaussianTruth, const std::vector<SegmentationQuery>& queries,
+                                      const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors);
+
 }  // namespace splatrel

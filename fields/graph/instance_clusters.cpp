@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <map>
 #include <numeric>
+#include <set>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -158,6 +160,52 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
         if (glm::dot(d, d) <= r2) part[k] = id, stack.push_back(k);
       });
     }
+  }
+  // 4. Fragments joined: adjacent parts (Gaussians within the radius) of the same majority class whose mean
+  // embeddings lie within tau / 2 are one instance (a class flicker at a border, or two modes of one object).
+  if (o.mergeFragments && parts.size() > 1) {
+    const size_t P = parts.size();
+    std::vector<Eigen::VectorXf> meanE(P, Eigen::VectorXf::Zero(e.rows()));
+    std::vector<int> majority(P, -1);
+    for (size_t c = 0; c < P; ++c) {
+      std::map<int, size_t> votes;
+      for (uint32_t i : parts[c]) {
+        meanE[c] += e.col(Eigen::Index(i));
+        if (classes) votes[(*classes)[i]]++;
+      }
+      meanE[c] /= std::max(meanE[c].norm(), 1e-8f);
+      size_t best = 0;
+      for (const auto& [cls, n] : votes)
+        if (n > best) best = n, majority[c] = cls;
+    }
+    std::vector<size_t> root(P);
+    for (size_t c = 0; c < P; ++c) root[c] = c;
+    auto find = [&](size_t x) {
+      while (root[x] != x) x = root[x] = root[root[x]];
+      return x;
+    };
+    std::set<std::pair<size_t, size_t>> tried;
+    const PointGrid all(p, inMode, out.radius);
+    for (size_t c = 0; c < P; ++c)
+      for (uint32_t j : parts[c])
+        all.around(p[j], [&](uint32_t k) {
+          const int d = part[k];
+          if (d < 0 || size_t(d) <= c) return;
+          const glm::vec3 v = p[k] - p[j];
+          if (glm::dot(v, v) > r2 || !tried.insert({c, size_t(d)}).second) return;
+          if (majority[c] == majority[size_t(d)] && (meanE[c] - meanE[size_t(d)]).norm() <= 0.5f * tau) {
+            const size_t a = find(c), b = find(size_t(d));
+            if (a != b) root[std::max(a, b)] = std::min(a, b);
+          }
+        });
+    std::vector<std::vector<uint32_t>> merged(P);
+    for (size_t c = 0; c < P; ++c) {
+      auto& to = merged[find(c)];
+      to.insert(to.end(), parts[c].begin(), parts[c].end());
+    }
+    parts.clear();
+    for (auto& m : merged)
+      if (!m.empty()) parts.push_back(std::move(m));
   }
   std::vector<size_t> keep;
   for (size_t c = 0; c < parts.size(); ++c)

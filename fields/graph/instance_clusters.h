@@ -17,6 +17,7 @@ struct ClusterOptions {
   int minPoints = 5;             // a mode needs at least this many samples within half that distance
   size_t samples = 4000;         // evenly spaced Gaussians the modes of a round are found from
   int rounds = 4;                // rounds of mode finding, each on the Gaussians no mode holds yet
+  bool mergeFragments = true;    // adjacent parts of one class with mean embeddings within embeddingDistance / 2 joined
   size_t minSize = 15;           // clusters with fewer Gaussians are dissolved (label -1)
 };
 

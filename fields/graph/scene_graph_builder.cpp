@@ -56,6 +56,24 @@ std::vector<std::string> sceneClassVocabulary(const std::string& dataDir) {
   return out;
 }
 
+std::vector<std::string> scenePredicateVocabulary(const std::string& dataDir) {
+  const std::string path = dataDir + "/relationships.json";
+  std::vector<std::string> out;
+  std::ifstream in(path);
+  if (!in) return out;
+  try {
+    const json j = json::parse(in);
+    if (!j.contains("predicates")) return out;
+    std::set<std::string> seen{"none"};
+    out.push_back("none");
+    for (const auto& p : j.at("predicates"))
+      if (seen.insert(p.get<std::string>()).second) out.push_back(p.get<std::string>());
+  } catch (const json::exception& e) {
+    throw std::runtime_error(path + ": predicates: " + e.what());
+  }
+  return out.size() > 1 ? out : std::vector<std::string>{};
+}
+
 std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec) {
   std::vector<std::string> out{"none"};
   std::set<std::string> seen{"none"};
@@ -83,6 +101,34 @@ float relevancyOf(const Eigen::VectorXf& r, const RelationTerms& t, float temper
   return sigmoid(temperature * (pos - neg));
 }
 }  // namespace
+
+QueryPoint instanceQuery(const GraphInstance& inst, const GaussianModel& model, const std::vector<float>& feat) {
+  const size_t C = model.featureChannels;
+  const auto& mean = model.group(ParamGroup::Means);
+  const auto& logit = model.group(ParamGroup::OpacityLogits);
+  QueryPoint q;
+  q.feature.assign(C, 0.0f);
+  double w = 0;
+  std::vector<double> acc(C, 0.0);
+  float best = 1e30f;
+  for (uint32_t i : inst.gaussians) {
+    const float op = sigmoid(logit[i]);
+    for (size_t c = 0; c < C; ++c) acc[c] += double(op) * feat[i * C + c];
+    w += op;
+    const glm::vec3 x(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+    const float d = glm::length(x - inst.centroid);
+    if (d < best) best = d, q.position = x;
+  }
+  for (size_t c = 0; c < C; ++c) q.feature[c] = float(acc[c] / std::max(w, 1e-12));
+  return q;
+}
+
+std::vector<View> liftingViews(const std::vector<View>& views, size_t max) {
+  if (views.size() <= max || max == 0) return views;
+  std::vector<View> out;
+  for (size_t k = 0; k < max; ++k) out.push_back(views[k * views.size() / max]);
+  return out;
+}
 
 std::vector<float> liftedLatents(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
                                  const std::vector<View>& views, std::vector<uint16_t>* seenOut) {
@@ -203,41 +249,46 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
   }
   const Eigen::Index K = dec.relationBasis.rows();
   const Eigen::Index outDim = dec.conditioned() ? dec.projection.cols() : K;
-  std::vector<float> Y(all.size() * size_t(outDim));
+  std::vector<float> Y;
+  std::vector<size_t> start(g.instances.size() + 1, 0);  // each instance's first row in `all`
+  for (size_t k = 0; k < g.instances.size(); ++k) start[k + 1] = start[k] + g.instances[k].gaussians.size();
   for (const auto& qi : g.instances) {
-    QueryPoint q;
-    q.feature.assign(C, 0.0f);
-    double w = 0;
-    std::vector<double> acc(C, 0.0);
-    float best = 1e30f;
-    for (uint32_t i : qi.gaussians) {
-      for (size_t c = 0; c < C; ++c) acc[c] += double(opacity[i]) * feat[i * C + c];
-      w += opacity[i];
-      const float d = glm::length(pos[i] - qi.centroid);
-      if (d < best) best = d, q.position = pos[i];
-    }
-    for (size_t c = 0; c < C; ++c) q.feature[c] = float(acc[c] / std::max(w, 1e-12));
+    // The other instances this query is scored against (opt.pairFilter), as runs of rows of `all`.
+    std::vector<size_t> objects;
+    for (size_t k = 0; k < g.instances.size(); ++k)
+      if (g.instances[k].id != qi.id && (!opt.pairFilter || opt.pairFilter(qi, g.instances[k]))) objects.push_back(k);
+    if (objects.empty()) continue;
+    const QueryPoint q = instanceQuery(qi, model, feat);
     RelationScorer scorer(dec, q, QueryRole::Subject, terms[0], opt.relevancy.temperature);
-    scorer.headOutputs(all.size(), allFeat.data(), C, allPos.data(), Y.data());
-    size_t offset = 0;
-    for (const auto& oi : g.instances) {
+    const bool every = objects.size() + 1 == g.instances.size();
+    if (every) {
+      Y.resize(all.size() * size_t(outDim));
+      scorer.headOutputs(all.size(), allFeat.data(), C, allPos.data(), Y.data());
+    }
+    for (size_t k : objects) {
+      const GraphInstance& oi = g.instances[k];
       const size_t count = oi.gaussians.size();
-      if (oi.id != qi.id) {
-        Eigen::VectorXf r = Eigen::VectorXf::Zero(K);
-        for (size_t k = 0; k < count; ++k) {
-          const Eigen::Map<const Eigen::VectorXf> y(&Y[(offset + k) * size_t(outDim)], outDim);
-          Eigen::VectorXf z = dec.conditioned() ? Eigen::VectorXf(dec.projection * y) : Eigen::VectorXf(y);
-          r += opacity[oi.gaussians[k]] * z / std::max(z.norm(), 1e-8f);
-        }
-        GraphRelation rel;
-        rel.subject = qi.id;
-        rel.object = oi.id;
-        for (size_t p = 0; p < predicates.names.size(); ++p)
-          rel.predicates.push_back({predicates.names[p], relevancyOf(r, terms[p], opt.relevancy.temperature)});
-        std::stable_sort(rel.predicates.begin(), rel.predicates.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
-        g.pairs.push_back(std::move(rel));
+      const float* rows = nullptr;
+      if (every) {
+        rows = &Y[start[k] * size_t(outDim)];
+      } else {
+        Y.resize(count * size_t(outDim));
+        scorer.headOutputs(count, &allFeat[start[k] * C], C, &allPos[start[k] * 3], Y.data());
+        rows = Y.data();
       }
-      offset += count;
+      Eigen::VectorXf r = Eigen::VectorXf::Zero(K);
+      for (size_t j = 0; j < count; ++j) {
+        const Eigen::Map<const Eigen::VectorXf> y(rows + j * size_t(outDim), outDim);
+        Eigen::VectorXf z = dec.conditioned() ? Eigen::VectorXf(dec.projection * y) : Eigen::VectorXf(y);
+        r += opacity[oi.gaussians[j]] * z / std::max(z.norm(), 1e-8f);
+      }
+      GraphRelation rel;
+      rel.subject = qi.id;
+      rel.object = oi.id;
+      for (size_t p = 0; p < predicates.names.size(); ++p)
+        rel.predicates.push_back({predicates.names[p], relevancyOf(r, terms[p], opt.relevancy.temperature)});
+      std::stable_sort(rel.predicates.begin(), rel.predicates.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+      g.pairs.push_back(std::move(rel));
     }
   }
   g.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

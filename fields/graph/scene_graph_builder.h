@@ -5,6 +5,7 @@
 // the query, the head's features averaged over the other instance). docs/graphs.md has the rules.
 #include <glm/glm.hpp>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -30,17 +31,11 @@ std::vector<std::string> readVocabularyFile(const std::string& path);
 
 // A scene dataset's object classes (DATA/objects.json, in order of first appearance; empty when it has none).
 std::vector<std::string> sceneClassVocabulary(const std::string& dataDir);
+// A scene dataset's predicates (DATA/relationships.json "predicates", "none" first; empty when it has none).
+std::vector<std::string> scenePredicateVocabulary(const std::string& dataDir);
 // The predicates of the sets a field was trained on, "none" first (3DSSG's order: index 0 = none).
 std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec);
 
-struct GraphOptions {
-  ClusterOptions cluster;
-  bool splitByClass = true;       // parts also split where the Gaussians' nearest class changes
-  int topTags = 5;                // tags kept per node
-  float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
-  float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this
-  RelevancyOptions relevancy;     // the predicates' rule (vocabulary by default), temperature, negatives
-};
 
 struct GraphInstance {
   int id = 0;                          // 1-based, by size (largest first)
@@ -50,6 +45,17 @@ struct GraphInstance {
   std::vector<float> classProbs;                    // the softmax over the whole class vocabulary
   const std::string& label() const { return tags.front().first; }
   float labelScore() const { return tags.front().second; }
+};
+
+struct GraphOptions {
+  ClusterOptions cluster;
+  bool splitByClass = true;       // parts also split where the Gaussians' nearest class changes
+  int topTags = 5;                // tags kept per node
+  float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
+  float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this
+  RelevancyOptions relevancy;     // the predicates' rule (vocabulary by default), temperature, negatives
+  // Which ordered pairs (subject, object) are scored; empty: all (segmentation asks for a few).
+  std::function<bool(const GraphInstance& subject, const GraphInstance& object)> pairFilter;
 };
 
 struct GraphRelation {
@@ -74,6 +80,13 @@ struct PredictedGraph {
 // views per Gaussian.
 std::vector<float> liftedLatents(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
                                  const std::vector<View>& views, std::vector<uint16_t>* seen = nullptr);
+
+// An instance as a query of the relationship head: its opacity-weighted mean latent, at its Gaussian nearest to its
+// centroid (`latents`: N x C, the model's features or lifted ones).
+QueryPoint instanceQuery(const GraphInstance& instance, const GaussianModel& model, const std::vector<float>& latents);
+
+// At most `max` of `views`, evenly spaced: enough for the lifted latents' means (docs/graphs.md measures it).
+std::vector<View> liftingViews(const std::vector<View>& views, size_t max = 16);
 
 // Builds the graph. `classes` labels the instances (needs the semantic head); `predicates` are scored for every
 // pair (the canonical negatives of options.relevancy are embedded with `encoder`). `latents` (N x C, optional)

@@ -336,7 +336,7 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   // The scene graph of the same fit (graph's defaults) against the ground truth, beside the 2D-only baselines.
   const std::vector<std::string> classNames = sceneClassVocabulary(dir.string()), predicateNames = scenePredicateVocabulary(dir.string());
   const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
-  const std::vector<float> lifted = liftedLatents(ctx, model, o.shDegree, o.background, ds.train);
+  const std::vector<float> lifted = liftedLatents(ctx, model, o.shDegree, o.background, liftingViews(ds.train));
   const PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, GraphOptions{}, &lifted);
   const GroundTruthGraph gt = loadGroundTruthGraph(dir.string());
   const std::vector<int> truth = gaussianGroundTruth(model, ds.train, dir.string());

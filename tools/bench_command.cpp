@@ -290,12 +290,12 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
     const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
     for (const GaussianModel* m : {&rf.model, &tiled}) {
       auto t0 = clk::now();
-      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, ds.train);
+      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, liftingViews(ds.train));
       auto t1 = clk::now();
       const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
       auto t2 = clk::now();
       std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
-                  m->count, ms(t0, t1), ds.train.size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
+                  m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
     }
   } else {
     std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");

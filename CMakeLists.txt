@@ -84,7 +84,7 @@ target_compile_definitions(splatrel_fields PUBLIC EIGEN_DONT_PARALLELIZE)
 
 # ---- CLI -----------------------------------------------------------------------------------------
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
-               tools/field_commands.cpp tools/graph_commands.cpp tools/run_files.cpp)
+               tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_fields)
 
 # ---- tests ---------------------------------------------------------------------------------------

@@ -357,4 +357,18 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   std::string sh(8192, '\0');
   sp.read(sh.data(), long(sh.size()));
   CHECK(sh.find("property float segment\nproperty float instance_id\nend_header") != std::string::npos);
+  // The report: one self-contained page with the evaluations and the included pictures.
+  const fs::path page = dir / "report.html";
+  r = runCli("report " + run.string() + " -o " + page.string() + " --include " + (dir / "nowhere").string());
+  CHECK(r.code != 0);
+  CHECK(r.output.find("nowhere: not a folder") != std::string::npos);
+  CHECK_FALSE(fs::exists(page));
+  r = runCli("report " + run.string() + " -o " + page.string() + " --include " + out.string() + " --include " + seg.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  const std::string html = splatrel::readFileBytes(page.string());
+  for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
+                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor"})
+    CHECK(html.find(s) != std::string::npos);
+  CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
 }

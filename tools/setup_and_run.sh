@@ -32,9 +32,11 @@ if [ -n "$FIELDS" ] && [ -f "$DATA/relationships.json" ]; then
   echo "the scene graph against the ground truth (3DSSG recalls; the 2D-only baselines from the same teacher answers):"
   ./build/splatrel eval "$OUT/fit" --graph --queries assets/queries/living_room.json | sed -n -e "/^graph (same/,+3p" -e "/^segmentation (/p"
   ./build/splatrel segment "$OUT/fit" "the cup standing on the table" --view 3 -o "$OUT/segment" | sed -n 1p
+  ./build/splatrel report "$OUT/fit" -o "$OUT/report.html" --include "$OUT/queries/table" --include "$OUT/queries/on_table" \
+    --include "$OUT/graph" --include "$OUT/segment"
 fi
 echo "done: $OUT/fit/point_cloud.ply (3DGS PLY with feat_* latents), $OUT/fit/eval.json, $OUT/renders/"
 [ -n "$FIELDS" ] && echo "      $OUT/fit/fields.bin (decoders), $OUT/fit/fields_eval.json, $OUT/queries/*/ (render | heat map | ground truth: *_compare.png)"
-[ -n "$FIELDS" ] && [ -d "$OUT/graph" ] && echo "      $OUT/graph/ (scene_graph.json, relationships.json, scene_graph.svg, gaussians.ply with instance_id), $OUT/fit/graph_eval.json, $OUT/segment/"
+[ -n "$FIELDS" ] && [ -d "$OUT/graph" ] && echo "      $OUT/graph/ (scene_graph.json, relationships.json, scene_graph.svg, gaussians.ply with instance_id), $OUT/fit/graph_eval.json, $OUT/segment/, $OUT/report.html (open it in a browser)"
 [ "$DATA" = "$OUT/dataset" ] && echo "      $DATA/scene_graph.svg (ground truth), $DATA/som/ (Set-of-Mark), $DATA/relations/store.bin"
 exit 0

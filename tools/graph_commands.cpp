@@ -108,7 +108,8 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   const long minSize = a.integer("--min-size", long(go.cluster.minSize));
   if (minSize < 1) throw std::runtime_error("--min-size must be at least 1");
   go.cluster.minSize = size_t(minSize);
-  go.splitByClass = !a.has("--no-class-split");
+  go.splitByClass = a.has("--class-split");
+  go.contactForSupport = !a.has("--no-contact");
   go.cluster.minOpacity = float(a.real("--min-opacity", go.cluster.minOpacity));
   if (!(go.cluster.minOpacity >= 0 && go.cluster.minOpacity < 1)) throw std::runtime_error("--min-opacity must be in [0, 1)");
   go.cluster.embeddingDistance = float(a.real("--embedding-distance", go.cluster.embeddingDistance));
@@ -161,7 +162,7 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
 int cmdGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("-o");
-  cli::Args a(argc, argv, 2, flags, {"--split", "--no-class-split"});
+  cli::Args a(argc, argv, 2, flags, {"--split", "--class-split"});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
   const std::string run = a.positional()[0], outDir = a.str("-o");
@@ -230,7 +231,7 @@ int cmdGraph(int argc, char** argv) {
 int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("--queries");
-  cli::Args a(argc, argv, 2, flags, {"--graph", "--no-class-split"});
+  cli::Args a(argc, argv, 2, flags, {"--graph", "--class-split", "--no-contact"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
   GraphSetup setup = graphSetup(a, run);
@@ -363,7 +364,7 @@ std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model,
 int cmdSegment(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert({"-o", "--view", "--split"});
-  cli::Args a(argc, argv, 2, flags, {"--no-class-split"});
+  cli::Args a(argc, argv, 2, flags, {"--class-split", "--no-contact"});
   if (a.positional().size() != 2 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
   const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");

@@ -49,7 +49,8 @@ struct GraphInstance {
 
 struct GraphOptions {
   ClusterOptions cluster;
-  bool splitByClass = true;       // parts also split where the Gaussians' nearest class changes
+  bool splitByClass = false;      // parts also split where the Gaussians' nearest class changes (fragments at borders: off)
+  bool contactForSupport = true;  // segmentation: support and containment predicates need the instances to touch
   int topTags = 5;                // tags kept per node
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
   float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this

@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace splatrel {
 
@@ -161,6 +162,36 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
     terms.push_back(relationTerms(dec, p, predicates.embeddings.at(k), negatives, opt.relevancy.mode));
   }
   std::vector<float> rho(weight.size());
+  // Support and containment need contact: for those predicates an object instance counts only where some Gaussian
+  // of it lies within the cluster radius of one of the candidate's (a cup on the shelf board does not stand on the
+  // table, whatever the head says; docs/graphs.md measures it).
+  static const std::set<std::string> contactPredicates = {"standing on", "lying on", "hanging on", "attached to", "standing in", "inside", "part of"};
+  bool needContact = opt.contactForSupport && !r.query.predicates.empty();
+  for (const auto& p : r.query.predicates) needContact = needContact && contactPredicates.count(p) > 0;
+  const float reach = std::max(graph.clusterRadius, 1e-6f);
+  auto touching = [&](const GraphInstance& a, const GraphInstance& b) {
+    for (int d = 0; d < 3; ++d)
+      if (a.boxMin[d] - reach > b.boxMax[d] || b.boxMin[d] - reach > a.boxMax[d]) return false;
+    std::unordered_map<uint64_t, std::vector<uint32_t>> cells;
+    auto key = [&](const glm::ivec3& c) {
+      return (uint64_t(uint32_t(c.x) & 0x1FFFFF) << 42) | (uint64_t(uint32_t(c.y) & 0x1FFFFF) << 21) | uint64_t(uint32_t(c.z) & 0x1FFFFF);
+    };
+    auto at = [&](uint32_t i) { return glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]); };
+    for (uint32_t i : b.gaussians) cells[key(glm::ivec3(glm::floor(at(i) / reach)))].push_back(i);
+    for (uint32_t i : a.gaussians) {
+      const glm::vec3 x = at(i);
+      const glm::ivec3 c(glm::floor(x / reach));
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = cells.find(key(c + glm::ivec3(dx, dy, dz)));
+            if (it == cells.end()) continue;
+            for (uint32_t j : it->second)
+              if (glm::length(at(j) - x) <= reach) return true;
+          }
+    }
+    return false;
+  };
   for (size_t k = 0; k < graph.instances.size(); ++k) {
     const GraphInstance& s = graph.instances[k];
     if (!(r.subjectClass.empty() ? s.label() != r.objectClass : s.label() == r.subjectClass)) continue;
@@ -173,7 +204,7 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
       RelationScorer scorer(dec, q, QueryRole::Subject, t, opt.relevancy.temperature);
       scorer.score(weight.size(), feat.data(), C, pos.data(), nullptr, rho.data());
       for (size_t o = 0; o < graph.instances.size(); ++o) {
-        if (o == k || !objects.count(graph.instances[o].id)) continue;
+        if (o == k || !objects.count(graph.instances[o].id) || (needContact && !touching(s, graph.instances[o]))) continue;
         double num = 0, den = 0;
         for (size_t j = start[o]; j < start[o + 1]; ++j) num += double(weight[j]) * rho[j], den += weight[j];
         const float m = den > 0 ? float(num / den) : 0.0f;

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "engine/io/image_io.h"
+#include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"
 #include "tools/run_files.h"
 
@@ -18,25 +19,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-std::string base64(const std::string& in) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8 | uint8_t(in[i + 2]);
-    out += t[v >> 18], out += t[(v >> 12) & 63], out += t[(v >> 6) & 63], out += t[v & 63];
-  }
-  if (i + 1 == in.size()) {
-    const uint32_t v = uint32_t(uint8_t(in[i])) << 16;
-    out += t[v >> 18], out += t[(v >> 12) & 63], out += "==";
-  } else if (i + 2 == in.size()) {
-    const uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8;
-    out += t[v >> 18], out += t[(v >> 12) & 63], out += t[(v >> 6) & 63], out += '=';
-  }
-  return out;
-}
-
 std::string esc(const std::string& s) {
   std::string o;
   for (char c : s) {
@@ -59,7 +41,7 @@ std::string num(double v, int digits = 3) {
 std::string figure(const fs::path& p, const std::string& caption) {
   const std::string bytes = readFileBytes(p.string());
   const std::string mime = p.extension() == ".svg" ? "image/svg+xml" : "image/png";
-  return "<figure><img src=\"data:" + mime + ";base64," + base64(bytes) + "\" alt=\"" + esc(caption) + "\"><figcaption>" + esc(caption) +
+  return "<figure><img src=\"data:" + mime + ";base64," + base64Encode(bytes) + "\" alt=\"" + esc(caption) + "\"><figcaption>" + esc(caption) +
          "</figcaption></figure>\n";
 }
 

@@ -52,10 +52,7 @@ PredictedGraph baselineGraph(VulkanContext& ctx, const GaussianModel& model, int
   const auto& mean = model.group(ParamGroup::Means);
   SplatRasterizer raster(ctx, 0);
   GaussianDeviceArrays dev(ctx, "baseline.");
-  GaussianModel colorOnly = model;
-  colorOnly.featureChannels = 0;
-  colorOnly.group(ParamGroup::Features).clear();
-  dev.upload(colorOnly);
+  dev.upload(model);  // the C = 0 rasterizer reads no features
   for (const View& v : views) {
     auto it = imageOf.find(fs::path(v.imagePath).stem().string());
     if (it == imageOf.end()) continue;

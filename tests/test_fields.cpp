@@ -17,6 +17,7 @@
 #include "fields/graph/baseline_2d.h"
 #include "fields/graph/graph_eval.h"
 #include "fields/graph/scene_graph_builder.h"
+#include "fields/graph/segmentation.h"
 #include "fields/heads/mlp.h"
 #include "fields/relation_field.h"
 #include "fields/scene/scene_dataset.h"
@@ -309,10 +310,12 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
 namespace {
 // The issue's goals on each authored scene, with and without teacher noise, at a size CI affords (32 views of
 // 128x128, 900 steps; the main job's 192x192 / 1500 steps are in docs/fields.md).
-// Scene-graph thresholds of one scene test (eval --graph's recalls, the margins over the 2D baselines): about 0.1
-// below what this size measured (docs/graphs.md has the main job's numbers, higher).
+// Scene-graph thresholds of one scene test (eval --graph's recalls, the margins over the 2D baselines, the
+// segmentation accuracy and IoU over assets/queries/SCENE.json): about 0.1 below what this size measured
+// (docs/graphs.md has the numbers at 192x192 and 256x256, higher: at 128x128 the mugs and cups are a few pixels).
 struct GraphGoals {
   double objectR5 = 0, predicateR3 = 0, relationshipR50 = 0, overSingle = 0, belowVote = 1;
+  double segmentationAccuracy = 0, segmentationIoU = 0;
 };
 void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic, const GraphGoals& graph) {
   fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
@@ -354,21 +357,37 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   CHECK(ge.triplet.at(50) >= graph.relationshipR50);
   CHECK(ge.triplet.at(50) >= single.triplet.at(50) + graph.overSingle);
   CHECK(ge.triplet.at(50) >= vote.triplet.at(50) - graph.belowVote);
+  // Relationship-guided segmentation over the scene's reviewed query file, from the same graph.
+  const std::vector<SegmentationQuery> queries =
+      loadSegmentationQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + scene + ".json");
+  std::vector<std::vector<int>> answered;
+  std::vector<std::string> errors;
+  for (const auto& q : queries) {
+    answered.push_back(segmentInstances(g, dec, model, lifted, enc, classes, predicates, q.text, GraphOptions{}).kept);
+    errors.emplace_back();
+  }
+  const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
+  std::ostringstream missed;
+  for (const auto& q : se.queries)
+    if (!q.correct) missed << " '" << q.text << "'";
+  WARN(scene << " segmentation: accuracy " << se.accuracy << ", IoU " << se.meanIoU << " over " << se.queries.size() << " queries; missed" << missed.str());
+  CHECK(se.accuracy >= graph.segmentationAccuracy);
+  CHECK(se.meanIoU >= graph.segmentationIoU);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }
 }  // namespace
 
 TEST_CASE("fields meet the goals on the kitchen (default noise and none)", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0});
-  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0});
+  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0, 0.45, 0.40});
+  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0, 0.45, 0.35});
 }
 TEST_CASE("fields meet the goals on the office (default noise and none)", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0});
-  sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0});
+  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0, 0.70, 0.55});
+  sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0, 0.70, 0.55});
 }
 TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0});
+  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45});
 }
 
 TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {

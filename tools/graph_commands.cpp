@@ -85,7 +85,7 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
 
 namespace {
 const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
-                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity"};
+                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap"};
 
 // What graph and eval --graph share: the run, its field, the vocabularies and the options, all checked.
 struct GraphSetup {
@@ -109,6 +109,11 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (minSize < 1) throw std::runtime_error("--min-size must be at least 1");
   go.cluster.minSize = size_t(minSize);
   go.splitByClass = a.has("--class-split");
+  go.refineByClass = !a.has("--no-class-refine");
+  go.classRefineGap = float(a.real("--class-refine-gap", go.classRefineGap));
+  if (!(go.classRefineGap >= 0 && go.classRefineGap <= 2)) throw std::runtime_error("--class-refine-gap must be in [0, 2]");
+  go.cluster.mixDistance = float(a.real("--mix-distance", go.cluster.mixDistance));
+  if (!(go.cluster.mixDistance >= 0 && go.cluster.mixDistance <= 2)) throw std::runtime_error("--mix-distance must be in [0, 2] (0: border fragments kept)");
   go.contactForSupport = !a.has("--no-contact");
   go.cluster.minOpacity = float(a.real("--min-opacity", go.cluster.minOpacity));
   if (!(go.cluster.minOpacity >= 0 && go.cluster.minOpacity < 1)) throw std::runtime_error("--min-opacity must be in [0, 1)");
@@ -162,7 +167,7 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
 int cmdGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("-o");
-  cli::Args a(argc, argv, 2, flags, {"--split", "--class-split"});
+  cli::Args a(argc, argv, 2, flags, {"--split", "--class-split", "--no-class-refine"});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
   const std::string run = a.positional()[0], outDir = a.str("-o");
@@ -231,7 +236,7 @@ int cmdGraph(int argc, char** argv) {
 int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("--queries");
-  cli::Args a(argc, argv, 2, flags, {"--graph", "--class-split", "--no-contact"});
+  cli::Args a(argc, argv, 2, flags, {"--graph", "--class-split", "--no-contact", "--no-class-refine"});
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
   GraphSetup setup = graphSetup(a, run);
@@ -364,7 +369,7 @@ std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model,
 int cmdSegment(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert({"-o", "--view", "--split"});
-  cli::Args a(argc, argv, 2, flags, {"--class-split", "--no-contact"});
+  cli::Args a(argc, argv, 2, flags, {"--class-split", "--no-contact", "--no-class-refine"});
   if (a.positional().size() != 2 || !a.has("-o"))
     throw std::runtime_error("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
   const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");

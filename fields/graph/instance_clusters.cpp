@@ -3,11 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <map>
 #include <numeric>
 #include <set>
 #include <stdexcept>
 #include <unordered_map>
+#include <cstdio>
+#include <cstdlib>
 
 namespace splatrel {
 
@@ -41,6 +44,67 @@ class PointGrid {
   std::unordered_map<uint64_t, std::vector<uint32_t>> cells_;
 };
 }  // namespace
+
+size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& classes, InstanceClusters& c, const Eigen::MatrixXf* sc, float minGap) {
+  const size_t N = p.size();
+  if (classes.size() != N || c.label.size() != N) throw std::invalid_argument("refineByClass: positions, classes and labels differ in count");
+  const size_t K = c.members.size();
+  if (K < 2 || c.radius <= 0) return 0;
+  std::vector<int> majority(K, -1);
+  for (size_t k = 0; k < K; ++k) {
+    std::map<int, size_t> votes;
+    for (uint32_t i : c.members[k]) votes[classes[i]]++;
+    size_t best = 0;
+    for (const auto& [cls, n] : votes)
+      if (n > best) best = n, majority[k] = cls;
+  }
+  std::vector<uint8_t> use(N, 0);
+  for (size_t i = 0; i < N; ++i) use[i] = c.label[i] >= 0;
+  const PointGrid grid(p, use, c.radius);
+  const float r2 = c.radius * c.radius;
+  std::vector<int> label = c.label;
+  size_t moved = 0;
+  for (uint32_t i = 0; i < N; ++i) {
+    const int k = c.label[i];
+    if (k < 0 || classes[i] == majority[size_t(k)]) continue;
+    if (sc && (*sc)(classes[i], Eigen::Index(i)) - (*sc)(majority[size_t(k)], Eigen::Index(i)) < minGap) continue;
+    float best = r2;
+    int to = -1;
+    grid.around(p[i], [&](uint32_t j) {
+      const int d = c.label[j];
+      if (d == k || majority[size_t(d)] != classes[i]) return;
+      const glm::vec3 v = p[j] - p[i];
+      const float dd = glm::dot(v, v);
+      if (dd <= best && (to < 0 || dd < best || d < to)) best = dd, to = d;
+    });
+    if (to >= 0) label[i] = to, ++moved;
+  }
+  std::vector<std::vector<uint32_t>> members(K);
+  for (uint32_t i = 0; i < N; ++i)
+    if (label[i] >= 0) members[size_t(label[i])].push_back(i);
+  std::vector<size_t> order;
+  for (size_t k = 0; k < K; ++k)
+    if (!members[k].empty()) order.push_back(k);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return members[a].size() > members[b].size(); });
+  c.members.clear();
+  c.label.assign(N, -1);
+  for (size_t k = 0; k < order.size(); ++k) {
+    for (uint32_t i : members[order[k]]) c.label[i] = int(k);
+    c.members.push_back(std::move(members[order[k]]));
+  }
+  return moved;
+}
+
+float distanceToArc(const Eigen::VectorXf& p, const Eigen::VectorXf& a, const Eigen::VectorXf& b) {
+  const float g = a.dot(b), pa = p.dot(a), pb = p.dot(b), det = 1.0f - g * g;
+  const float ends = std::min((p - a).norm(), (p - b).norm());
+  if (det < 1e-6f) return ends;  // a and b (anti)parallel: no arc between them
+  const float x = (pa - g * pb) / det, y = (pb - g * pa) / det;  // p's projection on span(a, b) = x a + y b
+  if (x < 0 || y < 0) return ends;
+  const Eigen::VectorXf m = x * a + y * b;
+  const float n = m.norm();
+  return n > 1e-8f ? std::min(ends, (p - m / n).norm()) : ends;
+}
 
 float medianNearestDistance(const std::vector<glm::vec3>& p, const std::vector<uint8_t>& use, size_t samples) {
   std::vector<uint32_t> ids;
@@ -203,6 +267,59 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
       auto& to = merged[find(c)];
       to.insert(to.end(), parts[c].begin(), parts[c].end());
     }
+    parts.clear();
+    for (auto& m : merged)
+      if (!m.empty()) parts.push_back(std::move(m));
+  }
+  // 5. Border fragments absorbed: where two instances meet, the rendered features mix, and a strip of Gaussians
+  // between them can form a mode of its own whose embedding lies between theirs (a ring of floor around a pot
+  // labelled plant). A part smaller than two parts it touches whose mean embedding lies within mixDistance of the
+  // arc between theirs (the mixtures of the two) is such a strip. A small object has an embedding of its own, pushed
+  // away from every other mask's in training, and stays.
+  if (o.mixDistance > 0 && parts.size() > 2) {
+    const size_t P = parts.size();
+    std::vector<Eigen::VectorXf> meanE(P, Eigen::VectorXf::Zero(e.rows()));
+    std::vector<int> partOf(N, -1);
+    for (size_t c = 0; c < P; ++c) {
+      for (uint32_t i : parts[c]) meanE[c] += e.col(Eigen::Index(i)), partOf[i] = int(c);
+      meanE[c] /= std::max(meanE[c].norm(), 1e-8f);
+    }
+    std::vector<std::set<size_t>> touch(P);
+    const PointGrid all(p, inMode, out.radius);
+    for (size_t c = 0; c < P; ++c)
+      for (uint32_t j : parts[c])
+        all.around(p[j], [&](uint32_t k) {
+          const int d = partOf[k];
+          if (d < 0 || size_t(d) == c || touch[c].count(size_t(d))) return;
+          const glm::vec3 v = p[k] - p[j];
+          if (glm::dot(v, v) <= r2) touch[c].insert(size_t(d)), touch[size_t(d)].insert(c);
+        });
+    // Smallest first; each Gaussian of a fragment goes to the nearer of its pair by its own embedding (a strip
+    // of table around a keyboard is table, whatever the strip's mean says).
+    std::vector<size_t> order(P);
+    std::vector<std::pair<size_t, size_t>> between(P);
+    for (size_t c = 0; c < P; ++c) order[c] = c, between[c] = {c, c};
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return parts[a].size() < parts[b].size(); });
+    std::vector<int> dest(N, -1);
+    std::function<size_t(uint32_t, size_t)> home = [&](uint32_t i, size_t c) -> size_t {
+      const auto [a, b] = between[c];
+      if (a == c) return c;
+      const size_t to = (e.col(Eigen::Index(i)) - meanE[a]).norm() <= (e.col(Eigen::Index(i)) - meanE[b]).norm() ? a : b;
+      return home(i, to);
+    };
+    for (size_t c : order) {
+      float best = 1e30f;
+      for (size_t a : touch[c])
+        for (size_t b : touch[c]) {
+          if (a >= b || parts[a].size() <= parts[c].size() || parts[b].size() <= parts[c].size()) continue;
+          const float d = distanceToArc(meanE[c], meanE[a], meanE[b]);
+          if (d > o.mixDistance || d >= best) continue;
+          best = d, between[c] = {a, b};
+        }
+    }
+    std::vector<std::vector<uint32_t>> merged(P);
+    for (size_t c = 0; c < P; ++c)
+      for (uint32_t i : parts[c]) merged[home(i, c)].push_back(i);
     parts.clear();
     for (auto& m : merged)
       if (!m.empty()) parts.push_back(std::move(m));

@@ -18,6 +18,7 @@ struct ClusterOptions {
   size_t samples = 4000;         // evenly spaced Gaussians the modes of a round are found from
   int rounds = 4;                // rounds of mode finding, each on the Gaussians no mode holds yet
   bool mergeFragments = true;    // adjacent parts of one class with mean embeddings within embeddingDistance / 2 joined
+  float mixDistance = 0.35f;     // a part whose embedding lies this near the mixtures of two larger touching parts' is split between them (0: off)
   size_t minSize = 15;           // clusters with fewer Gaussians are dissolved (label -1)
 };
 
@@ -36,6 +37,19 @@ struct InstanceClusters {
 InstanceClusters clusterInstances(const std::vector<glm::vec3>& positions, const Eigen::MatrixXf& embeddings,
                                   const std::vector<float>& opacity, const ClusterOptions& options,
                                   const std::vector<int>* classes = nullptr);
+
+// Gaussians whose own class (`classes`, e.g. the semantic head's nearest class) differs from their cluster's
+// majority class move to the cluster of the nearest point within the radius whose cluster has that majority class
+// (a strip of table inside a mouse's cluster goes to the table). With `classScores` (classes x N, e.g. cosines) a
+// point moves only where its score for its own class beats its cluster's class by at least `minGap` (a table leg's
+// Gaussians that the head finds a little more "table" than "table leg" stay). One pass on the clusters as given;
+// clusters then renumbered by size, empty ones removed. Returns the number of points moved.
+size_t refineByClass(const std::vector<glm::vec3>& positions, const std::vector<int>& classes, InstanceClusters& clusters,
+                     const Eigen::MatrixXf* classScores = nullptr, float minGap = 0.0f);
+
+// The distance from unit vector p to the shorter great-circle arc between unit vectors a and b (the normalized
+// mixtures of a and b): to the arc's nearest point where p projects between them, else to the nearer end.
+float distanceToArc(const Eigen::VectorXf& p, const Eigen::VectorXf& a, const Eigen::VectorXf& b);
 
 // The median distance from a point to its nearest other point at a distance above 0 (copies do not count), over up
 // to `samples` evenly spaced points (0 when there are fewer than two points).

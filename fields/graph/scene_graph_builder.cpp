@@ -182,8 +182,9 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
   const Eigen::Map<const Eigen::MatrixXf> F(feat.data(), Eigen::Index(C), Eigen::Index(N));
   Eigen::MatrixXf E = dec.instance.apply(F);
   for (Eigen::Index i = 0; i < E.cols(); ++i) E.col(i) /= std::max(E.col(i).norm(), 1e-8f);
-  // The semantic head on each Gaussian's latent: its nearest class splits the clusters (opt.splitByClass), and the
-  // opacity-weighted mean per instance gives the instance's softmax over the classes.
+  // The semantic head on each Gaussian's latent: its nearest class splits the clusters (opt.splitByClass) or moves
+  // it to a touching instance of that class (opt.refineByClass), and the opacity-weighted mean per instance gives
+  // the instance's softmax over the classes.
   const Eigen::MatrixXf S = dec.semantic.apply(F);
   Eigen::MatrixXf classCoords(S.rows(), Eigen::Index(classes.names.size()));
   for (size_t c = 0; c < classes.names.size(); ++c) {
@@ -191,15 +192,18 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
     classCoords.col(Eigen::Index(c)) = t / std::max(t.norm(), 1e-8f);
   }
   std::vector<int> nearestClass(N, 0);
-  if (opt.splitByClass) {
-    const Eigen::MatrixXf cosv = classCoords.transpose() * S;  // unnormalized columns: the argmax is the same
-    for (size_t i = 0; i < N; ++i) {
+  Eigen::MatrixXf classCos;  // classes x N: cosines of each Gaussian's semantic feature to the classes
+  if (opt.splitByClass || opt.refineByClass) {
+    classCos = classCoords.transpose() * S;
+    for (Eigen::Index i = 0; i < classCos.cols(); ++i) {
+      classCos.col(i) /= std::max(S.col(i).norm(), 1e-8f);
       Eigen::Index best;
-      cosv.col(Eigen::Index(i)).maxCoeff(&best);
-      nearestClass[i] = int(best);
+      classCos.col(i).maxCoeff(&best);
+      nearestClass[size_t(i)] = int(best);
     }
   }
-  const InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
+  InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
+  if (opt.refineByClass) refineByClass(pos, nearestClass, cl, &classCos, opt.classRefineGap);
 
   PredictedGraph g;
   g.clusterRadius = cl.radius;

@@ -50,6 +50,8 @@ struct GraphInstance {
 struct GraphOptions {
   ClusterOptions cluster;
   bool splitByClass = false;      // parts also split where the Gaussians' nearest class changes (fragments at borders: off)
+  bool refineByClass = true;      // Gaussians of another class than their instance's move to a touching instance of their class,
+  float classRefineGap = 0.4f;    // where their cosine to it beats their instance's class by this much (docs/graphs.md)
   bool contactForSupport = true;  // segmentation: support and containment predicates need the instances to touch
   int topTags = 5;                // tags kept per node
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <unordered_map>
@@ -169,9 +170,13 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
   bool needContact = opt.contactForSupport && !r.query.predicates.empty();
   for (const auto& p : r.query.predicates) needContact = needContact && contactPredicates.count(p) > 0;
   const float reach = std::max(graph.clusterRadius, 1e-6f);
-  auto touching = [&](const GraphInstance& a, const GraphInstance& b) {
+  auto boxesMeet = [&](const GraphInstance& a, const GraphInstance& b, float r) {
     for (int d = 0; d < 3; ++d)
-      if (a.boxMin[d] - reach > b.boxMax[d] || b.boxMin[d] - reach > a.boxMax[d]) return false;
+      if (a.boxMin[d] - r > b.boxMax[d] || b.boxMin[d] - r > a.boxMax[d]) return false;
+    return true;
+  };
+  auto touching = [&](const GraphInstance& a, const GraphInstance& b) {
+    if (!boxesMeet(a, b, reach)) return false;
     std::unordered_map<uint64_t, std::vector<uint32_t>> cells;
     auto key = [&](const glm::ivec3& c) {
       return (uint64_t(uint32_t(c.x) & 0x1FFFFF) << 42) | (uint64_t(uint32_t(c.y) & 0x1FFFFF) << 21) | uint64_t(uint32_t(c.z) & 0x1FFFFF);
@@ -192,11 +197,40 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
     }
     return false;
   };
+  // Contact goes through parts: a table whose top does not reach the floor stands on it by its legs. The parts of
+  // a candidate are the instances whose mean relevancy for "<instance> part of <candidate>" passes the threshold and
+  // whose boxes come within half the candidate's size (at least the radius) of its box: thin legs are mostly faint
+  // Gaussians, left out of the clusters, so a leg's instance need not touch the top's. One level.
+  const auto partIt = std::find(predicates.names.begin(), predicates.names.end(), std::string("part of"));
+  std::optional<RelationTerms> partTerms;
+  if (needContact && partIt != predicates.names.end())
+    partTerms = relationTerms(dec, "part of", predicates.embeddings[size_t(partIt - predicates.names.begin())], negatives, opt.relevancy.mode);
+  auto meanOver = [&](size_t o) {
+    double num = 0, den = 0;
+    for (size_t j = start[o]; j < start[o + 1]; ++j) num += double(weight[j]) * rho[j], den += weight[j];
+    return den > 0 ? float(num / den) : 0.0f;
+  };
   for (size_t k = 0; k < graph.instances.size(); ++k) {
     const GraphInstance& s = graph.instances[k];
     if (!(r.subjectClass.empty() ? s.label() != r.objectClass : s.label() == r.subjectClass)) continue;
     SegmentCandidate c{s.id, s.label(), 0.0f, 0, false};
     const QueryPoint q = instanceQuery(s, model, latents);
+    std::vector<size_t> parts;
+    const glm::vec3 size = s.boxMax - s.boxMin;
+    const float partReach = std::max(reach, 0.5f * std::max(size.x, std::max(size.y, size.z)));
+    if (partTerms) {
+      RelationScorer scorer(dec, q, QueryRole::Object, *partTerms, opt.relevancy.temperature);
+      scorer.score(weight.size(), feat.data(), C, pos.data(), nullptr, rho.data());
+      for (size_t o = 0; o < graph.instances.size(); ++o)
+        if (o != k && !objects.count(graph.instances[o].id) && meanOver(o) > opt.edgeThreshold && boxesMeet(s, graph.instances[o], partReach))
+          parts.push_back(o);
+    }
+    auto contact = [&](size_t o) {
+      if (touching(s, graph.instances[o])) return true;
+      for (size_t y : parts)
+        if (touching(graph.instances[y], graph.instances[o])) return true;
+      return false;
+    };
     // The candidate's score: the highest mean relevancy (opacity weights) of an object instance, over the query's
     // predicates. (Taking the partner among all instances instead, an answer only where the best partner is an
     // object instance, measured worse: docs/graphs.md.)
@@ -204,10 +238,8 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
       RelationScorer scorer(dec, q, QueryRole::Subject, t, opt.relevancy.temperature);
       scorer.score(weight.size(), feat.data(), C, pos.data(), nullptr, rho.data());
       for (size_t o = 0; o < graph.instances.size(); ++o) {
-        if (o == k || !objects.count(graph.instances[o].id) || (needContact && !touching(s, graph.instances[o]))) continue;
-        double num = 0, den = 0;
-        for (size_t j = start[o]; j < start[o + 1]; ++j) num += double(weight[j]) * rho[j], den += weight[j];
-        const float m = den > 0 ? float(num / den) : 0.0f;
+        if (o == k || !objects.count(graph.instances[o].id) || (needContact && !contact(o))) continue;
+        const float m = meanOver(o);
         if (m > c.score) c.score = m, c.bestObject = graph.instances[o].id;
       }
     }

@@ -19,7 +19,9 @@
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
 #include "fields/field_query.h"
+#include "fields/graph/graph_eval.h"
 #include "fields/graph/scene_graph_builder.h"
+#include "fields/graph/segmentation.h"
 #include "fields/relation_field.h"
 #include "tools/cli_args.h"
 #include "tools/run_files.h"
@@ -296,6 +298,22 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
       auto t2 = clk::now();
       std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
                   m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
+      // segment: the same lift, then instances and the query's candidates only (no pairs); the text from the
+      // scene's first ground-truth relationship with a support predicate.
+      std::string text;
+      try {
+        const GroundTruthGraph gt = loadGroundTruthGraph(rf.dataDir);
+        for (const auto& t : gt.triples)
+          if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
+            text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
+      } catch (const std::exception&) {
+      }
+      if (!text.empty()) {
+        auto s0 = clk::now();
+        const SegmentResult sr = segmentByRelation(dec, *m, enc, classes, predicates, text, GraphOptions{}, &lifted);
+        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count, ms(t0, t1),
+                    ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
+      }
     }
   } else {
     std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");

@@ -1,7 +1,7 @@
 // Camera-space geometry of the mesh renderer.
 #ifndef SPLATREL_MESH_COMMON_GLSL
 #define SPLATREL_MESH_COMMON_GLSL
-const float MESH_NEAR = 0.01;
+const float MESH_NEAR = MESH_NEAR_PLANE;
 
 vec3 pixelRay(vec2 pix, vec4 intr) { return vec3((pix.x - intr.z) / intr.x, (pix.y - intr.w) / intr.y, 1.0); }
 

@@ -1,7 +1,9 @@
 #version 450
-// MeshRaster: one invocation per triangle. Pass 0 keeps the nearest depth per pixel (atomicMin on the float bits,
-// positive depths order like their bits); pass 1 writes the smallest triangle index among those at that depth.
-// Integer atomics only: the result does not depend on execution order.
+// MeshRaster: one invocation per (triangle, screen tile) pair the host binned (MESH_TILE x MESH_TILE pixels), so no
+// invocation walks more than a tile's pixels: llvmpipe ends every loop of an invocation after 65535 iterations in
+// all, and a near-clipped floor triangle's box is most of the frame (docs/loop_bounds.md). Pass 0 keeps the nearest
+// depth per pixel (atomicMin on the float bits, positive depths order like their bits); pass 1 writes the smallest
+// triangle index among those at that depth. Integer atomics only: the result does not depend on execution order.
 #extension GL_GOOGLE_include_directive : require
 #include "mesh_layout.h"
 #include "mesh_common.glsl"
@@ -12,6 +14,7 @@ layout(std430, binding = 1) readonly buffer Pos { float positions[]; };
 layout(std430, binding = 2) readonly buffer Tris { MeshTriangle tris[]; };
 layout(std430, binding = 3) buffer Depth { uint depth_bits[]; };
 layout(std430, binding = 4) buffer Ids { uint tri_ids[]; };
+layout(std430, binding = 5) readonly buffer Pairs { uvec2 pairs[]; };  // (triangle, tile index)
 
 vec3 camPoint(uint v) {
   vec3 p = vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]);
@@ -19,8 +22,9 @@ vec3 camPoint(uint v) {
 }
 
 void main() {
-  uint t = gl_GlobalInvocationID.x;
-  if (t >= cam.dims.z) return;
+  const uint k = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
+  if (k >= cam.dims.z) return;
+  const uint t = pairs[k].x;
   uvec4 tv = tris[t].vertices;
   vec3 a = camPoint(tv.x), b = camPoint(tv.y), c = camPoint(tv.z);
   // Clip against the near plane (Sutherland-Hodgman, one plane): up to 4 vertices.
@@ -38,13 +42,15 @@ void main() {
   for (int i = 0; i < n; ++i) s[i] = vec2(cam.intrinsics.x * poly[i].x / poly[i].z + cam.intrinsics.z,
                                          cam.intrinsics.y * poly[i].y / poly[i].z + cam.intrinsics.w);
   int W = int(cam.dims.x), H = int(cam.dims.y);
+  const int tilesX = (W + MESH_TILE - 1) / MESH_TILE;
+  const int tx = int(pairs[k].y) % tilesX, ty = int(pairs[k].y) / tilesX;
   for (int k = 1; k + 1 < n; ++k) {
     vec2 p0 = s[0], p1 = s[k], p2 = s[k + 1];
     float area = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
     if (abs(area) < 1e-12) continue;
     vec2 lo = min(p0, min(p1, p2)), hi = max(p0, max(p1, p2));
-    int x0 = max(0, int(ceil(lo.x - 0.5))), x1 = min(W - 1, int(floor(hi.x - 0.5)));
-    int y0 = max(0, int(ceil(lo.y - 0.5))), y1 = min(H - 1, int(floor(hi.y - 0.5)));
+    int x0 = max(tx * MESH_TILE, int(ceil(lo.x - 0.5))), x1 = min(min(W - 1, tx * MESH_TILE + MESH_TILE - 1), int(floor(hi.x - 0.5)));
+    int y0 = max(ty * MESH_TILE, int(ceil(lo.y - 0.5))), y1 = min(min(H - 1, ty * MESH_TILE + MESH_TILE - 1), int(floor(hi.y - 0.5)));
     float sgn = area > 0.0 ? 1.0 : -1.0;
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {

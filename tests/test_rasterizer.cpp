@@ -271,3 +271,39 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
       }
   CHECK(ctx.validationMessages() == 0);
 }
+
+TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU reference (loop-cap edge)", "[rasterizer]") {
+  // llvmpipe ends an invocation's loops after 65535 iterations in all (docs/loop_bounds.md): a pixel walking a long
+  // tile list must stay under it. Small faint Gaussians (about a pixel, opacity 0.01) spread over a 16x16 image: a
+  // pixel is touched by a few hundred of them, nothing saturates, so every pixel walks its tile's whole list.
+  VulkanContext& ctx = test::gpu();
+  Camera cam = test::testCamera(16, 16);
+  const glm::mat4 c2w = glm::inverse(cam.viewmat);
+  for (size_t n : {size_t(8000), size_t(70000)}) {
+    for (uint32_t C : {0u, 16u}) {
+      GaussianModel m = test::randomScene(n, C, 91, test::SceneKind::Mixed);
+      std::mt19937 rng(5);
+      std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+      for (size_t i = 0; i < n; ++i) {
+        const glm::vec3 pw(c2w * glm::vec4(1.8f * u(rng), 1.8f * u(rng), 3.0f + 0.5f * u(rng), 1.0f));  // distinct depths: one order
+        for (int a = 0; a < 3; ++a) m.group(ParamGroup::Means)[3 * i + a] = pw[a], m.group(ParamGroup::LogScales)[3 * i + a] = -1.9f;
+        m.group(ParamGroup::OpacityLogits)[i] = -4.6f;  // 0.01: a pixel sees a few hundred, T does not saturate
+      }
+      std::vector<RasterKernels> kernels{RasterKernels::Tile};
+      if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
+      for (RasterKernels k : kernels) {
+        // The tile kernels (the GPU path; a CPU device picks the subgroup ones) stop short of such lists on
+        // llvmpipe: measured wrong at 70000 there (docs/loop_bounds.md).
+        if (k == RasterKernels::Tile && n > 8000 && ctx.deviceName().find("llvmpipe") != std::string::npos) continue;
+        Diff d = compareForward(ctx, m, cam, 1, k);
+        INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << n << " C=" << C << " coverage=" << d.coverage << " max diff rgb=" << d.rgb
+                                                              << " alpha=" << d.alpha << " feat=" << d.feat);
+        CHECK(d.coverage > 0.05);
+        CHECK(d.rgb <= 1e-3);
+        CHECK(d.alpha <= 1e-4);
+        CHECK(d.feat <= 1e-3);
+      }
+    }
+  }
+  CHECK(ctx.validationMessages() == 0);
+}

@@ -110,6 +110,80 @@ TEST_CASE("a unit cube renders the analytic pixel set and depth", "[scene]") {
   CHECK(ctx.validationMessages() == 0);
 }
 
+TEST_CASE("large triangles cover the frame at 512x512: a full-frame quad and a near-clipped floor against a CPU reference", "[scene]") {
+  // One invocation per triangle once walked the triangle's whole screen box; llvmpipe ends an invocation's loops
+  // after 65535 iterations, so a triangle covering most of 512x512 stopped part way (holes in rows). Now the host
+  // bins triangles into 32x32 tiles.
+  VulkanContext& ctx = test::gpu();
+  SceneMesh s;
+  auto quad = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c, glm::vec3 d, uint32_t object) {
+    const uint32_t base = uint32_t(s.positions.size());
+    for (const glm::vec3& p : {a, b, c, d}) s.positions.push_back(p), s.normals.push_back(glm::vec3(0, 1, 0)), s.uvs.push_back(glm::vec2(0));
+    s.triangles.push_back({base, base + 1, base + 2});
+    s.triangles.push_back({base, base + 2, base + 3});
+    for (int k = 0; k < 2; ++k) s.triangleMaterial.push_back(0), s.triangleObject.push_back(object);
+  };
+  quad({-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}, 1);           // a wall in the plane z = 0
+  quad({-50, -1, -50}, {50, -1, -50}, {50, -1, 50}, {-50, -1, 50}, 2);     // a floor at y = -1
+  s.materials.push_back(SceneMaterial{glm::vec4(0.5f, 0.5f, 0.5f, 1.0f), -1});
+  for (uint32_t id : {1u, 2u}) {
+    SceneObject o;
+    o.id = id;
+    o.name = id == 1 ? "wall" : "floor";
+    s.objects.push_back(o);
+  }
+  MeshRenderer r(ctx, s);
+  // The CPU reference: every pixel's ray (double precision) against the floor (y = -1, |x|, |z| <= 50) and the
+  // wall (z = 0, |x|, |y| <= 20); nearest hit beyond the near plane. Returns the pixels that differ.
+  auto compare = [&](const Camera& cam, const MeshView& v, size_t* covered) {
+    const glm::dmat4 c2w = glm::inverse(glm::dmat4(cam.viewmat));
+    const glm::dvec3 o(c2w[3]);
+    size_t wrong = 0, depthBad = 0;
+    *covered = 0;
+    for (int y = 0; y < cam.height; ++y)
+      for (int x = 0; x < cam.width; ++x) {
+        const glm::dvec3 d = glm::dmat3(c2w) * glm::dvec3((x + 0.5 - cam.cx) / cam.fx, (y + 0.5 - cam.cy) / cam.fy, 1.0);
+        double best = 1e30;
+        uint32_t id = 0;
+        if (d.y < 0) {
+          const double t = (-1.0 - o.y) / d.y;
+          const glm::dvec3 h = o + t * d;
+          if (t > 0.01 && std::abs(h.x) <= 50 && std::abs(h.z) <= 50 && t < best) best = t, id = 2;
+        }
+        if (d.z > 0) {
+          const double t = (0.0 - o.z) / d.z;
+          const glm::dvec3 h = o + t * d;
+          if (t > 0.01 && std::abs(h.x) <= 20 && std::abs(h.y) <= 20 && t < best) best = t, id = 1;
+        }
+        const size_t p = size_t(y) * size_t(cam.width) + size_t(x);
+        *covered += v.objects[p] != 0;
+        wrong += v.objects[p] != id;
+        depthBad += id != 0 && v.objects[p] == id && std::abs(v.depth[p] - best) > 1e-3 * best;
+      }
+    CHECK(depthBad == 0);
+    return wrong;
+  };
+  // Facing the wall from 2 m: the wall behind the floor's near part fills the frame.
+  Camera front = lookAtCamera(glm::vec3(0, 0, -2), glm::vec3(0, 0, 0), 512, 512, 300.0f);
+  const auto pairs = meshTilePairs(s.positions, s.triangles, front);
+  size_t wallPairs = 0;
+  for (const auto& pr : pairs) wallPairs += pr.x < 2;
+  CHECK(wallPairs == 2 * 16 * 16);  // each wall triangle's box is the frame: 16 x 16 tiles
+  size_t covered = 0;
+  const size_t wrongFront = compare(front, r.render(front), &covered);
+  INFO("front: covered " << covered << ", differing " << wrongFront);
+  CHECK(covered == size_t(512) * 512);
+  CHECK(wrongFront <= 512);  // at most a row's worth along the wall-floor seam
+  // Standing on the floor at eye height, looking down at it: the floor's triangles reach behind the camera (near
+  // clipped) and cover most of the frame.
+  Camera eye = lookAtCamera(glm::vec3(0.3f, 0.6f, -10.0f), glm::vec3(0.5f, -1.0f, -7.0f), 512, 512, 220.0f);
+  const size_t wrongEye = compare(eye, r.render(eye), &covered);
+  INFO("eye: covered " << covered << ", differing " << wrongEye);
+  CHECK(covered > 100000);
+  CHECK(wrongEye <= 512);
+  CHECK(ctx.validationMessages() == 0);
+}
+
 TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
   REQUIRE_SHARED_DATA(dir, "gltf");
   VulkanContext& ctx = test::gpu();

@@ -11,12 +11,17 @@ using uvec4 = glm::uvec4;
 using uint = uint32_t;
 #endif
 
+// Screen tiles of the mesh rasterizer: an invocation rasterizes one triangle inside one tile.
+#define MESH_TILE 32
+// Triangles are clipped at camera z = MESH_NEAR_PLANE.
+#define MESH_NEAR_PLANE 0.01
+
 // One view of the mesh renderer.
 struct MeshCamera {
   mat4 viewmat;     // world -> camera (OpenCV convention)
   vec4 intrinsics;  // fx, fy, cx, cy
   vec4 light;       // world direction towards the light (xyz), ambient (w)
-  uvec4 dims;       // width, height, triangle count, pass (0 = depth, 1 = id)
+  uvec4 dims;       // width, height, (triangle, tile) pairs (MeshRaster) or triangles, pass (0 = depth, 1 = id)
 };
 
 struct MeshTriangle {

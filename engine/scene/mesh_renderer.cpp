@@ -2,14 +2,51 @@
 
 #include "engine/scene/mesh_layout.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace splatrel {
 
+std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& triangles, const Camera& cam) {
+  const int W = cam.width, H = cam.height, tilesX = (W + MESH_TILE - 1) / MESH_TILE;
+  const float nearZ = float(MESH_NEAR_PLANE);
+  std::vector<glm::uvec2> pairs;
+  for (uint32_t t = 0; t < triangles.size(); ++t) {
+    glm::vec3 v[3];
+    for (int i = 0; i < 3; ++i) v[i] = glm::vec3(cam.viewmat * glm::vec4(positions[triangles[t][i]], 1.0f));
+    // The shader's near-plane clip (Sutherland-Hodgman, one plane), for the box only.
+    glm::vec2 lo(1e30f), hi(-1e30f);
+    int n = 0;
+    for (int i = 0; i < 3; ++i) {
+      const glm::vec3 p = v[i], q = v[(i + 1) % 3];
+      const bool pin = p.z >= nearZ, qin = q.z >= nearZ;
+      glm::vec3 out[2];
+      int m = 0;
+      if (pin) out[m++] = p;
+      if (pin != qin) out[m++] = p + (q - p) * ((nearZ - p.z) / (q.z - p.z));
+      for (int j = 0; j < m; ++j) {
+        const glm::vec2 s(cam.fx * out[j].x / out[j].z + cam.cx, cam.fy * out[j].y / out[j].z + cam.cy);
+        lo = glm::min(lo, s), hi = glm::max(hi, s), ++n;
+      }
+    }
+    if (n < 3 || !(lo.x <= hi.x && lo.y <= hi.y)) continue;
+    // Pixel centers x + 0.5 inside [lo, hi], grown by a pixel against rounding.
+    const int x0 = std::max(0, int(std::floor(lo.x)) - 1), x1 = std::min(W - 1, int(std::ceil(hi.x)) + 1);
+    const int y0 = std::max(0, int(std::floor(lo.y)) - 1), y1 = std::min(H - 1, int(std::ceil(hi.y)) + 1);
+    if (x0 > x1 || y0 > y1) continue;
+    for (int ty = y0 / MESH_TILE; ty <= y1 / MESH_TILE; ++ty)
+      for (int tx = x0 / MESH_TILE; tx <= x1 / MESH_TILE; ++tx) pairs.push_back(glm::uvec2(t, uint32_t(ty * tilesX + tx)));
+  }
+  return pairs;
+}
+
 MeshRenderer::MeshRenderer(VulkanContext& ctx, const SceneMesh& s)
-    : ctx_(&ctx), triangles_(uint32_t(s.triangles.size())), camera_(ctx, "mesh.camera"), positions_(ctx, "mesh.positions"),
+    : ctx_(&ctx), positionsHost_(s.positions), trianglesHost_(s.triangles), camera_(ctx, "mesh.camera"), pairs_(ctx, "mesh.tile_pairs"),
+      positions_(ctx, "mesh.positions"),
       normals_(ctx, "mesh.normals"), uvs_(ctx, "mesh.uvs"), tris_(ctx, "mesh.triangles"), materials_(ctx, "mesh.materials"),
       texels_(ctx, "mesh.texels"), depth_(ctx, "mesh.depth_bits"), ids_(ctx, "mesh.triangle_ids"), outRgba_(ctx, "mesh.rgba"),
       outDepth_(ctx, "mesh.depth"), outId_(ctx, "mesh.object_ids") {
-  raster_ = std::make_unique<ComputeKernel>(ctx, "mesh_raster", 5, 0);
+  raster_ = std::make_unique<ComputeKernel>(ctx, "mesh_raster", 6, 0);
   resolve_ = std::make_unique<ComputeKernel>(ctx, "mesh_resolve", 12, 0);
   seq_ = std::make_unique<CommandSequence>(ctx);
   positions_.upload(s.positions.data(), s.positions.size() * 12);
@@ -50,18 +87,22 @@ MeshView MeshRenderer::render(const Camera& cam, const glm::vec3& light, float a
   mc.viewmat = cam.viewmat;
   mc.intrinsics = glm::vec4(cam.fx, cam.fy, cam.cx, cam.cy);
   mc.light = glm::vec4(glm::normalize(light), ambient);
-  mc.dims = glm::uvec4(cam.width, cam.height, triangles_, 0);
+  const std::vector<glm::uvec2> pairs = meshTilePairs(positionsHost_, trianglesHost_, cam);
+  mc.dims = glm::uvec4(cam.width, cam.height, uint32_t(pairs.size()), 0);
   camera_.upload(&mc, sizeof(mc));
-  const uint32_t groups = (triangles_ + 63) / 64;
+  const glm::uvec2 none(0);
+  pairs_.upload(pairs.empty() ? &none : pairs.data(), std::max<size_t>(1, pairs.size()) * sizeof(glm::uvec2));
+  // Groups of 64 in a 2D grid: at most 65535 along x (the dispatch limit every device meets).
+  const uint32_t groups = uint32_t((pairs.size() + 63) / 64), gx = std::max(1u, std::min(groups, 65535u)), gy = std::max(1u, (groups + gx - 1) / gx);
   seq_->begin();
   seq_->fill(depth_, 0xFFFFFFFFu, P * 4);
   seq_->fill(ids_, 0xFFFFFFFFu, P * 4);
-  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_}, nullptr, groups);
+  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_, &pairs_}, nullptr, gx, gy);
   seq_->submit();
   mc.dims.w = 1;  // second pass: triangle ids at the winning depth
   camera_.upload(&mc, sizeof(mc));
   seq_->begin();
-  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_}, nullptr, groups);
+  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_, &pairs_}, nullptr, gx, gy);
   seq_->dispatch(*resolve_,
                  {&camera_, &positions_, &tris_, &depth_, &ids_, &normals_, &uvs_, &materials_, &texels_, &outRgba_, &outDepth_, &outId_},
                  nullptr, (cam.width + 15) / 16, (cam.height + 15) / 16);

@@ -18,6 +18,10 @@ struct MeshView {
   std::vector<uint32_t> objects; // object id per pixel, 0 on the background
 };
 
+// The (triangle, tile) pairs MeshRaster rasterizes for one view: each triangle's near-clipped screen box, grown by
+// a pixel, in tiles of MESH_TILE pixels (tile index ty * tilesX + tx), triangles in order. Exposed for tests.
+std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& triangles, const Camera& cam);
+
 // Renders a SceneMesh on the device with compute shaders (MeshRaster twice, then MeshResolve).
 class MeshRenderer {
  public:
@@ -27,10 +31,11 @@ class MeshRenderer {
 
  private:
   VulkanContext* ctx_;
-  uint32_t triangles_;
+  std::vector<glm::vec3> positionsHost_;
+  std::vector<glm::uvec3> trianglesHost_;
   std::unique_ptr<ComputeKernel> raster_, resolve_;
   std::unique_ptr<CommandSequence> seq_;
-  GpuBuffer camera_, positions_, normals_, uvs_, tris_, materials_, texels_, depth_, ids_, outRgba_, outDepth_, outId_;
+  GpuBuffer camera_, pairs_, positions_, normals_, uvs_, tris_, materials_, texels_, depth_, ids_, outRgba_, outDepth_, outId_;
 };
 
 }  // namespace splatrel

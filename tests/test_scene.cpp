@@ -13,6 +13,7 @@
 #include "tests/shared_data.h"
 
 using namespace splatrel;
+namespace fs = std::filesystem;
 
 namespace {
 SceneMesh unitCube(const glm::vec3& center) {
@@ -181,6 +182,137 @@ TEST_CASE("large triangles cover the frame at 512x512: a full-frame quad and a n
   INFO("eye: covered " << covered << ", differing " << wrongEye);
   CHECK(covered > 100000);
   CHECK(wrongEye <= 512);
+  CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("colors: a factor-only material renders its sRGB-encoded base color, an sRGB texel comes back as it was", "[scene]") {
+  VulkanContext& ctx = test::gpu();
+  SceneMesh s;
+  // Two quads facing the camera (the plane z = 0), the light along their normal: shading is 1.
+  auto quad = [&](float x0, float x1, uint32_t material, uint32_t object) {
+    const uint32_t base = uint32_t(s.positions.size());
+    for (const glm::vec3& p : {glm::vec3(x0, -1, 0), glm::vec3(x1, -1, 0), glm::vec3(x1, 1, 0), glm::vec3(x0, 1, 0)})
+      s.positions.push_back(p), s.normals.push_back(glm::vec3(0, 0, -1)), s.uvs.push_back(glm::vec2(0.5f));
+    s.triangles.push_back({base, base + 1, base + 2});
+    s.triangles.push_back({base, base + 2, base + 3});
+    for (int k = 0; k < 2; ++k) s.triangleMaterial.push_back(material), s.triangleObject.push_back(object);
+  };
+  quad(-1, 0, 0, 1);
+  quad(0, 1, 1, 2);
+  s.materials.push_back(SceneMaterial{glm::vec4(0.2f, 0.5f, 0.05f, 1.0f), -1});  // linear factors
+  s.materials.push_back(SceneMaterial{glm::vec4(1.0f), 0});
+  s.textures.push_back(SceneTexture{1, 1, {uint32_t(128) | uint32_t(64) << 8 | uint32_t(200) << 16 | 255u << 24}});
+  for (uint32_t id : {1u, 2u}) {
+    SceneObject o;
+    o.id = id;
+    o.name = "quad" + std::to_string(id);
+    s.objects.push_back(o);
+  }
+  MeshRenderer r(ctx, s);
+  const Camera cam = lookAtCamera(glm::vec3(0, 0, -2), glm::vec3(0, 0, 0), 64, 32, 30.0f);
+  const MeshView v = r.render(cam, glm::vec3(0, 0, -1), 0.35f);
+  const size_t left = size_t(16) * 64 + 20, right = size_t(16) * 64 + 44;
+  REQUIRE(v.objects[left] == 1);
+  REQUIRE(v.objects[right] == 2);
+  // sRGB of 0.2, 0.5, 0.05: 0.4845, 0.7354, 0.2474 (not the factors themselves: they are linear).
+  CHECK(v.rgba[left * 4 + 0] == Approx(0.4845f).margin(2e-3));
+  CHECK(v.rgba[left * 4 + 1] == Approx(0.7354f).margin(2e-3));
+  CHECK(v.rgba[left * 4 + 2] == Approx(0.2474f).margin(2e-3));
+  CHECK(v.rgba[right * 4 + 0] == Approx(128.0f / 255.0f).margin(2e-3));
+  CHECK(v.rgba[right * 4 + 1] == Approx(64.0f / 255.0f).margin(2e-3));
+  CHECK(v.rgba[right * 4 + 2] == Approx(200.0f / 255.0f).margin(2e-3));
+  // The point cloud's colors: the same encoding.
+  const auto pts = sampleSurface(s, 200, 3);
+  for (const auto& p : pts) {
+    const glm::vec3 want = p.object == 1 ? glm::vec3(0.4845f, 0.7354f, 0.2474f) : glm::vec3(128, 64, 200) / 255.0f;
+    CHECK(glm::length(p.color - want) < 3e-3f);
+  }
+  CHECK(linearToSrgb(srgbToLinear(0.3f)) == Approx(0.3f).margin(1e-6));
+  CHECK(ctx.validationMessages() == 0);
+}
+
+namespace {
+// A closed room (floor, ceiling, four walls: thin boxes) 6 x 3 x 5 with furniture: a table with three cups, a
+// shelf against a wall, a sofa. Object ids in order of addition.
+SceneMesh closedRoom() {
+  SceneMesh s;
+  s.materials.push_back(SceneMaterial{glm::vec4(0.6f, 0.6f, 0.6f, 1.0f), -1});
+  auto box = [&](const char* name, glm::vec3 lo, glm::vec3 hi) {
+    const uint32_t id = uint32_t(s.objects.size() + 1), base = uint32_t(s.positions.size());
+    for (int k = 0; k < 8; ++k) {
+      s.positions.push_back(glm::vec3(k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z));
+      s.normals.push_back(glm::vec3(0, 1, 0));
+      s.uvs.push_back(glm::vec2(0));
+    }
+    const int f[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
+    for (auto& q : f) {
+      s.triangles.push_back({base + q[0], base + q[1], base + q[2]});
+      s.triangles.push_back({base + q[0], base + q[2], base + q[3]});
+      for (int k = 0; k < 2; ++k) s.triangleMaterial.push_back(0), s.triangleObject.push_back(id);
+    }
+    SceneObject o;
+    o.id = int(id);
+    o.name = name;
+    o.className = name;
+    o.bboxMin = lo, o.bboxMax = hi;
+    s.objects.push_back(o);
+    s.boundsMin = glm::min(s.boundsMin, lo), s.boundsMax = glm::max(s.boundsMax, hi);
+  };
+  box("floor", {-3, -0.1f, -2.5f}, {3, 0, 2.5f});
+  box("ceiling", {-3, 3, -2.5f}, {3, 3.1f, 2.5f});
+  box("wall", {-3.1f, 0, -2.5f}, {-3, 3, 2.5f});
+  box("wall", {3, 0, -2.5f}, {3.1f, 3, 2.5f});
+  box("wall", {-3, 0, -2.6f}, {3, 3, -2.5f});
+  box("wall", {-3, 0, 2.5f}, {3, 3, 2.6f});
+  box("table", {-0.6f, 0, -0.4f}, {0.6f, 0.75f, 0.4f});
+  box("cup", {-0.3f, 0.75f, -0.1f}, {-0.22f, 0.85f, -0.02f});
+  box("cup", {0.1f, 0.75f, 0.1f}, {0.18f, 0.85f, 0.18f});
+  box("cup", {0.35f, 0.75f, -0.2f}, {0.43f, 0.85f, -0.12f});
+  box("shelf", {-1.0f, 0, -2.5f}, {1.0f, 1.8f, -2.1f});
+  box("sofa", {1.8f, 0, 0.5f}, {2.9f, 0.8f, 2.3f});
+  s.nodeCount = s.objects.size();
+  return s;
+}
+}  // namespace
+
+TEST_CASE("a closed room: the auto rig puts every camera inside and every object in >= 5 of 30 views; the hemisphere rig sees none", "[scene]") {
+  VulkanContext& ctx = test::gpu();
+  const SceneMesh room = closedRoom();
+  CHECK(enclosesCenter(ctx, room));
+  const std::vector<int> interest = objectsOfInterest(room);
+  CHECK(interest == std::vector<int>{7, 8, 9, 10, 11, 12});  // not the floor, ceiling or walls
+  SceneDatasetOptions o;
+  o.views = 30;
+  o.width = o.height = 64;
+  o.teacher = false;
+  std::string rig;
+  const std::vector<Camera> cams = sceneCameras(room, o, &ctx, &rig);
+  CHECK(rig == "interior");
+  REQUIRE(cams.size() == 30);
+  for (const Camera& c : cams) {
+    const glm::vec3 e = c.center();
+    INFO("camera at " << e.x << " " << e.y << " " << e.z);
+    CHECK((e.x > -3 && e.x < 3 && e.y > 0 && e.y < 3 && e.z > -2.5f && e.z < 2.5f));
+  }
+  const fs::path dir = fs::temp_directory_path() / ("splatrel_room_" + std::to_string(::getpid()));
+  SceneCoverage cov;
+  writeSceneDataset(ctx, room, o, (dir / "interior").string(), &cov);
+  CHECK(cov.rig == "interior");
+  CHECK(cov.unseen.empty());
+  for (int id : interest) {
+    INFO("object " << id << " " << room.objects[size_t(id) - 1].name);
+    CHECK(cov.viewsPerObject[size_t(id) - 1] >= 5);
+  }
+  CHECK(fs::exists(dir / "interior" / "coverage.json"));
+  // The hemisphere rig sits outside: it sees the walls and the ceiling, none of the furniture.
+  o.rig = "hemisphere";
+  SceneCoverage out;
+  writeSceneDataset(ctx, room, o, (dir / "outside").string(), &out);
+  CHECK(out.unseen.size() == interest.size());
+  // Without a device the rigs that look need one.
+  o.rig = "interior";
+  CHECK_THROWS_WITH(sceneCameras(room, o), Catch::Contains("needs a device"));
+  fs::remove_all(dir);
   CHECK(ctx.validationMessages() == 0);
 }
 

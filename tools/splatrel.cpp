@@ -47,7 +47,7 @@ usage:
   splatrel report RUN -o report.html [--include DIR ...]   one self-contained page: metric tables, graphs, pictures
   splatrel export RUN --ply FILE | --splat FILE
   splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
-  splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig hemisphere|orbit|gltf]
+  splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig auto|hemisphere|orbit|interior|gltf]
         [--noise default|none --seed S --min-visible F --miss-object P --paraphrase P --wrong P
          --split-mask P --merge-mask P --no-teacher]
   splatrel som DATA [--max-masks 40]     Set-of-Mark images + prompt per image (DATA/som)
@@ -241,7 +241,7 @@ int cmdScene(int argc, char** argv) {
               {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device", "--noise", "--seed", "--min-visible",
                "--miss-object", "--paraphrase", "--wrong", "--split-mask", "--merge-mask"},
               {"--no-teacher"});
-  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig hemisphere|orbit --noise default|none ...]");
+  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig auto|hemisphere|orbit|interior|gltf --noise default|none ...]");
   SceneDatasetOptions o;
   o.teacher = !a.has("--no-teacher");
   const std::string preset = a.str("--noise", "default");
@@ -271,17 +271,27 @@ int cmdScene(int argc, char** argv) {
       throw std::runtime_error("--size expects WxH, got '" + sz + "'");
     }
   }
-  o.rig = a.str("--rig", "hemisphere");
+  o.rig = a.str("--rig", "auto");
   o.fovDeg = float(a.real("--fov", 50.0));
   o.distance = float(a.real("--distance", 1.6));
   SceneMesh scene = loadGltfScene(a.positional()[0]);
   for (const auto& w : scene.warnings) std::fprintf(stderr, "warning: %s: %s\n", a.positional()[0].c_str(), w.c_str());
   VulkanContext ctx(ContextOptions{a.str("--device")});
   auto t0 = std::chrono::steady_clock::now();
-  int n = writeSceneDataset(ctx, scene, o, a.str("-o"));
+  SceneCoverage cov;
+  int n = writeSceneDataset(ctx, scene, o, a.str("-o"), &cov);
   double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("wrote %d views of %zu objects (%zu triangles) at %dx%d to %s in %.1f s\n", n, scene.objects.size(),
+  std::printf("wrote %d views (%s rig) of %zu objects (%zu triangles) at %dx%d to %s in %.1f s\n", n, cov.rig.c_str(), scene.objects.size(),
               scene.triangles.size(), o.width, o.height, a.str("-o").c_str(), secs);
+  int fewest = -1;
+  for (int id : objectsOfInterest(scene)) {
+    const int k = cov.viewsPerObject[size_t(id) - 1];
+    if (fewest < 0 || k < cov.viewsPerObject[size_t(fewest) - 1]) fewest = id;
+  }
+  if (fewest > 0)
+    std::printf("coverage: the least seen object of interest, %s, is in %d views (DATASET/coverage.json)\n", scene.objects[size_t(fewest) - 1].name.c_str(),
+                cov.viewsPerObject[size_t(fewest) - 1]);
+  for (int id : cov.unseen) std::fprintf(stderr, "warning: no view shows %s (object %d): try more --views or another --rig\n", scene.objects[size_t(id) - 1].name.c_str(), id);
   return 0;
 }
 

@@ -76,9 +76,10 @@ std::vector<SurfacePoint> sampleSurface(const SceneMesh& s, size_t count, uint32
       int x = ((int(std::floor(uv.x * tx.width)) % tx.width) + tx.width) % tx.width;
       int y = ((int(std::floor(uv.y * tx.height)) % tx.height) + tx.height) % tx.height;
       uint32_t v = tx.rgba8[size_t(y) * tx.width + x];
-      c *= glm::vec4(v & 255, (v >> 8) & 255, (v >> 16) & 255, v >> 24) / 255.0f;
+      const glm::vec4 t = glm::vec4(v & 255, (v >> 8) & 255, (v >> 16) & 255, v >> 24) / 255.0f;
+      c *= glm::vec4(srgbToLinear(t.r), srgbToLinear(t.g), srgbToLinear(t.b), t.a);
     }
-    p.color = glm::clamp(glm::vec3(c), 0.0f, 1.0f);
+    p.color = glm::vec3(linearToSrgb(c.r), linearToSrgb(c.g), linearToSrgb(c.b));  // the albedo as the images encode it
     glm::vec3 n = float(wa) * s.normals[tri.x] + float(wb) * s.normals[tri.y] + float(wc) * s.normals[tri.z];
     float len = glm::length(n);
     p.normal = len > 0 ? n / len : glm::vec3(0, 0, 1);
@@ -125,9 +126,91 @@ nlohmann::json conceptGraphsJson(const SceneMesh& s, const std::vector<Relation>
   return json{{"nodes", nodes}, {"edges", edges}};
 }
 
-std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o) {
+bool enclosesCenter(VulkanContext& ctx, const SceneMesh& s) {
+  if (s.triangles.empty()) return false;
+  const glm::vec3 center = 0.5f * (s.boundsMin + s.boundsMax);
+  const glm::vec3 dirs[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  MeshRenderer r(ctx, s);
+  size_t hit = 0, all = 0;
+  for (const glm::vec3& d : dirs) {
+    const glm::vec3 up = std::abs(d.y) > 0.5f ? glm::vec3(0, 0, 1) : glm::vec3(0, 1, 0);
+    const MeshView v = r.render(lookAt(center, center + d, up, 16, 16, 90.0f));
+    for (uint32_t id : v.objects) hit += id != 0, ++all;
+  }
+  return double(hit) >= 0.95 * double(all);
+}
+
+std::vector<int> objectsOfInterest(const SceneMesh& s) {
+  const glm::vec3 ext = glm::max(s.boundsMax - s.boundsMin, glm::vec3(1e-6f));
+  std::vector<int> out, all;
+  for (const SceneObject& ob : s.objects) {
+    if (!(ob.bboxMin.x <= ob.bboxMax.x)) continue;  // no geometry
+    all.push_back(ob.id);
+    const glm::vec3 e = (ob.bboxMax - ob.bboxMin) / ext;
+    const int wide = int(e.x >= 0.5f) + int(e.y >= 0.5f) + int(e.z >= 0.5f);
+    if (wide < 2) out.push_back(ob.id);
+  }
+  return out.empty() ? all : out;
+}
+
+namespace {
+std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o) {
+  if (glm::length(glm::normalize(o.up) - glm::vec3(0, 1, 0)) > 1e-4f) throw std::runtime_error("the interior rig expects +y up (glTF's)");
+  const std::vector<int> targets = objectsOfInterest(s);
+  if (targets.empty()) throw std::runtime_error("the interior rig: the scene has no objects");
+  std::vector<uint8_t> interest(s.objects.size() + 1, 0);
+  for (int id : targets) interest[size_t(id)] = 1;
+  const glm::vec3 lo = s.boundsMin, hi = s.boundsMax, ext = hi - lo;
+  const float floorY = lo.y, room = ext.y;
+  const float heights[2] = {floorY + std::min(o.eyeHeight, 0.8f * room), floorY + std::min(o.tableHeight, 0.8f * room)};
+  const glm::vec2 freeLo(lo.x + 0.1f * ext.x, lo.z + 0.1f * ext.z), freeHi(hi.x - 0.1f * ext.x, hi.z - 0.1f * ext.z);
+  MeshRenderer r(ctx, s);
+  const int probe = 48;
+  std::vector<Camera> cams;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int attempt = 0; attempt < 4 * o.views && int(cams.size()) < o.views; ++attempt) {
+    const int i = int(cams.size());
+    const SceneObject& target = s.objects[size_t(targets[size_t(attempt) % targets.size()]) - 1];
+    const glm::vec3 aim = 0.5f * (target.bboxMin + target.bboxMax);
+    const float h = heights[(attempt / int(targets.size())) % 2];
+    float best = 0;
+    glm::vec3 bestEye(0);
+    for (int k = 0; k < 12; ++k) {
+      const glm::vec3 eye(freeLo.x + u(rng) * (freeHi.x - freeLo.x), h, freeLo.y + u(rng) * (freeHi.y - freeLo.y));
+      bool inside = false;
+      for (int id : targets) {
+        const SceneObject& ob = s.objects[size_t(id) - 1];
+        inside = inside || glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f));
+      }
+      if (inside || glm::length(aim - eye) < 1e-3f) continue;
+      const MeshView v = r.render(lookAt(eye, aim, o.up, probe, probe, o.fovDeg));
+      float score = 0;
+      for (uint32_t id : v.objects) score += id == uint32_t(target.id) ? 1.0f : (id < interest.size() && interest[id]) ? 0.25f : 0.0f;
+      if (score > best) best = score, bestEye = eye;
+    }
+    if (best <= 0) continue;  // sees nothing of interest from anywhere tried: drawn again
+    Camera c = lookAt(bestEye, aim, o.up, o.width, o.height, o.fovDeg);
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05d", i);
+    c.name = name;
+    cams.push_back(c);
+  }
+  if (cams.empty()) throw std::runtime_error("the interior rig found no position that shows an object");
+  return cams;
+}
+}  // namespace
+
+std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o, VulkanContext* ctx, std::string* rigUsed) {
   if (o.views < 1) throw std::runtime_error("--views must be at least 1");
   if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192) throw std::runtime_error("--size must be between 8x8 and 8192x8192");
+  std::string rig = o.rig;
+  if (rig == "auto" || rig == "interior") {
+    if (!ctx) throw std::runtime_error("the " + rig + " rig needs a device to see what its views show");
+    if (rig == "auto") rig = enclosesCenter(*ctx, s) ? "interior" : "hemisphere";
+  }
+  if (rigUsed) *rigUsed = rig;
+  if (rig == "interior") return interiorRig(*ctx, s, o);
   const glm::vec3 center = 0.5f * (s.boundsMin + s.boundsMax);
   const float radius = 0.5f * glm::length(s.boundsMax - s.boundsMin);
   const float dist = o.distance * radius;
@@ -135,7 +218,7 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
   glm::vec3 a = glm::normalize(glm::abs(up.x) < 0.9f ? glm::cross(up, glm::vec3(1, 0, 0)) : glm::cross(up, glm::vec3(0, 0, 1)));
   glm::vec3 b = glm::cross(up, a);
   std::vector<Camera> cams;
-  if (o.rig == "gltf") {  // the file's own cameras, all of them (--views is ignored)
+  if (rig == "gltf") {  // the file's own cameras, all of them (--views is ignored)
     if (s.cameras.empty()) throw std::runtime_error("--rig gltf: the scene has no perspective cameras");
     for (size_t i = 0; i < s.cameras.size(); ++i) {
       const SceneCamera& sc = s.cameras[i];
@@ -157,10 +240,10 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
   }
   for (int i = 0; i < o.views; ++i) {
     double az, el;
-    if (o.rig == "orbit") {
+    if (rig == "orbit") {
       az = 2 * M_PI * i / o.views;
       el = o.elevationDeg * M_PI / 180.0;
-    } else if (o.rig == "hemisphere") {
+    } else if (rig == "hemisphere") {
       // Fibonacci spiral over elevations 10..75 degrees: even coverage, no camera straight above.
       const double golden = M_PI * (3.0 - std::sqrt(5.0));
       double t = (i + 0.5) / o.views;
@@ -168,7 +251,7 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
       el = std::asin(lo + (hi - lo) * t);
       az = golden * i;
     } else {
-      throw std::runtime_error("--rig must be hemisphere, orbit or gltf, got '" + o.rig + "'");
+      throw std::runtime_error("--rig must be auto, hemisphere, orbit, interior or gltf, got '" + o.rig + "'");
     }
     glm::vec3 dir = float(std::cos(el)) * (float(std::cos(az)) * a + float(std::sin(az)) * b) + float(std::sin(el)) * up;
     Camera c = lookAt(center + dist * dir, center, up, o.width, o.height, o.fovDeg);
@@ -180,8 +263,13 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
   return cams;
 }
 
-int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir) {
-  std::vector<Camera> cams = sceneCameras(s, o);
+int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir, SceneCoverage* coverageOut) {
+  std::string rigUsed;
+  std::vector<Camera> cams = sceneCameras(s, o, &ctx, &rigUsed);
+  SceneCoverage coverage;
+  coverage.rig = rigUsed;
+  coverage.views = int(cams.size());
+  coverage.viewsPerObject.assign(s.objects.size(), 0);
   fs::path out(outDir);
   if (out.filename().empty()) out = out.parent_path();  // "DATASET/" names the same folder as "DATASET"
   for (const char* d : {"images", "depth", "instances"}) fs::create_directories(out / d);
@@ -196,6 +284,12 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
     const Camera& c = cams[i];
     MeshView v = r.render(c);
     const size_t P = size_t(c.width) * c.height;
+    {
+      std::vector<size_t> px(s.objects.size() + 1, 0);
+      for (uint32_t id : v.objects)
+        if (id <= s.objects.size()) px[id]++;
+      for (size_t k = 1; k < px.size(); ++k) coverage.viewsPerObject[k - 1] += px[k] >= std::max<size_t>(16, P / 1000);
+    }
     Image rgba{c.width, c.height, 4, v.rgba};
     std::vector<uint16_t> depth(P), inst(P);
     for (size_t p = 0; p < P; ++p) {
@@ -236,6 +330,13 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
                     {"centroid", {centroid.x, centroid.y, centroid.z}}});
   }
   writeFileAtomic((out / "objects.json").string(), json{{"objects", objs}}.dump(2) + "\n");
+  json perObject = json::array();
+  for (int id : objectsOfInterest(s))
+    if (coverage.viewsPerObject[size_t(id) - 1] == 0) coverage.unseen.push_back(id);
+  for (const SceneObject& ob : s.objects) perObject.push_back({{"id", ob.id}, {"name", ob.name}, {"views", coverage.viewsPerObject[size_t(ob.id) - 1]}});
+  writeFileAtomic((out / "coverage.json").string(), json{{"rig", coverage.rig}, {"views", coverage.views}, {"objects", perObject},
+                                                         {"unseen", coverage.unseen}}.dump(1) + "\n");
+  if (coverageOut) *coverageOut = coverage;
   writeFileAtomic((out / "relationships.json").string(), relationshipsJson(s, relations, out.filename().string()).dump(1) + "\n");
   std::vector<GraphNode> nodes;
   for (const SceneObject& ob : s.objects) nodes.push_back({ob.id, std::to_string(ob.id) + " " + ob.className});

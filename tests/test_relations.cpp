@@ -61,6 +61,41 @@ TEST_CASE("relationships of a hand-built scene are exactly the expected ones", "
   CHECK(got.count("boxA | standing on | table") == 0);
 }
 
+TEST_CASE("same as: identical geometry in separate meshes (moved and turned) counts, a scaled copy does not", "[relations]") {
+  // Three cups on a floor, each its own mesh (as exporters write them): cup2 is cup1 moved and turned 90 degrees
+  // about y, cup3 is cup1 scaled by 1.2. An 8-vertex box stands for a cup's geometry.
+  SceneMesh s;
+  auto add = [&](int id, const std::string& name, const std::string& cls, glm::vec3 size, glm::vec3 at, bool turn) {
+    const uint32_t base = uint32_t(s.positions.size());
+    glm::vec3 lo(1e30f), hi(-1e30f);
+    for (int k = 0; k < 8; ++k) {
+      glm::vec3 p((k & 1 ? 0.5f : -0.5f) * size.x, (k & 2 ? 1.0f : 0.0f) * size.y, (k & 4 ? 0.5f : -0.5f) * size.z);
+      if (turn) p = glm::vec3(-p.z, p.y, p.x);
+      p += at;
+      s.positions.push_back(p);
+      lo = glm::min(lo, p), hi = glm::max(hi, p);
+    }
+    const int f[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
+    for (auto& q : f) {
+      s.triangles.push_back({base + q[0], base + q[1], base + q[2]});
+      s.triangles.push_back({base + q[0], base + q[2], base + q[3]});
+      s.triangleObject.push_back(uint32_t(id)), s.triangleObject.push_back(uint32_t(id));
+    }
+    s.objects.push_back(obj(id, name, cls, lo, hi, 100 + id));
+  };
+  add(1, "floor", "floor", {4, 0.02f, 4}, {0, -0.02f, 0}, false);
+  add(2, "cup1", "cup", {0.08f, 0.1f, 0.06f}, {0, 0, 0}, false);
+  add(3, "cup2", "cup", {0.08f, 0.1f, 0.06f}, {1, 0, 0.5f}, true);
+  add(4, "cup3", "cup", {0.096f, 0.12f, 0.072f}, {-1, 0, 0}, false);
+  add(5, "box", "box", {0.08f, 0.1f, 0.06f}, {0, 0, 1}, false);  // the same geometry, another class
+  const std::set<std::string> got = named(s, deriveRelations(s));
+  CHECK(got.count("cup1 | same as | cup2") == 1);
+  CHECK(got.count("cup2 | same as | cup1") == 1);
+  CHECK(got.count("cup1 | same as | cup3") == 0);
+  CHECK(got.count("cup3 | same as | cup2") == 0);
+  CHECK(got.count("cup1 | same as | box") == 0);
+}
+
 TEST_CASE("authored scenes match their reviewed ground truth", "[relations]") {
   const std::string dir = std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes";
   size_t predicates = 0;

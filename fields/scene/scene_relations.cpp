@@ -1,6 +1,7 @@
 #include "fields/scene/scene_relations.h"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <set>
 
@@ -28,6 +29,53 @@ float gap(const Box& a, const Box& b) {
 }
 
 bool structural(const std::string& cls) { return cls == "floor" || cls == "wall" || cls == "ceiling"; }
+
+// An object's own geometry up to a rigid motion: vertex and triangle counts, the sorted squared distances of its
+// distinct vertices to their centroid and its sorted triangle areas. Exporters write identical objects (two cups)
+// as separate meshes with the same vertices, so mesh indices alone miss them.
+struct GeometrySignature {
+  size_t vertices = 0, triangles = 0;
+  std::vector<float> radii, areas;
+  float scale = 0;  // the largest radius: tolerances are relative to it
+  bool same(const GeometrySignature& o) const {
+    if (vertices == 0 || vertices != o.vertices || triangles != o.triangles) return false;
+    const float s = std::max(scale, o.scale), tol = 1e-3f * s * s;  // both lists are in squared lengths
+    for (size_t k = 0; k < radii.size(); ++k)
+      if (std::abs(radii[k] - o.radii[k]) > tol) return false;
+    for (size_t k = 0; k < areas.size(); ++k)
+      if (std::abs(areas[k] - o.areas[k]) > tol) return false;
+    return true;
+  }
+};
+
+std::vector<GeometrySignature> signatures(const SceneMesh& s) {
+  std::vector<GeometrySignature> out(s.objects.size());
+  std::vector<std::vector<uint32_t>> verts(s.objects.size());
+  for (size_t t = 0; t < s.triangles.size(); ++t) {
+    const uint32_t id = s.triangleObject[t];
+    if (id == 0 || id > s.objects.size()) continue;
+    const glm::vec3 a = s.positions[s.triangles[t].x], b = s.positions[s.triangles[t].y], c = s.positions[s.triangles[t].z];
+    out[id - 1].areas.push_back(0.5f * glm::length(glm::cross(b - a, c - a)));
+    out[id - 1].triangles++;
+    for (int k = 0; k < 3; ++k) verts[id - 1].push_back(s.triangles[t][k]);
+  }
+  for (size_t i = 0; i < out.size(); ++i) {
+    // Distinct positions (an exporter may split vertices by normal or uv).
+    std::vector<glm::vec3> p;
+    for (uint32_t v : verts[i]) p.push_back(s.positions[v]);
+    std::sort(p.begin(), p.end(), [](const glm::vec3& a, const glm::vec3& b) { return a.x != b.x ? a.x < b.x : a.y != b.y ? a.y < b.y : a.z < b.z; });
+    p.erase(std::unique(p.begin(), p.end()), p.end());
+    glm::dvec3 c(0.0);
+    for (const auto& x : p) c += glm::dvec3(x);
+    if (!p.empty()) c /= double(p.size());
+    for (const auto& x : p) out[i].radii.push_back(float(glm::dot(glm::dvec3(x) - c, glm::dvec3(x) - c)));
+    std::sort(out[i].radii.begin(), out[i].radii.end());
+    std::sort(out[i].areas.begin(), out[i].areas.end());
+    out[i].vertices = p.size();
+    out[i].scale = out[i].radii.empty() ? 0.0f : std::sqrt(out[i].radii.back());
+  }
+  return out;
+}
 }  // namespace
 
 std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r) {
@@ -118,11 +166,14 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       if (contained && b.volume() > r.sizeRatio * a.volume() && full[j].volume() > box[j].volume() * 1.5f)
         add(s.objects[i].id, s.objects[j].id, "inside");
     }
-  // Same as: identical meshes of the same class.
+  // Same as: objects of the same class with the same mesh, or the same geometry up to a rigid motion.
+  const std::vector<GeometrySignature> sig = signatures(s);
   for (size_t i = 0; i < n; ++i)
-    for (size_t j = 0; j < n; ++j)
-      if (i != j && s.objects[i].mesh >= 0 && s.objects[i].mesh == s.objects[j].mesh && s.objects[i].className == s.objects[j].className)
+    for (size_t j = 0; j < n; ++j) {
+      if (i == j || s.objects[i].className != s.objects[j].className) continue;
+      if ((s.objects[i].mesh >= 0 && s.objects[i].mesh == s.objects[j].mesh) || sig[i].same(sig[j]))
         out.insert({s.objects[i].id, s.objects[j].id, "same as"});
+    }
   // Close by, higher / lower than: nearby movable objects without a contact or hierarchy relation.
   for (size_t i = 0; i < n; ++i)
     for (size_t j = 0; j < n; ++j) {

@@ -96,6 +96,21 @@ TEST_CASE("same as: identical geometry in separate meshes (moved and turned) cou
   CHECK(got.count("cup1 | same as | box") == 0);
 }
 
+TEST_CASE("support: an object sunk 2 cm into the floor still stands on it; one sunk deep into a box stands in it", "[relations]") {
+  SceneMesh s;
+  s.objects = {obj(1, "floor", "floor", {-2, -0.02f, -2}, {2, 0, 2}, 1),
+               obj(2, "chair", "chair", {0, -0.02f, 0}, {0.5f, 0.9f, 0.5f}, 2),          // 2 cm below the floor's top
+               obj(3, "bowl", "bowl", {1, 0, 1}, {1.3f, 0.1f, 1.3f}, 3),
+               obj(4, "apple", "apple", {1.1f, 0.02f, 1.1f}, {1.18f, 0.1f, 1.18f}, 4)};  // its bottom 8 cm into the bowl
+  const std::set<std::string> got = named(s, deriveRelations(s));
+  CHECK(got.count("chair | standing on | floor") == 1);
+  CHECK(got.count("apple | standing in | bowl") == 1);
+  CHECK(got.count("apple | standing on | bowl") == 0);
+  RelationRules strict;
+  strict.sinkShare = 0.0f;  // the old rule: within 1 cm only
+  CHECK(named(s, deriveRelations(s, strict)).count("chair | standing on | floor") == 0);
+}
+
 TEST_CASE("authored scenes match their reviewed ground truth", "[relations]") {
   const std::string dir = std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes";
   size_t predicates = 0;

@@ -110,12 +110,15 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
     if (A.parent) continue;
     const Box& a = full[i];
     const float footprint = std::max(1e-6f, a.size().x * a.size().z);
-    // Support: the highest top within `contact` of A's bottom whose footprint holds most of A's.
+    // Support: the highest top near A's bottom whose footprint holds most of A's. Near: within `contact` above it,
+    // or below it by up to a quarter of A's height (models sunk into the floor by an export or a careless placement
+    // still stand on it).
     float bestTop = -1e30f;
+    const float sink = std::max(r.contact, r.sinkShare * a.size().y);
     for (size_t j = 0; j < n; ++j) {
       if (i == j || ancestorOf(A.id, s.objects[j].id) || ancestorOf(s.objects[j].id, A.id)) continue;
       const Box& b = box[j];
-      if (std::abs(a.lo.y - b.hi.y) > r.contact) continue;
+      if (a.lo.y > b.hi.y + r.contact || a.lo.y < b.hi.y - sink || a.hi.y <= b.hi.y) continue;  // A rises above B
       float ov = overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x) * overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z);
       if (ov < r.footprintOverlap * footprint) continue;
       if (b.hi.y > bestTop) { bestTop = b.hi.y; support[i] = s.objects[j].id; }

@@ -9,6 +9,7 @@ namespace splatrel {
 // Thresholds of the geometric relationship rules (metres; docs/formats.md explains each rule).
 struct RelationRules {
   float contact = 0.01f;         // faces closer than this touch
+  float sinkShare = 0.25f;       // a bottom this share of the object's height below a top still rests on it
   float footprintOverlap = 0.5f; // share of the subject's footprint over its support
   float flatRatio = 0.25f;       // height / largest horizontal size below this: "lying on", else "standing on"
   float hangingMinHeight = 0.15f;// wall-contact objects at least this tall "hang on", smaller ones are "attached to"

@@ -181,7 +181,7 @@ std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const Sc
       bool inside = false;
       for (int id : targets) {
         const SceneObject& ob = s.objects[size_t(id) - 1];
-        inside = inside || glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f));
+        inside = inside || (glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f)));
       }
       if (inside || glm::length(aim - eye) < 1e-3f) continue;
       const MeshView v = r.render(lookAt(eye, aim, o.up, probe, probe, o.fovDeg));

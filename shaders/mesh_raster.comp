@@ -44,8 +44,8 @@ void main() {
   int W = int(cam.dims.x), H = int(cam.dims.y);
   const int tilesX = (W + MESH_TILE - 1) / MESH_TILE;
   const int tx = int(pairs[k].y) % tilesX, ty = int(pairs[k].y) / tilesX;
-  for (int k = 1; k + 1 < n; ++k) {
-    vec2 p0 = s[0], p1 = s[k], p2 = s[k + 1];
+  for (int f = 1; f + 1 < n; ++f) {
+    vec2 p0 = s[0], p1 = s[f], p2 = s[f + 1];
     float area = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
     if (abs(area) < 1e-12) continue;
     vec2 lo = min(p0, min(p1, p2)), hi = max(p0, max(p1, p2));

@@ -101,11 +101,15 @@ TEST_CASE("support: an object sunk 2 cm into the floor still stands on it; one s
   s.objects = {obj(1, "floor", "floor", {-2, -0.02f, -2}, {2, 0, 2}, 1),
                obj(2, "chair", "chair", {0, -0.02f, 0}, {0.5f, 0.9f, 0.5f}, 2),          // 2 cm below the floor's top
                obj(3, "bowl", "bowl", {1, 0, 1}, {1.3f, 0.1f, 1.3f}, 3),
-               obj(4, "apple", "apple", {1.1f, 0.02f, 1.1f}, {1.18f, 0.1f, 1.18f}, 4)};  // its bottom 8 cm into the bowl
+               obj(4, "apple", "apple", {1.1f, 0.02f, 1.1f}, {1.18f, 0.1f, 1.18f}, 4),   // its bottom 8 cm into the bowl
+               obj(5, "bowl2", "bowl", {-1.3f, 0, 1}, {-1, 0.1f, 1.3f}, 3),
+               obj(6, "apple2", "apple", {-1.2f, 0.085f, 1.1f}, {-1.12f, 0.165f, 1.18f}, 5)};  // on a pile: 1.5 cm below the rim, above it
   const std::set<std::string> got = named(s, deriveRelations(s));
   CHECK(got.count("chair | standing on | floor") == 1);
   CHECK(got.count("apple | standing in | bowl") == 1);
   CHECK(got.count("apple | standing on | bowl") == 0);
+  CHECK(got.count("apple2 | standing in | bowl2") == 1);  // sunk-in support is for floors and overhanging boxes only
+  CHECK(got.count("apple2 | standing on | bowl2") == 0);
   RelationRules strict;
   strict.sinkShare = 0.0f;  // the old rule: within 1 cm only
   CHECK(named(s, deriveRelations(s, strict)).count("chair | standing on | floor") == 0);

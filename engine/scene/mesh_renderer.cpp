@@ -30,6 +30,9 @@ std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, c
       }
     }
     if (n < 3 || !(lo.x <= hi.x && lo.y <= hi.y)) continue;
+    // Clamped in float before the integer conversion (a vertex clipped at the near plane can project far out).
+    lo = glm::clamp(lo, glm::vec2(-2.0f), glm::vec2(float(W) + 2.0f, float(H) + 2.0f));
+    hi = glm::clamp(hi, glm::vec2(-2.0f), glm::vec2(float(W) + 2.0f, float(H) + 2.0f));
     // Pixel centers x + 0.5 inside [lo, hi], grown by a pixel against rounding.
     const int x0 = std::max(0, int(std::floor(lo.x)) - 1), x1 = std::min(W - 1, int(std::ceil(hi.x)) + 1);
     const int y0 = std::max(0, int(std::floor(lo.y)) - 1), y1 = std::min(H - 1, int(std::ceil(hi.y)) + 1);

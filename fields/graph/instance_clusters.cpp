@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
-#include <functional>
 #include <map>
 #include <numeric>
 #include <set>
@@ -279,10 +278,17 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
   if (o.mixDistance > 0 && parts.size() > 2) {
     const size_t P = parts.size();
     std::vector<Eigen::VectorXf> meanE(P, Eigen::VectorXf::Zero(e.rows()));
-    std::vector<int> partOf(N, -1);
+    std::vector<int> partOf(N, -1), majority(P, -1);
     for (size_t c = 0; c < P; ++c) {
-      for (uint32_t i : parts[c]) meanE[c] += e.col(Eigen::Index(i)), partOf[i] = int(c);
+      std::map<int, size_t> votes;
+      for (uint32_t i : parts[c]) {
+        meanE[c] += e.col(Eigen::Index(i)), partOf[i] = int(c);
+        if (classes) votes[(*classes)[i]]++;
+      }
       meanE[c] /= std::max(meanE[c].norm(), 1e-8f);
+      size_t most = 0;
+      for (const auto& [cls, k] : votes)
+        if (k > most) most = k, majority[c] = cls;
     }
     std::vector<std::set<size_t>> touch(P);
     const PointGrid all(p, inMode, out.radius);
@@ -300,20 +306,24 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
     std::vector<std::pair<size_t, size_t>> between(P);
     for (size_t c = 0; c < P; ++c) order[c] = c, between[c] = {c, c};
     std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return parts[a].size() < parts[b].size(); });
-    std::vector<int> dest(N, -1);
-    std::function<size_t(uint32_t, size_t)> home = [&](uint32_t i, size_t c) -> size_t {
-      const auto [a, b] = between[c];
-      if (a == c) return c;
-      const size_t to = (e.col(Eigen::Index(i)) - meanE[a]).norm() <= (e.col(Eigen::Index(i)) - meanE[b]).norm() ? a : b;
-      return home(i, to);
+    auto home = [&](uint32_t i, size_t c) {  // each step goes to a larger part: it ends
+      while (between[c].first != c) {
+        const auto [a, b] = between[c];
+        c = (e.col(Eigen::Index(i)) - meanE[a]).norm() <= (e.col(Eigen::Index(i)) - meanE[b]).norm() ? a : b;
+      }
+      return c;
     };
     for (size_t c : order) {
       float best = 1e30f;
       for (size_t a : touch[c])
         for (size_t b : touch[c]) {
           if (a >= b || parts[a].size() <= parts[c].size() || parts[b].size() <= parts[c].size()) continue;
+          // Between the two: nearer the arc's inside than either end (a part near one neighbour only is not a
+          // mixture), and, with classes, of the class of one of them (a mouse split off its table stays).
           const float d = distanceToArc(meanE[c], meanE[a], meanE[b]);
-          if (d > o.mixDistance || d >= best) continue;
+          const float ends = std::min((meanE[c] - meanE[a]).norm(), (meanE[c] - meanE[b]).norm());
+          if (d > o.mixDistance || d >= best || d >= ends - 1e-6f) continue;
+          if (classes && majority[c] != majority[a] && majority[c] != majority[b]) continue;
           best = d, between[c] = {a, b};
         }
     }

@@ -160,7 +160,7 @@ std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const Sc
   if (targets.empty()) throw std::runtime_error("the interior rig: the scene has no objects");
   std::vector<uint8_t> interest(s.objects.size() + 1, 0);
   for (int id : targets) interest[size_t(id)] = 1;
-  const glm::vec3 lo = s.boundsMin, hi = s.boundsMax, ext = hi - lo;
+  const glm::vec3 lo = s.boundsMin, hi = s.boundsMax, ext = hi - lo, center = 0.5f * (lo + hi);
   const float floorY = lo.y, room = ext.y;
   const float heights[2] = {floorY + std::min(o.eyeHeight, 0.8f * room), floorY + std::min(o.tableHeight, 0.8f * room)};
   const glm::vec2 freeLo(lo.x + 0.1f * ext.x, lo.z + 0.1f * ext.z), freeHi(hi.x - 0.1f * ext.x, hi.z - 0.1f * ext.z);
@@ -181,6 +181,7 @@ std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const Sc
       bool inside = false;
       for (int id : targets) {
         const SceneObject& ob = s.objects[size_t(id) - 1];
+        if (glm::all(glm::greaterThanEqual(center, ob.bboxMin)) && glm::all(glm::lessThanEqual(center, ob.bboxMax))) continue;  // encloses the room
         inside = inside || (glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f)));
       }
       if (inside || glm::length(aim - eye) < 1e-3f) continue;
@@ -209,8 +210,17 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
     if (!ctx) throw std::runtime_error("the " + rig + " rig needs a device to see what its views show");
     if (rig == "auto") rig = enclosesCenter(*ctx, s) ? "interior" : "hemisphere";
   }
+  if (rig == "interior") {
+    try {
+      std::vector<Camera> cams = interiorRig(*ctx, s, o);
+      if (rigUsed) *rigUsed = rig;
+      return cams;
+    } catch (const std::runtime_error&) {
+      if (o.rig != "auto") throw;
+      rig = "hemisphere";  // auto: a closed object with no free space around its center is seen from outside
+    }
+  }
   if (rigUsed) *rigUsed = rig;
-  if (rig == "interior") return interiorRig(*ctx, s, o);
   const glm::vec3 center = 0.5f * (s.boundsMin + s.boundsMax);
   const float radius = 0.5f * glm::length(s.boundsMax - s.boundsMin);
   const float dist = o.distance * radius;

@@ -118,7 +118,11 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
     for (size_t j = 0; j < n; ++j) {
       if (i == j || ancestorOf(A.id, s.objects[j].id) || ancestorOf(s.objects[j].id, A.id)) continue;
       const Box& b = box[j];
-      if (a.lo.y > b.hi.y + r.contact || a.lo.y < b.hi.y - sink || a.hi.y <= b.hi.y) continue;  // A rises above B
+      // Sunk only into what nothing stands in (floors, or a box A's footprint overhangs): an apple whose bottom is
+      // inside its bowl stands in it.
+      const bool over = a.lo.x >= b.lo.x - r.contact && a.hi.x <= b.hi.x + r.contact && a.lo.z >= b.lo.z - r.contact && a.hi.z <= b.hi.z + r.contact;
+      const float below = structural(s.objects[j].className) || !over ? sink : r.contact;
+      if (a.lo.y > b.hi.y + r.contact || a.lo.y < b.hi.y - below || a.hi.y <= b.hi.y) continue;  // A rises above B
       float ov = overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x) * overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z);
       if (ov < r.footprintOverlap * footprint) continue;
       if (b.hi.y > bestTop) { bestTop = b.hi.y; support[i] = s.objects[j].id; }

@@ -96,7 +96,7 @@ TEST_CASE("same as: identical geometry in separate meshes (moved and turned) cou
   CHECK(got.count("cup1 | same as | box") == 0);
 }
 
-TEST_CASE("support: an object sunk 2 cm into the floor still stands on it; one sunk deep into a box stands in it", "[relations]") {
+TEST_CASE("support: an object sunk 2 cm into the floor still stands on it, one sunk deep into a box stands in it", "[relations]") {
   SceneMesh s;
   s.objects = {obj(1, "floor", "floor", {-2, -0.02f, -2}, {2, 0, 2}, 1),
                obj(2, "chair", "chair", {0, -0.02f, 0}, {0.5f, 0.9f, 0.5f}, 2),          // 2 cm below the floor's top

@@ -291,7 +291,7 @@ int cmdScene(int argc, char** argv) {
   if (fewest > 0)
     std::printf("coverage: the least seen object of interest, %s, is in %d views (DATASET/coverage.json)\n", scene.objects[size_t(fewest) - 1].name.c_str(),
                 cov.viewsPerObject[size_t(fewest) - 1]);
-  for (int id : cov.unseen) std::fprintf(stderr, "warning: no view shows %s (object %d): try more --views or another --rig\n", scene.objects[size_t(id) - 1].name.c_str(), id);
+  for (int id : cov.unseen) std::fprintf(stderr, "warning: no view shows 16 pixels of %s (object %d): try more --views, a larger --size or another --rig\n", scene.objects[size_t(id) - 1].name.c_str(), id);
   return 0;
 }
 

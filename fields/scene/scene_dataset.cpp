@@ -297,7 +297,7 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
       std::vector<size_t> px(s.objects.size() + 1, 0);
       for (uint32_t id : v.objects)
         if (id <= s.objects.size()) px[id]++;
-      for (size_t k = 1; k < px.size(); ++k) coverage.viewsPerObject[k - 1] += px[k] >= std::max<size_t>(16, P / 1000);
+      for (size_t k = 1; k < px.size(); ++k) coverage.viewsPerObject[k - 1] += px[k] >= size_t(o.noise.minMaskPixels);
     }
     Image rgba{c.width, c.height, 4, v.rgba};
     std::vector<uint16_t> depth(P), inst(P);

@@ -61,8 +61,8 @@ std::vector<int> objectsOfInterest(const SceneMesh& scene);
 std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt, VulkanContext* ctx = nullptr,
                                  std::string* rigUsed = nullptr);
 
-// What the views of a dataset show: per object (index id - 1), the views with at least max(16, P / 1000) of its
-// pixels; the objects of interest no view shows that much of.
+// What the views of a dataset show: per object (index id - 1), the views with at least the teacher's minimum mask
+// of it (TeacherNoise::minMaskPixels, 16); the objects of interest no view shows that much of.
 struct SceneCoverage {
   std::string rig;
   std::vector<int> viewsPerObject;

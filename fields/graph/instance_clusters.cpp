@@ -42,6 +42,26 @@ class PointGrid {
   float cell_;
   std::unordered_map<uint64_t, std::vector<uint32_t>> cells_;
 };
+
+// The most frequent of `classes` over `members` (the smallest on ties); -1 without classes.
+int majorityClass(const std::vector<uint32_t>& members, const std::vector<int>* classes) {
+  if (!classes) return -1;
+  std::map<int, size_t> votes;
+  for (uint32_t i : members) votes[(*classes)[i]]++;
+  int best = -1;
+  size_t most = 0;
+  for (const auto& [cls, n] : votes)
+    if (n > most) most = n, best = cls;
+  return best;
+}
+
+// The unit mean of the members' embeddings.
+Eigen::VectorXf meanEmbedding(const Eigen::MatrixXf& e, const std::vector<uint32_t>& members) {
+  Eigen::VectorXf m = Eigen::VectorXf::Zero(e.rows());
+  for (uint32_t i : members) m += e.col(Eigen::Index(i));
+  return m / std::max(m.norm(), 1e-8f);
+}
+
 }  // namespace
 
 size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& classes, InstanceClusters& c, const Eigen::MatrixXf* sc, float minGap) {
@@ -49,14 +69,8 @@ size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& cl
   if (classes.size() != N || c.label.size() != N) throw std::invalid_argument("refineByClass: positions, classes and labels differ in count");
   const size_t K = c.members.size();
   if (K < 2 || c.radius <= 0) return 0;
-  std::vector<int> majority(K, -1);
-  for (size_t k = 0; k < K; ++k) {
-    std::map<int, size_t> votes;
-    for (uint32_t i : c.members[k]) votes[classes[i]]++;
-    size_t best = 0;
-    for (const auto& [cls, n] : votes)
-      if (n > best) best = n, majority[k] = cls;
-  }
+  std::vector<int> majority(K);
+  for (size_t k = 0; k < K; ++k) majority[k] = majorityClass(c.members[k], &classes);
   std::vector<uint8_t> use(N, 0);
   for (size_t i = 0; i < N; ++i) use[i] = c.label[i] >= 0;
   const PointGrid grid(p, use, c.radius);
@@ -228,19 +242,9 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
   // embeddings lie within tau / 2 are one instance (a class flicker at a border, or two modes of one object).
   if (o.mergeFragments && parts.size() > 1) {
     const size_t P = parts.size();
-    std::vector<Eigen::VectorXf> meanE(P, Eigen::VectorXf::Zero(e.rows()));
-    std::vector<int> majority(P, -1);
-    for (size_t c = 0; c < P; ++c) {
-      std::map<int, size_t> votes;
-      for (uint32_t i : parts[c]) {
-        meanE[c] += e.col(Eigen::Index(i));
-        if (classes) votes[(*classes)[i]]++;
-      }
-      meanE[c] /= std::max(meanE[c].norm(), 1e-8f);
-      size_t best = 0;
-      for (const auto& [cls, n] : votes)
-        if (n > best) best = n, majority[c] = cls;
-    }
+    std::vector<Eigen::VectorXf> meanE(P);
+    std::vector<int> majority(P);
+    for (size_t c = 0; c < P; ++c) meanE[c] = meanEmbedding(e, parts[c]), majority[c] = majorityClass(parts[c], classes);
     std::vector<size_t> root(P);
     for (size_t c = 0; c < P; ++c) root[c] = c;
     auto find = [&](size_t x) {
@@ -277,18 +281,11 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
   // away from every other mask's in training, and stays.
   if (o.mixDistance > 0 && parts.size() > 2) {
     const size_t P = parts.size();
-    std::vector<Eigen::VectorXf> meanE(P, Eigen::VectorXf::Zero(e.rows()));
-    std::vector<int> partOf(N, -1), majority(P, -1);
+    std::vector<Eigen::VectorXf> meanE(P);
+    std::vector<int> partOf(N, -1), majority(P);
     for (size_t c = 0; c < P; ++c) {
-      std::map<int, size_t> votes;
-      for (uint32_t i : parts[c]) {
-        meanE[c] += e.col(Eigen::Index(i)), partOf[i] = int(c);
-        if (classes) votes[(*classes)[i]]++;
-      }
-      meanE[c] /= std::max(meanE[c].norm(), 1e-8f);
-      size_t most = 0;
-      for (const auto& [cls, k] : votes)
-        if (k > most) most = k, majority[c] = cls;
+      meanE[c] = meanEmbedding(e, parts[c]), majority[c] = majorityClass(parts[c], classes);
+      for (uint32_t i : parts[c]) partOf[i] = int(c);
     }
     std::vector<std::set<size_t>> touch(P);
     const PointGrid all(p, inMode, out.radius);

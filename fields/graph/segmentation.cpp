@@ -175,7 +175,8 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
       if (a.boxMin[d] - r > b.boxMax[d] || b.boxMin[d] - r > a.boxMax[d]) return false;
     return true;
   };
-  auto touching = [&](const GraphInstance& a, const GraphInstance& b) {
+  std::map<std::pair<int, int>, bool> touched;  // by instance ids, both orders: each pair is tested once
+  auto touchingOnce = [&](const GraphInstance& a, const GraphInstance& b) {
     if (!boxesMeet(a, b, reach)) return false;
     std::unordered_map<uint64_t, std::vector<uint32_t>> cells;
     auto key = [&](const glm::ivec3& c) {
@@ -196,6 +197,11 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
           }
     }
     return false;
+  };
+  auto touching = [&](const GraphInstance& a, const GraphInstance& b) {
+    const std::pair<int, int> key(std::min(a.id, b.id), std::max(a.id, b.id));
+    auto it = touched.find(key);
+    return it != touched.end() ? it->second : (touched[key] = touchingOnce(a, b));
   };
   // Contact goes through parts: a table whose top does not reach the floor stands on it by its legs. The parts of
   // a candidate are the instances whose mean relevancy for "<instance> part of <candidate>" passes the threshold and

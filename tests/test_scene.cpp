@@ -232,7 +232,8 @@ SceneMesh closedRoom() {
 TEST_CASE("a closed room: the auto rig puts every camera inside and every object in >= 5 of 30 views, the hemisphere rig sees none", "[scene]") {
   VulkanContext& ctx = test::gpu();
   const SceneMesh room = closedRoom();
-  CHECK(enclosesCenter(ctx, room));
+  MeshRenderer renderer(ctx, room);
+  CHECK(enclosesCenter(renderer, room));
   const std::vector<int> interest = objectsOfInterest(room);
   CHECK(interest == std::vector<int>{7, 8, 9, 10, 11, 12});  // not the floor, ceiling or walls
   SceneDatasetOptions o;
@@ -240,7 +241,7 @@ TEST_CASE("a closed room: the auto rig puts every camera inside and every object
   o.width = o.height = 64;
   o.teacher = false;
   std::string rig;
-  const std::vector<Camera> cams = sceneCameras(room, o, &ctx, &rig);
+  const std::vector<Camera> cams = sceneCameras(room, o, &renderer, &rig);
   CHECK(rig == "interior");
   REQUIRE(cams.size() == 30);
   for (const Camera& c : cams) {

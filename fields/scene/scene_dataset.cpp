@@ -125,11 +125,10 @@ nlohmann::json conceptGraphsJson(const SceneMesh& s, const std::vector<Relation>
   return json{{"nodes", nodes}, {"edges", edges}};
 }
 
-bool enclosesCenter(VulkanContext& ctx, const SceneMesh& s) {
+bool enclosesCenter(MeshRenderer& r, const SceneMesh& s) {
   if (s.triangles.empty()) return false;
   const glm::vec3 center = 0.5f * (s.boundsMin + s.boundsMax);
   const glm::vec3 dirs[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-  MeshRenderer r(ctx, s);
   size_t hit = 0, all = 0;
   for (const glm::vec3& d : dirs) {
     const glm::vec3 up = std::abs(d.y) > 0.5f ? glm::vec3(0, 0, 1) : glm::vec3(0, 1, 0);
@@ -153,7 +152,7 @@ std::vector<int> objectsOfInterest(const SceneMesh& s) {
 }
 
 namespace {
-std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o) {
+std::vector<Camera> interiorRig(MeshRenderer& r, const SceneMesh& s, const SceneDatasetOptions& o) {
   if (glm::length(glm::normalize(o.up) - glm::vec3(0, 1, 0)) > 1e-4f) throw std::runtime_error("the interior rig expects +y up (glTF's)");
   const std::vector<int> targets = objectsOfInterest(s);
   if (targets.empty()) throw std::runtime_error("the interior rig: the scene has no objects");
@@ -163,7 +162,6 @@ std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const Sc
   const float floorY = lo.y, room = ext.y;
   const float heights[2] = {floorY + std::min(o.eyeHeight, 0.8f * room), floorY + std::min(o.tableHeight, 0.8f * room)};
   const glm::vec2 freeLo(lo.x + 0.1f * ext.x, lo.z + 0.1f * ext.z), freeHi(hi.x - 0.1f * ext.x, hi.z - 0.1f * ext.z);
-  MeshRenderer r(ctx, s);
   const int probe = 48;
   std::vector<Camera> cams;
   std::mt19937 rng(7);
@@ -201,17 +199,17 @@ std::vector<Camera> interiorRig(VulkanContext& ctx, const SceneMesh& s, const Sc
 }
 }  // namespace
 
-std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o, VulkanContext* ctx, std::string* rigUsed) {
+std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o, MeshRenderer* renderer, std::string* rigUsed) {
   if (o.views < 1) throw std::runtime_error("--views must be at least 1");
   if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192) throw std::runtime_error("--size must be between 8x8 and 8192x8192");
   std::string rig = o.rig;
   if (rig == "auto" || rig == "interior") {
-    if (!ctx) throw std::runtime_error("the " + rig + " rig needs a device to see what its views show");
-    if (rig == "auto") rig = enclosesCenter(*ctx, s) ? "interior" : "hemisphere";
+    if (!renderer) throw std::runtime_error("the " + rig + " rig needs a device (a renderer of the scene) to see what its views show");
+    if (rig == "auto") rig = enclosesCenter(*renderer, s) ? "interior" : "hemisphere";
   }
   if (rig == "interior") {
     try {
-      std::vector<Camera> cams = interiorRig(*ctx, s, o);
+      std::vector<Camera> cams = interiorRig(*renderer, s, o);
       if (rigUsed) *rigUsed = rig;
       return cams;
     } catch (const std::runtime_error&) {
@@ -274,7 +272,8 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
 
 int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir, SceneCoverage* coverageOut) {
   std::string rigUsed;
-  std::vector<Camera> cams = sceneCameras(s, o, &ctx, &rigUsed);
+  MeshRenderer r(ctx, s);
+  std::vector<Camera> cams = sceneCameras(s, o, &r, &rigUsed);
   SceneCoverage coverage;
   coverage.rig = rigUsed;
   coverage.views = int(cams.size());
@@ -287,7 +286,6 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
   const std::vector<SurfacePoint> samples = sampleSurface(s, size_t(o.points), 0);
   const std::vector<Relation> relations = deriveRelations(s);
   TeacherStats stats;
-  MeshRenderer r(ctx, s);
   json frames = json::array();
   for (size_t i = 0; i < cams.size(); ++i) {
     const Camera& c = cams[i];

@@ -7,6 +7,7 @@
 #include "engine/raster/camera.h"
 #include "fields/scene/scene_relations.h"
 #include "engine/scene/scene_mesh.h"
+#include "engine/scene/mesh_renderer.h"
 #include "fields/scene/teacher_sim.h"
 #include "engine/vulkan/vulkan_context.h"
 
@@ -45,7 +46,7 @@ nlohmann::json conceptGraphsJson(const SceneMesh& scene, const std::vector<Relat
 
 // Whether the scene closes around its bounds center (a room with walls and ceiling): of the rays from the center
 // through a cube map of 6 x 16 x 16 directions, at least 95% hit a surface.
-bool enclosesCenter(VulkanContext& ctx, const SceneMesh& scene);
+bool enclosesCenter(MeshRenderer& renderer, const SceneMesh& scene);
 
 // The objects a view should show: all but the structural ones (a box spanning at least half the scene's extent
 // along two axes: floor, walls, ceiling). All objects when every one is structural.
@@ -56,9 +57,9 @@ std::vector<int> objectsOfInterest(const SceneMesh& scene);
 // seeded positions in the room's free space (the bounds shrunk by 10% horizontally, at the eye or table height,
 // outside every object of interest's box), each rendered at 48x48 looking at the target; the one that shows the
 // most of the target (and a quarter weight of the other objects of interest) is kept; a view whose best position
-// shows no object of interest is rejected and drawn again (at most 4 x views tries). auto and interior need the
-// device; `rigUsed` receives the rig auto chose.
-std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt, VulkanContext* ctx = nullptr,
+// shows no object of interest is rejected and drawn again (at most 4 x views tries). auto and interior need a
+// renderer of the scene; `rigUsed` receives the rig auto chose.
+std::vector<Camera> sceneCameras(const SceneMesh& scene, const SceneDatasetOptions& opt, MeshRenderer* renderer = nullptr,
                                  std::string* rigUsed = nullptr);
 
 // What the views of a dataset show: per object (index id - 1), the views with at least the teacher's minimum mask

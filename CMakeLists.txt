@@ -126,7 +126,7 @@ if(SPLATREL_TESTS)
   add_library(catch_main STATIC tests/catch_main.cpp)
   target_link_libraries(catch_main PUBLIC Catch2::Catch2)
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
-  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp)
+  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp)
   target_link_libraries(splatrel_tests PRIVATE splatrel_fields catch_main)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
@@ -136,9 +136,10 @@ if(SPLATREL_TESTS)
   # The readers and their fuzz replay alone, for the sanitizer build CI runs (a few files, not the whole engine).
   if(SPLATREL_SANITIZE)
     add_executable(splatrel_reader_tests tests/test_fuzz_replay.cpp tests/fuzz/fuzz_targets.cpp
-                   engine/io/dataset.cpp engine/io/image_io.cpp engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
+                   engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/image_io.cpp engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
-                   fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp)
+                   fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/relation_field.cpp
+                   fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp engine/train/fit_options.cpp tools/run_files.cpp)
     target_include_directories(splatrel_reader_tests PRIVATE ${CMAKE_SOURCE_DIR})
     target_link_libraries(splatrel_reader_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)
@@ -150,7 +151,7 @@ endif()
 
 # ---- fuzzing: libFuzzer targets for every input reader (clang; tests/fuzz/README.md) --------------------------
 if(SPLATREL_FUZZ)
-  add_executable(splatrel_fuzz tests/fuzz/fuzz_main.cpp tests/fuzz/fuzz_targets.cpp)
+  add_executable(splatrel_fuzz tests/fuzz/fuzz_main.cpp tests/fuzz/fuzz_targets.cpp tools/run_files.cpp)
   target_link_libraries(splatrel_fuzz PRIVATE splatrel_fields)
   target_compile_definitions(splatrel_fuzz PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   target_compile_options(splatrel_fuzz PRIVATE -fsanitize=fuzzer)

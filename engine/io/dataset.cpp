@@ -189,6 +189,10 @@ void readPointCloudPly(const std::string& path, Dataset& ds) {
   std::vector<char> row;
   size_t stride = 0;
   for (auto& p : props) stride += p.bytes;
+  std::error_code ec;
+  const uint64_t size = fs::file_size(path, ec);
+  if (stride == 0 && count > 0) fail(path, "the vertex element has no properties");
+  if (ec || (stride && count > size / stride)) fail(path, "claims " + std::to_string(count) + " vertices, more than the file holds");
   row.resize(stride);
   for (size_t i = 0; i < count; ++i) {
     f.read(row.data(), std::streamsize(stride));
@@ -205,6 +209,7 @@ void readPointCloudPly(const std::string& path, Dataset& ds) {
       }
       off += pr.bytes;
     }
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) fail(path, "vertex " + std::to_string(i) + " has a non-finite coordinate");
     ds.points.push_back(p);
     ds.pointColors.push_back(c);
   }
@@ -246,8 +251,11 @@ std::map<int, ColmapCamera> readCamerasBin(const std::string& file) {
     if (model < 0 || model > 10) fail(file, "camera " + std::to_string(id) + ": unknown model id " + std::to_string(model));
     ColmapCamera c;
     c.model = kModelNames[model];
-    c.width = int(readPod<uint64_t>(f, file));
-    c.height = int(readPod<uint64_t>(f, file));
+    const uint64_t w = readPod<uint64_t>(f, file), h = readPod<uint64_t>(f, file);
+    if (w < 1 || h < 1 || w > 32768 || h > 32768)
+      fail(file, "camera " + std::to_string(id) + ": size " + std::to_string(w) + "x" + std::to_string(h) + " (1 to 32768 a side)");
+    c.width = int(w);
+    c.height = int(h);
     for (int k = 0; k < kModelParams[model]; ++k) c.params.push_back(readPod<double>(f, file));
     out[id] = c;
   }
@@ -292,6 +300,7 @@ std::vector<ColmapImage> readImagesBin(const std::string& file) {
     char ch;
     while ((ch = readPod<char>(f, file)) != 0) im.name += ch;
     uint64_t np = readPod<uint64_t>(f, file);
+    if (np > (uint64_t(1) << 40)) fail(file, "image " + im.name + ": " + std::to_string(np) + " 2D points, more than a file holds");
     f.seekg(std::streamoff(np * 24), std::ios::cur);
     out.push_back(im);
   }
@@ -330,14 +339,20 @@ std::vector<ColmapImage> readImagesTxt(const std::string& file) {
 void readPointsBin(const std::string& file, Dataset& ds) {
   std::ifstream f(file, std::ios::binary);
   if (!f) return;
+  std::error_code ec;
+  const uint64_t size = fs::file_size(file, ec);
   uint64_t n = readPod<uint64_t>(f, file);
+  if (ec || n > size / 43) fail(file, "claims " + std::to_string(n) + " points, more than its " + std::to_string(size) + " bytes hold");
   for (uint64_t i = 0; i < n; ++i) {
-    readPod<uint64_t>(f, file);
+    const uint64_t id = readPod<uint64_t>(f, file);
     double x = readPod<double>(f, file), y = readPod<double>(f, file), z = readPod<double>(f, file);
     uint8_t r = readPod<uint8_t>(f, file), g = readPod<uint8_t>(f, file), b = readPod<uint8_t>(f, file);
     readPod<double>(f, file);
     uint64_t track = readPod<uint64_t>(f, file);
+    if (track > size / 8) fail(file, "point " + std::to_string(id) + ": a track of " + std::to_string(track) + " entries, longer than the file");
     f.seekg(std::streamoff(track * 8), std::ios::cur);
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
+      fail(file, "point " + std::to_string(id) + " has a non-finite coordinate");
     ds.points.push_back(glm::vec3(x, y, z));
     ds.pointColors.push_back(glm::vec3(r, g, b) / 255.0f);
   }

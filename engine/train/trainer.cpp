@@ -13,6 +13,7 @@
 #include <random>
 #include <stdexcept>
 
+#include "engine/io/checkpoint.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
@@ -23,7 +24,6 @@ namespace fs = std::filesystem;
 
 namespace {
 constexpr double kC0 = 0.28209479177387814;
-constexpr char kCheckpointMagic[8] = {'S', 'P', 'L', 'C', 'K', 'P', 'T', '1'};
 
 float logit(double p) { return float(std::log(p / (1 - p))); }
 
@@ -426,80 +426,27 @@ void Trainer::writeProfile() const {
 }
 
 void Trainer::saveCheckpoint() const {
-  std::string out(kCheckpointMagic, 8);
-  auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
-  auto putVec = [&](const std::vector<float>& v) {
-    uint64_t n = v.size();
-    put(&n, 8);
-    put(v.data(), n * 4);
-  };
-  int32_t st = step_;
-  uint64_t count = model_.count;
-  uint32_t C = model_.featureChannels;
-  put(&st, 4);
-  put(&count, 8);
-  put(&C, 4);
-  for (int g = 0; g < kParamGroups; ++g) putVec(model_.data[g]);
-  auto& mom = const_cast<AdamOptimizer&>(*adam_).moments();
-  for (int g = 0; g < kParamGroups; ++g)
-    for (int k = 0; k < 2; ++k) putVec(mom[g][k]);
-  putVec(gradAccum_);
-  std::vector<float> vc(visibleCount_.begin(), visibleCount_.end());
-  putVec(vc);
-  // The feature objective's state (decoders, their moments): length-prefixed, empty without one.
-  std::string obj = objective_ ? objective_->saveState() : std::string();
-  uint64_t on = obj.size();
-  put(&on, 8);
-  out += obj;
-  writeFileAtomic((fs::path(run_) / "checkpoint.bin").string(), out);
+  writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(), gradAccum_,
+                  visibleCount_, objective_ ? objective_->saveState() : std::string());
 }
 
 bool Trainer::resume() {
   const std::string path = (fs::path(run_) / "checkpoint.bin").string();
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return false;
-  char magic[8];
-  f.read(magic, 8);
-  if (!f || std::memcmp(magic, kCheckpointMagic, 8) != 0) throw std::runtime_error(path + ": not a splatrel checkpoint");
-  auto get = [&](void* p, size_t n) {
-    f.read(static_cast<char*>(p), std::streamsize(n));
-    if (!f) throw std::runtime_error(path + ": truncated checkpoint");
-  };
-  auto getVec = [&](std::vector<float>& v) {
-    uint64_t n;
-    get(&n, 8);
-    if (n > (uint64_t(1) << 34)) throw std::runtime_error(path + ": corrupt checkpoint");
-    v.resize(n);
-    get(v.data(), n * 4);
-  };
-  int32_t st;
-  uint64_t count;
-  uint32_t C;
-  get(&st, 4);
-  get(&count, 8);
-  get(&C, 4);
-  if (C != opt_.featureChannels) throw std::runtime_error(path + ": checkpoint has " + std::to_string(C) + " feature channels, the run asks for " + std::to_string(opt_.featureChannels));
-  model_.featureChannels = C;
-  model_.count = count;
-  for (int g = 0; g < kParamGroups; ++g) {
-    getVec(model_.data[g]);
-    if (model_.data[g].size() != count * model_.width(ParamGroup(g))) throw std::runtime_error(path + ": corrupt checkpoint (group sizes)");
-  }
-  auto& mom = adam_->moments();
-  for (int g = 0; g < kParamGroups; ++g)
-    for (int k = 0; k < 2; ++k) getVec(mom[g][k]);
-  getVec(gradAccum_);
-  std::vector<float> vc;
-  getVec(vc);
-  visibleCount_.assign(vc.begin(), vc.end());
-  uint64_t on = 0;
-  if (f.peek() != std::char_traits<char>::eof()) get(&on, 8);  // checkpoints before the feature fields end here
-  if (on > (uint64_t(1) << 32)) throw std::runtime_error(path + ": corrupt checkpoint (feature objective state)");
-  std::string obj(on, '\0');
-  if (on) get(obj.data(), on);
-  if (objective_) objective_->loadState(obj, path);
-  else if (on) throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
-  step_ = st;
+  if (!fs::exists(path)) return false;
+  Checkpoint c = readCheckpoint(path);
+  if (c.model.featureChannels != opt_.featureChannels)
+    throw std::runtime_error(path + ": checkpoint has " + std::to_string(c.model.featureChannels) + " feature channels, the run asks for " +
+                             std::to_string(opt_.featureChannels));
+  if (c.model.count > opt_.maxGaussians)
+    throw std::runtime_error(path + ": " + std::to_string(c.model.count) + " Gaussians, more than --max-gaussians " + std::to_string(opt_.maxGaussians));
+  if (objective_) objective_->loadState(c.objectiveState, path);
+  else if (!c.objectiveState.empty())
+    throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
+  model_ = std::move(c.model);
+  adam_->moments() = std::move(c.moments);
+  gradAccum_ = std::move(c.gradAccum);
+  visibleCount_ = std::move(c.visibleCount);
+  step_ = c.step;
   grads_ = model_;
   return true;
 }

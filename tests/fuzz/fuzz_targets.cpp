@@ -9,14 +9,19 @@
 #include <stdexcept>
 #include <typeinfo>
 
+#include <unistd.h>
+
+#include "engine/io/checkpoint.h"
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/scene/scene_mesh.h"
+#include "fields/relation_field.h"
 #include "fields/supervision/mask_io.h"
 #include "fields/supervision/relationship_store.h"
 #include "fields/supervision/text_encoder.h"
+#include "tools/run_files.h"
 
 namespace splatrel::fuzz {
 
@@ -71,14 +76,37 @@ void tinyImages(const std::string& dir, std::initializer_list<const char*> names
     savePng((fs::path(dir) / n).string(), im);
   }
 }
+// The bytes a project writer leaves in a file (the seeds are what the project itself writes).
+std::string writtenBy(const std::string& ext, const std::function<void(const std::string&)>& write) {
+  const std::string p = (fs::temp_directory_path() / ("splatrel_fuzz_seed_" + std::to_string(::getpid()) + ext)).string();
+  write(p);
+  std::string bytes = readAll(p);
+  fs::remove(p);
+  return bytes;
+}
+template <class T> void putPod(std::string& s, T v) { s.append(reinterpret_cast<const char*>(&v), sizeof v); }
+
+GaussianModel smallModel(uint32_t channels) {
+  GaussianModel m;
+  m.featureChannels = channels;
+  m.resize(3);
+  for (int g = 0; g < kParamGroups; ++g)
+    for (size_t k = 0; k < m.data[size_t(g)].size(); ++k) m.data[size_t(g)][k] = 0.1f * float(k % 7) - 0.2f;
+  return m;
+}
+
 const char* kPose = R"([[1,0,0,0],[0,1,0,0],[0,0,1,2],[0,0,0,1]])";
 
-std::string minimalGltf() {
-  // One triangle (3 float positions, 3 uint16 indices + 2 pad bytes) in a data URI, one classed node.
+// One triangle (3 float positions, 3 uint16 indices + 2 pad bytes), one classed node; `buffer` is the buffer's
+// JSON (a data URI, or none in a .glb).
+std::string triangleBytes() {
   const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   const uint16_t idx[4] = {0, 1, 2, 0};
   std::string buf(reinterpret_cast<const char*>(pos), 36);
   buf.append(reinterpret_cast<const char*>(idx), 8);
+  return buf;
+}
+std::string triangleGltfJson(const std::string& buffer) {
   return std::string(R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 1]}],
  "nodes": [{"name": "tri", "mesh": 0, "extras": {"class": "tile"}, "translation": [0, 0, 1]},
            {"name": "cam", "camera": 0, "children": []}],
@@ -88,8 +116,86 @@ std::string minimalGltf() {
  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}],
  "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
- "buffers": [{"byteLength": 44, "uri": "data:application/octet-stream;base64,)") +
-         base64(buf) + "\"}]}\n";
+ "buffers": [)") + buffer + "]}\n";
+}
+std::string minimalGltf() {
+  return triangleGltfJson(R"({"byteLength": 44, "uri": "data:application/octet-stream;base64,)" + base64(triangleBytes()) + "\"}");
+}
+// The same as a binary glTF: a 12-byte header, a JSON chunk and a BIN chunk, each padded to 4 bytes.
+std::string minimalGlb() {
+  std::string json = triangleGltfJson(R"({"byteLength": 44})"), bin = triangleBytes();
+  while (json.size() % 4) json += ' ';
+  std::string s = "glTF";
+  putPod<uint32_t>(s, 2);
+  putPod<uint32_t>(s, uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  putPod<uint32_t>(s, uint32_t(json.size()));
+  putPod<uint32_t>(s, 0x4E4F534Au);  // "JSON"
+  s += json;
+  putPod<uint32_t>(s, uint32_t(bin.size()));
+  putPod<uint32_t>(s, 0x004E4942u);  // "BIN\0"
+  s += bin;
+  return s;
+}
+
+// COLMAP's binary model (the format of colmap/src/colmap/scene/reconstruction_io.cc): two cameras, two images
+// with a 2D point each, two points with tracks.
+std::map<std::string, std::string> colmapBinaryModel() {
+  std::string cams, imgs, pts;
+  putPod<uint64_t>(cams, 2);
+  putPod<int32_t>(cams, 1), putPod<int32_t>(cams, 1), putPod<uint64_t>(cams, 4), putPod<uint64_t>(cams, 4);  // PINHOLE
+  for (double v : {4.0, 4.0, 2.0, 2.0}) putPod<double>(cams, v);
+  putPod<int32_t>(cams, 2), putPod<int32_t>(cams, 2), putPod<uint64_t>(cams, 4), putPod<uint64_t>(cams, 4);  // SIMPLE_RADIAL
+  for (double v : {4.0, 2.0, 2.0, 0.01}) putPod<double>(cams, v);
+  putPod<uint64_t>(imgs, 2);
+  const double poses[2][7] = {{1, 0, 0, 0, 0, 0, 2}, {0.9, 0.1, 0, 0, 0.1, 0, 2}};
+  for (int i = 0; i < 2; ++i) {
+    putPod<int32_t>(imgs, i + 1);
+    for (double v : poses[i]) putPod<double>(imgs, v);
+    putPod<int32_t>(imgs, i + 1);
+    imgs += i ? "b.png" : "a.png";
+    imgs += '\0';
+    putPod<uint64_t>(imgs, 1);
+    putPod<double>(imgs, 1.5), putPod<double>(imgs, 2.5), putPod<int64_t>(imgs, i + 1);
+  }
+  putPod<uint64_t>(pts, 2);
+  for (int i = 0; i < 2; ++i) {
+    putPod<uint64_t>(pts, uint64_t(i + 1));
+    for (double v : {0.1 * i, 0.2, 0.3}) putPod<double>(pts, v);
+    for (uint8_t c : {uint8_t(255), uint8_t(i * 100), uint8_t(0)}) putPod<uint8_t>(pts, c);
+    putPod<double>(pts, 0.5);
+    putPod<uint64_t>(pts, 1);
+    putPod<int32_t>(pts, i + 1), putPod<int32_t>(pts, 0);
+  }
+  return {{"cameras.bin", cams}, {"images.bin", imgs}, {"points3D.bin", pts}};
+}
+
+// A binary point-cloud PLY with positions and colors (what nerfstudio's ply_file_path names).
+std::string pointCloudPly() {
+  std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                  "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty float nx\nend_header\n";
+  for (int i = 0; i < 3; ++i) {
+    for (float v : {0.1f * float(i), -0.2f, 0.3f}) putPod<float>(s, v);
+    for (uint8_t c : {uint8_t(10 * i), uint8_t(200), uint8_t(7)}) putPod<uint8_t>(s, c);
+    putPod<float>(s, 1.0f);
+  }
+  return s;
+}
+
+FieldDecoders smallDecoders() {
+  FieldDecoders d;
+  d.encoderId = "hash-8";
+  d.textDim = 8;
+  d.channels = 2;
+  d.center = glm::vec3(0.1f, 0.2f, 0.3f);
+  d.extent = 2.0f;
+  d.relationBasis = Eigen::MatrixXf::Identity(3, 8);
+  d.relation = Mlp({10, 4, 3}, 1);
+  d.instance = Mlp({2, 3}, 2);
+  d.semanticBasis = Eigen::MatrixXf::Identity(2, 8);
+  d.semantic = Mlp({2, 4, 2}, 3);
+  d.vocabulary = {"none", "standing on"};
+  d.vocabularyCoords = Eigen::MatrixXf::Identity(3, 2);
+  return d;
 }
 
 std::vector<FuzzTarget> makeTargets() {
@@ -102,16 +208,7 @@ std::vector<FuzzTarget> makeTargets() {
   t.push_back({"gaussian_ply", "point_cloud.ply", [](const std::string&) {},
                [](const std::string& dir) { readGaussianPly(dir + "/point_cloud.ply"); },
                [] {
-                 GaussianModel m;
-                 m.featureChannels = 2;
-                 m.resize(3);
-                 for (int g = 0; g < kParamGroups; ++g)
-                   for (size_t k = 0; k < m.data[size_t(g)].size(); ++k) m.data[size_t(g)][k] = 0.1f * float(k % 7) - 0.2f;
-                 const std::string p = (fs::temp_directory_path() / ("splatrel_fuzz_seed_" + std::to_string(::getpid()) + ".ply")).string();
-                 writeGaussianPly(p, m, 1);
-                 std::string bytes = readAll(p);
-                 fs::remove(p);
-                 return std::vector<std::string>{bytes};
+                 return std::vector<std::string>{writtenBy(".ply", [](const std::string& p) { writeGaussianPly(p, smallModel(2), 1); })};
                }});
   auto datasetRead = [](const std::string& dir) {
     DatasetOptions o;
@@ -153,11 +250,7 @@ std::vector<FuzzTarget> makeTargets() {
                [] {
                  std::vector<uint16_t> ids(64);
                  for (size_t i = 0; i < ids.size(); ++i) ids[i] = uint16_t((i / 8) % 4 + (i % 8 > 5 ? 300 : 0));
-                 const std::string p = (fs::temp_directory_path() / ("splatrel_fuzz_seed_" + std::to_string(::getpid()) + ".png")).string();
-                 savePng16(p, 8, 8, 1, ids);
-                 std::string bytes = readAll(p);
-                 fs::remove(p);
-                 return std::vector<std::string>{bytes};
+                 return std::vector<std::string>{writtenBy(".png", [&](const std::string& p) { savePng16(p, 8, 8, 1, ids); })};
                }});
   t.push_back({"masks_sam_json", "masks.json", [](const std::string&) {}, [](const std::string& dir) { loadMasks(dir + "/masks.json", 8, 8); },
                [] {
@@ -173,11 +266,56 @@ std::vector<FuzzTarget> makeTargets() {
                  for (size_t i = 0; i < marks.size(); ++i) marks[i] = uint16_t(i % 8 < 4 ? 1 : 2);
                  b.addImage(8, 8, marks, {MarkRelation{1, 2, {"standing on"}}, MarkRelation{2, 1, {"bigger than", "close by"}}},
                             {{1, "cup"}, {2, "table"}});
-                 const std::string p = (fs::temp_directory_path() / ("splatrel_fuzz_seed_" + std::to_string(::getpid()) + ".bin")).string();
-                 b.finish().save(p);
-                 std::string bytes = readAll(p);
-                 fs::remove(p);
-                 return std::vector<std::string>{bytes};
+                 return std::vector<std::string>{writtenBy(".bin", [&](const std::string& p) { b.finish().save(p); })};
+               }});
+  t.push_back({"glb", "scene.glb", [](const std::string&) {}, [](const std::string& dir) { loadGltfScene(dir + "/scene.glb"); },
+               [] { return std::vector<std::string>{minimalGlb()}; }});
+  const auto colmapBin = colmapBinaryModel();
+  for (const auto& entry : colmapBin) {
+    const std::string name = entry.first, seed = entry.second;
+    t.push_back({"colmap_" + name.substr(0, name.find('.')) + "_bin", "sparse/0/" + name,
+                 [colmapBin, name](const std::string& dir) {
+                   tinyImages(dir, {"images/a.png", "images/b.png"});
+                   for (const auto& [other, bytes] : colmapBin)
+                     if (other != name) writeAll(dir + "/sparse/0/" + other, bytes);
+                 },
+                 datasetRead, [seed] { return std::vector<std::string>{seed}; }});
+  }
+  t.push_back({"point_cloud_ply", "points.ply",
+               [](const std::string& dir) {
+                 tinyImages(dir, {"images/a.png"});
+                 writeAll(dir + "/transforms.json", std::string(R"({"fl_x": 4, "fl_y": 4, "cx": 2, "cy": 2, "w": 4, "h": 4, "ply_file_path": "points.ply",
+ "frames": [{"file_path": "images/a.png", "transform_matrix": )") + kPose + "}]}");
+               },
+               datasetRead, [] { return std::vector<std::string>{pointCloudPly()}; }});
+  t.push_back({"checkpoint", "checkpoint.bin", [](const std::string&) {}, [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
+               [] {
+                 const GaussianModel m = smallModel(2);
+                 AdamMoments mom;
+                 for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
+                 auto write = [&](const AdamMoments& moments, const std::string& objective) {
+                   return writtenBy(".bin", [&](const std::string& p) { writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, objective); });
+                 };
+                 return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, "")};
+               }});
+  t.push_back({"fields_bin", "fields.bin", [](const std::string&) {}, [](const std::string& dir) { FieldDecoders::load(dir + "/fields.bin"); },
+               [] {
+                 FieldDecoders d = smallDecoders();
+                 std::vector<std::string> seeds{writtenBy(".bin", [&](const std::string& p) { d.save(p); })};
+                 d.projection = Eigen::MatrixXf::Constant(3, 4, 0.25f);  // the conditioned design
+                 d.relation = Mlp({10, 4, 4}, 1);
+                 seeds.push_back(writtenBy(".bin", [&](const std::string& p) { d.save(p); }));
+                 return seeds;
+               }});
+  t.push_back({"run_config", "config.json",
+               [](const std::string& dir) { writeGaussianPly(dir + "/point_cloud.ply", smallModel(2), 1); },
+               [](const std::string& dir) { loadRun(dir); },
+               [] {
+                 FitCommandOptions o;
+                 o.fields.enabled = true;
+                 nlohmann::json j = options::toJson(fitCommandTable(), o);
+                 j["data"] = "scenes/office";
+                 return std::vector<std::string>{j.dump(2)};
                }});
   return t;
 }

@@ -1,0 +1,112 @@
+#include "engine/io/checkpoint.h"
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#include "engine/io/image_io.h"
+
+namespace splatrel {
+
+namespace {
+constexpr char kMagic[8] = {'S', 'P', 'L', 'C', 'K', 'P', 'T', '1'};
+constexpr uint32_t kMaxFeatureChannels = 4096;
+}  // namespace
+
+void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
+                     const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount,
+                     const std::string& objectiveState) {
+  std::string out(kMagic, 8);
+  auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
+  auto putVec = [&](const std::vector<float>& v) {
+    const uint64_t n = v.size();
+    put(&n, 8);
+    put(v.data(), n * 4);
+  };
+  const int32_t st = step;
+  const uint64_t count = model.count;
+  const uint32_t C = model.featureChannels;
+  put(&st, 4);
+  put(&count, 8);
+  put(&C, 4);
+  for (int g = 0; g < kParamGroups; ++g) putVec(model.data[size_t(g)]);
+  for (int g = 0; g < kParamGroups; ++g)
+    for (int k = 0; k < 2; ++k) putVec(moments[size_t(g)][size_t(k)]);
+  putVec(gradAccum);
+  putVec(std::vector<float>(visibleCount.begin(), visibleCount.end()));
+  const uint64_t on = objectiveState.size();  // length-prefixed, 0 without an objective
+  put(&on, 8);
+  out += objectiveState;
+  writeFileAtomic(path, out);
+}
+
+Checkpoint readCheckpoint(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw std::runtime_error(path + ": not a file");
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  std::ifstream f(path, std::ios::binary);
+  if (!f || ec) throw std::runtime_error(path + ": cannot open");
+  uint64_t at = 0;
+  auto fail = [&](const std::string& why) { throw std::runtime_error(path + ": " + why + " (byte " + std::to_string(at) + ")"); };
+  auto get = [&](void* p, uint64_t n, const char* what) {
+    if (n > size - at) fail(std::string("truncated in ") + what);
+    f.read(static_cast<char*>(p), std::streamsize(n));
+    if (!f) fail(std::string("cannot read ") + what);
+    at += n;
+  };
+  // A float vector that must hold `expected` values (or, where `mayBeEmpty`, none).
+  auto getVec = [&](std::vector<float>& v, uint64_t expected, bool mayBeEmpty, const std::string& what) {
+    uint64_t n;
+    get(&n, 8, what.c_str());
+    if (n != expected && !(mayBeEmpty && n == 0))
+      fail(what + " holds " + std::to_string(n) + " values, the header's Gaussian count needs " + std::to_string(expected));
+    if (n > (size - at) / 4) fail("truncated in " + what);
+    v.resize(size_t(n));
+    get(v.data(), n * 4, what.c_str());
+    for (size_t k = 0; k < v.size(); ++k)
+      if (!std::isfinite(v[k])) fail(what + " value " + std::to_string(k) + " is not finite");
+  };
+  char magic[8];
+  get(magic, 8, "the magic");
+  if (std::memcmp(magic, kMagic, 8) != 0) fail("not a splatrel checkpoint");
+  Checkpoint c;
+  int32_t st;
+  uint64_t count;
+  uint32_t C;
+  get(&st, 4, "the step");
+  get(&count, 8, "the Gaussian count");
+  get(&C, 4, "the feature channels");
+  if (st < 0) fail("negative step " + std::to_string(st));
+  if (C > kMaxFeatureChannels) fail(std::to_string(C) + " feature channels (at most " + std::to_string(kMaxFeatureChannels) + ")");
+  // Every Gaussian takes at least 3 + 3 + 4 + 1 + 3 floats in the parameters alone.
+  if (count > size / (14 * 4)) fail("a count of " + std::to_string(count) + " Gaussians does not fit in the file's " + std::to_string(size) + " bytes");
+  c.step = st;
+  c.model.featureChannels = C;
+  c.model.count = size_t(count);
+  for (int g = 0; g < kParamGroups; ++g)
+    getVec(c.model.data[size_t(g)], count * c.model.width(ParamGroup(g)), false, std::string("parameter '") + paramGroupName(ParamGroup(g)) + "'");
+  for (int g = 0; g < kParamGroups; ++g)
+    for (int k = 0; k < 2; ++k)
+      getVec(c.moments[size_t(g)][size_t(k)], c.model.data[size_t(g)].size(), true,
+             std::string(k ? "second" : "first") + " Adam moment of '" + paramGroupName(ParamGroup(g)) + "'");
+  getVec(c.gradAccum, count, false, "the densification gradient sums");
+  std::vector<float> vc;
+  getVec(vc, count, false, "the densification view counts");
+  c.visibleCount.resize(vc.size());
+  for (size_t i = 0; i < vc.size(); ++i) {
+    if (!(vc[i] >= 0 && vc[i] <= 4294967295.0f && vc[i] == std::floor(vc[i]))) fail("view count " + std::to_string(i) + " is not a count");
+    c.visibleCount[i] = uint32_t(vc[i]);
+  }
+  if (at < size) {  // checkpoints from before the feature fields end here
+    uint64_t on;
+    get(&on, 8, "the feature objective's length");
+    if (on != size - at) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(size - at) + " follow");
+    c.objectiveState.resize(size_t(on));
+    if (on) get(c.objectiveState.data(), on, "the feature objective's state");
+  }
+  return c;
+}
+
+}  // namespace splatrel

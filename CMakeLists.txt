@@ -16,6 +16,9 @@ option(SPLATREL_FUZZ "Build the libFuzzer binary splatrel_fuzz (needs clang; eve
 if(SPLATREL_SANITIZE OR SPLATREL_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")  # GCC's "undefined" leaves out float-to-int overflow (clang's has it)
+    add_compile_options(-fsanitize=float-cast-overflow)
+  endif()
 endif()
 if(SPLATREL_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
@@ -133,17 +136,20 @@ if(SPLATREL_TESTS)
   add_dependencies(splatrel_tests splatrel)
   # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
   catch_discover_tests(splatrel_tests EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
-  # The readers and their fuzz replay alone, for the sanitizer build CI runs (a few files, not the whole engine).
+  # The suite's host-only tests (readers, fuzz replay, checkpoints, options, supervision parsers, text encoders):
+  # the sanitizer build CI runs (these files and what they use, not the whole engine).
   if(SPLATREL_SANITIZE)
-    add_executable(splatrel_reader_tests tests/test_fuzz_replay.cpp tests/fuzz/fuzz_targets.cpp
+    add_executable(splatrel_sanitized_tests tests/test_fuzz_replay.cpp tests/test_checkpoint.cpp tests/test_io.cpp tests/test_options.cpp
+                   tests/test_llm_answer.cpp tests/test_relationship_store.cpp tests/test_text_encoder.cpp tests/fuzz/fuzz_targets.cpp
                    engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/image_io.cpp engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
-                   fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/relation_field.cpp
-                   fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp engine/train/fit_options.cpp tools/run_files.cpp)
-    target_include_directories(splatrel_reader_tests PRIVATE ${CMAKE_SOURCE_DIR})
-    target_link_libraries(splatrel_reader_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
+                   fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/supervision/llm_answer.cpp
+                   fields/supervision/relaxed_json.cpp fields/relation_field.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
+                   engine/train/fit_options.cpp tools/run_files.cpp)
+    target_include_directories(splatrel_sanitized_tests PRIVATE ${CMAKE_SOURCE_DIR})
+    target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)
-    target_compile_definitions(splatrel_reader_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+    target_compile_definitions(splatrel_sanitized_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" EIGEN_DONT_PARALLELIZE)
   endif()
   # Layering: engine/ includes nothing of fields/ or tools/, fields/ nothing of tools/.
   add_test(NAME layering COMMAND ${CMAKE_SOURCE_DIR}/tools/check_layering.sh ${CMAKE_SOURCE_DIR})

@@ -44,9 +44,9 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
   }
   const std::vector<float> accum{0.5f, 0, 1, 2, 3};
   const std::vector<uint32_t> seen{1, 0, 7, 70000, 2};
-  for (const std::string objective : {std::string("decoder bytes\0x", 15), std::string()}) {
+  for (const std::string& objective : {std::string("decoder bytes\0x", 15), std::string()}) {
     const std::string p = (dir / "checkpoint.bin").string();
-    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective);
+    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective, objective.empty() ? "" : "affine");
     const Checkpoint c = readCheckpoint(p);
     CHECK(c.step == 123);
     CHECK(c.model.count == 5);
@@ -58,6 +58,7 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
     CHECK(c.gradAccum == accum);
     CHECK(c.visibleCount == seen);
     CHECK(c.objectiveState == objective);
+    CHECK(c.appearanceState == (objective.empty() ? "" : "affine"));
   }
   fs::remove_all(dir);
 }
@@ -92,6 +93,6 @@ TEST_CASE("checkpoint: truncated, oversized, inconsistent or non-finite files ar
   const float minusOne = -1.0f;
   CHECK(patched(good.size() - 8 - 4, &minusOne, 4).find("view count 3 is not a count") != std::string::npos);
   std::ofstream(p, std::ios::binary | std::ios::trunc) << good << "trailing";
-  CHECK(refusal(p).find("the feature objective's state claims 0 bytes, 8 follow") != std::string::npos);
+  CHECK(refusal(p).find("the appearance state claims") != std::string::npos);
   fs::remove_all(dir);
 }

@@ -98,16 +98,28 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
 
 TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
+  // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited) and per-view
+  // appearance, whose state the checkpoint carries.
+  const bool realCapture = GENERATE(false, true);
+  INFO((realCapture ? "mcmc, random background, affine appearance" : "default strategy"));
   DatasetOptions d;
   d.downscale = 4;
+  d.keepAlpha = realCapture;
   Dataset ds = loadDataset(dir, d);
   ds.test.clear();
+  if (realCapture) REQUIRE(ds.train[0].alpha.size() == size_t(ds.train[0].camera.width) * ds.train[0].camera.height);
   VulkanContext& ctx = test::gpu();
   FitOptions o = shortOptions(260);
   o.refineStart = 60;
   o.refineEvery = 50;
   o.resetEvery = 200;  // exercise the opacity reset too
   o.initPoints = 3000;
+  if (realCapture) {
+    o.strategy = "mcmc";
+    o.maxGaussians = 4000;  // grows 5% per refinement up to here
+    o.randomBackground = true;
+    o.appearance = "affine";
+  }
   fs::path a = runDir("a"), b = runDir("b");
   { Trainer t(ctx, ds, o, a.string()); t.run(); }
   { Trainer t(ctx, ds, o, b.string()); t.run(); }

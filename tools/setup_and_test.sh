@@ -11,9 +11,10 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 (cd build && SPLATREL_VALIDATION=1 ctest --output-on-failure -j1 --timeout 900)
-# The input readers and their fuzz replay again under AddressSanitizer + UndefinedBehaviorSanitizer (a few files, not
-# the whole engine: tests/fuzz/README.md). OpenImageIO keeps error strings it never frees: suppressed.
+# The host-only tests (the readers and their fuzz replay, checkpoints, options, the supervision parsers and text
+# encoders) again under AddressSanitizer + UndefinedBehaviorSanitizer: a few files, not the whole engine
+# (tests/fuzz/README.md). OpenImageIO keeps error strings it never frees: suppressed.
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPLATREL_SANITIZE=ON > /dev/null
-cmake --build build-asan -j2 --target splatrel_reader_tests
-ASAN_OPTIONS=detect_leaks=1:max_allocation_size_mb=1024 UBSAN_OPTIONS=print_stacktrace=1 \
-  LSAN_OPTIONS=suppressions="$PWD/tests/fuzz/lsan.supp" ./build-asan/splatrel_reader_tests
+cmake --build build-asan -j2 --target splatrel_sanitized_tests
+ASAN_OPTIONS=detect_leaks=1:max_allocation_size_mb=1024 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  LSAN_OPTIONS=suppressions="$PWD/tests/fuzz/lsan.supp" ./build-asan/splatrel_sanitized_tests

@@ -143,6 +143,7 @@ int cmdFit(int argc, char** argv) {
   if (opt.fit.freezeGeometry && !opt.fields.enabled) throw std::runtime_error("--freeze-geometry trains only the fields: give --fields too");
   validate(opt.fit);
   opt.dataset.background = opt.fit.background;
+  opt.dataset.keepAlpha = opt.fit.randomBackground;
   FitOptions& fo = opt.fit;
 
   VulkanContext ctx(ContextOptions{a.str("--device")});

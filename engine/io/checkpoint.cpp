@@ -17,7 +17,7 @@ constexpr uint32_t kMaxFeatureChannels = 4096;
 
 void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
                      const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount,
-                     const std::string& objectiveState) {
+                     const std::string& objectiveState, const std::string& appearanceState) {
   std::string out(kMagic, 8);
   auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
   auto putVec = [&](const std::vector<float>& v) {
@@ -39,6 +39,11 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
   const uint64_t on = objectiveState.size();  // length-prefixed, 0 without an objective
   put(&on, 8);
   out += objectiveState;
+  if (!appearanceState.empty()) {  // length-prefixed; checkpoints without it end after the objective
+    const uint64_t an = appearanceState.size();
+    put(&an, 8);
+    out += appearanceState;
+  }
   writeFileAtomic(path, out);
 }
 
@@ -102,9 +107,16 @@ Checkpoint readCheckpoint(const std::string& path) {
   if (at < size) {  // checkpoints from before the feature fields end here
     uint64_t on;
     get(&on, 8, "the feature objective's length");
-    if (on != size - at) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(size - at) + " follow");
+    if (on > size - at) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(size - at) + " follow");
     c.objectiveState.resize(size_t(on));
     if (on) get(c.objectiveState.data(), on, "the feature objective's state");
+  }
+  if (at < size) {
+    uint64_t an;
+    get(&an, 8, "the appearance state's length");
+    if (an != size - at) fail("the appearance state claims " + std::to_string(an) + " bytes, " + std::to_string(size - at) + " follow");
+    c.appearanceState.resize(size_t(an));
+    if (an) get(c.appearanceState.data(), an, "the appearance state");
   }
   return c;
 }

@@ -18,6 +18,18 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+// The alpha of an image with one (RGBA, gray + alpha) as bytes, resampled like its color; empty without one.
+std::vector<uint8_t> alphaBytes(const Image& img, const Camera& cam, const Distortion& d) {
+  if (img.channels != 4 && img.channels != 2) return {};
+  Image a{img.width, img.height, 1, std::vector<float>(size_t(img.width) * img.height)};
+  for (size_t p = 0; p < a.pixels.size(); ++p) a.pixels[p] = img.pixels[p * size_t(img.channels) + size_t(img.channels) - 1];
+  if (d.any()) a = undistort(a, cam, d);
+  std::vector<uint8_t> out(a.pixels.size());
+  for (size_t p = 0; p < out.size(); ++p) out[p] = uint8_t(std::lround(std::clamp(a.pixels[p], 0.0f, 1.0f) * 255.0f));
+  return out;
+}
+
 [[noreturn]] void fail(const std::string& file, const std::string& msg) { throw std::runtime_error(file + ": " + msg); }
 
 json readJson(const std::string& path) {
@@ -153,6 +165,7 @@ std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& 
       const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
       v.rgb = compositeRgb(img, bg);
       if (d.any()) v.rgb = undistort(v.rgb, cam, d);
+      if (opt.keepAlpha) v.alpha = alphaBytes(img, cam, d);
     }
     if (d.any() && distorted) *distorted = true;
     v.camera = cam;
@@ -442,8 +455,10 @@ void loadColmap(const fs::path& root, const DatasetOptions& opt, Dataset& ds) {
                             " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
     if (opt.downscale > 1) cam = cam.downscaled(opt.downscale);
     const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
-    v.rgb = compositeRgb(downscale(full, opt.downscale), bg);
+    const Image img = downscale(full, opt.downscale);
+    v.rgb = compositeRgb(img, bg);
     if (d.any()) v.rgb = undistort(v.rgb, cam, d);
+    if (opt.keepAlpha) v.alpha = alphaBytes(img, cam, d);
     v.camera = cam;
     bool isTest = opt.testEvery > 0 && i % size_t(opt.testEvery) == 0;
     (isTest ? ds.test : ds.train).push_back(std::move(v));

@@ -16,6 +16,7 @@ struct DatasetOptions {
   glm::vec3 background{1.0f};           // RGBA images are composited over this color
   int testEvery = 8;                    // nerfstudio / COLMAP: every Nth image is held out (0 = none)
   bool loadTestImages = true;           // false: test cameras only (render)
+  bool keepAlpha = false;               // keep RGBA images' alpha (View::alpha): a fit with random backgrounds
 };
 
 // One posed image.
@@ -23,6 +24,7 @@ struct View {
   Camera camera;
   std::string imagePath;
   Image rgb;  // composited RGB at the camera's resolution
+  std::vector<uint8_t> alpha;  // with DatasetOptions::keepAlpha and an image with alpha: its alpha (0..255); else empty
 };
 
 // Posed training and held-out views, plus an optional sparse point cloud for initialization.

@@ -27,7 +27,17 @@ struct FitOptions {
   uint32_t featureChannels = 0;
   bool featuresMoveGeometry = false;  // the feature losses' gradients also reach the geometry (through alpha)
   glm::vec3 background{1.0f};
-  // Densification (gsplat default strategy).
+  // Real captures: a random background color per step (nothing can stay see-through and take the background's
+  // color), and a per-view affine color transform for exposure and white balance (engine/optim/appearance.h).
+  bool randomBackground = false;
+  std::string appearance = "none";  // none, affine
+  double appearanceLr = 0.001;
+  double appearanceIdentity = 0.01;  // weight of the pull toward identity, per unit of the loss
+  // Densification: "default" (3DGS / gsplat's default strategy: clone, split, prune, opacity resets) or "mcmc"
+  // (engine/train/mcmc.h: relocation, growth by opacity up to --max-gaussians, position noise, L1 terms).
+  std::string strategy = "default";
+  double mcmcNoiseLr = 5e5;
+  double opacityReg = 0.01, scaleReg = 0.01;  // mcmc: weights of the mean opacity and mean scale in the loss
   double gradThreshold = 0.0002;
   double pruneOpacity = 0.005;
   double growScale3d = 0.01;       // times the extent: clone below, split above

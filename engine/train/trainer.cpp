@@ -17,6 +17,7 @@
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
+#include "engine/train/mcmc.h"
 
 namespace splatrel {
 
@@ -124,6 +125,7 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
+  if (opt.appearance == "affine") appearance_ = std::make_unique<ViewAppearance>(data.train.size(), opt.appearanceLr, opt.appearanceIdentity);
   if (opt.freezeGeometry)
     for (int g = 0; g < kParamGroups; ++g)
       if (ParamGroup(g) != ParamGroup::Features) adam_->freeze(ParamGroup(g));
@@ -180,17 +182,19 @@ void Trainer::initialize() {
     }
   }
   std::vector<float> scale = nearestNeighbourScale(pts);
+  // MCMC starts small and half opaque (gsplat's MCMC configuration: init_scale 0.1, init_opa 0.5).
+  const bool mcmc = opt_.strategy == "mcmc";
   model_ = GaussianModel();
   model_.featureChannels = opt_.featureChannels;
   model_.resize(pts.size());
   for (size_t i = 0; i < pts.size(); ++i) {
     for (int k = 0; k < 3; ++k) {
       model_.group(ParamGroup::Means)[3 * i + k] = pts[i][k];
-      model_.group(ParamGroup::LogScales)[3 * i + k] = std::log(scale[i]);
+      model_.group(ParamGroup::LogScales)[3 * i + k] = std::log(scale[i] * (mcmc ? 0.1f : 1.0f));
       model_.group(ParamGroup::ShCoeffs)[i * 48 + k] = float((cols[i][k] - 0.5) / kC0);
     }
     model_.group(ParamGroup::Quats)[4 * i] = 1.0f;
-    model_.group(ParamGroup::OpacityLogits)[i] = logit(0.1);
+    model_.group(ParamGroup::OpacityLogits)[i] = logit(mcmc ? 0.5 : 0.1);
   }
   std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
   for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
@@ -198,6 +202,14 @@ void Trainer::initialize() {
   gradAccum_.assign(model_.count, 0.0f);
   visibleCount_.assign(model_.count, 0);
   step_ = 0;
+}
+
+glm::vec3 Trainer::backgroundForStep(int step) const {
+  if (!opt_.randomBackground) return opt_.background;
+  std::mt19937 rng(opt_.seed * 2654435761u + uint32_t(step) * 40503u + 17u);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const float r = u(rng), g = u(rng), b = u(rng);
+  return glm::vec3(r, g, b);
 }
 
 int Trainer::activeShDegree() const {
@@ -276,7 +288,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   const bool fieldStep = objective_ && model_.featureChannels > 0 && objective_->active(step_);
   SplatRasterizer& raster = fieldStep || !colorRaster_ ? *raster_ : *colorRaster_;
   const std::vector<uint8_t> regions = fieldStep ? objective_->featureRegions(v, viewIndex, step_) : std::vector<uint8_t>{};
-  raster.forward(cam, *dparams_, model_.count, deg, opt_.background, regions.empty() ? nullptr : &regions);
+  const glm::vec3 bg = backgroundForStep(step_);
+  raster.forward(cam, *dparams_, model_.count, deg, bg, regions.empty() ? nullptr : &regions);
   lap("forward");
   device(raster.forwardTimes());
   std::vector<float> rgbt = raster.readRgbT();
@@ -295,14 +308,31 @@ double Trainer::stepOnce(size_t viewIndex) {
       channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
       channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
     }
-    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, opt_.background);
+    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg);
     gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
     lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
     if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
     lap("fields");
   }
+  // Over another background than the dataset's, an image with alpha shows that background where it is see-through
+  // (an opaque photo is its own target whatever the background).
+  const std::vector<float>* target = &v.rgb.pixels;
+  std::vector<float> retargeted;
+  if (bg != opt_.background && !v.alpha.empty()) {
+    retargeted = v.rgb.pixels;
+    for (size_t p = 0; p < P; ++p)
+      for (int k = 0; k < 3; ++k) retargeted[p * 3 + k] += (1.0f - v.alpha[p] / 255.0f) * (bg[k] - opt_.background[k]);
+    target = &retargeted;
+  }
   std::vector<float> grad;
-  LossValue lv = photometricLoss(rgb, v.rgb.pixels, cam.width, cam.height, opt_.ssimLambda, &grad);
+  LossValue lv;
+  if (appearance_) {
+    const std::vector<float> shown = appearance_->apply(viewIndex, rgb);
+    lv = photometricLoss(shown, *target, cam.width, cam.height, opt_.ssimLambda, &grad);
+    grad = appearance_->step(viewIndex, rgb, grad);
+  } else {
+    lv = photometricLoss(rgb, *target, cam.width, cam.height, opt_.ssimLambda, &grad);
+  }
   if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
   pg.rgba.assign(P * 4, 0.0f);
   for (size_t p = 0; p < P; ++p)
@@ -324,7 +354,7 @@ double Trainer::stepOnce(size_t viewIndex) {
     for (size_t i = 0; i < gf.size(); ++i) gf[i] += gaussianFeatureGrads_[i];
   }
   // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
-  if (RefineSchedule::of(opt_).gathers(step_)) {
+  if (opt_.strategy == "default" && RefineSchedule::of(opt_).gathers(step_)) {
     auto g2 = raster.readGrad2d();
     auto tc = raster.readTileCounts();
     const size_t V = gpu::gradStride(raster.featureChannels());
@@ -336,6 +366,7 @@ double Trainer::stepOnce(size_t viewIndex) {
     }
   }
   lap("grad_readback");
+  if (opt_.strategy == "mcmc") mcmc::addRegularization(model_, opt_.opacityReg, opt_.scaleReg, grads_);
   // The color-only steps computed no feature gradient: the features keep still (no momentum drift between the
   // steps of a feature loss that runs every few steps).
   adam_->step(model_, grads_, step_, &raster == colorRaster_.get() ? 1u << int(ParamGroup::Features) : 0u);
@@ -353,6 +384,19 @@ void Trainer::densify() {
   const int s = step_;
   const RefineSchedule sched = RefineSchedule::of(opt_);
   const double extent = data_->extent;
+  if (opt_.strategy == "mcmc") {
+    if (sched.refines(s)) {
+      std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
+      mcmc::relocateDead(model_, adam_->moments(), float(opt_.pruneOpacity), rng);
+      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, float(opt_.pruneOpacity), rng);
+      adam_->grow(model_);
+      gradAccum_.assign(model_.count, 0.0f);
+      visibleCount_.assign(model_.count, 0);
+    }
+    std::mt19937 rng(opt_.seed * 2246822519u + uint32_t(s));
+    mcmc::perturbPositions(model_, adam_->lr(ParamGroup::Means, s - 1) * opt_.mcmcNoiseLr, rng);
+    return;
+  }
   if (sched.refines(s)) {
     const size_t n = model_.count;
     auto& ls = model_.group(ParamGroup::LogScales);
@@ -427,7 +471,7 @@ void Trainer::writeProfile() const {
 
 void Trainer::saveCheckpoint() const {
   writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(), gradAccum_,
-                  visibleCount_, objective_ ? objective_->saveState() : std::string());
+                  visibleCount_, objective_ ? objective_->saveState() : std::string(), appearance_ ? appearance_->save() : std::string());
 }
 
 bool Trainer::resume() {
@@ -442,6 +486,12 @@ bool Trainer::resume() {
   if (objective_) objective_->loadState(c.objectiveState, path);
   else if (!c.objectiveState.empty())
     throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
+  if (appearance_) {
+    if (c.appearanceState.empty()) throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance " + opt_.appearance);
+    appearance_->load(c.appearanceState, path);
+  } else if (!c.appearanceState.empty()) {
+    throw std::runtime_error(path + ": the checkpoint holds appearance transforms, the run has none (resume with the same --appearance)");
+  }
   model_ = std::move(c.model);
   adam_->moments() = std::move(c.moments);
   gradAccum_ = std::move(c.gradAccum);

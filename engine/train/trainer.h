@@ -9,6 +9,7 @@
 
 #include "engine/io/dataset.h"
 #include "engine/optim/adam.h"
+#include "engine/optim/appearance.h"
 #include "engine/train/feature_objective.h"
 #include "engine/train/fit_options.h"
 #include "engine/raster/gaussian_model.h"
@@ -63,6 +64,11 @@ class Trainer {
   void saveCheckpoint() const;
   // Seconds of wall time spent in steps so far.
   double trainSeconds() const { return trainSeconds_; }
+  // The per-view appearance transforms (null without --appearance).
+  const ViewAppearance* appearance() const { return appearance_.get(); }
+  // The background color the step from `step` renders over: the fit's, or with --random-background one drawn
+  // from the seed and the step.
+  glm::vec3 backgroundForStep(int step) const;
   // Per-stage time of the steps run by this process (not those before a resume).
   const StageProfile& profile() const { return profile_; }
 
@@ -80,6 +86,7 @@ class Trainer {
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
+  std::unique_ptr<ViewAppearance> appearance_;  // with --appearance affine
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
   std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;

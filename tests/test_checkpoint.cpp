@@ -46,7 +46,8 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
   const std::vector<uint32_t> seen{1, 0, 7, 70000, 2};
   for (const std::string& objective : {std::string("decoder bytes\0x", 15), std::string()}) {
     const std::string p = (dir / "checkpoint.bin").string();
-    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective, objective.empty() ? "" : "affine");
+    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective, objective.empty() ? "" : "affine",
+                    objective.empty() ? std::vector<float>{} : std::vector<float>{0.1f, 0, 0.2f, 0.3f, 0.4f});
     const Checkpoint c = readCheckpoint(p);
     CHECK(c.step == 123);
     CHECK(c.model.count == 5);
@@ -59,6 +60,7 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
     CHECK(c.visibleCount == seen);
     CHECK(c.objectiveState == objective);
     CHECK(c.appearanceState == (objective.empty() ? "" : "affine"));
+    CHECK(c.filter3d.size() == (objective.empty() ? 0u : 5u));
   }
   fs::remove_all(dir);
 }
@@ -92,7 +94,7 @@ TEST_CASE("checkpoint: truncated, oversized, inconsistent or non-finite files ar
   // The view counts are floats on disk; one that is not a count is refused (a float-to-unsigned cast of -1 is UB).
   const float minusOne = -1.0f;
   CHECK(patched(good.size() - 8 - 4, &minusOne, 4).find("view count 3 is not a count") != std::string::npos);
-  std::ofstream(p, std::ios::binary | std::ios::trunc) << good << "trailing";
-  CHECK(refusal(p).find("the appearance state claims") != std::string::npos);
+  std::ofstream(p, std::ios::binary | std::ios::trunc) << good << "XXXX" << std::string(8, '\0');  // a section nobody writes
+  CHECK(refusal(p).find("unknown or repeated section") != std::string::npos);
   fs::remove_all(dir);
 }

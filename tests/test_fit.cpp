@@ -98,10 +98,10 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
 
 TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
-  // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited) and per-view
-  // appearance, whose state the checkpoint carries.
+  // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited), per-view
+  // appearance and the 3D filter, whose states the checkpoint carries.
   const bool realCapture = GENERATE(false, true);
-  INFO((realCapture ? "mcmc, random background, affine appearance" : "default strategy"));
+  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter" : "default strategy"));
   DatasetOptions d;
   d.downscale = 4;
   d.keepAlpha = realCapture;
@@ -119,6 +119,7 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
     o.maxGaussians = 4000;  // grows 5% per refinement up to here
     o.randomBackground = true;
     o.appearance = "affine";
+    o.filter3d = true;
   }
   fs::path a = runDir("a"), b = runDir("b");
   { Trainer t(ctx, ds, o, a.string()); t.run(); }

@@ -83,7 +83,7 @@ TEST_CASE("mcmc: dead Gaussians move onto live ones, growth follows opacity up t
   for (size_t i = 0; i < 40; ++i)
     if (i != 7) big.group(ParamGroup::OpacityLogits)[i] = logit(1e-4f);
   AdamMoments bm = onesLike(big);
-  CHECK(mcmc::addByOpacity(big, bm, 1000, 0.005f, rng) == 2);
+  CHECK(mcmc::addByOpacity(big, bm, 1000, 0.05, 0.005f, rng) == 2);
   CHECK(big.count == 42);
   CHECK(bm[int(ParamGroup::Means)][0].size() == 42 * 3);
   CHECK(bm[int(ParamGroup::Means)][0][41 * 3] == 0.0f);
@@ -91,7 +91,7 @@ TEST_CASE("mcmc: dead Gaussians move onto live ones, growth follows opacity up t
   // The drawn one and its two copies share its opacity: stacked, as opaque as it was.
   const double o3 = sigmoid(big.group(ParamGroup::OpacityLogits)[7]);
   CHECK(1 - std::pow(1 - o3, 3) == Approx(0.999).epsilon(1e-3));
-  CHECK(mcmc::addByOpacity(big, bm, 42, 0.005f, rng) == 0);
+  CHECK(mcmc::addByOpacity(big, bm, 42, 0.05, 0.005f, rng) == 0);
 }
 
 TEST_CASE("mcmc: position noise moves the transparent and leaves the opaque; the regularization's gradients", "[mcmc][gradients]") {

@@ -187,7 +187,7 @@ int cmdFit(int argc, char** argv) {
   std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,
               t.trainSeconds());
   printProfile(t.profile());
-  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.model(), fo.shDegree, ds.test, fo.background), run);
+  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.exportModel(), fo.shDegree, ds.test, fo.background), run);
   return 0;
 }
 

@@ -13,11 +13,13 @@ namespace splatrel {
 namespace {
 constexpr char kMagic[8] = {'S', 'P', 'L', 'C', 'K', 'P', 'T', '1'};
 constexpr uint32_t kMaxFeatureChannels = 4096;
+constexpr uint32_t kAppearanceTag = 0x52505041u;  // "APPR"
+constexpr uint32_t kFilter3dTag = 0x33544c46u;    // "FLT3"
 }  // namespace
 
 void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
                      const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount,
-                     const std::string& objectiveState, const std::string& appearanceState) {
+                     const std::string& objectiveState, const std::string& appearanceState, const std::vector<float>& filter3d) {
   std::string out(kMagic, 8);
   auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
   auto putVec = [&](const std::vector<float>& v) {
@@ -39,11 +41,15 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
   const uint64_t on = objectiveState.size();  // length-prefixed, 0 without an objective
   put(&on, 8);
   out += objectiveState;
-  if (!appearanceState.empty()) {  // length-prefixed; checkpoints without it end after the objective
-    const uint64_t an = appearanceState.size();
-    put(&an, 8);
-    out += appearanceState;
-  }
+  // Then optional sections to the end of the file: uint32 tag, uint64 length, bytes.
+  auto section = [&](uint32_t tag, const void* p, uint64_t n) {
+    if (!n) return;
+    put(&tag, 4);
+    put(&n, 8);
+    put(p, n);
+  };
+  section(kAppearanceTag, appearanceState.data(), appearanceState.size());
+  section(kFilter3dTag, filter3d.data(), filter3d.size() * 4);
   writeFileAtomic(path, out);
 }
 
@@ -111,12 +117,24 @@ Checkpoint readCheckpoint(const std::string& path) {
     c.objectiveState.resize(size_t(on));
     if (on) get(c.objectiveState.data(), on, "the feature objective's state");
   }
-  if (at < size) {
-    uint64_t an;
-    get(&an, 8, "the appearance state's length");
-    if (an != size - at) fail("the appearance state claims " + std::to_string(an) + " bytes, " + std::to_string(size - at) + " follow");
-    c.appearanceState.resize(size_t(an));
-    if (an) get(c.appearanceState.data(), an, "the appearance state");
+  while (at < size) {
+    uint32_t tag;
+    uint64_t n;
+    get(&tag, 4, "a section's tag");
+    get(&n, 8, "a section's length");
+    if (n > size - at) fail("a section claims " + std::to_string(n) + " bytes, " + std::to_string(size - at) + " follow");
+    if (tag == kAppearanceTag && c.appearanceState.empty()) {
+      c.appearanceState.resize(size_t(n));
+      get(c.appearanceState.data(), n, "the appearance state");
+    } else if (tag == kFilter3dTag && c.filter3d.empty()) {
+      if (n != count * 4) fail("the 3D filter holds " + std::to_string(n / 4) + " sizes for " + std::to_string(count) + " Gaussians");
+      c.filter3d.resize(size_t(count));
+      get(c.filter3d.data(), n, "the 3D filter");
+      for (size_t i = 0; i < c.filter3d.size(); ++i)
+        if (!(c.filter3d[i] >= 0 && std::isfinite(c.filter3d[i]))) fail("3D filter size " + std::to_string(i) + " is not a size");
+    } else {
+      fail("unknown or repeated section " + std::to_string(tag));
+    }
   }
   return c;
 }

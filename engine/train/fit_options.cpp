@@ -20,6 +20,7 @@ void validate(const FitOptions& o) {
     }
   }
   if (o.freezeGeometry && o.initPly.empty()) throw std::runtime_error("--freeze-geometry needs --init-ply FILE (the splat to keep)");
+  if (o.freezeGeometry && o.filter3d) throw std::runtime_error("--freeze-geometry keeps the splat as it is: --filter-3d would change it");
   if (o.freezeGeometry && o.strategy == "mcmc") throw std::runtime_error("--freeze-geometry keeps the splat as it is: --strategy mcmc would move it");
   if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly)) throw std::runtime_error("--init-ply " + o.initPly + ": not found");
 }
@@ -47,12 +48,15 @@ const options::Table<FitOptions>& fitOptionTable() {
                       "train over a random background color per step (real captures: no see-through fog of the background color)"),
         choice("--appearance", "appearance", &F::appearance, {"none", "affine"},
                "per-view color compensation: affine (a 3x3 + offset color transform per training view, for exposure)"),
+        options::flag("--filter-3d", "filter_3d", &F::filter3d,
+                      "anti-aliasing: mip-splatting's 3D filter (nothing thinner than a training pixel; baked into the PLY)"),
         number("--lr-appearance", "lr_appearance", &F::appearanceLr, 0, 1, "R", "learning rate of the per-view appearance transforms"),
         number("--appearance-identity", "appearance_identity", &F::appearanceIdentity, 0, 1e6, "W",
                "pull of each appearance transform toward identity (keeps the colors in the Gaussians)"),
         choice("--strategy", "strategy", &F::strategy, {"default", "mcmc"},
                "densification: default (clone/split/prune/reset) or mcmc (relocate dead Gaussians, grow 5% up to --max-gaussians, noise)"),
         number("--mcmc-noise-lr", "mcmc_noise_lr", &F::mcmcNoiseLr, 0, 1e12, "R", "mcmc: position noise, times the position learning rate"),
+        number("--mcmc-growth", "mcmc_growth", &F::mcmcGrowth, 0, 10, "G", "mcmc: each refinement adds this share of the Gaussians (gsplat: 0.05)"),
         number("--opacity-reg", "opacity_reg", &F::opacityReg, 0, 1e6, "W", "mcmc: weight of the mean opacity in the loss"),
         number("--scale-reg", "scale_reg", &F::scaleReg, 0, 1e6, "W", "mcmc: weight of the mean scale in the loss"),
         number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G", "densify Gaussians whose mean 2D gradient passes G"),

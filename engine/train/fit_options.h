@@ -33,10 +33,12 @@ struct FitOptions {
   std::string appearance = "none";  // none, affine
   double appearanceLr = 0.001;
   double appearanceIdentity = 0.01;  // weight of the pull toward identity, per unit of the loss
+  bool filter3d = false;  // mip-splatting's 3D smoothing filter (engine/train/filter3d.h), baked into the PLY
   // Densification: "default" (3DGS / gsplat's default strategy: clone, split, prune, opacity resets) or "mcmc"
   // (engine/train/mcmc.h: relocation, growth by opacity up to --max-gaussians, position noise, L1 terms).
   std::string strategy = "default";
   double mcmcNoiseLr = 5e5;
+  double mcmcGrowth = 0.05;  // mcmc: each refinement adds this share of the count (up to --max-gaussians)
   double opacityReg = 0.01, scaleReg = 0.01;  // mcmc: weights of the mean opacity and mean scale in the loss
   double gradThreshold = 0.0002;
   double pruneOpacity = 0.005;

@@ -100,8 +100,8 @@ size_t relocateDead(GaussianModel& m, AdamMoments& moments, float minOpacity, st
   return dead.size();
 }
 
-size_t addByOpacity(GaussianModel& m, AdamMoments& moments, size_t cap, float minOpacity, std::mt19937& rng) {
-  const size_t n = m.count, target = std::min(cap, size_t(double(n) * 1.05));
+size_t addByOpacity(GaussianModel& m, AdamMoments& moments, size_t cap, double growth, float minOpacity, std::mt19937& rng) {
+  const size_t n = m.count, target = std::min(cap, size_t(double(n) * (1.0 + growth)));
   if (target <= n) return 0;
   const auto& op = m.group(ParamGroup::OpacityLogits);
   std::vector<double> weight(n);

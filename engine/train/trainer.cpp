@@ -17,6 +17,7 @@
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
+#include "engine/train/filter3d.h"
 #include "engine/train/mcmc.h"
 
 namespace splatrel {
@@ -130,6 +131,7 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
     for (int g = 0; g < kParamGroups; ++g)
       if (ParamGroup(g) != ParamGroup::Features) adam_->freeze(ParamGroup(g));
   initialize();
+  if (opt.filter3d) filter3d_ = filter3d::sizes(model_, data.train);
   fs::create_directories(run_);  // after everything that can refuse the options or the initial PLY
 }
 
@@ -203,6 +205,8 @@ void Trainer::initialize() {
   visibleCount_.assign(model_.count, 0);
   step_ = 0;
 }
+
+GaussianModel Trainer::exportModel() const { return filter3d_.empty() ? model_ : filter3d::baked(model_, filter3d_); }
 
 glm::vec3 Trainer::backgroundForStep(int step) const {
   if (!opt_.randomBackground) return opt_.background;
@@ -283,6 +287,14 @@ double Trainer::stepOnce(size_t viewIndex) {
   const View& v = data_->train[viewIndex];
   const Camera& cam = v.camera;
   const int deg = activeShDegree();
+  // With the 3D filter the step renders the filtered model: its scales and opacities stand in for the raw ones
+  // until the gradients are read back.
+  const bool filtered = !filter3d_.empty();
+  if (filtered) {
+    filter3d::apply(model_, filter3d_, filteredScales_, filteredLogits_);
+    std::swap(model_.group(ParamGroup::LogScales), filteredScales_);
+    std::swap(model_.group(ParamGroup::OpacityLogits), filteredLogits_);
+  }
   dparams_->upload(model_);
   lap("upload");
   const bool fieldStep = objective_ && model_.featureChannels > 0 && objective_->active(step_);
@@ -346,6 +358,11 @@ double Trainer::stepOnce(size_t viewIndex) {
   grads_.featureChannels = raster.featureChannels();
   grads_.resize(model_.count);
   raster.downloadGrads(*dgrads_, model_, grads_);
+  if (filtered) {
+    std::swap(model_.group(ParamGroup::LogScales), filteredScales_);
+    std::swap(model_.group(ParamGroup::OpacityLogits), filteredLogits_);
+    filter3d::backward(model_, filter3d_, filteredLogits_, grads_);
+  }
   if (grads_.featureChannels != model_.featureChannels) {
     grads_.featureChannels = model_.featureChannels;
     grads_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
@@ -388,10 +405,11 @@ void Trainer::densify() {
     if (sched.refines(s)) {
       std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
       mcmc::relocateDead(model_, adam_->moments(), float(opt_.pruneOpacity), rng);
-      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, float(opt_.pruneOpacity), rng);
+      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, opt_.mcmcGrowth, float(opt_.pruneOpacity), rng);
       adam_->grow(model_);
       gradAccum_.assign(model_.count, 0.0f);
       visibleCount_.assign(model_.count, 0);
+      if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
     }
     std::mt19937 rng(opt_.seed * 2246822519u + uint32_t(s));
     mcmc::perturbPositions(model_, adam_->lr(ParamGroup::Means, s - 1) * opt_.mcmcNoiseLr, rng);
@@ -453,6 +471,7 @@ void Trainer::densify() {
     adam_->compact(shape, keep);
     gradAccum_.assign(model_.count, 0.0f);
     visibleCount_.assign(model_.count, 0);
+    if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
   }
   if (sched.resets(s)) {
     for (auto& o : model_.group(ParamGroup::OpacityLogits)) o = std::min(o, logit(2 * opt_.pruneOpacity));
@@ -471,7 +490,8 @@ void Trainer::writeProfile() const {
 
 void Trainer::saveCheckpoint() const {
   writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(), gradAccum_,
-                  visibleCount_, objective_ ? objective_->saveState() : std::string(), appearance_ ? appearance_->save() : std::string());
+                  visibleCount_, objective_ ? objective_->saveState() : std::string(), appearance_ ? appearance_->save() : std::string(),
+                  filter3d_);
 }
 
 bool Trainer::resume() {
@@ -492,6 +512,9 @@ bool Trainer::resume() {
   } else if (!c.appearanceState.empty()) {
     throw std::runtime_error(path + ": the checkpoint holds appearance transforms, the run has none (resume with the same --appearance)");
   }
+  if (opt_.filter3d != !c.filter3d.empty())
+    throw std::runtime_error(path + (opt_.filter3d ? ": the checkpoint has no 3D filter, the run asks for --filter-3d" : ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)"));
+  filter3d_ = std::move(c.filter3d);
   model_ = std::move(c.model);
   adam_->moments() = std::move(c.moments);
   gradAccum_ = std::move(c.gradAccum);
@@ -534,7 +557,7 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
   }
   writeProfile();
   if (step_ < opt_.steps) return;
-  writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), model_, opt_.shDegree);
+  writeGaussianPly((fs::path(run_) / "point_cloud.ply").string(), exportModel(), opt_.shDegree);
   if (objective_) objective_->writeOutputs(run_);
 }
 

@@ -57,7 +57,10 @@ class Trainer {
   void run(const std::function<void(const FitProgress&)>& onProgress = {}, int stopAt = -1);
   // One optimization step on training view `viewIndex`; returns the loss value.
   double stepOnce(size_t viewIndex);
+  // The optimized parameters (with --filter-3d: before the filter).
   const GaussianModel& model() const { return model_; }
+  // What renders: the model with the 3D filter baked in (the model itself without it). RUN/point_cloud.ply.
+  GaussianModel exportModel() const;
   int step() const { return step_; }
   int activeShDegree() const;
   // Writes RUN/checkpoint.bin atomically.
@@ -87,6 +90,7 @@ class Trainer {
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
   std::unique_ptr<ViewAppearance> appearance_;  // with --appearance affine
+  std::vector<float> filter3d_, filteredScales_, filteredLogits_;  // with --filter-3d: sizes per Gaussian, scratch
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
   std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;

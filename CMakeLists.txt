@@ -117,7 +117,7 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/viewer_files.cpp
   COMMENT "viewer page" VERBATIM)
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
                tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp
-               tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
+               tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_fields PkgConfig::HTTPLIB)
 
 # ---- tests ---------------------------------------------------------------------------------------

@@ -10,7 +10,6 @@
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "tests/gpu_fixture.h"
-#include "tests/scoped_env.h"
 #include "tests/random_scenes.h"
 
 using namespace splatrel;
@@ -34,7 +33,7 @@ struct GroupStats {
   size_t count = 0;
 };
 
-void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKernels kernels) {
+void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKernels kernels, const RasterOptions& options = {}) {
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(48, 40);
   GaussianModel m = test::randomScene(n, C, seed);
@@ -53,7 +52,7 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKerne
 
   GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
   params.upload(m);
-  SplatRasterizer r(ctx, C, kernels);
+  SplatRasterizer r(ctx, C, kernels, true, options);
   r.forward(cam, params, n, degree, bg);
   PixelGrads pg;
   pg.rgba.resize(P * 4);
@@ -115,22 +114,24 @@ void checkGradients(size_t n, uint32_t C, int degree, uint32_t seed, RasterKerne
 void checkBothKernels(size_t n, uint32_t C, int degree, uint32_t seed) {
   SECTION("tile kernels") { checkGradients(n, C, degree, seed, RasterKernels::Tile); }
   if (SplatRasterizer::subgroupKernelsSupported(test::gpu())) {
+    RasterOptions o;
     SECTION("subgroup kernels, binning 8x8") {
-      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "8"}});
-      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      o.tileSize = 8;
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup, o);
     }
     // 16x16 binning is what devices with 16-lane subgroups get: several blocks per tile, each with its own slots.
     SECTION("subgroup kernels binning 16x16 tiles") {
-      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}});
-      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      o.tileSize = 16;
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup, o);
     }
     SECTION("slots over the buffer limit: 16x16 binning, then one block per tile") {
-      test::ScopedEnv env({{"SPLATREL_SLOT_LIMIT", "1"}});
-      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      o.slotLimit = 1;
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup, o);
     }
     SECTION("subgroup kernels binning 16x16 tiles, one block per tile (the fallback when slots would not fit)") {
-      test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}, {"SPLATREL_BWD_ONE_BLOCK", "1"}});
-      checkGradients(n, C, degree, seed, RasterKernels::Subgroup);
+      o.tileSize = 16;
+      o.oneBlockBackward = true;
+      checkGradients(n, C, degree, seed, RasterKernels::Subgroup, o);
     }
   }
 }

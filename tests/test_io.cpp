@@ -157,3 +157,45 @@ TEST_CASE("camera JSON: a camera written by cameraJson reads back, bad files nam
   }
   fs::remove_all(dir);
 }
+
+TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its colors; RGBA alpha is kept when asked", "[io]") {
+  fs::path d = tempDir("ply_points");
+  Image img{4, 3, 4, std::vector<float>(4 * 3 * 4, 1.0f)};
+  img.at(1, 2, 3) = 0.0f;  // one see-through pixel
+  savePng((d / "a.png").string(), img);
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+                    "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
+  const float xyz[2][3] = {{0.5f, -1, 2}, {3, 4, 5}};
+  const unsigned char rgb[2][3] = {{255, 0, 51}, {0, 255, 0}};
+  for (int i = 0; i < 2; ++i) {
+    ply.append(reinterpret_cast<const char*>(xyz[i]), 12);
+    ply.append(reinterpret_cast<const char*>(rgb[i]), 3);
+  }
+  std::ofstream(d / "points.ply", std::ios::binary) << ply;
+  writeText(d / "transforms.json",
+            R"({"fl_x": 4, "w": 4, "h": 3, "ply_file_path": "points.ply", "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,2],[0,0,0,1]]}]})");
+  DatasetOptions o;
+  o.testEvery = 0;
+  o.keepAlpha = true;
+  const Dataset ds = loadDataset(d.string(), o);
+  REQUIRE(ds.points.size() == 2);
+  CHECK(ds.points[1] == glm::vec3(3, 4, 5));
+  CHECK(ds.pointColors[0].z == Approx(0.2f));
+  REQUIRE(ds.train.size() == 1);
+  REQUIRE(ds.train[0].alpha.size() == 12);
+  CHECK(int(ds.train[0].alpha[2 * 4 + 1]) == 0);
+  CHECK(int(ds.train[0].alpha[0]) == 255);
+  o.keepAlpha = false;
+  CHECK(loadDataset(d.string(), o).train[0].alpha.empty());
+  // A count the file cannot hold, and a NaN coordinate, are refused naming the file.
+  std::string big = ply;
+  big.replace(big.find("vertex 2"), 8, "vertex 99999999");
+  std::ofstream(d / "points.ply", std::ios::binary | std::ios::trunc) << big;
+  CHECK(errorOf([&] { loadDataset(d.string(), o); }).find("points.ply: claims 99999999 vertices") != std::string::npos);
+  std::string nan = ply;
+  const float q = std::nanf("");
+  nan.replace(nan.size() - 15, 4, reinterpret_cast<const char*>(&q), 4);
+  std::ofstream(d / "points.ply", std::ios::binary | std::ios::trunc) << nan;
+  CHECK(errorOf([&] { loadDataset(d.string(), o); }).find("vertex 1 has a non-finite coordinate") != std::string::npos);
+  fs::remove_all(d);
+}

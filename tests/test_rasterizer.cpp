@@ -10,7 +10,6 @@
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "tests/gpu_fixture.h"
-#include "tests/scoped_env.h"
 #include "tests/random_scenes.h"
 
 using namespace splatrel;
@@ -22,11 +21,11 @@ struct Diff {
 };
 
 Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree,
-                    RasterKernels kernels = RasterKernels::Auto) {
+                    RasterKernels kernels = RasterKernels::Auto, const RasterOptions& options = {}) {
   glm::vec3 bg(0.2f, 0.5f, 0.9f);
   GaussianDeviceArrays params(ctx, "p.");
   params.upload(m);
-  SplatRasterizer r(ctx, m.featureChannels, kernels);
+  SplatRasterizer r(ctx, m.featureChannels, kernels, true, options);
   r.forward(cam, params, m.count, degree, bg);
   auto rgbt = r.readRgbT();
   auto depth = r.readDepth();
@@ -62,13 +61,14 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
   // rasterizer would often pick 16x16, which the next test case covers).
   std::vector<RasterKernels> kernels{RasterKernels::Tile};
   if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
+  RasterOptions eight;
+  eight.tileSize = 8;
   {
-  test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "8"}});
   for (RasterKernels k : kernels) {
   uint32_t seed = 1;
   for (const Case& c : cases) {
     GaussianModel m = test::randomScene(c.n, c.C, seed++, c.kind);
-    Diff d = compareForward(ctx, m, cam, c.degree, k);
+    Diff d = compareForward(ctx, m, cam, c.degree, k, eight);
     INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
               << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " depth=" << d.depth << " feat=" << d.feat);
     CHECK(d.coverage > (c.n == 1 ? 0.0005 : 0.02));
@@ -93,8 +93,9 @@ TEST_CASE("image sizes that are not multiples of the tile size render fully", "[
     CHECK(d.alpha <= 1e-4);
   }
   if (SplatRasterizer::subgroupKernelsSupported(ctx)) {  // the subgroup kernels binning 16x16 (16-lane devices)
-    test::ScopedEnv env({{"SPLATREL_TILE_SIZE", "16"}});
-    Diff d = compareForward(ctx, m, cam, 2, RasterKernels::Subgroup);
+    RasterOptions sixteen;
+    sixteen.tileSize = 16;
+    Diff d = compareForward(ctx, m, cam, 2, RasterKernels::Subgroup, sixteen);
     CHECK(d.rgb <= 1e-4);
     CHECK(d.alpha <= 1e-4);
   }
@@ -109,22 +110,25 @@ TEST_CASE("the sorts' layouts give the same render", "[rasterizer]") {
   GaussianModel m = test::randomScene(3000, 0, 91);
   GaussianDeviceArrays params(ctx, "p.");
   params.upload(m);
-  auto render = [&] {
-    SplatRasterizer r(ctx, 0);
+  auto render = [&](const RasterOptions& o) {
+    SplatRasterizer r(ctx, 0, RasterKernels::Auto, true, o);
     r.forward(cam, params, m.count, 3, glm::vec3(0.3f));
     return r.readRgbT();
   };
-  const std::vector<float> base = render();
-  for (const char* threads : {"256", "16"}) {
-    test::ScopedEnv env({{"SPLATREL_RADIX_THREADS", threads}});
+  const std::vector<float> base = render({});
+  for (uint32_t threads : {256u, 16u}) {
+    RasterOptions o;
+    o.radixThreads = threads;
     INFO("radix invocations per block: " << threads);
-    CHECK(render() == base);
+    CHECK(render(o) == base);
   }
   // Tile ids by the radix sort (grids of more than COUNTING_SORT_BINS tiles) instead of the counting sort.
-  for (const char* threads : {"8", "256"}) {
-    test::ScopedEnv env({{"SPLATREL_TILE_SORT", "radix"}, {"SPLATREL_RADIX_THREADS", threads}});
+  for (uint32_t threads : {8u, 256u}) {
+    RasterOptions o;
+    o.radixTileSort = true;
+    o.radixThreads = threads;
     INFO("tile ids by the radix sort, invocations per block: " << threads);
-    CHECK(render() == base);
+    CHECK(render(o) == base);
   }
   CHECK(compareForward(ctx, m, cam, 3).rgb <= 1e-4);
   CHECK(ctx.validationMessages() == 0);
@@ -204,10 +208,11 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
   }
   const Camera cam = test::testCamera(72, 56);  // a 5 x 4 region grid, the last row and column partial
   for (uint32_t C : {8u, 5u})
-    for (const char* tile : {"8", "16"})
+    for (uint32_t tile : {8u, 16u})
       for (bool toGeometry : {false, true}) {
         INFO("C = " << C << ", binning " << tile << ", features to geometry " << toGeometry);
-        test::ScopedEnv env({{"SPLATREL_TILE_SIZE", tile}});
+        RasterOptions binning;
+        binning.tileSize = tile;
         GaussianModel m = test::randomScene(2000, C, 17 + C);
         GaussianDeviceArrays params(ctx, "p."), gFull(ctx, "gf."), gReg(ctx, "gr.");
         params.upload(m);
@@ -231,12 +236,12 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
         for (size_t p = 0; p < P; ++p)
           for (uint32_t c = 0; c < C; ++c) pg.features[p * C + c] = inRegion(p) ? u(rng) : 0.0f;
 
-        SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry), reg(ctx, C, RasterKernels::Subgroup, toGeometry);
+        SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry, binning), reg(ctx, C, RasterKernels::Subgroup, toGeometry, binning);
         full.forward(cam, params, m.count, 3, glm::vec3(0.3f));
         reg.forward(cam, params, m.count, 3, glm::vec3(0.3f), &regions);
         REQUIRE(reg.renderedRegions());
         CHECK(reg.tileSize() == full.tileSize());
-        CHECK(reg.tileSize() == uint32_t(std::atoi(tile)));
+        CHECK(reg.tileSize() == tile);
         CHECK(reg.readRgbT() == full.readRgbT());
         CHECK(reg.readDepth() == full.readDepth());
         CHECK(reg.readCounts() == full.readCounts());

@@ -1,6 +1,9 @@
 #include "tools/bench_command.h"
 
 #include <algorithm>
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +27,7 @@
 #include "fields/graph/segmentation.h"
 #include "fields/relation_field.h"
 #include "tools/cli_args.h"
+#include "tools/environment.h"
 #include "tools/run_files.h"
 
 namespace splatrel {
@@ -72,7 +76,7 @@ constexpr double kBwdFlopPerPair = 70.0;
 double measureFmaPeak(VulkanContext& ctx) {
   ComputeKernel k(ctx, "fma_peak", 1, sizeof(gpu::KernelArgs));
   GpuBuffer out(ctx, "fma_out");
-  const uint32_t groups = 512, iters = 4096;
+  const uint32_t groups = 512, iters = 1024, chains = 32;
   out.reserve(size_t(groups) * 256 * 4);
   CommandSequence seq(ctx);
   double best = 0;
@@ -83,7 +87,51 @@ double measureFmaPeak(VulkanContext& ctx) {
     seq.mark("fma");
     seq.submit();
     double msv = seq.stageTimes().empty() ? 0 : seq.stageTimes()[0].second;
-    if (msv > 0) best = std::max(best, double(groups) * 256 * iters * 8 * 2 / (msv * 1e6));
+    if (msv > 0) best = std::max(best, double(groups) * 256 * iters * chains * 2 / (msv * 1e6));
+  }
+  return best;
+}
+
+// The same on the host, natively: every hardware thread runs independent fused multiply-add chains (8 x 8 lanes
+// with AVX2 + FMA, else scalar std::fma); best of 3, GFLOP/s. A cross-check of the device figure on a CPU driver,
+// where the device is these cores.
+double measureNativeFmaPeak() {
+  const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
+  const long iters = 4000000;
+  double best = 0;
+  for (int r = 0; r < 3; ++r) {
+    std::vector<float> sink(threads);
+    auto work = [&](unsigned t) {
+#if defined(__AVX2__) && defined(__FMA__)
+      __m256 a[8];
+      for (int j = 0; j < 8; ++j) a[j] = _mm256_set1_ps(1e-7f * float(t) + 0.01f * float(j));
+      const __m256 b = _mm256_set1_ps(0.999f), c = _mm256_set1_ps(0.001f);
+      for (long i = 0; i < iters; ++i)
+        for (int j = 0; j < 8; ++j) a[j] = _mm256_fmadd_ps(a[j], b, c);
+      float out[8];
+      __m256 sum = a[0];
+      for (int j = 1; j < 8; ++j) sum = _mm256_add_ps(sum, a[j]);
+      _mm256_storeu_ps(out, sum);
+      sink[t] = out[0] + out[7];
+#else
+      float a[16];
+      for (int j = 0; j < 16; ++j) a[j] = 1e-7f * float(t) + 0.01f * float(j);
+      for (long i = 0; i < iters / 4; ++i)
+        for (int j = 0; j < 16; ++j) a[j] = std::fma(a[j], 0.999f, 0.001f);
+      sink[t] = a[0] + a[15];
+#endif
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> pool;
+    for (unsigned t = 0; t < threads; ++t) pool.emplace_back(work, t);
+    for (auto& th : pool) th.join();
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+#if defined(__AVX2__) && defined(__FMA__)
+    const double flop = double(threads) * double(iters) * 64 * 2;
+#else
+    const double flop = double(threads) * double(iters / 4) * 16 * 2;
+#endif
+    if (s > 0 && sink[0] != 12345.0f) best = std::max(best, flop / s / 1e9);
   }
   return best;
 }
@@ -107,7 +155,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   ctx.resetPeakAllocation();
   m.featureChannels = C;
   m.resize(n);
-  SplatRasterizer r(ctx, C);
+  SplatRasterizer r(ctx, C, RasterKernels::Auto, true, rasterOptionsFromEnvironment());
   GaussianDeviceArrays dp(ctx, "bench.p."), dg(ctx, "bench.g.");
   GaussianModel grads = m;
   AdamOptimizer adam(LearningRates{}, 1.0, 1000);
@@ -214,7 +262,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
     benchRow(ctx, rf.model, view.camera, view.rgb.pixels, steps, C, peak, &regions);
   }
   // The field losses of one step (what `fit` adds on the host), without the decoders' update.
-  SplatRasterizer raster(ctx, C);
+  SplatRasterizer raster(ctx, C, RasterKernels::Auto, true, rasterOptionsFromEnvironment());
   GaussianDeviceArrays dev(ctx, "bench.f.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, rf.dataset.background);
   std::vector<double> host;
@@ -335,10 +383,13 @@ int runBench(int argc, char** argv) {
   const int steps = int(a.integer("--steps", 5));
   const uint32_t C = uint32_t(a.integer("--features", 0));
   if (a.has("--ply") != a.has("--data")) throw std::runtime_error("bench: --ply FILE and --data DATA go together");
-  VulkanContext ctx(ContextOptions{a.str("--device")});
-  const double peak = measureFmaPeak(ctx);
-  std::printf("device: %s, subgroup size %u, measured FMA peak %.1f GFLOP/s; median of %d timed steps per row (after 1 warm-up), C = %u\n",
-              ctx.deviceName().c_str(), ctx.subgroupSize(), peak, steps, C);
+  VulkanContext ctx(contextOptions(a.str("--device")));
+  const double devicePeak = measureFmaPeak(ctx), nativePeak = measureNativeFmaPeak();
+  const double peak = std::max(devicePeak, nativePeak);  // the kernels' fractions: against the higher one
+  std::printf("device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel, %.1f GFLOP/s in a native loop on %u host threads "
+              "(fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 warm-up), C = %u\n",
+              ctx.deviceName().c_str(), ctx.subgroupSize(), devicePeak, nativePeak, std::max(1u, std::thread::hardware_concurrency()), peak,
+              steps, C);
   if (a.has("--fields")) {  // the relationship field of a fitted run
     benchFields(ctx, a.str("--fields"), steps, peak);
     return 0;

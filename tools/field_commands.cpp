@@ -21,6 +21,7 @@
 #include "tools/cli_args.h"
 #include "tools/relevancy_pictures.h"
 #include "tools/run_files.h"
+#include "tools/environment.h"
 
 namespace splatrel {
 
@@ -46,7 +47,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
   if (ds.test.empty()) throw std::runtime_error(rf.dataDir + ": no held-out views to evaluate (fit with --test-every N)");
   auto enc = queryTextEncoder(dec, textEncoder);
-  VulkanContext ctx(ContextOptions{device});
+  VulkanContext ctx(contextOptions(device));
   RelevancyOptions ro;
   ro.mode = relevancyModeFlag(relevancy);
   FieldEvalResult r = evaluateRelationQueries(ctx, rf.model, rf.shDegree, dec, *enc, ds.test, rf.dataDir, rf.dataset.background, ro);
@@ -198,7 +199,7 @@ int cmdQuery(int argc, char** argv) {
       throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
     view = views[size_t(vi)];
   }
-  VulkanContext ctx(ContextOptions{a.str("--device")});
+  VulkanContext ctx(contextOptions(a.str("--device")));
   SplatRasterizer raster(ctx, rf.model.featureChannels);
   GaussianDeviceArrays dev(ctx, "query.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, dopt.background);

@@ -22,6 +22,7 @@
 #include "tools/cli_args.h"
 #include "tools/relevancy_pictures.h"
 #include "tools/run_files.h"
+#include "tools/environment.h"
 
 namespace splatrel {
 
@@ -146,7 +147,7 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
   std::vector<float> lifted;
   if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
-    VulkanContext ctx(ContextOptions{s.device});
+    VulkanContext ctx(contextOptions(s.device));
     lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
   }
   PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
@@ -250,7 +251,7 @@ int evalGraph(int argc, char** argv) {
   const std::string storePath = setup.rf.options.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").string() : setup.rf.options.fields.store;
   const RelationshipStore store = RelationshipStore::load(storePath);
   const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames);
-  VulkanContext ctx(ContextOptions{setup.device});
+  VulkanContext ctx(contextOptions(setup.device));
   const PredictedGraph single = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
                                               *setup.enc, classes, setup.predicateNames, BaselineMode::SingleView);
   const PredictedGraph vote = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
@@ -380,7 +381,7 @@ int cmdSegment(int argc, char** argv) {
   // Everything that can be refused is checked before the work: the text must parse and its nouns name classes.
   parseRelationQuery(text, *setup.enc, predicates);
   const auto t0 = std::chrono::steady_clock::now();
-  VulkanContext ctx(ContextOptions{setup.device});
+  VulkanContext ctx(contextOptions(setup.device));
   std::vector<float> lifted;
   if (setup.latents == "lifted") lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
   const SegmentResult r = segmentByRelation(setup.dec, setup.rf.model, *setup.enc, classes, predicates, text, setup.go, lifted.empty() ? nullptr : &lifted);

@@ -20,6 +20,7 @@
 #include "tools/bench_command.h"
 #include "tools/cli_args.h"
 #include "tools/field_commands.h"
+#include "tools/environment.h"
 #include "tools/run_files.h"
 #include "tools/scene_authoring.h"
 #include "tools/graph_commands.h"
@@ -146,7 +147,7 @@ int cmdFit(int argc, char** argv) {
   opt.dataset.keepAlpha = opt.fit.randomBackground;
   FitOptions& fo = opt.fit;
 
-  VulkanContext ctx(ContextOptions{a.str("--device")});
+  VulkanContext ctx(contextOptions(a.str("--device")));
   std::printf("device: %s\n", ctx.deviceName().c_str());
   Dataset ds = loadDataset(data, opt.dataset);
   std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
@@ -163,7 +164,7 @@ int cmdFit(int argc, char** argv) {
                 fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
                 ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
   }
-  Trainer t(ctx, ds, fo, run);
+  Trainer t(ctx, ds, fo, run, rasterOptionsFromEnvironment());
   if (fields) t.setFeatureObjective(fields.get());
   // A checkpoint that does not fit these options is refused before config.json changes.
   if (a.has("--resume")) {
@@ -215,7 +216,7 @@ int cmdRender(int argc, char** argv) {
   } else {
     throw std::runtime_error("render needs --camera I or --all-test");
   }
-  VulkanContext ctx(ContextOptions{a.str("--device")});
+  VulkanContext ctx(contextOptions(a.str("--device")));
   EvalResult r = evaluateViews(ctx, m, deg, chosen, dopt.background, a.str("-o"));
   std::printf("rendered %zu views to %s (mean PSNR %.2f)\n", chosen.size(), a.str("-o").c_str(), r.meanPsnr);
   return 0;
@@ -234,7 +235,7 @@ int cmdEval(int argc, char** argv) {
   DatasetOptions dopt = datasetOptionsFrom(cfg, run);
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
   if (ds.test.empty()) throw std::runtime_error(cfg.at("data").get<std::string>() + ": no held-out views to evaluate");
-  VulkanContext ctx(ContextOptions{a.str("--device")});
+  VulkanContext ctx(contextOptions(a.str("--device")));
   printEval(evaluateViews(ctx, m, deg, ds.test, dopt.background), run);
   return 0;
 }
@@ -279,7 +280,7 @@ int cmdScene(int argc, char** argv) {
   o.distance = float(a.real("--distance", 1.6));
   SceneMesh scene = loadGltfScene(a.positional()[0]);
   for (const auto& w : scene.warnings) std::fprintf(stderr, "warning: %s: %s\n", a.positional()[0].c_str(), w.c_str());
-  VulkanContext ctx(ContextOptions{a.str("--device")});
+  VulkanContext ctx(contextOptions(a.str("--device")));
   auto t0 = std::chrono::steady_clock::now();
   SceneCoverage cov;
   int n = writeSceneDataset(ctx, scene, o, a.str("-o"), &cov);

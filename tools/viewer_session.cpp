@@ -16,6 +16,7 @@
 #include "fields/graph/segmentation.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/relevancy_pictures.h"
+#include "tools/environment.h"
 
 namespace splatrel {
 
@@ -110,7 +111,7 @@ ViewerSession::ViewerSession(const cli::Args& a, const std::string& run) : run_(
   } catch (const json::exception& e) {
     throw std::runtime_error(rf_.dataDir + "/objects.json: " + e.what());
   }
-  ctx_ = std::make_unique<VulkanContext>(ContextOptions{setup_ ? setup_->device : std::string()});
+  ctx_ = std::make_unique<VulkanContext>(contextOptions(setup_ ? setup_->device : std::string()));
   raster_ = std::make_unique<SplatRasterizer>(*ctx_, rf_.model.featureChannels);
   dev_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "serve.");
   if (setup_) {

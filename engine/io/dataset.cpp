@@ -175,59 +175,6 @@ std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& 
   return views;
 }
 
-// Points of a PLY point cloud with x y z (float) and optional red green blue (uchar); other properties skipped.
-void readPointCloudPly(const std::string& path, Dataset& ds) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) fail(path, "cannot open the point cloud named by 'ply_file_path'");
-  std::string line;
-  size_t count = 0;
-  struct Prop { std::string name; int bytes; };
-  std::vector<Prop> props;
-  bool binary = false;
-  while (std::getline(f, line) && line != "end_header") {
-    std::istringstream s(line);
-    std::string w, type, name;
-    s >> w;
-    if (w == "format") { s >> type; binary = type == "binary_little_endian"; }
-    else if (w == "element") { s >> type >> count; if (type != "vertex") break; }
-    else if (w == "property") {
-      s >> type >> name;
-      int b = type == "float" || type == "int" || type == "uint" || type == "float32" ? 4 : type == "double" ? 8 :
-              type == "uchar" || type == "char" || type == "uint8" ? 1 : type == "ushort" || type == "short" ? 2 : 0;
-      if (!b) fail(path, "unsupported PLY property type '" + type + "'");
-      props.push_back({name, b});
-    }
-  }
-  if (!binary) fail(path, "only binary_little_endian point clouds are supported");
-  std::vector<char> row;
-  size_t stride = 0;
-  for (auto& p : props) stride += p.bytes;
-  std::error_code ec;
-  const uint64_t size = fs::file_size(path, ec);
-  if (stride == 0 && count > 0) fail(path, "the vertex element has no properties");
-  if (ec || (stride && count > size / stride)) fail(path, "claims " + std::to_string(count) + " vertices, more than the file holds");
-  row.resize(stride);
-  for (size_t i = 0; i < count; ++i) {
-    f.read(row.data(), std::streamsize(stride));
-    if (!f) fail(path, "truncated point cloud");
-    glm::vec3 p(0.0f), c(0.5f);
-    size_t off = 0;
-    for (auto& pr : props) {
-      if (pr.bytes == 4 && (pr.name == "x" || pr.name == "y" || pr.name == "z")) {
-        float v;
-        std::memcpy(&v, &row[off], 4);
-        p[pr.name[0] - 'x'] = v;
-      } else if (pr.bytes == 1 && (pr.name == "red" || pr.name == "green" || pr.name == "blue")) {
-        c[pr.name == "red" ? 0 : pr.name == "green" ? 1 : 2] = uint8_t(row[off]) / 255.0f;
-      }
-      off += pr.bytes;
-    }
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) fail(path, "vertex " + std::to_string(i) + " has a non-finite coordinate");
-    ds.points.push_back(p);
-    ds.pointColors.push_back(c);
-  }
-}
-
 // ---- COLMAP ----------------------------------------------------------------------------------------
 struct ColmapCamera {
   std::string model;
@@ -500,6 +447,59 @@ void computeExtent(Dataset& ds) {
   if (r < 1e-6) ds.extent = float(std::max(1e-3, 1.1 * glm::length(look - c)));
 }
 }  // namespace
+
+// Points of a PLY point cloud with x y z (float) and optional red green blue (uchar); other properties skipped.
+void readPointCloudPly(const std::string& path, Dataset& ds) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail(path, "cannot open the point cloud named by 'ply_file_path'");
+  std::string line;
+  size_t count = 0;
+  struct Prop { std::string name; int bytes; };
+  std::vector<Prop> props;
+  bool binary = false;
+  while (std::getline(f, line) && line != "end_header") {
+    std::istringstream s(line);
+    std::string w, type, name;
+    s >> w;
+    if (w == "format") { s >> type; binary = type == "binary_little_endian"; }
+    else if (w == "element") { s >> type >> count; if (type != "vertex") break; }
+    else if (w == "property") {
+      s >> type >> name;
+      int b = type == "float" || type == "int" || type == "uint" || type == "float32" ? 4 : type == "double" ? 8 :
+              type == "uchar" || type == "char" || type == "uint8" ? 1 : type == "ushort" || type == "short" ? 2 : 0;
+      if (!b) fail(path, "unsupported PLY property type '" + type + "'");
+      props.push_back({name, b});
+    }
+  }
+  if (!binary) fail(path, "only binary_little_endian point clouds are supported");
+  std::vector<char> row;
+  size_t stride = 0;
+  for (auto& p : props) stride += p.bytes;
+  std::error_code ec;
+  const uint64_t size = fs::file_size(path, ec);
+  if (stride == 0 && count > 0) fail(path, "the vertex element has no properties");
+  if (ec || (stride && count > size / stride)) fail(path, "claims " + std::to_string(count) + " vertices, more than the file holds");
+  row.resize(stride);
+  for (size_t i = 0; i < count; ++i) {
+    f.read(row.data(), std::streamsize(stride));
+    if (!f) fail(path, "truncated point cloud");
+    glm::vec3 p(0.0f), c(0.5f);
+    size_t off = 0;
+    for (auto& pr : props) {
+      if (pr.bytes == 4 && (pr.name == "x" || pr.name == "y" || pr.name == "z")) {
+        float v;
+        std::memcpy(&v, &row[off], 4);
+        p[pr.name[0] - 'x'] = v;
+      } else if (pr.bytes == 1 && (pr.name == "red" || pr.name == "green" || pr.name == "blue")) {
+        c[pr.name == "red" ? 0 : pr.name == "green" ? 1 : 2] = uint8_t(row[off]) / 255.0f;
+      }
+      off += pr.bytes;
+    }
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) fail(path, "vertex " + std::to_string(i) + " has a non-finite coordinate");
+    ds.points.push_back(p);
+    ds.pointColors.push_back(c);
+  }
+}
 
 Image undistort(const Image& img, const Camera& cam, const Distortion& d) {
   if (!d.any()) return img;

@@ -44,6 +44,11 @@ struct Dataset {
 // text or binary), or a transforms file itself. Throws with the file and field on any bad input.
 Dataset loadDataset(const std::string& path, const DatasetOptions& opt);
 
+// Appends the points (and colors; 0.5 gray without them) of a binary little-endian PLY point cloud with float
+// x y z and optional uchar red green blue to ds.points / ds.pointColors (nerfstudio's ply_file_path). Throws naming
+// the file.
+void readPointCloudPly(const std::string& path, Dataset& ds);
+
 // One camera from a JSON file: a transforms.json frame with its intrinsics, {"w", "h", "fl_x" [, "fl_y", "cx",
 // "cy"] or "camera_angle_x", "transform_matrix" (camera to world, OpenGL convention)}; clear errors naming the file
 // and the field. cameraJson writes a camera in that form.

@@ -39,9 +39,8 @@ uint32_t subgroupRows(uint32_t C, uint32_t maxRows) {
 }
 // Columns per invocation (SG apart). 1: with 2 (one block = the whole tile on 8-lane SIMD) the accumulation halves
 // but the rasterize kernels took 1.2x longer on a half-trained lego (docs/perf.md), so it is a benchmarking option.
-uint32_t subgroupCols(uint32_t sg) {
-  uint32_t cols = 1;
-  if (const char* e = std::getenv("SPLATREL_SUBGROUP_COLS")) cols = uint32_t(std::max(1, std::atoi(e)));
+uint32_t subgroupCols(uint32_t sg, uint32_t asked) {
+  uint32_t cols = std::max(1u, asked);
   while (cols > 1 && sg * cols > gpu::TILE_SIZE) cols /= 2;
   return cols;
 }
@@ -78,7 +77,8 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
   return ctx.properties().apiVersion >= VK_API_VERSION_1_2 && sg >= 1 && sg <= gpu::TILE_SIZE && gpu::TILE_SIZE % sg == 0;
 }
 
-SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels, bool featuresToGeometry)
+SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels, bool featuresToGeometry,
+                                 const RasterOptions& options)
     : ctx_(&ctx), C_(featureChannels), featuresToGeometry_(featuresToGeometry),
       splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
       tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
@@ -101,39 +101,33 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const bool subgroupOk = subgroupKernelsSupported(ctx);
   if (kernels == RasterKernels::Subgroup && !subgroupOk)
     throw std::runtime_error(std::string("device ") + ctx.deviceName() + " cannot run the subgroup rasterize kernels");
-  auto layout = [&](const char* env) {
-    if (kernels != RasterKernels::Auto) return kernels == RasterKernels::Subgroup;
-    const char* e = std::getenv(env);  // benchmarking override: subgroup | tile
-    if (e && std::string(e) == "tile") return false;
-    if (e && std::string(e) == "subgroup") return subgroupOk;
+  auto layout = [&](RasterKernels pass) {
+    const RasterKernels k = kernels != RasterKernels::Auto ? kernels : pass;
+    if (k == RasterKernels::Tile) return false;
+    if (k == RasterKernels::Subgroup) return subgroupOk;
     return cpu && subgroupOk;
   };
-  subgroupFwd_ = layout("SPLATREL_FWD_LAYOUT");
-  subgroupBwd_ = layout("SPLATREL_BWD_LAYOUT");
-  forceOneBlock_ = std::getenv("SPLATREL_BWD_ONE_BLOCK") != nullptr;  // tests of the one-block fallback
-  if (const char* e = std::getenv("SPLATREL_TILE_SORT")) countingTiles_ = countingTiles_ && std::string(e) != "radix";  // tests
+  subgroupFwd_ = layout(options.forward);
+  subgroupBwd_ = layout(options.backward);
+  forceOneBlock_ = options.oneBlockBackward;
+  countingTiles_ = countingTiles_ && !options.radixTileSort;
   slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
-  if (const char* e = std::getenv("SPLATREL_SLOT_LIMIT")) slotLimit_ = std::min<size_t>(slotLimit_, std::strtoull(e, nullptr, 10));  // tests
+  if (options.slotLimit > 0) slotLimit_ = std::min<size_t>(slotLimit_, options.slotLimit);
   // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
   // block walks its tile's list, and on lego most splats cover a few pixels: with 16x16 tiles a block walked 2.6
   // times the entries that touch it, and each tile's 4 blocks needed a gradient slot per entry (docs/perf.md).
   // forward() falls back to 16x16 for a render whose 8x8 slots would not fit in one buffer.
   preferredTile_ = gpu::TILE_SIZE;
-  sgCols_ = subgroupCols(ctx.subgroupSize());
+  sgCols_ = subgroupCols(ctx.subgroupSize(), options.subgroupColumns);
   const uint32_t sgCols = ctx.subgroupSize() * sgCols_;
   if (subgroupFwd_ && subgroupBwd_ && sgCols <= gpu::SMALL_TILE_SIZE && gpu::SMALL_TILE_SIZE % sgCols == 0)
     preferredTile_ = gpu::SMALL_TILE_SIZE;
-  // Benchmarks and tests: SPLATREL_TILE_SIZE = 16 never bins 8x8, = 8 bins 8x8 wherever the slots fit.
-  if (const char* e = std::getenv("SPLATREL_TILE_SIZE")) {
-    if (std::string(e) == "16") preferredTile_ = gpu::TILE_SIZE;
-    forceSmall_ = std::string(e) == "8";
-  }
+  // Benchmarks and tests: tile size 16 never bins 8x8, 8 bins 8x8 wherever the slots fit.
+  if (options.tileSize == gpu::TILE_SIZE) preferredTile_ = gpu::TILE_SIZE;
+  forceSmall_ = options.tileSize == gpu::SMALL_TILE_SIZE;
   binTile_ = preferredTile_;
-  auto envRows = [](const char* name, uint32_t& v) {  // benchmarking overrides of the subgroup rows: 1, 2, 4, 8, 16
-    if (const char* e = std::getenv(name)) {
-      uint32_t x = uint32_t(std::atoi(e));
-      if (x >= 1 && x <= 16 && (x & (x - 1)) == 0) v = x;
-    }
+  auto rows = [](uint32_t asked, uint32_t& v) {  // overrides of the subgroup rows: 1, 2, 4, 8, 16
+    if (asked >= 1 && asked <= 16 && (asked & (asked - 1)) == 0) v = asked;
   };
   // Tile kernels: one invocation per pixel of a 16x16 tile.
   numSubgroups_ = std::max(1u, 256u / std::max(1u, ctx.subgroupSize()));
@@ -150,10 +144,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, camBytes, std::vector<uint32_t>{},
                                              std::vector<VkFormat>{floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
   radixThreads_ = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
-  if (const char* e = std::getenv("SPLATREL_RADIX_THREADS")) {  // tests: the GPU layout on lavapipe
-    const uint32_t v = uint32_t(std::atoi(e));
-    if (v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads_ = v;
-  }
+  if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads_ = v;  // tests: the GPU layout on lavapipe
   const uint32_t oneSubgroup = radixThreads_ == ctx.subgroupSize() ? 1u : 0u;
   for (uint32_t d : {4u, 5u}) {
     radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 3, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads_, d, oneSubgroup},
@@ -174,8 +165,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
   fwdRows_ = subgroupRows(C_, gpu::TILE_SIZE / 2);
   bwdRows_ = subgroupRows(C_, gpu::TILE_SIZE);
-  envRows("SPLATREL_FWD_ROWS_PER_THREAD", fwdRows_);
-  envRows("SPLATREL_BWD_ROWS_PER_THREAD", bwdRows_);
+  rows(options.forwardRows, fwdRows_);
+  rows(options.backwardRows, bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
   if (!subgroupFwd_)
     rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 9, camBytes, std::vector<uint32_t>{C_, fwdBatch_});

@@ -5,6 +5,7 @@
 #include <utility>
 #include <vector>
 
+#include "engine/raster/raster_options.h"
 #include "engine/raster/camera.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/raster_layout.h"
@@ -33,10 +34,6 @@ struct PixelGrads {
   std::vector<float> features;  // C per pixel, may be empty (zero)
 };
 
-// Which rasterize kernels run. Tile: rasterize_fwd/bwd.comp, a workgroup sharing batches of splats through shared
-// memory (GPUs). Subgroup: rasterize_*_subgroup.comp, each SIMD subgroup walking the list on its own (CPU drivers).
-// Auto picks by device type; SPLATREL_FWD_LAYOUT / SPLATREL_BWD_LAYOUT = tile | subgroup override it.
-enum class RasterKernels { Auto, Tile, Subgroup };
 
 // The tile-based differentiable splat rasterizer: a thin host wrapper per kernel, forward then backward.
 // Forward: ProjectFwd -> depth radix sort -> scan of tile counts -> EmitIntersections -> tile radix sort
@@ -46,8 +43,9 @@ class SplatRasterizer {
   // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life. featuresToGeometry:
   // whether the feature channels' pixel gradients also reach the geometry (through alpha); false gives the
   // features their gradients and the geometry only those of color and depth.
+  // `kernels` other than Auto sets both passes; `options` (raster_options.h) tunes the rest.
   SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto,
-                  bool featuresToGeometry = true);
+                  bool featuresToGeometry = true, const RasterOptions& options = {});
   // True when the device can run the subgroup kernels (Vulkan 1.2, subgroup size dividing 16).
   static bool subgroupKernelsSupported(const VulkanContext& ctx);
   ~SplatRasterizer();
@@ -138,7 +136,7 @@ class SplatRasterizer {
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false, forceSmall_ = false;
   bool countingTiles_ = false;  // tile ids by the counting sort where the grid allows (CPU drivers)
-  size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange; SPLATREL_SLOT_LIMIT in tests)
+  size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange, or RasterOptions::slotLimit)
   std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
   std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
   std::unique_ptr<ComputeKernel> countTiles_, scatterTiles_, rangesFromOffsets_;  // counting sort of tile ids

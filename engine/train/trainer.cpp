@@ -116,13 +116,13 @@ std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, cons
   return rgbOfRgbT(rgbt);
 }
 
-Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir)
-    : ctx_(&ctx), data_(&data), opt_(opt), run_(runDir) {
+Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir, const RasterOptions& raster)
+    : ctx_(&ctx), data_(&data), opt_(opt), rasterOptions_(raster), run_(runDir) {
   if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
   validate(opt);
-  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry);
+  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry, raster);
   // Steps without a feature loss (the warm-up of the fields) render no channels: their gradients would be zero.
-  if (opt.featureChannels > 0) colorRaster_ = std::make_unique<SplatRasterizer>(ctx, 0u, RasterKernels::Auto, false);
+  if (opt.featureChannels > 0) colorRaster_ = std::make_unique<SplatRasterizer>(ctx, 0u, RasterKernels::Auto, false, raster);
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
@@ -237,12 +237,13 @@ size_t Trainer::viewForStep(int step) const {
 class StepChannelRenderer : public ChannelRenderer {
  public:
   StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, GaussianDeviceArrays& params,
-                      GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam, int shDegree, const glm::vec3& background)
-      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), params_(params), grads_(grads) {}
+                      GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam, int shDegree, const glm::vec3& background,
+                      const RasterOptions& options)
+      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), options_(options), params_(params), grads_(grads) {}
   std::vector<float> render(const std::vector<float>& values, uint32_t C) override {
     if (C == 0 || values.size() != model_.count * C) throw std::invalid_argument("ChannelRenderer: values must hold C per Gaussian");
     auto& r = rasters_[C];
-    if (!r) r = std::make_unique<SplatRasterizer>(ctx_, C, RasterKernels::Auto, false);
+    if (!r) r = std::make_unique<SplatRasterizer>(ctx_, C, RasterKernels::Auto, false, options_);
     GaussianModel m;
     m.count = model_.count;
     m.featureChannels = C;
@@ -269,6 +270,7 @@ class StepChannelRenderer : public ChannelRenderer {
   Camera cam_;
   int deg_;
   glm::vec3 bg_;
+  RasterOptions options_;
   GaussianDeviceArrays &params_, &grads_;
   SplatRasterizer* raster_ = nullptr;
 };
@@ -320,7 +322,7 @@ double Trainer::stepOnce(size_t viewIndex) {
       channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
       channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
     }
-    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg);
+    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
     gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
     lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
     if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));

@@ -46,7 +46,8 @@ struct StageProfile {
 // The fit loop: forward on the device, loss on the host, backward on the device, host Adam, densification.
 class Trainer {
  public:
-  Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir);
+  // `raster`: how its rasterizers run (benchmarks and tests; the defaults choose by device).
+  Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt, const std::string& runDir, const RasterOptions& raster = {});
   ~Trainer();
   // A loss on the feature channels (not owned; outlives the trainer's runs). Set before resume() and run().
   void setFeatureObjective(FeatureObjective* objective) { objective_ = objective; }
@@ -86,6 +87,7 @@ class Trainer {
   const Dataset* data_;
   FeatureObjective* objective_ = nullptr;
   FitOptions opt_;
+  RasterOptions rasterOptions_;
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;

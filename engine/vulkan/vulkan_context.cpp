@@ -18,11 +18,6 @@ VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBits
   return VK_FALSE;
 }
 
-bool envFlag(const char* name) {
-  const char* v = std::getenv(name);
-  return v && *v && std::strcmp(v, "0") != 0;
-}
-
 bool hasLayer(const char* name) {
   uint32_t n = 0;
   vkEnumerateInstanceLayerProperties(&n, nullptr);
@@ -87,7 +82,7 @@ void VulkanContext::onValidationMessage(const char* msg) {
 }
 
 VulkanContext::VulkanContext(const ContextOptions& opt) {
-  validation_ = opt.validation || envFlag("SPLATREL_VALIDATION");
+  validation_ = opt.validation;
   if (validation_ && !hasLayer("VK_LAYER_KHRONOS_validation")) {
     std::fprintf(stderr, "warning: validation requested but VK_LAYER_KHRONOS_validation is not installed (vulkan-validationlayers)\n");
     validation_ = false;
@@ -112,9 +107,6 @@ VulkanContext::VulkanContext(const ContextOptions& opt) {
   vkEnumeratePhysicalDevices(instance_, &n, devs.data());
   int chosen = -1;
   std::string want = opt.device;
-  if (want.empty()) {
-    if (const char* e = std::getenv("SPLATREL_DEVICE")) want = e;
-  }
   if (!want.empty()) {
     bool numeric = want.find_first_not_of("0123456789") == std::string::npos;
     for (uint32_t i = 0; i < n && chosen < 0; ++i) {

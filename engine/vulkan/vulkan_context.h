@@ -15,7 +15,7 @@ void vkCheck(VkResult r, const char* what);
 // Options for choosing and opening a device.
 struct ContextOptions {
   std::string device;       // "" = first GPU, else the CPU driver; a number = index; text = name substring
-  bool validation = false;  // enable VK_LAYER_KHRONOS_validation (also on when SPLATREL_VALIDATION=1)
+  bool validation = false;  // enable VK_LAYER_KHRONOS_validation (the CLI sets it from SPLATREL_VALIDATION)
 };
 
 // Instance, physical + logical device, one compute queue, and a command pool: the one Vulkan "manager".

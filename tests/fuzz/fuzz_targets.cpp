@@ -281,13 +281,13 @@ std::vector<FuzzTarget> makeTargets() {
                  },
                  datasetRead, [seed] { return std::vector<std::string>{seed}; }});
   }
-  t.push_back({"point_cloud_ply", "points.ply",
+  // The reader alone (loadDataset reaches it through ply_file_path): the images around it cost more than it.
+  t.push_back({"point_cloud_ply", "points.ply", [](const std::string&) {},
                [](const std::string& dir) {
-                 tinyImages(dir, {"images/a.png"});
-                 writeAll(dir + "/transforms.json", std::string(R"({"fl_x": 4, "fl_y": 4, "cx": 2, "cy": 2, "w": 4, "h": 4, "ply_file_path": "points.ply",
- "frames": [{"file_path": "images/a.png", "transform_matrix": )") + kPose + "}]}");
+                 Dataset ds;
+                 readPointCloudPly(dir + "/points.ply", ds);
                },
-               datasetRead, [] { return std::vector<std::string>{pointCloudPly()}; }});
+               [] { return std::vector<std::string>{pointCloudPly()}; }});
   t.push_back({"checkpoint", "checkpoint.bin", [](const std::string&) {}, [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
                [] {
                  const GaussianModel m = smallModel(2);

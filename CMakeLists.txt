@@ -140,12 +140,12 @@ if(SPLATREL_TESTS)
   # the sanitizer build CI runs (these files and what they use, not the whole engine).
   if(SPLATREL_SANITIZE)
     add_executable(splatrel_sanitized_tests tests/test_fuzz_replay.cpp tests/test_checkpoint.cpp tests/test_io.cpp tests/test_options.cpp
-                   tests/test_llm_answer.cpp tests/test_relationship_store.cpp tests/test_text_encoder.cpp tests/fuzz/fuzz_targets.cpp
+                   tests/test_llm_answer.cpp tests/test_text_encoder.cpp tests/fuzz/fuzz_targets.cpp
                    engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/image_io.cpp engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
                    fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/supervision/llm_answer.cpp
                    fields/supervision/relaxed_json.cpp fields/relation_field.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
-                   engine/train/fit_options.cpp tools/run_files.cpp)
+                   fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp tools/run_files.cpp)
     target_include_directories(splatrel_sanitized_tests PRIVATE ${CMAKE_SOURCE_DIR})
     target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)

@@ -135,6 +135,22 @@ void FieldDecoders::save(const std::string& path) const {
   writeFileAtomic(path, out);
 }
 
+namespace {
+// A header integer (a JSON float such as 1e308 would be undefined behaviour converted to int), clamped to int's
+// range for the checks that follow.
+long long integer(const json& v, const char* what) {
+  if (!v.is_number_integer()) throw std::runtime_error(std::string(what) + ": expected an integer");
+  if (v.is_number_unsigned()) return (long long)std::min<unsigned long long>(v.get<unsigned long long>(), 1ull << 31);
+  return std::clamp<long long>(v.get<long long>(), -(1ll << 31), 1ll << 31);
+}
+std::vector<int> integers(const json& v, const char* what) {
+  if (!v.is_array()) throw std::runtime_error(std::string(what) + ": expected a list of integers");
+  std::vector<int> out;
+  for (const auto& x : v) out.push_back(int(std::clamp<long long>(integer(x, what), -(1ll << 30), 1ll << 30)));
+  return out;
+}
+}  // namespace
+
 FieldDecoders FieldDecoders::load(const std::string& path) {
   if (!fs::exists(path)) throw std::runtime_error(path + ": not found (was the run fitted with --fields?)");
   const std::string b = readFileBytes(path);
@@ -149,17 +165,17 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
   FieldDecoders d;
   try {
     d.encoderId = h.at("encoder_id").get<std::string>();
-    d.textDim = h.at("text_dim").get<int>();
-    d.channels = h.at("channels").get<uint32_t>();
+    d.textDim = int(integer(h.at("text_dim"), "text_dim"));
+    d.channels = uint32_t(integer(h.at("channels"), "channels"));
     auto c = h.at("center").get<std::vector<float>>();
     if (c.size() != 3) throw std::runtime_error("center must have 3 values");
     d.center = glm::vec3(c[0], c[1], c[2]);
     d.extent = h.at("extent").get<float>();
-    const int K = h.at("basis_rows").get<int>();
-    auto rs = h.at("relation_sizes").get<std::vector<int>>(), is = h.at("instance_sizes").get<std::vector<int>>();
+    const int K = int(integer(h.at("basis_rows"), "basis_rows"));
+    auto rs = integers(h.at("relation_sizes"), "relation_sizes"), is = integers(h.at("instance_sizes"), "instance_sizes");
     if (d.textDim < 1 || d.textDim > 65536 || K < 1 || K > d.textDim || d.channels < 1 || d.channels > 256 || !(d.extent > 0))
       throw std::runtime_error("sizes out of range");
-    const int Dp = h.value("projection_dims", 0);
+    const int Dp = h.contains("projection_dims") ? int(integer(h["projection_dims"], "projection_dims")) : 0;
     if (Dp < 0 || Dp > 4096) throw std::runtime_error("projection_dims out of range");
     if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != (Dp > 0 ? Dp : K) || is.size() < 2 || is.front() != int(d.channels))
       throw std::runtime_error("decoder sizes do not match the channels and the basis");
@@ -177,10 +193,11 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       return n;
     };
     size_t promised = size_t(K) * size_t(d.textDim) + mlpFloats(rs) + mlpFloats(is);
-    if (h.value("semantic_basis_rows", 0) > 0 && h.contains("semantic_sizes")) {
-      auto ss = h.at("semantic_sizes").get<std::vector<int>>();
+    const int KsHeader = h.contains("semantic_basis_rows") ? int(integer(h["semantic_basis_rows"], "semantic_basis_rows")) : 0;
+    if (KsHeader > 0 && h.contains("semantic_sizes")) {
+      auto ss = integers(h.at("semantic_sizes"), "semantic_sizes");
       checkSizes(ss, "semantic_sizes");
-      promised += size_t(h.at("semantic_basis_rows").get<int>()) * size_t(d.textDim) + mlpFloats(ss);
+      promised += size_t(KsHeader) * size_t(d.textDim) + mlpFloats(ss);
     }
     if (h.contains("vocabulary")) {
       d.vocabulary = h.at("vocabulary").get<std::vector<std::string>>();
@@ -202,9 +219,9 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     d.relationBasis = B;
     take(d.relation.params().data(), d.relation.params().size(), "relation decoder");
     take(d.instance.params().data(), d.instance.params().size(), "instance decoder");
-    const int Ks = h.value("semantic_basis_rows", 0);
+    const int Ks = KsHeader;
     if (Ks > 0) {
-      auto ss = h.at("semantic_sizes").get<std::vector<int>>();
+      auto ss = integers(h.at("semantic_sizes"), "semantic_sizes");
       if (Ks > d.textDim || ss.size() < 2 || ss.front() != int(d.channels) || ss.back() != Ks)
         throw std::runtime_error("semantic decoder sizes do not match the channels and the basis");
       Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> S(Ks, d.textDim);

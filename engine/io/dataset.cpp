@@ -145,8 +145,14 @@ std::vector<View> loadTransforms(const std::string& file, const DatasetOptions& 
       return nullptr;
     };
     if (get("w") && get("h")) {
-      W = int(get("w")->get<double>());
-      H = int(get("h")->get<double>());
+      const json* wj = get("w");
+      const json* hj = get("h");
+      if (!wj->is_number() || !hj->is_number()) fail(file, where + "'w' and 'h' must be numbers");
+      const double w = wj->get<double>(), h = hj->get<double>();
+      if (!(w >= 1 && w <= 32768 && h >= 1 && h <= 32768))
+        fail(file, where + "image size 'w' x 'h' = " + std::to_string(w) + " x " + std::to_string(h) + " (1 to 32768 a side)");
+      W = int(w);
+      H = int(h);
     }
     if (loadImages || W == 0) {
       full = loadImage(v.imagePath);

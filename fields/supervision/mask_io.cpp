@@ -73,7 +73,8 @@ std::vector<MaskRegion> loadMasks(const std::string& path, int width, int height
       if (!j[i].is_object() || !j[i].contains("segmentation") || !j[i]["segmentation"].is_object())
         throw std::runtime_error(where + ": missing (expected {size, counts})");
       const json& seg = j[i]["segmentation"];
-      if (!seg.contains("size") || !seg["size"].is_array() || seg["size"].size() != 2 || !seg["size"][0].is_number_integer())
+      if (!seg.contains("size") || !seg["size"].is_array() || seg["size"].size() != 2 || !seg["size"][0].is_number_integer() ||
+          !seg["size"][1].is_number_integer())
         throw std::runtime_error(where + ".size: expected [height, width]");
       int h = seg["size"][0].get<int>(), w = seg["size"][1].get<int>();
       if (h != height || w != width)

@@ -106,7 +106,10 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
     if (!fs::exists(som) || !fs::exists(marksFile)) continue;  // no masks: nothing to ask
     const fs::path out = answers / (f.stem + ".txt");
     Job j{f.stem, som, {}};
-    for (const auto& mk : json::parse(readFileBytes(marksFile.string()))["marks"]) j.marks.insert(mk["mark"].get<int>());
+    for (const auto& mk : json::parse(readFileBytes(marksFile.string()))["marks"]) {
+      if (!mk.contains("mark") || !mk["mark"].is_number_integer()) throw std::runtime_error(marksFile.string() + ": a mark without an integer 'mark'");
+      j.marks.insert(mk["mark"].get<int>());
+    }
     if (fs::exists(out)) {
       bool readable = parseLlmAnswer(readFileBytes(out.string()), j.marks, out.string()).readable;
       if (!o.redo || readable) {

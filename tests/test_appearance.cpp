@@ -49,7 +49,7 @@ TEST_CASE("appearance: gradients of the color transform and the identity pull ma
   CHECK(app.penalty(0) == 0.0);
 }
 
-TEST_CASE("appearance: a step moves only its view; the state round-trips and damaged state is refused", "[appearance]") {
+TEST_CASE("appearance: a step moves only its view, the state round-trips and damaged state is refused", "[appearance]") {
   ViewAppearance app(3, 0.05, 0.0);
   const std::vector<float> rgb(12, 0.5f), target(12, 0.7f);
   for (int s = 0; s < 50; ++s) {  // pull view 1's output up to the target: d/d(out) of 0.5 |out - target|^2

@@ -158,7 +158,7 @@ TEST_CASE("camera JSON: a camera written by cameraJson reads back, bad files nam
   fs::remove_all(dir);
 }
 
-TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its colors; RGBA alpha is kept when asked", "[io]") {
+TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its colors, and RGBA alpha is kept when asked", "[io]") {
   fs::path d = tempDir("ply_points");
   Image img{4, 3, 4, std::vector<float>(4 * 3 * 4, 1.0f)};
   img.at(1, 2, 3) = 0.0f;  // one see-through pixel

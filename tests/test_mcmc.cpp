@@ -35,7 +35,7 @@ AdamMoments onesLike(const GaussianModel& m) {
 }
 }  // namespace
 
-TEST_CASE("mcmc relocation: one copy is the Gaussian itself; n copies composite to its opacity", "[mcmc]") {
+TEST_CASE("mcmc relocation: one copy is the Gaussian itself, n copies composite to its opacity", "[mcmc]") {
   for (float o : {0.01f, 0.3f, 0.5f, 0.9f, 0.999f}) {
     const auto one = mcmc::relocation(o, 1);
     CHECK(one.opacity == Approx(o));
@@ -94,7 +94,7 @@ TEST_CASE("mcmc: dead Gaussians move onto live ones, growth follows opacity up t
   CHECK(mcmc::addByOpacity(big, bm, 42, 0.05, 0.005f, rng) == 0);
 }
 
-TEST_CASE("mcmc: position noise moves the transparent and leaves the opaque; the regularization's gradients", "[mcmc][gradients]") {
+TEST_CASE("mcmc: position noise moves the transparent and leaves the opaque, and the regularization's gradients", "[mcmc][gradients]") {
   GaussianModel m = model({0.9f, 0.005f, 0.5f, 0.01f});
   const GaussianModel before = m;
   std::mt19937 rng(1);

@@ -128,6 +128,10 @@ if(SPLATREL_TESTS)
   include(Catch)
   add_library(catch_main STATIC tests/catch_main.cpp)
   target_link_libraries(catch_main PUBLIC Catch2::Catch2)
+  # Catch2's runner is not what the sanitizer build checks: unoptimized and uninstrumented it compiles in seconds.
+  if(SPLATREL_SANITIZE)
+    target_compile_options(catch_main PRIVATE -O0 -fno-sanitize=all)
+  endif()
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
   add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp)
   target_link_libraries(splatrel_tests PRIVATE splatrel_fields catch_main)
@@ -144,7 +148,7 @@ if(SPLATREL_TESTS)
                    engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/image_io.cpp engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
                    fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/supervision/llm_answer.cpp
-                   fields/supervision/relaxed_json.cpp fields/relation_field.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
+                   fields/supervision/relaxed_json.cpp fields/field_decoders.cpp fields/field_options.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
                    fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp tools/run_files.cpp)
     target_include_directories(splatrel_sanitized_tests PRIVATE ${CMAKE_SOURCE_DIR})
     target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm

@@ -9,7 +9,7 @@
 #include "engine/raster/camera.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/splat_rasterizer.h"
-#include "fields/relation_field.h"
+#include "fields/field_decoders.h"
 #include "fields/supervision/relationship_store.h"
 #include "fields/supervision/text_encoder.h"
 

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "fields/graph/scene_graph_builder.h"
-#include "fields/relation_field.h"
+#include "fields/field_decoders.h"
 #include "tools/cli_args.h"
 #include "tools/run_files.h"
 

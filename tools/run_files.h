@@ -9,7 +9,7 @@
 #include "engine/io/option_table.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/train/fit_options.h"
-#include "fields/relation_field.h"
+#include "fields/field_options.h"
 
 namespace splatrel {
 

@@ -17,7 +17,7 @@
 #include "engine/io/ply_io.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/scene/scene_mesh.h"
-#include "fields/relation_field.h"
+#include "fields/field_decoders.h"
 #include "fields/supervision/mask_io.h"
 #include "fields/supervision/relationship_store.h"
 #include "fields/supervision/text_encoder.h"

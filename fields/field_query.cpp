@@ -68,7 +68,7 @@ QueryPoint queryAtPoint(const GaussianModel& m, const glm::vec3& x) {
     const glm::vec3 local = glm::transpose(rotationOfQuat(&quat[4 * i])) * d / s;  // in units of the Gaussian's axes
     const float q = glm::dot(local, local);
     if (q > 9.0f) continue;
-    const double w = 1.0 / (1.0 + std::exp(-double(op[i]))) * std::exp(-0.5 * double(q));
+    const double w = sigmoid(double(op[i])) * std::exp(-0.5 * double(q));
     total += w;
     for (size_t c = 0; c < C; ++c) acc[c] += w * double(feat[i * C + c]);
   }

@@ -7,16 +7,16 @@
 #include "raster_layout.h"
 
 layout(local_size_x = 8) in;
-layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
-layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [bin * nblocks + block]
-layout(push_constant) uniform Push { KernelArgs args; };  // n = keys, a = nblocks, b = bins
+layout(binding = COUNT_TILES_KEYS) uniform usamplerBuffer keys;  // texel fetches (llvmpipe: docs/architecture.md)
+layout(std430, binding = COUNT_TILES_BLOCK_HIST) writeonly buffer Hist { uint block_hist[]; };  // [bin * nblocks + block]
+layout(push_constant) uniform Push { TileKeyArgs args; };
 
 void main() {
   uint block = gl_GlobalInvocationID.x;
-  if (block >= args.a) return;
+  if (block >= args.blocks) return;
   uint hist[COUNTING_SORT_BINS];
   for (uint d = 0u; d < COUNTING_SORT_BINS; ++d) hist[d] = 0u;
-  uint first = block * COUNTING_SORT_BLOCK, last = min(args.n, first + COUNTING_SORT_BLOCK);
-  for (uint i = first; i < last; ++i) hist[min(texelFetch(keys, int(i)).x, args.b - 1u)]++;
-  for (uint d = 0u; d < args.b; ++d) block_hist[d * args.a + block] = hist[d];
+  uint first = block * COUNTING_SORT_BLOCK, last = min(args.keys, first + COUNTING_SORT_BLOCK);
+  for (uint i = first; i < last; ++i) hist[min(texelFetch(keys, int(i)).x, args.bins - 1u)]++;
+  for (uint d = 0u; d < args.bins; ++d) block_hist[d * args.blocks + block] = hist[d];
 }

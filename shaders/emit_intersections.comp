@@ -11,12 +11,12 @@
 layout(local_size_x = 128) in;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-layout(binding = 0) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (branch-free gathers on llvmpipe)
-layout(binding = 1) uniform usamplerBuffer offsets;
-layout(binding = 2) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
-layout(std430, binding = 3) writeonly buffer IsectTile { uint isect_tile[]; };
-layout(std430, binding = 4) writeonly buffer IsectGauss { uint isect_gauss[]; };
-layout(binding = 5) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+layout(binding = EMIT_SORTED_IDS) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (llvmpipe: docs/architecture.md)
+layout(binding = EMIT_OFFSETS) uniform usamplerBuffer offsets;
+layout(binding = EMIT_RECTS) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
+layout(std430, binding = EMIT_ISECT_TILE) writeonly buffer IsectTile { uint isect_tile[]; };
+layout(std430, binding = EMIT_ISECT_GAUSS) writeonly buffer IsectGauss { uint isect_gauss[]; };
+layout(binding = EMIT_SPLATS) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
 void main() {
   uint i = gl_GlobalInvocationID.x;
@@ -35,7 +35,7 @@ void main() {
   float opacity = s.xy_depth_opacity.w;
   float level = alphaLevel(opacity);
   for (uint y = r.y; y < r.w; ++y) {
-    uvec2 run = rowTiles(s.xy_depth_opacity.xy, s.conic_radius.xyz, level, r, y, cam.counts.w);
+    uvec2 run = rowTiles(s, level, r, y, cam.counts.w, cam.dims.xy);
     for (uint x = run.x; x < run.y && o < end; ++x) {
       isect_tile[o] = y * tw + x;
       isect_gauss[o] = g;

@@ -9,12 +9,12 @@
 #include "mesh_common.glsl"
 
 layout(local_size_x = 64) in;
-layout(std430, binding = 0) readonly buffer CamBuf { MeshCamera cam; };
-layout(std430, binding = 1) readonly buffer Pos { float positions[]; };
-layout(std430, binding = 2) readonly buffer Tris { MeshTriangle tris[]; };
-layout(std430, binding = 3) buffer Depth { uint depth_bits[]; };
-layout(std430, binding = 4) buffer Ids { uint tri_ids[]; };
-layout(std430, binding = 5) readonly buffer Pairs { uvec2 pairs[]; };  // (triangle, tile index)
+layout(std430, binding = MESH_RASTER_CAMERA) readonly buffer CamBuf { MeshCamera cam; };
+layout(std430, binding = MESH_RASTER_POSITIONS) readonly buffer Pos { float positions[]; };
+layout(std430, binding = MESH_RASTER_TRIANGLES) readonly buffer Tris { MeshTriangle tris[]; };
+layout(std430, binding = MESH_RASTER_DEPTH) buffer Depth { uint depth_bits[]; };
+layout(std430, binding = MESH_RASTER_TRIANGLE_IDS) buffer Ids { uint tri_ids[]; };
+layout(std430, binding = MESH_RASTER_PAIRS) readonly buffer Pairs { uvec2 pairs[]; };  // (triangle, tile index)
 
 vec3 camPoint(uint v) {
   vec3 p = vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]);

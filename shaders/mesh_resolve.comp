@@ -10,19 +10,19 @@
 #include "mesh_common.glsl"
 
 layout(local_size_x = 16, local_size_y = 16) in;
-layout(std430, binding = 0) readonly buffer CamBuf { MeshCamera cam; };
-layout(std430, binding = 1) readonly buffer Pos { float positions[]; };
-layout(std430, binding = 2) readonly buffer Tris { MeshTriangle tris[]; };
-layout(std430, binding = 3) readonly buffer Depth { uint depth_bits[]; };
-layout(std430, binding = 4) readonly buffer Ids { uint tri_ids[]; };
-layout(std430, binding = 5) readonly buffer Nor { float normals[]; };
-layout(std430, binding = 6) readonly buffer Uv { float uvs[]; };
-layout(std430, binding = 7) readonly buffer Mats { MeshMaterial materials[]; };
-layout(std430, binding = 8) readonly buffer Tex { uint texels[]; };
-layout(std430, binding = 9) writeonly buffer OutRgba { vec4 out_rgba[]; };
-layout(std430, binding = 10) writeonly buffer OutDepth { float out_depth[]; };
-layout(std430, binding = 11) writeonly buffer OutId { uint out_id[]; };
-layout(std430, binding = 12) readonly buffer Col { float colors[]; };  // per vertex, linear RGB (COLOR_0)
+layout(std430, binding = MESH_RESOLVE_CAMERA) readonly buffer CamBuf { MeshCamera cam; };
+layout(std430, binding = MESH_RESOLVE_POSITIONS) readonly buffer Pos { float positions[]; };
+layout(std430, binding = MESH_RESOLVE_TRIANGLES) readonly buffer Tris { MeshTriangle tris[]; };
+layout(std430, binding = MESH_RESOLVE_DEPTH) readonly buffer Depth { uint depth_bits[]; };
+layout(std430, binding = MESH_RESOLVE_TRIANGLE_IDS) readonly buffer Ids { uint tri_ids[]; };
+layout(std430, binding = MESH_RESOLVE_NORMALS) readonly buffer Nor { float normals[]; };
+layout(std430, binding = MESH_RESOLVE_UVS) readonly buffer Uv { float uvs[]; };
+layout(std430, binding = MESH_RESOLVE_MATERIALS) readonly buffer Mats { MeshMaterial materials[]; };
+layout(std430, binding = MESH_RESOLVE_TEXELS) readonly buffer Tex { uint texels[]; };
+layout(std430, binding = MESH_RESOLVE_OUT_RGBA) writeonly buffer OutRgba { vec4 out_rgba[]; };
+layout(std430, binding = MESH_RESOLVE_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = MESH_RESOLVE_OUT_ID) writeonly buffer OutId { uint out_id[]; };
+layout(std430, binding = MESH_RESOLVE_COLORS) readonly buffer Col { float colors[]; };  // per vertex, linear RGB (COLOR_0)
 
 vec3 worldPos(uint v) { return vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]); }
 vec3 worldNormal(uint v) { return vec3(normals[3u * v], normals[3u * v + 1u], normals[3u * v + 2u]); }

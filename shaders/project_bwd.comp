@@ -8,23 +8,22 @@
 layout(local_size_x = 128) in;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-// Inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each storage-buffer
-// load is a loop over the lanes with a bounds-check branch per component.
-layout(binding = 0) uniform samplerBuffer means;
-layout(binding = 1) uniform samplerBuffer log_scales;
-layout(binding = 2) uniform samplerBuffer quats4;        // one vec4 per Gaussian
-layout(binding = 3) uniform samplerBuffer opacity_logits;
-layout(binding = 4) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
-layout(binding = 5) uniform usamplerBuffer tile_counts;
-layout(binding = 6) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
-layout(std430, binding = 7) writeonly buffer GMeans { float g_means[]; };
-layout(std430, binding = 8) writeonly buffer GScales { float g_log_scales[]; };
-layout(std430, binding = 9) writeonly buffer GQuats { vec4 g_quats4[]; };
-layout(std430, binding = 10) writeonly buffer GOpacity { float g_opacity_logits[]; };
+// Inputs are uniform texel buffers (docs/architecture.md, "What a load costs on llvmpipe").
+layout(binding = PROJECT_BWD_MEANS) uniform samplerBuffer means;
+layout(binding = PROJECT_BWD_LOG_SCALES) uniform samplerBuffer log_scales;
+layout(binding = PROJECT_BWD_QUATS) uniform samplerBuffer quats4;        // one vec4 per Gaussian
+layout(binding = PROJECT_BWD_OPACITY) uniform samplerBuffer opacity_logits;
+layout(binding = PROJECT_BWD_SH) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
+layout(binding = PROJECT_BWD_TILE_COUNTS) uniform usamplerBuffer tile_counts;
+layout(binding = PROJECT_BWD_GRAD2D) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
+layout(std430, binding = PROJECT_BWD_GRAD_MEANS) writeonly buffer GMeans { float g_means[]; };
+layout(std430, binding = PROJECT_BWD_GRAD_LOG_SCALES) writeonly buffer GScales { float g_log_scales[]; };
+layout(std430, binding = PROJECT_BWD_GRAD_QUATS) writeonly buffer GQuats { vec4 g_quats4[]; };
+layout(std430, binding = PROJECT_BWD_GRAD_OPACITY) writeonly buffer GOpacity { float g_opacity_logits[]; };
 // dL/d(rgb) after the clamp at 0: the host multiplies it by the SH basis (SplatRasterizer::downloadGrads), which
 // stores and reads back 3 floats per Gaussian instead of 48.
-layout(std430, binding = 11) writeonly buffer GRgb { float g_rgb_out[]; };
-layout(std430, binding = 12) writeonly buffer GFeat { float g_features[]; };
+layout(std430, binding = PROJECT_BWD_GRAD_RGB) writeonly buffer GRgb { float g_rgb_out[]; };
+layout(std430, binding = PROJECT_BWD_GRAD_FEATURES) writeonly buffer GFeat { float g_features[]; };
 
 // SH coefficients, quaternions and gradient records are moved as vec4 (their layouts are vec4-aligned).
 

@@ -11,21 +11,20 @@
 layout(local_size_x = 128) in;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-layout(binding = 0) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
-layout(binding = 1) uniform samplerBuffer log_scales;
-layout(binding = 2) uniform samplerBuffer quats4;  // one vec4 per Gaussian
-layout(binding = 3) uniform samplerBuffer opacity_logits;
-// SH as a uniform texel buffer of vec4 (12 per Gaussian): llvmpipe fetches texels with branch-free gathers, while
-// each storage-buffer load is a loop over the lanes with a bounds-check branch per component.
-layout(binding = 4) uniform samplerBuffer sh_texels;
-layout(std430, binding = 5) writeonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 6) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
-layout(std430, binding = 7) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
-layout(std430, binding = 8) writeonly buffer KeyBuf { uint depth_keys[]; };
-layout(std430, binding = 9) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
+layout(binding = PROJECT_FWD_MEANS) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
+layout(binding = PROJECT_FWD_LOG_SCALES) uniform samplerBuffer log_scales;
+layout(binding = PROJECT_FWD_QUATS) uniform samplerBuffer quats4;  // one vec4 per Gaussian
+layout(binding = PROJECT_FWD_OPACITY) uniform samplerBuffer opacity_logits;
+// SH as a uniform texel buffer of vec4 (12 per Gaussian), like the other inputs (docs/architecture.md, "What a load costs on llvmpipe").
+layout(binding = PROJECT_FWD_SH) uniform samplerBuffer sh_texels;
+layout(std430, binding = PROJECT_FWD_SPLATS) writeonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = PROJECT_FWD_RECTS) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
+layout(std430, binding = PROJECT_FWD_TILE_COUNTS) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
+layout(std430, binding = PROJECT_FWD_DEPTH_KEYS) writeonly buffer KeyBuf { uint depth_keys[]; };
+layout(std430, binding = PROJECT_FWD_SMALL_TILE_COUNTS) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
 // Intersections in all at 16x16 and at the small size, and the smallest and largest depth key of the visible
 // Gaussians (the host sets 0, 0, ~0, 0; integer sums and min / max: order-independent).
-layout(std430, binding = 10) buffer Totals { uint totals[4]; };
+layout(std430, binding = PROJECT_FWD_TOTALS) buffer Totals { uint totals[4]; };
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
@@ -96,12 +95,12 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
   sp.xy_depth_opacity = vec4(xy, z, opacity);
   sp.conic_radius = vec4(conic, ext.x);
   sp.rgb = vec4(rgb, ext.y);
-  touched = tilesTouched(xy, conic, level, r16, TILE_SIZE);
+  touched = tilesTouched(sp, level, r16, TILE_SIZE, cam.dims.xy);
   uint small = cam.counts.w;
   uvec4 rs = uvec4(0u);
   if (small != 0u) {
     rs = tileRect(xy, ext, small, cam.dims.x, cam.dims.y);
-    touchedSmall = tilesTouched(xy, conic, level, rs, small);
+    touchedSmall = tilesTouched(sp, level, rs, small, cam.dims.xy);
   }
   rect = packTileRects(r16, rs);
   return touched > 0u;

@@ -1,16 +1,16 @@
 #version 450
 // RadixCount: per block of keys, the histogram of one digit (RADIX_BITS bits) and each invocation's exclusive offset
-// within the block for every digit, so RadixScatter places its keys without counting them again (on lavapipe the
-// second count cost as much as this whole kernel). Integer counts: order-independent.
+// within the block for every digit, so RadixScatter places its keys without counting them again (a second count
+// would cost as much as this kernel). Integer counts: order-independent.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #include "raster_layout.h"
 #include "radix_common.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(binding = 0) uniform usamplerBuffer keys;  // texel fetches: branch-free gathers on llvmpipe
-layout(std430, binding = 1) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
-layout(std430, binding = 2) writeonly buffer ThreadOffsets { uint thread_offsets[]; };  // [(block * BINS + digit) * THREADS + t]
+layout(binding = RADIX_COUNT_KEYS) uniform usamplerBuffer keys;  // texel fetches (llvmpipe: docs/architecture.md)
+layout(std430, binding = RADIX_COUNT_BLOCK_HIST) writeonly buffer Hist { uint block_hist[]; };  // [digit * nblocks + block]
+layout(std430, binding = RADIX_COUNT_THREAD_OFFSETS) writeonly buffer ThreadOffsets { uint thread_offsets[]; };  // [(block * BINS + digit) * THREADS + t]
 layout(push_constant) uniform Push { RadixArgs args; };
 
 shared uint s_counts[RADIX_BINS * RADIX_THREADS];  // [digit][invocation]

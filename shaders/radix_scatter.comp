@@ -8,13 +8,13 @@
 #include "radix_common.glsl"
 
 layout(local_size_x_id = 0) in;
-// Inputs as texel buffers: branch-free gathers on llvmpipe.
-layout(binding = 0) uniform usamplerBuffer keys_in;
-layout(binding = 1) uniform usamplerBuffer vals_in;
-layout(binding = 2) uniform usamplerBuffer block_offsets;   // [digit * nblocks + block]
-layout(binding = 3) uniform usamplerBuffer thread_offsets;  // [(block * BINS + digit) * THREADS + t]
-layout(std430, binding = 4) writeonly buffer KeysOut { uint keys_out[]; };
-layout(std430, binding = 5) writeonly buffer ValsOut { uint vals_out[]; };
+// Inputs as texel buffers (docs/architecture.md, "What a load costs on llvmpipe").
+layout(binding = RADIX_SCATTER_KEYS_IN) uniform usamplerBuffer keys_in;
+layout(binding = RADIX_SCATTER_VALS_IN) uniform usamplerBuffer vals_in;
+layout(binding = RADIX_SCATTER_BLOCK_OFFSETS) uniform usamplerBuffer block_offsets;   // [digit * nblocks + block]
+layout(binding = RADIX_SCATTER_THREAD_OFFSETS) uniform usamplerBuffer thread_offsets;  // [(block * BINS + digit) * THREADS + t]
+layout(std430, binding = RADIX_SCATTER_KEYS_OUT) writeonly buffer KeysOut { uint keys_out[]; };
+layout(std430, binding = RADIX_SCATTER_VALS_OUT) writeonly buffer ValsOut { uint vals_out[]; };
 layout(push_constant) uniform Push { RadixArgs args; };
 
 void main() {

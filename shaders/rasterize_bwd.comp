@@ -8,6 +8,7 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_vote : require
 #include "raster_layout.h"
+#include "blend.glsl"
 
 const uint THREADS = TILE_SIZE * TILE_SIZE;
 layout(local_size_x = THREADS) in;
@@ -22,17 +23,17 @@ const uint VS = gradStride(FEAT_C);     // record stride in the slots
 
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 2) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 3) readonly buffer IsectGauss { uint isect_gauss[]; };
-layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 5) readonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 6) readonly buffer OutCount { uint out_count[]; };
-layout(std430, binding = 7) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
-layout(std430, binding = 8) readonly buffer GradDepth { float grad_depth[]; };
-layout(std430, binding = 9) readonly buffer GradFeat { float grad_feat[]; };
-layout(std430, binding = 10) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
+layout(std430, binding = RASTER_BWD_SPLATS) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = RASTER_BWD_FEATURES) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = RASTER_BWD_SORTED_INDEX) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = RASTER_BWD_ISECT_GAUSS) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = RASTER_BWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = RASTER_BWD_OUT_RGBT) readonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = RASTER_BWD_OUT_COUNT) readonly buffer OutCount { uint out_count[]; };
+layout(std430, binding = RASTER_BWD_GRAD_RGBA) readonly buffer GradRgbA { vec4 grad_rgba[]; };  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(std430, binding = RASTER_BWD_GRAD_DEPTH) readonly buffer GradDepth { float grad_depth[]; };
+layout(std430, binding = RASTER_BWD_GRAD_FEATURES) readonly buffer GradFeat { float grad_feat[]; };
+layout(std430, binding = RASTER_BWD_SLOTS) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -60,14 +61,14 @@ void backPixel(uint i, uint pos) {
   vec4 co4 = s_conic[i];
   vec4 rgb4 = s_rgb[i];
   vec2 d = xyzo.xy - pf;
-  if (abs(d.x) > co4.w || abs(d.y) > rgb4.w) return;  // outside the exact support box
+  if (outsideSupport(d.x, d.y, co4.w, rgb4.w)) return;
   vec3 co = co4.xyz;
   vec3 rgb = rgb4.xyz;
   float power = -0.5 * (co.x * d.x * d.x + co.z * d.y * d.y) - co.y * d.x * d.y;
   float G = exp(power);
   float raw = xyzo.w * G;
-  float alpha = min(ALPHA_MAX, raw);
-  if (!(power <= 0.0 && alpha >= ALPHA_MIN)) return;
+  float alpha = splatAlpha(raw);
+  if (!splatBlends(power, alpha)) return;
   contributed = true;
   float inv = 1.0 / (1.0 - alpha);
   float Ti = T * inv;
@@ -86,7 +87,7 @@ void backPixel(uint i, uint pos) {
   v[7] += w * g4.y;
   v[8] += w * g4.z;
   v[9] += w * gD;
-  if (raw <= ALPHA_MAX) {
+  if (!alphaClamped(raw)) {
     float dpower = dalpha * alpha;
     v[5] += dalpha * G;
     v[0] += -dpower * (co.x * d.x + co.y * d.y);

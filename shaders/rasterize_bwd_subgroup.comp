@@ -13,6 +13,7 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
+#include "blend.glsl"
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -21,7 +22,7 @@ layout(constant_id = 2) const uint THREADS = 16;  // 256 / (PPT * COLS)
 layout(constant_id = 3) const uint COLS = 1;      // columns per invocation, SG apart
 layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 16)
 // 1 where a block is smaller than the binning tile: entries are then also tested against the block with the exact
-// ellipse (the lists hold every entry of the tile; the support box alone kept 10-20% more, each a full pass).
+// ellipse (the lists hold every entry of the tile; the support box alone lets more through, each a full pass).
 layout(constant_id = 5) const uint BLOCK_TEST = 1;
 // 0: the feature gradients reach only the features (the fields do not move the geometry), 1: also alpha.
 layout(constant_id = 6) const uint FEATURES_TO_GEOMETRY = 1;
@@ -37,22 +38,22 @@ const uint V4 = gradStride(SLOT_C) / 4u;  // vec4s per record in the slots
 
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-// Read-only inputs are uniform texel buffers (branch-free gathers on llvmpipe; see rasterize_fwd_subgroup.comp).
-layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+// Read-only inputs are uniform texel buffers, as in rasterize_fwd_subgroup.comp.
+layout(binding = RASTER_BWD_SPLATS) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 // Features as vec4 texels where C is a multiple of 4 (a quarter of the gathers), else one float per texel: the
 // host creates the view with the matching format (SplatRasterizer::subgroupKernel).
-layout(binding = 1) uniform samplerBuffer feature_texels;
+layout(binding = RASTER_BWD_FEATURES) uniform samplerBuffer feature_texels;
 const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
-layout(binding = 2) uniform usamplerBuffer sorted_index;
-layout(binding = 3) uniform usamplerBuffer isect_gauss;
-layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
-layout(binding = 5) uniform samplerBuffer out_rgbt;
-layout(binding = 6) uniform usamplerBuffer out_count;
-layout(binding = 7) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha = 1 - T)
-layout(binding = 8) uniform samplerBuffer grad_depth;
-layout(binding = 9) uniform samplerBuffer grad_feat;
-layout(std430, binding = 10) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
-layout(binding = 11) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
+layout(binding = RASTER_BWD_SORTED_INDEX) uniform usamplerBuffer sorted_index;
+layout(binding = RASTER_BWD_ISECT_GAUSS) uniform usamplerBuffer isect_gauss;
+layout(std430, binding = RASTER_BWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
+layout(binding = RASTER_BWD_OUT_RGBT) uniform samplerBuffer out_rgbt;
+layout(binding = RASTER_BWD_OUT_COUNT) uniform usamplerBuffer out_count;
+layout(binding = RASTER_BWD_GRAD_RGBA) uniform samplerBuffer grad_rgba;  // dL/d(rgb), dL/d(alpha = 1 - T)
+layout(binding = RASTER_BWD_GRAD_DEPTH) uniform samplerBuffer grad_depth;
+layout(binding = RASTER_BWD_GRAD_FEATURES) uniform samplerBuffer grad_feat;
+layout(std430, binding = RASTER_BWD_SLOTS) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
+layout(binding = RASTER_BWD_TILE_LIST) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
@@ -149,16 +150,16 @@ void main() {
       // The exponent in base 2 (see the forward); the gradient terms below are in natural units.
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co.x, qb = -L2E * co.y, qc = -0.5 * L2E * co.z;
-      // Masked, not branch-free as in the forward: that measured 1.3x slower in the 16-row one-block layout.
+      // Masked, not branch-free as in the forward: branch-free was slower in the 16-row layout (docs/perf.md).
       for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
-        if (pk >= count[i] || abs(dx) > co4.w || abs(dy) > rgb4.w) continue;  // after the last contribution / outside
+        if (pk >= count[i] || outsideSupport(dx, dy, co4.w, rgb4.w)) continue;  // after the last contribution / outside
         float power = dx * (qa * dx + qb * dy) + qc * dy * dy;  // base 2: G = e^(natural power)
         float G = exp2(power);
         float raw = xyzo.w * G;
-        float alpha = min(ALPHA_MAX, raw);
-        if (!(power <= 0.0 && alpha >= ALPHA_MIN)) continue;
+        float alpha = splatAlpha(raw);
+        if (!splatBlends(power, alpha)) continue;
         float inv = 1.0 / (1.0 - alpha);
         float Ti = T[i] * inv;
         float w = alpha * Ti;
@@ -176,7 +177,7 @@ void main() {
         v[7] += w * g4.y;
         v[8] += w * g4.z;
         v[9] += w * gD[i];
-        if (raw <= ALPHA_MAX) {
+        if (!alphaClamped(raw)) {
           float dpower = dalpha * alpha;
           v[5] += dalpha * G;
           v[0] += -dpower * (co.x * dx + co.y * dy);

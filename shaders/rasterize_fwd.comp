@@ -5,6 +5,7 @@
 // position of the last contribution.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
+#include "blend.glsl"
 
 const uint THREADS = TILE_SIZE * TILE_SIZE;
 layout(local_size_x = THREADS) in;
@@ -14,15 +15,15 @@ const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-layout(std430, binding = 0) readonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = 1) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = 2) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = 3) readonly buffer IsectGauss { uint isect_gauss[]; };
-layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 5) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 6) writeonly buffer OutDepth { float out_depth[]; };
-layout(std430, binding = 7) writeonly buffer OutFeat { float out_feat[]; };
-layout(std430, binding = 8) writeonly buffer OutCount { uint out_count[]; };
+layout(std430, binding = RASTER_FWD_SPLATS) readonly buffer SplatBuf { Splat2D splats[]; };
+layout(std430, binding = RASTER_FWD_FEATURES) readonly buffer FeatBuf { float features[]; };
+layout(std430, binding = RASTER_FWD_SORTED_INDEX) readonly buffer SortedIndex { uint sorted_index[]; };
+layout(std430, binding = RASTER_FWD_ISECT_GAUSS) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = RASTER_FWD_OUT_FEATURES) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = RASTER_FWD_OUT_COUNT) writeonly buffer OutCount { uint out_count[]; };
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -42,17 +43,16 @@ void blend(uint i, uint pos) {
   if (done) return;
   vec4 xyzo = s_xyzo[i];
   vec2 d = xyzo.xy - pf;
-  if (abs(d.x) > s_conic[i].w || abs(d.y) > s_rgb[i].w) return;  // outside the exact support box
+  if (outsideSupport(d.x, d.y, s_conic[i].w, s_rgb[i].w)) return;
   vec3 co = s_conic[i].xyz;
   float power = -0.5 * (co.x * d.x * d.x + co.z * d.y * d.y) - co.y * d.x * d.y;
-  if (power > 0.0) return;
-  float alpha = min(ALPHA_MAX, xyzo.w * exp(power));
-  if (alpha < ALPHA_MIN) return;
-  float nextT = T * (1.0 - alpha);
-  if (nextT < T_MIN) {
+  float alpha = splatAlpha(xyzo.w * exp(power));
+  if (!splatBlends(power, alpha)) return;
+  if (blendStops(T, alpha)) {
     done = true;
     return;
   }
+  float nextT = T * (1.0 - alpha);
   float w = alpha * T;
   C += w * s_rgb[i].xyz;
   D += w * xyzo.z;

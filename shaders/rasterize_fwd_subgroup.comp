@@ -1,8 +1,8 @@
 #version 450
 // RasterizeToPixelsFwdSubgroup: the forward for CPU drivers (lavapipe). One workgroup per tile (8x8 or 16x16); a subgroup
 // (one SIMD register of SG <= 16 lanes) owns a block of SG x COLS columns by PPT rows, a lane COLS columns SG apart; each subgroup
-// walks the tile's depth-sorted list on its own, without shared memory or barriers. Why: llvmpipe turns every buffer or shared-memory load into a loop over the lanes, so
-// a load costs the same whether the lanes read one address or SG different ones. Here each lane loads a different
+// walks the tile's depth-sorted list on its own, without shared memory or barriers, because on llvmpipe a load costs
+// the same whether the lanes read one address or SG different ones (docs/architecture.md, "What a load costs on llvmpipe"). Each lane loads a different
 // list entry, a ballot keeps the entries whose support box touches the subgroup's pixels, and only those are
 // read by every lane (its id broadcast, its splat fetched again at that uniform address) and blended. Same outputs as
 // rasterize_fwd.comp.
@@ -12,6 +12,7 @@
 #extension GL_KHR_shader_subgroup_vote : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
+#include "blend.glsl"
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -20,7 +21,7 @@ layout(constant_id = 2) const uint THREADS = 256;  // 256 / (PPT * COLS)
 layout(constant_id = 3) const uint COLS = 1;       // columns per invocation, SG apart
 layout(constant_id = 4) const uint TILE_PX = 8;     // binning tile size (8 or 16)
 // 1 where a block is smaller than the binning tile: entries are then also tested against the block with the exact
-// ellipse (the lists hold every entry of the tile; the support box alone kept 10-20% more, each a full pass).
+// ellipse (the lists hold every entry of the tile; the support box alone lets more through, each a full pass).
 layout(constant_id = 5) const uint BLOCK_TEST = 1;
 // 1: the workgroups take the tiles listed in tile_list (SplatRasterizer's feature regions: one dispatch with the
 // feature channels over the listed tiles, one without them over the others).
@@ -30,21 +31,20 @@ const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
-// Read-only inputs are uniform texel buffers: llvmpipe fetches texels with branch-free gathers, while each
-// storage-buffer load is a loop over the lanes with a bounds-check branch per component (project_fwd: 2x).
-layout(binding = 0) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
+// Read-only inputs are uniform texel buffers (branch-free gathers; storage-buffer loads are loops over the lanes).
+layout(binding = RASTER_FWD_SPLATS) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 // Features as vec4 texels where C is a multiple of 4 (a quarter of the gathers), else one float per texel: the
 // host creates the view with the matching format (SplatRasterizer::subgroupKernel).
-layout(binding = 1) uniform samplerBuffer feature_texels;
+layout(binding = RASTER_FWD_FEATURES) uniform samplerBuffer feature_texels;
 const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
-layout(binding = 2) uniform usamplerBuffer sorted_index;
-layout(binding = 3) uniform usamplerBuffer isect_gauss;
-layout(std430, binding = 4) readonly buffer Ranges { uvec2 ranges[]; };
-layout(std430, binding = 5) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
-layout(std430, binding = 6) writeonly buffer OutDepth { float out_depth[]; };
-layout(std430, binding = 7) writeonly buffer OutFeat { float out_feat[]; };
-layout(std430, binding = 8) writeonly buffer OutCount { uint out_count[]; };
-layout(binding = 9) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
+layout(binding = RASTER_FWD_SORTED_INDEX) uniform usamplerBuffer sorted_index;
+layout(binding = RASTER_FWD_ISECT_GAUSS) uniform usamplerBuffer isect_gauss;
+layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
+layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
+layout(std430, binding = RASTER_FWD_OUT_FEATURES) writeonly buffer OutFeat { float out_feat[]; };
+layout(std430, binding = RASTER_FWD_OUT_COUNT) writeonly buffer OutCount { uint out_count[]; };
+layout(binding = RASTER_FWD_TILE_LIST) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
@@ -104,14 +104,13 @@ void main() {
     if (m != 0u) do {
       uint k = findLSB(m);
       m &= m - 1u;
-      // One broadcast (the Gaussian id) and three texel fetches at a uniform address: llvmpipe runs each
-      // broadcast scalar as a loop over the lanes, a fetch is one gather.
+      // One broadcast (the Gaussian id) and three texel fetches at a uniform address: a broadcast is a loop over the
+      // lanes per scalar, a fetch one gather.
       uint gk = subgroupBroadcast(g, k);
       vec4 xyzo = texelFetch(splat_texels, int(3u * gk));
       vec4 co4 = texelFetch(splat_texels, int(3u * gk + 1u));
       vec4 rgb4 = texelFetch(splat_texels, int(3u * gk + 2u));
-      // Branch-free blend: llvmpipe executes every side of a divergent branch anyway, and a masked write costs a
-      // select per value; a pixel that takes no part gets alpha 0, which leaves T, C, D and F bit for bit as they were.
+      // Branch-free blend: every side of a divergent branch runs anyway, and a masked write costs a select per value; a pixel that takes no part gets alpha 0, which leaves T, C, D and F bit for bit as they were.
       // The exponent in base 2, factored per entry: power2 = qa dx^2 + qb dx dy + qc dy^2 = power * log2(e).
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co4.x, qb = -L2E * co4.y, qc = -0.5 * L2E * co4.z;
@@ -131,10 +130,9 @@ void main() {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
         float power = dx * (qa * dx + qb * dy) + qc * dy * dy;  // base 2
-        float alpha = min(ALPHA_MAX, xyzo.w * exp2(power));
-        // outside the exact support box, or alpha below the cut-off
-        bool ok = !done[i] && abs(dx) <= co4.w && abs(dy) <= rgb4.w && power <= 0.0 && alpha >= ALPHA_MIN;
-        bool stop = ok && T[i] * (1.0 - alpha) < T_MIN;
+        float alpha = splatAlpha(xyzo.w * exp2(power));
+        bool ok = !done[i] && !outsideSupport(dx, dy, co4.w, rgb4.w) && splatBlends(power, alpha);
+        bool stop = ok && blendStops(T[i], alpha);
         done[i] = done[i] || stop;
         float a = ok && !stop ? alpha : 0.0;
         float w = a * T[i];

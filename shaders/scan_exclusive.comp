@@ -1,18 +1,18 @@
 #version 450
 // ScanExclusive: out[i] = sum of in[0..i), out[n] = total. One workgroup; each invocation scans a contiguous chunk.
-// Optional gather (args.a = 1): the input is in[idx[i]], so tile counts can be scanned in depth order.
+// Optional gather (args.gather = 1): the input is in[idx[i]], so tile counts can be scanned in depth order.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 
 layout(local_size_x = 256) in;
-layout(binding = 0) uniform usamplerBuffer in_vals;  // texel fetches: branch-free gathers on llvmpipe
-layout(binding = 1) uniform usamplerBuffer gather_idx;
-layout(std430, binding = 2) writeonly buffer Out { uint out_vals[]; };
-layout(push_constant) uniform Push { KernelArgs args; };  // n, gather
+layout(binding = SCAN_IN) uniform usamplerBuffer in_vals;  // texel fetches (llvmpipe: docs/architecture.md)
+layout(binding = SCAN_GATHER) uniform usamplerBuffer gather_idx;
+layout(std430, binding = SCAN_OUT) writeonly buffer Out { uint out_vals[]; };
+layout(push_constant) uniform Push { ScanArgs args; };
 
 shared uint s_sums[256];
 
-uint load(uint i) { return texelFetch(in_vals, int(args.a != 0u ? texelFetch(gather_idx, int(i)).x : i)).x; }
+uint load(uint i) { return texelFetch(in_vals, int(args.gather != 0u ? texelFetch(gather_idx, int(i)).x : i)).x; }
 
 void main() {
   uint t = gl_LocalInvocationID.x;

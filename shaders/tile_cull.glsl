@@ -1,10 +1,13 @@
-// Exact tile culling, one row of tiles at a time: which tiles of row ty hold a pixel center that the ellipse
-// {d : d^T K d <= level} (K = conic, d = pixel - mean) reaches? The pixel centers of the row span the band
-// dy in [ts ty + 0.5, ts ty + ts - 0.5] - mean.y; the ellipse cut by that band reaches x from the leftmost to the
-// rightmost point of the cut, each at the ellipse's own extreme point clamped into the band (convexity), and the
-// tiles whose pixel centers meet that interval form a run. O(1) per row, where a test per tile cost ProjectFwd and
-// EmitIntersections a loop over every tile of a large splat's rectangle. Used identically when counting and
-// emitting intersections, so the two agree entry for entry.
+// Exact tile culling, one row of tiles at a time: which tiles of row ty hold a pixel center that the splat may draw,
+// one inside the image and inside the splat's support box, that the ellipse {d : d^T K d <= level} (K = conic,
+// d = pixel - mean) reaches? Those centers of the row span the band dy in [ts ty + 0.5, min(ts ty + ts, H) - 0.5]
+// - mean.y cut by the box's [-ext.y, ext.y]; the ellipse cut by that band reaches x from the leftmost to the
+// rightmost point of the cut, each at the ellipse's own extreme point clamped into the band (convexity); cut by the
+// box's [-ext.x, ext.x] and at the image's last center W - 0.5, the tiles whose pixel centers meet that interval
+// form a run. Centers past the image edge (a partial last tile column or row) and outside the box are never drawn
+// (the rasterizers test every pixel against the box), so a splat that reaches only those gets no entries. O(1) per
+// row, where a test per tile cost ProjectFwd and EmitIntersections a loop over every tile of a large splat's
+// rectangle. Used identically when counting and emitting intersections, so the two agree entry for entry.
 #ifndef SPLATREL_TILE_CULL_GLSL
 #define SPLATREL_TILE_CULL_GLSL
 
@@ -27,15 +30,26 @@ vec2 bandExtent(vec3 conic, float level, float ylo, float yhi) {
   return vec2((-B * dyL - sqrt(max(0.0, A * L - det * dyL * dyL))) / A, (-B * dyR + sqrt(max(0.0, A * L - det * dyR * dyR))) / A);
 }
 
-// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that the ellipse reaches; x0 == x1 when none.
-uvec2 rowTiles(vec2 mean, vec3 conic, float level, uvec4 r, uint ty, uint ts) {
+// The support box of splat s (half-extents about its mean), widened for the rasterizers' float test of a pixel
+// against it: a pixel center they would draw is never cut off.
+vec2 supportBox(Splat2D s) {
+  vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
+  return ext + 1e-3 + 1e-6 * (abs(s.xy_depth_opacity.xy) + ext);
+}
+
+// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that splat s (alpha level `level`) reaches at pixel
+// centers inside the image (dims = width, height) and its support box; x0 == x1 when none.
+uvec2 rowTiles(Splat2D s, float level, uvec4 r, uint ty, uint ts, uvec2 dims) {
+  vec2 mean = s.xy_depth_opacity.xy, box = supportBox(s);
   float ylo = float(ty * ts) + 0.5 - mean.y;
-  vec2 x = bandExtent(conic, level, ylo, ylo + float(ts - 1u));
-  if (!(x.x <= x.y)) return uvec2(r.x);
+  float yhi = ylo + float(min(ts, dims.y - ty * ts) - 1u);  // the row's last center inside the image
+  vec2 x = bandExtent(s.conic_radius.xyz, level, max(ylo, -box.y), min(yhi, box.y));
+  float xl = mean.x + max(x.x, -box.x), xr = min(mean.x + min(x.y, box.x), float(dims.x) - 0.5);
+  if (!(x.x <= x.y && xl <= xr)) return uvec2(r.x);
   float t = float(ts);
   // Tile x holds pixel centers [ts x + 0.5, ts x + ts - 0.5]; clamped as floats first (huge splats).
-  float x0 = clamp(ceil((mean.x + x.x - (t - 0.5)) / t), float(r.x), float(r.z));
-  float x1 = clamp(floor((mean.x + x.y - 0.5) / t) + 1.0, float(r.x), float(r.z));
+  float x0 = clamp(ceil((xl - (t - 0.5)) / t), float(r.x), float(r.z));
+  float x1 = clamp(floor((xr - 0.5) / t) + 1.0, float(r.x), float(r.z));
   return uvec2(uint(x0), uint(max(x0, x1)));
 }
 
@@ -68,11 +82,11 @@ uvec4 packTileRects(uvec4 a, uvec4 b) {
 }
 uvec4 unpackTileRect(uvec2 p) { return uvec4(p.x & 0xFFFFu, p.y & 0xFFFFu, p.x >> 16, p.y >> 16); }
 
-// Tiles of rectangle r (size ts) whose pixel centers the ellipse reaches.
-uint tilesTouched(vec2 mean, vec3 conic, float level, uvec4 r, uint ts) {
+// Tiles of rectangle r (size ts) that splat s reaches (rowTiles).
+uint tilesTouched(Splat2D s, float level, uvec4 r, uint ts, uvec2 dims) {
   uint n = 0u;
   for (uint y = r.y; y < r.w; ++y) {
-    uvec2 run = rowTiles(mean, conic, level, r, y, ts);
+    uvec2 run = rowTiles(s, level, r, y, ts, dims);
     n += run.y - run.x;
   }
   return n;

@@ -4,13 +4,13 @@
 #include "raster_layout.h"
 
 layout(local_size_x = 256) in;
-layout(binding = 0) uniform usamplerBuffer tile_keys;  // texel fetches: branch-free gathers on llvmpipe
-layout(std430, binding = 1) buffer Ranges { uvec2 ranges[]; };
-layout(push_constant) uniform Push { KernelArgs args; };  // n = intersections
+layout(binding = TILE_RANGES_KEYS) uniform usamplerBuffer tile_keys;  // texel fetches (llvmpipe: docs/architecture.md)
+layout(std430, binding = TILE_RANGES_RANGES) buffer Ranges { uvec2 ranges[]; };
+layout(push_constant) uniform Push { TileRangeArgs args; };
 
 void main() {
   uint s = gl_GlobalInvocationID.x;
-  uint m = args.n;
+  uint m = args.intersections;
   if (s >= m) return;
   uint t = texelFetch(tile_keys, int(s)).x;
   uint prev = texelFetch(tile_keys, int(max(s, 1u) - 1u)).x, next = texelFetch(tile_keys, int(min(s + 1u, m - 1u))).x;

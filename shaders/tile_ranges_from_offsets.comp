@@ -5,12 +5,12 @@
 #include "raster_layout.h"
 
 layout(local_size_x = 64) in;
-layout(binding = 0) uniform usamplerBuffer block_offsets;
-layout(std430, binding = 1) writeonly buffer Ranges { uvec2 ranges[]; };
-layout(push_constant) uniform Push { KernelArgs args; };  // n = bins, a = nblocks
+layout(binding = OFFSET_RANGES_BLOCK_OFFSETS) uniform usamplerBuffer block_offsets;
+layout(std430, binding = OFFSET_RANGES_RANGES) writeonly buffer Ranges { uvec2 ranges[]; };
+layout(push_constant) uniform Push { OffsetRangeArgs args; };
 
 void main() {
   uint t = gl_GlobalInvocationID.x;
-  if (t >= args.n) return;
-  ranges[t] = uvec2(texelFetch(block_offsets, int(t * args.a)).x, texelFetch(block_offsets, int((t + 1u) * args.a)).x);
+  if (t >= args.bins) return;
+  ranges[t] = uvec2(texelFetch(block_offsets, int(t * args.blocks)).x, texelFetch(block_offsets, int((t + 1u) * args.blocks)).x);
 }

@@ -4,9 +4,13 @@
 
 #include <cstring>
 #include <limits>
+#include <algorithm>
 #include <random>
 
 #include "engine/optim/appearance.h"
+#include "engine/raster/sh_basis.h"
+
+#include <glm/glm.hpp>
 
 using namespace splatrel;
 
@@ -72,4 +76,52 @@ TEST_CASE("appearance: a step moves only its view, the state round-trips and dam
   const float bad = std::numeric_limits<float>::quiet_NaN();
   std::memcpy(&nan[8], &bad, 4);
   CHECK_THROWS_WITH(back.load(nan, "ck.bin"), Catch::Contains("view 0 is not finite"));
+}
+
+TEST_CASE("appearance: recentering moves the views' mean transform into the colors and changes no training render", "[appearance]") {
+  ViewAppearance app(4, 0.05, 0.0);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-0.15f, 0.15f);
+  for (size_t v = 0; v < 4; ++v)
+    for (int k = 0; k < ViewAppearance::kParams; ++k) app.params(v)[size_t(k)] += u(rng) + (k == 0 || k == 4 || k == 8 ? 0.2f : 0.0f);
+  GaussianModel m;
+  m.resize(5);
+  std::uniform_real_distribution<float> sh(-0.6f, 0.6f);
+  for (float& x : m.group(ParamGroup::ShCoeffs)) x = sh(rng);
+  // Colors of every Gaussian in some view directions, through each view's transform, before and after.
+  auto colors = [](const GaussianModel& g, const glm::vec3& dir) {
+    float Y[16];
+    shBasis(dir.x, dir.y, dir.z, 3, Y);
+    std::vector<float> rgb;
+    for (size_t i = 0; i < g.count; ++i)
+      for (int c = 0; c < 3; ++c) {
+        float s = 0.5f;
+        for (int k = 0; k < 16; ++k) s += Y[k] * g.group(ParamGroup::ShCoeffs)[(i * 16 + size_t(k)) * 3 + size_t(c)];
+        rgb.push_back(s);
+      }
+    return rgb;
+  };
+  const std::vector<glm::vec3> dirs = {glm::normalize(glm::vec3(1, 2, 3)), glm::normalize(glm::vec3(-1, 0.5f, 0.2f))};
+  std::vector<std::vector<float>> before;
+  for (size_t v = 0; v < 4; ++v)
+    for (const auto& d : dirs) before.push_back(app.apply(v, colors(m, d)));
+  REQUIRE(app.recenter(m));
+  size_t j = 0;
+  for (size_t v = 0; v < 4; ++v)
+    for (const auto& d : dirs) {
+      const auto after = app.apply(v, colors(m, d));
+      for (size_t k = 0; k < after.size(); ++k) CHECK(after[k] == Approx(before[j][k]).margin(1e-5));
+      ++j;
+    }
+  for (int k = 0; k < ViewAppearance::kParams; ++k) {
+    double mean = 0;
+    for (size_t v = 0; v < 4; ++v) mean += app.params(v)[size_t(k)] / 4.0;
+    CHECK(mean == Approx(k == 0 || k == 4 || k == 8 ? 1.0 : 0.0).margin(1e-6));
+  }
+  // A singular mean transform is left alone.
+  ViewAppearance flat(2, 0.05, 0.0);
+  for (size_t v = 0; v < 2; ++v) std::fill(flat.params(v).begin(), flat.params(v).begin() + 9, 0.0f);
+  const GaussianModel kept = m;
+  CHECK_FALSE(flat.recenter(m));
+  CHECK(m.group(ParamGroup::ShCoeffs) == kept.group(ParamGroup::ShCoeffs));
 }

@@ -17,6 +17,7 @@
 #include "engine/io/ply_io.h"
 #include "engine/optim/adam.h"
 #include "engine/optim/image_loss.h"
+#include "engine/raster/raster_kernels.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "engine/train/trainer.h"
 #include "engine/vulkan/command_sequence.h"
@@ -72,27 +73,35 @@ Camera benchCamera(int size) {
 constexpr double kFwdFlopPerPair = 25.0;
 constexpr double kBwdFlopPerPair = 70.0;
 
-// Multiply-add peak in GFLOP/s measured with the FmaPeak kernel (timestamps; best of 3).
-double measureFmaPeak(VulkanContext& ctx) {
-  ComputeKernel k(ctx, "fma_peak", 1, sizeof(gpu::KernelArgs));
+// Multiply-add peak in GFLOP/s measured with the FmaPeak kernel, best of 3: from its timestamps, and from the host's
+// wall clock around the submission (a cross-check of the timestamps: a CPU driver's could bracket less than the work).
+struct FmaPeak {
+  double timestamps = 0, wallClock = 0;
+};
+FmaPeak measureFmaPeak(VulkanContext& ctx) {
+  ComputeKernel k(ctx, raster_kernels::fmaPeak());
   GpuBuffer out(ctx, "fma_out");
   const uint32_t groups = 512, iters = 1024, chains = 32;
   out.reserve(size_t(groups) * 256 * 4);
   CommandSequence seq(ctx);
-  double best = 0;
+  const double flop = double(groups) * 256 * iters * chains * 2;
+  FmaPeak best;
   for (int r = 0; r < 3; ++r) {
-    gpu::KernelArgs a{iters, 0, 0, 0};
+    const gpu::FmaArgs a{iters};
     seq.begin();
-    seq.dispatch(k, {&out}, &a, groups);
+    seq.dispatch(Bindings(k).set(gpu::FMA_PEAK_OUT, out), a, groups);
     seq.mark("fma");
+    const auto t0 = std::chrono::steady_clock::now();
     seq.submit();
-    double msv = seq.stageTimes().empty() ? 0 : seq.stageTimes()[0].second;
-    if (msv > 0) best = std::max(best, double(groups) * 256 * iters * chains * 2 / (msv * 1e6));
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double msv = seq.stageTimes().empty() ? 0 : seq.stageTimes()[0].second;
+    if (msv > 0) best.timestamps = std::max(best.timestamps, flop / (msv * 1e6));
+    if (wall > 0) best.wallClock = std::max(best.wallClock, flop / wall / 1e9);
   }
   return best;
 }
 
-// The same on the host, natively: every hardware thread runs independent fused multiply-add chains (8 x 8 lanes
+// The same on the host, natively: every hardware thread runs independent fused multiply-add chains (12 x 8 lanes
 // with AVX2 + FMA, else scalar std::fma); best of 3, GFLOP/s. A cross-check of the device figure on a CPU driver,
 // where the device is these cores.
 double measureNativeFmaPeak() {
@@ -103,14 +112,17 @@ double measureNativeFmaPeak() {
     std::vector<float> sink(threads);
     auto work = [&](unsigned t) {
 #if defined(__AVX2__) && defined(__FMA__)
-      __m256 a[8];
-      for (int j = 0; j < 8; ++j) a[j] = _mm256_set1_ps(1e-7f * float(t) + 0.01f * float(j));
+      // 12 chains in registers (with b and c, 14 of the 16 ymm): more than latency x FMA ports on current x86 cores.
+      __m256 a[12];
+      for (int j = 0; j < 12; ++j) a[j] = _mm256_set1_ps(1e-7f * float(t) + 0.01f * float(j));
       const __m256 b = _mm256_set1_ps(0.999f), c = _mm256_set1_ps(0.001f);
-      for (long i = 0; i < iters; ++i)
-        for (int j = 0; j < 8; ++j) a[j] = _mm256_fmadd_ps(a[j], b, c);
+      for (long i = 0; i < iters; ++i) {
+#pragma GCC unroll 12
+        for (int j = 0; j < 12; ++j) a[j] = _mm256_fmadd_ps(a[j], b, c);
+      }
       float out[8];
       __m256 sum = a[0];
-      for (int j = 1; j < 8; ++j) sum = _mm256_add_ps(sum, a[j]);
+      for (int j = 1; j < 12; ++j) sum = _mm256_add_ps(sum, a[j]);
       _mm256_storeu_ps(out, sum);
       sink[t] = out[0] + out[7];
 #else
@@ -127,7 +139,7 @@ double measureNativeFmaPeak() {
     for (auto& th : pool) th.join();
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 #if defined(__AVX2__) && defined(__FMA__)
-    const double flop = double(threads) * double(iters) * 64 * 2;
+    const double flop = double(threads) * double(iters) * 12 * 8 * 2;
 #else
     const double flop = double(threads) * double(iters / 4) * 16 * 2;
 #endif
@@ -384,12 +396,17 @@ int runBench(int argc, char** argv) {
   const uint32_t C = uint32_t(a.integer("--features", 0));
   if (a.has("--ply") != a.has("--data")) throw std::runtime_error("bench: --ply FILE and --data DATA go together");
   VulkanContext ctx(contextOptions(a.str("--device")));
-  const double devicePeak = measureFmaPeak(ctx), nativePeak = measureNativeFmaPeak();
-  const double peak = std::max(devicePeak, nativePeak);  // the kernels' fractions: against the higher one
-  std::printf("device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel, %.1f GFLOP/s in a native loop on %u host threads "
-              "(fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 warm-up), C = %u\n",
-              ctx.deviceName().c_str(), ctx.subgroupSize(), devicePeak, nativePeak, std::max(1u, std::thread::hardware_concurrency()), peak,
-              steps, C);
+  const FmaPeak device = measureFmaPeak(ctx);
+  const double nativePeak = measureNativeFmaPeak();
+  // The kernels' fractions: against the highest figure (the device kernel's timestamps are trusted only as far as the
+  // wall clock agrees, so the lower of those two counts for it).
+  const double devicePeak = std::min(device.timestamps, device.wallClock);
+  const double peak = std::max(devicePeak, nativePeak);
+  std::printf("device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel (%.1f by the wall clock), %.1f GFLOP/s in a "
+              "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 "
+              "warm-up), C = %u\n",
+              ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
+              std::max(1u, std::thread::hardware_concurrency()), peak, steps, C);
   if (a.has("--fields")) {  // the relationship field of a fitted run
     benchFields(ctx, a.str("--fields"), steps, peak);
     return 0;

@@ -10,12 +10,10 @@
 #include <stdexcept>
 
 #include "engine/io/image_io.h"
+#include "engine/io/ply_header.h"
+#include "engine/raster/sh_basis.h"
 
 namespace splatrel {
-
-namespace {
-constexpr double kC0 = 0.28209479177387814;
-}
 
 void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree, const std::vector<PlyProperty>& extra) {
   for (const auto& e : extra)
@@ -63,36 +61,15 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
 GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw std::runtime_error(path + ": cannot open");
-  std::string line;
-  std::getline(f, line);
-  if (line != "ply") throw std::runtime_error(path + ": not a PLY file");
-  size_t count = 0;
-  bool inVertex = false, binary = false;
-  std::vector<std::string> props;
-  while (std::getline(f, line)) {
-    if (line == "end_header") break;
-    std::istringstream s(line);
-    std::string w;
-    s >> w;
-    if (w == "format") {
-      std::string fmt;
-      s >> fmt;
-      binary = fmt == "binary_little_endian";
-    } else if (w == "element") {
-      std::string name;
-      s >> name >> count;
-      inVertex = name == "vertex";
-      if (!inVertex && !props.empty()) break;
-    } else if (w == "property" && inVertex) {
-      std::string type, name;
-      s >> type >> name;
-      if (type != "float" && type != "float32") throw std::runtime_error(path + ": property '" + name + "' is not float32");
-      props.push_back(name);
-    }
-  }
-  if (!binary) throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
+  const ply::Header header = ply::readHeader(f, path, true);
+  const ply::Element* vertex = header.find("vertex");
+  static const std::vector<ply::Property> kNone;
+  const std::vector<ply::Property>& props = vertex ? vertex->properties : kNone;  // none: refused as missing x below
+  for (const auto& p : props)
+    if (p.type != "float" && p.type != "float32") throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
+  if (header.format != "binary_little_endian") throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
   std::map<std::string, size_t> col;
-  for (size_t i = 0; i < props.size(); ++i) col[props[i]] = i;
+  for (size_t i = 0; i < props.size(); ++i) col[props[i].name] = i;
   for (const char* need : {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2", "rot_0",
                            "rot_1", "rot_2", "rot_3"})
     if (!col.count(need)) throw std::runtime_error(path + ": missing vertex property '" + need + "'");
@@ -104,10 +81,10 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   uint32_t C = 0;
   while (col.count("feat_" + std::to_string(C))) ++C;
   // The vertex count against the bytes there are, before anything is allocated for it.
-  const std::streampos body = f.tellg();
-  f.seekg(0, std::ios::end);
-  const size_t available = f.tellg() > body ? size_t(f.tellg() - body) : 0;
-  f.seekg(body);
+  const uint64_t body = header.dataOffset + header.offsetOf(*vertex, path);
+  const size_t available = header.streamSize > body ? size_t(header.streamSize - body) : 0;
+  f.seekg(std::streamoff(body));
+  const size_t count = vertex->count;
   const size_t rowBytes = props.size() * 4;
   if (count > available / rowBytes)
     throw std::runtime_error(path + ": 'element vertex " + std::to_string(count) + "' needs " + std::to_string(count) + " x " +
@@ -156,7 +133,7 @@ void writeSplatFile(const std::string& path, const GaussianModel& m) {
     std::memcpy(p, pos, 12);
     std::memcpy(p + 12, sc, 12);
     const float* s = &m.group(ParamGroup::ShCoeffs)[i * GaussianModel::kShSlots * 3];
-    for (int c = 0; c < 3; ++c) p[24 + c] = char(uint8_t(std::clamp((0.5 + kC0 * s[c]) * 255.0, 0.0, 255.0)));
+    for (int c = 0; c < 3; ++c) p[24 + c] = char(uint8_t(std::clamp((0.5 + ShConstants::C0 * s[c]) * 255.0, 0.0, 255.0)));
     p[27] = char(uint8_t(std::clamp(255.0 / (1 + std::exp(-op[i])), 0.0, 255.0)));
     const float* q = &m.group(ParamGroup::Quats)[4 * i];
     double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);

@@ -1,5 +1,9 @@
 #include "engine/optim/appearance.h"
 
+#include "engine/raster/sh_basis.h"
+
+#include <glm/glm.hpp>
+
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -51,6 +55,42 @@ std::vector<float> ViewAppearance::step(size_t view, const std::vector<float>& r
   std::vector<float> gradIn = backward(view, rgb, gradOut, gp);
   adam_.at(view).step(params_[view], gp, lr_);
   return gradIn;
+}
+
+bool ViewAppearance::recenter(GaussianModel& model) {
+  if (params_.empty()) return false;
+  double mean[kParams] = {};
+  for (const auto& q : params_)
+    for (int k = 0; k < kParams; ++k) mean[k] += q[size_t(k)];
+  for (double& m : mean) m /= double(params_.size());
+  glm::dmat3 A;  // glm is column-major: A[c][r]
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A[c][r] = mean[3 * r + c];
+  const glm::dvec3 b(mean[9], mean[10], mean[11]);
+  if (!(std::abs(glm::determinant(A)) > 1e-3)) return false;
+  const glm::dmat3 inv = glm::inverse(A);
+  for (auto& q : params_) {
+    glm::dmat3 Av;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Av[c][r] = q[size_t(3 * r + c)];
+    const glm::dmat3 An = Av * inv;
+    const glm::dvec3 bn = glm::dvec3(q[9], q[10], q[11]) - An * b;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) q[size_t(3 * r + c)] = float(An[c][r]);
+      q[size_t(9 + r)] = float(bn[r]);
+    }
+  }
+  // color = C0 sh_0 + sum_k Y_k sh_k + 0.5: every coefficient takes A, the constant term also A 0.5 + b - 0.5.
+  auto& sh = model.group(ParamGroup::ShCoeffs);
+  const glm::dvec3 offset = (A * glm::dvec3(0.5) + b - glm::dvec3(0.5)) / ShConstants::C0;
+  for (size_t i = 0; i < model.count; ++i)
+    for (int k = 0; k < GaussianModel::kShSlots; ++k) {
+      float* s = &sh[(i * GaussianModel::kShSlots + size_t(k)) * 3];
+      glm::dvec3 v = A * glm::dvec3(s[0], s[1], s[2]);
+      if (k == 0) v += offset;
+      for (int ch = 0; ch < 3; ++ch) s[ch] = float(v[ch]);
+    }
+  return true;
 }
 
 std::string ViewAppearance::save() const {

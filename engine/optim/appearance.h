@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/optim/vector_adam.h"
+#include "engine/raster/gaussian_model.h"
 
 namespace splatrel {
 
@@ -30,6 +31,13 @@ class ViewAppearance {
   double penalty(size_t view) const;
   // backward() then one Adam step of the view's transform; returns dL/d(rgb).
   std::vector<float> step(size_t view, const std::vector<float>& rgb, const std::vector<float>& gradOut);
+
+  // Moves the views' mean transform M into the Gaussians' colors: each view's transform becomes T_v M^-1 (their mean
+  // the identity) and the SH coefficients take M (c -> A c + b on the view-dependent color before its clamp, so every
+  // training view renders as before where the Gaussians cover it). Without it the transforms and the colors drift
+  // together and the held-out views, rendered without a transform, take the drift. Returns false (and changes
+  // nothing) where the mean transform is near singular.
+  bool recenter(GaussianModel& model);
 
   // Checkpoint state: per view its parameters and Adam; `where` names the file in errors.
   std::string save() const;

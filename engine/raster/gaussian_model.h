@@ -2,6 +2,7 @@
 #include <glm/glm.hpp>
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -36,6 +37,12 @@ struct GaussianModel {
   // Throws naming the group and index of the first NaN or infinity.
   void checkFinite(const std::string& what) const;
 };
+
+// The opacity activation (the model stores logits) and its inverse.
+template <typename T>
+T sigmoid(T logit) { return T(1) / (T(1) + std::exp(-logit)); }
+template <typename T>
+T logit(T p) { return std::log(p / (T(1) - p)); }
 
 // The rotation of an unnormalized quaternion (w, x, y, z) as stored in the model (column-major glm).
 inline glm::mat3 rotationOfQuat(const float* q) {

@@ -26,6 +26,8 @@ SR_CONST uint SMALL_TILE_SIZE = 8;
 // exclusive scan then covers bins x keys / 8192 entries.
 SR_CONST uint COUNTING_SORT_BINS = 1024;
 SR_CONST uint COUNTING_SORT_BLOCK = 8192;
+// Keys per workgroup of the radix sort (radix_common.glsl).
+SR_CONST uint RADIX_BLOCK = 2048;
 // 3DGS constants (graphdeco): near plane, low-pass added to the 2D covariance, alpha clamp and cut-offs.
 SR_CONST float NEAR_PLANE = 0.2;
 SR_CONST float LOW_PASS = 0.3;
@@ -41,7 +43,7 @@ SR_CONST uint SH_SLOTS = 16;
 // Per-Gaussian screen-space gradient record: mean2d (2), conic (3), opacity (1), rgb (3), depth (1), then C features.
 SR_CONST uint GRAD2D_BASE = 10;
 // Floats per gradient record in the slot and grad2d buffers: GRAD2D_BASE + C rounded up to whole vec4s, so the
-// kernels move records as vec4 (fewer, aligned accesses; on lavapipe this measured the same as scalar ones).
+// kernels can move records as vec4 (fewer, aligned accesses).
 // (A macro in GLSL: with a function defined in this header, glslang 12 + lavapipe rendered SH colors wrongly.)
 #ifdef __cplusplus
 constexpr inline uint gradStride(uint C) { return (GRAD2D_BASE + C + 3u) / 4u * 4u; }
@@ -51,8 +53,8 @@ constexpr inline uint gradStride(uint C) { return (GRAD2D_BASE + C + 3u) / 4u * 
 
 // One camera for one render (world -> camera in OpenCV convention: x right, y down, z forward), passed as push
 // constants: 128 bytes, the limit of lavapipe and most GPUs (the kernels compute the camera center from viewmat).
-// llvmpipe loads a storage buffer's members in a loop over the lanes (from one, the view matrix took half of
-// ProjectFwd), and with a uniform-buffer descriptor lavapipe 22.3 leaked ~1 MB per training step.
+// Not a storage buffer (llvmpipe loads each member in a loop over the lanes) nor a uniform buffer (lavapipe 22.3
+// leaked memory every step with one): docs/perf.md.
 struct RasterCamera {
   mat4 viewmat;     // world -> camera, column-major
   vec4 intrinsics;  // fx, fy, cx, cy in pixels; pixel (i, j) has its center at (i + 0.5, j + 0.5)
@@ -68,12 +70,30 @@ struct Splat2D {
   vec4 rgb;               // view-dependent color (SH + 0.5, clamped at 0); support half-height y
 };
 
-// Small per-dispatch arguments (push constants).
-struct KernelArgs {
+// Push constants of the kernels without the camera.
+struct ScanArgs {      // scan_exclusive
   uint n;
-  uint a;
-  uint b;
-  uint c;
+  uint gather;         // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order)
+};
+struct TileKeyArgs {   // count_tile_keys, scatter_tile_keys
+  uint keys;
+  uint blocks;         // COUNTING_SORT_BLOCK keys each
+  uint bins;           // tile ids, the guard id past the grid included
+};
+struct TileRangeArgs { // tile_ranges
+  uint intersections;
+};
+struct OffsetRangeArgs {  // tile_ranges_from_offsets
+  uint bins;
+  uint blocks;
+};
+struct AccumulateArgs {   // accumulate_grads
+  uint gaussians;
+  uint recordFloats;   // gradStride(C)
+  uint blocks;         // gradient slots per intersection
+};
+struct FmaArgs {       // fma_peak
+  uint iterations;
 };
 
 // Push constants of a radix sort pass. Keys are sorted as min(key - base, top): depth keys span a narrow range of
@@ -88,6 +108,46 @@ struct RadixArgs {
   uint pad0;
   uint pad1;
 };
+
+// Named bindings (descriptor set 0) of every kernel, used by its shader and by the host's kernel descriptions
+// (engine/raster/raster_kernels.cpp), which give each binding its descriptor type. *_BINDINGS: the count.
+// project_fwd.comp
+SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3,
+              PROJECT_FWD_SH = 4, PROJECT_FWD_SPLATS = 5, PROJECT_FWD_RECTS = 6, PROJECT_FWD_TILE_COUNTS = 7,
+              PROJECT_FWD_DEPTH_KEYS = 8, PROJECT_FWD_SMALL_TILE_COUNTS = 9, PROJECT_FWD_TOTALS = 10, PROJECT_FWD_BINDINGS = 11;
+// radix_count.comp, radix_scatter.comp
+SR_CONST uint RADIX_COUNT_KEYS = 0, RADIX_COUNT_BLOCK_HIST = 1, RADIX_COUNT_THREAD_OFFSETS = 2, RADIX_COUNT_BINDINGS = 3;
+SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTER_BLOCK_OFFSETS = 2,
+              RADIX_SCATTER_THREAD_OFFSETS = 3, RADIX_SCATTER_KEYS_OUT = 4, RADIX_SCATTER_VALS_OUT = 5, RADIX_SCATTER_BINDINGS = 6;
+// scan_exclusive.comp
+SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_OUT = 2, SCAN_BINDINGS = 3;
+// emit_intersections.comp
+SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_TILE = 3, EMIT_ISECT_GAUSS = 4,
+              EMIT_SPLATS = 5, EMIT_BINDINGS = 6;
+// count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
+SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
+SR_CONST uint SCATTER_TILES_KEYS = 0, SCATTER_TILES_BLOCK_OFFSETS = 1, SCATTER_TILES_ORDER = 2, SCATTER_TILES_BINDINGS = 3;
+SR_CONST uint OFFSET_RANGES_BLOCK_OFFSETS = 0, OFFSET_RANGES_RANGES = 1, OFFSET_RANGES_BINDINGS = 2;
+SR_CONST uint TILE_RANGES_KEYS = 0, TILE_RANGES_RANGES = 1, TILE_RANGES_BINDINGS = 2;
+// rasterize_fwd.comp and rasterize_fwd_subgroup.comp (the tile list: the subgroup kernel over listed tiles)
+SR_CONST uint RASTER_FWD_SPLATS = 0, RASTER_FWD_FEATURES = 1, RASTER_FWD_SORTED_INDEX = 2, RASTER_FWD_ISECT_GAUSS = 3,
+              RASTER_FWD_RANGES = 4, RASTER_FWD_OUT_RGBT = 5, RASTER_FWD_OUT_DEPTH = 6, RASTER_FWD_OUT_FEATURES = 7,
+              RASTER_FWD_OUT_COUNT = 8, RASTER_FWD_TILE_LIST = 9, RASTER_FWD_BINDINGS = 10;
+// rasterize_bwd.comp and rasterize_bwd_subgroup.comp
+SR_CONST uint RASTER_BWD_SPLATS = 0, RASTER_BWD_FEATURES = 1, RASTER_BWD_SORTED_INDEX = 2, RASTER_BWD_ISECT_GAUSS = 3,
+              RASTER_BWD_RANGES = 4, RASTER_BWD_OUT_RGBT = 5, RASTER_BWD_OUT_COUNT = 6, RASTER_BWD_GRAD_RGBA = 7,
+              RASTER_BWD_GRAD_DEPTH = 8, RASTER_BWD_GRAD_FEATURES = 9, RASTER_BWD_SLOTS = 10, RASTER_BWD_TILE_LIST = 11,
+              RASTER_BWD_BINDINGS = 12;
+// accumulate_grads.comp
+SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3,
+              ACCUMULATE_BINDINGS = 4;
+// project_bwd.comp
+SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3,
+              PROJECT_BWD_SH = 4, PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7,
+              PROJECT_BWD_GRAD_LOG_SCALES = 8, PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10,
+              PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12, PROJECT_BWD_BINDINGS = 13;
+// fma_peak.comp
+SR_CONST uint FMA_PEAK_OUT = 0, FMA_PEAK_BINDINGS = 1;
 
 #ifdef __cplusplus
 }  // namespace splatrel::gpu

@@ -19,15 +19,9 @@ ReferenceParams ReferenceParams::fromModel(const GaussianModel& m) {
 
 namespace {
 void shBasis(const glm::dvec3& d, int degree, double Y[16]) { splatrel::shBasis(d.x, d.y, d.z, degree, Y); }
+}  // namespace
 
-struct RefSplat {
-  bool visible = false;
-  double x = 0, y = 0, depth = 0, opacity = 0, A = 0, B = 0, C = 0;
-  glm::dvec3 rgb{0.0};
-  double extX = 0, extY = 0;  // support box half-extents (pixels)
-};
-
-RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degree) {
+RefSplat referenceProject(const Camera& cam, const ReferenceParams& p, size_t g, int degree) {
   RefSplat s;
   const auto& mv = p.data[int(ParamGroup::Means)];
   const auto& ls = p.data[int(ParamGroup::LogScales)];
@@ -37,6 +31,7 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
   glm::dmat3 W(V);
   glm::dvec3 pc = W * m + glm::dvec3(V[3]);
   if (!(pc.z > double(gpu::NEAR_PLANE))) return s;
+  s.depth = pc.z;
   double w = qv[4 * g], qx = qv[4 * g + 1], qy = qv[4 * g + 2], qz = qv[4 * g + 3];
   double n = std::sqrt(w * w + qx * qx + qy * qy + qz * qz);
   w /= n; qx /= n; qy /= n; qz /= n;
@@ -58,12 +53,14 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
   double c = glm::dot(T1, Sigma * T1) + double(gpu::LOW_PASS);
   double det = a * c - b * b;
   if (!(det > 0)) return s;
+  s.cov = glm::dvec3(a, b, c);
   s.A = c / det; s.B = -b / det; s.C = a / det;
   s.x = fx * pc.x / z + cam.cx;
   s.y = fy * pc.y / z + cam.cy;
   double mid = 0.5 * (a + c);
   double lambda = mid + std::sqrt(std::max(0.1, mid * mid - det));
-  double radius = std::ceil(double(gpu::SIGMA_RADIUS) * std::sqrt(lambda));
+  s.sigmaRadius = double(gpu::SIGMA_RADIUS) * std::sqrt(lambda);
+  double radius = std::ceil(s.sigmaRadius);
   s.opacity = 1.0 / (1.0 + std::exp(-p.data[int(ParamGroup::OpacityLogits)][g]));
   if (!(s.opacity >= double(gpu::ALPHA_MIN))) return s;
   // Support box: the 3-sigma square cut by the box of the ellipse where alpha >= 1/255 (one pixel of margin), as in
@@ -72,7 +69,7 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
   s.extX = std::min(radius, std::sqrt(level * a) + 1.0);
   s.extY = std::min(radius, std::sqrt(level * c) + 1.0);
   if (s.x + s.extX < 0 || s.x - s.extX > cam.width || s.y + s.extY < 0 || s.y - s.extY > cam.height) return s;
-  glm::dvec3 dir = glm::normalize(m - glm::dvec3(cam.center()));
+  glm::dvec3 dir = glm::normalize(m + glm::transpose(W) * glm::dvec3(V[3]));  // from the camera center -W^T t
   double Y[16];
   shBasis(dir, degree, Y);
   const auto& sh = p.data[int(ParamGroup::ShCoeffs)];
@@ -83,11 +80,9 @@ RefSplat project(const Camera& cam, const ReferenceParams& p, size_t g, int degr
     rgb += Y[k] * glm::dvec3(sh[o], sh[o + 1], sh[o + 2]);
   }
   s.rgb = glm::max(rgb, glm::dvec3(0.0));
-  s.depth = z;
   s.visible = true;
   return s;
 }
-}  // namespace
 
 ReferenceImage referenceRender(const Camera& cam, const ReferenceParams& p, int shDegree, const glm::dvec3& bg) {
   const size_t P = size_t(cam.width) * cam.height;
@@ -98,7 +93,7 @@ ReferenceImage referenceRender(const Camera& cam, const ReferenceParams& p, int 
   img.depth.assign(P, 0.0);
   img.features.assign(P * C, 0.0);
   std::vector<RefSplat> splats(p.count);
-  for (size_t g = 0; g < p.count; ++g) splats[g] = project(cam, p, g, shDegree);
+  for (size_t g = 0; g < p.count; ++g) splats[g] = referenceProject(cam, p, g, shDegree);
   std::vector<size_t> order(p.count);
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {

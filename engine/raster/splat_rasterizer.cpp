@@ -7,38 +7,27 @@
 #include <string>
 #include <thread>
 
+#include "engine/raster/raster_kernels.h"
 #include "engine/raster/sh_basis.h"
 
 namespace splatrel {
 
 namespace {
-using gpu::KernelArgs;
 constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
-// 8x8 binning up to this many times the 16x16 intersections (forward()): where the 8x8 tile ids fit the counting
-// sort, and where they need the radix sort.
-constexpr double kSmallTileMaxGrowthCounting = 2.5, kSmallTileMaxGrowthRadix = 1.6;
-constexpr uint32_t kRadixBlock = 2048;    // keys per radix workgroup (radix_common.glsl)
-// Radix digits of 4 or 5 bits: a 5-bit pass costs ~1.35x a 4-bit one on lavapipe (32 counters per invocation), so
-// a sort takes 5-bit digits only where that saves a pass: 10-bit tile ids (8x8 tiles of 200x200) in 2 passes
-// instead of 3 (docs/perf.md).
-uint32_t passesOf(uint32_t bits, uint32_t digit) { return std::max(1u, (bits + digit - 1) / digit); }
-uint32_t digitBits(uint32_t bits) { return passesOf(bits, 5) < passesOf(bits, 4) ? 5u : 4u; }
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
-// Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Measured on lavapipe (docs/perf.md):
-// each block re-walks the tile's list, while every hit costs all of the block's rows (they are unrolled and masked).
-// The forward takes 8 (16 measured 1.15x slower on the random bench scene binned 16x16, and on a half-trained lego
-// 8 beat 16 by 10%). The backward takes up to 16 where the binning is 16x16: half the blocks write half the gradient
-// slots, which AccumulateSplatGrads reads back (random 100k / 200: bwd +2 ms, accumulate -4 ms). The rows are
-// unrolled with the feature channels inside, and LLVM's compile time grows faster than their product (C = 32: 6 s
-// at 2 rows, 35 s at 8), so rows x (C + 8) stays <= 256.
+// Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Each block re-walks the tile's
+// list, while every hit costs all of the block's rows (they are unrolled and masked): the forward takes 8, the
+// backward up to 16 where the binning is 16x16 (half the blocks: half the gradient slots for AccumulateSplatGrads
+// to read); docs/perf.md has the measurements. The rows are unrolled with the feature channels inside, and LLVM's
+// compile time grows faster than their product, so rows x (C + 8) stays <= 256.
 uint32_t subgroupRows(uint32_t C, uint32_t maxRows) {
   uint32_t rows = maxRows;
   while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
   return rows;
 }
 // Columns per invocation (SG apart). 1: with 2 (one block = the whole tile on 8-lane SIMD) the accumulation halves
-// but the rasterize kernels took 1.2x longer on a half-trained lego (docs/perf.md), so it is a benchmarking option.
+// but the rasterize kernels were slower on a half-trained lego (docs/perf.md), so it is a benchmarking option.
 uint32_t subgroupCols(uint32_t sg, uint32_t asked) {
   uint32_t cols = std::max(1u, asked);
   while (cols > 1 && sg * cols > gpu::TILE_SIZE) cols /= 2;
@@ -83,21 +72,18 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
       tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
       depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
-      offsets_(ctx, "offsets"), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
-      threadOffsets_(ctx, "radix_thread_offsets"),
-      isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"),
-      tileB_(ctx, "isect_tile_b"), indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"),
+      offsets_(ctx, "offsets"),
       outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
       gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
       slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), rgbGrad_(ctx, "grad_rgb"), dummy_(ctx, "dummy"),
       regionTiles_(ctx, "region_tiles"), colorTiles_(ctx, "color_tiles") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
-  // CPU drivers (lavapipe) run every branch of a divergent `if` masked, and turn each buffer or shared-memory load
-  // into a loop over the lanes: they get the subgroup kernels where their SIMD width tiles a 16-pixel row.
+  // CPU drivers get the subgroup kernels where their SIMD width tiles a 16-pixel row (why: docs/architecture.md,
+  // "What a load costs on llvmpipe").
   const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
   // The counting sort of tile ids runs one invocation per 8192 keys with 1024 private counters: made for CPU
-  // drivers (measured there); GPUs keep the radix sort.
-  countingTiles_ = cpu;
+  // drivers; GPUs (one invocation per 8192 keys would idle them) keep the radix sort.
+  bool countingTiles = cpu;
   const bool subgroupOk = subgroupKernelsSupported(ctx);
   if (kernels == RasterKernels::Subgroup && !subgroupOk)
     throw std::runtime_error(std::string("device ") + ctx.deviceName() + " cannot run the subgroup rasterize kernels");
@@ -110,7 +96,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout(options.forward);
   subgroupBwd_ = layout(options.backward);
   forceOneBlock_ = options.oneBlockBackward;
-  countingTiles_ = countingTiles_ && !options.radixTileSort;
+  countingTiles = countingTiles && !options.radixTileSort;
   slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
   if (options.slotLimit > 0) slotLimit_ = std::min<size_t>(slotLimit_, options.slotLimit);
   // Binning tile: 8x8 when both passes run the subgroup kernels and one block of SG x COLS columns fits it. Each
@@ -135,73 +121,41 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   fwdBatch_ = std::clamp(pow2Floor(shared / (48 + 4 * (C_ + 1))), 1u, 256u);
   const uint32_t V = gpu::GRAD2D_BASE + C_;
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
-  const uint32_t kp = sizeof(KernelArgs);
-  // Read-only inputs of the CPU-heavy kernels are uniform texel buffers (branch-free gathers on llvmpipe).
-  // The camera goes to the kernels that read it as push constants (raster_layout.h).
-  const uint32_t camBytes = sizeof(gpu::RasterCamera);
-  const VkFormat noTexel = VK_FORMAT_UNDEFINED, vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT,
-                 uintTexel = VK_FORMAT_R32_UINT;
-  project_ = std::make_unique<ComputeKernel>(ctx, "project_fwd", 11, camBytes, std::vector<uint32_t>{},
-                                             std::vector<VkFormat>{floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel});
-  radixThreads_ = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
-  if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads_ = v;  // tests: the GPU layout on lavapipe
-  const uint32_t oneSubgroup = radixThreads_ == ctx.subgroupSize() ? 1u : 0u;
-  for (uint32_t d : {4u, 5u}) {
-    radixCount_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_count", 3, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads_, d, oneSubgroup},
-                                                         std::vector<VkFormat>{uintTexel});
-    radixScatter_[d - 4] = std::make_unique<ComputeKernel>(ctx, "radix_scatter", 6, uint32_t(sizeof(gpu::RadixArgs)), std::vector<uint32_t>{radixThreads_, d, oneSubgroup},
-                                                           std::vector<VkFormat>{uintTexel, uintTexel, uintTexel, uintTexel});
-  }
-  scan_ = std::make_unique<ComputeKernel>(ctx, "scan_exclusive", 3, kp, std::vector<uint32_t>{},
-                                          std::vector<VkFormat>{uintTexel, uintTexel});
-  const VkFormat uvec4Texel = VK_FORMAT_R32G32B32A32_UINT;
-  emit_ = std::make_unique<ComputeKernel>(ctx, "emit_intersections", 6, camBytes, std::vector<uint32_t>{},
-                                          std::vector<VkFormat>{uintTexel, uintTexel, uvec4Texel, noTexel, noTexel, vec4Texel});
-  countTiles_ = std::make_unique<ComputeKernel>(ctx, "count_tile_keys", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
-  scatterTiles_ = std::make_unique<ComputeKernel>(ctx, "scatter_tile_keys", 3, kp, std::vector<uint32_t>{},
-                                                  std::vector<VkFormat>{uintTexel, uintTexel});
-  rangesFromOffsets_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges_from_offsets", 2, kp, std::vector<uint32_t>{},
-                                                       std::vector<VkFormat>{uintTexel});
-  ranges_ = std::make_unique<ComputeKernel>(ctx, "tile_ranges", 2, kp, std::vector<uint32_t>{}, std::vector<VkFormat>{uintTexel});
+  project_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectFwd());
+  uint32_t radixThreads = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
+  if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads = v;  // tests: the GPU layout on lavapipe
+  scan_ = std::make_unique<GpuScan>(ctx);
+  radix_ = std::make_unique<GpuRadixSort>(ctx, *scan_, radixThreads);
+  binning_ = std::make_unique<TileBinning>(ctx, countingTiles);
   fwdRows_ = subgroupRows(C_, gpu::TILE_SIZE / 2);
   bwdRows_ = subgroupRows(C_, gpu::TILE_SIZE);
   rows(options.forwardRows, fwdRows_);
   rows(options.backwardRows, bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
-  if (!subgroupFwd_)
-    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, "rasterize_fwd", 9, camBytes, std::vector<uint32_t>{C_, fwdBatch_});
+  if (!subgroupFwd_) rasterFwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::rasterizeFwd(), std::vector<uint32_t>{C_, fwdBatch_});
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
-  accumulate_ = std::make_unique<ComputeKernel>(ctx, "accumulate_grads", 4, kp, std::vector<uint32_t>{},
-                                                std::vector<VkFormat>{uintTexel, uintTexel, vec4Texel});
-  projectBwd_ = std::make_unique<ComputeKernel>(ctx, "project_bwd", 13, camBytes, std::vector<uint32_t>{},
-                                                std::vector<VkFormat>{floatTexel, floatTexel, vec4Texel, floatTexel, vec4Texel,
-                                                                      uintTexel, vec4Texel});
+  accumulate_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::accumulateGrads());
+  projectBwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectBwd());
   seq_ = std::make_unique<CommandSequence>(ctx);
   dummy_.reserve(16);
 }
 
 SplatRasterizer::~SplatRasterizer() = default;
 
-std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(const char* shader, bool backward, uint32_t rows,
+std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, uint32_t rows,
                                                                uint32_t cols, uint32_t tile, uint32_t featC, bool tileList) const {
-  // The camera as push constants; read-only inputs as uniform texel buffers: splats (3 vec4 each), features, sorted
-  // index, isect -> Gaussian, in the backward the per-pixel forward outputs and gradients (5-9), and last the tile
-  // list (forward 9, backward 11).
-  const VkFormat vec4Texel = VK_FORMAT_R32G32B32A32_SFLOAT, floatTexel = VK_FORMAT_R32_SFLOAT, uintTexel = VK_FORMAT_R32_UINT,
-                 storage = VK_FORMAT_UNDEFINED;
   // Features: vec4 texels where C is a multiple of 4 (FEAT_VEC4 in the shaders), the dummy buffer's float texel at C = 0.
-  std::vector<VkFormat> formats{vec4Texel, featC > 0 && featC % 4 == 0 ? vec4Texel : floatTexel, uintTexel, uintTexel};
-  if (backward) formats.insert(formats.end(), {storage, vec4Texel, uintTexel, vec4Texel, floatTexel, floatTexel, storage, uintTexel});
-  else formats.insert(formats.end(), {storage, storage, storage, storage, storage, uintTexel});
+  const bool vec4Features = featC > 0 && featC % 4 == 0;
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
   std::vector<uint32_t> spec{featC, rows, tile * tile / (rows * cols), cols, tile, blockTest};
   if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_});
   else spec.push_back(tileList ? 1u : 0u);
-  return std::make_unique<ComputeKernel>(*ctx_, shader, backward ? 12u : 10u, uint32_t(sizeof(gpu::RasterCamera)), spec, formats);
+  return std::make_unique<ComputeKernel>(
+      *ctx_, backward ? raster_kernels::rasterizeBwdSubgroup(vec4Features) : raster_kernels::rasterizeFwdSubgroup(vec4Features), spec);
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
-  return std::make_unique<ComputeKernel>(*ctx_, "rasterize_bwd", 11, uint32_t(sizeof(gpu::RasterCamera)),
+  return std::make_unique<ComputeKernel>(*ctx_, raster_kernels::rasterizeBwd(),
                                          std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u});
 }
 
@@ -210,18 +164,18 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t 
   // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in where
   // the binning is its 16x16.
   if (C_ > 8 && tile == gpu::TILE_SIZE) return tileBackwardKernel();
-  return subgroupKernel("rasterize_bwd_subgroup", true, tile, tile / ctx_->subgroupSize(), tile, C_, false);
+  return subgroupKernel(true, tile, tile / ctx_->subgroupSize(), tile, C_, false);
 }
 
 SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile) {
   auto& k = subgroupSets_[tile == gpu::TILE_SIZE ? 1 : 0];
   if (!k) {
     k = std::make_unique<SubgroupKernels>();
-    if (subgroupFwd_) k->fwd = subgroupKernel("rasterize_fwd_subgroup", false, std::min(fwdRows_, tile), sgCols_, tile, C_, false);
+    if (subgroupFwd_) k->fwd = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, C_, false);
     if (subgroupBwd_) {
       const uint32_t rows = std::min(bwdRows_, tile);
-      k->blocks = tile * tile / (rows * sgCols_ * ctx_->subgroupSize());
-      k->bwd = subgroupKernel("rasterize_bwd_subgroup", true, rows, sgCols_, tile, C_, false);
+      k->blocks = backwardBlocks(tile);
+      k->bwd = subgroupKernel(true, rows, sgCols_, tile, C_, false);
     }
   }
   return *k;
@@ -233,43 +187,41 @@ void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
   // the feature channels, [1] without them.
   for (int i = 0; i < 2; ++i) {
     const uint32_t featC = i == 0 ? C_ : 0u;
-    k.regionFwd[i] = subgroupKernel("rasterize_fwd_subgroup", false, std::min(fwdRows_, tile), sgCols_, tile, featC, true);
-    k.regionBwd[i] = subgroupKernel("rasterize_bwd_subgroup", true, std::min(bwdRows_, tile), sgCols_, tile, featC, true);
+    k.regionFwd[i] = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, featC, true);
+    k.regionBwd[i] = subgroupKernel(true, std::min(bwdRows_, tile), sgCols_, tile, featC, true);
   }
+}
+
+// The forward and the backward rasterize kernels read the tile lists at the same bindings.
+static_assert(gpu::RASTER_FWD_SPLATS == gpu::RASTER_BWD_SPLATS && gpu::RASTER_FWD_FEATURES == gpu::RASTER_BWD_FEATURES &&
+              gpu::RASTER_FWD_SORTED_INDEX == gpu::RASTER_BWD_SORTED_INDEX && gpu::RASTER_FWD_ISECT_GAUSS == gpu::RASTER_BWD_ISECT_GAUSS &&
+              gpu::RASTER_FWD_RANGES == gpu::RASTER_BWD_RANGES);
+
+Bindings SplatRasterizer::listInputs(const ComputeKernel& k, const GpuBuffer& features) const {
+  return Bindings(k, {{gpu::RASTER_FWD_SPLATS, &splats_}, {gpu::RASTER_FWD_FEATURES, &features},
+                      {gpu::RASTER_FWD_SORTED_INDEX, &binning_->sortedIndex()}, {gpu::RASTER_FWD_ISECT_GAUSS, &binning_->isectGauss()},
+                      {gpu::RASTER_FWD_RANGES, &binning_->ranges()}});
+}
+
+void SplatRasterizer::dispatchRasterize(const ComputeKernel& all, const std::unique_ptr<ComputeKernel>* region, const GpuBuffer& features,
+                                        const std::function<Bindings(const ComputeKernel&, const GpuBuffer&, const GpuBuffer&)>& bindings) {
+  if (!regionMode_) {
+    seq_->dispatch(bindings(all, features, dummy_), camPush_, tilesX_, tilesY_);
+    return;
+  }
+  // Over the tiles of each list: [0] with the features, [1] without them (the dummy buffer stands in).
+  const GpuBuffer* lists[2] = {&regionTiles_, &colorTiles_};
+  for (int i = 0; i < 2; ++i)
+    if (regionCounts_[i])
+      seq_->dispatch(bindings(*region[i], i == 0 ? features : dummy_, *lists[i]), camPush_, tilesX_, groups(regionCounts_[i], tilesX_));
+}
+
+uint32_t SplatRasterizer::backwardBlocks(uint32_t tile) const {
+  return subgroupBwd_ ? tile * tile / (std::min(bwdRows_, tile) * sgCols_ * ctx_->subgroupSize()) : 1u;
 }
 
 size_t SplatRasterizer::slotBytes(size_t intersections, uint32_t blocks) const {
   return std::max<size_t>(1, intersections) * blocks * gpu::gradStride(C_) * 4;
-}
-
-void SplatRasterizer::scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out,
-                                    uint32_t n) {
-  KernelArgs a{n, gatherIdx ? 1u : 0u, 0, 0};
-  seq.dispatch(*scan_, {&in, gatherIdx ? gatherIdx : &dummy_, &out}, &a, 1);
-}
-
-bool SplatRasterizer::radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB,
-                                GpuBuffer& valsB, uint32_t n, uint32_t base, uint32_t top) {
-  const uint32_t bits = std::max(1u, uint32_t(32 - __builtin_clz(std::max(1u, top))));  // bits of 0..top
-  const uint32_t digit = digitBits(bits);
-  const uint32_t passes = passesOf(bits, digit);  // at least one: it writes the permutation
-  const uint32_t bins = 1u << digit;
-  const uint32_t nblocks = std::max(1u, groups(n, kRadixBlock));
-  blockHist_.reserve(size_t(bins) * nblocks * 4);
-  blockOffsets_.reserve((size_t(bins) * nblocks + 1) * 4);
-  threadOffsets_.reserve(size_t(bins) * nblocks * radixThreads_ * 4);
-  keysB.reserve(size_t(n) * 4);
-  valsB.reserve(size_t(n) * 4);
-  GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
-  for (uint32_t p = 0; p < passes; ++p) {
-    gpu::RadixArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u, base, top, 0, 0};
-    seq.dispatch(*radixCount_[digit - 4], {kin, &blockHist_, &threadOffsets_}, &a, nblocks);
-    scanExclusive(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
-    seq.dispatch(*radixScatter_[digit - 4], {kin, vin, &blockOffsets_, &threadOffsets_, kout, vout}, &a, nblocks);
-    std::swap(kin, kout);
-    std::swap(vin, vout);
-  }
-  return passes % 2 == 1;
 }
 
 void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree,
@@ -317,11 +269,17 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   const uint32_t totalsInit[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
   totals_.upload(totalsInit, sizeof(totalsInit));
   seq_->begin();
-  seq_->dispatch(*project_,
-                 {&params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
-                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], &splats_, &rects_, &tileCounts_,
-                  &depthKeys_, &tileCountsSmall_, &totals_},
-                 &camPush_, groups(n, kProjectGroup));
+  seq_->dispatch(Bindings(*project_, {{gpu::PROJECT_FWD_MEANS, &params[ParamGroup::Means]},
+                                      {gpu::PROJECT_FWD_LOG_SCALES, &params[ParamGroup::LogScales]},
+                                      {gpu::PROJECT_FWD_QUATS, &params[ParamGroup::Quats]},
+                                      {gpu::PROJECT_FWD_OPACITY, &params[ParamGroup::OpacityLogits]},
+                                      {gpu::PROJECT_FWD_SH, &params[ParamGroup::ShCoeffs]},
+                                      {gpu::PROJECT_FWD_SPLATS, &splats_}, {gpu::PROJECT_FWD_RECTS, &rects_},
+                                      {gpu::PROJECT_FWD_TILE_COUNTS, &tileCounts_},
+                                      {gpu::PROJECT_FWD_DEPTH_KEYS, &depthKeys_},
+                                      {gpu::PROJECT_FWD_SMALL_TILE_COUNTS, &tileCountsSmall_},
+                                      {gpu::PROJECT_FWD_TOTALS, &totals_}}),
+                 camPush_, groups(n, kProjectGroup));
   seq_->mark("project");
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
@@ -331,18 +289,16 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
   const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;
   const uint32_t keyTop = totals[2] <= totals[3] ? totals[3] - totals[2] + 1u : 0u;
-  // 8x8 binning costs emit and tile-sort work per intersection and saves list walks and gradient slots in the
-  // rasterize kernels. Measured (docs/perf.md): with its tile ids counting-sorted (grids up to 1024 tiles) it was
-  // as fast or faster up to 2.7x the 16x16 intersections (trained lego 1.35-1.42x: step -17..26%; random bench
-  // scenes at 200x200, 1.8-2.2x: -3..9%, 2.7x: equal); radix-sorted it lost from 2.2x on (400x400: +50%). It is
-  // taken up to those growths, and only where its one-slot-per-intersection backward fits in a buffer.
-  const bool smallCounting = groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE) + 1 <=
-                                 gpu::COUNTING_SORT_BINS && countingTiles_;
-  const double maxGrowth = smallCounting ? kSmallTileMaxGrowthCounting : kSmallTileMaxGrowthRadix;
-  binTile_ = gpu::TILE_SIZE;
-  if (maySmall && (forceSmall_ || double(totalSmall) <= maxGrowth * double(total16)) &&
-      slotBytes(totalSmall, subgroupKernels(gpu::SMALL_TILE_SIZE).blocks) <= slotLimit_)
-    binTile_ = gpu::SMALL_TILE_SIZE;
+  // The binning: a pure function of this render's numbers (tile_binning.h).
+  BinningInputs bin;
+  bin.smallAllowed = maySmall;
+  bin.forceSmall = forceSmall_;
+  bin.smallCounting = binning_->counting(groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE));
+  bin.intersections16 = total16;
+  bin.intersectionsSmall = totalSmall;
+  bin.smallSlotBytes = slotBytes(totalSmall, backwardBlocks(gpu::SMALL_TILE_SIZE));
+  bin.slotLimit = slotLimit_;
+  binTile_ = chooseBinningTile(bin);
   const bool small = binTile_ == gpu::SMALL_TILE_SIZE;
   counts_ = small ? &tileCountsSmall_ : &tileCounts_;
   intersections_ = small ? totalSmall : total16;
@@ -350,22 +306,13 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   tilesY_ = groups(cam.height, binTile_);
   setCamera(binTile_, binTile_);
   const uint32_t total = uint32_t(intersections_), tiles = tilesX_ * tilesY_;
-  tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the range of EmitIntersections' guard entries, past the grid
-  isectTile_.reserve(size_t(total) * 4);
-  isectIndex_.reserve(size_t(total) * 4);
-  isectGauss_.reserve(size_t(total) * 4);
-  // Tile ids (with the guard entries' id past the grid) go through one counting-sort pass where there are few
-  // enough of them, else through the radix sort.
-  const uint32_t bins = tiles + 1;
-  const bool counting = countingTiles_ && bins <= gpu::COUNTING_SORT_BINS;
-  const uint32_t countBlocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
-  // Both sorts of phase 2 share the histogram buffers: sized for the larger before recording, so that neither
-  // reallocates a buffer the other's recorded dispatches use.
-  const size_t radixBlocks = std::max<size_t>(1, groups(std::max<size_t>(n, counting ? 0 : total), kRadixBlock));
-  const size_t histEntries = std::max(32 * radixBlocks, counting ? size_t(bins) * countBlocks : 0);
-  blockHist_.reserve(histEntries * 4);
-  blockOffsets_.reserve((histEntries + 1) * 4);
-  threadOffsets_.reserve(32 * radixBlocks * radixThreads_ * 4);
+  // Every buffer phase 2 records is sized before recording: one that grew after a recorded dispatch used it would
+  // leave that dispatch on the freed one. The radix sort serves the depth sort and, without the counting sort, the
+  // tile sort: sized for the larger.
+  binning_->reserve(total, tiles);
+  radix_->reserve(std::max<size_t>(n, binning_->counting(tiles) ? 0 : total));
+  depthKeysB_.reserve(n * 4);
+  idsB_.reserve(n * 4);
 
   // Feature regions: where both passes run the subgroup kernels with per-block slots (the backward's choice, made
   // here from the same numbers). The tile lists go up before recording (an upload may reallocate).
@@ -391,50 +338,21 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
 
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
-  bool inB = radixSort(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
+  const bool inB = radix_->record(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
-  scanExclusive(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
-  seq_->dispatch(*emit_, {sortedIds_, &offsets_, &rects_, &isectTile_, &isectGauss_, &splats_}, &camPush_,
-                 groups(n, kProjectGroup));
-  seq_->mark("emit");
-  if (counting) {
-    KernelArgs ca{total, countBlocks, bins, 0};
-    seq_->dispatch(*countTiles_, {&isectTile_, &blockHist_}, &ca, groups(countBlocks, 8));
-    scanExclusive(*seq_, blockHist_, nullptr, blockOffsets_, bins * countBlocks);
-    seq_->dispatch(*scatterTiles_, {&isectTile_, &blockOffsets_, &isectIndex_}, &ca, groups(countBlocks, 8));
-    KernelArgs ra{bins, countBlocks, 0, 0};
-    seq_->dispatch(*rangesFromOffsets_, {&blockOffsets_, &tileRanges_}, &ra, groups(bins, 64));
-    sortedIndex_ = &isectIndex_;
-  } else {
-    bool tB = radixSort(*seq_, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
-    sortedIndex_ = tB ? &indexB_ : &isectIndex_;
-    seq_->fill(tileRanges_, 0, size_t(tiles + 1) * 8);
-    KernelArgs ra{total, 0, 0, 0};
-    seq_->dispatch(*ranges_, {tB ? &tileB_ : &isectTile_, &tileRanges_}, &ra, groups(total, 256));
-  }
-  seq_->mark("tile_sort");
-  if (regionMode_) {
-    SubgroupKernels& k = subgroupKernels(binTile_);
-    GpuBuffer* bufs[2] = {&regionTiles_, &colorTiles_};
-    seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
-    for (int i = 0; i < 2; ++i)
-      if (regionCounts_[i])
-        seq_->dispatch(*k.regionFwd[i],
-                       {&splats_, i == 0 ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                        &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, bufs[i]},
-                       &camPush_, tilesX_, groups(regionCounts_[i], tilesX_));
-  } else if (subgroupFwd_) {
-    seq_->dispatch(*subgroupKernels(binTile_).fwd,
-                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                    &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &dummy_},
-                   &camPush_, tilesX_, tilesY_);
-  } else {
-    seq_->dispatch(*rasterFwd_,
-                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                    &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_},
-                   &camPush_, tilesX_, tilesY_);
-  }
+  scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
+  binning_->record(*seq_, camPush_, *sortedIds_, offsets_, rects_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
+  // Every forward kernel takes the same bindings; the tile list is read only by the kernels over listed tiles.
+  if (regionMode_) seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
+  SubgroupKernels* sk = subgroupFwd_ ? &subgroupKernels(binTile_) : nullptr;
+  dispatchRasterize(sk ? *sk->fwd : *rasterFwd_, sk ? sk->regionFwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
+                    [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
+                      return listInputs(k, features)
+                          .set({{gpu::RASTER_FWD_OUT_RGBT, &outRgbT_}, {gpu::RASTER_FWD_OUT_DEPTH, &outDepth_},
+                                {gpu::RASTER_FWD_OUT_FEATURES, &outFeat_}, {gpu::RASTER_FWD_OUT_COUNT, &outCount_},
+                                {gpu::RASTER_FWD_TILE_LIST, &list}});
+                    });
   seq_->mark("rasterize_fwd");
   seq_->submit();
   for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
@@ -489,37 +407,34 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
   if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
-  if (regionMode_) {
-    SubgroupKernels& k = subgroupKernels(binTile_);
-    GpuBuffer* bufs[2] = {&regionTiles_, &colorTiles_};
-    for (int i = 0; i < 2; ++i)
-      if (regionCounts_[i])
-        seq_->dispatch(*k.regionBwd[i],
-                       {&splats_, i == 0 ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                        &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_, bufs[i]},
-                       &camPush_, tilesX_, groups(regionCounts_[i], tilesX_));
-  } else if (bwd->bindings() == 12) {  // the subgroup kernels (with the unused tile list)
-    seq_->dispatch(*bwd,
-                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                    &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_, &dummy_},
-                   &camPush_, tilesX_, tilesY_);
-  } else {
-    seq_->dispatch(*bwd,
-                   {&splats_, C_ ? &params[ParamGroup::Features] : &dummy_, sortedIndex_, &isectGauss_,
-                    &tileRanges_, &outRgbT_, &outCount_, &gradRgba_, &gradDepth_, &gradFeat_, &slots_},
-                   &camPush_, tilesX_, tilesY_);
-  }
+  dispatchRasterize(*bwd, subgroupBwd_ ? subgroupKernels(binTile_).regionBwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
+                    [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
+                      return listInputs(k, features)
+                          .set({{gpu::RASTER_BWD_OUT_RGBT, &outRgbT_}, {gpu::RASTER_BWD_OUT_COUNT, &outCount_},
+                                {gpu::RASTER_BWD_GRAD_RGBA, &gradRgba_}, {gpu::RASTER_BWD_GRAD_DEPTH, &gradDepth_},
+                                {gpu::RASTER_BWD_GRAD_FEATURES, &gradFeat_}, {gpu::RASTER_BWD_SLOTS, &slots_},
+                                {gpu::RASTER_BWD_TILE_LIST, &list}});
+                    });
   seq_->mark("rasterize_bwd");
-  KernelArgs aa{uint32_t(n_), V, blocks, 0};
-  seq_->dispatch(*accumulate_, {sortedIds_, &offsets_, &slots_, &grad2d_}, &aa, groups(n_, kProjectGroup));
+  const gpu::AccumulateArgs aa{uint32_t(n_), V, blocks};
+  seq_->dispatch(Bindings(*accumulate_, {{gpu::ACCUMULATE_SORTED_IDS, sortedIds_},
+                                         {gpu::ACCUMULATE_OFFSETS, &offsets_}, {gpu::ACCUMULATE_SLOTS, &slots_},
+                                         {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
+                 aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
-  seq_->dispatch(*projectBwd_,
-                 {&params[ParamGroup::Means], &params[ParamGroup::LogScales], &params[ParamGroup::Quats],
-                  &params[ParamGroup::OpacityLogits], &params[ParamGroup::ShCoeffs], counts_, &grad2d_,
-                  &grads[ParamGroup::Means], &grads[ParamGroup::LogScales], &grads[ParamGroup::Quats],
-                  &grads[ParamGroup::OpacityLogits], &rgbGrad_,
-                  C_ ? &grads[ParamGroup::Features] : &dummy_},
-                 &camPush_, groups(n_, kProjectGroup));
+  seq_->dispatch(Bindings(*projectBwd_, {{gpu::PROJECT_BWD_MEANS, &params[ParamGroup::Means]},
+                                         {gpu::PROJECT_BWD_LOG_SCALES, &params[ParamGroup::LogScales]},
+                                         {gpu::PROJECT_BWD_QUATS, &params[ParamGroup::Quats]},
+                                         {gpu::PROJECT_BWD_OPACITY, &params[ParamGroup::OpacityLogits]},
+                                         {gpu::PROJECT_BWD_SH, &params[ParamGroup::ShCoeffs]},
+                                         {gpu::PROJECT_BWD_TILE_COUNTS, counts_}, {gpu::PROJECT_BWD_GRAD2D, &grad2d_},
+                                         {gpu::PROJECT_BWD_GRAD_MEANS, &grads[ParamGroup::Means]},
+                                         {gpu::PROJECT_BWD_GRAD_LOG_SCALES, &grads[ParamGroup::LogScales]},
+                                         {gpu::PROJECT_BWD_GRAD_QUATS, &grads[ParamGroup::Quats]},
+                                         {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
+                                         {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
+                                         {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)}}),
+                 camPush_, groups(n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
@@ -565,18 +480,18 @@ std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return counts_->
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 
 std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ranges) const {
-  ranges = tileRanges_.downloadVector<glm::uvec2>(size_t(tilesX_) * tilesY_);
-  std::vector<uint32_t> order = sortedIndex_ ? sortedIndex_->downloadVector<uint32_t>(intersections_) : std::vector<uint32_t>{};
-  std::vector<uint32_t> gauss = isectGauss_.downloadVector<uint32_t>(intersections_);
+  ranges = binning_->ranges().downloadVector<glm::uvec2>(size_t(tilesX_) * tilesY_);
+  if (intersections_ == 0) return {};
+  std::vector<uint32_t> order = binning_->sortedIndex().downloadVector<uint32_t>(intersections_);
+  std::vector<uint32_t> gauss = binning_->isectGauss().downloadVector<uint32_t>(intersections_);
   for (auto& o : order) o = gauss[o];
   return order;
 }
 
 size_t SplatRasterizer::workBytes() const {
-  size_t s = 0;
+  size_t s = radix_->workBytes() + binning_->workBytes();
   for (const GpuBuffer* b : {&splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
-                             &blockHist_, &blockOffsets_, &threadOffsets_, &isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_,
-                             &tileRanges_, &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
+                             &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
                              &gradFeat_, &slots_, &grad2d_, &rgbGrad_, &regionTiles_, &colorTiles_})
     s += b->capacity();
   return s;

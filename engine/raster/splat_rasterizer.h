@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -8,7 +9,9 @@
 #include "engine/raster/raster_options.h"
 #include "engine/raster/camera.h"
 #include "engine/raster/gaussian_model.h"
+#include "engine/raster/gpu_sort.h"
 #include "engine/raster/raster_layout.h"
+#include "engine/raster/tile_binning.h"
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
 #include "engine/vulkan/gpu_buffer.h"
@@ -36,8 +39,9 @@ struct PixelGrads {
 
 
 // The tile-based differentiable splat rasterizer: a thin host wrapper per kernel, forward then backward.
-// Forward: ProjectFwd -> depth radix sort -> scan of tile counts -> EmitIntersections -> tile radix sort
-// -> TileRanges -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd -> AccumulateSplatGrads -> ProjectBwd.
+// Forward: ProjectFwd -> depth radix sort (gpu_sort.h) -> scan of tile counts -> tile binning (tile_binning.h:
+// EmitIntersections, sort by tile, ranges) -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd ->
+// AccumulateSplatGrads -> ProjectBwd.
 class SplatRasterizer {
  public:
   // featureChannels: C extra channels rendered per pixel, fixed for the rasterizer's life. featuresToGeometry:
@@ -98,10 +102,6 @@ class SplatRasterizer {
   size_t workBytes() const;
 
  private:
-  // Stable sort of `n` keys by min(key - base, top), with the permutation (the original index of each key) as
-  // values: valsA is not read. Returns true when the result is in the B buffers (odd pass count).
-  bool radixSort(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
-                 uint32_t n, uint32_t base, uint32_t top);
   // The subgroup rasterize kernels for one binning tile size, and the backward's gradient slots per intersection.
   struct SubgroupKernels {
     std::unique_ptr<ComputeKernel> fwd, bwd, oneBlockBwd;  // oneBlockBwd: built on first use
@@ -114,46 +114,49 @@ class SplatRasterizer {
   SubgroupKernels& subgroupKernels(uint32_t tile);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation, `featC`
   // feature channels, over all tiles or (tileList) over the tiles a list names.
-  std::unique_ptr<ComputeKernel> subgroupKernel(const char* shader, bool backward, uint32_t rows, uint32_t cols,
+  std::unique_ptr<ComputeKernel> subgroupKernel(bool backward, uint32_t rows, uint32_t cols,
                                                 uint32_t tile, uint32_t featC, bool tileList) const;
+  // A rasterize kernel's bindings of the splats, their features and the tile lists of the last forward.
+  Bindings listInputs(const ComputeKernel& k, const GpuBuffer& features) const;
+  // Records a rasterize pass over all tiles, or with feature regions over the two tile lists (`region`: the kernels
+  // for the list with features and the one without).
+  void dispatchRasterize(const ComputeKernel& all, const std::unique_ptr<ComputeKernel>* region, const GpuBuffer& features,
+                         const std::function<Bindings(const ComputeKernel&, const GpuBuffer&, const GpuBuffer&)>& bindings);
+  // Gradient slots per intersection of the subgroup backward binning `tile` x `tile` (its blocks per tile); 1 otherwise.
+  uint32_t backwardBlocks(uint32_t tile) const;
   // Bytes of the backward's gradient slots for `intersections` entries with `blocks` slots each.
   size_t slotBytes(size_t intersections, uint32_t blocks) const;
   // rasterize_bwd.comp with this rasterizer's batch and layout.
   std::unique_ptr<ComputeKernel> tileBackwardKernel() const;
   // The backward with one slot per intersection (the fallback when per-block slots would not fit in a buffer).
   std::unique_ptr<ComputeKernel> oneBlockBackwardKernel(uint32_t tile) const;
-  void scanExclusive(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gatherIdx, GpuBuffer& out, uint32_t n);
 
   VulkanContext* ctx_;
   uint32_t C_;
   bool featuresToGeometry_ = true;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
-  uint32_t radixThreads_ = 256;  // invocations per radix workgroup (radix_common.glsl)
   int shDegree_ = 0;
   uint32_t preferredTile_ = gpu::TILE_SIZE;  // binning tile size (8 with the subgroup kernels, else 16)
   uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
   uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false, forceSmall_ = false;
-  bool countingTiles_ = false;  // tile ids by the counting sort where the grid allows (CPU drivers)
   size_t slotLimit_ = 0;  // bytes of one slot buffer binding (maxStorageBufferRange, or RasterOptions::slotLimit)
   std::unique_ptr<SubgroupKernels> subgroupSets_[2];  // binning 8x8, 16x16
-  std::unique_ptr<ComputeKernel> radixCount_[2], radixScatter_[2];  // 4- and 5-bit digits
-  std::unique_ptr<ComputeKernel> countTiles_, scatterTiles_, rangesFromOffsets_;  // counting sort of tile ids
-  std::unique_ptr<ComputeKernel> project_, scan_, emit_, ranges_, rasterFwd_, rasterBwd_,
-      accumulate_, projectBwd_;
+  std::unique_ptr<GpuScan> scan_;
+  std::unique_ptr<GpuRadixSort> radix_;
+  std::unique_ptr<TileBinning> binning_;
+  std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, blockHist_,
-      blockOffsets_, threadOffsets_, isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, outRgbT_, outDepth_, outFeat_,
-      outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
+  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_,
+      outDepth_, outFeat_, outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   uint32_t regionCounts_[2] = {0, 0};
   bool regionMode_ = false;
   const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
   const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
-  const GpuBuffer* sortedIndex_ = nullptr;  // tile-sorted intersection indices
   Camera cam_;
   gpu::RasterCamera camPush_{};  // push constants of the current phase of the last render
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;

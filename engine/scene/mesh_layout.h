@@ -34,6 +34,29 @@ struct MeshMaterial {
   uvec4 texture;  // texel offset, width, height, has texture
 };
 
+// Named bindings of mesh_raster.comp and mesh_resolve.comp (their counts: *_BINDINGS).
+#define MESH_RASTER_CAMERA 0
+#define MESH_RASTER_POSITIONS 1
+#define MESH_RASTER_TRIANGLES 2
+#define MESH_RASTER_DEPTH 3
+#define MESH_RASTER_TRIANGLE_IDS 4
+#define MESH_RASTER_PAIRS 5
+#define MESH_RASTER_BINDINGS 6
+#define MESH_RESOLVE_CAMERA 0
+#define MESH_RESOLVE_POSITIONS 1
+#define MESH_RESOLVE_TRIANGLES 2
+#define MESH_RESOLVE_DEPTH 3
+#define MESH_RESOLVE_TRIANGLE_IDS 4
+#define MESH_RESOLVE_NORMALS 5
+#define MESH_RESOLVE_UVS 6
+#define MESH_RESOLVE_MATERIALS 7
+#define MESH_RESOLVE_TEXELS 8
+#define MESH_RESOLVE_OUT_RGBA 9
+#define MESH_RESOLVE_OUT_DEPTH 10
+#define MESH_RESOLVE_OUT_ID 11
+#define MESH_RESOLVE_COLORS 12
+#define MESH_RESOLVE_BINDINGS 13
+
 #ifdef __cplusplus
 }  // namespace splatrel::gpu
 #endif

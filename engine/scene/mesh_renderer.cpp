@@ -49,8 +49,8 @@ MeshRenderer::MeshRenderer(VulkanContext& ctx, const SceneMesh& s)
       normals_(ctx, "mesh.normals"), uvs_(ctx, "mesh.uvs"), colors_(ctx, "mesh.colors"), tris_(ctx, "mesh.triangles"), materials_(ctx, "mesh.materials"),
       texels_(ctx, "mesh.texels"), depth_(ctx, "mesh.depth_bits"), ids_(ctx, "mesh.triangle_ids"), outRgba_(ctx, "mesh.rgba"),
       outDepth_(ctx, "mesh.depth"), outId_(ctx, "mesh.object_ids") {
-  raster_ = std::make_unique<ComputeKernel>(ctx, "mesh_raster", 6, 0);
-  resolve_ = std::make_unique<ComputeKernel>(ctx, "mesh_resolve", 13, 0);
+  raster_ = std::make_unique<ComputeKernel>(ctx, KernelLayout("mesh_raster", MESH_RASTER_BINDINGS, 0));
+  resolve_ = std::make_unique<ComputeKernel>(ctx, KernelLayout("mesh_resolve", MESH_RESOLVE_BINDINGS, 0));
   seq_ = std::make_unique<CommandSequence>(ctx);
   positions_.upload(s.positions.data(), s.positions.size() * 12);
   normals_.upload(s.normals.data(), s.normals.size() * 12);
@@ -105,15 +105,25 @@ MeshView MeshRenderer::render(const Camera& cam, const glm::vec3& light, float a
   seq_->begin();
   seq_->fill(depth_, 0xFFFFFFFFu, P * 4);
   seq_->fill(ids_, 0xFFFFFFFFu, P * 4);
-  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_, &pairs_}, nullptr, gx, gy);
+  auto rasterBindings = [&] {
+    return Bindings(*raster_, {{MESH_RASTER_CAMERA, &camera_}, {MESH_RASTER_POSITIONS, &positions_},
+                               {MESH_RASTER_TRIANGLES, &tris_}, {MESH_RASTER_DEPTH, &depth_},
+                               {MESH_RASTER_TRIANGLE_IDS, &ids_}, {MESH_RASTER_PAIRS, &pairs_}});
+  };
+  seq_->dispatch(rasterBindings(), gx, gy);
   seq_->submit();
   mc.dims.w = 1;  // second pass: triangle ids at the winning depth
   camera_.upload(&mc, sizeof(mc));
   seq_->begin();
-  seq_->dispatch(*raster_, {&camera_, &positions_, &tris_, &depth_, &ids_, &pairs_}, nullptr, gx, gy);
-  seq_->dispatch(*resolve_,
-                 {&camera_, &positions_, &tris_, &depth_, &ids_, &normals_, &uvs_, &materials_, &texels_, &outRgba_, &outDepth_, &outId_, &colors_},
-                 nullptr, (cam.width + 15) / 16, (cam.height + 15) / 16);
+  seq_->dispatch(rasterBindings(), gx, gy);
+  seq_->dispatch(Bindings(*resolve_, {{MESH_RESOLVE_CAMERA, &camera_}, {MESH_RESOLVE_POSITIONS, &positions_},
+                                      {MESH_RESOLVE_TRIANGLES, &tris_}, {MESH_RESOLVE_DEPTH, &depth_},
+                                      {MESH_RESOLVE_TRIANGLE_IDS, &ids_}, {MESH_RESOLVE_NORMALS, &normals_},
+                                      {MESH_RESOLVE_UVS, &uvs_}, {MESH_RESOLVE_MATERIALS, &materials_},
+                                      {MESH_RESOLVE_TEXELS, &texels_}, {MESH_RESOLVE_OUT_RGBA, &outRgba_},
+                                      {MESH_RESOLVE_OUT_DEPTH, &outDepth_}, {MESH_RESOLVE_OUT_ID, &outId_},
+                                      {MESH_RESOLVE_COLORS, &colors_}}),
+                 (cam.width + 15) / 16, (cam.height + 15) / 16);
   seq_->submit();
   MeshView v;
   v.width = cam.width;

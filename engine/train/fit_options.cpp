@@ -53,6 +53,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--lr-appearance", "lr_appearance", &F::appearanceLr, 0, 1, "R", "learning rate of the per-view appearance transforms"),
         number("--appearance-identity", "appearance_identity", &F::appearanceIdentity, 0, 1e6, "W",
                "pull of each appearance transform toward identity (keeps the colors in the Gaussians)"),
+        options::flag("--appearance-recenter", "appearance_recenter", &F::appearanceRecenter,
+                      "move the transforms' mean into the Gaussians' colors every refinement (mcmc + appearance: no color cast)"),
         choice("--strategy", "strategy", &F::strategy, {"default", "mcmc"},
                "densification: default (clone/split/prune/reset) or mcmc (relocate dead Gaussians, grow 5% up to --max-gaussians, noise)"),
         number("--mcmc-noise-lr", "mcmc_noise_lr", &F::mcmcNoiseLr, 0, 1e12, "R", "mcmc: position noise, times the position learning rate"),

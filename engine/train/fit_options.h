@@ -33,6 +33,7 @@ struct FitOptions {
   std::string appearance = "none";  // none, affine
   double appearanceLr = 0.001;
   double appearanceIdentity = 0.01;  // weight of the pull toward identity, per unit of the loss
+  bool appearanceRecenter = false;   // fold the transforms' mean into the colors every refinement interval (docs/perf.md)
   bool filter3d = false;  // mip-splatting's 3D smoothing filter (engine/train/filter3d.h), baked into the PLY
   // Densification: "default" (3DGS / gsplat's default strategy: clone, split, prune, opacity resets) or "mcmc"
   // (engine/train/mcmc.h: relocation, growth by opacity up to --max-gaussians, position noise, L1 terms).

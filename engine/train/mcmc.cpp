@@ -10,9 +10,6 @@ namespace splatrel::mcmc {
 namespace {
 constexpr int kMaxCopies = 51;
 
-float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
-float logit(float p) { return std::log(p / (1.0f - p)); }
-
 // n indices drawn with replacement, each with probability proportional to weight (cumulative sums in double: the
 // same draws for the same weights).
 std::vector<size_t> drawByWeight(const std::vector<double>& weight, size_t n, std::mt19937& rng) {
@@ -145,7 +142,7 @@ double addRegularization(const GaussianModel& m, double opacityWeight, double sc
   const double n = double(m.count);
   double sumO = 0, sumS = 0;
   for (size_t i = 0; i < m.count; ++i) {
-    const double o = 1.0 / (1.0 + std::exp(-double(op[i])));
+    const double o = sigmoid(double(op[i]));
     sumO += o;
     gop[i] += float(opacityWeight / n * o * (1 - o));
     for (int k = 0; k < 3; ++k) {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <random>
@@ -17,6 +18,8 @@
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
+#include "engine/raster/sh_basis.h"
+#include "engine/train/densify.h"
 #include "engine/train/filter3d.h"
 #include "engine/train/mcmc.h"
 
@@ -25,10 +28,6 @@ namespace splatrel {
 namespace fs = std::filesystem;
 
 namespace {
-constexpr double kC0 = 0.28209479177387814;
-
-float logit(double p) { return float(std::log(p / (1 - p))); }
-
 // Mean distance to the 3 nearest neighbours, on a uniform grid of cells (exact within the searched shell).
 std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
   std::vector<float> out(pts.size(), 0.01f);
@@ -193,10 +192,10 @@ void Trainer::initialize() {
     for (int k = 0; k < 3; ++k) {
       model_.group(ParamGroup::Means)[3 * i + k] = pts[i][k];
       model_.group(ParamGroup::LogScales)[3 * i + k] = std::log(scale[i] * (mcmc ? 0.1f : 1.0f));
-      model_.group(ParamGroup::ShCoeffs)[i * 48 + k] = float((cols[i][k] - 0.5) / kC0);
+      model_.group(ParamGroup::ShCoeffs)[i * 48 + k] = float((cols[i][k] - 0.5) / ShConstants::C0);
     }
     model_.group(ParamGroup::Quats)[4 * i] = 1.0f;
-    model_.group(ParamGroup::OpacityLogits)[i] = logit(mcmc ? 0.5 : 0.1);
+    model_.group(ParamGroup::OpacityLogits)[i] = float(logit(mcmc ? 0.5 : 0.1));
   }
   std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
   for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
@@ -394,6 +393,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   lastPsnr_ = lv.psnr();
   ++step_;
   densify();
+  // The appearance transforms' common part moves into the colors every refinement interval and at the end.
+  if (appearance_ && opt_.appearanceRecenter && (step_ % opt_.refineEvery == 0 || step_ == opt_.steps)) appearance_->recenter(model_);
   lap("densify");
   ++profile_.steps;
   return lv.loss;
@@ -418,67 +419,16 @@ void Trainer::densify() {
     return;
   }
   if (sched.refines(s)) {
-    const size_t n = model_.count;
-    auto& ls = model_.group(ParamGroup::LogScales);
-    auto maxScale = [&](size_t i) { return std::exp(std::max({ls[3 * i], ls[3 * i + 1], ls[3 * i + 2]})); };
-    std::vector<size_t> cand;
-    std::vector<float> avg(n);
-    for (size_t i = 0; i < n; ++i) {
-      avg[i] = visibleCount_[i] ? gradAccum_[i] / float(visibleCount_[i]) : 0.0f;
-      if (avg[i] > opt_.gradThreshold) cand.push_back(i);
-    }
-    const size_t budget = opt_.maxGaussians > n ? opt_.maxGaussians - n : 0;
-    if (cand.size() > budget) {  // the cap: keep the candidates with the largest gradients
-      std::stable_sort(cand.begin(), cand.end(), [&](size_t a, size_t b) { return avg[a] > avg[b]; });
-      cand.resize(budget);
-      std::sort(cand.begin(), cand.end());
-    }
     std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
-    std::normal_distribution<float> nd(0.0f, 1.0f);
-    for (size_t i : cand) {
-      if (maxScale(i) <= opt_.growScale3d * extent) {
-        model_.appendCopy(i);  // clone
-        continue;
-      }
-      // split: two samples from the Gaussian, scales / 1.6
-      const glm::mat3 R = rotationOfQuat(&model_.group(ParamGroup::Quats)[4 * i]);
-      glm::vec3 sc(std::exp(ls[3 * i]), std::exp(ls[3 * i + 1]), std::exp(ls[3 * i + 2]));
-      glm::vec3 mean(model_.group(ParamGroup::Means)[3 * i], model_.group(ParamGroup::Means)[3 * i + 1],
-                     model_.group(ParamGroup::Means)[3 * i + 2]);
-      glm::vec3 o1 = R * (sc * glm::vec3(nd(rng), nd(rng), nd(rng)));
-      glm::vec3 o2 = R * (sc * glm::vec3(nd(rng), nd(rng), nd(rng)));
-      for (int k = 0; k < 3; ++k) ls[3 * i + k] -= std::log(1.6f);
-      model_.appendCopy(i);
-      const size_t j = model_.count - 1;
-      auto& mv = model_.group(ParamGroup::Means);
-      for (int k = 0; k < 3; ++k) {
-        mv[3 * i + k] = mean[k] + o1[k];
-        mv[3 * j + k] = mean[k] + o2[k];
-      }
-    }
-    adam_->grow(model_);
-    // prune: transparent, and (after the first reset) too large
-    const auto& op = model_.group(ParamGroup::OpacityLogits);
-    std::vector<uint8_t> keep(model_.count, 1);
-    size_t kept = 0;
-    for (size_t i = 0; i < model_.count; ++i) {
-      double o = 1 / (1 + std::exp(-double(op[i])));
-      if (o < opt_.pruneOpacity) keep[i] = 0;
-      if (s > opt_.resetEvery && maxScale(i) > opt_.pruneScale3d * extent) keep[i] = 0;
-      kept += keep[i];
-    }
-    if (kept == 0) keep.assign(model_.count, 1);  // never prune everything
-    GaussianModel shape = model_;
-    model_.compact(keep);
-    adam_->compact(shape, keep);
+    densify::grow(model_, *adam_, gradAccum_, visibleCount_, opt_.gradThreshold, opt_.growScale3d * extent, opt_.maxGaussians, rng);
+    // After the first reset the too large go too.
+    const double maxScale = s > opt_.resetEvery ? opt_.pruneScale3d * extent : std::numeric_limits<double>::infinity();
+    densify::prune(model_, *adam_, opt_.pruneOpacity, maxScale);
     gradAccum_.assign(model_.count, 0.0f);
     visibleCount_.assign(model_.count, 0);
     if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
   }
-  if (sched.resets(s)) {
-    for (auto& o : model_.group(ParamGroup::OpacityLogits)) o = std::min(o, logit(2 * opt_.pruneOpacity));
-    adam_->resetGroup(ParamGroup::OpacityLogits);
-  }
+  if (sched.resets(s)) densify::reset(model_, *adam_, 2 * opt_.pruneOpacity);
 }
 
 void Trainer::writeProfile() const {
@@ -529,7 +479,10 @@ bool Trainer::resume() {
 void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int stopAt) {
   using clock = std::chrono::steady_clock;
   auto t0 = clock::now();
-  int stepsAtStart = step_;
+  // it/s and ETA from the steps since the previous progress line: the step time grows with the Gaussians, and a
+  // mean over the run would promise too early an end.
+  int lastLogStep = step_;
+  auto lastLogTime = t0;
   std::ofstream log((fs::path(run_) / "progress.jsonl").string(), std::ios::app);
   const int end = stopAt >= 0 ? std::min(stopAt, opt_.steps) : opt_.steps;
   while (step_ < end) {
@@ -546,9 +499,12 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
       p.gaussians = model_.count;
       p.deviceMiB = double(ctx_->allocatedBytes()) / double(1 << 20);
       if (objective_) p.fields = objective_->progress();
-      double el = std::chrono::duration<double>(clock::now() - t0).count();
-      p.itPerSec = (step_ - stepsAtStart) / std::max(1e-9, el);
+      const auto now = clock::now();
+      const double el = std::chrono::duration<double>(now - t0).count();
+      p.itPerSec = (step_ - lastLogStep) / std::max(1e-9, std::chrono::duration<double>(now - lastLogTime).count());
       p.etaSec = (opt_.steps - step_) / std::max(1e-9, p.itPerSec);
+      lastLogStep = step_;
+      lastLogTime = now;
       if (onProgress) onProgress(p);
       log << nlohmann::json{{"step", p.step}, {"loss", p.loss}, {"psnr", p.psnr}, {"gaussians", p.gaussians},
                             {"device_mib", p.deviceMiB}, {"it_per_s", p.itPerSec}, {"elapsed_s", el}}.dump()

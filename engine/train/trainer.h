@@ -78,6 +78,8 @@ class Trainer {
 
  private:
   void initialize();
+  // After a step, at the steps RefineSchedule picks: the strategy's densification (engine/train/densify.h for the
+  // default one, engine/train/mcmc.h), then the statistics and the 3D filter sized again for the new Gaussians.
   void densify();
   // Writes RUN/profile.json: ms per step of each stage over the steps this process ran.
   void writeProfile() const;

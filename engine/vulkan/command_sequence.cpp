@@ -60,12 +60,27 @@ void CommandSequence::barrier() {
                        0, 1, &mb, 0, nullptr, 0, nullptr);
 }
 
-void CommandSequence::dispatch(const ComputeKernel& k, std::initializer_list<const GpuBuffer*> buffers, const void* push,
-                               uint32_t gx, uint32_t gy, uint32_t gz) {
+Bindings& Bindings::set(uint32_t binding, const GpuBuffer& buffer) {
+  if (binding >= buffers_.size())
+    throw std::logic_error("kernel " + kernel_->name() + " has " + std::to_string(buffers_.size()) + " bindings, not " +
+                           std::to_string(binding + 1));
+  if (buffers_[binding]) throw std::logic_error("kernel " + kernel_->name() + ": binding " + std::to_string(binding) + " set twice");
+  buffers_[binding] = &buffer;
+  return *this;
+}
+
+void CommandSequence::dispatch(const Bindings& b, uint32_t gx, uint32_t gy, uint32_t gz) {
+  if (b.kernel().pushBytes() != 0)
+    throw std::logic_error("kernel " + b.kernel().name() + " takes " + std::to_string(b.kernel().pushBytes()) + " bytes of push constants");
+  record(b, nullptr, gx, gy, gz);
+}
+
+void CommandSequence::record(const Bindings& bindings, const void* push, uint32_t gx, uint32_t gy, uint32_t gz) {
   if (!recording_) throw std::logic_error("CommandSequence::dispatch outside begin/submit");
-  if (buffers.size() != k.bindings())
-    throw std::logic_error("kernel " + k.name() + " takes " + std::to_string(k.bindings()) + " buffers, got " +
-                           std::to_string(buffers.size()));
+  const ComputeKernel& k = bindings.kernel();
+  const std::vector<const GpuBuffer*>& buffers = bindings.buffers();
+  for (size_t i = 0; i < buffers.size(); ++i)
+    if (!buffers[i]) throw std::logic_error("kernel " + k.name() + ": binding " + std::to_string(i) + " not set");
   if (gx == 0 || gy == 0 || gz == 0) return;
   VkDescriptorSetLayout layout = k.setLayout();
   VkDescriptorSetAllocateInfo ai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};

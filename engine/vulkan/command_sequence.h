@@ -3,6 +3,8 @@
 
 #include <cstdint>
 #include <initializer_list>
+#include <stdexcept>
+#include <type_traits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -11,6 +13,25 @@
 #include "engine/vulkan/gpu_buffer.h"
 
 namespace splatrel {
+
+// The buffers of one dispatch, each set at its named binding (the shared layout headers name them); a dispatch
+// refuses one left unset, so a binding the host forgets is an error, not a stale descriptor.
+class Bindings {
+ public:
+  explicit Bindings(const ComputeKernel& k) : kernel_(&k), buffers_(k.bindings(), nullptr) {}
+  Bindings(const ComputeKernel& k, std::initializer_list<std::pair<uint32_t, const GpuBuffer*>> list) : Bindings(k) { set(list); }
+  Bindings& set(uint32_t binding, const GpuBuffer& buffer);
+  Bindings& set(std::initializer_list<std::pair<uint32_t, const GpuBuffer*>> list) {
+    for (const auto& [binding, buffer] : list) set(binding, *buffer);
+    return *this;
+  }
+  const ComputeKernel& kernel() const { return *kernel_; }
+  const std::vector<const GpuBuffer*>& buffers() const { return buffers_; }
+
+ private:
+  const ComputeKernel* kernel_;
+  std::vector<const GpuBuffer*> buffers_;
+};
 
 // A recorded list of dispatches, fills and timestamps, submitted at once and waited for.
 // Every dispatch is followed by a full compute/transfer barrier: simple, and correct for chains of kernels.
@@ -23,9 +44,18 @@ class CommandSequence {
 
   // Starts recording (resets descriptors and timestamps of the previous recording).
   void begin();
-  // Records kernel with buffers bound in order, push constants `push` (kernel.pushBytes() bytes), groups.
-  void dispatch(const ComputeKernel& k, std::initializer_list<const GpuBuffer*> buffers, const void* push,
-                uint32_t gx, uint32_t gy = 1, uint32_t gz = 1);
+  // Records the bindings' kernel with its buffers, push constants of exactly its push-constant size, and groups.
+  template <typename Push>
+    requires(!std::is_arithmetic_v<Push>)  // a group count is not push constants
+  void dispatch(const Bindings& b, const Push& push, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1) {
+    static_assert(std::is_trivially_copyable_v<Push>);
+    if (sizeof(Push) != b.kernel().pushBytes())
+      throw std::logic_error("kernel " + b.kernel().name() + " takes " + std::to_string(b.kernel().pushBytes()) +
+                             " bytes of push constants, given " + std::to_string(sizeof(Push)));
+    record(b, &push, gx, gy, gz);
+  }
+  // A kernel without push constants.
+  void dispatch(const Bindings& b, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1);
   // Fills `bytes` (rounded to 4) of a buffer from offset 0 with a 32-bit value.
   void fill(const GpuBuffer& b, uint32_t value, size_t bytes);
   // Records a timestamp that ends the stage named `label` (the stage began at the previous mark or begin()).
@@ -36,6 +66,7 @@ class CommandSequence {
   const std::vector<std::pair<std::string, double>>& stageTimes() const { return stages_; }
 
  private:
+  void record(const Bindings& b, const void* push, uint32_t gx, uint32_t gy, uint32_t gz);
   void barrier();
   VulkanContext* ctx_;
   VkCommandBuffer cb_ = VK_NULL_HANDLE;

@@ -4,9 +4,17 @@
 
 namespace splatrel {
 
-ComputeKernel::ComputeKernel(VulkanContext& ctx, const std::string& shader, uint32_t bindings, uint32_t pushBytes,
-                             const std::vector<uint32_t>& specialization, const std::vector<VkFormat>& texelFormats)
-    : ctx_(&ctx), name_(shader), bindings_(bindings), pushBytes_(pushBytes), texel_(texelFormats) {
+KernelLayout& KernelLayout::texel(uint32_t binding, VkFormat format) {
+  if (binding >= bindings.size())
+    throw std::logic_error("kernel " + shader + ": binding " + std::to_string(binding) + " of " + std::to_string(bindings.size()));
+  bindings[binding] = format;
+  return *this;
+}
+
+ComputeKernel::ComputeKernel(VulkanContext& ctx, const KernelLayout& kl, const std::vector<uint32_t>& specialization)
+    : ctx_(&ctx), name_(kl.shader), bindings_(uint32_t(kl.bindings.size())), pushBytes_(kl.pushBytes), texel_(kl.bindings) {
+  const std::string& shader = kl.shader;
+  const uint32_t bindings = bindings_, pushBytes = pushBytes_;
   SpirvBlob blob = findSpirv(shader);
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   mi.codeSize = blob.bytes;

@@ -2,21 +2,37 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <initializer_list>
+#include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "engine/vulkan/vulkan_context.h"
 
 namespace splatrel {
 
-// One compute pipeline built from embedded SPIR-V: `bindings` buffers at set 0, bindings 0..n-1 (storage buffers,
-// or uniform texel buffers where texelFormats[i] names a format), an optional push-constant block, and uint32
-// specialization constants with ids 0..k-1.
+// What a kernel takes: its shader (embedded SPIR-V), one entry per binding of set 0 (in binding order, named in the
+// shared layout headers): VK_FORMAT_UNDEFINED for a storage buffer, else the texel format of a uniform texel buffer;
+// and the bytes of its push-constant block.
+struct KernelLayout {
+  std::string shader;
+  std::vector<VkFormat> bindings;
+  uint32_t pushBytes = 0;
+  // A layout of `count` storage-buffer bindings; texel() then makes one a uniform texel buffer.
+  KernelLayout(std::string shaderName, uint32_t count, uint32_t push)
+      : shader(std::move(shaderName)), bindings(count, VK_FORMAT_UNDEFINED), pushBytes(push) {}
+  KernelLayout& texel(uint32_t binding, VkFormat format);
+  KernelLayout& texels(std::initializer_list<std::pair<uint32_t, VkFormat>> list) {
+    for (const auto& [binding, format] : list) texel(binding, format);
+    return *this;
+  }
+};
+
+// One compute pipeline built from a KernelLayout and uint32 specialization constants with ids 0..k-1.
 class ComputeKernel {
  public:
-
-  ComputeKernel(VulkanContext& ctx, const std::string& shader, uint32_t bindings, uint32_t pushBytes,
-                const std::vector<uint32_t>& specialization = {}, const std::vector<VkFormat>& texelFormats = {});
+  ComputeKernel(VulkanContext& ctx, const KernelLayout& layout, const std::vector<uint32_t>& specialization = {});
   ~ComputeKernel();
   ComputeKernel(const ComputeKernel&) = delete;
   ComputeKernel& operator=(const ComputeKernel&) = delete;

@@ -91,7 +91,6 @@ std::vector<std::pair<std::string, float>> PredictedGraph::edgesOf(const GraphRe
 }
 
 namespace {
-float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 
 // rho of one relation feature r (basis coordinates) for a predicate's terms (docs/fields.md).
 float relevancyOf(const Eigen::VectorXf& r, const RelationTerms& t, float temperature) {

@@ -152,7 +152,7 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
     for (uint32_t i : inst.gaussians) {
       feat.insert(feat.end(), latents.begin() + long(i * C), latents.begin() + long((i + 1) * C));
       pos.insert(pos.end(), {mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]});
-      weight.push_back(1.0f / (1.0f + std::exp(-logit[i])));
+      weight.push_back(sigmoid(logit[i]));
     }
     start.push_back(feat.size() / C);
   }

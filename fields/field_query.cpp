@@ -84,7 +84,7 @@ QueryPoint queryAtPoint(const GaussianModel& m, const glm::vec3& x) {
   return qp;
 }
 
-std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec) {
+std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec, const std::string& apiKey) {
   std::string s = spec;
   if (s.empty()) {
     if (dec.encoderId.rfind("hash-v1-", 0) == 0) s = "hash-v1";
@@ -93,7 +93,7 @@ std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const st
       throw std::runtime_error("the field was trained with text encoder '" + dec.encoderId +
                                "': give the same one with --text-encoder table:FILE or http:URL");
   }
-  auto enc = makeTextEncoder(s);
+  auto enc = makeTextEncoder(s, "jina-embeddings-v3", apiKey);
   if (enc->id() != dec.encoderId)
     throw std::runtime_error("text encoder '" + enc->id() + "' differs from the field's '" + dec.encoderId + "' (the store was built with it)");
   return enc;

@@ -60,7 +60,8 @@ QueryPoint queryAtPoint(const GaussianModel& model, const glm::vec3& point);
 // The text encoder a field's queries must use: `spec` (hash | table:FILE | http:URL) or, when empty, the one named
 // by the field when it can be rebuilt offline (the hash encoder). Refuses an encoder whose id differs from the
 // field's, naming both.
-std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec);
+// `apiKey`: for an http encoder only.
+std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const std::string& spec, const std::string& apiKey = {});
 
 // The directions a relation phrase is scored with, in the decoder's basis coordinates (columns): rho =
 // sigmoid(T (max_i cos(r, positive_i) - max_j cos(r, negative_j))), which is the paper's min over negatives of the

@@ -49,11 +49,10 @@ TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then 
     if (k == 3 && !fixed) return {200, chatReply("I'm sorry, I can't tell.")};
     return {200, chatReply(std::string("```json\n") + kGood + "\n```")};
   });
-  setenv("SPLATREL_TEST_KEY", "sekrit", 1);
   AskOptions o;
   o.endpoint = server.url("/v1/chat/completions");
   o.model = "test-vision";
-  o.keyEnv = "SPLATREL_TEST_KEY";
+  o.apiKey = "sekrit";
   o.backoffSeconds = 0.01;
   o.answersDir = (dir / "llm").string();
   AskReport r = askDataset(dir.string(), o, [](const std::string&) {});
@@ -151,6 +150,5 @@ TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then 
   none.endpoint = "http://127.0.0.1:1/v1/chat/completions";
   none.attempts = 1;
   CHECK(askDataset(dir.string(), none, [](const std::string&) {}).failed == 4);
-  unsetenv("SPLATREL_TEST_KEY");
   fs::remove_all(dir);
 }

@@ -82,7 +82,7 @@ TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, er
     std::reverse(data.begin(), data.end());  // the client must use `index`, not the order
     return {200, json{{"data", data}, {"model", req["model"]}}.dump()};
   });
-  HttpTextEncoder enc(server.url("/v1/embeddings"), "test-model", 0.01);
+  HttpTextEncoder enc(server.url("/v1/embeddings"), "test-model", 0.01, "k3y");
   auto v = enc.encode({"standing on", "hanging on", "none"});
   HashTextEncoder h(16);
   CHECK(enc.dim() == 16);
@@ -91,6 +91,7 @@ TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, er
   REQUIRE(reqs.size() == 2);  // the 503, then the answer
   CHECK(reqs[1].path == "/v1/embeddings");
   CHECK(json::parse(reqs[1].body)["model"] == "test-model");
+  CHECK(reqs[1].headers.find("Authorization: Bearer k3y") != std::string::npos);
 
   // The cache answers the second time without asking, also from a fresh process (a new object on the same dir).
   fs::path d = tempDir("cache");

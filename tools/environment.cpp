@@ -59,4 +59,14 @@ ContextOptions contextOptions(const std::string& device) {
   return o;
 }
 
+std::string apiKeyFromEnvironment(const std::string& variable) {
+  const char* v = env(variable.c_str());
+  return v ? v : "";
+}
+
+std::string textEncoderKeyFromEnvironment() {
+  const std::string k = apiKeyFromEnvironment("SPLATREL_API_KEY");
+  return k.empty() ? apiKeyFromEnvironment("OPENAI_API_KEY") : k;
+}
+
 }  // namespace splatrel

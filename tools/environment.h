@@ -14,5 +14,9 @@ namespace splatrel {
 RasterOptions rasterOptionsFromEnvironment();
 // `device` (a --device flag; empty: SPLATREL_DEVICE), validation layers where SPLATREL_VALIDATION is set and not 0.
 ContextOptions contextOptions(const std::string& device);
+// The API key in environment variable `variable` (empty when unset): keys stay out of argv and shell history.
+std::string apiKeyFromEnvironment(const std::string& variable);
+// The key an http text encoder sends: $SPLATREL_API_KEY, else $OPENAI_API_KEY, else none.
+std::string textEncoderKeyFromEnvironment();
 
 }  // namespace splatrel

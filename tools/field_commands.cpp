@@ -46,7 +46,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
     throw std::runtime_error(rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
   if (ds.test.empty()) throw std::runtime_error(rf.dataDir + ": no held-out views to evaluate (fit with --test-every N)");
-  auto enc = queryTextEncoder(dec, textEncoder);
+  auto enc = queryTextEncoder(dec, textEncoder, textEncoderKeyFromEnvironment());
   VulkanContext ctx(contextOptions(device));
   RelevancyOptions ro;
   ro.mode = relevancyModeFlag(relevancy);
@@ -181,7 +181,7 @@ int cmdQuery(int argc, char** argv) {
   FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
   if (rf.model.featureChannels != dec.channels)
     throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
-  auto enc = queryTextEncoder(dec, a.str("--text-encoder"));
+  auto enc = queryTextEncoder(dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
   if (!objects.empty() && !dec.hasSemantic())
     throw std::runtime_error(run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
   DatasetOptions dopt = rf.dataset;

@@ -137,7 +137,7 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
-  s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"));
+  s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
   return s;
 }
 

@@ -9,6 +9,7 @@
 #include "engine/io/image_io.h"
 #include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"
+#include "tools/environment.h"
 
 namespace splatrel {
 
@@ -35,7 +36,7 @@ int cmdAsk(int argc, char** argv) {
   AskOptions o;
   o.endpoint = a.str("--endpoint");
   o.model = a.str("--model");
-  o.keyEnv = a.str("--key-env", o.keyEnv);
+  o.apiKey = apiKeyFromEnvironment(a.str("--key-env", "OPENAI_API_KEY"));
   o.answersDir = a.str("--answers");
   o.redo = a.has("--redo");
   o.jsonMode = !a.has("--no-json-mode");
@@ -58,7 +59,8 @@ int cmdSupervise(int argc, char** argv) {
   if (factor < 1 || factor > 64) throw std::runtime_error("--factor expects 1..64");
   const std::string out = a.str("-o", (fs::path(data) / "relations" / "store.bin").string());
   const std::string cache = a.str("--cache", (fs::path(data) / "relations" / "embedding_cache").string());
-  CachedTextEncoder enc(makeTextEncoder(a.str("--text-encoder", "hash"), a.str("--embedding-model", "jina-embeddings-v3")), cache);
+  CachedTextEncoder enc(makeTextEncoder(a.str("--text-encoder", "hash"), a.str("--embedding-model", "jina-embeddings-v3"),
+                                        textEncoderKeyFromEnvironment()), cache);
   SuperviseReport rep;
   RelationshipStore s = buildSupervisionStore(data, enc, a.str("--answers"), factor, int(a.integer("--max-masks", 40)), &rep);
   fs::create_directories(fs::path(out).parent_path());

@@ -71,10 +71,9 @@ HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& js
   return r;
 }
 
-std::vector<std::string> bearerHeaderFromEnv(const std::string& variable) {
-  const char* v = std::getenv(variable.c_str());
-  if (!v || !*v) return {};
-  return {"Authorization: Bearer " + std::string(v)};
+std::vector<std::string> bearerHeader(const std::string& apiKey) {
+  if (apiKey.empty()) return {};
+  return {"Authorization: Bearer " + apiKey};
 }
 
 }  // namespace splatrel

@@ -22,7 +22,8 @@ HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& js
                                    const std::vector<std::string>& headers, double timeoutSeconds, int attempts,
                                    double backoffBaseSeconds, int* triesUsed = nullptr);
 
-// "Authorization: Bearer $VAR" when the environment variable is set and non-empty; nothing otherwise.
-std::vector<std::string> bearerHeaderFromEnv(const std::string& variable);
+// "Authorization: Bearer KEY" for a non-empty key; nothing otherwise (local servers need none). The key comes from
+// the caller: the CLI reads it from the environment (tools/environment.h), the fields layer reads none.
+std::vector<std::string> bearerHeader(const std::string& apiKey);
 
 }  // namespace splatrel

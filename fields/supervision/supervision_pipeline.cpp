@@ -86,7 +86,7 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
   const fs::path answers = o.answersDir.empty() ? fs::path(dataDir) / "answers" : fs::path(o.answersDir);
   fs::create_directories(answers);
   const std::string prompt = setOfMarkPrompt();
-  const auto headers = bearerHeaderFromEnv(o.keyEnv);
+  const auto headers = bearerHeader(o.apiKey);
   AskReport rep;
   std::mutex m;  // guards rep and log
   auto say = [&](const std::string& line) {

@@ -18,7 +18,7 @@ size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogF
 struct AskOptions {
   std::string endpoint;                   // e.g. https://api.openai.com/v1/chat/completions
   std::string model;                      // e.g. gpt-4o, llama3.2-vision
-  std::string keyEnv = "OPENAI_API_KEY";  // environment variable holding the key (none needed for local servers)
+  std::string apiKey;  // sent as a bearer token when set (local servers need none); the CLI reads it from --key-env
   std::string answersDir;                 // default DATA/answers
   bool redo = false;                      // re-ask images whose stored answer does not parse
   bool jsonMode = true;                   // response_format json_object (turn off for servers without it)

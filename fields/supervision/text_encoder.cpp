@@ -159,13 +159,12 @@ std::vector<std::vector<float>> TableTextEncoder::encode(const std::vector<std::
 
 // ---- http ---------------------------------------------------------------------------------------
 
-HttpTextEncoder::HttpTextEncoder(const std::string& url, const std::string& model, double backoffSeconds)
-    : url_(url), model_(model), backoff_(backoffSeconds) {}
+HttpTextEncoder::HttpTextEncoder(const std::string& url, const std::string& model, double backoffSeconds, std::string apiKey)
+    : url_(url), model_(model), backoff_(backoffSeconds), apiKey_(std::move(apiKey)) {}
 
 std::vector<std::vector<float>> HttpTextEncoder::encode(const std::vector<std::string>& texts) {
   std::vector<std::vector<float>> out;
-  auto headers = bearerHeaderFromEnv("SPLATREL_API_KEY");
-  if (headers.empty()) headers = bearerHeaderFromEnv("OPENAI_API_KEY");
+  const auto headers = bearerHeader(apiKey_);
   for (size_t a = 0; a < texts.size(); a += 64) {
     std::vector<std::string> batch(texts.begin() + a, texts.begin() + std::min(texts.size(), a + 64));
     json req{{"model", model_}, {"input", batch}};
@@ -261,13 +260,13 @@ std::vector<std::vector<float>> CachedTextEncoder::encode(const std::vector<std:
   return out;
 }
 
-std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model) {
+std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model, const std::string& apiKey) {
   if (spec == "hash" || spec == "hash-v2") return std::make_unique<HashTextEncoder>(512, 2);
   if (spec == "hash-v1") return std::make_unique<HashTextEncoder>(512, 1);
   if (spec.rfind("table:", 0) == 0) return std::make_unique<TableTextEncoder>(spec.substr(6));
   if (spec.rfind("http:", 0) == 0 || spec.rfind("https:", 0) == 0) {
     std::string url = spec.rfind("http:", 0) == 0 && spec.rfind("http://", 0) != 0 ? spec.substr(5) : spec;
-    return std::make_unique<HttpTextEncoder>(url, model);
+    return std::make_unique<HttpTextEncoder>(url, model, 1.0, apiKey);
   }
   throw std::runtime_error("--text-encoder: expected hash (or hash-v1), table:FILE or http:URL, got '" + spec + "'");
 }

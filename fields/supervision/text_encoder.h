@@ -51,10 +51,10 @@ class TableTextEncoder : public TextEncoder {
 };
 
 // `http:URL`: an OpenAI-compatible /v1/embeddings endpoint ({"model", "input": [...]} -> {"data": [{"embedding",
-// "index"}]}); key from $SPLATREL_API_KEY, else $OPENAI_API_KEY. Batches of 64, retries with backoff.
+// "index"}]}); `apiKey` sent as a bearer token when set. Batches of 64, retries with backoff.
 class HttpTextEncoder : public TextEncoder {
  public:
-  HttpTextEncoder(const std::string& url, const std::string& model, double backoffSeconds = 1.0);
+  HttpTextEncoder(const std::string& url, const std::string& model, double backoffSeconds = 1.0, std::string apiKey = {});
   std::string id() const override { return "http:" + url_ + "#" + model_; }
   int dim() const override { return dim_; }
   std::vector<std::vector<float>> encode(const std::vector<std::string>& texts) override;
@@ -62,6 +62,7 @@ class HttpTextEncoder : public TextEncoder {
  private:
   std::string url_, model_;
   double backoff_;
+  std::string apiKey_;
   int dim_ = 0;
 };
 
@@ -84,8 +85,9 @@ class CachedTextEncoder : public TextEncoder {
   size_t misses_ = 0;
 };
 
-// Builds an encoder from a `--text-encoder` spec: hash | table:FILE | http:URL (model from `model`).
-std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model = "jina-embeddings-v3");
+// Builds an encoder from a `--text-encoder` spec: hash | table:FILE | http:URL (model and key for http only).
+std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model = "jina-embeddings-v3",
+                                             const std::string& apiKey = {});
 
 // Cosine similarity of two vectors of equal length (0 when either is zero).
 float cosineSimilarity(const std::vector<float>& a, const std::vector<float>& b);

@@ -32,10 +32,9 @@ void main() {
   s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
   s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
   s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
-  float opacity = s.xy_depth_opacity.w;
-  float level = alphaLevel(opacity);
+  const RowCull cull = rowCullOf(s, alphaLevel(s.xy_depth_opacity.w));
   for (uint y = r.y; y < r.w; ++y) {
-    uvec2 run = rowTiles(s, level, r, y, cam.counts.w, cam.dims.xy);
+    uvec2 run = rowTiles(cull, r, y, cam.counts.w, cam.dims.xy);
     for (uint x = run.x; x < run.y && o < end; ++x) {
       isect_tile[o] = y * tw + x;
       isect_gauss[o] = g;

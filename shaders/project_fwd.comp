@@ -95,12 +95,13 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
   sp.xy_depth_opacity = vec4(xy, z, opacity);
   sp.conic_radius = vec4(conic, ext.x);
   sp.rgb = vec4(rgb, ext.y);
-  touched = tilesTouched(sp, level, r16, TILE_SIZE, cam.dims.xy);
+  const RowCull cull = rowCullOf(sp, level);
+  touched = tilesTouched(cull, r16, TILE_SIZE, cam.dims.xy);
   uint small = cam.counts.w;
   uvec4 rs = uvec4(0u);
   if (small != 0u) {
     rs = tileRect(xy, ext, small, cam.dims.x, cam.dims.y);
-    touchedSmall = tilesTouched(sp, level, rs, small, cam.dims.xy);
+    touchedSmall = tilesTouched(cull, rs, small, cam.dims.xy);
   }
   rect = packTileRects(r16, rs);
   return touched > 0u;

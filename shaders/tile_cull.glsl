@@ -15,36 +15,55 @@
 // EmitIntersections and the rasterizers, so counting and emitting agree bit for bit.
 float alphaLevel(float opacity) { return 2.0 * log(opacity / ALPHA_MIN); }
 
-// The ellipse cut by the band dy in [ylo, yhi] (relative to the mean) reaches dx in [x.x, x.y]; empty: x.x > x.y.
-vec2 bandExtent(vec3 conic, float level, float ylo, float yhi) {
+// The ellipse d^T conic d <= level with its per-splat constants computed once (a splat's rows reuse them).
+struct Ellipse {
+  float A, B, det, L, ymax, yr;
+};
+Ellipse ellipseOf(vec3 conic, float level) {
+  Ellipse e;
   // Margin: a pixel center with alpha just under 1/255 in float rounding is kept.
-  float L = level * 1.001 + 1e-3;
-  float A = conic.x, B = conic.y, C = conic.z;
-  float det = A * C - B * B;
-  float ymax = sqrt(A * L / det);  // half-height of the ellipse
-  float lo = max(ylo, -ymax), hi = min(yhi, ymax);
-  if (!(lo <= hi)) return vec2(1.0, -1.0);
+  e.L = level * 1.001 + 1e-3;
+  e.A = conic.x;
+  e.B = conic.y;
+  float C = conic.z;
+  e.det = e.A * C - e.B * e.B;
+  e.ymax = sqrt(e.A * e.L / e.det);  // half-height of the ellipse
   // Rightmost point of the ellipse at dy = -B / C x_max with x_max = sqrt(L C / det); the leftmost at -dy.
-  float yr = -B * sqrt(L / (C * det));
-  float dyR = clamp(yr, lo, hi), dyL = clamp(-yr, lo, hi);
-  return vec2((-B * dyL - sqrt(max(0.0, A * L - det * dyL * dyL))) / A, (-B * dyR + sqrt(max(0.0, A * L - det * dyR * dyR))) / A);
+  e.yr = -e.B * sqrt(e.L / (C * e.det));
+  return e;
 }
 
-// The support box of splat s (half-extents about its mean), widened for the rasterizers' float test of a pixel
-// against it: a pixel center they would draw is never cut off.
-vec2 supportBox(Splat2D s) {
+// The ellipse cut by the band dy in [ylo, yhi] (relative to the mean) reaches dx in [x.x, x.y]; empty: x.x > x.y.
+vec2 bandExtent(Ellipse e, float ylo, float yhi) {
+  float lo = max(ylo, -e.ymax), hi = min(yhi, e.ymax);
+  if (!(lo <= hi)) return vec2(1.0, -1.0);
+  float dyR = clamp(e.yr, lo, hi), dyL = clamp(-e.yr, lo, hi);
+  return vec2((-e.B * dyL - sqrt(max(0.0, e.A * e.L - e.det * dyL * dyL))) / e.A,
+              (-e.B * dyR + sqrt(max(0.0, e.A * e.L - e.det * dyR * dyR))) / e.A);
+}
+
+// What the tile rows of one splat need: its mean, ellipse and support box (half-extents about the mean), the box
+// widened for the rasterizers' float test of a pixel against it: a pixel center they would draw is never cut off.
+struct RowCull {
+  vec2 mean, box;
+  Ellipse e;
+};
+RowCull rowCullOf(Splat2D s, float level) {
+  RowCull c;
+  c.mean = s.xy_depth_opacity.xy;
   vec2 ext = vec2(s.conic_radius.w, s.rgb.w);
-  return ext + 1e-3 + 1e-6 * (abs(s.xy_depth_opacity.xy) + ext);
+  c.box = ext + 1e-3 + 1e-6 * (abs(c.mean) + ext);
+  c.e = ellipseOf(s.conic_radius.xyz, level);
+  return c;
 }
 
-// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that splat s (alpha level `level`) reaches at pixel
-// centers inside the image (dims = width, height) and its support box; x0 == x1 when none.
-uvec2 rowTiles(Splat2D s, float level, uvec4 r, uint ty, uint ts, uvec2 dims) {
-  vec2 mean = s.xy_depth_opacity.xy, box = supportBox(s);
-  float ylo = float(ty * ts) + 0.5 - mean.y;
+// Tiles [x0, x1) of row ty (tile size ts), within rectangle r, that the splat reaches at pixel centers inside the
+// image (dims = width, height) and its support box; x0 == x1 when none.
+uvec2 rowTiles(RowCull c, uvec4 r, uint ty, uint ts, uvec2 dims) {
+  float ylo = float(ty * ts) + 0.5 - c.mean.y;
   float yhi = ylo + float(min(ts, dims.y - ty * ts) - 1u);  // the row's last center inside the image
-  vec2 x = bandExtent(s.conic_radius.xyz, level, max(ylo, -box.y), min(yhi, box.y));
-  float xl = mean.x + max(x.x, -box.x), xr = min(mean.x + min(x.y, box.x), float(dims.x) - 0.5);
+  vec2 x = bandExtent(c.e, max(ylo, -c.box.y), min(yhi, c.box.y));
+  float xl = c.mean.x + max(x.x, -c.box.x), xr = min(c.mean.x + min(x.y, c.box.x), float(dims.x) - 0.5);
   if (!(x.x <= x.y && xl <= xr)) return uvec2(r.x);
   float t = float(ts);
   // Tile x holds pixel centers [ts x + 0.5, ts x + ts - 0.5]; clamped as floats first (huge splats).
@@ -56,7 +75,7 @@ uvec2 rowTiles(Splat2D s, float level, uvec4 r, uint ty, uint ts, uvec2 dims) {
 // Does the ellipse reach a pixel center of the rectangle [lo, hi] (pixel-center coordinates)? The rasterizers' test
 // per block: tighter than the support box, whose corners the ellipse leaves empty.
 bool ellipseReachesRect(vec2 mean, vec3 conic, float level, vec2 lo, vec2 hi) {
-  vec2 x = bandExtent(conic, level, lo.y - mean.y, hi.y - mean.y);
+  vec2 x = bandExtent(ellipseOf(conic, level), lo.y - mean.y, hi.y - mean.y);
   return x.x <= x.y && mean.x + x.y >= lo.x && mean.x + x.x <= hi.x;
 }
 
@@ -82,11 +101,11 @@ uvec4 packTileRects(uvec4 a, uvec4 b) {
 }
 uvec4 unpackTileRect(uvec2 p) { return uvec4(p.x & 0xFFFFu, p.y & 0xFFFFu, p.x >> 16, p.y >> 16); }
 
-// Tiles of rectangle r (size ts) that splat s reaches (rowTiles).
-uint tilesTouched(Splat2D s, float level, uvec4 r, uint ts, uvec2 dims) {
+// Tiles of rectangle r (size ts) that the splat reaches (rowTiles).
+uint tilesTouched(RowCull c, uvec4 r, uint ts, uvec2 dims) {
   uint n = 0u;
   for (uint y = r.y; y < r.w; ++y) {
-    uvec2 run = rowTiles(s, level, r, y, ts, dims);
+    uvec2 run = rowTiles(c, r, y, ts, dims);
     n += run.y - run.x;
   }
   return n;

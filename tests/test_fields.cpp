@@ -378,12 +378,16 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
 }
 }  // namespace
 
-TEST_CASE("fields meet the goals on the kitchen (default noise and none)", "[fields][fit][scenes]") {
+// CI runs the default teacher noise on the kitchen and the office and the clean teacher on the living room; the clean
+// kitchen and office (the hidden tag [full], 105 s more) run with `splatrel_tests "[full]"` (README).
+TEST_CASE("fields meet the goals on the kitchen with default teacher noise", "[fields][fit][scenes]") {
   sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0, 0.45, 0.40});
-  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0, 0.45, 0.35});
 }
-TEST_CASE("fields meet the goals on the office (default noise and none)", "[fields][fit][scenes]") {
+TEST_CASE("fields meet the goals on the office with default teacher noise", "[fields][fit][scenes]") {
   sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0, 0.62, 0.45});
+}
+TEST_CASE("fields meet the goals on the kitchen and the office without teacher noise", "[.full][fields][fit][scenes]") {
+  sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0, 0.45, 0.35});
   sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0, 0.70, 0.55});
 }
 TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {

@@ -66,14 +66,14 @@ void main() {
     for (uint c = 0u; c < C; ++c) g_features[g * C + c] = 0.0;
     return;
   }
-  float rec[GRAD2D_BASE + 2u];  // the first three vec4 of the record: mean2d, conic, opacity, rgb, depth, 2 features
-  for (uint k = 0u; k < 3u; ++k) {
+  float rec[GRAD2D_BASE];  // the first three vec4 of the record: mean2d, conic, opacity, rgb, depth, |mean2d|
+  for (uint k = 0u; k < GRAD2D_BASE / 4u; ++k) {
     vec4 r = texelFetch(grad2d, int(g * V4 + k));
     for (uint j = 0u; j < 4u; ++j) rec[4u * k + j] = r[j];
   }
   for (uint c = 0u; c < C; ++c) {
     uint f = GRAD2D_BASE + c;
-    g_features[g * C + c] = f < 12u ? rec[f] : texelFetch(grad2d, int(g * V4 + f / 4u))[f % 4u];
+    g_features[g * C + c] = texelFetch(grad2d, int(g * V4 + f / 4u))[f % 4u];
   }
   vec2 g_xy = vec2(rec[0], rec[1]);
   vec3 g_conic = vec3(rec[2], rec[3], rec[4]);

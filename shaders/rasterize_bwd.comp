@@ -17,6 +17,8 @@ layout(constant_id = 1) const uint BATCH = 16;
 layout(constant_id = 2) const uint NUM_SG = 32;  // subgroups per workgroup
 // 0: the feature gradients reach only the features (the fields do not move the geometry), 1: also alpha.
 layout(constant_id = 3) const uint FEATURES_TO_GEOMETRY = 1;
+// 1: also the sums of |dL/dmean2d| of each pixel (record entries GRAD2D_ABS_MEAN2D, +1); 0: zeros there.
+layout(constant_id = 4) const uint ABS_MEAN2D = 0;
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;   // record length in s_part
 const uint VS = gradStride(FEAT_C);     // record stride in the slots
@@ -146,8 +148,13 @@ void main() {
       // Subgroups without a contribution write zeros instead of reducing; the condition is uniform within the
       // subgroup, so the reduction order stays fixed.
       if (subgroupAny(contributed)) {
-        for (uint k = 0u; k < GRAD2D_BASE; ++k) {
+        for (uint k = 0u; k < GRAD2D_TERMS; ++k) {
           float s = subgroupAdd(v[k]);
+          if (subgroupElect()) s_part[po + k] = s;
+        }
+        for (uint k = GRAD2D_ABS_MEAN2D; k < GRAD2D_ABS_MEAN2D + 2u; ++k) {
+          // v holds this pixel's own contribution alone (one pixel per invocation): its magnitude, summed.
+          float s = ABS_MEAN2D != 0u ? subgroupAdd(abs(v[k - GRAD2D_ABS_MEAN2D])) : 0.0;
           if (subgroupElect()) s_part[po + k] = s;
         }
         for (uint c = 0u; c < FEAT_C; ++c) {

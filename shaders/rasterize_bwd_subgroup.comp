@@ -31,6 +31,8 @@ layout(constant_id = 7) const uint TILE_LIST = 0;
 // Feature channels of the slot records (FEAT_C, or the rasterizer's C in the kernel without features: zeros in the
 // feature entries, so that AccumulateSplatGrads reads one layout for both dispatches of a render with regions).
 layout(constant_id = 8) const uint SLOT_C = 0;
+// 1: also the sums of |dL/dmean2d| of each pixel (record entries GRAD2D_ABS_MEAN2D, +1); 0: zeros there.
+layout(constant_id = 9) const uint ABS_MEAN2D = 0;
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
@@ -180,15 +182,20 @@ void main() {
         if (!alphaClamped(raw)) {
           float dpower = dalpha * alpha;
           v[5] += dalpha * G;
-          v[0] += -dpower * (co.x * dx + co.y * dy);
-          v[1] += -dpower * (co.z * dy + co.y * dx);
+          float gx = -dpower * (co.x * dx + co.y * dy), gy = -dpower * (co.z * dy + co.y * dx);
+          v[0] += gx;
+          v[1] += gy;
+          if (ABS_MEAN2D != 0u) {
+            v[GRAD2D_ABS_MEAN2D] += abs(gx);
+            v[GRAD2D_ABS_MEAN2D + 1u] += abs(gy);
+          }
           v[2] += -0.5 * dpower * dx * dx;
           v[3] += -dpower * dx * dy;
           v[4] += -0.5 * dpower * dy * dy;
         }
       }
       bool isK = lane == k;
-      for (uint c = 0u; c < GRAD2D_BASE; ++c) {
+      for (uint c = 0u; c < (ABS_MEAN2D != 0u ? GRAD2D_BASE : GRAD2D_TERMS); ++c) {  // else mine's |mean2d| stay 0
         float sum = subgroupAdd(v[c]);
         if (isK) mine[c] = sum;
       }

@@ -6,6 +6,7 @@
 
 #include "engine/raster/camera.h"
 #include "engine/raster/gaussian_model.h"
+#include "engine/raster/splat_rasterizer.h"
 
 namespace splatrel::test {
 
@@ -55,6 +56,20 @@ inline GaussianModel randomScene(size_t n, uint32_t channels, uint32_t seed, Sce
     for (uint32_t c = 0; c < channels; ++c) m.group(ParamGroup::Features)[i * channels + c] = U(-1, 1);
   }
   return m;
+}
+
+// Pixel gradients for P pixels and C channels, uniform in [-1, 1] (depth in [-depthScale, depthScale]), seeded.
+inline PixelGrads randomPixelGrads(size_t P, uint32_t C, uint32_t seed, float depthScale = 1.0f) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  PixelGrads pg;
+  pg.rgba.resize(P * 4);
+  pg.depth.resize(P);
+  pg.features.resize(P * C);
+  for (auto& v : pg.rgba) v = u(rng);
+  for (auto& v : pg.depth) v = depthScale * u(rng);
+  for (auto& v : pg.features) v = u(rng);
+  return pg;
 }
 
 }  // namespace splatrel::test

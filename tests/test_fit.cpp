@@ -100,8 +100,9 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   REQUIRE_SHARED_DATA(dir, "lego-200");
   // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited), per-view
   // appearance and the 3D filter, whose states the checkpoint carries.
-  const bool realCapture = GENERATE(false, true);
-  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter" : "default strategy"));
+  const int variant = GENERATE(0, 1, 2);
+  const bool realCapture = variant == 1;
+  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter" : variant == 2 ? "default strategy with absgrad" : "default strategy"));
   DatasetOptions d;
   d.downscale = 4;
   d.keepAlpha = realCapture;
@@ -114,12 +115,21 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   o.refineEvery = 50;
   o.resetEvery = 200;  // exercise the opacity reset too
   o.initPoints = 3000;
+  if (variant == 2) {
+    o.absgrad = true;
+    o.gradThreshold = 0.0008;
+  }
   if (realCapture) {
     o.strategy = "mcmc";
     o.maxGaussians = 4000;  // grows 5% per refinement up to here
     o.randomBackground = true;
     o.appearance = "affine";
     o.filter3d = true;
+  }
+  if (variant == 0) {  // ray seeds need the point cloud lego does not have: refused, naming the flag
+    FitOptions r = o;
+    r.initRays = 100;
+    CHECK_THROWS_WITH(Trainer(ctx, ds, r, runDir("r").string()), Catch::Contains("--init-rays needs the dataset's point cloud"));
   }
   fs::path a = runDir("a"), b = runDir("b");
   { Trainer t(ctx, ds, o, a.string()); t.run(); }

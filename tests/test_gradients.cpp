@@ -150,14 +150,7 @@ void checkDetached(RasterKernels kernels) {
   Camera cam = test::testCamera(48, 40);
   GaussianModel m = test::randomScene(30, C, 21);
   const size_t P = size_t(cam.width) * cam.height;
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 1);
-  PixelGrads full;
-  full.rgba.resize(P * 4);
-  full.depth.resize(P);
-  full.features.resize(P * C);
-  for (auto* v : {&full.rgba, &full.depth, &full.features})
-    for (auto& x : *v) x = u(rng);
+  PixelGrads full = test::randomPixelGrads(P, C, 5);
   PixelGrads noFeatures = full;
   std::fill(noFeatures.features.begin(), noFeatures.features.end(), 0.0f);
   GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");

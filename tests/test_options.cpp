@@ -56,4 +56,9 @@ TEST_CASE("fit options: flags set fields, the config round-trips, bad values nam
   bad.steps = 0;
   CHECK_THROWS_WITH(validate(bad), Catch::Contains("(flag --steps)"));
   CHECK_NOTHROW(validate(FitOptions{}));
+  FitOptions absMcmc;
+  absMcmc.absgrad = true;
+  CHECK_NOTHROW(validate(absMcmc));
+  absMcmc.strategy = "mcmc";
+  CHECK_THROWS_WITH(validate(absMcmc), Catch::Contains("--absgrad"));
 }

@@ -197,6 +197,20 @@ TEST_CASE("repeated training steps keep host memory bounded", "[engine]") {
   CHECK(ctx.validationMessages() == 0);
 }
 
+namespace {
+// The parameter gradients two rasterizers' last backward passes left in their arrays are the same bits.
+void checkSameParameterGrads(const SplatRasterizer& ra, const GaussianDeviceArrays& ga, const SplatRasterizer& rb,
+                             const GaussianDeviceArrays& gb, const GaussianModel& m) {
+  GaussianModel a = m, b = m;
+  ra.downloadGrads(ga, m, a);
+  rb.downloadGrads(gb, m, b);
+  for (int g = 0; g < kParamGroups; ++g) {
+    INFO("group " << paramGroupName(ParamGroup(g)));
+    CHECK(a.data[g] == b.data[g]);
+  }
+}
+}  // namespace
+
 TEST_CASE("feature regions: features only where asked, everything else as a render without them", "[rasterizer]") {
   // The fits render the field's channels only in the regions their pixel pairs are drawn from. Inside the regions
   // the features and every gradient must be those of the full render (with the feature gradients outside set to
@@ -225,16 +239,10 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
         auto inRegion = [&](size_t p) {
           return regions[(p / size_t(cam.width)) / 16 * grid.x + (p % size_t(cam.width)) / 16] != 0;
         };
-        std::mt19937 rng(5);
-        std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-        PixelGrads pg;
-        pg.rgba.resize(P * 4);
-        pg.depth.resize(P);
-        pg.features.resize(P * C);
-        for (auto& v : pg.rgba) v = u(rng);
-        for (auto& v : pg.depth) v = 0.1f * u(rng);
+        PixelGrads pg = test::randomPixelGrads(P, C, 5, 0.1f);
         for (size_t p = 0; p < P; ++p)
-          for (uint32_t c = 0; c < C; ++c) pg.features[p * C + c] = inRegion(p) ? u(rng) : 0.0f;
+          if (!inRegion(p))
+            for (uint32_t c = 0; c < C; ++c) pg.features[p * C + c] = 0.0f;
 
         SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry, binning), reg(ctx, C, RasterKernels::Subgroup, toGeometry, binning);
         full.forward(cam, params, m.count, 3, glm::vec3(0.3f));
@@ -263,13 +271,7 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
         full.backward(params, pg, gFull);
         reg.backward(params, pg, gReg);
         CHECK(reg.readGrad2d() == full.readGrad2d());
-        GaussianModel a = m, b = m;
-        full.downloadGrads(gFull, m, a);
-        reg.downloadGrads(gReg, m, b);
-        for (int g = 0; g < kParamGroups; ++g) {
-          INFO("group " << paramGroupName(ParamGroup(g)));
-          CHECK(a.data[g] == b.data[g]);
-        }
+        checkSameParameterGrads(full, gFull, reg, gReg, m);
         // A mask of the wrong size is refused.
         std::vector<uint8_t> wrong(3, 1);
         CHECK_THROWS_WITH(reg.forward(cam, params, m.count, 3, glm::vec3(0.3f), &wrong), Catch::Contains("feature regions"));
@@ -310,5 +312,80 @@ TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU r
       }
     }
   }
+  CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of each pixel's |dL/dmean2d|, the rest unchanged", "[rasterizer]") {
+  // The backward is linear in the pixel gradients and a pixel's term depends on its own gradient only: the term of
+  // pixel p is the mean2d gradient of a backward whose pixel gradients are zero but at p.
+  VulkanContext& ctx = test::gpu();
+  const Camera cam = test::testCamera(24, 20);
+  const size_t P = size_t(cam.width) * cam.height;
+  std::vector<RasterKernels> kernels{RasterKernels::Tile};
+  if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
+  for (RasterKernels kernel : kernels)
+    for (uint32_t C : {0u, 4u})
+      for (uint32_t tile : {8u, 16u}) {
+        INFO((kernel == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, C = " << C << ", binning " << tile);
+        RasterOptions plainOptions, absOptions;
+        plainOptions.tileSize = absOptions.tileSize = tile;
+        absOptions.absMean2dGrad = true;
+        GaussianModel m = test::randomScene(60, C, 23 + C);
+        GaussianDeviceArrays params(ctx, "p."), gPlain(ctx, "gp."), gAbs(ctx, "ga.");
+        params.upload(m);
+        const PixelGrads pg = test::randomPixelGrads(P, C, 9, 0.1f);
+        SplatRasterizer plain(ctx, C, kernel, true, plainOptions), withAbs(ctx, C, kernel, true, absOptions);
+        plain.forward(cam, params, m.count, 3, glm::vec3(0.3f));
+        withAbs.forward(cam, params, m.count, 3, glm::vec3(0.3f));
+        plain.backward(params, pg, gPlain);
+        withAbs.backward(params, pg, gAbs);
+        const size_t V = gpu::gradStride(C);
+        const auto rp = plain.readGrad2d(), ra = withAbs.readGrad2d();
+        REQUIRE(rp.size() == m.count * V);
+        REQUIRE(ra.size() == rp.size());
+        size_t differ = 0, plainAbsNonZero = 0;
+        for (size_t i = 0; i < m.count; ++i)
+          for (size_t k = 0; k < gpu::GRAD2D_BASE + C; ++k) {
+            if (k == gpu::GRAD2D_ABS_MEAN2D || k == gpu::GRAD2D_ABS_MEAN2D + 1) plainAbsNonZero += rp[i * V + k] != 0.0f;
+            else differ += rp[i * V + k] != ra[i * V + k];
+          }
+        CHECK(differ == 0);
+        CHECK(plainAbsNonZero == 0);
+        checkSameParameterGrads(plain, gPlain, withAbs, gAbs, m);
+        // The sum of each pixel's magnitude, one backward per pixel.
+        std::vector<double> expect(m.count * 2, 0.0);
+        const auto tileCounts = plain.readTileCounts();
+        PixelGrads one;
+        one.rgba.assign(P * 4, 0.0f);
+        one.depth.assign(P, 0.0f);
+        one.features.assign(P * C, 0.0f);
+        for (size_t p = 0; p < P; ++p) {
+          for (int k = 0; k < 4; ++k) one.rgba[p * 4 + k] = pg.rgba[p * 4 + k];
+          one.depth[p] = pg.depth[p];
+          for (uint32_t c = 0; c < C; ++c) one.features[p * C + c] = pg.features[p * C + c];
+          plain.backward(params, one, gPlain);
+          const auto r = plain.readGrad2d();
+          for (size_t i = 0; i < m.count; ++i)
+            for (int k = 0; k < 2; ++k) expect[2 * i + k] += std::abs(double(r[i * V + k]));
+          for (int k = 0; k < 4; ++k) one.rgba[p * 4 + k] = 0.0f;
+          one.depth[p] = 0.0f;
+          for (uint32_t c = 0; c < C; ++c) one.features[p * C + c] = 0.0f;
+        }
+        size_t visible = 0, bad = 0;
+        for (size_t i = 0; i < m.count; ++i) {
+          if (!tileCounts[i]) continue;
+          ++visible;
+          for (int k = 0; k < 2; ++k) {
+            const double got = ra[i * V + gpu::GRAD2D_ABS_MEAN2D + k], want = expect[2 * i + k];
+            // Not below the magnitude of the signed sum (the triangle inequality), equal to the sum of magnitudes.
+            if (got + 1e-6 < std::abs(double(ra[i * V + k])) || std::abs(got - want) > 1e-4 * want + 1e-7) {
+              ++bad;
+              UNSCOPED_INFO("Gaussian " << i << " axis " << k << ": " << got << ", expected " << want);
+            }
+          }
+        }
+        CHECK(visible > 20);
+        CHECK(bad == 0);
+      }
   CHECK(ctx.validationMessages() == 0);
 }

@@ -179,6 +179,7 @@ int cmdFit(int argc, char** argv) {
   cfg["device"] = ctx.deviceName();
   writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
+  if (fo.initRays) std::printf("ray seeds: %zu of %zu drawn pixels matched their neighbour views\n", t.raySeedsKept(), t.raySeedsTried());
   t.run([](const FitProgress& p) {
     std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s%s%s\n", p.step,
                 p.steps, p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str(), p.fields.empty() ? "" : " | ",

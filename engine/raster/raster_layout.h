@@ -40,8 +40,12 @@ SR_CONST float FOV_CLAMP = 1.3;
 SR_CONST float SIGMA_RADIUS = 3.0;
 // SH coefficient slots stored per Gaussian: degree 3 = 16 per color channel.
 SR_CONST uint SH_SLOTS = 16;
-// Per-Gaussian screen-space gradient record: mean2d (2), conic (3), opacity (1), rgb (3), depth (1), then C features.
-SR_CONST uint GRAD2D_BASE = 10;
+// Per-Gaussian screen-space gradient record: mean2d (2), conic (3), opacity (1), rgb (3), depth (1) (the
+// GRAD2D_TERMS gradients), then the sums over pixels of |dL/dmean2d| of each pixel (2, gsplat's absgrad: zero unless
+// the backward computes them), then C features. With C a multiple of 4 the stride is what it was without them.
+SR_CONST uint GRAD2D_TERMS = 10;
+SR_CONST uint GRAD2D_ABS_MEAN2D = 10;
+SR_CONST uint GRAD2D_BASE = 12;
 // Floats per gradient record in the slot and grad2d buffers: GRAD2D_BASE + C rounded up to whole vec4s, so the
 // kernels can move records as vec4 (fewer, aligned accesses).
 // (A macro in GLSL: with a function defined in this header, glslang 12 + lavapipe rendered SH colors wrongly.)

@@ -21,6 +21,8 @@ struct RasterOptions {
   uint32_t radixThreads = 0;    // invocations per radix block (power of 2, <= 256; 256 is the GPU layout); 0: by device
   size_t slotLimit = 0;         // bytes of one gradient slot buffer binding at most; 0: the device's limit
   bool oneBlockBackward = false;  // one gradient slot block per tile (the fallback for huge renders)
+  // The backward also sums |dL/dmean2d| over pixels (record entries GRAD2D_ABS_MEAN2D..+1; absgrad densification).
+  bool absMean2dGrad = false;
 };
 
 }  // namespace splatrel

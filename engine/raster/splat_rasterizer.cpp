@@ -96,6 +96,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   subgroupFwd_ = layout(options.forward);
   subgroupBwd_ = layout(options.backward);
   forceOneBlock_ = options.oneBlockBackward;
+  absMean2d_ = options.absMean2dGrad;
   countingTiles = countingTiles && !options.radixTileSort;
   slotLimit_ = ctx.properties().limits.maxStorageBufferRange;
   if (options.slotLimit > 0) slotLimit_ = std::min<size_t>(slotLimit_, options.slotLimit);
@@ -148,7 +149,7 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, ui
   const bool vec4Features = featC > 0 && featC % 4 == 0;
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
   std::vector<uint32_t> spec{featC, rows, tile * tile / (rows * cols), cols, tile, blockTest};
-  if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_});
+  if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_, absMean2d_ ? 1u : 0u});
   else spec.push_back(tileList ? 1u : 0u);
   return std::make_unique<ComputeKernel>(
       *ctx_, backward ? raster_kernels::rasterizeBwdSubgroup(vec4Features) : raster_kernels::rasterizeFwdSubgroup(vec4Features), spec);
@@ -156,7 +157,7 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, ui
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
   return std::make_unique<ComputeKernel>(*ctx_, raster_kernels::rasterizeBwd(),
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u});
+                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u, absMean2d_ ? 1u : 0u});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {

@@ -134,6 +134,7 @@ class SplatRasterizer {
   VulkanContext* ctx_;
   uint32_t C_;
   bool featuresToGeometry_ = true;
+  bool absMean2d_ = false;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
   int shDegree_ = 0;
   uint32_t preferredTile_ = gpu::TILE_SIZE;  // binning tile size (8 with the subgroup kernels, else 16)

@@ -21,6 +21,7 @@ void validate(const FitOptions& o) {
   }
   if (o.freezeGeometry && o.initPly.empty()) throw std::runtime_error("--freeze-geometry needs --init-ply FILE (the splat to keep)");
   if (o.freezeGeometry && o.filter3d) throw std::runtime_error("--freeze-geometry keeps the splat as it is: --filter-3d would change it");
+  if (o.absgrad && o.strategy != "default") throw std::runtime_error("--absgrad chooses what the default strategy densifies: not with --strategy " + o.strategy);
   if (o.freezeGeometry && o.strategy == "mcmc") throw std::runtime_error("--freeze-geometry keeps the splat as it is: --strategy mcmc would move it");
   if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly)) throw std::runtime_error("--init-ply " + o.initPly + ": not found");
 }
@@ -34,6 +35,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--max-gaussians", "max_gaussians", &F::maxGaussians, 1, 100000000, "N", "hard cap on the number of Gaussians"),
         choice("--init", "init", &F::init, {"auto", "random", "points"}, "initialization (auto: the dataset's point cloud if it has one)"),
         number("--init-points", "init_points", &F::initPoints, 1, 100000000, "N", "random initialization count"),
+        number("--init-rays", "init_rays", &F::initRays, 0, 100000000, "N",
+               "beside the point cloud, N points on training rays with their pixel's color, at depths the view sees the cloud"),
         options::text("--init-ply", "init_ply", &F::initPly, "FILE", "start from a 3DGS PLY (e.g. one made elsewhere) instead of --init"),
         options::flag("--freeze-geometry", "freeze_geometry", &F::freezeGeometry,
                       "with --init-ply: train only the feature channels; the splat stays as it is (no densification)"),
@@ -62,6 +65,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--opacity-reg", "opacity_reg", &F::opacityReg, 0, 1e6, "W", "mcmc: weight of the mean opacity in the loss"),
         number("--scale-reg", "scale_reg", &F::scaleReg, 0, 1e6, "W", "mcmc: weight of the mean scale in the loss"),
         number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G", "densify Gaussians whose mean 2D gradient passes G"),
+        options::flag("--absgrad", "absgrad", &F::absgrad,
+                      "default strategy: the 2D gradient is the sum of each pixel's |dL/dmean2d| (gsplat's absgrad; use --grad-threshold 0.0008)"),
         number("--prune-opacity", "prune_opacity", &F::pruneOpacity, 0, 1, "A", "prune Gaussians below this opacity"),
         number("--grow-scale3d", "grow_scale3d", &F::growScale3d, 0, 1e6, "S", "clone below, split above this scale (times the extent)"),
         number("--prune-scale3d", "prune_scale3d", &F::pruneScale3d, 0, 1e6, "S", "prune larger Gaussians after the first reset (times the extent)"),

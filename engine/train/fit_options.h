@@ -18,6 +18,7 @@ struct FitOptions {
   uint32_t seed = 0;
   size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
   size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
+  size_t initRays = 0;             // with the point cloud: this many more points on training rays (ray_seeds.h)
   std::string init = "auto";       // auto (points if the dataset has them), random, points
   std::string initPly;             // start from this 3DGS PLY (a splat one already has) instead of init
   bool freezeGeometry = false;     // with initPly: only the feature channels train (no densification)
@@ -42,6 +43,8 @@ struct FitOptions {
   double mcmcGrowth = 0.05;  // mcmc: each refinement adds this share of the count (up to --max-gaussians)
   double opacityReg = 0.01, scaleReg = 0.01;  // mcmc: weights of the mean opacity and mean scale in the loss
   double gradThreshold = 0.0002;
+  // default strategy: densify by the sum of each pixel's |dL/dmean2d| (gsplat's absgrad; its threshold 0.0008)
+  bool absgrad = false;
   double pruneOpacity = 0.005;
   double growScale3d = 0.01;       // times the extent: clone below, split above
   double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset

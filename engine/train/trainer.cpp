@@ -22,6 +22,7 @@
 #include "engine/train/densify.h"
 #include "engine/train/filter3d.h"
 #include "engine/train/mcmc.h"
+#include "engine/train/ray_seeds.h"
 
 namespace splatrel {
 
@@ -119,9 +120,11 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
     : ctx_(&ctx), data_(&data), opt_(opt), rasterOptions_(raster), run_(runDir) {
   if (data.train.empty()) throw std::runtime_error(data.root + ": no training views");
   validate(opt);
-  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry, raster);
+  RasterOptions stepRaster = raster;  // the rasterizers of the steps: what densification reads
+  stepRaster.absMean2dGrad = opt.absgrad;
+  raster_ = std::make_unique<SplatRasterizer>(ctx, opt.featureChannels, RasterKernels::Auto, opt.featuresMoveGeometry, stepRaster);
   // Steps without a feature loss (the warm-up of the fields) render no channels: their gradients would be zero.
-  if (opt.featureChannels > 0) colorRaster_ = std::make_unique<SplatRasterizer>(ctx, 0u, RasterKernels::Auto, false, raster);
+  if (opt.featureChannels > 0) colorRaster_ = std::make_unique<SplatRasterizer>(ctx, 0u, RasterKernels::Auto, false, stepRaster);
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
@@ -158,6 +161,7 @@ void Trainer::initialize() {
   bool usePoints = opt_.init == "points" || (opt_.init == "auto" && !data_->points.empty());
   if (opt_.init == "points" && data_->points.empty()) throw std::runtime_error(data_->root + ": --init points but the dataset has no point cloud");
   std::vector<glm::vec3> pts, cols;
+  size_t cloudPoints = std::numeric_limits<size_t>::max();  // the points before the ray seeds
   if (usePoints) {
     pts = data_->points;
     cols = data_->pointColors;
@@ -171,7 +175,14 @@ void Trainer::initialize() {
       pts.swap(p2);
       cols.swap(c2);
     }
+    cloudPoints = pts.size();
+    const RaySeeds seeds = raySeeds(*data_, std::min(opt_.initRays, opt_.maxGaussians - pts.size()), opt_.seed);
+    raySeedsKept_ = seeds.points.size();
+    raySeedsTried_ = seeds.tried;
+    pts.insert(pts.end(), seeds.points.begin(), seeds.points.end());
+    cols.insert(cols.end(), seeds.colors.begin(), seeds.colors.end());
   } else {
+    if (opt_.initRays > 0) throw std::runtime_error(data_->root + ": --init-rays needs the dataset's point cloud (their depths come from it)");
     // Random points in a cube around the cameras' look-at region: 3DGS uses [-1.3, 1.3]^3 for the synthetic scenes.
     size_t n = std::min(opt_.initPoints, opt_.maxGaussians);
     // A quarter of the camera extent: 1.3 for the NeRF-synthetic scenes (extent 5.2), as in 3DGS.
@@ -195,7 +206,8 @@ void Trainer::initialize() {
       model_.group(ParamGroup::ShCoeffs)[i * 48 + k] = float((cols[i][k] - 0.5) / ShConstants::C0);
     }
     model_.group(ParamGroup::Quats)[4 * i] = 1.0f;
-    model_.group(ParamGroup::OpacityLogits)[i] = float(logit(mcmc ? 0.5 : 0.1));
+    // Ray seeds start faint whatever the strategy: one the other views do not confirm fades and is relocated.
+    model_.group(ParamGroup::OpacityLogits)[i] = float(logit(mcmc && i < cloudPoints ? 0.5 : 0.1));
   }
   std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
   for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
@@ -378,7 +390,8 @@ double Trainer::stepOnce(size_t viewIndex) {
     const size_t V = gpu::gradStride(raster.featureChannels());
     for (size_t i = 0; i < model_.count; ++i) {
       if (!tc[i]) continue;
-      double gx = g2[i * V] * cam.width * 0.5, gy = g2[i * V + 1] * cam.height * 0.5;
+      const size_t k = i * V + (opt_.absgrad ? gpu::GRAD2D_ABS_MEAN2D : 0);
+      double gx = g2[k] * cam.width * 0.5, gy = g2[k + 1] * cam.height * 0.5;
       gradAccum_[i] += float(std::sqrt(gx * gx + gy * gy));
       visibleCount_[i] += 1;
     }

@@ -60,6 +60,9 @@ class Trainer {
   double stepOnce(size_t viewIndex);
   // The optimized parameters (with --filter-3d: before the filter).
   const GaussianModel& model() const { return model_; }
+  // --init-rays: the seeds kept and the pixels drawn for them (0 and 0 without).
+  size_t raySeedsKept() const { return raySeedsKept_; }
+  size_t raySeedsTried() const { return raySeedsTried_; }
   // What renders: the model with the 3D filter baked in (the model itself without it). RUN/point_cloud.ply.
   GaussianModel exportModel() const;
   int step() const { return step_; }
@@ -90,6 +93,7 @@ class Trainer {
   FeatureObjective* objective_ = nullptr;
   FitOptions opt_;
   RasterOptions rasterOptions_;
+  size_t raySeedsKept_ = 0, raySeedsTried_ = 0;
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;

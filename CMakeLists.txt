@@ -145,7 +145,7 @@ if(SPLATREL_TESTS)
   if(SPLATREL_SANITIZE)
     add_executable(splatrel_sanitized_tests tests/test_fuzz_replay.cpp tests/test_checkpoint.cpp tests/test_io.cpp tests/test_options.cpp
                    tests/test_llm_answer.cpp tests/test_text_encoder.cpp tests/fuzz/fuzz_targets.cpp
-                   engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/dataset_blender.cpp engine/io/dataset_colmap.cpp
+                   engine/io/base64.cpp engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/dataset_blender.cpp engine/io/dataset_colmap.cpp
                    engine/io/dataset_nerfstudio.cpp engine/io/dataset_transforms.cpp engine/io/image_io.cpp engine/io/ply_header.cpp
                    engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp

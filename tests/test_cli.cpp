@@ -177,6 +177,15 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   // A run without fields is refused, naming the missing file.
   fs::path plain = dir / "plain";
   REQUIRE(runCli("fit " + data.string() + " -o " + plain.string() + " --steps 10 --no-eval").code == 0);
+  // Evaluation at another resolution than the fit's, beside the fit's own eval.json; a bad factor refused.
+  r = runCli("eval " + plain.string() + " --downscale 2");
+  INFO(r.output);
+  CHECK(r.code == 0);
+  CHECK(fs::exists(plain / "eval_downscale2.json"));
+  CHECK_FALSE(fs::exists(plain / "eval.json"));
+  r = runCli("eval " + plain.string() + " --downscale 0");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--downscale expects 1..64, got 0") != std::string::npos);
   r = runCli("query " + plain.string() + " --view 0 --click-object table --relation on -o " + out.string());
   CHECK(r.code != 0);
   CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "engine/io/base64.h"
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
@@ -198,4 +199,16 @@ TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its col
   std::ofstream(d / "points.ply", std::ios::binary | std::ios::trunc) << nan;
   CHECK(errorOf([&] { loadDataset(d.string(), o); }).find("vertex 1 has a non-finite coordinate") != std::string::npos);
   fs::remove_all(d);
+}
+
+TEST_CASE("base64: the RFC 4648 test vectors and every byte value", "[io]") {
+  const std::pair<const char*, const char*> vectors[] = {{"", ""},          {"f", "Zg=="},         {"fo", "Zm8="},        {"foo", "Zm9v"},
+                                                          {"foob", "Zm9vYg=="}, {"fooba", "Zm9vYmE="}, {"foobar", "Zm9vYmFy"}};
+  for (const auto& [in, out] : vectors) CHECK(splatrel::base64Encode(in) == out);
+  std::string all;
+  for (int b = 0; b < 256; ++b) all += char(b);
+  const std::string e = splatrel::base64Encode(all);
+  CHECK(e.size() == 344);
+  CHECK(e.rfind("AAECAwQFBgcICQ", 0) == 0);
+  CHECK(e.substr(e.size() - 8) == "/P3+/w==");
 }

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "engine/io/base64.h"
 #include "engine/io/image_io.h"
 #include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"

@@ -10,6 +10,7 @@
 
 #include <glm/glm.hpp>
 
+#include "engine/io/base64.h"
 #include "engine/io/image_io.h"
 #include "engine/scene/scene_mesh.h"
 
@@ -17,19 +18,6 @@ namespace splatrel {
 
 namespace {
 using nlohmann::json;
-
-std::string base64(const std::vector<uint8_t>& d) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string s;
-  for (size_t i = 0; i < d.size(); i += 3) {
-    uint32_t v = uint32_t(d[i]) << 16 | (i + 1 < d.size() ? uint32_t(d[i + 1]) << 8 : 0) | (i + 2 < d.size() ? d[i + 2] : 0);
-    s += t[v >> 18 & 63];
-    s += t[v >> 12 & 63];
-    s += i + 1 < d.size() ? t[v >> 6 & 63] : '=';
-    s += i + 2 < d.size() ? t[v & 63] : '=';
-  }
-  return s;
-}
 
 // Accumulates meshes, materials and nodes of one glTF file.
 class GltfBuilder {
@@ -76,7 +64,7 @@ class GltfBuilder {
     json j{{"asset", {{"version", "2.0"}, {"generator", "splatrel make-scenes"}}},
            {"scene", 0}, {"scenes", {scene}}, {"nodes", nodes_}, {"meshes", meshes_}, {"materials", materials_},
            {"accessors", accessors_}, {"bufferViews", views_},
-           {"buffers", {{{"byteLength", data_.size()}, {"uri", "data:application/octet-stream;base64," + base64(data_)}}}}};
+           {"buffers", {{{"byteLength", data_.size()}, {"uri", "data:application/octet-stream;base64," + base64Encode(std::string_view(reinterpret_cast<const char*>(data_.data()), data_.size()))}}}}};
     writeFileAtomic(path, j.dump(1) + "\n");
   }
 

@@ -100,7 +100,8 @@ GaussianModel loadRunModel(const std::string& run, int* deg) {
   return readGaussianPly(ply, deg);
 }
 
-void printEval(const EvalResult& r, const std::string& run) {
+// Prints the table and writes RUN/<file> (eval.json; another resolution's beside it).
+void printEval(const EvalResult& r, const std::string& run, const std::string& file = "eval.json") {
   std::printf("%-24s %8s %8s\n", "view", "PSNR", "SSIM");
   for (size_t i = 0; i < r.psnr.size(); ++i)
     if (r.psnr.size() <= 20 || i < 5 || i + 5 >= r.psnr.size()) std::printf("%-24s %8.2f %8.4f\n", r.names[i].c_str(), r.psnr[i], r.ssim[i]);
@@ -108,7 +109,7 @@ void printEval(const EvalResult& r, const std::string& run) {
   std::printf("%-24s %8.2f %8.4f   (%zu views, %.1f s)\n", "mean", r.meanPsnr, r.meanSsim, r.psnr.size(), r.seconds);
   json j{{"mean_psnr", r.meanPsnr}, {"mean_ssim", r.meanSsim}, {"views", json::array()}};
   for (size_t i = 0; i < r.psnr.size(); ++i) j["views"].push_back({{"name", r.names[i]}, {"psnr", r.psnr[i]}, {"ssim", r.ssim[i]}});
-  writeFileAtomic((fs::path(run) / "eval.json").string(), j.dump(2) + "\n");
+  writeFileAtomic((fs::path(run) / file).string(), j.dump(2) + "\n");
 }
 
 // One line per stage: ms per step; device stages indented under the host stage that waits for them.
@@ -226,18 +227,25 @@ int cmdRender(int argc, char** argv) {
 int cmdEval(int argc, char** argv) {
   for (int i = 2; i < argc; ++i)
     if (std::string(argv[i]) == "--graph") return evalGraph(argc, argv);
-  cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy"}, {"--fields"});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields]");
+  cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy", "--downscale"}, {"--fields"});
+  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields] [--downscale F]");
   const std::string run = a.positional()[0];
   if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"), a.str("--relevancy", "vocabulary"));
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
   DatasetOptions dopt = datasetOptionsFrom(cfg, run);
+  // Another resolution than the fit's: how the model holds up zoomed in or out (the 3D filter's case).
+  if (a.has("--downscale")) {
+    const long f = a.integer("--downscale", 1);
+    if (f < 1 || f > 64) throw std::runtime_error("--downscale expects 1..64, got " + std::to_string(f));
+    dopt.downscale = int(f);
+  }
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
   if (ds.test.empty()) throw std::runtime_error(cfg.at("data").get<std::string>() + ": no held-out views to evaluate");
   VulkanContext ctx(contextOptions(a.str("--device")));
-  printEval(evaluateViews(ctx, m, deg, ds.test, dopt.background), run);
+  printEval(evaluateViews(ctx, m, deg, ds.test, dopt.background), run,
+            a.has("--downscale") ? "eval_downscale" + std::to_string(dopt.downscale) + ".json" : "eval.json");
   return 0;
 }
 

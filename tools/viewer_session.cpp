@@ -13,6 +13,7 @@
 #include <map>
 #include <set>
 
+#include "engine/io/base64.h"
 #include "fields/graph/segmentation.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/relevancy_pictures.h"
@@ -72,20 +73,6 @@ EncodedImage encodeImage(const Image& img, bool jpeg) {
   return out;
 }
 
-std::string base64(const std::string& d) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string s;
-  s.reserve((d.size() + 2) / 3 * 4);
-  for (size_t i = 0; i < d.size(); i += 3) {
-    const uint32_t v = uint32_t(uint8_t(d[i])) << 16 | (i + 1 < d.size() ? uint32_t(uint8_t(d[i + 1])) << 8 : 0) |
-                       (i + 2 < d.size() ? uint32_t(uint8_t(d[i + 2])) : 0);
-    s += t[v >> 18 & 63];
-    s += t[v >> 12 & 63];
-    s += i + 1 < d.size() ? t[v >> 6 & 63] : '=';
-    s += i + 2 < d.size() ? t[v & 63] : '=';
-  }
-  return s;
-}
 
 ViewerSession::ViewerSession(const cli::Args& a, const std::string& run) : run_(run) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -283,7 +270,7 @@ json ViewerSession::query(const Camera& cam, const json& r) {
   const EncodedImage pic = encodeImage(heatOverlay(fv, rho, ro.threshold, cx, cy), jpegAsked(r));
   out["hot_pixels"] = hot;
   out["threshold"] = ro.threshold;
-  out["image"] = "data:" + pic.mime + ";base64," + base64(pic.bytes);
+  out["image"] = "data:" + pic.mime + ";base64," + base64Encode(pic.bytes);
   out["encode_ms"] = msSince(te);
   out["ms"] = msSince(t0);
   return out;
@@ -326,7 +313,7 @@ json ViewerSession::highlight(const Camera& cam, int instance, bool jpeg) {
   if (instance < 1 || size_t(instance) > graph_.instances.size())
     throw BadRequest(404, "no instance " + std::to_string(instance) + " (the graph has " + std::to_string(graph_.instances.size()) + ")");
   const EncodedImage pic = encodeImage(tinted(cam, {instance}, {}), jpeg);
-  return json{{"instance", instance}, {"label", graph_.instances[size_t(instance) - 1].label()}, {"image", "data:" + pic.mime + ";base64," + base64(pic.bytes)}};
+  return json{{"instance", instance}, {"label", graph_.instances[size_t(instance) - 1].label()}, {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}};
 }
 
 json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpeg) {
@@ -344,7 +331,7 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
   for (int id : r.kept) kept.push_back({{"instance", id}, {"label", graph_.instances[size_t(id) - 1].label()}});
   return json{{"text", text}, {"subject", r.query.subject}, {"relation", r.query.predicateText}, {"object", r.query.object},
               {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"kept", kept}, {"object_instances", r.objectInstances},
-              {"image", "data:" + pic.mime + ";base64," + base64(pic.bytes)}, {"ms", msSince(t0)}};
+              {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}, {"ms", msSince(t0)}};
 }
 
 std::vector<uint16_t> ViewerSession::instanceMap(const SessionView& v) const {

@@ -33,7 +33,6 @@ struct EncodedImage {
 };
 // PNG (lossless) or JPEG (quality 90) of an RGB float image in [0, 1].
 EncodedImage encodeImage(const Image& img, bool jpeg);
-std::string base64(const std::string& bytes);
 
 class ViewerSession {
  public:

@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/io/base64.h"
 #include "engine/io/image_io.h"
 #include "fields/supervision/http_client.h"
 #include "fields/supervision/llm_answer.h"
@@ -31,24 +32,6 @@ Image rgbOf(const Image& img) {
 }
 }  // namespace
 
-std::string base64Encode(const std::string& in) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8 | uint8_t(in[i + 2]);
-    for (int k = 3; k >= 0; --k) out += t[(v >> (6 * k)) & 63];
-  }
-  if (i + 1 == in.size()) {
-    uint32_t v = uint32_t(uint8_t(in[i])) << 16;
-    out += t[(v >> 18) & 63], out += t[(v >> 12) & 63], out += "==";
-  } else if (i + 2 == in.size()) {
-    uint32_t v = uint32_t(uint8_t(in[i])) << 16 | uint32_t(uint8_t(in[i + 1])) << 8;
-    out += t[(v >> 18) & 63], out += t[(v >> 12) & 63], out += t[(v >> 6) & 63], out += '=';
-  }
-  return out;
-}
 
 size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogFn& log) {
   auto frames = supervisionFrames(dataDir);

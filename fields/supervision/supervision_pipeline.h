@@ -50,7 +50,5 @@ struct SuperviseReport {
 RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir,
                                         int factor, int maxMasks, SuperviseReport* report);
 
-// Standard base64 (for data: URLs).
-std::string base64Encode(const std::string& bytes);
 
 }  // namespace splatrel

@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "engine/io/base64.h"
 #include "engine/io/checkpoint.h"
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
@@ -38,19 +39,6 @@ void writeAll(const std::string& path, const std::string& bytes) {
   fs::create_directories(fs::path(path).parent_path());
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   f.write(bytes.data(), std::streamsize(bytes.size()));
-}
-std::string base64(const std::string& d) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string s;
-  for (size_t i = 0; i < d.size(); i += 3) {
-    const uint32_t v = uint32_t(uint8_t(d[i])) << 16 | (i + 1 < d.size() ? uint32_t(uint8_t(d[i + 1])) << 8 : 0) |
-                       (i + 2 < d.size() ? uint32_t(uint8_t(d[i + 2])) : 0);
-    s += t[v >> 18 & 63];
-    s += t[v >> 12 & 63];
-    s += i + 1 < d.size() ? t[v >> 6 & 63] : '=';
-    s += i + 2 < d.size() ? t[v & 63] : '=';
-  }
-  return s;
 }
 // COCO's compressed RLE string of counts (pycocotools rleToString).
 std::string cocoString(const std::vector<long>& cnts) {
@@ -119,7 +107,7 @@ std::string triangleGltfJson(const std::string& buffer) {
  "buffers": [)") + buffer + "]}\n";
 }
 std::string minimalGltf() {
-  return triangleGltfJson(R"({"byteLength": 44, "uri": "data:application/octet-stream;base64,)" + base64(triangleBytes()) + "\"}");
+  return triangleGltfJson(R"({"byteLength": 44, "uri": "data:application/octet-stream;base64,)" + base64Encode(triangleBytes()) + "\"}");
 }
 // The same as a binary glTF: a 12-byte header, a JSON chunk and a BIN chunk, each padded to 4 bytes.
 std::string minimalGlb() {

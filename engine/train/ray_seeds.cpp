@@ -7,6 +7,15 @@
 namespace splatrel {
 
 namespace {
+// Where world point p lands in `cam`'s pixel coordinates (centers at +0.5) and at which depth; false behind it.
+bool project(const Camera& cam, const glm::vec3& p, glm::vec2& px, float& depth) {
+  const glm::vec4 c = cam.viewmat * glm::vec4(p, 1.0f);
+  if (!(c.z > 1e-4f)) return false;
+  px = glm::vec2(cam.fx * c.x / c.z + cam.cx, cam.fy * c.y / c.z + cam.cy);
+  depth = c.z;
+  return true;
+}
+
 struct DepthBand {
   float lo = 0, hi = 0;
 };
@@ -25,11 +34,12 @@ bool viewDepthBand(const Camera& cam, const std::vector<glm::vec3>& pts, int cel
   cover.rows = (cam.height + cover.cell - 1) / cover.cell;
   cover.covered.assign(size_t(cover.cols) * cover.rows, 0);
   for (const auto& p : pts) {
-    const glm::vec4 c = cam.viewmat * glm::vec4(p, 1.0f);
-    if (!(c.z > 1e-4f)) continue;
-    const float u = cam.fx * c.x / c.z + cam.cx, v = cam.fy * c.y / c.z + cam.cy;
+    glm::vec2 px;
+    float depth;
+    if (!project(cam, p, px, depth)) continue;
+    const float u = px.x, v = px.y;
     if (!(u >= 0 && v >= 0 && u < float(cam.width) && v < float(cam.height))) continue;
-    z.push_back(c.z);
+    z.push_back(depth);
     if (cell <= 0) continue;
     const int cx = int(u) / cover.cell, cy = int(v) / cover.cell;
     for (int dy = -1; dy <= 1; ++dy)
@@ -57,12 +67,11 @@ float patchCost(const Image& a, int ax, int ay, const Image& b, int bx, int by) 
 
 // Pixel of `cam` that world point p falls in; false behind the camera.
 bool pixelOf(const Camera& cam, const glm::vec3& p, int& x, int& y) {
-  const glm::vec4 c = cam.viewmat * glm::vec4(p, 1.0f);
-  if (!(c.z > 1e-4f)) return false;
-  const float u = cam.fx * c.x / c.z + cam.cx, v = cam.fy * c.y / c.z + cam.cy;
-  if (!(u > -1e6f && u < 1e6f && v > -1e6f && v < 1e6f)) return false;
-  x = int(std::floor(u));
-  y = int(std::floor(v));
+  glm::vec2 px;
+  float depth;
+  if (!project(cam, p, px, depth) || !(std::abs(px.x) < 1e6f && std::abs(px.y) < 1e6f)) return false;
+  x = int(std::floor(px.x));
+  y = int(std::floor(px.y));
   return true;
 }
 }  // namespace
@@ -107,11 +116,14 @@ RaySeeds raySeeds(const Dataset& ds, size_t count, uint32_t seed, const RaySeedO
     const float jitter = u(rng);
     ++out.tried;
     if (o.coverCell > 0 && covers[k].at(x, y)) continue;  // the cloud has points there
+    // The pixel's ray once (pointAt inverts the view matrix): the point at depth z is origin + z ray.
+    const glm::vec3 origin = view.camera.pointAt(float(x) + 0.5f, float(y) + 0.5f, 0.0f);
+    const glm::vec3 ray = view.camera.pointAt(float(x) + 0.5f, float(y) + 0.5f, 1.0f) - origin;
     float best = -1, bestZ = 0;
     costs.clear();
     for (int d = 0; d < o.depths; ++d) {
       const float z = bands[k].lo * std::pow(bands[k].hi / bands[k].lo, (float(d) + jitter) / float(o.depths));
-      const glm::vec3 p = view.camera.pointAt(float(x) + 0.5f, float(y) + 0.5f, z);
+      const glm::vec3 p = origin + z * ray;
       float sum = 0;
       int seen = 0;
       for (size_t n : near[k]) {
@@ -133,7 +145,7 @@ RaySeeds raySeeds(const Dataset& ds, size_t count, uint32_t seed, const RaySeedO
     if (best < 0 || best > o.maxCost || costs.size() < 4) continue;
     std::nth_element(costs.begin(), costs.begin() + costs.size() / 2, costs.end());
     if (!(best < o.distinct * costs[costs.size() / 2])) continue;
-    out.points.push_back(view.camera.pointAt(float(x) + 0.5f, float(y) + 0.5f, bestZ));
+    out.points.push_back(origin + bestZ * ray);
     glm::vec3 c(0.5f);
     for (int ch = 0; ch < std::min(3, img.channels); ++ch) c[ch] = img.at(x, y, ch);
     out.colors.push_back(c);

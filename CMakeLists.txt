@@ -26,6 +26,11 @@ endif()
 # The host decoders of the fields (Eigen) run 4-5x faster with the build machine's vector units (AVX2/FMA:
 # docs/perf.md). The device results already depend on the machine (lavapipe compiles the kernels for the CPU it
 # runs on); scalar code stays uncontracted. OFF for a binary that must run on older x86-64 CPUs.
+# Precompiled headers: Eigen, nlohmann::json and Catch2 take 2-5 s to parse in every file that includes them, most
+# of a clean build (docs/perf.md, "CI"). OFF checks that every file includes what it uses.
+option(SPLATREL_PCH "Precompile the common headers (std, nlohmann::json, glm, Eigen, Catch2)" ON)
+set(SPLATREL_PCH_STD <algorithm> <array> <cmath> <cstdint> <cstring> <filesystem> <fstream> <functional> <map> <memory>
+    <random> <set> <sstream> <stdexcept> <string> <vector>)
 option(SPLATREL_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
 include(CheckCXXCompilerFlag)
 if(SPLATREL_NATIVE)
@@ -90,8 +95,17 @@ file(GLOB_RECURSE ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/engine/*.
 add_library(splatrel_engine STATIC ${ENGINE_SOURCES} ${CMAKE_BINARY_DIR}/spirv_table.cpp ${SPV_HEADERS})
 # The host loss and Adam run every step over every pixel / parameter: let GCC vectorize them (-O2 mostly does not).
 set_source_files_properties(engine/optim/adam.cpp engine/optim/image_loss.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+# Vulkan structs are set up as `VkFooInfo info{VK_STRUCTURE_TYPE_FOO}` with the rest zero: what -Wextra calls missing
+# initializers is the idiom.
+file(GLOB VULKAN_SOURCES ${CMAKE_SOURCE_DIR}/engine/vulkan/*.cpp)
+set_source_files_properties(${VULKAN_SOURCES} PROPERTIES COMPILE_OPTIONS "-Wno-missing-field-initializers")
 target_include_directories(splatrel_engine PUBLIC ${CMAKE_SOURCE_DIR} PRIVATE ${SPV_DIR})
 target_link_libraries(splatrel_engine PUBLIC Vulkan::Vulkan OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm Threads::Threads TinyGLTF::TinyGLTF CURL::libcurl)
+if(SPLATREL_PCH)
+  target_precompile_headers(splatrel_engine PRIVATE ${SPLATREL_PCH_STD} <nlohmann/json.hpp> <glm/glm.hpp>)
+  # Compiled with other optimization flags than the header was.
+  set_source_files_properties(engine/optim/adam.cpp engine/optim/image_loss.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+endif()
 
 # ---- fields library: 2D supervision, scene ground truth and teacher, the feature fields; links the engine ------
 file(GLOB_RECURSE FIELDS_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fields/*.cpp)
@@ -99,6 +113,9 @@ add_library(splatrel_fields STATIC ${FIELDS_SOURCES})
 target_link_libraries(splatrel_fields PUBLIC splatrel_engine Eigen3::Eigen)
 # Eigen: single-threaded products (deterministic); no OpenMP.
 target_compile_definitions(splatrel_fields PUBLIC EIGEN_DONT_PARALLELIZE)
+if(SPLATREL_PCH)
+  target_precompile_headers(splatrel_fields PRIVATE ${SPLATREL_PCH_STD} <nlohmann/json.hpp> <glm/glm.hpp> <Eigen/Dense>)
+endif()
 
 # ---- CLI -----------------------------------------------------------------------------------------
 # The viewer's page (tools/viewer/) compiled into the binary.
@@ -119,6 +136,9 @@ add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_a
                tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp
                tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_fields PkgConfig::HTTPLIB)
+if(SPLATREL_PCH)
+  target_precompile_headers(splatrel REUSE_FROM splatrel_fields)
+endif()
 
 # ---- tests ---------------------------------------------------------------------------------------
 option(SPLATREL_TESTS "Build the test suite" ON)
@@ -138,6 +158,9 @@ if(SPLATREL_TESTS)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
   add_dependencies(splatrel_tests splatrel)
+  if(SPLATREL_PCH)
+    target_precompile_headers(splatrel_tests PRIVATE ${SPLATREL_PCH_STD} <nlohmann/json.hpp> <glm/glm.hpp> <Eigen/Dense> <catch2/catch.hpp>)
+  endif()
   # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
   catch_discover_tests(splatrel_tests EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
   # The suite's host-only tests (readers, fuzz replay, checkpoints, options, supervision parsers, text encoders):
@@ -156,6 +179,9 @@ if(SPLATREL_TESTS)
     target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)
     target_compile_definitions(splatrel_sanitized_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" EIGEN_DONT_PARALLELIZE)
+    if(SPLATREL_PCH)
+      target_precompile_headers(splatrel_sanitized_tests PRIVATE ${SPLATREL_PCH_STD} <nlohmann/json.hpp> <glm/glm.hpp> <Eigen/Dense> <catch2/catch.hpp>)
+    endif()
   endif()
   # Layering: engine/ includes nothing of fields/ or tools/, fields/ nothing of tools/.
   add_test(NAME layering COMMAND ${CMAKE_SOURCE_DIR}/tools/check_layering.sh ${CMAKE_SOURCE_DIR})

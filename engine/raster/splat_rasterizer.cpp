@@ -174,9 +174,8 @@ SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile
     k = std::make_unique<SubgroupKernels>();
     if (subgroupFwd_) k->fwd = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, C_, false);
     if (subgroupBwd_) {
-      const uint32_t rows = std::min(bwdRows_, tile);
       k->blocks = backwardBlocks(tile);
-      k->bwd = subgroupKernel(true, rows, sgCols_, tile, C_, false);
+      k->bwd = subgroupKernel(true, backwardRows(tile), sgCols_, tile, C_, false);
     }
   }
   return *k;
@@ -189,19 +188,15 @@ void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
   for (int i = 0; i < 2; ++i) {
     const uint32_t featC = i == 0 ? C_ : 0u;
     k.regionFwd[i] = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, featC, true);
-    k.regionBwd[i] = subgroupKernel(true, std::min(bwdRows_, tile), sgCols_, tile, featC, true);
+    k.regionBwd[i] = subgroupKernel(true, backwardRows(tile), sgCols_, tile, featC, true);
   }
 }
 
-// The forward and the backward rasterize kernels read the tile lists at the same bindings.
-static_assert(gpu::RASTER_FWD_SPLATS == gpu::RASTER_BWD_SPLATS && gpu::RASTER_FWD_FEATURES == gpu::RASTER_BWD_FEATURES &&
-              gpu::RASTER_FWD_SORTED_INDEX == gpu::RASTER_BWD_SORTED_INDEX && gpu::RASTER_FWD_ISECT_GAUSS == gpu::RASTER_BWD_ISECT_GAUSS &&
-              gpu::RASTER_FWD_RANGES == gpu::RASTER_BWD_RANGES);
-
+// The forward and the backward rasterize kernels read the tile lists at the same bindings (RASTER_LIST_*).
 Bindings SplatRasterizer::listInputs(const ComputeKernel& k, const GpuBuffer& features) const {
-  return Bindings(k, {{gpu::RASTER_FWD_SPLATS, &splats_}, {gpu::RASTER_FWD_FEATURES, &features},
-                      {gpu::RASTER_FWD_SORTED_INDEX, &binning_->sortedIndex()}, {gpu::RASTER_FWD_ISECT_GAUSS, &binning_->isectGauss()},
-                      {gpu::RASTER_FWD_RANGES, &binning_->ranges()}});
+  return Bindings(k, {{gpu::RASTER_LIST_SPLATS, &splats_}, {gpu::RASTER_LIST_FEATURES, &features},
+                      {gpu::RASTER_LIST_SORTED_INDEX, &binning_->sortedIndex()}, {gpu::RASTER_LIST_ISECT_GAUSS, &binning_->isectGauss()},
+                      {gpu::RASTER_LIST_RANGES, &binning_->ranges()}});
 }
 
 void SplatRasterizer::dispatchRasterize(const ComputeKernel& all, const std::unique_ptr<ComputeKernel>* region, const GpuBuffer& features,
@@ -218,7 +213,7 @@ void SplatRasterizer::dispatchRasterize(const ComputeKernel& all, const std::uni
 }
 
 uint32_t SplatRasterizer::backwardBlocks(uint32_t tile) const {
-  return subgroupBwd_ ? tile * tile / (std::min(bwdRows_, tile) * sgCols_ * ctx_->subgroupSize()) : 1u;
+  return subgroupBwd_ ? tile * tile / (backwardRows(tile) * sgCols_ * ctx_->subgroupSize()) : 1u;
 }
 
 size_t SplatRasterizer::slotBytes(size_t intersections, uint32_t blocks) const {

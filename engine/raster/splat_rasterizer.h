@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <array>
 #include <functional>
 #include <memory>
@@ -111,6 +112,8 @@ class SplatRasterizer {
   };
   void buildRegionKernels(SubgroupKernels& k, uint32_t tile);
   // The subgroup kernels binning `tile` x `tile` pixels, built on first use.
+  // Rows of a subgroup backward block at this binning (a block never spans more than the tile).
+  uint32_t backwardRows(uint32_t tile) const { return std::min(bwdRows_, tile); }
   SubgroupKernels& subgroupKernels(uint32_t tile);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation, `featC`
   // feature channels, over all tiles or (tileList) over the tiles a list names.

@@ -47,7 +47,8 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
   for (const std::string& objective : {std::string("decoder bytes\0x", 15), std::string()}) {
     const std::string p = (dir / "checkpoint.bin").string();
     writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective, objective.empty() ? "" : "affine",
-                    objective.empty() ? std::vector<float>{} : std::vector<float>{0.1f, 0, 0.2f, 0.3f, 0.4f});
+                    objective.empty() ? std::vector<float>{} : std::vector<float>{0.1f, 0, 0.2f, 0.3f, 0.4f},
+                    objective.empty() ? "" : std::string(44, '\x01'));
     const Checkpoint c = readCheckpoint(p);
     CHECK(c.step == 123);
     CHECK(c.model.count == 5);
@@ -61,7 +62,12 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
     CHECK(c.objectiveState == objective);
     CHECK(c.appearanceState == (objective.empty() ? "" : "affine"));
     CHECK(c.filter3d.size() == (objective.empty() ? 0u : 5u));
+    CHECK(c.backgroundState == (objective.empty() ? "" : std::string(44, '\x01')));
   }
+  // A learned background section of another length is refused.
+  const std::string p = (dir / "checkpoint.bin").string();
+  writeCheckpoint(p, 1, m, AdamMoments{}, accum, seen, "", "", {}, std::string(40, '\0'));
+  CHECK_THROWS_WITH(readCheckpoint(p), Catch::Contains("checkpoint.bin") && Catch::Contains("the learned background holds 40 bytes, not 44"));
   fs::remove_all(dir);
 }
 

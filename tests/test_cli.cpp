@@ -13,6 +13,7 @@
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "tests/shared_data.h"
 #include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
@@ -23,7 +24,8 @@ struct Result {
   std::string output;  // stdout and stderr
 };
 Result runCli(const std::string& args) {
-  std::string cmd = std::string(SPLATREL_BINARY) + " " + args + " 2>&1";
+  std::string cmd = SPLATREL_BINARY;  // appended, not `std::string(...) + ...`: GCC 12 warns falsely on that (-Warray-bounds)
+  cmd.append(" ").append(args).append(" 2>&1");
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   REQUIRE(p);
@@ -116,6 +118,44 @@ TEST_CASE("config.json records every fit option, --resume reads it back and flag
   r = runCli("fit " + data.string() + " -o " + run.string() + " --resume");
   CHECK(r.code != 0);
   CHECK(r.output.find("config.json: \"sh_degree\" must be in [0, 3], got 9") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("fit --learn-background: the learned color in config.json, eval renders over it, a damaged one refused", "[cli]") {
+  REQUIRE_SHARED_DATA(beer, "beer-colmap");  // a real capture: opaque photos (the project's scenes have see-through pixels)
+  fs::path dir = splatrel::test::freshTempDir("cli_background");
+  fs::path data = tinyScene(dir);
+  fs::path run = dir / "run";
+  Result r = runCli("fit " + beer + " -o " + run.string() + " --learn-background --random-background --steps 10");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--learn-background learns one color: not with --random-background") != std::string::npos);
+  CHECK_FALSE(fs::exists(run));
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --learn-background --steps 10");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--learn-background: the images have see-through pixels") != std::string::npos);
+  r = runCli("fit " + beer + " -o " + run.string() + " --downscale 16 --learn-background --background 0.5,0.5,0.5 --steps 60");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(r.output.find("learned background: ") != std::string::npos);
+  nlohmann::json cfg = readJson(run / "config.json");
+  CHECK(cfg.at("learn_background") == true);
+  CHECK(cfg.at("background") == nlohmann::json::array({0.5, 0.5, 0.5}));  // the option as given
+  const nlohmann::json learned = cfg.at("learned_background");
+  REQUIRE(learned.size() == 3);
+  CHECK(learned != cfg.at("background"));
+  for (const auto& c : learned) CHECK((c.get<double>() >= 0 && c.get<double>() <= 1));
+  // eval renders the held-out views over the learned color: the fit's own evaluation, to the bit.
+  const double fitted = readJson(run / "eval.json").at("mean_psnr").get<double>();
+  fs::remove(run / "eval.json");
+  r = runCli("eval " + run.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(readJson(run / "eval.json").at("mean_psnr").get<double>() == fitted);
+  cfg["learned_background"] = nlohmann::json::array({0.5, 2.0, 0.5});
+  { std::ofstream(run / "config.json") << cfg.dump(); }
+  r = runCli("eval " + run.string());
+  CHECK(r.code != 0);
+  CHECK(r.output.find("config.json: \"learned_background\" components must be numbers in [0, 1]") != std::string::npos);
   fs::remove_all(dir);
 }
 

@@ -102,7 +102,8 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   // appearance and the 3D filter, whose states the checkpoint carries.
   const int variant = GENERATE(0, 1, 2);
   const bool realCapture = variant == 1;
-  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter" : variant == 2 ? "default strategy with absgrad" : "default strategy"));
+  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter"
+                    : variant == 2 ? "default strategy with absgrad and a learned background" : "default strategy"));
   DatasetOptions d;
   d.downscale = 4;
   d.keepAlpha = realCapture;
@@ -115,9 +116,11 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   o.refineEvery = 50;
   o.resetEvery = 200;  // exercise the opacity reset too
   o.initPoints = 3000;
-  if (variant == 2) {
+  if (variant == 2) {  // lego's images composited over white, without their alpha: photos as far as the fit knows
     o.absgrad = true;
     o.gradThreshold = 0.0008;
+    o.learnBackground = true;
+    o.background = glm::vec3(0.6f);  // learned from gray toward the photos' white
   }
   if (realCapture) {
     o.strategy = "mcmc";
@@ -125,6 +128,10 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
     o.randomBackground = true;
     o.appearance = "affine";
     o.filter3d = true;
+    FitOptions l = o;  // images with see-through pixels: their background is chosen, not learned
+    l.randomBackground = false;
+    l.learnBackground = true;
+    CHECK_THROWS_WITH(Trainer(ctx, ds, l, runDir("l").string()), Catch::Contains("--learn-background: the images have see-through pixels"));
   }
   if (variant == 0) {  // ray seeds need the point cloud lego does not have: refused, naming the flag
     FitOptions r = o;
@@ -132,8 +139,19 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
     CHECK_THROWS_WITH(Trainer(ctx, ds, r, runDir("r").string()), Catch::Contains("--init-rays needs the dataset's point cloud"));
   }
   fs::path a = runDir("a"), b = runDir("b");
-  { Trainer t(ctx, ds, o, a.string()); t.run(); }
+  glm::vec3 learned(0.0f);
+  {
+    Trainer t(ctx, ds, o, a.string());
+    t.run();
+    learned = t.background();
+  }
   { Trainer t(ctx, ds, o, b.string()); t.run(); }
+  if (o.learnBackground) {
+    INFO("learned " << learned.x << ", " << learned.y << ", " << learned.z);
+    for (int k = 0; k < 3; ++k) CHECK(learned[k] > 0.75f);
+  } else {
+    CHECK(learned == o.background);
+  }
   const std::string pa = readBytes(a / "point_cloud.ply"), pb = readBytes(b / "point_cloud.ply");
   REQUIRE(pa.size() > 1000);
   CHECK(pa == pb);
@@ -150,6 +168,7 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
     REQUIRE(t.resume());
     CHECK(t.step() == 130);
     t.run();
+    CHECK(t.background() == learned);
   }
   CHECK(readBytes(e / "point_cloud.ply") == pa);
   CHECK(ctx.validationMessages() == 0);
@@ -192,7 +211,7 @@ TEST_CASE("a fit whose step count is the opacity reset interval scores like one 
   so.views = 24;
   so.width = so.height = 64;
   so.teacher = false;
-  writeSceneDataset(ctx, loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf"), so, (dir / "data").string());
+  writeSceneDataset(ctx, loadGltfScene((fs::path(SPLATREL_SOURCE_DIR) / "assets/scenes/living_room.gltf").string()), so, (dir / "data").string());
   DatasetOptions d;
   d.testEvery = 6;
   Dataset ds = loadDataset((dir / "data").string(), d);

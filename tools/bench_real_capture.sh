@@ -15,8 +15,9 @@ MCMC="--strategy mcmc --max-gaussians 100000 --mcmc-growth 0.2 --sh-interval 500
 SETS=("default|" "random background|--random-background" "appearance|--appearance affine" "3D filter|--filter-3d"
       "mcmc|$MCMC" "random background + appearance|--random-background --appearance affine"
       "mcmc + random background + appearance|$MCMC --random-background --appearance affine"
-      "mcmc + random background + appearance + 3D filter|$MCMC --random-background --appearance affine --filter-3d")
-[ $QUICK = 1 ] && SETS=("${SETS[0]}" "${SETS[6]}")
+      "mcmc + random background + appearance + 3D filter|$MCMC --random-background --appearance affine --filter-3d"
+      "learned background|--learn-background" "mcmc + learned background|$MCMC --learn-background")
+[ $QUICK = 1 ] && SETS=("${SETS[0]}" "${SETS[9]}")
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 printf "| %-50s | %-18s | %-10s | %-9s | %-8s |\n" "options" "test PSNR / SSIM" "Gaussians" "train s" "peak RSS"

@@ -23,6 +23,12 @@ const options::Table<FitCommandOptions>& fitCommandTable();
 // RUN/config.json, parsed (errors name the file).
 nlohmann::json readRunConfig(const std::string& run);
 
+// The dataset options a run was fitted with; their background is the one the run renders over: --background, or
+// the color the fit learned (config.json's "learned_background", written at the end of a --learn-background fit).
+DatasetOptions runDatasetOptions(const FitCommandOptions& fitted, const nlohmann::json& config, const std::string& configPath);
+// The same from RUN/config.json alone.
+DatasetOptions runDatasetOptions(const nlohmann::json& config, const std::string& run);
+
 struct RunFiles {
   nlohmann::json config;
   FitCommandOptions options;  // as the run was fitted (keys its config lacks keep their defaults)

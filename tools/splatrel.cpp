@@ -86,14 +86,6 @@ std::string fmtTime(double s) {
   return b;
 }
 
-// The dataset options a run was fitted with (keys its config lacks keep their defaults).
-DatasetOptions datasetOptionsFrom(const json& cfg, const std::string& run) {
-  FitCommandOptions o;
-  options::fromJson(fitCommandTable(), cfg, o, (fs::path(run) / "config.json").string());
-  o.dataset.background = o.fit.background;
-  return o.dataset;
-}
-
 GaussianModel loadRunModel(const std::string& run, int* deg) {
   std::string ply = (fs::path(run) / "point_cloud.ply").string();
   if (!fs::exists(ply)) throw std::runtime_error(ply + ": not found (has the fit finished?)");
@@ -145,7 +137,7 @@ int cmdFit(int argc, char** argv) {
   if (opt.fit.freezeGeometry && !opt.fields.enabled) throw std::runtime_error("--freeze-geometry trains only the fields: give --fields too");
   validate(opt.fit);
   opt.dataset.background = opt.fit.background;
-  opt.dataset.keepAlpha = opt.fit.randomBackground;
+  opt.dataset.keepAlpha = opt.fit.randomBackground || opt.fit.learnBackground;  // --learn-background refuses images with alpha
   FitOptions& fo = opt.fit;
 
   VulkanContext ctx(contextOptions(a.str("--device")));
@@ -190,7 +182,14 @@ int cmdFit(int argc, char** argv) {
   std::printf("wrote %s (%zu Gaussians) after %.1f s of training\n", (fs::path(run) / "point_cloud.ply").c_str(), t.model().count,
               t.trainSeconds());
   printProfile(t.profile());
-  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.exportModel(), fo.shDegree, ds.test, fo.background), run);
+  if (fo.learnBackground) {
+    // What every later command renders the run over (loadRun): the color the fit learned.
+    const glm::vec3 bg = t.background();
+    std::printf("learned background: %.4f, %.4f, %.4f\n", bg.x, bg.y, bg.z);
+    cfg["learned_background"] = {bg.x, bg.y, bg.z};
+    writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
+  }
+  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.exportModel(), fo.shDegree, ds.test, t.background()), run);
   return 0;
 }
 
@@ -201,7 +200,7 @@ int cmdRender(int argc, char** argv) {
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
-  DatasetOptions dopt = datasetOptionsFrom(cfg, run);
+  DatasetOptions dopt = runDatasetOptions(cfg, run);
   std::string split = a.str("--split", "test");
   if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
@@ -234,7 +233,7 @@ int cmdEval(int argc, char** argv) {
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
-  DatasetOptions dopt = datasetOptionsFrom(cfg, run);
+  DatasetOptions dopt = runDatasetOptions(cfg, run);
   // Another resolution than the fit's: how the model holds up zoomed in or out (the 3D filter's case).
   if (a.has("--downscale")) {
     const long f = a.integer("--downscale", 1);

@@ -15,11 +15,13 @@ constexpr char kMagic[8] = {'S', 'P', 'L', 'C', 'K', 'P', 'T', '1'};
 constexpr uint32_t kMaxFeatureChannels = 4096;
 constexpr uint32_t kAppearanceTag = 0x52505041u;  // "APPR"
 constexpr uint32_t kFilter3dTag = 0x33544c46u;    // "FLT3"
+constexpr uint32_t kBackgroundTag = 0x44474b42u;  // "BKGD"
 }  // namespace
 
 void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
                      const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount,
-                     const std::string& objectiveState, const std::string& appearanceState, const std::vector<float>& filter3d) {
+                     const std::string& objectiveState, const std::string& appearanceState, const std::vector<float>& filter3d,
+                     const std::string& backgroundState) {
   std::string out(kMagic, 8);
   auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
   auto putVec = [&](const std::vector<float>& v) {
@@ -50,6 +52,7 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
   };
   section(kAppearanceTag, appearanceState.data(), appearanceState.size());
   section(kFilter3dTag, filter3d.data(), filter3d.size() * 4);
+  section(kBackgroundTag, backgroundState.data(), backgroundState.size());
   writeFileAtomic(path, out);
 }
 
@@ -132,6 +135,10 @@ Checkpoint readCheckpoint(const std::string& path) {
       get(c.filter3d.data(), n, "the 3D filter");
       for (size_t i = 0; i < c.filter3d.size(); ++i)
         if (!(c.filter3d[i] >= 0 && std::isfinite(c.filter3d[i]))) fail("3D filter size " + std::to_string(i) + " is not a size");
+    } else if (tag == kBackgroundTag && c.backgroundState.empty()) {
+      if (n != 44) fail("the learned background holds " + std::to_string(n) + " bytes, not 44");
+      c.backgroundState.resize(size_t(n));
+      get(c.backgroundState.data(), n, "the learned background");
     } else {
       fail("unknown or repeated section " + std::to_string(tag));
     }

@@ -21,6 +21,7 @@ void validate(const FitOptions& o) {
   }
   if (o.freezeGeometry && o.initPly.empty()) throw std::runtime_error("--freeze-geometry needs --init-ply FILE (the splat to keep)");
   if (o.freezeGeometry && o.filter3d) throw std::runtime_error("--freeze-geometry keeps the splat as it is: --filter-3d would change it");
+  if (o.learnBackground && o.randomBackground) throw std::runtime_error("--learn-background learns one color: not with --random-background");
   if (o.absgrad && o.strategy != "default") throw std::runtime_error("--absgrad chooses what the default strategy densifies: not with --strategy " + o.strategy);
   if (o.freezeGeometry && o.strategy == "mcmc") throw std::runtime_error("--freeze-geometry keeps the splat as it is: --strategy mcmc would move it");
   if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly)) throw std::runtime_error("--init-ply " + o.initPly + ": not found");
@@ -49,6 +50,9 @@ const options::Table<FitOptions>& fitOptionTable() {
         color("--background", "background", &F::background, "white | black | R,G,B in [0,1]"),
         options::flag("--random-background", "random_background", &F::randomBackground,
                       "train over a random background color per step (real captures: no see-through fog of the background color)"),
+        options::flag("--learn-background", "learn_background", &F::learnBackground,
+                      "learn the background color from --background on (real captures: see-through regions take the color the photos need, not white)"),
+        number("--lr-background", "lr_background", &F::backgroundLr, 0, 1, "R", "learning rate of the learned background color"),
         choice("--appearance", "appearance", &F::appearance, {"none", "affine"},
                "per-view color compensation: affine (a 3x3 + offset color transform per training view, for exposure)"),
         options::flag("--filter-3d", "filter_3d", &F::filter3d,

@@ -31,6 +31,10 @@ struct FitOptions {
   // Real captures: a random background color per step (nothing can stay see-through and take the background's
   // color), and a per-view affine color transform for exposure and white balance (engine/optim/appearance.h).
   bool randomBackground = false;
+  // Real captures: the background color is learned (an opaque photo shows no background; where the Gaussians leave
+  // a pixel see-through it takes this color, which the loss fits instead of a fixed white).
+  bool learnBackground = false;
+  double backgroundLr = 0.01;
   std::string appearance = "none";  // none, affine
   double appearanceLr = 0.001;
   double appearanceIdentity = 0.01;  // weight of the pull toward identity, per unit of the loss

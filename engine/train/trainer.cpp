@@ -128,6 +128,12 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
+  background_ = LearnedBackground(opt.background, opt.backgroundLr);
+  if (opt.learnBackground)
+    for (const View& v : data.train)
+      if (std::any_of(v.alpha.begin(), v.alpha.end(), [](uint8_t a) { return a < 255; }))
+        throw std::runtime_error("--learn-background: the images have see-through pixels (alpha), so their background is --background's color, not one to learn "
+                                 "(use --background or --random-background)");
   if (opt.appearance == "affine") appearance_ = std::make_unique<ViewAppearance>(data.train.size(), opt.appearanceLr, opt.appearanceIdentity);
   if (opt.freezeGeometry)
     for (int g = 0; g < kParamGroups; ++g)
@@ -220,7 +226,7 @@ void Trainer::initialize() {
 GaussianModel Trainer::exportModel() const { return filter3d_.empty() ? model_ : filter3d::baked(model_, filter3d_); }
 
 glm::vec3 Trainer::backgroundForStep(int step) const {
-  if (!opt_.randomBackground) return opt_.background;
+  if (!opt_.randomBackground) return background();
   std::mt19937 rng(opt_.seed * 2654435761u + uint32_t(step) * 40503u + 17u);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   const float r = u(rng), g = u(rng), b = u(rng);
@@ -359,6 +365,7 @@ double Trainer::stepOnce(size_t viewIndex) {
     lv = photometricLoss(rgb, *target, cam.width, cam.height, opt_.ssimLambda, &grad);
   }
   if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
+  if (opt_.learnBackground) background_.step(LearnedBackground::gradient(grad, rgbt));
   pg.rgba.assign(P * 4, 0.0f);
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
@@ -421,8 +428,7 @@ void Trainer::densify() {
     if (sched.refines(s)) {
       std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
       mcmc::relocateDead(model_, adam_->moments(), float(opt_.pruneOpacity), rng);
-      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, opt_.mcmcGrowth, float(opt_.pruneOpacity), rng);
-      adam_->grow(model_);
+      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, opt_.mcmcGrowth, float(opt_.pruneOpacity), rng);  // moments grown too
       gradAccum_.assign(model_.count, 0.0f);
       visibleCount_.assign(model_.count, 0);
       if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
@@ -456,7 +462,7 @@ void Trainer::writeProfile() const {
 void Trainer::saveCheckpoint() const {
   writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(), gradAccum_,
                   visibleCount_, objective_ ? objective_->saveState() : std::string(), appearance_ ? appearance_->save() : std::string(),
-                  filter3d_);
+                  filter3d_, opt_.learnBackground ? background_.save() : std::string());
 }
 
 bool Trainer::resume() {
@@ -479,6 +485,10 @@ bool Trainer::resume() {
   }
   if (opt_.filter3d != !c.filter3d.empty())
     throw std::runtime_error(path + (opt_.filter3d ? ": the checkpoint has no 3D filter, the run asks for --filter-3d" : ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)"));
+  if (opt_.learnBackground != !c.backgroundState.empty())
+    throw std::runtime_error(path + (opt_.learnBackground ? ": the checkpoint has no learned background, the run asks for --learn-background"
+                                                          : ": the checkpoint holds a learned background, the run has none (resume with --learn-background)"));
+  if (opt_.learnBackground) background_.load(c.backgroundState, path);
   filter3d_ = std::move(c.filter3d);
   model_ = std::move(c.model);
   adam_->moments() = std::move(c.moments);

@@ -10,6 +10,7 @@
 #include "engine/io/dataset.h"
 #include "engine/optim/adam.h"
 #include "engine/optim/appearance.h"
+#include "engine/optim/learned_background.h"
 #include "engine/train/feature_objective.h"
 #include "engine/train/fit_options.h"
 #include "engine/raster/gaussian_model.h"
@@ -76,6 +77,8 @@ class Trainer {
   // The background color the step from `step` renders over: the fit's, or with --random-background one drawn
   // from the seed and the step.
   glm::vec3 backgroundForStep(int step) const;
+  // The background the model is rendered over: --background, or the learned color.
+  glm::vec3 background() const { return background_.color(); }
   // Per-stage time of the steps run by this process (not those before a resume).
   const StageProfile& profile() const { return profile_; }
 
@@ -98,6 +101,7 @@ class Trainer {
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
   std::unique_ptr<ViewAppearance> appearance_;  // with --appearance affine
+  LearnedBackground background_;  // --background, learned with --learn-background
   std::vector<float> filter3d_, filteredScales_, filteredLogits_;  // with --filter-3d: sizes per Gaussian, scratch
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count

@@ -284,7 +284,11 @@ std::vector<FuzzTarget> makeTargets() {
                  auto write = [&](const AdamMoments& moments, const std::string& objective) {
                    return writtenBy(".bin", [&](const std::string& p) { writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, objective); });
                  };
-                 return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, "")};
+                 // With every optional section (appearance, 3D filter, learned background).
+                 const std::string sections = writtenBy(".bin", [&](const std::string& p) {
+                   writeCheckpoint(p, 40, m, mom, {0.5f, 0, 2}, {3, 0, 1}, "", "appearance bytes", {0.1f, 0.2f}, std::string(44, '\0'));
+                 });
+                 return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, ""), sections};
                }});
   t.push_back({"fields_bin", "fields.bin", [](const std::string&) {}, [](const std::string& dir) { FieldDecoders::load(dir + "/fields.bin"); },
                [] {

@@ -2,6 +2,7 @@
 // answers (no crash, no exception), and on the simulated teacher's answers (round trip).
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -21,7 +22,7 @@ struct Case {
 };
 
 std::vector<Case> loadCorpus() {
-  std::ifstream f(std::string(SPLATREL_SOURCE_DIR) + "/tests/fixtures/llm_answers.txt");
+  std::ifstream f(std::filesystem::path(SPLATREL_SOURCE_DIR) / "tests/fixtures/llm_answers.txt");
   REQUIRE(f.good());
   std::vector<Case> cases;
   std::string line;

@@ -47,14 +47,7 @@ Camera lookAtCamera(const glm::vec3& eye, const glm::vec3& target, int w, int h,
   c.fx = c.fy = f;
   c.cx = 0.5f * w;
   c.cy = 0.5f * h;
-  // OpenCV: z forward, y down.
-  glm::vec3 z = glm::normalize(target - eye), x = glm::normalize(glm::cross(z, glm::vec3(0, -1, 0)));
-  if (glm::length(glm::cross(z, glm::vec3(0, -1, 0))) < 1e-4f) x = glm::vec3(1, 0, 0);
-  glm::vec3 y = glm::cross(z, x);
-  glm::mat4 V(1.0f);
-  for (int i = 0; i < 3; ++i) { V[i][0] = x[i]; V[i][1] = y[i]; V[i][2] = z[i]; }
-  V[3] = glm::vec4(-glm::dot(x, eye), -glm::dot(y, eye), -glm::dot(z, eye), 1.0f);
-  c.viewmat = V;
+  c.viewmat = lookAtView(eye, target, glm::vec3(0, -1, 0));  // OpenCV: z forward, y down
   return c;
 }
 

@@ -12,6 +12,7 @@
 #include "fields/supervision/mask_io.h"
 #include "fields/supervision/set_of_mark.h"
 #include "fields/supervision/supervision_pipeline.h"
+#include "tests/coco_rle.h"
 #include "tests/gpu_fixture.h"
 #include "tests/temp_dir.h"
 
@@ -30,33 +31,7 @@ MaskRegion region(int W, int H, int id, const std::function<bool(int, int)>& ins
   return m;
 }
 
-// COCO compressed RLE writer (the inverse of the decoder), column-major, for round-trip tests.
-std::string encodeCocoRle(const std::vector<uint8_t>& rowMajor, int h, int w) {
-  std::vector<long> counts;
-  uint8_t cur = 0;
-  long run = 0;
-  for (int x = 0; x < w; ++x)
-    for (int y = 0; y < h; ++y) {
-      uint8_t v = rowMajor[size_t(y) * w + x] ? 1 : 0;
-      if (v != cur) counts.push_back(run), run = 0, cur = v;
-      ++run;
-    }
-  counts.push_back(run);
-  std::string s;
-  for (size_t i = 0; i < counts.size(); ++i) {
-    long x = counts[i];
-    if (i > 2) x -= counts[i - 2];
-    bool more = true;
-    while (more) {
-      long c = x & 0x1f;
-      x >>= 5;
-      more = (c & 0x10) ? x != -1 : x != 0;
-      if (more) c |= 0x20;
-      s += char(c + 48);
-    }
-  }
-  return s;
-}
+using test::encodeCocoRle;
 
 // Checks that the label of `a` on `img` shows exactly the glyphs of its number (white on the dark box).
 bool labelShowsMark(const Image& img, const MarkAnchor& a) {

@@ -9,7 +9,7 @@ DATA="${1:-../shared/data/beer-colmap}"
 [ "${1:-}" = "--quick" ] && DATA=../shared/data/beer-colmap
 QUICK=0; for a in "$@"; do [ "$a" = "--quick" ] && QUICK=1; done
 if [ ! -d "$DATA/sparse" ]; then echo "skipped: no COLMAP capture at $DATA (../shared/data/beer-colmap is third-party data, see its README)"; exit 0; fi
-BIN=./build/splatrel
+BIN="${SPLATREL_BIN:-./build/splatrel}"  # another binary: SPLATREL_BIN=PATH
 [ -x "$BIN" ] || { echo "build first: cmake -S . -B build -G Ninja && cmake --build build -j2" >&2; exit 1; }
 MCMC="--strategy mcmc --max-gaussians 100000 --mcmc-growth 0.2 --sh-interval 500"
 SETS=("default|" "random background|--random-background" "appearance|--appearance affine" "3D filter|--filter-3d"

@@ -35,6 +35,24 @@ struct Camera {
   }
 };
 
+// The world -> camera transform (OpenCV axes) of a camera at `eye` looking at `target` with `up` up in the image:
+// x = z cross up, y = z cross x. Looking along `up` itself, world z stands in for it.
+inline glm::mat4 lookAtView(const glm::vec3& eye, const glm::vec3& target, const glm::vec3& up) {
+  const glm::vec3 z = glm::normalize(target - eye);
+  glm::vec3 x = glm::cross(z, up);
+  if (glm::length(x) < 1e-5f) x = glm::cross(z, glm::vec3(0, 0, 1));
+  x = glm::normalize(x);
+  const glm::vec3 y = glm::cross(z, x);
+  glm::mat4 V(1.0f);
+  for (int i = 0; i < 3; ++i) {
+    V[i][0] = x[i];
+    V[i][1] = y[i];
+    V[i][2] = z[i];
+  }
+  V[3] = glm::vec4(-glm::dot(x, eye), -glm::dot(y, eye), -glm::dot(z, eye), 1.0f);
+  return V;
+}
+
 // Converts a camera-to-world matrix in the OpenGL/Blender convention (camera looks down -z, +y up) to our viewmat.
 inline glm::mat4 viewFromOpenGLCameraToWorld(const glm::mat4& c2w) {
   glm::mat4 m = c2w;

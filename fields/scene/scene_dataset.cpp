@@ -30,15 +30,7 @@ Camera lookAt(const glm::vec3& eye, const glm::vec3& target, const glm::vec3& up
   c.fx = c.fy = float(0.5 * w / std::tan(0.5 * fovDeg * M_PI / 180.0));
   c.cx = 0.5f * w;
   c.cy = 0.5f * h;
-  glm::vec3 z = glm::normalize(target - eye);
-  glm::vec3 x = glm::cross(z, up);  // OpenCV: y = -up, x = y cross z = z cross up
-  if (glm::length(x) < 1e-5f) x = glm::cross(z, glm::vec3(0, 0, 1));
-  x = glm::normalize(x);
-  glm::vec3 y = glm::cross(z, x);
-  glm::mat4 V(1.0f);
-  for (int i = 0; i < 3; ++i) { V[i][0] = x[i]; V[i][1] = y[i]; V[i][2] = z[i]; }
-  V[3] = glm::vec4(-glm::dot(x, eye), -glm::dot(y, eye), -glm::dot(z, eye), 1.0f);
-  c.viewmat = V;
+  c.viewmat = lookAtView(eye, target, up);  // OpenCV: y = -up, x = y cross z = z cross up
   return c;
 }
 

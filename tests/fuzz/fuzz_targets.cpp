@@ -22,6 +22,7 @@
 #include "fields/supervision/mask_io.h"
 #include "fields/supervision/relationship_store.h"
 #include "fields/supervision/text_encoder.h"
+#include "tests/coco_rle.h"
 #include "tools/run_files.h"
 
 namespace splatrel::fuzz {
@@ -40,23 +41,7 @@ void writeAll(const std::string& path, const std::string& bytes) {
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   f.write(bytes.data(), std::streamsize(bytes.size()));
 }
-// COCO's compressed RLE string of counts (pycocotools rleToString).
-std::string cocoString(const std::vector<long>& cnts) {
-  std::string s;
-  for (size_t i = 0; i < cnts.size(); ++i) {
-    long x = cnts[i];
-    if (i > 2) x -= cnts[i - 2];
-    bool more = true;
-    while (more) {
-      long c = x & 0x1f;
-      x >>= 5;
-      more = (c & 0x10) ? x != -1 : x != 0;
-      if (more) c |= 0x20;
-      s += char(c + 48);
-    }
-  }
-  return s;
-}
+using test::cocoCountsString;
 void tinyImages(const std::string& dir, std::initializer_list<const char*> names) {
   Image im{4, 4, 3, std::vector<float>(48, 0.5f)};
   for (const char* n : names) {
@@ -243,7 +228,7 @@ std::vector<FuzzTarget> makeTargets() {
   t.push_back({"masks_sam_json", "masks.json", [](const std::string&) {}, [](const std::string& dir) { loadMasks(dir + "/masks.json", 8, 8); },
                [] {
                  return std::vector<std::string>{R"([{"segmentation": {"size": [8, 8], "counts": [10, 5, 49]}, "area": 5},
- {"segmentation": {"size": [8, 8], "counts": ")" + cocoString({3, 7, 20, 4, 30}) + R"("}, "area": 11}])"};
+ {"segmentation": {"size": [8, 8], "counts": ")" + cocoCountsString({3, 7, 20, 4, 30}) + R"("}, "area": 11}])"};
                }});
   t.push_back({"relationship_store", "store.bin", [](const std::string&) {},
                [](const std::string& dir) { RelationshipStore::load(dir + "/store.bin"); },

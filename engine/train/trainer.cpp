@@ -349,7 +349,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   // (an opaque photo is its own target whatever the background).
   const std::vector<float>* target = &v.rgb.pixels;
   std::vector<float> retargeted;
-  if (bg != opt_.background && !v.alpha.empty()) {
+  // (--learn-background keeps the alpha only to refuse see-through images: all opaque, nothing to retarget.)
+  if (bg != opt_.background && !v.alpha.empty() && !opt_.learnBackground) {
     retargeted = v.rgb.pixels;
     for (size_t p = 0; p < P; ++p)
       for (int k = 0; k < 3; ++k) retargeted[p * 3 + k] += (1.0f - v.alpha[p] / 255.0f) * (bg[k] - opt_.background[k]);

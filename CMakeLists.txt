@@ -23,14 +23,14 @@ endif()
 if(SPLATREL_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
-# The host decoders of the fields (Eigen) run 4-5x faster with the build machine's vector units (AVX2/FMA:
-# docs/perf.md). The device results already depend on the machine (lavapipe compiles the kernels for the CPU it
-# runs on); scalar code stays uncontracted. OFF for a binary that must run on older x86-64 CPUs.
 # Precompiled headers: Eigen, nlohmann::json and Catch2 take 2-5 s to parse in every file that includes them, most
-# of a clean build (docs/perf.md, "CI"). OFF checks that every file includes what it uses.
+# of a clean build (docs/perf.md, "CI"). OFF builds every file from its own includes.
 option(SPLATREL_PCH "Precompile the common headers (std, nlohmann::json, glm, Eigen, Catch2)" ON)
 set(SPLATREL_PCH_STD <algorithm> <array> <cmath> <cstdint> <cstring> <filesystem> <fstream> <functional> <map> <memory>
     <random> <set> <sstream> <stdexcept> <string> <vector>)
+# The host decoders of the fields (Eigen) run 4-5x faster with the build machine's vector units (AVX2/FMA:
+# docs/perf.md). The device results already depend on the machine (lavapipe compiles the kernels for the CPU it
+# runs on); scalar code stays uncontracted. OFF for a binary that must run on older x86-64 CPUs.
 option(SPLATREL_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
 include(CheckCXXCompilerFlag)
 if(SPLATREL_NATIVE)

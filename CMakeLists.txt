@@ -49,10 +49,6 @@ find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(CURL REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(PkgConfig REQUIRED)
-# The viewer's HTTP server: Debian's cpp-httplib (a maintained, tested server beats a hand-written one on hostile
-# input; docs/viewer.md). Its pkg-config flags carry the defines the library was built with.
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 # OpenImageIO's exported include dirs name /usr/include/opencv4, absent without libopencv-dev.
 foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
@@ -134,8 +130,8 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/viewer_files.cpp
   COMMENT "viewer page" VERBATIM)
 add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
                tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp
-               tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
-target_link_libraries(splatrel PRIVATE splatrel_fields PkgConfig::HTTPLIB)
+               tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/http_server.cpp tools/http_request.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
+target_link_libraries(splatrel PRIVATE splatrel_fields)
 if(SPLATREL_PCH)
   target_precompile_headers(splatrel REUSE_FROM splatrel_fields)
 endif()
@@ -153,7 +149,7 @@ if(SPLATREL_TESTS)
     target_compile_options(catch_main PRIVATE -O0 -fno-sanitize=all)
   endif()
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
-  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp)
+  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp tools/http_server.cpp tools/http_request.cpp)
   target_link_libraries(splatrel_tests PRIVATE splatrel_fields catch_main)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
@@ -167,14 +163,14 @@ if(SPLATREL_TESTS)
   # the sanitizer build CI runs (these files and what they use, not the whole engine).
   if(SPLATREL_SANITIZE)
     add_executable(splatrel_sanitized_tests tests/test_fuzz_replay.cpp tests/test_checkpoint.cpp tests/test_io.cpp tests/test_options.cpp
-                   tests/test_llm_answer.cpp tests/test_text_encoder.cpp tests/fuzz/fuzz_targets.cpp
+                   tests/test_llm_answer.cpp tests/test_text_encoder.cpp tests/test_http_server.cpp tests/fuzz/fuzz_targets.cpp
                    engine/io/base64.cpp engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/dataset_blender.cpp engine/io/dataset_colmap.cpp
                    engine/io/dataset_nerfstudio.cpp engine/io/dataset_transforms.cpp engine/io/image_io.cpp engine/io/ply_header.cpp
                    engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
                    fields/supervision/text_encoder.cpp fields/supervision/http_client.cpp fields/supervision/llm_answer.cpp
                    fields/supervision/relaxed_json.cpp fields/field_decoders.cpp fields/field_options.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
-                   fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp tools/run_files.cpp)
+                   fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp tools/run_files.cpp tools/http_server.cpp tools/http_request.cpp)
     target_include_directories(splatrel_sanitized_tests PRIVATE ${CMAKE_SOURCE_DIR})
     target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)
@@ -189,7 +185,7 @@ endif()
 
 # ---- fuzzing: libFuzzer targets for every input reader (clang; tests/fuzz/README.md) --------------------------
 if(SPLATREL_FUZZ)
-  add_executable(splatrel_fuzz tests/fuzz/fuzz_main.cpp tests/fuzz/fuzz_targets.cpp tools/run_files.cpp)
+  add_executable(splatrel_fuzz tests/fuzz/fuzz_main.cpp tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/http_server.cpp tools/http_request.cpp)
   target_link_libraries(splatrel_fuzz PRIVATE splatrel_fields)
   target_compile_definitions(splatrel_fuzz PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   target_compile_options(splatrel_fuzz PRIVATE -fsanitize=fuzzer)

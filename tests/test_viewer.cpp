@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "engine/io/image_io.h"
+#include "tests/raw_http.h"
 #include "tests/temp_dir.h"
 #include "tools/relevancy_pictures.h"
 
@@ -56,16 +57,18 @@ struct Server {
   pid_t pid = -1;
   int port = 0;
   std::string firstLines;
-  explicit Server(const fs::path& run) {
+  int exitCode = -1;  // when it exited by itself (a port in use)
+  explicit Server(const fs::path& run, const std::string& portArg = "0", bool expectServing = true) {
     int fds[2];
     REQUIRE(pipe(fds) == 0);
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+    posix_spawn_file_actions_adddup2(&fa, fds[1], 2);
     posix_spawn_file_actions_addclose(&fa, fds[0]);
     const std::string bin = SPLATREL_BINARY, runs = run.string();
     std::vector<char*> argv = {const_cast<char*>(bin.c_str()), const_cast<char*>("serve"), const_cast<char*>(runs.c_str()),
-                               const_cast<char*>("--port"), const_cast<char*>("0"), nullptr};
+                               const_cast<char*>("--port"), const_cast<char*>(portArg.c_str()), nullptr};
     REQUIRE(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), environ) == 0);
     posix_spawn_file_actions_destroy(&fa);
     close(fds[1]);
@@ -83,6 +86,13 @@ struct Server {
       std::fclose(out);
     }).detach();
     INFO(firstLines);
+    if (!expectServing) {
+      int st = 0;
+      waitpid(pid, &st, 0);
+      pid = -1;
+      exitCode = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+      return;
+    }
     REQUIRE(port > 0);
   }
   // SIGTERM: the server stops and exits 0.
@@ -106,7 +116,8 @@ size_t sink(char* p, size_t s, size_t n, void* u) {
   static_cast<std::string*>(u)->append(p, s * n);
   return s * n;
 }
-Reply request(int port, const std::string& method, const std::string& path, const std::string& body = "", bool rawPath = false) {
+Reply request(int port, const std::string& method, const std::string& path, const std::string& body = "", bool rawPath = false,
+              const std::vector<std::string>& headers = {"Content-Type: application/json"}) {
   CURL* c = curl_easy_init();
   Reply r;
   const std::string url = "http://127.0.0.1:" + std::to_string(port) + path;
@@ -117,6 +128,9 @@ Reply request(int port, const std::string& method, const std::string& path, cons
     curl_easy_setopt(c, CURLOPT_POSTFIELDS, body.c_str());
     curl_easy_setopt(c, CURLOPT_POSTFIELDSIZE, long(body.size()));
   }
+  curl_slist* list = nullptr;
+  for (const auto& h : headers) list = curl_slist_append(list, h.c_str());
+  curl_easy_setopt(c, CURLOPT_HTTPHEADER, list);
   curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, sink);
   curl_easy_setopt(c, CURLOPT_WRITEDATA, &r.body);
   curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L);
@@ -127,7 +141,105 @@ Reply request(int port, const std::string& method, const std::string& path, cons
     if (t) r.type = t;
   }
   curl_easy_cleanup(c);
+  curl_slist_free_all(list);
   return r;
+}
+
+// The hostile cases of docs/viewer.md's threat model against the real server (issue 29): each bounded in count and time.
+void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir) {
+  namespace rh = splatrel::test::rawhttp;
+  const std::string host = "127.0.0.1:" + std::to_string(s.port), pid = std::to_string(s.pid);
+  // 500 ranges on the point cloud: 416, and the server's memory does not grow.
+  std::string ranges = "bytes=0-10241432";
+  for (int k = 1; k < 500; ++k) ranges += ",0-10241432";
+  const long rss0 = rh::residentKb(pid);
+  for (int k = 0; k < 10; ++k) CHECK(rh::statusOf(rh::roundTrip(s.port, rh::get("/run/point_cloud.ply", "Range: " + ranges + "\r\n", host))) == 416);
+  const long grown = rh::residentKb(pid) - rss0;
+  WARN("server resident growth after 10 multi-range requests: " << grown << " kB");
+  CHECK(grown < 50 * 1024);
+  const std::string one = rh::roundTrip(s.port, rh::get("/run/point_cloud.ply", "Range: bytes=0-2\r\n", host));
+  CHECK(rh::statusOf(one) == 206);
+  CHECK(one.substr(one.size() - 3) == "ply");
+  // Chunked and length-less POSTs: refused from the head, no body read.
+  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n")) == 411);
+  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\n\r\n")) == 411);
+  // Run files: a hard link and a symlink are not served; HTML is served sandboxed, never as an active page.
+  std::ofstream(dir / "secret.json") << "{\"outside\": \"outside the run\"}";
+  fs::create_hard_link(dir / "secret.json", run / "linked.json");
+  CHECK(rh::statusOf(rh::roundTrip(s.port, rh::get("/run/linked.json", "", host))) == 404);
+  std::ofstream(run / "page.html") << "<script>fetch('/api/info')</script>";
+  const std::string html = rh::roundTrip(s.port, rh::get("/run/page.html", "", host));
+  CHECK(rh::statusOf(html) == 200);
+  CHECK(html.find("Content-Security-Policy: sandbox") != std::string::npos);
+  // A symlink swapped in and out under 500 requests: never the outside file.
+  {
+    std::ofstream(run / "inside.json") << "{\"inside\": 1}";
+    fs::create_symlink(dir / "secret.json", run / "out.link");
+    std::atomic<bool> stop{false};
+    std::thread swapper([&] {
+      for (int k = 0; !stop; ++k) {
+        fs::copy_file(run / "inside.json", run / "swap.tmp", fs::copy_options::overwrite_existing);
+        fs::rename(run / "swap.tmp", run / "swap.json");
+        std::this_thread::sleep_for(std::chrono::microseconds(300));
+        fs::copy_symlink(run / "out.link", run / "swap.lnk");
+        fs::rename(run / "swap.lnk", run / "swap.json");
+        std::this_thread::sleep_for(std::chrono::microseconds(300));
+      }
+    });
+    int served = 0, leaked = 0;
+    for (int k = 0; k < 500; ++k) {
+      const std::string r = rh::roundTrip(s.port, rh::get("/run/swap.json", "", host));
+      served += rh::statusOf(r) == 200;
+      leaked += r.find("outside the run") != std::string::npos;
+    }
+    stop = true;
+    swapper.join();
+    WARN("symlink swap: served the inside file " << served << " times of 500, the outside one " << leaked);
+    CHECK(leaked == 0);
+    CHECK(served > 0);
+  }
+  // 8 trickling and 200 idle connections held: 20 normal queries in a row, each within 1 s.
+  {
+    std::vector<int> idle, trickle;
+    for (int k = 0; k < 200; ++k) idle.push_back(rh::connectTo(s.port));
+    for (int k = 0; k < 8; ++k) trickle.push_back(rh::connectTo(s.port));
+    for (int fd : trickle) rh::sendAll(fd, "G");
+    std::atomic<bool> stop{false};
+    std::thread trickler([&] {
+      const std::string rest = rh::get("/api/info", "", host).substr(1);
+      for (size_t i = 0; i < rest.size() && !stop; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        for (int fd : trickle) ::send(fd, &rest[i], 1, MSG_NOSIGNAL);
+      }
+    });
+    const std::string body = R"({"view": 0, "object": "table"})";
+    const std::string query = "POST /api/query HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\nContent-Length: " +
+                              std::to_string(body.size()) + "\r\n\r\n" + body;
+    double worst = 0;
+    int ok = 0;
+    for (int k = 0; k < 20; ++k) {
+      const auto t0 = rh::Clock::now();
+      ok += rh::statusOf(rh::roundTrip(s.port, query, 3000)) == 200;
+      worst = std::max(worst, rh::msSince(t0));
+    }
+    stop = true;
+    trickler.join();
+    for (int fd : idle) ::close(fd);
+    for (int fd : trickle) ::close(fd);
+    WARN("worst of 20 object queries with 8 trickling and 200 idle connections: " << worst << " ms");
+    CHECK(ok == 20);
+    CHECK(worst < 1000);
+  }
+  // A second server on the port exits non-zero naming it; --port must be an integer.
+  Server second(run, std::to_string(s.port), false);
+  INFO(second.firstLines);
+  CHECK(second.exitCode != 0);
+  CHECK(second.firstLines.find("port " + std::to_string(s.port)) != std::string::npos);
+  CHECK(second.firstLines.find("in use") != std::string::npos);
+  Server empty(run, "", false);
+  CHECK(empty.exitCode != 0);
+  CHECK(empty.firstLines.find("--port") != std::string::npos);
+  CHECK(request(s.port, "GET", "/api/info").status == 200);
 }
 }  // namespace
 
@@ -181,6 +293,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
     long status;
     std::string says;
     bool raw = false;
+    std::vector<std::string> headers = {"Content-Type: application/json"};
   };
   const std::string big(300 * 1024, 'x');
   const std::vector<Bad> bad = {
@@ -189,7 +302,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
       {"POST", "/api/render", "[1, 2]", 400, "JSON object"},
       {"POST", "/api/render", R"({"view": 999})", 404, "no train view 999"},
       {"POST", "/api/render", R"({"view": "zero"})", 400, "'view' must be an integer"},
-      {"POST", "/api/render", R"({"view": 0, "width": 100000})", 400, "'width' must be in"},
+      {"POST", "/api/render", R"({"view": 0, "width": 100000})", 400, "'width' must be an integer in 16..1024"},
       {"POST", "/api/render", R"({"camera": {"w": 64, "h": 64, "fl_x": 50}})", 400, "transform_matrix"},
       {"POST", "/api/render", R"({"camera": {"w": 5000, "h": 5000, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,3],[0,0,0,1]]}})", 400, "1024"},
       {"POST", "/api/render", R"({"camera": {"w": 64, "h": 64, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,1e300],[0,0,0,1]]}})", 400, "non-finite"},
@@ -197,6 +310,14 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
       {"POST", "/api/query", R"({"view": 0, "click": [-5, 2], "relation": "on"})", 400, "outside"},
       {"POST", "/api/query", R"({"view": 0})", 400, "give 'relation'"},
       {"POST", "/api/highlight", R"({"view": 0, "instance": 100000})", 404, "no instance"},
+      {"POST", "/api/highlight", R"({"view": 0, "instance": 4294967297})", 400, "'instance' must be an integer in"},
+      {"POST", "/api/highlight", R"({"view": 0, "instance": 18446744073709551615})", 400, "'instance' must be an integer in"},
+      {"POST", "/api/query", R"({"view": 0, "click": [1e308, 2], "relation": "on"})", 400, "'click'"},
+      {"POST", "/api/render", R"({"view": 0})", 415, "application/json", false, {"Content-Type: text/plain"}},
+      {"POST", "/api/render", R"({"view": 0})", 403, "DNS rebinding", false, {"Content-Type: application/json", "Host: evil.example"}},
+      {"GET", "/run/config.json", "", 403, "DNS rebinding", false, {"Host: evil.example"}},
+      {"GET", "/run/config.json", "", 403, "cross-origin", false, {"Origin: http://evil.example"}},
+      {"GET", "/run/%ff.json", "", 400, "UTF-8"},
       {"POST", "/api/segment", R"({"view": 0, "text": "  "})", 400, "'text'"},
       {"POST", "/api/anchor", R"({"view": 0, "object": "unicorn"})", 404, "no object 'unicorn'"},
       {"GET", "/api/nothing", "", 404, "no such route"},
@@ -208,7 +329,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
       {"GET", "/../../etc/passwd", "", 404, "", true},
   };
   for (const auto& b : bad) {
-    const Reply r = request(s.port, b.method, b.path, b.body, b.raw);
+    const Reply r = request(s.port, b.method, b.path, b.body, b.raw, b.headers);
     INFO(b.method << " " << b.path << " " << b.body.substr(0, 80) << " -> " << r.status << " " << r.body.substr(0, 200));
     CHECK(r.status == b.status);
     CHECK(r.body.find("outside the run") == std::string::npos);
@@ -223,7 +344,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
     clients.emplace_back([&, t] {
       for (int k = 0; k < 10; ++k) {
         const Bad& b = bad[size_t(t * 10 + k) % bad.size()];
-        const Reply r = request(s.port, b.method, b.path, b.body, b.raw);
+        const Reply r = request(s.port, b.method, b.path, b.body, b.raw, b.headers);
         (r.status >= 400 && r.status < 500 ? answered4xx : other)++;
       }
     });
@@ -231,6 +352,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
   CHECK(answered4xx == 200);
   CHECK(other == 0);
   CHECK(request(s.port, "GET", "/api/info").status == 200);
+  hostileTransport(s, run, dir);
   CHECK(s.stop() == 0);
   fs::remove_all(dir);
 }

@@ -55,7 +55,7 @@ class Args {
     } catch (...) {
       pos = 0;
     }
-    if (pos != it->second.size()) throw std::runtime_error("flag " + k + " expects an integer, got '" + it->second + "'");
+    if (it->second.empty() || pos != it->second.size()) throw std::runtime_error("flag " + k + " expects an integer, got '" + it->second + "'");
     return v;
   }
   double real(const std::string& k, double def) const {

@@ -1,23 +1,29 @@
-// splatrel serve RUN: the browser viewer. A local HTTP server (cpp-httplib, Debian's libcpp-httplib-dev) with the
-// page compiled into the binary (tools/viewer/) and a small JSON API over ViewerSession (docs/viewer.md).
+// splatrel serve RUN: the browser viewer. A local HTTP server of our own (tools/http_server.h: deadlines and size
+// bounds on every request, one poll loop for the connections) with the page compiled into the binary (tools/viewer/)
+// and a small JSON API over ViewerSession. The threat model and the limits: docs/viewer.md.
 #include "tools/serve_command.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
-#include <fstream>
+#include <functional>
+#include <map>
 #include <set>
-#include <sstream>
 
 #include "tools/cli_args.h"
 #include "tools/embedded_files.h"
 #include "tools/graph_commands.h"
+#include "tools/http_server.h"
 #include "tools/viewer_session.h"
-
-// Last: its headers (OpenSSL) define macros that break Eigen's templates included above.
-#include <httplib.h>
 
 namespace splatrel {
 
@@ -25,7 +31,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-httplib::Server* g_server = nullptr;
+HttpServer* g_server = nullptr;
 void stopServer(int) {
   if (g_server) g_server->stop();
 }
@@ -43,57 +49,146 @@ const char* mimeOf(const std::string& name) {
   return nullptr;  // not served
 }
 
-void sendJson(httplib::Response& res, int status, const json& j) {
+void sendJson(HttpResponse& res, int status, const json& j) {
   res.status = status;
-  res.set_content(j.dump(), "application/json");
+  res.contentType = "application/json";
+  res.body = j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
-void sendError(httplib::Response& res, int status, const std::string& message) { sendJson(res, status, json{{"error", message}, {"status", status}}); }
+void sendError(HttpResponse& res, int status, const std::string& message) {
+  res.status = status;
+  res.contentType = "application/json";
+  res.body = httpErrorJson(status, message);
+}
 
 // The request body as a JSON object (400 otherwise).
-json bodyJson(const httplib::Request& req) {
+json bodyJson(const HttpRequest& req) {
   json j = json::parse(req.body, nullptr, false);
   if (j.is_discarded()) throw BadRequest(400, "the request body is not JSON");
   if (!j.is_object()) throw BadRequest(400, "the request body must be a JSON object");
   return j;
 }
 
-// A handler that maps the session's refusals to their status and anything else to 500, always as JSON.
-template <class F>
-httplib::Server::Handler guarded(F f) {
-  return [f](const httplib::Request& req, httplib::Response& res) {
-    res.set_header("Cache-Control", "no-store");
-    res.set_header("X-Content-Type-Options", "nosniff");
-    try {
-      f(req, res);
-    } catch (const BadRequest& e) {
-      sendError(res, e.status, e.what());
-    } catch (const json::exception& e) {
-      sendError(res, 400, std::string("bad JSON field: ") + e.what());
-    } catch (const std::exception& e) {
-      sendError(res, 500, e.what());
-    }
-  };
-}
-
-// A file of the run folder: a relative path without "..", inside the run once symlinks are resolved, a regular file
-// with a known extension. Anything else is 404 (or 400 for a path that tries to leave the folder).
-std::string runFile(const std::string& run, const std::string& rel) {
-  if (rel.empty() || rel.size() > 512 || rel.find('\0') != std::string::npos || rel[0] == '/' || rel.find('\\') != std::string::npos)
+// A file of the run folder, opened once and checked on the open descriptor: a relative path without "." or "..",
+// each folder opened beneath the last with O_NOFOLLOW (a symlink anywhere on the way is refused, so a swap between
+// a check and the open cannot lead outside), a regular file with one link and a known extension.
+int openRunFile(int runFd, const std::string& rel) {
+  if (rel.empty() || rel.size() > 512 || rel[0] == '/' || rel.find('\\') != std::string::npos)
     throw BadRequest(400, "a run file is a relative path inside the run folder");
-  for (const auto& part : fs::path(rel))
+  std::vector<std::string> parts;
+  for (size_t a = 0; a <= rel.size();) {
+    const size_t b = std::min(rel.find('/', a), rel.size());
+    const std::string part = rel.substr(a, b - a);
     if (part == "..") throw BadRequest(400, "a run file path must not contain '..'");
-  std::error_code ec;
-  const fs::path root = fs::canonical(run, ec);
-  if (ec) throw BadRequest(404, "the run folder is gone");
-  const fs::path p = fs::weakly_canonical(root / rel, ec);
-  const std::string rs = root.string() + "/", ps = p.string();
-  if (ec || ps.compare(0, rs.size(), rs) != 0) throw BadRequest(400, "the path leaves the run folder");
-  if (!fs::is_regular_file(p, ec) || !mimeOf(ps)) throw BadRequest(404, "no such file in the run: " + rel);
-  return ps;
+    if (part.empty() || part == ".") throw BadRequest(400, "a run file path has an empty or '.' part");
+    parts.push_back(part);
+    a = b + 1;
+  }
+  if (!mimeOf(parts.back())) throw BadRequest(404, "no such file in the run: " + rel);
+  int dir = runFd;
+  auto closeDir = [&] {
+    if (dir != runFd) ::close(dir);
+  };
+  for (size_t k = 0; k + 1 < parts.size(); ++k) {
+    const int next = ::openat(dir, parts[k].c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    closeDir();
+    if (next < 0) throw BadRequest(404, "no such file in the run: " + rel + " (symlinks are not followed)");
+    dir = next;
+  }
+  const int fd = ::openat(dir, parts.back().c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+  closeDir();
+  if (fd < 0) throw BadRequest(404, "no such file in the run: " + rel + (errno == ELOOP ? " (symlinks are not followed)" : ""));
+  struct stat sb{};
+  if (::fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode) || sb.st_nlink != 1) {
+    ::close(fd);
+    throw BadRequest(404, "no such file in the run: " + rel + " (only regular files with one link are served)");
+  }
+  return fd;
 }
 
-bool isLoopback(const std::string& host) { return host == "127.0.0.1" || host == "localhost" || host == "::1"; }
+bool isLoopback(const std::string& host) { return host == "127.0.0.1" || host == "localhost" || host == "::1" || host == "[::1]"; }
+bool isWildcard(const std::string& host) { return host == "0.0.0.0" || host == "::" || host == "[::]"; }
+
+std::string lowerCase(std::string s) {
+  for (auto& c : s) c = char(std::tolower((unsigned char)c));
+  return s;
+}
+
+bool isIpLiteral(const std::string& name) {
+  if (name.size() > 2 && name.front() == '[' && name.back() == ']') return true;
+  return !name.empty() && name.find_first_not_of("0123456789.") == std::string::npos;
+}
+
+// The DNS-rebinding and cross-site guard, before any body is read (docs/viewer.md): the Host must name this
+// server (loopback names, or what --host gave, with the bound port); an Origin must be the page's own; JSON routes
+// take only application/json (a cross-site text/plain POST needs no preflight).
+struct RequestGuard {
+  std::string host;
+  int port = 0;
+  bool operator()(const HttpRequest& req, HttpResponse& res) const {
+    const std::string* hostHeader = req.header("host");
+    const std::string hv = hostHeader ? lowerCase(*hostHeader) : "";
+    std::string name = hv, portPart;
+    if (!hv.empty() && hv[0] == '[') {
+      const size_t close = hv.find(']');
+      name = close == std::string::npos ? hv : hv.substr(0, close + 1);
+      portPart = close != std::string::npos && close + 1 < hv.size() && hv[close + 1] == ':' ? hv.substr(close + 2) : "";
+    } else if (const size_t colon = hv.rfind(':'); colon != std::string::npos) {
+      name = hv.substr(0, colon), portPart = hv.substr(colon + 1);
+    }
+    const bool portOk = portPart.empty() ? port == 80 : portPart == std::to_string(port);
+    const bool nameOk = isLoopback(name) || name == lowerCase(host) || name == "[" + lowerCase(host) + "]" || (isWildcard(host) && isIpLiteral(name));
+    if (!hostHeader || !portOk || !nameOk) {
+      sendError(res, 403, "Host '" + (hostHeader ? *hostHeader : std::string()) + "' is not this server (the viewer answers only its own address: DNS rebinding guard)");
+      return true;
+    }
+    if (const std::string* origin = req.header("origin"); origin && lowerCase(*origin) != "http://" + hv) {
+      sendError(res, 403, "cross-origin request from '" + *origin + "' refused");
+      return true;
+    }
+    if (const std::string* site = req.header("sec-fetch-site"); site && *site == "cross-site") {
+      sendError(res, 403, "cross-site request refused");
+      return true;
+    }
+    if (req.method == "POST") {
+      const std::string* type = req.header("content-type");
+      std::string media = type ? lowerCase(type->substr(0, type->find(';'))) : "";
+      while (!media.empty() && media.back() == ' ') media.pop_back();
+      if (media != "application/json") {
+        sendError(res, 415, "the body must be sent as Content-Type: application/json");
+        return true;
+      }
+    }
+    return false;
+  }
+};
+
+using Route = std::function<void(const HttpRequest&, HttpResponse&)>;
+
+// Maps the session's refusals to their status and anything else to 500, always as JSON.
+void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes, const Route& runFiles, const HttpRequest& req, HttpResponse& res) {
+  res.headers = {{"Cache-Control", "no-store"}, {"X-Content-Type-Options", "nosniff"}, {"Cross-Origin-Resource-Policy", "same-origin"},
+                 {"X-Frame-Options", "DENY"}};
+  try {
+    if (auto it = routes.find({req.method, req.path}); it != routes.end()) it->second(req, res);
+    else if (req.method == "GET" && req.path.rfind("/run/", 0) == 0) runFiles(req, res);
+    else throw BadRequest(404, "no such route (docs/viewer.md lists the API)");
+  } catch (const BadRequest& e) {
+    sendError(res, e.status, e.what());
+  } catch (const json::exception& e) {
+    sendError(res, 400, std::string("bad JSON field: ") + e.what());
+  } catch (const std::exception& e) {
+    sendError(res, 500, e.what());
+  }
+}
+
+// --port: an integer in 1..65535, or 0 when asked for (any free port).
+int portFlag(const cli::Args& a) {
+  const std::string p = a.str("--port", "8080");
+  if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos || std::stol(p) > 65535)
+    throw std::runtime_error("--port must be an integer in 1..65535 (0: any free port), got '" + p + "'");
+  return int(std::stol(p));
+}
 }  // namespace
 
 int cmdServe(int argc, char** argv) {
@@ -102,80 +197,65 @@ int cmdServe(int argc, char** argv) {
   cli::Args a(argc, argv, 2, flags, kGraphSwitches);
   if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel serve RUN [--port 8080] [--host 127.0.0.1]");
   const std::string run = a.positional()[0];
-  const long port = a.integer("--port", 8080);
-  if (port < 0 || port > 65535) throw std::runtime_error("--port must be in 0..65535 (0: any free port)");
+  const int port = portFlag(a);
   const std::string host = a.str("--host", "127.0.0.1");
   if (host.empty()) throw std::runtime_error("--host is empty");
   std::printf("loading %s ...\n", run.c_str());
   std::fflush(stdout);
   ViewerSession session(a, run);
+  const int runFd = ::open(run.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (runFd < 0) throw std::runtime_error("cannot open the run folder " + run + ": " + std::strerror(errno));
 
-  httplib::Server svr;
-  svr.set_payload_max_length(256 * 1024);  // requests are small JSON objects
-  svr.set_read_timeout(5, 0);
-  svr.set_write_timeout(10, 0);
-  svr.set_keep_alive_max_count(100);
-  svr.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (res.body.empty()) {
-      const char* what = res.status == 404 ? "no such route (docs/viewer.md lists the API)" : res.status == 413 ? "the request body is too large" : "bad request";
-      sendError(res, res.status, what);
-    }
-  });
-  svr.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-    std::string what = "internal error";
-    try {
-      if (ep) std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      what = e.what();
-    } catch (...) {
-    }
-    sendError(res, 500, what);
-  });
+  std::map<std::pair<std::string, std::string>, Route> routes;
   // The page.
   for (const auto& f : embeddedViewerFiles()) {
-    const std::string route = f.name == "index.html" ? "/" : "/" + f.name;
     const EmbeddedFile* file = &f;
-    svr.Get(route, guarded([file](const httplib::Request&, httplib::Response& res) { res.set_content(std::string(file->data, file->size), mimeOf(file->name)); }));
+    routes[{"GET", f.name == "index.html" ? "/" : "/" + f.name}] = [file](const HttpRequest&, HttpResponse& res) {
+      res.contentType = mimeOf(file->name);
+      res.body.assign(file->data, file->size);
+    };
   }
   // The API.
-  svr.Get("/api/info", guarded([&](const httplib::Request&, httplib::Response& res) { sendJson(res, 200, session.info()); }));
-  svr.Post("/api/render", guarded([&](const httplib::Request& req, httplib::Response& res) {
+  routes[{"GET", "/api/info"}] = [&](const HttpRequest&, HttpResponse& res) { sendJson(res, 200, session.info()); };
+  routes[{"POST", "/api/render"}] = [&](const HttpRequest& req, HttpResponse& res) {
     const json r = bodyJson(req);
     const bool png = r.contains("format") && r["format"] == "png";
-    const EncodedImage img = session.render(session.requestCamera(r), !png);
-    res.set_content(img.bytes, img.mime.c_str());
-  }));
-  svr.Post("/api/query", guarded([&](const httplib::Request& req, httplib::Response& res) {
+    EncodedImage img = session.render(session.requestCamera(r), !png);
+    res.contentType = img.mime;
+    res.body = std::move(img.bytes);
+  };
+  routes[{"POST", "/api/query"}] = [&](const HttpRequest& req, HttpResponse& res) {
     const json r = bodyJson(req);
     sendJson(res, 200, session.query(session.requestCamera(r), r));
-  }));
-  svr.Get("/api/graph", guarded([&](const httplib::Request&, httplib::Response& res) { sendJson(res, 200, session.graph()); }));
-  svr.Post("/api/highlight", guarded([&](const httplib::Request& req, httplib::Response& res) {
+  };
+  routes[{"GET", "/api/graph"}] = [&](const HttpRequest&, HttpResponse& res) { sendJson(res, 200, session.graph()); };
+  routes[{"POST", "/api/highlight"}] = [&](const HttpRequest& req, HttpResponse& res) {
     const json r = bodyJson(req);
-    if (!r.contains("instance") || !r["instance"].is_number_integer()) throw BadRequest(400, "'instance' must be an integer (a graph node id)");
-    sendJson(res, 200, session.highlight(session.requestCamera(r), r["instance"].get<int>(), r.value("format", "") == "jpeg"));
-  }));
-  svr.Post("/api/segment", guarded([&](const httplib::Request& req, httplib::Response& res) {
+    const long instance = requestInteger(r, "instance", 0, 1L << 30);
+    sendJson(res, 200, session.highlight(session.requestCamera(r), int(instance), r.value("format", "") == "jpeg"));
+  };
+  routes[{"POST", "/api/segment"}] = [&](const HttpRequest& req, HttpResponse& res) {
     const json r = bodyJson(req);
     if (!r.contains("text") || !r["text"].is_string() || r["text"].get<std::string>().find_first_not_of(" \t") == std::string::npos)
       throw BadRequest(400, "'text' must be a query like \"the cup standing on the table\"");
     if (r["text"].get<std::string>().size() > 200) throw BadRequest(400, "'text' is longer than 200 characters");
     sendJson(res, 200, session.segment(session.requestCamera(r), r["text"].get<std::string>(), r.value("format", "") == "jpeg"));
-  }));
-  svr.Post("/api/anchor", guarded([&](const httplib::Request& req, httplib::Response& res) { sendJson(res, 200, session.anchor(bodyJson(req))); }));
-  // Files of the run folder (renders, graph pictures, the report): only inside it.
-  svr.Get(R"(/run/(.+))", guarded([&](const httplib::Request& req, httplib::Response& res) {
-    const std::string path = runFile(session.run(), req.matches[1]);
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    res.set_content(s.str(), mimeOf(path));
-  }));
+  };
+  routes[{"POST", "/api/anchor"}] = [&](const HttpRequest& req, HttpResponse& res) { sendJson(res, 200, session.anchor(bodyJson(req))); };
+  // Files of the run folder (renders, graph pictures, the report): only inside it, never active content of the
+  // viewer's origin (a sandboxing policy: a run's HTML or SVG cannot script the API).
+  const Route runFiles = [&](const HttpRequest& req, HttpResponse& res) {
+    const std::string rel = req.path.substr(5);
+    res.fileFd = openRunFile(runFd, rel);
+    res.contentType = mimeOf(rel);
+    res.headers.emplace_back("Content-Security-Policy", "sandbox; default-src 'none'; img-src data:; style-src 'unsafe-inline'");
+  };
 
-  int bound = int(port);
-  if (port == 0) bound = svr.bind_to_any_port(host);
-  else if (!svr.bind_to_port(host, int(port))) bound = -1;
-  if (bound <= 0) throw std::runtime_error("cannot listen on " + host + ":" + std::to_string(port) + " (in use? try --port 0 for any free port)");
+  RequestGuard guard{host, port};
+  HttpServer svr([&](const HttpRequest& req, HttpResponse& res) { dispatch(routes, runFiles, req, res); },
+                 [&](const HttpRequest& req, HttpResponse& res) { return guard(req, res); });
+  const int bound = svr.bind(host, port);
+  guard.port = bound;  // --port 0: the port chosen (the guard runs only once serving)
   if (!isLoopback(host))
     std::fprintf(stderr, "warning: --host %s: the viewer answers anyone who can reach this address (no authentication)\n", host.c_str());
   g_server = &svr;
@@ -183,9 +263,10 @@ int cmdServe(int argc, char** argv) {
   std::signal(SIGTERM, stopServer);
   std::printf("serving %s at http://%s:%d/ (Ctrl-C stops)\n", run.c_str(), host.find(':') != std::string::npos ? ("[" + host + "]").c_str() : host.c_str(), bound);
   std::fflush(stdout);
-  const bool ok = svr.listen_after_bind();
+  svr.run();
   g_server = nullptr;
-  return ok || !svr.is_running() ? 0 : 1;
+  ::close(runFd);
+  return 0;
 }
 
 }  // namespace splatrel

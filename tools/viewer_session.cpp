@@ -48,14 +48,18 @@ std::string textField(const json& r, const char* key, bool required, size_t maxL
   return s;
 }
 
-long intField(const json& r, const char* key, long lo, long hi) {
-  if (!r.contains(key)) throw BadRequest(400, std::string("missing '") + key + "'");
-  if (!r[key].is_number_integer()) throw BadRequest(400, std::string("'") + key + "' must be an integer");
-  const long v = r[key].get<long>();
-  if (v < lo || v > hi) throw BadRequest(400, std::string("'") + key + "' must be in " + std::to_string(lo) + ".." + std::to_string(hi));
-  return v;
-}
 }  // namespace
+
+long requestInteger(const json& r, const char* key, long lo, long hi) {
+  if (!r.contains(key)) throw BadRequest(400, std::string("missing '") + key + "'");
+  const json& v = r[key];
+  const std::string range = std::to_string(lo) + ".." + std::to_string(hi);
+  if (!v.is_number_integer()) throw BadRequest(400, std::string("'") + key + "' must be an integer in " + range);
+  const bool inRange = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(std::max(hi, 0L)) && uint64_t(lo) <= v.get<uint64_t>()
+                                              : v.get<int64_t>() >= lo && v.get<int64_t>() <= hi;
+  if (!inRange) throw BadRequest(400, std::string("'") + key + "' must be an integer in " + range);
+  return long(v.get<int64_t>());
+}
 
 EncodedImage encodeImage(const Image& img, bool jpeg) {
   std::vector<unsigned char> px(size_t(img.width) * img.height * 3);
@@ -139,7 +143,7 @@ json ViewerSession::info() {
 const ViewerSession::SessionView& ViewerSession::datasetView(const json& r) const {
   const std::string split = r.contains("split") ? textField(r, "split", true, 8) : "train";
   if (split != "train" && split != "test") throw BadRequest(400, "'split' must be train or test");
-  const long i = intField(r, "view", 0, 1 << 20);
+  const long i = requestInteger(r, "view", 0, 1 << 20);
   for (const auto& v : views_)
     if (v.split == split && v.index == i) return v;
   throw BadRequest(404, "no " + split + " view " + std::to_string(i));
@@ -158,7 +162,7 @@ Camera ViewerSession::requestCamera(const json& r) {
     std::lock_guard<std::mutex> lock(mu_);
     cam = datasetView(r).view.camera;
     if (r.contains("width")) {  // the view's camera at another width (the same field of view and aspect)
-      const long w = intField(r, "width", 16, 1024);
+      const long w = requestInteger(r, "width", 16, 1024);
       const float f = float(w) / float(cam.width);
       cam.width = int(w);
       cam.height = std::max(1, int(std::lround(cam.height * f)));
@@ -207,7 +211,11 @@ json ViewerSession::query(const Camera& cam, const json& r) {
   if (!relation.empty()) {
     if (!r.contains("click") || !r["click"].is_array() || r["click"].size() != 2 || !r["click"][0].is_number() || !r["click"][1].is_number())
       throw BadRequest(400, "'click' must be [x, y] (pixels of the camera's image)");
-    cx = int(std::floor(r["click"][0].get<double>())), cy = int(std::floor(r["click"][1].get<double>()));
+    const double px = r["click"][0].get<double>(), py = r["click"][1].get<double>();
+    // Checked before the conversion to int (1e308 would be undefined behaviour there).
+    if (!std::isfinite(px) || !std::isfinite(py) || std::fabs(px) > 1e6 || std::fabs(py) > 1e6)
+      throw BadRequest(400, "'click' must be [x, y] inside the camera's image");
+    cx = int(std::floor(px)), cy = int(std::floor(py));
     const std::string roleName = r.contains("role") ? textField(r, "role", true, 8) : "subject";
     if (roleName != "subject" && roleName != "object") throw BadRequest(400, "'role' must be subject or object");
     const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;

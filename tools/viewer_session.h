@@ -27,6 +27,10 @@ struct BadRequest : std::runtime_error {
   BadRequest(int s, const std::string& m) : std::runtime_error(m), status(s) {}
 };
 
+// A request's integer field in lo..hi, checked before any conversion (a JSON number beyond long, a float, a
+// string: 400 naming the key).
+long requestInteger(const nlohmann::json& r, const char* key, long lo, long hi);
+
 // An encoded picture.
 struct EncodedImage {
   std::string mime, bytes;

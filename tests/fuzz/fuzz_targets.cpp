@@ -23,6 +23,7 @@
 #include "fields/supervision/relationship_store.h"
 #include "fields/supervision/text_encoder.h"
 #include "tests/coco_rle.h"
+#include "tools/http_server.h"
 #include "tools/run_files.h"
 
 namespace splatrel::fuzz {
@@ -254,6 +255,25 @@ std::vector<FuzzTarget> makeTargets() {
                  },
                  datasetRead, [seed] { return std::vector<std::string>{seed}; }});
   }
+  // The viewer's request heads (tools/http_server.h): parsed or refused with a status, the Range rule on what parsed.
+  t.push_back({"http_request_head", "head.txt", [](const std::string&) {},
+               [](const std::string& dir) {
+                 const std::string head = readAll(dir + "/head.txt");
+                 HttpRequest req;
+                 std::string error;
+                 const int status = parseRequestHead(head, HttpLimits{}, req, error);
+                 if (status != 0) throw std::runtime_error(dir + "/head.txt: " + std::to_string(status) + " " + error);
+                 uint64_t first = 0, last = 0;
+                 if (parseByteRange(req.header("range"), 1000, first, last) == 206 && (first > last || last >= 1000))
+                   throw std::logic_error("a byte range outside the body");
+                 (void)httpErrorJson(400, req.path + error);
+               },
+               [] {
+                 return std::vector<std::string>{"GET /run/a%20b.json?x=1 HTTP/1.1\r\nHost: 127.0.0.1:8080\r\nRange: bytes=10-20\r\n\r\n",
+                                                 "POST /api/query HTTP/1.1\r\nHost: localhost:8080\r\nContent-Type: application/json\r\n"
+                                                 "Content-Length: 12\r\nOrigin: http://localhost:8080\r\n\r\n",
+                                                 "GET / HTTP/1.0\n\n"};
+               }});
   // The reader alone (loadDataset reaches it through ply_file_path): the images around it cost more than it.
   t.push_back({"point_cloud_ply", "points.ply", [](const std::string&) {},
                [](const std::string& dir) {

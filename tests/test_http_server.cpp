@@ -212,6 +212,25 @@ TEST_CASE("http: a live server refuses multi-range, chunked, length-less and ove
     CHECK(sent < (8u << 20));
   }
   CHECK(statusOf(roundTrip(s.port, get("/%ff.json"))) == 400);
+  // The head ends where the parser says it does: a LF then CR LF ends the first head, so the POST after it is a
+  // request of its own, not swallowed into the first.
+  {
+    const int fd = connectTo(s.port);
+    sendAll(fd, "GET /hello HTTP/1.1\r\nHost: x\n\r\nPOST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nabcd");
+    std::string both = readResponse(fd, 2000);
+    if (both.find("abcd") == std::string::npos) both += readResponse(fd, 2000);
+    ::close(fd);
+    INFO(both);
+    CHECK(both.find("hello") != std::string::npos);
+    CHECK(both.size() >= 4);
+    CHECK(both.substr(both.size() - 4) == "abcd");
+  }
+  CHECK(statusOf(roundTrip(s.port, "\r\n" + get("/hello"))) == 200);  // an empty line before the request line
+  // HEAD: the answer's head (with the length a GET would get), no body.
+  const std::string headOnly = roundTrip(s.port, "HEAD /file HTTP/1.1\r\nHost: x\r\n\r\n", 1000);
+  CHECK(statusOf(headOnly) == 200);
+  CHECK(headOnly.find("Content-Length: 65536") != std::string::npos);
+  CHECK(headOnly.size() == headOnly.find("\r\n\r\n") + 4);
   // A normal POST still works.
   const std::string ok = roundTrip(s.port, "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nabcd");
   CHECK(statusOf(ok) == 200);
@@ -222,6 +241,7 @@ TEST_CASE("http: trickling and idle connections do not starve a normal client; a
   const auto dir = splatrel::test::freshTempDir("http_starvation");
   HttpLimits limits;
   limits.maxConnections = 300;
+  limits.idleMs = 60000;  // the idle connections stay until the eviction check, however slow the machine
   LiveServer s(writeTestFile(dir.string()), limits);
   // 200 idle connections and 8 that trickle a head one byte at a time.
   std::vector<int> idle;

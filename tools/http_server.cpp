@@ -5,6 +5,7 @@
 #include <netdb.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -69,7 +70,7 @@ struct HttpServer::Impl {
     size_t outOff = 0;
     int fileFd = -1;
     uint64_t fileOff = 0, fileEnd = 0;
-    Clock::time_point deadline, lastActive;
+    Clock::time_point deadline, lastActive, responseDeadline, responseStart;
     int served = 0;
     bool closeAfter = false;
     size_t lingered = 0;
@@ -82,7 +83,7 @@ struct HttpServer::Impl {
     uint64_t conn;
     HttpResponse res;
     std::string range;
-    bool hasRange = false, closeAfter = false;
+    bool hasRange = false, closeAfter = false, headOnly = false;
   };
 
   Handler handler;
@@ -93,6 +94,7 @@ struct HttpServer::Impl {
   std::atomic<bool> stopping{false};
   std::map<uint64_t, Conn> conns;
   uint64_t nextId = 1;
+  Clock::time_point acceptPausedUntil;
 
   std::mutex mu;  // guards jobs, done, stats
   std::condition_variable cv;
@@ -149,6 +151,7 @@ struct HttpServer::Impl {
       if (const std::string* r = job.req.header("range")) d.range = *r, d.hasRange = true;
       const std::string* connection = job.req.header("connection");
       const std::string cl = connection ? lowerCase(*connection) : "";
+      d.headOnly = job.req.method == "HEAD";
       d.closeAfter = cl.find("close") != std::string::npos || (job.req.versionMinor == 0 && cl.find("keep-alive") == std::string::npos);
       {
         std::lock_guard<std::mutex> lock(mu);
@@ -159,7 +162,7 @@ struct HttpServer::Impl {
   }
 
   // Queues a response on the connection and switches it to writing.
-  void respond(Conn& c, HttpResponse& res, const std::string* range, bool closeAfter) {
+  void respond(Conn& c, HttpResponse& res, const std::string* range, bool closeAfter, bool headOnly = false) {
     uint64_t size = res.body.size(), first = 0, last = size ? size - 1 : 0;
     int status = res.status;
     bool file = res.fileFd >= 0;
@@ -193,16 +196,24 @@ struct HttpServer::Impl {
     for (const auto& [k, v] : res.headers) head += k + ": " + v + "\r\n";
     head += c.closeAfter ? "Connection: close\r\n\r\n" : "Connection: keep-alive\r\n\r\n";
     c.out = std::move(head);
-    if (!file) c.out += res.body;
+    if (!file && !headOnly) c.out += res.body;
     c.outOff = 0;
     if (c.fileFd >= 0) ::close(c.fileFd);
     c.fileFd = -1;
-    if (file && length > 0) {
+    if (file && length > 0 && !headOnly) {
       c.fileFd = res.fileFd, res.fileFd = -1;
       c.fileOff = first, c.fileEnd = last + 1;
     }
     c.state = State::Writing;
-    c.deadline = Clock::now() + std::chrono::milliseconds(limits.writeStallMs);
+    c.responseStart = Clock::now();
+    c.responseDeadline = c.responseStart + std::chrono::milliseconds(limits.responseMs);
+    c.deadline = std::min(c.responseDeadline, c.responseStart + std::chrono::milliseconds(limits.writeStallMs));
+  }
+
+  size_t queuedBytes() const {
+    size_t n = 0;
+    for (const auto& [id, c] : conns) n += c.out.size() - c.outOff;
+    return n;
   }
 
   void respondError(Conn& c, int status, const std::string& message) {
@@ -224,10 +235,23 @@ struct HttpServer::Impl {
       c.deadline = now + std::chrono::milliseconds(limits.headMs);
     }
     if (c.state == State::Head) {
-      size_t end = c.in.find("\r\n\r\n");
-      size_t endLen = 4;
-      const size_t lf = c.in.find("\n\n");
-      if (lf != std::string::npos && (end == std::string::npos || lf < end)) end = lf, endLen = 2;
+      // Empty lines before a request line are ignored (RFC 9112 2.2).
+      size_t lead = 0;
+      while (lead < c.in.size() && (c.in[lead] == '\n' || (c.in[lead] == '\r' && lead + 1 < c.in.size() && c.in[lead + 1] == '\n'))) lead += c.in[lead] == '\r' ? 2 : 1;
+      if (lead) c.in.erase(0, lead);
+      if (c.in.empty()) return;
+      // The head ends at the first empty line, by the parser's own rule: LF, or CR LF, after a line's LF.
+      size_t end = std::string::npos, endLen = 0;
+      for (size_t i = c.in.find('\n'); i != std::string::npos; i = c.in.find('\n', i + 1)) {
+        if (i + 1 < c.in.size() && c.in[i + 1] == '\n') {
+          end = i, endLen = 2;
+          break;
+        }
+        if (i + 2 < c.in.size() && c.in[i + 1] == '\r' && c.in[i + 2] == '\n') {
+          end = i, endLen = 3;
+          break;
+        }
+      }
       if (end == std::string::npos) {
         if (c.in.size() > limits.maxHeadBytes) respondError(c, 431, "the request head is larger than " + std::to_string(limits.maxHeadBytes) + " bytes");
         return;
@@ -273,8 +297,14 @@ struct HttpServer::Impl {
     }
     if (c.state == State::Body) {
       if (c.in.size() < c.bodyNeeded) return;
-      c.req.body = c.in.substr(0, c.bodyNeeded);
-      c.in.erase(0, c.bodyNeeded);
+      if (c.in.size() == c.bodyNeeded) {
+        c.req.body = std::move(c.in);
+        c.in = std::string();
+      } else {
+        c.req.body.assign(c.in, 0, c.bodyNeeded);
+        c.in.erase(0, c.bodyNeeded);
+        c.in.shrink_to_fit();
+      }
       c.state = State::Busy;
       {
         std::lock_guard<std::mutex> lock(mu);
@@ -329,7 +359,9 @@ struct HttpServer::Impl {
             return true;
           }
           c.state = State::Idle;
-          c.deadline = Clock::now() + std::chrono::milliseconds(limits.idleMs);
+          c.lastActive = Clock::now();
+          c.deadline = c.lastActive + std::chrono::milliseconds(limits.idleMs);
+          c.in.shrink_to_fit();
           process(c);  // a pipelined request already read
           return true;
         }
@@ -337,7 +369,7 @@ struct HttpServer::Impl {
       const ssize_t n = ::send(c.fd, c.out.data() + c.outOff, c.out.size() - c.outOff, MSG_NOSIGNAL);
       if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
       c.outOff += size_t(n);
-      c.deadline = Clock::now() + std::chrono::milliseconds(limits.writeStallMs);
+      c.deadline = std::min(c.responseDeadline, Clock::now() + std::chrono::milliseconds(limits.writeStallMs));
     }
   }
 
@@ -346,13 +378,21 @@ struct HttpServer::Impl {
       sockaddr_storage sa{};
       socklen_t len = sizeof sa;
       const int fd = ::accept4(lfd, reinterpret_cast<sockaddr*>(&sa), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
-      if (fd < 0) return;
+      if (fd < 0) {
+        // Out of descriptors: the listener stays readable, so it is left out of poll for a moment (no spinning).
+        if (errno == EMFILE || errno == ENFILE || errno == ENOBUFS || errno == ENOMEM)
+          acceptPausedUntil = Clock::now() + std::chrono::milliseconds(100);
+        return;
+      }
       if (int(conns.size()) >= limits.maxConnections) {
-        // The longest-idle connection makes room; with none idle, the new one is closed.
+        // The longest-idle connection makes room, else the one writing its answer the longest; with neither
+        // (all parsing or busy), the new one is closed.
         uint64_t victim = 0;
         Clock::time_point oldest = Clock::time_point::max();
         for (const auto& [id, c] : conns)
           if (c.state == State::Idle && c.lastActive < oldest) oldest = c.lastActive, victim = id;
+        for (const auto& [id, c] : conns)
+          if (!victim && c.state == State::Writing && c.responseStart < oldest) oldest = c.responseStart, victim = id;
         if (!victim) {
           ::close(fd);
           continue;
@@ -386,10 +426,11 @@ struct HttpServer::Impl {
     while (!stopping) {
       pfds.clear(), ids.clear();
       pfds.push_back({wake[0], POLLIN, 0});
-      for (int fd : listeners) pfds.push_back({fd, POLLIN, 0});
+      const bool acceptPaused = Clock::now() < acceptPausedUntil;
+      for (int fd : listeners) pfds.push_back({fd, short(acceptPaused ? 0 : POLLIN), 0});
       const size_t first = pfds.size();
       auto now = Clock::now();
-      int timeoutMs = 1000;
+      int timeoutMs = acceptPaused ? 100 : 1000;
       for (auto& [id, c] : conns) {
         short ev = 0;
         if (c.state == State::Idle || c.state == State::Head || c.state == State::Body || c.state == State::Lingering) ev = POLLIN;
@@ -418,7 +459,13 @@ struct HttpServer::Impl {
       for (auto& d : finished) {
         auto it = conns.find(d.conn);
         if (it == conns.end()) continue;
-        respond(it->second, d.res, d.hasRange ? &d.range : nullptr, d.closeAfter);
+        if (d.res.fileFd < 0 && d.res.body.size() > 0 && queuedBytes() + d.res.body.size() > limits.maxQueuedBytes) {
+          d.res = HttpResponse{};
+          d.res.status = 503, d.res.contentType = "application/json";
+          d.res.body = httpErrorJson(503, "too many answers waiting for slow readers; try again");
+          d.closeAfter = true;
+        }
+        respond(it->second, d.res, d.hasRange ? &d.range : nullptr, d.closeAfter, d.headOnly);
         if (!onWritable(it->second)) closeConn(d.conn);
       }
       for (size_t k = 1; k < first; ++k)
@@ -470,12 +517,31 @@ HttpServer::HttpServer(Handler handler, Guard guard, HttpLimits limits) : impl_(
   impl_->handler = std::move(handler);
   impl_->guard = std::move(guard);
   impl_->limits = limits;
+  // Every connection may hold a socket and a file: the soft descriptor limit up to the hard one.
+  rlimit rl{};
+  if (::getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur < rl.rlim_max) {
+    rl.rlim_cur = rl.rlim_max;
+    ::setrlimit(RLIMIT_NOFILE, &rl);
+  }
   if (::pipe2(impl_->wake, O_NONBLOCK | O_CLOEXEC) != 0) throw std::runtime_error(std::string("cannot create a pipe: ") + std::strerror(errno));
 }
 
 HttpServer::~HttpServer() = default;
 
 int HttpServer::bind(const std::string& host, int port) {
+  // Port 0 on a name with two address families: the second may find the first one's port taken; try again.
+  for (int attempt = 0;; ++attempt) {
+    try {
+      return bindOnce(host, port);
+    } catch (const std::runtime_error&) {
+      for (int fd : impl_->listeners) ::close(fd);
+      impl_->listeners.clear();
+      if (port != 0 || attempt == 4) throw;
+    }
+  }
+}
+
+int HttpServer::bindOnce(const std::string& host, int port) {
   if (port < 0 || port > 65535) throw std::runtime_error("port " + std::to_string(port) + " is not in 0..65535");
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;

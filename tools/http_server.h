@@ -22,7 +22,10 @@ struct HttpLimits {
   int headMs = 3000;                  // from a request's first byte to its blank line
   int bodyMs = 5000;                  // from the head to the last byte of the body
   int writeStallMs = 10000;           // a client that reads nothing of its answer for this long is dropped
-  int maxConnections = 512;           // open at once; at the cap the longest-idle one is closed for a new one
+  int responseMs = 60000;             // and one that takes longer than this for a whole answer
+  size_t maxQueuedBytes = 256u << 20; // answers held for slow readers in all; above it new answers are 503
+  int maxConnections = 512;           // open at once; at the cap the longest-idle (else the slowest-writing) one
+                                      // is closed for a new one
   int workers = 4;
   int maxRequestsPerConnection = 100;
 };
@@ -100,6 +103,7 @@ class HttpServer {
   Stats stats() const;
 
  private:
+  int bindOnce(const std::string& host, int port);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
 #include <set>
 
 #include "tools/cli_args.h"
@@ -47,6 +48,11 @@ const char* mimeOf(const std::string& name) {
   if (ext == ".svg") return "image/svg+xml";
   if (ext == ".ply") return "application/octet-stream";
   return nullptr;  // not served
+}
+
+const char* mimeOrBinary(const std::string& name) {
+  const char* m = mimeOf(name);
+  return m ? m : "application/octet-stream";
 }
 
 void sendJson(HttpResponse& res, int status, const json& j) {
@@ -92,11 +98,13 @@ int openRunFile(int runFd, const std::string& rel) {
   for (size_t k = 0; k + 1 < parts.size(); ++k) {
     const int next = ::openat(dir, parts[k].c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
     closeDir();
+    if (next < 0 && (errno == EMFILE || errno == ENFILE)) throw BadRequest(503, "the server has no file descriptor left; try again");
     if (next < 0) throw BadRequest(404, "no such file in the run: " + rel + " (symlinks are not followed)");
     dir = next;
   }
   const int fd = ::openat(dir, parts.back().c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
   closeDir();
+  if (fd < 0 && (errno == EMFILE || errno == ENFILE)) throw BadRequest(503, "the server has no file descriptor left; try again");
   if (fd < 0) throw BadRequest(404, "no such file in the run: " + rel + (errno == ELOOP ? " (symlinks are not followed)" : ""));
   struct stat sb{};
   if (::fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode) || sb.st_nlink != 1) {
@@ -170,8 +178,10 @@ void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes
   res.headers = {{"Cache-Control", "no-store"}, {"X-Content-Type-Options", "nosniff"}, {"Cross-Origin-Resource-Policy", "same-origin"},
                  {"X-Frame-Options", "DENY"}};
   try {
-    if (auto it = routes.find({req.method, req.path}); it != routes.end()) it->second(req, res);
-    else if (req.method == "GET" && req.path.rfind("/run/", 0) == 0) runFiles(req, res);
+    // HEAD is answered as GET is, without the body (the transport leaves it out).
+    const std::string method = req.method == "HEAD" ? "GET" : req.method;
+    if (auto it = routes.find({method, req.path}); it != routes.end()) it->second(req, res);
+    else if (method == "GET" && req.path.rfind("/run/", 0) == 0) runFiles(req, res);
     else throw BadRequest(404, "no such route (docs/viewer.md lists the API)");
   } catch (const BadRequest& e) {
     sendError(res, e.status, e.what());
@@ -186,7 +196,7 @@ void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes
 int portFlag(const cli::Args& a) {
   const std::string p = a.str("--port", "8080");
   if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos || std::stol(p) > 65535)
-    throw std::runtime_error("--port must be an integer in 1..65535 (0: any free port), got '" + p + "'");
+    throw cli::UsageError("--port must be an integer in 1..65535 (0: any free port), got '" + p + "'");
   return int(std::stol(p));
 }
 }  // namespace
@@ -195,23 +205,32 @@ int cmdServe(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert({"--port", "--host"});
   cli::Args a(argc, argv, 2, flags, kGraphSwitches);
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel serve RUN [--port 8080] [--host 127.0.0.1]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel serve RUN [--port 8080] [--host 127.0.0.1]");
   const std::string run = a.positional()[0];
   const int port = portFlag(a);
   const std::string host = a.str("--host", "127.0.0.1");
-  if (host.empty()) throw std::runtime_error("--host is empty");
+  if (host.empty()) throw cli::UsageError("--host is empty");
+  // The port first: a port in use is reported before the run loads.
+  std::unique_ptr<ViewerSession> sessionPtr;
+  std::map<std::pair<std::string, std::string>, Route> routes;
+  Route runFiles;
+  RequestGuard guard{host, port};
+  HttpServer svr([&](const HttpRequest& req, HttpResponse& res) { dispatch(routes, runFiles, req, res); },
+                 [&](const HttpRequest& req, HttpResponse& res) { return guard(req, res); });
+  const int bound = svr.bind(host, port);
+  guard.port = bound;  // --port 0: the port chosen
   std::printf("loading %s ...\n", run.c_str());
   std::fflush(stdout);
-  ViewerSession session(a, run);
+  sessionPtr = std::make_unique<ViewerSession>(a, run);
+  ViewerSession& session = *sessionPtr;
   const int runFd = ::open(run.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (runFd < 0) throw std::runtime_error("cannot open the run folder " + run + ": " + std::strerror(errno));
 
-  std::map<std::pair<std::string, std::string>, Route> routes;
   // The page.
   for (const auto& f : embeddedViewerFiles()) {
     const EmbeddedFile* file = &f;
     routes[{"GET", f.name == "index.html" ? "/" : "/" + f.name}] = [file](const HttpRequest&, HttpResponse& res) {
-      res.contentType = mimeOf(file->name);
+      res.contentType = mimeOrBinary(file->name);
       res.body.assign(file->data, file->size);
     };
   }
@@ -244,18 +263,13 @@ int cmdServe(int argc, char** argv) {
   routes[{"POST", "/api/anchor"}] = [&](const HttpRequest& req, HttpResponse& res) { sendJson(res, 200, session.anchor(bodyJson(req))); };
   // Files of the run folder (renders, graph pictures, the report): only inside it, never active content of the
   // viewer's origin (a sandboxing policy: a run's HTML or SVG cannot script the API).
-  const Route runFiles = [&](const HttpRequest& req, HttpResponse& res) {
+  runFiles = [&](const HttpRequest& req, HttpResponse& res) {
     const std::string rel = req.path.substr(5);
     res.fileFd = openRunFile(runFd, rel);
     res.contentType = mimeOf(rel);
     res.headers.emplace_back("Content-Security-Policy", "sandbox; default-src 'none'; img-src data:; style-src 'unsafe-inline'");
   };
 
-  RequestGuard guard{host, port};
-  HttpServer svr([&](const HttpRequest& req, HttpResponse& res) { dispatch(routes, runFiles, req, res); },
-                 [&](const HttpRequest& req, HttpResponse& res) { return guard(req, res); });
-  const int bound = svr.bind(host, port);
-  guard.port = bound;  // --port 0: the port chosen (the guard runs only once serving)
   if (!isLoopback(host))
     std::fprintf(stderr, "warning: --host %s: the viewer answers anyone who can reach this address (no authentication)\n", host.c_str());
   g_server = &svr;

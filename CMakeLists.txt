@@ -128,10 +128,15 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/viewer_files.cpp
           -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   DEPENDS ${VIEWER_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   COMMENT "viewer page" VERBATIM)
-add_executable(splatrel tools/splatrel.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
+add_custom_target(splatrel_version
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_BINARY_DIR}/version.cpp -DVERSION=${PROJECT_VERSION}
+          -P ${CMAKE_SOURCE_DIR}/cmake/version.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/version.cpp COMMENT "version and commit" VERBATIM)
+add_executable(splatrel tools/splatrel.cpp ${CMAKE_BINARY_DIR}/version.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
                tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp
                tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/http_server.cpp tools/http_request.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
 target_link_libraries(splatrel PRIVATE splatrel_fields)
+add_dependencies(splatrel splatrel_version)
 if(SPLATREL_PCH)
   target_precompile_headers(splatrel REUSE_FROM splatrel_fields)
 endif()

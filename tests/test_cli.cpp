@@ -57,6 +57,7 @@ TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
   struct Case {
     std::string flags, message;
   };
+  // Usage errors exit 2; what the data or the files refuse exits 1.
   for (const Case& c : {Case{"--steps -5", "flag --steps must be in [1, 10000000], got -5"},
                         Case{"--steps 1e3", "flag --steps expects an integer, got '1e3'"},
                         Case{"--seed -1", "flag --seed must be in [0, 4294967295]"},
@@ -73,7 +74,8 @@ TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
     fs::path run = dir / "run";
     Result r = runCli("fit " + data.string() + " -o " + run.string() + " " + c.flags);
     INFO(c.flags << " -> " << r.output);
-    CHECK(r.code != 0);
+    const bool fileError = c.flags.find("--init-ply") != std::string::npos || c.message.find("store.bin") != std::string::npos;
+    CHECK(r.code == (fileError ? 1 : 2));
     CHECK(r.output.find(c.message) != std::string::npos);
     CHECK_FALSE(fs::exists(run));
   }
@@ -420,4 +422,38 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
                         "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
+}
+
+TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1", "[cli]") {
+  for (const std::string cmd : {"fit", "render", "eval", "query", "graph", "segment", "report", "serve", "export", "scene", "make-scenes",
+                                "bench", "som", "ask", "supervise", "devices"}) {
+    for (const std::string& form : {cmd + " --help", cmd + " -h", "help " + cmd}) {
+      const Result r = runCli(form);
+      INFO(form << " -> " << r.output.substr(0, 400));
+      CHECK(r.code == 0);
+      CHECK(r.output.find("usage:\n  splatrel " + cmd) != std::string::npos);
+    }
+  }
+  // The flags listed are the ones the parser takes (graph's, e.g., which docs/cli.md alone listed before).
+  const Result graph = runCli("graph --help");
+  for (const char* flag : {"--radius", "--min-size", "--mix-distance", "--threshold", "--vocab"}) CHECK(graph.output.find(flag) != std::string::npos);
+  CHECK(runCli("fit --help").output.find("--steps N") != std::string::npos);
+  const Result version = runCli("--version");
+  CHECK(version.code == 0);
+  CHECK(version.output.rfind("splatrel 0.", 0) == 0);
+  CHECK(version.output.find("(commit ") != std::string::npos);
+  CHECK(version.output.find("vulkan device: ") != std::string::npos);
+  const Result unknown = runCli("frobnicate");
+  CHECK(unknown.code == 2);
+  CHECK(unknown.output.find("splatrel help") != std::string::npos);
+  CHECK(std::count(unknown.output.begin(), unknown.output.end(), '\n') <= 2);  // a short message, not the whole usage
+  CHECK(runCli("help frobnicate").code == 2);
+  CHECK(runCli("render").code == 2);                         // arguments missing
+  CHECK(runCli("render /nonexistent/run -o /tmp/x --bogus").code == 2);
+  CHECK(runCli("serve /nonexistent/run --port 1e3").code == 2);
+  CHECK(runCli("serve /nonexistent/run --port 70000").code == 2);
+  CHECK(runCli("scene x.gltf -o y --views").code == 2);      // a value missing
+  const Result missing = runCli("render /nonexistent/run -o /tmp/x");
+  CHECK(missing.code == 1);  // the run is not there: a runtime error
+  CHECK(missing.output.find("/nonexistent/run") != std::string::npos);
 }

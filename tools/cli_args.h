@@ -8,12 +8,24 @@
 
 namespace splatrel::cli {
 
+// A command line the command cannot take (unknown flag, missing or malformed value, wrong arguments): exit 2.
+// Any other error (a file, the data, the device) exits 1.
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// --help / -h among a command's arguments: what its parser accepts, for `splatrel help CMD` to print.
+struct HelpRequested {
+  std::set<std::string> valueFlags, switches;
+};
+
 class Args {
  public:
   // valueFlags take a value ("--steps 100" or "--steps=100"); switches take none.
   Args(int argc, char** argv, int first, const std::set<std::string>& valueFlags, const std::set<std::string>& switches) {
     for (int i = first; i < argc; ++i) {
       std::string a = argv[i];
+      if ((a == "--help" || a == "-h") && !valueFlags.count(a) && !switches.count(a)) throw HelpRequested{valueFlags, switches};
       if (a.rfind("--", 0) == 0 || (a.size() == 2 && a[0] == '-' && !std::isdigit(a[1]))) {
         std::string key = a, val;
         bool hasEq = false;
@@ -24,16 +36,16 @@ class Args {
         }
         if (valueFlags.count(key)) {
           if (!hasEq) {
-            if (i + 1 >= argc) throw std::runtime_error("flag " + key + " needs a value");
+            if (i + 1 >= argc) throw UsageError("flag " + key + " needs a value");
             val = argv[++i];
           }
           values_[key] = val;
           all_[key].push_back(val);
         } else if (switches.count(key)) {
-          if (hasEq) throw std::runtime_error("flag " + key + " takes no value");
+          if (hasEq) throw UsageError("flag " + key + " takes no value");
           switches_.insert(key);
         } else {
-          throw std::runtime_error("unknown flag '" + key + "' (see splatrel help)");
+          throw UsageError("unknown flag '" + key + "'");
         }
       } else {
         positional_.push_back(a);
@@ -55,7 +67,7 @@ class Args {
     } catch (...) {
       pos = 0;
     }
-    if (it->second.empty() || pos != it->second.size()) throw std::runtime_error("flag " + k + " expects an integer, got '" + it->second + "'");
+    if (it->second.empty() || pos != it->second.size()) throw UsageError("flag " + k + " expects an integer, got '" + it->second + "'");
     return v;
   }
   double real(const std::string& k, double def) const {
@@ -68,7 +80,7 @@ class Args {
     } catch (...) {
       pos = 0;
     }
-    if (pos != it->second.size()) throw std::runtime_error("flag " + k + " expects a number, got '" + it->second + "'");
+    if (pos != it->second.size()) throw UsageError("flag " + k + " expects a number, got '" + it->second + "'");
     return v;
   }
   // Every value of a repeatable flag, in the order given.

@@ -125,7 +125,7 @@ int cmdQuery(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"-o", "--view", "--camera", "--split", "--click", "--click-object", "--point", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians", "--relevancy"},
               {});
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z) --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
+    throw cli::UsageError("usage: splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z) --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
   const std::string run = a.positional()[0], outDir = a.str("-o");
   // Everything is checked before anything is written.
   auto relations = a.all("--relation"), objects = a.all("--object");

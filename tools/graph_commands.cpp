@@ -162,7 +162,7 @@ int cmdGraph(int argc, char** argv) {
   flags.insert("-o");
   cli::Args a(argc, argv, 2, flags, {"--split", "--class-split", "--no-class-refine"});
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
+    throw cli::UsageError("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
   const std::string run = a.positional()[0], outDir = a.str("-o");
   GraphSetup setup = graphSetup(a, run);
   const RunFiles& rf = setup.rf;
@@ -230,7 +230,7 @@ int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("--queries");
   cli::Args a(argc, argv, 2, flags, {"--graph", "--class-split", "--no-contact", "--no-class-refine"});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
   GraphSetup setup = graphSetup(a, run);
   const std::string& data = setup.rf.dataDir;
@@ -360,7 +360,7 @@ int cmdSegment(int argc, char** argv) {
   flags.insert({"-o", "--view", "--split"});
   cli::Args a(argc, argv, 2, flags, {"--class-split", "--no-contact", "--no-class-refine"});
   if (a.positional().size() != 2 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
+    throw cli::UsageError("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
   const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");
   if (text.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("the query text is empty");
   const std::string split = a.str("--split", "test");

@@ -67,7 +67,7 @@ double getNum(const json& j, std::initializer_list<const char*> path) {
 int cmdReport(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"-o", "--include"}, {});
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw std::runtime_error("usage: splatrel report RUN -o report.html [--include DIR ...] (DIR: query, graph, segment or render outputs to show)");
+    throw cli::UsageError("usage: splatrel report RUN -o report.html [--include DIR ...] (DIR: query, graph, segment or render outputs to show)");
   const std::string run = a.positional()[0], out = a.str("-o");
   const RunFiles rf = loadRun(run);  // checks the run
   std::vector<fs::path> includes;

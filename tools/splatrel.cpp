@@ -32,6 +32,10 @@ using namespace splatrel;
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+// Written at build time by cmake/version.cmake (build/version.cpp).
+extern const char* const kSplatrelVersion;
+extern const char* const kSplatrelCommit;
+
 namespace {
 const char* kUsageTemplate = R"(splatrel - relationship fields on Gaussian splats
 
@@ -61,7 +65,8 @@ usage:
   splatrel bench [--gaussians N,N --sizes S,S --steps K]   per-stage ms of a training step
   splatrel bench --fields RUN [--steps K]                  the fields of a fitted run: step with/without channels, host losses, 256x256 map, per-Gaussian relevancy
   splatrel devices                       list Vulkan devices
-  splatrel help
+  splatrel help [CMD]                    this, or one command's usage and flags (also CMD --help)
+  splatrel --version                     version, commit, Vulkan devices
 
 DATA: a folder with transforms_train.json (Blender), transforms.json (nerfstudio) or sparse/0 (COLMAP).
 
@@ -117,25 +122,37 @@ int cmdFit(int argc, char** argv) {
   std::set<std::string> valueFlags{"-o", "--device"}, switches{"--resume", "--no-eval"};
   for (const auto& o : table) (o.isSwitch() ? switches : valueFlags).insert(o.flag);
   cli::Args a(argc, argv, 2, valueFlags, switches);
-  if (a.positional().size() != 1) throw std::runtime_error("fit takes one DATA folder (see splatrel help)");
-  if (!a.has("-o")) throw std::runtime_error("fit needs -o RUN (the output folder)");
+  if (a.positional().size() != 1) throw cli::UsageError("fit takes one DATA folder");
+  if (!a.has("-o")) throw cli::UsageError("fit needs -o RUN (the output folder)");
   const std::string data = a.positional()[0], run = a.str("-o");
   const std::string cfgPath = (fs::path(run) / "config.json").string();
   // Everything is checked before anything is written: a refused run leaves RUN as it was.
   FitCommandOptions opt;
   if (a.has("--resume") && fs::exists(cfgPath)) options::fromJson(table, readRunConfig(run), opt, cfgPath);
   for (const auto& o : table)
-    if (a.has(o.flag)) o.set(opt, a.str(o.flag));
+    if (a.has(o.flag)) {
+      try {
+        o.set(opt, a.str(o.flag));
+      } catch (const std::runtime_error& e) {
+        throw cli::UsageError(e.what());
+      }
+    }
   if (opt.fields.enabled) {
     if (a.has("--features") && opt.fit.featureChannels != uint32_t(opt.fields.channels))
-      throw std::runtime_error("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
+      throw cli::UsageError("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
                                std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
     opt.fit.featureChannels = uint32_t(opt.fields.channels);
     // A frozen splat needs no warm-up of the geometry: the fields train from the first step unless told otherwise.
     if (opt.fit.freezeGeometry && !a.has("--fields-start") && !(a.has("--resume") && fs::exists(cfgPath))) opt.fields.start = 0;
   }
-  if (opt.fit.freezeGeometry && !opt.fields.enabled) throw std::runtime_error("--freeze-geometry trains only the fields: give --fields too");
-  validate(opt.fit);
+  if (opt.fit.freezeGeometry && !opt.fields.enabled) throw cli::UsageError("--freeze-geometry trains only the fields: give --fields too");
+  // A missing file is a runtime error (exit 1); what the flags say together, a usage error (exit 2).
+  if (!opt.fit.initPly.empty() && !fs::is_regular_file(opt.fit.initPly)) throw std::runtime_error("--init-ply " + opt.fit.initPly + ": not found");
+  try {
+    validate(opt.fit);
+  } catch (const std::runtime_error& e) {
+    throw cli::UsageError(e.what());
+  }
   opt.dataset.background = opt.fit.background;
   opt.dataset.keepAlpha = opt.fit.randomBackground || opt.fit.learnBackground;  // --learn-background refuses images with alpha
   FitOptions& fo = opt.fit;
@@ -146,9 +163,9 @@ int cmdFit(int argc, char** argv) {
   std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
               ds.train.size(), ds.test.size(), ds.train[0].camera.width, ds.train[0].camera.height, ds.points.size(), ds.extent);
   const RefineSchedule sched = RefineSchedule::of(fo);
-  if (sched.end < fo.refineStop && sched.end > sched.start)
-    std::printf("schedule: densification, pruning and opacity resets end at step %d (the last fifth of %d steps only optimizes)\n",
-                sched.end, fo.steps);
+  if ((sched.end < fo.refineStop || sched.resetEnd < fo.refineStop) && sched.end > sched.start)
+    std::printf("schedule: densification and pruning end at step %d, opacity resets at step %d (none in the last fifth of %d steps)\n",
+                sched.end, sched.resetEnd, fo.steps);
   std::unique_ptr<RelationFieldObjective> fields;
   if (opt.fields.enabled) {
     fields = std::make_unique<RelationFieldObjective>(ds, data, opt.fields, fo.seed);
@@ -195,7 +212,7 @@ int cmdFit(int argc, char** argv) {
 
 int cmdRender(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"-o", "--camera", "--split", "--device"}, {"--all-test"});
-  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel render RUN -o DIR [--camera I | --all-test]");
+  if (a.positional().size() != 1 || !a.has("-o")) throw cli::UsageError("usage: splatrel render RUN -o DIR [--camera I | --all-test]");
   const std::string run = a.positional()[0];
   json cfg = readRunConfig(run);
   int deg = 0;
@@ -227,7 +244,7 @@ int cmdEval(int argc, char** argv) {
   for (int i = 2; i < argc; ++i)
     if (std::string(argv[i]) == "--graph") return evalGraph(argc, argv);
   cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy", "--downscale"}, {"--fields"});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel eval RUN [--fields] [--downscale F]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel eval RUN [--fields] [--downscale F]");
   const std::string run = a.positional()[0];
   if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"), a.str("--relevancy", "vocabulary"));
   json cfg = readRunConfig(run);
@@ -253,7 +270,7 @@ int cmdScene(int argc, char** argv) {
               {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device", "--noise", "--seed", "--min-visible",
                "--miss-object", "--paraphrase", "--wrong", "--split-mask", "--merge-mask"},
               {"--no-teacher"});
-  if (a.positional().size() != 1 || !a.has("-o")) throw std::runtime_error("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig auto|hemisphere|orbit|interior|gltf --noise default|none ...]");
+  if (a.positional().size() != 1 || !a.has("-o")) throw cli::UsageError("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig auto|hemisphere|orbit|interior|gltf --noise default|none ...]");
   SceneDatasetOptions o;
   o.teacher = !a.has("--no-teacher");
   const std::string preset = a.str("--noise", "default");
@@ -309,13 +326,69 @@ int cmdScene(int argc, char** argv) {
 
 int cmdExport(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"--ply", "--splat"}, {});
-  if (a.positional().size() != 1 || (!a.has("--ply") && !a.has("--splat"))) throw std::runtime_error("usage: splatrel export RUN --ply FILE | --splat FILE");
+  if (a.positional().size() != 1 || (!a.has("--ply") && !a.has("--splat"))) throw cli::UsageError("usage: splatrel export RUN --ply FILE | --splat FILE");
   int deg = 0;
   GaussianModel m = loadRunModel(a.positional()[0], &deg);
   if (a.has("--ply")) writeGaussianPly(a.str("--ply"), m, deg);
   if (a.has("--splat")) writeSplatFile(a.str("--splat"), m);
   std::printf("exported %zu Gaussians\n", m.count);
   return 0;
+}
+}  // namespace
+
+namespace {
+int dispatch(const std::string& cmd, int argc, char** argv) {
+  if (cmd == "fit") return cmdFit(argc, argv);
+  if (cmd == "render") return cmdRender(argc, argv);
+  if (cmd == "eval") return cmdEval(argc, argv);
+  if (cmd == "query") return cmdQuery(argc, argv);
+  if (cmd == "graph") return cmdGraph(argc, argv);
+  if (cmd == "segment") return cmdSegment(argc, argv);
+  if (cmd == "report") return cmdReport(argc, argv);
+  if (cmd == "serve") return cmdServe(argc, argv);
+  if (cmd == "export") return cmdExport(argc, argv);
+  if (cmd == "scene") return cmdScene(argc, argv);
+  if (cmd == "make-scenes") {
+    cli::Args a(argc, argv, 2, {}, {});
+    if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel make-scenes DIR");
+    for (const auto& p : writeAuthoredScenes(a.positional()[0])) std::printf("wrote %s\n", p.c_str());
+    return 0;
+  }
+  if (cmd == "bench") return runBench(argc, argv);
+  if (cmd == "som") return cmdSom(argc, argv);
+  if (cmd == "ask") return cmdAsk(argc, argv);
+  if (cmd == "supervise") return cmdSupervise(argc, argv);
+  if (cmd == "devices") {
+    cli::Args a(argc, argv, 2, {}, {});
+    for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
+    return 0;
+  }
+  return -1;  // not a command
+}
+
+// `splatrel help CMD` / `CMD --help`: the command's lines of the usage, then every flag its parser accepts (fit's
+// with their defaults, from its option table).
+void printCommandHelp(const std::string& cmd, const cli::HelpRequested& h) {
+  const std::string u = usageText();
+  std::string out = "usage:\n";
+  bool in = false;
+  for (size_t a = 0; a < u.size();) {
+    const size_t b = std::min(u.find('\n', a), u.size());
+    const std::string line = u.substr(a, b - a);
+    if (line.rfind("  splatrel ", 0) == 0) in = line.rfind("  splatrel " + cmd + " ", 0) == 0 || line == "  splatrel " + cmd;
+    else if (line.rfind("        ", 0) != 0) in = false;
+    if (in) out += line + "\n";
+    a = b + 1;
+  }
+  if (cmd == "fit") {
+    out += "\noptions (defaults in parentheses):\n" + options::usage(fitCommandTable());
+  }
+  std::string flags;
+  for (const auto& f : h.valueFlags) flags += "  " + f + " VALUE\n";
+  for (const auto& f : h.switches) flags += "  " + f + "\n";
+  if (cmd != "fit" && !flags.empty()) out += "\nflags (docs/cli.md says what each does and its default):\n" + flags;
+  if (cmd == "fit") out += "  --resume\n  --no-eval\n  -o RUN\n  --device D\n";
+  std::fputs(out.c_str(), stdout);
 }
 }  // namespace
 
@@ -326,35 +399,38 @@ int main(int argc, char** argv) {
   }
   std::string cmd = argv[1];
   try {
-    if (cmd == "fit") return cmdFit(argc, argv);
-    if (cmd == "render") return cmdRender(argc, argv);
-    if (cmd == "eval") return cmdEval(argc, argv);
-    if (cmd == "query") return cmdQuery(argc, argv);
-    if (cmd == "graph") return cmdGraph(argc, argv);
-    if (cmd == "segment") return cmdSegment(argc, argv);
-    if (cmd == "report") return cmdReport(argc, argv);
-    if (cmd == "serve") return cmdServe(argc, argv);
-    if (cmd == "export") return cmdExport(argc, argv);
-    if (cmd == "scene") return cmdScene(argc, argv);
-    if (cmd == "make-scenes") {
-      cli::Args a(argc, argv, 2, {}, {});
-      if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel make-scenes DIR");
-      for (const auto& p : writeAuthoredScenes(a.positional()[0])) std::printf("wrote %s\n", p.c_str());
-      return 0;
-    }
-    if (cmd == "bench") return runBench(argc, argv);
-    if (cmd == "som") return cmdSom(argc, argv);
-    if (cmd == "ask") return cmdAsk(argc, argv);
-    if (cmd == "supervise") return cmdSupervise(argc, argv);
-    if (cmd == "devices") {
-      for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
+    if (cmd == "--version" || cmd == "version") {
+      std::printf("splatrel %s (commit %s)\n", kSplatrelVersion, kSplatrelCommit);
+      for (auto& d : VulkanContext::listDevices()) std::printf("vulkan device: %s\n", d.c_str());
       return 0;
     }
     if (cmd == "help" || cmd == "--help" || cmd == "-h") {
-      std::fputs(usageText().c_str(), stdout);
+      if (argc < 3) {
+        std::fputs(usageText().c_str(), stdout);
+        return 0;
+      }
+      const std::string of = argv[2];
+      char help[] = "--help";
+      char* args[] = {argv[0], argv[2], help, nullptr};
+      try {
+        if (dispatch(of, 3, args) == -1) {
+          std::fprintf(stderr, "splatrel help: no command '%s' (splatrel help lists them)\n", of.c_str());
+          return 2;
+        }
+      } catch (const cli::HelpRequested& h) {
+        printCommandHelp(of, h);
+      }
       return 0;
     }
-    std::fprintf(stderr, "splatrel: unknown command '%s'\n\n%s", cmd.c_str(), usageText().c_str());
+    const int rc = dispatch(cmd, argc, argv);
+    if (rc != -1) return rc;
+    std::fprintf(stderr, "splatrel: unknown command '%s' (splatrel help lists the commands)\n", cmd.c_str());
+    return 2;
+  } catch (const cli::HelpRequested& h) {
+    printCommandHelp(cmd, h);
+    return 0;
+  } catch (const cli::UsageError& e) {
+    std::fprintf(stderr, "splatrel %s: %s\n(splatrel help %s shows its usage)\n", cmd.c_str(), e.what(), cmd.c_str());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "splatrel %s: error: %s\n", cmd.c_str(), e.what());

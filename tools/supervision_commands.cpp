@@ -21,7 +21,7 @@ void print(const std::string& s) { std::printf("%s\n", s.c_str()); }
 
 int cmdSom(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"--max-masks"}, {});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel som DATA [--max-masks 40]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel som DATA [--max-masks 40]");
   int maxMasks = int(a.integer("--max-masks", 40));
   if (maxMasks < 1 || maxMasks > 255) throw std::runtime_error("--max-masks expects 1..255");
   size_t n = writeSetOfMarkImages(a.positional()[0], maxMasks, print);
@@ -32,7 +32,7 @@ int cmdSom(int argc, char** argv) {
 int cmdAsk(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"--endpoint", "--model", "--key-env", "--answers", "--timeout", "--retries", "--backoff", "--max-images", "--jobs"},
               {"--redo", "--no-json-mode"});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel ask DATA --endpoint URL --model NAME [--redo]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel ask DATA --endpoint URL --model NAME [--redo]");
   AskOptions o;
   o.endpoint = a.str("--endpoint");
   o.model = a.str("--model");
@@ -53,7 +53,7 @@ int cmdAsk(int argc, char** argv) {
 
 int cmdSupervise(int argc, char** argv) {
   cli::Args a(argc, argv, 2, {"--text-encoder", "--embedding-model", "--answers", "--factor", "--max-masks", "-o", "--cache"}, {});
-  if (a.positional().size() != 1) throw std::runtime_error("usage: splatrel supervise DATA [--text-encoder hash|table:FILE|http:URL] [-o FILE]");
+  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel supervise DATA [--text-encoder hash|table:FILE|http:URL] [-o FILE]");
   const std::string data = a.positional()[0];
   int factor = int(a.integer("--factor", 4));
   if (factor < 1 || factor > 64) throw std::runtime_error("--factor expects 1..64");

@@ -1,6 +1,7 @@
 #include "engine/train/fit_options.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <stdexcept>
 
@@ -77,6 +78,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         number("--refine-start", "refine_start", &F::refineStart, 0, 10000000, "N", "first densification after step N"),
         number("--refine-stop", "refine_stop", &F::refineStop, 0, 10000000, "N",
                "no densification, pruning or opacity reset from step N on, nor in the last fifth of the run"),
+        number("--refine-tail", "refine_tail", &F::refineTail, 0, 1, "F",
+               "share of the run at its end without densification or pruning (opacity resets end a fifth before the end)"),
         number("--refine-every", "refine_every", &F::refineEvery, 1, 10000000, "K", "densify and prune every K steps"),
         number("--reset-every", "reset_every", &F::resetEvery, 1, 10000000, "K", "opacity reset every K steps"),
         number("--checkpoint-every", "checkpoint_every", &F::checkpointEvery, 0, 10000000, "K", "write RUN/checkpoint.bin every K steps (0: never)"),
@@ -111,7 +114,9 @@ const options::Table<DatasetOptions>& datasetOptionTable() {
 RefineSchedule RefineSchedule::of(const FitOptions& o) {
   RefineSchedule r;
   r.start = o.refineStart;
-  r.end = o.freezeGeometry ? 0 : std::min(o.refineStop, o.steps - o.steps / 5);  // frozen: no refinement at all
+  // Frozen geometry: no refinement at all.
+  r.resetEnd = o.freezeGeometry ? 0 : std::min(o.refineStop, o.steps - o.steps / 5);
+  r.end = o.freezeGeometry ? 0 : std::min(o.refineStop, o.steps - int(std::floor(o.refineTail * o.steps)));
   r.every = std::max(1, o.refineEvery);
   r.resetEvery = std::max(1, o.resetEvery);
   return r;

@@ -53,6 +53,7 @@ struct FitOptions {
   double growScale3d = 0.01;       // times the extent: clone below, split above
   double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset
   int refineStart = 500, refineStop = 15000, refineEvery = 100, resetEvery = 3000;
+  double refineTail = 0.2;  // share of the run at its end without densification or pruning
   int checkpointEvery = 1000;
   int logEvery = 100;
   LearningRates lr;
@@ -66,18 +67,19 @@ const options::Table<FitOptions>& fitOptionTable();
 // The dataset reader's options that a fit records (downscale, held-out views).
 const options::Table<DatasetOptions>& datasetOptionTable();
 
-// When densification, pruning and opacity resets run. A run never ends on a model that still has to recover from
-// them: all three stop at refine end = min(refineStop, steps - steps / 5), so the last fifth of every run (at
-// least) only optimizes. 3DGS and gsplat stop at half of their 30k steps for the same reason.
+// When densification, pruning and opacity resets run. A run never ends on a model that still has to recover from a
+// reset: resets stop at resetEnd = min(refineStop, steps - steps / 5), so the last fifth of every run is free of
+// them (3DGS and gsplat stop at half of their 30k steps for the same reason). Densification and pruning stop at
+// end = min(refineStop, steps - refineTail x steps).
 struct RefineSchedule {
-  int start = 0, end = 0, every = 1, resetEvery = 1;
+  int start = 0, end = 0, resetEnd = 0, every = 1, resetEvery = 1;
   static RefineSchedule of(const FitOptions& o);
   // Whether the step from `step` to step + 1 gathers the 2D gradient statistics that densification reads.
   bool gathers(int step) const { return step < end; }
   // Densify + prune after the step that made the step count `s`.
   bool refines(int s) const { return s > start && s < end && s % every == 0; }
   // Opacity reset after the step that made the step count `s` (after that step's densification).
-  bool resets(int s) const { return s > 0 && s < end && s % resetEvery == 0; }
+  bool resets(int s) const { return s > 0 && s < resetEnd && s % resetEvery == 0; }
 };
 
 }  // namespace splatrel

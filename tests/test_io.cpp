@@ -112,6 +112,26 @@ TEST_CASE("PLY round trip keeps every parameter and feature", "[io]") {
   bad.group(ParamGroup::Means)[7] = NAN;
   writeGaussianPly((d / "c.ply").string(), bad, 0);
   CHECK(errorOf([&] { readGaussianPly((d / "c.ply").string()); }).find("means") != std::string::npos);
+  // Opacity logits of +-inf (what splat-transform writes for opaque splats) are clamped, NaN is not.
+  GaussianModel opaque = m;
+  opaque.group(ParamGroup::OpacityLogits)[1] = INFINITY;
+  opaque.group(ParamGroup::OpacityLogits)[2] = -INFINITY;
+  writeGaussianPly((d / "inf.ply").string(), opaque, 3);
+  const GaussianModel ro = readGaussianPly((d / "inf.ply").string());
+  CHECK(ro.group(ParamGroup::OpacityLogits)[1] == 20.0f);
+  CHECK(ro.group(ParamGroup::OpacityLogits)[2] == -20.0f);
+  CHECK(ro.group(ParamGroup::OpacityLogits)[0] == m.group(ParamGroup::OpacityLogits)[0]);
+  opaque.group(ParamGroup::OpacityLogits)[1] = NAN;
+  writeGaussianPly((d / "nan.ply").string(), opaque, 3);
+  CHECK(errorOf([&] { readGaussianPly((d / "nan.ply").string()); }).find("opacity") != std::string::npos);
+  // A compressed PLY is named as such.
+  std::ofstream((d / "packed.ply").string(), std::ios::binary)
+      << "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\nelement vertex 1\nproperty uint packed_position\n"
+         "property uint packed_rotation\nend_header\n"
+      << std::string(8, '\0');
+  const std::string packed = errorOf([&] { readGaussianPly((d / "packed.ply").string()); });
+  CHECK(packed.find("compressed splat PLY") != std::string::npos);
+  CHECK(packed.find("packed.ply") != std::string::npos);
   fs::remove_all(d);
 }
 

@@ -58,6 +58,10 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
   writeFileAtomic(path, out);
 }
 
+namespace {
+constexpr float kOpacityLogitClamp = 20.0f;
+}  // namespace
+
 GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw std::runtime_error(path + ": cannot open");
@@ -65,6 +69,12 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   const ply::Element* vertex = header.find("vertex");
   static const std::vector<ply::Property> kNone;
   const std::vector<ply::Property>& props = vertex ? vertex->properties : kNone;  // none: refused as missing x below
+  // SuperSplat / splat-transform's compressed PLY: quantized chunks, not 3DGS floats.
+  bool packed = header.find("chunk") != nullptr;
+  for (const auto& p : props) packed = packed || p.name.rfind("packed_", 0) == 0;
+  if (packed)
+    throw std::runtime_error(path + ": a compressed splat PLY ('chunk' element, packed_* properties, as SuperSplat and splat-transform "
+                                    "write .compressed.ply); convert it to a standard 3DGS PLY first (splat-transform IN.compressed.ply OUT.ply)");
   for (const auto& p : props)
     if (p.type != "float" && p.type != "float32") throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
   if (header.format != "binary_little_endian") throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
@@ -102,7 +112,10 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
     for (int c = 0; c < 3; ++c) s[c] = v("f_dc_" + std::to_string(c));
     for (int c = 0; c < 3; ++c)
       for (int k = 1; k < K; ++k) s[k * 3 + c] = v("f_rest_" + std::to_string(c * (K - 1) + k - 1));
-    m.group(ParamGroup::OpacityLogits)[i] = v("opacity");
+    // splat-transform writes +inf for fully opaque splats (and -inf for invisible ones): clamped to a logit whose
+    // sigmoid is 1 (or 0) in float, so the model stays finite and trainable. NaN is still refused below.
+    const float logit = v("opacity");
+    m.group(ParamGroup::OpacityLogits)[i] = std::isinf(logit) ? std::copysign(kOpacityLogitClamp, logit) : logit;
     for (int k = 0; k < 3; ++k) m.group(ParamGroup::LogScales)[3 * i + k] = v("scale_" + std::to_string(k));
     for (int k = 0; k < 4; ++k) m.group(ParamGroup::Quats)[4 * i + k] = v("rot_" + std::to_string(k));
     for (uint32_t c = 0; c < C; ++c) m.group(ParamGroup::Features)[i * C + c] = v("feat_" + std::to_string(c));

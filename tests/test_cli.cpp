@@ -457,3 +457,40 @@ TEST_CASE("every command answers --help and help CMD with its usage and flags an
   CHECK(missing.code == 1);  // the run is not there: a runtime error
   CHECK(missing.output.find("/nonexistent/run") != std::string::npos);
 }
+
+TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overwrite, which leaves nothing stale", "[cli]") {
+  fs::path dir = splatrel::test::freshTempDir("cli_overwrite");
+  fs::path data = tinyScene(dir), run = dir / "run";
+  REQUIRE(runCli("fit " + data.string() + " -o " + run.string() + " --steps 20 --log-every 10 --test-every 4 --init-points 200").code == 0);
+  REQUIRE(fs::exists(run / "eval.json"));
+  const std::string firstPly = [&] {
+    std::ifstream f(run / "point_cloud.ply", std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), {});
+  }();
+  std::ofstream(run / "notes.txt") << "mine";
+  // Refused: nothing changes.
+  Result r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 10 --test-every 4 --init-points 200");
+  INFO(r.output);
+  CHECK(r.code == 2);
+  CHECK(r.output.find("--overwrite") != std::string::npos);
+  CHECK(r.output.find("--resume") != std::string::npos);
+  CHECK(runCli("fit " + data.string() + " -o " + run.string() + " --resume --overwrite").code == 2);
+  // --overwrite: a new fit, a progress log of its own steps only, no eval.json of the old model, the user's file kept.
+  r = runCli("fit " + data.string() + " -o " + run.string() + " --overwrite --steps 10 --log-every 10 --no-eval --test-every 4 --init-points 100");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(r.output.find("kept " + (run / "notes.txt").string()) != std::string::npos);
+  CHECK(fs::exists(run / "notes.txt"));
+  CHECK_FALSE(fs::exists(run / "eval.json"));
+  std::ifstream log(run / "progress.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(log, line)) {
+    ++lines;
+    CHECK(nlohmann::json::parse(line)["step"].get<int>() <= 10);
+  }
+  CHECK(lines == 1);
+  const nlohmann::json cfg = readJson(run / "config.json");
+  CHECK(cfg["steps"] == 10);
+  fs::remove_all(dir);
+}

@@ -25,6 +25,7 @@ printf "|%s|%s|%s|%s|%s|\n" "$(printf -- '-%.0s' {1..52})" "--------------------
 for set in "${SETS[@]}"; do
   name=${set%%|*}; flags=${set#*|}
   echo 0 > "$OUT/rss"
+  rm -rf "$OUT/run"  # a fresh RUN each (fit refuses a non-empty one)
   TIME=(); [ -x /usr/bin/time ] && TIME=(/usr/bin/time -f "%M" -o "$OUT/rss")  # peak RSS (Debian package "time")
   # shellcheck disable=SC2086
   "${TIME[@]}" "$BIN" fit "$DATA" -o "$OUT/run" --downscale 4 --steps 2900 --checkpoint-every 0 $flags > "$OUT/log" 2>&1 \

@@ -21,7 +21,7 @@ if [ -z "${DATA:-}" ]; then
 fi
 FIELDS=""
 [ -f "$DATA/relations/store.bin" ] && FIELDS="--fields"
-./build/splatrel fit "$DATA" -o "$OUT/fit" --steps "${STEPS:-1500}" $FIELDS
+./build/splatrel fit "$DATA" -o "$OUT/fit" --overwrite --steps "${STEPS:-1500}" $FIELDS
 ./build/splatrel render "$OUT/fit" --camera 0 -o "$OUT/renders"
 if [ -n "$FIELDS" ] && [ -f "$DATA/relationships.json" ]; then
   echo "relation queries on the held-out views (hit@1: the top instance is a true answer; chance: a random pick):"

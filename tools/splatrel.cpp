@@ -73,6 +73,7 @@ DATA: a folder with transforms_train.json (Blender), transforms.json (nerfstudio
 fit options (defaults in parentheses):
 @FIT_OPTIONS@  --resume                   continue from RUN/checkpoint.bin with RUN/config.json's options (flags given override them)
   --no-eval                  skip the evaluation on held-out views at the end
+  --overwrite                replace an earlier fit in RUN (its files and eval results); without it a non-empty RUN is refused
 common:
   --device D           Vulkan device: index or name substring (default: first GPU, else lavapipe)
 )";
@@ -117,15 +118,34 @@ void printProfile(const StageProfile& p) {
   std::printf("\n");
 }
 
+// --overwrite: what fit and the commands after it write into RUN goes, so nothing stale stays beside new results;
+// anything else there is kept and named.
+void clearRunOutputs(const std::string& run) {
+  static const std::set<std::string> kFiles = {"config.json", "point_cloud.ply", "checkpoint.bin", "progress.jsonl", "profile.json",
+                                                "fields.bin", "fields_eval.json", "graph_eval.json", "eval.json"};
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(run, ec)) {
+    const std::string name = e.path().filename().string();
+    const bool evalAtScale = name.rfind("eval_downscale", 0) == 0 && e.path().extension() == ".json";
+    if (kFiles.count(name) || evalAtScale) fs::remove(e.path());
+    else std::printf("--overwrite: kept %s (not written by fit or eval)\n", e.path().c_str());
+  }
+}
+
 int cmdFit(int argc, char** argv) {
   const auto& table = fitCommandTable();
-  std::set<std::string> valueFlags{"-o", "--device"}, switches{"--resume", "--no-eval"};
+  std::set<std::string> valueFlags{"-o", "--device"}, switches{"--resume", "--no-eval", "--overwrite"};
   for (const auto& o : table) (o.isSwitch() ? switches : valueFlags).insert(o.flag);
   cli::Args a(argc, argv, 2, valueFlags, switches);
   if (a.positional().size() != 1) throw cli::UsageError("fit takes one DATA folder");
   if (!a.has("-o")) throw cli::UsageError("fit needs -o RUN (the output folder)");
   const std::string data = a.positional()[0], run = a.str("-o");
   const std::string cfgPath = (fs::path(run) / "config.json").string();
+  // A RUN with an earlier fit's files is continued (--resume) or replaced (--overwrite), never mixed with new ones.
+  if (a.has("--resume") && a.has("--overwrite")) throw cli::UsageError("--resume continues RUN, --overwrite replaces it: give one");
+  std::error_code ec;
+  if (!a.has("--resume") && fs::is_directory(run, ec) && !fs::is_empty(run, ec) && !a.has("--overwrite"))
+    throw cli::UsageError(run + " is not empty (an earlier fit?): --resume continues it, --overwrite replaces what splatrel wrote there");
   // Everything is checked before anything is written: a refused run leaves RUN as it was.
   FitCommandOptions opt;
   if (a.has("--resume") && fs::exists(cfgPath)) options::fromJson(table, readRunConfig(run), opt, cfgPath);
@@ -181,6 +201,7 @@ int cmdFit(int argc, char** argv) {
     if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
     else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
   }
+  if (a.has("--overwrite")) clearRunOutputs(run);
   if (!fields) fs::remove(fs::path(run) / "fields.bin");  // decoders of an earlier fit would not match these latents
   json cfg = options::toJson(table, opt);
   cfg["data"] = fs::absolute(data).string();
@@ -387,7 +408,7 @@ void printCommandHelp(const std::string& cmd, const cli::HelpRequested& h) {
   for (const auto& f : h.valueFlags) flags += "  " + f + " VALUE\n";
   for (const auto& f : h.switches) flags += "  " + f + "\n";
   if (cmd != "fit" && !flags.empty()) out += "\nflags (docs/cli.md says what each does and its default):\n" + flags;
-  if (cmd == "fit") out += "  --resume\n  --no-eval\n  -o RUN\n  --device D\n";
+  if (cmd == "fit") out += "  --resume\n  --overwrite\n  --no-eval\n  -o RUN\n  --device D\n";
   std::fputs(out.c_str(), stdout);
 }
 }  // namespace

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <array>
+#include <set>
 
 #include "fields/scene/scene_dataset.h"
 #include "fields/supervision/mask_io.h"
@@ -33,19 +35,32 @@ MaskRegion region(int W, int H, int id, const std::function<bool(int, int)>& ins
 
 using test::encodeCocoRle;
 
-// Checks that the label of `a` on `img` shows exactly the glyphs of its number (white on the dark box).
-bool labelShowsMark(const Image& img, const MarkAnchor& a) {
-  auto g = markGlyphs(std::to_string(a.mark));
-  const int s = markGlyphScale(img.width, img.height), pad = s + 1;
-  int gw = int(g[0].size()) * s, gh = 7 * s, bw = gw + 2 * pad, bh = gh + 2 * pad;
-  int x0 = std::clamp(a.x - bw / 2, 0, std::max(0, img.width - bw)), y0 = std::clamp(a.y - bh / 2, 0, std::max(0, img.height - bh));
-  for (int y = 0; y < bh; ++y)
-    for (int x = 0; x < bw; ++x) {
-      int gx = x - pad, gy = y - pad;
-      bool on = gx >= 0 && gy >= 0 && gx < gw && gy < gh && g[gy / s][gx / s] == '#';
-      if (img.at(x0 + x, y0 + y, 0) != (on ? 1.0f : 0.08f)) return false;
+// A label as drawn: its box dark where the number is not, white strokes of the number inside it (and nowhere
+// outside), at least some of both.
+bool labelDrawn(const Image& img, const MarkLabel& l) {
+  size_t ink = 0, dark = 0;
+  for (int y = l.y0; y < l.y1; ++y)
+    for (int x = l.x0; x < l.x1; ++x) {
+      const float v = img.at(x, y, 0);
+      if (v > 0.6f) ++ink;
+      else if (std::abs(v - 0.08f) < 1e-6f) ++dark;
+      else if (v < 0.08f || v > 1.0f) return false;
     }
-  return true;
+  return ink >= 4 && dark > ink;
+}
+
+// A crowded view: a grid of cols x rows cells, each its own mask, every other row shifted by half a cell (its end
+// cells a cell and a half wide, one cell fewer), small enough that a label takes most of its cell.
+std::vector<uint16_t> crowdedMarks(int W, int H, int cols, int rows) {
+  std::vector<uint16_t> map(size_t(W) * H, 0);
+  const int cw = W / cols, ch = H / rows;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const int r = std::min(rows - 1, y / ch), shift = (r % 2) * cw / 2;
+      const int c = std::clamp((x + shift) / cw, shift ? 1 : 0, cols - 1);
+      map[size_t(y) * W + x] = uint16_t(1 + r * cols + c);
+    }
+  return map;
 }
 
 }  // namespace
@@ -79,8 +94,16 @@ TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyp
     CHECK(a.interior >= 4.0f);
   }
   Image rgb{W, H, 3, std::vector<float>(size_t(W) * H * 3, 0.5f)};
-  Image img = drawSetOfMark(rgb, map, anchors, 0.15f);
-  for (const auto& a : anchors) CHECK(labelShowsMark(img, a));
+  const auto labels = placeMarkLabels(map, W, H);
+  REQUIRE(labels.size() == 4);
+  Image img = drawSetOfMark(rgb, map, labels, 0.15f);
+  for (const auto& l : labels) {
+    INFO("mark " << l.mark);
+    CHECK(labelDrawn(img, l));
+    // The L's arms are 10 pixels thick: no label box fits inside; every other mask holds its own.
+    const int source = [&] { for (auto& m : som) if (m.mark == l.mark) return m.sourceId; return 0; }();
+    CHECK(l.insideMask == (source != 4));
+  }
   // Inside a mask, away from its edge and label: 85% image + 15% mark color; outside every mask: untouched.
   float tint = img.at(140, 105, 0);
   CHECK(std::abs(tint - 0.5f) > 0.01f);
@@ -88,6 +111,35 @@ TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyp
   CHECK(img.at(2, 2, 0) == 0.5f);
   // Capped at the largest 2.
   CHECK(somNumbering(masks, 2).size() == 2);
+}
+
+TEST_CASE("Set-of-Mark labels in a crowded view: drawn with the font, never overlapping, each inside its own mask", "[som]") {
+  const int W = 192, H = 192;
+  const std::vector<uint16_t> map = crowdedMarks(W, H, 8, 8);
+  std::set<int> present(map.begin(), map.end());
+  REQUIRE(present.size() == 60);
+  const auto labels = placeMarkLabels(map, W, H);
+  REQUIRE(labels.size() == 60);
+  Image rgb{W, H, 3, std::vector<float>(size_t(W) * H * 3, 0.5f)};
+  const Image img = drawSetOfMark(rgb, map, labels, 0.15f);
+  for (size_t i = 0; i < labels.size(); ++i) {
+    const MarkLabel& a = labels[i];
+    INFO("mark " << a.mark << " box " << a.x0 << "," << a.y0 << " - " << a.x1 << "," << a.y1 << " font " << a.fontPixels);
+    CHECK(a.insideMask);
+    CHECK(a.fontPixels >= 9);
+    for (int y = a.y0; y < a.y1; ++y)
+      for (int x = a.x0; x < a.x1; ++x)
+        if (map[size_t(y) * W + x] != a.mark) FAIL_CHECK("box pixel " << x << "," << y << " is mark " << map[size_t(y) * W + x]);
+    CHECK(labelDrawn(img, a));
+    for (size_t j = i + 1; j < labels.size(); ++j) {
+      const MarkLabel& b = labels[j];
+      CHECK_FALSE((a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1));
+    }
+  }
+  // The two-digit labels are wider than the one-digit ones: the font's own advance, not a fixed cell.
+  CHECK(labels[20].x1 - labels[20].x0 > labels[3].x1 - labels[3].x0);
+  // The same labels twice (placement and FreeType rendering are deterministic).
+  CHECK(drawSetOfMark(rgb, map, placeMarkLabels(map, W, H), 0.15f).pixels == img.pixels);
 }
 
 TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask", "[som]") {
@@ -110,7 +162,13 @@ TEST_CASE("Set-of-Mark on a rendered scene: every mark inside its mask", "[som]"
     Image img = loadImage((dir / "som" / (std::string(stem) + ".png")).string());
     CHECK(img.width == 192);
     size_t n = 0;
+    std::vector<std::array<int, 4>> boxes;
     for (const auto& m : marks["marks"]) {
+      if (m.contains("label_box")) {
+        const std::array<int, 4> b{m["label_box"][0], m["label_box"][1], m["label_box"][2], m["label_box"][3]};
+        for (const auto& o : boxes) CHECK_FALSE((b[0] < o[2] && o[0] < b[2] && b[1] < o[3] && o[1] < b[3]));
+        boxes.push_back(b);
+      }
       if (!m.contains("anchor")) continue;
       int x = m["anchor"][0], y = m["anchor"][1];
       CHECK(map[size_t(y) * 192 + x] == m["mark"].get<int>());

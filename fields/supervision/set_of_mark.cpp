@@ -8,14 +8,6 @@ namespace splatrel {
 
 namespace {
 
-// 5x7 digits, one row per string.
-const char* const kDigits[10][7] = {
-    {".###.", "#...#", "#..##", "#.#.#", "##..#", "#...#", ".###."}, {"..#..", ".##..", "..#..", "..#..", "..#..", "..#..", ".###."},
-    {".###.", "#...#", "....#", "...#.", "..#..", ".#...", "#####"}, {"#####", "...#.", "..#..", "...#.", "....#", "#...#", ".###."},
-    {"...#.", "..##.", ".#.#.", "#..#.", "#####", "...#.", "...#."}, {"#####", "#....", "####.", "....#", "....#", "#...#", ".###."},
-    {"..##.", ".#...", "#....", "####.", "#...#", "#...#", ".###."}, {"#####", "....#", "...#.", "..#..", ".#...", ".#...", ".#..."},
-    {".###.", "#...#", "#...#", ".###.", "#...#", "#...#", ".###."}, {".###.", "#...#", "#...#", ".####", "....#", "...#.", ".##.."}};
-
 // Distinct, saturated colors: golden-angle hues.
 void markColor(int mark, float rgb[3]) {
   float h = std::fmod(float(mark) * 137.508f, 360.0f) / 60.0f, s = 0.85f, v = 0.95f;
@@ -34,32 +26,7 @@ void markColor(int mark, float rgb[3]) {
 
 }  // namespace
 
-namespace {
-struct LabelBox {
-  int x0, y0, x1, y1;
-};
-// The dark box a mark's number is drawn in, centred on the anchor and kept inside the image.
-LabelBox labelBoxOf(int W, int H, int x, int y, int mark) {
-  const int s = markGlyphScale(W, H), pad = s + 1;
-  const int digits = int(std::to_string(mark).size());
-  const int bw = (6 * digits - 1) * s + 2 * pad, bh = 7 * s + 2 * pad;
-  int x0 = std::clamp(x - bw / 2, 0, std::max(0, W - bw)), y0 = std::clamp(y - bh / 2, 0, std::max(0, H - bh));
-  return {x0, y0, x0 + bw, y0 + bh};
-}
-}  // namespace
-
-std::vector<std::string> markGlyphs(const std::string& digits) {
-  std::vector<std::string> rows(7);
-  for (size_t i = 0; i < digits.size(); ++i) {
-    int d = digits[i] - '0';
-    for (int r = 0; r < 7; ++r) rows[r] += (i ? "." : "") + std::string(kDigits[d][r]);
-  }
-  return rows;
-}
-
-int markGlyphScale(int width, int height) { return std::max(1, int(std::lround(std::min(width, height) / 160.0))); }
-
-std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int H) {
+std::vector<int> markInteriorDistance(const std::vector<uint16_t>& map, int W, int H) {
   // Two-pass 3-4 chamfer distance to the nearest pixel of another mark (outside the image counts as another).
   const int inf = 1 << 29;
   std::vector<int> d(map.size(), inf);
@@ -76,6 +43,27 @@ std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int
   for (int y = H - 1; y >= 0; --y)
     for (int x = W - 1; x >= 0; --x)
       if (map[size_t(y) * W + x]) relax(x, y, 1, 0, 3), relax(x, y, 0, 1, 3), relax(x, y, 1, 1, 4), relax(x, y, -1, 1, 4);
+  return d;
+}
+
+namespace {
+// The box the 5x7-glyph labels used to take (scale = min(W, H) / 160): where anchors keep clear of each other.
+// Kept for the anchors, which the teacher, the evaluation's clicks and the viewer use; the drawn labels are
+// placed on their own (mark_labels.h).
+struct LabelBox {
+  int x0, y0, x1, y1;
+};
+LabelBox labelBoxOf(int W, int H, int x, int y, int mark) {
+  const int s = std::max(1, int(std::lround(std::min(W, H) / 160.0))), pad = s + 1;
+  const int digits = int(std::to_string(mark).size());
+  const int bw = (6 * digits - 1) * s + 2 * pad, bh = 7 * s + 2 * pad;
+  int x0 = std::clamp(x - bw / 2, 0, std::max(0, W - bw)), y0 = std::clamp(y - bh / 2, 0, std::max(0, H - bh));
+  return {x0, y0, x0 + bw, y0 + bh};
+}
+}  // namespace
+
+std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int H) {
+  const std::vector<int> d = markInteriorDistance(map, W, H);
   // Candidates per mark, most interior first; marks placed smallest first (they have the fewest places), each at
   // its most interior pixel whose label box does not cover an already placed label.
   std::map<int, std::vector<std::pair<int, uint32_t>>> cand;  // mark -> (distance, pixel)
@@ -112,7 +100,7 @@ std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& map, int W, int
   return out;
 }
 
-Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& map, const std::vector<MarkAnchor>& anchors, float alpha) {
+Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& map, const std::vector<MarkLabel>& labels, float alpha) {
   Image out = rgb;
   const int W = rgb.width, H = rgb.height;
   for (int y = 0; y < H; ++y)
@@ -129,19 +117,7 @@ Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& map, const st
       float a = edge ? 0.8f : alpha;
       for (int k = 0; k < 3; ++k) out.at(x, y, k) = (1 - a) * rgb.at(x, y, k) + a * c[k];
     }
-  const int s = markGlyphScale(W, H), pad = s + 1;
-  for (const MarkAnchor& an : anchors) {
-    std::vector<std::string> g = markGlyphs(std::to_string(an.mark));
-    int gw = int(g[0].size()) * s, gh = 7 * s;
-    LabelBox b = labelBoxOf(W, H, an.x, an.y, an.mark);
-    const int x0 = b.x0, y0 = b.y0;
-    for (int y = y0; y < std::min(H, b.y1); ++y)
-      for (int x = x0; x < std::min(W, b.x1); ++x) {
-        int gx = (x - x0 - pad), gy = (y - y0 - pad);
-        bool on = gx >= 0 && gy >= 0 && gx < gw && gy < gh && g[gy / s][gx / s] == '#';
-        for (int k = 0; k < 3; ++k) out.at(x, y, k) = on ? 1.0f : 0.08f;
-      }
-  }
+  drawMarkLabels(out, labels);
   return out;
 }
 

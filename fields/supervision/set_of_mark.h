@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "engine/io/image_io.h"
+#include "fields/supervision/mark_labels.h"
 
 namespace splatrel {
 
@@ -20,16 +21,13 @@ struct MarkAnchor {
 // candidates stay off the outer quarter of the mask, else the most interior pixel is used).
 std::vector<MarkAnchor> markAnchors(const std::vector<uint16_t>& markMap, int width, int height);
 
-// Glyph scale for an image: digits are 5x7 cells of scale x scale pixels (legible to a model at any size).
-int markGlyphScale(int width, int height);
+// Per pixel of a mask, the 3-4 chamfer distance (3 per pixel step) to the nearest pixel of another mark, of no
+// mask or outside the image; 1 << 29 where there is no mask.
+std::vector<int> markInteriorDistance(const std::vector<uint16_t>& markMap, int width, int height);
 
 // The Set-of-Mark image: each mask tinted with its color at `alpha` (the paper's 0.15) and outlined, and its
-// number in white on a dark box at its anchor. `rgb` is 3-channel.
-Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& markMap, const std::vector<MarkAnchor>& anchors,
-                    float alpha = 0.15f);
-
-// The bitmap of a digit string as drawn (rows of '#' and '.'), for tests that check what is on the image.
-std::vector<std::string> markGlyphs(const std::string& digits);
+// number in white on a dark box (placeMarkLabels). `rgb` is 3-channel.
+Image drawSetOfMark(const Image& rgb, const std::vector<uint16_t>& markMap, const std::vector<MarkLabel>& labels, float alpha = 0.15f);
 
 // The paper's two-stage prompt (object identification, then relationships and affordances), asking for JSON.
 const std::string& setOfMarkPrompt();

@@ -47,12 +47,15 @@ size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogF
     auto masks = somNumbering(loadMasks(f.maskPath, rgb.width, rgb.height), maxMasks);
     auto map = compositeMarks(masks, rgb.width, rgb.height);
     auto anchors = markAnchors(map, rgb.width, rgb.height);
-    savePng(somImagePath(dataDir, f.stem), drawSetOfMark(rgb, map, anchors));
+    const auto labels = placeMarkLabels(map, rgb.width, rgb.height);
+    savePng(somImagePath(dataDir, f.stem), drawSetOfMark(rgb, map, labels));
     json marks = json::array();
     for (const auto& m : masks) {
       json e{{"mark", m.mark}, {"source_id", m.sourceId}, {"area", m.area}};
       for (const auto& a : anchors)
         if (a.mark == m.mark) e["anchor"] = {a.x, a.y};
+      for (const auto& l : labels)
+        if (l.mark == m.mark) e["label_box"] = {l.x0, l.y0, l.x1, l.y1};
       marks.push_back(e);  // a mask hidden entirely under smaller ones has no anchor
     }
     writeFileAtomic((fs::path(somDir(dataDir)) / (f.stem + ".json")).string(),

@@ -1,0 +1,31 @@
+// The documentation as a newcomer reads it: no path of the machine it was written on (a temporary folder, a home or
+// work directory), so every command and script it cites is one in the repository.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+TEST_CASE("docs and README name no machine paths", "[docs]") {
+  const fs::path root = SPLATREL_SOURCE_DIR;
+  std::vector<fs::path> files = {root / "README.md"};
+  for (const auto& e : fs::directory_iterator(root / "docs"))
+    if (e.path().extension() == ".md") files.push_back(e.path());
+  REQUIRE(files.size() >= 5);
+  const std::regex machinePath(R"((^|[\s`'"(=])(/tmp|/work|/root|/home|/Users|/mnt)/[^\s`'")]*)");
+  for (const auto& f : files) {
+    std::ifstream in(f);
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) {
+      ++n;
+      std::smatch m;
+      if (std::regex_search(line, m, machinePath)) FAIL_CHECK(f.filename().string() << ":" << n << " names a machine path: " << m.str(0));
+    }
+  }
+}

@@ -96,6 +96,33 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
   fs::remove_all(run);
 }
 
+TEST_CASE("fit on beer-colmap without its SfM points (random initialization) reaches its PSNR floor", "[fit]") {
+  // A capture with transforms.json and no point cloud starts from random points: the case issue 34 found a loss
+  // on. `splatrel fit beer-colmap --downscale 8 --steps 1000 --init random --init-points 10000`.
+  REQUIRE_SHARED_DATA(dir, "beer-colmap");
+  DatasetOptions d;
+  d.downscale = 8;
+  Dataset ds = loadDataset(dir, d);
+  REQUIRE(ds.test.size() == 9);
+  VulkanContext& ctx = test::gpu();
+  fs::path run = runDir("beer_random");
+  FitOptions o;
+  o.steps = 1000;
+  o.init = "random";
+  o.initPoints = 10000;
+  o.checkpointEvery = 0;
+  o.logEvery = 1000000;
+  Trainer t(ctx, ds, o, run.string());
+  t.run();
+  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background);
+  WARN("beer-colmap at 90x160 from 10k random points, 1000 steps: test PSNR " << r.meanPsnr << " dB, SSIM " << r.meanSsim << ", "
+                                                                              << t.model().count << " Gaussians");
+  CHECK(r.meanPsnr >= 22.0);  // measured 22.53 dB, SSIM 0.805, 10.9k Gaussians (docs/perf.md)
+  CHECK(r.meanSsim >= 0.78);
+  CHECK(ctx.validationMessages() == 0);
+  fs::remove_all(run);
+}
+
 TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
   // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited), per-view

@@ -419,9 +419,11 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   REQUIRE(r.code == 0);
   const std::string html = splatrel::readFileBytes(page.string());
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
-                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor"})
+                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training",
+                        "<polyline", "Held-out views: render | photo", "ms per step", "splatrel fit "})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
+  CHECK(html.find(dir.string()) == std::string::npos);  // paths relative to the page, not the machine's
 }
 
 TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1", "[cli]") {

@@ -8,10 +8,16 @@
 #include <fstream>
 #include <sstream>
 
+#include <unistd.h>
+
 #include "engine/io/base64.h"
+#include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
+#include "engine/train/evaluate.h"
+#include "engine/vulkan/vulkan_context.h"
 #include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"
+#include "tools/environment.h"
 #include "tools/run_files.h"
 
 namespace splatrel {
@@ -38,12 +44,16 @@ std::string num(double v, int digits = 3) {
   return b;
 }
 
+// Inline picture bytes as a figure at its own size (up to the page width; a click shows it whole, scrolling).
+std::string figureBytes(const std::string& bytes, const std::string& mime, const std::string& caption) {
+  return "<figure><div class=\"pic\"><img src=\"data:" + mime + ";base64," + base64Encode(bytes) + "\" alt=\"" + esc(caption) +
+         "\" title=\"click: full size\" onclick=\"this.parentNode.classList.toggle('full')\"></div><figcaption>" + esc(caption) +
+         "</figcaption></figure>\n";
+}
+
 // An image file as an inline <img> (PNG or SVG), with a caption.
 std::string figure(const fs::path& p, const std::string& caption) {
-  const std::string bytes = readFileBytes(p.string());
-  const std::string mime = p.extension() == ".svg" ? "image/svg+xml" : "image/png";
-  return "<figure><img src=\"data:" + mime + ";base64," + base64Encode(bytes) + "\" alt=\"" + esc(caption) + "\"><figcaption>" + esc(caption) +
-         "</figcaption></figure>\n";
+  return figureBytes(readFileBytes(p.string()), p.extension() == ".svg" ? "image/svg+xml" : "image/png", caption);
 }
 
 json readJsonIf(const fs::path& p) {
@@ -62,10 +72,115 @@ double getNum(const json& j, std::initializer_list<const char*> path) {
   }
   return x->is_number() ? x->get<double>() : 0.0;
 }
+// A path as the page shows it: relative to the page's folder, never the machine's absolute path.
+std::string pagePath(const fs::path& p, const fs::path& pageDir) {
+  std::error_code ec;
+  const fs::path r = fs::relative(fs::absolute(p), fs::absolute(pageDir.empty() ? fs::path(".") : pageDir), ec);
+  return ec || r.empty() ? p.filename().string() : r.string();
+}
+
+// A line chart of one series as inline SVG (steps on x).
+std::string lineChart(const std::vector<std::pair<double, double>>& pts, const std::string& title, const std::string& unit) {
+  if (pts.size() < 2) return "";
+  double x0 = pts.front().first, x1 = pts.back().first, y0 = pts[0].second, y1 = pts[0].second;
+  for (const auto& [x, y] : pts) y0 = std::min(y0, y), y1 = std::max(y1, y);
+  if (y1 - y0 < 1e-9) y1 = y0 + 1;
+  const double W = 520, H = 180, L = 56, B = 28, T = 22;
+  auto px = [&](double x) { return L + (x - x0) / std::max(1e-9, x1 - x0) * (W - L - 10); };
+  auto py = [&](double y) { return T + (1 - (y - y0) / (y1 - y0)) * (H - T - B); };
+  std::ostringstream o;
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" class=\"chart\">"
+    << "<text x=\"" << L << "\" y=\"14\" font-size=\"13\">" << esc(title) << "</text>"
+    << "<line x1=\"" << L << "\" y1=\"" << H - B << "\" x2=\"" << W - 10 << "\" y2=\"" << H - B << "\" stroke=\"#999\"/>"
+    << "<line x1=\"" << L << "\" y1=\"" << T << "\" x2=\"" << L << "\" y2=\"" << H - B << "\" stroke=\"#999\"/>";
+  for (double v : {y0, (y0 + y1) / 2, y1})
+    o << "<text x=\"" << L - 4 << "\" y=\"" << py(v) + 4 << "\" font-size=\"11\" text-anchor=\"end\">" << num(v, v > 10 ? 1 : 3) << "</text>";
+  for (double v : {x0, (x0 + x1) / 2, x1})
+    o << "<text x=\"" << px(v) << "\" y=\"" << H - 10 << "\" font-size=\"11\" text-anchor=\"middle\">" << long(v) << "</text>";
+  o << "<polyline fill=\"none\" stroke=\"#1f6fb4\" stroke-width=\"1.5\" points=\"";
+  for (const auto& [x, y] : pts) o << num(px(x), 1) << "," << num(py(y), 1) << " ";
+  o << "\"/><text x=\"" << W - 10 << "\" y=\"14\" font-size=\"11\" text-anchor=\"end\" fill=\"#555\">x: step" << (unit.empty() ? "" : ", y: " + unit)
+    << "</text></svg>";
+  return o.str();
+}
+
+// The fit as run: its command line (the options that differ from the defaults), curves, timings.
+void trainingSection(std::ostringstream& h, const RunFiles& rf, const std::string& run, const fs::path& pageDir) {
+  h << "<h2>Training</h2>\n";
+  const json defaults = options::toJson(fitCommandTable(), FitCommandOptions{});
+  std::string cmd = "splatrel fit " + pagePath(rf.dataDir, pageDir) + " -o " + pagePath(run, pageDir);
+  for (const auto& o : fitCommandTable()) {
+    if (!rf.config.contains(o.key) || !defaults.contains(o.key) || rf.config[o.key] == defaults[o.key]) continue;
+    const json& v = rf.config[o.key];
+    if (o.isSwitch()) cmd += v == true ? " " + o.flag : "";
+    else cmd += " " + o.flag + " " + (v.is_string() ? v.get<std::string>() : v.dump());
+  }
+  h << "<p><code>" << esc(cmd) << "</code>" << (rf.config.contains("device") ? " on " + esc(rf.config["device"].get<std::string>()) : "")
+    << "</p>\n";
+  std::vector<std::pair<double, double>> loss, psnr;
+  double elapsed = 0;
+  std::ifstream log(fs::path(run) / "progress.jsonl");
+  std::string line;
+  while (std::getline(log, line)) {
+    const json j = json::parse(line, nullptr, false);
+    if (!j.is_object() || !j.contains("step") || !j["step"].is_number()) continue;
+    const double st = j["step"].get<double>();
+    if (j.contains("loss") && j["loss"].is_number()) loss.push_back({st, j["loss"].get<double>()});
+    if (j.contains("psnr") && j["psnr"].is_number()) psnr.push_back({st, j["psnr"].get<double>()});
+    if (j.contains("elapsed_s") && j["elapsed_s"].is_number()) elapsed = j["elapsed_s"].get<double>();
+  }
+  if (loss.size() >= 2)
+    h << "<div>" << lineChart(loss, "training loss (L1 + SSIM term, the logged step's view)", "") << lineChart(psnr, "training PSNR (dB)", "dB")
+      << "</div>\n";
+  else h << "<p class=\"miss\">progress.jsonl: fewer than two logged steps</p>\n";
+  const json prof = readJsonIf(fs::path(run) / "profile.json");
+  if (prof.is_object()) {
+    h << "<p>" << num(elapsed, 1) << " s of training, " << num(getNum(prof, {"ms_per_step"}), 1) << " ms per step over " << prof.value("steps", 0)
+      << " steps; per stage (ms per step):</p>\n<table><tr><th>stage</th><th>clock</th><th>ms per step</th></tr>\n";
+    for (const auto& st : prof.value("stages", json::array()))
+      h << "<tr><td>" << esc(st.value("stage", std::string())) << "</td><td>" << esc(st.value("clock", std::string())) << "</td><td>"
+        << num(st.value("ms_per_step", 0.0), 2) << "</td></tr>\n";
+    h << "</table>\n";
+  }
+}
+
+// Up to four held-out views: the render beside its photo.
+void heldOutSection(std::ostringstream& h, const RunFiles& rf, const std::string& device) {
+  Dataset ds = loadDataset(rf.dataDir, rf.dataset);
+  if (ds.test.empty()) return;
+  std::vector<View> views;
+  for (size_t k = 0; k < ds.test.size() && views.size() < 4; k += std::max<size_t>(1, ds.test.size() / 4)) views.push_back(ds.test[k]);
+  VulkanContext ctx(contextOptions(device));
+  const fs::path tmp = fs::temp_directory_path() / ("splatrel_report_" + std::to_string(::getpid()));
+  const EvalResult r = evaluateViews(ctx, rf.model, rf.shDegree, views, rf.dataset.background, tmp.string());
+  h << "<h2>Held-out views: render | photo</h2>\n";
+  for (size_t i = 0; i < views.size(); ++i) {
+    std::vector<fs::path> pngs;
+    for (const auto& e : fs::directory_iterator(tmp)) pngs.push_back(e.path());
+    std::sort(pngs.begin(), pngs.end());
+    if (i >= pngs.size()) break;
+    const Image render = loadImage(pngs[i].string());
+    const Image& photo = views[i].rgb;
+    Image strip{render.width * 2 + 4, render.height, 3, std::vector<float>(size_t(render.width * 2 + 4) * render.height * 3, 1.0f)};
+    for (int y = 0; y < render.height; ++y)
+      for (int x = 0; x < render.width; ++x)
+        for (int c = 0; c < 3; ++c) {
+          strip.at(x, y, c) = render.at(x, y, c % render.channels);
+          if (x < photo.width && y < photo.height) strip.at(render.width + 4 + x, y, c) = photo.at(x, y, c % photo.channels);
+        }
+    const fs::path png = tmp / "strip.png";
+    savePng(png.string(), strip);
+    h << figureBytes(readFileBytes(png.string()), "image/png",
+                     fs::path(views[i].imagePath).filename().string() + ": PSNR " + num(r.psnr[i], 2) + " dB, SSIM " + num(r.ssim[i], 3));
+    fs::remove(png);
+  }
+  fs::remove_all(tmp);
+}
+
 }  // namespace
 
 int cmdReport(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--include"}, {});
+  cli::Args a(argc, argv, 2, {"-o", "--include", "--device"}, {});
   if (a.positional().size() != 1 || !a.has("-o"))
     throw cli::UsageError("usage: splatrel report RUN -o report.html [--include DIR ...] (DIR: query, graph, segment or render outputs to show)");
   const std::string run = a.positional()[0], out = a.str("-o");
@@ -80,25 +195,28 @@ int cmdReport(int argc, char** argv) {
   const json ev = readJsonIf(fs::path(run) / "eval.json"), fe = readJsonIf(fs::path(run) / "fields_eval.json"),
              ge = readJsonIf(fs::path(run) / "graph_eval.json");
   std::ostringstream h;
-  h << "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>splatrel report: " << esc(run) << "</title>\n"
+  h << "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>splatrel report: " << esc(pagePath(run, parent)) << "</title>\n"
     << "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:0.5em 0}"
        "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}"
-       "figure{display:inline-block;margin:6px;vertical-align:top}figure img{max-width:560px;image-rendering:pixelated}"
-       "figcaption{font-size:0.85em;color:#555;max-width:560px}.miss{color:#999}</style></head><body>\n";
-  h << "<h1>splatrel report</h1>\n<p>Run <code>" << esc(run) << "</code>, data <code>" << esc(rf.dataDir) << "</code>, "
+       "figure{display:inline-block;margin:6px;vertical-align:top;max-width:100%}.pic{max-width:1180px;overflow:hidden}"
+       ".pic img{max-width:100%;cursor:zoom-in}.pic.full{overflow:auto}.pic.full img{max-width:none;cursor:zoom-out}"
+       "figcaption{font-size:0.85em;color:#555}.miss{color:#999}.chart{margin-right:12px}</style></head><body>\n";
+  h << "<h1>splatrel report</h1>\n<p>Run <code>" << esc(pagePath(run, parent)) << "</code>, data <code>" << esc(pagePath(rf.dataDir, parent)) << "</code>, "
     << rf.model.count << " Gaussians, " << rf.model.featureChannels << " feature channels, " << rf.options.fit.steps << " steps.</p>\n";
+  trainingSection(h, rf, run, parent);
   auto missing = [&](const std::string& what, const std::string& how) {
     h << "<p class=\"miss\">" << esc(what) << ": not run (<code>" << esc(how) << "</code>)</p>\n";
   };
   // Color.
   h << "<h2>Color on held-out views</h2>\n";
-  if (ev.is_null()) missing("eval.json", "splatrel eval " + run);
+  if (ev.is_null()) missing("eval.json", "splatrel eval " + pagePath(run, parent));
   else h << "<p>mean PSNR " << num(getNum(ev, {"mean_psnr"}), 2) << " dB, SSIM " << num(getNum(ev, {"mean_ssim"}), 4) << " over "
          << (ev.contains("views") ? ev["views"].size() : 0) << " views.</p>\n";
+  heldOutSection(h, rf, a.str("--device"));
   // Relation queries.
   h << "<h2>Relation queries (held-out views)</h2>\n";
   if (fe.is_null()) {
-    missing("fields_eval.json", "splatrel eval " + run + " --fields");
+    missing("fields_eval.json", "splatrel eval " + pagePath(run, parent) + " --fields");
   } else {
     h << "<table><tr><th>predicate</th><th>queries</th><th>hit@1</th><th>IoU</th><th>precision</th><th>recall</th><th>chance</th></tr>\n";
     const json& rq = fe["relation_queries"];
@@ -116,7 +234,7 @@ int cmdReport(int argc, char** argv) {
   // Scene graph.
   h << "<h2>Scene graph (3DSSG protocol)</h2>\n";
   if (ge.is_null()) {
-    missing("graph_eval.json", "splatrel eval " + run + " --graph");
+    missing("graph_eval.json", "splatrel eval " + pagePath(run, parent) + " --graph");
   } else {
     h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
          "<th>relationship R@50</th><th>relationship R@100</th></tr>\n";
@@ -159,7 +277,7 @@ int cmdReport(int argc, char** argv) {
   // Pictures: the ground-truth graph beside the predicted one, then every picture of the included folders.
   h << "<h2>Pictures</h2>\n";
   const fs::path gtGraph = fs::path(rf.dataDir) / "scene_graph.svg";
-  if (fs::exists(gtGraph)) h << figure(gtGraph, "ground-truth scene graph (" + rf.dataDir + ")");
+  if (fs::exists(gtGraph)) h << figure(gtGraph, "ground-truth scene graph (" + pagePath(rf.dataDir, parent) + ")");
   size_t shown = 0;
   for (const auto& d : includes) {
     std::vector<fs::path> files;
@@ -172,7 +290,7 @@ int cmdReport(int argc, char** argv) {
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {
       std::string caption = d.filename().string() + "/" + f.filename().string();
-      if (f.filename() == "scene_graph.svg") caption = "predicted scene graph (" + d.string() + ")";
+      if (f.filename() == "scene_graph.svg") caption = "predicted scene graph (" + pagePath(d, parent) + ")";
       if (fs::exists(d / "segment.json")) {
         const json sj = readJsonIf(d / "segment.json");
         caption += ": \"" + sj.value("text", std::string()) + "\" (answer red, object green)";

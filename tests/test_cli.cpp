@@ -377,6 +377,18 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   const nlohmann::json ev = readJson(run / "graph_eval.json");
   CHECK(ev.at("objects").at("observable").get<int>() > 0);
   CHECK(ev.at("relationships").at("r50").get<double>() >= 0.0);
+  // What the graph gets wrong: its kept edges are the ones graph wrote (same bits), judged against the ground truth.
+  CHECK(r.output.find("edges above 0.50: ") != std::string::npos);
+  CHECK(ev.at("edges").at("kept").get<size_t>() == sg.at("edges").size());
+  CHECK(ev.at("edges").at("correct").get<int>() <= ev.at("edges").at("kept").get<int>());
+  CHECK(ev.at("edges").at("truth").get<int>() > 0);
+  CHECK(ev.at("instance_ratio").get<double>() ==
+        Approx(double(sg.at("nodes").size()) / ev.at("objects").at("observable").get<double>()));
+  CHECK(ev.at("field").at("edge_ratio").get<double>() ==
+        Approx(double(sg.at("edges").size()) / ev.at("edges").at("truth").get<double>()));
+  int keptPer = 0;
+  for (const auto& [p, row] : ev.at("per_predicate").items()) keptPer += row.at("edges_kept").get<int>();
+  CHECK(keptPer == ev.at("edges").at("kept").get<int>());
   r = runCli("eval " + plain.string() + " --graph");
   CHECK(r.code != 0);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
@@ -417,7 +429,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   REQUIRE(r.code == 0);
   const std::string html = splatrel::readFileBytes(page.string());
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
-                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor"})
+                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor",
+                        "<th>edge precision</th>", "x the observable objects"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
 }

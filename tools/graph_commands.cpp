@@ -246,7 +246,9 @@ int evalGraph(int argc, char** argv) {
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
   std::vector<float> latents;
   const PredictedGraph g = buildGraph(setup, run, &latents);
-  const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth);
+  GraphEvalOptions eo;
+  eo.edgeThreshold = setup.go.edgeThreshold;
+  const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth, eo);
   // The 2D-only baselines on the same instances, from the store's teacher answers.
   const std::string storePath = setup.rf.options.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").string() : setup.rf.options.fields.store;
   const RelationshipStore store = RelationshipStore::load(storePath);
@@ -256,11 +258,14 @@ int evalGraph(int argc, char** argv) {
                                               *setup.enc, classes, setup.predicateNames, BaselineMode::SingleView);
   const PredictedGraph vote = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
                                             *setup.enc, classes, setup.predicateNames, BaselineMode::Vote);
-  const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth);
-  const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth);
+  const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth, eo);
+  const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth, eo);
   std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
               r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
-  std::printf("prediction: %zu instances, %zu ordered pairs, %.2f s\n", g.instances.size(), g.pairs.size(), g.seconds);
+  std::printf("prediction: %zu instances (%.2f x the observable objects), %zu ordered pairs, %.2f s\n", g.instances.size(), r.instanceRatio,
+              g.pairs.size(), g.seconds);
+  std::printf("edges above %.2f: %d kept (%.2f x the %d ground-truth relationships), %d correct: precision %.3f\n", eo.edgeThreshold, r.edges.kept,
+              r.edges.ratio(), r.edges.truth, r.edges.correct, r.edges.precision());
   for (const auto& u : r.unmatched) {
     if (u.bestInstance)
       std::printf("  unmatched: object %d (%s, %zu Gaussians): most in instance %d (IoU %.2f), whose majority is object %d (%s)\n", u.object,
@@ -269,19 +274,32 @@ int evalGraph(int argc, char** argv) {
     else
       std::printf("  unmatched: object %d (%s, %zu Gaussians): in no instance\n", u.object, gt.classOf.at(u.object).c_str(), u.gaussians);
   }
-  std::printf("%-16s %8s %8s %8s %9s %9s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100");
+  // Per predicate: the recalls over its ground-truth relationships, then its kept edges ("-": none to divide by).
+  std::printf("%-16s %8s %8s %8s %9s %9s %6s %9s %7s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100", "kept", "precision", "ratio");
+  auto orDash = [](bool ok, double v) {
+    char b[32] = "-";
+    if (ok) std::snprintf(b, sizeof b, "%.3f", v);
+    return std::string(b);
+  };
+  auto orNull = [](bool ok, double v) { return ok ? json(v) : json(nullptr); };
   json per = json::object();
-  for (const auto& [p, row] : r.predicatePer) {
-    const RecallRow& t = r.tripletPer.at(p);
-    std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100));
-    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)}, {"relationship_r100", t.at(100)}};
+  for (const auto& [p, e] : r.edgesPer) {
+    auto pr = r.predicatePer.find(p);
+    const RecallRow row = pr != r.predicatePer.end() ? pr->second : RecallRow{}, t = pr != r.predicatePer.end() ? r.tripletPer.at(p) : RecallRow{};
+    std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9s %7s\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100), e.kept,
+                orDash(e.kept > 0, e.precision()).c_str(), orDash(e.truth > 0, e.ratio()).c_str());
+    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)},
+              {"relationship_r100", t.at(100)}, {"edges_kept", e.kept}, {"edges_correct", e.correct}, {"edge_precision", orNull(e.kept > 0, e.precision())},
+              {"edge_ratio", orNull(e.truth > 0, e.ratio())}};
   }
-  std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50), r.triplet.at(100));
+  std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9.3f %7.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50),
+              r.triplet.at(100), r.edges.kept, r.edges.precision(), r.edges.ratio());
   std::printf("objects: R@5 %.3f, R@10 %.3f over %d observable objects\n", r.object.at(5), r.object.at(10), r.object.total);
-  std::printf("\n%-28s %8s %8s %8s %8s %8s %8s\n", "graph (same instances)", "obj R@5", "obj R@10", "pred R@3", "pred R@5", "rel R@50", "rel R@100");
+  std::printf("\n%-28s %8s %8s %8s %8s %8s %8s %9s %10s\n", "graph (same instances)", "obj R@5", "obj R@10", "pred R@3", "pred R@5", "rel R@50", "rel R@100",
+              "edge prec", "edge ratio");
   auto row = [](const char* name, const GraphEvalResult& x) {
-    std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f\n", name, x.object.at(5), x.object.at(10), x.predicate.at(3), x.predicate.at(5),
-                x.triplet.at(50), x.triplet.at(100));
+    std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f %9.3f %10.3f\n", name, x.object.at(5), x.object.at(10), x.predicate.at(3), x.predicate.at(5),
+                x.triplet.at(50), x.triplet.at(100), x.edges.precision(), x.edges.ratio());
   };
   row("relationship field", r);
   row("2D baseline, one view", rs);
@@ -319,7 +337,8 @@ int evalGraph(int argc, char** argv) {
   }
   auto summaryOf = [](const GraphEvalResult& x) {
     return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},
-                {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)}};
+                {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)}, {"edges_kept", x.edges.kept},
+                {"edges_correct", x.edges.correct}, {"edge_precision", x.edges.precision()}, {"edge_ratio", x.edges.ratio()}};
   };
   json match = json::object();
   for (const auto& [o, i] : r.matchOf) match[std::to_string(o)] = i;
@@ -328,6 +347,9 @@ int evalGraph(int argc, char** argv) {
            {"relationships", {{"triples", r.triplet.total}, {"r50", r.triplet.at(50)}, {"r100", r.triplet.at(100)}}},
            {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
            {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
+           {"instance_ratio", r.instanceRatio},
+           {"edges", {{"threshold", eo.edgeThreshold}, {"kept", r.edges.kept}, {"correct", r.edges.correct}, {"truth", r.edges.truth},
+                      {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
            {"latents", setup.latents}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");

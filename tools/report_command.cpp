@@ -119,24 +119,30 @@ int cmdReport(int argc, char** argv) {
     missing("graph_eval.json", "splatrel eval " + run + " --graph");
   } else {
     h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
-         "<th>relationship R@50</th><th>relationship R@100</th></tr>\n";
+         "<th>relationship R@50</th><th>relationship R@100</th><th>edge precision</th><th>edge ratio</th></tr>\n";
     for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{
              {"field", "relationship field"}, {"baseline_single_view", "2D baseline, one view"}, {"baseline_vote", "2D baseline, vote of views"}}) {
       if (!ge.contains(key)) continue;
       const json& r = ge[key];
       h << "<tr><td>" << name << "</td>";
-      for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100"})
+      for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100", "edge_precision", "edge_ratio"})
         h << "<td>" << num(r.value(k, 0.0)) << "</td>";
       h << "</tr>\n";
     }
     h << "</table>\n<p>" << getNum(ge, {"objects", "matched"}) << " of " << getNum(ge, {"objects", "observable"})
-      << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances.</p>\n";
+      << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances (" << num(getNum(ge, {"instance_ratio"}), 2)
+      << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept above " << num(getNum(ge, {"edges", "threshold"}), 2) << ", "
+      << getNum(ge, {"edges", "correct"}) << " of them in the ground truth (" << getNum(ge, {"edges", "truth"}) << " relationships): precision "
+      << num(getNum(ge, {"edges", "precision"})) << ", edge ratio " << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
     if (ge.contains("per_predicate")) {
-      h << "<table><tr><th>predicate</th><th>triples</th><th>R@3</th><th>R@5</th><th>R@50</th><th>R@100</th></tr>\n";
+      h << "<table><tr><th>predicate</th><th>triples</th><th>R@3</th><th>R@5</th><th>R@50</th><th>R@100</th><th>edges kept</th>"
+           "<th>edge precision</th><th>edge ratio</th></tr>\n";
+      auto orDash = [](const json& r, const char* k) { return r.contains(k) && r[k].is_number() ? num(r[k].get<double>()) : std::string("-"); };
       for (const auto& [p, r] : ge["per_predicate"].items())
         h << "<tr><td>" << esc(p) << "</td><td>" << r.value("triples", 0) << "</td><td>" << num(r.value("predicate_r3", 0.0)) << "</td><td>"
           << num(r.value("predicate_r5", 0.0)) << "</td><td>" << num(r.value("relationship_r50", 0.0)) << "</td><td>"
-          << num(r.value("relationship_r100", 0.0)) << "</td></tr>\n";
+          << num(r.value("relationship_r100", 0.0)) << "</td><td>" << r.value("edges_kept", 0) << "</td><td>" << orDash(r, "edge_precision")
+          << "</td><td>" << orDash(r, "edge_ratio") << "</td></tr>\n";
       h << "</table>\n";
     }
     if (ge.contains("segmentation") && ge["segmentation"].is_object()) {

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <tuple>
 
 #include "engine/io/image_io.h"
 
@@ -203,6 +204,23 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     above = above > 0 ? above - 1 : 0;
     for (int k : o.tripletK)
       if (above < size_t(k)) r.triplet.hits[k]++, r.tripletPer[tr.predicate].hits[k]++;
+  }
+  // Edges: the kept ones of every pair, judged by the objects their instances are matched to.
+  r.instances = int(g.instances.size());
+  r.instanceRatio = r.observable ? double(r.instances) / double(r.observable) : 0.0;
+  std::map<int, int> objectOfInstance;
+  for (const auto& [obj, i] : r.matchOf) objectOfInstance[i] = obj;
+  std::set<std::tuple<int, int, std::string>> truthSet;
+  for (const auto& tr : gt.triples)
+    if (observable.count(tr.s) && observable.count(tr.o) && truthSet.insert({tr.s, tr.o, tr.predicate}).second)
+      r.edges.truth++, r.edgesPer[tr.predicate].truth++;
+  for (const auto& rel : g.pairs) {
+    auto s = objectOfInstance.find(rel.subject), ob = objectOfInstance.find(rel.object);
+    for (const auto& [name, v] : g.edgesOf(rel, o.edgeThreshold)) {
+      const bool ok = s != objectOfInstance.end() && ob != objectOfInstance.end() && truthSet.count({s->second, ob->second, name});
+      r.edges.kept++, r.edgesPer[name].kept++;
+      r.edges.correct += ok, r.edgesPer[name].correct += ok;
+    }
   }
   r.missingClasses.assign(missingC.begin(), missingC.end());
   r.missingPredicates.assign(missingP.begin(), missingP.end());

@@ -32,6 +32,7 @@ struct GraphEvalOptions {
   int minGaussians = 10;    // ground-truth objects with fewer labelled Gaussians are not observable: left out
   double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU, at least this
   std::vector<int> objectK{5, 10}, predicateK{3, 5}, tripletK{50, 100};
+  float edgeThreshold = 0.5f;  // the graph's kept edges: a predicate other than "none" above this (PredictedGraph::edgesOf)
 };
 
 struct RecallRow {
@@ -40,11 +41,24 @@ struct RecallRow {
   double at(int k) const { return total ? double(hits.count(k) ? hits.at(k) : 0) / double(total) : 0.0; }
 };
 
+// Kept edges against the ground truth: an edge (s, p, o) is correct where both instances are matched and the
+// ground truth holds (object of s, object of o, p); an edge touching an unmatched instance is wrong.
+struct EdgeRow {
+  int kept = 0, correct = 0;
+  int truth = 0;  // ground-truth relationships between observable objects (of this predicate, per predicate)
+  double precision() const { return kept ? double(correct) / double(kept) : 0.0; }
+  double ratio() const { return truth ? double(kept) / double(truth) : 0.0; }  // kept edges / ground-truth relationships
+};
+
 struct GraphEvalResult {
   int objects = 0, observable = 0, matched = 0;  // ground-truth objects: all, observable, matched
   int triples = 0, triplesObservable = 0, triplesMatched = 0;
   RecallRow object, predicate, triplet;
   std::map<std::string, RecallRow> predicatePer, tripletPer;  // per ground-truth predicate
+  int instances = 0;
+  double instanceRatio = 0;  // instances / observable objects
+  EdgeRow edges;
+  std::map<std::string, EdgeRow> edgesPer;  // per predicate kept or in the ground truth
   std::map<int, int> matchOf;  // ground-truth object -> instance id (observable and matched ones)
   struct Unmatched {
     int object = 0;

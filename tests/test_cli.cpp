@@ -391,6 +391,16 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(keptPer == ev.at("edges").at("kept").get<int>());
   r = runCli("eval " + plain.string() + " --graph");
   CHECK(r.code != 0);
+  // Instances from the training views' masks instead of the embedding modes.
+  const fs::path byMasks = dir / "graph_masks";
+  r = runCli("graph " + run.string() + " -o " + byMasks.string() + " --instances masks");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(readJson(byMasks / "graph.json").at("instance_rule") == "masks");
+  CHECK(readJson(byMasks / "scene_graph.json").at("nodes").size() >= 2);
+  r = runCli("graph " + run.string() + " -o " + byMasks.string() + " --instances voxels");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--instances must be modes or masks, got 'voxels'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
   fs::path seg = dir / "segment";
   for (const Case& c : {Case{"' '", "the query text is empty"},

@@ -86,7 +86,7 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
 }
 
 const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
-                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap"};
+                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances"};
 const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine"};
 
 GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
@@ -113,6 +113,8 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (!(go.cluster.embeddingDistance > 0 && go.cluster.embeddingDistance <= 2)) throw std::runtime_error("--embedding-distance must be in (0, 2]");
   go.topTags = int(a.integer("--top-tags", go.topTags));
   if (go.topTags < 1) throw std::runtime_error("--top-tags must be at least 1");
+  s.instances = a.str("--instances", "modes");
+  if (s.instances != "modes" && s.instances != "masks") throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
   s.latents = a.str("--latents", "lifted");
   if (s.latents != "lifted" && s.latents != "own") throw std::runtime_error("--latents must be lifted or own, got '" + s.latents + "'");
   s.device = a.str("--device");
@@ -145,12 +147,19 @@ namespace {
 PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut = nullptr) {
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
   std::vector<float> lifted;
-  if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
+  MaskObservations masks;
+  GraphOptions go = s.go;
+  if (s.latents == "lifted" || s.instances == "masks") {
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(contextOptions(s.device));
-    lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
+    if (s.latents == "lifted")  // the rendered latents of the training views, per Gaussian
+      lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
+    if (s.instances == "masks") {  // every training view's masks on the Gaussians it sees
+      masks = observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir);
+      go.masks = &masks;
+    }
   }
-  PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
+  PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
   if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
   if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
   return g;
@@ -212,7 +221,7 @@ int cmdGraph(int argc, char** argv) {
     }
   }
   json summary{{"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
-               {"edge_threshold", go.edgeThreshold}, {"cluster_radius", g.clusterRadius}, {"seconds", g.seconds},
+               {"edge_threshold", go.edgeThreshold}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
                {"classes", classNames}, {"predicates", predicateNames}, {"relevancy_rule", rel}, {"text_encoder", enc->id()},
                {"clustered_gaussians", rf.model.count - size_t(std::count(g.gaussianInstance.begin(), g.gaussianInstance.end(), 0))},
                {"gaussians", rf.model.count}};
@@ -351,7 +360,7 @@ int evalGraph(int argc, char** argv) {
            {"edges", {{"threshold", eo.edgeThreshold}, {"kept", r.edges.kept}, {"correct", r.edges.correct}, {"truth", r.edges.truth},
                       {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
-           {"latents", setup.latents}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
+           {"latents", setup.latents}, {"instance_rule", setup.instances}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
   return 0;
 }

@@ -30,6 +30,7 @@ struct GraphSetup {
   std::vector<std::string> classNames, predicateNames;
   GraphOptions go;
   std::string relevancy, latents, device;
+  std::string instances = "modes";  // --instances: the embedding modes or the training views' masks
 };
 GraphSetup graphSetup(const cli::Args& a, const std::string& run);
 // Renders one value per Gaussian as a channel (normalized by alpha, 0 where alpha < 0.5); `rgb` (optional) gets

@@ -146,6 +146,13 @@ float medianNearestDistance(const std::vector<glm::vec3>& p, const std::vector<u
   return d[d.size() / 2];
 }
 
+float clusterRadius(const std::vector<glm::vec3>& p, const std::vector<float>& opacity, const ClusterOptions& o) {
+  if (o.radius > 0) return o.radius;
+  std::vector<uint8_t> use(p.size());
+  for (size_t i = 0; i < p.size(); ++i) use[i] = opacity[i] >= o.minOpacity && std::isfinite(p[i].x + p[i].y + p[i].z) ? 1 : 0;
+  return o.radiusFactor * medianNearestDistance(p, use);
+}
+
 InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::MatrixXf& e, const std::vector<float>& opacity,
                                   const ClusterOptions& o, const std::vector<int>* classes) {
   const size_t N = p.size();

@@ -51,6 +51,10 @@ size_t refineByClass(const std::vector<glm::vec3>& positions, const std::vector<
 // mixtures of a and b): to the arc's nearest point where p projects between them, else to the nearer end.
 float distanceToArc(const Eigen::VectorXf& p, const Eigen::VectorXf& a, const Eigen::VectorXf& b);
 
+// The neighbour distance the options give: their radius, else radiusFactor x the median nearest-neighbour distance
+// of the Gaussians taking part (opacity >= minOpacity).
+float clusterRadius(const std::vector<glm::vec3>& positions, const std::vector<float>& opacity, const ClusterOptions& options);
+
 // The median distance from a point to its nearest other point at a distance above 0 (copies do not count), over up
 // to `samples` evenly spaced points (0 when there are fewer than two points).
 float medianNearestDistance(const std::vector<glm::vec3>& positions, const std::vector<uint8_t>& use, size_t samples = 4096);

@@ -201,7 +201,13 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
       nearestClass[size_t(i)] = int(best);
     }
   }
-  InstanceClusters cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
+  InstanceClusters cl;
+  if (opt.masks) {
+    cl = associateMasks(*opt.masks, opacity, opt.maskAssociation);
+    cl.radius = clusterRadius(pos, opacity, opt.cluster);
+  } else {
+    cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
+  }
   if (opt.refineByClass) refineByClass(pos, nearestClass, cl, &classCos, opt.classRefineGap);
 
   PredictedGraph g;

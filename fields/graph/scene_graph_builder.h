@@ -14,6 +14,7 @@
 #include "engine/vulkan/vulkan_context.h"
 #include "fields/field_query.h"
 #include "fields/graph/instance_clusters.h"
+#include "fields/graph/mask_association.h"
 #include "fields/relation_field.h"
 #include "fields/supervision/text_encoder.h"
 
@@ -49,6 +50,10 @@ struct GraphInstance {
 
 struct GraphOptions {
   ClusterOptions cluster;
+  // Instances from the training views' masks (observeMasks, associateMasks) instead of the embedding modes of
+  // `cluster`, whose radius then serves only contact and the class refinement; null: the modes.
+  const MaskObservations* masks = nullptr;
+  MaskAssociationOptions maskAssociation;
   bool splitByClass = false;      // parts also split where the Gaussians' nearest class changes (fragments at borders: off)
   bool refineByClass = true;      // Gaussians of another class than their instance's move to a touching instance of their class,
   float classRefineGap = 0.4f;    // where their cosine to it beats their instance's class by this much (docs/graphs.md)

@@ -1,0 +1,175 @@
+#include "fields/graph/mask_association.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "engine/io/image_io.h"
+#include "engine/raster/splat_rasterizer.h"
+#include "fields/supervision/mask_io.h"
+#include "fields/supervision/supervision_layout.h"
+
+namespace splatrel {
+
+namespace fs = std::filesystem;
+
+MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
+                              const std::vector<View>& views, const std::string& dataDir) {
+  std::map<std::string, SupervisionFrame> frameOf;
+  for (const auto& f : supervisionFrames(dataDir)) frameOf[f.stem] = f;
+  MaskObservations obs;
+  obs.gaussians = model.count;
+  const auto& mean = model.group(ParamGroup::Means);
+  SplatRasterizer raster(ctx, 0);
+  GaussianDeviceArrays dev(ctx, "masks.");
+  dev.upload(model);  // the C = 0 rasterizer reads no features
+  for (const View& v : views) {
+    auto it = frameOf.find(fs::path(v.imagePath).stem().string());
+    if (it == frameOf.end() || it->second.maskPath.empty()) continue;
+    const Image img = loadImage(it->second.imagePath);  // the masks are at the image's own resolution
+    std::vector<MaskRegion> regions = loadMasks(it->second.maskPath, img.width, img.height);
+    const std::vector<uint16_t> marks = compositeMarks(regions, img.width, img.height);
+    std::map<uint16_t, int16_t> dense;  // the view's mark values -> 1..k
+    for (uint16_t m : marks)
+      if (m) dense.emplace(m, int16_t(0));
+    if (dense.size() > 32767) throw std::runtime_error(it->second.maskPath + ": more than 32767 masks in one view");
+    int16_t k = 0;
+    for (auto& [m, d] : dense) d = ++k;
+    const Camera& c = v.camera;
+    raster.forward(c, dev, model.count, shDegree, background);
+    const std::vector<float> rgbt = raster.readRgbT(), depth = raster.readDepth();
+    std::vector<int16_t> of(model.count, -1);
+    const float sx = float(img.width) / float(c.width), sy = float(img.height) / float(c.height);
+    for (size_t i = 0; i < model.count; ++i) {
+      const glm::vec4 x = c.viewmat * glm::vec4(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2], 1.0f);
+      if (x.z <= 0.05f) continue;
+      const float fx = c.fx * x.x / x.z + c.cx, fy = c.fy * x.y / x.z + c.cy;
+      if (!(fx >= 0 && fy >= 0 && fx < float(c.width) && fy < float(c.height))) continue;
+      const size_t p = size_t(fy) * size_t(c.width) + size_t(fx);
+      const float alpha = 1.0f - rgbt[p * 4 + 3];
+      if (alpha < 0.5f || std::abs(depth[p] / alpha - x.z) > 0.02f + 0.05f * x.z) continue;
+      const int mx = std::min(img.width - 1, int(fx * sx)), my = std::min(img.height - 1, int(fy * sy));
+      const uint16_t m = marks[size_t(my) * size_t(img.width) + size_t(mx)];
+      of[i] = m ? dense.at(m) : int16_t(0);
+    }
+    obs.maskOf.push_back(std::move(of));
+    obs.masks.push_back(int(dense.size()));
+  }
+  if (obs.maskOf.empty()) throw std::runtime_error(dataDir + ": no training view has a mask file (masks/STEM.png or .json): the masks cannot be associated");
+  return obs;
+}
+
+InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& o) {
+  const size_t N = obs.gaussians, V = obs.maskOf.size();
+  if (opacity.size() != N || obs.masks.size() != V) throw std::invalid_argument("associateMasks: observations and opacities differ in count");
+  for (const auto& row : obs.maskOf)
+    if (row.size() != N) throw std::invalid_argument("associateMasks: a view's observations are of another model");
+  // Global mask ids: view v's k-th mask is offset[v] + k - 1.
+  std::vector<uint32_t> offset(V + 1, 0), viewOf;
+  for (size_t v = 0; v < V; ++v) {
+    offset[v + 1] = offset[v] + uint32_t(obs.masks[v]);
+    for (int k = 0; k < obs.masks[v]; ++k) viewOf.push_back(uint32_t(v));
+  }
+  const uint32_t M = offset[V];
+  InstanceClusters out;
+  out.label.assign(N, -1);
+  std::vector<uint32_t> ids;  // Gaussians taking part: opaque enough and inside some mask
+  for (uint32_t i = 0; i < N; ++i) {
+    if (!(opacity[i] >= o.minOpacity)) continue;
+    bool in = false;
+    for (size_t v = 0; v < V && !in; ++v) in = obs.maskOf[v][i] > 0;
+    if (in) ids.push_back(i);
+  }
+  if (ids.empty() || M == 0) return out;
+  // On evenly spaced samples: vis[a, w] = a's Gaussians visible in view w; shared[a, b] = Gaussians in both a and b.
+  std::vector<uint32_t> vis(size_t(M) * V, 0);
+  std::unordered_map<uint64_t, uint32_t> shared;
+  const size_t step = std::max<size_t>(1, ids.size() / std::max<size_t>(1, o.samples));
+  std::vector<std::pair<uint32_t, int>> seen;  // (view, local mask or 0) of one Gaussian
+  for (size_t s = 0; s < ids.size(); s += step) {
+    const uint32_t i = ids[s];
+    seen.clear();
+    for (size_t v = 0; v < V; ++v)
+      if (obs.maskOf[v][i] >= 0) seen.push_back({uint32_t(v), obs.maskOf[v][i]});
+    for (const auto& [va, ma] : seen) {
+      if (ma <= 0) continue;
+      const uint32_t a = offset[va] + uint32_t(ma) - 1;
+      for (const auto& [vb, mb] : seen) {
+        if (vb == va) continue;
+        vis[size_t(a) * V + vb]++;
+        if (mb > 0 && offset[vb] + uint32_t(mb) - 1 > a) shared[(uint64_t(a) << 32) | (offset[vb] + uint32_t(mb) - 1)]++;
+      }
+    }
+  }
+  // Two masks are one object where each holds most of what the other's view sees of it (a mask of a cup and one
+  // of the table under it: the table's mask holds the cup's Gaussians, the cup's few of the table's, so they stay
+  // apart). Joined strongest first into components, each rooted at its smallest mask id, never two components
+  // that hold masks of one view: a view's masks are different objects. That stops the chains a single mask would
+  // start (a wall seen from behind, whose mask also holds the picture hanging on its other side).
+  struct Candidate {
+    float strength;
+    uint32_t a, b;
+  };
+  std::vector<Candidate> cand;
+  for (const auto& [key, n] : shared) {
+    const uint32_t a = uint32_t(key >> 32), b = uint32_t(key & 0xFFFFFFFFu);
+    if (int(n) < o.minShared) continue;
+    const uint32_t visA = vis[size_t(a) * V + viewOf[b]], visB = vis[size_t(b) * V + viewOf[a]];
+    const float strength = float(std::min(double(n) / double(std::max(visA, 1u)), double(n) / double(std::max(visB, 1u))));
+    if (strength >= o.containment) cand.push_back({strength, a, b});
+  }
+  std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) {
+    return x.strength != y.strength ? x.strength > y.strength : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  });
+  std::vector<uint32_t> root(M);
+  const size_t words = (V + 63) / 64;
+  std::vector<uint64_t> viewsOf(size_t(M) * words, 0);  // per root: the views its masks come from
+  for (uint32_t a = 0; a < M; ++a) root[a] = a, viewsOf[size_t(a) * words + viewOf[a] / 64] |= uint64_t(1) << (viewOf[a] % 64);
+  auto find = [&](uint32_t x) {
+    while (root[x] != x) x = root[x] = root[root[x]];
+    return x;
+  };
+  for (const Candidate& c : cand) {
+    const uint32_t ra = find(c.a), rb = find(c.b);
+    if (ra == rb) continue;
+    bool overlap = false;
+    for (size_t w = 0; w < words && !overlap; ++w) overlap = (viewsOf[size_t(ra) * words + w] & viewsOf[size_t(rb) * words + w]) != 0;
+    if (overlap) continue;
+    const uint32_t to = std::min(ra, rb), from = std::max(ra, rb);
+    root[from] = to;
+    for (size_t w = 0; w < words; ++w) viewsOf[size_t(to) * words + w] |= viewsOf[size_t(from) * words + w];
+  }
+  // Every Gaussian: the object most of its masks belong to (ties: the smallest root).
+  std::map<uint32_t, std::vector<uint32_t>> members;
+  std::vector<std::pair<uint32_t, int>> votes;
+  for (uint32_t i : ids) {
+    votes.clear();
+    for (size_t v = 0; v < V; ++v) {
+      const int m = obs.maskOf[v][i];
+      if (m <= 0) continue;
+      const uint32_t r = find(offset[v] + uint32_t(m) - 1);
+      auto it = std::find_if(votes.begin(), votes.end(), [&](const auto& x) { return x.first == r; });
+      if (it == votes.end()) votes.push_back({r, 1});
+      else it->second++;
+    }
+    uint32_t best = 0;
+    int most = 0;
+    for (const auto& [r, n] : votes)
+      if (n > most || (n == most && r < best)) best = r, most = n;
+    if (most >= o.minVotes) members[best].push_back(i);
+  }
+  out.modes = int(members.size());
+  std::vector<std::vector<uint32_t>> kept;
+  for (auto& [r, m] : members)  // in root order, so that the stable sort below breaks size ties the same way
+    if (m.size() >= std::max<size_t>(1, o.minSize)) kept.push_back(std::move(m));
+  std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  for (size_t k = 0; k < kept.size(); ++k)
+    for (uint32_t i : kept[k]) out.label[i] = int(k);
+  out.members = std::move(kept);
+  return out;
+}
+
+}  // namespace splatrel

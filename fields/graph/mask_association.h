@@ -1,0 +1,47 @@
+#pragma once
+// 3D instances from the training views' 2D masks (multi-view mask association): each view's masks are lifted
+// onto the Gaussians visible in them, two masks of different views are one object where each holds most of the
+// other's Gaussians that its view sees, and every Gaussian joins the object its masks vote for. Nothing depends on
+// how many Gaussians there are or on distances in the scene (docs/graphs.md has the rule and the comparison).
+#include <glm/glm.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "engine/io/dataset.h"
+#include "engine/raster/gaussian_model.h"
+#include "engine/vulkan/vulkan_context.h"
+#include "fields/graph/instance_clusters.h"
+
+namespace splatrel {
+
+// Per view, per Gaussian: -1 not visible in the view, 0 visible outside every mask, k >= 1 inside the view's k-th
+// mask (1-based, in the view's own numbering). `masks[v]` is the number of masks of view v.
+struct MaskObservations {
+  std::vector<std::vector<int16_t>> maskOf;  // views x N
+  std::vector<int> masks;                     // per view
+  size_t gaussians = 0;
+};
+
+// Renders every view of `views` (colors only) and reads its masks (the frame's mask file of DATA, found by the
+// image's stem: a 16-bit id PNG or SAM JSON, smaller masks drawn over larger ones): a Gaussian is visible where
+// its center projects onto a pixel on the rendered surface (alpha >= 0.5, |z - depth| <= 2 cm + 5% of z). Views
+// without a mask file are skipped; throws when none has one.
+MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
+                              const std::vector<View>& views, const std::string& dataDir);
+
+struct MaskAssociationOptions {
+  float containment = 0.5f;  // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
+  int minShared = 3;         // ... and they share at least this many sampled Gaussians
+  size_t samples = 20000;    // evenly spaced Gaussians the masks are compared on
+  int minVotes = 2;          // a Gaussian joins the object most of its masks belong to, with at least this many of them
+  float minOpacity = 0.02f;  // fainter Gaussians take no part (label -1)
+  size_t minSize = 15;       // objects with fewer Gaussians are dropped
+};
+
+// The instances: `label` per Gaussian (-1 none), `members` by size (largest first), `modes` = the objects the masks
+// formed before the size filter. `radius` is left 0 (the caller's contact distance). Deterministic.
+InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& options = {});
+
+}  // namespace splatrel

@@ -391,14 +391,16 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(keptPer == ev.at("edges").at("kept").get<int>());
   r = runCli("eval " + plain.string() + " --graph");
   CHECK(r.code != 0);
-  // Instances from the training views' masks instead of the embedding modes.
-  const fs::path byMasks = dir / "graph_masks";
-  r = runCli("graph " + run.string() + " -o " + byMasks.string() + " --instances masks");
+  // The instances came from the training views' masks (the dataset has them); the embedding modes on request.
+  CHECK(readJson(out / "graph.json").at("instance_rule") == "masks");
+  CHECK(ev.at("instance_rule") == "masks");
+  const fs::path byModes = dir / "graph_modes";
+  r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances modes");
   INFO(r.output);
   REQUIRE(r.code == 0);
-  CHECK(readJson(byMasks / "graph.json").at("instance_rule") == "masks");
-  CHECK(readJson(byMasks / "scene_graph.json").at("nodes").size() >= 2);
-  r = runCli("graph " + run.string() + " -o " + byMasks.string() + " --instances voxels");
+  CHECK(readJson(byModes / "graph.json").at("instance_rule") == "modes");
+  CHECK(readJson(byModes / "scene_graph.json").at("nodes").size() >= 1);
+  r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances voxels");
   CHECK(r.code != 0);
   CHECK(r.output.find("--instances must be modes or masks, got 'voxels'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.

@@ -110,17 +110,21 @@ TEST_CASE("mask association: the instances do not depend on the Gaussian count",
   CHECK(objectsOf(ca, a.truth) == objectsOf(cb, b.truth));
 }
 
-TEST_CASE("mask association: the containment rule and the vote decide; faint and once-seen Gaussians take no part", "[graph]") {
+TEST_CASE("mask association: the view rule, the vote and the size filter; faint Gaussians take no part", "[graph]") {
   Scene s = scene(1);
   // A low containment lets view 3's merged mask pass for the cup's masks too (it holds them all, they hold a
   // sixth of it), but the table's component holds a mask of every view the cup's does: they stay apart.
   MaskAssociationOptions loose;
   loose.containment = 0.1f;
   CHECK(associateMasks(s.obs, s.opacity, loose).members.size() == 3);
-  // Faint Gaussians are left out; one seen inside a mask of one view only has too few votes.
+  // Faint Gaussians are left out; one seen inside a mask of one view only joins its object, unless two votes are
+  // asked for.
   s.opacity[0] = 0.01f;
   for (size_t v = 1; v < s.obs.maskOf.size(); ++v) s.obs.maskOf[v][1] = -1;
-  const InstanceClusters c = associateMasks(s.obs, s.opacity);
+  CHECK(associateMasks(s.obs, s.opacity).label[1] == associateMasks(s.obs, s.opacity).label[2]);
+  MaskAssociationOptions two;
+  two.minVotes = 2;
+  const InstanceClusters c = associateMasks(s.obs, s.opacity, two);
   CHECK(c.label[0] == -1);
   CHECK(c.label[1] == -1);
   CHECK(c.label[2] >= 0);

@@ -19,6 +19,7 @@
 #include "fields/graph/segmentation.h"
 #include "fields/scene/scene_graph_drawing.h"
 #include "fields/supervision/relationship_store.h"
+#include "fields/supervision/supervision_layout.h"
 #include "tools/cli_args.h"
 #include "tools/relevancy_pictures.h"
 #include "tools/run_files.h"
@@ -113,8 +114,9 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (!(go.cluster.embeddingDistance > 0 && go.cluster.embeddingDistance <= 2)) throw std::runtime_error("--embedding-distance must be in (0, 2]");
   go.topTags = int(a.integer("--top-tags", go.topTags));
   if (go.topTags < 1) throw std::runtime_error("--top-tags must be at least 1");
-  s.instances = a.str("--instances", "modes");
-  if (s.instances != "modes" && s.instances != "masks") throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
+  s.instances = a.str("--instances", "");
+  if (a.has("--instances") && s.instances != "modes" && s.instances != "masks")
+    throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
   s.latents = a.str("--latents", "lifted");
   if (s.latents != "lifted" && s.latents != "own") throw std::runtime_error("--latents must be lifted or own, got '" + s.latents + "'");
   s.device = a.str("--device");
@@ -140,6 +142,21 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
   s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
+  if (s.instances.empty()) {  // masks where the training views have them (the field's own supervision), else modes
+    bool any = false;
+    try {
+      for (const auto& f : supervisionFrames(s.rf.dataDir)) any = any || !f.maskPath.empty();
+    } catch (const std::runtime_error&) {
+      any = false;  // no frame list the supervision could have come from: no masks
+    }
+    s.instances = any ? "masks" : "modes";
+  }
+  if (s.instances == "masks") {
+    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
+    VulkanContext ctx(contextOptions(s.device));
+    s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+    s.go.masks = s.masks.get();
+  }
   return s;
 }
 
@@ -147,19 +164,12 @@ namespace {
 PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut = nullptr) {
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
   std::vector<float> lifted;
-  MaskObservations masks;
-  GraphOptions go = s.go;
-  if (s.latents == "lifted" || s.instances == "masks") {
+  if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(contextOptions(s.device));
-    if (s.latents == "lifted")  // the rendered latents of the training views, per Gaussian
-      lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
-    if (s.instances == "masks") {  // every training view's masks on the Gaussians it sees
-      masks = observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir);
-      go.masks = &masks;
-    }
+    lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
   }
-  PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
+  PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
   if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
   if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
   return g;

@@ -30,7 +30,8 @@ struct GraphSetup {
   std::vector<std::string> classNames, predicateNames;
   GraphOptions go;
   std::string relevancy, latents, device;
-  std::string instances = "modes";  // --instances: the embedding modes or the training views' masks
+  std::string instances;  // "masks" (the training views' masks, where they have them) or "modes" (the embedding's)
+  std::shared_ptr<MaskObservations> masks;  // with "masks": what go.masks points to
 };
 GraphSetup graphSetup(const cli::Args& a, const std::string& run);
 // Renders one value per Gaussian as a channel (normalized by alpha, 0 where alpha < 0.5); `rgb` (optional) gets

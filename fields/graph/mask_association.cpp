@@ -17,7 +17,7 @@ namespace splatrel {
 namespace fs = std::filesystem;
 
 MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
-                              const std::vector<View>& views, const std::string& dataDir) {
+                              const std::vector<View>& views, const std::string& dataDir, float depthTolerance) {
   std::map<std::string, SupervisionFrame> frameOf;
   for (const auto& f : supervisionFrames(dataDir)) frameOf[f.stem] = f;
   MaskObservations obs;
@@ -50,7 +50,7 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
       if (!(fx >= 0 && fy >= 0 && fx < float(c.width) && fy < float(c.height))) continue;
       const size_t p = size_t(fy) * size_t(c.width) + size_t(fx);
       const float alpha = 1.0f - rgbt[p * 4 + 3];
-      if (alpha < 0.5f || std::abs(depth[p] / alpha - x.z) > 0.02f + 0.05f * x.z) continue;
+      if (alpha < 0.5f || std::abs(depth[p] / alpha - x.z) > 0.02f + depthTolerance * x.z) continue;
       const int mx = std::min(img.width - 1, int(fx * sx)), my = std::min(img.height - 1, int(fy * sy));
       const uint16_t m = marks[size_t(my) * size_t(img.width) + size_t(mx)];
       of[i] = m ? dense.at(m) : int16_t(0);

@@ -26,16 +26,17 @@ struct MaskObservations {
 
 // Renders every view of `views` (colors only) and reads its masks (the frame's mask file of DATA, found by the
 // image's stem: a 16-bit id PNG or SAM JSON, smaller masks drawn over larger ones): a Gaussian is visible where
-// its center projects onto a pixel on the rendered surface (alpha >= 0.5, |z - depth| <= 2 cm + 5% of z). Views
-// without a mask file are skipped; throws when none has one.
+// its center projects onto a pixel on the rendered surface (alpha >= 0.5, |z - depth| <= 2 cm + depthTolerance x z;
+// looser than the lifting's 5%: more Gaussians seen in more views link more masks, docs/graphs.md measures it).
+// Views without a mask file are skipped; throws when none has one.
 MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,
-                              const std::vector<View>& views, const std::string& dataDir);
+                              const std::vector<View>& views, const std::string& dataDir, float depthTolerance = 0.10f);
 
 struct MaskAssociationOptions {
   float containment = 0.5f;  // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
   int minShared = 3;         // ... and they share at least this many sampled Gaussians
   size_t samples = 20000;    // evenly spaced Gaussians the masks are compared on
-  int minVotes = 2;          // a Gaussian joins the object most of its masks belong to, with at least this many of them
+  int minVotes = 1;          // a Gaussian joins the object most of its masks belong to, with at least this many of them
   float minOpacity = 0.02f;  // fainter Gaussians take no part (label -1)
   size_t minSize = 15;       // objects with fewer Gaussians are dropped
 };

@@ -379,8 +379,32 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   const nlohmann::json ev = readJson(run / "graph_eval.json");
   CHECK(ev.at("objects").at("observable").get<int>() > 0);
   CHECK(ev.at("relationships").at("r50").get<double>() >= 0.0);
+  // What the graph gets wrong: its kept edges are the ones graph wrote (same bits), judged against the ground truth.
+  CHECK(r.output.find("edges above 0.50: ") != std::string::npos);
+  CHECK(ev.at("edges").at("kept").get<size_t>() == sg.at("edges").size());
+  CHECK(ev.at("edges").at("correct").get<int>() <= ev.at("edges").at("kept").get<int>());
+  CHECK(ev.at("edges").at("truth").get<int>() > 0);
+  CHECK(ev.at("instance_ratio").get<double>() ==
+        Approx(double(sg.at("nodes").size()) / ev.at("objects").at("observable").get<double>()));
+  CHECK(ev.at("field").at("edge_ratio").get<double>() ==
+        Approx(double(sg.at("edges").size()) / ev.at("edges").at("truth").get<double>()));
+  int keptPer = 0;
+  for (const auto& [p, row] : ev.at("per_predicate").items()) keptPer += row.at("edges_kept").get<int>();
+  CHECK(keptPer == ev.at("edges").at("kept").get<int>());
   r = runCli("eval " + plain.string() + " --graph");
   CHECK(r.code != 0);
+  // The instances came from the training views' masks (the dataset has them); the embedding modes on request.
+  CHECK(readJson(out / "graph.json").at("instance_rule") == "masks");
+  CHECK(ev.at("instance_rule") == "masks");
+  const fs::path byModes = dir / "graph_modes";
+  r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances modes");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(readJson(byModes / "graph.json").at("instance_rule") == "modes");
+  CHECK(readJson(byModes / "scene_graph.json").at("nodes").size() >= 1);
+  r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances voxels");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--instances must be modes or masks, got 'voxels'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
   fs::path seg = dir / "segment";
   for (const Case& c : {Case{"' '", "the query text is empty"},
@@ -420,7 +444,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   const std::string html = splatrel::readFileBytes(page.string());
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
                         "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training",
-                        "<polyline", "Held-out views: render | photo", "ms per step", "splatrel fit "})
+                        "<polyline", "Held-out views: render | photo", "ms per step", "splatrel fit ", "<th>edge precision</th>",
+                        "x the observable objects"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
   CHECK(html.find(dir.string()) == std::string::npos);  // paths relative to the page, not the machine's

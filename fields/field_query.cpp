@@ -89,6 +89,7 @@ std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const st
   if (s.empty()) {
     if (dec.encoderId.rfind("hash-v1-", 0) == 0) s = "hash-v1";
     else if (dec.encoderId.rfind("hash-", 0) == 0) s = "hash";
+    else if (dec.encoderId.rfind("wordnet-", 0) == 0) s = "wordnet";
     else
       throw std::runtime_error("the field was trained with text encoder '" + dec.encoderId +
                                "': give the same one with --text-encoder table:FILE or http:URL");

@@ -4,7 +4,8 @@
 set -euo pipefail
 PKGS="cmake ninja-build g++ pkg-config mesa-vulkan-drivers libvulkan-dev vulkan-validationlayers glslang-tools
       glslang-dev spirv-tools libglm-dev libtinygltf-dev libstb-dev libopenimageio-dev openimageio-tools
-      nlohmann-json3-dev catch2 libcurl4-openssl-dev libeigen3-dev libcpp-httplib-dev"
+      nlohmann-json3-dev catch2 libcurl4-openssl-dev libeigen3-dev libcpp-httplib-dev
+      wordnet-base"  # wordnet-base: the `wordnet` text encoder and class matching read its files at run time
 if [ "${1:-}" = "--browser-test" ]; then
   PKGS="chromium"
   command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1 || PKGS="$PKGS nodejs npm"

@@ -13,6 +13,7 @@
 
 #include "engine/io/image_io.h"
 #include "fields/supervision/http_client.h"
+#include "fields/supervision/wordnet_encoder.h"
 
 namespace splatrel {
 
@@ -62,6 +63,11 @@ float cosineSimilarity(const std::vector<float>& a, const std::vector<float>& b)
   double ab = 0, aa = 0, bb = 0;
   for (size_t i = 0; i < a.size() && i < b.size(); ++i) ab += double(a[i]) * b[i], aa += double(a[i]) * a[i], bb += double(b[i]) * b[i];
   return aa > 0 && bb > 0 ? float(ab / std::sqrt(aa * bb)) : 0.0f;
+}
+
+float TextEncoder::similarity(const std::string& a, const std::string& b) {
+  const auto v = encode({a, b});
+  return cosineSimilarity(v.at(0), v.at(1));
 }
 
 // ---- hash ---------------------------------------------------------------------------------------
@@ -263,12 +269,14 @@ std::vector<std::vector<float>> CachedTextEncoder::encode(const std::vector<std:
 std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model, const std::string& apiKey) {
   if (spec == "hash" || spec == "hash-v2") return std::make_unique<HashTextEncoder>(512, 2);
   if (spec == "hash-v1") return std::make_unique<HashTextEncoder>(512, 1);
+  if (spec == "wordnet") return std::make_unique<WordNetTextEncoder>();
+  if (spec.rfind("wordnet:", 0) == 0) return std::make_unique<WordNetTextEncoder>(spec.substr(8));
   if (spec.rfind("table:", 0) == 0) return std::make_unique<TableTextEncoder>(spec.substr(6));
   if (spec.rfind("http:", 0) == 0 || spec.rfind("https:", 0) == 0) {
     std::string url = spec.rfind("http:", 0) == 0 && spec.rfind("http://", 0) != 0 ? spec.substr(5) : spec;
     return std::make_unique<HttpTextEncoder>(url, model, 1.0, apiKey);
   }
-  throw std::runtime_error("--text-encoder: expected hash (or hash-v1), table:FILE or http:URL, got '" + spec + "'");
+  throw std::runtime_error("--text-encoder: expected hash (or hash-v1), wordnet[:DIR], table:FILE or http:URL, got '" + spec + "'");
 }
 
 }  // namespace splatrel

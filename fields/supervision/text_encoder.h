@@ -16,6 +16,9 @@ class TextEncoder {
   virtual int dim() const = 0;
   // One unit vector per text (a zero vector only for texts without a letter or digit, where a backend allows it).
   virtual std::vector<std::vector<float>> encode(const std::vector<std::string>& texts) = 0;
+  // How alike two phrases are for class matching (class_match.h): the cosine of their vectors, unless a backend
+  // knows better (wordnet compares the nouns' senses pair by pair).
+  virtual float similarity(const std::string& a, const std::string& b);
 };
 
 // `hash`: the built-in offline default. Deterministic 512-d signed feature hashing of words, crude stems,
@@ -73,6 +76,7 @@ class CachedTextEncoder : public TextEncoder {
   std::string id() const override { return inner_->id(); }
   int dim() const override { return inner_->dim(); }
   std::vector<std::vector<float>> encode(const std::vector<std::string>& texts) override;
+  float similarity(const std::string& a, const std::string& b) override { return inner_->similarity(a, b); }
   // How many texts the inner encoder was asked for (cache misses), for tests and logs.
   size_t misses() const { return misses_; }
 
@@ -85,7 +89,8 @@ class CachedTextEncoder : public TextEncoder {
   size_t misses_ = 0;
 };
 
-// Builds an encoder from a `--text-encoder` spec: hash | table:FILE | http:URL (model and key for http only).
+// Builds an encoder from a `--text-encoder` spec: hash | wordnet[:DIR] (fields/supervision/wordnet_encoder.h) |
+// table:FILE | http:URL (model and key for http only).
 std::unique_ptr<TextEncoder> makeTextEncoder(const std::string& spec, const std::string& model = "jina-embeddings-v3",
                                              const std::string& apiKey = {});
 

@@ -17,8 +17,10 @@
 #include "engine/io/ply_io.h"
 #include "fields/field_eval.h"
 #include "fields/field_query.h"
+#include "fields/supervision/class_match.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/cli_args.h"
+#include "tools/graph_commands.h"
 #include "tools/relevancy_pictures.h"
 #include "tools/run_files.h"
 #include "tools/environment.h"
@@ -260,7 +262,19 @@ int cmdQuery(int argc, char** argv) {
     qp = queryAtPixel(fv, cx, cy);
   }
   auto phrases = enc->encode(relations);
-  auto objectPhrases = enc->encode(objects);
+  // A noun near a class the semantic head was trained on asks for that class ("couch -> sofa 0.85"); others go as
+  // they are (open vocabulary).
+  std::vector<std::string> objectTexts = objects, objectMatches(objects.size());
+  if (!objects.empty()) {
+    std::vector<std::string> classes;
+    try {
+      classes = defaultClassVocabulary(rf);
+    } catch (const std::runtime_error&) {
+    }
+    for (size_t k = 0; k < objects.size(); ++k)
+      if (auto m = matchClass(classMatchingEncoder(*enc), objects[k], classes)) objectTexts[k] = m->name, objectMatches[k] = describeMatch(objects[k], *m);
+  }
+  auto objectPhrases = enc->encode(objectTexts);
   auto objectNegatives = enc->encode(ro.objectNegatives);
   auto negatives = enc->encode(ro.relationNegatives);
   fs::create_directories(outDir);
@@ -347,8 +361,9 @@ int cmdQuery(int argc, char** argv) {
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / ("object_" + slug(objects[k]))).string();
     writeRelevancyMaps(base, fv, rho, ro.threshold, -100, -100);
-    json q{{"object", objects[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
+    json q{{"object", objects[k]}, {"class_match", objectMatches[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
     std::printf("object \"%s\"", objects[k].c_str());
+    if (!objectMatches[k].empty()) std::printf(" (%s)", objectMatches[k].c_str());
     if (!inst.empty()) {
       const auto ranked = rankInstances(rho, inst);
       json il = json::array();

@@ -426,15 +426,16 @@ int cmdSegment(int argc, char** argv) {
   json j{{"text", text},
          {"parsed", {{"subject", r.query.subject}, {"relation", r.query.predicateText}, {"predicates", r.query.predicates},
                      {"object", r.query.object}, {"relation_match", r.query.predicateScore}}},
-         {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"object_instances", r.objectInstances},
+         {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch},
+         {"object_match", r.objectMatch}, {"object_instances", r.objectInstances},
          {"candidates", cands}, {"answer", r.kept}, {"threshold", setup.go.edgeThreshold}, {"seconds", seconds},
          {"views", viewsJson}, {"instances", r.graph.instances.size()}};
   writeFileAtomic(out.path("segment.json"), j.dump(2) + "\n");
   out.commit();
   std::printf("'%s': subject %s, relation '%s' (%s), object %s (%zu instances): answer",
-              text.c_str(), r.subjectClass.empty() ? "(any)" : r.subjectClass.c_str(), r.query.predicateText.c_str(),
+              text.c_str(), r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
               [&] { std::string p; for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x; return p; }().c_str(),
-              r.objectClass.c_str(), r.objectInstances.size());
+              r.objectMatch.c_str(), r.objectInstances.size());
   if (r.kept.empty()) std::printf(" none");
   for (int id : r.kept) std::printf(" %d", id);
   std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());

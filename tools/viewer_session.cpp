@@ -15,6 +15,7 @@
 
 #include "engine/io/base64.h"
 #include "fields/graph/segmentation.h"
+#include "fields/supervision/class_match.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/relevancy_pictures.h"
 #include "tools/environment.h"
@@ -260,9 +261,13 @@ json ViewerSession::query(const Camera& cam, const json& r) {
     out["relevancy_rule"] = terms.vocabulary ? "vocabulary" : "canonical";
   } else {
     if (!dec.hasSemantic()) throw BadRequest(409, run_ + "/fields.bin has no semantic head: object queries need one");
-    auto phrase = setup_->enc->encode({object});
+    // The semantic head knows the class names: a noun near one asks for it ("couch -> sofa 0.85").
+    const auto m = matchClass(classMatchingEncoder(*setup_->enc), object, setup_->classNames);
+    auto phrase = setup_->enc->encode({m ? m->name : object});
     rho = objectRelevancy(dec, fv, phrase[0], setup_->enc->encode(ro.objectNegatives), ro.temperature);
     out["object"] = object;
+    out["object_class"] = m ? m->name : "";
+    out["object_match"] = m ? describeMatch(object, *m) : "";
   }
   size_t hot = 0;
   for (float v : rho) hot += v > ro.threshold;
@@ -330,7 +335,8 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
   json kept = json::array();
   for (int id : r.kept) kept.push_back({{"instance", id}, {"label", graph_.instances[size_t(id) - 1].label()}});
   return json{{"text", text}, {"subject", r.query.subject}, {"relation", r.query.predicateText}, {"object", r.query.object},
-              {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"kept", kept}, {"object_instances", r.objectInstances},
+              {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch}, {"object_match", r.objectMatch},
+              {"kept", kept}, {"object_instances", r.objectInstances},
               {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}, {"ms", msSince(t0)}};
 }
 

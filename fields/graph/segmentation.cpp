@@ -1,5 +1,7 @@
 #include "fields/graph/segmentation.h"
 
+#include "fields/supervision/class_match.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -53,22 +55,12 @@ const std::map<std::string, std::vector<std::string>>& aliases() {
   return a;
 }
 
-// The best vocabulary class for a noun phrase, or an error naming it and the classes.
-std::string classFor(const std::string& noun, TextEncoder& enc, const Vocabulary& classes) {
-  const std::vector<float> e = enc.encode({noun})[0];
-  float best = -2;
-  size_t arg = 0;
-  for (size_t c = 0; c < classes.names.size(); ++c) {
-    if (classes.names[c] == noun) return noun;
-    const float v = cosine(e, classes.embeddings[c]);
-    if (v > best) best = v, arg = c;
-  }
-  if (best < 0.5f) {
-    std::string known;
-    for (size_t c = 0; c < classes.names.size() && c < 40; ++c) known += (c ? ", " : "") + classes.names[c];
-    throw std::runtime_error("no class like '" + noun + "' in the class vocabulary (" + known + (classes.names.size() > 40 ? ", ..." : "") + ")");
-  }
-  return classes.names[arg];
+// The nearest vocabulary class when near enough (class_match.h), or an error naming the noun and the classes.
+ClassMatch classFor(const std::string& noun, TextEncoder& enc, const Vocabulary& classes) {
+  if (auto m = matchClass(classMatchingEncoder(enc), noun, classes.names)) return *m;
+  std::string known;
+  for (size_t c = 0; c < classes.names.size() && c < 40; ++c) known += (c ? ", " : "") + classes.names[c];
+  throw std::runtime_error("no class like '" + noun + "' in the class vocabulary (" + known + (classes.names.size() > 40 ? ", ..." : "") + ")");
 }
 }  // namespace
 
@@ -137,8 +129,12 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
   if (latents.size() != model.count * model.featureChannels) throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
   SegmentResult r;
   r.query = parseRelationQuery(text, enc, predicates);
-  r.objectClass = classFor(r.query.object, enc, classes);
-  if (!r.query.subject.empty()) r.subjectClass = classFor(r.query.subject, enc, classes);
+  const ClassMatch om = classFor(r.query.object, enc, classes);
+  r.objectClass = om.name, r.objectMatch = describeMatch(r.query.object, om);
+  if (!r.query.subject.empty()) {
+    const ClassMatch sm = classFor(r.query.subject, enc, classes);
+    r.subjectClass = sm.name, r.subjectMatch = describeMatch(r.query.subject, sm);
+  }
   for (const auto& inst : graph.instances)
     if (inst.label() == r.objectClass) r.objectInstances.push_back(inst.id);
   const std::set<int> objects(r.objectInstances.begin(), r.objectInstances.end());

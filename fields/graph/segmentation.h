@@ -37,6 +37,7 @@ struct SegmentCandidate {
 struct SegmentResult {
   RelationQueryText query;
   std::string subjectClass, objectClass;  // the vocabulary classes the nouns matched ("" for an open subject)
+  std::string subjectMatch, objectMatch;  // how: "saucer -> plate 0.81", or the class alone for its own name
   std::vector<int> objectInstances;
   std::vector<SegmentCandidate> candidates;  // best score first
   std::vector<int> kept;                     // instance ids kept
@@ -49,11 +50,12 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
                                TextEncoder& encoder, const Vocabulary& classes, const Vocabulary& predicates, const std::string& text,
                                const GraphOptions& options);
 
-// The nouns are matched to the class vocabulary by text embedding (best cosine, at least 0.5, else an error naming
-// the noun and the classes); subject candidates are the instances labelled with the subject class (every instance
-// but the objects when open), object instances those labelled with the object class. For each candidate as the
-// query, the relevancy of every object instance's Gaussians for the query's predicates; the candidate is an
-// answer when an object instance's mean relevancy passes the threshold.
+// The nouns are matched to the class vocabulary by matchClass (class_match.h: the nearest class when near
+// enough, with the wordnet encoder where WordNet is installed, else the run's; else an error naming the noun and
+// the classes); subject candidates are the instances labelled with the subject class (every instance but the
+// objects when open), object instances those labelled with the object class. For each candidate as the query,
+// the relevancy of every object instance's Gaussians for the query's predicates; the candidate is an answer when
+// an object instance's mean relevancy passes the threshold.
 SegmentResult segmentByRelation(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
                                 const Vocabulary& predicates, const std::string& text, GraphOptions options,
                                 const std::vector<float>* latents = nullptr);

@@ -6,6 +6,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include "fields/graph/graph_eval.h"
+#include "fields/graph/segmentation.h"
+#include "fields/scene/scene_relations.h"
 #include "fields/supervision/class_match.h"
 #include "fields/supervision/wordnet_encoder.h"
 #include "tests/paraphrase_benchmark.h"
@@ -167,4 +170,33 @@ TEST_CASE("paraphrase benchmark: top-1 class and false matches, wordnet beside h
   CHECK(r.top1() >= 0.75f);
   CHECK(r.falseMatchRate() <= 0.10f);
   CHECK(r.top1() >= rh.top1() + 0.4f);
+}
+
+TEST_CASE("paraphrased segmentation queries: the nouns taken to the classes the plain queries name", "[encoder][wordnet]") {
+  REQUIRE_WORDNET();
+  // assets/queries/living_room_paraphrases.json says assets/queries/living_room.json in everyday words, line by line.
+  const auto plain = loadSegmentationQueries(test::sourcePath("assets/queries/living_room.json"));
+  const auto para = loadSegmentationQueries(test::sourcePath("assets/queries/living_room_paraphrases.json"));
+  REQUIRE(plain.size() == para.size());
+  HashTextEncoder h;
+  const Vocabulary predicates = embedVocabulary(h, geometricPredicates());
+  const std::vector<std::string> classes = test::benchmarkVocabulary("living_room");
+  TextEncoder& wn = classMatchingEncoder(h);
+  int same = 0, sameHash = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    INFO(para[i].text);
+    CHECK(para[i].answers == plain[i].answers);
+    const RelationQueryText a = parseRelationQuery(plain[i].text, h, predicates), b = parseRelationQuery(para[i].text, h, predicates);
+    CHECK(a.predicates == b.predicates);
+    auto taken = [&](TextEncoder& e, const std::string& noun) {
+      if (noun.empty()) return std::string("(any)");
+      auto m = matchClass(e, noun, classes);
+      return m ? m->name : std::string("-");
+    };
+    same += taken(wn, b.subject) == taken(wn, a.subject) && taken(wn, b.object) == taken(wn, a.object);
+    sameHash += taken(h, b.subject) == taken(h, a.subject) && taken(h, b.object) == taken(h, a.object);
+  }
+  std::printf("paraphrased living-room queries with their plain query's classes: wordnet %d of %zu, hash %d\n", same, plain.size(), sameHash);
+  CHECK(same >= 10);  // measured 10: mug and bookcase are not taken (docs/text_encoders.md)
+  CHECK(sameHash <= 2);
 }

@@ -13,6 +13,7 @@
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
+#include "fields/supervision/wordnet_encoder.h"
 #include "tests/shared_data.h"
 #include "tests/temp_dir.h"
 
@@ -239,6 +240,16 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   nlohmann::json q = readJson(out / "query.json");
   CHECK(q.at("queries").size() == 2);
   CHECK(q.at("queries")[0].at("instances").size() > 1);
+  CHECK(q.at("queries")[1].at("class_match") == "cup");  // the class's own name
+  // A paraphrase of a class asks for the class (with WordNet installed: class_match.h).
+  if (fs::exists(fs::path(splatrel::WordNetTextEncoder::defaultDir()) / "data.noun")) {
+    fs::path out3 = dir / "q_carpet";
+    r = runCli("query " + run.string() + " --view 1 --object carpet -o " + out3.string());
+    INFO(r.output);
+    REQUIRE(r.code == 0);
+    CHECK(r.output.find("object \"carpet\" (carpet -> rug 0.") != std::string::npos);
+    CHECK(readJson(out3 / "query.json").at("queries")[0].at("class_match").get<std::string>().rfind("carpet -> rug 0.", 0) == 0);
+  }
   // The per-Gaussian relevancy as a PLY property that viewers can color by; the file stays a readable 3DGS PLY.
   std::ifstream g(dir / "g.ply", std::ios::binary);
   std::string header(4096, '\0');
@@ -402,6 +413,17 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(sj.at("object_class") == "floor");
   CHECK(sj.at("parsed").at("predicates")[0].get<std::string>().find("stand") != std::string::npos);
   CHECK(sj.at("candidates").size() >= 1);
+  // A paraphrase of the object's class takes the class and says so (with WordNet installed).
+  if (fs::exists(fs::path(splatrel::WordNetTextEncoder::defaultDir()) / "data.noun")) {
+    fs::path seg2 = dir / "segment2";
+    r = runCli("segment " + run.string() + " 'what stands on the carpet' --view 0 -o " + seg2.string());
+    INFO(r.output);
+    REQUIRE(r.code == 0);
+    CHECK(r.output.find("object carpet -> rug 0.") != std::string::npos);
+    const nlohmann::json sj2 = readJson(seg2 / "segment.json");
+    CHECK(sj2.at("object_class") == "rug");
+    CHECK(sj2.at("object_match").get<std::string>().rfind("carpet -> rug 0.", 0) == 0);
+  }
   std::ifstream sp(seg / "gaussians.ply", std::ios::binary);
   std::string sh(8192, '\0');
   sp.read(sh.data(), long(sh.size()));

@@ -178,7 +178,8 @@ async function objectQuery(text) {
     const q = await (await api('POST', '/api/query', { camera: state.camera, object: text, format: pictureFormat })).json();
     await showImage(q.image);
     state.overlay = true;
-    $('answer').textContent = `where is "${text}"? (${q.hot_pixels} pixels above ${q.threshold})`;
+    const taken = q.object_match && q.object_match !== q.object_class ? `, taken as ${q.object_match}` : '';  // "couch -> sofa 0.86"
+    $('answer').textContent = `where is "${text}"? (${q.hot_pixels} pixels above ${q.threshold}${taken})`;
     $('top').textContent = '';
   } catch (e) {
     $('answer').textContent = e.message;
@@ -192,7 +193,7 @@ async function segment(text) {
     state.overlay = true;
     window.splatrel.lastSegment = r;
     $('segment-answer').textContent = r.kept.length
-      ? `${r.kept.map((k) => `${k.label} (instance ${k.instance})`).join(', ')} — red; the ${r.object_class || r.object} green (${Math.round(r.ms)} ms)`
+      ? `${r.kept.map((k) => `${k.label} (instance ${k.instance})`).join(', ')} — red; the ${r.object_match || r.object} green (${Math.round(r.ms)} ms)`
       : `none found (${r.subject_class || 'any'} ${r.relation} ${r.object_class})`;
   } catch (e) {
     $('segment-answer').textContent = e.message;

@@ -54,7 +54,7 @@ TEST_CASE("wordnet encoder: reads WordNet, unit vectors, deterministic, names th
   fs::remove_all(d);
 }
 
-TEST_CASE("wordnet encoder: phrases read as nouns, head last; collocations and closed compounds", "[encoder][wordnet]") {
+TEST_CASE("wordnet encoder: phrases read as nouns with the head last, collocations and closed compounds", "[encoder][wordnet]") {
   REQUIRE_WORDNET();
   WordNetTextEncoder e;
   CHECK(e.nouns("the sugar bowl") == std::vector<std::string>{"sugar_bowl"});

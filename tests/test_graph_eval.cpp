@@ -87,7 +87,7 @@ TEST_CASE("graph eval: edge precision, instance and edge ratios on a hand-built 
   CHECK(r.predicate.at(3) == Approx(3.0 / 5.0));
 }
 
-TEST_CASE("graph eval: the edge threshold decides what is kept; a perfect graph scores precision 1", "[graph]") {
+TEST_CASE("graph eval: the edge threshold decides what is kept and a perfect graph scores precision 1", "[graph]") {
   Fixture f;
   GraphEvalOptions o;
   o.edgeThreshold = 0.75f;

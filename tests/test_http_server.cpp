@@ -237,7 +237,7 @@ TEST_CASE("http: a live server refuses multi-range, chunked, length-less and ove
   CHECK(ok.substr(ok.size() - 4) == "abcd");
 }
 
-TEST_CASE("http: trickling and idle connections do not starve a normal client; a port in use is an error", "[http]") {
+TEST_CASE("http: trickling and idle connections do not starve a normal client and a port in use is an error", "[http]") {
   const auto dir = splatrel::test::freshTempDir("http_starvation");
   HttpLimits limits;
   limits.maxConnections = 300;

@@ -110,7 +110,7 @@ TEST_CASE("mask association: the instances do not depend on the Gaussian count",
   CHECK(objectsOf(ca, a.truth) == objectsOf(cb, b.truth));
 }
 
-TEST_CASE("mask association: the view rule, the vote and the size filter; faint Gaussians take no part", "[graph]") {
+TEST_CASE("mask association: the view rule, the vote and the size filter, faint Gaussians take no part", "[graph]") {
   Scene s = scene(1);
   // A low containment lets view 3's merged mask pass for the cup's masks too (it holds them all, they hold a
   // sixth of it), but the table's component holds a mask of every view the cup's does: they stay apart.

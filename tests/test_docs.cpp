@@ -29,3 +29,18 @@ TEST_CASE("docs and README name no machine paths", "[docs]") {
     }
   }
 }
+
+TEST_CASE("test names hold no semicolon (CTest splits a discovered name on it and runs no test)", "[docs]") {
+  const std::regex named(R"re(TEST_CASE\("([^"]*)")re");
+  size_t cases = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(SPLATREL_SOURCE_DIR) / "tests")) {
+    if (e.path().extension() != ".cpp") continue;
+    std::ifstream in(e.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string s = text.str();
+    for (std::sregex_iterator it(s.begin(), s.end(), named), end; it != end; ++it, ++cases)
+      if ((*it)[1].str().find(';') != std::string::npos) FAIL_CHECK(e.path().filename().string() << ": \"" << (*it)[1].str() << "\"");
+  }
+  CHECK(cases > 100);
+}

@@ -391,7 +391,9 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(ev.at("objects").at("observable").get<int>() > 0);
   CHECK(ev.at("relationships").at("r50").get<double>() >= 0.0);
   // What the graph gets wrong: its kept edges are the ones graph wrote (same bits), judged against the ground truth.
-  CHECK(r.output.find("edges above 0.50: ") != std::string::npos);
+  CHECK(r.output.find("edges (fused rule, threshold 0.50): ") != std::string::npos);
+  CHECK(ev.at("edges").at("rule") == "fused");
+  CHECK(readJson(out / "graph.json").at("edge_rule") == "fused");
   CHECK(ev.at("edges").at("kept").get<size_t>() == sg.at("edges").size());
   CHECK(ev.at("edges").at("correct").get<int>() <= ev.at("edges").at("kept").get<int>());
   CHECK(ev.at("edges").at("truth").get<int>() > 0);
@@ -416,6 +418,14 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances voxels");
   CHECK(r.code != 0);
   CHECK(r.output.find("--instances must be modes or masks, got 'voxels'") != std::string::npos);
+  // The field's scores above the threshold alone, on request.
+  const fs::path byThreshold = dir / "graph_threshold";
+  r = runCli("graph " + run.string() + " -o " + byThreshold.string() + " --edge-rule threshold");
+  REQUIRE(r.code == 0);
+  CHECK(readJson(byThreshold / "graph.json").at("edge_rule") == "threshold");
+  r = runCli("graph " + run.string() + " -o " + byThreshold.string() + " --edge-rule vote");
+  CHECK(r.code != 0);
+  CHECK(r.output.find("--edge-rule must be fused or threshold, got 'vote'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
   fs::path seg = dir / "segment";
   for (const Case& c : {Case{"' '", "the query text is empty"},

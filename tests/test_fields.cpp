@@ -15,6 +15,7 @@
 #include "fields/field_eval.h"
 #include "fields/field_query.h"
 #include "fields/graph/baseline_2d.h"
+#include "fields/graph/edge_rules.h"
 #include "fields/graph/graph_eval.h"
 #include "fields/graph/scene_graph_builder.h"
 #include "fields/graph/segmentation.h"
@@ -316,6 +317,7 @@ namespace {
 struct GraphGoals {
   double objectR5 = 0, predicateR3 = 0, relationshipR50 = 0, overSingle = 0, belowVote = 1;
   double segmentationAccuracy = 0, segmentationIoU = 0;
+  double edgePrecision = 0.6;
 };
 void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic, const GraphGoals& graph) {
   fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
@@ -340,30 +342,38 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   const std::vector<std::string> classNames = sceneClassVocabulary(dir.string()), predicateNames = scenePredicateVocabulary(dir.string());
   const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
   const std::vector<float> lifted = liftedLatents(ctx, model, o.shDegree, o.background, liftingViews(ds.train));
-  const PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, GraphOptions{}, &lifted);
+  // graph's defaults: instances from the training views' masks, edges by the fused rule.
+  const MaskObservations observed = observeMasks(ctx, model, o.shDegree, o.background, ds.train, dir.string());
+  GraphOptions go;
+  go.masks = &observed;
+  PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, go, &lifted);
+  const RelationshipStore store = RelationshipStore::load((dir / "relations" / "store.bin").string());
+  const TeacherEvidence evidence = liftTeacherAnswers(observed, g.gaussianInstance, instanceIdsOf(g), store, dir.string(), enc, classes, predicateNames);
+  keepEdges(g, evidence, predicateNames);
   const GroundTruthGraph gt = loadGroundTruthGraph(dir.string());
   const std::vector<int> truth = gaussianGroundTruth(model, ds.train, dir.string());
   const GraphEvalResult ge = evaluateGraph(g, classNames, predicateNames, gt, truth);
-  const RelationshipStore store = RelationshipStore::load((dir / "relations" / "store.bin").string());
-  const GraphEvalResult single = evaluateGraph(baselineGraph(ctx, model, o.shDegree, o.background, ds.train, dir.string(), store, g, enc, classes,
-                                                             predicateNames, BaselineMode::SingleView), classNames, predicateNames, gt, truth);
-  const GraphEvalResult vote = evaluateGraph(baselineGraph(ctx, model, o.shDegree, o.background, ds.train, dir.string(), store, g, enc, classes,
-                                                           predicateNames, BaselineMode::Vote), classNames, predicateNames, gt, truth);
+  const GraphEvalResult single = evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::SingleView), classNames, predicateNames, gt, truth);
+  const GraphEvalResult vote = evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::Vote), classNames, predicateNames, gt, truth);
   WARN(scene << " graph: " << g.instances.size() << " instances, " << ge.matched << "/" << ge.observable << " objects matched; object R@5 "
              << ge.object.at(5) << ", predicate R@3 " << ge.predicate.at(3) << ", relationship R@50 " << ge.triplet.at(50) << " (baselines: one view "
-             << single.triplet.at(50) << ", vote " << vote.triplet.at(50) << ")");
+             << single.triplet.at(50) << ", vote " << vote.triplet.at(50) << "); " << ge.edges.kept << " edges kept, precision "
+             << ge.edges.precision() << ", ratio " << ge.edges.ratio());
   CHECK(ge.object.at(5) >= graph.objectR5);
   CHECK(ge.predicate.at(3) >= graph.predicateR3);
   CHECK(ge.triplet.at(50) >= graph.relationshipR50);
   CHECK(ge.triplet.at(50) >= single.triplet.at(50) + graph.overSingle);
   CHECK(ge.triplet.at(50) >= vote.triplet.at(50) - graph.belowVote);
+  // The kept edges: mostly right, and not many more than the ground truth has.
+  CHECK(ge.edges.precision() >= graph.edgePrecision);
+  CHECK(ge.edges.ratio() <= 2.0);
   // Relationship-guided segmentation over the scene's reviewed query file, from the same graph.
   const std::vector<SegmentationQuery> queries =
       loadSegmentationQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + scene + ".json");
   std::vector<std::vector<int>> answered;
   std::vector<std::string> errors;
   for (const auto& q : queries) {
-    answered.push_back(segmentInstances(g, dec, model, lifted, enc, classes, predicates, q.text, GraphOptions{}).kept);
+    answered.push_back(segmentInstances(g, dec, model, lifted, enc, classes, predicates, q.text, go).kept);
     errors.emplace_back();
   }
   const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);

@@ -46,6 +46,7 @@ struct Fixture {
     pair(5, 1, {{"hanging on", 0.7f}, {"none", 0.3f}, {"close by", 0.0f}, {"standing on", 0.0f}});  // no object: wrong
     pair(2, 3, {{"none", 0.9f}, {"close by", 0.3f}, {"standing on", 0.1f}, {"hanging on", 0.0f}});  // "none" is no edge
     pair(1, 3, {{"standing on", 0.5f}, {"none", 0.5f}, {"close by", 0.0f}, {"hanging on", 0.0f}});  // at the threshold: not kept
+    keepEdgesAbove(g, 0.5f);
   }
 };
 }  // namespace
@@ -87,11 +88,10 @@ TEST_CASE("graph eval: edge precision, instance and edge ratios on a hand-built 
   CHECK(r.predicate.at(3) == Approx(3.0 / 5.0));
 }
 
-TEST_CASE("graph eval: the edge threshold decides what is kept and a perfect graph scores precision 1", "[graph]") {
+TEST_CASE("graph eval: the kept edges are judged and a perfect graph scores precision 1", "[graph]") {
   Fixture f;
-  GraphEvalOptions o;
-  o.edgeThreshold = 0.75f;
-  GraphEvalResult r = evaluateGraph(f.g, f.classes, f.predicates, f.gt, f.truth, o);
+  keepEdgesAbove(f.g, 0.75f);
+  GraphEvalResult r = evaluateGraph(f.g, f.classes, f.predicates, f.gt, f.truth);
   CHECK(r.edges.kept == 3);  // 2->1 on 0.9, 3->2 on 0.8, 4->1 on 0.9
   CHECK(r.edges.correct == 2);
   CHECK(r.edges.precision() == Approx(2.0 / 3.0));
@@ -102,6 +102,7 @@ TEST_CASE("graph eval: the edge threshold decides what is kept and a perfect gra
       for (auto& [name, v] : p.predicates) v = name == "none" ? 1.0f : 0.0f;
     else
       for (auto& [name, v] : p.predicates) v = name == "standing on" ? 0.9f : 0.0f;
+  keepEdgesAbove(f.g, 0.5f);
   r = evaluateGraph(f.g, f.classes, f.predicates, f.gt, f.truth);
   CHECK(r.edges.kept == 2);
   CHECK(r.edges.correct == 2);
@@ -110,6 +111,7 @@ TEST_CASE("graph eval: the edge threshold decides what is kept and a perfect gra
   // No edges: precision 0 (nothing to divide), ratio 0.
   for (auto& p : f.g.pairs)
     for (auto& [name, v] : p.predicates) v = name == "none" ? 1.0f : 0.0f;
+  keepEdgesAbove(f.g, 0.5f);
   r = evaluateGraph(f.g, f.classes, f.predicates, f.gt, f.truth);
   CHECK(r.edges.kept == 0);
   CHECK(r.edges.precision() == 0.0);

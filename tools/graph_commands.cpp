@@ -9,6 +9,8 @@
 #include <chrono>
 #include <memory>
 #include <set>
+#include <fstream>
+#include <map>
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
@@ -87,8 +89,9 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
 }
 
 const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
-                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances"};
-const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine"};
+                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances",
+                                                   "--edge-rule", "--field-views"};
+const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine", "--no-consistency"};
 
 GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (a.has("--vocab") && (a.has("--classes") || a.has("--predicates"))) throw std::runtime_error("give --vocab DIR or --classes / --predicates, not both");
@@ -117,6 +120,12 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   s.instances = a.str("--instances", "");
   if (a.has("--instances") && s.instances != "modes" && s.instances != "masks")
     throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
+  s.edgeRule = a.str("--edge-rule", "fused");
+  if (s.edgeRule != "fused" && s.edgeRule != "threshold") throw std::runtime_error("--edge-rule must be fused or threshold, got '" + s.edgeRule + "'");
+  s.edges.threshold = go.edgeThreshold;
+  s.edges.fieldViews = float(a.real("--field-views", s.edges.fieldViews));
+  if (!(s.edges.fieldViews >= 0 && s.edges.fieldViews <= 1000)) throw std::runtime_error("--field-views must be in [0, 1000]");
+  s.edges.consistency = !a.has("--no-consistency");
   s.latents = a.str("--latents", "lifted");
   if (s.latents != "lifted" && s.latents != "own") throw std::runtime_error("--latents must be lifted or own, got '" + s.latents + "'");
   s.device = a.str("--device");
@@ -160,6 +169,36 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   return s;
 }
 
+std::string storePathOf(const RunFiles& rf) {
+  return rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
+}
+
+void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
+  s.edgeReport = EdgeRuleReport{};
+  s.evidence.reset();
+  s.edgeRuleUsed = "threshold";
+  const std::string storePath = storePathOf(s.rf);
+  if (!fs::exists(storePath)) {
+    if (s.edgeRule == "fused") std::printf("(no relationship store at %s: the edges are the field's scores above the threshold)\n", storePath.c_str());
+    return;
+  }
+  if (!s.masks) {
+    bool any = false;
+    for (const auto& f : supervisionFrames(s.rf.dataDir)) any = any || !f.maskPath.empty();
+    if (!any) return;
+    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
+    VulkanContext ctx(contextOptions(s.device));
+    s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+  }
+  const RelationshipStore store = RelationshipStore::load(storePath);
+  const Vocabulary classes = embedVocabulary(*s.enc, s.classNames);
+  s.evidence = std::make_shared<TeacherEvidence>(liftTeacherAnswers(*s.masks, g.gaussianInstance, instanceIdsOf(g), store, s.rf.dataDir, *s.enc,
+                                                                    classes, s.predicateNames));
+  if (s.edgeRule != "fused") return;
+  s.edgeReport = keepEdges(g, *s.evidence, s.predicateNames, s.edges);
+  s.edgeRuleUsed = "fused";
+}
+
 namespace {
 PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut = nullptr) {
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
@@ -172,6 +211,7 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
   PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
   if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
   if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
+  keepGraphEdges(s, g);
   return g;
 }
 }  // namespace
@@ -179,9 +219,11 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
 int cmdGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("-o");
-  cli::Args a(argc, argv, 2, flags, {"--split", "--class-split", "--no-class-refine"});
+  std::set<std::string> switches = kGraphSwitches;
+  switches.insert({"--split", "--pairs"});
+  cli::Args a(argc, argv, 2, flags, switches);
   if (a.positional().size() != 1 || !a.has("-o"))
-    throw cli::UsageError("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--split]");
+    throw cli::UsageError("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--edge-rule fused|threshold] [--split] [--pairs]");
   const std::string run = a.positional()[0], outDir = a.str("-o");
   GraphSetup setup = graphSetup(a, run);
   const RunFiles& rf = setup.rf;
@@ -191,10 +233,28 @@ int cmdGraph(int argc, char** argv) {
   const std::string& rel = setup.relevancy;
   const auto& enc = setup.enc;
   StagedDir out(outDir);
-  const PredictedGraph g = buildGraph(setup, run);
+  PredictedGraph g = buildGraph(setup, run);
+  if (a.has("--pairs")) {  // every ordered pair: the field's scores, the teacher's views, the kept edges
+    std::map<int, size_t> rowOf;
+    for (size_t k = 0; k < g.instances.size(); ++k) rowOf[g.instances[k].id] = k;
+    json pj = json::array();
+    for (const auto& r : g.pairs) {
+      json field = json::object(), kept = json::object(), answered = json::object();
+      for (const auto& [p, v] : r.predicates) field[p] = v;
+      for (const auto& [p, v] : r.kept) kept[p] = v;
+      const PairEvidence* e = setup.evidence ? setup.evidence->find(rowOf[r.subject], rowOf[r.object]) : nullptr;
+      if (e)
+        for (size_t p = 0; p < predicateNames.size() && p < e->answered.size(); ++p)
+          if (e->answered[p]) answered[predicateNames[p]] = e->answered[p];
+      pj.push_back({{"subject", r.subject}, {"object", r.object}, {"field", field}, {"views", e ? e->views : 0}, {"views_answering", answered},
+                    {"kept", kept}});
+    }
+    writeFileAtomic(out.path("pairs.json"), json{{"edge_rule", setup.edgeRuleUsed}, {"field_views", setup.edges.fieldViews},
+                                                 {"threshold", go.edgeThreshold}, {"pairs", pj}}.dump(1) + "\n");
+  }
   const std::string scan = fs::path(run).filename().string();
   writeFileAtomic(out.path("scene_graph.json"), graphSceneJson(g, predicateNames, go.edgeThreshold));
-  writeFileAtomic(out.path("relationships.json"), graphRelationshipsJson(g, predicateNames, go.edgeThreshold, scan));
+  writeFileAtomic(out.path("relationships.json"), graphRelationshipsJson(g, predicateNames, scan));
   json objs = json::array();
   for (const auto& inst : g.instances)
     objs.push_back({{"id", inst.id}, {"class", inst.label()}, {"name", inst.label()}, {"score", inst.labelScore()},
@@ -206,7 +266,7 @@ int cmdGraph(int argc, char** argv) {
   size_t kept = 0;
   for (const auto& inst : g.instances) nodes.push_back({inst.id, std::to_string(inst.id) + " " + inst.label()});
   for (const auto& r : g.pairs)
-    for (const auto& [p, s] : g.edgesOf(r, go.edgeThreshold)) edges.push_back({r.subject, r.object, p}), ++kept;
+    for (const auto& [p, s] : g.edgesOf(r)) edges.push_back({r.subject, r.object, p}), ++kept;
   const std::string title = "predicted scene graph: " + scan;
   writeFileAtomic(out.path("scene_graph.svg"), sceneGraphSvg(nodes, edges, title));
   writeFileAtomic(out.path("scene_graph.dot"), sceneGraphDot(nodes, edges, title));
@@ -231,14 +291,18 @@ int cmdGraph(int argc, char** argv) {
     }
   }
   json summary{{"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
-               {"edge_threshold", go.edgeThreshold}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
+               {"edge_threshold", go.edgeThreshold}, {"edge_rule", setup.edgeRuleUsed},
+               {"edge_rule_removed", {{"unseen_pairs", setup.edgeReport.unseenPairs}, {"fused_kept", setup.edgeReport.fused}, {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
+                                      {"comparative_conflicts", setup.edgeReport.comparativeConflicts}, {"support_cycles", setup.edgeReport.supportCycles},
+                                      {"support_on_own_part", setup.edgeReport.supportOnOwnPart}}},
+               {"field_views", setup.edges.fieldViews}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
                {"classes", classNames}, {"predicates", predicateNames}, {"relevancy_rule", rel}, {"text_encoder", enc->id()},
                {"clustered_gaussians", rf.model.count - size_t(std::count(g.gaussianInstance.begin(), g.gaussianInstance.end(), 0))},
                {"gaussians", rf.model.count}};
   writeFileAtomic(out.path("graph.json"), summary.dump(2) + "\n");
   out.commit();
-  std::printf("%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges above %.2f over %zu ordered pairs, %.2f s -> %s\n",
-              g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, go.edgeThreshold,
+  std::printf("%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges (%s rule, threshold %.2f) over %zu ordered pairs, %.2f s -> %s\n",
+              g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, setup.edgeRuleUsed.c_str(), go.edgeThreshold,
               g.pairs.size(), g.seconds, outDir.c_str());
   for (const auto& inst : g.instances)
     std::printf("  %3d %-16s %.2f  %6zu Gaussians\n", inst.id, inst.label().c_str(), inst.labelScore(), inst.gaussians.size());
@@ -248,7 +312,9 @@ int cmdGraph(int argc, char** argv) {
 int evalGraph(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert("--queries");
-  cli::Args a(argc, argv, 2, flags, {"--graph", "--class-split", "--no-contact", "--no-class-refine"});
+  std::set<std::string> switches = kGraphSwitches;
+  switches.insert("--graph");
+  cli::Args a(argc, argv, 2, flags, switches);
   if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
   const std::string run = a.positional()[0];
   GraphSetup setup = graphSetup(a, run);
@@ -266,24 +332,21 @@ int evalGraph(int argc, char** argv) {
   std::vector<float> latents;
   const PredictedGraph g = buildGraph(setup, run, &latents);
   GraphEvalOptions eo;
-  eo.edgeThreshold = setup.go.edgeThreshold;
   const GraphEvalResult r = evaluateGraph(g, setup.classNames, setup.predicateNames, gt, truth, eo);
-  // The 2D-only baselines on the same instances, from the store's teacher answers.
-  const std::string storePath = setup.rf.options.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").string() : setup.rf.options.fields.store;
-  const RelationshipStore store = RelationshipStore::load(storePath);
+  // The 2D-only baselines on the same instances, from the store's teacher answers (the evidence the edges used).
+  if (!setup.evidence) throw std::runtime_error(data + ": the 2D baselines need the training views' masks and " + storePathOf(setup.rf));
+  const TeacherEvidence& evidence = *setup.evidence;
   const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames);
-  VulkanContext ctx(contextOptions(setup.device));
-  const PredictedGraph single = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
-                                              *setup.enc, classes, setup.predicateNames, BaselineMode::SingleView);
-  const PredictedGraph vote = baselineGraph(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, ds.train, data, store, g,
-                                            *setup.enc, classes, setup.predicateNames, BaselineMode::Vote);
+  const PredictedGraph single = baselineGraph(evidence, g, classes, setup.predicateNames, BaselineMode::SingleView, setup.go.edgeThreshold);
+  const PredictedGraph vote = baselineGraph(evidence, g, classes, setup.predicateNames, BaselineMode::Vote, setup.go.edgeThreshold);
   const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth, eo);
   const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth, eo);
   std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
               r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances (%.2f x the observable objects), %zu ordered pairs, %.2f s\n", g.instances.size(), r.instanceRatio,
               g.pairs.size(), g.seconds);
-  std::printf("edges above %.2f: %d kept (%.2f x the %d ground-truth relationships), %d correct: precision %.3f\n", eo.edgeThreshold, r.edges.kept,
+  std::printf("edges (%s rule, threshold %.2f): %d kept (%.2f x the %d ground-truth relationships), %d correct: precision %.3f\n",
+              setup.edgeRuleUsed.c_str(), setup.go.edgeThreshold, r.edges.kept,
               r.edges.ratio(), r.edges.truth, r.edges.correct, r.edges.precision());
   for (const auto& u : r.unmatched) {
     if (u.bestInstance)
@@ -367,7 +430,7 @@ int evalGraph(int argc, char** argv) {
            {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
            {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
            {"instance_ratio", r.instanceRatio},
-           {"edges", {{"threshold", eo.edgeThreshold}, {"kept", r.edges.kept}, {"correct", r.edges.correct}, {"truth", r.edges.truth},
+           {"edges", {{"threshold", setup.go.edgeThreshold}, {"rule", setup.edgeRuleUsed}, {"field_views", setup.edges.fieldViews}, {"kept", r.edges.kept}, {"correct", r.edges.correct}, {"truth", r.edges.truth},
                       {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
            {"latents", setup.latents}, {"instance_rule", setup.instances}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
@@ -399,7 +462,7 @@ std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model,
 int cmdSegment(int argc, char** argv) {
   std::set<std::string> flags = kGraphValueFlags;
   flags.insert({"-o", "--view", "--split"});
-  cli::Args a(argc, argv, 2, flags, {"--class-split", "--no-contact", "--no-class-refine"});
+  cli::Args a(argc, argv, 2, flags, kGraphSwitches);
   if (a.positional().size() != 2 || !a.has("-o"))
     throw cli::UsageError("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
   const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "fields/graph/edge_rules.h"
 #include "fields/graph/scene_graph_builder.h"
 #include "fields/field_decoders.h"
 #include "tools/cli_args.h"
@@ -31,9 +32,21 @@ struct GraphSetup {
   GraphOptions go;
   std::string relevancy, latents, device;
   std::string instances;  // "masks" (the training views' masks, where they have them) or "modes" (the embedding's)
-  std::shared_ptr<MaskObservations> masks;  // with "masks": what go.masks points to
+  std::shared_ptr<MaskObservations> masks;  // with "masks": what go.masks points to (keepGraphEdges observes them otherwise)
+  std::string edgeRule;                     // --edge-rule: "fused" (default) or "threshold"
+  EdgeRuleOptions edges;
+  // Set by keepGraphEdges: the rule used ("threshold" where there is no store or no masks), the teacher's evidence
+  // on the graph's instances (null without a store) and what the rules removed.
+  std::string edgeRuleUsed = "threshold";
+  std::shared_ptr<TeacherEvidence> evidence;
+  EdgeRuleReport edgeReport;
 };
 GraphSetup graphSetup(const cli::Args& a, const std::string& run);
+// The run's relationship store (its fit options', else DATA/relations/store.bin).
+std::string storePathOf(const RunFiles& rf);
+// The graph's kept edges by setup.edgeRule: the teacher's evidence lifted onto g's instances (the store and the
+// training views' masks), then keepEdges; without a store or masks the plain threshold rule of buildSceneGraph stays.
+void keepGraphEdges(GraphSetup& setup, PredictedGraph& g);
 // Renders one value per Gaussian as a channel (normalized by alpha, 0 where alpha < 0.5); `rgb` (optional) gets
 // the color render.
 std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model, int shDegree, const glm::vec3& background,

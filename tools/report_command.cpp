@@ -249,7 +249,8 @@ int cmdReport(int argc, char** argv) {
     }
     h << "</table>\n<p>" << getNum(ge, {"objects", "matched"}) << " of " << getNum(ge, {"objects", "observable"})
       << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances (" << num(getNum(ge, {"instance_ratio"}), 2)
-      << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept above " << num(getNum(ge, {"edges", "threshold"}), 2) << ", "
+      << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept (" << esc(ge.contains("edges") ? ge["edges"].value("rule", std::string("threshold")) : std::string("threshold"))
+      << " rule, threshold " << num(getNum(ge, {"edges", "threshold"}), 2) << "), "
       << getNum(ge, {"edges", "correct"}) << " of them in the ground truth (" << getNum(ge, {"edges", "truth"}) << " relationships): precision "
       << num(getNum(ge, {"edges", "precision"})) << ", edge ratio " << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
     if (ge.contains("per_predicate")) {

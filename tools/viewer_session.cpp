@@ -109,6 +109,7 @@ ViewerSession::ViewerSession(const cli::Args& a, const std::string& run) : run_(
   if (setup_) {
     if (setup_->latents == "lifted") lifted_ = liftedLatents(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, liftingViews(ds.train));
     graph_ = buildSceneGraph(setup_->dec, rf_.model, *setup_->enc, classes_, predicates_, setup_->go, lifted_.empty() ? nullptr : &lifted_);
+    if (!graph_.instances.empty()) keepGraphEdges(*setup_, graph_);
     if (lifted_.empty()) lifted_ = rf_.model.group(ParamGroup::Features);
   }
   startSeconds_ = msSince(t0) / 1000.0;
@@ -302,8 +303,8 @@ json ViewerSession::graph() {
   }
   json edges = json::array();
   for (const auto& pr : graph_.pairs)
-    for (const auto& [p, s] : graph_.edgesOf(pr, setup_->go.edgeThreshold)) edges.push_back({{"subject", pr.subject}, {"object", pr.object}, {"predicate", p}, {"score", s}});
-  return json{{"nodes", nodes}, {"edges", edges}, {"threshold", setup_->go.edgeThreshold}};
+    for (const auto& [p, s] : graph_.edgesOf(pr)) edges.push_back({{"subject", pr.subject}, {"object", pr.object}, {"predicate", p}, {"score", s}});
+  return json{{"nodes", nodes}, {"edges", edges}, {"threshold", setup_->go.edgeThreshold}, {"rule", setup_->edgeRuleUsed}};
 }
 
 Image ViewerSession::tinted(const Camera& cam, const std::vector<int>& instances, const std::vector<int>& others) {

@@ -216,7 +216,7 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
       r.edges.truth++, r.edgesPer[tr.predicate].truth++;
   for (const auto& rel : g.pairs) {
     auto s = objectOfInstance.find(rel.subject), ob = objectOfInstance.find(rel.object);
-    for (const auto& [name, v] : g.edgesOf(rel, o.edgeThreshold)) {
+    for (const auto& [name, v] : g.edgesOf(rel)) {
       const bool ok = s != objectOfInstance.end() && ob != objectOfInstance.end() && truthSet.count({s->second, ob->second, name});
       r.edges.kept++, r.edgesPer[name].kept++;
       r.edges.correct += ok, r.edgesPer[name].correct += ok;

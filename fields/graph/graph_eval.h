@@ -32,7 +32,6 @@ struct GraphEvalOptions {
   int minGaussians = 10;    // ground-truth objects with fewer labelled Gaussians are not observable: left out
   double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU, at least this
   std::vector<int> objectK{5, 10}, predicateK{3, 5}, tripletK{50, 100};
-  float edgeThreshold = 0.5f;  // the graph's kept edges: a predicate other than "none" above this (PredictedGraph::edgesOf)
 };
 
 struct RecallRow {

@@ -57,6 +57,10 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
     }
     obs.maskOf.push_back(std::move(of));
     obs.masks.push_back(int(dense.size()));
+    std::vector<uint16_t> original;
+    for (const auto& [m, d] : dense) original.push_back(m);
+    obs.markOf.push_back(std::move(original));
+    obs.stems.push_back(it->first);
   }
   if (obs.maskOf.empty()) throw std::runtime_error(dataDir + ": no training view has a mask file (masks/STEM.png or .json): the masks cannot be associated");
   return obs;

@@ -21,6 +21,8 @@ namespace splatrel {
 struct MaskObservations {
   std::vector<std::vector<int16_t>> maskOf;  // views x N
   std::vector<int> masks;                     // per view
+  std::vector<std::vector<uint16_t>> markOf;  // per view: the mask file's own mark value of local mask k at [k - 1]
+  std::vector<std::string> stems;             // per view: the frame's file stem (the key of its supervision files)
   size_t gaussians = 0;
 };
 

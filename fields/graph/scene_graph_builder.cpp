@@ -21,6 +21,12 @@ Vocabulary embedVocabulary(TextEncoder& encoder, const std::vector<std::string>&
   return v;
 }
 
+std::vector<int> instanceIdsOf(const PredictedGraph& g) {
+  std::vector<int> ids;
+  for (const auto& inst : g.instances) ids.push_back(inst.id);
+  return ids;
+}
+
 std::vector<std::string> readVocabularyFile(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open the vocabulary file");
@@ -83,11 +89,12 @@ std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec) {
   return out;
 }
 
-std::vector<std::pair<std::string, float>> PredictedGraph::edgesOf(const GraphRelation& r, float threshold) const {
-  std::vector<std::pair<std::string, float>> out;
-  for (const auto& p : r.predicates)
-    if (p.first != "none" && p.second > threshold) out.push_back(p);
-  return out;
+void keepEdgesAbove(PredictedGraph& g, float threshold) {
+  for (auto& r : g.pairs) {
+    r.kept.clear();
+    for (const auto& p : r.predicates)
+      if (p.first != "none" && p.second > threshold) r.kept.push_back(p);
+  }
 }
 
 namespace {
@@ -300,6 +307,7 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
       g.pairs.push_back(std::move(rel));
     }
   }
+  keepEdgesAbove(g, opt.edgeThreshold);
   g.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return g;
 }
@@ -321,16 +329,16 @@ std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::strin
                      {"gaussians", inst.gaussians.size()}});
   }
   for (const auto& r : g.pairs)
-    for (const auto& [p, s] : g.edgesOf(r, threshold))
+    for (const auto& [p, s] : g.edgesOf(r))
       edges.push_back({{"object1", r.subject}, {"object2", r.object}, {"object_relation", p}, {"predicate_id", predicateId(predicates, p)}, {"score", s}});
   return json({{"nodes", nodes}, {"edges", edges}, {"edge_threshold", threshold}}).dump(1) + "\n";
 }
 
-std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold, const std::string& scan) {
+std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan) {
   json objects = json::object(), rels = json::array();
   for (const auto& inst : g.instances) objects[std::to_string(inst.id)] = inst.label();
   for (const auto& r : g.pairs)
-    for (const auto& [p, s] : g.edgesOf(r, threshold)) rels.push_back(json::array({r.subject, r.object, predicateId(predicates, p), p}));
+    for (const auto& [p, s] : g.edgesOf(r)) rels.push_back(json::array({r.subject, r.object, predicateId(predicates, p), p}));
   return json({{"predicates", predicates}, {"scans", json::array({{{"scan", scan}, {"objects", objects}, {"relationships", rels}}})}}).dump(1) + "\n";
 }
 

@@ -69,6 +69,7 @@ struct GraphOptions {
 struct GraphRelation {
   int subject = 0, object = 0;                     // instance ids
   std::vector<std::pair<std::string, float>> predicates;  // every predicate's relevancy, best first ("none" included)
+  std::vector<std::pair<std::string, float>> kept;        // the edges the graph keeps (keepEdgesAbove, keepEdges), best first
 };
 
 struct PredictedGraph {
@@ -77,9 +78,16 @@ struct PredictedGraph {
   std::vector<GraphRelation> pairs;   // every ordered pair of distinct instances
   float clusterRadius = 0.0f;
   double seconds = 0.0;
-  // The predicates of pair (s, o) above the threshold, without "none".
-  std::vector<std::pair<std::string, float>> edgesOf(const GraphRelation& r, float threshold) const;
+  // The kept edges of pair (s, o).
+  const std::vector<std::pair<std::string, float>>& edgesOf(const GraphRelation& r) const { return r.kept; }
 };
+
+// The plain rule: every pair keeps its predicates other than "none" above `threshold` (what buildSceneGraph and the
+// baselines start with; keepEdges in edge_rules.h is the graph's default).
+void keepEdgesAbove(PredictedGraph& g, float threshold);
+
+// The instances' ids, in order.
+std::vector<int> instanceIdsOf(const PredictedGraph& g);
 
 // Per-Gaussian latents lifted from renders: each Gaussian's latent replaced by the mean of the rendered latents at
 // its center's pixel over the views where it lies on the visible surface (|z - rendered depth| <= 2 cm + 5% of z,
@@ -105,7 +113,6 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
 // The ConceptGraphs-style scene_graph.json (nodes with boxes and top tags, kept edges with scores), 3DSSG-style
 // relationships.json (objects and the kept edges as [s, o, predicate id, predicate]) and the edges kept, as text.
 std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold);
-std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold,
-                                   const std::string& scan);
+std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan);
 
 }  // namespace splatrel

@@ -233,7 +233,7 @@ async function loadGraph() {
     $('graph-status').textContent = e.message;
     return;
   }
-  $('graph-status').textContent = `${graph.nodes.length} instances, ${graph.edges.length} edges above ${graph.threshold}: click a node`;
+  $('graph-status').textContent = `${graph.nodes.length} instances, ${graph.edges.length} edges (${graph.rule} rule, threshold ${graph.threshold}): click a node`;
   const ul = $('nodes');
   for (const n of graph.nodes) {
     const li = document.createElement('li');

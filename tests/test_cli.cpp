@@ -394,6 +394,11 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(r.output.find("edges (fused rule, threshold 0.50): ") != std::string::npos);
   CHECK(ev.at("edges").at("rule") == "fused");
   CHECK(readJson(out / "graph.json").at("edge_rule") == "fused");
+  // Where the time went, per stage, in both.
+  for (const char* stage : {"load", "observe masks", "lift latents", "instances and pairs", "teacher evidence", "write"})
+    CHECK(readJson(out / "graph.json").at("stage_seconds").at(stage).get<double>() >= 0.0);
+  CHECK(ev.at("stage_seconds").at("ground truth").get<double>() >= 0.0);
+  CHECK(r.output.find("stages: load ") != std::string::npos);
   CHECK(ev.at("edges").at("kept").get<size_t>() == sg.at("edges").size());
   CHECK(ev.at("edges").at("correct").get<int>() <= ev.at("edges").at("kept").get<int>());
   CHECK(ev.at("edges").at("truth").get<int>() > 0);

@@ -160,13 +160,31 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
     }
     s.instances = any ? "masks" : "modes";
   }
+  s.stage("load");
   if (s.instances == "masks") {
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(contextOptions(s.device));
     s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
     s.go.masks = s.masks.get();
+    s.stage("observe masks");
   }
   return s;
+}
+
+void GraphSetup::stage(const std::string& name) {
+  const auto now = std::chrono::steady_clock::now();
+  stages.push_back({name, std::chrono::duration<double>(now - last).count()});
+  last = now;
+}
+
+std::string GraphSetup::stagesText() const {
+  std::string out;
+  char b[96];
+  for (const auto& [name, sec] : stages) {
+    std::snprintf(b, sizeof b, "%s%s %.2f s", out.empty() ? "" : ", ", name.c_str(), sec);
+    out += b;
+  }
+  return out;
 }
 
 std::string storePathOf(const RunFiles& rf) {
@@ -189,14 +207,17 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(contextOptions(s.device));
     s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+    s.stage("observe masks");
   }
   const RelationshipStore store = RelationshipStore::load(storePath);
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames);
   s.evidence = std::make_shared<TeacherEvidence>(liftTeacherAnswers(*s.masks, g.gaussianInstance, instanceIdsOf(g), store, s.rf.dataDir, *s.enc,
                                                                     classes, s.predicateNames));
+  s.stage("teacher evidence");
   if (s.edgeRule != "fused") return;
   s.edgeReport = keepEdges(g, *s.evidence, s.predicateNames, s.edges);
   s.edgeRuleUsed = "fused";
+  s.stage("edges");
 }
 
 namespace {
@@ -207,8 +228,10 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
     const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
     VulkanContext ctx(contextOptions(s.device));
     lifted = liftedLatents(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, liftingViews(ds.train));
+    s.stage("lift latents");
   }
   PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
+  s.stage("instances and pairs");
   if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
   if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
   keepGraphEdges(s, g);
@@ -290,7 +313,10 @@ int cmdGraph(int argc, char** argv) {
       writeGaussianPly(out.path("instances/" + std::string(name) + fileSlug(inst.label()) + ".ply"), m, rf.shDegree);
     }
   }
-  json summary{{"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
+  setup.stage("write");
+  json stagesJson = json::object();
+  for (const auto& [name, sec] : setup.stages) stagesJson[name] = sec;
+  json summary{{"stage_seconds", stagesJson}, {"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
                {"edge_threshold", go.edgeThreshold}, {"edge_rule", setup.edgeRuleUsed},
                {"edge_rule_removed", {{"unseen_pairs", setup.edgeReport.unseenPairs}, {"fused_kept", setup.edgeReport.fused}, {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
                                       {"comparative_conflicts", setup.edgeReport.comparativeConflicts}, {"support_cycles", setup.edgeReport.supportCycles},
@@ -304,6 +330,7 @@ int cmdGraph(int argc, char** argv) {
   std::printf("%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges (%s rule, threshold %.2f) over %zu ordered pairs, %.2f s -> %s\n",
               g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, setup.edgeRuleUsed.c_str(), go.edgeThreshold,
               g.pairs.size(), g.seconds, outDir.c_str());
+  std::printf("stages: %s\n", setup.stagesText().c_str());
   for (const auto& inst : g.instances)
     std::printf("  %3d %-16s %.2f  %6zu Gaussians\n", inst.id, inst.label().c_str(), inst.labelScore(), inst.gaussians.size());
   return 0;
@@ -329,6 +356,7 @@ int evalGraph(int argc, char** argv) {
         throw std::runtime_error(a.str("--queries") + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data + "/relationships.json");
   const Dataset ds = loadDataset(data, setup.rf.dataset);
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
+  setup.stage("ground truth");
   std::vector<float> latents;
   const PredictedGraph g = buildGraph(setup, run, &latents);
   GraphEvalOptions eo;
@@ -341,6 +369,7 @@ int evalGraph(int argc, char** argv) {
   const PredictedGraph vote = baselineGraph(evidence, g, classes, setup.predicateNames, BaselineMode::Vote, setup.go.edgeThreshold);
   const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth, eo);
   const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth, eo);
+  setup.stage("protocol and baselines");
   std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
               r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances (%.2f x the observable objects), %zu ordered pairs, %.2f s\n", g.instances.size(), r.instanceRatio,
@@ -404,6 +433,7 @@ int evalGraph(int argc, char** argv) {
       }
     }
     const SegmentationEval se = evaluateSegmentation(g, truth, segQueries, answered, errors);
+    setup.stage("segmentation");
     std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", a.str("--queries").c_str(), se.accuracy, se.meanIoU, se.queries.size());
     json list = json::array();
     for (const auto& q : se.queries) {
@@ -434,7 +464,11 @@ int evalGraph(int argc, char** argv) {
                       {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
            {"latents", setup.latents}, {"instance_rule", setup.instances}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
+  json stagesJson = json::object();
+  for (const auto& [name, sec] : setup.stages) stagesJson[name] = sec;
+  out["stage_seconds"] = stagesJson;
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
+  std::printf("stages: %s\n", setup.stagesText().c_str());
   return 0;
 }
 

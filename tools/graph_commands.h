@@ -1,5 +1,6 @@
 #pragma once
 // The scene-graph commands of the CLI (over fields/graph/): graph.
+#include <chrono>
 #include <memory>
 #include <set>
 #include <string>
@@ -40,6 +41,11 @@ struct GraphSetup {
   std::string edgeRuleUsed = "threshold";
   std::shared_ptr<TeacherEvidence> evidence;
   EdgeRuleReport edgeReport;
+  // Seconds per stage (load, observe masks, lift latents, ...), in order: graph and eval print them.
+  std::vector<std::pair<std::string, double>> stages;
+  std::chrono::steady_clock::time_point last = std::chrono::steady_clock::now();
+  void stage(const std::string& name);  // closes the stage running since the last call
+  std::string stagesText() const;
 };
 GraphSetup graphSetup(const cli::Args& a, const std::string& run);
 // The run's relationship store (its fit options', else DATA/relations/store.bin).

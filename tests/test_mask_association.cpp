@@ -137,3 +137,48 @@ TEST_CASE("mask association: the view rule, the vote and the size filter, faint 
   s.opacity.pop_back();
   CHECK_THROWS_AS(associateMasks(s.obs, s.opacity), std::invalid_argument);
 }
+
+TEST_CASE("mask association: stretches of one wall no view links are joined, two walls some view tells apart are not", "[graph]") {
+  // Four clusters of 20 Gaussians on a line along x: A [0, 1], B [1, 2] (the same wall, never seen together),
+  // C [2, 3] (another wall, same class, seen apart from B in view 2), D [3, 4] (a door, another class).
+  MaskObservations obs;
+  const size_t N = 80;
+  obs.gaussians = N;
+  std::vector<glm::vec3> pos(N);
+  std::vector<int> cls(N, 0);
+  InstanceClusters cl;
+  cl.label.assign(N, -1);
+  cl.members.resize(4);
+  for (size_t i = 0; i < N; ++i) {
+    const size_t k = i / 20;
+    pos[i] = glm::vec3(float(k) + float(i % 20) / 19.0f, 0.0f, 0.0f);
+    cls[i] = k == 3 ? 1 : 0;
+    cl.label[i] = int(k);
+    cl.members[k].push_back(uint32_t(i));
+  }
+  // View 0 sees A (mask 1), view 1 sees B (mask 1), view 2 sees B and C in two masks, view 3 sees C and D in one.
+  const int local[4][4] = {{1, -1, -1, -1}, {-1, 1, -1, -1}, {-1, 1, 2, -1}, {-1, -1, 1, 1}};
+  for (int v = 0; v < 4; ++v) {
+    std::vector<int16_t> of(N, -1);
+    for (size_t i = 0; i < N; ++i) of[i] = int16_t(local[v][i / 20]);
+    obs.maskOf.push_back(of);
+    obs.masks.push_back(2);
+  }
+  InstanceClusters joined = cl;
+  CHECK(joinFragments(obs, pos, cls, joined) == 1);
+  REQUIRE(joined.members.size() == 3);
+  CHECK(joined.members[0].size() == 40);  // A + B, renumbered first by size
+  CHECK(joined.label[0] == joined.label[39]);
+  CHECK(joined.label[39] != joined.label[40]);  // C stays apart: view 2 put it apart from B
+  CHECK(joined.label[60] != joined.label[40]);  // D: another class
+  // Boxes that do not touch are not joined: move B away.
+  for (size_t i = 20; i < 40; ++i) pos[i].y = 5.0f;
+  joined = cl;
+  CHECK(joinFragments(obs, pos, cls, joined) == 0);
+  CHECK(joined.members.size() == 4);
+  // Off.
+  MaskAssociationOptions off;
+  off.fragmentGap = -1.0f;
+  joined = cl;
+  CHECK(joinFragments(obs, pos, cls, joined, off) == 0);
+}

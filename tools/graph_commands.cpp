@@ -90,7 +90,7 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
 
 const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
                                                    "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances",
-                                                   "--edge-rule", "--field-views"};
+                                                   "--edge-rule", "--field-views", "--fragment-gap"};
 const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine", "--no-consistency"};
 
 GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
@@ -120,6 +120,8 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   s.instances = a.str("--instances", "");
   if (a.has("--instances") && s.instances != "modes" && s.instances != "masks")
     throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
+  go.maskAssociation.fragmentGap = float(a.real("--fragment-gap", go.maskAssociation.fragmentGap));
+  if (!(go.maskAssociation.fragmentGap <= 1)) throw std::runtime_error("--fragment-gap must be at most 1 (< 0: fragments not joined)");
   s.edgeRule = a.str("--edge-rule", "fused");
   if (s.edgeRule != "fused" && s.edgeRule != "threshold") throw std::runtime_error("--edge-rule must be fused or threshold, got '" + s.edgeRule + "'");
   s.edges.threshold = go.edgeThreshold;

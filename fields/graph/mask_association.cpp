@@ -176,4 +176,91 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
   return out;
 }
 
+int joinFragments(const MaskObservations& obs, const std::vector<glm::vec3>& pos, const std::vector<int>& nearestClass, InstanceClusters& cl,
+                  const MaskAssociationOptions& o) {
+  const size_t K = cl.members.size(), V = obs.maskOf.size();
+  if (o.fragmentGap < 0 || K < 2) return 0;
+  if (pos.size() != obs.gaussians || nearestClass.size() != obs.gaussians) throw std::invalid_argument("joinFragments: positions, classes and observations differ in count");
+  // Per object: its majority class and its box.
+  std::vector<int> cls(K, -1);
+  std::vector<glm::vec3> lo(K, glm::vec3(1e30f)), hi(K, glm::vec3(-1e30f));
+  for (size_t k = 0; k < K; ++k) {
+    std::map<int, size_t> n;
+    for (uint32_t i : cl.members[k]) {
+      n[nearestClass[i]]++;
+      lo[k] = glm::min(lo[k], pos[i]);
+      hi[k] = glm::max(hi[k], pos[i]);
+    }
+    size_t most = 0;
+    for (const auto& [c, m] : n)
+      if (m > most) most = m, cls[k] = c;
+  }
+  // apart[a * K + b]: some view puts a and b (each with at least minShared Gaussians in masks there) into different masks.
+  std::vector<uint8_t> apart(K * K, 0);
+  std::vector<std::map<int, int>> counts(K);
+  std::vector<std::pair<size_t, int>> mainMask;
+  for (size_t v = 0; v < V; ++v) {
+    for (auto& c : counts) c.clear();
+    for (size_t k = 0; k < K; ++k)
+      for (uint32_t i : cl.members[k])
+        if (obs.maskOf[v][i] > 0) counts[k][obs.maskOf[v][i]]++;
+    mainMask.clear();
+    for (size_t k = 0; k < K; ++k) {
+      int best = 0, most = 0;
+      for (const auto& [m, n] : counts[k])
+        if (n > most) best = m, most = n;
+      if (most >= o.minShared) mainMask.push_back({k, best});
+    }
+    for (const auto& [a, ma] : mainMask)
+      for (const auto& [b, mb] : mainMask)
+        if (ma != mb) apart[a * K + b] = 1;
+  }
+  struct Join {
+    float gap;
+    size_t a, b;
+  };
+  std::vector<Join> joins;
+  for (size_t a = 0; a < K; ++a)
+    for (size_t b = a + 1; b < K; ++b) {
+      if (cls[a] != cls[b] || apart[a * K + b]) continue;
+      const glm::vec3 d = glm::max(glm::vec3(0.0f), glm::max(lo[a] - hi[b], lo[b] - hi[a]));
+      const glm::vec3 ea = hi[a] - lo[a], eb = hi[b] - lo[b];
+      const float side = std::max({ea.x, ea.y, ea.z, eb.x, eb.y, eb.z});
+      const float gap = glm::length(d);
+      if (gap <= o.fragmentGap * side) joins.push_back({gap / std::max(side, 1e-12f), a, b});
+    }
+  std::stable_sort(joins.begin(), joins.end(), [](const Join& x, const Join& y) { return x.gap < y.gap; });
+  std::vector<size_t> root(K);
+  std::vector<std::vector<size_t>> parts(K);
+  for (size_t k = 0; k < K; ++k) root[k] = k, parts[k] = {k};
+  int made = 0;
+  for (const Join& j : joins) {
+    const size_t ra = root[j.a], rb = root[j.b];
+    if (ra == rb) continue;
+    bool conflict = false;
+    for (size_t x : parts[ra])
+      for (size_t y : parts[rb]) conflict = conflict || apart[x * K + y];
+    if (conflict) continue;
+    const size_t to = std::min(ra, rb), from = std::max(ra, rb);
+    for (size_t x : parts[from]) root[x] = to, parts[to].push_back(x);
+    parts[from].clear();
+    ++made;
+  }
+  if (!made) return 0;
+  std::vector<std::vector<uint32_t>> joined;
+  for (size_t k = 0; k < K; ++k) {
+    if (parts[k].empty()) continue;
+    std::vector<uint32_t> m;
+    for (size_t x : parts[k]) m.insert(m.end(), cl.members[x].begin(), cl.members[x].end());
+    std::sort(m.begin(), m.end());
+    joined.push_back(std::move(m));
+  }
+  std::stable_sort(joined.begin(), joined.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  std::fill(cl.label.begin(), cl.label.end(), -1);
+  for (size_t k = 0; k < joined.size(); ++k)
+    for (uint32_t i : joined[k]) cl.label[i] = int(k);
+  cl.members = std::move(joined);
+  return made;
+}
+
 }  // namespace splatrel

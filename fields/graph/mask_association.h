@@ -41,10 +41,20 @@ struct MaskAssociationOptions {
   int minVotes = 1;          // a Gaussian joins the object most of its masks belong to, with at least this many of them
   float minOpacity = 0.02f;  // fainter Gaussians take no part (label -1)
   size_t minSize = 15;       // objects with fewer Gaussians are dropped
+  float fragmentGap = 0.05f;  // joinFragments: boxes this close (x the larger one's largest side) touch; < 0: off
 };
 
 // The instances: `label` per Gaussian (-1 none), `members` by size (largest first), `modes` = the objects the masks
 // formed before the size filter. `radius` is left 0 (the caller's contact distance). Deterministic.
 InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& options = {});
+
+// The stretches of one wall, floor or ceiling that no two views connect: an interior view sees a stretch, its
+// neighbours other stretches, and where no Gaussian lies in two views' masks the association cannot link them.
+// Two objects are joined where (1) the most frequent class of their Gaussians (`nearestClass`) is the same, (2) no
+// view puts them into different masks (a view seeing both apart says they are two objects: two walls meeting at
+// a corner), and (3) their boxes of centers touch (gap <= fragmentGap x the larger box's largest side). Joined in
+// order of gap, never two objects some view put apart; renumbered by size. Returns the joins made.
+int joinFragments(const MaskObservations& obs, const std::vector<glm::vec3>& positions, const std::vector<int>& nearestClass,
+                  InstanceClusters& clusters, const MaskAssociationOptions& options = {});
 
 }  // namespace splatrel

@@ -212,6 +212,17 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
   if (opt.masks) {
     cl = associateMasks(*opt.masks, opacity, opt.maskAssociation);
     cl.radius = clusterRadius(pos, opacity, opt.cluster);
+    if (opt.maskAssociation.fragmentGap >= 0) {
+      if (classCos.size() == 0) {  // the class of every Gaussian, for the fragments' labels
+        classCos = classCoords.transpose() * S;
+        for (Eigen::Index i = 0; i < classCos.cols(); ++i) {
+          Eigen::Index best;
+          classCos.col(i).maxCoeff(&best);
+          nearestClass[size_t(i)] = int(best);
+        }
+      }
+      joinFragments(*opt.masks, pos, nearestClass, cl, opt.maskAssociation);
+    }
   } else {
     cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
   }

@@ -482,7 +482,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
                         "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training",
                         "<polyline", "Held-out views: render | photo", "ms per step", "splatrel fit ", "<th>edge precision</th>",
-                        "x the observable objects"})
+                        "x the observable objects", "<th>edges as subject</th>", "fused rule"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
   CHECK(html.find(dir.string()) == std::string::npos);  // paths relative to the page, not the machine's

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include <unistd.h>
@@ -26,6 +27,35 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+std::string esc(const std::string& s);
+// Beside a predicted graph's drawing: per instance its kept edges as subject ("standing on 3 table 0.71") and how
+// many name it as object; what a planner reads out of scene_graph.json, one row per object.
+std::string edgesPerObject(const json& sg) {
+  if (!sg.contains("nodes") || !sg.contains("edges")) return "";
+  std::map<int, std::string> label;
+  for (const auto& n : sg["nodes"]) label[n.value("id", 0)] = n.value("class", std::string());
+  std::map<int, std::vector<std::string>> out;
+  std::map<int, int> in;
+  for (const auto& e : sg["edges"]) {
+    const int s = e.value("object1", 0), o = e.value("object2", 0);
+    char score[32];
+    std::snprintf(score, sizeof score, "%.2f", e.value("score", 0.0));
+    out[s].push_back(e.value("object_relation", std::string()) + " " + std::to_string(o) + " " + label[o] + " (" + score + ")");
+    in[o]++;
+  }
+  std::ostringstream h;
+  h << "<table><tr><th>instance</th><th>class</th><th>Gaussians</th><th>edges as subject</th><th>as object</th></tr>\n";
+  for (const auto& n : sg["nodes"]) {
+    const int id = n.value("id", 0);
+    std::string list;
+    for (const auto& x : out[id]) list += (list.empty() ? "" : "; ") + x;
+    h << "<tr><td>" << id << "</td><td>" << esc(label[id]) << "</td><td>" << n.value("gaussians", 0) << "</td><td>" << (list.empty() ? "-" : esc(list))
+      << "</td><td>" << in[id] << "</td></tr>\n";
+  }
+  h << "</table>\n";
+  return h.str();
+}
+
 std::string esc(const std::string& s) {
   std::string o;
   for (char c : s) {
@@ -305,6 +335,7 @@ int cmdReport(int argc, char** argv) {
       if (f.filename().string().find("_compare") != std::string::npos) caption += " (render | heat map | ground truth)";
       h << figure(f, caption);
       ++shown;
+      if (f.filename() == "scene_graph.svg" && fs::exists(d / "scene_graph.json")) h << edgesPerObject(readJsonIf(d / "scene_graph.json"));
     }
   }
   if (!shown && includes.empty()) h << "<p class=\"miss\">no pictures: give --include DIR (query, graph, segment or render outputs)</p>\n";

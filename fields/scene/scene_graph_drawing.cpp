@@ -43,7 +43,8 @@ std::string escapeDot(const std::string& in) {
 }  // namespace
 
 std::string sceneGraphDot(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, const std::string& title) {
-  std::string s = "digraph \"" + escapeDot(title) + "\" {\n  rankdir=BT;\n  node [shape=box, style=rounded, fontname=Helvetica];\n";
+  // pack: the unconnected objects of a room (a stool, a window) in rows of three, not one long row (dot -Tsvg).
+  std::string s = "digraph \"" + escapeDot(title) + "\" {\n  rankdir=BT;\n  pack=true;\n  packmode=\"array_u3\";\n  node [shape=box, style=rounded, fontname=Helvetica];\n";
   for (const auto& n : nodes) s += "  n" + std::to_string(n.id) + " [label=\"" + escapeDot(n.label) + "\"];\n";
   for (const auto& e : edges) {
     std::string style = isSupportPredicate(e.predicate) ? "solid" : e.predicate == "same as" ? "dashed" : "dotted";

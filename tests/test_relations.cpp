@@ -14,6 +14,7 @@
 #include "fields/graph/graph_eval.h"
 #include "fields/graph/segmentation.h"
 #include "fields/scene/scene_relations.h"
+#include "fields/supervision/class_match.h"
 #include "fields/supervision/text_encoder.h"
 #include "tools/scene_authoring.h"
 
@@ -197,23 +198,43 @@ TEST_CASE("make-scenes reproduces the checked-in assets byte for byte", "[relati
 TEST_CASE("query files: each answer set is what the derived ground truth says of the query's subject, relation and object", "[relations]") {
   HashTextEncoder enc;
   const Vocabulary predicates = embedVocabulary(enc, geometricPredicates());
+  const bool wordnet = classMatchingEncoder(enc).id().rfind("wordnet-", 0) == 0;
   for (const char* name : {"living_room", "kitchen", "office", "lounge"}) {
     INFO(name);
     const SceneMesh s = loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/" + name + ".gltf");
     const std::vector<Relation> rel = deriveRelations(s);
+    std::vector<std::string> classes;  // in order of first appearance, as sceneClassVocabulary reads objects.json
+    for (const auto& o : s.objects)
+      if (std::find(classes.begin(), classes.end(), o.className) == classes.end()) classes.push_back(o.className);
     const std::vector<SegmentationQuery> queries =
         loadSegmentationQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + name + ".json");
-    CHECK(queries.size() >= 10);
+    CHECK(queries.size() >= 20);
+    int objectRole = 0, skipped = 0;
     for (const auto& q : queries) {
       INFO(q.text);
       const RelationQueryText t = parseRelationQuery(q.text, enc, predicates);
+      std::string subjectClass, objectClass;
+      try {
+        if (!t.subject.empty()) subjectClass = matchQueryNoun(t.subject, enc, classes).match.name;
+        if (!t.object.empty()) objectClass = matchQueryNoun(t.object, enc, classes).match.name;
+      } catch (const std::runtime_error& e) {
+        if (wordnet) FAIL(e.what());
+        ++skipped;  // a noun only the wordnet encoder takes to a class
+        continue;
+      }
+      // What segmentation answers, on the ground truth: a named side is its class, an open one every other class.
       std::set<int> want;
       for (const Relation& r : rel) {
         const SceneObject &a = s.objects[size_t(r.subject) - 1], &b = s.objects[size_t(r.object) - 1];
         if (std::find(t.predicates.begin(), t.predicates.end(), r.predicate) == t.predicates.end()) continue;
-        if ((t.subject.empty() || a.className == t.subject) && b.className == t.object) want.insert(r.subject);
+        const bool subjectFits = subjectClass.empty() ? a.className != objectClass : a.className == subjectClass;
+        const bool objectFits = objectClass.empty() ? b.className != subjectClass : b.className == objectClass;
+        if (subjectFits && objectFits) want.insert(t.answer == QueryRole::Subject ? r.subject : r.object);
       }
       CHECK(std::set<int>(q.answers.begin(), q.answers.end()) == want);
+      objectRole += t.answer == QueryRole::Object;
     }
+    CHECK(objectRole >= 3);
+    if (skipped) WARN(name << ": " << skipped << " queries not checked: no WordNet to take their nouns to classes");
   }
 }

@@ -318,6 +318,7 @@ struct GraphGoals {
   double objectR5 = 0, predicateR3 = 0, relationshipR50 = 0, overSingle = 0, belowVote = 1;
   double segmentationAccuracy = 0, segmentationIoU = 0;
   double edgePrecision = 0.6;
+  double viewsSegmentationAccuracy = 0, viewsSegmentationIoU = 0;  // segmentation with the teacher's views fused
 };
 void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, double iou, double semantic, const GraphGoals& graph) {
   fs::path dir = supervisedScene("fields_" + scene + (noisy ? "_noise" : "_clean"), 32, 128, noisy, scene);
@@ -367,22 +368,29 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   // The kept edges: mostly right, and not many more than the ground truth has.
   CHECK(ge.edges.precision() >= graph.edgePrecision);
   CHECK(ge.edges.ratio() <= 2.0);
-  // Relationship-guided segmentation over the scene's reviewed query file, from the same graph.
+  // Relationship-guided segmentation over the scene's reviewed query file, from the same graph: the field alone
+  // (contact by distance) and with the teacher's views fused (what eval --graph and segment answer with). At this
+  // size the views help less than they do at 192x192 and 256x256 (docs/graphs.md has both).
   const std::vector<SegmentationQuery> queries =
       loadSegmentationQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + scene + ".json");
-  std::vector<std::vector<int>> answered;
-  std::vector<std::string> errors;
-  for (const auto& q : queries) {
-    answered.push_back(segmentInstances(g, dec, model, lifted, enc, classes, predicates, q.text, go).kept);
-    errors.emplace_back();
+  for (const bool withViews : {false, true}) {
+    GraphOptions so = go;
+    so.evidence = withViews ? &evidence : nullptr;
+    std::vector<std::vector<int>> answered;
+    std::vector<std::string> errors;
+    for (const auto& q : queries) {
+      answered.push_back(segmentInstances(g, dec, model, lifted, enc, classes, predicates, q.text, so).kept);
+      errors.emplace_back();
+    }
+    const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
+    std::ostringstream missed;
+    for (const auto& q : se.queries)
+      if (!q.correct) missed << " '" << q.text << "'";
+    WARN(scene << " segmentation" << (withViews ? " with the teacher's views" : ", the field alone") << ": accuracy " << se.accuracy << ", IoU "
+               << se.meanIoU << " over " << se.queries.size() << " queries; missed" << missed.str());
+    CHECK(se.accuracy >= (withViews ? graph.viewsSegmentationAccuracy : graph.segmentationAccuracy));
+    CHECK(se.meanIoU >= (withViews ? graph.viewsSegmentationIoU : graph.segmentationIoU));
   }
-  const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
-  std::ostringstream missed;
-  for (const auto& q : se.queries)
-    if (!q.correct) missed << " '" << q.text << "'";
-  WARN(scene << " segmentation: accuracy " << se.accuracy << ", IoU " << se.meanIoU << " over " << se.queries.size() << " queries; missed" << missed.str());
-  CHECK(se.accuracy >= graph.segmentationAccuracy);
-  CHECK(se.meanIoU >= graph.segmentationIoU);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }
@@ -391,17 +399,17 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
 // CI runs the default teacher noise on the kitchen and the office and the clean teacher on the living room; the clean
 // kitchen and office (the hidden tag [full], 105 s more) run with `splatrel_tests "[full]"` (README).
 TEST_CASE("fields meet the goals on the kitchen with default teacher noise", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0, 0.45, 0.40});
+  sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0, 0.45, 0.40, 0.6, 0.45, 0.35});
 }
 TEST_CASE("fields meet the goals on the office with default teacher noise", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0, 0.62, 0.45});
+  sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0, 0.62, 0.45, 0.6, 0.50, 0.40});
 }
 TEST_CASE("fields meet the goals on the kitchen and the office without teacher noise", "[.full][fields][fit][scenes]") {
   sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0, 0.45, 0.35});
   sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0, 0.70, 0.55});
 }
 TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {
-  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45});
+  sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45, 0.6, 0.45, 0.35});
 }
 
 TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {

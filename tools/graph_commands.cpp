@@ -126,6 +126,7 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (s.edgeRule != "fused" && s.edgeRule != "threshold") throw std::runtime_error("--edge-rule must be fused or threshold, got '" + s.edgeRule + "'");
   s.edges.threshold = go.edgeThreshold;
   s.edges.fieldViews = float(a.real("--field-views", s.edges.fieldViews));
+  go.fieldViews = s.edges.fieldViews;
   if (!(s.edges.fieldViews >= 0 && s.edges.fieldViews <= 1000)) throw std::runtime_error("--field-views must be in [0, 1000]");
   s.edges.consistency = !a.has("--no-consistency");
   s.latents = a.str("--latents", "lifted");
@@ -195,6 +196,7 @@ std::string storePathOf(const RunFiles& rf) {
 
 void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   s.edgeReport = EdgeRuleReport{};
+  s.go.evidence = nullptr;
   s.evidence.reset();
   s.edgeRuleUsed = "threshold";
   const std::string storePath = storePathOf(s.rf);
@@ -217,6 +219,7 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
                                                                     classes, s.predicateNames));
   s.stage("teacher evidence");
   if (s.edgeRule != "fused") return;
+  s.go.evidence = s.evidence.get();
   s.edgeReport = keepEdges(g, *s.evidence, s.predicateNames, s.edges);
   s.edgeRuleUsed = "fused";
   s.stage("edges");
@@ -524,12 +527,20 @@ int cmdSegment(int argc, char** argv) {
   VulkanContext ctx(contextOptions(setup.device));
   std::vector<float> lifted;
   if (setup.latents == "lifted") lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
-  const SegmentResult r = segmentByRelation(setup.dec, setup.rf.model, *setup.enc, classes, predicates, text, setup.go, lifted.empty() ? nullptr : &lifted);
+  // The instances (no pairs), the teacher's views on them, then the answer from both (as eval --graph answers).
+  GraphOptions go = setup.go;
+  go.pairFilter = [](const GraphInstance&, const GraphInstance&) { return false; };
+  PredictedGraph instances = buildSceneGraph(setup.dec, setup.rf.model, *setup.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
+  keepGraphEdges(setup, instances);
+  go.evidence = setup.go.evidence;
+  SegmentResult r = segmentInstances(instances, setup.dec, setup.rf.model, lifted.empty() ? setup.rf.model.group(ParamGroup::Features) : lifted, *setup.enc,
+                                     classes, predicates, text, go);
+  r.graph = std::move(instances);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   StagedDir out(outDir);
   const size_t N = setup.rf.model.count;
   std::vector<float> mask(N, 0.0f), objects(N, 0.0f);
-  std::set<int> kept(r.kept.begin(), r.kept.end()), objs(r.objectInstances.begin(), r.objectInstances.end());
+  std::set<int> kept(r.kept.begin(), r.kept.end()), objs(r.partnerInstances.begin(), r.partnerInstances.end());
   for (size_t i = 0; i < N; ++i) {
     mask[i] = kept.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
     objects[i] = objs.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
@@ -562,24 +573,26 @@ int cmdSegment(int argc, char** argv) {
   }
   json cands = json::array();
   for (const auto& c : r.candidates)
-    cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_object", c.bestObject}, {"kept", c.kept}});
+    cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_partner", c.bestObject}, {"kept", c.kept}});
   json j{{"text", text},
          {"parsed", {{"subject", r.query.subject}, {"relation", r.query.predicateText}, {"predicates", r.query.predicates},
-                     {"object", r.query.object}, {"relation_match", r.query.predicateScore}}},
+                     {"object", r.query.object}, {"relation_match", r.query.predicateScore},
+                     {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"}, {"other_partner", r.query.otherPartner}}},
          {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch},
-         {"object_match", r.objectMatch}, {"object_instances", r.objectInstances},
+         {"object_match", r.objectMatch}, {"object_instances", r.objectInstances}, {"partner_instances", r.partnerInstances},
+         {"evidence", setup.go.evidence ? "teacher views fused" : "field alone"},
          {"candidates", cands}, {"answer", r.kept}, {"threshold", setup.go.edgeThreshold}, {"seconds", seconds},
          {"views", viewsJson}, {"instances", r.graph.instances.size()}};
   writeFileAtomic(out.path("segment.json"), j.dump(2) + "\n");
   out.commit();
-  std::printf("'%s': subject %s, relation '%s' (%s), object %s (%zu instances): answer",
+  std::printf("'%s': subject %s, relation '%s' (%s), object %s (%zu instances), the answer is the %s: answer",
               text.c_str(), r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
               [&] { std::string p; for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x; return p; }().c_str(),
-              r.objectMatch.c_str(), r.objectInstances.size());
+              r.objectClass.empty() ? "(any)" : r.objectMatch.c_str(), r.objectInstances.size(), r.query.answer == QueryRole::Subject ? "subject" : "object");
   if (r.kept.empty()) std::printf(" none");
   for (int id : r.kept) std::printf(" %d", id);
   std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
-  for (const auto& c : r.candidates) std::printf("  %3d %-16s %.3f (object %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
+  for (const auto& c : r.candidates) std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
   return 0;
 }
 

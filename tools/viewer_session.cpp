@@ -340,12 +340,13 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
   } catch (const std::runtime_error& e) {
     throw BadRequest(400, e.what());
   }
-  const EncodedImage pic = encodeImage(tinted(cam, r.kept, r.objectInstances), jpeg);
+  const EncodedImage pic = encodeImage(tinted(cam, r.kept, r.partnerInstances), jpeg);
   json kept = json::array();
   for (int id : r.kept) kept.push_back({{"instance", id}, {"label", graph_.instances[size_t(id) - 1].label()}});
   return json{{"text", text}, {"subject", r.query.subject}, {"relation", r.query.predicateText}, {"object", r.query.object},
               {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch}, {"object_match", r.objectMatch},
-              {"kept", kept}, {"object_instances", r.objectInstances},
+              {"kept", kept}, {"object_instances", r.objectInstances}, {"partner_instances", r.partnerInstances},
+              {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},
               {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}, {"ms", msSince(t0)}};
 }
 

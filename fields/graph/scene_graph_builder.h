@@ -20,6 +20,8 @@
 
 namespace splatrel {
 
+struct TeacherEvidence;
+
 // Phrases with their embeddings (the field's text encoder).
 struct Vocabulary {
   std::vector<std::string> names;
@@ -62,6 +64,11 @@ struct GraphOptions {
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
   float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this
   RelevancyOptions relevancy;     // the predicates' rule (vocabulary by default), temperature, negatives
+  // Segmentation with the training views' teacher answers on these instances (teacher_evidence.h; null: the field
+  // alone, with contact by distance): a pair's relevancy is fused with the views as the kept edges are
+  // (edge_rules.h, `fieldViews` k), pairs no view saw together score 0, and contact is "seen together".
+  const TeacherEvidence* evidence = nullptr;
+  float fieldViews = 2.0f;
   // Which ordered pairs (subject, object) are scored; empty: all (segmentation asks for a few).
   std::function<bool(const GraphInstance& subject, const GraphInstance& object)> pairFilter;
 };

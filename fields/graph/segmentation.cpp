@@ -1,5 +1,7 @@
 #include "fields/graph/segmentation.h"
 
+#include "fields/graph/teacher_evidence.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -527,11 +529,54 @@ class FieldInstanceRelations : public InstanceRelations {
 };
 }  // namespace
 
+namespace {
+// The field's relevancy fused with the training views' teacher answers, as the graph's kept edges are
+// (edge_rules.h): (views answering p + k rho) / (views seeing both + k); 0 for a pair no view saw together. Two
+// instances touch where some view saw them together: the views decide support, not a distance that shrinks with
+// the Gaussians' spacing (docs/graphs.md measures both).
+class FusedInstanceRelations : public InstanceRelations {
+ public:
+  FusedInstanceRelations(InstanceRelations& field, const TeacherEvidence& ev, const Vocabulary& predicates, float fieldViews)
+      : field_(field), ev_(ev), k_(std::max(0.0f, fieldViews)) {
+    for (size_t r = 0; r < ev.instanceIds.size(); ++r) row_[ev.instanceIds[r]] = r;
+    for (size_t p = 0; p < predicates.names.size(); ++p) index_[predicates.names[p]] = p;
+  }
+  float relevancy(int query, QueryRole role, const std::string& predicate, int other) override {
+    const int s = role == QueryRole::Subject ? query : other, o = role == QueryRole::Subject ? other : query;
+    const PairEvidence* e = find(s, o);
+    if (!e || e->views == 0) return 0.0f;
+    const float rho = field_.relevancy(query, role, predicate, other);
+    auto p = index_.find(predicate);
+    const float answered = p != index_.end() && p->second < e->answered.size() ? float(e->answered[p->second]) : 0.0f;
+    return (answered + k_ * rho) / (float(e->views) + k_);
+  }
+  bool touching(int a, int b) override {
+    const PairEvidence *x = find(a, b), *y = find(b, a);
+    return (x && x->views > 0) || (y && y->views > 0);
+  }
+
+ private:
+  const PairEvidence* find(int s, int o) const {
+    auto a = row_.find(s), b = row_.find(o);
+    return a == row_.end() || b == row_.end() ? nullptr : ev_.find(a->second, b->second);
+  }
+  InstanceRelations& field_;
+  const TeacherEvidence& ev_;
+  const float k_;
+  std::map<int, size_t> row_;
+  std::map<std::string, size_t> index_;
+};
+}  // namespace
+
 SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model, const std::vector<float>& latents,
                                TextEncoder& enc, const Vocabulary& classes, const Vocabulary& predicates, const std::string& text,
                                const GraphOptions& opt) {
   if (latents.size() != model.count * model.featureChannels) throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
   FieldInstanceRelations relations(graph, dec, model, latents, enc, predicates, opt);
+  if (opt.evidence) {
+    FusedInstanceRelations fused(relations, *opt.evidence, predicates, opt.fieldViews);
+    return answerRelationQuery(graph, fused, enc, classes, predicates, text, opt.edgeThreshold, opt.contactForSupport);
+  }
   return answerRelationQuery(graph, relations, enc, classes, predicates, text, opt.edgeThreshold, opt.contactForSupport);
 }
 

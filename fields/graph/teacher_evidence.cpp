@@ -91,9 +91,13 @@ TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vecto
       const uint32_t cls = store.markClass(img, mark);
       if (cls != RelationshipStore::kUnlabeled && cls < classOf.size() && classOf[cls] >= 0) ev.classVotes[in.first][size_t(classOf[cls])] += 1.0;
     }
+    // The marks the view's answer relates to anything: a view speaks of a pair only where it judged both (an LLM
+    // leaves out what it sees too little of, as the simulated teacher does below 30% visibility).
+    std::set<int> judged;
+    for (uint16_t key : store.image(img).pairKeys) judged.insert(key >> 8), judged.insert(key & 0xFF);
     for (const auto& [ms, is] : instOf)
       for (const auto& [mo, io] : instOf) {
-        if (ms == mo || is.first == io.first) continue;
+        if (ms == mo || is.first == io.first || !judged.count(ms) || !judged.count(mo)) continue;
         const uint32_t pid = store.pairId(img, ms, mo);
         const std::vector<int> none;
         const std::vector<int>& preds = pid != RelationshipStore::kNone && pid < predicatesOf.size() ? predicatesOf[pid] : none;

@@ -18,7 +18,7 @@ namespace splatrel {
 struct Vocabulary;
 
 struct PairEvidence {
-  int views = 0;        // training views where both instances hold a mark
+  int views = 0;        // training views where both instances hold a mark the view's answer relates to something
   int emptyViews = 0;   // ... whose answer relates them by nothing
   std::vector<int> answered;  // per vocabulary predicate: views whose answer holds it
   std::vector<int> first;     // the vocabulary predicates of the first such view's answer (store order)

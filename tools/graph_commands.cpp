@@ -73,7 +73,7 @@ std::vector<std::string> defaultClassVocabulary(const RunFiles& rf) {
   // Scene datasets: their objects' classes; otherwise the class names the semantic head was trained on (the store's).
   std::vector<std::string> out = sceneClassVocabulary(rf.dataDir);
   if (!out.empty()) return out;
-  const std::string storePath = rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
+  const std::string storePath = storePathOf(rf);
   RelationshipStore store = RelationshipStore::load(storePath);
   std::set<std::string> seen;
   for (uint32_t c = 0; c < store.classes(); ++c)
@@ -92,6 +92,26 @@ const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predi
                                                    "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances",
                                                    "--edge-rule", "--field-views", "--fragment-gap"};
 const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine", "--no-consistency"};
+
+namespace {
+// Whether any training frame of DATA has a mask file (no frame list the supervision could come from: none).
+bool hasMaskFiles(const std::string& dataDir) {
+  try {
+    for (const auto& f : supervisionFrames(dataDir))
+      if (!f.maskPath.empty()) return true;
+  } catch (const std::runtime_error&) {
+  }
+  return false;
+}
+
+// The training views' masks on the run's Gaussians (observeMasks), into s.masks.
+void observeTrainingMasks(GraphSetup& s) {
+  const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
+  VulkanContext ctx(contextOptions(s.device));
+  s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+  s.stage("observe masks");
+}
+}  // namespace
 
 GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (a.has("--vocab") && (a.has("--classes") || a.has("--predicates"))) throw std::runtime_error("give --vocab DIR or --classes / --predicates, not both");
@@ -154,22 +174,12 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
   s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
-  if (s.instances.empty()) {  // masks where the training views have them (the field's own supervision), else modes
-    bool any = false;
-    try {
-      for (const auto& f : supervisionFrames(s.rf.dataDir)) any = any || !f.maskPath.empty();
-    } catch (const std::runtime_error&) {
-      any = false;  // no frame list the supervision could have come from: no masks
-    }
-    s.instances = any ? "masks" : "modes";
-  }
+  // masks where the training views have them (the field's own supervision), else modes
+  if (s.instances.empty()) s.instances = hasMaskFiles(s.rf.dataDir) ? "masks" : "modes";
   s.stage("load");
   if (s.instances == "masks") {
-    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
-    VulkanContext ctx(contextOptions(s.device));
-    s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+    observeTrainingMasks(s);
     s.go.masks = s.masks.get();
-    s.stage("observe masks");
   }
   return s;
 }
@@ -190,6 +200,14 @@ std::string GraphSetup::stagesText() const {
   return out;
 }
 
+namespace {
+json stagesJsonOf(const GraphSetup& s) {
+  json j = json::object();
+  for (const auto& [name, sec] : s.stages) j[name] = sec;
+  return j;
+}
+}  // namespace
+
 std::string storePathOf(const RunFiles& rf) {
   return rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
 }
@@ -205,13 +223,8 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
     return;
   }
   if (!s.masks) {
-    bool any = false;
-    for (const auto& f : supervisionFrames(s.rf.dataDir)) any = any || !f.maskPath.empty();
-    if (!any) return;
-    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
-    VulkanContext ctx(contextOptions(s.device));
-    s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
-    s.stage("observe masks");
+    if (!hasMaskFiles(s.rf.dataDir)) return;
+    observeTrainingMasks(s);
   }
   const RelationshipStore store = RelationshipStore::load(storePath);
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames);
@@ -319,9 +332,7 @@ int cmdGraph(int argc, char** argv) {
     }
   }
   setup.stage("write");
-  json stagesJson = json::object();
-  for (const auto& [name, sec] : setup.stages) stagesJson[name] = sec;
-  json summary{{"stage_seconds", stagesJson}, {"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
+  json summary{{"stage_seconds", stagesJsonOf(setup)}, {"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
                {"edge_threshold", go.edgeThreshold}, {"edge_rule", setup.edgeRuleUsed},
                {"edge_rule_removed", {{"unseen_pairs", setup.edgeReport.unseenPairs}, {"fused_kept", setup.edgeReport.fused}, {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
                                       {"comparative_conflicts", setup.edgeReport.comparativeConflicts}, {"support_cycles", setup.edgeReport.supportCycles},
@@ -469,9 +480,7 @@ int evalGraph(int argc, char** argv) {
                       {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
            {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
            {"latents", setup.latents}, {"instance_rule", setup.instances}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
-  json stagesJson = json::object();
-  for (const auto& [name, sec] : setup.stages) stagesJson[name] = sec;
-  out["stage_seconds"] = stagesJson;
+  out["stage_seconds"] = stagesJsonOf(setup);
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
   std::printf("stages: %s\n", setup.stagesText().c_str());
   return 0;

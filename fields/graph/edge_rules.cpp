@@ -32,7 +32,6 @@ EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std
   for (size_t p = 0; p < predicates.size(); ++p) predicateIndex[predicates[p]] = p;
   EdgeRuleReport rep;
   std::map<Key, float> kept;
-  const float k = std::max(0.0f, o.fieldViews);
   for (const auto& r : g.pairs) {
     const PairEvidence* e = ev.find(row.at(r.subject), row.at(r.object));
     for (const auto& [p, rho] : r.predicates) {
@@ -42,8 +41,7 @@ EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std
         continue;
       }
       auto pi = predicateIndex.find(p);
-      const float answered = pi != predicateIndex.end() && pi->second < e->answered.size() ? float(e->answered[pi->second]) : 0.0f;
-      const float fused = (answered + k * rho) / (float(e->views) + k);
+      const float fused = fusedScore(e, pi != predicateIndex.end() ? pi->second : size_t(-1), rho, o.fieldViews);
       if (fused >= o.threshold) kept[{r.subject, r.object, p}] = fused;
     }
   }

@@ -537,18 +537,16 @@ namespace {
 class FusedInstanceRelations : public InstanceRelations {
  public:
   FusedInstanceRelations(InstanceRelations& field, const TeacherEvidence& ev, const Vocabulary& predicates, float fieldViews)
-      : field_(field), ev_(ev), k_(std::max(0.0f, fieldViews)) {
+      : field_(field), ev_(ev), k_(fieldViews) {
     for (size_t r = 0; r < ev.instanceIds.size(); ++r) row_[ev.instanceIds[r]] = r;
     for (size_t p = 0; p < predicates.names.size(); ++p) index_[predicates.names[p]] = p;
   }
   float relevancy(int query, QueryRole role, const std::string& predicate, int other) override {
     const int s = role == QueryRole::Subject ? query : other, o = role == QueryRole::Subject ? other : query;
     const PairEvidence* e = find(s, o);
-    if (!e || e->views == 0) return 0.0f;
-    const float rho = field_.relevancy(query, role, predicate, other);
+    if (!e || e->views == 0) return 0.0f;  // the field is not asked for pairs no view saw
     auto p = index_.find(predicate);
-    const float answered = p != index_.end() && p->second < e->answered.size() ? float(e->answered[p->second]) : 0.0f;
-    return (answered + k_ * rho) / (float(e->views) + k_);
+    return fusedScore(e, p != index_.end() ? p->second : size_t(-1), field_.relevancy(query, role, predicate, other), k_);
   }
   bool touching(int a, int b) override {
     const PairEvidence *x = find(a, b), *y = find(b, a);

@@ -24,6 +24,13 @@ int nearest(const std::vector<float>& e, const std::vector<std::vector<float>>& 
 }
 }  // namespace
 
+float fusedScore(const PairEvidence* e, size_t predicate, float rho, float k) {
+  if (!e || e->views == 0) return 0.0f;
+  const float answered = predicate < e->answered.size() ? float(e->answered[predicate]) : 0.0f;
+  k = std::max(0.0f, k);
+  return (answered + k * rho) / (float(e->views) + k);
+}
+
 TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vector<int>& gaussianInstance, const std::vector<int>& instanceIds,
                                    const RelationshipStore& store, const std::string& dataDir, TextEncoder& encoder, const Vocabulary& classes,
                                    const std::vector<std::string>& predicates, int minVotes) {

@@ -35,6 +35,11 @@ struct TeacherEvidence {
   }
 };
 
+// The field's score `rho` of vocabulary predicate `predicate` fused with the views that saw the pair: (views
+// answering it + k rho) / (views seeing both + k), the field as a prior worth k views (edge_rules.h). 0 where no
+// view saw the pair.
+float fusedScore(const PairEvidence* e, size_t predicate, float rho, float k);
+
 // `gaussianInstance`: per Gaussian its instance id (0 none); `instanceIds`: the ids, in row order. A view's mark
 // belongs to the instance with most Gaussians in it (at least `minVotes`). The store's class names and predicates
 // go to the nearest entries of `classes` / `predicates` by text embedding (cosine >= 0.5; predicates below are

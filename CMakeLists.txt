@@ -175,7 +175,7 @@ if(SPLATREL_TESTS)
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
                    fields/supervision/text_encoder.cpp fields/supervision/wordnet_encoder.cpp fields/supervision/wordnet.cpp fields/supervision/http_client.cpp fields/supervision/llm_answer.cpp
                    fields/supervision/relaxed_json.cpp fields/field_decoders.cpp fields/field_options.cpp fields/heads/mlp.cpp fields/supervision/pair_sampler.cpp
-                   fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp tools/run_files.cpp tools/http_server.cpp tools/http_request.cpp)
+                   fields/supervision/supervision_layout.cpp engine/train/fit_options.cpp engine/train/fit_preset.cpp tools/run_files.cpp tools/http_server.cpp tools/http_request.cpp)
     target_include_directories(splatrel_sanitized_tests PRIVATE ${CMAKE_SOURCE_DIR})
     target_link_libraries(splatrel_sanitized_tests PRIVATE catch_main OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json glm::glm
                           TinyGLTF::TinyGLTF CURL::libcurl Eigen3::Eigen Threads::Threads)

@@ -9,6 +9,7 @@
 #include "engine/io/dataset.h"
 #include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
+#include "engine/train/fit_preset.h"
 #include "engine/train/trainer.h"
 #include "tests/gpu_fixture.h"
 #include "tests/shared_data.h"
@@ -84,21 +85,23 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
   o.steps = 1500;
   o.checkpointEvery = 0;
   o.logEvery = 1000000;
+  applyPreset(o, ds, {"steps"});
+  REQUIRE(o.preset == "capture");  // JPEG photos: mcmc, learned background
   Trainer t(ctx, ds, o, run.string());
-  double before = evaluateViews(ctx, t.model(), 0, ds.test, o.background).meanPsnr;
+  double before = evaluateViews(ctx, t.model(), 0, ds.test, t.background()).meanPsnr;
   t.run();
-  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background);
+  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, t.background());
   WARN("beer-colmap at 90x160, 1500 steps: test PSNR " << before << " -> " << r.meanPsnr << " dB, SSIM " << r.meanSsim << ", "
                                                         << t.model().count << " Gaussians");
-  CHECK(r.meanPsnr >= 24.0);  // measured 25.00 dB, SSIM 0.863, 13.6k Gaussians (lavapipe, 2 cores, 24 s)
-  CHECK(r.meanSsim >= 0.83);
+  CHECK(r.meanPsnr >= 24.6);  // capture preset: 25.11 dB, SSIM 0.867, 13.2k Gaussians (classic: 25.00 / 0.863, 13.6k)
+  CHECK(r.meanSsim >= 0.84);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(run);
 }
 
 TEST_CASE("fit on beer-colmap without its SfM points (random initialization) reaches its PSNR floor", "[fit]") {
   // A capture with transforms.json and no point cloud starts from random points: the case issue 34 found a loss
-  // on. `splatrel fit beer-colmap --downscale 8 --steps 1000 --init random --init-points 10000`.
+  // on. `splatrel fit beer-colmap --downscale 8 --steps 1000 --init random --init-points 10000` (the capture preset).
   REQUIRE_SHARED_DATA(dir, "beer-colmap");
   DatasetOptions d;
   d.downscale = 8;
@@ -112,13 +115,15 @@ TEST_CASE("fit on beer-colmap without its SfM points (random initialization) rea
   o.initPoints = 10000;
   o.checkpointEvery = 0;
   o.logEvery = 1000000;
+  applyPreset(o, ds, {"steps", "init", "init_points"});
+  REQUIRE(o.preset == "capture");
   Trainer t(ctx, ds, o, run.string());
   t.run();
-  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background);
+  EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, t.background());
   WARN("beer-colmap at 90x160 from 10k random points, 1000 steps: test PSNR " << r.meanPsnr << " dB, SSIM " << r.meanSsim << ", "
                                                                               << t.model().count << " Gaussians");
-  CHECK(r.meanPsnr >= 22.0);  // measured 22.53 dB, SSIM 0.805, 10.9k Gaussians (docs/perf.md)
-  CHECK(r.meanSsim >= 0.78);
+  CHECK(r.meanPsnr >= 22.6);  // capture preset: 23.08 dB, SSIM 0.823, 14.4k Gaussians (classic: 22.53 / 0.805, 10.9k; docs/perf.md)
+  CHECK(r.meanSsim >= 0.80);
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(run);
 }

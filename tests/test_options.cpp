@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include "engine/train/fit_options.h"
+#include "engine/train/fit_preset.h"
 
 using namespace splatrel;
 
@@ -61,4 +62,76 @@ TEST_CASE("fit options: flags set fields, the config round-trips, bad values nam
   CHECK_NOTHROW(validate(absMcmc));
   absMcmc.strategy = "mcmc";
   CHECK_THROWS_WITH(validate(absMcmc), Catch::Contains("--absgrad"));
+}
+
+TEST_CASE("fit preset: opaque photos get the capture set, images with alpha the classic one, given flags stay", "[options]") {
+  auto views = [](int n, int w, int h, bool alpha) {
+    Dataset ds;
+    ds.format = "colmap";
+    for (int i = 0; i < n; ++i) {
+      View v;
+      v.camera.width = w;
+      v.camera.height = h;
+      v.alphaChannel = alpha;
+      ds.train.push_back(v);
+    }
+    return ds;
+  };
+  const Dataset photos = views(62, 320, 180, false), renders = views(62, 320, 180, true);
+  // beer at downscale 4: 3.57M training pixels, one Gaussian per 36 rounded up to 10k
+  CHECK(captureBudget(photos) == 100000);
+  CHECK(captureBudget(views(62, 160, 90, false)) == 30000);
+  CHECK(captureBudget(views(1, 2, 2, false)) == 10000);
+  CHECK(captureBudget(views(400, 1920, 1080, false)) == FitOptions{}.maxGaussians);
+
+  FitOptions o;
+  ResolvedPreset p = applyPreset(o, photos, {});
+  CHECK(p.name == "capture");
+  CHECK(o.preset == "capture");
+  CHECK(o.strategy == "mcmc");
+  CHECK(o.mcmcGrowth == 0.2);
+  CHECK(o.shInterval == 500);
+  CHECK(o.learnBackground);
+  CHECK(o.maxGaussians == 100000);
+  CHECK_THAT(p.summary, Catch::Contains("(opaque images, colmap)") && Catch::Contains("learned background") &&
+                            Catch::Contains("100,000") && Catch::Contains("--preset classic"));
+  validate(o);
+
+  // Images with alpha: nothing changes.
+  FitOptions c, untouched;
+  p = applyPreset(c, renders, {});
+  CHECK(p.name == "classic");
+  CHECK(c.strategy == untouched.strategy);
+  CHECK(c.shInterval == untouched.shInterval);
+  CHECK(c.maxGaussians == untouched.maxGaussians);
+  CHECK(!c.learnBackground);
+  // --preset classic on photos: nothing changes either.
+  FitOptions k;
+  k.preset = "classic";
+  CHECK(applyPreset(k, photos, {}).name == "classic");
+  CHECK(k.strategy == "default");
+
+  // What the user gave is kept: the preset fills in the rest.
+  FitOptions g;
+  g.maxGaussians = 12345;
+  g.randomBackground = true;
+  p = applyPreset(g, photos, {"max_gaussians", "random_background"});
+  CHECK(g.strategy == "mcmc");
+  CHECK(g.maxGaussians == 12345);
+  CHECK(!g.learnBackground);  // a random background was asked for
+  CHECK_THAT(p.summary, Catch::Contains("random background"));
+  validate(g);
+  // --absgrad is the default strategy's: the preset keeps that strategy.
+  FitOptions a;
+  a.absgrad = true;
+  applyPreset(a, photos, {"absgrad"});
+  CHECK(a.strategy == "default");
+  CHECK(a.maxGaussians == FitOptions{}.maxGaussians);
+  validate(a);
+  // Forced capture on images with alpha: no learned background (their see-through pixels show --background).
+  FitOptions f;
+  f.preset = "capture";
+  applyPreset(f, renders, {"preset"});
+  CHECK(f.strategy == "mcmc");
+  CHECK(!f.learnBackground);
 }

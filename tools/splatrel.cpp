@@ -15,6 +15,7 @@
 #include "engine/io/ply_io.h"
 #include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
+#include "engine/train/fit_preset.h"
 #include "engine/train/trainer.h"
 #include "fields/relation_field.h"
 #include "tools/bench_command.h"
@@ -148,9 +149,12 @@ int cmdFit(int argc, char** argv) {
     throw cli::UsageError(run + " is not empty (an earlier fit?): --resume continues it, --overwrite replaces what splatrel wrote there");
   // Everything is checked before anything is written: a refused run leaves RUN as it was.
   FitCommandOptions opt;
-  if (a.has("--resume") && fs::exists(cfgPath)) options::fromJson(table, readRunConfig(run), opt, cfgPath);
+  const bool resumedConfig = a.has("--resume") && fs::exists(cfgPath);
+  if (resumedConfig) options::fromJson(table, readRunConfig(run), opt, cfgPath);
+  std::set<std::string> given;  // config keys the flags set: the preset leaves them as they are
   for (const auto& o : table)
     if (a.has(o.flag)) {
+      given.insert(o.key);
       try {
         o.set(opt, a.str(o.flag));
       } catch (const std::runtime_error& e) {
@@ -182,6 +186,18 @@ int cmdFit(int argc, char** argv) {
   Dataset ds = loadDataset(data, opt.dataset);
   std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
               ds.train.size(), ds.test.size(), ds.train[0].camera.width, ds.train[0].camera.height, ds.points.size(), ds.extent);
+  // The preset reads the images (alpha or not); a resumed run's config already holds what it chose.
+  if (!resumedConfig) {
+    const ResolvedPreset preset = applyPreset(fo, ds, given);
+    std::printf("%s\n", preset.summary.c_str());
+    try {
+      validate(fo);
+    } catch (const std::runtime_error& e) {
+      throw cli::UsageError(e.what());
+    }
+  } else {
+    std::printf("preset %s (from %s)\n", fo.preset.c_str(), cfgPath.c_str());
+  }
   const RefineSchedule sched = RefineSchedule::of(fo);
   if ((sched.end < fo.refineStop || sched.resetEnd < fo.refineStop) && sched.end > sched.start)
     std::printf("schedule: densification and pruning end at step %d, opacity resets at step %d (none in the last fifth of %d steps)\n",

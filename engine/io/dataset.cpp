@@ -36,6 +36,7 @@ void fail(const std::string& file, const std::string& msg) { throw std::runtime_
 void setViewImage(View& v, const Image& full, const Camera& cam, const Distortion& d, const DatasetOptions& opt) {
   Image img = downscale(full, opt.downscale);
   const float bg[3] = {opt.background.x, opt.background.y, opt.background.z};
+  v.alphaChannel = img.channels == 4 || img.channels == 2;
   v.rgb = compositeRgb(img, bg);
   if (d.any()) v.rgb = undistort(v.rgb, cam, d);
   if (opt.keepAlpha) v.alpha = alphaBytes(img, cam, d);

@@ -25,6 +25,7 @@ struct View {
   std::string imagePath;
   Image rgb;  // composited RGB at the camera's resolution
   std::vector<uint8_t> alpha;  // with DatasetOptions::keepAlpha and an image with alpha: its alpha (0..255); else empty
+  bool alphaChannel = false;   // the image file has an alpha channel (RGBA, gray + alpha), kept or not
 };
 
 // Posed training and held-out views, plus an optional sparse point cloud for initialization.

@@ -32,6 +32,8 @@ const options::Table<FitOptions>& fitOptionTable() {
   using F = FitOptions;
   static const options::Table<F> table = [] {
     options::Table<F> t = {
+        choice("--preset", "preset", &F::preset, {"auto", "capture", "classic"},
+               "defaults by data: capture (photos: mcmc, learned background; auto picks it for images without alpha) or classic"),
         number("--steps", "steps", &F::steps, 1, 10000000, "N", "optimization steps"),
         number("--seed", "seed", &F::seed, 0, 4294967295.0, "S", "random seed; same seed + same device = same bits"),
         number("--max-gaussians", "max_gaussians", &F::maxGaussians, 1, 100000000, "N", "hard cap on the number of Gaussians"),

@@ -14,6 +14,8 @@ namespace splatrel {
 // Everything that shapes a fit; saved to RUN/config.json. The defaults are these initializers, and only these:
 // fitOptionTable() shows them in the usage text and writes them to the config.
 struct FitOptions {
+  // auto, capture or classic (engine/train/fit_preset.h); the initializers below are the classic set.
+  std::string preset = "auto";
   int steps = 7000;
   uint32_t seed = 0;
   size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -124,6 +125,31 @@ TEST_CASE("PLY round trip keeps every parameter and feature", "[io]") {
   opaque.group(ParamGroup::OpacityLogits)[1] = NAN;
   writeGaussianPly((d / "nan.ply").string(), opaque, 3);
   CHECK(errorOf([&] { readGaussianPly((d / "nan.ply").string()); }).find("opacity") != std::string::npos);
+  // Labels are int32 properties (what plyfile / numpy and viewers read as integers); the reader skips them.
+  std::vector<float> ids(m.count), score(m.count);
+  for (size_t i = 0; i < m.count; ++i) ids[i] = float(int(i) - 3), score[i] = 0.25f * float(i);
+  writeGaussianPly((d / "labels.ply").string(), m, 3, {{"instance_id", ids, true}, {"score", score}});
+  const std::string lp = splatrel::readFileBytes((d / "labels.ply").string());
+  const size_t end = lp.find("end_header\n");
+  REQUIRE(end != std::string::npos);
+  CHECK(lp.find("property int instance_id\nproperty float score\nend_header\n") != std::string::npos);
+  const size_t body = end + 11, stride = (3 + 3 + 3 + 45 + 1 + 3 + 4 + 5 + 2) * 4;
+  REQUIRE(lp.size() == body + m.count * stride);
+  for (size_t i : {size_t(0), size_t(4), m.count - 1}) {
+    int32_t id;
+    float sc;
+    std::memcpy(&id, lp.data() + body + i * stride + stride - 8, 4);
+    std::memcpy(&sc, lp.data() + body + i * stride + stride - 4, 4);
+    CHECK(id == int32_t(i) - 3);
+    CHECK(sc == 0.25f * float(i));
+  }
+  const GaussianModel rl = readGaussianPly((d / "labels.ply").string());
+  for (int g = 0; g < kParamGroups; ++g) CHECK(rl.data[g] == m.data[g]);
+  // What the reader needs must be float32.
+  std::string dbl = lp;
+  dbl.replace(dbl.find("property float opacity"), 22, "property int   opacity");
+  splatrel::writeFileAtomic((d / "intop.ply").string(), dbl);
+  CHECK(errorOf([&] { readGaussianPly((d / "intop.ply").string()); }).find("property 'opacity' is not float32") != std::string::npos);
   // A compressed PLY is named as such.
   std::ofstream((d / "packed.ply").string(), std::ios::binary)
       << "ply\nformat binary_little_endian 1.0\nelement chunk 1\nproperty float min_x\nelement vertex 1\nproperty uint packed_position\n"
@@ -132,6 +158,22 @@ TEST_CASE("PLY round trip keeps every parameter and feature", "[io]") {
   const std::string packed = errorOf([&] { readGaussianPly((d / "packed.ply").string()); });
   CHECK(packed.find("compressed splat PLY") != std::string::npos);
   CHECK(packed.find("packed.ply") != std::string::npos);
+  CHECK(packed.find("npx @playcanvas/splat-transform") != std::string::npos);
+  // The other splat formats are named, with the command that converts them.
+  const std::pair<const char*, std::string> others[] = {{"a.spz", std::string("\x1f\x8b\x08\x00", 4) + "rest"},
+                                                        {"b.sog", std::string("PK\x03\x04", 4) + "zip"},
+                                                        {"gz.bin", std::string("\x1f\x8b\x08\x00", 4)},
+                                                        {"c.ksplat", "xxxx"},
+                                                        {"d.splat", std::string(32, '\0')}};
+  for (const auto& [name, bytes] : others) {
+    std::ofstream((d / name).string(), std::ios::binary) << bytes;
+    const std::string e = errorOf([&] { readGaussianPly((d / name).string()); });
+    INFO(name << ": " << e);
+    CHECK(e.find((d / name).string() + ": a .") != std::string::npos);
+    CHECK(e.find("npx @playcanvas/splat-transform " + (d / name).string() + " OUT.ply") != std::string::npos);
+  }
+  std::ofstream((d / "text.txt").string()) << "hello";
+  CHECK(errorOf([&] { readGaussianPly((d / "text.txt").string()); }).find("not a PLY file") != std::string::npos);
   fs::remove_all(d);
 }
 

@@ -1,11 +1,13 @@
 #include "engine/io/ply_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <map>
 #include <numeric>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -28,7 +30,7 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
   for (int i = 0; i < 3; ++i) h << "property float scale_" << i << "\n";
   for (int i = 0; i < 4; ++i) h << "property float rot_" << i << "\n";
   for (uint32_t c = 0; c < m.featureChannels; ++c) h << "property float feat_" << c << "\n";
-  for (const auto& e : extra) h << "property float " << e.name << "\n";
+  for (const auto& e : extra) h << (e.integer ? "property int " : "property float ") << e.name << "\n";
   h << "end_header\n";
   std::string out = h.str();
   const size_t stride = 9 + rest + 1 + 3 + 4 + m.featureChannels + extra.size();
@@ -52,7 +54,14 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
     for (int k = 0; k < 3; ++k) row[o++] = ls[3 * i + k];
     for (int k = 0; k < 4; ++k) row[o++] = q[4 * i + k];
     for (uint32_t c = 0; c < m.featureChannels; ++c) row[o++] = ft[i * m.featureChannels + c];
-    for (const auto& e : extra) row[o++] = e.values[i];
+    for (const auto& e : extra) {
+      if (e.integer) {
+        const int32_t v = int32_t(std::lround(e.values[i]));
+        std::memcpy(&row[o++], &v, 4);
+      } else {
+        row[o++] = e.values[i];
+      }
+    }
     out.append(reinterpret_cast<const char*>(row.data()), stride * 4);
   }
   writeFileAtomic(path, out);
@@ -60,11 +69,36 @@ void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDeg
 
 namespace {
 constexpr float kOpacityLogitClamp = 20.0f;
+
+// The other splat formats a user may bring, by their first bytes and name: which one it is and how to convert it.
+void refuseOtherSplatFormats(std::istream& f, const std::string& path) {
+  char head[4] = {0, 0, 0, 0};
+  f.read(head, 4);
+  const std::streamsize got = f.gcount();
+  f.clear();
+  f.seekg(0);
+  if (got >= 3 && std::memcmp(head, "ply", 3) == 0) return;
+  const std::string ext = [&] {
+    const size_t dot = path.find_last_of('.');
+    std::string e = dot == std::string::npos ? "" : path.substr(dot);
+    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return e;
+  }();
+  std::string what;
+  if (ext == ".spz" || (got >= 2 && uint8_t(head[0]) == 0x1f && uint8_t(head[1]) == 0x8b)) what = "a .spz file (Niantic's gzipped splats)";
+  else if (ext == ".sog" || (got >= 4 && std::memcmp(head, "PK\x03\x04", 4) == 0)) what = "a .sog file (PlayCanvas' zipped WebP splats)";
+  else if (ext == ".ksplat") what = "a .ksplat file (mkkellogg's GaussianSplats3D)";
+  else if (ext == ".splat") what = "a .splat file (antimatter15's 32-byte rows: no SH, no header)";
+  else return;  // readHeader names it "not a PLY file"
+  throw std::runtime_error(path + ": " + what + ", not a 3DGS PLY; convert it first: npx @playcanvas/splat-transform " + path + " OUT.ply");
+}
+
 }  // namespace
 
 GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw std::runtime_error(path + ": cannot open");
+  refuseOtherSplatFormats(f, path);
   const ply::Header header = ply::readHeader(f, path, true);
   const ply::Element* vertex = header.find("vertex");
   static const std::vector<ply::Property> kNone;
@@ -74,12 +108,21 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   for (const auto& p : props) packed = packed || p.name.rfind("packed_", 0) == 0;
   if (packed)
     throw std::runtime_error(path + ": a compressed splat PLY ('chunk' element, packed_* properties, as SuperSplat and splat-transform "
-                                    "write .compressed.ply); convert it to a standard 3DGS PLY first (splat-transform IN.compressed.ply OUT.ply)");
-  for (const auto& p : props)
-    if (p.type != "float" && p.type != "float32") throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
+                                    "write .compressed.ply); convert it to a standard 3DGS PLY first (npx @playcanvas/splat-transform IN.compressed.ply OUT.ply)");
   if (header.format != "binary_little_endian") throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
-  std::map<std::string, size_t> col;
-  for (size_t i = 0; i < props.size(); ++i) col[props[i].name] = i;
+  std::map<std::string, size_t> col;  // a property's byte offset in its row
+  for (const auto& p : props) {
+    if (p.bytes == 0) throw std::runtime_error(path + ": vertex property '" + p.name + "' has type '" + p.type + "' (not a fixed-size scalar)");
+    col[p.name] = size_t(p.offset);
+  }
+  // What is read must be float32; anything else (an int label, a uchar color) is skipped.
+  auto isRead = [](const std::string& n) {
+    static const std::set<std::string> fixed = {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
+                                                "rot_0", "rot_1", "rot_2", "rot_3"};
+    return fixed.count(n) || n.rfind("f_rest_", 0) == 0 || n.rfind("feat_", 0) == 0;
+  };
+  for (const auto& p : props)
+    if (isRead(p.name) && p.type != "float" && p.type != "float32") throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
   for (const char* need : {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2", "rot_0",
                            "rot_1", "rot_2", "rot_3"})
     if (!col.count(need)) throw std::runtime_error(path + ": missing vertex property '" + need + "'");
@@ -95,18 +138,22 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   const size_t available = header.streamSize > body ? size_t(header.streamSize - body) : 0;
   f.seekg(std::streamoff(body));
   const size_t count = vertex->count;
-  const size_t rowBytes = props.size() * 4;
+  const size_t rowBytes = size_t(vertex->rowBytes());
   if (count > available / rowBytes)
     throw std::runtime_error(path + ": 'element vertex " + std::to_string(count) + "' needs " + std::to_string(count) + " x " +
                              std::to_string(rowBytes) + " bytes, the file has " + std::to_string(available) + " after its header");
   GaussianModel m;
   m.featureChannels = C;
   m.resize(count);
-  std::vector<float> row(props.size());
+  std::vector<char> row(rowBytes);
   for (size_t i = 0; i < count; ++i) {
-    f.read(reinterpret_cast<char*>(row.data()), std::streamsize(row.size() * 4));
+    f.read(row.data(), std::streamsize(row.size()));
     if (!f) throw std::runtime_error(path + ": truncated (vertex " + std::to_string(i) + " of " + std::to_string(count) + ")");
-    auto v = [&](const std::string& n) { return row[col[n]]; };
+    auto v = [&](const std::string& n) {
+      float x;
+      std::memcpy(&x, row.data() + col[n], 4);
+      return x;
+    };
     for (int k = 0; k < 3; ++k) m.group(ParamGroup::Means)[3 * i + k] = v(std::string(1, "xyz"[k]));
     float* s = &m.group(ParamGroup::ShCoeffs)[i * GaussianModel::kShSlots * 3];
     for (int c = 0; c < 3; ++c) s[c] = v("f_dc_" + std::to_string(c));

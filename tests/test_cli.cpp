@@ -9,11 +9,17 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
 
 #include "engine/io/image_io.h"
 #include "engine/io/ply_io.h"
 #include "fields/supervision/wordnet_encoder.h"
+#include "tests/graph_file_checks.h"
+#include "tests/node_tools.h"
 #include "tests/shared_data.h"
 #include "tests/temp_dir.h"
 
@@ -374,11 +380,42 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   std::ifstream g(out / "gaussians.ply", std::ios::binary);
   std::string header(8192, '\0');
   g.read(header.data(), long(header.size()));
-  CHECK(header.find("property float instance_id\nproperty float class_id\nend_header") != std::string::npos);
+  CHECK(header.find("property int instance_id\nproperty int class_id\nend_header") != std::string::npos);
+  splatrel::test::checkGraphFiles(out, sg.at("nodes").size(), sg.at("edges").size());
+  // The labels as another tool reads them: splat-transform's CSV of gaussians.ply has integer id columns.
+  if (const std::string tool = splatrel::test::splatTransform(); !tool.empty()) {
+    REQUIRE(splatrel::test::convertSplat(tool, out / "gaussians.ply", dir / "labels.csv"));
+    std::ifstream csv(dir / "labels.csv");
+    std::string line;
+    REQUIRE(std::getline(csv, line));
+    const auto cols = [](const std::string& l) {
+      std::vector<std::string> c;
+      std::stringstream ss(l);
+      for (std::string x; std::getline(ss, x, ',');) c.push_back(x);
+      return c;
+    };
+    const std::vector<std::string> names = cols(line);
+    const size_t inst = size_t(std::find(names.begin(), names.end(), "instance_id") - names.begin()),
+                 cls = size_t(std::find(names.begin(), names.end(), "class_id") - names.begin());
+    REQUIRE(inst < names.size());
+    REQUIRE(cls < names.size());
+    long maxInstance = -1, rows = 0;
+    bool integers = true;
+    for (; std::getline(csv, line); ++rows) {
+      const std::vector<std::string> c = cols(line);
+      REQUIRE(c.size() == names.size());
+      for (size_t k : {inst, cls}) integers = integers && c[k].find_first_not_of("-0123456789") == std::string::npos;
+      maxInstance = std::max(maxInstance, std::stol(c[inst]));
+    }
+    CHECK(integers);
+    CHECK(rows > 0);
+    CHECK(maxInstance == long(sg.at("nodes").size()));
+  }
   // The same inputs give the same files; a second run replaces the folder.
   fs::path again = dir / "graph2";
   REQUIRE(runCli("graph " + run.string() + " -o " + again.string() + " --split").code == 0);
-  for (const char* f : {"scene_graph.json", "relationships.json", "objects.json", "scene_graph.svg", "gaussians.ply"})
+  for (const char* f : {"scene_graph.json", "relationships.json", "conceptgraphs_objects.json", "conceptgraphs_relations.json", "objects.json",
+                        "scene_graph.svg", "gaussians.ply"})
     CHECK(splatrel::readFileBytes((out / f).string()) == splatrel::readFileBytes((again / f).string()));
   REQUIRE(runCli("graph " + run.string() + " -o " + again.string()).code == 0);
   CHECK_FALSE(fs::exists(again / "instances"));
@@ -468,7 +505,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   std::ifstream sp(seg / "gaussians.ply", std::ios::binary);
   std::string sh(8192, '\0');
   sp.read(sh.data(), long(sh.size()));
-  CHECK(sh.find("property float segment\nproperty float instance_id\nend_header") != std::string::npos);
+  CHECK(sh.find("property float segment\nproperty int instance_id\nend_header") != std::string::npos);
   // The report: one self-contained page with the evaluations and the included pictures.
   const fs::path page = dir / "report.html";
   r = runCli("report " + run.string() + " -o " + page.string() + " --include " + (dir / "nowhere").string());
@@ -556,5 +593,42 @@ TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overw
   CHECK(lines == 1);
   const nlohmann::json cfg = readJson(run / "config.json");
   CHECK(cfg["steps"] == 10);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog loads back and starts a fit with --init-ply", "[cli]") {
+  const std::string tool = splatrel::test::splatTransform();
+  if (tool.empty()) return;
+  fs::path dir = splatrel::test::freshTempDir("cli_splat_transform");
+  fs::path data = tinyScene(dir);
+  Result r = runCli("fit " + data.string() + " -o " + (dir / "run").string() + " --steps 30 --max-gaussians 1500 --no-eval");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  const fs::path ply = dir / "run" / "point_cloud.ply";
+  const splatrel::GaussianModel original = splatrel::readGaussianPly(ply.string());
+  for (const char* format : {"compressed.ply", "sog"}) {
+    INFO(format);
+    const fs::path packed = dir / (std::string("splat.") + format), back = dir / (std::string("back_") + format + ".ply");
+    REQUIRE(splatrel::test::convertSplat(tool, ply, packed));
+    // The packed file itself is named, with the command that converts it.
+    r = runCli("fit " + data.string() + " -o " + (dir / "refused").string() + " --init-ply " + packed.string() + " --steps 2");
+    CHECK(r.code == 1);
+    CHECK(r.output.find("splat-transform") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "refused" / "point_cloud.ply"));
+    REQUIRE(splatrel::test::convertSplat(tool, packed, back));
+    const splatrel::GaussianModel m = splatrel::readGaussianPly(back.string());
+    REQUIRE(m.count == original.count);
+    // Quantized, reordered: the same cloud within the packing's precision (its mean and extent).
+    glm::dvec3 mo(0.0), mb(0.0);
+    for (size_t i = 0; i < m.count; ++i)
+      for (int k = 0; k < 3; ++k) mo[k] += original.group(splatrel::ParamGroup::Means)[3 * i + k], mb[k] += m.group(splatrel::ParamGroup::Means)[3 * i + k];
+    CHECK(glm::length(mo - mb) / double(m.count) < 0.01);
+    const fs::path run = dir / (std::string("from_") + format);
+    r = runCli("fit " + data.string() + " -o " + run.string() + " --init-ply " + back.string() + " --steps 20 --no-eval");
+    INFO(r.output);
+    REQUIRE(r.code == 0);
+    CHECK(r.output.find("initialized " + std::to_string(m.count) + " Gaussians") != std::string::npos);
+    CHECK(fs::exists(run / "point_cloud.ply"));
+  }
   fs::remove_all(dir);
 }

@@ -14,6 +14,7 @@
 #include "fields/scene/teacher_sim.h"
 #include "fields/supervision/llm_answer.h"
 #include "fields/supervision/relationship_store.h"
+#include "tests/graph_file_checks.h"
 #include "tests/gpu_fixture.h"
 #include "tests/temp_dir.h"
 
@@ -146,6 +147,7 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
     CHECK(e["object_relation"] == r[3]);
   }
   CHECK(cg["nodes"][0]["object_tag"] == s.objects[0].className);
+  test::checkGraphFiles(dir, s.objects.size(), rel["scans"][0]["relationships"].size());
   CHECK(test::gpu().validationMessages() == 0);
   fs::remove_all(dir);
 }

@@ -294,8 +294,7 @@ int cmdGraph(int argc, char** argv) {
                                                  {"threshold", go.edgeThreshold}, {"pairs", pj}}.dump(1) + "\n");
   }
   const std::string scan = fs::path(run).filename().string();
-  writeFileAtomic(out.path("scene_graph.json"), graphSceneJson(g, predicateNames, go.edgeThreshold));
-  writeFileAtomic(out.path("relationships.json"), graphRelationshipsJson(g, predicateNames, scan));
+  for (const auto& [file, text] : graphFiles(graphExport(g, predicateNames, scan, go.edgeThreshold, setup.edgeRuleUsed))) writeFileAtomic(out.path(file), text);
   json objs = json::array();
   for (const auto& inst : g.instances)
     objs.push_back({{"id", inst.id}, {"class", inst.label()}, {"name", inst.label()}, {"score", inst.labelScore()},
@@ -318,7 +317,7 @@ int cmdGraph(int argc, char** argv) {
     const float c = float(std::find(classNames.begin(), classNames.end(), inst.label()) - classNames.begin());
     for (uint32_t i : inst.gaussians) classId[i] = c;
   }
-  writeGaussianPly(out.path("gaussians.ply"), rf.model, rf.shDegree, {{"instance_id", instanceId}, {"class_id", classId}});
+  writeGaussianPly(out.path("gaussians.ply"), rf.model, rf.shDegree, {{"instance_id", instanceId, true}, {"class_id", classId, true}});
   if (a.has("--split")) {
     fs::create_directories(out.path("instances"));
     for (const auto& inst : g.instances) {
@@ -558,7 +557,7 @@ int cmdSegment(int argc, char** argv) {
     std::vector<float> v(N);
     for (size_t i = 0; i < N; ++i) v[i] = float(r.graph.gaussianInstance[i]);
     return v;
-  }()}});
+  }(), true}});
   json viewsJson = json::array();
   for (long vi : viewIds) {
     const Camera& cam = views[size_t(vi)].camera;

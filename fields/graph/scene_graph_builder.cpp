@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <stdexcept>
@@ -323,34 +324,21 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
   return g;
 }
 
-namespace {
-json vec3Json(const glm::vec3& v) { return json::array({v.x, v.y, v.z}); }
-int predicateId(const std::vector<std::string>& predicates, const std::string& p) {
-  return int(std::find(predicates.begin(), predicates.end(), p) - predicates.begin());
-}
-}  // namespace
-
-std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold) {
-  json nodes = json::array(), edges = json::array();
-  for (const auto& inst : g.instances) {
-    json tags = json::array();
-    for (const auto& [t, s] : inst.tags) tags.push_back({{"tag", t}, {"score", s}});
-    nodes.push_back({{"id", inst.id}, {"class", inst.label()}, {"score", inst.labelScore()}, {"tags", tags},
-                     {"centroid", vec3Json(inst.centroid)}, {"bbox_min", vec3Json(inst.boxMin)}, {"bbox_max", vec3Json(inst.boxMax)},
-                     {"gaussians", inst.gaussians.size()}});
-  }
+GraphExport graphExport(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan, float threshold,
+                        const std::string& rule) {
+  GraphExport e;
+  e.scan = scan;
+  e.predicates = predicates;
+  e.edgeThreshold = threshold;
+  for (const auto& inst : g.instances)
+    e.objects.push_back({inst.id, inst.label(), inst.tags, inst.labelScore(), inst.boxMin, inst.boxMax, inst.centroid, inst.gaussians.size()});
   for (const auto& r : g.pairs)
-    for (const auto& [p, s] : g.edgesOf(r))
-      edges.push_back({{"object1", r.subject}, {"object2", r.object}, {"object_relation", p}, {"predicate_id", predicateId(predicates, p)}, {"score", s}});
-  return json({{"nodes", nodes}, {"edges", edges}, {"edge_threshold", threshold}}).dump(1) + "\n";
-}
-
-std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan) {
-  json objects = json::object(), rels = json::array();
-  for (const auto& inst : g.instances) objects[std::to_string(inst.id)] = inst.label();
-  for (const auto& r : g.pairs)
-    for (const auto& [p, s] : g.edgesOf(r)) rels.push_back(json::array({r.subject, r.object, predicateId(predicates, p), p}));
-  return json({{"predicates", predicates}, {"scans", json::array({{{"scan", scan}, {"objects", objects}, {"relationships", rels}}})}}).dump(1) + "\n";
+    for (const auto& [p, s] : g.edgesOf(r)) {
+      char why[96];
+      std::snprintf(why, sizeof why, "kept by the %s rule, score %.3f", rule.c_str(), s);
+      e.relations.push_back({r.subject, r.object, p, s, why});
+    }
+  return e;
 }
 
 }  // namespace splatrel

@@ -13,6 +13,7 @@
 #include "engine/raster/gaussian_model.h"
 #include "engine/vulkan/vulkan_context.h"
 #include "fields/field_query.h"
+#include "fields/graph/graph_formats.h"
 #include "fields/graph/instance_clusters.h"
 #include "fields/graph/mask_association.h"
 #include "fields/relation_field.h"
@@ -117,9 +118,9 @@ std::vector<View> liftingViews(const std::vector<View>& views, size_t max = 16);
 PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
                                const Vocabulary& predicates, const GraphOptions& options, const std::vector<float>* latents = nullptr);
 
-// The ConceptGraphs-style scene_graph.json (nodes with boxes and top tags, kept edges with scores), 3DSSG-style
-// relationships.json (objects and the kept edges as [s, o, predicate id, predicate]) and the edges kept, as text.
-std::string graphSceneJson(const PredictedGraph& g, const std::vector<std::string>& predicates, float threshold);
-std::string graphRelationshipsJson(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan);
+// The graph's kept edges and instances as the exchange files take them (graph_formats.h: scene_graph.json,
+// ConceptGraphs' objects and relations, 3DSSG's relationships.json). `rule` names what kept the edges (their reason).
+GraphExport graphExport(const PredictedGraph& g, const std::vector<std::string>& predicates, const std::string& scan, float threshold,
+                        const std::string& rule);
 
 }  // namespace splatrel

@@ -97,27 +97,14 @@ void writePointCloudPly(const std::string& path, const std::vector<SurfacePoint>
   writeFileAtomic(path, out);
 }
 
-nlohmann::json relationshipsJson(const SceneMesh& s, const std::vector<Relation>& rel, const std::string& scan) {
-  const auto& vocab = geometricPredicates();
-  json objects = json::object();
-  for (const auto& o : s.objects) objects[std::to_string(o.id)] = o.className;
-  json rels = json::array();
-  for (const auto& r : rel) {
-    auto it = std::find(vocab.begin(), vocab.end(), r.predicate);
-    int idx = it == vocab.end() ? -1 : int(it - vocab.begin());
-    rels.push_back({r.subject, r.object, idx, r.predicate});
-  }
-  return json{{"predicates", vocab}, {"scans", {{{"scan", scan}, {"objects", objects}, {"relationships", rels}}}}};
-}
-
-nlohmann::json conceptGraphsJson(const SceneMesh& s, const std::vector<Relation>& rel) {
-  json nodes = json::array(), edges = json::array();
-  for (const auto& o : s.objects) {
-    glm::vec3 c = 0.5f * (o.bboxMin + o.bboxMax), e = o.bboxMax - o.bboxMin;
-    nodes.push_back({{"id", o.id}, {"object_tag", o.className}, {"bbox_center", {c.x, c.y, c.z}}, {"bbox_extent", {e.x, e.y, e.z}}});
-  }
-  for (const auto& r : rel) edges.push_back({{"object1", r.subject}, {"object2", r.object}, {"object_relation", r.predicate}});
-  return json{{"nodes", nodes}, {"edges", edges}};
+GraphExport sceneGraphExport(const SceneMesh& s, const std::vector<Relation>& rel, const std::string& scan) {
+  GraphExport g;
+  g.scan = scan;
+  g.predicates = geometricPredicates();
+  for (const auto& o : s.objects)
+    g.objects.push_back({o.id, o.className, {{o.className, 1.0f}}, 1.0f, o.bboxMin, o.bboxMax, 0.5f * (o.bboxMin + o.bboxMax), 0});
+  for (const auto& r : rel) g.relations.push_back({r.subject, r.object, r.predicate, 1.0f, "ground truth: the scene's geometry (docs/formats.md)"});
+  return g;
 }
 
 bool enclosesCenter(MeshRenderer& r, const SceneMesh& s) {
@@ -358,7 +345,7 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
   writeFileAtomic((out / "coverage.json").string(), json{{"rig", coverage.rig}, {"views", coverage.views}, {"objects", perObject},
                                                          {"unseen", coverage.unseen}}.dump(1) + "\n");
   if (coverageOut) *coverageOut = coverage;
-  writeFileAtomic((out / "relationships.json").string(), relationshipsJson(s, relations, out.filename().string()).dump(1) + "\n");
+  for (const auto& [file, text] : graphFiles(sceneGraphExport(s, relations, out.filename().string()))) writeFileAtomic((out / file).string(), text);
   std::vector<GraphNode> nodes;
   for (const SceneObject& ob : s.objects) nodes.push_back({ob.id, std::to_string(ob.id) + " " + ob.className});
   std::vector<GraphEdge> edges;
@@ -366,7 +353,6 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
   const std::string title = "ground-truth scene graph: " + out.filename().string();
   writeFileAtomic((out / "scene_graph.svg").string(), sceneGraphSvg(nodes, edges, title));
   writeFileAtomic((out / "scene_graph.dot").string(), sceneGraphDot(nodes, edges, title));
-  writeFileAtomic((out / "scene_graph.json").string(), conceptGraphsJson(s, relations).dump(1) + "\n");
   return int(cams.size());
 }
 

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/raster/camera.h"
+#include "fields/graph/graph_formats.h"
 #include "fields/scene/scene_relations.h"
 #include "engine/scene/scene_mesh.h"
 #include "engine/scene/mesh_renderer.h"
@@ -36,13 +37,10 @@ std::vector<SurfacePoint> sampleSurface(const SceneMesh& scene, size_t count, ui
 // Binary PLY: x y z (float), red green blue (uchar), instance (ushort). Atomic.
 void writePointCloudPly(const std::string& path, const std::vector<SurfacePoint>& pts);
 
-// The 3DSSG-style relationships.json of a scene: objects {id: class}, relationships [s, o, index, predicate]
-// (index into `predicates`, -1 for authored predicates outside it).
-nlohmann::json relationshipsJson(const SceneMesh& scene, const std::vector<Relation>& rel, const std::string& scan);
-
-// The scene graph in the ConceptGraphs form: {"nodes": [{id, object_tag, bbox_center, bbox_extent}],
-// "edges": [{object1, object2, object_relation}]} (one edge per relationship, ids as in objects.json).
-nlohmann::json conceptGraphsJson(const SceneMesh& scene, const std::vector<Relation>& rel);
+// The scene's ground truth as the graph files take it (fields/graph/graph_formats.h: scene_graph.json, ConceptGraphs'
+// objects and relations, 3DSSG's relationships.json with predicate ids into geometricPredicates(), -1 outside it):
+// the same form `splatrel graph` writes its prediction in.
+GraphExport sceneGraphExport(const SceneMesh& scene, const std::vector<Relation>& rel, const std::string& scan);
 
 // Whether the scene closes around its bounds center (a room with walls and ceiling): of the rays from the center
 // through a cube map of 6 x 16 x 16 directions, at least 95% hit a surface.

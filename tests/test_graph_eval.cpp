@@ -118,3 +118,36 @@ TEST_CASE("graph eval: the kept edges are judged and a perfect graph scores prec
   CHECK(r.edges.ratio() == 0.0);
   CHECK(r.edges.truth == 4);
 }
+
+TEST_CASE("graph eval: Gaussians the ground truth cannot label are void on both sides of the IoU", "[graph]") {
+  // A wall of 20 labelled Gaussians whose instance also holds 80 unlabelled ones (its back face, which no view sees):
+  // matched (IoU 1 over the labelled), and a segmentation answer of that instance scores IoU 1.
+  GroundTruthGraph gt;
+  gt.classOf = {{1, "wall"}, {2, "picture"}};
+  PredictedGraph g;
+  std::vector<int> truth;
+  auto add = [&](int object, int instance, int n) {
+    for (int k = 0; k < n; ++k) truth.push_back(object), g.gaussianInstance.push_back(instance);
+  };
+  add(1, 1, 20), add(0, 1, 80), add(2, 2, 12), add(0, 0, 30);
+  for (int id = 1; id <= 2; ++id) {
+    GraphInstance inst;
+    inst.id = id;
+    for (uint32_t i = 0; i < g.gaussianInstance.size(); ++i)
+      if (g.gaussianInstance[i] == id) inst.gaussians.push_back(i);
+    inst.classProbs = {id == 1 ? 0.9f : 0.1f, id == 1 ? 0.1f : 0.9f};
+    inst.tags = {{id == 1 ? "wall" : "picture", 0.9f}};
+    g.instances.push_back(inst);
+  }
+  const GraphEvalResult r = evaluateGraph(g, {"wall", "picture"}, {"none", "hanging on"}, gt, truth);
+  CHECK(r.matched == 2);
+  CHECK(r.matchOf.at(1) == 1);
+  CHECK(r.unmatched.empty());
+  const SegmentationEval s = evaluateSegmentation(g, truth, {{"the wall", {1}}}, {{1}}, {""});
+  CHECK(s.accuracy == 1.0);
+  CHECK(s.meanIoU == Approx(1.0));
+  // A wrong answer still costs: the picture's instance for the wall.
+  const SegmentationEval w = evaluateSegmentation(g, truth, {{"the wall", {1}}}, {{2}}, {""});
+  CHECK(w.accuracy == 0.0);
+  CHECK(w.meanIoU == Approx(0.0));
+}

@@ -94,11 +94,15 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
   if (truth.size() != g.gaussianInstance.size()) throw std::invalid_argument("evaluateGraph: the ground truth is for another model");
   GraphEvalResult r;
   r.objects = int(gt.classOf.size());
-  std::map<int, size_t> gtSize;
+  // Gaussians the ground truth cannot label (truth 0: seen on the surface by fewer than two views, or by views that
+  // disagree) are void, as unlabelled points are in ScanNet's instance benchmark: they count on neither side of an
+  // IoU. An interior wall's instance holds its back face's Gaussians, which no view sees within the ground truth's
+  // 5%; with them in the denominator a wall matched nothing however right its labelled Gaussians were.
+  std::map<int, size_t> gtSize, labelledOf;  // per object; per instance: its Gaussians with a label
   std::map<std::pair<int, int>, size_t> overlap;  // (gt object, instance) -> Gaussians
   for (size_t i = 0; i < truth.size(); ++i) {
     if (truth[i]) gtSize[truth[i]]++;
-    if (truth[i] && g.gaussianInstance[i]) overlap[{truth[i], g.gaussianInstance[i]}]++;
+    if (truth[i] && g.gaussianInstance[i]) overlap[{truth[i], g.gaussianInstance[i]}]++, labelledOf[g.gaussianInstance[i]]++;
   }
   std::map<int, const GraphInstance*> inst;
   for (const auto& x : g.instances) inst[x.id] = &x;
@@ -115,7 +119,7 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     for (const auto& x : g.instances) {
       auto it = overlap.find({id, x.id});
       if (it == overlap.end() || majority[x.id].first != id) continue;
-      const double iou = double(it->second) / double(gtSize[id] + x.gaussians.size() - it->second);
+      const double iou = double(it->second) / double(gtSize[id] + labelledOf[x.id] - it->second);
       if (iou > best) best = iou, bestInst = x.id;
     }
     if (best >= o.minIoU) {
@@ -129,7 +133,7 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     for (const auto& x : g.instances) {
       auto it = overlap.find({id, x.id});
       if (it != overlap.end() && it->second > most) most = it->second, u.bestInstance = x.id,
-                                                    u.iou = double(it->second) / double(gtSize[id] + x.gaussians.size() - it->second);
+                                                    u.iou = double(it->second) / double(gtSize[id] + labelledOf[x.id] - it->second);
     }
     if (u.bestInstance) u.instanceMajority = majority[u.bestInstance].first;
     r.unmatched.push_back(u);
@@ -279,6 +283,7 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
     s.correct = s.error.empty() && objs == want;
     size_t inter = 0, uni = 0;
     for (size_t i = 0; i < truth.size(); ++i) {
+      if (!truth[i]) continue;  // void: see evaluateGraph
       const bool p = inst.count(g.gaussianInstance[i]) > 0, t = want.count(truth[i]) > 0;
       inter += p && t;
       uni += p || t;

@@ -30,7 +30,7 @@ std::vector<int> gaussianGroundTruth(const GaussianModel& model, const std::vect
 
 struct GraphEvalOptions {
   int minGaussians = 10;    // ground-truth objects with fewer labelled Gaussians are not observable: left out
-  double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU, at least this
+  double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU (over labelled Gaussians), at least this
   std::vector<int> objectK{5, 10}, predicateK{3, 5}, tripletK{50, 100};
 };
 

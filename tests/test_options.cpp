@@ -128,6 +128,13 @@ TEST_CASE("fit preset: opaque photos get the capture set, images with alpha the 
   CHECK(a.strategy == "default");
   CHECK(a.maxGaussians == FitOptions{}.maxGaussians);
   validate(a);
+  // A splat from --init-ply keeps the default strategy and its cap.
+  FitOptions ip;
+  ip.initPly = "/some/splat.ply";
+  applyPreset(ip, photos, {"init_ply"});
+  CHECK(ip.strategy == "default");
+  CHECK(ip.maxGaussians == FitOptions{}.maxGaussians);
+  CHECK(ip.learnBackground);
   // Forced capture on images with alpha: no learned background (their see-through pixels show --background).
   FitOptions f;
   f.preset = "capture";

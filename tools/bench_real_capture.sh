@@ -2,7 +2,7 @@
 # The real-capture benchmark (docs/perf.md, "Real capture"): fits ../shared/data/beer-colmap (or DATA) at downscale 4
 # for 2900 steps with the same 62 training / 9 held-out views (every 8th by name) under each option set, and prints
 # one row per set: held-out PSNR / SSIM from fit's evaluation, training wall time, peak resident memory.
-#   tools/bench_real_capture.sh [DATA] [--quick]   (--quick: only the default and the best set)
+#   tools/bench_real_capture.sh [DATA] [--quick]   (--quick: only the classic set and the default)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA="${1:-../shared/data/beer-colmap}"
@@ -11,13 +11,17 @@ QUICK=0; for a in "$@"; do [ "$a" = "--quick" ] && QUICK=1; done
 if [ ! -d "$DATA/sparse" ]; then echo "skipped: no COLMAP capture at $DATA (../shared/data/beer-colmap is third-party data, see its README)"; exit 0; fi
 BIN="${SPLATREL_BIN:-./build/splatrel}"  # another binary: SPLATREL_BIN=PATH
 [ -x "$BIN" ] || { echo "build first: cmake -S . -B build -G Ninja && cmake --build build -j2" >&2; exit 1; }
-MCMC="--strategy mcmc --max-gaussians 100000 --mcmc-growth 0.2 --sh-interval 500"
-SETS=("default|" "random background|--random-background" "appearance|--appearance affine" "3D filter|--filter-3d"
-      "mcmc|$MCMC" "random background + appearance|--random-background --appearance affine"
+# Every set but the last starts from the classic preset (the old defaults), so each row is its own flags alone; the
+# last is the command with no flags: the capture preset that photos get now (engine/train/fit_preset.h).
+C="--preset classic"
+MCMC="$C --strategy mcmc --max-gaussians 100000 --mcmc-growth 0.2 --sh-interval 500"
+SETS=("classic|$C" "random background|$C --random-background" "appearance|$C --appearance affine" "3D filter|$C --filter-3d"
+      "mcmc|$MCMC" "random background + appearance|$C --random-background --appearance affine"
       "mcmc + random background + appearance|$MCMC --random-background --appearance affine"
       "mcmc + random background + appearance + 3D filter|$MCMC --random-background --appearance affine --filter-3d"
-      "learned background|--learn-background" "mcmc + learned background|$MCMC --learn-background")
-[ $QUICK = 1 ] && SETS=("${SETS[0]}" "${SETS[9]}")
+      "learned background|$C --learn-background" "mcmc + learned background|$MCMC --learn-background"
+      "no flags (the capture preset)|")
+[ $QUICK = 1 ] && SETS=("${SETS[0]}" "${SETS[10]}")
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 printf "| %-50s | %-18s | %-10s | %-9s | %-8s |\n" "options" "test PSNR / SSIM" "Gaussians" "train s" "peak RSS"

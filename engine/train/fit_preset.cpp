@@ -43,8 +43,9 @@ ResolvedPreset applyPreset(FitOptions& o, const Dataset& ds, const std::set<std:
   auto free = [&](const char* key) { return !given.count(key); };
   std::string chose;
   auto say = [&](const std::string& s) { chose += (chose.empty() ? "" : ", ") + s; };
-  // --absgrad and --init-ply name what the default strategy does; a given --strategy is kept.
-  if (free("strategy") && free("absgrad")) o.strategy = "mcmc";
+  // --absgrad is the default strategy's; a splat from --init-ply is someone else's (MCMC would move it and the
+  // budget could be below its count); a given --strategy is kept.
+  if (free("strategy") && free("absgrad") && o.initPly.empty()) o.strategy = "mcmc";
   if (o.strategy == "mcmc") {
     if (free("mcmc_growth")) o.mcmcGrowth = 0.2;
     if (free("max_gaussians")) {

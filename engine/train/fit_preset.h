@@ -10,7 +10,8 @@ namespace splatrel {
 // What a fit uses where no flag says otherwise, by the kind of images (measured in docs/perf.md, "Defaults"):
 //  - capture: images without an alpha channel (photos: COLMAP, nerfstudio captures). MCMC densification with
 //    growth 0.2 per refinement, the SH degree raised every 500 steps, a learned background, and a Gaussian budget of
-//    one per 36 training pixels (rounded up to 10,000, at most the table's --max-gaussians).
+//    one per 36 training pixels (rounded up to 10,000, at most the table's --max-gaussians). With --init-ply or
+//    --absgrad the strategy and the cap stay the default's.
 //  - classic: images with an alpha channel (synthetic renders: Blender, the project's scenes): FitOptions' own
 //    initializers, the default strategy.
 // FitOptions{} is the classic set; the preset is applied on top of it by applyPreset, which fit calls after loading

@@ -117,10 +117,7 @@ int openRunFile(int runFd, const std::string& rel) {
 bool isLoopback(const std::string& host) { return host == "127.0.0.1" || host == "localhost" || host == "::1" || host == "[::1]"; }
 bool isWildcard(const std::string& host) { return host == "0.0.0.0" || host == "::" || host == "[::]"; }
 
-std::string lowerCase(std::string s) {
-  for (auto& c : s) c = char(std::tolower((unsigned char)c));
-  return s;
-}
+using http_detail::lowerCase;
 
 bool isIpLiteral(const std::string& name) {
   if (name.size() > 2 && name.front() == '[' && name.back() == ']') return true;

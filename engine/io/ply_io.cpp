@@ -7,7 +7,6 @@
 #include <fstream>
 #include <map>
 #include <numeric>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -115,16 +114,14 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
     if (p.bytes == 0) throw std::runtime_error(path + ": vertex property '" + p.name + "' has type '" + p.type + "' (not a fixed-size scalar)");
     col[p.name] = size_t(p.offset);
   }
+  static const std::vector<std::string> kRequired = {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
+                                                     "rot_0", "rot_1", "rot_2", "rot_3"};
+  auto required = [](const std::string& n) { return std::find(kRequired.begin(), kRequired.end(), n) != kRequired.end(); };
   // What is read must be float32; anything else (an int label, a uchar color) is skipped.
-  auto isRead = [](const std::string& n) {
-    static const std::set<std::string> fixed = {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
-                                                "rot_0", "rot_1", "rot_2", "rot_3"};
-    return fixed.count(n) || n.rfind("f_rest_", 0) == 0 || n.rfind("feat_", 0) == 0;
-  };
   for (const auto& p : props)
-    if (isRead(p.name) && p.type != "float" && p.type != "float32") throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
-  for (const char* need : {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2", "rot_0",
-                           "rot_1", "rot_2", "rot_3"})
+    if ((required(p.name) || p.name.rfind("f_rest_", 0) == 0 || p.name.rfind("feat_", 0) == 0) && p.type != "float" && p.type != "float32")
+      throw std::runtime_error(path + ": property '" + p.name + "' is not float32");
+  for (const std::string& need : kRequired)
     if (!col.count(need)) throw std::runtime_error(path + ": missing vertex property '" + need + "'");
   int rest = 0;
   while (col.count("f_rest_" + std::to_string(rest))) ++rest;

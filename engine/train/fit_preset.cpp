@@ -37,7 +37,7 @@ ResolvedPreset applyPreset(FitOptions& o, const Dataset& ds, const std::set<std:
     why = "--preset " + name;
   }
   o.preset = name;
-  if (name == "classic") return {name, "preset classic (" + why + "): default strategy, white background"};
+  if (name == "classic") return {name, "preset classic (" + why + "): the default strategy and the flags' own defaults"};
   if (o.freezeGeometry) return {name, "preset capture (" + why + "): nothing to choose, --freeze-geometry keeps the splat"};
 
   auto free = [&](const char* key) { return !given.count(key); };

@@ -2,7 +2,7 @@
 // The options of `fit --fields` (their flags, config.json keys and ranges in one table).
 #include <string>
 
-#include "engine/io/option_table.h"
+#include "engine/options/option_table.h"
 
 namespace splatrel {
 

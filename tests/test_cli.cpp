@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -214,7 +216,7 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
                         Case{"--view 0 --click 20,20 --relation ' '", "--relation is empty"},
                         Case{"--view 0 --relation 'standing on'", "--relation needs --click X,Y"},
                         Case{"--view 9 --click 20,20 --relation 'on'", "--view 9 is out of range: the test split has 2 views"},
-                        Case{"--view 0 --click 20,20 --relation on --role above", "--role must be subject or object"},
+                        Case{"--view 0 --click 20,20 --relation on --role above", "--role must be one of subject|object"},
                         Case{"--view 0 --click-object nothing --relation on", "no object 'nothing'"},
                         Case{"--view 0 --click 20,20 --relation on --text-encoder table:/nonexistent.jsonl", "/nonexistent.jsonl"}}) {
     r = runCli("query " + run.string() + " -o " + out.string() + " " + c.flags);
@@ -232,9 +234,12 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   CHECK(r.code == 0);
   CHECK(fs::exists(plain / "eval_downscale2.json"));
   CHECK_FALSE(fs::exists(plain / "eval.json"));
-  r = runCli("eval " + plain.string() + " --downscale 0");
-  CHECK(r.code != 0);
-  CHECK(r.output.find("--downscale expects 1..64, got 0") != std::string::npos);
+  r = runCli("eval " + plain.string() + " --downscale 65");
+  CHECK(r.code == 2);
+  CHECK(r.output.find("flag --downscale must be in [0, 64], got 65") != std::string::npos);
+  r = runCli("eval " + plain.string() + " --radius 3");  // a flag of another protocol is refused, not ignored
+  CHECK(r.code == 2);
+  CHECK(r.output.find("--radius is an option of eval --graph") != std::string::npos);
   r = runCli("query " + plain.string() + " --view 0 --click-object table --relation on -o " + out.string());
   CHECK(r.code != 0);
   CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);
@@ -344,8 +349,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   for (const Case& c : {Case{"--vocab " + (dir / "nowhere").string(), "not a folder"},
                         Case{"--classes " + empty, "empty.txt: the vocabulary file has no phrase"},
                         Case{"--classes " + (dir / "missing.txt").string(), "missing.txt: cannot open"},
-                        Case{"--threshold 2", "--threshold must be in (0, 1)"},
-                        Case{"--latents both", "--latents must be lifted or own"},
+                        Case{"--threshold 2", "flag --threshold must be in [0.01, 0.99], got 2"},
+                        Case{"--latents both", "--latents must be one of lifted|own"},
                         Case{"--vocab " + dir.string() + " --classes " + empty, "not both"},
                         Case{"--colour red", "unknown flag '--colour'"}}) {
     r = runCli("graph " + run.string() + " -o " + out.string() + " " + c.flags);
@@ -459,7 +464,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(readJson(byModes / "scene_graph.json").at("nodes").size() >= 1);
   r = runCli("graph " + run.string() + " -o " + byModes.string() + " --instances voxels");
   CHECK(r.code != 0);
-  CHECK(r.output.find("--instances must be modes or masks, got 'voxels'") != std::string::npos);
+  CHECK(r.output.find("--instances must be one of auto|masks|modes, got 'voxels'") != std::string::npos);
   // The field's scores above the threshold alone, on request.
   const fs::path byThreshold = dir / "graph_threshold";
   r = runCli("graph " + run.string() + " -o " + byThreshold.string() + " --edge-rule threshold");
@@ -467,7 +472,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(readJson(byThreshold / "graph.json").at("edge_rule") == "threshold");
   r = runCli("graph " + run.string() + " -o " + byThreshold.string() + " --edge-rule vote");
   CHECK(r.code != 0);
-  CHECK(r.output.find("--edge-rule must be fused or threshold, got 'vote'") != std::string::npos);
+  CHECK(r.output.find("--edge-rule must be one of fused|threshold, got 'vote'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
   fs::path seg = dir / "segment";
   for (const Case& c : {Case{"' '", "the query text is empty"},
@@ -554,9 +559,69 @@ TEST_CASE("every command answers --help and help CMD with its usage and flags an
   CHECK(runCli("serve /nonexistent/run --port 1e3").code == 2);
   CHECK(runCli("serve /nonexistent/run --port 70000").code == 2);
   CHECK(runCli("scene x.gltf -o y --views").code == 2);      // a value missing
-  const Result missing = runCli("render /nonexistent/run -o /tmp/x");
+  CHECK(runCli("scene x.gltf -o y --rig dome").code == 2);   // not one of the choices
+  CHECK(runCli("fit x -o y --steps 1e3").code == 2);         // not an integer
+  CHECK(runCli("fit x -o y --steps -3").code == 2);          // out of range
+  CHECK(runCli("graph /nonexistent/run -o y --threshold 2").code == 2);
+  CHECK(runCli("query /nonexistent/run -o y --view 0 --click 1,2").code == 2);  // nothing to query
+  CHECK(runCli("eval /nonexistent/run --fields --graph").code == 2);           // contradicting flags
+  CHECK(runCli("render /nonexistent/run -o /tmp/x").code == 2);  // neither --camera nor --all-test
+  const Result missing = runCli("render /nonexistent/run -o /tmp/x --all-test");
   CHECK(missing.code == 1);  // the run is not there: a runtime error
   CHECK(missing.output.find("/nonexistent/run") != std::string::npos);
+}
+
+TEST_CASE("docs/cli.md's flag reference is the option tables' (help --markdown), every flag is in its command's help, and its prose states their defaults", "[cli][docs]") {
+  const Result md = runCli("help --markdown");
+  REQUIRE(md.code == 0);
+  std::ifstream f(std::string(SPLATREL_SOURCE_DIR) + "/docs/cli.md");
+  const std::string doc((std::istreambuf_iterator<char>(f)), {});
+  const std::string marker = "<!-- generated by `splatrel help --markdown`";
+  const size_t at = doc.find(marker);
+  REQUIRE(at != std::string::npos);
+  const size_t body = doc.find("\n\n", at);
+  REQUIRE(body != std::string::npos);
+  INFO("docs/cli.md's flag reference differs from `splatrel help --markdown`: run tools/update_cli_docs.sh");
+  CHECK(doc.substr(body + 2) == md.output);
+  // Per command: each flag of its table, with its default; each appears in `CMD --help`.
+  std::map<std::string, std::map<std::string, std::string>> defaults;
+  std::string cmd;
+  const std::regex row(R"re(^\| `(-[-a-z0-9]*)[^`]*` \| (`([^`]*)`|repeatable)? \|)re");
+  std::istringstream lines(md.output);
+  for (std::string line; std::getline(lines, line);) {
+    std::smatch m;
+    if (line.rfind("### ", 0) == 0) cmd = line.substr(4);
+    else if (std::regex_search(line, m, row)) defaults[cmd][m[1]] = m[3];
+  }
+  CHECK(defaults.size() >= 14);
+  for (const auto& [c, flags] : defaults) {
+    const Result help = runCli(c + " --help");
+    CHECK(help.code == 0);
+    for (const auto& [flag, def] : flags) {
+      INFO(c << " " << flag);
+      CHECK(help.output.find("\n  " + flag + " ") != std::string::npos);
+    }
+  }
+  CHECK(defaults["graph"].at("--threshold") == "0.5");
+  CHECK(defaults["som"].at("--max-masks") == "40");
+  // The command table's prose: "`--flag ARG` (12: ...)" states a default; numbers must be the table's.
+  const std::regex stated(R"re(`(--[a-z0-9-]+)[^`]*` \(([-+0-9.e]+)[:;,)])re");
+  std::istringstream prose(doc.substr(0, at));
+  int checked = 0;
+  for (std::string line; std::getline(prose, line);) {
+    std::smatch c;
+    if (!std::regex_search(line, c, std::regex(R"re(^\| `([a-z-]+))re"))) continue;
+    const auto flags = defaults.find(c[1]);
+    if (flags == defaults.end()) continue;
+    for (std::sregex_iterator it(line.begin(), line.end(), stated), end; it != end; ++it) {
+      const std::string flag = (*it)[1], value = (*it)[2];
+      INFO("docs/cli.md, row " << c[1] << ": " << flag << " (" << value << ")");
+      REQUIRE(flags->second.count(flag));
+      CHECK(std::stod(flags->second.at(flag)) == std::stod(value));
+      ++checked;
+    }
+  }
+  CHECK(checked >= 40);
 }
 
 TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overwrite, which leaves nothing stale", "[cli]") {

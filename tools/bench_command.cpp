@@ -381,21 +381,56 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
 }
 }  // namespace
 
-int runBench(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--gaussians", "--sizes", "--steps", "--device", "--features", "--ply", "--data", "--view", "--fields"}, {});
-  std::vector<size_t> counts;
-  std::vector<int> sizes;
-  auto parseList = [](const std::string& s, auto& out) {
-    std::stringstream ss(s);
-    std::string tok;
-    while (std::getline(ss, tok, ',')) out.push_back(std::stol(tok));
+namespace {
+struct BenchOptions {
+  std::string gaussians = "10000,100000,500000", sizes = "200,400", ply, data, fields, device;
+  int steps = 5, features = 0, view = 0;
+};
+const options::Table<BenchOptions>& benchCommandTable() {
+  using B = BenchOptions;
+  using options::number;
+  static const options::Table<B> table = {
+      options::text("--gaussians", "gaussians", &B::gaussians, "N,N", "synthetic scenes of these many Gaussians"),
+      options::text("--sizes", "sizes", &B::sizes, "S,S", "square image sizes of the synthetic rows"),
+      number("--steps", "steps", &B::steps, 1, 100000, "K", "timed steps per row (median; after one warm-up)"),
+      number("--features", "features", &B::features, 0, 256, "C", "feature channels per Gaussian"),
+      options::text("--ply", "ply", &B::ply, "FILE", "a real model (a fit's point_cloud.ply) instead of the synthetic scenes; with --data"),
+      options::text("--data", "data", &B::data, "DATA", "the dataset whose training view --ply is stepped against"),
+      number("--view", "view", &B::view, 0, 1e9, "I", "that training view"),
+      options::text("--fields", "fields", &B::fields, "RUN", "the fields of a fitted run: step with and without channels, host losses, a 256x256 map, per-Gaussian relevancy"),
+      cli::deviceOption(&B::device),
   };
-  parseList(a.str("--gaussians", "10000,100000,500000"), counts);
-  parseList(a.str("--sizes", "200,400"), sizes);
-  const int steps = int(a.integer("--steps", 5));
-  const uint32_t C = uint32_t(a.integer("--features", 0));
-  if (a.has("--ply") != a.has("--data")) throw std::runtime_error("bench: --ply FILE and --data DATA go together");
-  VulkanContext ctx(contextOptions(a.str("--device")));
+  return table;
+}
+
+// "1,2,3" as numbers (each a positive integer).
+template <class V>
+std::vector<V> parseCountList(const std::string& flag, const std::string& s) {
+  std::vector<V> out;
+  std::stringstream ss(s);
+  std::string tok;
+  while (std::getline(ss, tok, ',')) {
+    if (tok.empty() || tok.find_first_not_of("0123456789") != std::string::npos || tok.size() > 9)
+      throw cli::UsageError("flag " + flag + " expects positive integers separated by commas, got '" + s + "'");
+    out.push_back(V(std::stol(tok)));
+  }
+  if (out.empty()) throw cli::UsageError("flag " + flag + " is empty");
+  return out;
+}
+}  // namespace
+
+cli::CommandFlags benchCommandFlags() { return cli::commandFlags(benchCommandTable()); }
+
+int runBench(int argc, char** argv) {
+  BenchOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, benchCommandTable(), o);
+  if (!a.positional().empty()) throw cli::UsageError("bench takes no arguments, only flags");
+  const std::vector<size_t> counts = parseCountList<size_t>("--gaussians", o.gaussians);
+  const std::vector<int> sizes = parseCountList<int>("--sizes", o.sizes);
+  const int steps = o.steps;
+  const uint32_t C = uint32_t(o.features);
+  if (o.ply.empty() != o.data.empty()) throw cli::UsageError("--ply FILE and --data DATA go together");
+  VulkanContext ctx(contextOptions(o.device));
   const FmaPeak device = measureFmaPeak(ctx);
   const double nativePeak = measureNativeFmaPeak();
   // The kernels' fractions: against the highest figure (the device kernel's timestamps are trusted only as far as the
@@ -407,18 +442,18 @@ int runBench(int argc, char** argv) {
               "warm-up), C = %u\n",
               ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
               std::max(1u, std::thread::hardware_concurrency()), peak, steps, C);
-  if (a.has("--fields")) {  // the relationship field of a fitted run
-    benchFields(ctx, a.str("--fields"), steps, peak);
+  if (!o.fields.empty()) {  // the relationship field of a fitted run
+    benchFields(ctx, o.fields, steps, peak);
     return 0;
   }
-  if (a.has("--ply")) {  // a real model against a training view of its dataset
-    GaussianModel m = readGaussianPly(a.str("--ply"));
-    Dataset ds = loadDataset(a.str("--data"), DatasetOptions{});
-    long v = a.integer("--view", 0);
+  if (!o.ply.empty()) {  // a real model against a training view of its dataset
+    GaussianModel m = readGaussianPly(o.ply);
+    Dataset ds = loadDataset(o.data, DatasetOptions{});
+    long v = o.view;
     if (v < 0 || size_t(v) >= ds.train.size())
-      throw std::runtime_error("bench: --view " + std::to_string(v) + " is out of range: " + a.str("--data") + " has " + std::to_string(ds.train.size()) + " training views");
+      throw std::runtime_error("bench: --view " + std::to_string(v) + " is out of range: " + o.data + " has " + std::to_string(ds.train.size()) + " training views");
     const View& view = ds.train[size_t(v)];
-    std::printf("model: %s, view %s\n", a.str("--ply").c_str(), view.camera.name.c_str());
+    std::printf("model: %s, view %s\n", o.ply.c_str(), view.camera.name.c_str());
     benchRow(ctx, m, view.camera, view.rgb.pixels, steps, C, peak);
     return 0;
   }

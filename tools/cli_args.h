@@ -1,10 +1,13 @@
 #pragma once
 // A small strict argument parser: every flag must be declared; unknown flags and missing values are errors.
+// parseCommandLine reads a command's flags by its option table (engine/options/option_table.h).
 #include <map>
 #include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "engine/options/option_table.h"
 
 namespace splatrel::cli {
 
@@ -17,15 +20,17 @@ struct UsageError : std::runtime_error {
 // --help / -h among a command's arguments: what its parser accepts, for `splatrel help CMD` to print.
 struct HelpRequested {
   std::set<std::string> valueFlags, switches;
+  std::string flagLines;  // the option table's usage lines (flag, help, default)
 };
 
 class Args {
  public:
   // valueFlags take a value ("--steps 100" or "--steps=100"); switches take none.
-  Args(int argc, char** argv, int first, const std::set<std::string>& valueFlags, const std::set<std::string>& switches) {
+  Args(int argc, char** argv, int first, const std::set<std::string>& valueFlags, const std::set<std::string>& switches,
+       const std::string& flagLines = "") {
     for (int i = first; i < argc; ++i) {
       std::string a = argv[i];
-      if ((a == "--help" || a == "-h") && !valueFlags.count(a) && !switches.count(a)) throw HelpRequested{valueFlags, switches};
+      if ((a == "--help" || a == "-h") && !valueFlags.count(a) && !switches.count(a)) throw HelpRequested{valueFlags, switches, flagLines};
       if (a.rfind("--", 0) == 0 || (a.size() == 2 && a[0] == '-' && !std::isdigit(a[1]))) {
         std::string key = a, val;
         bool hasEq = false;
@@ -96,5 +101,57 @@ class Args {
   std::set<std::string> switches_;
   std::vector<std::string> positional_;
 };
+
+// A command's flags for `splatrel help CMD` and docs/cli.md, whatever its options struct.
+struct CommandFlags {
+  std::string text;      // options::usage
+  std::string markdown;  // options::markdown
+};
+template <class T>
+CommandFlags commandFlags(const options::Table<T>& table) {
+  return {options::usage(table, T{}), options::markdown(table, T{})};
+}
+
+// `--device D`, as every command that runs on the device takes it.
+template <class T>
+options::Option<T> deviceOption(std::string T::*field) {
+  return options::text("--device", "device", field, "D", "Vulkan device: index or name substring (empty: SPLATREL_DEVICE, else the first GPU, else lavapipe)");
+}
+
+// Stores the flags of `table` that `a` holds into `opt`, in the table's order (a repeatable flag's values in the
+// order given); a value the table refuses is a usage error naming the flag. `given` gets their config keys.
+template <class T>
+void applyFlags(const options::Table<T>& table, const Args& a, T& opt, std::set<std::string>* given = nullptr) {
+  for (const auto& o : table) {
+    if (!a.has(o.flag)) continue;
+    if (given) given->insert(o.key);
+    try {
+      if (o.isSwitch()) o.set(opt, "");
+      else if (o.repeatable)
+        for (const auto& v : a.all(o.flag)) o.set(opt, v);
+      else o.set(opt, a.str(o.flag));
+    } catch (const std::runtime_error& e) {
+      throw UsageError(e.what());
+    }
+  }
+}
+
+// The flags of tables, as Args takes them.
+template <class T>
+void declareFlags(const options::Table<T>& table, std::set<std::string>& values, std::set<std::string>& switches) {
+  for (const auto& o : table) (o.isSwitch() ? switches : values).insert(o.flag);
+}
+
+// The command line of a command by its option table: every flag the table lists (applyFlags), anything else a
+// usage error; --help throws HelpRequested with the table's lines. The positional arguments are the returned
+// Args' positional().
+template <class T>
+Args parseCommandLine(int argc, char** argv, const options::Table<T>& table, T& opt, std::set<std::string>* given = nullptr) {
+  std::set<std::string> values, switches;
+  declareFlags(table, values, switches);
+  Args a(argc, argv, 2, values, switches, options::usage(table, T{}));
+  applyFlags(table, a, opt, given);
+  return a;
+}
 
 }  // namespace splatrel::cli

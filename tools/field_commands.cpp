@@ -123,59 +123,109 @@ std::pair<float, float> parsePair(const std::string& flag, const std::string& s)
 }
 }  // namespace
 
+namespace {
+struct QueryOptions {
+  std::string output, split = "test", camera, click, clickObject, point, role = "subject", relevancy = "vocabulary";
+  std::string textEncoder, device, gaussians;
+  int view = 0;
+  std::vector<std::string> relations, objects;
+  RelevancyOptions ro;
+};
+
+const options::Table<QueryOptions>& queryCommandTable() {
+  using Q = QueryOptions;
+  static const options::Table<Q> table = [] {
+    const options::Table<RelevancyOptions> relevancy = {
+        options::number("--temperature", "temperature", &RelevancyOptions::temperature, 1e-3, 1e3, "T", "softmax temperature over the cosines"),
+        options::custom<RelevancyOptions>(
+            "--negatives", "negatives", "A,B,C", "the phrases a relation is held against",
+            [](RelevancyOptions& r, const std::string& s) {
+              r.relationNegatives.clear();
+              for (size_t p = 0; p <= s.size();) {
+                size_t q = s.find(',', p);
+                if (q == std::string::npos) q = s.size();
+                if (q > p) r.relationNegatives.push_back(s.substr(p, q - p));
+                p = q + 1;
+              }
+              if (r.relationNegatives.empty()) throw std::runtime_error("flag --negatives needs at least one phrase");
+            },
+            [](const RelevancyOptions& r) {
+              std::string out;
+              for (const auto& n : r.relationNegatives) out += (out.empty() ? "" : ",") + n;
+              return out;
+            }),
+    };
+    return options::concat(
+        {options::text("-o", "output", &Q::output, "DIR", "the output folder"),
+         options::number("--view", "view", &Q::view, 0, 1e9, "I", "the view of --split the query is rendered from"),
+         options::choice("--split", "split", &Q::split, {"test", "train"}, "the split --view counts in"),
+         options::text("--camera", "camera", &Q::camera, "FILE", "any camera instead of a view: a JSON pose and intrinsics (docs/formats.md)"),
+         options::text("--click", "click", &Q::click, "X,Y", "the query point: a pixel, lifted with the rendered depth"),
+         options::text("--click-object", "click_object", &Q::clickObject, "NAME|ID", "the query point: the object's most interior pixel (scene datasets)"),
+         options::text("--point", "point", &Q::point, "X,Y,Z", "the query point: a world point (the latents of the Gaussians covering it)"),
+         options::list("--relation", "relations", &Q::relations, "TEXT", "a relation to map (\"standing on\")"),
+         options::list("--object", "objects", &Q::objects, "TEXT", "an object text to map (the semantic head)"),
+         options::choice("--role", "role", &Q::role, {"subject", "object"},
+                         "subject: what is <click> RELATION?; object: what is RELATION <click>?"),
+         options::choice("--relevancy", "relevancy", &Q::relevancy, {"vocabulary", "canonical"},
+                         "vocabulary: against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
+         options::text("--gaussians", "gaussians", &Q::gaussians, "FILE.ply", "also the per-Gaussian relevancy of each --relation as a PLY"),
+         options::text("--text-encoder", "text_encoder", &Q::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
+         cli::deviceOption(&Q::device)},
+        options::lift(relevancy, &Q::ro));
+  }();
+  return table;
+}
+}  // namespace
+
+cli::CommandFlags queryCommandFlags() { return cli::commandFlags(queryCommandTable()); }
+
 int cmdQuery(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--view", "--camera", "--split", "--click", "--click-object", "--point", "--relation", "--object", "--role", "--device", "--text-encoder", "--temperature", "--negatives", "--gaussians", "--relevancy"},
-              {});
-  if (a.positional().size() != 1 || !a.has("-o"))
-    throw cli::UsageError("usage: splatrel query RUN (--view I | --camera FILE) (--click X,Y | --click-object NAME | --point X,Y,Z) --relation TEXT [--relation TEXT ...] [--role subject|object] [--object TEXT] -o DIR");
-  const std::string run = a.positional()[0], outDir = a.str("-o");
+  QueryOptions o;
+  std::set<std::string> given;
+  cli::Args a = cli::parseCommandLine(argc, argv, queryCommandTable(), o, &given);
+  if (a.positional().size() != 1 || o.output.empty()) throw cli::UsageError("query takes one RUN and -o DIR");
+  const std::string run = a.positional()[0], outDir = o.output;
+  auto has = [&](const char* key) { return given.count(key) > 0; };
   // Everything is checked before anything is written.
-  auto relations = a.all("--relation"), objects = a.all("--object");
-  if (relations.empty() && objects.empty()) throw std::runtime_error("query needs at least one --relation TEXT or --object TEXT");
+  const auto& relations = o.relations;
+  const auto& objects = o.objects;
+  if (relations.empty() && objects.empty()) throw cli::UsageError("query needs at least one --relation TEXT or --object TEXT");
   for (const auto& r : relations)
-    if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--relation is empty");
+    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--relation is empty");
   for (const auto& r : objects)
-    if (r.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("--object is empty");
+    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--object is empty");
   {
     std::set<std::string> slugs;
     for (const auto& r : relations)
-      if (!slugs.insert(slug(r)).second) throw std::runtime_error("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
+      if (!slugs.insert(slug(r)).second) throw cli::UsageError("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
     for (const auto& r : objects)
-      if (!slugs.insert("object_" + slug(r)).second) throw std::runtime_error("--object '" + r + "' repeats another");
+      if (!slugs.insert("object_" + slug(r)).second) throw cli::UsageError("--object '" + r + "' repeats another");
   }
-  const std::string roleName = a.str("--role", "subject");
-  if (roleName != "subject" && roleName != "object") throw std::runtime_error("--role must be subject or object, got '" + roleName + "'");
+  const std::string roleName = o.role;
   const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
-  if (int(a.has("--click")) + int(a.has("--click-object")) + int(a.has("--point")) > 1)
-    throw std::runtime_error("give one of --click, --click-object and --point");
-  if (!relations.empty() && !a.has("--click") && !a.has("--click-object") && !a.has("--point"))
-    throw std::runtime_error("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
-  if (a.has("--camera") && a.has("--view")) throw std::runtime_error("give --view I or --camera FILE, not both");
-  if (a.has("--camera") && a.has("--click-object"))
-    throw std::runtime_error("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
-  const bool hasPoint = a.has("--point");
-  const glm::vec3 point = hasPoint ? parseTriple("--point", a.str("--point")) : glm::vec3(0.0f);
-  const Camera fileCamera = a.has("--camera") ? loadCameraJson(a.str("--camera")) : Camera{};
-  auto [cxf, cyf] = a.has("--click") ? parsePair("--click", a.str("--click")) : std::pair<float, float>{-1.0f, -1.0f};
-  RelevancyOptions ro;
-  ro.temperature = float(a.real("--temperature", ro.temperature));
-  ro.mode = relevancyModeFlag(a.str("--relevancy", "vocabulary"));
-  if (!(ro.temperature > 0)) throw std::runtime_error("--temperature must be positive");
-  if (a.has("--negatives")) {
-    ro.relationNegatives.clear();
-    std::string s = a.str("--negatives");
-    for (size_t p = 0; p <= s.size();) {
-      size_t q = s.find(',', p);
-      if (q == std::string::npos) q = s.size();
-      std::string t = s.substr(p, q - p);
-      if (!t.empty()) ro.relationNegatives.push_back(t);
-      p = q + 1;
-    }
-    if (ro.relationNegatives.empty()) throw std::runtime_error("--negatives needs at least one phrase");
+  if (int(has("click")) + int(has("click_object")) + int(has("point")) > 1) throw cli::UsageError("give one of --click, --click-object and --point");
+  if (!relations.empty() && !has("click") && !has("click_object") && !has("point"))
+    throw cli::UsageError("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
+  if (has("camera") && has("view")) throw cli::UsageError("give --view I or --camera FILE, not both");
+  if (has("camera") && has("click_object"))
+    throw cli::UsageError("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
+  const bool hasPoint = has("point");
+  glm::vec3 point(0.0f);
+  std::pair<float, float> click{-1.0f, -1.0f};
+  try {
+    if (hasPoint) point = parseTriple("--point", o.point);
+    if (has("click")) click = parsePair("--click", o.click);
+  } catch (const std::runtime_error& e) {
+    throw cli::UsageError(e.what());
   }
-  const std::string gaussiansPly = a.str("--gaussians");
+  const Camera fileCamera = has("camera") ? loadCameraJson(o.camera) : Camera{};
+  auto [cxf, cyf] = click;
+  RelevancyOptions ro = o.ro;
+  ro.mode = relevancyModeFlag(o.relevancy);
+  const std::string gaussiansPly = o.gaussians;
   if (!gaussiansPly.empty()) {
-    if (relations.empty()) throw std::runtime_error("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
+    if (relations.empty()) throw cli::UsageError("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
     fs::path parent = fs::path(gaussiansPly).parent_path();
     if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
   }
@@ -183,25 +233,24 @@ int cmdQuery(int argc, char** argv) {
   FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
   if (rf.model.featureChannels != dec.channels)
     throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
-  auto enc = queryTextEncoder(dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
+  auto enc = queryTextEncoder(dec, o.textEncoder, textEncoderKeyFromEnvironment());
   if (!objects.empty() && !dec.hasSemantic())
     throw std::runtime_error(run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
   DatasetOptions dopt = rf.dataset;
   Dataset ds = loadDataset(rf.dataDir, dopt);
-  const std::string split = a.str("--split", "test");
-  if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
+  const std::string split = o.split;
   const auto& views = split == "test" ? ds.test : ds.train;
-  long vi = a.integer("--view", 0);
+  long vi = o.view;
   View view;
-  if (a.has("--camera")) {
+  if (has("camera")) {
     view.camera = fileCamera;
-    view.imagePath = a.str("--camera");
+    view.imagePath = o.camera;
   } else {
     if (vi < 0 || size_t(vi) >= views.size())
       throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
     view = views[size_t(vi)];
   }
-  VulkanContext ctx(contextOptions(a.str("--device")));
+  VulkanContext ctx(contextOptions(o.device));
   SplatRasterizer raster(ctx, rf.model.featureChannels);
   GaussianDeviceArrays dev(ctx, "query.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, dopt.background);
@@ -211,7 +260,7 @@ int cmdQuery(int argc, char** argv) {
   try {
     json t = json::parse(std::ifstream(fs::path(rf.dataDir) / "transforms.json"), nullptr, false);
     const std::string stem = fs::path(view.imagePath).stem().string();
-    if (!a.has("--camera") && !t.is_discarded() && t.contains("frames"))
+    if (!has("camera") && !t.is_discarded() && t.contains("frames"))
       for (const auto& fr : t["frames"])
         if (fr.contains("instance_file_path") && fs::path(fr.value("file_path", "")).stem() == stem) {
           int w, h, ch;
@@ -234,8 +283,8 @@ int cmdQuery(int argc, char** argv) {
     throw std::runtime_error(rf.dataDir + "/relationships.json: " + e.what());
   }
   int cx = int(cxf), cy = int(cyf);
-  if (a.has("--click-object")) {
-    const std::string want = a.str("--click-object");
+  if (has("click_object")) {
+    const std::string want = o.clickObject;
     if (inst.empty()) throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + rf.dataDir + " has none for this view");
     int id = 0;
     for (const auto& [i, n] : names)
@@ -279,7 +328,7 @@ int cmdQuery(int argc, char** argv) {
   auto negatives = enc->encode(ro.relationNegatives);
   fs::create_directories(outDir);
   savePng((fs::path(outDir) / "render.png").string(), Image{view.camera.width, view.camera.height, 3, fv.rgb});
-  json summary{{"run", run}, {"view", view.imagePath}, {"split", a.has("--camera") ? "camera" : split}, {"camera", cameraJson(view.camera)}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
+  json summary{{"run", run}, {"view", view.imagePath}, {"split", has("camera") ? "camera" : split}, {"camera", cameraJson(view.camera)}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
                {"role", roleName}, {"temperature", ro.temperature}, {"threshold", ro.threshold}, {"negatives", ro.relationNegatives}, {"queries", json::array()}};
   for (size_t k = 0; k < relations.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();

@@ -88,10 +88,58 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
   return out;
 }
 
-const std::set<std::string> kGraphValueFlags = {"--vocab", "--classes", "--predicates", "--threshold", "--text-encoder", "--relevancy",
-                                                   "--radius", "--min-size", "--embedding-distance", "--top-tags", "--latents", "--device", "--min-opacity", "--mix-distance", "--class-refine-gap", "--instances",
-                                                   "--edge-rule", "--field-views", "--fragment-gap"};
-const std::set<std::string> kGraphSwitches = {"--class-split", "--no-contact", "--no-class-refine", "--no-consistency"};
+const options::Table<GraphCommandOptions>& graphOptionTable() {
+  using G = GraphCommandOptions;
+  using options::number;
+  static const options::Table<G> table = [] {
+    options::Table<ClusterOptions> cluster = {
+        number("--radius", "radius", &ClusterOptions::radius, 0, 1e9, "R",
+               "neighbour distance of the modes' split, contact and the class refinement (0: 10x the median nearest-neighbour distance)"),
+        number("--min-size", "min_size", &ClusterOptions::minSize, 1, 1e9, "N", "instances with fewer Gaussians are dissolved"),
+        number("--min-opacity", "min_opacity", &ClusterOptions::minOpacity, 0, 0.99, "A", "fainter Gaussians take no part in an instance"),
+        number("--mix-distance", "mix_distance", &ClusterOptions::mixDistance, 0, 2, "D",
+               "border strips whose embedding lies this near two touching instances' mixture are split between them (0: off)"),
+        number("--embedding-distance", "embedding_distance", &ClusterOptions::embeddingDistance, 0.01, 2, "D",
+               "modes: a Gaussian joins the nearest mode of the instance embedding within this distance"),
+    };
+    options::Table<MaskAssociationOptions> masks = {
+        number("--fragment-gap", "fragment_gap", &MaskAssociationOptions::fragmentGap, -1, 1, "G",
+               "masks: stretches of one surface no view links are joined where their boxes come this close, x the larger one's side (< 0: off)"),
+    };
+    options::Table<GraphOptions> graph = options::concat(options::lift(cluster, &GraphOptions::cluster), options::lift(masks, &GraphOptions::maskAssociation));
+    graph = options::concat(graph, {
+        number("--threshold", "threshold", &GraphOptions::edgeThreshold, 0.01, 0.99, "T", "a predicate's score that keeps it as an edge"),
+        number("--field-views", "field_views", &GraphOptions::fieldViews, 0, 1000, "K",
+               "fused rule: the field's score weighs as much as K teacher views of the pair"),
+        number("--top-tags", "top_tags", &GraphOptions::topTags, 1, 1000, "K", "class tags kept per node"),
+        options::flag("--class-split", "class_split", &GraphOptions::splitByClass, "instances also split where the Gaussians' nearest class changes"),
+        options::unset("--no-class-refine", "class_refine", &GraphOptions::refineByClass,
+                       "keep every Gaussian in its instance (no move to a touching instance of its own class)"),
+        number("--class-refine-gap", "class_refine_gap", &GraphOptions::classRefineGap, 0, 2, "G",
+               "a Gaussian moves to a touching instance of its class where its cosine to it beats its instance's class by G"),
+        options::unset("--no-contact", "contact", &GraphOptions::contactForSupport, "segmentation: support predicates without the contact rule"),
+    });
+    const options::Table<EdgeRuleOptions> edges = {
+        options::unset("--no-consistency", "consistency", &EdgeRuleOptions::consistency, "fused rule: the fused scores alone, no consistency rules"),
+    };
+    const options::Table<G> t = options::concat(options::lift(graph, &G::graph), options::lift(edges, &G::edges));
+    return options::concat(t, {
+        options::text("--vocab", "vocab", &G::vocab, "DIR", "classes.txt and relationships.txt (3DSSG style; default: the run's vocabularies)"),
+        options::text("--classes", "classes", &G::classes, "FILE", "class names, one per line (default: the scene dataset's, else the store's)"),
+        options::text("--predicates", "predicates", &G::predicates, "FILE", "predicates, one per line (default: the field's trained predicates)"),
+        options::choice("--edge-rule", "edge_rule", &G::edgeRule, {"fused", "threshold"},
+                        "fused: the field's scores fused with the teacher's views of the pair, then the consistency rules; threshold: the field alone"),
+        options::choice("--instances", "instances", &G::instances, {"auto", "masks", "modes"},
+                        "masks: the training views' masks associated across views; modes: the instance embedding's modes; auto: masks where there are mask files"),
+        options::choice("--latents", "latents", &G::latents, {"lifted", "own"}, "lifted: the training renders' latents per Gaussian; own: the Gaussians' own"),
+        options::choice("--relevancy", "relevancy", &G::relevancy, {"vocabulary", "canonical"},
+                        "vocabulary: a predicate against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
+        options::text("--text-encoder", "text_encoder", &G::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
+        cli::deviceOption(&G::device),
+    });
+  }();
+  return table;
+}
 
 namespace {
 // Whether any training frame of DATA has a mask file (no frame list the supervision could come from: none).
@@ -113,56 +161,27 @@ void observeTrainingMasks(GraphSetup& s) {
 }
 }  // namespace
 
-GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
-  if (a.has("--vocab") && (a.has("--classes") || a.has("--predicates"))) throw std::runtime_error("give --vocab DIR or --classes / --predicates, not both");
+GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
+  if (!o.vocab.empty() && (!o.classes.empty() || !o.predicates.empty())) throw cli::UsageError("give --vocab DIR or --classes / --predicates, not both");
   GraphSetup s;
-  GraphOptions& go = s.go;
-  go.edgeThreshold = float(a.real("--threshold", go.edgeThreshold));
-  if (!(go.edgeThreshold > 0 && go.edgeThreshold < 1)) throw std::runtime_error("--threshold must be in (0, 1)");
-  go.cluster.radius = float(a.real("--radius", 0.0));
-  if (!(go.cluster.radius >= 0)) throw std::runtime_error("--radius must be >= 0 (0: from the Gaussians' spacing)");
-  const long minSize = a.integer("--min-size", long(go.cluster.minSize));
-  if (minSize < 1) throw std::runtime_error("--min-size must be at least 1");
-  go.cluster.minSize = size_t(minSize);
-  go.splitByClass = a.has("--class-split");
-  go.refineByClass = !a.has("--no-class-refine");
-  go.classRefineGap = float(a.real("--class-refine-gap", go.classRefineGap));
-  if (!(go.classRefineGap >= 0 && go.classRefineGap <= 2)) throw std::runtime_error("--class-refine-gap must be in [0, 2]");
-  go.cluster.mixDistance = float(a.real("--mix-distance", go.cluster.mixDistance));
-  if (!(go.cluster.mixDistance >= 0 && go.cluster.mixDistance <= 2)) throw std::runtime_error("--mix-distance must be in [0, 2] (0: border fragments kept)");
-  go.contactForSupport = !a.has("--no-contact");
-  go.cluster.minOpacity = float(a.real("--min-opacity", go.cluster.minOpacity));
-  if (!(go.cluster.minOpacity >= 0 && go.cluster.minOpacity < 1)) throw std::runtime_error("--min-opacity must be in [0, 1)");
-  go.cluster.embeddingDistance = float(a.real("--embedding-distance", go.cluster.embeddingDistance));
-  if (!(go.cluster.embeddingDistance > 0 && go.cluster.embeddingDistance <= 2)) throw std::runtime_error("--embedding-distance must be in (0, 2]");
-  go.topTags = int(a.integer("--top-tags", go.topTags));
-  if (go.topTags < 1) throw std::runtime_error("--top-tags must be at least 1");
-  s.instances = a.str("--instances", "");
-  if (a.has("--instances") && s.instances != "modes" && s.instances != "masks")
-    throw std::runtime_error("--instances must be modes or masks, got '" + s.instances + "'");
-  go.maskAssociation.fragmentGap = float(a.real("--fragment-gap", go.maskAssociation.fragmentGap));
-  if (!(go.maskAssociation.fragmentGap <= 1)) throw std::runtime_error("--fragment-gap must be at most 1 (< 0: fragments not joined)");
-  s.edgeRule = a.str("--edge-rule", "fused");
-  if (s.edgeRule != "fused" && s.edgeRule != "threshold") throw std::runtime_error("--edge-rule must be fused or threshold, got '" + s.edgeRule + "'");
-  s.edges.threshold = go.edgeThreshold;
-  s.edges.fieldViews = float(a.real("--field-views", s.edges.fieldViews));
-  go.fieldViews = s.edges.fieldViews;
-  if (!(s.edges.fieldViews >= 0 && s.edges.fieldViews <= 1000)) throw std::runtime_error("--field-views must be in [0, 1000]");
-  s.edges.consistency = !a.has("--no-consistency");
-  s.latents = a.str("--latents", "lifted");
-  if (s.latents != "lifted" && s.latents != "own") throw std::runtime_error("--latents must be lifted or own, got '" + s.latents + "'");
-  s.device = a.str("--device");
-  s.relevancy = a.str("--relevancy", "vocabulary");
-  if (s.relevancy != "vocabulary" && s.relevancy != "canonical") throw std::runtime_error("--relevancy must be vocabulary or canonical, got '" + s.relevancy + "'");
-  go.relevancy.mode = s.relevancy == "vocabulary" ? RelevancyMode::Vocabulary : RelevancyMode::Canonical;
-  if (a.has("--vocab")) {
-    const fs::path v = a.str("--vocab");
+  s.go = o.graph;
+  s.edges = o.edges;
+  s.edges.threshold = s.go.edgeThreshold;
+  s.edges.fieldViews = s.go.fieldViews;
+  s.instances = o.instances == "auto" ? "" : o.instances;
+  s.edgeRule = o.edgeRule;
+  s.latents = o.latents;
+  s.device = o.device;
+  s.relevancy = o.relevancy;
+  s.go.relevancy.mode = s.relevancy == "vocabulary" ? RelevancyMode::Vocabulary : RelevancyMode::Canonical;
+  if (!o.vocab.empty()) {
+    const fs::path v = o.vocab;
     if (!fs::is_directory(v)) throw std::runtime_error("--vocab " + v.string() + ": not a folder (it holds classes.txt and relationships.txt)");
     s.classNames = readVocabularyFile((v / "classes.txt").string());
     s.predicateNames = readVocabularyFile((v / "relationships.txt").string());
   }
-  if (a.has("--classes")) s.classNames = readVocabularyFile(a.str("--classes"));
-  if (a.has("--predicates")) s.predicateNames = readVocabularyFile(a.str("--predicates"));
+  if (!o.classes.empty()) s.classNames = readVocabularyFile(o.classes);
+  if (!o.predicates.empty()) s.predicateNames = readVocabularyFile(o.predicates);
   s.rf = loadRun(run);
   const fs::path fieldsPath = fs::path(run) / "fields.bin";
   if (!fs::exists(fieldsPath)) throw std::runtime_error(run + ": no fields.bin (fit with --fields to train the relationship field)");
@@ -173,7 +192,7 @@ GraphSetup graphSetup(const cli::Args& a, const std::string& run) {
   if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
-  s.enc = queryTextEncoder(s.dec, a.str("--text-encoder"), textEncoderKeyFromEnvironment());
+  s.enc = queryTextEncoder(s.dec, o.textEncoder, textEncoderKeyFromEnvironment());
   // masks where the training views have them (the field's own supervision), else modes
   if (s.instances.empty()) s.instances = hasMaskFiles(s.rf.dataDir) ? "masks" : "modes";
   s.stage("load");
@@ -257,16 +276,32 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
 }
 }  // namespace
 
+namespace {
+struct GraphRunOptions {
+  GraphCommandOptions graph;
+  std::string output;
+  bool split = false, pairs = false;
+};
+
+const options::Table<GraphRunOptions>& graphCommandTable() {
+  using R = GraphRunOptions;
+  static const options::Table<R> table = options::concat(
+      {options::text("-o", "output", &R::output, "DIR", "the output folder (written as a whole)"),
+       options::flag("--split", "split", &R::split, "also one PLY per instance (DIR/instances)"),
+       options::flag("--pairs", "pairs", &R::pairs, "pairs.json: every ordered pair's field scores, the views that saw it and what they answered")},
+      options::lift(graphOptionTable(), &R::graph));
+  return table;
+}
+}  // namespace
+
+cli::CommandFlags graphCommandFlags() { return cli::commandFlags(graphCommandTable()); }
+
 int cmdGraph(int argc, char** argv) {
-  std::set<std::string> flags = kGraphValueFlags;
-  flags.insert("-o");
-  std::set<std::string> switches = kGraphSwitches;
-  switches.insert({"--split", "--pairs"});
-  cli::Args a(argc, argv, 2, flags, switches);
-  if (a.positional().size() != 1 || !a.has("-o"))
-    throw cli::UsageError("usage: splatrel graph RUN -o DIR [--vocab DIR | --classes FILE --predicates FILE] [--threshold 0.5] [--edge-rule fused|threshold] [--split] [--pairs]");
-  const std::string run = a.positional()[0], outDir = a.str("-o");
-  GraphSetup setup = graphSetup(a, run);
+  GraphRunOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, graphCommandTable(), o);
+  if (a.positional().size() != 1 || o.output.empty()) throw cli::UsageError("graph takes one RUN and -o DIR");
+  const std::string run = a.positional()[0], outDir = o.output;
+  GraphSetup setup = graphSetup(o.graph, run);
   const RunFiles& rf = setup.rf;
   const GraphOptions& go = setup.go;
   const std::vector<std::string>& classNames = setup.classNames;
@@ -275,7 +310,7 @@ int cmdGraph(int argc, char** argv) {
   const auto& enc = setup.enc;
   StagedDir out(outDir);
   PredictedGraph g = buildGraph(setup, run);
-  if (a.has("--pairs")) {  // every ordered pair: the field's scores, the teacher's views, the kept edges
+  if (o.pairs) {  // every ordered pair: the field's scores, the teacher's views, the kept edges
     std::map<int, size_t> rowOf;
     for (size_t k = 0; k < g.instances.size(); ++k) rowOf[g.instances[k].id] = k;
     json pj = json::array();
@@ -318,7 +353,7 @@ int cmdGraph(int argc, char** argv) {
     for (uint32_t i : inst.gaussians) classId[i] = c;
   }
   writeGaussianPly(out.path("gaussians.ply"), rf.model, rf.shDegree, {{"instance_id", instanceId, true}, {"class_id", classId, true}});
-  if (a.has("--split")) {
+  if (o.split) {
     fs::create_directories(out.path("instances"));
     for (const auto& inst : g.instances) {
       GaussianModel m = rf.model;
@@ -351,24 +386,17 @@ int cmdGraph(int argc, char** argv) {
   return 0;
 }
 
-int evalGraph(int argc, char** argv) {
-  std::set<std::string> flags = kGraphValueFlags;
-  flags.insert("--queries");
-  std::set<std::string> switches = kGraphSwitches;
-  switches.insert("--graph");
-  cli::Args a(argc, argv, 2, flags, switches);
-  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel eval RUN --graph [--vocab DIR | --classes FILE --predicates FILE]");
-  const std::string run = a.positional()[0];
-  GraphSetup setup = graphSetup(a, run);
+int evalGraph(const std::string& run, const GraphCommandOptions& options, const std::string& queriesFile) {
+  GraphSetup setup = graphSetup(options, run);
   const std::string& data = setup.rf.dataDir;
   if (!fs::exists(fs::path(data) / "relationships.json"))
     throw std::runtime_error(data + ": no relationships.json: the graph protocol needs a scene dataset's ground truth (splatrel scene)");
-  const std::vector<SegmentationQuery> segQueries = a.has("--queries") ? loadSegmentationQueries(a.str("--queries")) : std::vector<SegmentationQuery>{};
+  const std::vector<SegmentationQuery> segQueries = !queriesFile.empty() ? loadSegmentationQueries(queriesFile) : std::vector<SegmentationQuery>{};
   const GroundTruthGraph gt = loadGroundTruthGraph(data);
   for (const auto& q : segQueries)
     for (int id : q.answers)
       if (!gt.classOf.count(id))
-        throw std::runtime_error(a.str("--queries") + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data + "/relationships.json");
+        throw std::runtime_error(queriesFile + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data + "/relationships.json");
   const Dataset ds = loadDataset(data, setup.rf.dataset);
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
   setup.stage("ground truth");
@@ -449,7 +477,7 @@ int evalGraph(int argc, char** argv) {
     }
     const SegmentationEval se = evaluateSegmentation(g, truth, segQueries, answered, errors);
     setup.stage("segmentation");
-    std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", a.str("--queries").c_str(), se.accuracy, se.meanIoU, se.queries.size());
+    std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size());
     json list = json::array();
     for (const auto& q : se.queries) {
       std::string ans, got;
@@ -460,7 +488,7 @@ int evalGraph(int argc, char** argv) {
       list.push_back({{"text", q.text}, {"answers", q.answers}, {"instances", q.instances}, {"objects", q.objects}, {"iou", q.iou},
                       {"correct", q.correct}, {"error", q.error}});
     }
-    seg = {{"queries_file", a.str("--queries")}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
+    seg = {{"queries_file", queriesFile}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
   }
   auto summaryOf = [](const GraphEvalResult& x) {
     return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},
@@ -506,21 +534,41 @@ std::vector<float> renderChannel(VulkanContext& ctx, const GaussianModel& model,
   return out;
 }
 
+namespace {
+struct SegmentRunOptions {
+  GraphCommandOptions graph;
+  std::string output, split = "test";
+  std::vector<std::string> views;
+};
+
+const options::Table<SegmentRunOptions>& segmentCommandTable() {
+  using R = SegmentRunOptions;
+  static const options::Table<R> table = options::concat(
+      {options::text("-o", "output", &R::output, "DIR", "the output folder (written as a whole)"),
+       options::list("--view", "views", &R::views, "I", "the view of --split its mask and picture are drawn in (default: 0)"),
+       options::choice("--split", "split", &R::split, {"test", "train"}, "the split --view counts in")},
+      options::lift(graphOptionTable(), &R::graph));
+  return table;
+}
+}  // namespace
+
+cli::CommandFlags segmentCommandFlags() { return cli::commandFlags(segmentCommandTable()); }
+
 int cmdSegment(int argc, char** argv) {
-  std::set<std::string> flags = kGraphValueFlags;
-  flags.insert({"-o", "--view", "--split"});
-  cli::Args a(argc, argv, 2, flags, kGraphSwitches);
-  if (a.positional().size() != 2 || !a.has("-o"))
-    throw cli::UsageError("usage: splatrel segment RUN \"TEXT\" -o DIR [--view I ...] [--split test|train] (TEXT like \"the picture hanging on the wall\")");
-  const std::string run = a.positional()[0], text = a.positional()[1], outDir = a.str("-o");
-  if (text.find_first_not_of(" \t") == std::string::npos) throw std::runtime_error("the query text is empty");
-  const std::string split = a.str("--split", "test");
-  if (split != "test" && split != "train") throw std::runtime_error("--split must be test or train");
-  GraphSetup setup = graphSetup(a, run);
+  SegmentRunOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, segmentCommandTable(), o);
+  if (a.positional().size() != 2 || o.output.empty())
+    throw cli::UsageError("segment takes RUN, the query TEXT (like \"the picture hanging on the wall\") and -o DIR");
+  const std::string run = a.positional()[0], text = a.positional()[1], outDir = o.output;
+  if (text.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("the query text is empty");
+  const std::string split = o.split;
+  for (const auto& v : o.views)
+    if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos) throw cli::UsageError("flag --view expects an integer, got '" + v + "'");
+  GraphSetup setup = graphSetup(o.graph, run);
   const Dataset ds = loadDataset(setup.rf.dataDir, setup.rf.dataset);
   const auto& views = split == "test" ? ds.test : ds.train;
   std::vector<long> viewIds;
-  for (const auto& v : a.all("--view")) {
+  for (const auto& v : o.views) {
     char* end = nullptr;
     const long i = std::strtol(v.c_str(), &end, 10);
     if (!end || *end || i < 0 || size_t(i) >= views.size())

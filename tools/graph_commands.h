@@ -14,15 +14,28 @@
 
 namespace splatrel {
 int cmdGraph(int argc, char** argv);   // splatrel graph RUN -o DIR ...
-int evalGraph(int argc, char** argv);  // splatrel eval RUN --graph ...
+struct GraphCommandOptions;
+// splatrel eval RUN --graph ...: queriesFile (--queries, may be empty) adds the segmentation queries.
+int evalGraph(const std::string& run, const GraphCommandOptions& options, const std::string& queriesFile);
 int cmdSegment(int argc, char** argv);  // splatrel segment RUN "TEXT" -o DIR ...
 // The vocabularies `graph` uses when none is given: a scene dataset's object classes (else the store's class
 // names), and the predicates of the field's trained sets with "none" first.
 std::vector<std::string> defaultClassVocabulary(const RunFiles& rf);
 std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec);
 
-// The flags of the graph options (graph, eval --graph, segment, serve): valued ones and switches.
-extern const std::set<std::string> kGraphValueFlags, kGraphSwitches;
+// The options graph, eval --graph, segment and serve share (their table: graphOptionTable).
+struct GraphCommandOptions {
+  GraphOptions graph;     // instances, labels, pairs; its edgeThreshold and fieldViews are the edge rule's too
+  EdgeRuleOptions edges;  // the fused rule's consistency switch
+  std::string vocab, classes, predicates;  // --vocab DIR or --classes FILE / --predicates FILE (empty: the run's)
+  std::string textEncoder, device;
+  std::string relevancy = "vocabulary", latents = "lifted", edgeRule = "fused";
+  std::string instances = "auto";  // auto: masks where the training views have mask files, else modes
+};
+const options::Table<GraphCommandOptions>& graphOptionTable();
+// The flags of graph and segment, for the help and docs/cli.md.
+cli::CommandFlags graphCommandFlags();
+cli::CommandFlags segmentCommandFlags();
 // What graph, eval --graph, segment and serve share: the run, its field, the vocabularies and the options, all
 // checked (errors name the flag or file).
 struct GraphSetup {
@@ -47,7 +60,7 @@ struct GraphSetup {
   void stage(const std::string& name);  // closes the stage running since the last call
   std::string stagesText() const;
 };
-GraphSetup graphSetup(const cli::Args& a, const std::string& run);
+GraphSetup graphSetup(const GraphCommandOptions& options, const std::string& run);
 // The run's relationship store (its fit options', else DATA/relations/store.bin).
 std::string storePathOf(const RunFiles& rf);
 // The graph's kept edges by setup.edgeRule: the teacher's evidence lifted onto g's instances (the store and the

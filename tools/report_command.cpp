@@ -209,14 +209,32 @@ void heldOutSection(std::ostringstream& h, const RunFiles& rf, const std::string
 
 }  // namespace
 
+namespace {
+struct ReportOptions {
+  std::string output, device;
+  std::vector<std::string> include;
+};
+const options::Table<ReportOptions>& reportCommandTable() {
+  using R = ReportOptions;
+  static const options::Table<R> table = {
+      options::text("-o", "output", &R::output, "FILE.html", "the page"),
+      options::list("--include", "include", &R::include, "DIR", "a query, graph, segment or render output folder whose pictures the page shows"),
+      cli::deviceOption(&R::device),
+  };
+  return table;
+}
+}  // namespace
+
+cli::CommandFlags reportCommandFlags() { return cli::commandFlags(reportCommandTable()); }
+
 int cmdReport(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--include", "--device"}, {});
-  if (a.positional().size() != 1 || !a.has("-o"))
-    throw cli::UsageError("usage: splatrel report RUN -o report.html [--include DIR ...] (DIR: query, graph, segment or render outputs to show)");
-  const std::string run = a.positional()[0], out = a.str("-o");
+  ReportOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, reportCommandTable(), o);
+  if (a.positional().size() != 1 || o.output.empty()) throw cli::UsageError("report takes one RUN and -o report.html");
+  const std::string run = a.positional()[0], out = o.output;
   const RunFiles rf = loadRun(run);  // checks the run
   std::vector<fs::path> includes;
-  for (const auto& d : a.all("--include")) {
+  for (const auto& d : o.include) {
     if (!fs::is_directory(d)) throw std::runtime_error("--include " + d + ": not a folder");
     includes.push_back(d);
   }
@@ -242,7 +260,7 @@ int cmdReport(int argc, char** argv) {
   if (ev.is_null()) missing("eval.json", "splatrel eval " + pagePath(run, parent));
   else h << "<p>mean PSNR " << num(getNum(ev, {"mean_psnr"}), 2) << " dB, SSIM " << num(getNum(ev, {"mean_ssim"}), 4) << " over "
          << (ev.contains("views") ? ev["views"].size() : 0) << " views.</p>\n";
-  heldOutSection(h, rf, a.str("--device"));
+  heldOutSection(h, rf, o.device);
   // Relation queries.
   h << "<h2>Relation queries (held-out views)</h2>\n";
   if (fe.is_null()) {

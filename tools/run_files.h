@@ -6,7 +6,7 @@
 #include <string>
 
 #include "engine/io/dataset.h"
-#include "engine/io/option_table.h"
+#include "engine/options/option_table.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/train/fit_options.h"
 #include "fields/field_options.h"

@@ -189,24 +189,31 @@ void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes
   }
 }
 
-// --port: an integer in 1..65535, or 0 when asked for (any free port).
-int portFlag(const cli::Args& a) {
-  const std::string p = a.str("--port", "8080");
-  if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos || std::stol(p) > 65535)
-    throw cli::UsageError("--port must be an integer in 1..65535 (0: any free port), got '" + p + "'");
-  return int(std::stol(p));
+struct ServeOptions {
+  GraphCommandOptions graph;
+  int port = 8080;
+  std::string host = "127.0.0.1";
+};
+
+const options::Table<ServeOptions>& serveCommandTable() {
+  using S = ServeOptions;
+  static const options::Table<S> table = options::concat(
+      {options::number("--port", "port", &S::port, 0, 65535, "P", "the port (0: any free port, printed)"),
+       options::choice("--host", "host", &S::host, {}, "the address to bind: loopback unless told otherwise (anyone who reaches another can use the viewer)")},
+      options::lift(graphOptionTable(), &S::graph));
+  return table;
 }
 }  // namespace
 
+cli::CommandFlags serveCommandFlags() { return cli::commandFlags(serveCommandTable()); }
+
 int cmdServe(int argc, char** argv) {
-  std::set<std::string> flags = kGraphValueFlags;
-  flags.insert({"--port", "--host"});
-  cli::Args a(argc, argv, 2, flags, kGraphSwitches);
-  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel serve RUN [--port 8080] [--host 127.0.0.1]");
+  ServeOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, serveCommandTable(), o);
+  if (a.positional().size() != 1) throw cli::UsageError("serve takes one RUN");
   const std::string run = a.positional()[0];
-  const int port = portFlag(a);
-  const std::string host = a.str("--host", "127.0.0.1");
-  if (host.empty()) throw cli::UsageError("--host is empty");
+  const int port = o.port;
+  const std::string host = o.host;
   // The port first: a port in use is reported before the run loads.
   std::unique_ptr<ViewerSession> sessionPtr;
   std::map<std::pair<std::string, std::string>, Route> routes;
@@ -218,7 +225,7 @@ int cmdServe(int argc, char** argv) {
   guard.port = bound;  // --port 0: the port chosen
   std::printf("loading %s ...\n", run.c_str());
   std::fflush(stdout);
-  sessionPtr = std::make_unique<ViewerSession>(a, run);
+  sessionPtr = std::make_unique<ViewerSession>(o.graph, run);
   ViewerSession& session = *sessionPtr;
   const int runFd = ::open(run.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (runFd < 0) throw std::runtime_error("cannot open the run folder " + run + ": " + std::strerror(errno));

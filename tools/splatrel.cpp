@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <functional>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,7 +12,7 @@
 
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
-#include "engine/io/option_table.h"
+#include "engine/options/option_table.h"
 #include "engine/io/ply_io.h"
 #include "fields/scene/scene_dataset.h"
 #include "engine/train/evaluate.h"
@@ -133,41 +134,54 @@ void clearRunOutputs(const std::string& run) {
   }
 }
 
+// fit's flags that are not options of the fit (config.json does not record them).
+struct FitRunFlags {
+  std::string output, device;
+  bool resume = false, noEval = false, overwrite = false;
+};
+const options::Table<FitRunFlags>& fitRunTable() {
+  using F = FitRunFlags;
+  static const options::Table<F> table = {
+      options::text("-o", "output", &F::output, "RUN", "the output folder"),
+      options::flag("--resume", "resume", &F::resume, "continue from RUN/checkpoint.bin with RUN/config.json's options (flags given override them)"),
+      options::flag("--overwrite", "overwrite", &F::overwrite,
+                    "replace an earlier fit in RUN (its files and eval results); without it a non-empty RUN is refused"),
+      options::flag("--no-eval", "no_eval", &F::noEval, "skip the evaluation on held-out views at the end"),
+      cli::deviceOption(&F::device),
+  };
+  return table;
+}
+
 int cmdFit(int argc, char** argv) {
   const auto& table = fitCommandTable();
-  std::set<std::string> valueFlags{"-o", "--device"}, switches{"--resume", "--no-eval", "--overwrite"};
-  for (const auto& o : table) (o.isSwitch() ? switches : valueFlags).insert(o.flag);
-  cli::Args a(argc, argv, 2, valueFlags, switches);
+  std::set<std::string> valueFlags, switches;
+  cli::declareFlags(fitRunTable(), valueFlags, switches);
+  cli::declareFlags(table, valueFlags, switches);
+  cli::Args a(argc, argv, 2, valueFlags, switches, options::usage(fitRunTable()) + options::usage(table));
+  FitRunFlags run_;
+  cli::applyFlags(fitRunTable(), a, run_);
   if (a.positional().size() != 1) throw cli::UsageError("fit takes one DATA folder");
-  if (!a.has("-o")) throw cli::UsageError("fit needs -o RUN (the output folder)");
-  const std::string data = a.positional()[0], run = a.str("-o");
+  if (run_.output.empty()) throw cli::UsageError("fit needs -o RUN (the output folder)");
+  const std::string data = a.positional()[0], run = run_.output;
   const std::string cfgPath = (fs::path(run) / "config.json").string();
   // A RUN with an earlier fit's files is continued (--resume) or replaced (--overwrite), never mixed with new ones.
-  if (a.has("--resume") && a.has("--overwrite")) throw cli::UsageError("--resume continues RUN, --overwrite replaces it: give one");
+  if (run_.resume && run_.overwrite) throw cli::UsageError("--resume continues RUN, --overwrite replaces it: give one");
   std::error_code ec;
-  if (!a.has("--resume") && fs::is_directory(run, ec) && !fs::is_empty(run, ec) && !a.has("--overwrite"))
+  if (!run_.resume && fs::is_directory(run, ec) && !fs::is_empty(run, ec) && !run_.overwrite)
     throw cli::UsageError(run + " is not empty (an earlier fit?): --resume continues it, --overwrite replaces what splatrel wrote there");
   // Everything is checked before anything is written: a refused run leaves RUN as it was.
   FitCommandOptions opt;
-  const bool resumedConfig = a.has("--resume") && fs::exists(cfgPath);
+  const bool resumedConfig = run_.resume && fs::exists(cfgPath);
   if (resumedConfig) options::fromJson(table, readRunConfig(run), opt, cfgPath);
   std::set<std::string> given;  // config keys the flags set: the preset leaves them as they are
-  for (const auto& o : table)
-    if (a.has(o.flag)) {
-      given.insert(o.key);
-      try {
-        o.set(opt, a.str(o.flag));
-      } catch (const std::runtime_error& e) {
-        throw cli::UsageError(e.what());
-      }
-    }
+  cli::applyFlags(table, a, opt, &given);
   if (opt.fields.enabled) {
-    if (a.has("--features") && opt.fit.featureChannels != uint32_t(opt.fields.channels))
+    if (given.count("features") && opt.fit.featureChannels != uint32_t(opt.fields.channels))
       throw cli::UsageError("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
                                std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
     opt.fit.featureChannels = uint32_t(opt.fields.channels);
     // A frozen splat needs no warm-up of the geometry: the fields train from the first step unless told otherwise.
-    if (opt.fit.freezeGeometry && !a.has("--fields-start") && !(a.has("--resume") && fs::exists(cfgPath))) opt.fields.start = 0;
+    if (opt.fit.freezeGeometry && !given.count("fields_start") && !(run_.resume && fs::exists(cfgPath))) opt.fields.start = 0;
   }
   if (opt.fit.freezeGeometry && !opt.fields.enabled) throw cli::UsageError("--freeze-geometry trains only the fields: give --fields too");
   // A missing file is a runtime error (exit 1); what the flags say together, a usage error (exit 2).
@@ -181,7 +195,7 @@ int cmdFit(int argc, char** argv) {
   opt.dataset.keepAlpha = opt.fit.randomBackground || opt.fit.learnBackground;  // --learn-background refuses images with alpha
   FitOptions& fo = opt.fit;
 
-  VulkanContext ctx(contextOptions(a.str("--device")));
+  VulkanContext ctx(contextOptions(run_.device));
   std::printf("device: %s\n", ctx.deviceName().c_str());
   Dataset ds = loadDataset(data, opt.dataset);
   std::printf("data: %s (%s), %zu train / %zu test views at %dx%d, %zu points, extent %.3f\n", data.c_str(), ds.format.c_str(),
@@ -213,11 +227,11 @@ int cmdFit(int argc, char** argv) {
   Trainer t(ctx, ds, fo, run, rasterOptionsFromEnvironment());
   if (fields) t.setFeatureObjective(fields.get());
   // A checkpoint that does not fit these options is refused before config.json changes.
-  if (a.has("--resume")) {
+  if (run_.resume) {
     if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
     else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
   }
-  if (a.has("--overwrite")) clearRunOutputs(run);
+  if (run_.overwrite) clearRunOutputs(run);
   if (!fields) fs::remove(fs::path(run) / "fields.bin");  // decoders of an earlier fit would not match these latents
   json cfg = options::toJson(table, opt);
   cfg["data"] = fs::absolute(data).string();
@@ -243,112 +257,185 @@ int cmdFit(int argc, char** argv) {
     cfg["learned_background"] = {bg.x, bg.y, bg.z};
     writeFileAtomic(cfgPath, cfg.dump(2) + "\n");
   }
-  if (!a.has("--no-eval") && !ds.test.empty()) printEval(evaluateViews(ctx, t.exportModel(), fo.shDegree, ds.test, t.background()), run);
+  if (!run_.noEval && !ds.test.empty()) printEval(evaluateViews(ctx, t.exportModel(), fo.shDegree, ds.test, t.background()), run);
   return 0;
 }
 
+struct RenderOptions {
+  std::string output, split = "test", device;
+  int camera = -1;
+  bool allTest = false;
+};
+const options::Table<RenderOptions>& renderCommandTable() {
+  using R = RenderOptions;
+  static const options::Table<R> table = {
+      options::text("-o", "output", &R::output, "DIR", "the output folder (PNGs)"),
+      options::number("--camera", "camera", &R::camera, -1, 1e9, "I", "the view of --split to render (-1: none; give it or --all-test)"),
+      options::choice("--split", "split", &R::split, {"test", "train"}, "the split --camera counts in"),
+      options::flag("--all-test", "all_test", &R::allTest, "every held-out view"),
+      cli::deviceOption(&R::device),
+  };
+  return table;
+}
+
 int cmdRender(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"-o", "--camera", "--split", "--device"}, {"--all-test"});
-  if (a.positional().size() != 1 || !a.has("-o")) throw cli::UsageError("usage: splatrel render RUN -o DIR [--camera I | --all-test]");
+  RenderOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, renderCommandTable(), o);
+  if (a.positional().size() != 1 || o.output.empty()) throw cli::UsageError("render takes one RUN and -o DIR");
+  if ((o.camera >= 0) == o.allTest) throw cli::UsageError("render needs --camera I or --all-test (one of them)");
   const std::string run = a.positional()[0];
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
   DatasetOptions dopt = runDatasetOptions(cfg, run);
-  std::string split = a.str("--split", "test");
-  if (split != "train" && split != "test") throw std::runtime_error("--split must be train or test");
+  const std::string split = o.split;
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
   auto& views = split == "train" ? ds.train : ds.test;
   std::vector<View> chosen;
-  if (a.has("--camera")) {
-    long i = a.integer("--camera", 0);
+  if (o.camera >= 0) {
+    const long i = o.camera;
     if (i < 0 || size_t(i) >= views.size()) throw std::runtime_error("--camera " + std::to_string(i) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
     chosen.push_back(views[size_t(i)]);
-  } else if (a.has("--all-test")) {
+  } else {
     if (ds.test.empty())
       throw std::runtime_error(cfg.at("data").get<std::string>() + " has no test views (fit with --test-every N to hold out every Nth image of a nerfstudio or COLMAP dataset; Blender datasets hold out transforms_test.json)");
     chosen = ds.test;
-  } else {
-    throw std::runtime_error("render needs --camera I or --all-test");
   }
-  VulkanContext ctx(contextOptions(a.str("--device")));
-  EvalResult r = evaluateViews(ctx, m, deg, chosen, dopt.background, a.str("-o"));
-  std::printf("rendered %zu views to %s (mean PSNR %.2f)\n", chosen.size(), a.str("-o").c_str(), r.meanPsnr);
+  VulkanContext ctx(contextOptions(o.device));
+  EvalResult r = evaluateViews(ctx, m, deg, chosen, dopt.background, o.output);
+  std::printf("rendered %zu views to %s (mean PSNR %.2f)\n", chosen.size(), o.output.c_str(), r.meanPsnr);
   return 0;
 }
 
+struct EvalOptions {
+  GraphCommandOptions graph;  // --graph's (--relevancy, --text-encoder and --device serve --fields too)
+  bool fields = false, graphProtocol = false;
+  int downscale = 0;
+  std::string queries;
+};
+const options::Table<EvalOptions>& evalCommandTable() {
+  using E = EvalOptions;
+  static const options::Table<E> table = options::concat(
+      {options::flag("--fields", "fields", &E::fields, "the relation-query protocol (RUN/fields_eval.json)"),
+       options::flag("--graph", "graph", &E::graphProtocol, "the scene graph against the ground truth (RUN/graph_eval.json); takes graph's flags"),
+       options::number("--downscale", "downscale", &E::downscale, 0, 64, "F",
+                       "PSNR / SSIM at another image downscale than the fit's (RUN/eval_downscaleF.json; 0: the fit's)"),
+       options::text("--queries", "queries", &E::queries, "FILE", "--graph: also the segmentation queries of FILE (assets/queries/SCENE.json)")},
+      options::lift(graphOptionTable(), &E::graph));
+  return table;
+}
+
 int cmdEval(int argc, char** argv) {
-  for (int i = 2; i < argc; ++i)
-    if (std::string(argv[i]) == "--graph") return evalGraph(argc, argv);
-  cli::Args a(argc, argv, 2, {"--device", "--text-encoder", "--relevancy", "--downscale"}, {"--fields"});
-  if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel eval RUN [--fields] [--downscale F]");
+  EvalOptions o;
+  std::set<std::string> given;
+  cli::Args a = cli::parseCommandLine(argc, argv, evalCommandTable(), o, &given);
+  if (a.positional().size() != 1) throw cli::UsageError("eval takes one RUN");
   const std::string run = a.positional()[0];
-  if (a.has("--fields")) return evalFields(run, a.str("--device"), a.str("--text-encoder"), a.str("--relevancy", "vocabulary"));
+  if (o.fields && o.graphProtocol) throw cli::UsageError("give --fields or --graph, not both");
+  // What only one protocol reads is refused for the others, so no flag is silently ignored.
+  for (const auto& opt : evalCommandTable()) {
+    const std::string& k = opt.key;
+    if (!given.count(k) || k == "device" || k == "fields" || k == "graph") continue;
+    if (k == "downscale") {
+      if (o.fields || o.graphProtocol) throw cli::UsageError("--downscale is an option of the color evaluation (no --fields, no --graph)");
+    } else if (k == "relevancy" || k == "text_encoder") {
+      if (!o.fields && !o.graphProtocol) throw cli::UsageError(opt.flag + " is an option of eval --fields and eval --graph");
+    } else if (!o.graphProtocol) {
+      throw cli::UsageError(opt.flag + " is an option of eval --graph (graph's flags)");
+    }
+  }
+  if (o.graphProtocol) return evalGraph(run, o.graph, o.queries);
+  if (o.fields) return evalFields(run, o.graph.device, o.graph.textEncoder, o.graph.relevancy);
   json cfg = readRunConfig(run);
   int deg = 0;
   GaussianModel m = loadRunModel(run, &deg);
   DatasetOptions dopt = runDatasetOptions(cfg, run);
   // Another resolution than the fit's: how the model holds up zoomed in or out (the 3D filter's case).
-  if (a.has("--downscale")) {
-    const long f = a.integer("--downscale", 1);
-    if (f < 1 || f > 64) throw std::runtime_error("--downscale expects 1..64, got " + std::to_string(f));
-    dopt.downscale = int(f);
-  }
+  if (o.downscale > 0) dopt.downscale = o.downscale;
   Dataset ds = loadDataset(cfg.at("data").get<std::string>(), dopt);
   if (ds.test.empty()) throw std::runtime_error(cfg.at("data").get<std::string>() + ": no held-out views to evaluate");
-  VulkanContext ctx(contextOptions(a.str("--device")));
+  VulkanContext ctx(contextOptions(o.graph.device));
   printEval(evaluateViews(ctx, m, deg, ds.test, dopt.background), run,
-            a.has("--downscale") ? "eval_downscale" + std::to_string(dopt.downscale) + ".json" : "eval.json");
+            o.downscale > 0 ? "eval_downscale" + std::to_string(dopt.downscale) + ".json" : "eval.json");
   return 0;
 }
 
+struct SceneCommandOptions {
+  SceneDatasetOptions scene;
+  std::string output, device, noise = "default";
+};
+const options::Table<SceneCommandOptions>& sceneCommandTable() {
+  using S = SceneDatasetOptions;
+  using options::number;
+  static const options::Table<SceneCommandOptions> table = [] {
+    const options::Table<TeacherNoise> noise = {
+        number("--seed", "seed", &TeacherNoise::seed, 0, 4294967295.0, "S", "the simulated teacher's seed"),
+        number("--min-visible", "min_visible", &TeacherNoise::minVisible, 0, 1, "F",
+               "relations of objects less visible than this (visible / in-frustum samples) are omitted"),
+        number("--miss-object", "miss_object", &TeacherNoise::missObject, 0, 1, "P", "probability that the teacher misses a marked object"),
+        number("--paraphrase", "paraphrase", &TeacherNoise::paraphrase, 0, 1, "P", "probability that a predicate is replaced by a synonym"),
+        number("--wrong", "wrong", &TeacherNoise::wrong, 0, 1, "P", "probability that a predicate is replaced by an unrelated one"),
+        number("--split-mask", "split_mask", &TeacherNoise::splitMask, 0, 1, "P", "probability that a mask is split in two"),
+        number("--merge-mask", "merge_mask", &TeacherNoise::mergeMask, 0, 1, "P", "probability that a mask is merged with a touching neighbour"),
+    };
+    const options::Table<S> scene = {
+        number("--views", "views", &S::views, 1, 100000, "N", "views to render (gltf rig: ignored)"),
+        options::custom<S>(
+            "--size", "size", "WxH", "image size",
+            [](S& o, const std::string& sz) {
+              const auto x = sz.find('x');
+              size_t p1 = 0, p2 = 0;
+              int w = 0, h = 0;
+              try {
+                if (x == std::string::npos) throw std::invalid_argument("no x");
+                w = std::stoi(sz.substr(0, x), &p1);
+                h = std::stoi(sz.substr(x + 1), &p2);
+              } catch (const std::exception&) {
+                throw std::runtime_error("flag --size expects WxH, got '" + sz + "'");
+              }
+              if (p1 != x || p2 != sz.size() - x - 1 || w < 8 || h < 8 || w > 8192 || h > 8192)
+                throw std::runtime_error("flag --size expects WxH with sides in 8..8192, got '" + sz + "'");
+              o.width = w, o.height = h;
+            },
+            [](const S& o) { return std::to_string(o.width) + "x" + std::to_string(o.height); }),
+        options::choice("--rig", "rig", &S::rig, {"auto", "hemisphere", "orbit", "interior", "gltf"},
+                        "auto: interior when the scene encloses its center, else hemisphere; gltf: the file's cameras"),
+        number("--fov", "fov", &S::fovDeg, 1, 179, "DEG", "horizontal field of view"),
+        number("--distance", "distance", &S::distance, 0.01, 1000, "R", "hemisphere and orbit rigs: camera distance in bounding radii"),
+        options::unset("--no-teacher", "teacher", &S::teacher, "no simulated teacher (masks/, answers/, teacher.json)"),
+    };
+    using C = SceneCommandOptions;
+    return options::concat(
+        {options::text("-o", "output", &C::output, "DATASET", "the output folder"),
+         options::custom<C>(
+             "--noise", "noise", "default|none", "the simulated teacher's noise (none: a perfect teacher); the rate flags override it",
+             [](C& o, const std::string& v) {
+               if (v != "default" && v != "none") throw std::runtime_error("flag --noise expects default or none, got '" + v + "'");
+               o.noise = v;
+               o.scene.noise = v == "none" ? TeacherNoise::none() : TeacherNoise{};
+             },
+             [](const C& o) { return o.noise; })},
+        options::concat(options::lift(options::lift(noise, &S::noise), &C::scene),
+                        options::concat(options::lift(scene, &C::scene), {cli::deviceOption(&C::device)})));
+  }();
+  return table;
+}
+
 int cmdScene(int argc, char** argv) {
-  cli::Args a(argc, argv, 2,
-              {"-o", "--views", "--size", "--rig", "--fov", "--distance", "--device", "--noise", "--seed", "--min-visible",
-               "--miss-object", "--paraphrase", "--wrong", "--split-mask", "--merge-mask"},
-              {"--no-teacher"});
-  if (a.positional().size() != 1 || !a.has("-o")) throw cli::UsageError("usage: splatrel scene SCENE.gltf -o DATASET [--views N --size WxH --rig auto|hemisphere|orbit|interior|gltf --noise default|none ...]");
-  SceneDatasetOptions o;
-  o.teacher = !a.has("--no-teacher");
-  const std::string preset = a.str("--noise", "default");
-  if (preset == "none") o.noise = TeacherNoise::none();
-  else if (preset != "default") throw std::runtime_error("--noise expects 'default' or 'none', got '" + preset + "'");
-  auto rate = [&](const char* flag, float& v) {
-    v = float(a.real(flag, v));
-    if (!(v >= 0.0f && v <= 1.0f)) throw std::runtime_error(std::string("flag ") + flag + " expects a value in [0, 1]");
-  };
-  rate("--min-visible", o.noise.minVisible);
-  rate("--miss-object", o.noise.missObject);
-  rate("--paraphrase", o.noise.paraphrase);
-  rate("--wrong", o.noise.wrong);
-  rate("--split-mask", o.noise.splitMask);
-  rate("--merge-mask", o.noise.mergeMask);
-  if (o.noise.paraphrase + o.noise.wrong > 1.0f) throw std::runtime_error("--paraphrase + --wrong must not exceed 1");
-  o.noise.seed = uint32_t(a.integer("--seed", 0));
-  o.views = int(a.integer("--views", 100));
-  if (a.has("--size")) {
-    std::string sz = a.str("--size");
-    auto x = sz.find('x');
-    if (x == std::string::npos) throw std::runtime_error("--size expects WxH, got '" + sz + "'");
-    try {
-      o.width = std::stoi(sz.substr(0, x));
-      o.height = std::stoi(sz.substr(x + 1));
-    } catch (...) {
-      throw std::runtime_error("--size expects WxH, got '" + sz + "'");
-    }
-  }
-  o.rig = a.str("--rig", "auto");
-  o.fovDeg = float(a.real("--fov", 50.0));
-  o.distance = float(a.real("--distance", 1.6));
+  SceneCommandOptions c;
+  cli::Args a = cli::parseCommandLine(argc, argv, sceneCommandTable(), c);
+  if (a.positional().size() != 1 || c.output.empty()) throw cli::UsageError("scene takes one SCENE.gltf and -o DATASET");
+  SceneDatasetOptions& o = c.scene;
+  if (o.noise.paraphrase + o.noise.wrong > 1.0f) throw cli::UsageError("--paraphrase + --wrong must not exceed 1");
   SceneMesh scene = loadGltfScene(a.positional()[0]);
   for (const auto& w : scene.warnings) std::fprintf(stderr, "warning: %s: %s\n", a.positional()[0].c_str(), w.c_str());
-  VulkanContext ctx(contextOptions(a.str("--device")));
+  VulkanContext ctx(contextOptions(c.device));
   auto t0 = std::chrono::steady_clock::now();
   SceneCoverage cov;
-  int n = writeSceneDataset(ctx, scene, o, a.str("-o"), &cov);
+  int n = writeSceneDataset(ctx, scene, o, c.output, &cov);
   double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("wrote %d views (%s rig) of %zu objects (%zu triangles) at %dx%d to %s in %.1f s\n", n, cov.rig.c_str(), scene.objects.size(),
-              scene.triangles.size(), o.width, o.height, a.str("-o").c_str(), secs);
+              scene.triangles.size(), o.width, o.height, c.output.c_str(), secs);
   int fewest = -1;
   for (int id : objectsOfInterest(scene)) {
     const int k = cov.viewsPerObject[size_t(id) - 1];
@@ -361,13 +448,25 @@ int cmdScene(int argc, char** argv) {
   return 0;
 }
 
+struct ExportOptions {
+  std::string ply, splat;
+};
+const options::Table<ExportOptions>& exportCommandTable() {
+  static const options::Table<ExportOptions> table = {
+      options::text("--ply", "ply", &ExportOptions::ply, "FILE", "a 3DGS PLY (SuperSplat, gsplat, nerfstudio, splat-transform read it)"),
+      options::text("--splat", "splat", &ExportOptions::splat, "FILE", "antimatter15's .splat (32 bytes per Gaussian, no SH)"),
+  };
+  return table;
+}
+
 int cmdExport(int argc, char** argv) {
-  cli::Args a(argc, argv, 2, {"--ply", "--splat"}, {});
-  if (a.positional().size() != 1 || (!a.has("--ply") && !a.has("--splat"))) throw cli::UsageError("usage: splatrel export RUN --ply FILE | --splat FILE");
+  ExportOptions o;
+  cli::Args a = cli::parseCommandLine(argc, argv, exportCommandTable(), o);
+  if (a.positional().size() != 1 || (o.ply.empty() && o.splat.empty())) throw cli::UsageError("export takes one RUN and --ply FILE and/or --splat FILE");
   int deg = 0;
   GaussianModel m = loadRunModel(a.positional()[0], &deg);
-  if (a.has("--ply")) writeGaussianPly(a.str("--ply"), m, deg);
-  if (a.has("--splat")) writeSplatFile(a.str("--splat"), m);
+  if (!o.ply.empty()) writeGaussianPly(o.ply, m, deg);
+  if (!o.splat.empty()) writeSplatFile(o.splat, m);
   std::printf("exported %zu Gaussians\n", m.count);
   return 0;
 }
@@ -403,11 +502,42 @@ int dispatch(const std::string& cmd, int argc, char** argv) {
   return -1;  // not a command
 }
 
-// `splatrel help CMD` / `CMD --help`: the command's lines of the usage, then every flag its parser accepts (fit's
-// with their defaults, from its option table).
-void printCommandHelp(const std::string& cmd, const cli::HelpRequested& h) {
+// Every command's flags from its option table, for docs/cli.md (`splatrel help --markdown`).
+struct CommandEntry {
+  const char* name;
+  std::function<cli::CommandFlags()> flags;
+};
+const std::vector<CommandEntry>& commandEntries() {
+  static const std::vector<CommandEntry> entries = {
+      {"fit",
+       [] {
+         struct FitCli {
+           FitRunFlags run;
+           FitCommandOptions fit;
+         };
+         return cli::commandFlags(options::concat(options::lift(fitRunTable(), &FitCli::run), options::lift(fitCommandTable(), &FitCli::fit)));
+       }},
+      {"render", [] { return cli::commandFlags(renderCommandTable()); }},
+      {"eval", [] { return cli::commandFlags(evalCommandTable()); }},
+      {"query", queryCommandFlags},
+      {"graph", graphCommandFlags},
+      {"segment", segmentCommandFlags},
+      {"serve", serveCommandFlags},
+      {"report", reportCommandFlags},
+      {"export", [] { return cli::commandFlags(exportCommandTable()); }},
+      {"scene", [] { return cli::commandFlags(sceneCommandTable()); }},
+      {"som", somCommandFlags},
+      {"ask", askCommandFlags},
+      {"supervise", superviseCommandFlags},
+      {"bench", benchCommandFlags},
+  };
+  return entries;
+}
+
+// The command's lines of the usage text.
+std::string usageLinesOf(const std::string& cmd) {
   const std::string u = usageText();
-  std::string out = "usage:\n";
+  std::string out;
   bool in = false;
   for (size_t a = 0; a < u.size();) {
     const size_t b = std::min(u.find('\n', a), u.size());
@@ -417,15 +547,26 @@ void printCommandHelp(const std::string& cmd, const cli::HelpRequested& h) {
     if (in) out += line + "\n";
     a = b + 1;
   }
-  if (cmd == "fit") {
-    out += "\noptions (defaults in parentheses):\n" + options::usage(fitCommandTable());
-  }
-  std::string flags;
-  for (const auto& f : h.valueFlags) flags += "  " + f + " VALUE\n";
-  for (const auto& f : h.switches) flags += "  " + f + "\n";
-  if (cmd != "fit" && !flags.empty()) out += "\nflags (docs/cli.md says what each does and its default):\n" + flags;
-  if (cmd == "fit") out += "  --resume\n  --overwrite\n  --no-eval\n  -o RUN\n  --device D\n";
+  return out;
+}
+
+// `splatrel help CMD` / `CMD --help`: the command's lines of the usage, then every flag its parser accepts with
+// its default and help (from the command's option table).
+void printCommandHelp(const std::string& cmd, const cli::HelpRequested& h) {
+  std::string out = "usage:\n" + usageLinesOf(cmd);
+  out += h.flagLines.empty() ? "\n(no flags)\n" : "\nflags (defaults in parentheses):\n" + h.flagLines;
   std::fputs(out.c_str(), stdout);
+}
+
+// docs/cli.md's flag reference: one section per command, a table of its flags (tests/test_docs.cpp checks that
+// the file holds exactly this).
+std::string markdownReference() {
+  std::string out;
+  for (const auto& e : commandEntries()) {
+    std::string usage = usageLinesOf(e.name);
+    out += "### " + std::string(e.name) + "\n\n```\n" + usage + "```\n\n" + e.flags().markdown + "\n";
+  }
+  return out;
 }
 }  // namespace
 
@@ -442,6 +583,10 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (cmd == "help" || cmd == "--help" || cmd == "-h") {
+      if (argc == 3 && std::string(argv[2]) == "--markdown") {
+        std::fputs(markdownReference().c_str(), stdout);
+        return 0;
+      }
       if (argc < 3) {
         std::fputs(usageText().c_str(), stdout);
         return 0;

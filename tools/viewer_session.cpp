@@ -79,11 +79,11 @@ EncodedImage encodeImage(const Image& img, bool jpeg) {
 }
 
 
-ViewerSession::ViewerSession(const cli::Args& a, const std::string& run) : run_(run) {
+ViewerSession::ViewerSession(const GraphCommandOptions& options, const std::string& run) : run_(run) {
   const auto t0 = std::chrono::steady_clock::now();
   rf_ = loadRun(run);
   if (fs::exists(fs::path(run) / "fields.bin")) {
-    setup_ = std::make_unique<GraphSetup>(graphSetup(a, run));
+    setup_ = std::make_unique<GraphSetup>(graphSetup(options, run));
     classes_ = embedVocabulary(*setup_->enc, setup_->classNames);
     predicates_ = embedVocabulary(*setup_->enc, setup_->predicateNames);
   }

@@ -40,8 +40,8 @@ EncodedImage encodeImage(const Image& img, bool jpeg);
 
 class ViewerSession {
  public:
-  // Loads RUN (and its field when RUN/fields.bin exists); `graphArgs` carries the graph options (graph's flags).
-  ViewerSession(const cli::Args& graphArgs, const std::string& run);
+  // Loads RUN (and its field when RUN/fields.bin exists); `options` are the graph options (graph's flags).
+  ViewerSession(const GraphCommandOptions& options, const std::string& run);
 
   // Run, dataset, cameras (dataset views as query cameras: docs/formats.md), objects, field and graph status.
   nlohmann::json info();

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "engine/io/dataset.h"
-#include "engine/io/option_table.h"
+#include "engine/options/option_table.h"
 #include "engine/optim/adam.h"
 
 namespace splatrel {

@@ -7,6 +7,7 @@
 #include "engine/raster/camera.h"
 #include "engine/scene/scene_mesh.h"
 #include "fields/scene/scene_relations.h"
+#include "fields/supervision/mask_io.h"
 
 namespace splatrel {
 
@@ -20,7 +21,7 @@ struct TeacherNoise {
   float splitMask = 0.0f;      // probability that SAM splits an object's mask in two
   float mergeMask = 0.0f;      // probability that SAM merges a mask with a touching neighbour
   int minMaskPixels = 16;      // smaller visible regions are not masks
-  int maxMasks = 40;           // SAM-style cap, largest first
+  int maxMasks = kSetOfMarkMaxMasks;  // SAM-style cap, largest first
   static TeacherNoise none() {
     TeacherNoise n;
     n.minVisible = 0;

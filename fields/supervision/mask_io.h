@@ -18,9 +18,13 @@ struct MaskRegion {
 // Errors name the file and the field; a size other than width x height is an error.
 std::vector<MaskRegion> loadMasks(const std::string& path, int width, int height);
 
+// The masks a Set-of-Mark picture numbers at most (SAM-style cap, largest first): som, supervise and the simulated
+// teacher's default.
+constexpr int kSetOfMarkMaxMasks = 40;
+
 // The Set-of-Mark numbering: non-empty masks sorted by area, largest first (ties keep their order), at most
 // `maxMasks` kept, numbered 1..m.
-std::vector<MaskRegion> somNumbering(std::vector<MaskRegion> masks, int maxMasks = 40);
+std::vector<MaskRegion> somNumbering(std::vector<MaskRegion> masks, int maxMasks = kSetOfMarkMaxMasks);
 
 // One mark per pixel, larger masks first so smaller ones are drawn over them (0 = no mask).
 std::vector<uint16_t> compositeMarks(const std::vector<MaskRegion>& masks, int width, int height);

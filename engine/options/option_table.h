@@ -27,6 +27,7 @@ struct Option {
   std::function<nlohmann::json(const T&)> get;
   // Checks a JSON value and stores it; throws naming the key.
   std::function<void(T&, const nlohmann::json&)> load;
+  bool repeatable = false;  // given any number of times, each value kept (set appends)
   bool isSwitch() const { return arg.empty(); }
 };
 
@@ -143,6 +144,53 @@ Option<T> flag(const std::string& flagName, const std::string& key, bool T::*fie
   return o;
 }
 
+// A switch that turns a setting off (`--no-contact`): the field holds true unless the switch is given.
+template <class T>
+Option<T> unset(const std::string& flagName, const std::string& key, bool T::*field, const std::string& help) {
+  Option<T> o{flagName, key, "", help, {}, {}, {}};
+  o.set = [=](T& t, const std::string&) { t.*field = false; };
+  o.get = [=](const T& t) { return nlohmann::json(!(t.*field)); };
+  o.load = [=](T& t, const nlohmann::json& j) {
+    if (!j.is_boolean()) throw std::runtime_error("\"" + key + "\" must be true or false");
+    t.*field = !j.get<bool>();
+  };
+  return o;
+}
+
+// A repeatable flag (`--view 0 --view 3`): every value in the order given; an array in the config.
+template <class T>
+Option<T> list(const std::string& flagName, const std::string& key, std::vector<std::string> T::*field, const std::string& arg,
+               const std::string& help) {
+  Option<T> o{flagName, key, arg, help, {}, {}, {}};
+  o.repeatable = true;
+  o.set = [=](T& t, const std::string& s) { (t.*field).push_back(s); };
+  o.get = [=](const T& t) { return nlohmann::json(t.*field); };
+  o.load = [=](T& t, const nlohmann::json& j) {
+    if (!j.is_array()) throw std::runtime_error("\"" + key + "\" must be an array of strings");
+    std::vector<std::string> v;
+    for (const auto& e : j) {
+      if (!e.is_string()) throw std::runtime_error("\"" + key + "\" must be an array of strings");
+      v.push_back(e.get<std::string>());
+    }
+    t.*field = v;
+  };
+  return o;
+}
+
+// A value with its own syntax (`--size 256x256`): `parse` checks and stores the text, `show` gives it back as text.
+template <class T>
+Option<T> custom(const std::string& flagName, const std::string& key, const std::string& arg, const std::string& help,
+                 std::function<void(T&, const std::string&)> parse, std::function<std::string(const T&)> show) {
+  Option<T> o{flagName, key, arg, help, {}, {}, {}};
+  o.set = [=](T& t, const std::string& s) { parse(t, s); };
+  o.get = [=](const T& t) { return nlohmann::json(show(t)); };
+  o.load = [=](T& t, const nlohmann::json& j) {
+    if (!j.is_string()) throw std::runtime_error("\"" + key + "\" must be a string");
+    parse(t, j.get<std::string>());
+  };
+  return o;
+}
+
 // A color: white | black | R,G,B with components in [0, 1]; an array of three numbers in the config.
 template <class T>
 Option<T> color(const std::string& flagName, const std::string& key, glm::vec3 T::*field, const std::string& help) {
@@ -185,7 +233,7 @@ Table<Outer> lift(const Table<Inner>& inner, Inner Outer::*member) {
   for (const auto& i : inner)
     out.push_back({i.flag, i.key, i.arg, i.help, [set = i.set, member](Outer& t, const std::string& s) { set(t.*member, s); },
                    [get = i.get, member](const Outer& t) { return get(t.*member); },
-                   [load = i.load, member](Outer& t, const nlohmann::json& j) { load(t.*member, j); }});
+                   [load = i.load, member](Outer& t, const nlohmann::json& j) { load(t.*member, j); }, i.repeatable});
   return out;
 }
 
@@ -204,8 +252,25 @@ std::string usage(const Table<T>& table, const T& defaults = T{}) {
     if (head.size() < 28) head.resize(28, ' ');
     else head += "\n" + std::string(28, ' ');
     const std::string shown = o.isSwitch() ? "" : detail::show(o.get(defaults));
-    std::string def = shown.empty() ? "" : " (" + shown + ")";
+    std::string def = o.repeatable ? " (repeatable)" : shown.empty() ? "" : " (" + shown + ")";
     out += head + " " + o.help + def + "\n";
+  }
+  return out;
+}
+
+// The same as a Markdown table (docs/cli.md): flag, default, what it does.
+template <class T>
+std::string markdown(const Table<T>& table, const T& defaults = T{}) {
+  auto cell = [](std::string s) {
+    for (size_t p = 0; (p = s.find('|', p)) != std::string::npos; p += 2) s.replace(p, 1, "\\|");
+    return s;
+  };
+  std::string out = "| flag | default | what |\n|---|---|---|\n";
+  for (const auto& o : table) {
+    const std::string shown = o.isSwitch() ? "" : detail::show(o.get(defaults));
+    const std::string def = o.repeatable ? "repeatable" : shown.empty() ? "" : "`" + cell(shown) + "`";
+    out += "| `" + cell(o.flag + (o.isSwitch() ? "" : " " + o.arg)) + "` | " + def + " | " +
+           cell(o.help) + " |\n";
   }
   return out;
 }

@@ -5,44 +5,61 @@
 # size: Gaussians, instances (x the observable objects), objects matched, the field's object R@5 / predicate R@3 /
 # relationship R@50, the baselines' relationship R@50 (one view, vote), kept edges (x the ground truth) and their
 # precision, segmentation accuracy / IoU, and graph / eval seconds and peak RSS.
-#   tools/bench_graphs.sh [OUT]   (OUT keeps the fits: a second run with the same OUT re-scores them only)
-#   SCENES="kitchen lounge" SIZES="main room" tools/bench_graphs.sh OUT
+#
+#   tools/bench_graphs.sh [--jobs N] [--docs] [OUT]   every row (N at a time), then the table on stdout; --docs also
+#                                                     writes it into docs/graphs.md (between its bench_graphs marks)
+#   tools/bench_graphs.sh --manifest                  the rows, one "SCENE SIZE" line each
+#   tools/bench_graphs.sh --row OUT SCENE SIZE        one row: its own process and folder (OUT/SCENE_SIZE, row.md)
+#   tools/bench_graphs.sh --table OUT                 the table from the rows OUT holds
+#   SCENES="kitchen lounge" SIZES="main" tools/bench_graphs.sh OUT
+#
+# OUT keeps the fits: a second run with the same OUT re-scores them (graph and eval) only. The rows are
+# independent, so the manifest also runs under GNU parallel or a Slurm array, e.g.
+#   tools/bench_graphs.sh --manifest | xargs -P 4 -L 1 tools/bench_graphs.sh --row OUT && tools/bench_graphs.sh --table OUT
+#   sbatch --array=1-8 --wrap 'tools/bench_graphs.sh --row OUT $(tools/bench_graphs.sh --manifest | sed -n ${SLURM_ARRAY_TASK_ID}p)'
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT="${1:-$(mktemp -d)}"
-mkdir -p "$OUT"
 BIN="${SPLATREL_BIN:-./build/splatrel}"  # another binary: SPLATREL_BIN=PATH
-[ -x "$BIN" ] || { echo "build first: cmake -S . -B build -G Ninja && cmake --build build -j2" >&2; exit 1; }
-command -v python3 > /dev/null || { echo "bench_graphs.sh reads the JSON results with python3 (apt-get install python3)" >&2; exit 1; }
 SCENES="${SCENES:-living_room kitchen office lounge}"
 SIZES="${SIZES:-main room}"
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+
+manifest() {
+  for scene in $SCENES; do for size in $SIZES; do echo "$scene $size"; done; done
+}
+
+header() {
+  printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation | graph s / MB | eval s / MB |\n"
+  printf "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+}
+
 timed() {  # timed LOG COMMAND...: runs it, keeps its output in LOG, appends "seconds peak-KB" to LOG.time
   local log=$1; shift
   if [ -x /usr/bin/time ]; then /usr/bin/time -f "%e %M" -o "$log.time" "$@" > "$log" 2>&1
   else local t0=$SECONDS; "$@" > "$log" 2>&1; echo "$((SECONDS - t0)) 0" > "$log.time"; fi
 }
-printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation | graph s / MB | eval s / MB |\n"
-printf "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
-for scene in $SCENES; do
-  for size in $SIZES; do
-    case $size in
-      main) views=64; px=192x192; steps=1500 ;;
-      room) views=100; px=256x256; steps=3000 ;;
-      *) echo "unknown size '$size' (main or room)" >&2; exit 1 ;;
-    esac
-    run="$OUT/${scene}_$size"
-    if [ ! -f "$run/fit/fields.bin" ]; then
-      rm -rf "$run"; mkdir -p "$run"
-      "$BIN" scene "assets/scenes/$scene.gltf" -o "$run/dataset" --views $views --size $px > "$run/scene.log" 2>&1
-      "$BIN" som "$run/dataset" > /dev/null
-      "$BIN" supervise "$run/dataset" > "$run/supervise.log" 2>&1
-      "$BIN" fit "$run/dataset" -o "$run/fit" --steps $steps --fields --checkpoint-every 0 > "$run/fit.log" 2>&1 \
-        || { echo "fit failed for $scene $size:"; tail -5 "$run/fit.log"; exit 1; }
-    fi
-    rm -rf "$run/graph"
-    timed "$run/graph.log" "$BIN" graph "$run/fit" -o "$run/graph"
-    timed "$run/eval.log" "$BIN" eval "$run/fit" --graph --queries "assets/queries/$scene.json"
-    python3 - "$run" "$scene" "$size" <<'EOF'
+
+row() {  # row OUT SCENE SIZE: fits (unless OUT holds the fit), scores, writes OUT/SCENE_SIZE/row.md
+  local out=$1 scene=$2 size=$3 views px steps
+  case $size in
+    main) views=64; px=192x192; steps=1500 ;;
+    room) views=100; px=256x256; steps=3000 ;;
+    *) echo "unknown size '$size' (main or room)" >&2; exit 2 ;;
+  esac
+  [ -f "assets/scenes/$scene.gltf" ] || { echo "no scene assets/scenes/$scene.gltf" >&2; exit 2; }
+  local run="$out/${scene}_$size"
+  if [ ! -f "$run/fit/fields.bin" ]; then
+    rm -rf "$run"; mkdir -p "$run"
+    "$BIN" scene "assets/scenes/$scene.gltf" -o "$run/dataset" --views $views --size $px > "$run/scene.log" 2>&1
+    "$BIN" som "$run/dataset" > /dev/null
+    "$BIN" supervise "$run/dataset" > "$run/supervise.log" 2>&1
+    "$BIN" fit "$run/dataset" -o "$run/fit" --steps $steps --fields --checkpoint-every 0 > "$run/fit.log" 2>&1 \
+      || { echo "fit failed for $scene $size:" >&2; tail -5 "$run/fit.log" >&2; exit 1; }
+  fi
+  rm -rf "$run/graph" "$run/row.md"
+  timed "$run/graph.log" "$BIN" graph "$run/fit" -o "$run/graph"
+  timed "$run/eval.log" "$BIN" eval "$run/fit" --graph --queries "assets/queries/$scene.json"
+  python3 - "$run" "$scene" "$size" > "$run/row.md.partial" <<'EOF'
 import json, sys
 run, scene, size = sys.argv[1:]
 ev = json.load(open(f"{run}/fit/graph_eval.json"))
@@ -56,5 +73,68 @@ print(f"| {scene} | {size} | {gr['gaussians']} | {ev['instances']} ({ev['instanc
       f"| {ev['edges']['kept']} ({ev['edges']['ratio']:.2f}x) | {ev['edges']['precision']:.3f} "
       f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
 EOF
+  mv "$run/row.md.partial" "$run/row.md"
+  echo "$scene $size: $run/row.md" >&2
+}
+
+table() {  # table OUT: the header and the rows OUT holds, in the manifest's order
+  local out=$1
+  header
+  manifest | while read -r scene size; do
+    if [ -f "$out/${scene}_$size/row.md" ]; then cat "$out/${scene}_$size/row.md"; else echo "missing row: $scene $size ($out)" >&2; fi
   done
+}
+
+ensure_tools() {
+  command -v python3 > /dev/null || { echo "bench_graphs.sh reads the JSON results with python3 (apt-get install python3)" >&2; exit 1; }
+  if [ ! -x "$BIN" ]; then  # a clean clone: build the CLI first
+    cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null && cmake --build build -j2 --target splatrel
+  fi
+}
+
+case "${1:-}" in
+  --manifest) manifest; exit 0 ;;
+  --row) [ $# -eq 4 ] || { echo "usage: tools/bench_graphs.sh --row OUT SCENE SIZE" >&2; exit 2; }
+         ensure_tools; mkdir -p "$2"; row "$2" "$3" "$4"; exit 0 ;;
+  --table) [ $# -eq 2 ] || { echo "usage: tools/bench_graphs.sh --table OUT" >&2; exit 2; }
+           table "$2"; exit 0 ;;
+esac
+
+JOBS=1 DOCS=0 OUT=""
+while [ $# -gt 0 ]; do
+  case $1 in
+    --jobs) JOBS=$2; shift 2 ;;
+    --docs) DOCS=1; shift ;;
+    -*) echo "unknown flag '$1' (see the head of tools/bench_graphs.sh)" >&2; exit 2 ;;
+    *) OUT=$1; shift ;;
+  esac
 done
+OUT="${OUT:-$(mktemp -d)}"
+mkdir -p "$OUT"
+ensure_tools
+export SCENES SIZES BIN
+manifest | xargs -P "$JOBS" -L 1 "$0" --row "$OUT"
+result="$(table "$OUT")"
+echo "$result"
+if [ "$DOCS" -eq 1 ]; then
+  doc=docs/graphs.md
+  begin='<!-- bench_graphs: begin -->' end='<!-- bench_graphs: end -->'
+  grep -qF "$begin" "$doc" && grep -qF "$end" "$doc" || { echo "$doc: no bench_graphs marks" >&2; exit 1; }
+  commit="$(git rev-parse --short HEAD 2> /dev/null || echo unknown)"
+  {
+    echo "$begin"
+    echo "\`tools/bench_graphs.sh --docs\` at $commit, $(date -u +%Y-%m-%d), sizes: $SIZES, $(nproc) cores:"
+    echo
+    echo "$result"
+    echo "$end"
+  } > "$OUT/table.md"
+  python3 - "$doc" "$OUT/table.md" "$begin" "$end" <<'EOF'
+import sys
+doc, table, begin, end = sys.argv[1:]
+s = open(doc).read()
+a, b = s.index(begin), s.index(end) + len(end)
+open(doc + ".partial", "w").write(s[:a] + open(table).read().rstrip("\n") + s[b:])
+EOF
+  mv "$doc.partial" "$doc"
+  echo "wrote the table into $doc" >&2
+fi

@@ -163,13 +163,16 @@ if(SPLATREL_TESTS)
     target_precompile_headers(splatrel_tests PRIVATE ${SPLATREL_PCH_STD} <nlohmann/json.hpp> <glm/glm.hpp> <Eigen/Dense> <catch2/catch.hpp>)
   endif()
   # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
-  catch_discover_tests(splatrel_tests EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1")
+  # Two tiers: `ctest -L fast` for the edit loop (units, gradients, readers, small renders: every test not tagged
+  # [slow]), the whole suite for CI; a test that takes seconds of fitting is tagged [slow] (README).
+  catch_discover_tests(splatrel_tests TEST_SPEC "~[slow]" EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1" LABELS fast)
+  catch_discover_tests(splatrel_tests TEST_SPEC "[slow]" EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1" LABELS slow)
   # The suite's host-only tests (readers, fuzz replay, checkpoints, options, supervision parsers, text encoders):
   # the sanitizer build CI runs (these files and what they use, not the whole engine).
   if(SPLATREL_SANITIZE)
     add_executable(splatrel_sanitized_tests tests/test_fuzz_replay.cpp tests/test_checkpoint.cpp tests/test_io.cpp tests/test_options.cpp
                    tests/test_llm_answer.cpp tests/test_text_encoder.cpp tests/test_http_server.cpp tests/fuzz/fuzz_targets.cpp
-                   engine/io/base64.cpp engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/dataset_blender.cpp engine/io/dataset_colmap.cpp
+                   engine/io/base64.cpp engine/io/json_file.cpp engine/io/checkpoint.cpp engine/io/dataset.cpp engine/io/dataset_blender.cpp engine/io/dataset_colmap.cpp
                    engine/io/dataset_nerfstudio.cpp engine/io/dataset_transforms.cpp engine/io/image_io.cpp engine/io/ply_header.cpp
                    engine/io/ply_io.cpp engine/raster/gaussian_model.cpp
                    engine/scene/gltf_loader.cpp fields/supervision/mask_io.cpp fields/supervision/relationship_store.cpp
@@ -186,6 +189,7 @@ if(SPLATREL_TESTS)
   endif()
   # Layering: engine/ includes nothing of fields/ or tools/, fields/ nothing of tools/.
   add_test(NAME layering COMMAND ${CMAKE_SOURCE_DIR}/tools/check_layering.sh ${CMAKE_SOURCE_DIR})
+  set_tests_properties(layering PROPERTIES LABELS fast)
 endif()
 
 # ---- fuzzing: libFuzzer targets for every input reader (clang; tests/fuzz/README.md) --------------------------

@@ -11,6 +11,7 @@
 #include <Eigen/Dense>
 
 #include "engine/io/image_io.h"
+#include "fields/scene/scene_truth.h"
 #include "fields/supervision/set_of_mark.h"
 
 namespace splatrel {
@@ -19,27 +20,15 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-json readJsonFile(const fs::path& p) {
-  std::ifstream f(p);
-  if (!f) throw std::runtime_error(p.string() + ": not found");
-  json j = json::parse(f, nullptr, false);
-  if (j.is_discarded()) throw std::runtime_error(p.string() + ": malformed JSON");
-  return j;
-}
-
 struct Triple {
   int s, o;
   std::string predicate;
 };
 
-// stem -> instance map path, from transforms.json's instance_file_path.
+// stem -> instance map path.
 std::map<std::string, std::string> instanceMaps(const std::string& dataDir) {
-  json t = readJsonFile(fs::path(dataDir) / "transforms.json");
   std::map<std::string, std::string> out;
-  for (const auto& fr : t.at("frames")) {
-    if (!fr.contains("instance_file_path") || !fr.contains("file_path")) continue;
-    out[fs::path(fr["file_path"].get<std::string>()).stem().string()] = (fs::path(dataDir) / fr["instance_file_path"].get<std::string>()).string();
-  }
+  for (const auto& [stem, f] : readSceneMaps(dataDir).frames) out[stem] = f.instance;
   return out;
 }
 }  // namespace
@@ -90,7 +79,7 @@ std::vector<int> kmeans(const Eigen::MatrixXf& X, int k, int iterations) {
 }  // namespace
 
 bool hasSceneGroundTruth(const std::string& dataDir) {
-  if (!fs::exists(fs::path(dataDir) / "relationships.json") || !fs::exists(fs::path(dataDir) / "transforms.json")) return false;
+  if (!hasSceneRelationships(dataDir) || !fs::exists(fs::path(dataDir) / "transforms.json")) return false;
   try {
     return !instanceMaps(dataDir).empty();
   } catch (...) {
@@ -104,14 +93,9 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   if (model.featureChannels != dec.channels)
     throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field's decoders " + std::to_string(dec.channels));
   auto t0 = std::chrono::steady_clock::now();
-  const fs::path relPath = fs::path(dataDir) / "relationships.json";
-  json rj = readJsonFile(relPath);
+  const SceneRelationships truth = readSceneRelationships(dataDir);
   std::vector<Triple> triples;
-  try {
-    for (const auto& r : rj.at("scans").at(0).at("relationships")) triples.push_back({r.at(0).get<int>(), r.at(1).get<int>(), r.at(3).get<std::string>()});
-  } catch (const json::exception& e) {
-    throw std::runtime_error(relPath.string() + ": scans[0].relationships: " + e.what());
-  }
+  for (const auto& t : truth.triples) triples.push_back({t.subject, t.object, t.predicate});
   const auto maps = instanceMaps(dataDir);
   // Embeddings of every predicate and the negatives, once.
   std::set<std::string> predSet;
@@ -124,12 +108,7 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   std::map<std::string, RelationTerms> terms;
   for (const auto& p : preds) terms[p] = relationTerms(dec, p, predVec.at(p), negatives, ro.mode);
   // The scene's class vocabulary (objects of relationships.json), in the semantic basis.
-  std::map<int, std::string> classOf;
-  try {
-    for (const auto& [id, c] : rj.at("scans").at(0).at("objects").items()) classOf[std::stoi(id)] = c.get<std::string>();
-  } catch (const std::exception& e) {
-    throw std::runtime_error(relPath.string() + ": scans[0].objects: " + e.what());
-  }
+  std::map<int, std::string> classOf = truth.classOf;  // operator[] below: ids outside it read as ""
   std::vector<std::string> vocab;
   for (const auto& [id, c] : classOf)
     if (std::find(vocab.begin(), vocab.end(), c) == vocab.end()) vocab.push_back(c);

@@ -43,7 +43,7 @@ Eigen::MatrixXf spanBasis(const std::vector<std::vector<float>>& vectors, int ma
 
 RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::string& dataDir, const FieldOptions& o, uint32_t seed)
     : opt_(o), seed_(seed) {
-  const std::string storePath = o.store.empty() ? (fs::path(dataDir) / "relations" / "store.bin").string() : o.store;
+  const std::string storePath = relationStorePath(dataDir, o.store);
   if (!fs::exists(storePath))
     throw std::runtime_error(storePath + ": no relationship store (build it with `splatrel supervise " + dataDir + "`, or give --store FILE)");
   store_ = RelationshipStore::load(storePath);

@@ -60,7 +60,7 @@ fs::path tinyScene(const fs::path& dir) {
 }
 }  // namespace
 
-TEST_CASE("fit refuses bad flags before it writes anything", "[cli]") {
+TEST_CASE("fit refuses bad flags before it writes anything", "[cli][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_refuse");
   fs::path data = tinyScene(dir);
   struct Case {
@@ -132,7 +132,7 @@ TEST_CASE("config.json records every fit option, --resume reads it back and flag
   fs::remove_all(dir);
 }
 
-TEST_CASE("fit --learn-background: the learned color in config.json, eval renders over it, a damaged one refused", "[cli]") {
+TEST_CASE("fit --learn-background: the learned color in config.json, eval renders over it, a damaged one refused", "[cli][slow]") {
   REQUIRE_SHARED_DATA(beer, "beer-colmap");  // a real capture: opaque photos (the project's scenes have see-through pixels)
   fs::path dir = splatrel::test::freshTempDir("cli_background");
   fs::path data = tinyScene(dir);
@@ -170,7 +170,7 @@ TEST_CASE("fit --learn-background: the learned color in config.json, eval render
   fs::remove_all(dir);
 }
 
-TEST_CASE("render --all-test on a run without test views says how to get them", "[cli]") {
+TEST_CASE("render --all-test on a run without test views says how to get them", "[cli][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_render");
   fs::path data = tinyScene(dir);
   fs::path run = dir / "run";
@@ -193,7 +193,7 @@ TEST_CASE("render --all-test on a run without test views says how to get them", 
   fs::remove_all(dir);
 }
 
-TEST_CASE("query: answers from a fitted field, refuses bad input without writing anything", "[cli][fields]") {
+TEST_CASE("query: answers from a fitted field, refuses bad input without writing anything", "[cli][fields][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_query");
   fs::path data = dir / "scene";
   Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 8 --size 48x48");
@@ -329,7 +329,7 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   fs::remove_all(dir);
 }
 
-TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad input refused without output", "[cli][fields][graph]") {
+TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad input refused without output", "[cli][fields][graph][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_graph");
   fs::path data = dir / "scene";
   Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 12 --size 48x48");
@@ -363,7 +363,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   REQUIRE(runCli("fit " + data.string() + " -o " + plain.string() + " --steps 10 --no-eval").code == 0);
   r = runCli("graph " + plain.string() + " -o " + out.string());
   CHECK(r.code != 0);
-  CHECK(r.output.find("no fields.bin (fit with --fields") != std::string::npos);
+  CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);
   CHECK_FALSE(fs::exists(out));
 
   r = runCli("graph " + run.string() + " -o " + out.string() + " --split");
@@ -530,7 +530,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(html.find(dir.string()) == std::string::npos);  // paths relative to the page, not the machine's
 }
 
-TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1", "[cli]") {
+TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1", "[cli][slow]") {
   for (const std::string cmd : {"fit", "render", "eval", "query", "graph", "segment", "report", "serve", "export", "scene", "make-scenes",
                                 "bench", "som", "ask", "supervise", "devices"}) {
     for (const std::string& form : {cmd + " --help", cmd + " -h", "help " + cmd}) {
@@ -624,7 +624,7 @@ TEST_CASE("docs/cli.md's flag reference is the option tables' (help --markdown),
   CHECK(checked >= 40);
 }
 
-TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overwrite, which leaves nothing stale", "[cli]") {
+TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overwrite, which leaves nothing stale", "[cli][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_overwrite");
   fs::path data = tinyScene(dir), run = dir / "run";
   REQUIRE(runCli("fit " + data.string() + " -o " + run.string() + " --steps 20 --log-every 10 --test-every 4 --init-points 200").code == 0);
@@ -661,7 +661,7 @@ TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overw
   fs::remove_all(dir);
 }
 
-TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog loads back and starts a fit with --init-ply", "[cli]") {
+TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog loads back and starts a fit with --init-ply", "[cli][slow]") {
   const std::string tool = splatrel::test::splatTransform();
   if (tool.empty()) return;
   fs::path dir = splatrel::test::freshTempDir("cli_splat_transform");

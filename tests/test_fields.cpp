@@ -272,7 +272,7 @@ FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir
 }
 }  // namespace
 
-TEST_CASE("fields on the default scene: relation queries on held-out views beat chance by far", "[fields][fit]") {
+TEST_CASE("fields on the default scene: relation queries on held-out views beat chance by far", "[fields][fit][slow]") {
   fs::path dir = supervisedScene("fields_fit", 32, 96, true);  // the teacher's default noise
   DatasetOptions d;
   Dataset ds = loadDataset(dir.string(), d);
@@ -398,21 +398,21 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
 
 // CI runs the default teacher noise on the kitchen and the office and the clean teacher on the living room; the clean
 // kitchen and office (the hidden tag [full], 105 s more) run with `splatrel_tests "[full]"` (README).
-TEST_CASE("fields meet the goals on the kitchen with default teacher noise", "[fields][fit][scenes]") {
+TEST_CASE("fields meet the goals on the kitchen with default teacher noise", "[fields][fit][scenes][slow]") {
   sceneFieldsMeetGoals("kitchen", true, 0.80, 0.50, 0.90, GraphGoals{0.70, 0.70, 0.75, 0.15, 0.0, 0.45, 0.40, 0.6, 0.45, 0.35});
 }
-TEST_CASE("fields meet the goals on the office with default teacher noise", "[fields][fit][scenes]") {
+TEST_CASE("fields meet the goals on the office with default teacher noise", "[fields][fit][scenes][slow]") {
   sceneFieldsMeetGoals("office", true, 0.80, 0.50, 0.90, GraphGoals{0.65, 0.50, 0.50, 0.10, 0.0, 0.62, 0.45, 0.6, 0.50, 0.40});
 }
 TEST_CASE("fields meet the goals on the kitchen and the office without teacher noise", "[.full][fields][fit][scenes]") {
   sceneFieldsMeetGoals("kitchen", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.55, 0.60, 0.0, 0.0, 0.45, 0.35});
   sceneFieldsMeetGoals("office", false, 0.90, 0.60, 0.95, GraphGoals{0.65, 0.50, 0.50, 0.0, 0.0, 0.70, 0.55});
 }
-TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes]") {
+TEST_CASE("fields meet the goals on the living room without teacher noise", "[fields][fit][scenes][slow]") {
   sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45, 0.6, 0.45, 0.35});
 }
 
-TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism]") {
+TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism][slow]") {
   fs::path dir = supervisedScene("fields_det", 12, 48, true);
   DatasetOptions d;
   d.testEvery = 0;

@@ -49,7 +49,7 @@ std::vector<View> every(const std::vector<View>& v, size_t k) {
 }
 }  // namespace
 
-TEST_CASE("fit on lego-200 (short) reaches its PSNR bound on held-out views", "[fit]") {
+TEST_CASE("fit on lego-200 (short) reaches its PSNR bound on held-out views", "[fit][slow]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
   DatasetOptions d;
   d.downscale = 2;
@@ -73,7 +73,7 @@ TEST_CASE("fit on lego-200 (short) reaches its PSNR bound on held-out views", "[
   fs::remove_all(run);
 }
 
-TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR floor on held-out views", "[fit]") {
+TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR floor on held-out views", "[fit][slow]") {
   REQUIRE_SHARED_DATA(dir, "beer-colmap");
   DatasetOptions d;
   d.downscale = 8;  // 90x160; the every-8th-image split of the CLI: 62 train, 9 test views
@@ -99,7 +99,7 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
   fs::remove_all(run);
 }
 
-TEST_CASE("fit on beer-colmap without its SfM points (random initialization) reaches its PSNR floor", "[fit]") {
+TEST_CASE("fit on beer-colmap without its SfM points (random initialization) reaches its PSNR floor", "[fit][slow]") {
   // A capture with transforms.json and no point cloud starts from random points: the case issue 34 found a loss
   // on. `splatrel fit beer-colmap --downscale 8 --steps 1000 --init random --init-points 10000` (the capture preset).
   REQUIRE_SHARED_DATA(dir, "beer-colmap");
@@ -128,7 +128,7 @@ TEST_CASE("fit on beer-colmap without its SfM points (random initialization) rea
   fs::remove_all(run);
 }
 
-TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism]") {
+TEST_CASE("same seed gives byte-identical PLY, resume continues to the same result", "[fit][determinism][slow]") {
   REQUIRE_SHARED_DATA(dir, "lego-200");
   // The default strategy; then MCMC with random backgrounds (lego's RGBA images re-composited), per-view
   // appearance and the 3D filter, whose states the checkpoint carries.
@@ -236,7 +236,7 @@ TEST_CASE("the refinement schedule leaves the last fifth of every run to optimiz
   CHECK_FALSE(RefineSchedule::of(o).refines(15000));
 }
 
-TEST_CASE("a fit whose step count is the opacity reset interval scores like one 100 steps shorter", "[fit][schedule]") {
+TEST_CASE("a fit whose step count is the opacity reset interval scores like one 100 steps shorter", "[fit][schedule][slow]") {
   VulkanContext& ctx = test::gpu();
   fs::path dir = test::freshTempDir("fit_reset");
   SceneDatasetOptions so;

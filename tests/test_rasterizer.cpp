@@ -315,7 +315,7 @@ TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU r
   CHECK(ctx.validationMessages() == 0);
 }
 
-TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of each pixel's |dL/dmean2d|, the rest unchanged", "[rasterizer]") {
+TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of each pixel's |dL/dmean2d|, the rest unchanged", "[rasterizer][slow]") {
   // The backward is linear in the pixel gradients and a pixel's term depends on its own gradient only: the term of
   // pixel p is the mean2d gradient of a backward whose pixel gradients are zero but at p.
   VulkanContext& ctx = test::gpu();

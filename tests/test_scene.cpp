@@ -391,7 +391,7 @@ TEST_CASE("a .glb file loads the same scene as its .gltf", "[scene]") {
   CHECK_THROWS_WITH(loadGltfScene(glb), Catch::Contains(glb));
 }
 
-TEST_CASE("the lounge (a closed room): the default rig stays inside, every object is in >= 5 of 100 views, no surface holes", "[scene]") {
+TEST_CASE("the lounge (a closed room): the default rig stays inside, every object is in >= 5 of 100 views, no surface holes", "[scene][slow]") {
   VulkanContext& ctx = test::gpu();
   const SceneMesh s = loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/lounge.gltf");
   REQUIRE(s.objects.size() >= 40);

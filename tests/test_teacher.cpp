@@ -152,7 +152,7 @@ TEST_CASE("noise-free teacher: masks are the instance map and answers are the vi
   fs::remove_all(dir);
 }
 
-TEST_CASE("teacher noise: rates measured from the files are within 2 points of the configured ones", "[teacher]") {
+TEST_CASE("teacher noise: rates measured from the files are within 2 points of the configured ones", "[teacher][slow]") {
   SceneMesh s = livingRoom();
   SceneDatasetOptions o;
   o.views = 200;  // Bernoulli noise: ~2000 objects and ~4000 predicates put 2 points at about 3 sigma

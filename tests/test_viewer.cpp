@@ -243,7 +243,7 @@ void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir)
 }
 }  // namespace
 
-TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 of them at once, never a file outside the run", "[viewer]") {
+TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 of them at once, never a file outside the run", "[viewer][slow]") {
   curl_global_init(CURL_GLOBAL_DEFAULT);
   const fs::path dir = splatrel::test::freshTempDir("serve_api");
   const fs::path run = fittedRun(dir, 8, 48, 60);
@@ -357,7 +357,7 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
   fs::remove_all(dir);
 }
 
-TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked object hot over its ground truth", "[viewer][browser]") {
+TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked object hot over its ground truth", "[viewer][browser][slow]") {
   const fs::path script = fs::path(SPLATREL_SOURCE_DIR) / "tests/browser/viewer_test.mjs";
   const char* chromiumEnv = std::getenv("CHROMIUM");
   const std::string chromium = chromiumEnv ? chromiumEnv : "/usr/bin/chromium";

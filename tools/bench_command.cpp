@@ -254,7 +254,7 @@ double median(std::vector<double> v) {
 // at 256x256 and per-Gaussian relevancy at the run's size and at >= 100k Gaussians. Medians after one warm-up.
 void benchFields(VulkanContext& ctx, const std::string& run, int steps, double peak) {
   RunFiles rf = loadRun(run);
-  FieldDecoders dec = FieldDecoders::load((std::filesystem::path(run) / "fields.bin").string());
+  FieldDecoders dec = loadRunFields(rf, run);
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
   const View& view = ds.train[0];
   const uint32_t C = rf.model.featureChannels;

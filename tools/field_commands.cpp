@@ -17,6 +17,7 @@
 #include "engine/io/ply_io.h"
 #include "fields/field_eval.h"
 #include "fields/field_query.h"
+#include "fields/scene/scene_truth.h"
 #include "fields/supervision/class_match.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/cli_args.h"
@@ -41,9 +42,7 @@ RelevancyMode relevancyModeFlag(const std::string& v) {
 
 int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder, const std::string& relevancy) {
   RunFiles rf = loadRun(run);
-  FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
-  if (rf.model.featureChannels != dec.channels)
-    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
+  FieldDecoders dec = loadRunFields(rf, run);
   if (!hasSceneGroundTruth(rf.dataDir))
     throw std::runtime_error(rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
@@ -230,9 +229,7 @@ int cmdQuery(int argc, char** argv) {
     if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
   }
   RunFiles rf = loadRun(run);
-  FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
-  if (rf.model.featureChannels != dec.channels)
-    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(dec.channels));
+  FieldDecoders dec = loadRunFields(rf, run);
   auto enc = queryTextEncoder(dec, o.textEncoder, textEncoderKeyFromEnvironment());
   if (!objects.empty() && !dec.hasSemantic())
     throw std::runtime_error(run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
@@ -257,31 +254,18 @@ int cmdQuery(int argc, char** argv) {
   // Instance maps of scene datasets give per-instance scores (and --click-object its pixel).
   std::vector<uint16_t> inst;
   std::map<int, std::string> names;
-  try {
-    json t = json::parse(std::ifstream(fs::path(rf.dataDir) / "transforms.json"), nullptr, false);
-    const std::string stem = fs::path(view.imagePath).stem().string();
-    if (!has("camera") && !t.is_discarded() && t.contains("frames"))
-      for (const auto& fr : t["frames"])
-        if (fr.contains("instance_file_path") && fs::path(fr.value("file_path", "")).stem() == stem) {
-          int w, h, ch;
-          auto m = loadPng16((fs::path(rf.dataDir) / fr["instance_file_path"].get<std::string>()).string(), &w, &h, &ch);
-          if (w == view.camera.width && h == view.camera.height && ch == 1) inst = std::move(m);
-        }
-    json oj = json::parse(std::ifstream(fs::path(rf.dataDir) / "objects.json"), nullptr, false);
-    if (!oj.is_discarded() && oj.contains("objects"))
-      for (const auto& o : oj["objects"]) names[o.value("id", 0)] = o.value("name", "");
-  } catch (const json::exception& e) {
-    throw std::runtime_error(rf.dataDir + ": transforms.json or objects.json: " + e.what());
-  }
   std::vector<std::tuple<int, int, std::string>> truth;  // (subject, object, predicate) of relationships.json
-  try {
-    json rj = json::parse(std::ifstream(fs::path(rf.dataDir) / "relationships.json"), nullptr, false);
-    if (!rj.is_discarded() && rj.contains("scans") && rj["scans"].is_array() && !rj["scans"].empty())
-      for (const auto& r : rj["scans"][0].value("relationships", json::array()))
-        if (r.is_array() && r.size() >= 4) truth.emplace_back(r[0].get<int>(), r[1].get<int>(), r[3].get<std::string>());
-  } catch (const json::exception& e) {
-    throw std::runtime_error(rf.dataDir + "/relationships.json: " + e.what());
+  if (!has("camera") && fs::exists(fs::path(rf.dataDir) / "transforms.json")) {
+    const auto maps = readSceneMaps(rf.dataDir).frames;
+    if (auto it = maps.find(fs::path(view.imagePath).stem().string()); it != maps.end()) {
+      int w, h, ch;
+      auto m = loadPng16(it->second.instance, &w, &h, &ch);
+      if (w == view.camera.width && h == view.camera.height && ch == 1) inst = std::move(m);
+    }
   }
+  for (const auto& o : readSceneObjects(rf.dataDir)) names[o.id] = o.name;
+  if (hasSceneRelationships(rf.dataDir))
+    for (const auto& t : readSceneRelationships(rf.dataDir).triples) truth.emplace_back(t.subject, t.object, t.predicate);
   int cx = int(cxf), cy = int(cyf);
   if (has("click_object")) {
     const std::string want = o.clickObject;

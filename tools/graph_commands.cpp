@@ -184,10 +184,7 @@ GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
   if (!o.predicates.empty()) s.predicateNames = readVocabularyFile(o.predicates);
   s.rf = loadRun(run);
   const fs::path fieldsPath = fs::path(run) / "fields.bin";
-  if (!fs::exists(fieldsPath)) throw std::runtime_error(run + ": no fields.bin (fit with --fields to train the relationship field)");
-  s.dec = FieldDecoders::load(fieldsPath.string());
-  if (s.rf.model.featureChannels != s.dec.channels)
-    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(s.rf.model.featureChannels) + " feature channels, fields.bin " + std::to_string(s.dec.channels));
+  s.dec = loadRunFields(s.rf, run);
   if (!s.dec.hasSemantic()) throw std::runtime_error(fieldsPath.string() + " has no semantic head (its store held no class names): instances cannot be labelled");
   if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
@@ -228,7 +225,7 @@ json stagesJsonOf(const GraphSetup& s) {
 }  // namespace
 
 std::string storePathOf(const RunFiles& rf) {
-  return rf.options.fields.store.empty() ? (fs::path(rf.dataDir) / "relations" / "store.bin").string() : rf.options.fields.store;
+  return relationStorePath(rf.dataDir, rf.options.fields.store);
 }
 
 void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {

@@ -14,6 +14,7 @@
 #include "engine/io/base64.h"
 #include "engine/io/dataset.h"
 #include "engine/io/image_io.h"
+#include "engine/io/json_file.h"
 #include "engine/train/evaluate.h"
 #include "engine/vulkan/vulkan_context.h"
 #include "fields/supervision/supervision_pipeline.h"
@@ -49,7 +50,7 @@ std::string edgesPerObject(const json& sg) {
     const int id = n.value("id", 0);
     std::string list;
     for (const auto& x : out[id]) list += (list.empty() ? "" : "; ") + x;
-    h << "<tr><td>" << id << "</td><td>" << esc(label[id]) << "</td><td>" << n.value("gaussians", 0) << "</td><td>" << (list.empty() ? "-" : esc(list))
+    h << "<tr><td>" << id << "</td><td class=\"t\">" << esc(label[id]) << "</td><td>" << n.value("gaussians", 0) << "</td><td class=\"t\">" << (list.empty() ? "-" : esc(list))
       << "</td><td>" << in[id] << "</td></tr>\n";
   }
   h << "</table>\n";
@@ -86,13 +87,7 @@ std::string figure(const fs::path& p, const std::string& caption) {
   return figureBytes(readFileBytes(p.string()), p.extension() == ".svg" ? "image/svg+xml" : "image/png", caption);
 }
 
-json readJsonIf(const fs::path& p) {
-  if (!fs::exists(p)) return nullptr;
-  std::ifstream f(p);
-  json j = json::parse(f, nullptr, false);
-  if (j.is_discarded()) throw std::runtime_error(p.string() + ": malformed JSON");
-  return j;
-}
+json readJsonIf(const fs::path& p) { return fs::exists(p) ? readJsonFile(p.string()) : json(nullptr); }
 
 double getNum(const json& j, std::initializer_list<const char*> path) {
   const json* x = &j;
@@ -245,7 +240,7 @@ int cmdReport(int argc, char** argv) {
   std::ostringstream h;
   h << "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>splatrel report: " << esc(pagePath(run, parent)) << "</title>\n"
     << "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:0.5em 0}"
-       "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}"
+       "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child,td.t{text-align:left}"
        "figure{display:inline-block;margin:6px;vertical-align:top;max-width:100%}.pic{max-width:1180px;overflow:hidden}"
        ".pic img{max-width:100%;cursor:zoom-in}.pic.full{overflow:auto}.pic.full img{max-width:none;cursor:zoom-out}"
        "figcaption{font-size:0.85em;color:#555}.miss{color:#999}.chart{margin-right:12px}</style></head><body>\n";

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "engine/io/json_file.h"
 #include "engine/io/ply_io.h"
 
 namespace splatrel {
@@ -19,13 +20,8 @@ const options::Table<FitCommandOptions>& fitCommandTable() {
 
 json readRunConfig(const std::string& run) {
   std::string p = (fs::path(run) / "config.json").string();
-  std::ifstream f(p);
-  if (!f) throw std::runtime_error(p + ": not found (is " + run + " a splatrel fit output folder?)");
-  try {
-    return json::parse(f);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(p + ": malformed JSON: " + e.what());
-  }
+  if (!fs::exists(p)) throw std::runtime_error(p + ": not found (is " + run + " a splatrel fit output folder?)");
+  return readJsonFile(p);
 }
 
 DatasetOptions runDatasetOptions(const FitCommandOptions& fitted, const json& config, const std::string& configPath) {
@@ -62,6 +58,14 @@ RunFiles loadRun(const std::string& run) {
   if (!fs::exists(ply)) throw std::runtime_error(ply + ": not found (has the fit finished?)");
   r.model = readGaussianPly(ply, &r.shDegree);
   return r;
+}
+
+FieldDecoders loadRunFields(const RunFiles& rf, const std::string& run) {
+  FieldDecoders dec = FieldDecoders::load((fs::path(run) / "fields.bin").string());
+  if (rf.model.featureChannels != dec.channels)
+    throw std::runtime_error(run + ": point_cloud.ply has " + std::to_string(rf.model.featureChannels) + " feature channels, fields.bin " +
+                             std::to_string(dec.channels));
+  return dec;
 }
 
 }  // namespace splatrel

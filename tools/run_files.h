@@ -9,6 +9,7 @@
 #include "engine/options/option_table.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/train/fit_options.h"
+#include "fields/field_decoders.h"
 #include "fields/field_options.h"
 
 namespace splatrel {
@@ -39,5 +40,8 @@ struct RunFiles {
 };
 // Reads RUN/config.json and RUN/point_cloud.ply; throws naming the file when either is missing or broken.
 RunFiles loadRun(const std::string& run);
+// RUN/fields.bin, its channel count checked against the run's PLY; throws naming the file (a run fitted without
+// --fields has none).
+FieldDecoders loadRunFields(const RunFiles& rf, const std::string& run);
 
 }  // namespace splatrel

@@ -19,6 +19,7 @@
 #include "engine/train/fit_preset.h"
 #include "engine/train/trainer.h"
 #include "fields/relation_field.h"
+#include "fields/supervision/supervision_layout.h"
 #include "tools/bench_command.h"
 #include "tools/cli_args.h"
 #include "tools/field_commands.h"
@@ -220,7 +221,7 @@ int cmdFit(int argc, char** argv) {
   if (opt.fields.enabled) {
     fields = std::make_unique<RelationFieldObjective>(ds, data, opt.fields, fo.seed);
     std::printf("fields: %u latent channels, store %s (%zu images, %zu embeddings, encoder %s), %zu of %zu training views supervised, relation basis %ld, from step %d\n",
-                fo.featureChannels, opt.fields.store.empty() ? (fs::path(data) / "relations" / "store.bin").c_str() : opt.fields.store.c_str(),
+                fo.featureChannels, relationStorePath(data, opt.fields.store).c_str(),
                 fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
                 ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
   }

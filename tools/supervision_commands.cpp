@@ -8,6 +8,7 @@
 
 #include "engine/io/image_io.h"
 #include "fields/supervision/mask_io.h"
+#include "fields/supervision/supervision_layout.h"
 #include "fields/supervision/supervision_pipeline.h"
 #include "tools/cli_args.h"
 #include "tools/environment.h"
@@ -110,7 +111,7 @@ int cmdSupervise(int argc, char** argv) {
   if (a.positional().size() != 1) throw cli::UsageError("supervise takes one DATA folder");
   const std::string data = a.positional()[0];
   const int factor = o.factor;
-  const std::string out = o.output.empty() ? (fs::path(data) / "relations" / "store.bin").string() : o.output;
+  const std::string out = relationStorePath(data, o.output);
   const std::string cache = o.cache.empty() ? (fs::path(data) / "relations" / "embedding_cache").string() : o.cache;
   CachedTextEncoder enc(makeTextEncoder(o.textEncoder, o.embeddingModel, textEncoderKeyFromEnvironment()), cache);
   SuperviseReport rep;

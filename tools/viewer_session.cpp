@@ -15,6 +15,7 @@
 
 #include "engine/io/base64.h"
 #include "fields/graph/segmentation.h"
+#include "fields/scene/scene_truth.h"
 #include "fields/supervision/class_match.h"
 #include "fields/supervision/set_of_mark.h"
 #include "tools/relevancy_pictures.h"
@@ -96,13 +97,7 @@ ViewerSession::ViewerSession(const GraphCommandOptions& options, const std::stri
       views_.push_back(std::move(v));
     }
   }
-  try {
-    json oj = json::parse(std::ifstream(fs::path(rf_.dataDir) / "objects.json"), nullptr, false);
-    if (!oj.is_discarded() && oj.contains("objects") && oj["objects"].is_array())
-      for (const auto& o : oj["objects"]) objects_.emplace_back(o.value("id", 0), o.value("name", ""));
-  } catch (const json::exception& e) {
-    throw std::runtime_error(rf_.dataDir + "/objects.json: " + e.what());
-  }
+  for (const auto& o : readSceneObjects(rf_.dataDir)) objects_.emplace_back(o.id, o.name);
   ctx_ = std::make_unique<VulkanContext>(contextOptions(setup_ ? setup_->device : std::string()));
   raster_ = std::make_unique<SplatRasterizer>(*ctx_, rf_.model.featureChannels);
   dev_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "serve.");
@@ -351,16 +346,13 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
 }
 
 std::vector<uint16_t> ViewerSession::instanceMap(const SessionView& v) const {
-  json t = json::parse(std::ifstream(fs::path(rf_.dataDir) / "transforms.json"), nullptr, false);
-  const std::string stem = fs::path(v.view.imagePath).stem().string();
-  if (!t.is_discarded() && t.contains("frames") && t["frames"].is_array())
-    for (const auto& fr : t["frames"])
-      if (fr.is_object() && fr.contains("instance_file_path") && fr["instance_file_path"].is_string() &&
-          fs::path(fr.value("file_path", "")).stem() == stem) {
-        int w, h, ch;
-        auto m = loadPng16((fs::path(rf_.dataDir) / fr["instance_file_path"].get<std::string>()).string(), &w, &h, &ch);
-        if (w == v.view.camera.width && h == v.view.camera.height && ch == 1) return m;
-      }
+  if (!fs::exists(fs::path(rf_.dataDir) / "transforms.json")) return {};
+  const auto maps = readSceneMaps(rf_.dataDir).frames;
+  auto it = maps.find(fs::path(v.view.imagePath).stem().string());
+  if (it == maps.end()) return {};
+  int w, h, ch;
+  auto m = loadPng16(it->second.instance, &w, &h, &ch);
+  if (w == v.view.camera.width && h == v.view.camera.height && ch == 1) return m;
   return {};
 }
 

@@ -11,45 +11,28 @@
 #include <tuple>
 
 #include "engine/io/image_io.h"
+#include "engine/io/json_file.h"
+#include "fields/scene/scene_truth.h"
 
 namespace splatrel {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-namespace {
-json readJson(const fs::path& p) {
-  std::ifstream f(p);
-  if (!f) throw std::runtime_error(p.string() + ": not found");
-  json j = json::parse(f, nullptr, false);
-  if (j.is_discarded()) throw std::runtime_error(p.string() + ": malformed JSON");
-  return j;
-}
-}  // namespace
-
 GroundTruthGraph loadGroundTruthGraph(const std::string& dataDir) {
-  const fs::path path = fs::path(dataDir) / "relationships.json";
-  json j = readJson(path);
+  const SceneRelationships r = readSceneRelationships(dataDir);
   GroundTruthGraph g;
-  try {
-    const json& scan = j.at("scans").at(0);
-    for (const auto& [id, c] : scan.at("objects").items()) g.classOf[std::stoi(id)] = c.get<std::string>();
-    for (const auto& r : scan.at("relationships")) g.triples.push_back({r.at(0).get<int>(), r.at(1).get<int>(), r.at(3).get<std::string>()});
-  } catch (const std::exception& e) {
-    throw std::runtime_error(path.string() + ": scans[0]: " + e.what());
-  }
+  g.classOf = r.classOf;
+  for (const auto& t : r.triples) g.triples.push_back({t.subject, t.object, t.predicate});
   return g;
 }
 
 std::vector<int> gaussianGroundTruth(const GaussianModel& m, const std::vector<View>& views, const std::string& dataDir) {
-  const fs::path tpath = fs::path(dataDir) / "transforms.json";
-  json t = readJson(tpath);
-  const double unit = t.value("depth_unit_scale_factor", 0.001);
+  const SceneMaps sceneMaps = readSceneMaps(dataDir);
+  const double unit = sceneMaps.depthUnit;
   std::map<std::string, std::pair<std::string, std::string>> maps;  // stem -> (instance map, depth map)
-  for (const auto& fr : t.at("frames"))
-    if (fr.contains("instance_file_path") && fr.contains("depth_file_path") && fr.contains("file_path"))
-      maps[fs::path(fr["file_path"].get<std::string>()).stem().string()] = {
-          (fs::path(dataDir) / fr["instance_file_path"].get<std::string>()).string(), (fs::path(dataDir) / fr["depth_file_path"].get<std::string>()).string()};
+  for (const auto& [stem, f] : sceneMaps.frames)
+    if (!f.depth.empty()) maps[stem] = {f.instance, f.depth};
   const size_t N = m.count;
   const auto& mean = m.group(ParamGroup::Means);
   std::vector<std::map<int, int>> votes(N);
@@ -232,7 +215,7 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
 }
 
 std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path) {
-  json j = readJson(path);
+  json j = readJsonFile(path);
   std::vector<SegmentationQuery> out;
   try {
     for (const auto& q : j.at("queries")) {

@@ -10,6 +10,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "fields/scene/scene_truth.h"
+
 namespace splatrel {
 
 using nlohmann::json;
@@ -48,36 +50,19 @@ std::vector<std::string> readVocabularyFile(const std::string& path) {
 }
 
 std::vector<std::string> sceneClassVocabulary(const std::string& dataDir) {
-  const std::string path = dataDir + "/objects.json";
   std::vector<std::string> out;
-  std::ifstream in(path);
-  if (!in) return out;
   std::set<std::string> seen;
-  try {
-    const json j = json::parse(in);
-    for (const auto& o : j.at("objects"))
-      if (seen.insert(o.at("class").get<std::string>()).second) out.push_back(o.at("class").get<std::string>());
-  } catch (const json::exception& e) {
-    throw std::runtime_error(path + ": " + e.what());
-  }
+  for (const auto& o : readSceneObjects(dataDir))
+    if (seen.insert(o.className).second) out.push_back(o.className);
   return out;
 }
 
 std::vector<std::string> scenePredicateVocabulary(const std::string& dataDir) {
-  const std::string path = dataDir + "/relationships.json";
-  std::vector<std::string> out;
-  std::ifstream in(path);
-  if (!in) return out;
-  try {
-    const json j = json::parse(in);
-    if (!j.contains("predicates")) return out;
-    std::set<std::string> seen{"none"};
-    out.push_back("none");
-    for (const auto& p : j.at("predicates"))
-      if (seen.insert(p.get<std::string>()).second) out.push_back(p.get<std::string>());
-  } catch (const json::exception& e) {
-    throw std::runtime_error(path + ": predicates: " + e.what());
-  }
+  if (!hasSceneRelationships(dataDir)) return {};
+  std::vector<std::string> out{"none"};
+  std::set<std::string> seen{"none"};
+  for (const auto& p : readSceneRelationships(dataDir).predicates)
+    if (seen.insert(p).second) out.push_back(p);
   return out.size() > 1 ? out : std::vector<std::string>{};
 }
 

@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/io/json_file.h"
+
 namespace splatrel {
 
 namespace fs = std::filesystem;
@@ -15,16 +17,16 @@ using nlohmann::json;
 std::string somDir(const std::string& dataDir) { return (fs::path(dataDir) / "som").string(); }
 std::string somImagePath(const std::string& dataDir, const std::string& stem) { return (fs::path(somDir(dataDir)) / (stem + ".png")).string(); }
 
+std::string relationStorePath(const std::string& dataDir, const std::string& given) {
+  return given.empty() ? (fs::path(dataDir) / "relations" / "store.bin").string() : given;
+}
+
 std::vector<SupervisionFrame> supervisionFrames(const std::string& dataDir, const std::string& answersDir) {
   fs::path root(dataDir);
   fs::path tj = root / "transforms.json";
   if (!fs::exists(tj)) tj = root / "transforms_train.json";
   if (!fs::exists(tj)) throw std::runtime_error(dataDir + ": no transforms.json or transforms_train.json");
-  std::ifstream f(tj);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  json j = json::parse(ss.str(), nullptr, false);
-  if (j.is_discarded()) throw std::runtime_error(tj.string() + ": not valid JSON");
+  const json j = readJsonFile(tj.string());
   if (!j.contains("frames") || !j["frames"].is_array()) throw std::runtime_error(tj.string() + ": field 'frames' missing or not a list");
   auto firstExisting = [](std::initializer_list<fs::path> c) {
     for (const auto& p : c)

@@ -21,4 +21,8 @@ std::vector<SupervisionFrame> supervisionFrames(const std::string& dataDir, cons
 std::string somDir(const std::string& dataDir);
 std::string somImagePath(const std::string& dataDir, const std::string& stem);
 
+// The relationship store `supervise` writes and `fit --fields` reads: `given` (--store, -o) where set, else
+// DATA/relations/store.bin.
+std::string relationStorePath(const std::string& dataDir, const std::string& given = "");
+
 }  // namespace splatrel

@@ -149,3 +149,34 @@ TEST_CASE("edge rules: evidence of other instances is refused", "[graph]") {
   f.ev.instanceIds = {1, 3};
   CHECK_THROWS_AS(keepEdges(f.g, f.ev, kPredicates), std::invalid_argument);
 }
+
+TEST_CASE("fused labels: the views that name an instance outvote a field prior worth k views, an unnamed instance keeps the field's", "[graph]") {
+  const std::vector<std::string> classes{"cup", "saucer", "table"};
+  PredictedGraph g;
+  TeacherEvidence ev;
+  for (int id = 1; id <= 3; ++id) {
+    GraphInstance inst;
+    inst.id = id;
+    inst.classProbs = {0.7f, 0.2f, 0.1f};  // the field says cup for all three
+    inst.tags = {{"cup", 0.7f}, {"saucer", 0.2f}};
+    g.instances.push_back(inst);
+    ev.instanceIds.push_back(id);
+  }
+  ev.classVotes = {{3, 0, 0}, {0, 3, 0}, {0, 0, 0}};  // views named 1 a cup and 2 a saucer; 3 was never named
+  CHECK(fuseLabels(g, ev, classes, 2.0f) == 1);
+  CHECK(g.instances[0].label() == "cup");
+  CHECK(g.instances[0].labelScore() == Approx((3 + 2 * 0.7) / 5.0));
+  CHECK(g.instances[1].label() == "saucer");
+  CHECK(g.instances[1].labelScore() == Approx((3 + 2 * 0.2) / 5.0));
+  CHECK(g.instances[1].tags.size() == 2);
+  CHECK(g.instances[1].tags[1].first == "cup");
+  CHECK(g.instances[2].label() == "cup");  // no view: the field's
+  CHECK(g.instances[2].classProbs[0] == Approx(0.7f));
+  // One view against a prior worth 10: the field stands.
+  ev.classVotes = {{0, 0, 0}, {0, 0, 0}, {0, 1, 0}};
+  CHECK(fuseLabels(g, ev, classes, 10.0f) == 0);
+  CHECK(g.instances[2].label() == "cup");
+  // Evidence of other instances is refused.
+  ev.instanceIds = {1, 2};
+  CHECK_THROWS(fuseLabels(g, ev, classes, 2.0f));
+}

@@ -230,6 +230,7 @@ std::string storePathOf(const RunFiles& rf) {
 
 void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   s.edgeReport = EdgeRuleReport{};
+  s.labelsFused = 0;
   s.go.evidence = nullptr;
   s.evidence.reset();
   s.edgeRuleUsed = "threshold";
@@ -248,6 +249,7 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
                                                                     classes, s.predicateNames));
   s.stage("teacher evidence");
   if (s.edgeRule != "fused") return;
+  s.labelsFused = fuseLabels(g, *s.evidence, s.classNames, s.edges.fieldViews);
   s.go.evidence = s.evidence.get();
   s.edgeReport = keepEdges(g, *s.evidence, s.predicateNames, s.edges);
   s.edgeRuleUsed = "fused";
@@ -368,7 +370,7 @@ int cmdGraph(int argc, char** argv) {
                {"edge_rule_removed", {{"unseen_pairs", setup.edgeReport.unseenPairs}, {"fused_kept", setup.edgeReport.fused}, {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
                                       {"comparative_conflicts", setup.edgeReport.comparativeConflicts}, {"support_cycles", setup.edgeReport.supportCycles},
                                       {"support_on_own_part", setup.edgeReport.supportOnOwnPart}}},
-               {"field_views", setup.edges.fieldViews}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
+               {"field_views", setup.edges.fieldViews}, {"labels_changed_by_views", setup.labelsFused}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
                {"classes", classNames}, {"predicates", predicateNames}, {"relevancy_rule", rel}, {"text_encoder", enc->id()},
                {"clustered_gaussians", rf.model.count - size_t(std::count(g.gaussianInstance.begin(), g.gaussianInstance.end(), 0))},
                {"gaussians", rf.model.count}};

@@ -54,6 +54,7 @@ struct GraphSetup {
   std::string edgeRuleUsed = "threshold";
   std::shared_ptr<TeacherEvidence> evidence;
   EdgeRuleReport edgeReport;
+  int labelsFused = 0;  // fused rule: instances whose label the teacher's views changed (fuseLabels)
   // Seconds per stage (load, observe masks, lift latents, ...), in order: graph and eval print them.
   std::vector<std::pair<std::string, double>> stages;
   std::chrono::steady_clock::time_point last = std::chrono::steady_clock::now();

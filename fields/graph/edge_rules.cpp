@@ -138,4 +138,32 @@ EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std
   return rep;
 }
 
+int fuseLabels(PredictedGraph& g, const TeacherEvidence& ev, const std::vector<std::string>& classes, float fieldViews) {
+  if (ev.instanceIds.size() != g.instances.size() || ev.classVotes.size() != g.instances.size())
+    throw std::invalid_argument("fuseLabels: the evidence is of other instances");
+  const float k = std::max(0.0f, fieldViews);
+  int changed = 0;
+  for (size_t row = 0; row < g.instances.size(); ++row) {
+    GraphInstance& inst = g.instances[row];
+    if (ev.instanceIds[row] != inst.id) throw std::invalid_argument("fuseLabels: the evidence is of other instances");
+    const std::vector<double>& votes = ev.classVotes[row];
+    if (votes.size() != classes.size() || inst.classProbs.size() != classes.size()) throw std::invalid_argument("fuseLabels: vocabularies differ");
+    double named = 0;
+    for (double v : votes) named += v;
+    if (named <= 0) continue;
+    std::vector<float> fused(classes.size());
+    for (size_t c = 0; c < classes.size(); ++c) fused[c] = float((votes[c] + double(k) * inst.classProbs[c]) / (named + double(k)));
+    std::vector<size_t> order(classes.size());
+    for (size_t c = 0; c < order.size(); ++c) order[c] = c;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return fused[a] > fused[b]; });
+    const std::string before = inst.tags.empty() ? std::string() : inst.label();
+    const size_t n = std::max<size_t>(1, inst.tags.size());
+    inst.tags.clear();
+    for (size_t i = 0; i < order.size() && i < n; ++i) inst.tags.push_back({classes[order[i]], fused[order[i]]});
+    inst.classProbs = std::move(fused);
+    changed += inst.label() != before;
+  }
+  return changed;
+}
+
 }  // namespace splatrel

@@ -41,4 +41,12 @@ struct EdgeRuleReport {
 EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& evidence, const std::vector<std::string>& predicates,
                          const EdgeRuleOptions& options = {});
 
+// The labels by the same rule: class c of an instance scores (marks the teacher named c + k p_c) / (its named marks
+// + k), p the field's class probabilities, k = fieldViews; an instance no view named keeps the field's. Small
+// objects beside a larger one of another class (a saucer under a cup) have latents their neighbour's pull, while
+// the views that mark them say what they are. Rewrites each instance's classProbs and tags (as many as it had);
+// returns the instances whose label changed. `evidence` rows are the graph's instances; `classes` the vocabulary
+// the evidence and the graph were built with.
+int fuseLabels(PredictedGraph& g, const TeacherEvidence& evidence, const std::vector<std::string>& classes, float fieldViews);
+
 }  // namespace splatrel

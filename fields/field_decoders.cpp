@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "engine/io/byte_io.h"
 #include "engine/io/image_io.h"
 
 namespace splatrel {
@@ -99,12 +100,10 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
   if (!fs::exists(path)) throw std::runtime_error(path + ": not found (was the run fitted with --fields?)");
   const std::string b = readFileBytes(path);
   const size_t m = sizeof kFieldsMagic - 1;
-  if (b.compare(0, m, kFieldsMagic) != 0) throw std::runtime_error(path + ": not a splatrel fields file");
-  if (b.size() < m + 4) throw std::runtime_error(path + ": truncated (header)");
-  uint32_t hn;
-  std::memcpy(&hn, b.data() + m, 4);
-  if (b.size() < m + 4 + hn) throw std::runtime_error(path + ": truncated (header)");
-  json h = json::parse(b.substr(m + 4, hn), nullptr, false);
+  ByteReader in(b, path);
+  in.expect(kFieldsMagic, m, "not a splatrel fields file");
+  const uint32_t hn = in.scalar<uint32_t>("the header's length");
+  json h = json::parse(in.bytes(hn, "the header"), nullptr, false);
   if (h.is_discarded() || !h.is_object()) throw std::runtime_error(path + ": malformed header");
   FieldDecoders d;
   try {
@@ -152,12 +151,7 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     if (promised * 4 != b.size() - (m + 4 + hn)) throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
     d.relation = Mlp(rs, 0);
     d.instance = Mlp(is, 0);
-    size_t p = m + 4 + hn;
-    auto take = [&](float* dst, size_t n, const char* what) {
-      if (p + n * 4 > b.size()) throw std::runtime_error(std::string("truncated (") + what + ")");
-      std::memcpy(dst, b.data() + p, n * 4);
-      p += n * 4;
-    };
+    auto take = [&](float* dst, size_t n, const char* what) { in.into(dst, n, std::string("the ") + what); };
     Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> B(K, d.textDim);
     take(B.data(), size_t(B.size()), "basis");
     d.relationBasis = B;
@@ -186,7 +180,7 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       if (!std::all_of(d.projection.data(), d.projection.data() + d.projection.size(), [](float v) { return std::isfinite(v); }))
         throw std::runtime_error("the projection holds a non-finite value");
     }
-    if (p != b.size()) throw std::runtime_error("trailing bytes");
+    in.finish("the decoders");
     auto finite = [](const float* p, size_t n) { return std::all_of(p, p + n, [](float v) { return std::isfinite(v); }); };
     if (!finite(d.relation.params().data(), d.relation.params().size()) || !finite(d.instance.params().data(), d.instance.params().size()) ||
         !finite(d.relationBasis.data(), size_t(d.relationBasis.size())) ||
@@ -195,7 +189,8 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
   } catch (const json::exception& e) {
     throw std::runtime_error(path + ": header: " + e.what());
   } catch (const std::runtime_error& e) {
-    throw std::runtime_error(path + ": " + e.what());
+    const std::string w = e.what();
+    throw std::runtime_error(w.rfind(path + ": ", 0) == 0 ? w : path + ": " + w);  // the reader's errors name it already
   }
   return d;
 }

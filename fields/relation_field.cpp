@@ -457,41 +457,25 @@ std::string RelationFieldObjective::saveState() const {
 
 void RelationFieldObjective::loadState(const std::string& b, const std::string& where) {
   if (b.empty()) return;  // a checkpoint from before the fields started: decoders as initialized
-  uint64_t fp = 0;
-  if (b.size() < 8) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(&fp, b.data(), 8);
-  if (fp != basisFingerprint(dec_))
+  ByteReader in(b, where + ": field state");
+  if (in.scalar<uint64_t>("the store's fingerprint") != basisFingerprint(dec_))
     throw std::runtime_error(where + ": the checkpoint's fields were trained on another relationship store (was it rebuilt since?); fit afresh");
-  const std::string body = b.substr(8);
   auto& rp = dec_.relation.params();
   auto& ip = dec_.instance.params();
   auto& sp = dec_.semantic.params();
   uint64_t n[3];
-  if (body.size() < 24) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(n, body.data(), 24);
+  in.into(n, 3, "the decoders' sizes");
   if (n[0] != rp.size() || n[1] != ip.size() || n[2] != (dec_.hasSemantic() ? sp.size() : 0))
     throw std::runtime_error(where + ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
-  size_t p = 24;
-  if (p + (n[0] + n[1] + n[2]) * 4 > body.size()) throw std::runtime_error(where + ": truncated field state");
-  std::memcpy(rp.data(), body.data() + p, n[0] * 4);
-  p += n[0] * 4;
-  std::memcpy(ip.data(), body.data() + p, n[1] * 4);
-  p += n[1] * 4;
-  if (n[2]) std::memcpy(sp.data(), body.data() + p, n[2] * 4);
-  p += n[2] * 4;
-  try {
-    adamRelation_.load(body, p);
-    adamInstance_.load(body, p);
-    if (n[2]) adamSemantic_.load(body, p);
-    if (dec_.conditioned()) {
-      const size_t np = size_t(dec_.projection.size());
-      if (p + np * 4 > body.size()) throw std::runtime_error("truncated (projection)");
-      std::memcpy(dec_.projection.data(), body.data() + p, np * 4);
-      p += np * 4;
-      adamProjection_.load(body, p);
-    }
-  } catch (const std::exception& e) {
-    throw std::runtime_error(where + ": field decoders: " + e.what());
+  in.into(rp.data(), n[0], "the relation decoder");
+  in.into(ip.data(), n[1], "the instance decoder");
+  if (n[2]) in.into(sp.data(), n[2], "the semantic decoder");
+  adamRelation_.load(in);
+  adamInstance_.load(in);
+  if (n[2]) adamSemantic_.load(in);
+  if (dec_.conditioned()) {
+    in.into(dec_.projection.data(), uint64_t(dec_.projection.size()), "the projection");
+    adamProjection_.load(in);
   }
 }
 

@@ -38,7 +38,7 @@ struct Fixture {
       g.instances.push_back(inst);
     }
     // Predicates best first, as buildSceneGraph lists them.
-    auto pair = [&](int s, int o, std::vector<std::pair<std::string, float>> p) { g.pairs.push_back({s, o, std::move(p)}); };
+    auto pair = [&](int s, int o, std::vector<std::pair<std::string, float>> p) { g.pairs.push_back({s, o, std::move(p), {}}); };
     pair(2, 1, {{"standing on", 0.9f}, {"none", 0.2f}, {"close by", 0.1f}, {"hanging on", 0.0f}});  // table on floor: right
     pair(3, 2, {{"standing on", 0.8f}, {"close by", 0.6f}, {"none", 0.1f}, {"hanging on", 0.0f}});  // cup on table right, close by wrong
     pair(1, 2, {{"standing on", 0.7f}, {"none", 0.3f}, {"close by", 0.2f}, {"hanging on", 0.0f}});  // floor on table: reversed, wrong

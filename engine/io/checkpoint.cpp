@@ -4,8 +4,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <stdexcept>
 
+#include "engine/io/byte_io.h"
 #include "engine/io/image_io.h"
 
 namespace splatrel {
@@ -59,32 +61,23 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
 Checkpoint readCheckpoint(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw std::runtime_error(path + ": not a file");
-  const uint64_t size = std::filesystem::file_size(path, ec);
   std::ifstream f(path, std::ios::binary);
-  if (!f || ec) throw std::runtime_error(path + ": cannot open");
-  uint64_t at = 0;
-  auto fail = [&](const std::string& why) { throw std::runtime_error(path + ": " + why + " (byte " + std::to_string(at) + ")"); };
-  auto get = [&](void* p, uint64_t n, const char* what) {
-    if (n > size - at) fail(std::string("truncated in ") + what);
-    f.read(static_cast<char*>(p), std::streamsize(n));
-    if (!f) fail(std::string("cannot read ") + what);
-    at += n;
-  };
+  if (!f) throw std::runtime_error(path + ": cannot open");
+  const std::string bytes((std::istreambuf_iterator<char>(f)), {});
+  const uint64_t size = bytes.size();
+  ByteReader in(bytes, path);
+  auto fail = [&](const std::string& why) { in.fail(why); };
+  auto get = [&](void* p, uint64_t n, const char* what) { in.read(p, size_t(n), what); };
   // A float vector that must hold `expected` values (or, where `mayBeEmpty`, none).
   auto getVec = [&](std::vector<float>& v, uint64_t expected, bool mayBeEmpty, const std::string& what) {
-    uint64_t n;
-    get(&n, 8, what.c_str());
+    const uint64_t n = in.scalar<uint64_t>(what);
     if (n != expected && !(mayBeEmpty && n == 0))
       fail(what + " holds " + std::to_string(n) + " values, the header's Gaussian count needs " + std::to_string(expected));
-    if (n > (size - at) / 4) fail("truncated in " + what);
-    v.resize(size_t(n));
-    get(v.data(), n * 4, what.c_str());
+    v = in.array<float>(n, what);
     for (size_t k = 0; k < v.size(); ++k)
       if (!std::isfinite(v[k])) fail(what + " value " + std::to_string(k) + " is not finite");
   };
-  char magic[8];
-  get(magic, 8, "the magic");
-  if (std::memcmp(magic, kMagic, 8) != 0) fail("not a splatrel checkpoint");
+  in.expect(kMagic, 8, "not a splatrel checkpoint");
   Checkpoint c;
   int32_t st;
   uint64_t count;
@@ -113,22 +106,20 @@ Checkpoint readCheckpoint(const std::string& path) {
     if (!(vc[i] >= 0 && vc[i] <= 4294967295.0f && vc[i] == std::floor(vc[i]))) fail("view count " + std::to_string(i) + " is not a count");
     c.visibleCount[i] = uint32_t(vc[i]);
   }
-  if (at < size) {  // checkpoints from before the feature fields end here
+  if (!in.atEnd()) {  // checkpoints from before the feature fields end here
     uint64_t on;
     get(&on, 8, "the feature objective's length");
-    if (on > size - at) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(size - at) + " follow");
-    c.objectiveState.resize(size_t(on));
-    if (on) get(c.objectiveState.data(), on, "the feature objective's state");
+    if (on > in.remaining()) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(in.remaining()) + " follow");
+    c.objectiveState = in.bytes(on, "the feature objective's state");
   }
-  while (at < size) {
+  while (!in.atEnd()) {
     uint32_t tag;
     uint64_t n;
     get(&tag, 4, "a section's tag");
     get(&n, 8, "a section's length");
-    if (n > size - at) fail("a section claims " + std::to_string(n) + " bytes, " + std::to_string(size - at) + " follow");
+    if (n > in.remaining()) fail("a section claims " + std::to_string(n) + " bytes, " + std::to_string(in.remaining()) + " follow");
     if (tag == kAppearanceTag && c.appearanceState.empty()) {
-      c.appearanceState.resize(size_t(n));
-      get(c.appearanceState.data(), n, "the appearance state");
+      c.appearanceState = in.bytes(n, "the appearance state");
     } else if (tag == kFilter3dTag && c.filter3d.empty()) {
       if (n != count * 4) fail("the 3D filter holds " + std::to_string(n / 4) + " sizes for " + std::to_string(count) + " Gaussians");
       c.filter3d.resize(size_t(count));
@@ -137,8 +128,7 @@ Checkpoint readCheckpoint(const std::string& path) {
         if (!(c.filter3d[i] >= 0 && std::isfinite(c.filter3d[i]))) fail("3D filter size " + std::to_string(i) + " is not a size");
     } else if (tag == kBackgroundTag && c.backgroundState.empty()) {
       if (n != 44) fail("the learned background holds " + std::to_string(n) + " bytes, not 44");
-      c.backgroundState.resize(size_t(n));
-      get(c.backgroundState.data(), n, "the learned background");
+      c.backgroundState = in.bytes(n, "the learned background");
     } else {
       fail("unknown or repeated section " + std::to_string(tag));
     }

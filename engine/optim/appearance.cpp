@@ -105,18 +105,15 @@ std::string ViewAppearance::save() const {
 }
 
 void ViewAppearance::load(const std::string& b, const std::string& where) {
-  uint64_t n = 0;
-  if (b.size() < 8) throw std::runtime_error(where + ": truncated appearance state");
-  std::memcpy(&n, b.data(), 8);
+  ByteReader in(b, where);
+  const uint64_t n = in.scalar<uint64_t>("the appearance state's view count");
   if (n != params_.size())
     throw std::runtime_error(where + ": the appearance state has " + std::to_string(n) + " views, the run trains " + std::to_string(params_.size()));
   const size_t per = kParams * 4 + 8 + 2 * kParams * 4;
   if (b.size() != 8 + n * per) throw std::runtime_error(where + ": the appearance state's length does not match its view count");
-  size_t pos = 8;
   for (size_t v = 0; v < params_.size(); ++v) {
-    std::memcpy(params_[v].data(), b.data() + pos, kParams * 4);
-    pos += kParams * 4;
-    adam_[v].load(b, pos);
+    in.into(params_[v].data(), kParams, "the appearance of view " + std::to_string(v));
+    adam_[v].load(in);
     for (float x : params_[v])
       if (!std::isfinite(x)) throw std::runtime_error(where + ": the appearance of view " + std::to_string(v) + " is not finite");
   }

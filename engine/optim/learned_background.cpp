@@ -33,12 +33,11 @@ std::string LearnedBackground::save() const {
 
 void LearnedBackground::load(const std::string& b, const std::string& where) {
   if (b.size() != 12 + 8 + 24) throw std::runtime_error(where + ": the learned background's state has " + std::to_string(b.size()) + " bytes, not 44");
-  std::vector<float> rgb(3);
-  std::memcpy(rgb.data(), b.data(), 12);
+  ByteReader in(b, where);
+  const std::vector<float> rgb = in.array<float>(3, "the learned background color");
   for (float c : rgb)
     if (!(c >= 0.0f && c <= 1.0f)) throw std::runtime_error(where + ": the learned background color is not in [0, 1]");
-  size_t pos = 12;
-  adam_.load(b, pos);
+  adam_.load(in);
   rgb_ = rgb;
 }
 

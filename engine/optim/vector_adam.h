@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/io/byte_io.h"
+
 namespace splatrel {
 
 class VectorAdam {
@@ -27,18 +29,18 @@ class VectorAdam {
   int64_t steps() const { return t_; }
   // State for checkpoints: step count and both moments.
   void save(std::string& out) const {
-    out.append(reinterpret_cast<const char*>(&t_), 8);
-    out.append(reinterpret_cast<const char*>(m_.data()), m_.size() * 4);
-    out.append(reinterpret_cast<const char*>(v_.data()), v_.size() * 4);
+    ByteWriter w(out);
+    w.scalar(t_);
+    w.array(m_);
+    w.array(v_);
   }
-  // Reads what save() wrote at `pos` (advanced); throws when the bytes are short.
-  void load(const std::string& in, size_t& pos) {
-    const size_t need = 8 + 8 * m_.size();
-    if (pos + need > in.size()) throw std::runtime_error("optimizer state is truncated");
-    std::memcpy(&t_, in.data() + pos, 8);
-    std::memcpy(m_.data(), in.data() + pos + 8, m_.size() * 4);
-    std::memcpy(v_.data(), in.data() + pos + 8 + m_.size() * 4, v_.size() * 4);
-    pos += need;
+  // Reads what save() wrote; the reader names the file and the field where the bytes are short.
+  void load(ByteReader& in) {
+    const int64_t t = in.scalar<int64_t>("the optimizer's step count");
+    if (t < 0) in.fail("negative optimizer step count");
+    in.into(m_.data(), m_.size(), "the optimizer's first moments");
+    in.into(v_.data(), v_.size(), "the optimizer's second moments");
+    t_ = t;
   }
 
  private:

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/io/byte_io.h"
 #include "engine/io/image_io.h"
 
 namespace splatrel {
@@ -120,36 +121,17 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
   std::stringstream ss;
   ss << f.rdbuf();
   const std::string b = ss.str();
-  size_t p = 0;
-  auto need = [&](size_t n, const char* what) {
-    if (p + n > b.size()) throw std::runtime_error(path + ": truncated relationship store (at " + what + ")");
-  };
-  auto u32 = [&](const char* what) {
-    need(4, what);
-    uint32_t v;
-    std::memcpy(&v, b.data() + p, 4);
-    p += 4;
-    return v;
-  };
-  auto str = [&](const char* what) {
-    uint32_t n = u32(what);
-    need(n, what);
-    std::string s = b.substr(p, n);
-    p += n;
-    return s;
-  };
   const bool v1 = b.compare(0, sizeof kMagicV1 - 1, kMagicV1) == 0;
   if (!v1 && b.compare(0, sizeof kMagic - 1, kMagic) != 0) throw std::runtime_error(path + ": not a splatrel relationship store");
-  p = sizeof kMagic - 1;
+  ByteReader in(b, path + ": relationship store", sizeof kMagic - 1);
+  auto u32 = [&](const char* what) { return in.scalar<uint32_t>(what); };
+  auto str = [&](const char* what) { return in.bytes(in.scalar<uint32_t>(what), what); };
   RelationshipStore s;
   s.encoderId_ = str("encoder");
   s.dim_ = int(u32("dim"));
   uint32_t ne = u32("embeddings"), ni = u32("images");
   if (s.dim_ <= 0 || s.dim_ > 65536 || ne == 0) throw std::runtime_error(path + ": bad header (dim or embedding count)");
-  need(size_t(ne) * s.dim_ * 2, "table");
-  s.table_.resize(size_t(ne) * s.dim_);
-  if (!s.table_.empty()) std::memcpy(s.table_.data(), b.data() + p, s.table_.size() * 2);
-  p += s.table_.size() * 2;
+  s.table_ = in.array<uint16_t>(uint64_t(ne) * uint64_t(s.dim_), "the embedding table");
   for (uint32_t i = 0; i < ne; ++i) s.phrases_.push_back(str("phrases"));
   for (uint32_t i = 0; i < ni; ++i) {
     StoreImage im;
@@ -161,15 +143,9 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
     if (np > 65536) throw std::runtime_error(path + ": image " + std::to_string(i) + ": too many pairs");
     if (im.factor <= 0 || im.width != (im.fullWidth + im.factor - 1) / im.factor || im.height != (im.fullHeight + im.factor - 1) / im.factor)
       throw std::runtime_error(path + ": image " + std::to_string(i) + ": inconsistent sizes");
-    need(size_t(im.width) * im.height + size_t(np) * 6, "image data");
-    im.seg.assign(b.begin() + long(p), b.begin() + long(p + size_t(im.width) * im.height));
-    p += im.seg.size();
-    im.pairKeys.resize(np);
-    if (np) std::memcpy(im.pairKeys.data(), b.data() + p, size_t(np) * 2);  // (memcpy of nothing from null is UB)
-    p += size_t(np) * 2;
-    im.pairIds.resize(np);
-    if (np) std::memcpy(im.pairIds.data(), b.data() + p, size_t(np) * 4);
-    p += size_t(np) * 4;
+    im.seg = in.array<uint8_t>(uint64_t(im.width) * uint64_t(im.height), "image data");
+    im.pairKeys = in.array<uint16_t>(np, "image data");
+    im.pairIds = in.array<uint32_t>(np, "image data");
     for (size_t k = 1; k < im.pairKeys.size(); ++k)
       if (im.pairKeys[k] <= im.pairKeys[k - 1]) throw std::runtime_error(path + ": image " + std::to_string(i) + ": pair keys not sorted");
     for (uint32_t id : im.pairIds)
@@ -182,10 +158,7 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
   if (v1) return s;
   uint32_t nc = u32("classes");
   if (nc > (1u << 20)) throw std::runtime_error(path + ": bad class count");
-  need(size_t(nc) * s.dim_ * 2, "class table");
-  s.classTable_.resize(size_t(nc) * s.dim_);
-  if (!s.classTable_.empty()) std::memcpy(s.classTable_.data(), b.data() + p, s.classTable_.size() * 2);
-  p += s.classTable_.size() * 2;
+  s.classTable_ = in.array<uint16_t>(uint64_t(nc) * uint64_t(s.dim_), "the class table");
   for (uint32_t i = 0; i < nc; ++i) s.classPhrases_.push_back(str("class names"));
   for (uint32_t i = 0; i < ni; ++i) {
     uint32_t n = u32("mark classes");
@@ -196,7 +169,7 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
       s.images_[i].markClass[m] = c;
     }
   }
-  if (p != b.size()) throw std::runtime_error(path + ": trailing bytes after the class names");
+  in.finish("the class names");
   return s;
 }
 

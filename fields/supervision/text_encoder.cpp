@@ -11,6 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/io/byte_io.h"
 #include "engine/io/image_io.h"
 #include "fields/supervision/http_client.h"
 #include "fields/supervision/wordnet_encoder.h"
@@ -215,23 +216,10 @@ void CachedTextEncoder::load() {
   std::string b = readFileBytes(file_);
   const std::string magic = "splatrel-emb 1\n";
   if (b.compare(0, magic.size(), magic) != 0) throw std::runtime_error(file_ + ": not an embedding cache (delete it)");
-  size_t p = magic.size();
-  auto u32 = [&](uint32_t* v) {
-    if (p + 4 > b.size()) return false;
-    std::memcpy(v, b.data() + p, 4);
-    p += 4;
-    return true;
-  };
-  while (p < b.size()) {
-    uint32_t n = 0, d = 0;
-    if (!u32(&n) || p + n > b.size()) throw std::runtime_error(file_ + ": truncated embedding cache (delete it)");
-    std::string text = b.substr(p, n);
-    p += n;
-    if (!u32(&d) || p + size_t(d) * 4 > b.size()) throw std::runtime_error(file_ + ": truncated embedding cache (delete it)");
-    std::vector<float> v(d);
-    std::memcpy(v.data(), b.data() + p, size_t(d) * 4);
-    p += size_t(d) * 4;
-    cache_[text] = std::move(v);
+  ByteReader in(b, file_ + " (an embedding cache: delete it to rebuild)", magic.size());
+  while (!in.atEnd()) {
+    std::string text = in.bytes(in.scalar<uint32_t>("a phrase's length"), "a phrase");
+    cache_[text] = in.array<float>(in.scalar<uint32_t>("an embedding's size"), "an embedding");
   }
 }
 

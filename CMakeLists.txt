@@ -132,12 +132,16 @@ add_custom_target(splatrel_version
   COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_BINARY_DIR}/version.cpp -DVERSION=${PROJECT_VERSION}
           -P ${CMAKE_SOURCE_DIR}/cmake/version.cmake
   BYPRODUCTS ${CMAKE_BINARY_DIR}/version.cpp COMMENT "version and commit" VERBATIM)
-add_executable(splatrel tools/splatrel.cpp ${CMAKE_BINARY_DIR}/version.cpp tools/bench_command.cpp tools/scene_authoring.cpp tools/supervision_commands.cpp
-               tools/field_commands.cpp tools/graph_commands.cpp tools/report_command.cpp tools/run_files.cpp
-               tools/relevancy_pictures.cpp tools/viewer_session.cpp tools/serve_command.cpp tools/http_server.cpp tools/http_request.cpp tools/environment.cpp ${CMAKE_BINARY_DIR}/viewer_files.cpp)
-target_link_libraries(splatrel PRIVATE splatrel_fields)
+# The commands (tools/*.cpp but the entry point) as a library the CLI and the tests link, compiled once.
+file(GLOB TOOLS_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
+list(REMOVE_ITEM TOOLS_SOURCES ${CMAKE_SOURCE_DIR}/tools/splatrel.cpp)
+add_library(splatrel_tools STATIC ${TOOLS_SOURCES} ${CMAKE_BINARY_DIR}/viewer_files.cpp)
+target_link_libraries(splatrel_tools PUBLIC splatrel_fields)
+add_executable(splatrel tools/splatrel.cpp ${CMAKE_BINARY_DIR}/version.cpp)
+target_link_libraries(splatrel PRIVATE splatrel_tools)
 add_dependencies(splatrel splatrel_version)
 if(SPLATREL_PCH)
+  target_precompile_headers(splatrel_tools REUSE_FROM splatrel_fields)
   target_precompile_headers(splatrel REUSE_FROM splatrel_fields)
 endif()
 
@@ -154,8 +158,8 @@ if(SPLATREL_TESTS)
     target_compile_options(catch_main PRIVATE -O0 -fno-sanitize=all)
   endif()
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/test_*.cpp)
-  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp tools/run_files.cpp tools/scene_authoring.cpp tools/relevancy_pictures.cpp tools/http_server.cpp tools/http_request.cpp)
-  target_link_libraries(splatrel_tests PRIVATE splatrel_fields catch_main)
+  add_executable(splatrel_tests ${TEST_SOURCES} tests/fuzz/fuzz_targets.cpp)
+  target_link_libraries(splatrel_tests PRIVATE splatrel_tools catch_main)
   target_compile_definitions(splatrel_tests PRIVATE SPLATREL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                              SPLATREL_BINARY="$<TARGET_FILE:splatrel>")
   add_dependencies(splatrel_tests splatrel)

@@ -1,4 +1,6 @@
 #pragma once
+// Posed image datasets (Blender, nerfstudio, COLMAP) read into views with cameras, images and an optional point
+// cloud.
 #include <glm/glm.hpp>
 #include <nlohmann/json_fwd.hpp>
 

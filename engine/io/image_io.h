@@ -1,4 +1,6 @@
 #pragma once
+// Images in and out (OpenImageIO): float RGB(A) images, 8- and 16-bit PNGs, 16-bit id maps, downscaling, atomic
+// writes.
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -1,4 +1,5 @@
 #pragma once
+// 3DGS PLY in and out (the layout SuperSplat, gsplat and nerfstudio read, plus labelled extra properties) and .splat.
 #include <string>
 #include <vector>
 

@@ -1,4 +1,6 @@
 #pragma once
+// The Gaussians' Adam optimizer on the host: one learning rate per parameter group (3DGS's), means decayed over the
+// run.
 #include <array>
 #include <cstdint>
 #include <vector>

@@ -1,4 +1,5 @@
 #pragma once
+// The photometric loss (L1 + D-SSIM) with its gradient on the host, and PSNR.
 #include <vector>
 
 namespace splatrel {

@@ -1,4 +1,5 @@
 #pragma once
+// A pinhole camera: intrinsics, world-to-camera matrix, image size.
 #include <glm/glm.hpp>
 
 #include <string>

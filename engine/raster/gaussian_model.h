@@ -1,4 +1,5 @@
 #pragma once
+// The Gaussians' parameters on the host: one float array per group (means, SH, opacity, scales, rotations, features).
 #include <glm/glm.hpp>
 
 #include <array>

@@ -1,4 +1,5 @@
 #pragma once
+// The double-precision CPU rasterizer the device forward and backward are tested against.
 #include <array>
 #include <vector>
 

@@ -1,4 +1,5 @@
 #pragma once
+// The tile-based splat rasterizer on Vulkan compute: device arrays of the Gaussians, forward and backward passes.
 #include <algorithm>
 #include <array>
 #include <functional>

@@ -1,4 +1,5 @@
 #pragma once
+// A triangle rasterizer on Vulkan compute for authored scenes: color, depth and object-id images of a glTF mesh.
 #include <memory>
 #include <vector>
 

@@ -1,4 +1,5 @@
 #pragma once
+// A glTF scene flattened to world-space triangles with per-triangle object ids, materials, textures and cameras.
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
 

@@ -1,4 +1,5 @@
 #pragma once
+// PSNR / SSIM of a model on held-out views, optionally writing the renders.
 #include <string>
 #include <vector>
 

@@ -1,4 +1,5 @@
 #pragma once
+// The options of a fit (one table: flags, config keys, defaults, ranges) and the refinement schedule they imply.
 #include <glm/glm.hpp>
 
 #include <cstddef>

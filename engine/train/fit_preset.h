@@ -1,4 +1,5 @@
 #pragma once
+// Defaults by data (--preset): capture for photos, classic for images with alpha, filled in where no flag was given.
 #include <set>
 #include <string>
 

@@ -1,4 +1,5 @@
 #pragma once
+// The training loop: forward, loss, backward, Adam, densification, checkpoints and progress of one fit.
 #include <glm/glm.hpp>
 
 #include <functional>

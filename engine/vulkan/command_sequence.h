@@ -1,4 +1,5 @@
 #pragma once
+// Recorded compute dispatches with their descriptor bindings and barriers, submitted as one command buffer.
 #include <vulkan/vulkan.h>
 
 #include <cstdint>

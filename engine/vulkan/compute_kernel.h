@@ -1,4 +1,5 @@
 #pragma once
+// One compute pipeline per shader (SPIR-V from spirv_table), its layout and specialization constants.
 #include <vulkan/vulkan.h>
 
 #include <cstdint>

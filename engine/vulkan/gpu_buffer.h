@@ -1,4 +1,5 @@
 #pragma once
+// Device buffers with RAII ownership, host upload and readback through staging.
 #include <vulkan/vulkan.h>
 
 #include <cstddef>

@@ -1,4 +1,5 @@
 #pragma once
+// The compiled shaders, embedded in the binary, found by name.
 #include <cstddef>
 #include <cstdint>
 #include <string>

@@ -1,4 +1,6 @@
 #pragma once
+// The Vulkan instance, device and queue (a GPU, else lavapipe), validation layers, timestamp queries, memory
+// bookkeeping.
 #include <vulkan/vulkan.h>
 
 #include <atomic>

@@ -1,4 +1,6 @@
 #pragma once
+// `splatrel scene`: an authored glTF scene rendered to a posed dataset with instance and depth maps, ground truth and
+// a simulated teacher.
 #include <string>
 #include <vector>
 

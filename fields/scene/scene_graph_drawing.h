@@ -1,4 +1,5 @@
 #pragma once
+// Scene graphs drawn as SVG and Graphviz dot (support edges as a hierarchy, the rest counted).
 #include <string>
 #include <vector>
 

@@ -1,4 +1,6 @@
 #pragma once
+// The ground-truth relationships of a scene, derived from its geometry (support, attachment, parts, comparatives,
+// proximity).
 #include <string>
 #include <vector>
 

@@ -1,4 +1,5 @@
 #pragma once
+// The simulated 2D teacher: SAM-style masks and Set-of-Mark answers from the ground truth with configurable noise.
 #include <nlohmann/json.hpp>
 
 #include <string>

@@ -1,4 +1,5 @@
 #pragma once
+// A small HTTP(S) client (libcurl) for the LLM and embedding endpoints: JSON POST, timeouts, bearer keys.
 #include <string>
 #include <vector>
 

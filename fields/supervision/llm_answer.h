@@ -1,4 +1,6 @@
 #pragma once
+// The parser of a multi-modal LLM's Set-of-Mark answer: relations between marks and the objects' names, tolerant of
+// the formats models write.
 #include <nlohmann/json.hpp>
 
 #include <map>

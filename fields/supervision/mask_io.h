@@ -1,4 +1,5 @@
 #pragma once
+// Instance masks in (16-bit id PNG, SAM's JSON with COCO RLE), the Set-of-Mark numbering and the composited mark map.
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -1,4 +1,5 @@
 #pragma once
+// Pixel pairs for the relationship loss: drawn from masks with a configured share of related pairs.
 #include <cstdint>
 #include <functional>
 #include <random>

@@ -1,4 +1,6 @@
 #pragma once
+// The relationship store `supervise` writes: per image the downscaled mark map, per mark pair an embedded predicate
+// set, the class names.
 #include <cstdint>
 #include <map>
 #include <string>

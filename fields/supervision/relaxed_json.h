@@ -1,4 +1,5 @@
 #pragma once
+// A lenient JSON reader for model replies (unquoted keys, single quotes, trailing commas, assignments).
 #include <nlohmann/json.hpp>
 
 #include <string>

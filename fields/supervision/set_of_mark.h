@@ -1,4 +1,6 @@
 #pragma once
+// Set-of-Mark pictures: each mask's anchor and numbered label drawn over the image, and the prompt the model is
+// asked.
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -1,4 +1,5 @@
 #pragma once
+// Where a dataset's supervision files are: each frame's image, masks and answers, the Set-of-Mark folder, the store.
 #include <string>
 #include <vector>
 

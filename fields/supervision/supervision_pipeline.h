@@ -1,4 +1,6 @@
 #pragma once
+// The 2D supervision commands' work: Set-of-Mark images (som), asking a model (ask) and building the store
+// (supervise).
 #include <functional>
 #include <string>
 #include <vector>

@@ -1,4 +1,6 @@
 #pragma once
+// Text encoders behind one interface: the offline hash encoder, a table file, an HTTP embedding endpoint, a disk
+// cache.
 #include <memory>
 #include <string>
 #include <unordered_map>

@@ -44,3 +44,23 @@ TEST_CASE("test names hold no semicolon (CTest splits a discovered name on it an
   }
   CHECK(cases > 100);
 }
+
+TEST_CASE("every header opens with a line saying what it holds", "[docs]") {
+  const fs::path root = SPLATREL_SOURCE_DIR;
+  size_t headers = 0;
+  for (const char* dir : {"engine", "fields", "tools", "tests"})
+    for (const auto& e : fs::recursive_directory_iterator(root / dir)) {
+      if (e.path().extension() != ".h" || e.path().string().find("node_modules") != std::string::npos) continue;
+      std::ifstream in(e.path());
+      std::string first, second;
+      std::getline(in, first);
+      std::getline(in, second);
+      ++headers;
+      INFO(fs::relative(e.path(), root).string());
+      // The layouts GLSL includes too keep include guards below their opening comment.
+      if (first.rfind("// ", 0) == 0 && e.path().filename().string().find("_layout.h") != std::string::npos) continue;
+      CHECK(first == "#pragma once");
+      CHECK(second.rfind("// ", 0) == 0);
+    }
+  CHECK(headers >= 100);
+}

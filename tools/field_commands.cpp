@@ -175,6 +175,166 @@ const options::Table<QueryOptions>& queryCommandTable() {
   }();
   return table;
 }
+// What the flags say together: the texts, one query point, a camera or a view (usage errors).
+void checkQueryFlags(const QueryOptions& o, const std::set<std::string>& given) {
+  auto has = [&](const char* key) { return given.count(key) > 0; };
+  const auto& relations = o.relations;
+  const auto& objects = o.objects;
+  if (relations.empty() && objects.empty()) throw cli::UsageError("query needs at least one --relation TEXT or --object TEXT");
+  for (const auto& r : relations)
+    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--relation is empty");
+  for (const auto& r : objects)
+    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--object is empty");
+  std::set<std::string> slugs;
+  for (const auto& r : relations)
+    if (!slugs.insert(slug(r)).second) throw cli::UsageError("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
+  for (const auto& r : objects)
+    if (!slugs.insert("object_" + slug(r)).second) throw cli::UsageError("--object '" + r + "' repeats another");
+  if (int(has("click")) + int(has("click_object")) + int(has("point")) > 1) throw cli::UsageError("give one of --click, --click-object and --point");
+  if (!relations.empty() && !has("click") && !has("click_object") && !has("point"))
+    throw cli::UsageError("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
+  if (has("camera") && has("view")) throw cli::UsageError("give --view I or --camera FILE, not both");
+  if (has("camera") && has("click_object"))
+    throw cli::UsageError("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
+  if (!o.gaussians.empty() && relations.empty()) throw cli::UsageError("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
+}
+
+json instanceList(const std::vector<RankedInstance>& ranked, const std::map<int, std::string>& names) {
+  json il = json::array();
+  for (const auto& r : ranked) {
+    auto it = names.find(r.id);
+    il.push_back({{"id", r.id}, {"name", it == names.end() ? "" : it->second}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
+  }
+  return il;
+}
+// What a scene dataset says of a view: its instance map (a dataset view with one of its size; else empty), the
+// objects' names and the ground-truth triples (subject, object, predicate).
+struct ViewTruth {
+  std::vector<uint16_t> inst;
+  std::map<int, std::string> names;
+  std::vector<std::tuple<int, int, std::string>> truth;
+};
+ViewTruth viewTruth(const std::string& dataDir, const View& view, bool datasetView) {
+  ViewTruth t;
+  if (datasetView && fs::exists(fs::path(dataDir) / "transforms.json")) {
+    const auto maps = readSceneMaps(dataDir).frames;
+    if (auto it = maps.find(fs::path(view.imagePath).stem().string()); it != maps.end()) {
+      int w, h, ch;
+      auto m = loadPng16(it->second.instance, &w, &h, &ch);
+      if (w == view.camera.width && h == view.camera.height && ch == 1) t.inst = std::move(m);
+    }
+  }
+  for (const auto& o : readSceneObjects(dataDir)) t.names[o.id] = o.name;
+  if (hasSceneRelationships(dataDir))
+    for (const auto& r : readSceneRelationships(dataDir).triples) t.truth.emplace_back(r.subject, r.object, r.predicate);
+  return t;
+}
+
+std::string nameOf(const ViewTruth& t, int id) {
+  auto it = t.names.find(id);
+  return it == t.names.end() ? "" : it->second;
+}
+
+// --click-object NAME|ID: the object's most interior pixel in the view.
+std::pair<int, int> objectPixel(const ViewTruth& t, const Camera& cam, const std::string& want, const std::string& dataDir) {
+  if (t.inst.empty()) throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + dataDir + " has none for this view");
+  int id = 0;
+  for (const auto& [i, n] : t.names)
+    if (n == want || std::to_string(i) == want) id = i;
+  if (id == 0) throw std::runtime_error("--click-object: no object '" + want + "' in " + dataDir + "/objects.json");
+  int cx = -1, cy = -1;
+  for (const auto& an : markAnchors(t.inst, cam.width, cam.height))
+    if (an.mark == id) cx = an.x, cy = an.y;
+  if (cx < 0) throw std::runtime_error("--click-object: '" + want + "' is not visible in this view");
+  return {cx, cy};
+}
+
+// A relation map against the view's instances: their ranking, the clicked one, the ground-truth answers and the
+// render | heat | truth picture (BASE_compare.png); prints the question and the top three.
+void scoreRelationInstances(json& q, const ViewTruth& t, const FieldView& fv, const std::vector<float>& rho, const std::string& relation, QueryRole role,
+                            int clicked, int cx, int cy, float threshold, const std::string& base) {
+  const auto ranked = rankInstances(rho, t.inst);
+  q["instances"] = instanceList(ranked, t.names);
+  q["clicked_instance"] = clicked;
+  std::set<int> answers;
+  for (const auto& [ts, to, tp] : t.truth)
+    if (tp == relation && (role == QueryRole::Subject ? ts == clicked : to == clicked)) answers.insert(role == QueryRole::Subject ? to : ts);
+  q["ground_truth"] = std::vector<int>(answers.begin(), answers.end());
+  savePng(base + "_compare.png", answerComparison(fv, heatOverlay(fv, rho, threshold, cx, cy), t.inst, answers, clicked));
+  q["compare"] = base + "_compare.png";
+  const std::string name = t.names.count(clicked) ? nameOf(t, clicked) : "?";
+  if (role == QueryRole::Subject) std::printf("what is <click: %s> %s? ", name.c_str(), relation.c_str());
+  else std::printf("what is %s <click: %s>? ", relation.c_str(), name.c_str());
+  int shown = 0;
+  for (const auto& r : ranked)
+    if (r.id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", nameOf(t, r.id).c_str(), r.mean);
+}
+
+// --gaussians FILE.ply: each relation's relevancy per Gaussian as a property of the run's PLY.
+json writeGaussianRelevancy(const std::string& ply, const RunFiles& rf, const FieldDecoders& dec, const QueryPoint& qp, QueryRole role,
+                            const std::vector<std::string>& relations, const std::vector<RelationTerms>& terms, const RelevancyOptions& ro) {
+  std::vector<PlyProperty> props;
+  json gq = json::array();
+  for (size_t k = 0; k < relations.size(); ++k) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, terms[k], ro.temperature);
+    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    size_t above = size_t(std::count_if(g.begin(), g.end(), [&](float v) { return v > ro.threshold; }));
+    std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold, ms);
+    props.push_back({"relevancy_" + slug(relations[k]), std::move(g)});
+    gq.push_back({{"relation", relations[k]}, {"property", props.back().name}, {"above_threshold", above}, {"ms", ms}});
+  }
+  writeGaussianPly(ply, rf.model, rf.shDegree, props);
+  return {{"ply", ply}, {"properties", gq}};
+}
+// A noun near a class the semantic head was trained on asks for that class; `texts` get the class, `matches`
+// what was taken ("couch -> sofa 0.85"; empty where the noun went as it was).
+void matchObjectClasses(const RunFiles& rf, TextEncoder& enc, std::vector<std::string>& texts, std::vector<std::string>& matches) {
+  if (texts.empty()) return;
+  std::vector<std::string> classes;
+  try {
+    classes = defaultClassVocabulary(rf);
+  } catch (const std::runtime_error&) {
+  }
+  for (size_t k = 0; k < texts.size(); ++k)
+    if (auto m = matchClass(classMatchingEncoder(enc), texts[k], classes)) matches[k] = describeMatch(texts[k], *m), texts[k] = m->name;
+}
+
+// --object TEXT: the semantic head's map (object_SLUG_*.png) and the view's instances ranked by it.
+json objectQuery(const FieldDecoders& dec, const FieldView& fv, const ViewTruth& vt, const std::string& object, const std::string& match,
+                 const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives, const RelevancyOptions& ro, const std::string& outDir) {
+  auto t0 = std::chrono::steady_clock::now();
+  auto rho = objectRelevancy(dec, fv, phrase, negatives, ro.temperature);
+  double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const std::string base = (fs::path(outDir) / ("object_" + slug(object))).string();
+  writeRelevancyMaps(base, fv, rho, ro.threshold, -100, -100);
+  json q{{"object", object}, {"class_match", match}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
+  std::printf("object \"%s\"", object.c_str());
+  if (!match.empty()) std::printf(" (%s)", match.c_str());
+  if (!vt.inst.empty()) {
+    const auto ranked = rankInstances(rho, vt.inst);
+    q["instances"] = instanceList(ranked, vt.names);
+    std::printf(":");
+    for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", nameOf(vt, ranked[i].id).c_str(), ranked[i].mean);
+  }
+  std::printf("  (%.0f ms)\n", ms);
+  return q;
+}
+// --point X,Y,Z: the query at a world point, its pixel in the view for the pictures (-100 where it is behind the
+// camera or outside the image) and whether a surface before it hides it there.
+QueryPoint queryAtWorldPoint(const GaussianModel& model, const Camera& cam, const FieldView& fv, const glm::vec3& point, float extent, int* cx, int* cy,
+                             bool* hidden) {
+  const QueryPoint qp = queryAtPoint(model, point);
+  const glm::vec4 c = cam.viewmat * glm::vec4(point, 1.0f);
+  *cx = *cy = -100;
+  if (c.z > 1e-6f) {
+    const float px = cam.fx * c.x / c.z + cam.cx, py = cam.fy * c.y / c.z + cam.cy;
+    if (px >= 0 && py >= 0 && px < float(cam.width) && py < float(cam.height)) *cx = int(px), *cy = int(py);
+  }
+  // The point's instance is the one at its pixel only where the view sees the point, not a surface before it.
+  *hidden = *cx >= 0 && std::abs(fv.depth[size_t(*cy) * cam.width + *cx] - c.z) > 0.02f * extent;
+  return qp;
+}
 }  // namespace
 
 cli::CommandFlags queryCommandFlags() { return cli::commandFlags(queryCommandTable()); }
@@ -187,28 +347,11 @@ int cmdQuery(int argc, char** argv) {
   const std::string run = a.positional()[0], outDir = o.output;
   auto has = [&](const char* key) { return given.count(key) > 0; };
   // Everything is checked before anything is written.
+  checkQueryFlags(o, given);
   const auto& relations = o.relations;
   const auto& objects = o.objects;
-  if (relations.empty() && objects.empty()) throw cli::UsageError("query needs at least one --relation TEXT or --object TEXT");
-  for (const auto& r : relations)
-    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--relation is empty");
-  for (const auto& r : objects)
-    if (r.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("--object is empty");
-  {
-    std::set<std::string> slugs;
-    for (const auto& r : relations)
-      if (!slugs.insert(slug(r)).second) throw cli::UsageError("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
-    for (const auto& r : objects)
-      if (!slugs.insert("object_" + slug(r)).second) throw cli::UsageError("--object '" + r + "' repeats another");
-  }
   const std::string roleName = o.role;
   const QueryRole role = roleName == "subject" ? QueryRole::Subject : QueryRole::Object;
-  if (int(has("click")) + int(has("click_object")) + int(has("point")) > 1) throw cli::UsageError("give one of --click, --click-object and --point");
-  if (!relations.empty() && !has("click") && !has("click_object") && !has("point"))
-    throw cli::UsageError("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
-  if (has("camera") && has("view")) throw cli::UsageError("give --view I or --camera FILE, not both");
-  if (has("camera") && has("click_object"))
-    throw cli::UsageError("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
   const bool hasPoint = has("point");
   glm::vec3 point(0.0f);
   std::pair<float, float> click{-1.0f, -1.0f};
@@ -224,7 +367,6 @@ int cmdQuery(int argc, char** argv) {
   ro.mode = relevancyModeFlag(o.relevancy);
   const std::string gaussiansPly = o.gaussians;
   if (!gaussiansPly.empty()) {
-    if (relations.empty()) throw cli::UsageError("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
     fs::path parent = fs::path(gaussiansPly).parent_path();
     if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
   }
@@ -252,61 +394,19 @@ int cmdQuery(int argc, char** argv) {
   GaussianDeviceArrays dev(ctx, "query.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, dopt.background);
   // Instance maps of scene datasets give per-instance scores (and --click-object its pixel).
-  std::vector<uint16_t> inst;
-  std::map<int, std::string> names;
-  std::vector<std::tuple<int, int, std::string>> truth;  // (subject, object, predicate) of relationships.json
-  if (!has("camera") && fs::exists(fs::path(rf.dataDir) / "transforms.json")) {
-    const auto maps = readSceneMaps(rf.dataDir).frames;
-    if (auto it = maps.find(fs::path(view.imagePath).stem().string()); it != maps.end()) {
-      int w, h, ch;
-      auto m = loadPng16(it->second.instance, &w, &h, &ch);
-      if (w == view.camera.width && h == view.camera.height && ch == 1) inst = std::move(m);
-    }
-  }
-  for (const auto& o : readSceneObjects(rf.dataDir)) names[o.id] = o.name;
-  if (hasSceneRelationships(rf.dataDir))
-    for (const auto& t : readSceneRelationships(rf.dataDir).triples) truth.emplace_back(t.subject, t.object, t.predicate);
+  const ViewTruth vt = viewTruth(rf.dataDir, view, !has("camera"));
+  const std::vector<uint16_t>& inst = vt.inst;
   int cx = int(cxf), cy = int(cyf);
-  if (has("click_object")) {
-    const std::string want = o.clickObject;
-    if (inst.empty()) throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + rf.dataDir + " has none for this view");
-    int id = 0;
-    for (const auto& [i, n] : names)
-      if (n == want || std::to_string(i) == want) id = i;
-    if (id == 0) throw std::runtime_error("--click-object: no object '" + want + "' in " + rf.dataDir + "/objects.json");
-    for (const auto& an : markAnchors(inst, view.camera.width, view.camera.height))
-      if (an.mark == id) cx = an.x, cy = an.y;
-    if (cx < 0) throw std::runtime_error("--click-object: '" + want + "' is not visible in this view");
-  }
+  if (has("click_object")) std::tie(cx, cy) = objectPixel(vt, view.camera, o.clickObject, rf.dataDir);
   QueryPoint qp;
   bool pointHidden = false;
-  if (!relations.empty() && hasPoint) {
-    qp = queryAtPoint(rf.model, point);
-    // The mark on the pictures: the point's pixel where it is in front of the camera and inside the image.
-    const glm::vec4 c = view.camera.viewmat * glm::vec4(point, 1.0f);
-    cx = cy = -100;
-    if (c.z > 1e-6f) {
-      const float px = view.camera.fx * c.x / c.z + view.camera.cx, py = view.camera.fy * c.y / c.z + view.camera.cy;
-      if (px >= 0 && py >= 0 && px < float(view.camera.width) && py < float(view.camera.height)) cx = int(px), cy = int(py);
-    }
-    // The point's instance is the one at its pixel only where the view sees the point, not a surface before it.
-    if (cx >= 0 && std::abs(fv.depth[size_t(cy) * view.camera.width + cx] - c.z) > 0.02f * ds.extent) pointHidden = true;
-  } else if (!relations.empty()) {
-    qp = queryAtPixel(fv, cx, cy);
-  }
+  if (!relations.empty() && hasPoint) qp = queryAtWorldPoint(rf.model, view.camera, fv, point, ds.extent, &cx, &cy, &pointHidden);
+  else if (!relations.empty()) qp = queryAtPixel(fv, cx, cy);
   auto phrases = enc->encode(relations);
   // A noun near a class the semantic head was trained on asks for that class ("couch -> sofa 0.85"); others go as
   // they are (open vocabulary).
   std::vector<std::string> objectTexts = objects, objectMatches(objects.size());
-  if (!objects.empty()) {
-    std::vector<std::string> classes;
-    try {
-      classes = defaultClassVocabulary(rf);
-    } catch (const std::runtime_error&) {
-    }
-    for (size_t k = 0; k < objects.size(); ++k)
-      if (auto m = matchClass(classMatchingEncoder(*enc), objects[k], classes)) objectTexts[k] = m->name, objectMatches[k] = describeMatch(objects[k], *m);
-  }
+  matchObjectClasses(rf, *enc, objectTexts, objectMatches);
   auto objectPhrases = enc->encode(objectTexts);
   auto objectNegatives = enc->encode(ro.objectNegatives);
   auto negatives = enc->encode(ro.relationNegatives);
@@ -331,42 +431,8 @@ int cmdQuery(int argc, char** argv) {
     json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms},
            {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"}, {"trained_sets", terms.matched}};
     if (!inst.empty()) {
-      const auto ranked = rankInstances(rho, inst);
-      json il = json::array();
-      for (const auto& r : ranked) il.push_back({{"id", r.id}, {"name", names.count(r.id) ? names[r.id] : ""}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
-      q["instances"] = il;
       const int clicked = cx >= 0 && cy >= 0 && !pointHidden ? inst[size_t(cy) * view.camera.width + cx] : 0;
-      q["clicked_instance"] = clicked;
-      // Side by side: render | heat map | the ground-truth answers (green) where the dataset has them.
-      std::set<int> answers;
-      for (const auto& [ts, to, tp] : truth)
-        if (tp == relations[k] && (role == QueryRole::Subject ? ts == clicked : to == clicked)) answers.insert(role == QueryRole::Subject ? to : ts);
-      q["ground_truth"] = std::vector<int>(answers.begin(), answers.end());
-      Image heat = heatOverlay(fv, rho, ro.threshold, cx, cy);
-      const int W = view.camera.width, H = view.camera.height;
-      Image cmp;
-      cmp.width = 3 * W + 8, cmp.height = H, cmp.channels = 3;
-      cmp.pixels.assign(size_t(cmp.width) * H * 3, 1.0f);
-      for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-          const size_t p = size_t(y) * W + x;
-          float g = 0.35f * (0.299f * fv.rgb[p * 3] + 0.587f * fv.rgb[p * 3 + 1] + 0.114f * fv.rgb[p * 3 + 2]) + 0.1f;
-          glm::vec3 gt = answers.count(inst[p]) ? glm::vec3(0.2f, 0.9f, 0.3f) : inst[p] == clicked ? glm::vec3(0.9f, 0.2f, 0.2f) : glm::vec3(g);
-          for (int c = 0; c < 3; ++c) {
-            cmp.at(x, y, c) = fv.rgb[p * 3 + c];
-            cmp.at(W + 4 + x, y, c) = heat.at(x, y, c);
-            cmp.at(2 * W + 8 + x, y, c) = gt[c];
-          }
-        }
-      savePng(base + "_compare.png", cmp);
-      q["compare"] = base + "_compare.png";
-      if (role == QueryRole::Subject)
-        std::printf("what is <click: %s> %s? ", names.count(clicked) ? names[clicked].c_str() : "?", relations[k].c_str());
-      else
-        std::printf("what is %s <click: %s>? ", relations[k].c_str(), names.count(clicked) ? names[clicked].c_str() : "?");
-      int shown = 0;
-      for (const auto& r : ranked)
-        if (r.id != clicked && shown < 3) std::printf("%s%s %.2f", shown++ ? ", " : "", names[r.id].c_str(), r.mean);
+      scoreRelationInstances(q, vt, fv, rho, relations[k], role, clicked, cx, cy, ro.threshold, base);
       std::printf("  (%.0f ms)\n", ms);
     } else {
       std::printf("%s: map written (%.0f ms)\n", relations[k].c_str(), ms);
@@ -374,40 +440,12 @@ int cmdQuery(int argc, char** argv) {
     summary["queries"].push_back(q);
   }
   if (!gaussiansPly.empty()) {
-    std::vector<PlyProperty> props;
-    json gq = json::array();
-    for (size_t k = 0; k < relations.size(); ++k) {
-      auto t0 = std::chrono::steady_clock::now();
-      auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, relationTerms(dec, relations[k], phrases[k], negatives, ro.mode), ro.temperature);
-      double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      size_t above = size_t(std::count_if(g.begin(), g.end(), [&](float v) { return v > ro.threshold; }));
-      std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold, ms);
-      props.push_back({"relevancy_" + slug(relations[k]), std::move(g)});
-      gq.push_back({{"relation", relations[k]}, {"property", props.back().name}, {"above_threshold", above}, {"ms", ms}});
-    }
-    writeGaussianPly(gaussiansPly, rf.model, rf.shDegree, props);
-    summary["gaussians"] = {{"ply", gaussiansPly}, {"properties", gq}};
+    std::vector<RelationTerms> terms;
+    for (size_t k = 0; k < relations.size(); ++k) terms.push_back(relationTerms(dec, relations[k], phrases[k], negatives, ro.mode));
+    summary["gaussians"] = writeGaussianRelevancy(gaussiansPly, rf, dec, qp, role, relations, terms, ro);
   }
-  for (size_t k = 0; k < objects.size(); ++k) {
-    auto t0 = std::chrono::steady_clock::now();
-    auto rho = objectRelevancy(dec, fv, objectPhrases[k], objectNegatives, ro.temperature);
-    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const std::string base = (fs::path(outDir) / ("object_" + slug(objects[k]))).string();
-    writeRelevancyMaps(base, fv, rho, ro.threshold, -100, -100);
-    json q{{"object", objects[k]}, {"class_match", objectMatches[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms}};
-    std::printf("object \"%s\"", objects[k].c_str());
-    if (!objectMatches[k].empty()) std::printf(" (%s)", objectMatches[k].c_str());
-    if (!inst.empty()) {
-      const auto ranked = rankInstances(rho, inst);
-      json il = json::array();
-      for (const auto& r : ranked) il.push_back({{"id", r.id}, {"name", names.count(r.id) ? names[r.id] : ""}, {"mean_relevancy", r.mean}, {"pixels", r.pixels}});
-      q["instances"] = il;
-      std::printf(":");
-      for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", names[ranked[i].id].c_str(), ranked[i].mean);
-    }
-    std::printf("  (%.0f ms)\n", ms);
-    summary["queries"].push_back(q);
-  }
+  for (size_t k = 0; k < objects.size(); ++k)
+    summary["queries"].push_back(objectQuery(dec, fv, vt, objects[k], objectMatches[k], objectPhrases[k], objectNegatives, ro, outDir));
   writeFileAtomic((fs::path(outDir) / "query.json").string(), summary.dump(2) + "\n");
   std::printf("wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), *_compare.png where the dataset has instance maps, query.json)\n", outDir.c_str());
   return 0;

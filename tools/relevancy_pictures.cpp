@@ -55,4 +55,23 @@ std::vector<RankedInstance> rankInstances(const std::vector<float>& rho, const s
 }
 
 
+Image answerComparison(const FieldView& fv, const Image& heat, const std::vector<uint16_t>& inst, const std::set<int>& answers, int clicked) {
+  const int W = fv.camera.width, H = fv.camera.height;
+  Image cmp;
+  cmp.width = 3 * W + 8, cmp.height = H, cmp.channels = 3;
+  cmp.pixels.assign(size_t(cmp.width) * H * 3, 1.0f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t p = size_t(y) * W + x;
+      float g = 0.35f * (0.299f * fv.rgb[p * 3] + 0.587f * fv.rgb[p * 3 + 1] + 0.114f * fv.rgb[p * 3 + 2]) + 0.1f;
+      glm::vec3 gt = answers.count(inst[p]) ? glm::vec3(0.2f, 0.9f, 0.3f) : inst[p] == clicked ? glm::vec3(0.9f, 0.2f, 0.2f) : glm::vec3(g);
+      for (int c = 0; c < 3; ++c) {
+        cmp.at(x, y, c) = fv.rgb[p * 3 + c];
+        cmp.at(W + 4 + x, y, c) = heat.at(x, y, c);
+        cmp.at(2 * W + 8 + x, y, c) = gt[c];
+      }
+    }
+  return cmp;
+}
+
 }  // namespace splatrel

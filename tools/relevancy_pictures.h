@@ -4,6 +4,7 @@
 #include <glm/glm.hpp>
 
 #include <cstdint>
+#include <set>
 #include <vector>
 
 #include "engine/io/image_io.h"
@@ -21,6 +22,10 @@ Image heatOverlay(const FieldView& v, const std::vector<float>& rho, float thres
 // A segmentation picture: the render with the answer's pixels (answer > 0.5) tinted red, the object's (others >
 // 0.5) green and the rest dimmed.
 Image tintedAnswer(const Image& render, const std::vector<float>& answer, const std::vector<float>& others);
+
+// render | heat | ground truth side by side (4 px apart): the third panel shows `answers`' instances green, the
+// clicked one red and the rest in dim gray (instanceMap: the view's object ids).
+Image answerComparison(const FieldView& v, const Image& heat, const std::vector<uint16_t>& instanceMap, const std::set<int>& answers, int clicked);
 
 // Instances by mean relevancy over their pixels, highest first (ties: the higher id first).
 struct RankedInstance {

@@ -385,6 +385,62 @@ int cmdGraph(int argc, char** argv) {
   return 0;
 }
 
+namespace {
+// The per-predicate table of eval --graph: the recalls over each predicate's ground-truth relationships, then its
+// kept edges ("-": none to divide by); printed, and returned as graph_eval.json's per_predicate.
+json perPredicateTable(const GraphEvalResult& r) {
+  std::printf("%-16s %8s %8s %8s %9s %9s %6s %9s %7s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100", "kept", "precision", "ratio");
+  auto orDash = [](bool ok, double v) {
+    char b[32] = "-";
+    if (ok) std::snprintf(b, sizeof b, "%.3f", v);
+    return std::string(b);
+  };
+  auto orNull = [](bool ok, double v) { return ok ? json(v) : json(nullptr); };
+  json per = json::object();
+  for (const auto& [p, e] : r.edgesPer) {
+    auto pr = r.predicatePer.find(p);
+    const RecallRow row = pr != r.predicatePer.end() ? pr->second : RecallRow{}, t = pr != r.predicatePer.end() ? r.tripletPer.at(p) : RecallRow{};
+    std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9s %7s\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100), e.kept,
+                orDash(e.kept > 0, e.precision()).c_str(), orDash(e.truth > 0, e.ratio()).c_str());
+    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)},
+              {"relationship_r100", t.at(100)}, {"edges_kept", e.kept}, {"edges_correct", e.correct}, {"edge_precision", orNull(e.kept > 0, e.precision())},
+              {"edge_ratio", orNull(e.truth > 0, e.ratio())}};
+  }
+  return per;
+}
+
+// Each segmentation query of the file answered from graph g (a query the parser refuses scores 0 with its error);
+// printed, and returned as graph_eval.json's segmentation.
+json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, const std::vector<float>& latents, const std::vector<int>& truth,
+                          const Vocabulary& classes, const std::vector<SegmentationQuery>& queries, const std::string& queriesFile) {
+  const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
+  std::vector<std::vector<int>> answered;
+  std::vector<std::string> errors;
+  for (const auto& q : queries) {
+    try {
+      answered.push_back(segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go).kept);
+      errors.emplace_back();
+    } catch (const std::runtime_error& e) {
+      answered.emplace_back();
+      errors.push_back(e.what());
+    }
+  }
+  const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
+  std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size());
+  json list = json::array();
+  for (const auto& q : se.queries) {
+    std::string ans, got;
+    for (int x : q.answers) ans += (ans.empty() ? "" : ",") + std::to_string(x);
+    for (int x : q.objects) got += (got.empty() ? "" : ",") + std::to_string(x);
+    std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
+                q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str());
+    list.push_back({{"text", q.text}, {"answers", q.answers}, {"instances", q.instances}, {"objects", q.objects}, {"iou", q.iou},
+                    {"correct", q.correct}, {"error", q.error}});
+  }
+  return {{"queries_file", queriesFile}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
+}
+}  // namespace
+
 int evalGraph(const std::string& run, const GraphCommandOptions& options, const std::string& queriesFile) {
   GraphSetup setup = graphSetup(options, run);
   const std::string& data = setup.rf.dataDir;
@@ -427,24 +483,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
     else
       std::printf("  unmatched: object %d (%s, %zu Gaussians): in no instance\n", u.object, gt.classOf.at(u.object).c_str(), u.gaussians);
   }
-  // Per predicate: the recalls over its ground-truth relationships, then its kept edges ("-": none to divide by).
-  std::printf("%-16s %8s %8s %8s %9s %9s %6s %9s %7s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100", "kept", "precision", "ratio");
-  auto orDash = [](bool ok, double v) {
-    char b[32] = "-";
-    if (ok) std::snprintf(b, sizeof b, "%.3f", v);
-    return std::string(b);
-  };
-  auto orNull = [](bool ok, double v) { return ok ? json(v) : json(nullptr); };
-  json per = json::object();
-  for (const auto& [p, e] : r.edgesPer) {
-    auto pr = r.predicatePer.find(p);
-    const RecallRow row = pr != r.predicatePer.end() ? pr->second : RecallRow{}, t = pr != r.predicatePer.end() ? r.tripletPer.at(p) : RecallRow{};
-    std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9s %7s\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100), e.kept,
-                orDash(e.kept > 0, e.precision()).c_str(), orDash(e.truth > 0, e.ratio()).c_str());
-    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)},
-              {"relationship_r100", t.at(100)}, {"edges_kept", e.kept}, {"edges_correct", e.correct}, {"edge_precision", orNull(e.kept > 0, e.precision())},
-              {"edge_ratio", orNull(e.truth > 0, e.ratio())}};
-  }
+  const json per = perPredicateTable(r);
   std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9.3f %7.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50),
               r.triplet.at(100), r.edges.kept, r.edges.precision(), r.edges.ratio());
   std::printf("objects: R@5 %.3f, R@10 %.3f over %d observable objects\n", r.object.at(5), r.object.at(10), r.object.total);
@@ -462,32 +501,8 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   // Relationship-guided segmentation over the query file, answered from the same graph.
   json seg = nullptr;
   if (!segQueries.empty()) {
-    const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
-    std::vector<std::vector<int>> answered;
-    std::vector<std::string> errors;
-    for (const auto& q : segQueries) {
-      try {
-        answered.push_back(segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go).kept);
-        errors.emplace_back();
-      } catch (const std::runtime_error& e) {
-        answered.emplace_back();
-        errors.push_back(e.what());
-      }
-    }
-    const SegmentationEval se = evaluateSegmentation(g, truth, segQueries, answered, errors);
+    seg = segmentationProtocol(setup, g, latents, truth, classes, segQueries, queriesFile);
     setup.stage("segmentation");
-    std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size());
-    json list = json::array();
-    for (const auto& q : se.queries) {
-      std::string ans, got;
-      for (int x : q.answers) ans += (ans.empty() ? "" : ",") + std::to_string(x);
-      for (int x : q.objects) got += (got.empty() ? "" : ",") + std::to_string(x);
-      std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
-                  q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str());
-      list.push_back({{"text", q.text}, {"answers", q.answers}, {"instances", q.instances}, {"objects", q.objects}, {"iou", q.iou},
-                      {"correct", q.correct}, {"error", q.error}});
-    }
-    seg = {{"queries_file", queriesFile}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
   }
   auto summaryOf = [](const GraphEvalResult& x) {
     return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <sstream>
 
@@ -222,6 +223,118 @@ const options::Table<ReportOptions>& reportCommandTable() {
 
 cli::CommandFlags reportCommandFlags() { return cli::commandFlags(reportCommandTable()); }
 
+namespace {
+// The relation-query protocol's table (RUN/fields_eval.json), or how to run it.
+void relationQuerySection(std::ostringstream& h, const json& fe, const std::function<void(const std::string&, const std::string&)>& missing,
+                          const std::string& how) {
+  h << "<h2>Relation queries (held-out views)</h2>\n";
+  if (fe.is_null()) {
+    missing("fields_eval.json", how);
+    return;
+  }
+  h << "<table><tr><th>predicate</th><th>queries</th><th>hit@1</th><th>IoU</th><th>precision</th><th>recall</th><th>chance</th></tr>\n";
+  const json& rq = fe["relation_queries"];
+  auto row = [&](const std::string& name, const json& r) {
+    h << "<tr><td>" << esc(name) << "</td><td>" << r.value("queries", 0) << "</td><td>" << num(r.value("hit_at_1", 0.0)) << "</td><td>"
+      << num(r.value("iou", 0.0)) << "</td><td>" << num(r.value("precision", 0.0)) << "</td><td>" << num(r.value("recall", 0.0)) << "</td><td>"
+      << num(r.value("chance_hit_at_1", 0.0)) << "</td></tr>\n";
+  };
+  if (rq.contains("per_predicate"))
+    for (const auto& [p, r] : rq["per_predicate"].items()) row(p, r);
+  if (rq.contains("overall")) row("overall", rq["overall"]);
+  h << "</table>\n<p>Rule: " << esc(fe["protocol"].value("relevancy", std::string("?"))) << "; instance ARI "
+    << num(getNum(fe, {"instance", "adjusted_rand_index"})) << ", semantic top-1 " << num(getNum(fe, {"semantic", "top1"})) << ".</p>\n";
+}
+
+// The scene-graph protocol's tables (RUN/graph_eval.json): the field beside the baselines, per predicate, the
+// segmentation queries; or how to run it.
+void sceneGraphSection(std::ostringstream& h, const json& ge, const std::function<void(const std::string&, const std::string&)>& missing,
+                       const std::string& how) {
+  h << "<h2>Scene graph (3DSSG protocol)</h2>\n";
+  if (ge.is_null()) {
+    missing("graph_eval.json", how);
+    return;
+  }
+  h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
+       "<th>relationship R@50</th><th>relationship R@100</th><th>edge precision</th><th>edge ratio</th></tr>\n";
+  for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{
+           {"field", "relationship field"}, {"baseline_single_view", "2D baseline, one view"}, {"baseline_vote", "2D baseline, vote of views"}}) {
+    if (!ge.contains(key)) continue;
+    const json& r = ge[key];
+    h << "<tr><td>" << name << "</td>";
+    for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100", "edge_precision", "edge_ratio"})
+      h << "<td>" << num(r.value(k, 0.0)) << "</td>";
+    h << "</tr>\n";
+  }
+  h << "</table>\n<p>" << getNum(ge, {"objects", "matched"}) << " of " << getNum(ge, {"objects", "observable"})
+    << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances (" << num(getNum(ge, {"instance_ratio"}), 2)
+    << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept (" << esc(ge.contains("edges") ? ge["edges"].value("rule", std::string("threshold")) : std::string("threshold"))
+    << " rule, threshold " << num(getNum(ge, {"edges", "threshold"}), 2) << "), "
+    << getNum(ge, {"edges", "correct"}) << " of them in the ground truth (" << getNum(ge, {"edges", "truth"}) << " relationships): precision "
+    << num(getNum(ge, {"edges", "precision"})) << ", edge ratio " << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
+  if (ge.contains("per_predicate")) {
+    h << "<table><tr><th>predicate</th><th>triples</th><th>R@3</th><th>R@5</th><th>R@50</th><th>R@100</th><th>edges kept</th>"
+         "<th>edge precision</th><th>edge ratio</th></tr>\n";
+    auto orDash = [](const json& r, const char* k) { return r.contains(k) && r[k].is_number() ? num(r[k].get<double>()) : std::string("-"); };
+    for (const auto& [p, r] : ge["per_predicate"].items())
+      h << "<tr><td>" << esc(p) << "</td><td>" << r.value("triples", 0) << "</td><td>" << num(r.value("predicate_r3", 0.0)) << "</td><td>"
+        << num(r.value("predicate_r5", 0.0)) << "</td><td>" << num(r.value("relationship_r50", 0.0)) << "</td><td>"
+        << num(r.value("relationship_r100", 0.0)) << "</td><td>" << r.value("edges_kept", 0) << "</td><td>" << orDash(r, "edge_precision")
+        << "</td><td>" << orDash(r, "edge_ratio") << "</td></tr>\n";
+    h << "</table>\n";
+  }
+  if (ge.contains("segmentation") && ge["segmentation"].is_object()) {
+    const json& s = ge["segmentation"];
+    h << "<h3>Relationship-guided segmentation</h3>\n<p>accuracy " << num(s.value("accuracy", 0.0)) << ", mean IoU "
+      << num(s.value("mean_iou", 0.0)) << " (" << esc(s.value("queries_file", std::string())) << ")</p>\n"
+      << "<table><tr><th>query</th><th>answers</th><th>answered objects</th><th>IoU</th><th>correct</th></tr>\n";
+    for (const auto& q : s["queries"]) {
+      auto list = [](const json& v) {
+        std::string o;
+        for (const auto& x : v) o += (o.empty() ? "" : ", ") + std::to_string(x.get<int>());
+        return o.empty() ? std::string("-") : o;
+      };
+      h << "<tr><td>" << esc(q.value("text", std::string())) << "</td><td>" << list(q["answers"]) << "</td><td>" << list(q["objects"])
+        << "</td><td>" << num(q.value("iou", 0.0), 2) << "</td><td>" << (q.value("correct", false) ? "yes" : "") << "</td></tr>\n";
+    }
+    h << "</table>\n";
+  }
+}
+
+// The ground-truth graph, then every picture of the included folders (with each predicted graph its edges per
+// object); returns how many of the folders' pictures it showed.
+size_t picturesSection(std::ostringstream& h, const RunFiles& rf, const std::vector<fs::path>& includes, const fs::path& parent) {
+  h << "<h2>Pictures</h2>\n";
+  const fs::path gtGraph = fs::path(rf.dataDir) / "scene_graph.svg";
+  if (fs::exists(gtGraph)) h << figure(gtGraph, "ground-truth scene graph (" + pagePath(rf.dataDir, parent) + ")");
+  size_t shown = 0;
+  for (const auto& d : includes) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(d)) {
+      const std::string n = e.path().filename().string();
+      const bool png = e.path().extension() == ".png" && n.find("_relevancy") == std::string::npos && n.rfind("mask_", 0) != 0 &&
+                       n.find("_heat") == std::string::npos;
+      if (png || n == "scene_graph.svg") files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) {
+      std::string caption = d.filename().string() + "/" + f.filename().string();
+      if (f.filename() == "scene_graph.svg") caption = "predicted scene graph (" + pagePath(d, parent) + ")";
+      if (fs::exists(d / "segment.json")) {
+        const json sj = readJsonIf(d / "segment.json");
+        caption += ": \"" + sj.value("text", std::string()) + "\" (answer red, object green)";
+      }
+      if (f.filename().string().find("_compare") != std::string::npos) caption += " (render | heat map | ground truth)";
+      h << figure(f, caption);
+      ++shown;
+      if (f.filename() == "scene_graph.svg" && fs::exists(d / "scene_graph.json")) h << edgesPerObject(readJsonIf(d / "scene_graph.json"));
+    }
+  }
+  return shown;
+}
+
+}  // namespace
+
 int cmdReport(int argc, char** argv) {
   ReportOptions o;
   cli::Args a = cli::parseCommandLine(argc, argv, reportCommandTable(), o);
@@ -256,101 +369,10 @@ int cmdReport(int argc, char** argv) {
   else h << "<p>mean PSNR " << num(getNum(ev, {"mean_psnr"}), 2) << " dB, SSIM " << num(getNum(ev, {"mean_ssim"}), 4) << " over "
          << (ev.contains("views") ? ev["views"].size() : 0) << " views.</p>\n";
   heldOutSection(h, rf, o.device);
-  // Relation queries.
-  h << "<h2>Relation queries (held-out views)</h2>\n";
-  if (fe.is_null()) {
-    missing("fields_eval.json", "splatrel eval " + pagePath(run, parent) + " --fields");
-  } else {
-    h << "<table><tr><th>predicate</th><th>queries</th><th>hit@1</th><th>IoU</th><th>precision</th><th>recall</th><th>chance</th></tr>\n";
-    const json& rq = fe["relation_queries"];
-    auto row = [&](const std::string& name, const json& r) {
-      h << "<tr><td>" << esc(name) << "</td><td>" << r.value("queries", 0) << "</td><td>" << num(r.value("hit_at_1", 0.0)) << "</td><td>"
-        << num(r.value("iou", 0.0)) << "</td><td>" << num(r.value("precision", 0.0)) << "</td><td>" << num(r.value("recall", 0.0)) << "</td><td>"
-        << num(r.value("chance_hit_at_1", 0.0)) << "</td></tr>\n";
-    };
-    if (rq.contains("per_predicate"))
-      for (const auto& [p, r] : rq["per_predicate"].items()) row(p, r);
-    if (rq.contains("overall")) row("overall", rq["overall"]);
-    h << "</table>\n<p>Rule: " << esc(fe["protocol"].value("relevancy", std::string("?"))) << "; instance ARI "
-      << num(getNum(fe, {"instance", "adjusted_rand_index"})) << ", semantic top-1 " << num(getNum(fe, {"semantic", "top1"})) << ".</p>\n";
-  }
-  // Scene graph.
-  h << "<h2>Scene graph (3DSSG protocol)</h2>\n";
-  if (ge.is_null()) {
-    missing("graph_eval.json", "splatrel eval " + pagePath(run, parent) + " --graph");
-  } else {
-    h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
-         "<th>relationship R@50</th><th>relationship R@100</th><th>edge precision</th><th>edge ratio</th></tr>\n";
-    for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{
-             {"field", "relationship field"}, {"baseline_single_view", "2D baseline, one view"}, {"baseline_vote", "2D baseline, vote of views"}}) {
-      if (!ge.contains(key)) continue;
-      const json& r = ge[key];
-      h << "<tr><td>" << name << "</td>";
-      for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100", "edge_precision", "edge_ratio"})
-        h << "<td>" << num(r.value(k, 0.0)) << "</td>";
-      h << "</tr>\n";
-    }
-    h << "</table>\n<p>" << getNum(ge, {"objects", "matched"}) << " of " << getNum(ge, {"objects", "observable"})
-      << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances (" << num(getNum(ge, {"instance_ratio"}), 2)
-      << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept (" << esc(ge.contains("edges") ? ge["edges"].value("rule", std::string("threshold")) : std::string("threshold"))
-      << " rule, threshold " << num(getNum(ge, {"edges", "threshold"}), 2) << "), "
-      << getNum(ge, {"edges", "correct"}) << " of them in the ground truth (" << getNum(ge, {"edges", "truth"}) << " relationships): precision "
-      << num(getNum(ge, {"edges", "precision"})) << ", edge ratio " << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
-    if (ge.contains("per_predicate")) {
-      h << "<table><tr><th>predicate</th><th>triples</th><th>R@3</th><th>R@5</th><th>R@50</th><th>R@100</th><th>edges kept</th>"
-           "<th>edge precision</th><th>edge ratio</th></tr>\n";
-      auto orDash = [](const json& r, const char* k) { return r.contains(k) && r[k].is_number() ? num(r[k].get<double>()) : std::string("-"); };
-      for (const auto& [p, r] : ge["per_predicate"].items())
-        h << "<tr><td>" << esc(p) << "</td><td>" << r.value("triples", 0) << "</td><td>" << num(r.value("predicate_r3", 0.0)) << "</td><td>"
-          << num(r.value("predicate_r5", 0.0)) << "</td><td>" << num(r.value("relationship_r50", 0.0)) << "</td><td>"
-          << num(r.value("relationship_r100", 0.0)) << "</td><td>" << r.value("edges_kept", 0) << "</td><td>" << orDash(r, "edge_precision")
-          << "</td><td>" << orDash(r, "edge_ratio") << "</td></tr>\n";
-      h << "</table>\n";
-    }
-    if (ge.contains("segmentation") && ge["segmentation"].is_object()) {
-      const json& s = ge["segmentation"];
-      h << "<h3>Relationship-guided segmentation</h3>\n<p>accuracy " << num(s.value("accuracy", 0.0)) << ", mean IoU "
-        << num(s.value("mean_iou", 0.0)) << " (" << esc(s.value("queries_file", std::string())) << ")</p>\n"
-        << "<table><tr><th>query</th><th>answers</th><th>answered objects</th><th>IoU</th><th>correct</th></tr>\n";
-      for (const auto& q : s["queries"]) {
-        auto list = [](const json& v) {
-          std::string o;
-          for (const auto& x : v) o += (o.empty() ? "" : ", ") + std::to_string(x.get<int>());
-          return o.empty() ? std::string("-") : o;
-        };
-        h << "<tr><td>" << esc(q.value("text", std::string())) << "</td><td>" << list(q["answers"]) << "</td><td>" << list(q["objects"])
-          << "</td><td>" << num(q.value("iou", 0.0), 2) << "</td><td>" << (q.value("correct", false) ? "yes" : "") << "</td></tr>\n";
-      }
-      h << "</table>\n";
-    }
-  }
-  // Pictures: the ground-truth graph beside the predicted one, then every picture of the included folders.
-  h << "<h2>Pictures</h2>\n";
+  relationQuerySection(h, fe, missing, "splatrel eval " + pagePath(run, parent) + " --fields");
+  sceneGraphSection(h, ge, missing, "splatrel eval " + pagePath(run, parent) + " --graph");
+  const size_t shown = picturesSection(h, rf, includes, parent);
   const fs::path gtGraph = fs::path(rf.dataDir) / "scene_graph.svg";
-  if (fs::exists(gtGraph)) h << figure(gtGraph, "ground-truth scene graph (" + pagePath(rf.dataDir, parent) + ")");
-  size_t shown = 0;
-  for (const auto& d : includes) {
-    std::vector<fs::path> files;
-    for (const auto& e : fs::directory_iterator(d)) {
-      const std::string n = e.path().filename().string();
-      const bool png = e.path().extension() == ".png" && n.find("_relevancy") == std::string::npos && n.rfind("mask_", 0) != 0 &&
-                       n.find("_heat") == std::string::npos;
-      if (png || n == "scene_graph.svg") files.push_back(e.path());
-    }
-    std::sort(files.begin(), files.end());
-    for (const auto& f : files) {
-      std::string caption = d.filename().string() + "/" + f.filename().string();
-      if (f.filename() == "scene_graph.svg") caption = "predicted scene graph (" + pagePath(d, parent) + ")";
-      if (fs::exists(d / "segment.json")) {
-        const json sj = readJsonIf(d / "segment.json");
-        caption += ": \"" + sj.value("text", std::string()) + "\" (answer red, object green)";
-      }
-      if (f.filename().string().find("_compare") != std::string::npos) caption += " (render | heat map | ground truth)";
-      h << figure(f, caption);
-      ++shown;
-      if (f.filename() == "scene_graph.svg" && fs::exists(d / "scene_graph.json")) h << edgesPerObject(readJsonIf(d / "scene_graph.json"));
-    }
-  }
   if (!shown && includes.empty()) h << "<p class=\"miss\">no pictures: give --include DIR (query, graph, segment or render outputs)</p>\n";
   h << "</body></html>\n";
   writeFileAtomic(out, h.str());

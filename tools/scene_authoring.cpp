@@ -208,154 +208,167 @@ int shelf(GltfBuilder& b, glm::vec3 at, const std::vector<float>& boards, int ma
 }
 }  // namespace
 
+namespace {
+// The living room: two identical cups (table / shelf), two identical pictures (hanging / standing on the shelf)
+std::string writeLivingRoom(const std::string& dir) {
+  GltfBuilder b;
+  room(b, {0.55f, 0.45f, 0.35f}, {0.85f, 0.85f, 0.8f});
+  int wood = b.material("wood", {0.6f, 0.4f, 0.2f});
+  table(b, "table", {0.6f, 0, 0.4f}, {1.2f, 0.7f}, 0.75f, wood);
+  shelf(b, {-1.2f, 0, -1.82f}, {0.5f, 1.0f}, b.material("shelf", {0.35f, 0.25f, 0.2f}));
+  int cup = b.cylinder(0.045f, 0.1f, b.material("cup", {0.9f, 0.9f, 0.95f}));
+  b.node("cup1", "cup", cup, {0.45f, 0.75f, 0.35f});
+  b.node("cup2", "cup", cup, {-1.35f, 1.0f, -1.82f});
+  int frame = b.box({0.4f, 0.3f, 0.03f}, b.material("picture", {0.2f, 0.35f, 0.7f}));
+  b.node("picture1", "picture", frame, {0.6f, 1.6f, -1.985f});
+  b.node("picture2", "picture", frame, {-1.0f, 0.65f, -1.9f});
+  b.node("book", "book", b.box({0.22f, 0.04f, 0.16f}, b.material("book", {0.7f, 0.15f, 0.15f})), {-1.3f, 0.52f, -1.8f});
+  b.node("chair", "chair", b.box({0.45f, 0.9f, 0.45f}, b.material("chair", {0.25f, 0.3f, 0.25f})), {0.6f, 0.45f, 1.1f});
+  b.node("lamp", "lamp", b.cylinder(0.08f, 0.4f, b.material("lamp", {0.95f, 0.85f, 0.3f})), {0.95f, 0.75f, 0.5f});
+  b.node("rug", "rug", b.box({1.6f, 0.01f, 1.0f}, b.material("rug", {0.5f, 0.1f, 0.3f})), {0.6f, 0.005f, 0.5f});
+  b.node("switch", "light switch", b.box({0.08f, 0.12f, 0.02f}, b.material("switch", {0.95f, 0.95f, 0.95f})),
+         {1.6f, 1.2f, -1.99f}, 0, json::array({{{"predicate", "turns on"}, {"object", "lamp"}}}));
+  const std::string path = dir + "/living_room.gltf";
+  b.save(path);
+  return path;
+}
+
+// The kitchen: two identical bowls (counter / inside the cabinet), fruit in a bowl, two identical mugs
+std::string writeKitchen(const std::string& dir) {
+  GltfBuilder b;
+  room(b, {0.7f, 0.7f, 0.65f}, {0.75f, 0.8f, 0.85f});
+  int counterMat = b.material("counter", {0.45f, 0.45f, 0.5f});
+  b.node("counter", "counter", b.box({2.0f, 0.9f, 0.6f}, counterMat), {0.2f, 0.45f, -1.7f});
+  int cab = b.node("cabinet", "cabinet", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet", {0.8f, 0.75f, 0.6f})), {-0.6f, 1.4f, -1.82f});
+  int side = b.box({0.03f, 0.5f, 0.35f}, b.material("cabinet side", {0.8f, 0.75f, 0.6f}));
+  b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.415f, 0.235f, 0}));
+  b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.415f, 0.235f, 0}));
+  b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.485f, 0}));
+  int bowl = b.cylinder(0.1f, 0.06f, b.material("bowl", {0.95f, 0.6f, 0.2f}));
+  b.node("bowl1", "bowl", bowl, {0.5f, 0.9f, -1.65f});
+  b.node("bowl2", "bowl", bowl, {-0.6f, 1.415f, -1.82f});
+  b.node("apple", "apple", b.cylinder(0.035f, 0.06f, b.material("apple", {0.8f, 0.1f, 0.1f})), {0.5f, 0.915f, -1.65f});
+  int mug = b.cylinder(0.04f, 0.09f, b.material("mug", {0.2f, 0.5f, 0.3f}));
+  b.node("mug1", "mug", mug, {0.0f, 0.9f, -1.6f});
+  b.node("mug2", "mug", mug, {1.4f, 0.75f, 0.6f});
+  table(b, "table", {1.2f, 0, 0.6f}, {0.9f, 0.9f}, 0.75f, b.material("table", {0.55f, 0.35f, 0.2f}));
+  b.node("kettle", "kettle", b.cylinder(0.08f, 0.2f, b.material("kettle", {0.7f, 0.7f, 0.75f})), {-0.2f, 0.9f, -1.7f});
+  b.node("clock", "clock", b.box({0.3f, 0.3f, 0.03f}, b.material("clock", {0.9f, 0.9f, 0.9f})), {1.0f, 1.9f, -1.985f});
+  b.node("stool", "stool", b.cylinder(0.18f, 0.6f, b.material("stool", {0.3f, 0.2f, 0.15f})), {0.6f, 0.0f, 0.9f});
+  const std::string path = dir + "/kitchen.gltf";
+  b.save(path);
+  return path;
+}
+
+// The office: two identical plants (desk / floor), two identical frames (wall / desk), monitor and keyboard
+std::string writeOffice(const std::string& dir) {
+  GltfBuilder b;
+  room(b, {0.4f, 0.4f, 0.45f}, {0.9f, 0.88f, 0.8f});
+  table(b, "desk", {0.0f, 0, -1.4f}, {1.6f, 0.8f}, 0.74f, b.material("desk", {0.8f, 0.8f, 0.78f}));
+  b.node("monitor", "monitor", b.box({0.6f, 0.38f, 0.05f}, b.material("monitor", {0.1f, 0.1f, 0.12f})), {0.0f, 0.93f, -1.6f});
+  b.node("keyboard", "keyboard", b.box({0.45f, 0.02f, 0.15f}, b.material("keyboard", {0.3f, 0.3f, 0.3f})), {0.0f, 0.75f, -1.25f});
+  int pot = b.cylinder(0.09f, 0.25f, b.material("plant", {0.2f, 0.6f, 0.25f}));
+  b.node("plant1", "plant", pot, {0.6f, 0.74f, -1.5f});
+  b.node("plant2", "plant", pot, {1.4f, 0.0f, -1.5f});
+  int frame = b.box({0.3f, 0.22f, 0.02f}, b.material("frame", {0.8f, 0.55f, 0.2f}));
+  b.node("frame1", "picture", frame, {-0.5f, 1.5f, -1.99f});
+  b.node("frame2", "picture", frame, {-0.55f, 0.85f, -1.6f});
+  b.node("chair", "chair", b.box({0.5f, 1.0f, 0.5f}, b.material("chair", {0.15f, 0.15f, 0.2f})), {0.0f, 0.5f, -0.5f});
+  b.node("bin", "trash bin", b.cylinder(0.14f, 0.35f, b.material("bin", {0.3f, 0.3f, 0.35f})), {-1.0f, 0.0f, -1.4f});
+  b.node("mouse", "mouse", b.box({0.06f, 0.03f, 0.1f}, b.material("mouse", {0.85f, 0.85f, 0.85f})), {0.35f, 0.755f, -1.25f});
+  const std::string path = dir + "/office.gltf";
+  b.save(path);
+  return path;
+}
+
+// The lounge: a closed room as an export from a modelling tool writes it (issue #12's traits): door in a door frame
+std::string writeLounge(const std::string& dir) {
+   // and a window set into the walls, curtains around their rod, ceiling lights; identical objects as separate
+   // meshes; a sofa and a stool sunk into the floor; lids and cup handles as top-level nodes; a bookcase as one
+   // mesh (boards inside) beside a shelf whose boards are parts.
+  GltfBuilder b;
+  const float W = 5.0f, D = 4.0f, H = 2.6f;
+  b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.55f, 0.42f, 0.3f})), {0, -0.02f, 0});
+  b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", {0.95f, 0.95f, 0.93f})), {0, H + 0.02f, 0});
+  const int wallMat = b.material("wall", {0.82f, 0.8f, 0.72f});
+  const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
+  b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
+  b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
+  b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
+  b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
+  // The door frame reaches through the right wall; the door stands in its opening, 1 cm into each jamb, 3 cm
+  // above the floor.
+  const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
+  b.node("door_frame", "door frame",
+         b.boxes({{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}},
+                  {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}}, frameMat), {0.5f * W, 0, 1.0f});
+  b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.45f, 0.3f, 0.2f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
+  // A window set 5 cm into the back wall, its rod (with the brackets that hold it to the wall) above it.
+  const int windowMat = b.material("window", {0.9f, 0.9f, 0.88f});
+  b.node("window", "window",
+         b.boxes({{{1.0f, 0.06f, 0.1f}, {0, 0.57f, 0}}, {{1.0f, 0.06f, 0.1f}, {0, -0.57f, 0}}, {{0.06f, 1.2f, 0.1f}, {-0.47f, 0, 0}},
+                  {{0.06f, 1.2f, 0.1f}, {0.47f, 0, 0}}, {{0.88f, 1.08f, 0.02f}, {0, 0, 0}}}, windowMat),
+         {-1.0f, 1.5f, -0.5f * D});
+  b.node("curtain_rod", "curtain rod",
+         b.boxes({{{1.7f, 0.03f, 0.03f}, {0, 0, 0}}, {{0.02f, 0.03f, 0.1f}, {-0.8f, 0, -0.05f}}, {{0.02f, 0.03f, 0.1f}, {0.8f, 0, -0.05f}}},
+                 b.material("curtain rod", {0.3f, 0.3f, 0.32f})), {-1.0f, 2.25f, -1.9f});
+  const int curtainMat = b.material("curtain", {0.55f, 0.2f, 0.25f});
+  b.node("curtain1", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-1.62f, 2.27f - 0.825f, -1.9f});
+  b.node("curtain2", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-0.38f, 2.27f - 0.825f, -1.9f});
+  const int lightMat = b.material("ceiling light", {1.0f, 0.97f, 0.85f});
+  b.node("light1", "ceiling light", b.cylinder(0.2f, 0.08f, lightMat, true), {-0.9f, H - 0.08f, 0.3f});
+  b.node("light2", "ceiling light", b.cylinder(0.2f, 0.08f, lightMat, true), {1.2f, H - 0.08f, -0.5f});
+  // Seating: a sofa of one mesh sunk 1.5 cm into the floor, 40 cm from the coffee table on its rug.
+  b.node("sofa", "sofa",
+         b.boxes({{{2.0f, 0.42f, 0.9f}, {0, 0.21f, 0}}, {{2.0f, 0.45f, 0.2f}, {0, 0.645f, 0.35f}}, {{0.15f, 0.2f, 0.9f}, {-0.925f, 0.52f, 0}},
+                  {{0.15f, 0.2f, 0.9f}, {0.925f, 0.52f, 0}}}, b.material("sofa", {0.3f, 0.4f, 0.55f})),
+         {-0.9f, -0.015f, 1.25f});
+  table(b, "coffee_table", {-0.9f, 0, 0.1f}, {1.0f, 0.6f}, 0.45f, b.material("coffee table", {0.5f, 0.33f, 0.2f}));
+  b.node("rug", "rug", b.box({1.6f, 0.01f, 1.3f}, b.material("rug", {0.7f, 0.65f, 0.5f})), {-0.9f, 0.005f, 0.1f});
+  // The tea set: lids and handles are nodes of their own, as exporters write them.
+  const int porcelain = b.material("porcelain", {0.92f, 0.92f, 0.96f}), blue = b.material("teapot", {0.25f, 0.35f, 0.7f});
+  b.node("teapot", "teapot", b.cylinder(0.07f, 0.12f, blue), {-1.15f, 0.45f, 0.1f});
+  b.node("teapot_lid", "lid", b.cylinder(0.05f, 0.02f, blue), {-1.15f, 0.57f, 0.1f});
+  b.node("sugar_bowl", "sugar bowl", b.cylinder(0.05f, 0.06f, porcelain), {-0.95f, 0.45f, 0.25f});
+  b.node("sugar_bowl_lid", "lid", b.cylinder(0.045f, 0.015f, porcelain), {-0.95f, 0.51f, 0.25f});
+  const int cupMat = b.material("cup", {0.95f, 0.85f, 0.6f});
+  const glm::vec2 cups[2] = {{-0.75f, 0.0f}, {-0.55f, 0.2f}};
+  for (int k = 0; k < 2; ++k) {
+    const std::string n = std::to_string(k + 1);
+    b.node("saucer" + n, "saucer", b.cylinder(0.07f, 0.012f, porcelain, true), {cups[k].x, 0.45f, cups[k].y});
+    b.node("cup" + n, "cup", b.cylinder(0.04f, 0.07f, cupMat, true), {cups[k].x, 0.462f, cups[k].y});
+    b.node("cup" + n + "_handle", "handle", b.box({0.02f, 0.045f, 0.012f}, cupMat, true), {cups[k].x + 0.048f, 0.5f, cups[k].y});
+  }
+  // A bookcase exported as one mesh (sides, bottom, top, back and two boards) against the back wall.
+  const int bookcaseMat = b.material("bookcase", {0.4f, 0.28f, 0.18f});
+  b.node("bookcase", "bookshelf",
+         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}}, {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}}, {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, 0.01f}}, {{0.74f, 0.02f, 0.3f}, {0, 1.2f, 0.01f}},
+                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, -0.155f}}}, bookcaseMat),
+         {1.6f, 0, -1.84f});
+  const int bookMat = b.material("book", {0.2f, 0.45f, 0.3f});
+  b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.5f, 0.63f, -1.84f});
+  b.node("cup3", "cup", b.cylinder(0.04f, 0.07f, cupMat, true), {1.75f, 1.21f, -1.84f});
+  // A shelf whose boards and sides are parts (child nodes), against the front wall.
+  shelf(b, {1.2f, 0, 1.82f}, {0.45f, 0.9f}, b.material("shelf", {0.6f, 0.5f, 0.4f}));
+  b.node("plant", "plant", b.cylinder(0.08f, 0.25f, b.material("plant", {0.25f, 0.55f, 0.25f})), {0.95f, 0.45f, 1.82f});
+  b.node("book2", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.4f, 0.92f, 1.82f});
+  b.node("cabinet", "cabinet", b.box({1.0f, 0.8f, 0.45f}, b.material("cabinet", {0.75f, 0.7f, 0.6f})), {0.5f, 0.4f, -1.775f});
+  b.node("lamp", "lamp", b.cylinder(0.1f, 0.45f, b.material("lamp", {0.95f, 0.85f, 0.4f})), {0.25f, 0.8f, -1.8f});
+  b.node("stool", "stool", b.cylinder(0.18f, 0.45f, b.material("stool", {0.35f, 0.22f, 0.15f})), {0.1f, -0.02f, 0.25f});
+  b.node("picture", "picture", b.box({0.03f, 0.5f, 0.7f}, b.material("picture", {0.2f, 0.5f, 0.65f})), {-0.5f * W + 0.015f, 1.5f, 1.2f});
+  b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})), {0.5f * W - 0.01f, 1.2f, 0.3f}, 0,
+         json::array({{{"predicate", "turns on"}, {"object", "light1"}}, {{"predicate", "turns on"}, {"object", "light2"}}}));
+  const std::string path = dir + "/lounge.gltf";
+  b.save(path);
+  return path;
+}
+}  // namespace
+
 std::vector<std::string> writeAuthoredScenes(const std::string& dir) {
   std::filesystem::create_directories(dir);
-  std::vector<std::string> out;
-  {  // living room: two identical cups (table / shelf), two identical pictures (hanging / standing on the shelf)
-    GltfBuilder b;
-    room(b, {0.55f, 0.45f, 0.35f}, {0.85f, 0.85f, 0.8f});
-    int wood = b.material("wood", {0.6f, 0.4f, 0.2f});
-    table(b, "table", {0.6f, 0, 0.4f}, {1.2f, 0.7f}, 0.75f, wood);
-    shelf(b, {-1.2f, 0, -1.82f}, {0.5f, 1.0f}, b.material("shelf", {0.35f, 0.25f, 0.2f}));
-    int cup = b.cylinder(0.045f, 0.1f, b.material("cup", {0.9f, 0.9f, 0.95f}));
-    b.node("cup1", "cup", cup, {0.45f, 0.75f, 0.35f});
-    b.node("cup2", "cup", cup, {-1.35f, 1.0f, -1.82f});
-    int frame = b.box({0.4f, 0.3f, 0.03f}, b.material("picture", {0.2f, 0.35f, 0.7f}));
-    b.node("picture1", "picture", frame, {0.6f, 1.6f, -1.985f});
-    b.node("picture2", "picture", frame, {-1.0f, 0.65f, -1.9f});
-    b.node("book", "book", b.box({0.22f, 0.04f, 0.16f}, b.material("book", {0.7f, 0.15f, 0.15f})), {-1.3f, 0.52f, -1.8f});
-    b.node("chair", "chair", b.box({0.45f, 0.9f, 0.45f}, b.material("chair", {0.25f, 0.3f, 0.25f})), {0.6f, 0.45f, 1.1f});
-    b.node("lamp", "lamp", b.cylinder(0.08f, 0.4f, b.material("lamp", {0.95f, 0.85f, 0.3f})), {0.95f, 0.75f, 0.5f});
-    b.node("rug", "rug", b.box({1.6f, 0.01f, 1.0f}, b.material("rug", {0.5f, 0.1f, 0.3f})), {0.6f, 0.005f, 0.5f});
-    b.node("switch", "light switch", b.box({0.08f, 0.12f, 0.02f}, b.material("switch", {0.95f, 0.95f, 0.95f})),
-           {1.6f, 1.2f, -1.99f}, 0, json::array({{{"predicate", "turns on"}, {"object", "lamp"}}}));
-    out.push_back(dir + "/living_room.gltf");
-    b.save(out.back());
-  }
-  {  // kitchen: two identical bowls (counter / inside the cabinet), fruit in a bowl, two identical mugs
-    GltfBuilder b;
-    room(b, {0.7f, 0.7f, 0.65f}, {0.75f, 0.8f, 0.85f});
-    int counterMat = b.material("counter", {0.45f, 0.45f, 0.5f});
-    b.node("counter", "counter", b.box({2.0f, 0.9f, 0.6f}, counterMat), {0.2f, 0.45f, -1.7f});
-    int cab = b.node("cabinet", "cabinet", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet", {0.8f, 0.75f, 0.6f})), {-0.6f, 1.4f, -1.82f});
-    int side = b.box({0.03f, 0.5f, 0.35f}, b.material("cabinet side", {0.8f, 0.75f, 0.6f}));
-    b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.415f, 0.235f, 0}));
-    b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.415f, 0.235f, 0}));
-    b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.485f, 0}));
-    int bowl = b.cylinder(0.1f, 0.06f, b.material("bowl", {0.95f, 0.6f, 0.2f}));
-    b.node("bowl1", "bowl", bowl, {0.5f, 0.9f, -1.65f});
-    b.node("bowl2", "bowl", bowl, {-0.6f, 1.415f, -1.82f});
-    b.node("apple", "apple", b.cylinder(0.035f, 0.06f, b.material("apple", {0.8f, 0.1f, 0.1f})), {0.5f, 0.915f, -1.65f});
-    int mug = b.cylinder(0.04f, 0.09f, b.material("mug", {0.2f, 0.5f, 0.3f}));
-    b.node("mug1", "mug", mug, {0.0f, 0.9f, -1.6f});
-    b.node("mug2", "mug", mug, {1.4f, 0.75f, 0.6f});
-    table(b, "table", {1.2f, 0, 0.6f}, {0.9f, 0.9f}, 0.75f, b.material("table", {0.55f, 0.35f, 0.2f}));
-    b.node("kettle", "kettle", b.cylinder(0.08f, 0.2f, b.material("kettle", {0.7f, 0.7f, 0.75f})), {-0.2f, 0.9f, -1.7f});
-    b.node("clock", "clock", b.box({0.3f, 0.3f, 0.03f}, b.material("clock", {0.9f, 0.9f, 0.9f})), {1.0f, 1.9f, -1.985f});
-    b.node("stool", "stool", b.cylinder(0.18f, 0.6f, b.material("stool", {0.3f, 0.2f, 0.15f})), {0.6f, 0.0f, 0.9f});
-    out.push_back(dir + "/kitchen.gltf");
-    b.save(out.back());
-  }
-  {  // office: two identical plants (desk / floor), two identical frames (wall / desk), monitor and keyboard
-    GltfBuilder b;
-    room(b, {0.4f, 0.4f, 0.45f}, {0.9f, 0.88f, 0.8f});
-    table(b, "desk", {0.0f, 0, -1.4f}, {1.6f, 0.8f}, 0.74f, b.material("desk", {0.8f, 0.8f, 0.78f}));
-    b.node("monitor", "monitor", b.box({0.6f, 0.38f, 0.05f}, b.material("monitor", {0.1f, 0.1f, 0.12f})), {0.0f, 0.93f, -1.6f});
-    b.node("keyboard", "keyboard", b.box({0.45f, 0.02f, 0.15f}, b.material("keyboard", {0.3f, 0.3f, 0.3f})), {0.0f, 0.75f, -1.25f});
-    int pot = b.cylinder(0.09f, 0.25f, b.material("plant", {0.2f, 0.6f, 0.25f}));
-    b.node("plant1", "plant", pot, {0.6f, 0.74f, -1.5f});
-    b.node("plant2", "plant", pot, {1.4f, 0.0f, -1.5f});
-    int frame = b.box({0.3f, 0.22f, 0.02f}, b.material("frame", {0.8f, 0.55f, 0.2f}));
-    b.node("frame1", "picture", frame, {-0.5f, 1.5f, -1.99f});
-    b.node("frame2", "picture", frame, {-0.55f, 0.85f, -1.6f});
-    b.node("chair", "chair", b.box({0.5f, 1.0f, 0.5f}, b.material("chair", {0.15f, 0.15f, 0.2f})), {0.0f, 0.5f, -0.5f});
-    b.node("bin", "trash bin", b.cylinder(0.14f, 0.35f, b.material("bin", {0.3f, 0.3f, 0.35f})), {-1.0f, 0.0f, -1.4f});
-    b.node("mouse", "mouse", b.box({0.06f, 0.03f, 0.1f}, b.material("mouse", {0.85f, 0.85f, 0.85f})), {0.35f, 0.755f, -1.25f});
-    out.push_back(dir + "/office.gltf");
-    b.save(out.back());
-  }
-  {  // lounge: a closed room as an export from a modelling tool writes it (issue #12's traits): door in a door frame
-     // and a window set into the walls, curtains around their rod, ceiling lights; identical objects as separate
-     // meshes; a sofa and a stool sunk into the floor; lids and cup handles as top-level nodes; a bookcase as one
-     // mesh (boards inside) beside a shelf whose boards are parts.
-    GltfBuilder b;
-    const float W = 5.0f, D = 4.0f, H = 2.6f;
-    b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.55f, 0.42f, 0.3f})), {0, -0.02f, 0});
-    b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", {0.95f, 0.95f, 0.93f})), {0, H + 0.02f, 0});
-    const int wallMat = b.material("wall", {0.82f, 0.8f, 0.72f});
-    const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
-    b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
-    b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
-    b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
-    b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
-    // The door frame reaches through the right wall; the door stands in its opening, 1 cm into each jamb, 3 cm
-    // above the floor.
-    const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
-    b.node("door_frame", "door frame",
-           b.boxes({{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}},
-                    {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}}, frameMat), {0.5f * W, 0, 1.0f});
-    b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.45f, 0.3f, 0.2f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
-    // A window set 5 cm into the back wall, its rod (with the brackets that hold it to the wall) above it.
-    const int windowMat = b.material("window", {0.9f, 0.9f, 0.88f});
-    b.node("window", "window",
-           b.boxes({{{1.0f, 0.06f, 0.1f}, {0, 0.57f, 0}}, {{1.0f, 0.06f, 0.1f}, {0, -0.57f, 0}}, {{0.06f, 1.2f, 0.1f}, {-0.47f, 0, 0}},
-                    {{0.06f, 1.2f, 0.1f}, {0.47f, 0, 0}}, {{0.88f, 1.08f, 0.02f}, {0, 0, 0}}}, windowMat),
-           {-1.0f, 1.5f, -0.5f * D});
-    b.node("curtain_rod", "curtain rod",
-           b.boxes({{{1.7f, 0.03f, 0.03f}, {0, 0, 0}}, {{0.02f, 0.03f, 0.1f}, {-0.8f, 0, -0.05f}}, {{0.02f, 0.03f, 0.1f}, {0.8f, 0, -0.05f}}},
-                   b.material("curtain rod", {0.3f, 0.3f, 0.32f})), {-1.0f, 2.25f, -1.9f});
-    const int curtainMat = b.material("curtain", {0.55f, 0.2f, 0.25f});
-    b.node("curtain1", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-1.62f, 2.27f - 0.825f, -1.9f});
-    b.node("curtain2", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-0.38f, 2.27f - 0.825f, -1.9f});
-    const int lightMat = b.material("ceiling light", {1.0f, 0.97f, 0.85f});
-    b.node("light1", "ceiling light", b.cylinder(0.2f, 0.08f, lightMat, true), {-0.9f, H - 0.08f, 0.3f});
-    b.node("light2", "ceiling light", b.cylinder(0.2f, 0.08f, lightMat, true), {1.2f, H - 0.08f, -0.5f});
-    // Seating: a sofa of one mesh sunk 1.5 cm into the floor, 40 cm from the coffee table on its rug.
-    b.node("sofa", "sofa",
-           b.boxes({{{2.0f, 0.42f, 0.9f}, {0, 0.21f, 0}}, {{2.0f, 0.45f, 0.2f}, {0, 0.645f, 0.35f}}, {{0.15f, 0.2f, 0.9f}, {-0.925f, 0.52f, 0}},
-                    {{0.15f, 0.2f, 0.9f}, {0.925f, 0.52f, 0}}}, b.material("sofa", {0.3f, 0.4f, 0.55f})),
-           {-0.9f, -0.015f, 1.25f});
-    table(b, "coffee_table", {-0.9f, 0, 0.1f}, {1.0f, 0.6f}, 0.45f, b.material("coffee table", {0.5f, 0.33f, 0.2f}));
-    b.node("rug", "rug", b.box({1.6f, 0.01f, 1.3f}, b.material("rug", {0.7f, 0.65f, 0.5f})), {-0.9f, 0.005f, 0.1f});
-    // The tea set: lids and handles are nodes of their own, as exporters write them.
-    const int porcelain = b.material("porcelain", {0.92f, 0.92f, 0.96f}), blue = b.material("teapot", {0.25f, 0.35f, 0.7f});
-    b.node("teapot", "teapot", b.cylinder(0.07f, 0.12f, blue), {-1.15f, 0.45f, 0.1f});
-    b.node("teapot_lid", "lid", b.cylinder(0.05f, 0.02f, blue), {-1.15f, 0.57f, 0.1f});
-    b.node("sugar_bowl", "sugar bowl", b.cylinder(0.05f, 0.06f, porcelain), {-0.95f, 0.45f, 0.25f});
-    b.node("sugar_bowl_lid", "lid", b.cylinder(0.045f, 0.015f, porcelain), {-0.95f, 0.51f, 0.25f});
-    const int cupMat = b.material("cup", {0.95f, 0.85f, 0.6f});
-    const glm::vec2 cups[2] = {{-0.75f, 0.0f}, {-0.55f, 0.2f}};
-    for (int k = 0; k < 2; ++k) {
-      const std::string n = std::to_string(k + 1);
-      b.node("saucer" + n, "saucer", b.cylinder(0.07f, 0.012f, porcelain, true), {cups[k].x, 0.45f, cups[k].y});
-      b.node("cup" + n, "cup", b.cylinder(0.04f, 0.07f, cupMat, true), {cups[k].x, 0.462f, cups[k].y});
-      b.node("cup" + n + "_handle", "handle", b.box({0.02f, 0.045f, 0.012f}, cupMat, true), {cups[k].x + 0.048f, 0.5f, cups[k].y});
-    }
-    // A bookcase exported as one mesh (sides, bottom, top, back and two boards) against the back wall.
-    const int bookcaseMat = b.material("bookcase", {0.4f, 0.28f, 0.18f});
-    b.node("bookcase", "bookshelf",
-           b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}}, {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
-                    {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}}, {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
-                    {{0.74f, 0.02f, 0.3f}, {0, 0.6f, 0.01f}}, {{0.74f, 0.02f, 0.3f}, {0, 1.2f, 0.01f}},
-                    {{0.74f, 1.74f, 0.01f}, {0, 0.9f, -0.155f}}}, bookcaseMat),
-           {1.6f, 0, -1.84f});
-    const int bookMat = b.material("book", {0.2f, 0.45f, 0.3f});
-    b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.5f, 0.63f, -1.84f});
-    b.node("cup3", "cup", b.cylinder(0.04f, 0.07f, cupMat, true), {1.75f, 1.21f, -1.84f});
-    // A shelf whose boards and sides are parts (child nodes), against the front wall.
-    shelf(b, {1.2f, 0, 1.82f}, {0.45f, 0.9f}, b.material("shelf", {0.6f, 0.5f, 0.4f}));
-    b.node("plant", "plant", b.cylinder(0.08f, 0.25f, b.material("plant", {0.25f, 0.55f, 0.25f})), {0.95f, 0.45f, 1.82f});
-    b.node("book2", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.4f, 0.92f, 1.82f});
-    b.node("cabinet", "cabinet", b.box({1.0f, 0.8f, 0.45f}, b.material("cabinet", {0.75f, 0.7f, 0.6f})), {0.5f, 0.4f, -1.775f});
-    b.node("lamp", "lamp", b.cylinder(0.1f, 0.45f, b.material("lamp", {0.95f, 0.85f, 0.4f})), {0.25f, 0.8f, -1.8f});
-    b.node("stool", "stool", b.cylinder(0.18f, 0.45f, b.material("stool", {0.35f, 0.22f, 0.15f})), {0.1f, -0.02f, 0.25f});
-    b.node("picture", "picture", b.box({0.03f, 0.5f, 0.7f}, b.material("picture", {0.2f, 0.5f, 0.65f})), {-0.5f * W + 0.015f, 1.5f, 1.2f});
-    b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})), {0.5f * W - 0.01f, 1.2f, 0.3f}, 0,
-           json::array({{{"predicate", "turns on"}, {"object", "light1"}}, {{"predicate", "turns on"}, {"object", "light2"}}}));
-    out.push_back(dir + "/lounge.gltf");
-    b.save(out.back());
-  }
-  return out;
+  return {writeLivingRoom(dir), writeKitchen(dir), writeOffice(dir), writeLounge(dir)};
 }
 
 }  // namespace splatrel

@@ -252,6 +252,59 @@ double median(std::vector<double> v) {
 // The relationship field's costs on a fitted run: the training step without and with the feature channels (the
 // rasterizer's stages, on the run's model and first training view), the field losses on the host, a relevancy map
 // at 256x256 and per-Gaussian relevancy at the run's size and at >= 100k Gaussians. Medians after one warm-up.
+// The model repeated until it holds at least `atLeast` Gaussians (the per-Gaussian costs at a larger count).
+GaussianModel tiledModel(const GaussianModel& model, size_t atLeast) {
+  GaussianModel tiled = model;
+  while (tiled.count < atLeast) {
+    GaussianModel next = tiled;
+    next.resize(tiled.count * 2);
+    for (int g = 0; g < kParamGroups; ++g)
+      std::copy(tiled.data[g].begin(), tiled.data[g].end(), next.data[g].begin() + long(tiled.data[g].size()));
+    tiled = std::move(next);
+  }
+  return tiled;
+}
+
+// The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
+// pair's predicates, and one segmentation query; once per model (each takes seconds).
+void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, const FieldDecoders& dec, const std::vector<const GaussianModel*>& models) {
+  HashTextEncoder enc;
+  const bool hashEncoder = dec.encoderId == enc.id();
+  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir);
+  std::vector<std::string> predicateNames = scenePredicateVocabulary(rf.dataDir);
+  if (predicateNames.empty()) predicateNames = trainedPredicateVocabulary(dec);
+  if (hashEncoder && dec.hasSemantic() && !classNames.empty() && predicateNames.size() > 1) {
+    const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
+    for (const GaussianModel* m : models) {
+      auto t0 = clk::now();
+      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, liftingViews(ds.train));
+      auto t1 = clk::now();
+      const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
+      auto t2 = clk::now();
+      std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
+                  m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
+      // segment: the same lift, then instances and the query's candidates only (no pairs); the text from the
+      // scene's first ground-truth relationship with a support predicate.
+      std::string text;
+      try {
+        const GroundTruthGraph gt = loadGroundTruthGraph(rf.dataDir);
+        for (const auto& t : gt.triples)
+          if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
+            text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
+      } catch (const std::exception&) {
+      }
+      if (!text.empty()) {
+        auto s0 = clk::now();
+        const SegmentResult sr = segmentByRelation(dec, *m, enc, classes, predicates, text, GraphOptions{}, &lifted);
+        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count, ms(t0, t1),
+                    ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
+      }
+    }
+  } else {
+    std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");
+  }
+}
+
 void benchFields(VulkanContext& ctx, const std::string& run, int steps, double peak) {
   RunFiles rf = loadRun(run);
   FieldDecoders dec = loadRunFields(rf, run);
@@ -326,15 +379,8 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
   std::printf("relevancy map 256x256 (%zu foreground pixels): render %.2f ms + decode %.2f ms = %.2f ms%s\n", fg, median(renderMs), median(decodeMs),
               median(renderMs) + median(decodeMs), hashEncoder ? "" : " (placeholder phrases: the run's encoder is not the hash encoder)");
   // Per-Gaussian relevancy: the run's model, and the model repeated up to >= 100k Gaussians (the cost is per Gaussian).
-  GaussianModel tiled = rf.model;
-  while (tiled.count < 100000) {
-    GaussianModel next = tiled;
-    next.resize(tiled.count * 2);
-    for (int g = 0; g < kParamGroups; ++g)
-      std::copy(tiled.data[g].begin(), tiled.data[g].end(), next.data[g].begin() + long(tiled.data[g].size()));
-    tiled = std::move(next);
-  }
-  for (const GaussianModel* m : {&rf.model, &tiled}) {
+  const GaussianModel tiled = tiledModel(rf.model, 100000);
+  for (const GaussianModel* m : {static_cast<const GaussianModel*>(&rf.model), &tiled}) {
     std::vector<double> t;
     for (int it = 0; it <= steps; ++it) {
       auto t0 = clk::now();
@@ -343,41 +389,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
     }
     std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t), std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
   }
-  // The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
-  // pair's predicates; once per model (each takes seconds).
-  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir);
-  std::vector<std::string> predicateNames = scenePredicateVocabulary(rf.dataDir);
-  if (predicateNames.empty()) predicateNames = trainedPredicateVocabulary(dec);
-  if (hashEncoder && dec.hasSemantic() && !classNames.empty() && predicateNames.size() > 1) {
-    const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
-    for (const GaussianModel* m : {&rf.model, &tiled}) {
-      auto t0 = clk::now();
-      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, liftingViews(ds.train));
-      auto t1 = clk::now();
-      const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
-      auto t2 = clk::now();
-      std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
-                  m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
-      // segment: the same lift, then instances and the query's candidates only (no pairs); the text from the
-      // scene's first ground-truth relationship with a support predicate.
-      std::string text;
-      try {
-        const GroundTruthGraph gt = loadGroundTruthGraph(rf.dataDir);
-        for (const auto& t : gt.triples)
-          if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
-            text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
-      } catch (const std::exception&) {
-      }
-      if (!text.empty()) {
-        auto s0 = clk::now();
-        const SegmentResult sr = segmentByRelation(dec, *m, enc, classes, predicates, text, GraphOptions{}, &lifted);
-        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count, ms(t0, t1),
-                    ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
-      }
-    }
-  } else {
-    std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");
-  }
+  benchSceneGraph(ctx, rf, ds, dec, {&rf.model, &tiled});
 }
 }  // namespace
 

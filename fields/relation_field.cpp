@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "engine/io/image_io.h"
+#include "fields/losses/cosine_loss.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "fields/supervision/supervision_layout.h"
 
@@ -267,10 +268,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
           const float w = float(opt_.semanticWeight) / float(N);
           for (Eigen::Index k = 0; k < N; ++k) {
             const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
-            const float yn = std::max(Ys.col(k).norm(), 1e-8f);
-            const float cosv = Ys.col(k).dot(t) / yn;
-            semLoss += 1.0f - cosv;
-            dYs.col(k) = -w * (t / yn - cosv * Ys.col(k) / (yn * yn));
+            semLoss += 1.0f - cosineLossGradient(Ys.col(k), t, -w, dYs.col(k));
           }
           semLoss *= opt_.semanticWeight / double(N);
           dec_.semantic.zeroGrads();
@@ -343,10 +341,8 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
       const Eigen::VectorXf z = dec_.projection * rr;
       const float w = pairWeight(s);
       const Eigen::VectorXf& t = targetCoords_[s.target];
-      const float zn = std::max(z.norm(), 1e-8f);
-      const float cosv = z.dot(t) / zn;
-      relLoss += w * (1.0f - cosv);
-      const Eigen::VectorXf dz = -w * invU * (t / zn - cosv * z / (zn * zn));
+      Eigen::VectorXf dz(z.size());
+      relLoss += w * (1.0f - cosineLossGradient(z, t, -w * invU, dz));
       dProj.noalias() += dz * rr.transpose();
       Eigen::Map<Eigen::VectorXf>(&G[s.ray * CH + k * size_t(D)], D) += dec_.projection.transpose() * dz;
     }
@@ -384,10 +380,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
       const Sample& s = batch[size_t(b)];
       const float w = pairWeight(s);
       const Eigen::VectorXf& t = targetCoords_[s.target];
-      const float yn = std::max(Y.col(b).norm(), 1e-8f);
-      const float cosv = Y.col(b).dot(t) / yn;
-      relLoss += w * (1.0f - cosv);
-      dY.col(b) = -w * invB * (t / yn - cosv * Y.col(b) / (yn * yn));
+      relLoss += w * (1.0f - cosineLossGradient(Y.col(b), t, -w * invB, dY.col(b)));
     }
     relLoss *= invB;
     dec_.relation.zeroGrads();

@@ -194,6 +194,9 @@ if(SPLATREL_TESTS)
   # Layering: engine/ includes nothing of fields/ or tools/, fields/ nothing of tools/.
   add_test(NAME layering COMMAND ${CMAKE_SOURCE_DIR}/tools/check_layering.sh ${CMAKE_SOURCE_DIR})
   set_tests_properties(layering PROPERTIES LABELS fast)
+  # Format: every C++ source in the style of .clang-format (tools/format.sh applies it); skipped without clang-format.
+  add_test(NAME format COMMAND ${CMAKE_SOURCE_DIR}/tools/check_format.sh ${CMAKE_SOURCE_DIR})
+  set_tests_properties(format PROPERTIES LABELS fast SKIP_RETURN_CODE 77)
 endif()
 
 # ---- fuzzing: libFuzzer targets for every input reader (clang; tests/fuzz/README.md) --------------------------

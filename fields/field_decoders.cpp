@@ -32,12 +32,14 @@ void FieldDecoders::relationInput(const float* fRay, const float* fQuery, const 
 
 Eigen::VectorXf FieldDecoders::projectSemantic(const std::vector<float>& e) const {
   if (!hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names)");
-  if (int(e.size()) != textDim) throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
+  if (int(e.size()) != textDim)
+    throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
   return semanticBasis * Eigen::Map<const Eigen::VectorXf>(e.data(), Eigen::Index(e.size()));
 }
 
 Eigen::VectorXf FieldDecoders::project(const std::vector<float>& e) const {
-  if (int(e.size()) != textDim) throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
+  if (int(e.size()) != textDim)
+    throw std::invalid_argument("a text embedding of " + std::to_string(e.size()) + " values, the field has " + std::to_string(textDim));
   return relationBasis * Eigen::Map<const Eigen::VectorXf>(e.data(), Eigen::Index(e.size()));
 }
 
@@ -76,7 +78,7 @@ void FieldDecoders::save(const std::string& path) const {
     putFloats(out, semantic.params().data(), semantic.params().size());
   }
   if (!vocabulary.empty()) putFloats(out, vocabularyCoords.data(), size_t(vocabularyCoords.size()));  // column-major, K per set
-  if (conditioned()) putFloats(out, projection.data(), size_t(projection.size()));                      // column-major, K x D
+  if (conditioned()) putFloats(out, projection.data(), size_t(projection.size()));                    // column-major, K x D
   writeFileAtomic(path, out);
 }
 
@@ -120,7 +122,8 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       throw std::runtime_error("sizes out of range");
     const int Dp = h.contains("projection_dims") ? int(integer(h["projection_dims"], "projection_dims")) : 0;
     if (Dp < 0 || Dp > 4096) throw std::runtime_error("projection_dims out of range");
-    if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != (Dp > 0 ? Dp : K) || is.size() < 2 || is.front() != int(d.channels))
+    if (rs.size() < 2 || rs.front() != 2 * int(d.channels) + 6 || rs.back() != (Dp > 0 ? Dp : K) || is.size() < 2 ||
+        is.front() != int(d.channels))
       throw std::runtime_error("decoder sizes do not match the channels and the basis");
     auto checkSizes = [](const std::vector<int>& v, const char* what) {
       if (v.size() > 8) throw std::runtime_error(std::string(what) + ": more than 8 layers");
@@ -148,7 +151,8 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
       promised += size_t(K) * d.vocabulary.size();
     }
     promised += size_t(K) * size_t(Dp);
-    if (promised * 4 != b.size() - (m + 4 + hn)) throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
+    if (promised * 4 != b.size() - (m + 4 + hn))
+      throw std::runtime_error("the header's sizes do not match the file's length (truncated or damaged)");
     d.relation = Mlp(rs, 0);
     d.instance = Mlp(is, 0);
     auto take = [&](float* dst, size_t n, const char* what) { in.into(dst, n, std::string("the ") + what); };
@@ -171,7 +175,8 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     if (!d.vocabulary.empty()) {
       d.vocabularyCoords.resize(K, Eigen::Index(d.vocabulary.size()));
       take(d.vocabularyCoords.data(), size_t(d.vocabularyCoords.size()), "vocabulary");
-      if (!std::all_of(d.vocabularyCoords.data(), d.vocabularyCoords.data() + d.vocabularyCoords.size(), [](float v) { return std::isfinite(v); }))
+      if (!std::all_of(d.vocabularyCoords.data(), d.vocabularyCoords.data() + d.vocabularyCoords.size(),
+                       [](float v) { return std::isfinite(v); }))
         throw std::runtime_error("the vocabulary holds a non-finite value");
     }
     if (Dp > 0) {
@@ -182,9 +187,11 @@ FieldDecoders FieldDecoders::load(const std::string& path) {
     }
     in.finish("the decoders");
     auto finite = [](const float* p, size_t n) { return std::all_of(p, p + n, [](float v) { return std::isfinite(v); }); };
-    if (!finite(d.relation.params().data(), d.relation.params().size()) || !finite(d.instance.params().data(), d.instance.params().size()) ||
+    if (!finite(d.relation.params().data(), d.relation.params().size()) ||
+        !finite(d.instance.params().data(), d.instance.params().size()) ||
         !finite(d.relationBasis.data(), size_t(d.relationBasis.size())) ||
-        (d.hasSemantic() && (!finite(d.semantic.params().data(), d.semantic.params().size()) || !finite(d.semanticBasis.data(), size_t(d.semanticBasis.size())))))
+        (d.hasSemantic() && (!finite(d.semantic.params().data(), d.semantic.params().size()) ||
+                             !finite(d.semanticBasis.data(), size_t(d.semanticBasis.size())))))
       throw std::runtime_error("a decoder holds a non-finite value");
   } catch (const json::exception& e) {
     throw std::runtime_error(path + ": header: " + e.what());

@@ -13,19 +13,19 @@ namespace splatrel {
 
 // The decoders of a fitted field and what a query needs with them: RUN/fields.bin (docs/formats.md).
 struct FieldDecoders {
-  std::string encoderId;           // the text encoder of the store: queries must embed with the same one
+  std::string encoderId;  // the text encoder of the store: queries must embed with the same one
   int textDim = 0;
-  uint32_t channels = 0;           // C: latent channels per Gaussian
-  glm::vec3 center{0.0f};          // positions enter the decoder as (x - center) / extent
+  uint32_t channels = 0;   // C: latent channels per Gaussian
+  glm::vec3 center{0.0f};  // positions enter the decoder as (x - center) / extent
   float extent = 1.0f;
-  Eigen::MatrixXf relationBasis;   // K x textDim, orthonormal rows: the relation feature is basis^T y
-  Mlp relation;                    // [F_ray, F_query, x_ray, x_query] (2C + 6) -> hidden -> hidden -> K
-  Mlp instance;                    // F (C) -> instanceDim, L2-normalized after
-  Eigen::MatrixXf semanticBasis;   // Ks x textDim, orthonormal rows spanning the class-name embeddings (0 rows: no head)
-  Mlp semantic;                    // F (C) -> hidden -> Ks: the semantic feature is semanticBasis^T y
+  Eigen::MatrixXf relationBasis;  // K x textDim, orthonormal rows: the relation feature is basis^T y
+  Mlp relation;                   // [F_ray, F_query, x_ray, x_query] (2C + 6) -> hidden -> hidden -> K
+  Mlp instance;                   // F (C) -> instanceDim, L2-normalized after
+  Eigen::MatrixXf semanticBasis;  // Ks x textDim, orthonormal rows spanning the class-name embeddings (0 rows: no head)
+  Mlp semantic;                   // F (C) -> hidden -> Ks: the semantic feature is semanticBasis^T y
   // Design "conditioned": `relation` is the head [F_gaussian, F_query, x_gaussian, x_query] -> renderDims, rendered
   // per query, and the relation feature of a pixel is basis^T (projection . rendered); empty projection: factorized.
-  Eigen::MatrixXf projection;      // K x renderDims
+  Eigen::MatrixXf projection;  // K x renderDims
   bool conditioned() const { return projection.size() > 0; }
 
   // The relations the field was trained on: the store's predicate sets ("none" first) and each one's unit

@@ -91,7 +91,8 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
                                         TextEncoder& encoder, const std::vector<View>& views, const std::string& dataDir,
                                         const glm::vec3& background, const RelevancyOptions& ro, float minVisible) {
   if (model.featureChannels != dec.channels)
-    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field's decoders " + std::to_string(dec.channels));
+    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field's decoders " +
+                             std::to_string(dec.channels));
   auto t0 = std::chrono::steady_clock::now();
   const SceneRelationships truth = readSceneRelationships(dataDir);
   std::vector<Triple> triples;
@@ -133,17 +134,22 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   for (const View& v : views) {
     const std::string stem = fs::path(v.imagePath).stem().string();
     auto mit = maps.find(stem);
-    if (mit == maps.end()) throw std::runtime_error(dataDir + ": view " + stem + " has no instance map (instance_file_path in transforms.json)");
+    if (mit == maps.end())
+      throw std::runtime_error(dataDir + ": view " + stem + " has no instance map (instance_file_path in transforms.json)");
     int w = 0, h = 0, ch = 0;
     std::vector<uint16_t> inst = loadPng16(mit->second, &w, &h, &ch);
     if (ch != 1 || w != v.camera.width || h != v.camera.height)
       throw std::runtime_error(mit->second + ": instance map is " + std::to_string(w) + "x" + std::to_string(h) + "x" + std::to_string(ch) +
-                               ", the view is " + std::to_string(v.camera.width) + "x" + std::to_string(v.camera.height) + " (fit without --downscale)");
+                               ", the view is " + std::to_string(v.camera.width) + "x" + std::to_string(v.camera.height) +
+                               " (fit without --downscale)");
     const size_t P = inst.size();
     std::map<int, size_t> area;
     for (uint16_t id : inst)
       if (id) area[id]++;
-    auto visible = [&](int id) { auto it = area.find(id); return it != area.end() && double(it->second) >= minVisible * double(P); };
+    auto visible = [&](int id) {
+      auto it = area.find(id);
+      return it != area.end() && double(it->second) >= minVisible * double(P);
+    };
     std::map<int, std::pair<int, int>> anchor;
     for (const auto& a : markAnchors(inst, w, h)) anchor[a.mark] = {a.x, a.y};
     // The queries of this view: (clicked, predicate, role) -> answers.
@@ -228,8 +234,8 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
         res.queries.push_back(q);  // the model shows background where the object is: a miss
         continue;
       }
-      auto rel = dec.conditioned() ? conditionedRelationRelevancy(*conditionedRaster, *conditionedDev, model, shDegree, background, dec, fv, qp,
-                                                                  role, terms.at(pred), ro.temperature)
+      auto rel = dec.conditioned() ? conditionedRelationRelevancy(*conditionedRaster, *conditionedDev, model, shDegree, background, dec, fv,
+                                                                  qp, role, terms.at(pred), ro.temperature)
                                    : relationRelevancy(dec, fv, qp, role, terms.at(pred), ro.temperature);
       std::map<int, double> sum;
       for (size_t p = 0; p < P; ++p)

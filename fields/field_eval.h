@@ -17,14 +17,14 @@ namespace splatrel {
 struct RelationQueryScore {
   std::string view, predicate;
   QueryRole role = QueryRole::Subject;
-  int clicked = 0;             // instance id clicked
-  std::vector<int> answers;    // ground-truth answer ids (visible ones)
-  int top = 0;                 // the field's top instance
-  double iou = 0;              // IoU of relevancy > threshold with the union of the answers' masks
-  double precision = 0;        // share of the map (relevancy > threshold) on the answers (1 for an empty map)
-  double recall = 0;           // share of the answers' pixels in the map
+  int clicked = 0;           // instance id clicked
+  std::vector<int> answers;  // ground-truth answer ids (visible ones)
+  int top = 0;               // the field's top instance
+  double iou = 0;            // IoU of relevancy > threshold with the union of the answers' masks
+  double precision = 0;      // share of the map (relevancy > threshold) on the answers (1 for an empty map)
+  double recall = 0;         // share of the answers' pixels in the map
   bool hit = false;
-  double chance = 0;           // hit@1 of a uniformly random pick among the candidates
+  double chance = 0;  // hit@1 of a uniformly random pick among the candidates
 };
 
 struct PredicateScore {

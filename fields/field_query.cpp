@@ -8,8 +8,8 @@
 
 namespace splatrel {
 
-FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, const Camera& cam,
-                          int shDegree, const glm::vec3& background) {
+FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, const Camera& cam, int shDegree,
+                          const glm::vec3& background) {
   if (raster.featureChannels() != model.featureChannels) throw std::logic_error("renderFieldView: rasterizer and model channels differ");
   FieldView v;
   v.camera = cam;
@@ -28,7 +28,8 @@ FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, co
     v.alpha[p] = 1.0f - rgbt[p * 4 + 3];
     v.depth[p] = v.alpha[p] > 1e-4f ? v.depth[p] / v.alpha[p] : 0.0f;
     const float z = v.depth[p];
-    glm::vec4 c(((float(p % size_t(cam.width)) + 0.5f) - cam.cx) / cam.fx * z, ((float(p / size_t(cam.width)) + 0.5f) - cam.cy) / cam.fy * z, z, 1.0f);
+    glm::vec4 c(((float(p % size_t(cam.width)) + 0.5f) - cam.cx) / cam.fx * z,
+                ((float(p / size_t(cam.width)) + 0.5f) - cam.cy) / cam.fy * z, z, 1.0f);
     v.points[p] = glm::vec3(c2w * c);
   }
   return v;
@@ -41,8 +42,8 @@ QueryPoint queryAtPixel(const FieldView& v, int x, int y) {
                              std::to_string(c.height) + " image");
   const size_t p = size_t(y) * c.width + x;
   if (v.alpha[p] < 0.5f)
-    throw std::runtime_error("click " + std::to_string(x) + "," + std::to_string(y) + " is on background (alpha " + std::to_string(v.alpha[p]) +
-                             "): click on an object");
+    throw std::runtime_error("click " + std::to_string(x) + "," + std::to_string(y) + " is on background (alpha " +
+                             std::to_string(v.alpha[p]) + "): click on an object");
   const size_t C = v.features.size() / (size_t(c.width) * c.height);
   QueryPoint q;
   q.position = v.points[p];
@@ -74,7 +75,8 @@ QueryPoint queryAtPoint(const GaussianModel& m, const glm::vec3& x) {
   }
   if (total < 1e-4) {
     char buf[200];
-    std::snprintf(buf, sizeof buf, "point %.4g,%.4g,%.4g is in empty space: no Gaussian covers it (the nearest center is %.3g away)", x.x, x.y, x.z, nearest);
+    std::snprintf(buf, sizeof buf, "point %.4g,%.4g,%.4g is in empty space: no Gaussian covers it (the nearest center is %.3g away)", x.x,
+                  x.y, x.z, nearest);
     throw std::runtime_error(buf);
   }
   QueryPoint qp;
@@ -96,7 +98,8 @@ std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const st
   }
   auto enc = makeTextEncoder(s, "jina-embeddings-v3", apiKey);
   if (enc->id() != dec.encoderId)
-    throw std::runtime_error("text encoder '" + enc->id() + "' differs from the field's '" + dec.encoderId + "' (the store was built with it)");
+    throw std::runtime_error("text encoder '" + enc->id() + "' differs from the field's '" + dec.encoderId +
+                             "' (the store was built with it)");
   return enc;
 }
 
@@ -154,14 +157,16 @@ RelationTerms relationTerms(const FieldDecoders& dec, const std::string& text, c
   return t;
 }
 
-std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& X, const RelationTerms& terms, float temperature) {
+std::vector<float> relationRelevancyOfInputs(const FieldDecoders& dec, const Eigen::MatrixXf& X, const RelationTerms& terms,
+                                             float temperature) {
   const Eigen::MatrixXf Y = dec.conditioned() ? Eigen::MatrixXf(dec.projection * dec.relation.apply(X)) : dec.relation.apply(X);
   std::vector<float> out(size_t(X.cols()));
   scoreOutputs(Y, Y.cols(), terms.positives.transpose(), terms.negatives.transpose(), temperature, out.data());
   return out;
 }
 
-RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature)
+RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query, QueryRole role, const RelationTerms& terms,
+                               float temperature)
     : dec_(&dec), positivesT_(terms.positives.transpose()), negativesT_(terms.negatives.transpose()), temperature_(temperature) {
   if (query.feature.size() != dec.channels) throw std::runtime_error("the query's latent has other channels than the field");
   // Decoder input: [F_ray (C), F_query (C), x_ray (3), x_query (3)]; the query fills one side.
@@ -181,8 +186,8 @@ RelationScorer::RelationScorer(const FieldDecoders& dec, const QueryPoint& query
 }
 
 template <class Sink>
-void RelationScorer::forChunks(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, unsigned threads,
-                               Sink sink) const {
+void RelationScorer::forChunks(size_t n, const float* features, size_t stride, const float* positions, const size_t* index,
+                               unsigned threads, Sink sink) const {
   const size_t C = dec_->channels;
   const float inv = 1.0f / dec_->extent;
   const glm::vec3 center = dec_->center;
@@ -230,14 +235,15 @@ void RelationScorer::score(size_t n, const float* features, size_t stride, const
   });
 }
 
-void RelationScorer::headOutputs(size_t n, const float* features, size_t stride, const float* positions, float* out, unsigned threads) const {
+void RelationScorer::headOutputs(size_t n, const float* features, size_t stride, const float* positions, float* out,
+                                 unsigned threads) const {
   forChunks(n, features, stride, positions, nullptr, threads, [&](size_t a, Eigen::Index m, const Eigen::MatrixXf& Y, Eigen::MatrixXf&) {
     for (Eigen::Index k = 0; k < m; ++k) std::copy(Y.col(k).data(), Y.col(k).data() + Y.rows(), out + (a + size_t(k)) * size_t(Y.rows()));
   });
 }
 
-std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, int shDegree,
-                                                const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
+std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model,
+                                                int shDegree, const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
                                                 const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature) {
   if (!dec.conditioned()) throw std::logic_error("conditionedRelationRelevancy: the field is factorized");
   const size_t D = size_t(dec.projection.cols()), N = model.count;
@@ -274,7 +280,9 @@ std::vector<float> gaussianRelationRelevancy(const FieldDecoders& dec, const Gau
 
 std::vector<float> objectRelevancy(const FieldDecoders& dec, const FieldView& v, const std::vector<float>& phrase,
                                    const std::vector<std::vector<float>>& negatives, float temperature) {
-  if (!dec.hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names: rebuild it with splatrel supervise and fit again)");
+  if (!dec.hasSemantic())
+    throw std::runtime_error(
+        "the field has no semantic head (its store held no class names: rebuild it with splatrel supervise and fit again)");
   const size_t P = v.alpha.size(), C = dec.channels;
   const Eigen::VectorXf q = dec.projectSemantic(phrase);
   std::vector<Eigen::VectorXf> neg;
@@ -307,8 +315,7 @@ std::vector<float> relationRelevancy(const FieldDecoders& dec, const FieldView& 
     if (v.alpha[p] >= 0.5f) fg.push_back(p);
   std::vector<float> rho(fg.size()), out(P, 0.0f);
   static_assert(sizeof(glm::vec3) == 3 * sizeof(float));
-  RelationScorer(dec, query, role, terms, temperature)
-      .score(fg.size(), v.features.data(), C, &v.points[0].x, fg.data(), rho.data());
+  RelationScorer(dec, query, role, terms, temperature).score(fg.size(), v.features.data(), C, &v.points[0].x, fg.data(), rho.data());
   for (size_t k = 0; k < fg.size(); ++k) out[fg[k]] = rho[k];
   return out;
 }

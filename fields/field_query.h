@@ -32,16 +32,16 @@ struct RelevancyOptions {
 // One view rendered with a field model, pixel-major.
 struct FieldView {
   Camera camera;
-  std::vector<float> rgb;       // 3 per pixel, background included
-  std::vector<float> alpha;     // 1 - transmittance
-  std::vector<float> depth;     // expected camera depth (sum w z / alpha), 0 on background
-  std::vector<float> features;  // C per pixel
+  std::vector<float> rgb;         // 3 per pixel, background included
+  std::vector<float> alpha;       // 1 - transmittance
+  std::vector<float> depth;       // expected camera depth (sum w z / alpha), 0 on background
+  std::vector<float> features;    // C per pixel
   std::vector<glm::vec3> points;  // world point of each pixel at its depth
 };
 
 // Renders `cam` with the model's C channels (C = the model's feature channels).
-FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, const Camera& cam,
-                          int shDegree, const glm::vec3& background);
+FieldView renderFieldView(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, const Camera& cam, int shDegree,
+                          const glm::vec3& background);
 
 // The query: a 3D point and the latent there.
 struct QueryPoint {
@@ -69,7 +69,7 @@ std::unique_ptr<TextEncoder> queryTextEncoder(const FieldDecoders& dec, const st
 // `text`, normalized, is a predicate of a trained set): the sets holding it against the other sets and `negatives`.
 struct RelationTerms {
   Eigen::MatrixXf positives, negatives;
-  bool vocabulary = false;  // the vocabulary rule applied (false: canonical)
+  bool vocabulary = false;           // the vocabulary rule applied (false: canonical)
   std::vector<std::string> matched;  // the trained sets holding the phrase
 };
 RelationTerms relationTerms(const FieldDecoders& dec, const std::string& text, const std::vector<float>& phrase,
@@ -109,7 +109,7 @@ class RelationScorer {
   template <class Sink>
   void forChunks(size_t n, const float* features, size_t stride, const float* positions, const size_t* index, unsigned threads,
                  Sink sink) const;
-  Mlp folded_;  // inputs: the point's latent (C), then its normalized position (3)
+  Mlp folded_;                               // inputs: the point's latent (C), then its normalized position (3)
   Eigen::MatrixXf positivesT_, negativesT_;  // rows: the terms' directions
   float temperature_;
 };
@@ -117,8 +117,8 @@ class RelationScorer {
 // The conditioned design: every Gaussian's head feature for the query (the Gaussian in the ray slot for role
 // Subject, in the query slot for Object), rendered from the view's camera with `raster` (D channels), projected to
 // the basis and scored; 0 on background.
-std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model, int shDegree,
-                                                const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
+std::vector<float> conditionedRelationRelevancy(SplatRasterizer& raster, GaussianDeviceArrays& dev, const GaussianModel& model,
+                                                int shDegree, const glm::vec3& background, const FieldDecoders& dec, const FieldView& view,
                                                 const QueryPoint& query, QueryRole role, const RelationTerms& terms, float temperature);
 
 // The same relevancy for a batch of (ray, query) latent pairs (columns of the decoder input), for callers that

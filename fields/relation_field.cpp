@@ -46,7 +46,8 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
     : opt_(o), seed_(seed) {
   const std::string storePath = relationStorePath(dataDir, o.store);
   if (!fs::exists(storePath))
-    throw std::runtime_error(storePath + ": no relationship store (build it with `splatrel supervise " + dataDir + "`, or give --store FILE)");
+    throw std::runtime_error(storePath + ": no relationship store (build it with `splatrel supervise " + dataDir +
+                             "`, or give --store FILE)");
   store_ = RelationshipStore::load(storePath);
   // Store images are the dataset's frames in order; training views are matched to them by image file stem.
   auto frames = supervisionFrames(dataDir);
@@ -82,7 +83,8 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
   dec_.relationBasis = spanBasis(table, o.basis);
   const int K = int(dec_.relationBasis.rows());
   if (o.design == "conditioned") {
-    if (o.queries * o.renderDims > 256) throw std::runtime_error("--field-queries x --field-render-dims must be at most 256 (rendered channels)");
+    if (o.queries * o.renderDims > 256)
+      throw std::runtime_error("--field-queries x --field-render-dims must be at most 256 (rendered channels)");
     dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, o.renderDims}, seed * 31u + 1u);
     std::mt19937 rng(seed * 31u + 4u);
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
@@ -135,7 +137,8 @@ std::vector<uint8_t> RelationFieldObjective::featureRegions(const View& view, si
     for (int cx = 0; cx < im.width; ++cx) {
       if (!im.seg[size_t(cy) * size_t(im.width) + size_t(cx)]) continue;
       const float sx = (float(cx) + 0.5f) * float(im.factor), sy = (float(cy) + 0.5f) * float(im.factor);
-      const int x = std::min(W - 1, int(sx * float(W) / float(im.fullWidth))), y = std::min(H - 1, int(sy * float(H) / float(im.fullHeight)));
+      const int x = std::min(W - 1, int(sx * float(W) / float(im.fullWidth))),
+                y = std::min(H - 1, int(sy * float(H) / float(im.fullHeight)));
       candidate[size_t(uint32_t(y) / R) * grid.x + uint32_t(x) / R] = 1;
     }
   std::vector<uint32_t> ids;
@@ -190,7 +193,8 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     if (pp.target == RelationshipStore::kUnlabeled) continue;
     size_t r = pixelOf(pp.rayX, pp.rayY), q = pixelOf(pp.queryX, pp.queryY);
     if (f.alpha[r] < 0.5f || f.alpha[q] < 0.5f) continue;  // background pixels carry no field
-    batch.push_back({r, q, pp.target, im.markAt(pp.rayX, pp.rayY) == im.markAt(pp.queryX, pp.queryY), int(im.markAt(pp.queryX, pp.queryY))});
+    batch.push_back(
+        {r, q, pp.target, im.markAt(pp.rayX, pp.rayY) == im.markAt(pp.queryX, pp.queryY), int(im.markAt(pp.queryX, pp.queryY))});
   }
   lastPairs_ = batch.size();
   if (batch.empty()) return 0.0;
@@ -293,7 +297,8 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     // targets at the ray pixels. Pairs are kept for Q query masks drawn uniformly among the batch's (seeded by the
     // step; by pair count the large masks would always win and small objects would never be queries), one query
     // pixel per mask (its first pair's).
-    if (!f.model || !f.renderer || !f.gradGaussianFeatures) throw std::logic_error("the conditioned field design needs the trainer's channel renderer");
+    if (!f.model || !f.renderer || !f.gradGaussianFeatures)
+      throw std::logic_error("the conditioned field design needs the trainer's channel renderer");
     const GaussianModel& M = *f.model;
     const size_t N = M.count;
     std::map<int, size_t> perMark;
@@ -363,7 +368,8 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
         }
     if (update) {
       adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
-      std::vector<float> pv(dec_.projection.data(), dec_.projection.data() + dec_.projection.size()), gv(dProj.data(), dProj.data() + dProj.size());
+      std::vector<float> pv(dec_.projection.data(), dec_.projection.data() + dec_.projection.size()),
+          gv(dProj.data(), dProj.data() + dProj.size());
       adamProjection_.step(pv, gv, opt_.lr);
       std::copy(pv.begin(), pv.end(), dec_.projection.data());
     }
@@ -452,14 +458,16 @@ void RelationFieldObjective::loadState(const std::string& b, const std::string& 
   if (b.empty()) return;  // a checkpoint from before the fields started: decoders as initialized
   ByteReader in(b, where + ": field state");
   if (in.scalar<uint64_t>("the store's fingerprint") != basisFingerprint(dec_))
-    throw std::runtime_error(where + ": the checkpoint's fields were trained on another relationship store (was it rebuilt since?); fit afresh");
+    throw std::runtime_error(where +
+                             ": the checkpoint's fields were trained on another relationship store (was it rebuilt since?); fit afresh");
   auto& rp = dec_.relation.params();
   auto& ip = dec_.instance.params();
   auto& sp = dec_.semantic.params();
   uint64_t n[3];
   in.into(n, 3, "the decoders' sizes");
   if (n[0] != rp.size() || n[1] != ip.size() || n[2] != (dec_.hasSemantic() ? sp.size() : 0))
-    throw std::runtime_error(where + ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
+    throw std::runtime_error(where +
+                             ": the checkpoint's field decoders have other sizes than this run's (resume with the same field options)");
   in.into(rp.data(), n[0], "the relation decoder");
   in.into(ip.data(), n[1], "the instance decoder");
   if (n[2]) in.into(sp.data(), n[2], "the semantic decoder");

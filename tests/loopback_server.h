@@ -81,8 +81,9 @@ class LoopbackServer {
         log_.push_back(r);
       }
       auto [status, body] = handler_(r);
-      std::string resp = "HTTP/1.1 " + std::to_string(status) + " X\r\nContent-Type: application/json\r\nContent-Length: " +
-                         std::to_string(body.size()) + "\r\nConnection: close\r\n\r\n" + body;
+      std::string resp = "HTTP/1.1 " + std::to_string(status) +
+                         " X\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
+                         "\r\nConnection: close\r\n\r\n" + body;
       size_t off = 0;
       while (off < resp.size()) {
         ssize_t n = ::send(c, resp.data() + off, resp.size() - off, MSG_NOSIGNAL);

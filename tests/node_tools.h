@@ -13,7 +13,8 @@ namespace splatrel::test {
 inline std::string splatTransform() {
   const std::filesystem::path bin = std::filesystem::path(SPLATREL_SOURCE_DIR) / "tests/browser/node_modules/.bin/splat-transform";
   if (std::filesystem::exists(bin) && std::system("node --version > /dev/null 2>&1") == 0) return bin.string();
-  if (std::getenv("SPLATREL_REQUIRE_BROWSER")) FAIL("SPLATREL_REQUIRE_BROWSER is set but node or tests/browser/node_modules/.bin/splat-transform is missing");
+  if (std::getenv("SPLATREL_REQUIRE_BROWSER"))
+    FAIL("SPLATREL_REQUIRE_BROWSER is set but node or tests/browser/node_modules/.bin/splat-transform is missing");
   WARN("skipped: needs node and `npm ci` in tests/browser (tools/setup_and_test.sh runs it)");
   return "";
 }

@@ -48,7 +48,8 @@ inline std::vector<ParaphraseItem> loadParaphraseBenchmark(const std::string& pa
     std::vector<std::string> cols;
     std::stringstream s(line);
     for (std::string c; std::getline(s, c, '\t');) cols.push_back(c);
-    if (cols.size() != 3) throw std::runtime_error(path + ":" + std::to_string(n) + ": expected 3 tab-separated columns (vocabulary, phrase, classes)");
+    if (cols.size() != 3)
+      throw std::runtime_error(path + ":" + std::to_string(n) + ": expected 3 tab-separated columns (vocabulary, phrase, classes)");
     ParaphraseItem it{cols[0], cols[1], {}, n};
     if (cols[2] != "-") {
       std::stringstream a(cols[2]);
@@ -93,7 +94,8 @@ inline ParaphraseResult runParaphraseBenchmark(TextEncoder& enc, const std::vect
         throw std::runtime_error("paraphrase benchmark line " + std::to_string(it.line) + ": '" + a + "' is no class of " + it.vocabulary);
     const ClassMatch best = nearestClass(enc, it.phrase, names);
     const float th = threshold < 0 ? nearEnoughThreshold(enc.id()) : threshold;
-    const std::optional<ClassMatch> m = best.index >= 0 && (best.exact || best.similarity >= th) ? std::optional<ClassMatch>(best) : std::nullopt;
+    const std::optional<ClassMatch> m =
+        best.index >= 0 && (best.exact || best.similarity >= th) ? std::optional<ClassMatch>(best) : std::nullopt;
     const std::string got = best.name + " " + std::to_string(best.similarity).substr(0, 4);
     if (it.accepted.empty()) {
       ++r.distractors;
@@ -101,7 +103,8 @@ inline ParaphraseResult runParaphraseBenchmark(TextEncoder& enc, const std::vect
     } else {
       ++r.positives;
       if (m && it.accepted.count(m->name)) ++r.correct;
-      else r.misses.push_back(it.vocabulary + ": " + it.phrase + " -> " + got + (m ? "" : " (refused)") + ", wanted " + *it.accepted.begin());
+      else
+        r.misses.push_back(it.vocabulary + ": " + it.phrase + " -> " + got + (m ? "" : " (refused)") + ", wanted " + *it.accepted.begin());
     }
   }
   return r;

@@ -73,7 +73,6 @@ inline std::string readResponse(int fd, int timeoutMs) {
 
 inline int statusOf(const std::string& response) { return response.size() > 12 ? std::atoi(response.c_str() + 9) : 0; }
 
-
 inline std::string get(const std::string& path, const std::string& extra = "", const std::string& host = "127.0.0.1") {
   return "GET " + path + " HTTP/1.1\r\nHost: " + host + "\r\n" + extra + "\r\n";
 }

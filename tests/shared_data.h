@@ -15,9 +15,9 @@ inline std::string sharedData(const std::string& name) {
 }  // namespace splatrel::test
 
 // Skips the current test case (with a message) when ../shared/data/NAME is absent.
-#define REQUIRE_SHARED_DATA(var, name)                                                          \
-  const std::string var = splatrel::test::sharedData(name);                                     \
-  if (var.empty()) {                                                                            \
+#define REQUIRE_SHARED_DATA(var, name)                                                            \
+  const std::string var = splatrel::test::sharedData(name);                                       \
+  if (var.empty()) {                                                                              \
     WARN("skipped: ../shared/data/" name " is absent (third-party data, not in the repository)"); \
-    return;                                                                                     \
+    return;                                                                                       \
   }

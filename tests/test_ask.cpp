@@ -24,8 +24,9 @@ namespace {
 std::string chatReply(const std::string& content) {
   return json{{"id", "x"}, {"choices", json::array({{{"index", 0}, {"message", {{"role", "assistant"}, {"content", content}}}}})}}.dump();
 }
-const char* kGood = "{\"objects\": {\"1\": \"floor\", \"2\": \"wall\"}, \"relationships_affordances\": "
-                    "[{\"s_id\": 2, \"o_id\": 1, \"predicates\": \"standing on, attached to\"}]}";
+const char* kGood =
+    "{\"objects\": {\"1\": \"floor\", \"2\": \"wall\"}, \"relationships_affordances\": "
+    "[{\"s_id\": 2, \"o_id\": 1, \"predicates\": \"standing on, attached to\"}]}";
 }  // namespace
 
 TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then supervise", "[ask]") {
@@ -105,9 +106,9 @@ TEST_CASE("ask: loopback server, retries, malformed answers, resume, redo, then 
   const size_t withTwo = size_t(std::count(hasTwoMarks.begin(), hasTwoMarks.end(), true));
   CHECK(withTwo >= 3);
   CHECK(sr.withAnswers == 4);
-  CHECK(sr.relations == withTwo);  // a view with one mask: "unknown mark 2" is reported, not stored
+  CHECK(sr.relations == withTwo);                  // a view with one mask: "unknown mark 2" is reported, not stored
   CHECK(sr.problems.size() == 2 * (4 - withTwo));  // objects.2 and the relation
-  CHECK(st.embeddings() == 2);  // "none" and "attached to, standing on"
+  CHECK(st.embeddings() == 2);                     // "none" and "attached to, standing on"
   CHECK(st.phrase(1) == "attached to, standing on");
   for (size_t i = 0; i < st.images(); ++i) CHECK(st.pairId(i, 2, 1) == (hasTwoMarks[i] ? 1u : 0u));
 

@@ -67,7 +67,8 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
   // A learned background section of another length is refused.
   const std::string p = (dir / "checkpoint.bin").string();
   writeCheckpoint(p, 1, m, AdamMoments{}, accum, seen, "", "", {}, std::string(40, '\0'));
-  CHECK_THROWS_WITH(readCheckpoint(p), Catch::Contains("checkpoint.bin") && Catch::Contains("the learned background holds 40 bytes, not 44"));
+  CHECK_THROWS_WITH(readCheckpoint(p),
+                    Catch::Contains("checkpoint.bin") && Catch::Contains("the learned background holds 40 bytes, not 44"));
   fs::remove_all(dir);
 }
 

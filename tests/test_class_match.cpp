@@ -19,10 +19,10 @@ namespace fs = std::filesystem;
 
 namespace {
 bool haveWordNet() { return fs::exists(fs::path(WordNetTextEncoder::defaultDir()) / "data.noun"); }
-#define REQUIRE_WORDNET()                                                                                   \
-  if (!haveWordNet()) {                                                                                     \
+#define REQUIRE_WORDNET()                                                                                             \
+  if (!haveWordNet()) {                                                                                               \
     WARN("skipped: no WordNet at " << WordNetTextEncoder::defaultDir() << " (Debian: apt-get install wordnet-base)"); \
-    return;                                                                                                 \
+    return;                                                                                                           \
   }
 float sim(TextEncoder& e, const std::string& a, const std::string& b) { return e.similarity(a, b); }
 float cosOf(TextEncoder& e, const std::string& a, const std::string& b) {
@@ -32,7 +32,8 @@ float cosOf(TextEncoder& e, const std::string& a, const std::string& b) {
 }  // namespace
 
 TEST_CASE("wordnet encoder: reads WordNet, unit vectors, deterministic, names the missing file", "[encoder][wordnet]") {
-  CHECK_THROWS_WITH(makeTextEncoder("wordnet:/nonexistent/dict"), Catch::Contains("/nonexistent/dict/index.noun") && Catch::Contains("wordnet-base"));
+  CHECK_THROWS_WITH(makeTextEncoder("wordnet:/nonexistent/dict"),
+                    Catch::Contains("/nonexistent/dict/index.noun") && Catch::Contains("wordnet-base"));
   REQUIRE_WORDNET();
   auto e = makeTextEncoder("wordnet");
   CHECK(e->id() == "wordnet-v1-2560-wn3.0");
@@ -103,10 +104,11 @@ TEST_CASE("wordnet encoder: relation phrases placed exactly as the hash encoder 
   WordNetTextEncoder e;
   HashTextEncoder h;
   // The 3DSSG predicates and the scenes' (docs/text_encoders.md): every pair's cosine and similarity is hash's.
-  const std::vector<std::string> preds = {"none", "supported by", "left", "right", "front", "behind", "close by", "inside", "bigger than",
-                                          "smaller than", "higher than", "lower than", "same symmetry as", "same as", "attached to",
-                                          "standing on", "lying on", "hanging on", "connected to", "leaning against", "part of",
-                                          "belonging to", "build in", "standing in", "cover", "lying in", "hanging in", "on top of"};
+  const std::vector<std::string> preds = {
+      "none",         "supported by", "left",         "right",       "front",        "behind",           "close by",
+      "inside",       "bigger than",  "smaller than", "higher than", "lower than",   "same symmetry as", "same as",
+      "attached to",  "standing on",  "lying on",     "hanging on",  "connected to", "leaning against",  "part of",
+      "belonging to", "build in",     "standing in",  "cover",       "lying in",     "hanging in",       "on top of"};
   const auto ve = e.encode(preds), vh = h.encode(preds);
   float worst = 0;
   for (size_t i = 0; i < preds.size(); ++i)
@@ -157,14 +159,14 @@ TEST_CASE("paraphrase benchmark: top-1 class and false matches, wordnet beside h
     WARN("3DSSG items left out: no " << test::ssgClassesPath() << " (set SPLATREL_3DSSG_VOCAB to its folder)");
   HashTextEncoder h;
   const auto rh = test::runParaphraseBenchmark(h, items);
-  std::printf("paraphrase benchmark, hash (threshold %.2f): top-1 %.3f (%d/%d), false matches %.3f (%d/%d)\n", nearEnoughThreshold(h.id()), rh.top1(),
-              rh.correct, rh.positives, rh.falseMatchRate(), rh.falseMatches, rh.distractors);
+  std::printf("paraphrase benchmark, hash (threshold %.2f): top-1 %.3f (%d/%d), false matches %.3f (%d/%d)\n", nearEnoughThreshold(h.id()),
+              rh.top1(), rh.correct, rh.positives, rh.falseMatchRate(), rh.falseMatches, rh.distractors);
   CHECK(rh.falseMatchRate() <= 0.10f);
   REQUIRE_WORDNET();
   WordNetTextEncoder e;
   const auto r = test::runParaphraseBenchmark(e, items);
-  std::printf("paraphrase benchmark, wordnet (threshold %.2f): top-1 %.3f (%d/%d), false matches %.3f (%d/%d)\n", nearEnoughThreshold(e.id()), r.top1(),
-              r.correct, r.positives, r.falseMatchRate(), r.falseMatches, r.distractors);
+  std::printf("paraphrase benchmark, wordnet (threshold %.2f): top-1 %.3f (%d/%d), false matches %.3f (%d/%d)\n",
+              nearEnoughThreshold(e.id()), r.top1(), r.correct, r.positives, r.falseMatchRate(), r.falseMatches, r.distractors);
   for (const auto& m : r.misses) UNSCOPED_INFO(m);
   // Measured 0.779 and 0.097 with the 3DSSG list (docs/text_encoders.md); the issue's goal, 0.85, is not reached.
   CHECK(r.top1() >= 0.75f);
@@ -196,7 +198,8 @@ TEST_CASE("paraphrased segmentation queries: the nouns taken to the classes the 
     same += taken(wn, b.subject) == taken(wn, a.subject) && taken(wn, b.object) == taken(wn, a.object);
     sameHash += taken(h, b.subject) == taken(h, a.subject) && taken(h, b.object) == taken(h, a.object);
   }
-  std::printf("paraphrased living-room queries with their plain query's classes: wordnet %d of %zu, hash %d\n", same, plain.size(), sameHash);
+  std::printf("paraphrased living-room queries with their plain query's classes: wordnet %d of %zu, hash %d\n", same, plain.size(),
+              sameHash);
   CHECK(same >= 10);  // measured 10: mug and bookcase are not taken (docs/text_encoders.md)
   CHECK(sameHash <= 2);
 }

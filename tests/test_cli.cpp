@@ -67,19 +67,18 @@ TEST_CASE("fit refuses bad flags before it writes anything", "[cli][slow]") {
     std::string flags, message;
   };
   // Usage errors exit 2; what the data or the files refuse exits 1.
-  for (const Case& c : {Case{"--steps -5", "flag --steps must be in [1, 10000000], got -5"},
-                        Case{"--steps 1e3", "flag --steps expects an integer, got '1e3'"},
-                        Case{"--seed -1", "flag --seed must be in [0, 4294967295]"},
-                        Case{"--grad-threshold nan", "flag --grad-threshold must be in"},
-                        Case{"--init grid", "flag --init must be one of auto|random|points, got 'grid'"},
-                        Case{"--background 2,0,0", "flag --background components must be in [0, 1]"},
-                        Case{"--downscale 0", "flag --downscale must be in [1, 64], got 0"},
-                        Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"},
-                        Case{"--fields", "relations/store.bin: no relationship store (build it with `splatrel supervise"},
-                        Case{"--fields --features 8", "--features 8 differs from --field-channels 16"},
-                        Case{"--init-ply /nonexistent/splat.ply", "--init-ply /nonexistent/splat.ply: not found"},
-                        Case{"--init-ply " + (dir / "scene" / "transforms.json").string(), "transforms.json"},
-                        Case{"--freeze-geometry", "--freeze-geometry trains only the fields: give --fields too"}}) {
+  for (const Case& c :
+       {Case{"--steps -5", "flag --steps must be in [1, 10000000], got -5"},
+        Case{"--steps 1e3", "flag --steps expects an integer, got '1e3'"}, Case{"--seed -1", "flag --seed must be in [0, 4294967295]"},
+        Case{"--grad-threshold nan", "flag --grad-threshold must be in"},
+        Case{"--init grid", "flag --init must be one of auto|random|points, got 'grid'"},
+        Case{"--background 2,0,0", "flag --background components must be in [0, 1]"},
+        Case{"--downscale 0", "flag --downscale must be in [1, 64], got 0"}, Case{"--no-such-flag 3", "unknown flag '--no-such-flag'"},
+        Case{"--fields", "relations/store.bin: no relationship store (build it with `splatrel supervise"},
+        Case{"--fields --features 8", "--features 8 differs from --field-channels 16"},
+        Case{"--init-ply /nonexistent/splat.ply", "--init-ply /nonexistent/splat.ply: not found"},
+        Case{"--init-ply " + (dir / "scene" / "transforms.json").string(), "transforms.json"},
+        Case{"--freeze-geometry", "--freeze-geometry trains only the fields: give --fields too"}}) {
     fs::path run = dir / "run";
     Result r = runCli("fit " + data.string() + " -o " + run.string() + " " + c.flags);
     INFO(c.flags << " -> " << r.output);
@@ -100,8 +99,9 @@ TEST_CASE("config.json records every fit option, --resume reads it back and flag
   fs::path dir = splatrel::test::freshTempDir("cli_config");
   fs::path data = tinyScene(dir);
   fs::path run = dir / "run";
-  Result r = runCli("fit " + data.string() + " -o " + run.string() +
-                    " --steps 20 --seed 7 --test-every 0 --init-points 500 --lr-opacity 0.04 --reset-every 10 --checkpoint-every 10 --no-eval");
+  Result r =
+      runCli("fit " + data.string() + " -o " + run.string() +
+             " --steps 20 --seed 7 --test-every 0 --init-points 500 --lr-opacity 0.04 --reset-every 10 --checkpoint-every 10 --no-eval");
   INFO(r.output);
   REQUIRE(r.code == 0);
   nlohmann::json cfg = readJson(run / "config.json");
@@ -196,14 +196,16 @@ TEST_CASE("render --all-test on a run without test views says how to get them", 
 TEST_CASE("query: answers from a fitted field, refuses bad input without writing anything", "[cli][fields][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_query");
   fs::path data = dir / "scene";
-  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 8 --size 48x48");
+  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() +
+                    " --views 8 --size 48x48");
   REQUIRE(r.code == 0);
   REQUIRE(runCli("som " + data.string()).code == 0);
   r = runCli("supervise " + data.string());
   INFO(r.output);
   REQUIRE(r.code == 0);
   fs::path run = dir / "run";
-  r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 60 --fields --fields-start 20 --field-pairs 256 --test-every 4 --no-eval");
+  r = runCli("fit " + data.string() + " -o " + run.string() +
+             " --steps 60 --fields --fields-start 20 --field-pairs 256 --test-every 4 --no-eval");
   INFO(r.output);
   REQUIRE(r.code == 0);
   REQUIRE(fs::exists(run / "fields.bin"));
@@ -244,11 +246,12 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   CHECK(r.code != 0);
   CHECK(r.output.find("fields.bin: not found (was the run fitted with --fields?)") != std::string::npos);
   // A good query writes its maps and the per-instance scores.
-  r = runCli("query " + run.string() + " --view 1 --click-object floor --relation 'standing on' --object cup --gaussians " + (dir / "g.ply").string() +
-             " -o " + out.string());
+  r = runCli("query " + run.string() + " --view 1 --click-object floor --relation 'standing on' --object cup --gaussians " +
+             (dir / "g.ply").string() + " -o " + out.string());
   INFO(r.output);
   REQUIRE(r.code == 0);
-  for (const char* f : {"render.png", "standing_on_heat.png", "standing_on_relevancy.png", "standing_on_compare.png", "object_cup_heat.png", "query.json"})
+  for (const char* f :
+       {"render.png", "standing_on_heat.png", "standing_on_relevancy.png", "standing_on_compare.png", "object_cup_heat.png", "query.json"})
     CHECK(fs::exists(out / f));
   nlohmann::json q = readJson(out / "query.json");
   CHECK(q.at("queries").size() == 2);
@@ -278,7 +281,8 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
     char point[128];
     std::snprintf(point, sizeof point, "%.9g,%.9g,%.9g", qp[0].get<double>(), qp[1].get<double>(), qp[2].get<double>());
     fs::path out2 = dir / "q2";
-    r = runCli("query " + run.string() + " --camera " + camFile.string() + " --point " + point + " --relation 'standing on' -o " + out2.string());
+    r = runCli("query " + run.string() + " --camera " + camFile.string() + " --point " + point + " --relation 'standing on' -o " +
+               out2.string());
     INFO(r.output);
     REQUIRE(r.code == 0);
     // The pose goes through a camera-to-world matrix and back: a last-bit difference may move a pixel by one level.
@@ -290,13 +294,14 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
     nlohmann::json q2 = readJson(out2 / "query.json");
     CHECK(q2.at("split") == "camera");
     CHECK(q2.at("click") == q.at("click"));
-    for (const Case& c : {Case{"--camera " + camFile.string() + " --view 0 --point 0,0,0 --relation on", "give --view I or --camera FILE, not both"},
-                          Case{"--camera " + (dir / "none.json").string() + " --click 20,20 --relation on", "none.json: cannot open"},
-                          Case{"--camera " + (run / "config.json").string() + " --click 20,20 --relation on", "config.json: missing 'transform_matrix'"},
-                          Case{"--camera " + camFile.string() + " --click-object floor --relation on", "--click-object needs a dataset view"},
-                          Case{"--view 0 --point 1,2 --relation on", "--point expects X,Y,Z"},
-                          Case{"--view 0 --point 100,100,100 --relation on", "is in empty space"},
-                          Case{"--view 0 --click 20,20 --point 0,0,0 --relation on", "give one of --click, --click-object and --point"}}) {
+    for (const Case& c :
+         {Case{"--camera " + camFile.string() + " --view 0 --point 0,0,0 --relation on", "give --view I or --camera FILE, not both"},
+          Case{"--camera " + (dir / "none.json").string() + " --click 20,20 --relation on", "none.json: cannot open"},
+          Case{"--camera " + (run / "config.json").string() + " --click 20,20 --relation on", "config.json: missing 'transform_matrix'"},
+          Case{"--camera " + camFile.string() + " --click-object floor --relation on", "--click-object needs a dataset view"},
+          Case{"--view 0 --point 1,2 --relation on", "--point expects X,Y,Z"},
+          Case{"--view 0 --point 100,100,100 --relation on", "is in empty space"},
+          Case{"--view 0 --click 20,20 --point 0,0,0 --relation on", "give one of --click, --click-object and --point"}}) {
       fs::path bad = dir / "q3";
       r = runCli("query " + run.string() + " -o " + bad.string() + " " + c.flags);
       INFO(c.flags << " -> " << r.output);
@@ -315,8 +320,8 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
     auto before = splatrel::readGaussianPly((plain / "point_cloud.ply").string());
     auto after = splatrel::readGaussianPly((frozen / "point_cloud.ply").string());
     REQUIRE(after.count == before.count);
-    for (auto g : {splatrel::ParamGroup::Means, splatrel::ParamGroup::LogScales, splatrel::ParamGroup::Quats, splatrel::ParamGroup::OpacityLogits,
-                   splatrel::ParamGroup::ShCoeffs})
+    for (auto g : {splatrel::ParamGroup::Means, splatrel::ParamGroup::LogScales, splatrel::ParamGroup::Quats,
+                   splatrel::ParamGroup::OpacityLogits, splatrel::ParamGroup::ShCoeffs})
       CHECK(after.group(g) == before.group(g));
     CHECK(after.featureChannels == 16);
     CHECK(fs::exists(frozen / "fields.bin"));
@@ -329,15 +334,18 @@ TEST_CASE("query: answers from a fitted field, refuses bad input without writing
   fs::remove_all(dir);
 }
 
-TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad input refused without output", "[cli][fields][graph][slow]") {
+TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad input refused without output",
+          "[cli][fields][graph][slow]") {
   fs::path dir = splatrel::test::freshTempDir("cli_graph");
   fs::path data = dir / "scene";
-  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() + " --views 12 --size 48x48");
+  Result r = runCli("scene " + std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf -o " + data.string() +
+                    " --views 12 --size 48x48");
   REQUIRE(r.code == 0);
   REQUIRE(runCli("som " + data.string()).code == 0);
   REQUIRE(runCli("supervise " + data.string()).code == 0);
   fs::path run = dir / "run";
-  r = runCli("fit " + data.string() + " -o " + run.string() + " --steps 150 --fields --fields-start 50 --field-pairs 512 --test-every 6 --no-eval");
+  r = runCli("fit " + data.string() + " -o " + run.string() +
+             " --steps 150 --fields --fields-start 50 --field-pairs 512 --test-every 6 --no-eval");
   INFO(r.output);
   REQUIRE(r.code == 0);
   fs::path out = dir / "graph";
@@ -346,13 +354,13 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   };
   const std::string empty = (dir / "empty.txt").string();
   std::ofstream(empty) << "# nothing\n";
-  for (const Case& c : {Case{"--vocab " + (dir / "nowhere").string(), "not a folder"},
-                        Case{"--classes " + empty, "empty.txt: the vocabulary file has no phrase"},
-                        Case{"--classes " + (dir / "missing.txt").string(), "missing.txt: cannot open"},
-                        Case{"--threshold 2", "flag --threshold must be in [0.01, 0.99], got 2"},
-                        Case{"--latents both", "--latents must be one of lifted|own"},
-                        Case{"--vocab " + dir.string() + " --classes " + empty, "not both"},
-                        Case{"--colour red", "unknown flag '--colour'"}}) {
+  for (const Case& c :
+       {Case{"--vocab " + (dir / "nowhere").string(), "not a folder"},
+        Case{"--classes " + empty, "empty.txt: the vocabulary file has no phrase"},
+        Case{"--classes " + (dir / "missing.txt").string(), "missing.txt: cannot open"},
+        Case{"--threshold 2", "flag --threshold must be in [0.01, 0.99], got 2"},
+        Case{"--latents both", "--latents must be one of lifted|own"}, Case{"--vocab " + dir.string() + " --classes " + empty, "not both"},
+        Case{"--colour red", "unknown flag '--colour'"}}) {
     r = runCli("graph " + run.string() + " -o " + out.string() + " " + c.flags);
     INFO(c.flags << " -> " << r.output);
     CHECK(r.code != 0);
@@ -369,7 +377,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   r = runCli("graph " + run.string() + " -o " + out.string() + " --split");
   INFO(r.output);
   REQUIRE(r.code == 0);
-  for (const char* f : {"scene_graph.json", "relationships.json", "objects.json", "scene_graph.svg", "scene_graph.dot", "gaussians.ply", "graph.json"})
+  for (const char* f :
+       {"scene_graph.json", "relationships.json", "objects.json", "scene_graph.svg", "scene_graph.dot", "gaussians.ply", "graph.json"})
     CHECK(fs::exists(out / f));
   const nlohmann::json sg = readJson(out / "scene_graph.json"), rel = readJson(out / "relationships.json");
   REQUIRE(sg.at("nodes").size() >= 2);
@@ -419,8 +428,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   // The same inputs give the same files; a second run replaces the folder.
   fs::path again = dir / "graph2";
   REQUIRE(runCli("graph " + run.string() + " -o " + again.string() + " --split").code == 0);
-  for (const char* f : {"scene_graph.json", "relationships.json", "conceptgraphs_objects.json", "conceptgraphs_relations.json", "objects.json",
-                        "scene_graph.svg", "gaussians.ply"})
+  for (const char* f : {"scene_graph.json", "relationships.json", "conceptgraphs_objects.json", "conceptgraphs_relations.json",
+                        "objects.json", "scene_graph.svg", "gaussians.ply"})
     CHECK(splatrel::readFileBytes((out / f).string()) == splatrel::readFileBytes((again / f).string()));
   REQUIRE(runCli("graph " + run.string() + " -o " + again.string()).code == 0);
   CHECK_FALSE(fs::exists(again / "instances"));
@@ -444,10 +453,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(ev.at("edges").at("kept").get<size_t>() == sg.at("edges").size());
   CHECK(ev.at("edges").at("correct").get<int>() <= ev.at("edges").at("kept").get<int>());
   CHECK(ev.at("edges").at("truth").get<int>() > 0);
-  CHECK(ev.at("instance_ratio").get<double>() ==
-        Approx(double(sg.at("nodes").size()) / ev.at("objects").at("observable").get<double>()));
-  CHECK(ev.at("field").at("edge_ratio").get<double>() ==
-        Approx(double(sg.at("edges").size()) / ev.at("edges").at("truth").get<double>()));
+  CHECK(ev.at("instance_ratio").get<double>() == Approx(double(sg.at("nodes").size()) / ev.at("objects").at("observable").get<double>()));
+  CHECK(ev.at("field").at("edge_ratio").get<double>() == Approx(double(sg.at("edges").size()) / ev.at("edges").at("truth").get<double>()));
   int keptPer = 0;
   for (const auto& [p, row] : ev.at("per_predicate").items()) keptPer += row.at("edges_kept").get<int>();
   CHECK(keptPer == ev.at("edges").at("kept").get<int>());
@@ -475,8 +482,7 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(r.output.find("--edge-rule must be one of fused|threshold, got 'vote'") != std::string::npos);
   // Relationship-guided segmentation: bad text refused without output, a good query answered with its files.
   fs::path seg = dir / "segment";
-  for (const Case& c : {Case{"' '", "the query text is empty"},
-                        Case{"'the table'", "cannot find a relation in 'the table'"},
+  for (const Case& c : {Case{"' '", "the query text is empty"}, Case{"'the table'", "cannot find a relation in 'the table'"},
                         Case{"'the zebra standing on the floor'", "no class like 'zebra'"},
                         Case{"'the chair standing on the'", "no object after the relation 'standing on'"},
                         Case{"'the chair standing on the floor' --view 9", "--view 9 is out of range"}}) {
@@ -489,7 +495,8 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   r = runCli("segment " + run.string() + " 'what stands on the floor' --view 0 --view 1 -o " + seg.string());
   INFO(r.output);
   REQUIRE(r.code == 0);
-  for (const char* f : {"segment.json", "gaussians.ply", "mask_test_000.png", "mask_test_001.png", "picture_test_000.png"}) CHECK(fs::exists(seg / f));
+  for (const char* f : {"segment.json", "gaussians.ply", "mask_test_000.png", "mask_test_001.png", "picture_test_000.png"})
+    CHECK(fs::exists(seg / f));
   const nlohmann::json sj = readJson(seg / "segment.json");
   CHECK(sj.at("parsed").at("subject") == "");
   CHECK(sj.at("parsed").at("object") == "floor");
@@ -522,15 +529,16 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   REQUIRE(r.code == 0);
   const std::string html = splatrel::readFileBytes(page.string());
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
-                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training",
-                        "<polyline", "Held-out views: render | photo", "ms per step", "splatrel fit ", "<th>edge precision</th>",
+                        "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training", "<polyline",
+                        "Held-out views: render | photo", "ms per step", "splatrel fit ", "<th>edge precision</th>",
                         "x the observable objects", "<th>edges as subject</th>", "fused rule"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
-  CHECK(html.find(dir.string()) == std::string::npos);  // paths relative to the page, not the machine's
+  CHECK(html.find(dir.string()) == std::string::npos);   // paths relative to the page, not the machine's
 }
 
-TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1", "[cli][slow]") {
+TEST_CASE("every command answers --help and help CMD with its usage and flags and usage errors exit 2 while runtime errors exit 1",
+          "[cli][slow]") {
   for (const std::string cmd : {"fit", "render", "eval", "query", "graph", "segment", "report", "serve", "export", "scene", "make-scenes",
                                 "bench", "som", "ask", "supervise", "devices"}) {
     for (const std::string& form : {cmd + " --help", cmd + " -h", "help " + cmd}) {
@@ -542,7 +550,8 @@ TEST_CASE("every command answers --help and help CMD with its usage and flags an
   }
   // The flags listed are the ones the parser takes (graph's, e.g., which docs/cli.md alone listed before).
   const Result graph = runCli("graph --help");
-  for (const char* flag : {"--radius", "--min-size", "--mix-distance", "--threshold", "--vocab"}) CHECK(graph.output.find(flag) != std::string::npos);
+  for (const char* flag : {"--radius", "--min-size", "--mix-distance", "--threshold", "--vocab"})
+    CHECK(graph.output.find(flag) != std::string::npos);
   CHECK(runCli("fit --help").output.find("--steps N") != std::string::npos);
   const Result version = runCli("--version");
   CHECK(version.code == 0);
@@ -554,24 +563,27 @@ TEST_CASE("every command answers --help and help CMD with its usage and flags an
   CHECK(unknown.output.find("splatrel help") != std::string::npos);
   CHECK(std::count(unknown.output.begin(), unknown.output.end(), '\n') <= 2);  // a short message, not the whole usage
   CHECK(runCli("help frobnicate").code == 2);
-  CHECK(runCli("render").code == 2);                         // arguments missing
+  CHECK(runCli("render").code == 2);  // arguments missing
   CHECK(runCli("render /nonexistent/run -o /tmp/x --bogus").code == 2);
   CHECK(runCli("serve /nonexistent/run --port 1e3").code == 2);
   CHECK(runCli("serve /nonexistent/run --port 70000").code == 2);
-  CHECK(runCli("scene x.gltf -o y --views").code == 2);      // a value missing
-  CHECK(runCli("scene x.gltf -o y --rig dome").code == 2);   // not one of the choices
-  CHECK(runCli("fit x -o y --steps 1e3").code == 2);         // not an integer
-  CHECK(runCli("fit x -o y --steps -3").code == 2);          // out of range
+  CHECK(runCli("scene x.gltf -o y --views").code == 2);     // a value missing
+  CHECK(runCli("scene x.gltf -o y --rig dome").code == 2);  // not one of the choices
+  CHECK(runCli("fit x -o y --steps 1e3").code == 2);        // not an integer
+  CHECK(runCli("fit x -o y --steps -3").code == 2);         // out of range
   CHECK(runCli("graph /nonexistent/run -o y --threshold 2").code == 2);
   CHECK(runCli("query /nonexistent/run -o y --view 0 --click 1,2").code == 2);  // nothing to query
-  CHECK(runCli("eval /nonexistent/run --fields --graph").code == 2);           // contradicting flags
-  CHECK(runCli("render /nonexistent/run -o /tmp/x").code == 2);  // neither --camera nor --all-test
+  CHECK(runCli("eval /nonexistent/run --fields --graph").code == 2);            // contradicting flags
+  CHECK(runCli("render /nonexistent/run -o /tmp/x").code == 2);                 // neither --camera nor --all-test
   const Result missing = runCli("render /nonexistent/run -o /tmp/x --all-test");
   CHECK(missing.code == 1);  // the run is not there: a runtime error
   CHECK(missing.output.find("/nonexistent/run") != std::string::npos);
 }
 
-TEST_CASE("docs/cli.md's flag reference is the option tables' (help --markdown), every flag is in its command's help, and its prose states their defaults", "[cli][docs]") {
+TEST_CASE(
+    "docs/cli.md's flag reference is the option tables' (help --markdown), every flag is in its command's help, and its prose states their "
+    "defaults",
+    "[cli][docs]") {
   const Result md = runCli("help --markdown");
   REQUIRE(md.code == 0);
   std::ifstream f(std::string(SPLATREL_SOURCE_DIR) + "/docs/cli.md");
@@ -642,7 +654,8 @@ TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overw
   CHECK(r.output.find("--resume") != std::string::npos);
   CHECK(runCli("fit " + data.string() + " -o " + run.string() + " --resume --overwrite").code == 2);
   // --overwrite: a new fit, a progress log of its own steps only, no eval.json of the old model, the user's file kept.
-  r = runCli("fit " + data.string() + " -o " + run.string() + " --overwrite --steps 10 --log-every 10 --no-eval --test-every 4 --init-points 100");
+  r = runCli("fit " + data.string() + " -o " + run.string() +
+             " --overwrite --steps 10 --log-every 10 --no-eval --test-every 4 --init-points 100");
   INFO(r.output);
   REQUIRE(r.code == 0);
   CHECK(r.output.find("kept " + (run / "notes.txt").string()) != std::string::npos);
@@ -661,7 +674,8 @@ TEST_CASE("fit into a RUN with an earlier fit refuses unless --resume or --overw
   fs::remove_all(dir);
 }
 
-TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog loads back and starts a fit with --init-ply", "[cli][slow]") {
+TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog loads back and starts a fit with --init-ply",
+          "[cli][slow]") {
   const std::string tool = splatrel::test::splatTransform();
   if (tool.empty()) return;
   fs::path dir = splatrel::test::freshTempDir("cli_splat_transform");
@@ -686,7 +700,8 @@ TEST_CASE("splat-transform round trip: our PLY through .compressed.ply and .sog 
     // Quantized, reordered: the same cloud within the packing's precision (its mean and extent).
     glm::dvec3 mo(0.0), mb(0.0);
     for (size_t i = 0; i < m.count; ++i)
-      for (int k = 0; k < 3; ++k) mo[k] += original.group(splatrel::ParamGroup::Means)[3 * i + k], mb[k] += m.group(splatrel::ParamGroup::Means)[3 * i + k];
+      for (int k = 0; k < 3; ++k)
+        mo[k] += original.group(splatrel::ParamGroup::Means)[3 * i + k], mb[k] += m.group(splatrel::ParamGroup::Means)[3 * i + k];
     CHECK(glm::length(mo - mb) / double(m.count) < 0.01);
     const fs::path run = dir / (std::string("from_") + format);
     r = runCli("fit " + data.string() + " -o " + run.string() + " --init-ply " + back.string() + " --steps 20 --no-eval");

@@ -74,9 +74,9 @@ TEST_CASE("edge rules: the fused score weighs the field as k views beside the te
   Fixture f({"cup", "table", "lamp"});
   f.field(1, 2, {{"standing on", 0.6f}, {"close by", 0.9f}});
   f.seen(1, 2, 4, {{"standing on", 3}});  // standing on (3 + 2 x 0.6) / 6 = 0.7; close by (0 + 1.8) / 6 = 0.3
-  f.field(1, 3, {{"close by", 0.95f}});     // never seen together: not kept, whatever the field says
+  f.field(1, 3, {{"close by", 0.95f}});   // never seen together: not kept, whatever the field says
   f.field(3, 1, {{"close by", 0.2f}});
-  f.seen(3, 1, 2, {{"close by", 1}});       // (1 + 0.4) / 4 = 0.35
+  f.seen(3, 1, 2, {{"close by", 1}});  // (1 + 0.4) / 4 = 0.35
   EdgeRuleOptions o;
   const EdgeRuleReport rep = keepEdges(f.g, f.ev, kPredicates, o);
   CHECK(f.kept(1, 2) == Names{"standing on"});
@@ -150,7 +150,8 @@ TEST_CASE("edge rules: evidence of other instances is refused", "[graph]") {
   CHECK_THROWS_AS(keepEdges(f.g, f.ev, kPredicates), std::invalid_argument);
 }
 
-TEST_CASE("fused labels: the views that name an instance outvote a field prior worth k views, an unnamed instance keeps the field's", "[graph]") {
+TEST_CASE("fused labels: the views that name an instance outvote a field prior worth k views, an unnamed instance keeps the field's",
+          "[graph]") {
   const std::vector<std::string> classes{"cup", "saucer", "table"};
   PredictedGraph g;
   TeacherEvidence ev;

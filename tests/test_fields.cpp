@@ -175,7 +175,8 @@ class LinearChannels : public ChannelRenderer {
 };
 }  // namespace
 
-TEST_CASE("conditioned field design: gradients for the rendered latents and the Gaussians' own match finite differences", "[fields][gradients]") {
+TEST_CASE("conditioned field design: gradients for the rendered latents and the Gaussians' own match finite differences",
+          "[fields][gradients]") {
   fs::path dir = supervisedScene("fields_grad_cond", 4, 32, false);
   DatasetOptions d;
   d.testEvery = 0;
@@ -285,8 +286,9 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   HashTextEncoder enc;
   FieldEvalResult r = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
   double psnr = evaluateViews(ctx, model, o.shDegree, ds.test, o.background).meanPsnr;
-  WARN("living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " relation queries, hit@1 " << r.overall.hitAt1 << " (chance "
-                                                         << r.overall.chance << "), IoU " << r.overall.iou << ", test PSNR " << psnr);
+  WARN("living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " relation queries, hit@1 " << r.overall.hitAt1
+                                                         << " (chance " << r.overall.chance << "), IoU " << r.overall.iou << ", test PSNR "
+                                                         << psnr);
   CHECK(r.overall.queries >= 20);
   CHECK(r.overall.hitAt1 >= 0.85);
   CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
@@ -294,8 +296,8 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   RelevancyOptions canonical;
   canonical.mode = RelevancyMode::Canonical;
   FieldEvalResult rc = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, canonical);
-  WARN("the canonical rule: hit@1 " << rc.overall.hitAt1 << ", IoU " << rc.overall.iou << " (precision " << rc.overall.precision << ", recall "
-                                    << rc.overall.recall << ")");
+  WARN("the canonical rule: hit@1 " << rc.overall.hitAt1 << ", IoU " << rc.overall.iou << " (precision " << rc.overall.precision
+                                    << ", recall " << rc.overall.recall << ")");
   CHECK(rc.overall.hitAt1 >= 0.85);
   CHECK(r.overall.iou > rc.overall.iou);  // the vocabulary rule removes the other relations' objects from the maps
   WARN("instance ARI " << r.instanceAri << " over " << r.instanceViews << " views, semantic top-1 " << r.semanticTop1 << " over "
@@ -332,9 +334,9 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   FieldEvalResult r = evaluateRelationQueries(ctx, model, o.shDegree, dec, enc, ds.test, dir.string(), o.background, RelevancyOptions{});
   std::ostringstream per;
   for (const auto& [p, ps] : r.perPredicate) per << " " << p << " " << ps.hitAt1 << "/" << ps.iou;
-  WARN(scene << (noisy ? " (default noise)" : " (no noise)") << ": " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1 << ", IoU "
-             << r.overall.iou << ", semantic " << r.semanticTop1 << " (" << r.semanticInstances << "), ARI " << r.instanceAri << "; per predicate"
-             << per.str());
+  WARN(scene << (noisy ? " (default noise)" : " (no noise)") << ": " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1
+             << ", IoU " << r.overall.iou << ", semantic " << r.semanticTop1 << " (" << r.semanticInstances << "), ARI " << r.instanceAri
+             << "; per predicate" << per.str());
   CHECK(r.overall.queries >= 4);  // kitchen: 5 (its objects are small at 128x128)
   CHECK(r.overall.hitAt1 >= hit);
   CHECK(r.overall.iou >= iou);
@@ -349,17 +351,20 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
   go.masks = &observed;
   PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, go, &lifted);
   const RelationshipStore store = RelationshipStore::load((dir / "relations" / "store.bin").string());
-  const TeacherEvidence evidence = liftTeacherAnswers(observed, g.gaussianInstance, instanceIdsOf(g), store, dir.string(), enc, classes, predicateNames);
+  const TeacherEvidence evidence =
+      liftTeacherAnswers(observed, g.gaussianInstance, instanceIdsOf(g), store, dir.string(), enc, classes, predicateNames);
   keepEdges(g, evidence, predicateNames);
   const GroundTruthGraph gt = loadGroundTruthGraph(dir.string());
   const std::vector<int> truth = gaussianGroundTruth(model, ds.train, dir.string());
   const GraphEvalResult ge = evaluateGraph(g, classNames, predicateNames, gt, truth);
-  const GraphEvalResult single = evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::SingleView), classNames, predicateNames, gt, truth);
-  const GraphEvalResult vote = evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::Vote), classNames, predicateNames, gt, truth);
+  const GraphEvalResult single =
+      evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::SingleView), classNames, predicateNames, gt, truth);
+  const GraphEvalResult vote =
+      evaluateGraph(baselineGraph(evidence, g, classes, predicateNames, BaselineMode::Vote), classNames, predicateNames, gt, truth);
   WARN(scene << " graph: " << g.instances.size() << " instances, " << ge.matched << "/" << ge.observable << " objects matched; object R@5 "
-             << ge.object.at(5) << ", predicate R@3 " << ge.predicate.at(3) << ", relationship R@50 " << ge.triplet.at(50) << " (baselines: one view "
-             << single.triplet.at(50) << ", vote " << vote.triplet.at(50) << "); " << ge.edges.kept << " edges kept, precision "
-             << ge.edges.precision() << ", ratio " << ge.edges.ratio());
+             << ge.object.at(5) << ", predicate R@3 " << ge.predicate.at(3) << ", relationship R@50 " << ge.triplet.at(50)
+             << " (baselines: one view " << single.triplet.at(50) << ", vote " << vote.triplet.at(50) << "); " << ge.edges.kept
+             << " edges kept, precision " << ge.edges.precision() << ", ratio " << ge.edges.ratio());
   CHECK(ge.object.at(5) >= graph.objectR5);
   CHECK(ge.predicate.at(3) >= graph.predicateR3);
   CHECK(ge.triplet.at(50) >= graph.relationshipR50);
@@ -386,8 +391,8 @@ void sceneFieldsMeetGoals(const std::string& scene, bool noisy, double hit, doub
     std::ostringstream missed;
     for (const auto& q : se.queries)
       if (!q.correct) missed << " '" << q.text << "'";
-    WARN(scene << " segmentation" << (withViews ? " with the teacher's views" : ", the field alone") << ": accuracy " << se.accuracy << ", IoU "
-               << se.meanIoU << " over " << se.queries.size() << " queries; missed" << missed.str());
+    WARN(scene << " segmentation" << (withViews ? " with the teacher's views" : ", the field alone") << ": accuracy " << se.accuracy
+               << ", IoU " << se.meanIoU << " over " << se.queries.size() << " queries; missed" << missed.str());
     CHECK(se.accuracy >= (withViews ? graph.viewsSegmentationAccuracy : graph.segmentationAccuracy));
     CHECK(se.meanIoU >= (withViews ? graph.viewsSegmentationIoU : graph.segmentationIoU));
   }
@@ -412,7 +417,8 @@ TEST_CASE("fields meet the goals on the living room without teacher noise", "[fi
   sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45, 0.6, 0.45, 0.35});
 }
 
-TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one", "[fields][determinism][slow]") {
+TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one",
+          "[fields][determinism][slow]") {
   fs::path dir = supervisedScene("fields_det", 12, 48, true);
   DatasetOptions d;
   d.testEvery = 0;
@@ -573,7 +579,7 @@ TEST_CASE("vocabulary relevancy: sets holding the phrase against the others, can
   CHECK(st.vocabulary);
   CHECK(st.matched == std::vector<std::string>{"standing on", "higher than, standing on"});
   CHECK(st.positives.cols() == 2);
-  CHECK(st.negatives.cols() == 3);  // "none" (canonical), the sets "none" and "lying on"
+  CHECK(st.negatives.cols() == 3);         // "none" (canonical), the sets "none" and "lying on"
   CHECK(score(st, {0, 0, 1, 0}) > 0.99f);  // a pair trained as {higher than, standing on} answers "standing on"
   CHECK(score(st, {0, 0, 0, 1}) < 0.01f);  // "lying on" does not
   const RelationTerms hi = relationTerms(dec, "higher than", higher, {none}, RelevancyMode::Vocabulary);

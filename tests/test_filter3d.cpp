@@ -81,7 +81,8 @@ TEST_CASE("3D filter: filtered scales and opacity, and their gradients against f
   filter3d::backward(m, f, lo, g);
   const float h = 1e-2f;
   for (size_t i = 0; i < 4; ++i) {
-    for (auto [group, j] : {std::pair{ParamGroup::OpacityLogits, i}, std::pair{ParamGroup::LogScales, 3 * i}, std::pair{ParamGroup::LogScales, 3 * i + 2}}) {
+    for (auto [group, j] :
+         {std::pair{ParamGroup::OpacityLogits, i}, std::pair{ParamGroup::LogScales, 3 * i}, std::pair{ParamGroup::LogScales, 3 * i + 2}}) {
       GaussianModel a = m, b = m;
       a.group(group)[j] += h;
       b.group(group)[j] -= h;

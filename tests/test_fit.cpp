@@ -64,8 +64,8 @@ TEST_CASE("fit on lego-200 (short) reaches its PSNR bound on held-out views", "[
   t.run();
   double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, test, o.background);
-  WARN("lego-200 at 100x100, 600 steps: test PSNR " << r.meanPsnr << " dB (from " << before << "), SSIM " << r.meanSsim
-                                                   << ", " << t.model().count << " Gaussians, " << secs << " s");
+  WARN("lego-200 at 100x100, 600 steps: test PSNR " << r.meanPsnr << " dB (from " << before << "), SSIM " << r.meanSsim << ", "
+                                                    << t.model().count << " Gaussians, " << secs << " s");
   CHECK(r.meanPsnr >= 17.5);  // measured 18.8 dB (lavapipe, 2 cores)
   CHECK(r.meanPsnr > before + 8.0);
   CHECK(fs::exists(run / "point_cloud.ply"));
@@ -92,7 +92,7 @@ TEST_CASE("fit on beer-colmap (real capture, COLMAP binary) reaches its PSNR flo
   t.run();
   EvalResult r = evaluateViews(ctx, t.model(), o.shDegree, ds.test, t.background());
   WARN("beer-colmap at 90x160, 1500 steps: test PSNR " << before << " -> " << r.meanPsnr << " dB, SSIM " << r.meanSsim << ", "
-                                                        << t.model().count << " Gaussians");
+                                                       << t.model().count << " Gaussians");
   CHECK(r.meanPsnr >= 24.6);  // capture preset: 25.11 dB, SSIM 0.867, 13.2k Gaussians (classic: 25.00 / 0.863, 13.6k)
   CHECK(r.meanSsim >= 0.84);
   CHECK(ctx.validationMessages() == 0);
@@ -134,8 +134,9 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
   // appearance and the 3D filter, whose states the checkpoint carries.
   const int variant = GENERATE(0, 1, 2);
   const bool realCapture = variant == 1;
-  INFO((realCapture ? "mcmc, random background, affine appearance, 3D filter"
-                    : variant == 2 ? "default strategy with absgrad and a learned background" : "default strategy"));
+  INFO((realCapture    ? "mcmc, random background, affine appearance, 3D filter"
+        : variant == 2 ? "default strategy with absgrad and a learned background"
+                       : "default strategy"));
   DatasetOptions d;
   d.downscale = 4;
   d.keepAlpha = realCapture;
@@ -177,7 +178,10 @@ TEST_CASE("same seed gives byte-identical PLY, resume continues to the same resu
     t.run();
     learned = t.background();
   }
-  { Trainer t(ctx, ds, o, b.string()); t.run(); }
+  {
+    Trainer t(ctx, ds, o, b.string());
+    t.run();
+  }
   if (o.learnBackground) {
     INFO("learned " << learned.x << ", " << learned.y << ", " << learned.z);
     for (int k = 0; k < 3; ++k) CHECK(learned[k] > 0.75f);
@@ -243,7 +247,8 @@ TEST_CASE("a fit whose step count is the opacity reset interval scores like one 
   so.views = 24;
   so.width = so.height = 64;
   so.teacher = false;
-  writeSceneDataset(ctx, loadGltfScene((fs::path(SPLATREL_SOURCE_DIR) / "assets/scenes/living_room.gltf").string()), so, (dir / "data").string());
+  writeSceneDataset(ctx, loadGltfScene((fs::path(SPLATREL_SOURCE_DIR) / "assets/scenes/living_room.gltf").string()), so,
+                    (dir / "data").string());
   DatasetOptions d;
   d.testEvery = 6;
   Dataset ds = loadDataset((dir / "data").string(), d);
@@ -260,8 +265,8 @@ TEST_CASE("a fit whose step count is the opacity reset interval scores like one 
     psnr[k] = evaluateViews(ctx, t.model(), o.shDegree, ds.test, o.background).meanPsnr;
     count[k] = t.model().count;
   }
-  WARN("living_room at 64x64: 400 steps (reset interval 400) " << psnr[0] << " dB, " << count[0] << " Gaussians; 300 steps "
-                                                                << psnr[1] << " dB, " << count[1] << " Gaussians");
+  WARN("living_room at 64x64: 400 steps (reset interval 400) " << psnr[0] << " dB, " << count[0] << " Gaussians; 300 steps " << psnr[1]
+                                                               << " dB, " << count[1] << " Gaussians");
   CHECK(psnr[0] >= psnr[1] - 0.5);
   CHECK(psnr[1] > 18.0);
   CHECK(ctx.validationMessages() == 0);

@@ -53,10 +53,11 @@ TEST_CASE("a glTF whose node names a missing mesh, or reaches a node twice, is r
   struct Case {
     std::string from, to, says;
   };
-  for (const Case& c : {Case{R"("name": "tri", "mesh": 0)", R"("name": "tri", "mesh": 5)", "node 0 ('tri') names mesh 5, the file has 1 meshes"},
-                        Case{R"("children": [])", R"("children": [0])", "node 0 ('tri') is reached twice"},
-                        Case{R"("indices": 1)", R"("indices": 7)", "indices accessor out of bounds"},
-                        Case{R"("material": 0)", R"("material": 3)", "names material 3"}}) {
+  for (const Case& c :
+       {Case{R"("name": "tri", "mesh": 0)", R"("name": "tri", "mesh": 5)", "node 0 ('tri') names mesh 5, the file has 1 meshes"},
+        Case{R"("children": [])", R"("children": [0])", "node 0 ('tri') is reached twice"},
+        Case{R"("indices": 1)", R"("indices": 7)", "indices accessor out of bounds"},
+        Case{R"("material": 0)", R"("material": 3)", "names material 3"}}) {
     std::string text = seed;
     const size_t at = text.find(c.from);
     REQUIRE(at != std::string::npos);

@@ -20,8 +20,8 @@ struct Fixture {
   PredictedGraph g;
   Fixture() {
     gt.classOf = {{1, "table"}, {2, "cup"}, {3, "floor"}, {4, "lamp"}, {5, "book"}};
-    gt.triples = {{1, 3, "standing on"}, {2, 1, "standing on"}, {4, 1, "standing on"}, {2, 4, "close by"}, {5, 1, "lying on"},
-                  {2, 1, "standing on"}};  // a duplicate counts once among the edges' ground truth
+    gt.triples = {{1, 3, "standing on"}, {2, 1, "standing on"}, {4, 1, "standing on"}, {2, 4, "close by"},
+                  {5, 1, "lying on"},    {2, 1, "standing on"}};  // a duplicate counts once among the edges' ground truth
     auto add = [&](int object, int instance, int n) {
       for (int k = 0; k < n; ++k) truth.push_back(object), g.gaussianInstance.push_back(instance);
     };

@@ -82,12 +82,14 @@ TEST_CASE("bad dataset input gives a clear error naming the file and field", "[i
   CHECK(e.find("transform_matrix") != std::string::npos);
   Image img{8, 6, 3, std::vector<float>(8 * 6 * 3, 0.5f)};
   savePng((d / "a.png").string(), img);
-  writeText(d / "transforms.json",
-            R"({"fl_x": 10, "w": 9, "h": 6, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
+  writeText(
+      d / "transforms.json",
+      R"({"fl_x": 10, "w": 9, "h": 6, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
   e = errorOf([&] { loadDataset(d.string(), {}); });
   CHECK(e.find("a.png is 8x6") != std::string::npos);
-  writeText(d / "transforms.json",
-            R"({"fl_x": 10, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}], "camera_model": "FISHEYE"})");
+  writeText(
+      d / "transforms.json",
+      R"({"fl_x": 10, "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}], "camera_model": "FISHEYE"})");
   e = errorOf([&] { loadDataset(d.string(), {}); });
   CHECK(e.find("camera_model 'FISHEYE'") != std::string::npos);
   fs::remove_all(d);
@@ -186,7 +188,8 @@ TEST_CASE("camera JSON: a camera written by cameraJson reads back, bad files nam
   c.fy = 71.25f;
   c.cx = 31.0f;
   c.cy = 25.5f;
-  c.viewmat = glm::inverse(glm::mat4(glm::vec4(0.8f, 0.6f, 0, 0), glm::vec4(-0.6f, 0.8f, 0, 0), glm::vec4(0, 0, 1, 0), glm::vec4(1, 2, 3, 1)));
+  c.viewmat =
+      glm::inverse(glm::mat4(glm::vec4(0.8f, 0.6f, 0, 0), glm::vec4(-0.6f, 0.8f, 0, 0), glm::vec4(0, 0, 1, 0), glm::vec4(1, 2, 3, 1)));
   auto write = [&](const std::string& name, const std::string& text) {
     std::ofstream(dir / name) << text;
     return (dir / name).string();
@@ -200,20 +203,23 @@ TEST_CASE("camera JSON: a camera written by cameraJson reads back, bad files nam
     for (int k = 0; k < 4; ++k) CHECK(r.viewmat[i][k] == Approx(c.viewmat[i][k]).margin(1e-5));
   CHECK(glm::length(r.center() - glm::vec3(1, 2, 3)) < 1e-5f);
   // Blender style: camera_angle_x.
-  Camera b = loadCameraJson(write("blender.json", R"({"w": 100, "h": 50, "camera_angle_x": 1.5707963, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]})"));
+  Camera b = loadCameraJson(
+      write("blender.json",
+            R"({"w": 100, "h": 50, "camera_angle_x": 1.5707963, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]})"));
   CHECK(b.fx == Approx(50.0f));
   CHECK(b.cx == 50.0f);
   struct Bad {
     std::string text, message;
   };
-  for (const Bad& x : {Bad{"[1, 2]", "top level must be an object"}, Bad{"{\"w\": 10", "malformed JSON"},
-                       Bad{R"({"w": 10, "h": 10, "fl_x": 5})", "missing 'transform_matrix'"},
-                       Bad{R"({"h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "missing field 'w'"},
-                       Bad{R"({"w": 0, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "'w' and 'h' must be whole numbers"},
-                       Bad{R"({"w": 10, "h": 10, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "no intrinsics"},
-                       Bad{R"({"w": 10, "h": 10, "fl_x": "x", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "field 'fl_x' is not a number"},
-                       Bad{R"({"w": 10, "h": 10, "fl_x": 5, "k1": 0.1, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "distortion"},
-                       Bad{R"({"w": 10, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0],[0,0,1,0]]})", "row 1 must have 4 numbers"}}) {
+  for (const Bad& x :
+       {Bad{"[1, 2]", "top level must be an object"}, Bad{"{\"w\": 10", "malformed JSON"},
+        Bad{R"({"w": 10, "h": 10, "fl_x": 5})", "missing 'transform_matrix'"},
+        Bad{R"({"h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "missing field 'w'"},
+        Bad{R"({"w": 0, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "'w' and 'h' must be whole numbers"},
+        Bad{R"({"w": 10, "h": 10, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "no intrinsics"},
+        Bad{R"({"w": 10, "h": 10, "fl_x": "x", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "field 'fl_x' is not a number"},
+        Bad{R"({"w": 10, "h": 10, "fl_x": 5, "k1": 0.1, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})", "distortion"},
+        Bad{R"({"w": 10, "h": 10, "fl_x": 5, "transform_matrix": [[1,0,0,0],[0,1,0],[0,0,1,0]]})", "row 1 must have 4 numbers"}}) {
     const std::string path = write("bad.json", x.text);
     INFO(x.text);
     CHECK_THROWS_WITH(loadCameraJson(path), Catch::Contains(path) && Catch::Contains(x.message));
@@ -226,8 +232,9 @@ TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its col
   Image img{4, 3, 4, std::vector<float>(4 * 3 * 4, 1.0f)};
   img.at(1, 2, 3) = 0.0f;  // one see-through pixel
   savePng((d / "a.png").string(), img);
-  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
-                    "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
+  std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   const float xyz[2][3] = {{0.5f, -1, 2}, {3, 4, 5}};
   const unsigned char rgb[2][3] = {{255, 0, 51}, {0, 255, 0}};
   for (int i = 0; i < 2; ++i) {
@@ -235,8 +242,9 @@ TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its col
     ply.append(reinterpret_cast<const char*>(rgb[i]), 3);
   }
   std::ofstream(d / "points.ply", std::ios::binary) << ply;
-  writeText(d / "transforms.json",
-            R"({"fl_x": 4, "w": 4, "h": 3, "ply_file_path": "points.ply", "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,2],[0,0,0,1]]}]})");
+  writeText(
+      d / "transforms.json",
+      R"({"fl_x": 4, "w": 4, "h": 3, "ply_file_path": "points.ply", "frames": [{"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,2],[0,0,0,1]]}]})");
   DatasetOptions o;
   o.testEvery = 0;
   o.keepAlpha = true;
@@ -264,8 +272,8 @@ TEST_CASE("nerfstudio: the point cloud named by ply_file_path loads with its col
 }
 
 TEST_CASE("base64: the RFC 4648 test vectors and every byte value", "[io]") {
-  const std::pair<const char*, const char*> vectors[] = {{"", ""},          {"f", "Zg=="},         {"fo", "Zm8="},        {"foo", "Zm9v"},
-                                                          {"foob", "Zm9vYg=="}, {"fooba", "Zm9vYmE="}, {"foobar", "Zm9vYmFy"}};
+  const std::pair<const char*, const char*> vectors[] = {
+      {"", ""}, {"f", "Zg=="}, {"fo", "Zm8="}, {"foo", "Zm9v"}, {"foob", "Zm9vYg=="}, {"fooba", "Zm9vYmE="}, {"foobar", "Zm9vYmFy"}};
   for (const auto& [in, out] : vectors) CHECK(splatrel::base64Encode(in) == out);
   std::string all;
   for (int b = 0; b < 256; ++b) all += char(b);

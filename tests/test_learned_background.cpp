@@ -68,7 +68,8 @@ TEST_CASE("learned background: dL/dbg through the rasterizer and the training lo
   CHECK(ctx.validationMessages() == 0);
 }
 
-TEST_CASE("learned background: Adam takes the photos' color where nothing covers them, the state round-trips, damaged state is refused", "[background]") {
+TEST_CASE("learned background: Adam takes the photos' color where nothing covers them, the state round-trips, damaged state is refused",
+          "[background]") {
   VulkanContext& ctx = test::gpu();
   const Camera cam = test::testCamera(24, 16);
   GaussianModel m = test::randomScene(8, 0, 5);  // a few Gaussians over a photo whose uncovered part is one color

@@ -38,8 +38,8 @@ std::vector<Case> loadCorpus() {
       std::sscanf(line.c_str(), "### marks: %d-%d", &a, &b);
       for (int i = a; i <= b; ++i) cases.back().marks.insert(i);
     } else if (line.rfind("### expect: ", 0) == 0) {
-      std::sscanf(line.c_str(), "### expect: objects %d relations %d problems %d", &cases.back().objects,
-                  &cases.back().relations, &cases.back().problems);
+      std::sscanf(line.c_str(), "### expect: objects %d relations %d problems %d", &cases.back().objects, &cases.back().relations,
+                  &cases.back().problems);
     } else if (line.rfind("### relation: ", 0) == 0) {
       std::istringstream ss(rest(line, "### relation: "));
       AnswerRelation r;
@@ -78,8 +78,7 @@ TEST_CASE("LLM answer parser: hand-written corpus of formats, variants and malfo
     for (const auto& p : a.problems) CHECK(p.rfind("frame_" + c.name + ": ", 0) == 0);  // every problem names its image
     for (const auto& want : c.mustHave) {
       bool found = false;
-      for (const auto& r : a.relations)
-        found |= r.subject == want.subject && r.object == want.object && r.predicates == want.predicates;
+      for (const auto& r : a.relations) found |= r.subject == want.subject && r.object == want.object && r.predicates == want.predicates;
       CHECK(found);
     }
     for (const auto& t : c.problemTexts) {
@@ -106,9 +105,14 @@ TEST_CASE("LLM answer parser: random bytes and mutated answers never crash", "[a
       for (int e = 0; e < edits && !s.empty(); ++e) {
         size_t p = rng() % s.size();
         switch (rng() % 3) {
-          case 0: s[p] = char(rng() % 256); break;
-          case 1: s.erase(p, 1); break;
-          default: s.insert(p, s.substr(p, rng() % 20));
+          case 0:
+            s[p] = char(rng() % 256);
+            break;
+          case 1:
+            s.erase(p, 1);
+            break;
+          default:
+            s.insert(p, s.substr(p, rng() % 20));
         }
       }
     }

@@ -73,7 +73,7 @@ TEST_CASE("mask association: one instance per object through merged, missing and
   CHECK(std::set<int>{obj.at(0), obj.at(1), obj.at(2)} == std::set<int>{0, 1, 2});
   CHECK(c.members[0].size() == 400);  // the floor, whole despite view 5's split
   CHECK(c.members[1].size() == 300);
-  CHECK(c.members[2].size() == 60);   // the cup, apart from the table despite view 3's merged mask
+  CHECK(c.members[2].size() == 60);  // the cup, apart from the table despite view 3's merged mask
   for (size_t i = 0; i < s.truth.size(); ++i) CHECK(c.label[i] >= 0);
   // The same inputs, the same instances.
   const InstanceClusters again = associateMasks(s.obs, s.opacity);

@@ -93,8 +93,8 @@ TEST_CASE("fit preset: opaque photos get the capture set, images with alpha the 
   CHECK(o.shInterval == 500);
   CHECK(o.learnBackground);
   CHECK(o.maxGaussians == 100000);
-  CHECK_THAT(p.summary, Catch::Contains("(opaque images, colmap)") && Catch::Contains("learned background") &&
-                            Catch::Contains("100,000") && Catch::Contains("--preset classic"));
+  CHECK_THAT(p.summary, Catch::Contains("(opaque images, colmap)") && Catch::Contains("learned background") && Catch::Contains("100,000") &&
+                            Catch::Contains("--preset classic"));
   validate(o);
 
   // Images with alpha: nothing changes.

@@ -20,8 +20,8 @@ struct Diff {
   double coverage = 0;  // mean reference alpha: the scene is really on screen
 };
 
-Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree,
-                    RasterKernels kernels = RasterKernels::Auto, const RasterOptions& options = {}) {
+Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& cam, int degree, RasterKernels kernels = RasterKernels::Auto,
+                    const RasterOptions& options = {}) {
   glm::vec3 bg(0.2f, 0.5f, 0.9f);
   GaussianDeviceArrays params(ctx, "p.");
   params.upload(m);
@@ -49,12 +49,17 @@ Diff compareForward(VulkanContext& ctx, const GaussianModel& m, const Camera& ca
 TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
   VulkanContext& ctx = test::gpu();
   Camera cam = test::testCamera(64, 48);
-  struct Case { size_t n; uint32_t C; test::SceneKind kind; int degree; };
+  struct Case {
+    size_t n;
+    uint32_t C;
+    test::SceneKind kind;
+    int degree;
+  };
   const Case cases[] = {
-      {1, 0, test::SceneKind::Mixed, 0},     {10, 8, test::SceneKind::Mixed, 3},
-      {1000, 0, test::SceneKind::Mixed, 3},  {1000, 16, test::SceneKind::Mixed, 1},
+      {1, 0, test::SceneKind::Mixed, 0},       {10, 8, test::SceneKind::Mixed, 3},
+      {1000, 0, test::SceneKind::Mixed, 3},    {1000, 16, test::SceneKind::Mixed, 1},
       {200, 0, test::SceneKind::OffScreen, 2}, {200, 0, test::SceneKind::NearPlane, 3},
-      {200, 0, test::SceneKind::Thin, 3},    {50, 32, test::SceneKind::Large, 3},
+      {200, 0, test::SceneKind::Thin, 3},      {50, 32, test::SceneKind::Large, 3},
       {300, 5, test::SceneKind::Mixed, 2},  // C not a multiple of 4: features as float texels (else vec4)
   };
   // The GPU kernels (also run here), and the subgroup kernels binning 8x8 (forced: on these random scenes the
@@ -64,20 +69,21 @@ TEST_CASE("forward render matches the CPU reference", "[rasterizer]") {
   RasterOptions eight;
   eight.tileSize = 8;
   {
-  for (RasterKernels k : kernels) {
-  uint32_t seed = 1;
-  for (const Case& c : cases) {
-    GaussianModel m = test::randomScene(c.n, c.C, seed++, c.kind);
-    Diff d = compareForward(ctx, m, cam, c.degree, k, eight);
-    INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
-              << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " depth=" << d.depth << " feat=" << d.feat);
-    CHECK(d.coverage > (c.n == 1 ? 0.0005 : 0.02));
-    CHECK(d.rgb <= 1e-4);
-    CHECK(d.alpha <= 1e-4);
-    CHECK(d.depth <= 1e-4);
-    CHECK(d.feat <= 1e-4);
-  }
-  }
+    for (RasterKernels k : kernels) {
+      uint32_t seed = 1;
+      for (const Case& c : cases) {
+        GaussianModel m = test::randomScene(c.n, c.C, seed++, c.kind);
+        Diff d = compareForward(ctx, m, cam, c.degree, k, eight);
+        INFO((k == RasterKernels::Tile ? "tile" : "subgroup")
+             << " kernels, n=" << c.n << " C=" << c.C << " kind=" << int(c.kind) << " degree=" << c.degree << " coverage=" << d.coverage
+             << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " depth=" << d.depth << " feat=" << d.feat);
+        CHECK(d.coverage > (c.n == 1 ? 0.0005 : 0.02));
+        CHECK(d.rgb <= 1e-4);
+        CHECK(d.alpha <= 1e-4);
+        CHECK(d.depth <= 1e-4);
+        CHECK(d.feat <= 1e-4);
+      }
+    }
   }
   CHECK(ctx.validationMessages() == 0);
 }
@@ -236,15 +242,14 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
         for (size_t r = 0; r < regions.size(); ++r) regions[r] = (r * 7 + 3) % 5 < 2;  // 8 of 20, edges included
         regions[grid.x * grid.y - 1] = 1;
         const size_t P = size_t(cam.width) * cam.height;
-        auto inRegion = [&](size_t p) {
-          return regions[(p / size_t(cam.width)) / 16 * grid.x + (p % size_t(cam.width)) / 16] != 0;
-        };
+        auto inRegion = [&](size_t p) { return regions[(p / size_t(cam.width)) / 16 * grid.x + (p % size_t(cam.width)) / 16] != 0; };
         PixelGrads pg = test::randomPixelGrads(P, C, 5, 0.1f);
         for (size_t p = 0; p < P; ++p)
           if (!inRegion(p))
             for (uint32_t c = 0; c < C; ++c) pg.features[p * C + c] = 0.0f;
 
-        SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry, binning), reg(ctx, C, RasterKernels::Subgroup, toGeometry, binning);
+        SplatRasterizer full(ctx, C, RasterKernels::Subgroup, toGeometry, binning),
+            reg(ctx, C, RasterKernels::Subgroup, toGeometry, binning);
         full.forward(cam, params, m.count, 3, glm::vec3(0.3f));
         reg.forward(cam, params, m.count, 3, glm::vec3(0.3f), &regions);
         REQUIRE(reg.renderedRegions());
@@ -303,8 +308,8 @@ TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU r
         // llvmpipe: measured wrong at 70000 there (docs/loop_bounds.md).
         if (k == RasterKernels::Tile && n > 8000 && ctx.deviceName().find("llvmpipe") != std::string::npos) continue;
         Diff d = compareForward(ctx, m, cam, 1, k);
-        INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << n << " C=" << C << " coverage=" << d.coverage << " max diff rgb=" << d.rgb
-                                                              << " alpha=" << d.alpha << " feat=" << d.feat);
+        INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << n << " C=" << C << " coverage=" << d.coverage
+                                                              << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " feat=" << d.feat);
         CHECK(d.coverage > 0.05);
         CHECK(d.rgb <= 1e-3);
         CHECK(d.alpha <= 1e-4);
@@ -315,7 +320,8 @@ TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU r
   CHECK(ctx.validationMessages() == 0);
 }
 
-TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of each pixel's |dL/dmean2d|, the rest unchanged", "[rasterizer][slow]") {
+TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of each pixel's |dL/dmean2d|, the rest unchanged",
+          "[rasterizer][slow]") {
   // The backward is linear in the pixel gradients and a pixel's term depends on its own gradient only: the term of
   // pixel p is the mean2d gradient of a backward whose pixel gradients are zero but at p.
   VulkanContext& ctx = test::gpu();

@@ -24,7 +24,8 @@ Camera camera(glm::vec3 eye, int w, int h) {
   return c;
 }
 glm::vec3 texture(float X, float Y) {
-  return {0.5f + 0.5f * std::sin(3.0f * X) * std::cos(2.0f * Y), 0.5f + 0.5f * std::sin(5.0f * Y + 1.0f), 0.5f + 0.5f * std::cos(4.0f * X - 2.0f * Y)};
+  return {0.5f + 0.5f * std::sin(3.0f * X) * std::cos(2.0f * Y), 0.5f + 0.5f * std::sin(5.0f * Y + 1.0f),
+          0.5f + 0.5f * std::cos(4.0f * X - 2.0f * Y)};
 }
 // The view of a textured plane z = kPlaneZ (flat: one color everywhere).
 View view(glm::vec3 eye, bool flat = false, int w = 64, int h = 48) {
@@ -37,7 +38,9 @@ View view(glm::vec3 eye, bool flat = false, int w = 64, int h = 48) {
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const float t = (kPlaneZ - eye.z);
-      const glm::vec3 c = flat ? glm::vec3(0.8f) : texture((x + 0.5f - v.camera.cx) / v.camera.fx * t + eye.x, (y + 0.5f - v.camera.cy) / v.camera.fy * t + eye.y);
+      const glm::vec3 c =
+          flat ? glm::vec3(0.8f)
+               : texture((x + 0.5f - v.camera.cx) / v.camera.fx * t + eye.x, (y + 0.5f - v.camera.cy) / v.camera.fy * t + eye.y);
       for (int k = 0; k < 3; ++k) v.rgb.at(x, y, k) = c[k];
     }
   return v;
@@ -45,7 +48,8 @@ View view(glm::vec3 eye, bool flat = false, int w = 64, int h = 48) {
 // Four views of the plane; a point cloud on it and around it (depths 4..8), which sets the depth band.
 Dataset dataset(bool flat = false) {
   Dataset ds;
-  for (glm::vec3 eye : {glm::vec3(0, 0, 0), glm::vec3(0.4f, 0, 0), glm::vec3(-0.4f, 0, 0), glm::vec3(0, 0.3f, 0)}) ds.train.push_back(view(eye, flat));
+  for (glm::vec3 eye : {glm::vec3(0, 0, 0), glm::vec3(0.4f, 0, 0), glm::vec3(-0.4f, 0, 0), glm::vec3(0, 0.3f, 0)})
+    ds.train.push_back(view(eye, flat));
   for (int i = 0; i < 200; ++i) {
     const float t = float(i) / 199.0f;
     ds.points.push_back({std::sin(7.0f * t) * 1.5f, std::cos(5.0f * t) * 1.0f, 4.0f + 4.0f * t});

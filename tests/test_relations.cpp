@@ -52,12 +52,12 @@ TEST_CASE("relationships of a hand-built scene are exactly the expected ones", "
                obj(8, "switch", "light switch", {1, 1, -2}, {1.05f, 1.08f, -1.98f}, 14),
                obj(9, "lamp", "lamp", {0.3f, 0.75f, 0.3f}, {0.4f, 1.0f, 0.4f}, 15)};
   s.objects[7].extras = {{"class", "light switch"}, {"relationships", {{{"predicate", "turns on"}, {"object", "lamp"}}}}};
-  const std::set<std::string> expected = {
-      "table | standing on | floor", "leg | part of | table", "boxA | standing on | table", "boxA | smaller than | table",
-      "table | bigger than | boxA", "boxB | standing on | floor", "boxB | smaller than | floor", "floor | bigger than | boxB",
-      "boxA | same as | boxB", "boxB | same as | boxA", "picture | hanging on | wall", "switch | attached to | wall",
-      "switch | turns on | lamp", "lamp | standing on | table", "lamp | smaller than | table", "table | bigger than | lamp",
-      "wall | attached to | floor"};
+  const std::set<std::string> expected = {"table | standing on | floor", "leg | part of | table",       "boxA | standing on | table",
+                                          "boxA | smaller than | table", "table | bigger than | boxA",  "boxB | standing on | floor",
+                                          "boxB | smaller than | floor", "floor | bigger than | boxB",  "boxA | same as | boxB",
+                                          "boxB | same as | boxA",       "picture | hanging on | wall", "switch | attached to | wall",
+                                          "switch | turns on | lamp",    "lamp | standing on | table",  "lamp | smaller than | table",
+                                          "table | bigger than | lamp",  "wall | attached to | floor"};
   std::set<std::string> got = named(s, deriveRelations(s));
   for (const auto& e : expected) CHECK(got.count(e) == 1);
   for (const auto& g : got) CHECK(expected.count(g) == 1);
@@ -114,9 +114,9 @@ TEST_CASE("same as: identical geometry in separate meshes (moved and turned) cou
 TEST_CASE("support: an object sunk 2 cm into the floor still stands on it, one sunk deep into a box stands in it", "[relations]") {
   SceneMesh s;
   s.objects = {obj(1, "floor", "floor", {-2, -0.02f, -2}, {2, 0, 2}, 1),
-               obj(2, "chair", "chair", {0, -0.02f, 0}, {0.5f, 0.9f, 0.5f}, 2),          // 2 cm below the floor's top
+               obj(2, "chair", "chair", {0, -0.02f, 0}, {0.5f, 0.9f, 0.5f}, 2),  // 2 cm below the floor's top
                obj(3, "bowl", "bowl", {1, 0, 1}, {1.3f, 0.1f, 1.3f}, 3),
-               obj(4, "apple", "apple", {1.1f, 0.02f, 1.1f}, {1.18f, 0.1f, 1.18f}, 4),   // its bottom 8 cm into the bowl
+               obj(4, "apple", "apple", {1.1f, 0.02f, 1.1f}, {1.18f, 0.1f, 1.18f}, 4),  // its bottom 8 cm into the bowl
                obj(5, "bowl2", "bowl", {-1.3f, 0, 1}, {-1, 0.1f, 1.3f}, 3),
                obj(6, "apple2", "apple", {-1.2f, 0.085f, 1.1f}, {-1.12f, 0.165f, 1.18f}, 5)};  // on a pile: 1.5 cm below the rim, above it
   const std::set<std::string> got = named(s, deriveRelations(s));
@@ -130,7 +130,8 @@ TEST_CASE("support: an object sunk 2 cm into the floor still stands on it, one s
   CHECK(named(s, deriveRelations(s, strict)).count("chair | standing on | floor") == 0);
 }
 
-TEST_CASE("authored scenes: derived relationships against the reviewed fixtures, precision and recall overall and per predicate", "[relations]") {
+TEST_CASE("authored scenes: derived relationships against the reviewed fixtures, precision and recall overall and per predicate",
+          "[relations]") {
   const std::string dir = std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes";
   size_t predicates = 0;
   std::set<std::string> allPredicates;
@@ -149,7 +150,10 @@ TEST_CASE("authored scenes: derived relationships against the reviewed fixtures,
     }
     // Per predicate: reviewed (want), derived (got), both.
     std::map<std::string, std::array<int, 3>> count;
-    auto predicateOf = [](const std::string& t) { size_t a = t.find(" | "), b = t.rfind(" | "); return t.substr(a + 3, b - a - 3); };
+    auto predicateOf = [](const std::string& t) {
+      size_t a = t.find(" | "), b = t.rfind(" | ");
+      return t.substr(a + 3, b - a - 3);
+    };
     std::ostringstream missed, extra;
     for (const auto& w : want) {
       count[predicateOf(w)][0]++;

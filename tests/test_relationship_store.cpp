@@ -17,8 +17,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const std::vector<std::string> kVocab = {"standing on", "lying on", "hanging on", "attached to", "part of", "same as",
-                                         "bigger than", "smaller than", "close by", "inside", "turns on", "above"};
+const std::vector<std::string> kVocab = {"standing on", "lying on",     "hanging on", "attached to", "part of",  "same as",
+                                         "bigger than", "smaller than", "close by",   "inside",      "turns on", "above"};
 
 struct RandomImage {
   int w, h;
@@ -78,7 +78,8 @@ struct DenseReference {
     int s = role == QueryRole::Subject ? q : r, o = role == QueryRole::Subject ? r : q;
     std::set<std::string> preds;
     for (const auto& rel : img.relations)
-      if (rel.subject == s && rel.object == o && s != o && s <= int(img.masks.size())) preds.insert(rel.predicates.begin(), rel.predicates.end());
+      if (rel.subject == s && rel.object == o && s != o && s <= int(img.masks.size()))
+        preds.insert(rel.predicates.begin(), rel.predicates.end());
     if (preds.empty()) return enc.encode({"none"})[0];
     std::vector<double> mean(size_t(enc.dim()), 0.0);
     for (const auto& p : preds) {
@@ -181,9 +182,8 @@ TEST_CASE("relationship store: size for 200 views at 640x480 with 40 masks each"
   const double mb = double(s.bytes()) / 1e6;
   // The dense alternative the paper cites: n * m * (m - 1) * w * h * d values in FP16.
   const double denseTb = double(views) * masks * (masks - 1) * W * H * 512 * 2 / 1e12;
-  WARN("relationship store, " << views << " views 640x480, " << masks << " masks, " << relations << " relations: "
-                              << mb << " MB (" << s.embeddings() << " distinct predicate sets x 512 FP16); dense maps would be "
-                              << denseTb << " TB");
+  WARN("relationship store, " << views << " views 640x480, " << masks << " masks, " << relations << " relations: " << mb << " MB ("
+                              << s.embeddings() << " distinct predicate sets x 512 FP16); dense maps would be " << denseTb << " TB");
   CHECK(mb <= 50.0);
   CHECK(s.images() == size_t(views));
 }

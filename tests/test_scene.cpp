@@ -30,7 +30,10 @@ SceneMesh unitCube(const glm::vec3& center) {
     }
     s.triangles.push_back({b, b + 1, b + 2});
     s.triangles.push_back({b, b + 2, b + 3});
-    for (int k = 0; k < 2; ++k) { s.triangleMaterial.push_back(0); s.triangleObject.push_back(1); }
+    for (int k = 0; k < 2; ++k) {
+      s.triangleMaterial.push_back(0);
+      s.triangleObject.push_back(1);
+    }
   }
   s.materials.push_back(SceneMaterial{glm::vec4(0.8f, 0.2f, 0.1f, 1.0f), -1});
   SceneObject o;
@@ -112,13 +115,14 @@ TEST_CASE("large triangles cover the frame at 512x512: a full-frame quad and a n
   SceneMesh s;
   auto quad = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c, glm::vec3 d, uint32_t object) {
     const uint32_t base = uint32_t(s.positions.size());
-    for (const glm::vec3& p : {a, b, c, d}) s.positions.push_back(p), s.normals.push_back(glm::vec3(0, 1, 0)), s.uvs.push_back(glm::vec2(0));
+    for (const glm::vec3& p : {a, b, c, d})
+      s.positions.push_back(p), s.normals.push_back(glm::vec3(0, 1, 0)), s.uvs.push_back(glm::vec2(0));
     s.triangles.push_back({base, base + 1, base + 2});
     s.triangles.push_back({base, base + 2, base + 3});
     for (int k = 0; k < 2; ++k) s.triangleMaterial.push_back(0), s.triangleObject.push_back(object);
   };
-  quad({-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}, 1);           // a wall in the plane z = 0
-  quad({-50, -1, -50}, {50, -1, -50}, {50, -1, 50}, {-50, -1, 50}, 2);     // a floor at y = -1
+  quad({-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}, 1);      // a wall in the plane z = 0
+  quad({-50, -1, -50}, {50, -1, -50}, {50, -1, 50}, {-50, -1, 50}, 2);  // a floor at y = -1
   s.materials.push_back(SceneMaterial{glm::vec4(0.5f, 0.5f, 0.5f, 1.0f), -1});
   for (uint32_t id : {1u, 2u}) {
     SceneObject o;
@@ -280,7 +284,8 @@ SceneMesh closedRoom() {
 }
 }  // namespace
 
-TEST_CASE("a closed room: the auto rig puts every camera inside and every object in >= 5 of 30 views, the hemisphere rig sees none", "[scene]") {
+TEST_CASE("a closed room: the auto rig puts every camera inside and every object in >= 5 of 30 views, the hemisphere rig sees none",
+          "[scene]") {
   VulkanContext& ctx = test::gpu();
   const SceneMesh room = closedRoom();
   MeshRenderer renderer(ctx, room);
@@ -325,7 +330,10 @@ TEST_CASE("a closed room: the auto rig puts every camera inside and every object
 TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
   REQUIRE_SHARED_DATA(dir, "gltf");
   VulkanContext& ctx = test::gpu();
-  struct Sample { const char* file; size_t nodes; };
+  struct Sample {
+    const char* file;
+    size_t nodes;
+  };
   for (Sample s : {Sample{"/GlassVaseFlowers/glTF/GlassVaseFlowers.gltf", 4}, Sample{"/ToyCar/glTF/ToyCar.gltf", 11}}) {
     SceneMesh m = loadGltfScene(dir + s.file);
     INFO(s.file);
@@ -391,7 +399,8 @@ TEST_CASE("a .glb file loads the same scene as its .gltf", "[scene]") {
   CHECK_THROWS_WITH(loadGltfScene(glb), Catch::Contains(glb));
 }
 
-TEST_CASE("the lounge (a closed room): the default rig stays inside, every object is in >= 5 of 100 views, no surface holes", "[scene][slow]") {
+TEST_CASE("the lounge (a closed room): the default rig stays inside, every object is in >= 5 of 100 views, no surface holes",
+          "[scene][slow]") {
   VulkanContext& ctx = test::gpu();
   const SceneMesh s = loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/lounge.gltf");
   REQUIRE(s.objects.size() >= 40);

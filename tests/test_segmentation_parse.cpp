@@ -240,9 +240,9 @@ TEST_CASE("segment nouns: plurals to their singular class, nearest class when ne
   CHECK(m.match.name == "cup");
   CHECK(m.singular.empty());
   CHECK(m.described == "cup");
-  const std::map<std::string, std::string> plurals = {{"cups", "cup"},         {"shelves", "shelf"}, {"shelf boards", "shelf board"},
-                                                      {"glasses", "glass"},    {"boxes", "box"},     {"batteries", "battery"},
-                                                      {"Table  Legs", "table leg"}};
+  const std::map<std::string, std::string> plurals = {
+      {"cups", "cup"},  {"shelves", "shelf"},     {"shelf boards", "shelf board"}, {"glasses", "glass"},
+      {"boxes", "box"}, {"batteries", "battery"}, {"Table  Legs", "table leg"}};
   for (const auto& [noun, cls] : plurals) {
     INFO(noun);
     m = matchQueryNoun(noun, enc, classes);
@@ -306,9 +306,12 @@ struct Room {
   TableRelations rel;
   Room() {
     graph.clusterRadius = 0.05f;
-    graph.instances = {instance(1, "floor", {-2, 0, -2}, {2, 0, 2}),          instance(2, "table", {0, 0.7f, 0}, {1, 0.75f, 1}),
-                       instance(3, "table leg", {0, 0, 0}, {0.05f, 0.68f, 0.05f}), instance(4, "cup", {0.2f, 0.75f, 0.2f}, {0.3f, 0.85f, 0.3f}),
-                       instance(5, "cup", {0.65f, 0.77f, 0.65f}, {0.75f, 0.87f, 0.75f}), instance(6, "plate", {0.6f, 0.75f, 0.6f}, {0.8f, 0.77f, 0.8f}),
+    graph.instances = {instance(1, "floor", {-2, 0, -2}, {2, 0, 2}),
+                       instance(2, "table", {0, 0.7f, 0}, {1, 0.75f, 1}),
+                       instance(3, "table leg", {0, 0, 0}, {0.05f, 0.68f, 0.05f}),
+                       instance(4, "cup", {0.2f, 0.75f, 0.2f}, {0.3f, 0.85f, 0.3f}),
+                       instance(5, "cup", {0.65f, 0.77f, 0.65f}, {0.75f, 0.87f, 0.75f}),
+                       instance(6, "plate", {0.6f, 0.75f, 0.6f}, {0.8f, 0.77f, 0.8f}),
                        instance(7, "lamp", {0.4f, 0.75f, 0.4f}, {0.5f, 1.1f, 0.5f})};
     const auto S = QueryRole::Subject;
     rel.score[{4, S, "standing on", 2}] = 0.8f;
@@ -376,20 +379,28 @@ TEST_CASE("segment answer: subject and object roles on a hand-built graph, conta
   CHECK(open.partnerInstances == std::vector<int>{7});
 }
 
-TEST_CASE("segment answer: a part is no larger than its whole and belongs to its best whole, one support per subject, a part touches its whole's parts", "[segment]") {
+TEST_CASE(
+    "segment answer: a part is no larger than its whole and belongs to its best whole, one support per subject, a part touches its whole's "
+    "parts",
+    "[segment]") {
   // A low table on a rug (by its leg), a tall lamp on the table near the leg, a picture leaning on the lamp on the
   // table. The head: the rug "part of" the table 0.9; the leg part of the table 0.8 and of the lamp 0.6; the lamp
   // standing on the rug 0.85 (more than on the table, 0.7); the picture standing on the table 0.7 and on the lamp
   // 0.6. A shelf with a side and a board held by the side alone.
   HashTextEncoder enc;
-  const Vocabulary classes = embedVocabulary(enc, {"floor", "rug", "table", "table leg", "lamp", "picture", "shelf", "shelf side", "shelf board"});
+  const Vocabulary classes =
+      embedVocabulary(enc, {"floor", "rug", "table", "table leg", "lamp", "picture", "shelf", "shelf side", "shelf board"});
   const Vocabulary predicates = embedVocabulary(enc, geometricPredicates());
   PredictedGraph graph;
   graph.clusterRadius = 0.05f;
-  graph.instances = {instance(1, "floor", {-3, 0, -3}, {3, 0, 3}),          instance(2, "rug", {-1, 0.01f, -1}, {2, 0.02f, 2}),
-                     instance(3, "table", {0, 0.45f, 0}, {1, 0.5f, 1}),      instance(4, "table leg", {0, 0.02f, 0}, {0.05f, 0.43f, 0.05f}),
-                     instance(5, "lamp", {0.4f, 0.5f, 0.4f}, {0.6f, 1.25f, 0.6f}), instance(6, "picture", {0.62f, 0.5f, 0.4f}, {0.7f, 0.7f, 0.45f}),
-                     instance(7, "shelf", {2, 0.02f, 0}, {2.6f, 1.2f, 0.3f}),      instance(8, "shelf side", {2, 0.02f, 0}, {2.02f, 1.2f, 0.3f}),
+  graph.instances = {instance(1, "floor", {-3, 0, -3}, {3, 0, 3}),
+                     instance(2, "rug", {-1, 0.01f, -1}, {2, 0.02f, 2}),
+                     instance(3, "table", {0, 0.45f, 0}, {1, 0.5f, 1}),
+                     instance(4, "table leg", {0, 0.02f, 0}, {0.05f, 0.43f, 0.05f}),
+                     instance(5, "lamp", {0.4f, 0.5f, 0.4f}, {0.6f, 1.25f, 0.6f}),
+                     instance(6, "picture", {0.62f, 0.5f, 0.4f}, {0.7f, 0.7f, 0.45f}),
+                     instance(7, "shelf", {2, 0.02f, 0}, {2.6f, 1.2f, 0.3f}),
+                     instance(8, "shelf side", {2, 0.02f, 0}, {2.02f, 1.2f, 0.3f}),
                      instance(9, "shelf board", {2.02f, 0.5f, 0}, {2.58f, 0.52f, 0.3f})};
   TableRelations rel;
   const auto S = QueryRole::Subject, O = QueryRole::Object;
@@ -410,11 +421,11 @@ TEST_CASE("segment answer: a part is no larger than its whole and belongs to its
     return k;
   };
   using Ids = std::vector<int>;
-  CHECK(answer("what is the table standing on") == Ids{2});  // the rug is larger than the table: no part of it
-  CHECK(answer("what is the lamp standing on") == Ids{3});   // the leg is the table's part, not the lamp's
+  CHECK(answer("what is the table standing on") == Ids{2});    // the rug is larger than the table: no part of it
+  CHECK(answer("what is the lamp standing on") == Ids{3});     // the leg is the table's part, not the lamp's
   CHECK(answer("what is the picture standing on") == Ids{3});  // its best support only
   CHECK(answer("the table the picture is standing on") == Ids{3});
-  CHECK(answer("the lamp the picture is standing on") == Ids{5});  // its best among the lamps: they are the candidates
-  CHECK(answer("the picture standing on the lamp") == Ids{6});   // asked of the lamp, the head's 0.6 stands
+  CHECK(answer("the lamp the picture is standing on") == Ids{5});        // its best among the lamps: they are the candidates
+  CHECK(answer("the picture standing on the lamp") == Ids{6});           // asked of the lamp, the head's 0.6 stands
   CHECK(answer("the shelf board that is part of the shelf") == Ids{9});  // through the shelf's side
 }

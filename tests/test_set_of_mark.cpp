@@ -68,8 +68,8 @@ std::vector<uint16_t> crowdedMarks(int W, int H, int cols, int rows) {
 TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyphs, 15% tint", "[som]") {
   const int W = 160, H = 120;
   std::vector<MaskRegion> masks = {
-      region(W, H, 7, [](int x, int y) { return x >= 10 && x < 70 && y >= 10 && y < 40; }),        // 1800 px
-      region(W, H, 3, [](int x, int y) { return x >= 5 && x < 150 && y >= 50 && y < 115; }),       // largest
+      region(W, H, 7, [](int x, int y) { return x >= 10 && x < 70 && y >= 10 && y < 40; }),                 // 1800 px
+      region(W, H, 3, [](int x, int y) { return x >= 5 && x < 150 && y >= 50 && y < 115; }),                // largest
       region(W, H, 9, [](int x, int y) { return (x - 100) * (x - 100) + (y - 80) * (y - 80) < 15 * 15; }),  // on top of 3
       // An L shape: its bounding-box centre is outside it.
       region(W, H, 4, [](int x, int y) { return (x >= 90 && x < 100 && y >= 2 && y < 45) || (x >= 90 && x < 155 && y >= 35 && y < 45); }),
@@ -82,7 +82,11 @@ TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyp
     if (i) CHECK(som[i].area <= som[i - 1].area);
   }
   auto map = compositeMarks(som, W, H);
-  const int circle = [&] { for (auto& m : som) if (m.sourceId == 9) return m.mark; return 0; }();
+  const int circle = [&] {
+    for (auto& m : som)
+      if (m.sourceId == 9) return m.mark;
+    return 0;
+  }();
   const int big = som[0].mark;
   CHECK(map[size_t(80) * W + 100] == circle);  // the smaller circle is drawn over the large rectangle
   CHECK(map[size_t(60) * W + 20] == big);
@@ -101,7 +105,11 @@ TEST_CASE("Set-of-Mark: area order, smaller on top, interior anchors, exact glyp
     INFO("mark " << l.mark);
     CHECK(labelDrawn(img, l));
     // The L's arms are 10 pixels thick: no label box fits inside; every other mask holds its own.
-    const int source = [&] { for (auto& m : som) if (m.mark == l.mark) return m.sourceId; return 0; }();
+    const int source = [&] {
+      for (auto& m : som)
+        if (m.mark == l.mark) return m.sourceId;
+      return 0;
+    }();
     CHECK(l.insideMask == (source != 4));
   }
   // Inside a mask, away from its edge and label: 85% image + 15% mark color; outside every mask: untouched.
@@ -208,7 +216,8 @@ TEST_CASE("mask files: COCO RLE round trip, SAM JSON, 16-bit PNG, errors name th
   CHECK(ms[0].pixels == a);
   CHECK(ms[0].area == 30);
   CHECK(ms[1].pixels == b);
-  CHECK_THROWS_WITH(loadMasks((dir / "sam.json").string(), 20, 10), Catch::Contains("sam.json") && Catch::Contains("[0].segmentation.size"));
+  CHECK_THROWS_WITH(loadMasks((dir / "sam.json").string(), 20, 10),
+                    Catch::Contains("sam.json") && Catch::Contains("[0].segmentation.size"));
   std::ofstream(dir / "bad.json") << "[{\"segmentation\": {\"size\": [10, 12]}}]";
   CHECK_THROWS_WITH(loadMasks((dir / "bad.json").string(), 12, 10), Catch::Contains("bad.json") && Catch::Contains("counts"));
   std::ofstream(dir / "junk.json") << "{not json";

@@ -142,14 +142,14 @@ TEST_CASE("binning choice: 8x8 up to the growth its tile sort allows and only wh
   CHECK(at(size_t(1000 * kSmallTileMaxGrowthCounting), true) == 8);
   CHECK(at(size_t(1000 * kSmallTileMaxGrowthCounting) + 1, true) == 16);
   in.forceSmall = true;
-  CHECK(at(100000, false) == 8);            // forced: whatever the growth
+  CHECK(at(100000, false) == 8);  // forced: whatever the growth
   in.smallSlotBytes = in.slotLimit + 1;
-  CHECK(at(1000, false) == 16);             // ... but never past the slot buffer
+  CHECK(at(1000, false) == 16);  // ... but never past the slot buffer
   in.smallSlotBytes = 1000;
   in.smallAllowed = false;
-  CHECK(at(500, true) == 16);               // the tile kernels bin 16x16 only
+  CHECK(at(500, true) == 16);  // the tile kernels bin 16x16 only
   in.smallAllowed = true;
   in.forceSmall = false;
   in.intersections16 = 0;
-  CHECK(at(0, true) == 8);                  // an empty render
+  CHECK(at(0, true) == 8);  // an empty render
 }

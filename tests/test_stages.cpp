@@ -154,7 +154,8 @@ RasterOptions binning(uint32_t tile, bool radixTileSort, uint32_t radixThreads =
 // Empty when nothing.
 std::string listStructureProblem(const Stages& s) {
   std::ostringstream os;
-  if (s.ranges.size() != size_t(s.tilesX) * s.tilesY) os << "ranges for " << s.ranges.size() << " tiles, grid " << s.tilesX << "x" << s.tilesY << "; ";
+  if (s.ranges.size() != size_t(s.tilesX) * s.tilesY)
+    os << "ranges for " << s.ranges.size() << " tiles, grid " << s.tilesX << "x" << s.tilesY << "; ";
   if (s.lists.size() != s.intersections) os << s.lists.size() << " entries for " << s.intersections << " intersections; ";
   size_t next = 0, countSum = 0;
   for (uint32_t c : s.counts) countSum += c;
@@ -167,7 +168,10 @@ std::string listStructureProblem(const Stages& s) {
     next = r.y;
     for (uint32_t i = r.x; i < r.y && i < s.lists.size(); ++i) {
       const uint32_t g = s.lists[i];
-      if (g >= s.counts.size()) { os << "tile " << t << " lists Gaussian " << g << "; "; break; }
+      if (g >= s.counts.size()) {
+        os << "tile " << t << " lists Gaussian " << g << "; ";
+        break;
+      }
       if (lastTile[g] == t) os << "tile " << t << " lists Gaussian " << g << " twice; ";
       lastTile[g] = uint32_t(t);
       ++listed[g];
@@ -204,7 +208,12 @@ TEST_CASE("stages: projected splats and tile counts match a double-precision pro
   // image) while its box lies in the last, partial tile column or row, whose pixel centers past the image edge the
   // tile rule must not count (they are never drawn).
   enum Expect { Kept, Culled, Clamped, OffImage };
-  struct Placed { glm::vec3 pc; float logScale, opacityLogit; Expect expect; const char* what; };
+  struct Placed {
+    glm::vec3 pc;
+    float logScale, opacityLogit;
+    Expect expect;
+    const char* what;
+  };
   const Placed placed[] = {
       {{0.0f, 0.0f, -1.0f}, -2.0f, 2.0f, Culled, "behind the camera"},
       {{0.05f, 0.0f, 0.0f}, -2.0f, 2.0f, Culled, "at the camera plane"},
@@ -277,11 +286,15 @@ TEST_CASE("stages: projected splats and tile counts match a double-precision pro
       // lies in a partial last tile column or row (OffImage above), and where its ellipse reaches into the image
       // past a support box that the 3-sigma square cut (the rasterizers draw nothing outside the box).
       if (!h.visible) {
-        offImageInGrid += offImage(h) && h.x + h.extX >= 0 && h.y + h.extY >= 0 && h.x - h.extX <= s.tilesX * s.tile &&
-                          h.y - h.extY <= s.tilesY * s.tile ? 1 : 0;
+        offImageInGrid +=
+            offImage(h) && h.x + h.extX >= 0 && h.y + h.extY >= 0 && h.x - h.extX <= s.tilesX * s.tile && h.y - h.extY <= s.tilesY * s.tile
+                ? 1
+                : 0;
         const glm::dvec2 firstCenter(0.5), lastCenter(cam.width - 0.5, cam.height - 0.5);
         ellipseReachesIn += offImage(h) && minFormOverRect(conicOf(h), firstCenter - meanOf(h), lastCenter - meanOf(h)) <
-                                               2.0 * std::log(h.opacity / double(gpu::ALPHA_MIN)) ? 1 : 0;
+                                               2.0 * std::log(h.opacity / double(gpu::ALPHA_MIN))
+                                ? 1
+                                : 0;
         if (count != 0 && culledButCounted++ == 0) firstProblem << "Gaussian " << g << " culled by the host has count " << count << "; ";
         continue;
       }
@@ -326,8 +339,8 @@ TEST_CASE("stages: projected splats and tile counts match a double-precision pro
     CHECK(offImageInGrid >= 2);    // the placed OffImage cases
     CHECK(ellipseReachesIn >= 1);  // (this scene has one)
     CHECK(countOutside == 0);
-    CHECK(visible > 300);         // the scene is mostly on screen
-    CHECK(clampedVisible >= 4);   // the placed clamp cases are among them
+    CHECK(visible > 300);        // the scene is mostly on screen
+    CHECK(clampedVisible >= 4);  // the placed clamp cases are among them
     // Every placed case the host keeps is counted by the device (they are all well inside a tile), none it culls.
     for (size_t k = 0; k < std::size(placed); ++k) {
       INFO(placed[k].what);
@@ -345,7 +358,10 @@ TEST_CASE("stages: each tile lists exactly the splats whose ellipse reaches it i
   std::vector<RefSplat> host(m.count);
   for (size_t g = 0; g < m.count; ++g) host[g] = referenceProject(cam, ref, g, degree);
 
-  struct Binning { uint32_t tile; bool radix; };
+  struct Binning {
+    uint32_t tile;
+    bool radix;
+  };
   std::vector<Binning> binnings{{16, false}, {16, true}};
   if (binsEight()) binnings.insert(binnings.end(), {{8, false}, {8, true}});
   for (const Binning& b : binnings) {
@@ -382,9 +398,11 @@ TEST_CASE("stages: each tile lists exactly the splats whose ellipse reaches it i
       std::sort(listed.begin(), listed.end());
       borderline += atMost[t].size() - surely[t].size();
       for (uint32_t g : surely[t])
-        if (!std::binary_search(listed.begin(), listed.end(), g) && missing++ == 0) first << "tile " << t << " lacks Gaussian " << g << "; ";
+        if (!std::binary_search(listed.begin(), listed.end(), g) && missing++ == 0)
+          first << "tile " << t << " lacks Gaussian " << g << "; ";
       for (uint32_t g : listed)
-        if (!std::binary_search(atMost[t].begin(), atMost[t].end(), g) && extra++ == 0) first << "tile " << t << " lists Gaussian " << g << " it should not; ";
+        if (!std::binary_search(atMost[t].begin(), atMost[t].end(), g) && extra++ == 0)
+          first << "tile " << t << " lists Gaussian " << g << " it should not; ";
     }
     // The reference's view: every pixel a Gaussian reaches with alpha clearly >= 1/255 inside its support box
     // (host projection, margins for the float conic) has that Gaussian in its tile's list.
@@ -408,8 +426,8 @@ TEST_CASE("stages: each tile lists exactly the splats whose ellipse reaches it i
             first << "pixel (" << px << ", " << py << ") reached by Gaussian " << g << " not in its tile's list; ";
         }
     }
-    INFO(first.str() << s.intersections << " intersections, " << borderline << " borderline, " << ties << " equal depths, "
-                     << pairs << " reached pixels");
+    INFO(first.str() << s.intersections << " intersections, " << borderline << " borderline, " << ties << " equal depths, " << pairs
+                     << " reached pixels");
     CHECK(missing == 0);
     CHECK(extra == 0);
     CHECK(misordered == 0);
@@ -481,7 +499,7 @@ TEST_CASE("stages: the sorts are stable permutations and every sort layout gives
                      << " one-step pairs");
     CHECK(misordered == 0);
     CHECK(visible > 4000);
-    CHECK(ties > base.intersections / 2);  // most neighbours in a list tie: order by index is what is tested
+    CHECK(ties > base.intersections / 2);      // most neighbours in a list tie: order by index is what is tested
     CHECK(ulpPairs * 2 > base.ranges.size());  // and in most tiles the lowest key bit orders a neighbouring pair
 
     // The other layouts: the GPU radix layout (256 invocations, shared-memory scans) and tile ids by the radix

@@ -35,7 +35,6 @@ std::string slurp(const fs::path& p) {
 
 json readJson(const fs::path& p) { return json::parse(slurp(p)); }
 
-
 // Rates measured from the files alone, against relationships.json and the instance maps.
 struct Measured {
   size_t objects = 0, missed = 0, predicates = 0, exact = 0, paraphrased = 0, wrong = 0, maskPixelsWrong = 0;
@@ -164,8 +163,8 @@ TEST_CASE("teacher noise: rates measured from the files are within 2 points of t
   fs::path dir = tempDir("noisy") / "living_room";  // same folder name: the scan name is in some files
   writeSceneDataset(test::gpu(), s, o, dir.string());
   Measured m = measure(dir);
-  INFO("objects " << m.objects << " predicates " << m.predicates << " missed " << m.rate(m.missed, m.objects)
-                   << " paraphrased " << m.rate(m.paraphrased, m.predicates) << " wrong " << m.rate(m.wrong, m.predicates));
+  INFO("objects " << m.objects << " predicates " << m.predicates << " missed " << m.rate(m.missed, m.objects) << " paraphrased "
+                  << m.rate(m.paraphrased, m.predicates) << " wrong " << m.rate(m.wrong, m.predicates));
   REQUIRE(m.objects > 1500);
   REQUIRE(m.predicates > 3000);
   CHECK(m.rate(m.missed, m.objects) == Approx(0.10).margin(0.02));
@@ -221,7 +220,7 @@ TEST_CASE("teacher mask noise: splits and merges at the configured rates, marks 
 TEST_CASE("scene graph drawings name every object and layer supporters below what they hold", "[teacher]") {
   std::vector<GraphNode> nodes = {{1, "1 floor"}, {2, "2 table"}, {3, "3 cup & saucer"}, {4, "4 cup"}};
   std::vector<GraphEdge> edges = {{2, 1, "standing on"}, {3, 2, "standing on"}, {4, 2, "standing on"},
-                                  {3, 4, "same as"}, {4, 3, "same as"}, {2, 3, "bigger than"}};
+                                  {3, 4, "same as"},     {4, 3, "same as"},     {2, 3, "bigger than"}};
   std::string svg = sceneGraphSvg(nodes, edges, "test");
   CHECK(svg.find("3 cup &amp; saucer") != std::string::npos);
   CHECK(svg.find("1 objects") == std::string::npos);

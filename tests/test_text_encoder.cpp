@@ -78,7 +78,8 @@ TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, er
     json data = json::array();
     HashTextEncoder h(16);
     int i = 0;
-    for (const auto& t : req["input"]) data.push_back({{"index", i++}, {"embedding", h.encode(std::vector<std::string>{t.get<std::string>()})[0]}});
+    for (const auto& t : req["input"])
+      data.push_back({{"index", i++}, {"embedding", h.encode(std::vector<std::string>{t.get<std::string>()})[0]}});
     std::reverse(data.begin(), data.end());  // the client must use `index`, not the order
     return {200, json{{"data", data}, {"model", req["model"]}}.dump()};
   });
@@ -86,7 +87,9 @@ TEST_CASE("http encoder: loopback /v1/embeddings round trip, retry after 503, er
   auto v = enc.encode({"standing on", "hanging on", "none"});
   HashTextEncoder h(16);
   CHECK(enc.dim() == 16);
-  for (int k = 0; k < 3; ++k) CHECK(cosineSimilarity(v[k], h.encode({std::vector<std::string>{"standing on", "hanging on", "none"}[k]})[0]) == Approx(1.0f).margin(1e-5));
+  for (int k = 0; k < 3; ++k)
+    CHECK(cosineSimilarity(v[k], h.encode({std::vector<std::string>{"standing on", "hanging on", "none"}[k]})[0]) ==
+          Approx(1.0f).margin(1e-5));
   auto reqs = server.requests();
   REQUIRE(reqs.size() == 2);  // the 503, then the answer
   CHECK(reqs[1].path == "/v1/embeddings");

@@ -67,8 +67,8 @@ struct Server {
     posix_spawn_file_actions_adddup2(&fa, fds[1], 2);
     posix_spawn_file_actions_addclose(&fa, fds[0]);
     const std::string bin = SPLATREL_BINARY, runs = run.string();
-    std::vector<char*> argv = {const_cast<char*>(bin.c_str()), const_cast<char*>("serve"), const_cast<char*>(runs.c_str()),
-                               const_cast<char*>("--port"), const_cast<char*>(portArg.c_str()), nullptr};
+    std::vector<char*> argv = {const_cast<char*>(bin.c_str()), const_cast<char*>("serve"),         const_cast<char*>(runs.c_str()),
+                               const_cast<char*>("--port"),    const_cast<char*>(portArg.c_str()), nullptr};
     REQUIRE(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), environ) == 0);
     posix_spawn_file_actions_destroy(&fa);
     close(fds[1]);
@@ -81,10 +81,10 @@ struct Server {
     }
     std::thread([out] {  // keep draining its output
       char buf[1024];
-      while (std::fgets(buf, sizeof buf, out)) {
-      }
+      while (std::fgets(buf, sizeof buf, out)) {}
       std::fclose(out);
-    }).detach();
+    })
+        .detach();
     INFO(firstLines);
     if (!expectServing) {
       int st = 0;
@@ -153,7 +153,8 @@ void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir)
   std::string ranges = "bytes=0-10241432";
   for (int k = 1; k < 500; ++k) ranges += ",0-10241432";
   const long rss0 = rh::residentKb(pid);
-  for (int k = 0; k < 10; ++k) CHECK(rh::statusOf(rh::roundTrip(s.port, rh::get("/run/point_cloud.ply", "Range: " + ranges + "\r\n", host))) == 416);
+  for (int k = 0; k < 10; ++k)
+    CHECK(rh::statusOf(rh::roundTrip(s.port, rh::get("/run/point_cloud.ply", "Range: " + ranges + "\r\n", host))) == 416);
   const long grown = rh::residentKb(pid) - rss0;
   WARN("server resident growth after 10 multi-range requests: " << grown << " kB");
   CHECK(grown < 50 * 1024);
@@ -161,8 +162,10 @@ void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir)
   CHECK(rh::statusOf(one) == 206);
   CHECK(one.substr(one.size() - 3) == "ply");
   // Chunked and length-less POSTs: refused from the head, no body read.
-  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n")) == 411);
-  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\n\r\n")) == 411);
+  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host +
+                                               "\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n")) == 411);
+  CHECK(rh::statusOf(rh::roundTrip(s.port, "POST /api/render HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\n\r\n")) ==
+        411);
   // Run files: a hard link and a symlink are not served; HTML is served sandboxed, never as an active page.
   std::ofstream(dir / "secret.json") << "{\"outside\": \"outside the run\"}";
   fs::create_hard_link(dir / "secret.json", run / "linked.json");
@@ -213,8 +216,8 @@ void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir)
       }
     });
     const std::string body = R"({"view": 0, "object": "table"})";
-    const std::string query = "POST /api/query HTTP/1.1\r\nHost: " + host + "\r\nContent-Type: application/json\r\nContent-Length: " +
-                              std::to_string(body.size()) + "\r\n\r\n" + body;
+    const std::string query = "POST /api/query HTTP/1.1\r\nHost: " + host +
+                              "\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
     double worst = 0;
     int ok = 0;
     for (int k = 0; k < 20; ++k) {
@@ -243,7 +246,8 @@ void hostileTransport(const Server& s, const fs::path& run, const fs::path& dir)
 }
 }  // namespace
 
-TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 of them at once, never a file outside the run", "[viewer][slow]") {
+TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 of them at once, never a file outside the run",
+          "[viewer][slow]") {
   curl_global_init(CURL_GLOBAL_DEFAULT);
   const fs::path dir = splatrel::test::freshTempDir("serve_api");
   const fs::path run = fittedRun(dir, 8, 48, 60);
@@ -304,8 +308,11 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
       {"POST", "/api/render", R"({"view": "zero"})", 400, "'view' must be an integer"},
       {"POST", "/api/render", R"({"view": 0, "width": 100000})", 400, "'width' must be an integer in 16..1024"},
       {"POST", "/api/render", R"({"camera": {"w": 64, "h": 64, "fl_x": 50}})", 400, "transform_matrix"},
-      {"POST", "/api/render", R"({"camera": {"w": 5000, "h": 5000, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,3],[0,0,0,1]]}})", 400, "1024"},
-      {"POST", "/api/render", R"({"camera": {"w": 64, "h": 64, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,1e300],[0,0,0,1]]}})", 400, "non-finite"},
+      {"POST", "/api/render",
+       R"({"camera": {"w": 5000, "h": 5000, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,3],[0,0,0,1]]}})", 400, "1024"},
+      {"POST", "/api/render",
+       R"({"camera": {"w": 64, "h": 64, "fl_x": 50, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,1e300],[0,0,0,1]]}})", 400,
+       "non-finite"},
       {"POST", "/api/query", R"({"view": 0, "click": [1, 2, 3], "relation": "on"})", 400, "'click' must be [x, y]"},
       {"POST", "/api/query", R"({"view": 0, "click": [-5, 2], "relation": "on"})", 400, "outside"},
       {"POST", "/api/query", R"({"view": 0})", 400, "give 'relation'"},
@@ -357,7 +364,8 @@ TEST_CASE("serve: the API answers and refuses bad requests with clear 4xx, 200 o
   fs::remove_all(dir);
 }
 
-TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked object hot over its ground truth", "[viewer][browser][slow]") {
+TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked object hot over its ground truth",
+          "[viewer][browser][slow]") {
   const fs::path script = fs::path(SPLATREL_SOURCE_DIR) / "tests/browser/viewer_test.mjs";
   const char* chromiumEnv = std::getenv("CHROMIUM");
   const std::string chromium = chromiumEnv ? chromiumEnv : "/usr/bin/chromium";
@@ -389,10 +397,10 @@ TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked
   const float f = 512.0f / float(w);
   const int cx = int((ax + 0.5f) * f), cy = int((ay + 0.5f) * f);
   const fs::path shot = dir / "viewer_frame.png", pageShot = dir / "viewer_page.png";
-  const std::string cmd = "cd " + (fs::path(SPLATREL_SOURCE_DIR) / "tests/browser").string() + " && CHROMIUM=" + chromium + " node " + script.string() +
-                          " --url http://127.0.0.1:" + std::to_string(s.port) + "/ --view train:" + std::to_string(best) + " --click " +
-                          std::to_string(cx) + "," + std::to_string(cy) + " --relation 'standing on' --out " + shot.string() + " --page " +
-                          pageShot.string() + " 2>&1";
+  const std::string cmd = "cd " + (fs::path(SPLATREL_SOURCE_DIR) / "tests/browser").string() + " && CHROMIUM=" + chromium + " node " +
+                          script.string() + " --url http://127.0.0.1:" + std::to_string(s.port) + "/ --view train:" + std::to_string(best) +
+                          " --click " + std::to_string(cx) + "," + std::to_string(cy) + " --relation 'standing on' --out " + shot.string() +
+                          " --page " + pageShot.string() + " 2>&1";
   std::string out;
   FILE* p = popen(cmd.c_str(), "r");
   REQUIRE(p);
@@ -442,8 +450,8 @@ TEST_CASE("serve: the page in headless Chromium shows the relevancy of a clicked
     }
   const double meanIn = in / std::max<size_t>(nIn, 1), meanOut = outside / std::max<size_t>(nOut, 1);
   WARN("browser: first frame " << r["firstFrameMs"] << " ms; click -> relevancy on screen " << r["clickMs"] << " ms at 512x512 (server "
-                               << r["serverMs"] << " ms); mean heat over the table " << meanIn << " (" << nIn << " px), elsewhere " << meanOut
-                               << "; screenshot " << pageShot.string());
+                               << r["serverMs"] << " ms); mean heat over the table " << meanIn << " (" << nIn << " px), elsewhere "
+                               << meanOut << "; screenshot " << pageShot.string());
   CHECK(nIn > 1000);
   CHECK(meanIn >= 0.35);
   CHECK(meanIn >= 3.0 * meanOut);

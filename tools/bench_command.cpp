@@ -47,7 +47,8 @@ GaussianModel benchScene(size_t n, uint32_t seed) {
   const float s = std::log(0.9f * std::cbrt(4.19f / float(n)));
   for (size_t i = 0; i < n; ++i) {
     glm::vec3 p;
-    do p = glm::vec3(u(rng), u(rng), u(rng)) * 2.0f - 1.0f; while (glm::dot(p, p) > 1);
+    do p = glm::vec3(u(rng), u(rng), u(rng)) * 2.0f - 1.0f;
+    while (glm::dot(p, p) > 1);
     for (int k = 0; k < 3; ++k) {
       m.group(ParamGroup::Means)[3 * i + k] = p[k];
       m.group(ParamGroup::LogScales)[3 * i + k] = s + 0.5f * nd(rng);
@@ -148,13 +149,12 @@ double measureNativeFmaPeak() {
   return best;
 }
 
-
 // One training step at a time on model m seen from cam against target (interleaved RGB); prints one table row of
 // the median stage times over `steps` timed steps (after one warm-up).
-void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps,
-              uint32_t C, double peak, const std::vector<uint8_t>* featureRegions = nullptr) {
-  const char* stages[] = {"upload", "project", "depth_sort", "emit", "tile_sort", "rasterize_fwd", "readback", "loss",
-                          "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
+void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps, uint32_t C, double peak,
+              const std::vector<uint8_t>* featureRegions = nullptr) {
+  const char* stages[] = {"upload", "project",       "depth_sort", "emit",        "tile_sort",     "rasterize_fwd", "readback",
+                          "loss",   "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   static bool header = false;
   if (!header) {
     header = true;
@@ -267,7 +267,8 @@ GaussianModel tiledModel(const GaussianModel& model, size_t atLeast) {
 
 // The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
 // pair's predicates, and one segmentation query; once per model (each takes seconds).
-void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, const FieldDecoders& dec, const std::vector<const GaussianModel*>& models) {
+void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, const FieldDecoders& dec,
+                     const std::vector<const GaussianModel*>& models) {
   HashTextEncoder enc;
   const bool hashEncoder = dec.encoderId == enc.id();
   const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir);
@@ -281,8 +282,11 @@ void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, 
       auto t1 = clk::now();
       const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
       auto t2 = clk::now();
-      std::printf("scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = %.2f s\n",
-                  m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(), ms(t0, t2) / 1000.0);
+      std::printf(
+          "scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = "
+          "%.2f s\n",
+          m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(),
+          ms(t0, t2) / 1000.0);
       // segment: the same lift, then instances and the query's candidates only (no pairs); the text from the
       // scene's first ground-truth relationship with a support predicate.
       std::string text;
@@ -291,13 +295,12 @@ void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, 
         for (const auto& t : gt.triples)
           if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
             text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
-      } catch (const std::exception&) {
-      }
+      } catch (const std::exception&) {}
       if (!text.empty()) {
         auto s0 = clk::now();
         const SegmentResult sr = segmentByRelation(dec, *m, enc, classes, predicates, text, GraphOptions{}, &lifted);
-        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count, ms(t0, t1),
-                    ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
+        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count,
+                    ms(t0, t1), ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
       }
     }
   } else {
@@ -376,8 +379,9 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
     if (it > 0) renderMs.push_back(ms(t0, t1)), decodeMs.push_back(ms(t2, t3));
   }
   size_t fg = size_t(std::count_if(big.alpha.begin(), big.alpha.end(), [](float a) { return a >= 0.5f; }));
-  std::printf("relevancy map 256x256 (%zu foreground pixels): render %.2f ms + decode %.2f ms = %.2f ms%s\n", fg, median(renderMs), median(decodeMs),
-              median(renderMs) + median(decodeMs), hashEncoder ? "" : " (placeholder phrases: the run's encoder is not the hash encoder)");
+  std::printf("relevancy map 256x256 (%zu foreground pixels): render %.2f ms + decode %.2f ms = %.2f ms%s\n", fg, median(renderMs),
+              median(decodeMs), median(renderMs) + median(decodeMs),
+              hashEncoder ? "" : " (placeholder phrases: the run's encoder is not the hash encoder)");
   // Per-Gaussian relevancy: the run's model, and the model repeated up to >= 100k Gaussians (the cost is per Gaussian).
   const GaussianModel tiled = tiledModel(rf.model, 100000);
   for (const GaussianModel* m : {static_cast<const GaussianModel*>(&rf.model), &tiled}) {
@@ -387,7 +391,8 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, double p
       auto g = gaussianRelationRelevancy(dec, *m, qp, QueryRole::Subject, terms, 10.0f);
       if (it > 0) t.push_back(ms(t0, clk::now()));
     }
-    std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t), std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
+    std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t),
+                std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
   }
   benchSceneGraph(ctx, rf, ds, dec, {&rf.model, &tiled});
 }
@@ -409,7 +414,8 @@ const options::Table<BenchOptions>& benchCommandTable() {
       options::text("--ply", "ply", &B::ply, "FILE", "a real model (a fit's point_cloud.ply) instead of the synthetic scenes; with --data"),
       options::text("--data", "data", &B::data, "DATA", "the dataset whose training view --ply is stepped against"),
       number("--view", "view", &B::view, 0, 1e9, "I", "that training view"),
-      options::text("--fields", "fields", &B::fields, "RUN", "the fields of a fitted run: step with and without channels, host losses, a 256x256 map, per-Gaussian relevancy"),
+      options::text("--fields", "fields", &B::fields, "RUN",
+                    "the fields of a fitted run: step with and without channels, host losses, a 256x256 map, per-Gaussian relevancy"),
       cli::deviceOption(&B::device),
   };
   return table;
@@ -449,11 +455,12 @@ int runBench(int argc, char** argv) {
   // wall clock agrees, so the lower of those two counts for it).
   const double devicePeak = std::min(device.timestamps, device.wallClock);
   const double peak = std::max(devicePeak, nativePeak);
-  std::printf("device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel (%.1f by the wall clock), %.1f GFLOP/s in a "
-              "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 "
-              "warm-up), C = %u\n",
-              ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
-              std::max(1u, std::thread::hardware_concurrency()), peak, steps, C);
+  std::printf(
+      "device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel (%.1f by the wall clock), %.1f GFLOP/s in a "
+      "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 "
+      "warm-up), C = %u\n",
+      ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
+      std::max(1u, std::thread::hardware_concurrency()), peak, steps, C);
   if (!o.fields.empty()) {  // the relationship field of a fitted run
     benchFields(ctx, o.fields, steps, peak);
     return 0;
@@ -463,7 +470,8 @@ int runBench(int argc, char** argv) {
     Dataset ds = loadDataset(o.data, DatasetOptions{});
     long v = o.view;
     if (v < 0 || size_t(v) >= ds.train.size())
-      throw std::runtime_error("bench: --view " + std::to_string(v) + " is out of range: " + o.data + " has " + std::to_string(ds.train.size()) + " training views");
+      throw std::runtime_error("bench: --view " + std::to_string(v) + " is out of range: " + o.data + " has " +
+                               std::to_string(ds.train.size()) + " training views");
     const View& view = ds.train[size_t(v)];
     std::printf("model: %s, view %s\n", o.ply.c_str(), view.camera.name.c_str());
     benchRow(ctx, m, view.camera, view.rgb.pixels, steps, C, peak);

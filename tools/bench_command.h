@@ -5,4 +5,4 @@
 namespace splatrel {
 int runBench(int argc, char** argv);
 cli::CommandFlags benchCommandFlags();
-}
+}  // namespace splatrel

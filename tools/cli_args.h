@@ -115,7 +115,8 @@ CommandFlags commandFlags(const options::Table<T>& table) {
 // `--device D`, as every command that runs on the device takes it.
 template <class T>
 options::Option<T> deviceOption(std::string T::*field) {
-  return options::text("--device", "device", field, "D", "Vulkan device: index or name substring (empty: SPLATREL_DEVICE, else the first GPU, else lavapipe)");
+  return options::text("--device", "device", field, "D",
+                       "Vulkan device: index or name substring (empty: SPLATREL_DEVICE, else the first GPU, else lavapipe)");
 }
 
 // Stores the flags of `table` that `a` holds into `opt`, in the table's order (a repeatable flag's values in the

@@ -17,8 +17,8 @@ uint64_t whole(const char* name, uint64_t lo, uint64_t hi, bool powerOfTwo) {
   char* end = nullptr;
   const unsigned long long x = std::strtoull(v, &end, 10);
   if (*end || x < lo || x > hi || (powerOfTwo && (x & (x - 1))))
-    throw std::runtime_error(std::string(name) + "=" + v + ": expected a whole number in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                             (powerOfTwo ? ", a power of two" : ""));
+    throw std::runtime_error(std::string(name) + "=" + v + ": expected a whole number in " + std::to_string(lo) + ".." +
+                             std::to_string(hi) + (powerOfTwo ? ", a power of two" : ""));
   return x;
 }
 RasterKernels kernels(const char* name) {
@@ -35,7 +35,8 @@ RasterOptions rasterOptionsFromEnvironment() {
   o.forward = kernels("SPLATREL_FWD_LAYOUT");
   o.backward = kernels("SPLATREL_BWD_LAYOUT");
   if (const char* v = env("SPLATREL_TILE_SIZE")) {
-    if (std::string(v) != "16" && std::string(v) != "8") throw std::runtime_error(std::string("SPLATREL_TILE_SIZE=") + v + ": expected 16 or 8");
+    if (std::string(v) != "16" && std::string(v) != "8")
+      throw std::runtime_error(std::string("SPLATREL_TILE_SIZE=") + v + ": expected 16 or 8");
     o.tileSize = uint32_t(std::atoi(v));
   }
   o.forwardRows = uint32_t(whole("SPLATREL_FWD_ROWS_PER_THREAD", 1, 16, true));

@@ -44,7 +44,8 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   RunFiles rf = loadRun(run);
   FieldDecoders dec = loadRunFields(rf, run);
   if (!hasSceneGroundTruth(rf.dataDir))
-    throw std::runtime_error(rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
+    throw std::runtime_error(
+        rf.dataDir + ": no ground truth for the field protocol (relationships.json and instance maps, as `splatrel scene` writes them)");
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
   if (ds.test.empty()) throw std::runtime_error(rf.dataDir + ": no held-out views to evaluate (fit with --test-every N)");
   auto enc = queryTextEncoder(dec, textEncoder, textEncoderKeyFromEnvironment());
@@ -56,10 +57,12 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   json per = json::object();
   for (const auto& [p, s] : r.perPredicate) {
     std::printf("%-16s %8d %8.3f %8.3f %10.3f %8.3f %8.3f\n", p.c_str(), s.queries, s.hitAt1, s.iou, s.precision, s.recall, s.chance);
-    per[p] = {{"queries", s.queries}, {"hit_at_1", s.hitAt1}, {"iou", s.iou}, {"precision", s.precision}, {"recall", s.recall}, {"chance_hit_at_1", s.chance}};
+    per[p] = {{"queries", s.queries},     {"hit_at_1", s.hitAt1}, {"iou", s.iou},
+              {"precision", s.precision}, {"recall", s.recall},   {"chance_hit_at_1", s.chance}};
   }
-  std::printf("%-16s %8d %8.3f %8.3f %10.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall", r.overall.queries,
-              r.overall.hitAt1, r.overall.iou, r.overall.precision, r.overall.recall, r.overall.chance, ds.test.size(), r.seconds);
+  std::printf("%-16s %8d %8.3f %8.3f %10.3f %8.3f %8.3f   (%zu test views, %.1f s; chance: hit@1 of a random pick)\n", "overall",
+              r.overall.queries, r.overall.hitAt1, r.overall.iou, r.overall.precision, r.overall.recall, r.overall.chance, ds.test.size(),
+              r.seconds);
   json sem = nullptr;
   if (r.semanticTop1 >= 0) {
     std::printf("semantic top-1: %.3f over %d visible instances (chance %.3f)\n", r.semanticTop1, r.semanticInstances, r.semanticChance);
@@ -69,17 +72,42 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   } else {
     std::printf("semantic top-1: the field has no semantic head (its store held no class names: rebuild it with splatrel supervise)\n");
   }
-  std::printf("instance separation: adjusted Rand index %.3f (k-means of the rendered instance embeddings, k = visible instances, mean of %d views)\n",
-              r.instanceAri, r.instanceViews);
+  std::printf(
+      "instance separation: adjusted Rand index %.3f (k-means of the rendered instance embeddings, k = visible instances, mean of %d "
+      "views)\n",
+      r.instanceAri, r.instanceViews);
   json q = json::array();
   for (const auto& s : r.queries)
-    q.push_back({{"view", s.view}, {"predicate", s.predicate}, {"role", s.role == QueryRole::Subject ? "subject" : "object"},
-                 {"clicked", s.clicked}, {"answers", s.answers}, {"top", s.top}, {"hit", s.hit}, {"iou", s.iou}, {"precision", s.precision}, {"recall", s.recall}});
-  json out{{"relation_queries", {{"overall", {{"queries", r.overall.queries}, {"hit_at_1", r.overall.hitAt1}, {"iou", r.overall.iou}, {"precision", r.overall.precision}, {"recall", r.overall.recall}, {"chance_hit_at_1", r.overall.chance}}},
-                                 {"per_predicate", per}, {"queries", q}}},
-           {"semantic", sem},
-           {"instance", {{"adjusted_rand_index", r.instanceAri}, {"views", r.instanceViews}, {"clustering", "k-means, k = visible ground-truth instances"}}},
-           {"protocol", {{"min_visible", 0.01}, {"relevancy", relevancy}, {"threshold", ro.threshold}, {"temperature", ro.temperature}, {"negatives", ro.relationNegatives}}}};
+    q.push_back({{"view", s.view},
+                 {"predicate", s.predicate},
+                 {"role", s.role == QueryRole::Subject ? "subject" : "object"},
+                 {"clicked", s.clicked},
+                 {"answers", s.answers},
+                 {"top", s.top},
+                 {"hit", s.hit},
+                 {"iou", s.iou},
+                 {"precision", s.precision},
+                 {"recall", s.recall}});
+  json out{
+      {"relation_queries",
+       {{"overall",
+         {{"queries", r.overall.queries},
+          {"hit_at_1", r.overall.hitAt1},
+          {"iou", r.overall.iou},
+          {"precision", r.overall.precision},
+          {"recall", r.overall.recall},
+          {"chance_hit_at_1", r.overall.chance}}},
+        {"per_predicate", per},
+        {"queries", q}}},
+      {"semantic", sem},
+      {"instance",
+       {{"adjusted_rand_index", r.instanceAri}, {"views", r.instanceViews}, {"clustering", "k-means, k = visible ground-truth instances"}}},
+      {"protocol",
+       {{"min_visible", 0.01},
+        {"relevancy", relevancy},
+        {"threshold", ro.threshold},
+        {"temperature", ro.temperature},
+        {"negatives", ro.relationNegatives}}}};
   writeFileAtomic((fs::path(run) / "fields_eval.json").string(), out.dump(2) + "\n");
   return 0;
 }
@@ -90,7 +118,8 @@ namespace splatrel {
 
 namespace {
 // BASE_heat.png (over the render) and BASE_relevancy.png (16-bit: relevancy x 65535).
-void writeRelevancyMaps(const std::string& base, const FieldView& fv, const std::vector<float>& rho, float threshold, int markX, int markY) {
+void writeRelevancyMaps(const std::string& base, const FieldView& fv, const std::vector<float>& rho, float threshold, int markX,
+                        int markY) {
   savePng(base + "_heat.png", heatOverlay(fv, rho, threshold, markX, markY));
   std::vector<uint16_t> raw(rho.size());
   for (size_t p = 0; p < rho.size(); ++p) raw[p] = uint16_t(std::lround(std::clamp(rho[p], 0.0f, 1.0f) * 65535.0f));
@@ -135,7 +164,8 @@ const options::Table<QueryOptions>& queryCommandTable() {
   using Q = QueryOptions;
   static const options::Table<Q> table = [] {
     const options::Table<RelevancyOptions> relevancy = {
-        options::number("--temperature", "temperature", &RelevancyOptions::temperature, 1e-3, 1e3, "T", "softmax temperature over the cosines"),
+        options::number("--temperature", "temperature", &RelevancyOptions::temperature, 1e-3, 1e3, "T",
+                        "softmax temperature over the cosines"),
         options::custom<RelevancyOptions>(
             "--negatives", "negatives", "A,B,C", "the phrases a relation is held against",
             [](RelevancyOptions& r, const std::string& s) {
@@ -158,9 +188,11 @@ const options::Table<QueryOptions>& queryCommandTable() {
         {options::text("-o", "output", &Q::output, "DIR", "the output folder"),
          options::number("--view", "view", &Q::view, 0, 1e9, "I", "the view of --split the query is rendered from"),
          options::choice("--split", "split", &Q::split, {"test", "train"}, "the split --view counts in"),
-         options::text("--camera", "camera", &Q::camera, "FILE", "any camera instead of a view: a JSON pose and intrinsics (docs/formats.md)"),
+         options::text("--camera", "camera", &Q::camera, "FILE",
+                       "any camera instead of a view: a JSON pose and intrinsics (docs/formats.md)"),
          options::text("--click", "click", &Q::click, "X,Y", "the query point: a pixel, lifted with the rendered depth"),
-         options::text("--click-object", "click_object", &Q::clickObject, "NAME|ID", "the query point: the object's most interior pixel (scene datasets)"),
+         options::text("--click-object", "click_object", &Q::clickObject, "NAME|ID",
+                       "the query point: the object's most interior pixel (scene datasets)"),
          options::text("--point", "point", &Q::point, "X,Y,Z", "the query point: a world point (the latents of the Gaussians covering it)"),
          options::list("--relation", "relations", &Q::relations, "TEXT", "a relation to map (\"standing on\")"),
          options::list("--object", "objects", &Q::objects, "TEXT", "an object text to map (the semantic head)"),
@@ -168,7 +200,8 @@ const options::Table<QueryOptions>& queryCommandTable() {
                          "subject: what is <click> RELATION?; object: what is RELATION <click>?"),
          options::choice("--relevancy", "relevancy", &Q::relevancy, {"vocabulary", "canonical"},
                          "vocabulary: against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
-         options::text("--gaussians", "gaussians", &Q::gaussians, "FILE.ply", "also the per-Gaussian relevancy of each --relation as a PLY"),
+         options::text("--gaussians", "gaussians", &Q::gaussians, "FILE.ply",
+                       "also the per-Gaussian relevancy of each --relation as a PLY"),
          options::text("--text-encoder", "text_encoder", &Q::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
          cli::deviceOption(&Q::device)},
         options::lift(relevancy, &Q::ro));
@@ -190,13 +223,17 @@ void checkQueryFlags(const QueryOptions& o, const std::set<std::string>& given) 
     if (!slugs.insert(slug(r)).second) throw cli::UsageError("--relation '" + r + "' repeats another (file names " + slug(r) + "_*)");
   for (const auto& r : objects)
     if (!slugs.insert("object_" + slug(r)).second) throw cli::UsageError("--object '" + r + "' repeats another");
-  if (int(has("click")) + int(has("click_object")) + int(has("point")) > 1) throw cli::UsageError("give one of --click, --click-object and --point");
+  if (int(has("click")) + int(has("click_object")) + int(has("point")) > 1)
+    throw cli::UsageError("give one of --click, --click-object and --point");
   if (!relations.empty() && !has("click") && !has("click_object") && !has("point"))
-    throw cli::UsageError("--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point X,Y,Z (a world point)");
+    throw cli::UsageError(
+        "--relation needs --click X,Y (a pixel of the view), --click-object NAME|ID (scene datasets: its most interior pixel) or --point "
+        "X,Y,Z (a world point)");
   if (has("camera") && has("view")) throw cli::UsageError("give --view I or --camera FILE, not both");
   if (has("camera") && has("click_object"))
     throw cli::UsageError("--click-object needs a dataset view (its instance map): with --camera, click a pixel or give --point");
-  if (!o.gaussians.empty() && relations.empty()) throw cli::UsageError("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
+  if (!o.gaussians.empty() && relations.empty())
+    throw cli::UsageError("--gaussians writes the per-Gaussian relevancy of each --relation: give at least one");
 }
 
 json instanceList(const std::vector<RankedInstance>& ranked, const std::map<int, std::string>& names) {
@@ -237,7 +274,8 @@ std::string nameOf(const ViewTruth& t, int id) {
 
 // --click-object NAME|ID: the object's most interior pixel in the view.
 std::pair<int, int> objectPixel(const ViewTruth& t, const Camera& cam, const std::string& want, const std::string& dataDir) {
-  if (t.inst.empty()) throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + dataDir + " has none for this view");
+  if (t.inst.empty())
+    throw std::runtime_error("--click-object needs a scene dataset with instance maps; " + dataDir + " has none for this view");
   int id = 0;
   for (const auto& [i, n] : t.names)
     if (n == want || std::to_string(i) == want) id = i;
@@ -251,14 +289,15 @@ std::pair<int, int> objectPixel(const ViewTruth& t, const Camera& cam, const std
 
 // A relation map against the view's instances: their ranking, the clicked one, the ground-truth answers and the
 // render | heat | truth picture (BASE_compare.png); prints the question and the top three.
-void scoreRelationInstances(json& q, const ViewTruth& t, const FieldView& fv, const std::vector<float>& rho, const std::string& relation, QueryRole role,
-                            int clicked, int cx, int cy, float threshold, const std::string& base) {
+void scoreRelationInstances(json& q, const ViewTruth& t, const FieldView& fv, const std::vector<float>& rho, const std::string& relation,
+                            QueryRole role, int clicked, int cx, int cy, float threshold, const std::string& base) {
   const auto ranked = rankInstances(rho, t.inst);
   q["instances"] = instanceList(ranked, t.names);
   q["clicked_instance"] = clicked;
   std::set<int> answers;
   for (const auto& [ts, to, tp] : t.truth)
-    if (tp == relation && (role == QueryRole::Subject ? ts == clicked : to == clicked)) answers.insert(role == QueryRole::Subject ? to : ts);
+    if (tp == relation && (role == QueryRole::Subject ? ts == clicked : to == clicked))
+      answers.insert(role == QueryRole::Subject ? to : ts);
   q["ground_truth"] = std::vector<int>(answers.begin(), answers.end());
   savePng(base + "_compare.png", answerComparison(fv, heatOverlay(fv, rho, threshold, cx, cy), t.inst, answers, clicked));
   q["compare"] = base + "_compare.png";
@@ -272,7 +311,8 @@ void scoreRelationInstances(json& q, const ViewTruth& t, const FieldView& fv, co
 
 // --gaussians FILE.ply: each relation's relevancy per Gaussian as a property of the run's PLY.
 json writeGaussianRelevancy(const std::string& ply, const RunFiles& rf, const FieldDecoders& dec, const QueryPoint& qp, QueryRole role,
-                            const std::vector<std::string>& relations, const std::vector<RelationTerms>& terms, const RelevancyOptions& ro) {
+                            const std::vector<std::string>& relations, const std::vector<RelationTerms>& terms,
+                            const RelevancyOptions& ro) {
   std::vector<PlyProperty> props;
   json gq = json::array();
   for (size_t k = 0; k < relations.size(); ++k) {
@@ -280,7 +320,8 @@ json writeGaussianRelevancy(const std::string& ply, const RunFiles& rf, const Fi
     auto g = gaussianRelationRelevancy(dec, rf.model, qp, role, terms[k], ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     size_t above = size_t(std::count_if(g.begin(), g.end(), [&](float v) { return v > ro.threshold; }));
-    std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold, ms);
+    std::printf("per-Gaussian \"%s\": %zu of %zu Gaussians above %.1f (%.0f ms)\n", relations[k].c_str(), above, g.size(), ro.threshold,
+                ms);
     props.push_back({"relevancy_" + slug(relations[k]), std::move(g)});
     gq.push_back({{"relation", relations[k]}, {"property", props.back().name}, {"above_threshold", above}, {"ms", ms}});
   }
@@ -294,15 +335,15 @@ void matchObjectClasses(const RunFiles& rf, TextEncoder& enc, std::vector<std::s
   std::vector<std::string> classes;
   try {
     classes = defaultClassVocabulary(rf);
-  } catch (const std::runtime_error&) {
-  }
+  } catch (const std::runtime_error&) {}
   for (size_t k = 0; k < texts.size(); ++k)
     if (auto m = matchClass(classMatchingEncoder(enc), texts[k], classes)) matches[k] = describeMatch(texts[k], *m), texts[k] = m->name;
 }
 
 // --object TEXT: the semantic head's map (object_SLUG_*.png) and the view's instances ranked by it.
 json objectQuery(const FieldDecoders& dec, const FieldView& fv, const ViewTruth& vt, const std::string& object, const std::string& match,
-                 const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives, const RelevancyOptions& ro, const std::string& outDir) {
+                 const std::vector<float>& phrase, const std::vector<std::vector<float>>& negatives, const RelevancyOptions& ro,
+                 const std::string& outDir) {
   auto t0 = std::chrono::steady_clock::now();
   auto rho = objectRelevancy(dec, fv, phrase, negatives, ro.temperature);
   double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -315,15 +356,16 @@ json objectQuery(const FieldDecoders& dec, const FieldView& fv, const ViewTruth&
     const auto ranked = rankInstances(rho, vt.inst);
     q["instances"] = instanceList(ranked, vt.names);
     std::printf(":");
-    for (size_t i = 0; i < ranked.size() && i < 3; ++i) std::printf("%s %s %.2f", i ? "," : "", nameOf(vt, ranked[i].id).c_str(), ranked[i].mean);
+    for (size_t i = 0; i < ranked.size() && i < 3; ++i)
+      std::printf("%s %s %.2f", i ? "," : "", nameOf(vt, ranked[i].id).c_str(), ranked[i].mean);
   }
   std::printf("  (%.0f ms)\n", ms);
   return q;
 }
 // --point X,Y,Z: the query at a world point, its pixel in the view for the pictures (-100 where it is behind the
 // camera or outside the image) and whether a surface before it hides it there.
-QueryPoint queryAtWorldPoint(const GaussianModel& model, const Camera& cam, const FieldView& fv, const glm::vec3& point, float extent, int* cx, int* cy,
-                             bool* hidden) {
+QueryPoint queryAtWorldPoint(const GaussianModel& model, const Camera& cam, const FieldView& fv, const glm::vec3& point, float extent,
+                             int* cx, int* cy, bool* hidden) {
   const QueryPoint qp = queryAtPoint(model, point);
   const glm::vec4 c = cam.viewmat * glm::vec4(point, 1.0f);
   *cx = *cy = -100;
@@ -368,13 +410,15 @@ int cmdQuery(int argc, char** argv) {
   const std::string gaussiansPly = o.gaussians;
   if (!gaussiansPly.empty()) {
     fs::path parent = fs::path(gaussiansPly).parent_path();
-    if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
+    if (!parent.empty() && !fs::is_directory(parent))
+      throw std::runtime_error("--gaussians " + gaussiansPly + ": folder " + parent.string() + " does not exist");
   }
   RunFiles rf = loadRun(run);
   FieldDecoders dec = loadRunFields(rf, run);
   auto enc = queryTextEncoder(dec, o.textEncoder, textEncoderKeyFromEnvironment());
   if (!objects.empty() && !dec.hasSemantic())
-    throw std::runtime_error(run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
+    throw std::runtime_error(
+        run + "/fields.bin has no semantic head (its store held no class names: rebuild the store with splatrel supervise and fit again)");
   DatasetOptions dopt = rf.dataset;
   Dataset ds = loadDataset(rf.dataDir, dopt);
   const std::string split = o.split;
@@ -386,7 +430,8 @@ int cmdQuery(int argc, char** argv) {
     view.imagePath = o.camera;
   } else {
     if (vi < 0 || size_t(vi) >= views.size())
-      throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+      throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " +
+                               std::to_string(views.size()) + " views");
     view = views[size_t(vi)];
   }
   VulkanContext ctx(contextOptions(o.device));
@@ -412,8 +457,17 @@ int cmdQuery(int argc, char** argv) {
   auto negatives = enc->encode(ro.relationNegatives);
   fs::create_directories(outDir);
   savePng((fs::path(outDir) / "render.png").string(), Image{view.camera.width, view.camera.height, 3, fv.rgb});
-  json summary{{"run", run}, {"view", view.imagePath}, {"split", has("camera") ? "camera" : split}, {"camera", cameraJson(view.camera)}, {"click", {cx, cy}}, {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
-               {"role", roleName}, {"temperature", ro.temperature}, {"threshold", ro.threshold}, {"negatives", ro.relationNegatives}, {"queries", json::array()}};
+  json summary{{"run", run},
+               {"view", view.imagePath},
+               {"split", has("camera") ? "camera" : split},
+               {"camera", cameraJson(view.camera)},
+               {"click", {cx, cy}},
+               {"query_point", {qp.position.x, qp.position.y, qp.position.z}},
+               {"role", roleName},
+               {"temperature", ro.temperature},
+               {"threshold", ro.threshold},
+               {"negatives", ro.relationNegatives},
+               {"queries", json::array()}};
   for (size_t k = 0; k < relations.size(); ++k) {
     auto t0 = std::chrono::steady_clock::now();
     const RelationTerms terms = relationTerms(dec, relations[k], phrases[k], negatives, ro.mode);
@@ -423,13 +477,18 @@ int cmdQuery(int argc, char** argv) {
       craster = std::make_unique<SplatRasterizer>(ctx, uint32_t(dec.projection.cols()));
       cdev = std::make_unique<GaussianDeviceArrays>(ctx, "query.conditioned.");
     }
-    auto rho = dec.conditioned() ? conditionedRelationRelevancy(*craster, *cdev, rf.model, rf.shDegree, dopt.background, dec, fv, qp, role, terms, ro.temperature)
+    auto rho = dec.conditioned() ? conditionedRelationRelevancy(*craster, *cdev, rf.model, rf.shDegree, dopt.background, dec, fv, qp, role,
+                                                                terms, ro.temperature)
                                  : relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string base = (fs::path(outDir) / slug(relations[k])).string();
     writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);
-    json q{{"relation", relations[k]}, {"heat_map", base + "_heat.png"}, {"relevancy", base + "_relevancy.png"}, {"ms", ms},
-           {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"}, {"trained_sets", terms.matched}};
+    json q{{"relation", relations[k]},
+           {"heat_map", base + "_heat.png"},
+           {"relevancy", base + "_relevancy.png"},
+           {"ms", ms},
+           {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"},
+           {"trained_sets", terms.matched}};
     if (!inst.empty()) {
       const int clicked = cx >= 0 && cy >= 0 && !pointHidden ? inst[size_t(cy) * view.camera.width + cx] : 0;
       scoreRelationInstances(q, vt, fv, rho, relations[k], role, clicked, cx, cy, ro.threshold, base);
@@ -447,7 +506,10 @@ int cmdQuery(int argc, char** argv) {
   for (size_t k = 0; k < objects.size(); ++k)
     summary["queries"].push_back(objectQuery(dec, fv, vt, objects[k], objectMatches[k], objectPhrases[k], objectNegatives, ro, outDir));
   writeFileAtomic((fs::path(outDir) / "query.json").string(), summary.dump(2) + "\n");
-  std::printf("wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), *_compare.png where the dataset has instance maps, query.json)\n", outDir.c_str());
+  std::printf(
+      "wrote %s (render.png, per relation *_heat.png, *_relevancy.png (16-bit: relevancy x 65535), *_compare.png where the dataset has "
+      "instance maps, query.json)\n",
+      outDir.c_str());
   return 0;
 }
 

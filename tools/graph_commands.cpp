@@ -38,7 +38,8 @@ class StagedDir {
  public:
   explicit StagedDir(const std::string& dir) : dir_(dir), tmp_(dir + ".partial-" + std::to_string(::getpid())) {
     const fs::path parent = fs::path(dir).parent_path();
-    if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("-o " + dir + ": folder " + parent.string() + " does not exist");
+    if (!parent.empty() && !fs::is_directory(parent))
+      throw std::runtime_error("-o " + dir + ": folder " + parent.string() + " does not exist");
     if (fs::exists(dir) && !fs::is_directory(dir)) throw std::runtime_error("-o " + dir + ": exists and is not a folder");
     fs::remove_all(tmp_);
     fs::create_directories(tmp_);
@@ -84,7 +85,9 @@ std::vector<std::string> defaultClassVocabulary(const RunFiles& rf) {
 
 std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
   std::vector<std::string> out = trainedPredicateVocabulary(dec);
-  if (out.size() == 1) throw std::runtime_error("the field has no trained predicate vocabulary (fitted before it was stored): give --predicates FILE or --vocab DIR");
+  if (out.size() == 1)
+    throw std::runtime_error(
+        "the field has no trained predicate vocabulary (fitted before it was stored): give --predicates FILE or --vocab DIR");
   return out;
 }
 
@@ -104,39 +107,55 @@ const options::Table<GraphCommandOptions>& graphOptionTable() {
     };
     options::Table<MaskAssociationOptions> masks = {
         number("--fragment-gap", "fragment_gap", &MaskAssociationOptions::fragmentGap, -1, 1, "G",
-               "masks: stretches of one surface no view links are joined where their boxes come this close, x the larger one's side (< 0: off)"),
+               "masks: stretches of one surface no view links are joined where their boxes come this close, x the larger one's side (< 0: "
+               "off)"),
     };
-    options::Table<GraphOptions> graph = options::concat(options::lift(cluster, &GraphOptions::cluster), options::lift(masks, &GraphOptions::maskAssociation));
-    graph = options::concat(graph, {
-        number("--threshold", "threshold", &GraphOptions::edgeThreshold, 0.01, 0.99, "T", "a predicate's score that keeps it as an edge"),
-        number("--field-views", "field_views", &GraphOptions::fieldViews, 0, 1000, "K",
-               "fused rule: the field's score weighs as much as K teacher views of the pair"),
-        number("--top-tags", "top_tags", &GraphOptions::topTags, 1, 1000, "K", "class tags kept per node"),
-        options::flag("--class-split", "class_split", &GraphOptions::splitByClass, "instances also split where the Gaussians' nearest class changes"),
-        options::unset("--no-class-refine", "class_refine", &GraphOptions::refineByClass,
-                       "keep every Gaussian in its instance (no move to a touching instance of its own class)"),
-        number("--class-refine-gap", "class_refine_gap", &GraphOptions::classRefineGap, 0, 2, "G",
-               "a Gaussian moves to a touching instance of its class where its cosine to it beats its instance's class by G"),
-        options::unset("--no-contact", "contact", &GraphOptions::contactForSupport, "segmentation: support predicates without the contact rule"),
-    });
+    options::Table<GraphOptions> graph =
+        options::concat(options::lift(cluster, &GraphOptions::cluster), options::lift(masks, &GraphOptions::maskAssociation));
+    graph = options::concat(
+        graph, {
+                   number("--threshold", "threshold", &GraphOptions::edgeThreshold, 0.01, 0.99, "T",
+                          "a predicate's score that keeps it as an edge"),
+                   number("--field-views", "field_views", &GraphOptions::fieldViews, 0, 1000, "K",
+                          "fused rule: the field's score weighs as much as K teacher views of the pair"),
+                   number("--top-tags", "top_tags", &GraphOptions::topTags, 1, 1000, "K", "class tags kept per node"),
+                   options::flag("--class-split", "class_split", &GraphOptions::splitByClass,
+                                 "instances also split where the Gaussians' nearest class changes"),
+                   options::unset("--no-class-refine", "class_refine", &GraphOptions::refineByClass,
+                                  "keep every Gaussian in its instance (no move to a touching instance of its own class)"),
+                   number("--class-refine-gap", "class_refine_gap", &GraphOptions::classRefineGap, 0, 2, "G",
+                          "a Gaussian moves to a touching instance of its class where its cosine to it beats its instance's class by G"),
+                   options::unset("--no-contact", "contact", &GraphOptions::contactForSupport,
+                                  "segmentation: support predicates without the contact rule"),
+               });
     const options::Table<EdgeRuleOptions> edges = {
-        options::unset("--no-consistency", "consistency", &EdgeRuleOptions::consistency, "fused rule: the fused scores alone, no consistency rules"),
+        options::unset("--no-consistency", "consistency", &EdgeRuleOptions::consistency,
+                       "fused rule: the fused scores alone, no consistency rules"),
     };
     const options::Table<G> t = options::concat(options::lift(graph, &G::graph), options::lift(edges, &G::edges));
-    return options::concat(t, {
-        options::text("--vocab", "vocab", &G::vocab, "DIR", "classes.txt and relationships.txt (3DSSG style; default: the run's vocabularies)"),
-        options::text("--classes", "classes", &G::classes, "FILE", "class names, one per line (default: the scene dataset's, else the store's)"),
-        options::text("--predicates", "predicates", &G::predicates, "FILE", "predicates, one per line (default: the field's trained predicates)"),
-        options::choice("--edge-rule", "edge_rule", &G::edgeRule, {"fused", "threshold"},
-                        "fused: the field's scores fused with the teacher's views of the pair, then the consistency rules; threshold: the field alone"),
-        options::choice("--instances", "instances", &G::instances, {"auto", "masks", "modes"},
-                        "masks: the training views' masks associated across views; modes: the instance embedding's modes; auto: masks where there are mask files"),
-        options::choice("--latents", "latents", &G::latents, {"lifted", "own"}, "lifted: the training renders' latents per Gaussian; own: the Gaussians' own"),
-        options::choice("--relevancy", "relevancy", &G::relevancy, {"vocabulary", "canonical"},
-                        "vocabulary: a predicate against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
-        options::text("--text-encoder", "text_encoder", &G::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
-        cli::deviceOption(&G::device),
-    });
+    return options::concat(
+        t,
+        {
+            options::text("--vocab", "vocab", &G::vocab, "DIR",
+                          "classes.txt and relationships.txt (3DSSG style; default: the run's vocabularies)"),
+            options::text("--classes", "classes", &G::classes, "FILE",
+                          "class names, one per line (default: the scene dataset's, else the store's)"),
+            options::text("--predicates", "predicates", &G::predicates, "FILE",
+                          "predicates, one per line (default: the field's trained predicates)"),
+            options::choice("--edge-rule", "edge_rule", &G::edgeRule, {"fused", "threshold"},
+                            "fused: the field's scores fused with the teacher's views of the pair, then the consistency rules; threshold: "
+                            "the field alone"),
+            options::choice("--instances", "instances", &G::instances, {"auto", "masks", "modes"},
+                            "masks: the training views' masks associated across views; modes: the instance embedding's modes; auto: masks "
+                            "where there are mask files"),
+            options::choice("--latents", "latents", &G::latents, {"lifted", "own"},
+                            "lifted: the training renders' latents per Gaussian; own: the Gaussians' own"),
+            options::choice(
+                "--relevancy", "relevancy", &G::relevancy, {"vocabulary", "canonical"},
+                "vocabulary: a predicate against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
+            options::text("--text-encoder", "text_encoder", &G::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
+            cli::deviceOption(&G::device),
+        });
   }();
   return table;
 }
@@ -147,8 +166,7 @@ bool hasMaskFiles(const std::string& dataDir) {
   try {
     for (const auto& f : supervisionFrames(dataDir))
       if (!f.maskPath.empty()) return true;
-  } catch (const std::runtime_error&) {
-  }
+  } catch (const std::runtime_error&) {}
   return false;
 }
 
@@ -156,13 +174,15 @@ bool hasMaskFiles(const std::string& dataDir) {
 void observeTrainingMasks(GraphSetup& s) {
   const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
   VulkanContext ctx(contextOptions(s.device));
-  s.masks = std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
+  s.masks =
+      std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
   s.stage("observe masks");
 }
 }  // namespace
 
 GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
-  if (!o.vocab.empty() && (!o.classes.empty() || !o.predicates.empty())) throw cli::UsageError("give --vocab DIR or --classes / --predicates, not both");
+  if (!o.vocab.empty() && (!o.classes.empty() || !o.predicates.empty()))
+    throw cli::UsageError("give --vocab DIR or --classes / --predicates, not both");
   GraphSetup s;
   s.go = o.graph;
   s.edges = o.edges;
@@ -176,7 +196,8 @@ GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
   s.go.relevancy.mode = s.relevancy == "vocabulary" ? RelevancyMode::Vocabulary : RelevancyMode::Canonical;
   if (!o.vocab.empty()) {
     const fs::path v = o.vocab;
-    if (!fs::is_directory(v)) throw std::runtime_error("--vocab " + v.string() + ": not a folder (it holds classes.txt and relationships.txt)");
+    if (!fs::is_directory(v))
+      throw std::runtime_error("--vocab " + v.string() + ": not a folder (it holds classes.txt and relationships.txt)");
     s.classNames = readVocabularyFile((v / "classes.txt").string());
     s.predicateNames = readVocabularyFile((v / "relationships.txt").string());
   }
@@ -185,7 +206,8 @@ GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
   s.rf = loadRun(run);
   const fs::path fieldsPath = fs::path(run) / "fields.bin";
   s.dec = loadRunFields(s.rf, run);
-  if (!s.dec.hasSemantic()) throw std::runtime_error(fieldsPath.string() + " has no semantic head (its store held no class names): instances cannot be labelled");
+  if (!s.dec.hasSemantic())
+    throw std::runtime_error(fieldsPath.string() + " has no semantic head (its store held no class names): instances cannot be labelled");
   if (s.classNames.empty()) s.classNames = defaultClassVocabulary(s.rf);
   if (s.predicateNames.empty()) s.predicateNames = scenePredicateVocabulary(s.rf.dataDir);
   if (s.predicateNames.empty()) s.predicateNames = defaultPredicateVocabulary(s.dec);
@@ -224,9 +246,7 @@ json stagesJsonOf(const GraphSetup& s) {
 }
 }  // namespace
 
-std::string storePathOf(const RunFiles& rf) {
-  return relationStorePath(rf.dataDir, rf.options.fields.store);
-}
+std::string storePathOf(const RunFiles& rf) { return relationStorePath(rf.dataDir, rf.options.fields.store); }
 
 void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   s.edgeReport = EdgeRuleReport{};
@@ -236,7 +256,8 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   s.edgeRuleUsed = "threshold";
   const std::string storePath = storePathOf(s.rf);
   if (!fs::exists(storePath)) {
-    if (s.edgeRule == "fused") std::printf("(no relationship store at %s: the edges are the field's scores above the threshold)\n", storePath.c_str());
+    if (s.edgeRule == "fused")
+      std::printf("(no relationship store at %s: the edges are the field's scores above the threshold)\n", storePath.c_str());
     return;
   }
   if (!s.masks) {
@@ -245,8 +266,8 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   }
   const RelationshipStore store = RelationshipStore::load(storePath);
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames);
-  s.evidence = std::make_shared<TeacherEvidence>(liftTeacherAnswers(*s.masks, g.gaussianInstance, instanceIdsOf(g), store, s.rf.dataDir, *s.enc,
-                                                                    classes, s.predicateNames));
+  s.evidence = std::make_shared<TeacherEvidence>(
+      liftTeacherAnswers(*s.masks, g.gaussianInstance, instanceIdsOf(g), store, s.rf.dataDir, *s.enc, classes, s.predicateNames));
   s.stage("teacher evidence");
   if (s.edgeRule != "fused") return;
   s.labelsFused = fuseLabels(g, *s.evidence, s.classNames, s.edges.fieldViews);
@@ -269,7 +290,8 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
   PredictedGraph g = buildSceneGraph(s.dec, s.rf.model, *s.enc, classes, predicates, s.go, lifted.empty() ? nullptr : &lifted);
   s.stage("instances and pairs");
   if (latentsOut) *latentsOut = lifted.empty() ? s.rf.model.group(ParamGroup::Features) : lifted;
-  if (g.instances.empty()) throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
+  if (g.instances.empty())
+    throw std::runtime_error(run + ": no instance found (every cluster below --min-size " + std::to_string(s.go.cluster.minSize) + ")");
   keepGraphEdges(s, g);
   return g;
 }
@@ -284,11 +306,12 @@ struct GraphRunOptions {
 
 const options::Table<GraphRunOptions>& graphCommandTable() {
   using R = GraphRunOptions;
-  static const options::Table<R> table = options::concat(
-      {options::text("-o", "output", &R::output, "DIR", "the output folder (written as a whole)"),
-       options::flag("--split", "split", &R::split, "also one PLY per instance (DIR/instances)"),
-       options::flag("--pairs", "pairs", &R::pairs, "pairs.json: every ordered pair's field scores, the views that saw it and what they answered")},
-      options::lift(graphOptionTable(), &R::graph));
+  static const options::Table<R> table =
+      options::concat({options::text("-o", "output", &R::output, "DIR", "the output folder (written as a whole)"),
+                       options::flag("--split", "split", &R::split, "also one PLY per instance (DIR/instances)"),
+                       options::flag("--pairs", "pairs", &R::pairs,
+                                     "pairs.json: every ordered pair's field scores, the views that saw it and what they answered")},
+                      options::lift(graphOptionTable(), &R::graph));
   return table;
 }
 }  // namespace
@@ -321,19 +344,32 @@ int cmdGraph(int argc, char** argv) {
       if (e)
         for (size_t p = 0; p < predicateNames.size() && p < e->answered.size(); ++p)
           if (e->answered[p]) answered[predicateNames[p]] = e->answered[p];
-      pj.push_back({{"subject", r.subject}, {"object", r.object}, {"field", field}, {"views", e ? e->views : 0}, {"views_answering", answered},
+      pj.push_back({{"subject", r.subject},
+                    {"object", r.object},
+                    {"field", field},
+                    {"views", e ? e->views : 0},
+                    {"views_answering", answered},
                     {"kept", kept}});
     }
-    writeFileAtomic(out.path("pairs.json"), json{{"edge_rule", setup.edgeRuleUsed}, {"field_views", setup.edges.fieldViews},
-                                                 {"threshold", go.edgeThreshold}, {"pairs", pj}}.dump(1) + "\n");
+    writeFileAtomic(
+        out.path("pairs.json"),
+        json{{"edge_rule", setup.edgeRuleUsed}, {"field_views", setup.edges.fieldViews}, {"threshold", go.edgeThreshold}, {"pairs", pj}}
+                .dump(1) +
+            "\n");
   }
   const std::string scan = fs::path(run).filename().string();
-  for (const auto& [file, text] : graphFiles(graphExport(g, predicateNames, scan, go.edgeThreshold, setup.edgeRuleUsed))) writeFileAtomic(out.path(file), text);
+  for (const auto& [file, text] : graphFiles(graphExport(g, predicateNames, scan, go.edgeThreshold, setup.edgeRuleUsed)))
+    writeFileAtomic(out.path(file), text);
   json objs = json::array();
   for (const auto& inst : g.instances)
-    objs.push_back({{"id", inst.id}, {"class", inst.label()}, {"name", inst.label()}, {"score", inst.labelScore()},
-                    {"bbox_min", {inst.boxMin.x, inst.boxMin.y, inst.boxMin.z}}, {"bbox_max", {inst.boxMax.x, inst.boxMax.y, inst.boxMax.z}},
-                    {"centroid", {inst.centroid.x, inst.centroid.y, inst.centroid.z}}, {"gaussians", inst.gaussians.size()}});
+    objs.push_back({{"id", inst.id},
+                    {"class", inst.label()},
+                    {"name", inst.label()},
+                    {"score", inst.labelScore()},
+                    {"bbox_min", {inst.boxMin.x, inst.boxMin.y, inst.boxMin.z}},
+                    {"bbox_max", {inst.boxMax.x, inst.boxMax.y, inst.boxMax.z}},
+                    {"centroid", {inst.centroid.x, inst.centroid.y, inst.centroid.z}},
+                    {"gaussians", inst.gaussians.size()}});
   writeFileAtomic(out.path("objects.json"), json{{"objects", objs}}.dump(2) + "\n");
   std::vector<GraphNode> nodes;
   std::vector<GraphEdge> edges;
@@ -365,20 +401,38 @@ int cmdGraph(int argc, char** argv) {
     }
   }
   setup.stage("write");
-  json summary{{"stage_seconds", stagesJsonOf(setup)}, {"run", run}, {"instances", g.instances.size()}, {"ordered_pairs", g.pairs.size()}, {"edges", kept},
-               {"edge_threshold", go.edgeThreshold}, {"edge_rule", setup.edgeRuleUsed},
-               {"edge_rule_removed", {{"unseen_pairs", setup.edgeReport.unseenPairs}, {"fused_kept", setup.edgeReport.fused}, {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
-                                      {"comparative_conflicts", setup.edgeReport.comparativeConflicts}, {"support_cycles", setup.edgeReport.supportCycles},
-                                      {"support_on_own_part", setup.edgeReport.supportOnOwnPart}}},
-               {"field_views", setup.edges.fieldViews}, {"labels_changed_by_views", setup.labelsFused}, {"cluster_radius", g.clusterRadius}, {"instance_rule", setup.instances}, {"seconds", g.seconds},
-               {"classes", classNames}, {"predicates", predicateNames}, {"relevancy_rule", rel}, {"text_encoder", enc->id()},
+  json summary{{"stage_seconds", stagesJsonOf(setup)},
+               {"run", run},
+               {"instances", g.instances.size()},
+               {"ordered_pairs", g.pairs.size()},
+               {"edges", kept},
+               {"edge_threshold", go.edgeThreshold},
+               {"edge_rule", setup.edgeRuleUsed},
+               {"edge_rule_removed",
+                {{"unseen_pairs", setup.edgeReport.unseenPairs},
+                 {"fused_kept", setup.edgeReport.fused},
+                 {"same_as_across_labels", setup.edgeReport.sameAsAcrossClasses},
+                 {"comparative_conflicts", setup.edgeReport.comparativeConflicts},
+                 {"support_cycles", setup.edgeReport.supportCycles},
+                 {"support_on_own_part", setup.edgeReport.supportOnOwnPart}}},
+               {"field_views", setup.edges.fieldViews},
+               {"labels_changed_by_views", setup.labelsFused},
+               {"cluster_radius", g.clusterRadius},
+               {"instance_rule", setup.instances},
+               {"seconds", g.seconds},
+               {"classes", classNames},
+               {"predicates", predicateNames},
+               {"relevancy_rule", rel},
+               {"text_encoder", enc->id()},
                {"clustered_gaussians", rf.model.count - size_t(std::count(g.gaussianInstance.begin(), g.gaussianInstance.end(), 0))},
                {"gaussians", rf.model.count}};
   writeFileAtomic(out.path("graph.json"), summary.dump(2) + "\n");
   out.commit();
-  std::printf("%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges (%s rule, threshold %.2f) over %zu ordered pairs, %.2f s -> %s\n",
-              g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, setup.edgeRuleUsed.c_str(), go.edgeThreshold,
-              g.pairs.size(), g.seconds, outDir.c_str());
+  std::printf(
+      "%zu instances (%zu of %zu Gaussians, cluster radius %.3g), %zu edges (%s rule, threshold %.2f) over %zu ordered pairs, %.2f s -> "
+      "%s\n",
+      g.instances.size(), size_t(summary["clustered_gaussians"]), rf.model.count, g.clusterRadius, kept, setup.edgeRuleUsed.c_str(),
+      go.edgeThreshold, g.pairs.size(), g.seconds, outDir.c_str());
   std::printf("stages: %s\n", setup.stagesText().c_str());
   for (const auto& inst : g.instances)
     std::printf("  %3d %-16s %.2f  %6zu Gaussians\n", inst.id, inst.label().c_str(), inst.labelScore(), inst.gaussians.size());
@@ -389,7 +443,8 @@ namespace {
 // The per-predicate table of eval --graph: the recalls over each predicate's ground-truth relationships, then its
 // kept edges ("-": none to divide by); printed, and returned as graph_eval.json's per_predicate.
 json perPredicateTable(const GraphEvalResult& r) {
-  std::printf("%-16s %8s %8s %8s %9s %9s %6s %9s %7s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100", "kept", "precision", "ratio");
+  std::printf("%-16s %8s %8s %8s %9s %9s %6s %9s %7s\n", "predicate", "triples", "R@3", "R@5", "R@50", "R@100", "kept", "precision",
+              "ratio");
   auto orDash = [](bool ok, double v) {
     char b[32] = "-";
     if (ok) std::snprintf(b, sizeof b, "%.3f", v);
@@ -399,11 +454,18 @@ json perPredicateTable(const GraphEvalResult& r) {
   json per = json::object();
   for (const auto& [p, e] : r.edgesPer) {
     auto pr = r.predicatePer.find(p);
-    const RecallRow row = pr != r.predicatePer.end() ? pr->second : RecallRow{}, t = pr != r.predicatePer.end() ? r.tripletPer.at(p) : RecallRow{};
+    const RecallRow row = pr != r.predicatePer.end() ? pr->second : RecallRow{},
+                    t = pr != r.predicatePer.end() ? r.tripletPer.at(p) : RecallRow{};
     std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9s %7s\n", p.c_str(), row.total, row.at(3), row.at(5), t.at(50), t.at(100), e.kept,
                 orDash(e.kept > 0, e.precision()).c_str(), orDash(e.truth > 0, e.ratio()).c_str());
-    per[p] = {{"triples", row.total}, {"predicate_r3", row.at(3)}, {"predicate_r5", row.at(5)}, {"relationship_r50", t.at(50)},
-              {"relationship_r100", t.at(100)}, {"edges_kept", e.kept}, {"edges_correct", e.correct}, {"edge_precision", orNull(e.kept > 0, e.precision())},
+    per[p] = {{"triples", row.total},
+              {"predicate_r3", row.at(3)},
+              {"predicate_r5", row.at(5)},
+              {"relationship_r50", t.at(50)},
+              {"relationship_r100", t.at(100)},
+              {"edges_kept", e.kept},
+              {"edges_correct", e.correct},
+              {"edge_precision", orNull(e.kept > 0, e.precision())},
               {"edge_ratio", orNull(e.truth > 0, e.ratio())}};
   }
   return per;
@@ -411,8 +473,9 @@ json perPredicateTable(const GraphEvalResult& r) {
 
 // Each segmentation query of the file answered from graph g (a query the parser refuses scores 0 with its error);
 // printed, and returned as graph_eval.json's segmentation.
-json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, const std::vector<float>& latents, const std::vector<int>& truth,
-                          const Vocabulary& classes, const std::vector<SegmentationQuery>& queries, const std::string& queriesFile) {
+json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, const std::vector<float>& latents,
+                          const std::vector<int>& truth, const Vocabulary& classes, const std::vector<SegmentationQuery>& queries,
+                          const std::string& queriesFile) {
   const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
   std::vector<std::vector<int>> answered;
   std::vector<std::string> errors;
@@ -426,7 +489,8 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
     }
   }
   const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
-  std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size());
+  std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU,
+              se.queries.size());
   json list = json::array();
   for (const auto& q : se.queries) {
     std::string ans, got;
@@ -434,8 +498,13 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
     for (int x : q.objects) got += (got.empty() ? "" : ",") + std::to_string(x);
     std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
                 q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str());
-    list.push_back({{"text", q.text}, {"answers", q.answers}, {"instances", q.instances}, {"objects", q.objects}, {"iou", q.iou},
-                    {"correct", q.correct}, {"error", q.error}});
+    list.push_back({{"text", q.text},
+                    {"answers", q.answers},
+                    {"instances", q.instances},
+                    {"objects", q.objects},
+                    {"iou", q.iou},
+                    {"correct", q.correct},
+                    {"error", q.error}});
   }
   return {{"queries_file", queriesFile}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
 }
@@ -446,12 +515,14 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   const std::string& data = setup.rf.dataDir;
   if (!fs::exists(fs::path(data) / "relationships.json"))
     throw std::runtime_error(data + ": no relationships.json: the graph protocol needs a scene dataset's ground truth (splatrel scene)");
-  const std::vector<SegmentationQuery> segQueries = !queriesFile.empty() ? loadSegmentationQueries(queriesFile) : std::vector<SegmentationQuery>{};
+  const std::vector<SegmentationQuery> segQueries =
+      !queriesFile.empty() ? loadSegmentationQueries(queriesFile) : std::vector<SegmentationQuery>{};
   const GroundTruthGraph gt = loadGroundTruthGraph(data);
   for (const auto& q : segQueries)
     for (int id : q.answers)
       if (!gt.classOf.count(id))
-        throw std::runtime_error(queriesFile + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data + "/relationships.json");
+        throw std::runtime_error(queriesFile + ": '" + q.text + "': answer " + std::to_string(id) + " is no object of " + data +
+                                 "/relationships.json");
   const Dataset ds = loadDataset(data, setup.rf.dataset);
   const std::vector<int> truth = gaussianGroundTruth(setup.rf.model, ds.train, data);
   setup.stage("ground truth");
@@ -468,36 +539,40 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth, eo);
   const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth, eo);
   setup.stage("protocol and baselines");
-  std::printf("ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d with both matched)\n",
-              r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
+  std::printf(
+      "ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d "
+      "with both matched)\n",
+      r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances (%.2f x the observable objects), %zu ordered pairs, %.2f s\n", g.instances.size(), r.instanceRatio,
               g.pairs.size(), g.seconds);
   std::printf("edges (%s rule, threshold %.2f): %d kept (%.2f x the %d ground-truth relationships), %d correct: precision %.3f\n",
-              setup.edgeRuleUsed.c_str(), setup.go.edgeThreshold, r.edges.kept,
-              r.edges.ratio(), r.edges.truth, r.edges.correct, r.edges.precision());
+              setup.edgeRuleUsed.c_str(), setup.go.edgeThreshold, r.edges.kept, r.edges.ratio(), r.edges.truth, r.edges.correct,
+              r.edges.precision());
   for (const auto& u : r.unmatched) {
     if (u.bestInstance)
-      std::printf("  unmatched: object %d (%s, %zu Gaussians): most in instance %d (IoU %.2f), whose majority is object %d (%s)\n", u.object,
-                  gt.classOf.at(u.object).c_str(), u.gaussians, u.bestInstance, u.iou, u.instanceMajority,
+      std::printf("  unmatched: object %d (%s, %zu Gaussians): most in instance %d (IoU %.2f), whose majority is object %d (%s)\n",
+                  u.object, gt.classOf.at(u.object).c_str(), u.gaussians, u.bestInstance, u.iou, u.instanceMajority,
                   gt.classOf.count(u.instanceMajority) ? gt.classOf.at(u.instanceMajority).c_str() : "-");
     else
       std::printf("  unmatched: object %d (%s, %zu Gaussians): in no instance\n", u.object, gt.classOf.at(u.object).c_str(), u.gaussians);
   }
   const json per = perPredicateTable(r);
-  std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9.3f %7.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5), r.triplet.at(50),
-              r.triplet.at(100), r.edges.kept, r.edges.precision(), r.edges.ratio());
+  std::printf("%-16s %8d %8.3f %8.3f %9.3f %9.3f %6d %9.3f %7.3f\n", "overall", r.predicate.total, r.predicate.at(3), r.predicate.at(5),
+              r.triplet.at(50), r.triplet.at(100), r.edges.kept, r.edges.precision(), r.edges.ratio());
   std::printf("objects: R@5 %.3f, R@10 %.3f over %d observable objects\n", r.object.at(5), r.object.at(10), r.object.total);
-  std::printf("\n%-28s %8s %8s %8s %8s %8s %8s %9s %10s\n", "graph (same instances)", "obj R@5", "obj R@10", "pred R@3", "pred R@5", "rel R@50", "rel R@100",
-              "edge prec", "edge ratio");
+  std::printf("\n%-28s %8s %8s %8s %8s %8s %8s %9s %10s\n", "graph (same instances)", "obj R@5", "obj R@10", "pred R@3", "pred R@5",
+              "rel R@50", "rel R@100", "edge prec", "edge ratio");
   auto row = [](const char* name, const GraphEvalResult& x) {
-    std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f %9.3f %10.3f\n", name, x.object.at(5), x.object.at(10), x.predicate.at(3), x.predicate.at(5),
-                x.triplet.at(50), x.triplet.at(100), x.edges.precision(), x.edges.ratio());
+    std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f %9.3f %10.3f\n", name, x.object.at(5), x.object.at(10), x.predicate.at(3),
+                x.predicate.at(5), x.triplet.at(50), x.triplet.at(100), x.edges.precision(), x.edges.ratio());
   };
   row("relationship field", r);
   row("2D baseline, one view", rs);
   row("2D baseline, vote of views", rv);
-  if (!r.missingClasses.empty()) std::printf("(ground-truth classes not in the class vocabulary count as misses: %zu)\n", r.missingClasses.size());
-  if (!r.missingPredicates.empty()) std::printf("(ground-truth predicates not in the predicate vocabulary count as misses: %zu)\n", r.missingPredicates.size());
+  if (!r.missingClasses.empty())
+    std::printf("(ground-truth classes not in the class vocabulary count as misses: %zu)\n", r.missingClasses.size());
+  if (!r.missingPredicates.empty())
+    std::printf("(ground-truth predicates not in the predicate vocabulary count as misses: %zu)\n", r.missingPredicates.size());
   // Relationship-guided segmentation over the query file, answered from the same graph.
   json seg = nullptr;
   if (!segQueries.empty()) {
@@ -505,22 +580,44 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
     setup.stage("segmentation");
   }
   auto summaryOf = [](const GraphEvalResult& x) {
-    return json{{"object_r5", x.object.at(5)}, {"object_r10", x.object.at(10)}, {"predicate_r3", x.predicate.at(3)}, {"predicate_r5", x.predicate.at(5)},
-                {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)}, {"edges_kept", x.edges.kept},
-                {"edges_correct", x.edges.correct}, {"edge_precision", x.edges.precision()}, {"edge_ratio", x.edges.ratio()}};
+    return json{{"object_r5", x.object.at(5)},       {"object_r10", x.object.at(10)},        {"predicate_r3", x.predicate.at(3)},
+                {"predicate_r5", x.predicate.at(5)}, {"relationship_r50", x.triplet.at(50)}, {"relationship_r100", x.triplet.at(100)},
+                {"edges_kept", x.edges.kept},        {"edges_correct", x.edges.correct},     {"edge_precision", x.edges.precision()},
+                {"edge_ratio", x.edges.ratio()}};
   };
   json match = json::object();
   for (const auto& [o, i] : r.matchOf) match[std::to_string(o)] = i;
-  json out{{"objects", {{"total", r.objects}, {"observable", r.observable}, {"matched", r.matched}, {"r5", r.object.at(5)}, {"r10", r.object.at(10)}}},
+  json out{{"objects",
+            {{"total", r.objects}, {"observable", r.observable}, {"matched", r.matched}, {"r5", r.object.at(5)}, {"r10", r.object.at(10)}}},
            {"predicates", {{"triples", r.predicate.total}, {"r3", r.predicate.at(3)}, {"r5", r.predicate.at(5)}}},
            {"relationships", {{"triples", r.triplet.total}, {"r50", r.triplet.at(50)}, {"r100", r.triplet.at(100)}}},
-           {"relationships_total", r.triples}, {"relationships_matched", r.triplesMatched}, {"per_predicate", per}, {"match", match},
-           {"missing_classes", r.missingClasses}, {"missing_predicates", r.missingPredicates}, {"instances", g.instances.size()},
+           {"relationships_total", r.triples},
+           {"relationships_matched", r.triplesMatched},
+           {"per_predicate", per},
+           {"match", match},
+           {"missing_classes", r.missingClasses},
+           {"missing_predicates", r.missingPredicates},
+           {"instances", g.instances.size()},
            {"instance_ratio", r.instanceRatio},
-           {"edges", {{"threshold", setup.go.edgeThreshold}, {"rule", setup.edgeRuleUsed}, {"field_views", setup.edges.fieldViews}, {"kept", r.edges.kept}, {"correct", r.edges.correct}, {"truth", r.edges.truth},
-                      {"precision", r.edges.precision()}, {"ratio", r.edges.ratio()}}},
-           {"classes", setup.classNames}, {"predicates", setup.predicateNames}, {"relevancy_rule", setup.relevancy}, {"seconds", g.seconds},
-           {"latents", setup.latents}, {"instance_rule", setup.instances}, {"segmentation", seg}, {"field", summaryOf(r)}, {"baseline_single_view", summaryOf(rs)}, {"baseline_vote", summaryOf(rv)}};
+           {"edges",
+            {{"threshold", setup.go.edgeThreshold},
+             {"rule", setup.edgeRuleUsed},
+             {"field_views", setup.edges.fieldViews},
+             {"kept", r.edges.kept},
+             {"correct", r.edges.correct},
+             {"truth", r.edges.truth},
+             {"precision", r.edges.precision()},
+             {"ratio", r.edges.ratio()}}},
+           {"classes", setup.classNames},
+           {"predicates", setup.predicateNames},
+           {"relevancy_rule", setup.relevancy},
+           {"seconds", g.seconds},
+           {"latents", setup.latents},
+           {"instance_rule", setup.instances},
+           {"segmentation", seg},
+           {"field", summaryOf(r)},
+           {"baseline_single_view", summaryOf(rs)},
+           {"baseline_vote", summaryOf(rv)}};
   out["stage_seconds"] = stagesJsonOf(setup);
   writeFileAtomic((fs::path(run) / "graph_eval.json").string(), out.dump(2) + "\n");
   std::printf("stages: %s\n", setup.stagesText().c_str());
@@ -577,7 +674,8 @@ int cmdSegment(int argc, char** argv) {
   if (text.find_first_not_of(" \t") == std::string::npos) throw cli::UsageError("the query text is empty");
   const std::string split = o.split;
   for (const auto& v : o.views)
-    if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos) throw cli::UsageError("flag --view expects an integer, got '" + v + "'");
+    if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos)
+      throw cli::UsageError("flag --view expects an integer, got '" + v + "'");
   GraphSetup setup = graphSetup(o.graph, run);
   const Dataset ds = loadDataset(setup.rf.dataDir, setup.rf.dataset);
   const auto& views = split == "test" ? ds.test : ds.train;
@@ -596,15 +694,18 @@ int cmdSegment(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   VulkanContext ctx(contextOptions(setup.device));
   std::vector<float> lifted;
-  if (setup.latents == "lifted") lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
+  if (setup.latents == "lifted")
+    lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
   // The instances (no pairs), the teacher's views on them, then the answer from both (as eval --graph answers).
   GraphOptions go = setup.go;
   go.pairFilter = [](const GraphInstance&, const GraphInstance&) { return false; };
-  PredictedGraph instances = buildSceneGraph(setup.dec, setup.rf.model, *setup.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
+  PredictedGraph instances =
+      buildSceneGraph(setup.dec, setup.rf.model, *setup.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
   keepGraphEdges(setup, instances);
   go.evidence = setup.go.evidence;
-  SegmentResult r = segmentInstances(instances, setup.dec, setup.rf.model, lifted.empty() ? setup.rf.model.group(ParamGroup::Features) : lifted, *setup.enc,
-                                     classes, predicates, text, go);
+  SegmentResult r =
+      segmentInstances(instances, setup.dec, setup.rf.model, lifted.empty() ? setup.rf.model.group(ParamGroup::Features) : lifted,
+                       *setup.enc, classes, predicates, text, go);
   r.graph = std::move(instances);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   StagedDir out(outDir);
@@ -615,11 +716,15 @@ int cmdSegment(int argc, char** argv) {
     mask[i] = kept.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
     objects[i] = objs.count(r.graph.gaussianInstance[i]) ? 1.0f : 0.0f;
   }
-  writeGaussianPly(out.path("gaussians.ply"), setup.rf.model, setup.rf.shDegree, {{"segment", mask}, {"instance_id", [&] {
-    std::vector<float> v(N);
-    for (size_t i = 0; i < N; ++i) v[i] = float(r.graph.gaussianInstance[i]);
-    return v;
-  }(), true}});
+  writeGaussianPly(out.path("gaussians.ply"), setup.rf.model, setup.rf.shDegree,
+                   {{"segment", mask},
+                    {"instance_id",
+                     [&] {
+                       std::vector<float> v(N);
+                       for (size_t i = 0; i < N; ++i) v[i] = float(r.graph.gaussianInstance[i]);
+                       return v;
+                     }(),
+                     true}});
   json viewsJson = json::array();
   for (long vi : viewIds) {
     const Camera& cam = views[size_t(vi)].camera;
@@ -638,31 +743,56 @@ int cmdSegment(int argc, char** argv) {
     std::snprintf(name, sizeof name, "%s_%03ld", split.c_str(), vi);
     savePng16(out.path(std::string("mask_") + name + ".png"), cam.width, cam.height, 1, bits);
     savePng(out.path(std::string("picture_") + name + ".png"), pic);
-    viewsJson.push_back({{"split", split}, {"view", vi}, {"camera", cam.name}, {"mask", std::string("mask_") + name + ".png"},
-                         {"picture", std::string("picture_") + name + ".png"}, {"mask_pixels", on}});
+    viewsJson.push_back({{"split", split},
+                         {"view", vi},
+                         {"camera", cam.name},
+                         {"mask", std::string("mask_") + name + ".png"},
+                         {"picture", std::string("picture_") + name + ".png"},
+                         {"mask_pixels", on}});
   }
   json cands = json::array();
   for (const auto& c : r.candidates)
     cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_partner", c.bestObject}, {"kept", c.kept}});
   json j{{"text", text},
-         {"parsed", {{"subject", r.query.subject}, {"relation", r.query.predicateText}, {"predicates", r.query.predicates},
-                     {"object", r.query.object}, {"relation_match", r.query.predicateScore},
-                     {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"}, {"other_partner", r.query.otherPartner}}},
-         {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch},
-         {"object_match", r.objectMatch}, {"object_instances", r.objectInstances}, {"partner_instances", r.partnerInstances},
+         {"parsed",
+          {{"subject", r.query.subject},
+           {"relation", r.query.predicateText},
+           {"predicates", r.query.predicates},
+           {"object", r.query.object},
+           {"relation_match", r.query.predicateScore},
+           {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},
+           {"other_partner", r.query.otherPartner}}},
+         {"subject_class", r.subjectClass},
+         {"object_class", r.objectClass},
+         {"subject_match", r.subjectMatch},
+         {"object_match", r.objectMatch},
+         {"object_instances", r.objectInstances},
+         {"partner_instances", r.partnerInstances},
          {"evidence", setup.go.evidence ? "teacher views fused" : "field alone"},
-         {"candidates", cands}, {"answer", r.kept}, {"threshold", setup.go.edgeThreshold}, {"seconds", seconds},
-         {"views", viewsJson}, {"instances", r.graph.instances.size()}};
+         {"candidates", cands},
+         {"answer", r.kept},
+         {"threshold", setup.go.edgeThreshold},
+         {"seconds", seconds},
+         {"views", viewsJson},
+         {"instances", r.graph.instances.size()}};
   writeFileAtomic(out.path("segment.json"), j.dump(2) + "\n");
   out.commit();
-  std::printf("'%s': subject %s, relation '%s' (%s), object %s (%zu instances), the answer is the %s: answer",
-              text.c_str(), r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
-              [&] { std::string p; for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x; return p; }().c_str(),
-              r.objectClass.empty() ? "(any)" : r.objectMatch.c_str(), r.objectInstances.size(), r.query.answer == QueryRole::Subject ? "subject" : "object");
+  std::printf(
+      "'%s': subject %s, relation '%s' (%s), object %s (%zu instances), the answer is the %s: answer", text.c_str(),
+      r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
+      [&] {
+        std::string p;
+        for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x;
+        return p;
+      }()
+          .c_str(),
+      r.objectClass.empty() ? "(any)" : r.objectMatch.c_str(), r.objectInstances.size(),
+      r.query.answer == QueryRole::Subject ? "subject" : "object");
   if (r.kept.empty()) std::printf(" none");
   for (int id : r.kept) std::printf(" %d", id);
   std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
-  for (const auto& c : r.candidates) std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
+  for (const auto& c : r.candidates)
+    std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
   return 0;
 }
 

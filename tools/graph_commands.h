@@ -13,7 +13,7 @@
 #include "tools/run_files.h"
 
 namespace splatrel {
-int cmdGraph(int argc, char** argv);   // splatrel graph RUN -o DIR ...
+int cmdGraph(int argc, char** argv);  // splatrel graph RUN -o DIR ...
 struct GraphCommandOptions;
 // splatrel eval RUN --graph ...: queriesFile (--queries, may be empty) adds the segmentation queries.
 int evalGraph(const std::string& run, const GraphCommandOptions& options, const std::string& queriesFile);
@@ -25,8 +25,8 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec);
 
 // The options graph, eval --graph, segment and serve share (their table: graphOptionTable).
 struct GraphCommandOptions {
-  GraphOptions graph;     // instances, labels, pairs; its edgeThreshold and fieldViews are the edge rule's too
-  EdgeRuleOptions edges;  // the fused rule's consistency switch
+  GraphOptions graph;                      // instances, labels, pairs; its edgeThreshold and fieldViews are the edge rule's too
+  EdgeRuleOptions edges;                   // the fused rule's consistency switch
   std::string vocab, classes, predicates;  // --vocab DIR or --classes FILE / --predicates FILE (empty: the run's)
   std::string textEncoder, device;
   std::string relevancy = "vocabulary", latents = "lifted", edgeRule = "fused";
@@ -45,7 +45,7 @@ struct GraphSetup {
   std::vector<std::string> classNames, predicateNames;
   GraphOptions go;
   std::string relevancy, latents, device;
-  std::string instances;  // "masks" (the training views' masks, where they have them) or "modes" (the embedding's)
+  std::string instances;                    // "masks" (the training views' masks, where they have them) or "modes" (the embedding's)
   std::shared_ptr<MaskObservations> masks;  // with "masks": what go.masks points to (keepGraphEdges observes them otherwise)
   std::string edgeRule;                     // --edge-rule: "fused" (default) or "threshold"
   EdgeRuleOptions edges;

@@ -40,7 +40,8 @@ std::string httpErrorJson(int status, const std::string& message) {
 namespace {
 
 bool isTokenChar(char c) {
-  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || (c != '\0' && std::strchr("!#$%&'*+-.^_`|~", c) != nullptr);
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+         (c != '\0' && std::strchr("!#$%&'*+-.^_`|~", c) != nullptr);
 }
 
 bool validUtf8(std::string_view s) {
@@ -85,9 +86,9 @@ std::string http_detail::lowerCase(std::string s) {
   return s;
 }
 
-
 int parseRequestHead(std::string_view head, const HttpLimits& limits, HttpRequest& req, std::string& error) {
-  if (head.size() > limits.maxHeadBytes + 4) return error = "the request head is larger than " + std::to_string(limits.maxHeadBytes) + " bytes", 431;
+  if (head.size() > limits.maxHeadBytes + 4)
+    return error = "the request head is larger than " + std::to_string(limits.maxHeadBytes) + " bytes", 431;
   std::vector<std::string_view> lines;
   size_t pos = 0;
   while (pos < head.size()) {

@@ -30,27 +30,48 @@ using http_detail::parseDigits;
 namespace {
 const char* reasonPhrase(int status) {
   switch (status) {
-    case 100: return "Continue";
-    case 200: return "OK";
-    case 206: return "Partial Content";
-    case 400: return "Bad Request";
-    case 403: return "Forbidden";
-    case 404: return "Not Found";
-    case 405: return "Method Not Allowed";
-    case 408: return "Request Timeout";
-    case 409: return "Conflict";
-    case 411: return "Length Required";
-    case 413: return "Content Too Large";
-    case 414: return "URI Too Long";
-    case 415: return "Unsupported Media Type";
-    case 416: return "Range Not Satisfiable";
-    case 417: return "Expectation Failed";
-    case 431: return "Request Header Fields Too Large";
-    case 500: return "Internal Server Error";
-    case 501: return "Not Implemented";
-    case 503: return "Service Unavailable";
-    case 505: return "HTTP Version Not Supported";
-    default: return status < 300 ? "OK" : status < 500 ? "Client Error" : "Server Error";
+    case 100:
+      return "Continue";
+    case 200:
+      return "OK";
+    case 206:
+      return "Partial Content";
+    case 400:
+      return "Bad Request";
+    case 403:
+      return "Forbidden";
+    case 404:
+      return "Not Found";
+    case 405:
+      return "Method Not Allowed";
+    case 408:
+      return "Request Timeout";
+    case 409:
+      return "Conflict";
+    case 411:
+      return "Length Required";
+    case 413:
+      return "Content Too Large";
+    case 414:
+      return "URI Too Long";
+    case 415:
+      return "Unsupported Media Type";
+    case 416:
+      return "Range Not Satisfiable";
+    case 417:
+      return "Expectation Failed";
+    case 431:
+      return "Request Header Fields Too Large";
+    case 500:
+      return "Internal Server Error";
+    case 501:
+      return "Not Implemented";
+    case 503:
+      return "Service Unavailable";
+    case 505:
+      return "HTTP Version Not Supported";
+    default:
+      return status < 300 ? "OK" : status < 500 ? "Client Error" : "Server Error";
   }
 }
 }  // namespace
@@ -167,7 +188,7 @@ struct HttpServer::Impl {
     int status = res.status;
     bool file = res.fileFd >= 0;
     if (file) {
-      struct stat sb{};
+      struct stat sb {};
       if (::fstat(res.fileFd, &sb) != 0) {
         status = 500, file = false, res.contentType = "application/json", res.body = httpErrorJson(500, "cannot read the file");
         size = res.body.size(), last = size - 1;
@@ -183,7 +204,8 @@ struct HttpServer::Impl {
         res.headers.emplace_back("Content-Range", "bytes */" + std::to_string(size));
       } else if (rs == 206) {
         status = 206;
-        res.headers.emplace_back("Content-Range", "bytes " + std::to_string(first) + "-" + std::to_string(last) + "/" + std::to_string(size));
+        res.headers.emplace_back("Content-Range",
+                                 "bytes " + std::to_string(first) + "-" + std::to_string(last) + "/" + std::to_string(size));
       }
     }
     const uint64_t length = file ? (size ? last - first + 1 : 0) : res.body.size();
@@ -237,7 +259,8 @@ struct HttpServer::Impl {
     if (c.state == State::Head) {
       // Empty lines before a request line are ignored (RFC 9112 2.2).
       size_t lead = 0;
-      while (lead < c.in.size() && (c.in[lead] == '\n' || (c.in[lead] == '\r' && lead + 1 < c.in.size() && c.in[lead + 1] == '\n'))) lead += c.in[lead] == '\r' ? 2 : 1;
+      while (lead < c.in.size() && (c.in[lead] == '\n' || (c.in[lead] == '\r' && lead + 1 < c.in.size() && c.in[lead + 1] == '\n')))
+        lead += c.in[lead] == '\r' ? 2 : 1;
       if (lead) c.in.erase(0, lead);
       if (c.in.empty()) return;
       // The head ends at the first empty line, by the parser's own rule: LF, or CR LF, after a line's LF.
@@ -253,7 +276,8 @@ struct HttpServer::Impl {
         }
       }
       if (end == std::string::npos) {
-        if (c.in.size() > limits.maxHeadBytes) respondError(c, 431, "the request head is larger than " + std::to_string(limits.maxHeadBytes) + " bytes");
+        if (c.in.size() > limits.maxHeadBytes)
+          respondError(c, 431, "the request head is larger than " + std::to_string(limits.maxHeadBytes) + " bytes");
         return;
       }
       std::string error;
@@ -277,13 +301,15 @@ struct HttpServer::Impl {
         st.refusedEarly++;
         return;
       }
-      if (c.req.header("transfer-encoding")) return respondError(c, 411, "Transfer-Encoding is not accepted: send the body with a Content-Length");
+      if (c.req.header("transfer-encoding"))
+        return respondError(c, 411, "Transfer-Encoding is not accepted: send the body with a Content-Length");
       const std::string* length = c.req.header("content-length");
       const bool wantsBody = c.req.method == "POST" || c.req.method == "PUT" || c.req.method == "PATCH";
       if (!length && wantsBody) return respondError(c, 411, "a " + c.req.method + " needs a Content-Length");
       const long long n = length ? parseDigits(*length) : 0;
       if (n > (long long)limits.maxBodyBytes)
-        return respondError(c, 413, "the request body is too large (" + std::to_string(n) + " bytes; at most " + std::to_string(limits.maxBodyBytes) + ")");
+        return respondError(
+            c, 413, "the request body is too large (" + std::to_string(n) + " bytes; at most " + std::to_string(limits.maxBodyBytes) + ")");
       c.bodyNeeded = size_t(n);
       if (const std::string* e = c.req.header("expect")) {
         if (lowerCase(*e) != "100-continue") return respondError(c, 417, "unsupported Expect header (only 100-continue)");
@@ -446,8 +472,7 @@ struct HttpServer::Impl {
       if (r < 0 && errno != EINTR) break;
       if (pfds[0].revents & POLLIN) {
         char buf[256];
-        while (::read(wake[0], buf, sizeof buf) > 0) {
-        }
+        while (::read(wake[0], buf, sizeof buf) > 0) {}
       }
       if (stopping) break;
       // Finished responses.
@@ -493,7 +518,8 @@ struct HttpServer::Impl {
             std::lock_guard<std::mutex> lock(mu);
             st.timedOut++;
           }
-          respondError(c, 408, c.state == State::Head ? "the request head did not arrive in time" : "the request body did not arrive in time");
+          respondError(c, 408,
+                       c.state == State::Head ? "the request head did not arrive in time" : "the request body did not arrive in time");
           if (onWritable(c) && c.state == State::Writing) continue;
           if (c.state == State::Lingering) continue;
         }
@@ -523,7 +549,8 @@ HttpServer::HttpServer(Handler handler, Guard guard, HttpLimits limits) : impl_(
     rl.rlim_cur = rl.rlim_max;
     ::setrlimit(RLIMIT_NOFILE, &rl);
   }
-  if (::pipe2(impl_->wake, O_NONBLOCK | O_CLOEXEC) != 0) throw std::runtime_error(std::string("cannot create a pipe: ") + std::strerror(errno));
+  if (::pipe2(impl_->wake, O_NONBLOCK | O_CLOEXEC) != 0)
+    throw std::runtime_error(std::string("cannot create a pipe: ") + std::strerror(errno));
 }
 
 HttpServer::~HttpServer() = default;
@@ -570,7 +597,8 @@ int HttpServer::bindOnce(const std::string& host, int port) {
       ::close(fd);
       if (e == EADDRINUSE) {
         ::freeaddrinfo(res);
-        throw std::runtime_error("port " + std::to_string(bound) + " on " + host + " is in use (another splatrel serve?); --port 0 picks a free one");
+        throw std::runtime_error("port " + std::to_string(bound) + " on " + host +
+                                 " is in use (another splatrel serve?); --port 0 picks a free one");
       }
       if (firstError.empty()) firstError = std::strerror(e);
       continue;
@@ -579,12 +607,14 @@ int HttpServer::bindOnce(const std::string& host, int port) {
       sockaddr_storage sa{};
       socklen_t len = sizeof sa;
       ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
-      bound = ntohs(sa.ss_family == AF_INET6 ? reinterpret_cast<sockaddr_in6*>(&sa)->sin6_port : reinterpret_cast<sockaddr_in*>(&sa)->sin_port);
+      bound =
+          ntohs(sa.ss_family == AF_INET6 ? reinterpret_cast<sockaddr_in6*>(&sa)->sin6_port : reinterpret_cast<sockaddr_in*>(&sa)->sin_port);
     }
     impl_->listeners.push_back(fd);
   }
   ::freeaddrinfo(res);
-  if (impl_->listeners.empty()) throw std::runtime_error("cannot listen on " + host + ":" + std::to_string(port) + (firstError.empty() ? "" : ": " + firstError));
+  if (impl_->listeners.empty())
+    throw std::runtime_error("cannot listen on " + host + ":" + std::to_string(port) + (firstError.empty() ? "" : ": " + firstError));
   return bound;
 }
 

@@ -17,24 +17,24 @@ namespace splatrel {
 struct HttpLimits {
   size_t maxHeadBytes = 16 * 1024;  // request line + headers
   int maxHeaders = 64;
-  size_t maxBodyBytes = 256 * 1024;  // bodies are small JSON objects
-  int idleMs = 5000;                  // a connection with no request in progress (after accept or a response)
-  int headMs = 3000;                  // from a request's first byte to its blank line
-  int bodyMs = 5000;                  // from the head to the last byte of the body
-  int writeStallMs = 10000;           // a client that reads nothing of its answer for this long is dropped
-  int responseMs = 60000;             // and one that takes longer than this for a whole answer
-  size_t maxQueuedBytes = 256u << 20; // answers held for slow readers in all; above it new answers are 503
-  int maxConnections = 512;           // open at once; at the cap the longest-idle (else the slowest-writing) one
-                                      // is closed for a new one
+  size_t maxBodyBytes = 256 * 1024;    // bodies are small JSON objects
+  int idleMs = 5000;                   // a connection with no request in progress (after accept or a response)
+  int headMs = 3000;                   // from a request's first byte to its blank line
+  int bodyMs = 5000;                   // from the head to the last byte of the body
+  int writeStallMs = 10000;            // a client that reads nothing of its answer for this long is dropped
+  int responseMs = 60000;              // and one that takes longer than this for a whole answer
+  size_t maxQueuedBytes = 256u << 20;  // answers held for slow readers in all; above it new answers are 503
+  int maxConnections = 512;            // open at once; at the cap the longest-idle (else the slowest-writing) one
+                                       // is closed for a new one
   int workers = 4;
   int maxRequestsPerConnection = 100;
 };
 
 struct HttpRequest {
-  std::string method, target;  // as sent
-  std::string path;            // target before '?', percent-decoded (valid UTF-8, no NUL)
-  std::string query;           // after '?', as sent
-  int versionMinor = 1;        // HTTP/1.x
+  std::string method, target;                                // as sent
+  std::string path;                                          // target before '?', percent-decoded (valid UTF-8, no NUL)
+  std::string query;                                         // after '?', as sent
+  int versionMinor = 1;                                      // HTTP/1.x
   std::vector<std::pair<std::string, std::string>> headers;  // names lower-cased, values trimmed
   std::string body;
   std::string peer;  // the client's address

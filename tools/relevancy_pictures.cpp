@@ -8,10 +8,10 @@ namespace splatrel {
 
 glm::vec3 viridis(float t) {
   t = std::clamp(t, 0.0f, 1.0f);
-  const glm::vec3 c0(0.2777273272234177f, 0.005407344544966578f, 0.3340998053353061f), c1(0.1050930431085774f, 1.404613529898575f, 1.384590162594685f),
-      c2(-0.3308618287255563f, 0.214847559468213f, 0.09509516302823659f), c3(-4.634230498983486f, -5.799100973351585f, -19.33244095627987f),
-      c4(6.228269936347081f, 14.17993336680509f, 56.69055662738239f), c5(4.776384997670288f, -13.74514537774601f, -65.35303263337234f),
-      c6(-5.435455855934631f, 4.645852612178535f, 26.3124352495832f);
+  const glm::vec3 c0(0.2777273272234177f, 0.005407344544966578f, 0.3340998053353061f),
+      c1(0.1050930431085774f, 1.404613529898575f, 1.384590162594685f), c2(-0.3308618287255563f, 0.214847559468213f, 0.09509516302823659f),
+      c3(-4.634230498983486f, -5.799100973351585f, -19.33244095627987f), c4(6.228269936347081f, 14.17993336680509f, 56.69055662738239f),
+      c5(4.776384997670288f, -13.74514537774601f, -65.35303263337234f), c6(-5.435455855934631f, 4.645852612178535f, 26.3124352495832f);
   return glm::clamp(c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * (c5 + t * c6))))), glm::vec3(0.0f), glm::vec3(1.0f));
 }
 
@@ -50,12 +50,13 @@ std::vector<RankedInstance> rankInstances(const std::vector<float>& rho, const s
     if (inst[p]) acc[inst[p]].first += rho[p], acc[inst[p]].second++;
   std::vector<RankedInstance> ranked;
   for (const auto& [id, s] : acc) ranked.push_back({s.first / double(s.second), id, s.second});
-  std::sort(ranked.begin(), ranked.end(), [](const RankedInstance& a, const RankedInstance& b) { return a.mean != b.mean ? a.mean > b.mean : a.id > b.id; });
+  std::sort(ranked.begin(), ranked.end(),
+            [](const RankedInstance& a, const RankedInstance& b) { return a.mean != b.mean ? a.mean > b.mean : a.id > b.id; });
   return ranked;
 }
 
-
-Image answerComparison(const FieldView& fv, const Image& heat, const std::vector<uint16_t>& inst, const std::set<int>& answers, int clicked) {
+Image answerComparison(const FieldView& fv, const Image& heat, const std::vector<uint16_t>& inst, const std::set<int>& answers,
+                       int clicked) {
   const int W = fv.camera.width, H = fv.camera.height;
   Image cmp;
   cmp.width = 3 * W + 8, cmp.height = H, cmp.channels = 3;

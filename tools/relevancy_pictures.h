@@ -25,7 +25,8 @@ Image tintedAnswer(const Image& render, const std::vector<float>& answer, const 
 
 // render | heat | ground truth side by side (4 px apart): the third panel shows `answers`' instances green, the
 // clicked one red and the rest in dim gray (instanceMap: the view's object ids).
-Image answerComparison(const FieldView& v, const Image& heat, const std::vector<uint16_t>& instanceMap, const std::set<int>& answers, int clicked);
+Image answerComparison(const FieldView& v, const Image& heat, const std::vector<uint16_t>& instanceMap, const std::set<int>& answers,
+                       int clicked);
 
 // Instances by mean relevancy over their pixels, highest first (ties: the higher id first).
 struct RankedInstance {

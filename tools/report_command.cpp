@@ -51,8 +51,8 @@ std::string edgesPerObject(const json& sg) {
     const int id = n.value("id", 0);
     std::string list;
     for (const auto& x : out[id]) list += (list.empty() ? "" : "; ") + x;
-    h << "<tr><td>" << id << "</td><td class=\"t\">" << esc(label[id]) << "</td><td>" << n.value("gaussians", 0) << "</td><td class=\"t\">" << (list.empty() ? "-" : esc(list))
-      << "</td><td>" << in[id] << "</td></tr>\n";
+    h << "<tr><td>" << id << "</td><td class=\"t\">" << esc(label[id]) << "</td><td>" << n.value("gaussians", 0) << "</td><td class=\"t\">"
+      << (list.empty() ? "-" : esc(list)) << "</td><td>" << in[id] << "</td></tr>\n";
   }
   h << "</table>\n";
   return h.str();
@@ -120,13 +120,14 @@ std::string lineChart(const std::vector<std::pair<double, double>>& pts, const s
     << "<line x1=\"" << L << "\" y1=\"" << H - B << "\" x2=\"" << W - 10 << "\" y2=\"" << H - B << "\" stroke=\"#999\"/>"
     << "<line x1=\"" << L << "\" y1=\"" << T << "\" x2=\"" << L << "\" y2=\"" << H - B << "\" stroke=\"#999\"/>";
   for (double v : {y0, (y0 + y1) / 2, y1})
-    o << "<text x=\"" << L - 4 << "\" y=\"" << py(v) + 4 << "\" font-size=\"11\" text-anchor=\"end\">" << num(v, v > 10 ? 1 : 3) << "</text>";
+    o << "<text x=\"" << L - 4 << "\" y=\"" << py(v) + 4 << "\" font-size=\"11\" text-anchor=\"end\">" << num(v, v > 10 ? 1 : 3)
+      << "</text>";
   for (double v : {x0, (x0 + x1) / 2, x1})
     o << "<text x=\"" << px(v) << "\" y=\"" << H - 10 << "\" font-size=\"11\" text-anchor=\"middle\">" << long(v) << "</text>";
   o << "<polyline fill=\"none\" stroke=\"#1f6fb4\" stroke-width=\"1.5\" points=\"";
   for (const auto& [x, y] : pts) o << num(px(x), 1) << "," << num(py(y), 1) << " ";
-  o << "\"/><text x=\"" << W - 10 << "\" y=\"14\" font-size=\"11\" text-anchor=\"end\" fill=\"#555\">x: step" << (unit.empty() ? "" : ", y: " + unit)
-    << "</text></svg>";
+  o << "\"/><text x=\"" << W - 10 << "\" y=\"14\" font-size=\"11\" text-anchor=\"end\" fill=\"#555\">x: step"
+    << (unit.empty() ? "" : ", y: " + unit) << "</text></svg>";
   return o.str();
 }
 
@@ -156,12 +157,13 @@ void trainingSection(std::ostringstream& h, const RunFiles& rf, const std::strin
     if (j.contains("elapsed_s") && j["elapsed_s"].is_number()) elapsed = j["elapsed_s"].get<double>();
   }
   if (loss.size() >= 2)
-    h << "<div>" << lineChart(loss, "training loss (L1 + SSIM term, the logged step's view)", "") << lineChart(psnr, "training PSNR (dB)", "dB")
-      << "</div>\n";
+    h << "<div>" << lineChart(loss, "training loss (L1 + SSIM term, the logged step's view)", "")
+      << lineChart(psnr, "training PSNR (dB)", "dB") << "</div>\n";
   else h << "<p class=\"miss\">progress.jsonl: fewer than two logged steps</p>\n";
   const json prof = readJsonIf(fs::path(run) / "profile.json");
   if (prof.is_object()) {
-    h << "<p>" << num(elapsed, 1) << " s of training, " << num(getNum(prof, {"ms_per_step"}), 1) << " ms per step over " << prof.value("steps", 0)
+    h << "<p>" << num(elapsed, 1) << " s of training, " << num(getNum(prof, {"ms_per_step"}), 1) << " ms per step over "
+      << prof.value("steps", 0)
       << " steps; per stage (ms per step):</p>\n<table><tr><th>stage</th><th>clock</th><th>ms per step</th></tr>\n";
     for (const auto& st : prof.value("stages", json::array()))
       h << "<tr><td>" << esc(st.value("stage", std::string())) << "</td><td>" << esc(st.value("clock", std::string())) << "</td><td>"
@@ -214,7 +216,8 @@ const options::Table<ReportOptions>& reportCommandTable() {
   using R = ReportOptions;
   static const options::Table<R> table = {
       options::text("-o", "output", &R::output, "FILE.html", "the page"),
-      options::list("--include", "include", &R::include, "DIR", "a query, graph, segment or render output folder whose pictures the page shows"),
+      options::list("--include", "include", &R::include, "DIR",
+                    "a query, graph, segment or render output folder whose pictures the page shows"),
       cli::deviceOption(&R::device),
   };
   return table;
@@ -236,8 +239,8 @@ void relationQuerySection(std::ostringstream& h, const json& fe, const std::func
   const json& rq = fe["relation_queries"];
   auto row = [&](const std::string& name, const json& r) {
     h << "<tr><td>" << esc(name) << "</td><td>" << r.value("queries", 0) << "</td><td>" << num(r.value("hit_at_1", 0.0)) << "</td><td>"
-      << num(r.value("iou", 0.0)) << "</td><td>" << num(r.value("precision", 0.0)) << "</td><td>" << num(r.value("recall", 0.0)) << "</td><td>"
-      << num(r.value("chance_hit_at_1", 0.0)) << "</td></tr>\n";
+      << num(r.value("iou", 0.0)) << "</td><td>" << num(r.value("precision", 0.0)) << "</td><td>" << num(r.value("recall", 0.0))
+      << "</td><td>" << num(r.value("chance_hit_at_1", 0.0)) << "</td></tr>\n";
   };
   if (rq.contains("per_predicate"))
     for (const auto& [p, r] : rq["per_predicate"].items()) row(p, r);
@@ -257,25 +260,30 @@ void sceneGraphSection(std::ostringstream& h, const json& ge, const std::functio
   }
   h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
        "<th>relationship R@50</th><th>relationship R@100</th><th>edge precision</th><th>edge ratio</th></tr>\n";
-  for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{
-           {"field", "relationship field"}, {"baseline_single_view", "2D baseline, one view"}, {"baseline_vote", "2D baseline, vote of views"}}) {
+  for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{{"field", "relationship field"},
+                                                                                  {"baseline_single_view", "2D baseline, one view"},
+                                                                                  {"baseline_vote", "2D baseline, vote of views"}}) {
     if (!ge.contains(key)) continue;
     const json& r = ge[key];
     h << "<tr><td>" << name << "</td>";
-    for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100", "edge_precision", "edge_ratio"})
+    for (const char* k : {"object_r5", "object_r10", "predicate_r3", "predicate_r5", "relationship_r50", "relationship_r100",
+                          "edge_precision", "edge_ratio"})
       h << "<td>" << num(r.value(k, 0.0)) << "</td>";
     h << "</tr>\n";
   }
   h << "</table>\n<p>" << getNum(ge, {"objects", "matched"}) << " of " << getNum(ge, {"objects", "observable"})
-    << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances (" << num(getNum(ge, {"instance_ratio"}), 2)
-    << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept (" << esc(ge.contains("edges") ? ge["edges"].value("rule", std::string("threshold")) : std::string("threshold"))
-    << " rule, threshold " << num(getNum(ge, {"edges", "threshold"}), 2) << "), "
-    << getNum(ge, {"edges", "correct"}) << " of them in the ground truth (" << getNum(ge, {"edges", "truth"}) << " relationships): precision "
-    << num(getNum(ge, {"edges", "precision"})) << ", edge ratio " << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
+    << " observable objects matched to an instance; " << ge.value("instances", 0) << " instances ("
+    << num(getNum(ge, {"instance_ratio"}), 2) << " x the observable objects); " << getNum(ge, {"edges", "kept"}) << " edges kept ("
+    << esc(ge.contains("edges") ? ge["edges"].value("rule", std::string("threshold")) : std::string("threshold")) << " rule, threshold "
+    << num(getNum(ge, {"edges", "threshold"}), 2) << "), " << getNum(ge, {"edges", "correct"}) << " of them in the ground truth ("
+    << getNum(ge, {"edges", "truth"}) << " relationships): precision " << num(getNum(ge, {"edges", "precision"})) << ", edge ratio "
+    << num(getNum(ge, {"edges", "ratio"}), 2) << ".</p>\n";
   if (ge.contains("per_predicate")) {
     h << "<table><tr><th>predicate</th><th>triples</th><th>R@3</th><th>R@5</th><th>R@50</th><th>R@100</th><th>edges kept</th>"
          "<th>edge precision</th><th>edge ratio</th></tr>\n";
-    auto orDash = [](const json& r, const char* k) { return r.contains(k) && r[k].is_number() ? num(r[k].get<double>()) : std::string("-"); };
+    auto orDash = [](const json& r, const char* k) {
+      return r.contains(k) && r[k].is_number() ? num(r[k].get<double>()) : std::string("-");
+    };
     for (const auto& [p, r] : ge["per_predicate"].items())
       h << "<tr><td>" << esc(p) << "</td><td>" << r.value("triples", 0) << "</td><td>" << num(r.value("predicate_r3", 0.0)) << "</td><td>"
         << num(r.value("predicate_r5", 0.0)) << "</td><td>" << num(r.value("relationship_r50", 0.0)) << "</td><td>"
@@ -347,18 +355,21 @@ int cmdReport(int argc, char** argv) {
     includes.push_back(d);
   }
   const fs::path parent = fs::path(out).parent_path();
-  if (!parent.empty() && !fs::is_directory(parent)) throw std::runtime_error("-o " + out + ": folder " + parent.string() + " does not exist");
+  if (!parent.empty() && !fs::is_directory(parent))
+    throw std::runtime_error("-o " + out + ": folder " + parent.string() + " does not exist");
   const json ev = readJsonIf(fs::path(run) / "eval.json"), fe = readJsonIf(fs::path(run) / "fields_eval.json"),
              ge = readJsonIf(fs::path(run) / "graph_eval.json");
   std::ostringstream h;
   h << "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>splatrel report: " << esc(pagePath(run, parent)) << "</title>\n"
     << "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;color:#222}table{border-collapse:collapse;margin:0.5em 0}"
-       "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child,td.t{text-align:left}"
+       "td,th{border:1px solid #ccc;padding:3px "
+       "8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child,td.t{text-align:left}"
        "figure{display:inline-block;margin:6px;vertical-align:top;max-width:100%}.pic{max-width:1180px;overflow:hidden}"
        ".pic img{max-width:100%;cursor:zoom-in}.pic.full{overflow:auto}.pic.full img{max-width:none;cursor:zoom-out}"
        "figcaption{font-size:0.85em;color:#555}.miss{color:#999}.chart{margin-right:12px}</style></head><body>\n";
-  h << "<h1>splatrel report</h1>\n<p>Run <code>" << esc(pagePath(run, parent)) << "</code>, data <code>" << esc(pagePath(rf.dataDir, parent)) << "</code>, "
-    << rf.model.count << " Gaussians, " << rf.model.featureChannels << " feature channels, " << rf.options.fit.steps << " steps.</p>\n";
+  h << "<h1>splatrel report</h1>\n<p>Run <code>" << esc(pagePath(run, parent)) << "</code>, data <code>"
+    << esc(pagePath(rf.dataDir, parent)) << "</code>, " << rf.model.count << " Gaussians, " << rf.model.featureChannels
+    << " feature channels, " << rf.options.fit.steps << " steps.</p>\n";
   trainingSection(h, rf, run, parent);
   auto missing = [&](const std::string& what, const std::string& how) {
     h << "<p class=\"miss\">" << esc(what) << ": not run (<code>" << esc(how) << "</code>)</p>\n";
@@ -366,8 +377,9 @@ int cmdReport(int argc, char** argv) {
   // Color.
   h << "<h2>Color on held-out views</h2>\n";
   if (ev.is_null()) missing("eval.json", "splatrel eval " + pagePath(run, parent));
-  else h << "<p>mean PSNR " << num(getNum(ev, {"mean_psnr"}), 2) << " dB, SSIM " << num(getNum(ev, {"mean_ssim"}), 4) << " over "
-         << (ev.contains("views") ? ev["views"].size() : 0) << " views.</p>\n";
+  else
+    h << "<p>mean PSNR " << num(getNum(ev, {"mean_psnr"}), 2) << " dB, SSIM " << num(getNum(ev, {"mean_ssim"}), 4) << " over "
+      << (ev.contains("views") ? ev["views"].size() : 0) << " views.</p>\n";
   heldOutSection(h, rf, o.device);
   relationQuerySection(h, fe, missing, "splatrel eval " + pagePath(run, parent) + " --fields");
   sceneGraphSection(h, ge, missing, "splatrel eval " + pagePath(run, parent) + " --graph");

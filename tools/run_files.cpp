@@ -29,7 +29,8 @@ DatasetOptions runDatasetOptions(const FitCommandOptions& fitted, const json& co
   d.background = fitted.fit.background;
   if (fitted.fit.learnBackground && config.contains("learned_background")) {
     const json& lb = config["learned_background"];
-    if (!lb.is_array() || lb.size() != 3) throw std::runtime_error(configPath + ": \"learned_background\" must be an array of three numbers");
+    if (!lb.is_array() || lb.size() != 3)
+      throw std::runtime_error(configPath + ": \"learned_background\" must be an array of three numbers");
     for (size_t k = 0; k < 3; ++k) {
       if (!lb[k].is_number() || !(lb[k].get<double>() >= 0 && lb[k].get<double>() <= 1))
         throw std::runtime_error(configPath + ": \"learned_background\" components must be numbers in [0, 1]");

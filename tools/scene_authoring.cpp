@@ -34,8 +34,9 @@ class GltfBuilder {
   // `color` is the color as seen on screen (sRGB-encoded); glTF stores base color factors linear.
   int material(const std::string& name, glm::vec3 color) {
     const glm::vec3 f(srgbToLinear(color.r), srgbToLinear(color.g), srgbToLinear(color.b));
-    materials_.push_back({{"name", name}, {"pbrMetallicRoughness", {{"baseColorFactor", {f.r, f.g, f.b, 1.0}},
-                                                                   {"metallicFactor", 0.0}, {"roughnessFactor", 0.8}}}});
+    materials_.push_back(
+        {{"name", name},
+         {"pbrMetallicRoughness", {{"baseColorFactor", {f.r, f.g, f.b, 1.0}}, {"metallicFactor", 0.0}, {"roughnessFactor", 0.8}}}});
     return int(materials_.size()) - 1;
   }
   // A node; cls empty = part geometry without an object identity of its own.
@@ -62,9 +63,17 @@ class GltfBuilder {
     for (int i = 0; i < int(nodes_.size()); ++i)
       if (std::find(isChild_.begin(), isChild_.end(), i) == isChild_.end()) scene["nodes"].push_back(i);
     json j{{"asset", {{"version", "2.0"}, {"generator", "splatrel make-scenes"}}},
-           {"scene", 0}, {"scenes", {scene}}, {"nodes", nodes_}, {"meshes", meshes_}, {"materials", materials_},
-           {"accessors", accessors_}, {"bufferViews", views_},
-           {"buffers", {{{"byteLength", data_.size()}, {"uri", "data:application/octet-stream;base64," + base64Encode(std::string_view(reinterpret_cast<const char*>(data_.data()), data_.size()))}}}}};
+           {"scene", 0},
+           {"scenes", {scene}},
+           {"nodes", nodes_},
+           {"meshes", meshes_},
+           {"materials", materials_},
+           {"accessors", accessors_},
+           {"bufferViews", views_},
+           {"buffers",
+            {{{"byteLength", data_.size()},
+              {"uri", "data:application/octet-stream;base64," +
+                          base64Encode(std::string_view(reinterpret_cast<const char*>(data_.data()), data_.size()))}}}}};
     writeFileAtomic(path, j.dump(1) + "\n");
   }
 
@@ -103,12 +112,12 @@ class GltfBuilder {
     if (kind == "box" || kind == "boxes") {
       for (const auto& [s, o] : parts) {
         glm::vec3 h = 0.5f * s;
-        quad(o + glm::vec3(-h.x, -h.y, h.z), {s.x, 0, 0}, {0, s.y, 0});    // +z
-        quad(o + glm::vec3(h.x, -h.y, -h.z), {-s.x, 0, 0}, {0, s.y, 0});   // -z
-        quad(o + glm::vec3(h.x, -h.y, h.z), {0, 0, -s.z}, {0, s.y, 0});    // +x
-        quad(o + glm::vec3(-h.x, -h.y, -h.z), {0, 0, s.z}, {0, s.y, 0});   // -x
-        quad(o + glm::vec3(-h.x, h.y, h.z), {s.x, 0, 0}, {0, 0, -s.z});    // +y
-        quad(o + glm::vec3(-h.x, -h.y, -h.z), {s.x, 0, 0}, {0, 0, s.z});   // -y
+        quad(o + glm::vec3(-h.x, -h.y, h.z), {s.x, 0, 0}, {0, s.y, 0});   // +z
+        quad(o + glm::vec3(h.x, -h.y, -h.z), {-s.x, 0, 0}, {0, s.y, 0});  // -z
+        quad(o + glm::vec3(h.x, -h.y, h.z), {0, 0, -s.z}, {0, s.y, 0});   // +x
+        quad(o + glm::vec3(-h.x, -h.y, -h.z), {0, 0, s.z}, {0, s.y, 0});  // -x
+        quad(o + glm::vec3(-h.x, h.y, h.z), {s.x, 0, 0}, {0, 0, -s.z});   // +y
+        quad(o + glm::vec3(-h.x, -h.y, -h.z), {s.x, 0, 0}, {0, 0, s.z});  // -y
       }
     } else {
       const int seg = 20;
@@ -154,20 +163,26 @@ class GltfBuilder {
     int vp = addView(pos.data(), pos.size() * 4, 34962), vn = addView(nor.data(), nor.size() * 4, 34962),
         vu = addView(uv.data(), uv.size() * 4, 34962), vi = addView(idx.data(), idx.size() * 2, 34963);
     int a0 = int(accessors_.size());
-    accessors_.push_back({{"bufferView", vp}, {"componentType", 5126}, {"count", nv}, {"type", "VEC3"},
-                          {"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}});
+    accessors_.push_back({{"bufferView", vp},
+                          {"componentType", 5126},
+                          {"count", nv},
+                          {"type", "VEC3"},
+                          {"min", {lo.x, lo.y, lo.z}},
+                          {"max", {hi.x, hi.y, hi.z}}});
     accessors_.push_back({{"bufferView", vn}, {"componentType", 5126}, {"count", nv}, {"type", "VEC3"}});
     accessors_.push_back({{"bufferView", vu}, {"componentType", 5126}, {"count", nv}, {"type", "VEC2"}});
     accessors_.push_back({{"bufferView", vi}, {"componentType", 5123}, {"count", idx.size()}, {"type", "SCALAR"}});
-    meshes_.push_back({{"name", key}, {"primitives", {{{"attributes", {{"POSITION", a0}, {"NORMAL", a0 + 1}, {"TEXCOORD_0", a0 + 2}}},
-                                                        {"indices", a0 + 3}, {"material", material}}}}});
+    meshes_.push_back({{"name", key},
+                       {"primitives",
+                        {{{"attributes", {{"POSITION", a0}, {"NORMAL", a0 + 1}, {"TEXCOORD_0", a0 + 2}}},
+                          {"indices", a0 + 3},
+                          {"material", material}}}}});
     cache_[key] = int(meshes_.size()) - 1;
     return cache_[key];
   }
 
   std::vector<uint8_t> data_;
-  json nodes_ = json::array(), meshes_ = json::array(), materials_ = json::array(), accessors_ = json::array(),
-       views_ = json::array();
+  json nodes_ = json::array(), meshes_ = json::array(), materials_ = json::array(), accessors_ = json::array(), views_ = json::array();
   std::vector<int> isChild_;
   std::map<std::string, int> cache_;
 };
@@ -226,8 +241,8 @@ std::string writeLivingRoom(const std::string& dir) {
   b.node("chair", "chair", b.box({0.45f, 0.9f, 0.45f}, b.material("chair", {0.25f, 0.3f, 0.25f})), {0.6f, 0.45f, 1.1f});
   b.node("lamp", "lamp", b.cylinder(0.08f, 0.4f, b.material("lamp", {0.95f, 0.85f, 0.3f})), {0.95f, 0.75f, 0.5f});
   b.node("rug", "rug", b.box({1.6f, 0.01f, 1.0f}, b.material("rug", {0.5f, 0.1f, 0.3f})), {0.6f, 0.005f, 0.5f});
-  b.node("switch", "light switch", b.box({0.08f, 0.12f, 0.02f}, b.material("switch", {0.95f, 0.95f, 0.95f})),
-         {1.6f, 1.2f, -1.99f}, 0, json::array({{{"predicate", "turns on"}, {"object", "lamp"}}}));
+  b.node("switch", "light switch", b.box({0.08f, 0.12f, 0.02f}, b.material("switch", {0.95f, 0.95f, 0.95f})), {1.6f, 1.2f, -1.99f}, 0,
+         json::array({{{"predicate", "turns on"}, {"object", "lamp"}}}));
   const std::string path = dir + "/living_room.gltf";
   b.save(path);
   return path;
@@ -243,7 +258,8 @@ std::string writeKitchen(const std::string& dir) {
   int side = b.box({0.03f, 0.5f, 0.35f}, b.material("cabinet side", {0.8f, 0.75f, 0.6f}));
   b.child(cab, b.node("cabinet_side1", "cabinet side", side, {-0.415f, 0.235f, 0}));
   b.child(cab, b.node("cabinet_side2", "cabinet side", side, {0.415f, 0.235f, 0}));
-  b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})), {0, 0.485f, 0}));
+  b.child(cab, b.node("cabinet_top", "cabinet top", b.box({0.8f, 0.03f, 0.35f}, b.material("cabinet top", {0.8f, 0.75f, 0.6f})),
+                      {0, 0.485f, 0}));
   int bowl = b.cylinder(0.1f, 0.06f, b.material("bowl", {0.95f, 0.6f, 0.2f}));
   b.node("bowl1", "bowl", bowl, {0.5f, 0.9f, -1.65f});
   b.node("bowl2", "bowl", bowl, {-0.6f, 1.415f, -1.82f});
@@ -283,9 +299,9 @@ std::string writeOffice(const std::string& dir) {
 
 // The lounge: a closed room as an export from a modelling tool writes it (issue #12's traits): door in a door frame
 std::string writeLounge(const std::string& dir) {
-   // and a window set into the walls, curtains around their rod, ceiling lights; identical objects as separate
-   // meshes; a sofa and a stool sunk into the floor; lids and cup handles as top-level nodes; a bookcase as one
-   // mesh (boards inside) beside a shelf whose boards are parts.
+  // and a window set into the walls, curtains around their rod, ceiling lights; identical objects as separate
+  // meshes; a sofa and a stool sunk into the floor; lids and cup handles as top-level nodes; a bookcase as one
+  // mesh (boards inside) beside a shelf whose boards are parts.
   GltfBuilder b;
   const float W = 5.0f, D = 4.0f, H = 2.6f;
   b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.55f, 0.42f, 0.3f})), {0, -0.02f, 0});
@@ -299,19 +315,27 @@ std::string writeLounge(const std::string& dir) {
   // The door frame reaches through the right wall; the door stands in its opening, 1 cm into each jamb, 3 cm
   // above the floor.
   const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
-  b.node("door_frame", "door frame",
-         b.boxes({{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}},
-                  {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}}, frameMat), {0.5f * W, 0, 1.0f});
+  b.node(
+      "door_frame", "door frame",
+      b.boxes(
+          {{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}}, {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}},
+          frameMat),
+      {0.5f * W, 0, 1.0f});
   b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.45f, 0.3f, 0.2f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
   // A window set 5 cm into the back wall, its rod (with the brackets that hold it to the wall) above it.
   const int windowMat = b.material("window", {0.9f, 0.9f, 0.88f});
   b.node("window", "window",
-         b.boxes({{{1.0f, 0.06f, 0.1f}, {0, 0.57f, 0}}, {{1.0f, 0.06f, 0.1f}, {0, -0.57f, 0}}, {{0.06f, 1.2f, 0.1f}, {-0.47f, 0, 0}},
-                  {{0.06f, 1.2f, 0.1f}, {0.47f, 0, 0}}, {{0.88f, 1.08f, 0.02f}, {0, 0, 0}}}, windowMat),
+         b.boxes({{{1.0f, 0.06f, 0.1f}, {0, 0.57f, 0}},
+                  {{1.0f, 0.06f, 0.1f}, {0, -0.57f, 0}},
+                  {{0.06f, 1.2f, 0.1f}, {-0.47f, 0, 0}},
+                  {{0.06f, 1.2f, 0.1f}, {0.47f, 0, 0}},
+                  {{0.88f, 1.08f, 0.02f}, {0, 0, 0}}},
+                 windowMat),
          {-1.0f, 1.5f, -0.5f * D});
   b.node("curtain_rod", "curtain rod",
          b.boxes({{{1.7f, 0.03f, 0.03f}, {0, 0, 0}}, {{0.02f, 0.03f, 0.1f}, {-0.8f, 0, -0.05f}}, {{0.02f, 0.03f, 0.1f}, {0.8f, 0, -0.05f}}},
-                 b.material("curtain rod", {0.3f, 0.3f, 0.32f})), {-1.0f, 2.25f, -1.9f});
+                 b.material("curtain rod", {0.3f, 0.3f, 0.32f})),
+         {-1.0f, 2.25f, -1.9f});
   const int curtainMat = b.material("curtain", {0.55f, 0.2f, 0.25f});
   b.node("curtain1", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-1.62f, 2.27f - 0.825f, -1.9f});
   b.node("curtain2", "curtain", b.box({0.45f, 1.65f, 0.04f}, curtainMat, true), {-0.38f, 2.27f - 0.825f, -1.9f});
@@ -320,8 +344,11 @@ std::string writeLounge(const std::string& dir) {
   b.node("light2", "ceiling light", b.cylinder(0.2f, 0.08f, lightMat, true), {1.2f, H - 0.08f, -0.5f});
   // Seating: a sofa of one mesh sunk 1.5 cm into the floor, 40 cm from the coffee table on its rug.
   b.node("sofa", "sofa",
-         b.boxes({{{2.0f, 0.42f, 0.9f}, {0, 0.21f, 0}}, {{2.0f, 0.45f, 0.2f}, {0, 0.645f, 0.35f}}, {{0.15f, 0.2f, 0.9f}, {-0.925f, 0.52f, 0}},
-                  {{0.15f, 0.2f, 0.9f}, {0.925f, 0.52f, 0}}}, b.material("sofa", {0.3f, 0.4f, 0.55f})),
+         b.boxes({{{2.0f, 0.42f, 0.9f}, {0, 0.21f, 0}},
+                  {{2.0f, 0.45f, 0.2f}, {0, 0.645f, 0.35f}},
+                  {{0.15f, 0.2f, 0.9f}, {-0.925f, 0.52f, 0}},
+                  {{0.15f, 0.2f, 0.9f}, {0.925f, 0.52f, 0}}},
+                 b.material("sofa", {0.3f, 0.4f, 0.55f})),
          {-0.9f, -0.015f, 1.25f});
   table(b, "coffee_table", {-0.9f, 0, 0.1f}, {1.0f, 0.6f}, 0.45f, b.material("coffee table", {0.5f, 0.33f, 0.2f}));
   b.node("rug", "rug", b.box({1.6f, 0.01f, 1.3f}, b.material("rug", {0.7f, 0.65f, 0.5f})), {-0.9f, 0.005f, 0.1f});
@@ -342,10 +369,14 @@ std::string writeLounge(const std::string& dir) {
   // A bookcase exported as one mesh (sides, bottom, top, back and two boards) against the back wall.
   const int bookcaseMat = b.material("bookcase", {0.4f, 0.28f, 0.18f});
   b.node("bookcase", "bookshelf",
-         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}}, {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
-                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}}, {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
-                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, 0.01f}}, {{0.74f, 0.02f, 0.3f}, {0, 1.2f, 0.01f}},
-                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, -0.155f}}}, bookcaseMat),
+         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}},
+                  {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, 0.01f}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 1.2f, 0.01f}},
+                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, -0.155f}}},
+                 bookcaseMat),
          {1.6f, 0, -1.84f});
   const int bookMat = b.material("book", {0.2f, 0.45f, 0.3f});
   b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.5f, 0.63f, -1.84f});
@@ -358,7 +389,8 @@ std::string writeLounge(const std::string& dir) {
   b.node("lamp", "lamp", b.cylinder(0.1f, 0.45f, b.material("lamp", {0.95f, 0.85f, 0.4f})), {0.25f, 0.8f, -1.8f});
   b.node("stool", "stool", b.cylinder(0.18f, 0.45f, b.material("stool", {0.35f, 0.22f, 0.15f})), {0.1f, -0.02f, 0.25f});
   b.node("picture", "picture", b.box({0.03f, 0.5f, 0.7f}, b.material("picture", {0.2f, 0.5f, 0.65f})), {-0.5f * W + 0.015f, 1.5f, 1.2f});
-  b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})), {0.5f * W - 0.01f, 1.2f, 0.3f}, 0,
+  b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})),
+         {0.5f * W - 0.01f, 1.2f, 0.3f}, 0,
          json::array({{{"predicate", "turns on"}, {"object", "light1"}}, {{"predicate", "turns on"}, {"object", "light2"}}}));
   const std::string path = dir + "/lounge.gltf";
   b.save(path);

@@ -7,4 +7,4 @@
 namespace splatrel {
 // Writes the authored scenes into dir as .gltf files (buffers embedded); returns their paths.
 std::vector<std::string> writeAuthoredScenes(const std::string& dir);
-}
+}  // namespace splatrel

@@ -106,7 +106,7 @@ int openRunFile(int runFd, const std::string& rel) {
   closeDir();
   if (fd < 0 && (errno == EMFILE || errno == ENFILE)) throw BadRequest(503, "the server has no file descriptor left; try again");
   if (fd < 0) throw BadRequest(404, "no such file in the run: " + rel + (errno == ELOOP ? " (symlinks are not followed)" : ""));
-  struct stat sb{};
+  struct stat sb {};
   if (::fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode) || sb.st_nlink != 1) {
     ::close(fd);
     throw BadRequest(404, "no such file in the run: " + rel + " (only regular files with one link are served)");
@@ -142,9 +142,12 @@ struct RequestGuard {
       name = hv.substr(0, colon), portPart = hv.substr(colon + 1);
     }
     const bool portOk = portPart.empty() ? port == 80 : portPart == std::to_string(port);
-    const bool nameOk = isLoopback(name) || name == lowerCase(host) || name == "[" + lowerCase(host) + "]" || (isWildcard(host) && isIpLiteral(name));
+    const bool nameOk =
+        isLoopback(name) || name == lowerCase(host) || name == "[" + lowerCase(host) + "]" || (isWildcard(host) && isIpLiteral(name));
     if (!hostHeader || !portOk || !nameOk) {
-      sendError(res, 403, "Host '" + (hostHeader ? *hostHeader : std::string()) + "' is not this server (the viewer answers only its own address: DNS rebinding guard)");
+      sendError(res, 403,
+                "Host '" + (hostHeader ? *hostHeader : std::string()) +
+                    "' is not this server (the viewer answers only its own address: DNS rebinding guard)");
       return true;
     }
     if (const std::string* origin = req.header("origin"); origin && lowerCase(*origin) != "http://" + hv) {
@@ -171,8 +174,11 @@ struct RequestGuard {
 using Route = std::function<void(const HttpRequest&, HttpResponse&)>;
 
 // Maps the session's refusals to their status and anything else to 500, always as JSON.
-void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes, const Route& runFiles, const HttpRequest& req, HttpResponse& res) {
-  res.headers = {{"Cache-Control", "no-store"}, {"X-Content-Type-Options", "nosniff"}, {"Cross-Origin-Resource-Policy", "same-origin"},
+void dispatch(const std::map<std::pair<std::string, std::string>, Route>& routes, const Route& runFiles, const HttpRequest& req,
+              HttpResponse& res) {
+  res.headers = {{"Cache-Control", "no-store"},
+                 {"X-Content-Type-Options", "nosniff"},
+                 {"Cross-Origin-Resource-Policy", "same-origin"},
                  {"X-Frame-Options", "DENY"}};
   try {
     // HEAD is answered as GET is, without the body (the transport leaves it out).
@@ -199,7 +205,8 @@ const options::Table<ServeOptions>& serveCommandTable() {
   using S = ServeOptions;
   static const options::Table<S> table = options::concat(
       {options::number("--port", "port", &S::port, 0, 65535, "P", "the port (0: any free port, printed)"),
-       options::choice("--host", "host", &S::host, {}, "the address to bind: loopback unless told otherwise (anyone who reaches another can use the viewer)")},
+       options::choice("--host", "host", &S::host, {},
+                       "the address to bind: loopback unless told otherwise (anyone who reaches another can use the viewer)")},
       options::lift(graphOptionTable(), &S::graph));
   return table;
 }
@@ -279,7 +286,8 @@ int cmdServe(int argc, char** argv) {
   g_server = &svr;
   std::signal(SIGINT, stopServer);
   std::signal(SIGTERM, stopServer);
-  std::printf("serving %s at http://%s:%d/ (Ctrl-C stops)\n", run.c_str(), host.find(':') != std::string::npos ? ("[" + host + "]").c_str() : host.c_str(), bound);
+  std::printf("serving %s at http://%s:%d/ (Ctrl-C stops)\n", run.c_str(),
+              host.find(':') != std::string::npos ? ("[" + host + "]").c_str() : host.c_str(), bound);
   std::fflush(stdout);
   svr.run();
   g_server = nullptr;

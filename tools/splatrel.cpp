@@ -105,7 +105,8 @@ GaussianModel loadRunModel(const std::string& run, int* deg) {
 void printEval(const EvalResult& r, const std::string& run, const std::string& file = "eval.json") {
   std::printf("%-24s %8s %8s\n", "view", "PSNR", "SSIM");
   for (size_t i = 0; i < r.psnr.size(); ++i)
-    if (r.psnr.size() <= 20 || i < 5 || i + 5 >= r.psnr.size()) std::printf("%-24s %8.2f %8.4f\n", r.names[i].c_str(), r.psnr[i], r.ssim[i]);
+    if (r.psnr.size() <= 20 || i < 5 || i + 5 >= r.psnr.size())
+      std::printf("%-24s %8.2f %8.4f\n", r.names[i].c_str(), r.psnr[i], r.ssim[i]);
     else if (i == 5) std::printf("%-24s\n", "...");
   std::printf("%-24s %8.2f %8.4f   (%zu views, %.1f s)\n", "mean", r.meanPsnr, r.meanSsim, r.psnr.size(), r.seconds);
   json j{{"mean_psnr", r.meanPsnr}, {"mean_ssim", r.meanSsim}, {"views", json::array()}};
@@ -124,8 +125,8 @@ void printProfile(const StageProfile& p) {
 // --overwrite: what fit and the commands after it write into RUN goes, so nothing stale stays beside new results;
 // anything else there is kept and named.
 void clearRunOutputs(const std::string& run) {
-  static const std::set<std::string> kFiles = {"config.json", "point_cloud.ply", "checkpoint.bin", "progress.jsonl", "profile.json",
-                                                "fields.bin", "fields_eval.json", "graph_eval.json", "eval.json"};
+  static const std::set<std::string> kFiles = {"config.json", "point_cloud.ply",  "checkpoint.bin",  "progress.jsonl", "profile.json",
+                                               "fields.bin",  "fields_eval.json", "graph_eval.json", "eval.json"};
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(run, ec)) {
     const std::string name = e.path().filename().string();
@@ -144,7 +145,8 @@ const options::Table<FitRunFlags>& fitRunTable() {
   using F = FitRunFlags;
   static const options::Table<F> table = {
       options::text("-o", "output", &F::output, "RUN", "the output folder"),
-      options::flag("--resume", "resume", &F::resume, "continue from RUN/checkpoint.bin with RUN/config.json's options (flags given override them)"),
+      options::flag("--resume", "resume", &F::resume,
+                    "continue from RUN/checkpoint.bin with RUN/config.json's options (flags given override them)"),
       options::flag("--overwrite", "overwrite", &F::overwrite,
                     "replace an earlier fit in RUN (its files and eval results); without it a non-empty RUN is refused"),
       options::flag("--no-eval", "no_eval", &F::noEval, "skip the evaluation on held-out views at the end"),
@@ -179,14 +181,15 @@ int cmdFit(int argc, char** argv) {
   if (opt.fields.enabled) {
     if (given.count("features") && opt.fit.featureChannels != uint32_t(opt.fields.channels))
       throw cli::UsageError("--features " + std::to_string(opt.fit.featureChannels) + " differs from --field-channels " +
-                               std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
+                            std::to_string(opt.fields.channels) + ": with --fields the latent takes the feature channels");
     opt.fit.featureChannels = uint32_t(opt.fields.channels);
     // A frozen splat needs no warm-up of the geometry: the fields train from the first step unless told otherwise.
     if (opt.fit.freezeGeometry && !given.count("fields_start") && !(run_.resume && fs::exists(cfgPath))) opt.fields.start = 0;
   }
   if (opt.fit.freezeGeometry && !opt.fields.enabled) throw cli::UsageError("--freeze-geometry trains only the fields: give --fields too");
   // A missing file is a runtime error (exit 1); what the flags say together, a usage error (exit 2).
-  if (!opt.fit.initPly.empty() && !fs::is_regular_file(opt.fit.initPly)) throw std::runtime_error("--init-ply " + opt.fit.initPly + ": not found");
+  if (!opt.fit.initPly.empty() && !fs::is_regular_file(opt.fit.initPly))
+    throw std::runtime_error("--init-ply " + opt.fit.initPly + ": not found");
   try {
     validate(opt.fit);
   } catch (const std::runtime_error& e) {
@@ -220,16 +223,19 @@ int cmdFit(int argc, char** argv) {
   std::unique_ptr<RelationFieldObjective> fields;
   if (opt.fields.enabled) {
     fields = std::make_unique<RelationFieldObjective>(ds, data, opt.fields, fo.seed);
-    std::printf("fields: %u latent channels, store %s (%zu images, %zu embeddings, encoder %s), %zu of %zu training views supervised, relation basis %ld, from step %d\n",
-                fo.featureChannels, relationStorePath(data, opt.fields.store).c_str(),
-                fields->store().images(), fields->store().embeddings(), fields->store().encoderId().c_str(), fields->supervisedViews(),
-                ds.train.size(), long(fields->decoders().relationBasis.rows()), opt.fields.start);
+    std::printf(
+        "fields: %u latent channels, store %s (%zu images, %zu embeddings, encoder %s), %zu of %zu training views supervised, relation "
+        "basis %ld, from step %d\n",
+        fo.featureChannels, relationStorePath(data, opt.fields.store).c_str(), fields->store().images(), fields->store().embeddings(),
+        fields->store().encoderId().c_str(), fields->supervisedViews(), ds.train.size(), long(fields->decoders().relationBasis.rows()),
+        opt.fields.start);
   }
   Trainer t(ctx, ds, fo, run, rasterOptionsFromEnvironment());
   if (fields) t.setFeatureObjective(fields.get());
   // A checkpoint that does not fit these options is refused before config.json changes.
   if (run_.resume) {
-    if (t.resume()) std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
+    if (t.resume())
+      std::printf("resumed from %s at step %d with %zu Gaussians\n", (fs::path(run) / "checkpoint.bin").c_str(), t.step(), t.model().count);
     else std::printf("no checkpoint in %s; starting fresh\n", run.c_str());
   }
   if (run_.overwrite) clearRunOutputs(run);
@@ -243,8 +249,8 @@ int cmdFit(int argc, char** argv) {
   std::printf("initialized %zu Gaussians (cap %zu)\n", t.model().count, fo.maxGaussians);
   if (fo.initRays) std::printf("ray seeds: %zu of %zu drawn pixels matched their neighbour views\n", t.raySeedsKept(), t.raySeedsTried());
   t.run([](const FitProgress& p) {
-    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s%s%s\n", p.step,
-                p.steps, p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str(), p.fields.empty() ? "" : " | ",
+    std::printf("step %6d/%d | loss %.4f | PSNR %6.2f | gaussians %8zu | device %6.0f MiB | %6.2f it/s | ETA %s%s%s\n", p.step, p.steps,
+                p.loss, p.psnr, p.gaussians, p.deviceMiB, p.itPerSec, fmtTime(p.etaSec).c_str(), p.fields.empty() ? "" : " | ",
                 p.fields.c_str());
     std::fflush(stdout);
   });
@@ -295,11 +301,15 @@ int cmdRender(int argc, char** argv) {
   std::vector<View> chosen;
   if (o.camera >= 0) {
     const long i = o.camera;
-    if (i < 0 || size_t(i) >= views.size()) throw std::runtime_error("--camera " + std::to_string(i) + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+    if (i < 0 || size_t(i) >= views.size())
+      throw std::runtime_error("--camera " + std::to_string(i) + " is out of range: the " + split + " split has " +
+                               std::to_string(views.size()) + " views");
     chosen.push_back(views[size_t(i)]);
   } else {
     if (ds.test.empty())
-      throw std::runtime_error(cfg.at("data").get<std::string>() + " has no test views (fit with --test-every N to hold out every Nth image of a nerfstudio or COLMAP dataset; Blender datasets hold out transforms_test.json)");
+      throw std::runtime_error(cfg.at("data").get<std::string>() +
+                               " has no test views (fit with --test-every N to hold out every Nth image of a nerfstudio or COLMAP dataset; "
+                               "Blender datasets hold out transforms_test.json)");
     chosen = ds.test;
   }
   VulkanContext ctx(contextOptions(o.device));
@@ -316,13 +326,15 @@ struct EvalOptions {
 };
 const options::Table<EvalOptions>& evalCommandTable() {
   using E = EvalOptions;
-  static const options::Table<E> table = options::concat(
-      {options::flag("--fields", "fields", &E::fields, "the relation-query protocol (RUN/fields_eval.json)"),
-       options::flag("--graph", "graph", &E::graphProtocol, "the scene graph against the ground truth (RUN/graph_eval.json); takes graph's flags"),
-       options::number("--downscale", "downscale", &E::downscale, 0, 64, "F",
-                       "PSNR / SSIM at another image downscale than the fit's (RUN/eval_downscaleF.json; 0: the fit's)"),
-       options::text("--queries", "queries", &E::queries, "FILE", "--graph: also the segmentation queries of FILE (assets/queries/SCENE.json)")},
-      options::lift(graphOptionTable(), &E::graph));
+  static const options::Table<E> table =
+      options::concat({options::flag("--fields", "fields", &E::fields, "the relation-query protocol (RUN/fields_eval.json)"),
+                       options::flag("--graph", "graph", &E::graphProtocol,
+                                     "the scene graph against the ground truth (RUN/graph_eval.json); takes graph's flags"),
+                       options::number("--downscale", "downscale", &E::downscale, 0, 64, "F",
+                                       "PSNR / SSIM at another image downscale than the fit's (RUN/eval_downscaleF.json; 0: the fit's)"),
+                       options::text("--queries", "queries", &E::queries, "FILE",
+                                     "--graph: also the segmentation queries of FILE (assets/queries/SCENE.json)")},
+                      options::lift(graphOptionTable(), &E::graph));
   return table;
 }
 
@@ -377,7 +389,8 @@ const options::Table<SceneCommandOptions>& sceneCommandTable() {
         number("--paraphrase", "paraphrase", &TeacherNoise::paraphrase, 0, 1, "P", "probability that a predicate is replaced by a synonym"),
         number("--wrong", "wrong", &TeacherNoise::wrong, 0, 1, "P", "probability that a predicate is replaced by an unrelated one"),
         number("--split-mask", "split_mask", &TeacherNoise::splitMask, 0, 1, "P", "probability that a mask is split in two"),
-        number("--merge-mask", "merge_mask", &TeacherNoise::mergeMask, 0, 1, "P", "probability that a mask is merged with a touching neighbour"),
+        number("--merge-mask", "merge_mask", &TeacherNoise::mergeMask, 0, 1, "P",
+               "probability that a mask is merged with a touching neighbour"),
     };
     const options::Table<S> scene = {
         number("--views", "views", &S::views, 1, 100000, "N", "views to render (gltf rig: ignored)"),
@@ -443,9 +456,11 @@ int cmdScene(int argc, char** argv) {
     if (fewest < 0 || k < cov.viewsPerObject[size_t(fewest) - 1]) fewest = id;
   }
   if (fewest > 0)
-    std::printf("coverage: the least seen object of interest, %s, is in %d views (DATASET/coverage.json)\n", scene.objects[size_t(fewest) - 1].name.c_str(),
-                cov.viewsPerObject[size_t(fewest) - 1]);
-  for (int id : cov.unseen) std::fprintf(stderr, "warning: no view shows 16 pixels of %s (object %d): try more --views, a larger --size or another --rig\n", scene.objects[size_t(id) - 1].name.c_str(), id);
+    std::printf("coverage: the least seen object of interest, %s, is in %d views (DATASET/coverage.json)\n",
+                scene.objects[size_t(fewest) - 1].name.c_str(), cov.viewsPerObject[size_t(fewest) - 1]);
+  for (int id : cov.unseen)
+    std::fprintf(stderr, "warning: no view shows 16 pixels of %s (object %d): try more --views, a larger --size or another --rig\n",
+                 scene.objects[size_t(id) - 1].name.c_str(), id);
   return 0;
 }
 
@@ -463,7 +478,8 @@ const options::Table<ExportOptions>& exportCommandTable() {
 int cmdExport(int argc, char** argv) {
   ExportOptions o;
   cli::Args a = cli::parseCommandLine(argc, argv, exportCommandTable(), o);
-  if (a.positional().size() != 1 || (o.ply.empty() && o.splat.empty())) throw cli::UsageError("export takes one RUN and --ply FILE and/or --splat FILE");
+  if (a.positional().size() != 1 || (o.ply.empty() && o.splat.empty()))
+    throw cli::UsageError("export takes one RUN and --ply FILE and/or --splat FILE");
   int deg = 0;
   GaussianModel m = loadRunModel(a.positional()[0], &deg);
   if (!o.ply.empty()) writeGaussianPly(o.ply, m, deg);
@@ -516,7 +532,8 @@ const std::vector<CommandEntry>& commandEntries() {
            FitRunFlags run;
            FitCommandOptions fit;
          };
-         return cli::commandFlags(options::concat(options::lift(fitRunTable(), &FitCli::run), options::lift(fitCommandTable(), &FitCli::fit)));
+         return cli::commandFlags(
+             options::concat(options::lift(fitRunTable(), &FitCli::run), options::lift(fitCommandTable(), &FitCli::fit)));
        }},
       {"render", [] { return cli::commandFlags(renderCommandTable()); }},
       {"eval", [] { return cli::commandFlags(evalCommandTable()); }},

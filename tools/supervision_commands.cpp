@@ -43,7 +43,8 @@ const options::Table<AskCommandOptions>& askCommandTable() {
   static const options::Table<A> table = [] {
     const options::Table<AskOptions> ask = {
         options::text("--endpoint", "endpoint", &AskOptions::endpoint, "URL", "an OpenAI-compatible /v1/chat/completions (required)"),
-        options::text("--model", "model", &AskOptions::model, "NAME", "the model the endpoint serves, e.g. gpt-4o, llama3.2-vision (required)"),
+        options::text("--model", "model", &AskOptions::model, "NAME",
+                      "the model the endpoint serves, e.g. gpt-4o, llama3.2-vision (required)"),
         options::text("--answers", "answers", &AskOptions::answersDir, "DIR", "where the answers go (empty: DATA/answers)"),
         options::flag("--redo", "redo", &AskOptions::redo, "re-ask images whose stored answer does not parse"),
         options::unset("--no-json-mode", "json_mode", &AskOptions::jsonMode, "no response_format json_object (servers without it)"),
@@ -53,7 +54,8 @@ const options::Table<AskCommandOptions>& askCommandTable() {
         number("--jobs", "jobs", &AskOptions::jobs, 1, 64, "N", "requests in flight at once"),
     };
     return options::concat(
-        {options::text("--key-env", "key_env", &A::keyEnv, "VAR", "the environment variable holding the API key (unset: no key, as local servers need)"),
+        {options::text("--key-env", "key_env", &A::keyEnv, "VAR",
+                       "the environment variable holding the API key (unset: no key, as local servers need)"),
          number("--retries", "retries", &A::retries, 0, 100, "N", "retries per image while the server answers 408/429/5xx or not at all")},
         options::lift(ask, &A::ask));
   }();
@@ -67,7 +69,8 @@ struct SuperviseOptions {
 const options::Table<SuperviseOptions>& superviseCommandTable() {
   using S = SuperviseOptions;
   static const options::Table<S> table = {
-      options::text("--text-encoder", "text_encoder", &S::textEncoder, "SPEC", "hash | wordnet[:DIR] | table:FILE | http:URL (docs/fields.md)"),
+      options::text("--text-encoder", "text_encoder", &S::textEncoder, "SPEC",
+                    "hash | wordnet[:DIR] | table:FILE | http:URL (docs/fields.md)"),
       options::text("--embedding-model", "embedding_model", &S::embeddingModel, "M", "the model an http: encoder asks for"),
       options::text("--answers", "answers", &S::answers, "DIR", "the teacher's answers (empty: DATA/answers)"),
       options::number("--factor", "factor", &S::factor, 1, 64, "F", "the masks are stored at 1/F of the image size"),
@@ -129,9 +132,11 @@ int cmdSupervise(int argc, char** argv) {
   for (const auto& p : rep.problems) problems += p + "\n";
   const std::string problemsFile = (fs::path(out).parent_path() / "problems.txt").string();
   writeFileAtomic(problemsFile, problems);
-  std::printf("%zu frames (%zu with masks, %zu with answers), %zu related pairs, %zu distinct predicate sets, %zu class names, encoder %s\n",
-              rep.frames, rep.withMasks, rep.withAnswers, rep.relations, s.embeddings(), s.classes(), s.encoderId().c_str());
-  std::printf("%zu answer problems (%s); store %.2f MB -> %s\n", rep.problems.size(), problemsFile.c_str(), double(s.bytes()) / 1e6, out.c_str());
+  std::printf(
+      "%zu frames (%zu with masks, %zu with answers), %zu related pairs, %zu distinct predicate sets, %zu class names, encoder %s\n",
+      rep.frames, rep.withMasks, rep.withAnswers, rep.relations, s.embeddings(), s.classes(), s.encoderId().c_str());
+  std::printf("%zu answer problems (%s); store %.2f MB -> %s\n", rep.problems.size(), problemsFile.c_str(), double(s.bytes()) / 1e6,
+              out.c_str());
   return 0;
 }
 

@@ -79,7 +79,6 @@ EncodedImage encodeImage(const Image& img, bool jpeg) {
   return out;
 }
 
-
 ViewerSession::ViewerSession(const GraphCommandOptions& options, const std::string& run) : run_(run) {
   const auto t0 = std::chrono::steady_clock::now();
   rf_ = loadRun(run);
@@ -102,7 +101,8 @@ ViewerSession::ViewerSession(const GraphCommandOptions& options, const std::stri
   raster_ = std::make_unique<SplatRasterizer>(*ctx_, rf_.model.featureChannels);
   dev_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "serve.");
   if (setup_) {
-    if (setup_->latents == "lifted") lifted_ = liftedLatents(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, liftingViews(ds.train));
+    if (setup_->latents == "lifted")
+      lifted_ = liftedLatents(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, liftingViews(ds.train));
     graph_ = buildSceneGraph(setup_->dec, rf_.model, *setup_->enc, classes_, predicates_, setup_->go, lifted_.empty() ? nullptr : &lifted_);
     if (!graph_.instances.empty()) keepGraphEdges(*setup_, graph_);
     if (lifted_.empty()) lifted_ = rf_.model.group(ParamGroup::Features);
@@ -118,7 +118,10 @@ json ViewerSession::info() {
   std::lock_guard<std::mutex> lock(mu_);
   json views = json::array();
   for (const auto& v : views_)
-    views.push_back({{"split", v.split}, {"view", v.index}, {"name", fs::path(v.view.imagePath).filename().string()}, {"camera", cameraOf(v.view.camera)}});
+    views.push_back({{"split", v.split},
+                     {"view", v.index},
+                     {"name", fs::path(v.view.imagePath).filename().string()},
+                     {"camera", cameraOf(v.view.camera)}});
   json objects = json::array();
   for (const auto& [id, name] : objects_) objects.push_back({{"id", id}, {"name", name}});
   glm::vec3 lo(1e30f), hi(-1e30f);
@@ -127,8 +130,9 @@ json ViewerSession::info() {
     const glm::vec3 p(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]);
     lo = glm::min(lo, p), hi = glm::max(hi, p);
   }
-  json j{{"run", run_}, {"dataset", rf_.dataDir}, {"gaussians", rf_.model.count}, {"views", views}, {"objects", objects},
-         {"bounds", {{"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}}}, {"field", bool(setup_)}, {"load_seconds", startSeconds_}};
+  json j{{"run", run_},           {"dataset", rf_.dataDir},       {"gaussians", rf_.model.count},
+         {"views", views},        {"objects", objects},           {"bounds", {{"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}}},
+         {"field", bool(setup_)}, {"load_seconds", startSeconds_}};
   if (setup_) {
     j["predicates"] = setup_->predicateNames;
     j["classes"] = setup_->classNames;
@@ -169,7 +173,8 @@ Camera ViewerSession::requestCamera(const json& r) {
     throw BadRequest(400, "give 'view' (a dataset view) or 'camera' (a query camera: docs/formats.md)");
   }
   if (cam.width > 1024 || cam.height > 1024) throw BadRequest(400, "the camera is larger than 1024 x 1024 pixels");
-  bool finite = std::isfinite(cam.fx) && std::isfinite(cam.fy) && std::isfinite(cam.cx) && std::isfinite(cam.cy) && cam.fx > 0 && cam.fy > 0;
+  bool finite =
+      std::isfinite(cam.fx) && std::isfinite(cam.fy) && std::isfinite(cam.cx) && std::isfinite(cam.cy) && cam.fx > 0 && cam.fy > 0;
   for (int c = 0; c < 4; ++c)
     for (int k = 0; k < 4; ++k) finite = finite && std::isfinite(cam.viewmat[c][k]) && std::abs(cam.viewmat[c][k]) < 1e6f;
   if (!finite) throw BadRequest(400, "the camera has a non-finite, huge or non-positive value (focal lengths > 0, |entries| < 1e6)");
@@ -206,7 +211,8 @@ json ViewerSession::query(const Camera& cam, const json& r) {
   json out{{"render_ms", renderMs}};
   int cx = -100, cy = -100;
   if (!relation.empty()) {
-    if (!r.contains("click") || !r["click"].is_array() || r["click"].size() != 2 || !r["click"][0].is_number() || !r["click"][1].is_number())
+    if (!r.contains("click") || !r["click"].is_array() || r["click"].size() != 2 || !r["click"][0].is_number() ||
+        !r["click"][1].is_number())
       throw BadRequest(400, "'click' must be [x, y] (pixels of the camera's image)");
     const double px = r["click"][0].get<double>(), py = r["click"][1].get<double>();
     // Checked before the conversion to int (1e308 would be undefined behaviour there).
@@ -228,7 +234,8 @@ json ViewerSession::query(const Camera& cam, const json& r) {
     if (dec.conditioned()) {
       SplatRasterizer craster(*ctx_, uint32_t(dec.projection.cols()));
       GaussianDeviceArrays cdev(*ctx_, "serve.conditioned.");
-      rho = conditionedRelationRelevancy(craster, cdev, rf_.model, rf_.shDegree, rf_.dataset.background, dec, fv, qp, role, terms, ro.temperature);
+      rho = conditionedRelationRelevancy(craster, cdev, rf_.model, rf_.shDegree, rf_.dataset.background, dec, fv, qp, role, terms,
+                                         ro.temperature);
     } else {
       rho = relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
     }
@@ -240,7 +247,8 @@ json ViewerSession::query(const Camera& cam, const json& r) {
       for (uint32_t k : in.gaussians) s += g[k];
       ranked.emplace_back(in.gaussians.empty() ? 0.0 : s / double(in.gaussians.size()), in.id);
     }
-    std::sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    std::sort(ranked.begin(), ranked.end(),
+              [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
     // The clicked instance: the graph instance of the Gaussian nearest the query point.
     int clicked = 0;
     float best = 1e30f;
@@ -292,13 +300,18 @@ json ViewerSession::graph() {
   for (const auto& in : graph_.instances) {
     json tags = json::array();
     for (const auto& [c, p] : in.tags) tags.push_back({{"class", c}, {"p", p}});
-    nodes.push_back({{"id", in.id}, {"label", in.label()}, {"tags", tags}, {"gaussians", in.gaussians.size()},
+    nodes.push_back({{"id", in.id},
+                     {"label", in.label()},
+                     {"tags", tags},
+                     {"gaussians", in.gaussians.size()},
                      {"centroid", {in.centroid.x, in.centroid.y, in.centroid.z}},
-                     {"box_min", {in.boxMin.x, in.boxMin.y, in.boxMin.z}}, {"box_max", {in.boxMax.x, in.boxMax.y, in.boxMax.z}}});
+                     {"box_min", {in.boxMin.x, in.boxMin.y, in.boxMin.z}},
+                     {"box_max", {in.boxMax.x, in.boxMax.y, in.boxMax.z}}});
   }
   json edges = json::array();
   for (const auto& pr : graph_.pairs)
-    for (const auto& [p, s] : graph_.edgesOf(pr)) edges.push_back({{"subject", pr.subject}, {"object", pr.object}, {"predicate", p}, {"score", s}});
+    for (const auto& [p, s] : graph_.edgesOf(pr))
+      edges.push_back({{"subject", pr.subject}, {"object", pr.object}, {"predicate", p}, {"score", s}});
   return json{{"nodes", nodes}, {"edges", edges}, {"threshold", setup_->go.edgeThreshold}, {"rule", setup_->edgeRuleUsed}};
 }
 
@@ -312,7 +325,8 @@ Image ViewerSession::tinted(const Camera& cam, const std::vector<int>& instances
   }
   std::vector<float> rgb;
   const std::vector<float> m = renderChannel(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, cam, mask, &rgb);
-  const std::vector<float> o = others.empty() ? std::vector<float>(m.size(), 0.0f) : renderChannel(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, cam, other, nullptr);
+  const std::vector<float> o = others.empty() ? std::vector<float>(m.size(), 0.0f)
+                                              : renderChannel(*ctx_, rf_.model, rf_.shDegree, rf_.dataset.background, cam, other, nullptr);
   return tintedAnswer(Image{cam.width, cam.height, 3, rgb}, m, o);
 }
 
@@ -322,7 +336,9 @@ json ViewerSession::highlight(const Camera& cam, int instance, bool jpeg) {
   if (instance < 1 || size_t(instance) > graph_.instances.size())
     throw BadRequest(404, "no instance " + std::to_string(instance) + " (the graph has " + std::to_string(graph_.instances.size()) + ")");
   const EncodedImage pic = encodeImage(tinted(cam, {instance}, {}), jpeg);
-  return json{{"instance", instance}, {"label", graph_.instances[size_t(instance) - 1].label()}, {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}};
+  return json{{"instance", instance},
+              {"label", graph_.instances[size_t(instance) - 1].label()},
+              {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}};
 }
 
 json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpeg) {
@@ -338,11 +354,20 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
   const EncodedImage pic = encodeImage(tinted(cam, r.kept, r.partnerInstances), jpeg);
   json kept = json::array();
   for (int id : r.kept) kept.push_back({{"instance", id}, {"label", graph_.instances[size_t(id) - 1].label()}});
-  return json{{"text", text}, {"subject", r.query.subject}, {"relation", r.query.predicateText}, {"object", r.query.object},
-              {"subject_class", r.subjectClass}, {"object_class", r.objectClass}, {"subject_match", r.subjectMatch}, {"object_match", r.objectMatch},
-              {"kept", kept}, {"object_instances", r.objectInstances}, {"partner_instances", r.partnerInstances},
+  return json{{"text", text},
+              {"subject", r.query.subject},
+              {"relation", r.query.predicateText},
+              {"object", r.query.object},
+              {"subject_class", r.subjectClass},
+              {"object_class", r.objectClass},
+              {"subject_match", r.subjectMatch},
+              {"object_match", r.objectMatch},
+              {"kept", kept},
+              {"object_instances", r.objectInstances},
+              {"partner_instances", r.partnerInstances},
               {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},
-              {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)}, {"ms", msSince(t0)}};
+              {"image", "data:" + pic.mime + ";base64," + base64Encode(pic.bytes)},
+              {"ms", msSince(t0)}};
 }
 
 std::vector<uint16_t> ViewerSession::instanceMap(const SessionView& v) const {
@@ -370,8 +395,9 @@ json ViewerSession::anchor(const json& r) {
     if (an.mark == id) {
       size_t pixels = 0;
       for (uint16_t m : inst) pixels += m == id;
-      return json{{"object", id}, {"name", want}, {"x", an.x}, {"y", an.y}, {"width", v.view.camera.width}, {"height", v.view.camera.height},
-                  {"pixels", pixels}};
+      return json{
+          {"object", id},    {"name", want}, {"x", an.x}, {"y", an.y}, {"width", v.view.camera.width}, {"height", v.view.camera.height},
+          {"pixels", pixels}};
     }
   throw BadRequest(404, "'" + want + "' is not visible in " + v.split + " view " + std::to_string(v.index));
 }

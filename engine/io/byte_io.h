@@ -25,11 +25,14 @@ class ByteReader {
   bool atEnd() const { return at_ >= end_; }
 
   // "WHERE: WHY (byte N)".
-  [[noreturn]] void fail(const std::string& why) const { throw std::runtime_error(where_ + ": " + why + " (byte " + std::to_string(at_) + ")"); }
+  [[noreturn]] void fail(const std::string& why) const {
+    throw std::runtime_error(where_ + ": " + why + " (byte " + std::to_string(at_) + ")");
+  }
 
   // n bytes into dst.
   void read(void* dst, size_t n, const std::string& field) {
-    if (n > remaining()) fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
+    if (n > remaining())
+      fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
     if (n) std::memcpy(dst, b_.data() + at_, n);
     at_ += n;
   }
@@ -44,7 +47,9 @@ class ByteReader {
   template <class T>
   std::vector<T> array(uint64_t n, const std::string& field) {
     static_assert(std::is_trivially_copyable_v<T>);
-    if (n > remaining() / sizeof(T)) fail("truncated in " + field + " (" + std::to_string(n) + " values claimed, room for " + std::to_string(remaining() / sizeof(T)) + ")");
+    if (n > remaining() / sizeof(T))
+      fail("truncated in " + field + " (" + std::to_string(n) + " values claimed, room for " + std::to_string(remaining() / sizeof(T)) +
+           ")");
     std::vector<T> v(static_cast<size_t>(n));
     read(v.data(), size_t(n) * sizeof(T), field);
     return v;
@@ -57,7 +62,8 @@ class ByteReader {
     read(dst, size_t(n) * sizeof(T), field);
   }
   std::string bytes(uint64_t n, const std::string& field) {
-    if (n > remaining()) fail("truncated in " + field + " (" + std::to_string(n) + " bytes claimed, " + std::to_string(remaining()) + " left)");
+    if (n > remaining())
+      fail("truncated in " + field + " (" + std::to_string(n) + " bytes claimed, " + std::to_string(remaining()) + " left)");
     std::string s = b_.substr(at_, size_t(n));
     at_ += size_t(n);
     return s;

@@ -21,9 +21,8 @@ constexpr uint32_t kBackgroundTag = 0x44474b42u;  // "BKGD"
 }  // namespace
 
 void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
-                     const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount,
-                     const std::string& objectiveState, const std::string& appearanceState, const std::vector<float>& filter3d,
-                     const std::string& backgroundState) {
+                     const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount, const std::string& objectiveState,
+                     const std::string& appearanceState, const std::vector<float>& filter3d, const std::string& backgroundState) {
   std::string out(kMagic, 8);
   auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
   auto putVec = [&](const std::vector<float>& v) {
@@ -88,12 +87,14 @@ Checkpoint readCheckpoint(const std::string& path) {
   if (st < 0) fail("negative step " + std::to_string(st));
   if (C > kMaxFeatureChannels) fail(std::to_string(C) + " feature channels (at most " + std::to_string(kMaxFeatureChannels) + ")");
   // Every Gaussian takes at least 3 + 3 + 4 + 1 + 3 floats in the parameters alone.
-  if (count > size / (14 * 4)) fail("a count of " + std::to_string(count) + " Gaussians does not fit in the file's " + std::to_string(size) + " bytes");
+  if (count > size / (14 * 4))
+    fail("a count of " + std::to_string(count) + " Gaussians does not fit in the file's " + std::to_string(size) + " bytes");
   c.step = st;
   c.model.featureChannels = C;
   c.model.count = size_t(count);
   for (int g = 0; g < kParamGroups; ++g)
-    getVec(c.model.data[size_t(g)], count * c.model.width(ParamGroup(g)), false, std::string("parameter '") + paramGroupName(ParamGroup(g)) + "'");
+    getVec(c.model.data[size_t(g)], count * c.model.width(ParamGroup(g)), false,
+           std::string("parameter '") + paramGroupName(ParamGroup(g)) + "'");
   for (int g = 0; g < kParamGroups; ++g)
     for (int k = 0; k < 2; ++k)
       getVec(c.moments[size_t(g)][size_t(k)], c.model.data[size_t(g)].size(), true,
@@ -109,7 +110,8 @@ Checkpoint readCheckpoint(const std::string& path) {
   if (!in.atEnd()) {  // checkpoints from before the feature fields end here
     uint64_t on;
     get(&on, 8, "the feature objective's length");
-    if (on > in.remaining()) fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(in.remaining()) + " follow");
+    if (on > in.remaining())
+      fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(in.remaining()) + " follow");
     c.objectiveState = in.bytes(on, "the feature objective's state");
   }
   while (!in.atEnd()) {

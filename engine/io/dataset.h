@@ -14,18 +14,18 @@ namespace splatrel {
 
 // How to read a dataset folder.
 struct DatasetOptions {
-  int downscale = 1;                    // integer image downscale
-  glm::vec3 background{1.0f};           // RGBA images are composited over this color
-  int testEvery = 8;                    // nerfstudio / COLMAP: every Nth image is held out (0 = none)
-  bool loadTestImages = true;           // false: test cameras only (render)
-  bool keepAlpha = false;               // keep RGBA images' alpha (View::alpha): a fit with random backgrounds
+  int downscale = 1;           // integer image downscale
+  glm::vec3 background{1.0f};  // RGBA images are composited over this color
+  int testEvery = 8;           // nerfstudio / COLMAP: every Nth image is held out (0 = none)
+  bool loadTestImages = true;  // false: test cameras only (render)
+  bool keepAlpha = false;      // keep RGBA images' alpha (View::alpha): a fit with random backgrounds
 };
 
 // One posed image.
 struct View {
   Camera camera;
   std::string imagePath;
-  Image rgb;  // composited RGB at the camera's resolution
+  Image rgb;                   // composited RGB at the camera's resolution
   std::vector<uint8_t> alpha;  // with DatasetOptions::keepAlpha and an image with alpha: its alpha (0..255); else empty
   bool alphaChannel = false;   // the image file has an alpha channel (RGBA, gray + alpha), kept or not
 };

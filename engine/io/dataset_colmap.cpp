@@ -31,11 +31,13 @@ struct ColmapImage {
   std::string name;
 };
 
-const char* kModelNames[] = {"SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV", "OPENCV_FISHEYE",
-                             "FULL_OPENCV", "FOV", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE"};
+const char* kModelNames[] = {
+    "SIMPLE_PINHOLE",        "PINHOLE",        "SIMPLE_RADIAL",     "RADIAL", "OPENCV", "OPENCV_FISHEYE", "FULL_OPENCV", "FOV",
+    "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE"};
 const int kModelParams[] = {3, 4, 4, 5, 8, 8, 12, 5, 4, 5, 12};
 
-template <class T> T readPod(std::ifstream& f, const std::string& file) {
+template <class T>
+T readPod(std::ifstream& f, const std::string& file) {
   T v;
   f.read(reinterpret_cast<char*>(&v), sizeof(T));
   if (!f) fail(file, "truncated binary file");
@@ -77,7 +79,8 @@ std::map<int, ColmapCamera> readCamerasTxt(const std::string& file) {
     std::istringstream s(line);
     int id;
     ColmapCamera c;
-    if (!(s >> id >> c.model >> c.width >> c.height)) fail(file, "line " + std::to_string(lineNo) + ": expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS");
+    if (!(s >> id >> c.model >> c.width >> c.height))
+      fail(file, "line " + std::to_string(lineNo) + ": expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS");
     double p;
     while (s >> p) c.params.push_back(p);
     out[id] = c;
@@ -152,7 +155,8 @@ void readPointsBin(const std::string& file, Dataset& ds) {
     uint8_t r = readPod<uint8_t>(f, file), g = readPod<uint8_t>(f, file), b = readPod<uint8_t>(f, file);
     readPod<double>(f, file);
     uint64_t track = readPod<uint64_t>(f, file);
-    if (track > size / 8) fail(file, "point " + std::to_string(id) + ": a track of " + std::to_string(track) + " entries, longer than the file");
+    if (track > size / 8)
+      fail(file, "point " + std::to_string(id) + ": a track of " + std::to_string(track) + " entries, longer than the file");
     f.seekg(std::streamoff(track * 8), std::ios::cur);
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
       fail(file, "point " + std::to_string(id) + " has a non-finite coordinate");
@@ -211,15 +215,44 @@ void loadColmap(const fs::path& root, const DatasetOptions& opt, Dataset& ds) {
     auto need = [&](size_t k) {
       if (p.size() < k) fail(camFile, "camera " + std::to_string(im.camera) + " (" + c.model + ") has too few parameters");
     };
-    if (c.model == "SIMPLE_PINHOLE") { need(3); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); }
-    else if (c.model == "PINHOLE") { need(4); cam.fx = float(p[0]); cam.fy = float(p[1]); cam.cx = float(p[2]); cam.cy = float(p[3]); }
-    else if (c.model == "SIMPLE_RADIAL") { need(4); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); d.k1 = p[3]; }
-    else if (c.model == "RADIAL") { need(5); cam.fx = cam.fy = float(p[0]); cam.cx = float(p[1]); cam.cy = float(p[2]); d.k1 = p[3]; d.k2 = p[4]; }
-    else if (c.model == "OPENCV") {
-      need(8); cam.fx = float(p[0]); cam.fy = float(p[1]); cam.cx = float(p[2]); cam.cy = float(p[3]);
-      d.k1 = p[4]; d.k2 = p[5]; d.p1 = p[6]; d.p2 = p[7];
+    if (c.model == "SIMPLE_PINHOLE") {
+      need(3);
+      cam.fx = cam.fy = float(p[0]);
+      cam.cx = float(p[1]);
+      cam.cy = float(p[2]);
+    } else if (c.model == "PINHOLE") {
+      need(4);
+      cam.fx = float(p[0]);
+      cam.fy = float(p[1]);
+      cam.cx = float(p[2]);
+      cam.cy = float(p[3]);
+    } else if (c.model == "SIMPLE_RADIAL") {
+      need(4);
+      cam.fx = cam.fy = float(p[0]);
+      cam.cx = float(p[1]);
+      cam.cy = float(p[2]);
+      d.k1 = p[3];
+    } else if (c.model == "RADIAL") {
+      need(5);
+      cam.fx = cam.fy = float(p[0]);
+      cam.cx = float(p[1]);
+      cam.cy = float(p[2]);
+      d.k1 = p[3];
+      d.k2 = p[4];
+    } else if (c.model == "OPENCV") {
+      need(8);
+      cam.fx = float(p[0]);
+      cam.fy = float(p[1]);
+      cam.cx = float(p[2]);
+      cam.cy = float(p[3]);
+      d.k1 = p[4];
+      d.k2 = p[5];
+      d.p1 = p[6];
+      d.p2 = p[7];
     } else {
-      fail(camFile, "camera model " + c.model + " is not supported (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV); undistort with colmap image_undistorter");
+      fail(camFile,
+           "camera model " + c.model +
+               " is not supported (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV); undistort with colmap image_undistorter");
     }
     if (!(cam.fx > 0 && cam.fy > 0 && std::isfinite(cam.fx) && std::isfinite(cam.fy) && std::isfinite(cam.cx) && std::isfinite(cam.cy) &&
           std::isfinite(d.k1) && std::isfinite(d.k2) && std::isfinite(d.p1) && std::isfinite(d.p2)))
@@ -243,8 +276,8 @@ void loadColmap(const fs::path& root, const DatasetOptions& opt, Dataset& ds) {
       fail(imgFile, "image " + im.name + ": " + e.what());
     }
     if (full.width != c.width || full.height != c.height)
-      fail(v.imagePath, "image is " + std::to_string(full.width) + "x" + std::to_string(full.height) + " but " + camFile +
-                            " says " + std::to_string(c.width) + "x" + std::to_string(c.height));
+      fail(v.imagePath, "image is " + std::to_string(full.width) + "x" + std::to_string(full.height) + " but " + camFile + " says " +
+                            std::to_string(c.width) + "x" + std::to_string(c.height));
     if (opt.downscale > 1) cam = cam.downscaled(opt.downscale);
     setViewImage(v, full, cam, d, opt);
     v.camera = cam;

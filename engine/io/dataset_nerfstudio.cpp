@@ -77,7 +77,8 @@ void readPointCloudPly(const std::string& path, Dataset& ds) {
         c[pr.name == "red" ? 0 : pr.name == "green" ? 1 : 2] = uint8_t(row[pr.offset]) / 255.0f;
       }
     }
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) fail(path, "vertex " + std::to_string(i) + " has a non-finite coordinate");
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+      fail(path, "vertex " + std::to_string(i) + " has a non-finite coordinate");
     ds.points.push_back(p);
     ds.pointColors.push_back(c);
   }

@@ -100,8 +100,7 @@ std::vector<uint16_t> loadPng16(const std::string& path, int* w, int* h, int* c)
   const auto& spec = in->spec();
   checkImageSize(path, spec);
   std::vector<uint16_t> v(size_t(spec.width) * spec.height * spec.nchannels);
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT16, v.data()))
-    throw std::runtime_error(path + ": cannot decode image");
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT16, v.data())) throw std::runtime_error(path + ": cannot decode image");
   *w = spec.width;
   *h = spec.height;
   *c = spec.nchannels;

@@ -42,7 +42,8 @@ uint64_t Header::offsetOf(const Element& e, const std::string& path) const {
                                "' has a list or an unknown property type (its length is not in the header)");
     const uint64_t row = before.rowBytes();
     if (row && before.count > (available - off) / row)
-      throw std::runtime_error(path + ": element '" + before.name + "' claims " + std::to_string(before.count) + " rows, more than the file holds");
+      throw std::runtime_error(path + ": element '" + before.name + "' claims " + std::to_string(before.count) +
+                               " rows, more than the file holds");
     off += before.count * row;
   }
   return off;

@@ -16,10 +16,10 @@ int scalarBytes(const std::string& type);
 
 struct Property {
   std::string name;
-  std::string type;   // the scalar type as written, or "list" (countType, itemType below)
+  std::string type;                 // the scalar type as written, or "list" (countType, itemType below)
   std::string countType, itemType;  // a list's
-  int bytes = 0;      // the scalar's size; 0 for a list or an unknown type
-  uint64_t offset = 0;  // bytes before it in its element's row (meaningful while every property before it has a size)
+  int bytes = 0;                    // the scalar's size; 0 for a list or an unknown type
+  uint64_t offset = 0;              // bytes before it in its element's row (meaningful while every property before it has a size)
 };
 
 struct Element {

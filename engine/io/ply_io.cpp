@@ -18,7 +18,9 @@ namespace splatrel {
 
 void writeGaussianPly(const std::string& path, const GaussianModel& m, int shDegree, const std::vector<PlyProperty>& extra) {
   for (const auto& e : extra)
-    if (e.values.size() != m.count) throw std::invalid_argument("writeGaussianPly: property " + e.name + " has " + std::to_string(e.values.size()) + " values for " + std::to_string(m.count) + " Gaussians");
+    if (e.values.size() != m.count)
+      throw std::invalid_argument("writeGaussianPly: property " + e.name + " has " + std::to_string(e.values.size()) + " values for " +
+                                  std::to_string(m.count) + " Gaussians");
   const int K = (shDegree + 1) * (shDegree + 1);
   const int rest = 3 * K - 3;
   std::ostringstream h;
@@ -106,16 +108,19 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   bool packed = header.find("chunk") != nullptr;
   for (const auto& p : props) packed = packed || p.name.rfind("packed_", 0) == 0;
   if (packed)
-    throw std::runtime_error(path + ": a compressed splat PLY ('chunk' element, packed_* properties, as SuperSplat and splat-transform "
-                                    "write .compressed.ply); convert it to a standard 3DGS PLY first (npx @playcanvas/splat-transform IN.compressed.ply OUT.ply)");
+    throw std::runtime_error(
+        path +
+        ": a compressed splat PLY ('chunk' element, packed_* properties, as SuperSplat and splat-transform "
+        "write .compressed.ply); convert it to a standard 3DGS PLY first (npx @playcanvas/splat-transform IN.compressed.ply OUT.ply)");
   if (header.format != "binary_little_endian") throw std::runtime_error(path + ": only binary_little_endian PLY is supported");
   std::map<std::string, size_t> col;  // a property's byte offset in its row
   for (const auto& p : props) {
-    if (p.bytes == 0) throw std::runtime_error(path + ": vertex property '" + p.name + "' has type '" + p.type + "' (not a fixed-size scalar)");
+    if (p.bytes == 0)
+      throw std::runtime_error(path + ": vertex property '" + p.name + "' has type '" + p.type + "' (not a fixed-size scalar)");
     col[p.name] = size_t(p.offset);
   }
-  static const std::vector<std::string> kRequired = {"x", "y", "z", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
-                                                     "rot_0", "rot_1", "rot_2", "rot_3"};
+  static const std::vector<std::string> kRequired = {"x",       "y",       "z",       "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
+                                                     "scale_0", "scale_1", "scale_2", "rot_0",  "rot_1",  "rot_2",  "rot_3"};
   auto required = [](const std::string& n) { return std::find(kRequired.begin(), kRequired.end(), n) != kRequired.end(); };
   // What is read must be float32; anything else (an int label, a uchar color) is skipped.
   for (const auto& p : props)
@@ -127,7 +132,8 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   while (col.count("f_rest_" + std::to_string(rest))) ++rest;
   int K = rest / 3 + 1;
   int deg = int(std::lround(std::sqrt(double(K)))) - 1;
-  if ((deg + 1) * (deg + 1) != K || deg > 3) throw std::runtime_error(path + ": f_rest count " + std::to_string(rest) + " is not 3((d+1)^2-1) for d <= 3");
+  if ((deg + 1) * (deg + 1) != K || deg > 3)
+    throw std::runtime_error(path + ": f_rest count " + std::to_string(rest) + " is not 3((d+1)^2-1) for d <= 3");
   uint32_t C = 0;
   while (col.count("feat_" + std::to_string(C))) ++C;
   // The vertex count against the bytes there are, before anything is allocated for it.
@@ -174,9 +180,7 @@ void writeSplatFile(const std::string& path, const GaussianModel& m) {
   std::iota(order.begin(), order.end(), 0);
   const auto& ls = m.group(ParamGroup::LogScales);
   const auto& op = m.group(ParamGroup::OpacityLogits);
-  auto importance = [&](size_t i) {
-    return std::exp(ls[3 * i] + ls[3 * i + 1] + ls[3 * i + 2]) / (1 + std::exp(-op[i]));
-  };
+  auto importance = [&](size_t i) { return std::exp(ls[3 * i] + ls[3 * i + 1] + ls[3 * i + 2]) / (1 + std::exp(-op[i])); };
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return importance(a) > importance(b); });
   std::string out(m.count * 32, '\0');
   for (size_t r = 0; r < m.count; ++r) {

@@ -15,12 +15,18 @@ double AdamOptimizer::lr(ParamGroup g, int step, bool shRest) const {
       double t = std::clamp(double(step) / double(total_), 0.0, 1.0);
       return extent_ * std::exp((1 - t) * std::log(lr_.meansInit) + t * std::log(lr_.meansFinal));
     }
-    case ParamGroup::LogScales: return lr_.scales;
-    case ParamGroup::Quats: return lr_.quats;
-    case ParamGroup::OpacityLogits: return lr_.opacity;
-    case ParamGroup::ShCoeffs: return shRest ? lr_.shRest : lr_.shDc;
-    case ParamGroup::Features: return lr_.features;
-    default: return 0;
+    case ParamGroup::LogScales:
+      return lr_.scales;
+    case ParamGroup::Quats:
+      return lr_.quats;
+    case ParamGroup::OpacityLogits:
+      return lr_.opacity;
+    case ParamGroup::ShCoeffs:
+      return shRest ? lr_.shRest : lr_.shDc;
+    case ParamGroup::Features:
+      return lr_.features;
+    default:
+      return 0;
   }
 }
 

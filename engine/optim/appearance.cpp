@@ -15,7 +15,9 @@ const float kIdentity[ViewAppearance::kParams] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 
 }
 
 ViewAppearance::ViewAppearance(size_t views, double lr, double identityWeight)
-    : params_(views, std::vector<float>(kIdentity, kIdentity + kParams)), adam_(views, VectorAdam(kParams)), lr_(lr),
+    : params_(views, std::vector<float>(kIdentity, kIdentity + kParams)),
+      adam_(views, VectorAdam(kParams)),
+      lr_(lr),
       identityWeight_(identityWeight) {}
 
 std::vector<float> ViewAppearance::apply(size_t view, const std::vector<float>& rgb) const {
@@ -108,7 +110,8 @@ void ViewAppearance::load(const std::string& b, const std::string& where) {
   ByteReader in(b, where);
   const uint64_t n = in.scalar<uint64_t>("the appearance state's view count");
   if (n != params_.size())
-    throw std::runtime_error(where + ": the appearance state has " + std::to_string(n) + " views, the run trains " + std::to_string(params_.size()));
+    throw std::runtime_error(where + ": the appearance state has " + std::to_string(n) + " views, the run trains " +
+                             std::to_string(params_.size()));
   const size_t per = kParams * 4 + 8 + 2 * kParams * 4;
   if (b.size() != 8 + n * per) throw std::runtime_error(where + ": the appearance state's length does not match its view count");
   for (size_t v = 0; v < params_.size(); ++v) {

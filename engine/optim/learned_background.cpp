@@ -32,7 +32,8 @@ std::string LearnedBackground::save() const {
 }
 
 void LearnedBackground::load(const std::string& b, const std::string& where) {
-  if (b.size() != 12 + 8 + 24) throw std::runtime_error(where + ": the learned background's state has " + std::to_string(b.size()) + " bytes, not 44");
+  if (b.size() != 12 + 8 + 24)
+    throw std::runtime_error(where + ": the learned background's state has " + std::to_string(b.size()) + " bytes, not 44");
   ByteReader in(b, where);
   const std::vector<float> rgb = in.array<float>(3, "the learned background color");
   for (float c : rgb)

@@ -269,8 +269,7 @@ std::string markdown(const Table<T>& table, const T& defaults = T{}) {
   for (const auto& o : table) {
     const std::string shown = o.isSwitch() ? "" : detail::show(o.get(defaults));
     const std::string def = o.repeatable ? "repeatable" : shown.empty() ? "" : "`" + cell(shown) + "`";
-    out += "| `" + cell(o.flag + (o.isSwitch() ? "" : " " + o.arg)) + "` | " + def + " | " +
-           cell(o.help) + " |\n";
+    out += "| `" + cell(o.flag + (o.isSwitch() ? "" : " " + o.arg)) + "` | " + def + " | " + cell(o.help) + " |\n";
   }
   return out;
 }

@@ -31,7 +31,10 @@ struct Camera {
     c.width = (width + factor - 1) / factor;
     c.height = (height + factor - 1) / factor;
     float sx = float(c.width) / float(width), sy = float(c.height) / float(height);
-    c.fx *= sx; c.cx *= sx; c.fy *= sy; c.cy *= sy;
+    c.fx *= sx;
+    c.cx *= sx;
+    c.fy *= sy;
+    c.cy *= sy;
     return c;
   }
 };

@@ -12,13 +12,20 @@ const char* paramGroupName(ParamGroup g) {
 
 size_t GaussianModel::width(ParamGroup g) const {
   switch (g) {
-    case ParamGroup::Means: return 3;
-    case ParamGroup::LogScales: return 3;
-    case ParamGroup::Quats: return 4;
-    case ParamGroup::OpacityLogits: return 1;
-    case ParamGroup::ShCoeffs: return kShSlots * 3;
-    case ParamGroup::Features: return featureChannels;
-    default: return 0;
+    case ParamGroup::Means:
+      return 3;
+    case ParamGroup::LogScales:
+      return 3;
+    case ParamGroup::Quats:
+      return 4;
+    case ParamGroup::OpacityLogits:
+      return 1;
+    case ParamGroup::ShCoeffs:
+      return kShSlots * 3;
+    case ParamGroup::Features:
+      return featureChannels;
+    default:
+      return 0;
   }
 }
 
@@ -56,8 +63,8 @@ void GaussianModel::checkFinite(const std::string& what) const {
     size_t w = width(ParamGroup(g));
     for (size_t k = 0; k < v.size(); ++k)
       if (!std::isfinite(v[k]))
-        throw std::runtime_error(what + ": parameter '" + paramGroupName(ParamGroup(g)) + "' of Gaussian " +
-                                 std::to_string(w ? k / w : 0) + " is not finite (" + std::to_string(v[k]) + ")");
+        throw std::runtime_error(what + ": parameter '" + paramGroupName(ParamGroup(g)) + "' of Gaussian " + std::to_string(w ? k / w : 0) +
+                                 " is not finite (" + std::to_string(v[k]) + ")");
   }
 }
 

@@ -41,9 +41,13 @@ struct GaussianModel {
 
 // The opacity activation (the model stores logits) and its inverse.
 template <typename T>
-T sigmoid(T logit) { return T(1) / (T(1) + std::exp(-logit)); }
+T sigmoid(T logit) {
+  return T(1) / (T(1) + std::exp(-logit));
+}
 template <typename T>
-T logit(T p) { return std::log(p / (T(1) - p)); }
+T logit(T p) {
+  return std::log(p / (T(1) - p));
+}
 
 // The rotation of an unnormalized quaternion (w, x, y, z) as stored in the model (column-major glm).
 inline glm::mat3 rotationOfQuat(const float* q) {

@@ -20,13 +20,14 @@ GpuScan::GpuScan(VulkanContext& ctx)
 
 void GpuScan::record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const {
   const gpu::ScanArgs a{n, gather ? 1u : 0u};
-  seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &in}, {gpu::SCAN_GATHER, &(gather ? *gather : noGather_)},
-                                   {gpu::SCAN_OUT, &out}}),
-               a, 1);
+  seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &in}, {gpu::SCAN_GATHER, &(gather ? *gather : noGather_)}, {gpu::SCAN_OUT, &out}}), a, 1);
 }
 
 GpuRadixSort::GpuRadixSort(VulkanContext& ctx, const GpuScan& scan, uint32_t threads)
-    : scan_(&scan), threads_(threads), blockHist_(ctx, "radix_hist"), blockOffsets_(ctx, "radix_offsets"),
+    : scan_(&scan),
+      threads_(threads),
+      blockHist_(ctx, "radix_hist"),
+      blockOffsets_(ctx, "radix_offsets"),
       threadOffsets_(ctx, "radix_thread_offsets") {
   if (threads < 1 || threads > 256 || (threads & (threads - 1)) != 0)
     throw std::invalid_argument("radix sort: " + std::to_string(threads) + " invocations per block (a power of two up to 256)");
@@ -47,8 +48,8 @@ void GpuRadixSort::reserve(size_t keys) {
   threadOffsets_.reserve(bins * blocks * threads_ * 4);
 }
 
-bool GpuRadixSort::record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB,
-                          uint32_t n, uint32_t base, uint32_t top) {
+bool GpuRadixSort::record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB, uint32_t n,
+                          uint32_t base, uint32_t top) {
   const uint32_t bits = std::max(1u, uint32_t(32 - __builtin_clz(std::max(1u, top))));  // bits of 0..top
   const uint32_t digit = digitBits(bits);
   const uint32_t passCount = passes(bits, digit);  // at least one: it writes the permutation
@@ -65,7 +66,8 @@ bool GpuRadixSort::record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& val
                  a, nblocks);
     scan_->record(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
     // vals_in is not read in the first pass (identity).
-    seq.dispatch(Bindings(*scatter_[digit - 4], {{gpu::RADIX_SCATTER_KEYS_IN, kin}, {gpu::RADIX_SCATTER_VALS_IN, vin},
+    seq.dispatch(Bindings(*scatter_[digit - 4], {{gpu::RADIX_SCATTER_KEYS_IN, kin},
+                                                 {gpu::RADIX_SCATTER_VALS_IN, vin},
                                                  {gpu::RADIX_SCATTER_BLOCK_OFFSETS, &blockOffsets_},
                                                  {gpu::RADIX_SCATTER_THREAD_OFFSETS, &threadOffsets_},
                                                  {gpu::RADIX_SCATTER_KEYS_OUT, kout},

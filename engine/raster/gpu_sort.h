@@ -36,8 +36,8 @@ class GpuRadixSort {
   // Records a stable sort of `n` keys by min(key - base, top), with the permutation (each key's original index) as
   // values: valsA is not read. keysB and valsB must hold n values. Returns true when the result is in the B buffers
   // (an odd pass count).
-  bool record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB, uint32_t n,
-              uint32_t base, uint32_t top);
+  bool record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB, uint32_t n, uint32_t base,
+              uint32_t top);
   uint32_t threads() const { return threads_; }
   size_t workBytes() const;
 

@@ -14,24 +14,27 @@ using namespace gpu;
 
 KernelLayout projectFwd() {
   return KernelLayout("project_fwd", PROJECT_FWD_BINDINGS, kCamera)
-      .texels({{PROJECT_FWD_MEANS, kFloat}, {PROJECT_FWD_LOG_SCALES, kFloat}, {PROJECT_FWD_QUATS, kVec4},
-                {PROJECT_FWD_OPACITY, kFloat}, {PROJECT_FWD_SH, kVec4}});
+      .texels({{PROJECT_FWD_MEANS, kFloat},
+               {PROJECT_FWD_LOG_SCALES, kFloat},
+               {PROJECT_FWD_QUATS, kVec4},
+               {PROJECT_FWD_OPACITY, kFloat},
+               {PROJECT_FWD_SH, kVec4}});
 }
 
 KernelLayout radixCount() {
-  return KernelLayout("radix_count", RADIX_COUNT_BINDINGS, sizeof(RadixArgs))
-      .texels({{RADIX_COUNT_KEYS, kUint}});
+  return KernelLayout("radix_count", RADIX_COUNT_BINDINGS, sizeof(RadixArgs)).texels({{RADIX_COUNT_KEYS, kUint}});
 }
 
 KernelLayout radixScatter() {
   return KernelLayout("radix_scatter", RADIX_SCATTER_BINDINGS, sizeof(RadixArgs))
-      .texels({{RADIX_SCATTER_KEYS_IN, kUint}, {RADIX_SCATTER_VALS_IN, kUint}, {RADIX_SCATTER_BLOCK_OFFSETS, kUint},
-                {RADIX_SCATTER_THREAD_OFFSETS, kUint}});
+      .texels({{RADIX_SCATTER_KEYS_IN, kUint},
+               {RADIX_SCATTER_VALS_IN, kUint},
+               {RADIX_SCATTER_BLOCK_OFFSETS, kUint},
+               {RADIX_SCATTER_THREAD_OFFSETS, kUint}});
 }
 
 KernelLayout scanExclusive() {
-  return KernelLayout("scan_exclusive", SCAN_BINDINGS, sizeof(ScanArgs))
-      .texels({{SCAN_IN, kUint}, {SCAN_GATHER, kUint}});
+  return KernelLayout("scan_exclusive", SCAN_BINDINGS, sizeof(ScanArgs)).texels({{SCAN_IN, kUint}, {SCAN_GATHER, kUint}});
 }
 
 KernelLayout emitIntersections() {
@@ -40,8 +43,7 @@ KernelLayout emitIntersections() {
 }
 
 KernelLayout countTileKeys() {
-  return KernelLayout("count_tile_keys", COUNT_TILES_BINDINGS, sizeof(TileKeyArgs))
-      .texels({{COUNT_TILES_KEYS, kUint}});
+  return KernelLayout("count_tile_keys", COUNT_TILES_BINDINGS, sizeof(TileKeyArgs)).texels({{COUNT_TILES_KEYS, kUint}});
 }
 
 KernelLayout scatterTileKeys() {
@@ -55,8 +57,7 @@ KernelLayout tileRangesFromOffsets() {
 }
 
 KernelLayout tileRanges() {
-  return KernelLayout("tile_ranges", TILE_RANGES_BINDINGS, sizeof(TileRangeArgs))
-      .texels({{TILE_RANGES_KEYS, kUint}});
+  return KernelLayout("tile_ranges", TILE_RANGES_BINDINGS, sizeof(TileRangeArgs)).texels({{TILE_RANGES_KEYS, kUint}});
 }
 
 // The tile kernels do not read the tile list: its binding stays in the layout (a storage buffer) so that every
@@ -65,17 +66,27 @@ KernelLayout rasterizeFwd() { return KernelLayout("rasterize_fwd", RASTER_FWD_BI
 
 KernelLayout rasterizeFwdSubgroup(bool vec4Features) {
   return KernelLayout("rasterize_fwd_subgroup", RASTER_FWD_BINDINGS, kCamera)
-      .texels({{RASTER_FWD_SPLATS, kVec4}, {RASTER_FWD_FEATURES, vec4Features ? kVec4 : kFloat}, {RASTER_FWD_SORTED_INDEX, kUint}, {RASTER_FWD_ISECT_GAUSS, kUint},
-                {RASTER_FWD_TILE_LIST, kUint}});
+      .texels({{RASTER_FWD_SPLATS, kVec4},
+               {RASTER_FWD_FEATURES, vec4Features ? kVec4 : kFloat},
+               {RASTER_FWD_SORTED_INDEX, kUint},
+               {RASTER_FWD_ISECT_GAUSS, kUint},
+               {RASTER_FWD_TILE_LIST, kUint}});
 }
 
 KernelLayout rasterizeBwd() { return KernelLayout("rasterize_bwd", RASTER_BWD_BINDINGS, kCamera); }
 
 KernelLayout rasterizeBwdSubgroup(bool vec4Features) {
   return KernelLayout("rasterize_bwd_subgroup", RASTER_BWD_BINDINGS, kCamera)
-      .texels({{RASTER_BWD_SPLATS, kVec4}, {RASTER_BWD_FEATURES, vec4Features ? kVec4 : kFloat}, {RASTER_BWD_SORTED_INDEX, kUint}, {RASTER_BWD_ISECT_GAUSS, kUint},
-                {RASTER_BWD_OUT_RGBT, kVec4}, {RASTER_BWD_OUT_COUNT, kUint}, {RASTER_BWD_GRAD_RGBA, kVec4},
-                {RASTER_BWD_GRAD_DEPTH, kFloat}, {RASTER_BWD_GRAD_FEATURES, kFloat}, {RASTER_BWD_TILE_LIST, kUint}});
+      .texels({{RASTER_BWD_SPLATS, kVec4},
+               {RASTER_BWD_FEATURES, vec4Features ? kVec4 : kFloat},
+               {RASTER_BWD_SORTED_INDEX, kUint},
+               {RASTER_BWD_ISECT_GAUSS, kUint},
+               {RASTER_BWD_OUT_RGBT, kVec4},
+               {RASTER_BWD_OUT_COUNT, kUint},
+               {RASTER_BWD_GRAD_RGBA, kVec4},
+               {RASTER_BWD_GRAD_DEPTH, kFloat},
+               {RASTER_BWD_GRAD_FEATURES, kFloat},
+               {RASTER_BWD_TILE_LIST, kUint}});
 }
 
 KernelLayout accumulateGrads() {
@@ -85,9 +96,13 @@ KernelLayout accumulateGrads() {
 
 KernelLayout projectBwd() {
   return KernelLayout("project_bwd", PROJECT_BWD_BINDINGS, kCamera)
-      .texels({{PROJECT_BWD_MEANS, kFloat}, {PROJECT_BWD_LOG_SCALES, kFloat}, {PROJECT_BWD_QUATS, kVec4},
-                {PROJECT_BWD_OPACITY, kFloat}, {PROJECT_BWD_SH, kVec4}, {PROJECT_BWD_TILE_COUNTS, kUint},
-                {PROJECT_BWD_GRAD2D, kVec4}});
+      .texels({{PROJECT_BWD_MEANS, kFloat},
+               {PROJECT_BWD_LOG_SCALES, kFloat},
+               {PROJECT_BWD_QUATS, kVec4},
+               {PROJECT_BWD_OPACITY, kFloat},
+               {PROJECT_BWD_SH, kVec4},
+               {PROJECT_BWD_TILE_COUNTS, kUint},
+               {PROJECT_BWD_GRAD2D, kVec4}});
 }
 
 KernelLayout fmaPeak() { return KernelLayout("fma_peak", FMA_PEAK_BINDINGS, sizeof(FmaArgs)); }

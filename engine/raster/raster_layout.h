@@ -75,28 +75,28 @@ struct Splat2D {
 };
 
 // Push constants of the kernels without the camera.
-struct ScanArgs {      // scan_exclusive
+struct ScanArgs {  // scan_exclusive
   uint n;
-  uint gather;         // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order)
+  uint gather;  // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order)
 };
-struct TileKeyArgs {   // count_tile_keys, scatter_tile_keys
+struct TileKeyArgs {  // count_tile_keys, scatter_tile_keys
   uint keys;
-  uint blocks;         // COUNTING_SORT_BLOCK keys each
-  uint bins;           // tile ids, the guard id past the grid included
+  uint blocks;  // COUNTING_SORT_BLOCK keys each
+  uint bins;    // tile ids, the guard id past the grid included
 };
-struct TileRangeArgs { // tile_ranges
+struct TileRangeArgs {  // tile_ranges
   uint intersections;
 };
 struct OffsetRangeArgs {  // tile_ranges_from_offsets
   uint bins;
   uint blocks;
 };
-struct AccumulateArgs {   // accumulate_grads
+struct AccumulateArgs {  // accumulate_grads
   uint gaussians;
-  uint recordFloats;   // gradStride(C)
-  uint blocks;         // gradient slots per intersection
+  uint recordFloats;  // gradStride(C)
+  uint blocks;        // gradient slots per intersection
 };
-struct FmaArgs {       // fma_peak
+struct FmaArgs {  // fma_peak
   uint iterations;
 };
 
@@ -116,18 +116,18 @@ struct RadixArgs {
 // Named bindings (descriptor set 0) of every kernel, used by its shader and by the host's kernel descriptions
 // (engine/raster/raster_kernels.cpp), which give each binding its descriptor type. *_BINDINGS: the count.
 // project_fwd.comp
-SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3,
-              PROJECT_FWD_SH = 4, PROJECT_FWD_SPLATS = 5, PROJECT_FWD_RECTS = 6, PROJECT_FWD_TILE_COUNTS = 7,
-              PROJECT_FWD_DEPTH_KEYS = 8, PROJECT_FWD_SMALL_TILE_COUNTS = 9, PROJECT_FWD_TOTALS = 10, PROJECT_FWD_BINDINGS = 11;
+SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3, PROJECT_FWD_SH = 4,
+              PROJECT_FWD_SPLATS = 5, PROJECT_FWD_RECTS = 6, PROJECT_FWD_TILE_COUNTS = 7, PROJECT_FWD_DEPTH_KEYS = 8,
+              PROJECT_FWD_SMALL_TILE_COUNTS = 9, PROJECT_FWD_TOTALS = 10, PROJECT_FWD_BINDINGS = 11;
 // radix_count.comp, radix_scatter.comp
 SR_CONST uint RADIX_COUNT_KEYS = 0, RADIX_COUNT_BLOCK_HIST = 1, RADIX_COUNT_THREAD_OFFSETS = 2, RADIX_COUNT_BINDINGS = 3;
-SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTER_BLOCK_OFFSETS = 2,
-              RADIX_SCATTER_THREAD_OFFSETS = 3, RADIX_SCATTER_KEYS_OUT = 4, RADIX_SCATTER_VALS_OUT = 5, RADIX_SCATTER_BINDINGS = 6;
+SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTER_BLOCK_OFFSETS = 2, RADIX_SCATTER_THREAD_OFFSETS = 3,
+              RADIX_SCATTER_KEYS_OUT = 4, RADIX_SCATTER_VALS_OUT = 5, RADIX_SCATTER_BINDINGS = 6;
 // scan_exclusive.comp
 SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_OUT = 2, SCAN_BINDINGS = 3;
 // emit_intersections.comp
-SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_TILE = 3, EMIT_ISECT_GAUSS = 4,
-              EMIT_SPLATS = 5, EMIT_BINDINGS = 6;
+SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_TILE = 3, EMIT_ISECT_GAUSS = 4, EMIT_SPLATS = 5,
+              EMIT_BINDINGS = 6;
 // count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
 SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
 SR_CONST uint SCATTER_TILES_KEYS = 0, SCATTER_TILES_BLOCK_OFFSETS = 1, SCATTER_TILES_ORDER = 2, SCATTER_TILES_BINDINGS = 3;
@@ -148,13 +148,12 @@ SR_CONST uint RASTER_BWD_SPLATS = RASTER_LIST_SPLATS, RASTER_BWD_FEATURES = RAST
               RASTER_BWD_GRAD_DEPTH = 8, RASTER_BWD_GRAD_FEATURES = 9, RASTER_BWD_SLOTS = 10, RASTER_BWD_TILE_LIST = 11,
               RASTER_BWD_BINDINGS = 12;
 // accumulate_grads.comp
-SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3,
-              ACCUMULATE_BINDINGS = 4;
+SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3, ACCUMULATE_BINDINGS = 4;
 // project_bwd.comp
-SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3,
-              PROJECT_BWD_SH = 4, PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7,
-              PROJECT_BWD_GRAD_LOG_SCALES = 8, PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10,
-              PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12, PROJECT_BWD_BINDINGS = 13;
+SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3, PROJECT_BWD_SH = 4,
+              PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7, PROJECT_BWD_GRAD_LOG_SCALES = 8,
+              PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10, PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12,
+              PROJECT_BWD_BINDINGS = 13;
 // fma_peak.comp
 SR_CONST uint FMA_PEAK_OUT = 0, FMA_PEAK_BINDINGS = 1;
 

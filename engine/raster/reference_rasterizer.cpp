@@ -34,10 +34,13 @@ RefSplat referenceProject(const Camera& cam, const ReferenceParams& p, size_t g,
   s.depth = pc.z;
   double w = qv[4 * g], qx = qv[4 * g + 1], qy = qv[4 * g + 2], qz = qv[4 * g + 3];
   double n = std::sqrt(w * w + qx * qx + qy * qy + qz * qz);
-  w /= n; qx /= n; qy /= n; qz /= n;
-  glm::dmat3 R(1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz), 2 * (qx * qz - w * qy),
-               2 * (qx * qy - w * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + w * qx),
-               2 * (qx * qz + w * qy), 2 * (qy * qz - w * qx), 1 - 2 * (qx * qx + qy * qy));
+  w /= n;
+  qx /= n;
+  qy /= n;
+  qz /= n;
+  glm::dmat3 R(1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz), 2 * (qx * qz - w * qy), 2 * (qx * qy - w * qz),
+               1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + w * qx), 2 * (qx * qz + w * qy), 2 * (qy * qz - w * qx),
+               1 - 2 * (qx * qx + qy * qy));
   glm::dvec3 sc(std::exp(ls[3 * g]), std::exp(ls[3 * g + 1]), std::exp(ls[3 * g + 2]));
   glm::dmat3 M(R[0] * sc.x, R[1] * sc.y, R[2] * sc.z);
   glm::dmat3 Sigma = M * glm::transpose(M);
@@ -54,7 +57,9 @@ RefSplat referenceProject(const Camera& cam, const ReferenceParams& p, size_t g,
   double det = a * c - b * b;
   if (!(det > 0)) return s;
   s.cov = glm::dvec3(a, b, c);
-  s.A = c / det; s.B = -b / det; s.C = a / det;
+  s.A = c / det;
+  s.B = -b / det;
+  s.C = a / det;
   s.x = fx * pc.x / z + cam.cx;
   s.y = fy * pc.y / z + cam.cy;
   double mid = 0.5 * (a + c);

@@ -30,7 +30,7 @@ struct ReferenceImage {
 struct RefSplat {
   bool visible = false;
   double x = 0, y = 0, depth = 0, opacity = 0, A = 0, B = 0, C = 0;  // mean (pixels), view depth, conic A, B, C
-  glm::dvec3 cov{0.0};    // the 2D covariance a, b, c (low-pass included) the conic inverts
+  glm::dvec3 cov{0.0};                                               // the 2D covariance a, b, c (low-pass included) the conic inverts
   double sigmaRadius = 0;  // 3 sqrt(largest eigenvalue of cov), before the ceil of the 3-sigma radius
   glm::dvec3 rgb{0.0};
   double extX = 0, extY = 0;  // support box half-extents (pixels)

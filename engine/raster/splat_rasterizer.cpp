@@ -13,7 +13,7 @@
 namespace splatrel {
 
 namespace {
-constexpr uint32_t kProjectGroup = 128;   // local_size_x of the per-Gaussian kernels
+constexpr uint32_t kProjectGroup = 128;  // local_size_x of the per-Gaussian kernels
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
 // Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Each block re-walks the tile's
@@ -43,8 +43,7 @@ uint32_t pow2Floor(uint32_t v) {
 }  // namespace
 
 GaussianDeviceArrays::GaussianDeviceArrays(VulkanContext& ctx, const std::string& prefix) {
-  for (int g = 0; g < kParamGroups; ++g)
-    buf[g] = std::make_unique<GpuBuffer>(ctx, prefix + paramGroupName(ParamGroup(g)));
+  for (int g = 0; g < kParamGroups; ++g) buf[g] = std::make_unique<GpuBuffer>(ctx, prefix + paramGroupName(ParamGroup(g)));
 }
 
 void GaussianDeviceArrays::upload(const GaussianModel& m) {
@@ -68,15 +67,32 @@ bool SplatRasterizer::subgroupKernelsSupported(const VulkanContext& ctx) {
 
 SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels, bool featuresToGeometry,
                                  const RasterOptions& options)
-    : ctx_(&ctx), C_(featureChannels), featuresToGeometry_(featuresToGeometry),
-      splats_(ctx, "splats"), rects_(ctx, "rects"), tileCounts_(ctx, "tile_counts"),
-      tileCountsSmall_(ctx, "tile_counts_8"), totals_(ctx, "isect_totals"),
-      depthKeys_(ctx, "depth_keys"), ids_(ctx, "ids"), depthKeysB_(ctx, "depth_keys_b"), idsB_(ctx, "ids_b"),
+    : ctx_(&ctx),
+      C_(featureChannels),
+      featuresToGeometry_(featuresToGeometry),
+      splats_(ctx, "splats"),
+      rects_(ctx, "rects"),
+      tileCounts_(ctx, "tile_counts"),
+      tileCountsSmall_(ctx, "tile_counts_8"),
+      totals_(ctx, "isect_totals"),
+      depthKeys_(ctx, "depth_keys"),
+      ids_(ctx, "ids"),
+      depthKeysB_(ctx, "depth_keys_b"),
+      idsB_(ctx, "ids_b"),
       offsets_(ctx, "offsets"),
-      outRgbT_(ctx, "out_rgbt"), outDepth_(ctx, "out_depth"), outFeat_(ctx, "out_features"), outCount_(ctx, "out_count"),
-      gradRgba_(ctx, "grad_rgba"), gradDepth_(ctx, "grad_depth"), gradFeat_(ctx, "grad_features"),
-      slots_(ctx, "grad_slots"), grad2d_(ctx, "grad2d"), rgbGrad_(ctx, "grad_rgb"), dummy_(ctx, "dummy"),
-      regionTiles_(ctx, "region_tiles"), colorTiles_(ctx, "color_tiles") {
+      outRgbT_(ctx, "out_rgbt"),
+      outDepth_(ctx, "out_depth"),
+      outFeat_(ctx, "out_features"),
+      outCount_(ctx, "out_count"),
+      gradRgba_(ctx, "grad_rgba"),
+      gradDepth_(ctx, "grad_depth"),
+      gradFeat_(ctx, "grad_features"),
+      slots_(ctx, "grad_slots"),
+      grad2d_(ctx, "grad2d"),
+      rgbGrad_(ctx, "grad_rgb"),
+      dummy_(ctx, "dummy"),
+      regionTiles_(ctx, "region_tiles"),
+      colorTiles_(ctx, "color_tiles") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
   // CPU drivers get the subgroup kernels where their SIMD width tiles a 16-pixel row (why: docs/architecture.md,
   // "What a load costs on llvmpipe").
@@ -124,7 +140,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   project_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectFwd());
   uint32_t radixThreads = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
-  if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0) radixThreads = v;  // tests: the GPU layout on lavapipe
+  if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0)
+    radixThreads = v;  // tests: the GPU layout on lavapipe
   scan_ = std::make_unique<GpuScan>(ctx);
   radix_ = std::make_unique<GpuRadixSort>(ctx, *scan_, radixThreads);
   binning_ = std::make_unique<TileBinning>(ctx, countingTiles);
@@ -133,7 +150,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   rows(options.forwardRows, fwdRows_);
   rows(options.backwardRows, bwdRows_);
   // Tile kernels where a pass does not run the subgroup ones; those are built per binning on first use.
-  if (!subgroupFwd_) rasterFwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::rasterizeFwd(), std::vector<uint32_t>{C_, fwdBatch_});
+  if (!subgroupFwd_)
+    rasterFwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::rasterizeFwd(), std::vector<uint32_t>{C_, fwdBatch_});
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::accumulateGrads());
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectBwd());
@@ -143,8 +161,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
 
 SplatRasterizer::~SplatRasterizer() = default;
 
-std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, uint32_t rows,
-                                                               uint32_t cols, uint32_t tile, uint32_t featC, bool tileList) const {
+std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, uint32_t rows, uint32_t cols, uint32_t tile, uint32_t featC,
+                                                               bool tileList) const {
   // Features: vec4 texels where C is a multiple of 4 (FEAT_VEC4 in the shaders), the dummy buffer's float texel at C = 0.
   const bool vec4Features = featC > 0 && featC % 4 == 0;
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
@@ -156,8 +174,9 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, ui
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
-  return std::make_unique<ComputeKernel>(*ctx_, raster_kernels::rasterizeBwd(),
-                                         std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u, absMean2d_ ? 1u : 0u});
+  return std::make_unique<ComputeKernel>(
+      *ctx_, raster_kernels::rasterizeBwd(),
+      std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u, absMean2d_ ? 1u : 0u});
 }
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {
@@ -194,8 +213,10 @@ void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
 
 // The forward and the backward rasterize kernels read the tile lists at the same bindings (RASTER_LIST_*).
 Bindings SplatRasterizer::listInputs(const ComputeKernel& k, const GpuBuffer& features) const {
-  return Bindings(k, {{gpu::RASTER_LIST_SPLATS, &splats_}, {gpu::RASTER_LIST_FEATURES, &features},
-                      {gpu::RASTER_LIST_SORTED_INDEX, &binning_->sortedIndex()}, {gpu::RASTER_LIST_ISECT_GAUSS, &binning_->isectGauss()},
+  return Bindings(k, {{gpu::RASTER_LIST_SPLATS, &splats_},
+                      {gpu::RASTER_LIST_FEATURES, &features},
+                      {gpu::RASTER_LIST_SORTED_INDEX, &binning_->sortedIndex()},
+                      {gpu::RASTER_LIST_ISECT_GAUSS, &binning_->isectGauss()},
                       {gpu::RASTER_LIST_RANGES, &binning_->ranges()}});
 }
 
@@ -220,14 +241,14 @@ size_t SplatRasterizer::slotBytes(size_t intersections, uint32_t blocks) const {
   return std::max<size_t>(1, intersections) * blocks * gpu::gradStride(C_) * 4;
 }
 
-void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree,
-                              const glm::vec3& background, const std::vector<uint8_t>* featureRegions) {
+void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& params, size_t n, int shDegree, const glm::vec3& background,
+                              const std::vector<uint8_t>* featureRegions) {
   if (cam.width <= 0 || cam.height <= 0) throw std::runtime_error("camera '" + cam.name + "' has no size");
   if (shDegree < 0 || shDegree > 3) throw std::runtime_error("SH degree must be 0..3");
   const glm::uvec2 grid = regionGrid(cam.width, cam.height);
   if (featureRegions && featureRegions->size() != size_t(grid.x) * grid.y)
-    throw std::runtime_error("forward: " + std::to_string(featureRegions->size()) + " feature regions for a " +
-                             std::to_string(grid.x) + " x " + std::to_string(grid.y) + " grid");
+    throw std::runtime_error("forward: " + std::to_string(featureRegions->size()) + " feature regions for a " + std::to_string(grid.x) +
+                             " x " + std::to_string(grid.y) + " grid");
   cam_ = cam;
   n_ = n;
   shDegree_ = shDegree;
@@ -270,7 +291,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
                                       {gpu::PROJECT_FWD_QUATS, &params[ParamGroup::Quats]},
                                       {gpu::PROJECT_FWD_OPACITY, &params[ParamGroup::OpacityLogits]},
                                       {gpu::PROJECT_FWD_SH, &params[ParamGroup::ShCoeffs]},
-                                      {gpu::PROJECT_FWD_SPLATS, &splats_}, {gpu::PROJECT_FWD_RECTS, &rects_},
+                                      {gpu::PROJECT_FWD_SPLATS, &splats_},
+                                      {gpu::PROJECT_FWD_RECTS, &rects_},
                                       {gpu::PROJECT_FWD_TILE_COUNTS, &tileCounts_},
                                       {gpu::PROJECT_FWD_DEPTH_KEYS, &depthKeys_},
                                       {gpu::PROJECT_FWD_SMALL_TILE_COUNTS, &tileCountsSmall_},
@@ -345,8 +367,10 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   dispatchRasterize(sk ? *sk->fwd : *rasterFwd_, sk ? sk->regionFwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
                     [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
                       return listInputs(k, features)
-                          .set({{gpu::RASTER_FWD_OUT_RGBT, &outRgbT_}, {gpu::RASTER_FWD_OUT_DEPTH, &outDepth_},
-                                {gpu::RASTER_FWD_OUT_FEATURES, &outFeat_}, {gpu::RASTER_FWD_OUT_COUNT, &outCount_},
+                          .set({{gpu::RASTER_FWD_OUT_RGBT, &outRgbT_},
+                                {gpu::RASTER_FWD_OUT_DEPTH, &outDepth_},
+                                {gpu::RASTER_FWD_OUT_FEATURES, &outFeat_},
+                                {gpu::RASTER_FWD_OUT_COUNT, &outCount_},
                                 {gpu::RASTER_FWD_TILE_LIST, &list}});
                     });
   seq_->mark("rasterize_fwd");
@@ -357,8 +381,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
 void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGrads& pg, GaussianDeviceArrays& grads) {
   if (pg.rgba.size() != pixels_ * 4) throw std::runtime_error("backward: rgba gradient has the wrong size");
   if (!pg.depth.empty() && pg.depth.size() != pixels_) throw std::runtime_error("backward: depth gradient has the wrong size");
-  if (!pg.features.empty() && pg.features.size() != pixels_ * C_)
-    throw std::runtime_error("backward: feature gradient has the wrong size");
+  if (!pg.features.empty() && pg.features.size() != pixels_ * C_) throw std::runtime_error("backward: feature gradient has the wrong size");
   const uint32_t V = gpu::gradStride(C_);  // floats per record
   gradRgba_.upload(pg.rgba.data(), pg.rgba.size() * 4);
   if (pg.depth.empty()) {
@@ -406,15 +429,19 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   dispatchRasterize(*bwd, subgroupBwd_ ? subgroupKernels(binTile_).regionBwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
                     [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
                       return listInputs(k, features)
-                          .set({{gpu::RASTER_BWD_OUT_RGBT, &outRgbT_}, {gpu::RASTER_BWD_OUT_COUNT, &outCount_},
-                                {gpu::RASTER_BWD_GRAD_RGBA, &gradRgba_}, {gpu::RASTER_BWD_GRAD_DEPTH, &gradDepth_},
-                                {gpu::RASTER_BWD_GRAD_FEATURES, &gradFeat_}, {gpu::RASTER_BWD_SLOTS, &slots_},
+                          .set({{gpu::RASTER_BWD_OUT_RGBT, &outRgbT_},
+                                {gpu::RASTER_BWD_OUT_COUNT, &outCount_},
+                                {gpu::RASTER_BWD_GRAD_RGBA, &gradRgba_},
+                                {gpu::RASTER_BWD_GRAD_DEPTH, &gradDepth_},
+                                {gpu::RASTER_BWD_GRAD_FEATURES, &gradFeat_},
+                                {gpu::RASTER_BWD_SLOTS, &slots_},
                                 {gpu::RASTER_BWD_TILE_LIST, &list}});
                     });
   seq_->mark("rasterize_bwd");
   const gpu::AccumulateArgs aa{uint32_t(n_), V, blocks};
   seq_->dispatch(Bindings(*accumulate_, {{gpu::ACCUMULATE_SORTED_IDS, sortedIds_},
-                                         {gpu::ACCUMULATE_OFFSETS, &offsets_}, {gpu::ACCUMULATE_SLOTS, &slots_},
+                                         {gpu::ACCUMULATE_OFFSETS, &offsets_},
+                                         {gpu::ACCUMULATE_SLOTS, &slots_},
                                          {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
                  aa, groups(n_, kProjectGroup));
   seq_->mark("accumulate");
@@ -423,7 +450,8 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                          {gpu::PROJECT_BWD_QUATS, &params[ParamGroup::Quats]},
                                          {gpu::PROJECT_BWD_OPACITY, &params[ParamGroup::OpacityLogits]},
                                          {gpu::PROJECT_BWD_SH, &params[ParamGroup::ShCoeffs]},
-                                         {gpu::PROJECT_BWD_TILE_COUNTS, counts_}, {gpu::PROJECT_BWD_GRAD2D, &grad2d_},
+                                         {gpu::PROJECT_BWD_TILE_COUNTS, counts_},
+                                         {gpu::PROJECT_BWD_GRAD2D, &grad2d_},
                                          {gpu::PROJECT_BWD_GRAD_MEANS, &grads[ParamGroup::Means]},
                                          {gpu::PROJECT_BWD_GRAD_LOG_SCALES, &grads[ParamGroup::LogScales]},
                                          {gpu::PROJECT_BWD_GRAD_QUATS, &grads[ParamGroup::Quats]},
@@ -469,9 +497,7 @@ std::vector<float> SplatRasterizer::readRgbT() const { return outRgbT_.downloadV
 std::vector<float> SplatRasterizer::readDepth() const { return outDepth_.downloadVector<float>(pixels_); }
 std::vector<float> SplatRasterizer::readFeatures() const { return outFeat_.downloadVector<float>(pixels_ * C_); }
 std::vector<uint32_t> SplatRasterizer::readCounts() const { return outCount_.downloadVector<uint32_t>(pixels_); }
-std::vector<float> SplatRasterizer::readGrad2d() const {
-  return grad2d_.downloadVector<float>(n_ * gpu::gradStride(C_));
-}
+std::vector<float> SplatRasterizer::readGrad2d() const { return grad2d_.downloadVector<float>(n_ * gpu::gradStride(C_)); }
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return counts_->downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 
@@ -486,9 +512,9 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
-  for (const GpuBuffer* b : {&splats_, &rects_, &tileCounts_, &tileCountsSmall_, &totals_, &depthKeys_, &ids_, &depthKeysB_, &idsB_, &offsets_,
-                             &outRgbT_, &outDepth_, &outFeat_, &outCount_, &gradRgba_, &gradDepth_,
-                             &gradFeat_, &slots_, &grad2d_, &rgbGrad_, &regionTiles_, &colorTiles_})
+  for (const GpuBuffer* b : {&splats_,   &rects_,   &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_, &ids_,      &depthKeysB_,
+                             &idsB_,     &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,  &gradRgba_, &gradDepth_,
+                             &gradFeat_, &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_})
     s += b->capacity();
   return s;
 }

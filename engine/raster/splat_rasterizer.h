@@ -39,7 +39,6 @@ struct PixelGrads {
   std::vector<float> features;  // C per pixel, may be empty (zero)
 };
 
-
 // The tile-based differentiable splat rasterizer: a thin host wrapper per kernel, forward then backward.
 // Forward: ProjectFwd -> depth radix sort (gpu_sort.h) -> scan of tile counts -> tile binning (tile_binning.h:
 // EmitIntersections, sort by tile, ranges) -> RasterizeToPixelsFwd. Backward: RasterizeToPixelsBwd ->
@@ -50,8 +49,8 @@ class SplatRasterizer {
   // whether the feature channels' pixel gradients also reach the geometry (through alpha); false gives the
   // features their gradients and the geometry only those of color and depth.
   // `kernels` other than Auto sets both passes; `options` (raster_options.h) tunes the rest.
-  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto,
-                  bool featuresToGeometry = true, const RasterOptions& options = {});
+  SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, RasterKernels kernels = RasterKernels::Auto, bool featuresToGeometry = true,
+                  const RasterOptions& options = {});
   // True when the device can run the subgroup kernels (Vulkan 1.2, subgroup size dividing 16).
   static bool subgroupKernelsSupported(const VulkanContext& ctx);
   ~SplatRasterizer();
@@ -118,8 +117,8 @@ class SplatRasterizer {
   SubgroupKernels& subgroupKernels(uint32_t tile);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation, `featC`
   // feature channels, over all tiles or (tileList) over the tiles a list names.
-  std::unique_ptr<ComputeKernel> subgroupKernel(bool backward, uint32_t rows, uint32_t cols,
-                                                uint32_t tile, uint32_t featC, bool tileList) const;
+  std::unique_ptr<ComputeKernel> subgroupKernel(bool backward, uint32_t rows, uint32_t cols, uint32_t tile, uint32_t featC,
+                                                bool tileList) const;
   // A rasterize kernel's bindings of the splats, their features and the tile lists of the last forward.
   Bindings listInputs(const ComputeKernel& k, const GpuBuffer& features) const;
   // Records a rasterize pass over all tiles, or with feature regions over the two tile lists (`region`: the kernels
@@ -141,8 +140,8 @@ class SplatRasterizer {
   bool absMean2d_ = false;
   uint32_t fwdBatch_, bwdBatch_, numSubgroups_;
   int shDegree_ = 0;
-  uint32_t preferredTile_ = gpu::TILE_SIZE;  // binning tile size (8 with the subgroup kernels, else 16)
-  uint32_t binTile_ = gpu::TILE_SIZE;        // the binning of the last forward
+  uint32_t preferredTile_ = gpu::TILE_SIZE;          // binning tile size (8 with the subgroup kernels, else 16)
+  uint32_t binTile_ = gpu::TILE_SIZE;                // the binning of the last forward
   uint32_t fwdRows_ = 1, bwdRows_ = 1, sgCols_ = 1;  // subgroup kernel layout
   bool subgroupFwd_ = false, subgroupBwd_ = false;
   bool forceOneBlock_ = false, forceSmall_ = false;
@@ -154,14 +153,14 @@ class SplatRasterizer {
   std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_,
-      outDepth_, outFeat_, outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
+  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_,
+      outFeat_, outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   uint32_t regionCounts_[2] = {0, 0};
   bool regionMode_ = false;
-  const GpuBuffer* sortedIds_ = nullptr;    // depth-sorted Gaussian ids (ids_ or idsB_)
-  const GpuBuffer* counts_ = nullptr;       // tiles touched per Gaussian at the binning of the last forward
+  const GpuBuffer* sortedIds_ = nullptr;  // depth-sorted Gaussian ids (ids_ or idsB_)
+  const GpuBuffer* counts_ = nullptr;     // tiles touched per Gaussian at the binning of the last forward
   Camera cam_;
   gpu::RasterCamera camPush_{};  // push constants of the current phase of the last render
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;

@@ -14,8 +14,7 @@ constexpr uint32_t kEmitGroup = 128;  // local_size_x of emit_intersections
 uint32_t chooseBinningTile(const BinningInputs& in) {
   if (!in.smallAllowed || in.smallSlotBytes > in.slotLimit) return gpu::TILE_SIZE;
   const double maxGrowth = in.smallCounting ? kSmallTileMaxGrowthCounting : kSmallTileMaxGrowthRadix;
-  return in.forceSmall || double(in.intersectionsSmall) <= maxGrowth * double(in.intersections16) ? gpu::SMALL_TILE_SIZE
-                                                                                                 : gpu::TILE_SIZE;
+  return in.forceSmall || double(in.intersectionsSmall) <= maxGrowth * double(in.intersections16) ? gpu::SMALL_TILE_SIZE : gpu::TILE_SIZE;
 }
 
 TileBinning::TileBinning(VulkanContext& ctx, bool countingSort)
@@ -25,8 +24,13 @@ TileBinning::TileBinning(VulkanContext& ctx, bool countingSort)
       scatterTiles_(std::make_unique<ComputeKernel>(ctx, raster_kernels::scatterTileKeys())),
       rangesFromOffsets_(std::make_unique<ComputeKernel>(ctx, raster_kernels::tileRangesFromOffsets())),
       ranges_(std::make_unique<ComputeKernel>(ctx, raster_kernels::tileRanges())),
-      isectTile_(ctx, "isect_tile"), isectIndex_(ctx, "isect_index"), isectGauss_(ctx, "isect_gauss"), tileB_(ctx, "isect_tile_b"),
-      indexB_(ctx, "isect_index_b"), tileRanges_(ctx, "tile_ranges"), countHist_(ctx, "tile_count_hist"),
+      isectTile_(ctx, "isect_tile"),
+      isectIndex_(ctx, "isect_index"),
+      isectGauss_(ctx, "isect_gauss"),
+      tileB_(ctx, "isect_tile_b"),
+      indexB_(ctx, "isect_index_b"),
+      tileRanges_(ctx, "tile_ranges"),
+      countHist_(ctx, "tile_count_hist"),
       countOffsets_(ctx, "tile_count_offsets") {}
 
 void TileBinning::reserve(size_t intersections, uint32_t tiles) {
@@ -45,11 +49,14 @@ void TileBinning::reserve(size_t intersections, uint32_t tiles) {
 }
 
 void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
-                         const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t total, uint32_t tiles,
-                         GpuRadixSort& radix, const GpuScan& scan) {
-  seq.dispatch(Bindings(*emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds}, {gpu::EMIT_OFFSETS, &offsets},
-                                 {gpu::EMIT_RECTS, &rects}, {gpu::EMIT_ISECT_TILE, &isectTile_},
-                                 {gpu::EMIT_ISECT_GAUSS, &isectGauss_}, {gpu::EMIT_SPLATS, &splats}}),
+                         const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t total, uint32_t tiles, GpuRadixSort& radix,
+                         const GpuScan& scan) {
+  seq.dispatch(Bindings(*emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
+                                 {gpu::EMIT_OFFSETS, &offsets},
+                                 {gpu::EMIT_RECTS, &rects},
+                                 {gpu::EMIT_ISECT_TILE, &isectTile_},
+                                 {gpu::EMIT_ISECT_GAUSS, &isectGauss_},
+                                 {gpu::EMIT_SPLATS, &splats}}),
                camera, groups(n, kEmitGroup));
   seq.mark("emit");
   // Tile ids with the guard entries' id past the grid.
@@ -57,8 +64,7 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
   if (counting(tiles)) {
     const uint32_t blocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
     const gpu::TileKeyArgs ka{total, blocks, bins};
-    seq.dispatch(Bindings(*countTiles_, {{gpu::COUNT_TILES_KEYS, &isectTile_},
-                                         {gpu::COUNT_TILES_BLOCK_HIST, &countHist_}}), ka,
+    seq.dispatch(Bindings(*countTiles_, {{gpu::COUNT_TILES_KEYS, &isectTile_}, {gpu::COUNT_TILES_BLOCK_HIST, &countHist_}}), ka,
                  groups(blocks, 8));
     scan.record(seq, countHist_, nullptr, countOffsets_, bins * blocks);
     seq.dispatch(Bindings(*scatterTiles_, {{gpu::SCATTER_TILES_KEYS, &isectTile_},
@@ -66,17 +72,16 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
                                            {gpu::SCATTER_TILES_ORDER, &isectIndex_}}),
                  ka, groups(blocks, 8));
     const gpu::OffsetRangeArgs ra{bins, blocks};
-    seq.dispatch(Bindings(*rangesFromOffsets_, {{gpu::OFFSET_RANGES_BLOCK_OFFSETS, &countOffsets_},
-                                                {gpu::OFFSET_RANGES_RANGES, &tileRanges_}}),
-                 ra, groups(bins, 64));
+    seq.dispatch(
+        Bindings(*rangesFromOffsets_, {{gpu::OFFSET_RANGES_BLOCK_OFFSETS, &countOffsets_}, {gpu::OFFSET_RANGES_RANGES, &tileRanges_}}), ra,
+        groups(bins, 64));
     sortedIndex_ = &isectIndex_;
   } else {
     const bool inB = radix.record(seq, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
     sortedIndex_ = inB ? &indexB_ : &isectIndex_;
     seq.fill(tileRanges_, 0, size_t(bins) * 8);
     const gpu::TileRangeArgs ra{total};
-    seq.dispatch(Bindings(*ranges_, {{gpu::TILE_RANGES_KEYS, &(inB ? tileB_ : isectTile_)},
-                                     {gpu::TILE_RANGES_RANGES, &tileRanges_}}), ra,
+    seq.dispatch(Bindings(*ranges_, {{gpu::TILE_RANGES_KEYS, &(inB ? tileB_ : isectTile_)}, {gpu::TILE_RANGES_RANGES, &tileRanges_}}), ra,
                  groups(total, 256));
   }
   seq.mark("tile_sort");

@@ -14,12 +14,12 @@ namespace splatrel {
 
 // What the binning choice depends on.
 struct BinningInputs {
-  bool smallAllowed = false;     // both passes run the subgroup kernels and a block fits an 8x8 tile
-  bool forceSmall = false;       // 8x8 wherever its slots fit (tests, benchmarks)
-  bool smallCounting = false;    // the 8x8 grid's tile ids would go through the counting sort
+  bool smallAllowed = false;   // both passes run the subgroup kernels and a block fits an 8x8 tile
+  bool forceSmall = false;     // 8x8 wherever its slots fit (tests, benchmarks)
+  bool smallCounting = false;  // the 8x8 grid's tile ids would go through the counting sort
   size_t intersections16 = 0, intersectionsSmall = 0;
-  size_t smallSlotBytes = 0;     // the backward's gradient slots at 8x8
-  size_t slotLimit = 0;          // bytes one slot buffer may hold
+  size_t smallSlotBytes = 0;  // the backward's gradient slots at 8x8
+  size_t slotLimit = 0;       // bytes one slot buffer may hold
 };
 // 8x8 binning costs emit and tile-sort work per intersection and saves list walks and gradient slots in the
 // rasterize kernels: it is taken up to a growth in intersections over 16x16 that depends on how its tile ids are
@@ -40,8 +40,8 @@ class TileBinning {
   // first intersection; rects and splats from ProjectFwd) binned by `camera` (dims: the binning's tile grid). The
   // radix sort, where it is used, must be reserved for `intersections` keys. Marks the stages "emit", "tile_sort".
   void record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
-              const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t intersections, uint32_t tiles,
-              GpuRadixSort& radix, const GpuScan& scan);
+              const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t intersections, uint32_t tiles, GpuRadixSort& radix,
+              const GpuScan& scan);
   // The result of the last record: intersection indices in tile order, each intersection's Gaussian, per tile
   // its [begin, end) in the sorted indices.
   const GpuBuffer& sortedIndex() const { return *sortedIndex_; }

@@ -16,7 +16,8 @@ namespace splatrel {
 namespace {
 std::string classFromName(const std::string& name) {
   std::string s = name;
-  while (!s.empty() && (std::isdigit(static_cast<unsigned char>(s.back())) || s.back() == '_' || s.back() == '.' || s.back() == '-' || s.back() == ' '))
+  while (!s.empty() &&
+         (std::isdigit(static_cast<unsigned char>(s.back())) || s.back() == '_' || s.back() == '.' || s.back() == '-' || s.back() == ' '))
     s.pop_back();
   for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
   for (char& c : s)
@@ -26,11 +27,16 @@ std::string classFromName(const std::string& name) {
 
 nlohmann::json toJson(const tinygltf::Value& v) {
   switch (v.Type()) {
-    case tinygltf::NULL_TYPE: return nullptr;
-    case tinygltf::BOOL_TYPE: return v.Get<bool>();
-    case tinygltf::INT_TYPE: return v.Get<int>();
-    case tinygltf::REAL_TYPE: return v.Get<double>();
-    case tinygltf::STRING_TYPE: return v.Get<std::string>();
+    case tinygltf::NULL_TYPE:
+      return nullptr;
+    case tinygltf::BOOL_TYPE:
+      return v.Get<bool>();
+    case tinygltf::INT_TYPE:
+      return v.Get<int>();
+    case tinygltf::REAL_TYPE:
+      return v.Get<double>();
+    case tinygltf::STRING_TYPE:
+      return v.Get<std::string>();
     case tinygltf::ARRAY_TYPE: {
       nlohmann::json a = nlohmann::json::array();
       for (size_t i = 0; i < v.ArrayLen(); ++i) a.push_back(toJson(v.Get(int(i))));
@@ -41,7 +47,8 @@ nlohmann::json toJson(const tinygltf::Value& v) {
       for (const auto& k : v.Keys()) o[k] = toJson(v.Get(k));
       return o;
     }
-    default: return nullptr;
+    default:
+      return nullptr;
   }
 }
 
@@ -67,19 +74,21 @@ glm::mat4 nodeMatrix(const tinygltf::Node& n) {
 // Accessor `idx` with its buffer view and buffer, every index checked (errors name the file and the accessor).
 const tinygltf::Accessor& checkedAccessor(const tinygltf::Model& m, int idx, const std::string& path, bool needView) {
   if (idx < 0 || size_t(idx) >= m.accessors.size())
-    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " does not exist (the file has " + std::to_string(m.accessors.size()) + ")");
+    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " does not exist (the file has " +
+                             std::to_string(m.accessors.size()) + ")");
   const auto& acc = m.accessors[size_t(idx)];
   if (acc.bufferView < 0 && !needView) return acc;
   if (acc.bufferView < 0 || size_t(acc.bufferView) >= m.bufferViews.size())
-    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " names buffer view " + std::to_string(acc.bufferView) + " (the file has " +
-                             std::to_string(m.bufferViews.size()) + ")");
+    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " names buffer view " + std::to_string(acc.bufferView) +
+                             " (the file has " + std::to_string(m.bufferViews.size()) + ")");
   const auto& view = m.bufferViews[size_t(acc.bufferView)];
   if (view.buffer < 0 || size_t(view.buffer) >= m.buffers.size())
-    throw std::runtime_error(path + ": buffer view " + std::to_string(acc.bufferView) + " names buffer " + std::to_string(view.buffer) + " (the file has " +
-                             std::to_string(m.buffers.size()) + ")");
+    throw std::runtime_error(path + ": buffer view " + std::to_string(acc.bufferView) + " names buffer " + std::to_string(view.buffer) +
+                             " (the file has " + std::to_string(m.buffers.size()) + ")");
   // A count the buffer cannot hold is refused before anything is allocated for it.
   if (acc.count > m.buffers[size_t(view.buffer)].data.size())
-    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " claims " + std::to_string(acc.count) + " elements, more than its buffer's bytes");
+    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " claims " + std::to_string(acc.count) +
+                             " elements, more than its buffer's bytes");
   return acc;
 }
 
@@ -87,7 +96,9 @@ const tinygltf::Accessor& checkedAccessor(const tinygltf::Model& m, int idx, con
 std::vector<float> readFloats(const tinygltf::Model& m, int idx, int comps, const std::string& path) {
   const auto& acc = checkedAccessor(m, idx, path, false);
   if (acc.bufferView < 0) {
-    if (acc.count > (size_t(1) << 26)) throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " claims " + std::to_string(acc.count) + " elements without data");
+    if (acc.count > (size_t(1) << 26))
+      throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " claims " + std::to_string(acc.count) +
+                               " elements without data");
     return std::vector<float>(acc.count * comps, 0.0f);
   }
   const auto& view = m.bufferViews[size_t(acc.bufferView)];
@@ -95,7 +106,9 @@ std::vector<float> readFloats(const tinygltf::Model& m, int idx, int comps, cons
   const int nc = tinygltf::GetNumComponentsInType(acc.type);
   const int cs = tinygltf::GetComponentSizeInBytes(acc.componentType);
   if (nc <= 0 || cs <= 0) throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " has an unknown type or component type");
-  if (nc < comps) throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " has " + std::to_string(nc) + " components, need " + std::to_string(comps));
+  if (nc < comps)
+    throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " has " + std::to_string(nc) + " components, need " +
+                             std::to_string(comps));
   const size_t stride = view.byteStride ? view.byteStride : size_t(nc * cs);
   const unsigned char* base = buf.data.data() + view.byteOffset + acc.byteOffset;
   if (view.byteOffset + acc.byteOffset + (acc.count ? (acc.count - 1) * stride + nc * cs : 0) > buf.data.size())
@@ -106,16 +119,29 @@ std::vector<float> readFloats(const tinygltf::Model& m, int idx, int comps, cons
       const unsigned char* p = base + i * stride + c * cs;
       float v = 0;
       switch (acc.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&v, p, 4); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: v = *p / (acc.normalized ? 255.0f : 1.0f); break;
+        case TINYGLTF_COMPONENT_TYPE_FLOAT:
+          std::memcpy(&v, p, 4);
+          break;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+          v = *p / (acc.normalized ? 255.0f : 1.0f);
+          break;
         case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
-          uint16_t u; std::memcpy(&u, p, 2); v = u / (acc.normalized ? 65535.0f : 1.0f); break;
+          uint16_t u;
+          std::memcpy(&u, p, 2);
+          v = u / (acc.normalized ? 65535.0f : 1.0f);
+          break;
         }
-        case TINYGLTF_COMPONENT_TYPE_BYTE: v = float(*reinterpret_cast<const int8_t*>(p)) / (acc.normalized ? 127.0f : 1.0f); break;
+        case TINYGLTF_COMPONENT_TYPE_BYTE:
+          v = float(*reinterpret_cast<const int8_t*>(p)) / (acc.normalized ? 127.0f : 1.0f);
+          break;
         case TINYGLTF_COMPONENT_TYPE_SHORT: {
-          int16_t s; std::memcpy(&s, p, 2); v = s / (acc.normalized ? 32767.0f : 1.0f); break;
+          int16_t s;
+          std::memcpy(&s, p, 2);
+          v = s / (acc.normalized ? 32767.0f : 1.0f);
+          break;
         }
-        default: throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " has an unsupported component type");
+        default:
+          throw std::runtime_error(path + ": accessor " + std::to_string(idx) + " has an unsupported component type");
       }
       out[i * comps + c] = v;
     }
@@ -127,7 +153,8 @@ std::vector<uint32_t> readIndices(const tinygltf::Model& m, int idx, const std::
   const auto& view = m.bufferViews[size_t(acc.bufferView)];
   const auto& buf = m.buffers[size_t(view.buffer)];
   const int cs = tinygltf::GetComponentSizeInBytes(acc.componentType);
-  if (cs != 1 && cs != 2 && cs != 4) throw std::runtime_error(path + ": index accessor " + std::to_string(idx) + " has an unsupported component type");
+  if (cs != 1 && cs != 2 && cs != 4)
+    throw std::runtime_error(path + ": index accessor " + std::to_string(idx) + " has an unsupported component type");
   const size_t stride = view.byteStride ? view.byteStride : size_t(cs);
   const unsigned char* base = buf.data.data() + view.byteOffset + acc.byteOffset;
   if (view.byteOffset + acc.byteOffset + (acc.count ? (acc.count - 1) * stride + cs : 0) > buf.data.size())
@@ -136,8 +163,11 @@ std::vector<uint32_t> readIndices(const tinygltf::Model& m, int idx, const std::
   for (size_t i = 0; i < acc.count; ++i) {
     const unsigned char* p = base + i * stride;
     if (cs == 1) out[i] = *p;
-    else if (cs == 2) { uint16_t u; std::memcpy(&u, p, 2); out[i] = u; }
-    else std::memcpy(&out[i], p, 4);
+    else if (cs == 2) {
+      uint16_t u;
+      std::memcpy(&u, p, 2);
+      out[i] = u;
+    } else std::memcpy(&out[i], p, 4);
   }
   return out;
 }
@@ -173,9 +203,11 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
     const int comp = im.component, bits = im.bits;
     for (size_t p = 0; p < t.rgba8.size(); ++p) {
       uint8_t c[4] = {0, 0, 0, 255};
-      for (int k = 0; k < comp && k < 4; ++k)
-        c[k] = bits == 16 ? im.image[(p * comp + k) * 2 + 1] : im.image[p * comp + k];
-      if (comp == 1 || comp == 2) { c[1] = c[2] = c[0]; if (comp == 2) c[3] = bits == 16 ? im.image[(p * comp + 1) * 2 + 1] : im.image[p * comp + 1]; }
+      for (int k = 0; k < comp && k < 4; ++k) c[k] = bits == 16 ? im.image[(p * comp + k) * 2 + 1] : im.image[p * comp + k];
+      if (comp == 1 || comp == 2) {
+        c[1] = c[2] = c[0];
+        if (comp == 2) c[3] = bits == 16 ? im.image[(p * comp + 1) * 2 + 1] : im.image[p * comp + 1];
+      }
       t.rgba8[p] = uint32_t(c[0]) | uint32_t(c[1]) << 8 | uint32_t(c[2]) << 16 | uint32_t(c[3]) << 24;
     }
     imageToTexture[i] = int(scene.textures.size());
@@ -205,12 +237,15 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
   std::vector<uint8_t> visited(model.nodes.size(), 0);
   std::function<void(int, const glm::mat4&, int)> visit = [&](int ni, const glm::mat4& parentM, int owner) {
     if (ni < 0 || size_t(ni) >= model.nodes.size())
-      throw std::runtime_error(path + ": node " + std::to_string(ni) + " does not exist (the file has " + std::to_string(model.nodes.size()) + " nodes)");
-    if (visited[size_t(ni)]) throw std::runtime_error(path + ": " + nodeName(ni) + " is reached twice (in glTF a node has at most one parent)");
+      throw std::runtime_error(path + ": node " + std::to_string(ni) + " does not exist (the file has " +
+                               std::to_string(model.nodes.size()) + " nodes)");
+    if (visited[size_t(ni)])
+      throw std::runtime_error(path + ": " + nodeName(ni) + " is reached twice (in glTF a node has at most one parent)");
     visited[size_t(ni)] = 1;
     const auto& n = model.nodes[size_t(ni)];
     if (n.mesh >= int(model.meshes.size()))
-      throw std::runtime_error(path + ": " + nodeName(ni) + " names mesh " + std::to_string(n.mesh) + ", the file has " + std::to_string(model.meshes.size()) + " meshes");
+      throw std::runtime_error(path + ": " + nodeName(ni) + " names mesh " + std::to_string(n.mesh) + ", the file has " +
+                               std::to_string(model.meshes.size()) + " meshes");
     glm::mat4 M = parentM * nodeMatrix(n);
     bool isObject = classed ? (n.extras.IsObject() && n.extras.Has("class")) : n.mesh >= 0;
     int obj = owner;
@@ -221,7 +256,8 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
       o.name = n.name.empty() ? "node" + std::to_string(ni) : n.name;
       o.extras = toJson(n.extras);
       o.className = o.extras.is_object() && o.extras.contains("class") && o.extras["class"].is_string()
-                        ? o.extras["class"].get<std::string>() : classFromName(o.name);
+                        ? o.extras["class"].get<std::string>()
+                        : classFromName(o.name);
       o.parent = owner;
       o.mesh = n.mesh;
       scene.objects.push_back(o);
@@ -267,12 +303,16 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
         if (auto iu = prim.attributes.find("TEXCOORD_0"); iu != prim.attributes.end()) uv = readFloats(model, iu->second, 2, path);
         std::vector<float> col;  // linear RGB (an alpha channel is not used)
         if (auto ic = prim.attributes.find("COLOR_0"); ic != prim.attributes.end()) col = readFloats(model, ic->second, 3, path);
-        if (!col.empty() && col.size() != 3 * nv) throw std::runtime_error(path + ": COLOR_0 of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
-        if (!uv.empty() && uv.size() != 2 * nv) throw std::runtime_error(path + ": TEXCOORD_0 of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
-        if (!nor.empty() && nor.size() != 3 * nv) throw std::runtime_error(path + ": NORMAL of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
+        if (!col.empty() && col.size() != 3 * nv)
+          throw std::runtime_error(path + ": COLOR_0 of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
+        if (!uv.empty() && uv.size() != 2 * nv)
+          throw std::runtime_error(path + ": TEXCOORD_0 of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
+        if (!nor.empty() && nor.size() != 3 * nv)
+          throw std::runtime_error(path + ": NORMAL of mesh " + std::to_string(n.mesh) + " has another count than POSITION");
         std::vector<uint32_t> idx;
         if (prim.indices >= 0) idx = readIndices(model, prim.indices, path);
-        else for (uint32_t i = 0; i < nv; ++i) idx.push_back(i);
+        else
+          for (uint32_t i = 0; i < nv; ++i) idx.push_back(i);
         const uint32_t base = uint32_t(scene.positions.size());
         for (size_t v = 0; v < nv; ++v) {
           glm::vec3 p = glm::vec3(M * glm::vec4(pos[3 * v], pos[3 * v + 1], pos[3 * v + 2], 1.0f));
@@ -280,7 +320,8 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
           glm::vec3 nn = nor.empty() ? glm::vec3(0, 1, 0) : glm::normalize(Nm * glm::vec3(nor[3 * v], nor[3 * v + 1], nor[3 * v + 2]));
           scene.normals.push_back(nn);
           scene.uvs.push_back(uv.empty() ? glm::vec2(0) : glm::vec2(uv[2 * v], uv[2 * v + 1]));
-          if (!col.empty() && scene.colors.size() + 1 < scene.positions.size()) scene.colors.resize(scene.positions.size() - 1, glm::vec3(1.0f));
+          if (!col.empty() && scene.colors.size() + 1 < scene.positions.size())
+            scene.colors.resize(scene.positions.size() - 1, glm::vec3(1.0f));
           if (!col.empty() || !scene.colors.empty())
             scene.colors.push_back(col.empty() ? glm::vec3(1.0f) : glm::vec3(col[3 * v], col[3 * v + 1], col[3 * v + 2]));
           auto& o = scene.objects[obj - 1];
@@ -290,11 +331,12 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
           scene.boundsMax = glm::max(scene.boundsMax, p);
         }
         if (prim.material >= int(scene.materials.size()) - 1)
-          throw std::runtime_error(path + ": mesh " + std::to_string(n.mesh) + " of " + nodeName(ni) + " names material " + std::to_string(prim.material) +
-                                   ", the file has " + std::to_string(scene.materials.size() - 1));
+          throw std::runtime_error(path + ": mesh " + std::to_string(n.mesh) + " of " + nodeName(ni) + " names material " +
+                                   std::to_string(prim.material) + ", the file has " + std::to_string(scene.materials.size() - 1));
         const uint32_t mat = prim.material >= 0 ? uint32_t(prim.material) : defaultMaterial;
         for (size_t t = 0; t + 2 < idx.size(); t += 3) {
-          if (idx[t] >= nv || idx[t + 1] >= nv || idx[t + 2] >= nv) throw std::runtime_error(path + ": index out of range in mesh " + std::to_string(n.mesh));
+          if (idx[t] >= nv || idx[t + 1] >= nv || idx[t + 2] >= nv)
+            throw std::runtime_error(path + ": index out of range in mesh " + std::to_string(n.mesh));
           scene.triangles.push_back(glm::uvec3(base + idx[t], base + idx[t + 1], base + idx[t + 2]));
           scene.triangleMaterial.push_back(mat);
           scene.triangleObject.push_back(uint32_t(obj));
@@ -306,12 +348,16 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
   int sceneIndex = model.defaultScene >= 0 ? model.defaultScene : 0;
   if (!model.scenes.empty()) {
     if (sceneIndex >= int(model.scenes.size()))
-      throw std::runtime_error(path + ": 'scene' is " + std::to_string(sceneIndex) + ", the file has " + std::to_string(model.scenes.size()) + " scenes");
+      throw std::runtime_error(path + ": 'scene' is " + std::to_string(sceneIndex) + ", the file has " +
+                               std::to_string(model.scenes.size()) + " scenes");
     for (int root : model.scenes[size_t(sceneIndex)].nodes) visit(root, glm::mat4(1.0f), 0);
   } else {
     std::vector<bool> isChild(model.nodes.size(), false);
-    for (const auto& n : model.nodes) for (int c : n.children) if (c >= 0 && size_t(c) < isChild.size()) isChild[size_t(c)] = true;
-    for (size_t i = 0; i < model.nodes.size(); ++i) if (!isChild[i]) visit(int(i), glm::mat4(1.0f), 0);
+    for (const auto& n : model.nodes)
+      for (int c : n.children)
+        if (c >= 0 && size_t(c) < isChild.size()) isChild[size_t(c)] = true;
+    for (size_t i = 0; i < model.nodes.size(); ++i)
+      if (!isChild[i]) visit(int(i), glm::mat4(1.0f), 0);
   }
   if (scene.triangles.empty()) throw std::runtime_error(path + ": the scene has no triangles");
   return scene;
@@ -323,7 +369,7 @@ SceneMesh loadGltfScene(const std::string& path) {
   try {
     return loadGltfSceneUnchecked(path);
   } catch (const std::runtime_error&) {
-    throw;  // ours name the file and the field
+    throw;                             // ours name the file and the field
   } catch (const std::exception& e) {  // a library's own (tinygltf, the standard library): give it the file
     throw std::runtime_error(path + ": malformed glTF (" + e.what() + ")");
   }

@@ -7,7 +7,8 @@
 
 namespace splatrel {
 
-std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& triangles, const Camera& cam) {
+std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, const std::vector<glm::uvec3>& triangles,
+                                      const Camera& cam) {
   const int W = cam.width, H = cam.height, tilesX = (W + MESH_TILE - 1) / MESH_TILE;
   const float nearZ = float(MESH_NEAR_PLANE);
   std::vector<glm::uvec2> pairs;
@@ -44,11 +45,23 @@ std::vector<glm::uvec2> meshTilePairs(const std::vector<glm::vec3>& positions, c
 }
 
 MeshRenderer::MeshRenderer(VulkanContext& ctx, const SceneMesh& s)
-    : ctx_(&ctx), positionsHost_(s.positions), trianglesHost_(s.triangles), camera_(ctx, "mesh.camera"), pairs_(ctx, "mesh.tile_pairs"),
+    : ctx_(&ctx),
+      positionsHost_(s.positions),
+      trianglesHost_(s.triangles),
+      camera_(ctx, "mesh.camera"),
+      pairs_(ctx, "mesh.tile_pairs"),
       positions_(ctx, "mesh.positions"),
-      normals_(ctx, "mesh.normals"), uvs_(ctx, "mesh.uvs"), colors_(ctx, "mesh.colors"), tris_(ctx, "mesh.triangles"), materials_(ctx, "mesh.materials"),
-      texels_(ctx, "mesh.texels"), depth_(ctx, "mesh.depth_bits"), ids_(ctx, "mesh.triangle_ids"), outRgba_(ctx, "mesh.rgba"),
-      outDepth_(ctx, "mesh.depth"), outId_(ctx, "mesh.object_ids") {
+      normals_(ctx, "mesh.normals"),
+      uvs_(ctx, "mesh.uvs"),
+      colors_(ctx, "mesh.colors"),
+      tris_(ctx, "mesh.triangles"),
+      materials_(ctx, "mesh.materials"),
+      texels_(ctx, "mesh.texels"),
+      depth_(ctx, "mesh.depth_bits"),
+      ids_(ctx, "mesh.triangle_ids"),
+      outRgba_(ctx, "mesh.rgba"),
+      outDepth_(ctx, "mesh.depth"),
+      outId_(ctx, "mesh.object_ids") {
   raster_ = std::make_unique<ComputeKernel>(ctx, KernelLayout("mesh_raster", MESH_RASTER_BINDINGS, 0));
   resolve_ = std::make_unique<ComputeKernel>(ctx, KernelLayout("mesh_resolve", MESH_RESOLVE_BINDINGS, 0));
   seq_ = std::make_unique<CommandSequence>(ctx);
@@ -101,14 +114,18 @@ MeshView MeshRenderer::render(const Camera& cam, const glm::vec3& light, float a
   const glm::uvec2 none(0);
   pairs_.upload(pairs.empty() ? &none : pairs.data(), std::max<size_t>(1, pairs.size()) * sizeof(glm::uvec2));
   // Groups of 64 in a 2D grid: at most 65535 along x (the dispatch limit every device meets).
-  const uint32_t groups = uint32_t((pairs.size() + 63) / 64), gx = std::max(1u, std::min(groups, 65535u)), gy = std::max(1u, (groups + gx - 1) / gx);
+  const uint32_t groups = uint32_t((pairs.size() + 63) / 64), gx = std::max(1u, std::min(groups, 65535u)),
+                 gy = std::max(1u, (groups + gx - 1) / gx);
   seq_->begin();
   seq_->fill(depth_, 0xFFFFFFFFu, P * 4);
   seq_->fill(ids_, 0xFFFFFFFFu, P * 4);
   auto rasterBindings = [&] {
-    return Bindings(*raster_, {{MESH_RASTER_CAMERA, &camera_}, {MESH_RASTER_POSITIONS, &positions_},
-                               {MESH_RASTER_TRIANGLES, &tris_}, {MESH_RASTER_DEPTH, &depth_},
-                               {MESH_RASTER_TRIANGLE_IDS, &ids_}, {MESH_RASTER_PAIRS, &pairs_}});
+    return Bindings(*raster_, {{MESH_RASTER_CAMERA, &camera_},
+                               {MESH_RASTER_POSITIONS, &positions_},
+                               {MESH_RASTER_TRIANGLES, &tris_},
+                               {MESH_RASTER_DEPTH, &depth_},
+                               {MESH_RASTER_TRIANGLE_IDS, &ids_},
+                               {MESH_RASTER_PAIRS, &pairs_}});
   };
   seq_->dispatch(rasterBindings(), gx, gy);
   seq_->submit();
@@ -116,12 +133,18 @@ MeshView MeshRenderer::render(const Camera& cam, const glm::vec3& light, float a
   camera_.upload(&mc, sizeof(mc));
   seq_->begin();
   seq_->dispatch(rasterBindings(), gx, gy);
-  seq_->dispatch(Bindings(*resolve_, {{MESH_RESOLVE_CAMERA, &camera_}, {MESH_RESOLVE_POSITIONS, &positions_},
-                                      {MESH_RESOLVE_TRIANGLES, &tris_}, {MESH_RESOLVE_DEPTH, &depth_},
-                                      {MESH_RESOLVE_TRIANGLE_IDS, &ids_}, {MESH_RESOLVE_NORMALS, &normals_},
-                                      {MESH_RESOLVE_UVS, &uvs_}, {MESH_RESOLVE_MATERIALS, &materials_},
-                                      {MESH_RESOLVE_TEXELS, &texels_}, {MESH_RESOLVE_OUT_RGBA, &outRgba_},
-                                      {MESH_RESOLVE_OUT_DEPTH, &outDepth_}, {MESH_RESOLVE_OUT_ID, &outId_},
+  seq_->dispatch(Bindings(*resolve_, {{MESH_RESOLVE_CAMERA, &camera_},
+                                      {MESH_RESOLVE_POSITIONS, &positions_},
+                                      {MESH_RESOLVE_TRIANGLES, &tris_},
+                                      {MESH_RESOLVE_DEPTH, &depth_},
+                                      {MESH_RESOLVE_TRIANGLE_IDS, &ids_},
+                                      {MESH_RESOLVE_NORMALS, &normals_},
+                                      {MESH_RESOLVE_UVS, &uvs_},
+                                      {MESH_RESOLVE_MATERIALS, &materials_},
+                                      {MESH_RESOLVE_TEXELS, &texels_},
+                                      {MESH_RESOLVE_OUT_RGBA, &outRgba_},
+                                      {MESH_RESOLVE_OUT_DEPTH, &outDepth_},
+                                      {MESH_RESOLVE_OUT_ID, &outId_},
                                       {MESH_RESOLVE_COLORS, &colors_}}),
                  (cam.width + 15) / 16, (cam.height + 15) / 16);
   seq_->submit();

@@ -14,9 +14,9 @@ namespace splatrel {
 // One rendered view of a mesh scene.
 struct MeshView {
   int width = 0, height = 0;
-  std::vector<float> rgba;       // 4 per pixel; alpha 0 on the background
-  std::vector<float> depth;      // camera z, 0 on the background
-  std::vector<uint32_t> objects; // object id per pixel, 0 on the background
+  std::vector<float> rgba;        // 4 per pixel; alpha 0 on the background
+  std::vector<float> depth;       // camera z, 0 on the background
+  std::vector<uint32_t> objects;  // object id per pixel, 0 on the background
 };
 
 // The (triangle, tile) pairs MeshRaster rasterizes for one view: each triangle's near-clipped screen box, grown by

@@ -11,14 +11,14 @@ namespace splatrel {
 
 // An object of a scene: a glTF node (see docs/formats.md for the naming and `extras` convention).
 struct SceneObject {
-  int id = 0;                 // instance id, 1-based (0 = background in instance maps)
-  std::string name;           // node name
-  std::string className;      // extras.class, else the name without trailing digits/underscores
-  int node = -1;              // glTF node index
-  int parent = 0;             // id of the enclosing object (its node is an ancestor), 0 = none
-  int mesh = -1;              // glTF mesh index of the node (same mesh = "same as"), -1 = several / none
+  int id = 0;             // instance id, 1-based (0 = background in instance maps)
+  std::string name;       // node name
+  std::string className;  // extras.class, else the name without trailing digits/underscores
+  int node = -1;          // glTF node index
+  int parent = 0;         // id of the enclosing object (its node is an ancestor), 0 = none
+  int mesh = -1;          // glTF mesh index of the node (same mesh = "same as"), -1 = several / none
   glm::vec3 bboxMin{1e30f}, bboxMax{-1e30f};
-  nlohmann::json extras;      // the node's extras, verbatim
+  nlohmann::json extras;  // the node's extras, verbatim
 };
 
 // The sRGB transfer function (IEC 61966-2-1) both ways, per channel in [0, 1]: glTF base color factors are linear,

@@ -11,8 +11,8 @@
 
 namespace splatrel {
 
-EvalResult evaluateViews(VulkanContext& ctx, const GaussianModel& m, int shDegree, const std::vector<View>& views,
-                         const glm::vec3& bg, const std::string& pngDir) {
+EvalResult evaluateViews(VulkanContext& ctx, const GaussianModel& m, int shDegree, const std::vector<View>& views, const glm::vec3& bg,
+                         const std::string& pngDir) {
   auto t0 = std::chrono::steady_clock::now();
   SplatRasterizer r(ctx, m.featureChannels);
   GaussianDeviceArrays dev(ctx, "eval.");

@@ -26,13 +26,13 @@ class ChannelRenderer {
 // What the trainer rendered for one training view, pixel-major at the view's resolution.
 struct FeatureFrame {
   const View& view;
-  size_t trainIndex = 0;              // index of the view in Dataset::train
-  int step = 0;                       // the step being taken (0-based)
-  const std::vector<float>& features;  // C per pixel
-  const std::vector<float>& depth;     // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
-  const std::vector<float>& alpha;     // 1 - transmittance
-  const GaussianModel* model = nullptr;       // the Gaussians rendered (their features are the channels above)
-  ChannelRenderer* renderer = nullptr;        // other channels with the same Gaussians and view
+  size_t trainIndex = 0;                               // index of the view in Dataset::train
+  int step = 0;                                        // the step being taken (0-based)
+  const std::vector<float>& features;                  // C per pixel
+  const std::vector<float>& depth;                     // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
+  const std::vector<float>& alpha;                     // 1 - transmittance
+  const GaussianModel* model = nullptr;                // the Gaussians rendered (their features are the channels above)
+  ChannelRenderer* renderer = nullptr;                 // other channels with the same Gaussians and view
   std::vector<float>* gradGaussianFeatures = nullptr;  // N x C, zero: dL/d(feature) found without the rasterizer
 };
 

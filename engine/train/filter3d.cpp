@@ -58,7 +58,7 @@ void backward(const GaussianModel& raw, const std::vector<float>& size, const st
   for (size_t i = 0; i < raw.count; ++i) {
     const double f2 = double(size[i]) * size[i];
     const double oneMinusSig = 1.0 / (1.0 + std::exp(double(op[i])));
-    const double gl = gop[i];  // dL / d(filtered logit)
+    const double gl = gop[i];                                                     // dL / d(filtered logit)
     const double perOneMinus = gl * (1.0 + std::exp(double(filteredLogits[i])));  // gl / (1 - filtered opacity)
     for (int k = 0; k < 3; ++k) {
       const double s2 = std::exp(2.0 * ls[3 * i + k]), r = s2 / (s2 + f2);

@@ -22,10 +22,14 @@ void validate(const FitOptions& o) {
   }
   if (o.freezeGeometry && o.initPly.empty()) throw std::runtime_error("--freeze-geometry needs --init-ply FILE (the splat to keep)");
   if (o.freezeGeometry && o.filter3d) throw std::runtime_error("--freeze-geometry keeps the splat as it is: --filter-3d would change it");
-  if (o.learnBackground && o.randomBackground) throw std::runtime_error("--learn-background learns one color: not with --random-background");
-  if (o.absgrad && o.strategy != "default") throw std::runtime_error("--absgrad chooses what the default strategy densifies: not with --strategy " + o.strategy);
-  if (o.freezeGeometry && o.strategy == "mcmc") throw std::runtime_error("--freeze-geometry keeps the splat as it is: --strategy mcmc would move it");
-  if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly)) throw std::runtime_error("--init-ply " + o.initPly + ": not found");
+  if (o.learnBackground && o.randomBackground)
+    throw std::runtime_error("--learn-background learns one color: not with --random-background");
+  if (o.absgrad && o.strategy != "default")
+    throw std::runtime_error("--absgrad chooses what the default strategy densifies: not with --strategy " + o.strategy);
+  if (o.freezeGeometry && o.strategy == "mcmc")
+    throw std::runtime_error("--freeze-geometry keeps the splat as it is: --strategy mcmc would move it");
+  if (!o.initPly.empty() && !std::filesystem::is_regular_file(o.initPly))
+    throw std::runtime_error("--init-ply " + o.initPly + ": not found");
 }
 
 const options::Table<FitOptions>& fitOptionTable() {
@@ -54,7 +58,8 @@ const options::Table<FitOptions>& fitOptionTable() {
         options::flag("--random-background", "random_background", &F::randomBackground,
                       "train over a random background color per step (real captures: no see-through fog of the background color)"),
         options::flag("--learn-background", "learn_background", &F::learnBackground,
-                      "learn the background color from --background on (real captures: see-through regions take the color the photos need, not white)"),
+                      "learn the background color from --background on (real captures: see-through regions take the color the photos need, "
+                      "not white)"),
         number("--lr-background", "lr_background", &F::backgroundLr, 0, 1, "R", "learning rate of the learned background color"),
         choice("--appearance", "appearance", &F::appearance, {"none", "affine"},
                "per-view color compensation: affine (a 3x3 + offset color transform per training view, for exposure)"),
@@ -68,15 +73,19 @@ const options::Table<FitOptions>& fitOptionTable() {
         choice("--strategy", "strategy", &F::strategy, {"default", "mcmc"},
                "densification: default (clone/split/prune/reset) or mcmc (relocate dead Gaussians, grow 5% up to --max-gaussians, noise)"),
         number("--mcmc-noise-lr", "mcmc_noise_lr", &F::mcmcNoiseLr, 0, 1e12, "R", "mcmc: position noise, times the position learning rate"),
-        number("--mcmc-growth", "mcmc_growth", &F::mcmcGrowth, 0, 10, "G", "mcmc: each refinement adds this share of the Gaussians (gsplat: 0.05)"),
+        number("--mcmc-growth", "mcmc_growth", &F::mcmcGrowth, 0, 10, "G",
+               "mcmc: each refinement adds this share of the Gaussians (gsplat: 0.05)"),
         number("--opacity-reg", "opacity_reg", &F::opacityReg, 0, 1e6, "W", "mcmc: weight of the mean opacity in the loss"),
         number("--scale-reg", "scale_reg", &F::scaleReg, 0, 1e6, "W", "mcmc: weight of the mean scale in the loss"),
-        number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G", "densify Gaussians whose mean 2D gradient passes G"),
-        options::flag("--absgrad", "absgrad", &F::absgrad,
-                      "default strategy: the 2D gradient is the sum of each pixel's |dL/dmean2d| (gsplat's absgrad; use --grad-threshold 0.0008)"),
+        number("--grad-threshold", "grad_threshold", &F::gradThreshold, 1e-12, 1e6, "G",
+               "densify Gaussians whose mean 2D gradient passes G"),
+        options::flag(
+            "--absgrad", "absgrad", &F::absgrad,
+            "default strategy: the 2D gradient is the sum of each pixel's |dL/dmean2d| (gsplat's absgrad; use --grad-threshold 0.0008)"),
         number("--prune-opacity", "prune_opacity", &F::pruneOpacity, 0, 1, "A", "prune Gaussians below this opacity"),
         number("--grow-scale3d", "grow_scale3d", &F::growScale3d, 0, 1e6, "S", "clone below, split above this scale (times the extent)"),
-        number("--prune-scale3d", "prune_scale3d", &F::pruneScale3d, 0, 1e6, "S", "prune larger Gaussians after the first reset (times the extent)"),
+        number("--prune-scale3d", "prune_scale3d", &F::pruneScale3d, 0, 1e6, "S",
+               "prune larger Gaussians after the first reset (times the extent)"),
         number("--refine-start", "refine_start", &F::refineStart, 0, 10000000, "N", "first densification after step N"),
         number("--refine-stop", "refine_stop", &F::refineStop, 0, 10000000, "N",
                "no densification, pruning or opacity reset from step N on, nor in the last fifth of the run"),
@@ -84,7 +93,8 @@ const options::Table<FitOptions>& fitOptionTable() {
                "share of the run at its end without densification or pruning (opacity resets end a fifth before the end)"),
         number("--refine-every", "refine_every", &F::refineEvery, 1, 10000000, "K", "densify and prune every K steps"),
         number("--reset-every", "reset_every", &F::resetEvery, 1, 10000000, "K", "opacity reset every K steps"),
-        number("--checkpoint-every", "checkpoint_every", &F::checkpointEvery, 0, 10000000, "K", "write RUN/checkpoint.bin every K steps (0: never)"),
+        number("--checkpoint-every", "checkpoint_every", &F::checkpointEvery, 0, 10000000, "K",
+               "write RUN/checkpoint.bin every K steps (0: never)"),
         number("--log-every", "log_every", &F::logEvery, 1, 10000000, "K", "progress line every K steps"),
     };
     using L = LearningRates;

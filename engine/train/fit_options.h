@@ -19,14 +19,14 @@ struct FitOptions {
   std::string preset = "auto";
   int steps = 7000;
   uint32_t seed = 0;
-  size_t maxGaussians = 300000;    // hard cap, checked at init and at every densification
-  size_t initPoints = 50000;       // random init count (when there is no point cloud or init = random)
-  size_t initRays = 0;             // with the point cloud: this many more points on training rays (ray_seeds.h)
-  std::string init = "auto";       // auto (points if the dataset has them), random, points
-  std::string initPly;             // start from this 3DGS PLY (a splat one already has) instead of init
-  bool freezeGeometry = false;     // with initPly: only the feature channels train (no densification)
+  size_t maxGaussians = 300000;  // hard cap, checked at init and at every densification
+  size_t initPoints = 50000;     // random init count (when there is no point cloud or init = random)
+  size_t initRays = 0;           // with the point cloud: this many more points on training rays (ray_seeds.h)
+  std::string init = "auto";     // auto (points if the dataset has them), random, points
+  std::string initPly;           // start from this 3DGS PLY (a splat one already has) instead of init
+  bool freezeGeometry = false;   // with initPly: only the feature channels train (no densification)
   int shDegree = 3;
-  int shInterval = 1000;           // raise the SH degree every this many steps
+  int shInterval = 1000;  // raise the SH degree every this many steps
   double ssimLambda = 0.2;
   uint32_t featureChannels = 0;
   bool featuresMoveGeometry = false;  // the feature losses' gradients also reach the geometry (through alpha)
@@ -42,19 +42,19 @@ struct FitOptions {
   double appearanceLr = 0.001;
   double appearanceIdentity = 0.01;  // weight of the pull toward identity, per unit of the loss
   bool appearanceRecenter = false;   // fold the transforms' mean into the colors every refinement interval (docs/perf.md)
-  bool filter3d = false;  // mip-splatting's 3D smoothing filter (engine/train/filter3d.h), baked into the PLY
+  bool filter3d = false;             // mip-splatting's 3D smoothing filter (engine/train/filter3d.h), baked into the PLY
   // Densification: "default" (3DGS / gsplat's default strategy: clone, split, prune, opacity resets) or "mcmc"
   // (engine/train/mcmc.h: relocation, growth by opacity up to --max-gaussians, position noise, L1 terms).
   std::string strategy = "default";
   double mcmcNoiseLr = 5e5;
-  double mcmcGrowth = 0.05;  // mcmc: each refinement adds this share of the count (up to --max-gaussians)
+  double mcmcGrowth = 0.05;                   // mcmc: each refinement adds this share of the count (up to --max-gaussians)
   double opacityReg = 0.01, scaleReg = 0.01;  // mcmc: weights of the mean opacity and mean scale in the loss
   double gradThreshold = 0.0002;
   // default strategy: densify by the sum of each pixel's |dL/dmean2d| (gsplat's absgrad; its threshold 0.0008)
   bool absgrad = false;
   double pruneOpacity = 0.005;
-  double growScale3d = 0.01;       // times the extent: clone below, split above
-  double pruneScale3d = 0.1;       // times the extent: prune larger after the first opacity reset
+  double growScale3d = 0.01;  // times the extent: clone below, split above
+  double pruneScale3d = 0.1;  // times the extent: prune larger after the first opacity reset
   int refineStart = 500, refineStop = 15000, refineEvery = 100, resetEvery = 3000;
   double refineTail = 0.2;  // share of the run at its end without densification or pruning
   int checkpointEvery = 1000;

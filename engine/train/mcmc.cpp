@@ -60,7 +60,9 @@ Relocation relocation(float opacity, int copies) {
     std::vector<double> b(size_t(kMaxCopies) * kMaxCopies, 0.0);
     for (int n = 0; n < kMaxCopies; ++n) {
       b[size_t(n) * kMaxCopies] = 1;
-      for (int k = 1; k <= n; ++k) b[size_t(n) * kMaxCopies + size_t(k)] = b[size_t(n - 1) * kMaxCopies + size_t(k - 1)] + (k < n ? b[size_t(n - 1) * kMaxCopies + size_t(k)] : 0);
+      for (int k = 1; k <= n; ++k)
+        b[size_t(n) * kMaxCopies + size_t(k)] =
+            b[size_t(n - 1) * kMaxCopies + size_t(k - 1)] + (k < n ? b[size_t(n - 1) * kMaxCopies + size_t(k)] : 0);
     }
     return b;
   }();
@@ -70,7 +72,8 @@ Relocation relocation(float opacity, int copies) {
   double denom = 0;
   for (int i = 1; i <= n; ++i)
     for (int k = 0; k <= i - 1; ++k)
-      denom += binom[size_t(i - 1) * kMaxCopies + size_t(k)] * ((k % 2 ? -1.0 : 1.0) / std::sqrt(double(k + 1))) * std::pow(double(r.opacity), k + 1);
+      denom += binom[size_t(i - 1) * kMaxCopies + size_t(k)] * ((k % 2 ? -1.0 : 1.0) / std::sqrt(double(k + 1))) *
+               std::pow(double(r.opacity), k + 1);
   r.scaleFactor = denom > 0 ? float(double(opacity) / denom) : 1.0f;
   return r;
 }

@@ -44,7 +44,8 @@ bool viewDepthBand(const Camera& cam, const std::vector<glm::vec3>& pts, int cel
     const int cx = int(u) / cover.cell, cy = int(v) / cover.cell;
     for (int dy = -1; dy <= 1; ++dy)
       for (int dx = -1; dx <= 1; ++dx)
-        if (cx + dx >= 0 && cy + dy >= 0 && cx + dx < cover.cols && cy + dy < cover.rows) cover.covered[size_t(cy + dy) * cover.cols + cx + dx] = 1;
+        if (cx + dx >= 0 && cy + dy >= 0 && cx + dx < cover.cols && cy + dy < cover.rows)
+          cover.covered[size_t(cy + dy) * cover.cols + cx + dx] = 1;
   }
   if (z.size() < 16) return false;
   std::sort(z.begin(), z.end());

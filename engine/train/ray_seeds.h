@@ -20,11 +20,11 @@ struct RaySeeds {
 };
 
 struct RaySeedOptions {
-  int depths = 32;           // candidate depths per pixel, log-spaced over the view's band
-  int neighbours = 4;        // training views nearest in camera position the depths are checked against
-  float maxCost = 0.08f;     // mean absolute 3x3 patch difference (0..1 per channel) a kept depth may have at most
-  float distinct = 0.5f;     // the best depth's cost under this share of the median candidate's
-  int drawsPerSeed = 16;     // pixels drawn per seed asked at most
+  int depths = 32;        // candidate depths per pixel, log-spaced over the view's band
+  int neighbours = 4;     // training views nearest in camera position the depths are checked against
+  float maxCost = 0.08f;  // mean absolute 3x3 patch difference (0..1 per channel) a kept depth may have at most
+  float distinct = 0.5f;  // the best depth's cost under this share of the median candidate's
+  int drawsPerSeed = 16;  // pixels drawn per seed asked at most
   // Pixels whose cell of coverCell x coverCell pixels, or a neighbour cell, holds a projected cloud point get no
   // seed: the cloud is there already (and what it holds, repetitive texture included, is where a sweep errs). 0: all.
   int coverCell = 8;

@@ -34,7 +34,10 @@ std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
   std::vector<float> out(pts.size(), 0.01f);
   if (pts.size() < 4) return out;
   glm::vec3 lo(1e30f), hi(-1e30f);
-  for (auto& p : pts) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
+  for (auto& p : pts) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
   glm::vec3 ext = glm::max(hi - lo, glm::vec3(1e-6f));
   double cell = std::cbrt(double(ext.x) * ext.y * ext.z / double(pts.size()) * 4.0);
   glm::ivec3 dims = glm::max(glm::ivec3(1), glm::ivec3(glm::ceil(ext / float(cell))));
@@ -73,7 +76,10 @@ std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
     float s = 0;
     int n = 0;
     for (float b : best)
-      if (b < 1e29f) { s += b; ++n; }
+      if (b < 1e29f) {
+        s += b;
+        ++n;
+      }
     out[i] = n ? std::sqrt(std::max(s / n, 1e-14f)) : 0.01f;
   }
   return out;
@@ -104,8 +110,8 @@ std::vector<float> rgbOfRgbT(const std::vector<float>& rgbt) {
   return rgb;
 }
 
-std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
-                             int shDegree, const glm::vec3& bg, std::vector<float>* alpha) {
+std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam, int shDegree,
+                             const glm::vec3& bg, std::vector<float>* alpha) {
   dev.upload(m);
   r.forward(cam, dev, m.count, shDegree, bg);
   auto rgbt = r.readRgbT();
@@ -132,9 +138,11 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   if (opt.learnBackground)
     for (const View& v : data.train)
       if (std::any_of(v.alpha.begin(), v.alpha.end(), [](uint8_t a) { return a < 255; }))
-        throw std::runtime_error("--learn-background: the images have see-through pixels (alpha), so their background is --background's color, not one to learn "
-                                 "(use --background or --random-background)");
-  if (opt.appearance == "affine") appearance_ = std::make_unique<ViewAppearance>(data.train.size(), opt.appearanceLr, opt.appearanceIdentity);
+        throw std::runtime_error(
+            "--learn-background: the images have see-through pixels (alpha), so their background is --background's color, not one to learn "
+            "(use --background or --random-background)");
+  if (opt.appearance == "affine")
+    appearance_ = std::make_unique<ViewAppearance>(data.train.size(), opt.appearanceLr, opt.appearanceIdentity);
   if (opt.freezeGeometry)
     for (int g = 0; g < kParamGroups; ++g)
       if (ParamGroup(g) != ParamGroup::Features) adam_->freeze(ParamGroup(g));
@@ -150,7 +158,8 @@ void Trainer::initialize() {
     int degree = 0;
     model_ = readGaussianPly(opt_.initPly, &degree);
     if (model_.count > opt_.maxGaussians)
-      throw std::runtime_error(opt_.initPly + ": " + std::to_string(model_.count) + " Gaussians, more than --max-gaussians " + std::to_string(opt_.maxGaussians));
+      throw std::runtime_error(opt_.initPly + ": " + std::to_string(model_.count) + " Gaussians, more than --max-gaussians " +
+                               std::to_string(opt_.maxGaussians));
     model_.featureChannels = opt_.featureChannels;
     model_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
     std::mt19937 rng(opt_.seed);
@@ -165,7 +174,8 @@ void Trainer::initialize() {
   std::mt19937 rng(opt_.seed);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   bool usePoints = opt_.init == "points" || (opt_.init == "auto" && !data_->points.empty());
-  if (opt_.init == "points" && data_->points.empty()) throw std::runtime_error(data_->root + ": --init points but the dataset has no point cloud");
+  if (opt_.init == "points" && data_->points.empty())
+    throw std::runtime_error(data_->root + ": --init points but the dataset has no point cloud");
   std::vector<glm::vec3> pts, cols;
   size_t cloudPoints = std::numeric_limits<size_t>::max();  // the points before the ray seeds
   if (usePoints) {
@@ -188,7 +198,8 @@ void Trainer::initialize() {
     pts.insert(pts.end(), seeds.points.begin(), seeds.points.end());
     cols.insert(cols.end(), seeds.colors.begin(), seeds.colors.end());
   } else {
-    if (opt_.initRays > 0) throw std::runtime_error(data_->root + ": --init-rays needs the dataset's point cloud (their depths come from it)");
+    if (opt_.initRays > 0)
+      throw std::runtime_error(data_->root + ": --init-rays needs the dataset's point cloud (their depths come from it)");
     // Random points in a cube around the cameras' look-at region: 3DGS uses [-1.3, 1.3]^3 for the synthetic scenes.
     size_t n = std::min(opt_.initPoints, opt_.maxGaussians);
     // A quarter of the camera extent: 1.3 for the NeRF-synthetic scenes (extent 5.2), as in 3DGS.
@@ -256,7 +267,15 @@ class StepChannelRenderer : public ChannelRenderer {
   StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, GaussianDeviceArrays& params,
                       GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam, int shDegree, const glm::vec3& background,
                       const RasterOptions& options)
-      : ctx_(ctx), rasters_(rasters), model_(model), cam_(cam), deg_(shDegree), bg_(background), options_(options), params_(params), grads_(grads) {}
+      : ctx_(ctx),
+        rasters_(rasters),
+        model_(model),
+        cam_(cam),
+        deg_(shDegree),
+        bg_(background),
+        options_(options),
+        params_(params),
+        grads_(grads) {}
   std::vector<float> render(const std::vector<float>& values, uint32_t C) override {
     if (C == 0 || values.size() != model_.count * C) throw std::invalid_argument("ChannelRenderer: values must hold C per Gaussian");
     auto& r = rasters_[C];
@@ -341,8 +360,10 @@ double Trainer::stepOnce(size_t viewIndex) {
     }
     StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
     gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
-    lastFieldLoss_ = objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
-    if (!std::isfinite(lastFieldLoss_)) throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
+    lastFieldLoss_ =
+        objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
+    if (!std::isfinite(lastFieldLoss_))
+      throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
     lap("fields");
   }
   // Over another background than the dataset's, an image with alpha shows that background where it is see-through
@@ -474,21 +495,25 @@ bool Trainer::resume() {
     throw std::runtime_error(path + ": checkpoint has " + std::to_string(c.model.featureChannels) + " feature channels, the run asks for " +
                              std::to_string(opt_.featureChannels));
   if (c.model.count > opt_.maxGaussians)
-    throw std::runtime_error(path + ": " + std::to_string(c.model.count) + " Gaussians, more than --max-gaussians " + std::to_string(opt_.maxGaussians));
+    throw std::runtime_error(path + ": " + std::to_string(c.model.count) + " Gaussians, more than --max-gaussians " +
+                             std::to_string(opt_.maxGaussians));
   if (objective_) objective_->loadState(c.objectiveState, path);
   else if (!c.objectiveState.empty())
     throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
   if (appearance_) {
-    if (c.appearanceState.empty()) throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance " + opt_.appearance);
+    if (c.appearanceState.empty())
+      throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance " + opt_.appearance);
     appearance_->load(c.appearanceState, path);
   } else if (!c.appearanceState.empty()) {
     throw std::runtime_error(path + ": the checkpoint holds appearance transforms, the run has none (resume with the same --appearance)");
   }
   if (opt_.filter3d != !c.filter3d.empty())
-    throw std::runtime_error(path + (opt_.filter3d ? ": the checkpoint has no 3D filter, the run asks for --filter-3d" : ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)"));
+    throw std::runtime_error(path + (opt_.filter3d ? ": the checkpoint has no 3D filter, the run asks for --filter-3d"
+                                                   : ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)"));
   if (opt_.learnBackground != !c.backgroundState.empty())
-    throw std::runtime_error(path + (opt_.learnBackground ? ": the checkpoint has no learned background, the run asks for --learn-background"
-                                                          : ": the checkpoint holds a learned background, the run has none (resume with --learn-background)"));
+    throw std::runtime_error(
+        path + (opt_.learnBackground ? ": the checkpoint has no learned background, the run asks for --learn-background"
+                                     : ": the checkpoint holds a learned background, the run has none (resume with --learn-background)"));
   if (opt_.learnBackground) background_.load(c.backgroundState, path);
   filter3d_ = std::move(c.filter3d);
   model_ = std::move(c.model);
@@ -530,8 +555,14 @@ void Trainer::run(const std::function<void(const FitProgress&)>& onProgress, int
       lastLogStep = step_;
       lastLogTime = now;
       if (onProgress) onProgress(p);
-      log << nlohmann::json{{"step", p.step}, {"loss", p.loss}, {"psnr", p.psnr}, {"gaussians", p.gaussians},
-                            {"device_mib", p.deviceMiB}, {"it_per_s", p.itPerSec}, {"elapsed_s", el}}.dump()
+      log << nlohmann::json{{"step", p.step},
+                            {"loss", p.loss},
+                            {"psnr", p.psnr},
+                            {"gaussians", p.gaussians},
+                            {"device_mib", p.deviceMiB},
+                            {"it_per_s", p.itPerSec},
+                            {"elapsed_s", el}}
+                 .dump()
           << "\n";
       log.flush();
     }

@@ -101,10 +101,10 @@ class Trainer {
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
-  std::unique_ptr<ViewAppearance> appearance_;  // with --appearance affine
-  LearnedBackground background_;  // --background, learned with --learn-background
-  std::vector<float> filter3d_, filteredScales_, filteredLogits_;  // with --filter-3d: sizes per Gaussian, scratch
-  std::unique_ptr<SplatRasterizer> raster_, colorRaster_;  // colorRaster_: C = 0, where raster_ has channels
+  std::unique_ptr<ViewAppearance> appearance_;                           // with --appearance affine
+  LearnedBackground background_;                                         // --background, learned with --learn-background
+  std::vector<float> filter3d_, filteredScales_, filteredLogits_;        // with --filter-3d: sizes per Gaussian, scratch
+  std::unique_ptr<SplatRasterizer> raster_, colorRaster_;                // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
   std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;
   std::vector<float> gaussianFeatureGrads_;
@@ -120,7 +120,7 @@ class Trainer {
 std::vector<float> rgbOfRgbT(const std::vector<float>& rgbt);
 
 // Renders `cam` with the model; returns interleaved RGB (background included) and optionally alpha.
-std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam,
-                             int shDegree, const glm::vec3& bg, std::vector<float>* alpha = nullptr);
+std::vector<float> renderRgb(SplatRasterizer& r, GaussianDeviceArrays& dev, const GaussianModel& m, const Camera& cam, int shDegree,
+                             const glm::vec3& bg, std::vector<float>* alpha = nullptr);
 
 }  // namespace splatrel

@@ -47,8 +47,8 @@ class CommandSequence {
   void begin();
   // Records the bindings' kernel with its buffers, push constants of exactly its push-constant size, and groups.
   template <typename Push>
-    requires(!std::is_arithmetic_v<Push>)  // a group count is not push constants
-  void dispatch(const Bindings& b, const Push& push, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1) {
+  requires(!std::is_arithmetic_v<Push>)  // a group count is not push constants
+      void dispatch(const Bindings& b, const Push& push, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1) {
     static_assert(std::is_trivially_copyable_v<Push>);
     if (sizeof(Push) != b.kernel().pushBytes())
       throw std::logic_error("kernel " + b.kernel().name() + " takes " + std::to_string(b.kernel().pushBytes()) +

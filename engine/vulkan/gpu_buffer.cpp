@@ -125,8 +125,9 @@ void GpuBuffer::reserve(size_t bytes) {
   if (bytes <= capacity_) return;
   const size_t limit = ctx_->properties().limits.maxStorageBufferRange;
   if (bytes > limit)
-    throw std::runtime_error("buffer '" + name_ + "' needs " + std::to_string(bytes >> 20) + " MiB, over the device's maxStorageBufferRange of " +
-                             std::to_string(limit >> 20) + " MiB (lower --max-gaussians or the image size)");
+    throw std::runtime_error("buffer '" + name_ + "' needs " + std::to_string(bytes >> 20) +
+                             " MiB, over the device's maxStorageBufferRange of " + std::to_string(limit >> 20) +
+                             " MiB (lower --max-gaussians or the image size)");
   // Grow by 1.5x so per-step size changes (intersections) do not reallocate every step.
   size_t want = std::min(limit, std::max(bytes, capacity_ + capacity_ / 2));
   want = (want + 255) & ~size_t(255);

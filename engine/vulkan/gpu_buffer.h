@@ -27,8 +27,12 @@ class GpuBuffer {
   // Copies `bytes` from the buffer at `offset` to host memory.
   void download(void* dst, size_t bytes, size_t offset = 0) const;
 
-  template <class T> void uploadVector(const std::vector<T>& v) { upload(v.data(), v.size() * sizeof(T)); }
-  template <class T> std::vector<T> downloadVector(size_t count, size_t offset = 0) const {
+  template <class T>
+  void uploadVector(const std::vector<T>& v) {
+    upload(v.data(), v.size() * sizeof(T));
+  }
+  template <class T>
+  std::vector<T> downloadVector(size_t count, size_t offset = 0) const {
     std::vector<T> v(count);
     if (count) download(v.data(), count * sizeof(T), offset * sizeof(T));
     return v;

@@ -30,11 +30,16 @@ bool hasLayer(const char* name) {
 
 const char* typeName(VkPhysicalDeviceType t) {
   switch (t) {
-    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return "discrete GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return "integrated GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return "virtual GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_CPU: return "CPU";
-    default: return "other";
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU:
+      return "discrete GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU:
+      return "integrated GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU:
+      return "virtual GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU:
+      return "CPU";
+    default:
+      return "other";
   }
 }
 
@@ -112,8 +117,7 @@ VulkanContext::VulkanContext(const ContextOptions& opt) {
     for (uint32_t i = 0; i < n && chosen < 0; ++i) {
       VkPhysicalDeviceProperties p;
       vkGetPhysicalDeviceProperties(devs[i], &p);
-      if ((numeric && std::stoul(want) == i) || (!numeric && std::string(p.deviceName).find(want) != std::string::npos))
-        chosen = int(i);
+      if ((numeric && std::stoul(want) == i) || (!numeric && std::string(p.deviceName).find(want) != std::string::npos)) chosen = int(i);
     }
     if (chosen < 0) {
       std::string list;
@@ -179,7 +183,8 @@ VulkanContext::~VulkanContext() {
     vkDestroyDevice(device_, nullptr);
   }
   if (messenger_) {
-    auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));
+    auto destroy =
+        reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));
     if (destroy) destroy(instance_, messenger_, nullptr);
   }
   if (instance_) vkDestroyInstance(instance_, nullptr);
@@ -212,8 +217,7 @@ void VulkanContext::endImmediate(VkCommandBuffer cb) {
 void VulkanContext::trackAllocation(int64_t delta) {
   int64_t now = allocated_.fetch_add(delta) + delta;
   int64_t prev = peak_.load();
-  while (now > prev && !peak_.compare_exchange_weak(prev, now)) {
-  }
+  while (now > prev && !peak_.compare_exchange_weak(prev, now)) {}
 }
 
 }  // namespace splatrel

@@ -46,7 +46,8 @@ class VulkanContext {
   static std::vector<std::string> listDevices();
 
   // Runs `record` in a one-shot command buffer and waits for it (uploads, staging copies).
-  template <class F> void immediate(F&& record) {
+  template <class F>
+  void immediate(F&& record) {
     VkCommandBuffer cb = beginImmediate();
     record(cb);
     endImmediate(cb);

@@ -27,7 +27,8 @@ PredictedGraph baselineGraph(const TeacherEvidence& ev, const PredictedGraph& fi
     std::iota(order.begin(), order.end(), size_t(0));
     std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return inst.classProbs[a] > inst.classProbs[b]; });
     inst.tags.clear();
-    for (size_t c = 0; c < order.size() && c < field.instances[k].tags.size(); ++c) inst.tags.push_back({classes.names[order[c]], inst.classProbs[order[c]]});
+    for (size_t c = 0; c < order.size() && c < field.instances[k].tags.size(); ++c)
+      inst.tags.push_back({classes.names[order[c]], inst.classProbs[order[c]]});
     g.instances.push_back(std::move(inst));
   }
   for (size_t a = 0; a < K; ++a)
@@ -45,7 +46,8 @@ PredictedGraph baselineGraph(const TeacherEvidence& ev, const PredictedGraph& fi
             const int holds = none ? st->emptyViews : st->answered[p];
             s = float(holds) / float(std::max(1, st->views));
           } else {
-            s = none ? (st->first.empty() ? 1.0f : 0.0f) : (std::find(st->first.begin(), st->first.end(), int(p)) != st->first.end() ? 1.0f : 0.0f);
+            s = none ? (st->first.empty() ? 1.0f : 0.0f)
+                     : (std::find(st->first.begin(), st->first.end(), int(p)) != st->first.end() ? 1.0f : 0.0f);
           }
         } else if (none) {
           s = 1.0f;  // never seen together: nothing said

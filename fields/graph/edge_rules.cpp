@@ -19,7 +19,8 @@ const std::vector<std::pair<std::string, std::string>> kComparatives = {{"bigger
 using Key = std::tuple<int, int, std::string>;  // (subject id, object id, predicate)
 }  // namespace
 
-EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std::vector<std::string>& predicates, const EdgeRuleOptions& o) {
+EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std::vector<std::string>& predicates,
+                         const EdgeRuleOptions& o) {
   if (ev.instanceIds.size() != g.instances.size()) throw std::invalid_argument("keepEdges: the evidence is of other instances");
   std::unordered_map<int, size_t> row;
   std::unordered_map<int, const GraphInstance*> inst;
@@ -147,7 +148,8 @@ int fuseLabels(PredictedGraph& g, const TeacherEvidence& ev, const std::vector<s
     GraphInstance& inst = g.instances[row];
     if (ev.instanceIds[row] != inst.id) throw std::invalid_argument("fuseLabels: the evidence is of other instances");
     const std::vector<double>& votes = ev.classVotes[row];
-    if (votes.size() != classes.size() || inst.classProbs.size() != classes.size()) throw std::invalid_argument("fuseLabels: vocabularies differ");
+    if (votes.size() != classes.size() || inst.classProbs.size() != classes.size())
+      throw std::invalid_argument("fuseLabels: vocabularies differ");
     double named = 0;
     for (double v : votes) named += v;
     if (named <= 0) continue;

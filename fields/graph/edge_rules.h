@@ -19,8 +19,8 @@ struct EdgeRuleOptions {
 
 // What the rules took out (counts of edges), for graph.json and the docs.
 struct EdgeRuleReport {
-  int unseenPairs = 0;      // field scores above the threshold on pairs no training view saw together (not kept)
-  int fused = 0;            // edges the fused scores kept, before the consistency rules
+  int unseenPairs = 0;  // field scores above the threshold on pairs no training view saw together (not kept)
+  int fused = 0;        // edges the fused scores kept, before the consistency rules
   int sameAsAcrossClasses = 0;
   int comparativeConflicts = 0;
   int supportCycles = 0;

@@ -59,7 +59,8 @@ std::vector<int> gaussianGroundTruth(const GaussianModel& m, const std::vector<V
       votes[i][int(inst[p])]++;
     }
   }
-  if (!used) throw std::runtime_error(dataDir + ": no view has instance and depth maps (instance_file_path, depth_file_path in transforms.json)");
+  if (!used)
+    throw std::runtime_error(dataDir + ": no view has instance and depth maps (instance_file_path, depth_file_path in transforms.json)");
   std::vector<int> out(N, 0);
   for (size_t i = 0; i < N; ++i) {
     int best = 0, bestN = 0, total = 0;
@@ -81,7 +82,7 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
   // disagree) are void, as unlabelled points are in ScanNet's instance benchmark: they count on neither side of an
   // IoU. An interior wall's instance holds its back face's Gaussians, which no view sees within the ground truth's
   // 5%; with them in the denominator a wall matched nothing however right its labelled Gaussians were.
-  std::map<int, size_t> gtSize, labelledOf;  // per object; per instance: its Gaussians with a label
+  std::map<int, size_t> gtSize, labelledOf;       // per object; per instance: its Gaussians with a label
   std::map<std::pair<int, int>, size_t> overlap;  // (gt object, instance) -> Gaussians
   for (size_t i = 0; i < truth.size(); ++i) {
     if (truth[i]) gtSize[truth[i]]++;
@@ -115,8 +116,8 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     size_t most = 0;
     for (const auto& x : g.instances) {
       auto it = overlap.find({id, x.id});
-      if (it != overlap.end() && it->second > most) most = it->second, u.bestInstance = x.id,
-                                                    u.iou = double(it->second) / double(gtSize[id] + labelledOf[x.id] - it->second);
+      if (it != overlap.end() && it->second > most)
+        most = it->second, u.bestInstance = x.id, u.iou = double(it->second) / double(gtSize[id] + labelledOf[x.id] - it->second);
     }
     if (u.bestInstance) u.instanceMajority = majority[u.bestInstance].first;
     r.unmatched.push_back(u);
@@ -222,7 +223,8 @@ std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path) 
       SegmentationQuery s;
       s.text = q.at("text").get<std::string>();
       s.answers = q.at("answers").get<std::vector<int>>();
-      if (s.text.empty() || s.answers.empty()) throw std::runtime_error("query " + std::to_string(out.size()) + ": empty text or no answers");
+      if (s.text.empty() || s.answers.empty())
+        throw std::runtime_error("query " + std::to_string(out.size()) + ": empty text or no answers");
       out.push_back(s);
     }
   } catch (const json::exception& e) {
@@ -236,7 +238,8 @@ std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path) 
 
 SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& truth, const std::vector<SegmentationQuery>& queries,
                                       const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors) {
-  if (answered.size() != queries.size() || errors.size() != queries.size()) throw std::invalid_argument("evaluateSegmentation: one answer per query");
+  if (answered.size() != queries.size() || errors.size() != queries.size())
+    throw std::invalid_argument("evaluateSegmentation: one answer per query");
   // Each instance's majority object over its labelled Gaussians (at least half of them), else 0.
   std::map<int, std::map<int, size_t>> counts;
   std::map<int, size_t> labelled;

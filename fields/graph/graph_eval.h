@@ -29,8 +29,8 @@ GroundTruthGraph loadGroundTruthGraph(const std::string& dataDir);
 std::vector<int> gaussianGroundTruth(const GaussianModel& model, const std::vector<View>& views, const std::string& dataDir);
 
 struct GraphEvalOptions {
-  int minGaussians = 10;    // ground-truth objects with fewer labelled Gaussians are not observable: left out
-  double minIoU = 0.25;     // a ground-truth object's match: the instance of highest Gaussian IoU (over labelled Gaussians), at least this
+  int minGaussians = 10;  // ground-truth objects with fewer labelled Gaussians are not observable: left out
+  double minIoU = 0.25;   // a ground-truth object's match: the instance of highest Gaussian IoU (over labelled Gaussians), at least this
   std::vector<int> objectK{5, 10}, predicateK{3, 5}, tripletK{50, 100};
 };
 
@@ -58,15 +58,15 @@ struct GraphEvalResult {
   double instanceRatio = 0;  // instances / observable objects
   EdgeRow edges;
   std::map<std::string, EdgeRow> edgesPer;  // per predicate kept or in the ground truth
-  std::map<int, int> matchOf;  // ground-truth object -> instance id (observable and matched ones)
+  std::map<int, int> matchOf;               // ground-truth object -> instance id (observable and matched ones)
   struct Unmatched {
     int object = 0;
-    size_t gaussians = 0;     // labelled with it
-    int bestInstance = 0;     // the instance holding most of them (0: none)
-    double iou = 0;           // with that instance
+    size_t gaussians = 0;      // labelled with it
+    int bestInstance = 0;      // the instance holding most of them (0: none)
+    double iou = 0;            // with that instance
     int instanceMajority = 0;  // the object most of that instance's Gaussians belong to
   };
-  std::vector<Unmatched> unmatched;  // observable objects without a match, and why
+  std::vector<Unmatched> unmatched;            // observable objects without a match, and why
   std::vector<std::string> missingPredicates;  // ground-truth predicates not in the predicate vocabulary
   std::vector<std::string> missingClasses;     // ground-truth classes not in the class vocabulary
 };
@@ -86,19 +86,20 @@ struct SegmentationQuery {
 std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path);
 
 struct SegmentationScore {
-  std::string text, error;        // error: the query could not be answered (its text or nouns did not parse)
-  std::vector<int> answers;       // ground-truth objects
-  std::vector<int> instances;     // the instances answered
-  std::vector<int> objects;       // the objects they are (each instance's majority object; 0 for none)
-  double iou = 0;                 // Gaussians answered vs Gaussians of the answers (ground-truth labels)
-  bool correct = false;           // the objects answered are exactly the answers
+  std::string text, error;     // error: the query could not be answered (its text or nouns did not parse)
+  std::vector<int> answers;    // ground-truth objects
+  std::vector<int> instances;  // the instances answered
+  std::vector<int> objects;    // the objects they are (each instance's majority object; 0 for none)
+  double iou = 0;              // Gaussians answered vs Gaussians of the answers (ground-truth labels)
+  bool correct = false;        // the objects answered are exactly the answers
 };
 struct SegmentationEval {
   std::vector<SegmentationScore> queries;
   double accuracy = 0, meanIoU = 0;
 };
 // Scores answered instance sets against the answers: `answered[k]` are the instance ids answering query k.
-SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& gaussianTruth, const std::vector<SegmentationQuery>& queries,
-                                      const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors);
+SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& gaussianTruth,
+                                      const std::vector<SegmentationQuery>& queries, const std::vector<std::vector<int>>& answered,
+                                      const std::vector<std::string>& errors);
 
 }  // namespace splatrel

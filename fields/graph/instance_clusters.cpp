@@ -23,7 +23,8 @@ class PointGrid {
   }
   glm::ivec3 cellOf(const glm::vec3& x) const { return glm::ivec3(glm::floor(x / cell_)); }
   // Calls f(j) for every point of the 3 x 3 x 3 cells around x, cell by cell in a fixed order.
-  template <class F> void around(const glm::vec3& x, F f) const {
+  template <class F>
+  void around(const glm::vec3& x, F f) const {
     const glm::ivec3 c = cellOf(x);
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
@@ -64,9 +65,11 @@ Eigen::VectorXf meanEmbedding(const Eigen::MatrixXf& e, const std::vector<uint32
 
 }  // namespace
 
-size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& classes, InstanceClusters& c, const Eigen::MatrixXf* sc, float minGap) {
+size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& classes, InstanceClusters& c, const Eigen::MatrixXf* sc,
+                     float minGap) {
   const size_t N = p.size();
-  if (classes.size() != N || c.label.size() != N) throw std::invalid_argument("refineByClass: positions, classes and labels differ in count");
+  if (classes.size() != N || c.label.size() != N)
+    throw std::invalid_argument("refineByClass: positions, classes and labels differ in count");
   const size_t K = c.members.size();
   if (K < 2 || c.radius <= 0) return 0;
   std::vector<int> majority(K);
@@ -111,7 +114,7 @@ size_t refineByClass(const std::vector<glm::vec3>& p, const std::vector<int>& cl
 float distanceToArc(const Eigen::VectorXf& p, const Eigen::VectorXf& a, const Eigen::VectorXf& b) {
   const float g = a.dot(b), pa = p.dot(a), pb = p.dot(b), det = 1.0f - g * g;
   const float ends = std::min((p - a).norm(), (p - b).norm());
-  if (det < 1e-6f) return ends;  // a and b (anti)parallel: no arc between them
+  if (det < 1e-6f) return ends;                                  // a and b (anti)parallel: no arc between them
   const float x = (pa - g * pb) / det, y = (pb - g * pa) / det;  // p's projection on span(a, b) = x a + y b
   if (x < 0 || y < 0) return ends;
   const Eigen::VectorXf m = x * a + y * b;
@@ -135,7 +138,7 @@ float medianNearestDistance(const std::vector<glm::vec3>& p, const std::vector<u
   const size_t step = std::max<size_t>(1, ids.size() / std::max<size_t>(1, samples));
   for (size_t k = 0; k < ids.size(); k += step) {
     const uint32_t i = ids[k];
-    float best = 2.0f * h;  // censored: nothing within the cells around
+    float best = 2.0f * h;               // censored: nothing within the cells around
     grid.around(p[i], [&](uint32_t j) {  // exact duplicates (copies of a Gaussian) left out
       const float d = glm::length(p[j] - p[i]);
       if (j != i && d > 0.0f) best = std::min(best, d);
@@ -159,7 +162,8 @@ InstanceClusters clusterInstances(const std::vector<glm::vec3>& p, const Eigen::
   if (size_t(e.cols()) != N || opacity.size() != N || (classes && classes->size() != N))
     throw std::invalid_argument("clusterInstances: positions, embeddings, opacities and classes differ in count");
   std::vector<uint8_t> use(N);
-  for (size_t i = 0; i < N; ++i) use[i] = opacity[i] >= o.minOpacity && std::isfinite(p[i].x + p[i].y + p[i].z) && e.col(Eigen::Index(i)).allFinite() ? 1 : 0;
+  for (size_t i = 0; i < N; ++i)
+    use[i] = opacity[i] >= o.minOpacity && std::isfinite(p[i].x + p[i].y + p[i].z) && e.col(Eigen::Index(i)).allFinite() ? 1 : 0;
   InstanceClusters out;
   out.label.assign(N, -1);
   out.radius = o.radius > 0 ? o.radius : o.radiusFactor * medianNearestDistance(p, use);

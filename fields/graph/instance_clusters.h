@@ -10,16 +10,17 @@
 namespace splatrel {
 
 struct ClusterOptions {
-  float minOpacity = 0.02f;      // Gaussians below (activated opacity) take no part: label -1 (thin parts are many faint Gaussians)
-  float radius = 0.0f;           // neighbour distance in world units; 0: radiusFactor x the median nearest-neighbour distance
+  float minOpacity = 0.02f;  // Gaussians below (activated opacity) take no part: label -1 (thin parts are many faint Gaussians)
+  float radius = 0.0f;       // neighbour distance in world units; 0: radiusFactor x the median nearest-neighbour distance
   float radiusFactor = 10.0f;
   float embeddingDistance = 0.7f;  // a Gaussian joins the nearest mode within this distance (unit embeddings; masks are pushed 1 apart)
-  int minPoints = 5;             // a mode needs at least this many samples within half that distance
-  size_t samples = 4000;         // evenly spaced Gaussians the modes of a round are found from
-  int rounds = 4;                // rounds of mode finding, each on the Gaussians no mode holds yet
-  bool mergeFragments = true;    // adjacent parts of one class with mean embeddings within embeddingDistance / 2 joined
-  float mixDistance = 0.35f;     // a part whose embedding lies this near the mixtures of two larger touching parts' is split between them (0: off)
-  size_t minSize = 15;           // clusters with fewer Gaussians are dissolved (label -1)
+  int minPoints = 5;               // a mode needs at least this many samples within half that distance
+  size_t samples = 4000;           // evenly spaced Gaussians the modes of a round are found from
+  int rounds = 4;                  // rounds of mode finding, each on the Gaussians no mode holds yet
+  bool mergeFragments = true;      // adjacent parts of one class with mean embeddings within embeddingDistance / 2 joined
+  float mixDistance =
+      0.35f;            // a part whose embedding lies this near the mixtures of two larger touching parts' is split between them (0: off)
+  size_t minSize = 15;  // clusters with fewer Gaussians are dissolved (label -1)
 };
 
 struct InstanceClusters {

@@ -62,13 +62,15 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
     obs.markOf.push_back(std::move(original));
     obs.stems.push_back(it->first);
   }
-  if (obs.maskOf.empty()) throw std::runtime_error(dataDir + ": no training view has a mask file (masks/STEM.png or .json): the masks cannot be associated");
+  if (obs.maskOf.empty())
+    throw std::runtime_error(dataDir + ": no training view has a mask file (masks/STEM.png or .json): the masks cannot be associated");
   return obs;
 }
 
 InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& o) {
   const size_t N = obs.gaussians, V = obs.maskOf.size();
-  if (opacity.size() != N || obs.masks.size() != V) throw std::invalid_argument("associateMasks: observations and opacities differ in count");
+  if (opacity.size() != N || obs.masks.size() != V)
+    throw std::invalid_argument("associateMasks: observations and opacities differ in count");
   for (const auto& row : obs.maskOf)
     if (row.size() != N) throw std::invalid_argument("associateMasks: a view's observations are of another model");
   // Global mask ids: view v's k-th mask is offset[v] + k - 1.
@@ -176,11 +178,12 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
   return out;
 }
 
-int joinFragments(const MaskObservations& obs, const std::vector<glm::vec3>& pos, const std::vector<int>& nearestClass, InstanceClusters& cl,
-                  const MaskAssociationOptions& o) {
+int joinFragments(const MaskObservations& obs, const std::vector<glm::vec3>& pos, const std::vector<int>& nearestClass,
+                  InstanceClusters& cl, const MaskAssociationOptions& o) {
   const size_t K = cl.members.size(), V = obs.maskOf.size();
   if (o.fragmentGap < 0 || K < 2) return 0;
-  if (pos.size() != obs.gaussians || nearestClass.size() != obs.gaussians) throw std::invalid_argument("joinFragments: positions, classes and observations differ in count");
+  if (pos.size() != obs.gaussians || nearestClass.size() != obs.gaussians)
+    throw std::invalid_argument("joinFragments: positions, classes and observations differ in count");
   // Per object: its majority class and its box.
   std::vector<int> cls(K, -1);
   std::vector<glm::vec3> lo(K, glm::vec3(1e30f)), hi(K, glm::vec3(-1e30f));

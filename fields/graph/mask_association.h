@@ -19,7 +19,7 @@ namespace splatrel {
 // Per view, per Gaussian: -1 not visible in the view, 0 visible outside every mask, k >= 1 inside the view's k-th
 // mask (1-based, in the view's own numbering). `masks[v]` is the number of masks of view v.
 struct MaskObservations {
-  std::vector<std::vector<int16_t>> maskOf;  // views x N
+  std::vector<std::vector<int16_t>> maskOf;   // views x N
   std::vector<int> masks;                     // per view
   std::vector<std::vector<uint16_t>> markOf;  // per view: the mask file's own mark value of local mask k at [k - 1]
   std::vector<std::string> stems;             // per view: the frame's file stem (the key of its supervision files)
@@ -35,12 +35,12 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
                               const std::vector<View>& views, const std::string& dataDir, float depthTolerance = 0.10f);
 
 struct MaskAssociationOptions {
-  float containment = 0.5f;  // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
-  int minShared = 3;         // ... and they share at least this many sampled Gaussians
-  size_t samples = 20000;    // evenly spaced Gaussians the masks are compared on
-  int minVotes = 1;          // a Gaussian joins the object most of its masks belong to, with at least this many of them
-  float minOpacity = 0.02f;  // fainter Gaussians take no part (label -1)
-  size_t minSize = 15;       // objects with fewer Gaussians are dropped
+  float containment = 0.5f;   // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
+  int minShared = 3;          // ... and they share at least this many sampled Gaussians
+  size_t samples = 20000;     // evenly spaced Gaussians the masks are compared on
+  int minVotes = 1;           // a Gaussian joins the object most of its masks belong to, with at least this many of them
+  float minOpacity = 0.02f;   // fainter Gaussians take no part (label -1)
+  size_t minSize = 15;        // objects with fewer Gaussians are dropped
   float fragmentGap = 0.05f;  // joinFragments: boxes this close (x the larger one's largest side) touch; < 0: off
 };
 

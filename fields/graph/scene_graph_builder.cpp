@@ -20,7 +20,8 @@ Vocabulary embedVocabulary(TextEncoder& encoder, const std::vector<std::string>&
   Vocabulary v;
   v.names = names;
   v.embeddings = encoder.encode(names);
-  if (v.embeddings.size() != names.size()) throw std::runtime_error("text encoder " + encoder.id() + " returned the wrong number of embeddings");
+  if (v.embeddings.size() != names.size())
+    throw std::runtime_error("text encoder " + encoder.id() + " returned the wrong number of embeddings");
   return v;
 }
 
@@ -157,13 +158,17 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
                                const Vocabulary& predicates, const GraphOptions& opt, const std::vector<float>* latents) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t N = model.count, C = dec.channels;
-  if (model.featureChannels != C) throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field " + std::to_string(C));
-  if (!dec.hasSemantic()) throw std::runtime_error("the field has no semantic head (its store held no class names): instances cannot be labelled");
+  if (model.featureChannels != C)
+    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field " +
+                             std::to_string(C));
+  if (!dec.hasSemantic())
+    throw std::runtime_error("the field has no semantic head (its store held no class names): instances cannot be labelled");
   if (classes.names.empty()) throw std::runtime_error("the class vocabulary is empty");
   if (predicates.names.empty()) throw std::runtime_error("the predicate vocabulary is empty");
   const auto& mean = model.group(ParamGroup::Means);
   const auto& logit = model.group(ParamGroup::OpacityLogits);
-  if (latents && latents->size() != N * C) throw std::invalid_argument("buildSceneGraph: latents of another size than the model's features");
+  if (latents && latents->size() != N * C)
+    throw std::invalid_argument("buildSceneGraph: latents of another size than the model's features");
   const auto& feat = latents ? *latents : model.group(ParamGroup::Features);
   std::vector<glm::vec3> pos(N);
   std::vector<float> opacity(N);
@@ -316,7 +321,8 @@ GraphExport graphExport(const PredictedGraph& g, const std::vector<std::string>&
   e.predicates = predicates;
   e.edgeThreshold = threshold;
   for (const auto& inst : g.instances)
-    e.objects.push_back({inst.id, inst.label(), inst.tags, inst.labelScore(), inst.boxMin, inst.boxMax, inst.centroid, inst.gaussians.size()});
+    e.objects.push_back(
+        {inst.id, inst.label(), inst.tags, inst.labelScore(), inst.boxMin, inst.boxMax, inst.centroid, inst.gaussians.size()});
   for (const auto& r : g.pairs)
     for (const auto& [p, s] : g.edgesOf(r)) {
       char why[96];

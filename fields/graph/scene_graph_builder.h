@@ -40,13 +40,12 @@ std::vector<std::string> scenePredicateVocabulary(const std::string& dataDir);
 // The predicates of the sets a field was trained on, "none" first (3DSSG's order: index 0 = none).
 std::vector<std::string> trainedPredicateVocabulary(const FieldDecoders& dec);
 
-
 struct GraphInstance {
-  int id = 0;                          // 1-based, by size (largest first)
-  std::vector<uint32_t> gaussians;     // ascending
+  int id = 0;                                            // 1-based, by size (largest first)
+  std::vector<uint32_t> gaussians;                       // ascending
   glm::vec3 centroid{0.0f}, boxMin{0.0f}, boxMax{0.0f};  // opacity-weighted centroid; box of the centers
-  std::vector<std::pair<std::string, float>> tags;  // top classes with their softmax probability, best first
-  std::vector<float> classProbs;                    // the softmax over the whole class vocabulary
+  std::vector<std::pair<std::string, float>> tags;       // top classes with their softmax probability, best first
+  std::vector<float> classProbs;                         // the softmax over the whole class vocabulary
   const std::string& label() const { return tags.front().first; }
   float labelScore() const { return tags.front().second; }
 };
@@ -57,14 +56,14 @@ struct GraphOptions {
   // `cluster`, whose radius then serves only contact and the class refinement; null: the modes.
   const MaskObservations* masks = nullptr;
   MaskAssociationOptions maskAssociation;
-  bool splitByClass = false;      // parts also split where the Gaussians' nearest class changes (fragments at borders: off)
-  bool refineByClass = true;      // Gaussians of another class than their instance's move to a touching instance of their class,
-  float classRefineGap = 0.4f;    // where their cosine to it beats their instance's class by this much (docs/graphs.md)
-  bool contactForSupport = true;  // segmentation: support and containment predicates need the instances to touch
-  int topTags = 5;                // tags kept per node
+  bool splitByClass = false;       // parts also split where the Gaussians' nearest class changes (fragments at borders: off)
+  bool refineByClass = true;       // Gaussians of another class than their instance's move to a touching instance of their class,
+  float classRefineGap = 0.4f;     // where their cosine to it beats their instance's class by this much (docs/graphs.md)
+  bool contactForSupport = true;   // segmentation: support and containment predicates need the instances to touch
+  int topTags = 5;                 // tags kept per node
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
-  float edgeThreshold = 0.5f;     // an edge is kept where a predicate's relevancy passes this
-  RelevancyOptions relevancy;     // the predicates' rule (vocabulary by default), temperature, negatives
+  float edgeThreshold = 0.5f;      // an edge is kept where a predicate's relevancy passes this
+  RelevancyOptions relevancy;      // the predicates' rule (vocabulary by default), temperature, negatives
   // Segmentation with the training views' teacher answers on these instances (teacher_evidence.h; null: the field
   // alone, with contact by distance): a pair's relevancy is fused with the views as the kept edges are
   // (edge_rules.h, `fieldViews` k), pairs no view saw together score 0, and contact is "seen together".
@@ -75,7 +74,7 @@ struct GraphOptions {
 };
 
 struct GraphRelation {
-  int subject = 0, object = 0;                     // instance ids
+  int subject = 0, object = 0;                            // instance ids
   std::vector<std::pair<std::string, float>> predicates;  // every predicate's relevancy, best first ("none" included)
   std::vector<std::pair<std::string, float>> kept;        // the edges the graph keeps (keepEdgesAbove, keepEdges), best first
 };

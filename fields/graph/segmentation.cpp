@@ -23,8 +23,7 @@ std::vector<std::string> words(const std::string& text) {
     if (w.empty()) return;
     if (w.size() > 2 && w.compare(w.size() - 2, 2, "'s") == 0 && (w == "what's" || w == "that's" || w == "which's" || w == "it's"))
       out.push_back(w.substr(0, w.size() - 2)), out.push_back("is");
-    else
-      out.push_back(w);
+    else out.push_back(w);
     w.clear();
   };
   for (char ch : text) {
@@ -43,16 +42,24 @@ std::string join(const std::vector<std::string>& w, size_t a, size_t b) {
 }
 
 const std::map<std::string, std::vector<std::string>>& aliases() {
-  static const std::map<std::string, std::vector<std::string>> a = {
-      {"on", {"standing on", "lying on", "hanging on"}}, {"on top of", {"standing on", "lying on"}},
-      {"upon", {"standing on", "lying on", "hanging on"}}, {"atop", {"standing on", "lying on"}},
-      {"in", {"inside", "standing in"}},                  {"inside of", {"inside"}},
-      {"within", {"inside"}},                             {"under", {"lower than"}},
-      {"below", {"lower than"}},                          {"beneath", {"lower than"}},
-      {"underneath", {"lower than"}},                     {"above", {"higher than"}},
-      {"over", {"higher than"}},                          {"near", {"close by"}},
-      {"next to", {"close by"}},                          {"close to", {"close by"}},
-      {"beside", {"close by"}},                           {"by", {"close by"}}};
+  static const std::map<std::string, std::vector<std::string>> a = {{"on", {"standing on", "lying on", "hanging on"}},
+                                                                    {"on top of", {"standing on", "lying on"}},
+                                                                    {"upon", {"standing on", "lying on", "hanging on"}},
+                                                                    {"atop", {"standing on", "lying on"}},
+                                                                    {"in", {"inside", "standing in"}},
+                                                                    {"inside of", {"inside"}},
+                                                                    {"within", {"inside"}},
+                                                                    {"under", {"lower than"}},
+                                                                    {"below", {"lower than"}},
+                                                                    {"beneath", {"lower than"}},
+                                                                    {"underneath", {"lower than"}},
+                                                                    {"above", {"higher than"}},
+                                                                    {"over", {"higher than"}},
+                                                                    {"near", {"close by"}},
+                                                                    {"next to", {"close by"}},
+                                                                    {"close to", {"close by"}},
+                                                                    {"beside", {"close by"}},
+                                                                    {"by", {"close by"}}};
   return a;
 }
 
@@ -60,8 +67,8 @@ const std::set<std::string> kArticles = {"the", "a", "an"};
 const std::set<std::string> kAuxiliaries = {"is", "are", "was", "were", "does", "do", "did"};
 const std::set<std::string> kRelatives = {"that", "which", "who", "whom"};
 // Said before the query proper ("show me all the cups on the table").
-const std::set<std::string> kLead = {"find", "show", "me", "please", "select", "segment", "highlight", "give", "get",
-                                     "all", "every", "each", "the", "a", "an", "some", "any"};
+const std::set<std::string> kLead = {"find", "show",  "me",   "please", "select", "segment", "highlight", "give", "get",
+                                     "all",  "every", "each", "the",    "a",      "an",      "some",      "any"};
 // Nouns that name no class: the side they stand on is open.
 // ("object" and "item" are classes of 3DSSG's vocabulary: not here.)
 const std::set<std::string> kOpenNouns = {"anything", "something", "everything", "thing", "things", "stuff", "one", "ones", "whatever"};
@@ -73,18 +80,18 @@ bool structural(const std::string& w) {
 // The words a relation phrase ends with ("standing on", "part of", "bigger than", "close by"): a span that ends
 // otherwise is a noun however near a predicate it is ("the tv stand" is no "standing on").
 bool endsRelation(const std::string& w) {
-  static const std::set<std::string> words = {"on", "in", "of", "to", "than", "as", "by", "at", "inside", "under", "over", "above", "below",
-                                              "beneath", "near", "beside", "upon", "atop", "within", "underneath", "onto", "into", "from",
-                                              "with", "against"};
+  static const std::set<std::string> words = {"on",     "in",         "of",    "to",    "than",    "as",   "by",     "at",   "inside",
+                                              "under",  "over",       "above", "below", "beneath", "near", "beside", "upon", "atop",
+                                              "within", "underneath", "onto",  "into",  "from",    "with", "against"};
   return words.count(w) > 0;
 }
 
 // Verbs said before a preposition ("standing next to", "sits on"): part of the relation's words. A list, not
 // "-ing": "the painting above the sofa", "the ceiling above the floor".
 bool verbBeforePreposition(const std::string& w) {
-  static const std::set<std::string> verbs = {"stand", "stands", "standing", "sit", "sits", "sitting", "lie", "lies", "lying", "hang", "hangs",
-                                              "hanging", "rest", "rests", "resting", "lean", "leans", "leaning", "placed", "located", "put",
-                                              "kept", "set", "mounted", "stored"};
+  static const std::set<std::string> verbs = {"stand",  "stands",  "standing", "sit",  "sits",  "sitting", "lie",   "lies",  "lying",
+                                              "hang",   "hangs",   "hanging",  "rest", "rests", "resting", "lean",  "leans", "leaning",
+                                              "placed", "located", "put",      "kept", "set",   "mounted", "stored"};
   return verbs.count(w) > 0;
 }
 
@@ -106,11 +113,15 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
   if (w.empty()) throw std::runtime_error("the query text is empty");
   for (const auto& x : w) {
     if (kNegations.count(x) || (x.size() > 3 && x.compare(x.size() - 3, 3, "n't") == 0))
-      throw std::runtime_error(quoted(text) + ": negation ('" + x + "') is not understood: a query names what is in a relation (\"the cup on the table\"), not what is not");
+      throw std::runtime_error(quoted(text) + ": negation ('" + x +
+                               "') is not understood: a query names what is in a relation (\"the cup on the table\"), not what is not");
     if (x == "and" || x == "or")
-      throw std::runtime_error(quoted(text) + ": '" + x + "' joins several nouns or relations; one subject, one relation and one object per query are understood (\"the cup on the table\")");
+      throw std::runtime_error(quoted(text) + ": '" + x +
+                               "' joins several nouns or relations; one subject, one relation and one object per query are understood "
+                               "(\"the cup on the table\")");
     if (x == "behind" || x == "front" || x == "left" || x == "right" || x == "opposite")
-      throw std::runtime_error(quoted(text) + ": directions ('" + x + "') are not understood; the relations are " + predicateList(predicates));
+      throw std::runtime_error(quoted(text) + ": directions ('" + x + "') are not understood; the relations are " +
+                               predicateList(predicates));
   }
   size_t first = 0;
   while (first < n && kLead.count(w[first])) ++first;
@@ -154,7 +165,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     if (!best || s.score > best->score + 1e-6f || (std::abs(s.score - best->score) <= 1e-6f && s.j - s.i > best->j - best->i)) best = &s;
   if (!best || best->score < 0.5f)
     throw std::runtime_error("cannot find a relation in " + quoted(text) +
-                             ": expected SUBJECT RELATION OBJECT (\"the picture hanging on the wall\", \"what stands on the table\", \"the table the lamp stands on\") with a relation like " +
+                             ": expected SUBJECT RELATION OBJECT (\"the picture hanging on the wall\", \"what stands on the table\", \"the "
+                             "table the lamp stands on\") with a relation like " +
                              predicateList(predicates));
   size_t bi = best->i;
   const size_t bj = best->j;
@@ -179,8 +191,9 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     std::vector<std::string> kept;
     for (size_t i = a; i < b; ++i) {
       if (structural(w[i]))
-        throw std::runtime_error(quoted(text) + ": cannot tell the nouns apart in '" + join(w, a, b) + "' (the relation is '" + q.predicateText +
-                                 "'); write one noun on each side: \"the saucer the cup stands on\", \"the lid that is part of the teapot\"");
+        throw std::runtime_error(
+            quoted(text) + ": cannot tell the nouns apart in '" + join(w, a, b) + "' (the relation is '" + q.predicateText +
+            "'); write one noun on each side: \"the saucer the cup stands on\", \"the lid that is part of the teapot\"");
       kept.push_back(w[i]);
     }
     const std::string np = join(kept, 0, kept.size());
@@ -200,7 +213,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     // Words after the relation: its object; the answer is the subject, before it ("the lid that is part of the
     // teapot", "what is on the table", "which cup is on the table").
     if (kRelatives.count(w[bj]) || w[bj] == "what")
-      throw std::runtime_error(quoted(text) + ": '" + q.predicateText + " " + w[bj] + "' clauses are not understood; write \"the saucer the cup stands on\" or \"what is the cup standing on\"");
+      throw std::runtime_error(quoted(text) + ": '" + q.predicateText + " " + w[bj] +
+                               "' clauses are not understood; write \"the saucer the cup stands on\" or \"what is the cup standing on\"");
     size_t e = bi;
     while (e > first && (kAuxiliaries.count(w[e - 1]) || kRelatives.count(w[e - 1]))) --e;
     refuseRelationIn(first, e);
@@ -208,7 +222,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     q.answer = QueryRole::Subject;
     answerNoun = nounPhrase(first, e, false);
     partnerNoun = nounPhrase(bj, n, true);
-    if (partnerNoun.empty() && !other && !openNoun) throw std::runtime_error("no object after the relation '" + q.predicateText + "' in " + quoted(text));
+    if (partnerNoun.empty() && !other && !openNoun)
+      throw std::runtime_error("no object after the relation '" + q.predicateText + "' in " + quoted(text));
   } else {
     // The relation ends the text: the answer is its object, named first ("the saucer [that] the cup is standing
     // on", "which table is the lamp on") or asked for ("what is the lamp standing on"); the subject follows the
@@ -219,7 +234,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     while (split < e && !structural(w[split])) ++split;
     if (split >= e)
       throw std::runtime_error(quoted(text) + " ends with the relation '" + q.predicateText +
-                               "' without naming both sides: ask \"the cup standing on the table\", \"what is the cup standing on\" or \"the table the cup is standing on\"");
+                               "' without naming both sides: ask \"the cup standing on the table\", \"what is the cup standing on\" or "
+                               "\"the table the cup is standing on\"");
     size_t s = split;
     while (s < e && (kAuxiliaries.count(w[s]) || kRelatives.count(w[s]))) ++s;
     refuseRelationIn(first, split);
@@ -227,7 +243,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     q.answer = QueryRole::Object;
     answerNoun = nounPhrase(first, split, false);
     partnerNoun = nounPhrase(s, e, true);
-    if (partnerNoun.empty() && !other && !openNoun) throw std::runtime_error("no subject before the relation '" + q.predicateText + "' in " + quoted(text));
+    if (partnerNoun.empty() && !other && !openNoun)
+      throw std::runtime_error("no subject before the relation '" + q.predicateText + "' in " + quoted(text));
   }
   if (other && partnerNoun.empty()) {
     // "the cup higher than the other one": the partner is of the answer's noun.
@@ -235,7 +252,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
     partnerNoun = answerNoun;
   }
   if (answerNoun.empty() && partnerNoun.empty())
-    throw std::runtime_error(quoted(text) + " names no noun on either side of the relation '" + q.predicateText + "' (\"what stands on the table\")");
+    throw std::runtime_error(quoted(text) + " names no noun on either side of the relation '" + q.predicateText +
+                             "' (\"what stands on the table\")");
   q.otherPartner = other;
   (q.answer == QueryRole::Subject ? q.subject : q.object) = answerNoun;
   (q.answer == QueryRole::Subject ? q.object : q.subject) = partnerNoun;
@@ -247,7 +265,8 @@ namespace {
 // boxes -> box, boxe; bodies -> body; shelves -> shelf, shelfe, shelv, shelve.
 std::vector<std::string> singularsOf(const std::string& noun) {
   const size_t sp = noun.rfind(' ');
-  const std::string head = sp == std::string::npos ? noun : noun.substr(sp + 1), lead = sp == std::string::npos ? "" : noun.substr(0, sp + 1);
+  const std::string head = sp == std::string::npos ? noun : noun.substr(sp + 1),
+                    lead = sp == std::string::npos ? "" : noun.substr(0, sp + 1);
   auto ends = [&](const char* s) {
     const size_t k = std::char_traits<char>::length(s);
     return head.size() > k + 1 && head.compare(head.size() - k, k, s) == 0;
@@ -280,7 +299,8 @@ NounMatch matchQueryNoun(const std::string& noun, TextEncoder& enc, const std::v
   if (!m) {
     std::string known;
     for (size_t c = 0; c < classes.size() && c < 40; ++c) known += (c ? ", " : "") + classes[c];
-    throw std::runtime_error("no class like '" + r.noun + "' in the class vocabulary (" + known + (classes.size() > 40 ? ", ..." : "") + ")");
+    throw std::runtime_error("no class like '" + r.noun + "' in the class vocabulary (" + known + (classes.size() > 40 ? ", ..." : "") +
+                             ")");
   }
   r.match = *m;
   if (r.singular.empty()) {
@@ -320,10 +340,12 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
   // its parts, touches the object (a cup on the shelf board does not stand on the table, whatever the head says;
   // docs/graphs.md measures it). Support also leaves out a subject's own parts and the object's: a table does not
   // stand on its leg, nor a leg on its table.
-  static const std::set<std::string> contactPredicates = {"standing on", "lying on", "hanging on", "attached to", "standing in", "inside", "part of"};
+  static const std::set<std::string> contactPredicates = {"standing on", "lying on", "hanging on", "attached to",
+                                                          "standing in", "inside",   "part of"};
   static const std::set<std::string> supportPredicates = {"standing on", "lying on", "hanging on", "standing in", "inside"};
   bool needContact = contactForSupport && !r.query.predicates.empty(), support = !r.query.predicates.empty();
-  for (const auto& p : r.query.predicates) needContact = needContact && contactPredicates.count(p) > 0, support = support && supportPredicates.count(p) > 0;
+  for (const auto& p : r.query.predicates)
+    needContact = needContact && contactPredicates.count(p) > 0, support = support && supportPredicates.count(p) > 0;
   const bool havePartOf = std::find(predicates.names.begin(), predicates.names.end(), std::string("part of")) != predicates.names.end();
   const float reach = std::max(graph.clusterRadius, 1e-6f);
   auto boxesMeet = [](const GraphInstance& a, const GraphInstance& b, float d) {
@@ -392,7 +414,8 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
     if (needContact && !contact(s, o)) return -1.0f;
     if (needContact && support && (isPartOf(o, s) || isPartOf(s, o))) return -1.0f;
     float best = -1.0f;
-    for (const auto& p : r.query.predicates) best = std::max(best, rel.relevancy(graph.instances[s].id, QueryRole::Subject, p, graph.instances[o].id));
+    for (const auto& p : r.query.predicates)
+      best = std::max(best, rel.relevancy(graph.instances[s].id, QueryRole::Subject, p, graph.instances[o].id));
     return best;
   };
   const std::vector<size_t>& candidates = answerIsSubject ? subjects : objects;
@@ -430,8 +453,8 @@ namespace {
 // averaged per instance (opacity weights), as the graph's pairs are.
 class FieldInstanceRelations : public InstanceRelations {
  public:
-  FieldInstanceRelations(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model, const std::vector<float>& latents,
-                         TextEncoder& enc, const Vocabulary& predicates, const GraphOptions& opt)
+  FieldInstanceRelations(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
+                         const std::vector<float>& latents, TextEncoder& enc, const Vocabulary& predicates, const GraphOptions& opt)
       : graph_(graph), dec_(dec), model_(model), latents_(latents), predicates_(predicates), opt_(opt), C_(model.featureChannels) {
     const auto& mean = model.group(ParamGroup::Means);
     const auto& logit = model.group(ParamGroup::OpacityLogits);
@@ -481,7 +504,9 @@ class FieldInstanceRelations : public InstanceRelations {
     if (it != terms_.end()) return it->second;
     const auto p = std::find(predicates_.names.begin(), predicates_.names.end(), predicate);
     if (p == predicates_.names.end()) throw std::runtime_error("the predicate '" + predicate + "' is not in the predicate vocabulary");
-    return terms_.emplace(predicate, relationTerms(dec_, predicate, predicates_.embeddings[size_t(p - predicates_.names.begin())], negatives_, opt_.relevancy.mode))
+    return terms_
+        .emplace(predicate, relationTerms(dec_, predicate, predicates_.embeddings[size_t(p - predicates_.names.begin())], negatives_,
+                                          opt_.relevancy.mode))
         .first->second;
   }
 
@@ -566,10 +591,11 @@ class FusedInstanceRelations : public InstanceRelations {
 };
 }  // namespace
 
-SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model, const std::vector<float>& latents,
-                               TextEncoder& enc, const Vocabulary& classes, const Vocabulary& predicates, const std::string& text,
-                               const GraphOptions& opt) {
-  if (latents.size() != model.count * model.featureChannels) throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
+SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
+                               const std::vector<float>& latents, TextEncoder& enc, const Vocabulary& classes, const Vocabulary& predicates,
+                               const std::string& text, const GraphOptions& opt) {
+  if (latents.size() != model.count * model.featureChannels)
+    throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
   FieldInstanceRelations relations(graph, dec, model, latents, enc, predicates, opt);
   if (opt.evidence) {
     FusedInstanceRelations fused(relations, *opt.evidence, predicates, opt.fieldViews);
@@ -579,11 +605,13 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
 }
 
 SegmentResult segmentByRelation(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& enc, const Vocabulary& classes,
-                                const Vocabulary& predicates, const std::string& text, GraphOptions opt, const std::vector<float>* latents) {
+                                const Vocabulary& predicates, const std::string& text, GraphOptions opt,
+                                const std::vector<float>* latents) {
   parseRelationQuery(text, enc, predicates);
   opt.pairFilter = [](const GraphInstance&, const GraphInstance&) { return false; };  // instances only
   PredictedGraph g = buildSceneGraph(dec, model, enc, classes, predicates, opt, latents);
-  SegmentResult r = segmentInstances(g, dec, model, latents ? *latents : model.group(ParamGroup::Features), enc, classes, predicates, text, opt);
+  SegmentResult r =
+      segmentInstances(g, dec, model, latents ? *latents : model.group(ParamGroup::Features), enc, classes, predicates, text, opt);
   r.graph = std::move(g);
   return r;
 }

@@ -15,13 +15,13 @@ namespace splatrel {
 // (the cups), Object for "the table the cup is standing on" or "what is the cup standing on" (the tables).
 struct RelationQueryText {
   std::string text;
-  std::string subject;                  // the relation's subject noun; empty: open ("what stands on the table")
-  std::string predicateText;            // the words taken as the relation
-  std::vector<std::string> predicates;  // vocabulary predicates they stand for (an alias may stand for several)
-  std::string object;                   // the relation's object noun; empty: open ("what is the lamp standing on")
-  float predicateScore = 0;             // cosine of the relation words to the chosen predicate (1 for an alias)
+  std::string subject;                    // the relation's subject noun; empty: open ("what stands on the table")
+  std::string predicateText;              // the words taken as the relation
+  std::vector<std::string> predicates;    // vocabulary predicates they stand for (an alias may stand for several)
+  std::string object;                     // the relation's object noun; empty: open ("what is the lamp standing on")
+  float predicateScore = 0;               // cosine of the relation words to the chosen predicate (1 for an alias)
   QueryRole answer = QueryRole::Subject;  // the side of the relation the answer is
-  bool otherPartner = false;            // "the cup higher than the other cup": the partner is another instance
+  bool otherPartner = false;              // "the cup higher than the other cup": the partner is another instance
   const std::string& answerNoun() const { return answer == QueryRole::Subject ? subject : object; }
   const std::string& partnerNoun() const { return answer == QueryRole::Subject ? object : subject; }
 };
@@ -39,8 +39,8 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& encod
 // The class a query's noun took.
 struct NounMatch {
   ClassMatch match;
-  std::string noun;      // as the query wrote it
-  std::string singular;  // the singular taken for a plural ("cups" -> "cup"); empty when the noun was taken as written
+  std::string noun;       // as the query wrote it
+  std::string singular;   // the singular taken for a plural ("cups" -> "cup"); empty when the noun was taken as written
   std::string described;  // "cup", "cups -> cup", "saucer -> plate 0.81"
 };
 
@@ -53,17 +53,17 @@ NounMatch matchQueryNoun(const std::string& noun, TextEncoder& encoder, const st
 struct SegmentCandidate {
   int instance = 0;
   std::string label;
-  float score = 0;       // the best mean relevancy over the partner instances and the query's predicates
-  int bestObject = 0;    // the partner instance giving it: the relation's object, or its subject when the answer is the object
-  bool kept = false;     // the score passes the threshold
+  float score = 0;     // the best mean relevancy over the partner instances and the query's predicates
+  int bestObject = 0;  // the partner instance giving it: the relation's object, or its subject when the answer is the object
+  bool kept = false;   // the score passes the threshold
 };
 
 struct SegmentResult {
   RelationQueryText query;
-  std::string subjectClass, objectClass;  // the vocabulary classes the nouns matched ("" for an open side)
-  std::string subjectMatch, objectMatch;  // how: "saucer -> plate 0.81", "cups -> cup", or the class alone for its own name
-  std::vector<int> objectInstances;       // the instances of the object class (every one not of the subject class when open)
-  std::vector<int> partnerInstances;      // the other side's: objectInstances, or the subject's when the answer is the object
+  std::string subjectClass, objectClass;     // the vocabulary classes the nouns matched ("" for an open side)
+  std::string subjectMatch, objectMatch;     // how: "saucer -> plate 0.81", "cups -> cup", or the class alone for its own name
+  std::vector<int> objectInstances;          // the instances of the object class (every one not of the subject class when open)
+  std::vector<int> partnerInstances;         // the other side's: objectInstances, or the subject's when the answer is the object
   std::vector<SegmentCandidate> candidates;  // best score first
   std::vector<int> kept;                     // instance ids kept
   PredictedGraph graph;                      // segmentByRelation: its instances, and the pairs scored for the query
@@ -87,14 +87,15 @@ class InstanceRelations {
 // A candidate is an answer when a partner's relevancy passes `threshold`. For support and containment predicates
 // (`contactForSupport`) a pair counts only where the subject, or one of its parts, touches the object; and for
 // support a subject is not on its own part, nor on anything it holds as a part (docs/graphs.md).
-SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& relations, TextEncoder& encoder, const Vocabulary& classes,
-                                  const Vocabulary& predicates, const std::string& text, float threshold, bool contactForSupport);
+SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& relations, TextEncoder& encoder,
+                                  const Vocabulary& classes, const Vocabulary& predicates, const std::string& text, float threshold,
+                                  bool contactForSupport);
 
 // The answer among the instances of a graph already built (its pairs are not needed): what eval --graph --queries
 // uses. `latents`: the ones the graph was built from.
-SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model, const std::vector<float>& latents,
-                               TextEncoder& encoder, const Vocabulary& classes, const Vocabulary& predicates, const std::string& text,
-                               const GraphOptions& options);
+SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
+                               const std::vector<float>& latents, TextEncoder& encoder, const Vocabulary& classes,
+                               const Vocabulary& predicates, const std::string& text, const GraphOptions& options);
 
 // The graph's instances (buildSceneGraph without pairs), then segmentInstances.
 SegmentResult segmentByRelation(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,

@@ -31,10 +31,12 @@ float fusedScore(const PairEvidence* e, size_t predicate, float rho, float k) {
   return (answered + k * rho) / (float(e->views) + k);
 }
 
-TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vector<int>& gaussianInstance, const std::vector<int>& instanceIds,
-                                   const RelationshipStore& store, const std::string& dataDir, TextEncoder& encoder, const Vocabulary& classes,
-                                   const std::vector<std::string>& predicates, int minVotes) {
-  if (gaussianInstance.size() != obs.gaussians) throw std::invalid_argument("liftTeacherAnswers: the instances are of another model than the observations");
+TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vector<int>& gaussianInstance,
+                                   const std::vector<int>& instanceIds, const RelationshipStore& store, const std::string& dataDir,
+                                   TextEncoder& encoder, const Vocabulary& classes, const std::vector<std::string>& predicates,
+                                   int minVotes) {
+  if (gaussianInstance.size() != obs.gaussians)
+    throw std::invalid_argument("liftTeacherAnswers: the instances are of another model than the observations");
   if (obs.markOf.size() != obs.maskOf.size() || obs.stems.size() != obs.maskOf.size())
     throw std::invalid_argument("liftTeacherAnswers: observations without their marks");
   TeacherEvidence ev;
@@ -96,7 +98,8 @@ TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vecto
     for (auto i = instOf.begin(); i != instOf.end();) i = i->second.second ? std::next(i) : instOf.erase(i);
     for (const auto& [mark, in] : instOf) {
       const uint32_t cls = store.markClass(img, mark);
-      if (cls != RelationshipStore::kUnlabeled && cls < classOf.size() && classOf[cls] >= 0) ev.classVotes[in.first][size_t(classOf[cls])] += 1.0;
+      if (cls != RelationshipStore::kUnlabeled && cls < classOf.size() && classOf[cls] >= 0)
+        ev.classVotes[in.first][size_t(classOf[cls])] += 1.0;
     }
     // The marks the view's answer relates to anything: a view speaks of a pair only where it judged both (an LLM
     // leaves out what it sees too little of, as the simulated teacher does below 30% visibility).

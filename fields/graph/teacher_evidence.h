@@ -18,17 +18,17 @@ namespace splatrel {
 struct Vocabulary;
 
 struct PairEvidence {
-  int views = 0;        // training views where both instances hold a mark the view's answer relates to something
-  int emptyViews = 0;   // ... whose answer relates them by nothing
+  int views = 0;              // training views where both instances hold a mark the view's answer relates to something
+  int emptyViews = 0;         // ... whose answer relates them by nothing
   std::vector<int> answered;  // per vocabulary predicate: views whose answer holds it
   std::vector<int> first;     // the vocabulary predicates of the first such view's answer (store order)
 };
 
 struct TeacherEvidence {
-  std::vector<int> instanceIds;                       // the instances, in the order of the rows below
-  std::vector<std::vector<double>> classVotes;        // per instance, per vocabulary class: marks named so
+  std::vector<int> instanceIds;                             // the instances, in the order of the rows below
+  std::vector<std::vector<double>> classVotes;              // per instance, per vocabulary class: marks named so
   std::map<std::pair<size_t, size_t>, PairEvidence> pairs;  // (subject row, object row) -> evidence; absent: never seen together
-  int views = 0;                                      // views with both observations and a store image
+  int views = 0;                                            // views with both observations and a store image
   const PairEvidence* find(size_t subject, size_t object) const {
     auto it = pairs.find({subject, object});
     return it == pairs.end() ? nullptr : &it->second;
@@ -44,8 +44,9 @@ float fusedScore(const PairEvidence* e, size_t predicate, float rho, float k);
 // belongs to the instance with most Gaussians in it (at least `minVotes`). The store's class names and predicates
 // go to the nearest entries of `classes` / `predicates` by text embedding (cosine >= 0.5; predicates below are
 // dropped). Views are matched to store images by frame stem (`supervisionFrames(dataDir)` order).
-TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vector<int>& gaussianInstance, const std::vector<int>& instanceIds,
-                                   const RelationshipStore& store, const std::string& dataDir, TextEncoder& encoder, const Vocabulary& classes,
-                                   const std::vector<std::string>& predicates, int minVotes = 3);
+TeacherEvidence liftTeacherAnswers(const MaskObservations& obs, const std::vector<int>& gaussianInstance,
+                                   const std::vector<int>& instanceIds, const RelationshipStore& store, const std::string& dataDir,
+                                   TextEncoder& encoder, const Vocabulary& classes, const std::vector<std::string>& predicates,
+                                   int minVotes = 3);
 
 }  // namespace splatrel

@@ -103,7 +103,8 @@ GraphExport sceneGraphExport(const SceneMesh& s, const std::vector<Relation>& re
   g.predicates = geometricPredicates();
   for (const auto& o : s.objects)
     g.objects.push_back({o.id, o.className, {{o.className, 1.0f}}, 1.0f, o.bboxMin, o.bboxMax, 0.5f * (o.bboxMin + o.bboxMax), 0});
-  for (const auto& r : rel) g.relations.push_back({r.subject, r.object, r.predicate, 1.0f, "ground truth: the scene's geometry (docs/formats.md)"});
+  for (const auto& r : rel)
+    g.relations.push_back({r.subject, r.object, r.predicate, 1.0f, "ground truth: the scene's geometry (docs/formats.md)"});
   return g;
 }
 
@@ -169,8 +170,10 @@ std::vector<Camera> interiorRig(MeshRenderer& r, const SceneMesh& s, const Scene
       bool inside = false;
       for (int id : targets) {
         const SceneObject& ob = s.objects[size_t(id) - 1];
-        if (glm::all(glm::greaterThanEqual(center, ob.bboxMin)) && glm::all(glm::lessThanEqual(center, ob.bboxMax))) continue;  // encloses the room
-        inside = inside || (glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f)));
+        if (glm::all(glm::greaterThanEqual(center, ob.bboxMin)) && glm::all(glm::lessThanEqual(center, ob.bboxMax)))
+          continue;  // encloses the room
+        inside =
+            inside || (glm::all(glm::greaterThanEqual(eye, ob.bboxMin - 0.05f)) && glm::all(glm::lessThanEqual(eye, ob.bboxMax + 0.05f)));
       }
       if (inside || glm::length(aim - eye) < 1e-3f) continue;
       const MeshView v = r.render(lookAt(eye, aim, o.up, probe, probe, o.fovDeg));
@@ -202,7 +205,8 @@ std::vector<Camera> interiorRig(MeshRenderer& r, const SceneMesh& s, const Scene
 
 std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& o, MeshRenderer* renderer, std::string* rigUsed) {
   if (o.views < 1) throw std::runtime_error("--views must be at least 1");
-  if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192) throw std::runtime_error("--size must be between 8x8 and 8192x8192");
+  if (o.width < 8 || o.height < 8 || o.width > 8192 || o.height > 8192)
+    throw std::runtime_error("--size must be between 8x8 and 8192x8192");
   std::string rig = o.rig;
   if (rig == "auto" || rig == "interior") {
     if (!renderer) throw std::runtime_error("the " + rig + " rig needs a device (a renderer of the scene) to see what its views show");
@@ -271,7 +275,8 @@ std::vector<Camera> sceneCameras(const SceneMesh& s, const SceneDatasetOptions& 
   return cams;
 }
 
-int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir, SceneCoverage* coverageOut) {
+int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDatasetOptions& o, const std::string& outDir,
+                      SceneCoverage* coverageOut) {
   std::string rigUsed;
   MeshRenderer r(ctx, s);
   std::vector<Camera> cams = sceneCameras(s, o, &r, &rigUsed);
@@ -312,12 +317,15 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
     glm::mat4 c2w = glm::inverse(c.viewmat);
     c2w[1] = -c2w[1];  // OpenCV -> OpenGL camera axes
     c2w[2] = -c2w[2];
-    json frame{{"file_path", "images/" + stem}, {"depth_file_path", "depth/" + stem},
-               {"instance_file_path", "instances/" + stem}, {"transform_matrix", matrixJson(c2w)}};
+    json frame{{"file_path", "images/" + stem},
+               {"depth_file_path", "depth/" + stem},
+               {"instance_file_path", "instances/" + stem},
+               {"transform_matrix", matrixJson(c2w)}};
     if (o.teacher) {
       TeacherView t = simulateTeacherView(s, relations, samples, c, v.objects, v.depth, o.noise, uint32_t(i), stats);
       savePng16((out / "masks" / stem).string(), c.width, c.height, 1, t.maskMap);
-      writeFileAtomic((out / "masks" / (c.name + ".marks.json")).string(), json{{"image", "images/" + stem}, {"masks", t.masks}}.dump(1) + "\n");
+      writeFileAtomic((out / "masks" / (c.name + ".marks.json")).string(),
+                      json{{"image", "images/" + stem}, {"masks", t.masks}}.dump(1) + "\n");
       writeFileAtomic((out / "answers" / (c.name + ".json")).string(), t.answer.dump(2) + "\n");
       frame["mask_file_path"] = "masks/" + stem;
       frame["answer_file_path"] = "answers/" + c.name + ".json";
@@ -327,25 +335,40 @@ int writeSceneDataset(VulkanContext& ctx, const SceneMesh& s, const SceneDataset
   const Camera& c0 = cams.front();
   writePointCloudPly((out / "points3D.ply").string(), samples);
   if (o.teacher) writeFileAtomic((out / "teacher.json").string(), stats.toJson(o.noise).dump(2) + "\n");
-  json tj{{"camera_model", "PINHOLE"}, {"fl_x", c0.fx}, {"fl_y", c0.fy}, {"cx", c0.cx}, {"cy", c0.cy}, {"w", c0.width},
-          {"h", c0.height}, {"depth_unit_scale_factor", kDepthUnit}, {"ply_file_path", "points3D.ply"}, {"frames", frames}};
+  json tj{{"camera_model", "PINHOLE"},
+          {"fl_x", c0.fx},
+          {"fl_y", c0.fy},
+          {"cx", c0.cx},
+          {"cy", c0.cy},
+          {"w", c0.width},
+          {"h", c0.height},
+          {"depth_unit_scale_factor", kDepthUnit},
+          {"ply_file_path", "points3D.ply"},
+          {"frames", frames}};
   writeFileAtomic((out / "transforms.json").string(), tj.dump(2) + "\n");
   json objs = json::array();
   for (const SceneObject& ob : s.objects) {
     glm::vec3 centroid = 0.5f * (ob.bboxMin + ob.bboxMax);
-    objs.push_back({{"id", ob.id}, {"name", ob.name}, {"class", ob.className}, {"parent", ob.parent},
-                    {"bbox_min", {ob.bboxMin.x, ob.bboxMin.y, ob.bboxMin.z}}, {"bbox_max", {ob.bboxMax.x, ob.bboxMax.y, ob.bboxMax.z}},
+    objs.push_back({{"id", ob.id},
+                    {"name", ob.name},
+                    {"class", ob.className},
+                    {"parent", ob.parent},
+                    {"bbox_min", {ob.bboxMin.x, ob.bboxMin.y, ob.bboxMin.z}},
+                    {"bbox_max", {ob.bboxMax.x, ob.bboxMax.y, ob.bboxMax.z}},
                     {"centroid", {centroid.x, centroid.y, centroid.z}}});
   }
   writeFileAtomic((out / "objects.json").string(), json{{"objects", objs}}.dump(2) + "\n");
   json perObject = json::array();
   for (int id : objectsOfInterest(s))
     if (coverage.viewsPerObject[size_t(id) - 1] == 0) coverage.unseen.push_back(id);
-  for (const SceneObject& ob : s.objects) perObject.push_back({{"id", ob.id}, {"name", ob.name}, {"views", coverage.viewsPerObject[size_t(ob.id) - 1]}});
-  writeFileAtomic((out / "coverage.json").string(), json{{"rig", coverage.rig}, {"views", coverage.views}, {"objects", perObject},
-                                                         {"unseen", coverage.unseen}}.dump(1) + "\n");
+  for (const SceneObject& ob : s.objects)
+    perObject.push_back({{"id", ob.id}, {"name", ob.name}, {"views", coverage.viewsPerObject[size_t(ob.id) - 1]}});
+  writeFileAtomic(
+      (out / "coverage.json").string(),
+      json{{"rig", coverage.rig}, {"views", coverage.views}, {"objects", perObject}, {"unseen", coverage.unseen}}.dump(1) + "\n");
   if (coverageOut) *coverageOut = coverage;
-  for (const auto& [file, text] : graphFiles(sceneGraphExport(s, relations, out.filename().string()))) writeFileAtomic((out / file).string(), text);
+  for (const auto& [file, text] : graphFiles(sceneGraphExport(s, relations, out.filename().string())))
+    writeFileAtomic((out / file).string(), text);
   std::vector<GraphNode> nodes;
   for (const SceneObject& ob : s.objects) nodes.push_back({ob.id, std::to_string(ob.id) + " " + ob.className});
   std::vector<GraphEdge> edges;

@@ -23,15 +23,15 @@ struct SceneDatasetOptions {
   // auto (interior when the scene encloses its center, else hemisphere), hemisphere (Fibonacci points above the
   // floor), orbit (one ring), interior (inside the room, looking at its objects), gltf (the file's cameras)
   std::string rig = "auto";
-  float fovDeg = 50.0f;            // horizontal field of view
-  float distance = 1.6f;           // camera distance in units of the scene's bounding radius
-  float elevationDeg = 25.0f;      // orbit rig: elevation above the horizontal
-  glm::vec3 up{0, 1, 0};           // world up (glTF is y-up)
-  float eyeHeight = 1.6f;          // interior rig: camera heights above the floor (scene units; glTF: metres),
-  float tableHeight = 1.0f;        //   alternating, each at most 80% of the room's height
-  int points = 20000;              // surface samples written to points3D.ply
-  bool teacher = true;             // write the simulated teacher (masks/, answers/, teacher.json)
-  TeacherNoise noise;              // its noise (TeacherNoise::none() for a perfect teacher)
+  float fovDeg = 50.0f;        // horizontal field of view
+  float distance = 1.6f;       // camera distance in units of the scene's bounding radius
+  float elevationDeg = 25.0f;  // orbit rig: elevation above the horizontal
+  glm::vec3 up{0, 1, 0};       // world up (glTF is y-up)
+  float eyeHeight = 1.6f;      // interior rig: camera heights above the floor (scene units; glTF: metres),
+  float tableHeight = 1.0f;    //   alternating, each at most 80% of the room's height
+  int points = 20000;          // surface samples written to points3D.ply
+  bool teacher = true;         // write the simulated teacher (masks/, answers/, teacher.json)
+  TeacherNoise noise;          // its noise (TeacherNoise::none() for a perfect teacher)
 };
 
 // Area-weighted seeded samples of the triangles, colored by base color x texture.

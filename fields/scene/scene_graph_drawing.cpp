@@ -10,8 +10,7 @@
 namespace splatrel {
 
 bool isSupportPredicate(const std::string& p) {
-  static const std::set<std::string> s = {"standing on", "lying on", "hanging on", "attached to",
-                                          "part of",     "inside",   "standing in"};
+  static const std::set<std::string> s = {"standing on", "lying on", "hanging on", "attached to", "part of", "inside", "standing in"};
   return s.count(p) > 0;
 }
 
@@ -21,11 +20,20 @@ std::string escapeXml(const std::string& in) {
   std::string out;
   for (char c : in) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -44,7 +52,8 @@ std::string escapeDot(const std::string& in) {
 
 std::string sceneGraphDot(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, const std::string& title) {
   // pack: the unconnected objects of a room (a stool, a window) in rows of three, not one long row (dot -Tsvg).
-  std::string s = "digraph \"" + escapeDot(title) + "\" {\n  rankdir=BT;\n  pack=true;\n  packmode=\"array_u3\";\n  node [shape=box, style=rounded, fontname=Helvetica];\n";
+  std::string s = "digraph \"" + escapeDot(title) +
+                  "\" {\n  rankdir=BT;\n  pack=true;\n  packmode=\"array_u3\";\n  node [shape=box, style=rounded, fontname=Helvetica];\n";
   for (const auto& n : nodes) s += "  n" + std::to_string(n.id) + " [label=\"" + escapeDot(n.label) + "\"];\n";
   for (const auto& e : edges) {
     std::string style = isSupportPredicate(e.predicate) ? "solid" : e.predicate == "same as" ? "dashed" : "dotted";
@@ -146,23 +155,23 @@ std::string sceneGraphSvg(const std::vector<GraphNode>& nodes, const std::vector
       y1 += boxH / 2;
       y2 -= boxH / 2;
       if (layer[e.object] >= layer[e.subject]) y2 += boxH;  // a same-layer edge (cycle): box side to side
-    } else {        // "same as": an arc between the two boxes' tops
+    } else {                                                // "same as": an arc between the two boxes' tops
       y1 -= boxH / 2;
       y2 -= boxH / 2;
     }
     if (same) {
       double mx = (x1 + x2) / 2, my = std::min(y1, y2) - 28 - std::abs(x2 - x1) * 0.08;
       std::snprintf(buf, sizeof buf,
-                    "<path d=\"M %.1f %.1f Q %.1f %.1f %.1f %.1f\" fill=\"none\" stroke=\"#1f77b4\" stroke-dasharray=\"5,3\"/>\n",
-                    x1, y1, mx, my, x2, y2);
+                    "<path d=\"M %.1f %.1f Q %.1f %.1f %.1f %.1f\" fill=\"none\" stroke=\"#1f77b4\" stroke-dasharray=\"5,3\"/>\n", x1, y1,
+                    mx, my, x2, y2);
       s += buf;
-      std::snprintf(buf, sizeof buf, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\" fill=\"#1f77b4\" font-size=\"10\">same as</text>\n",
-                    mx, (y1 + my) / 2 + 3);
+      std::snprintf(buf, sizeof buf,
+                    "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\" fill=\"#1f77b4\" font-size=\"10\">same as</text>\n", mx,
+                    (y1 + my) / 2 + 3);
       labels += buf;
     } else {
-      std::snprintf(buf, sizeof buf,
-                    "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#444\" marker-end=\"url(#arrow)\"/>\n", x1,
-                    y1, x2, y2);
+      std::snprintf(buf, sizeof buf, "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#444\" marker-end=\"url(#arrow)\"/>\n",
+                    x1, y1, x2, y2);
       s += buf;
       std::snprintf(buf, sizeof buf,
                     "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\" font-size=\"10\" fill=\"#222\" stroke=\"white\" "
@@ -176,8 +185,8 @@ std::string sceneGraphSvg(const std::vector<GraphNode>& nodes, const std::vector
     std::snprintf(buf, sizeof buf,
                   "<rect x=\"%.1f\" y=\"%.1f\" width=\"%.1f\" height=\"%.1f\" rx=\"6\" fill=\"%s\" stroke=\"#333\"/>\n"
                   "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">%s</text>\n",
-                  cx[n.id] - w / 2, cy(n.id) - boxH / 2, w, boxH, layer[n.id] == 0 ? "#e8e8e8" : "#fff7e0", cx[n.id],
-                  cy(n.id) + 4, escapeXml(n.label).c_str());
+                  cx[n.id] - w / 2, cy(n.id) - boxH / 2, w, boxH, layer[n.id] == 0 ? "#e8e8e8" : "#fff7e0", cx[n.id], cy(n.id) + 4,
+                  escapeXml(n.label).c_str());
     s += buf;
   }
   s += labels;

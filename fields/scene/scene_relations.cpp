@@ -9,9 +9,9 @@
 namespace splatrel {
 
 const std::vector<std::string>& geometricPredicates() {
-  static const std::vector<std::string> p = {"none", "standing on", "lying on", "hanging on", "attached to", "part of",
-                                             "same as", "bigger than", "smaller than", "higher than", "lower than",
-                                             "close by", "inside", "standing in"};
+  static const std::vector<std::string> p = {"none",       "standing on", "lying on",    "hanging on",   "attached to",
+                                             "part of",    "same as",     "bigger than", "smaller than", "higher than",
+                                             "lower than", "close by",    "inside",      "standing in"};
   return p;
 }
 
@@ -19,7 +19,10 @@ namespace {
 struct Box {
   glm::vec3 lo, hi;
   glm::vec3 size() const { return hi - lo; }
-  float volume() const { glm::vec3 s = glm::max(size(), glm::vec3(1e-4f)); return s.x * s.y * s.z; }
+  float volume() const {
+    glm::vec3 s = glm::max(size(), glm::vec3(1e-4f));
+    return s.x * s.y * s.z;
+  }
 };
 
 float overlap1(float a0, float a1, float b0, float b1) { return std::max(0.0f, std::min(a1, b1) - std::max(a0, b0)); }
@@ -124,7 +127,9 @@ bool heightAt(const std::array<glm::vec3, 3>& t, float x, float z, float& y) {
 
 // Over a 5x5 grid on the footprint of box a: the share of points where one of `tris` (or box b's top when there are
 // none) lies at a height in [lo, hi], and the highest such height. With `any`, every height above lo counts.
-struct Cover { float share = 0, top = -1e30f; };
+struct Cover {
+  float share = 0, top = -1e30f;
+};
 Cover coverUnder(const Box& a, const Box& b, const std::vector<std::array<glm::vec3, 3>>& tris, float lo, float hi) {
   Cover c;
   const int k = 5;
@@ -151,7 +156,8 @@ Cover coverUnder(const Box& a, const Box& b, const std::vector<std::array<glm::v
 }
 
 float overlapDepth(const Box& a, const Box& b) {  // how far two boxes interpenetrate (0 when apart or touching)
-  return std::min({overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x), overlap1(a.lo.y, a.hi.y, b.lo.y, b.hi.y), overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z)});
+  return std::min(
+      {overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x), overlap1(a.lo.y, a.hi.y, b.lo.y, b.hi.y), overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z)});
 }
 float largest(const Box& b) { return std::max({b.size().x, b.size().y, b.size().z}); }
 float footprintArea(const Box& b) { return std::max(1e-8f, b.size().x * b.size().z); }
@@ -208,7 +214,10 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       if (overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x) <= 0 || overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z) <= 0) continue;
       const Cover c = coverUnder(a, b, surf.up[j], a.lo.y - r.contact, a.lo.y + sunk);
       if (c.share < r.footprintOverlap) continue;
-      if (c.top > bestTop) { bestTop = c.top; best = s.objects[j].id; }
+      if (c.top > bestTop) {
+        bestTop = c.top;
+        best = s.objects[j].id;
+      }
     }
     return best;
   };
@@ -226,8 +235,8 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       const Box& b = full[j];
       const bool lid = sup == s.objects[j].id && within(a, b, r.contact) && footprintArea(a) >= r.lidShare * footprintArea(b) &&
                        a.size().y <= 0.5f * b.size().y;
-      const bool handle = !sup && gap(a, b) <= r.contact && !within(a, b, r.contact) && a.volume() <= r.partShare * b.volume() && a.lo.y >= b.lo.y - r.contact &&
-                          a.hi.y <= b.hi.y + r.contact;
+      const bool handle = !sup && gap(a, b) <= r.contact && !within(a, b, r.contact) && a.volume() <= r.partShare * b.volume() &&
+                          a.lo.y >= b.lo.y - r.contact && a.hi.y <= b.hi.y + r.contact;
       if (lid || handle) parent[i] = s.objects[j].id;
     }
   }

@@ -18,7 +18,8 @@ std::vector<SceneObjectEntry> readSceneObjects(const std::string& dataDir) {
   if (!fs::exists(path)) return out;
   const json j = readJsonFile(path);
   try {
-    for (const auto& o : j.at("objects")) out.push_back({o.at("id").get<int>(), o.value("name", std::string()), o.at("class").get<std::string>()});
+    for (const auto& o : j.at("objects"))
+      out.push_back({o.at("id").get<int>(), o.value("name", std::string()), o.at("class").get<std::string>()});
   } catch (const json::exception& e) {
     throw std::runtime_error(path + ": objects: " + e.what());
   }
@@ -34,7 +35,8 @@ SceneRelationships readSceneRelationships(const std::string& dataDir) {
   try {
     const json& scan = j.at("scans").at(0);
     for (const auto& [id, c] : scan.at("objects").items()) r.classOf[std::stoi(id)] = c.get<std::string>();
-    for (const auto& t : scan.at("relationships")) r.triples.push_back({t.at(0).get<int>(), t.at(1).get<int>(), t.at(3).get<std::string>()});
+    for (const auto& t : scan.at("relationships"))
+      r.triples.push_back({t.at(0).get<int>(), t.at(1).get<int>(), t.at(3).get<std::string>()});
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": scans[0]: " + e.what());
   }

@@ -33,21 +33,34 @@ const std::vector<std::string>& predicateSynonyms(const std::string& p) {
 
 json TeacherStats::toJson(const TeacherNoise& n) const {
   auto rate = [](size_t a, size_t b) { return b ? double(a) / double(b) : 0.0; };
-  return json{{"configured", {{"seed", n.seed}, {"min_visible", n.minVisible}, {"miss_object", n.missObject},
-                              {"paraphrase", n.paraphrase}, {"wrong", n.wrong}, {"split_mask", n.splitMask},
-                              {"merge_mask", n.mergeMask}}},
-              {"measured", {{"miss_object", rate(objectsMissed, objectsSeen)}, {"paraphrase", rate(paraphrased, predicates)},
-                            {"wrong", rate(wrong, predicates)},
-                            {"omitted_for_visibility", rate(relationsOmittedVisibility, relationsCandidate)},
-                            {"split_mask", rate(splits, masks)}, {"merge_mask", rate(merges, masks)}}},
-              {"counts", {{"objects_seen", objectsSeen}, {"objects_missed", objectsMissed}, {"predicates", predicates},
-                          {"paraphrased", paraphrased}, {"wrong", wrong}, {"relations_candidate", relationsCandidate},
-                          {"relations_omitted_visibility", relationsOmittedVisibility}, {"masks", masks}}}};
+  return json{{"configured",
+               {{"seed", n.seed},
+                {"min_visible", n.minVisible},
+                {"miss_object", n.missObject},
+                {"paraphrase", n.paraphrase},
+                {"wrong", n.wrong},
+                {"split_mask", n.splitMask},
+                {"merge_mask", n.mergeMask}}},
+              {"measured",
+               {{"miss_object", rate(objectsMissed, objectsSeen)},
+                {"paraphrase", rate(paraphrased, predicates)},
+                {"wrong", rate(wrong, predicates)},
+                {"omitted_for_visibility", rate(relationsOmittedVisibility, relationsCandidate)},
+                {"split_mask", rate(splits, masks)},
+                {"merge_mask", rate(merges, masks)}}},
+              {"counts",
+               {{"objects_seen", objectsSeen},
+                {"objects_missed", objectsMissed},
+                {"predicates", predicates},
+                {"paraphrased", paraphrased},
+                {"wrong", wrong},
+                {"relations_candidate", relationsCandidate},
+                {"relations_omitted_visibility", relationsOmittedVisibility},
+                {"masks", masks}}}};
 }
 
-TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations,
-                                const std::vector<SurfacePoint>& samples, const Camera& cam,
-                                const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
+TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations, const std::vector<SurfacePoint>& samples,
+                                const Camera& cam, const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
                                 const TeacherNoise& noise, uint32_t viewIndex, TeacherStats& st) {
   const int W = cam.width, H = cam.height;
   const size_t P = size_t(W) * H;
@@ -80,7 +93,10 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
   std::stable_sort(ids.begin(), ids.end(), [&](uint32_t a, uint32_t b) { return area[a] > area[b]; });
   if (ids.size() > size_t(noise.maxMasks)) ids.resize(noise.maxMasks);
   // Each mask: the object it comes from, and whether it is the right half of a split object.
-  struct Mask { uint32_t object; bool splitHalf; };
+  struct Mask {
+    uint32_t object;
+    bool splitHalf;
+  };
   std::vector<Mask> masks;
   std::vector<int> firstMask(nObj + 1, -1), secondMask(nObj + 1, -1), cut(nObj + 1, 0);
   for (uint32_t id : ids) {
@@ -88,7 +104,8 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
     masks.push_back({id, false});
     if (u(rng) < noise.splitMask) {  // split at the median column of the object's pixels
       std::vector<int> xs;
-      for (size_t p = 0; p < P; ++p) if (objectMap[p] == id) xs.push_back(int(p % W));
+      for (size_t p = 0; p < P; ++p)
+        if (objectMap[p] == id) xs.push_back(int(p % W));
       std::nth_element(xs.begin(), xs.begin() + xs.size() / 2, xs.end());
       cut[id] = xs[xs.size() / 2];
       secondMask[id] = int(masks.size());
@@ -127,21 +144,24 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
   }
   // Re-number the surviving masks by area, largest first: marks 1..m.
   std::vector<size_t> marea(masks.size(), 0);
-  for (size_t p = 0; p < P; ++p) if (maskOfPixel[p] >= 0) marea[maskOfPixel[p]]++;
+  for (size_t p = 0; p < P; ++p)
+    if (maskOfPixel[p] >= 0) marea[maskOfPixel[p]]++;
   std::vector<int> order;
-  for (size_t m = 0; m < masks.size(); ++m) if (marea[m] > 0) order.push_back(int(m));
+  for (size_t m = 0; m < masks.size(); ++m)
+    if (marea[m] > 0) order.push_back(int(m));
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return marea[a] > marea[b]; });
   std::vector<int> mark(masks.size(), 0);
   TeacherView out;
   out.masks = json::array();
   for (size_t k = 0; k < order.size(); ++k) {
     mark[order[k]] = int(k) + 1;
-    out.masks.push_back({{"mark", k + 1}, {"object_id", masks[order[k]].object}, {"area", marea[order[k]]},
-                         {"split", masks[order[k]].splitHalf}});
+    out.masks.push_back(
+        {{"mark", k + 1}, {"object_id", masks[order[k]].object}, {"area", marea[order[k]]}, {"split", masks[order[k]].splitHalf}});
   }
   st.masks += order.size();
   out.maskMap.assign(P, 0);
-  for (size_t p = 0; p < P; ++p) if (maskOfPixel[p] >= 0) out.maskMap[p] = uint16_t(mark[maskOfPixel[p]]);
+  for (size_t p = 0; p < P; ++p)
+    if (maskOfPixel[p] >= 0) out.maskMap[p] = uint16_t(mark[maskOfPixel[p]]);
 
   // The LLM's answer: objects it names (some missed), relations among named, visible-enough objects.
   json objects = json::object();
@@ -177,7 +197,8 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
     float x = u(rng);
     if (x < noise.wrong) {
       std::string w;
-      do w = vocab[1 + size_t(u(rng) * float(vocab.size() - 1)) % (vocab.size() - 1)]; while (w == p);
+      do w = vocab[1 + size_t(u(rng) * float(vocab.size() - 1)) % (vocab.size() - 1)];
+      while (w == p);
       p = w;
       st.wrong++;
     } else if (x < noise.wrong + noise.paraphrase && !predicateSynonyms(p).empty()) {
@@ -191,8 +212,10 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
   for (const auto& [key, preds] : pairs) {
     std::string joined;
     for (const auto& p : preds) joined += (joined.empty() ? "" : ", ") + p;
-    rels.push_back({{"s_id", markOfObject[key.first]}, {"subject_class", scene.objects[key.first - 1].className},
-                    {"o_id", markOfObject[key.second]}, {"object_class", scene.objects[key.second - 1].className},
+    rels.push_back({{"s_id", markOfObject[key.first]},
+                    {"subject_class", scene.objects[key.first - 1].className},
+                    {"o_id", markOfObject[key.second]},
+                    {"object_class", scene.objects[key.second - 1].className},
                     {"predicates", joined}});
   }
   out.answer = json{{"objects", objects}, {"relationships_affordances", rels}};

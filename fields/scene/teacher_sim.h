@@ -15,13 +15,13 @@ namespace splatrel {
 // Noise of the simulated 2D teacher (SAM masks + a multi-modal LLM answering on Set-of-Mark views).
 struct TeacherNoise {
   uint32_t seed = 0;
-  float minVisible = 0.3f;     // relations of objects less visible than this (visible / in-frustum samples) are omitted
-  float missObject = 0.05f;    // probability that the LLM misses a marked object (and its relations)
-  float paraphrase = 0.2f;     // probability that a predicate is replaced by a synonym
-  float wrong = 0.05f;         // probability that a predicate is replaced by an unrelated one
-  float splitMask = 0.0f;      // probability that SAM splits an object's mask in two
-  float mergeMask = 0.0f;      // probability that SAM merges a mask with a touching neighbour
-  int minMaskPixels = 16;      // smaller visible regions are not masks
+  float minVisible = 0.3f;            // relations of objects less visible than this (visible / in-frustum samples) are omitted
+  float missObject = 0.05f;           // probability that the LLM misses a marked object (and its relations)
+  float paraphrase = 0.2f;            // probability that a predicate is replaced by a synonym
+  float wrong = 0.05f;                // probability that a predicate is replaced by an unrelated one
+  float splitMask = 0.0f;             // probability that SAM splits an object's mask in two
+  float mergeMask = 0.0f;             // probability that SAM merges a mask with a touching neighbour
+  int minMaskPixels = 16;             // smaller visible regions are not masks
   int maxMasks = kSetOfMarkMaxMasks;  // SAM-style cap, largest first
   static TeacherNoise none() {
     TeacherNoise n;
@@ -48,9 +48,8 @@ struct TeacherView {
 };
 
 // Simulates the teacher on one rendered view (object id map + depth), given the scene's relations and surface samples.
-TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations,
-                                const std::vector<SurfacePoint>& samples, const Camera& cam,
-                                const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
+TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations, const std::vector<SurfacePoint>& samples,
+                                const Camera& cam, const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
                                 const TeacherNoise& noise, uint32_t viewIndex, TeacherStats& stats);
 
 // Synonyms used for paraphrases (each predicate of geometricPredicates() and the authored ones).

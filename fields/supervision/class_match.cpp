@@ -43,7 +43,8 @@ ClassMatch nearestClass(TextEncoder& encoder, const std::string& noun, const std
   return m;
 }
 
-std::optional<ClassMatch> matchClass(TextEncoder& encoder, const std::string& noun, const std::vector<std::string>& names, float threshold) {
+std::optional<ClassMatch> matchClass(TextEncoder& encoder, const std::string& noun, const std::vector<std::string>& names,
+                                     float threshold) {
   if (threshold < 0) threshold = nearEnoughThreshold(encoder.id());
   ClassMatch m = nearestClass(encoder, noun, names);
   if (m.index < 0 || (!m.exact && m.similarity < threshold)) return std::nullopt;

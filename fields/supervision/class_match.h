@@ -11,10 +11,10 @@
 namespace splatrel {
 
 struct ClassMatch {
-  int index = -1;          // into the class names; -1 when there are none
-  std::string name;        // the class taken
-  float similarity = 0;    // TextEncoder::similarity of the noun and the name (1 for the same name)
-  bool exact = false;      // the noun is the class's name (case and spaces aside)
+  int index = -1;        // into the class names; -1 when there are none
+  std::string name;      // the class taken
+  float similarity = 0;  // TextEncoder::similarity of the noun and the name (1 for the same name)
+  bool exact = false;    // the noun is the class's name (case and spaces aside)
 };
 
 // The cosine a noun needs to take a class, per encoder (by its id): measured on the paraphrase benchmark
@@ -28,7 +28,8 @@ std::string normalizedNoun(const std::string& text);
 ClassMatch nearestClass(TextEncoder& encoder, const std::string& noun, const std::vector<std::string>& names);
 
 // The nearest class when its similarity reaches `threshold` (< 0: the encoder's nearEnoughThreshold), else nothing.
-std::optional<ClassMatch> matchClass(TextEncoder& encoder, const std::string& noun, const std::vector<std::string>& names, float threshold = -1);
+std::optional<ClassMatch> matchClass(TextEncoder& encoder, const std::string& noun, const std::vector<std::string>& names,
+                                     float threshold = -1);
 
 // The encoder to match nouns to class names with: wordnet when its files are readable (text to text: names are
 // matched, not a field's features, so a run fitted with any encoder can use it), else `fallback`.

@@ -56,9 +56,8 @@ HttpResponse httpPostJson(const std::string& url, const std::string& jsonBody, c
   return r;
 }
 
-HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& jsonBody,
-                                   const std::vector<std::string>& headers, double timeoutSeconds, int attempts,
-                                   double backoffBaseSeconds, int* triesUsed) {
+HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& jsonBody, const std::vector<std::string>& headers,
+                                   double timeoutSeconds, int attempts, double backoffBaseSeconds, int* triesUsed) {
   HttpResponse r;
   int tries = 0;
   for (int k = 0; k < std::max(1, attempts); ++k) {

@@ -19,9 +19,8 @@ HttpResponse httpPostJson(const std::string& url, const std::string& jsonBody, c
                           double timeoutSeconds);
 
 // POSTs with retries: up to `attempts` tries while the response is retryable, sleeping base, 2 base, 4 base, ...
-HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& jsonBody,
-                                   const std::vector<std::string>& headers, double timeoutSeconds, int attempts,
-                                   double backoffBaseSeconds, int* triesUsed = nullptr);
+HttpResponse httpPostJsonWithRetry(const std::string& url, const std::string& jsonBody, const std::vector<std::string>& headers,
+                                   double timeoutSeconds, int attempts, double backoffBaseSeconds, int* triesUsed = nullptr);
 
 // "Authorization: Bearer KEY" for a non-empty key; nothing otherwise (local servers need none). The key comes from
 // the caller: the CLI reads it from the environment (tools/environment.h), the fields layer reads none.

@@ -155,7 +155,8 @@ LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMark
     json doc;
     std::string obj = firstObject(body);
     if (!obj.empty()) doc = json::parse(obj, nullptr, false);
-    if (doc.is_discarded() || !doc.is_object() || (!findKey(doc, {"objects"}) && !findKey(doc, {"relationships_affordances", "relationships", "relations"}))) {
+    if (doc.is_discarded() || !doc.is_object() ||
+        (!findKey(doc, {"objects"}) && !findKey(doc, {"relationships_affordances", "relationships", "relations"}))) {
       std::string err;
       doc = parseRelaxedJson(body, &err);
       if (doc.is_null()) {
@@ -211,8 +212,10 @@ LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMark
       problem("relationships_affordances", "missing");
     } else {
       std::vector<const json*> entries;
-      if (rels->is_array()) for (const auto& e : *rels) entries.push_back(&e);
-      else if (rels->is_object()) for (auto it = rels->begin(); it != rels->end(); ++it) entries.push_back(&it.value());
+      if (rels->is_array())
+        for (const auto& e : *rels) entries.push_back(&e);
+      else if (rels->is_object())
+        for (auto it = rels->begin(); it != rels->end(); ++it) entries.push_back(&it.value());
       else problem("relationships_affordances", "expected a list");
       for (size_t i = 0; i < entries.size(); ++i) {
         const json& e = *entries[i];
@@ -226,14 +229,38 @@ LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMark
         const json* pv = findKey(e, {"predicates", "predicate", "relationship", "relationships", "relation", "affordance", "affordances"});
         int s = 0, o = 0;
         std::string why;
-        if (!sv) { problem(f + ".s_id", "missing"); continue; }
-        if (!ov) { problem(f + ".o_id", "missing"); continue; }
-        if (!readId(*sv, &s, &why)) { problem(f + ".s_id", why); continue; }
-        if (!readId(*ov, &o, &why)) { problem(f + ".o_id", why); continue; }
-        if (!valid(s)) { problem(f + ".s_id", "unknown mark " + std::to_string(s)); continue; }
-        if (!valid(o)) { problem(f + ".o_id", "unknown mark " + std::to_string(o)); continue; }
-        if (s == o) { problem(f, "subject and object are the same mark " + std::to_string(s)); continue; }
-        if (!pv) { problem(f + ".predicates", "missing"); continue; }
+        if (!sv) {
+          problem(f + ".s_id", "missing");
+          continue;
+        }
+        if (!ov) {
+          problem(f + ".o_id", "missing");
+          continue;
+        }
+        if (!readId(*sv, &s, &why)) {
+          problem(f + ".s_id", why);
+          continue;
+        }
+        if (!readId(*ov, &o, &why)) {
+          problem(f + ".o_id", why);
+          continue;
+        }
+        if (!valid(s)) {
+          problem(f + ".s_id", "unknown mark " + std::to_string(s));
+          continue;
+        }
+        if (!valid(o)) {
+          problem(f + ".o_id", "unknown mark " + std::to_string(o));
+          continue;
+        }
+        if (s == o) {
+          problem(f, "subject and object are the same mark " + std::to_string(s));
+          continue;
+        }
+        if (!pv) {
+          problem(f + ".predicates", "missing");
+          continue;
+        }
         std::vector<std::string> preds;
         if (pv->is_array()) {
           for (const auto& p : *pv)
@@ -241,7 +268,10 @@ LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMark
         } else {
           preds = splitPredicates(asText(*pv));
         }
-        if (preds.empty()) { problem(f + ".predicates", "empty"); continue; }
+        if (preds.empty()) {
+          problem(f + ".predicates", "empty");
+          continue;
+        }
         auto& dst = pairs[{s, o}];
         for (const auto& p : preds)
           if (std::find(dst.begin(), dst.end(), p) == dst.end()) dst.push_back(p);

@@ -52,7 +52,8 @@ bool overlaps(const MarkLabel& a, const MarkLabel& b) { return a.x0 < b.x1 && b.
 const std::string& markFontPath() {
   static const std::string path = "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf";
   if (!std::filesystem::is_regular_file(path))
-    throw std::runtime_error(path + ": the Set-of-Mark font is missing (Debian package fonts-dejavu-core; tools/install_deps.sh installs it)");
+    throw std::runtime_error(path +
+                             ": the Set-of-Mark font is missing (Debian package fonts-dejavu-core; tools/install_deps.sh installs it)");
   return path;
 }
 
@@ -87,8 +88,8 @@ std::vector<MarkLabel> placeMarkLabels(const std::vector<uint16_t>& map, int W, 
         integral[size_t(y + 1) * (W + 1) + x + 1] = (map[size_t(y) * W + x] == m) + integral[size_t(y) * (W + 1) + x + 1] +
                                                     integral[size_t(y + 1) * (W + 1) + x] - integral[size_t(y) * (W + 1) + x];
     auto inside = [&](const MarkLabel& b) {
-      const int s = integral[size_t(b.y1) * (W + 1) + b.x1] - integral[size_t(b.y0) * (W + 1) + b.x1] - integral[size_t(b.y1) * (W + 1) + b.x0] +
-                    integral[size_t(b.y0) * (W + 1) + b.x0];
+      const int s = integral[size_t(b.y1) * (W + 1) + b.x1] - integral[size_t(b.y0) * (W + 1) + b.x1] -
+                    integral[size_t(b.y1) * (W + 1) + b.x0] + integral[size_t(b.y0) * (W + 1) + b.x0];
       return s == (b.x1 - b.x0) * (b.y1 - b.y0);
     };
     const auto& c = cand[m];
@@ -134,8 +135,8 @@ void drawMarkLabels(Image& img, const std::vector<MarkLabel>& labels) {
   const float white[3] = {1.0f, 1.0f, 1.0f};
   for (const MarkLabel& l : labels) {
     const OIIO::ROI box(l.x0, l.x1, l.y0, l.y1, 0, 1, 0, 3);
-    if (!OIIO::ImageBufAlgo::render_text(buf, (l.x0 + l.x1) / 2, (l.y0 + l.y1) / 2, std::to_string(l.mark), l.fontPixels, markFontPath(), white,
-                                         OIIO::ImageBufAlgo::TextAlignX::Center, OIIO::ImageBufAlgo::TextAlignY::Center, 0, box))
+    if (!OIIO::ImageBufAlgo::render_text(buf, (l.x0 + l.x1) / 2, (l.y0 + l.y1) / 2, std::to_string(l.mark), l.fontPixels, markFontPath(),
+                                         white, OIIO::ImageBufAlgo::TextAlignX::Center, OIIO::ImageBufAlgo::TextAlignY::Center, 0, box))
       throw std::runtime_error(markFontPath() + ": cannot draw mark " + std::to_string(l.mark) + " (" + buf.geterror() + ")");
   }
 }

@@ -8,9 +8,9 @@ namespace splatrel {
 
 // A mask of one image at full resolution, with its Set-of-Mark number.
 struct MaskRegion {
-  int mark = 0;                  // 1..255 once numbered (the source's id before)
-  int sourceId = 0;              // the id in the source file (PNG value, or 1 + index in SAM JSON)
-  std::vector<uint8_t> pixels;   // width x height, nonzero = inside
+  int mark = 0;                 // 1..255 once numbered (the source's id before)
+  int sourceId = 0;             // the id in the source file (PNG value, or 1 + index in SAM JSON)
+  std::vector<uint8_t> pixels;  // width x height, nonzero = inside
   size_t area = 0;
 };
 

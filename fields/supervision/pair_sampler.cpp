@@ -35,7 +35,8 @@ PairSampler::PairSampler(const RelationshipStore& store, const PairSamplerOption
 
 int PairSampler::drawMark(const ImageIndex& ix, std::mt19937_64& rng) {
   double u = std::uniform_real_distribution<double>(0.0, ix.cumulative.back())(rng);
-  return int(std::min<size_t>(ix.cumulative.size() - 1, size_t(std::upper_bound(ix.cumulative.begin(), ix.cumulative.end(), u) - ix.cumulative.begin())));
+  return int(std::min<size_t>(ix.cumulative.size() - 1,
+                              size_t(std::upper_bound(ix.cumulative.begin(), ix.cumulative.end(), u) - ix.cumulative.begin())));
 }
 
 void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, uint16_t* x, uint16_t* y, std::mt19937_64& rng,
@@ -63,7 +64,8 @@ void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, 
 std::vector<PixelPair> PairSampler::next() {
   // Distinct images for the batch: a partial Fisher-Yates shuffle of the usable ones.
   const size_t nImg = std::min(usable_.size(), size_t(opt_.imagesPerBatch));
-  for (size_t k = 0; k < nImg; ++k) std::swap(usable_[k], usable_[k + std::uniform_int_distribution<size_t>(0, usable_.size() - 1 - k)(rng_)]);
+  for (size_t k = 0; k < nImg; ++k)
+    std::swap(usable_[k], usable_[k + std::uniform_int_distribution<size_t>(0, usable_.size() - 1 - k)(rng_)]);
   std::vector<PixelPair> out;
   out.reserve(nImg * size_t(opt_.pairsPerImage));
   for (size_t k = 0; k < nImg; ++k) drawPairs(usable_[k], index_[usable_[k]], opt_.pairsPerImage, rng_, out);

@@ -74,12 +74,16 @@ size_t RelationshipStore::bytes() const {
   for (const auto& im : images_) b += 6 * 4 + im.seg.size() + im.pairKeys.size() * 6;
   b += 4 + classTable_.size() * 2;
   for (const auto& p : classPhrases_) b += 4 + p.size();
-  for (const auto& im : images_) b += 4 + 8 * size_t(std::count_if(im.markClass.begin(), im.markClass.end(), [](uint32_t c) { return c != kUnlabeled; }));
+  for (const auto& im : images_)
+    b += 4 + 8 * size_t(std::count_if(im.markClass.begin(), im.markClass.end(), [](uint32_t c) { return c != kUnlabeled; }));
   return b;
 }
 
 namespace {
-template <class T> void put(std::string& o, T v) { o.append(reinterpret_cast<const char*>(&v), sizeof v); }
+template <class T>
+void put(std::string& o, T v) {
+  o.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
 void putStr(std::string& o, const std::string& s) {
   put<uint32_t>(o, uint32_t(s.size()));
   o += s;
@@ -141,7 +145,8 @@ RelationshipStore RelationshipStore::load(const std::string& path) {
     if (im.fullWidth < 1 || im.fullWidth > 65535 || im.fullHeight < 1 || im.fullHeight > 65535 || im.factor < 1 || im.factor > 256)
       throw std::runtime_error(path + ": image " + std::to_string(i) + ": sizes out of range");
     if (np > 65536) throw std::runtime_error(path + ": image " + std::to_string(i) + ": too many pairs");
-    if (im.factor <= 0 || im.width != (im.fullWidth + im.factor - 1) / im.factor || im.height != (im.fullHeight + im.factor - 1) / im.factor)
+    if (im.factor <= 0 || im.width != (im.fullWidth + im.factor - 1) / im.factor ||
+        im.height != (im.fullHeight + im.factor - 1) / im.factor)
       throw std::runtime_error(path + ": image " + std::to_string(i) + ": inconsistent sizes");
     im.seg = in.array<uint8_t>(uint64_t(im.width) * uint64_t(im.height), "image data");
     im.pairKeys = in.array<uint16_t>(np, "image data");
@@ -191,9 +196,8 @@ void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskR
     marks.insert(m.mark);
   }
   // Larger first, so smaller masks are drawn over them; equal areas by mark for determinism.
-  std::stable_sort(masks.begin(), masks.end(), [](const MaskRegion& a, const MaskRegion& b) {
-    return a.area != b.area ? a.area > b.area : a.mark < b.mark;
-  });
+  std::stable_sort(masks.begin(), masks.end(),
+                   [](const MaskRegion& a, const MaskRegion& b) { return a.area != b.area ? a.area > b.area : a.mark < b.mark; });
   for (const auto& m : masks)
     for (int y = 0; y < im.height; ++y)
       for (int x = 0; x < im.width; ++x) {
@@ -221,8 +225,8 @@ void RelationshipStoreBuilder::addImage(int width, int height, std::vector<MaskR
   store_.images_.push_back(std::move(im));
 }
 
-void RelationshipStoreBuilder::addImage(int width, int height, const std::vector<uint16_t>& markMap, const std::vector<MarkRelation>& relations,
-                                        const std::map<int, std::string>& objects) {
+void RelationshipStoreBuilder::addImage(int width, int height, const std::vector<uint16_t>& markMap,
+                                        const std::vector<MarkRelation>& relations, const std::map<int, std::string>& objects) {
   if (markMap.size() != size_t(width) * height) throw std::runtime_error("relationship store: mark map size differs from the image");
   std::map<int, MaskRegion> byMark;
   for (size_t p = 0; p < markMap.size(); ++p) {

@@ -37,7 +37,7 @@ struct StoreImage {
 // dictionary (subject mark, object mark) -> embedding id into one deduplicated FP16 table. Id 0 is "none".
 class RelationshipStore {
  public:
-  static constexpr uint32_t kNone = 0;               // embedding id of unrelated pairs
+  static constexpr uint32_t kNone = 0;                 // embedding id of unrelated pairs
   static constexpr uint32_t kUnlabeled = 0xFFFFFFFFu;  // a pixel outside every mask: no supervision
 
   // Embedding id for a (ray pixel, query pixel) pair of an image, full-resolution coordinates.
@@ -102,7 +102,7 @@ class RelationshipStoreBuilder {
   int factor_;
   RelationshipStore store_;
   std::vector<std::vector<std::pair<uint16_t, std::string>>> pending_;  // per image: key -> predicate-set phrase
-  std::vector<std::map<int, std::string>> pendingClasses_;               // per image: mark -> class name
+  std::vector<std::map<int, std::string>> pendingClasses_;              // per image: mark -> class name
   size_t ignored_ = 0;
 };
 

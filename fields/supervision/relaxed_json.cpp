@@ -80,10 +80,18 @@ class RelaxedReader {
       if (c == '\\' && pos_ < s_.size()) {
         char e = s_[pos_++];
         switch (e) {
-          case 'n': out += '\n'; break;
-          case 't': out += '\t'; break;
-          case 'u': out += '?'; pos_ = std::min(s_.size(), pos_ + 4); break;  // non-ASCII is not needed in answers
-          default: out += e;
+          case 'n':
+            out += '\n';
+            break;
+          case 't':
+            out += '\t';
+            break;
+          case 'u':
+            out += '?';
+            pos_ = std::min(s_.size(), pos_ + 4);
+            break;  // non-ASCII is not needed in answers
+          default:
+            out += e;
         }
       } else {
         out += c;

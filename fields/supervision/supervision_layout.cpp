@@ -15,7 +15,9 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 std::string somDir(const std::string& dataDir) { return (fs::path(dataDir) / "som").string(); }
-std::string somImagePath(const std::string& dataDir, const std::string& stem) { return (fs::path(somDir(dataDir)) / (stem + ".png")).string(); }
+std::string somImagePath(const std::string& dataDir, const std::string& stem) {
+  return (fs::path(somDir(dataDir)) / (stem + ".png")).string();
+}
 
 std::string relationStorePath(const std::string& dataDir, const std::string& given) {
   return given.empty() ? (fs::path(dataDir) / "relations" / "store.bin").string() : given;
@@ -45,14 +47,13 @@ std::vector<SupervisionFrame> supervisionFrames(const std::string& dataDir, cons
     s.imagePath = img.lexically_normal().string();
     if (fr.contains("mask_file_path") && fr["mask_file_path"].is_string())
       s.maskPath = (root / fr["mask_file_path"].get<std::string>()).lexically_normal().string();
-    else
-      s.maskPath = firstExisting({root / "masks" / (s.stem + ".png"), root / "masks" / (s.stem + ".json")});
+    else s.maskPath = firstExisting({root / "masks" / (s.stem + ".png"), root / "masks" / (s.stem + ".json")});
     if (!answersDir.empty())
       s.answerPath = firstExisting({fs::path(answersDir) / (s.stem + ".json"), fs::path(answersDir) / (s.stem + ".txt")});
-    else if (fr.contains("answer_file_path") && fr["answer_file_path"].is_string() && fs::exists(root / fr["answer_file_path"].get<std::string>()))
+    else if (fr.contains("answer_file_path") && fr["answer_file_path"].is_string() &&
+             fs::exists(root / fr["answer_file_path"].get<std::string>()))
       s.answerPath = (root / fr["answer_file_path"].get<std::string>()).lexically_normal().string();
-    else
-      s.answerPath = firstExisting({root / "answers" / (s.stem + ".json"), root / "answers" / (s.stem + ".txt")});
+    else s.answerPath = firstExisting({root / "answers" / (s.stem + ".json"), root / "answers" / (s.stem + ".txt")});
     out.push_back(s);
   }
   return out;

@@ -32,7 +32,6 @@ Image rgbOf(const Image& img) {
 }
 }  // namespace
 
-
 size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogFn& log) {
   auto frames = supervisionFrames(dataDir);
   fs::create_directories(somDir(dataDir));
@@ -59,7 +58,11 @@ size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogF
       marks.push_back(e);  // a mask hidden entirely under smaller ones has no anchor
     }
     writeFileAtomic((fs::path(somDir(dataDir)) / (f.stem + ".json")).string(),
-                    json{{"image", fs::relative(f.imagePath, dataDir).string()}, {"masks_file", fs::relative(f.maskPath, dataDir).string()}, {"marks", marks}}.dump(1) + "\n");
+                    json{{"image", fs::relative(f.imagePath, dataDir).string()},
+                         {"masks_file", fs::relative(f.maskPath, dataDir).string()},
+                         {"marks", marks}}
+                            .dump(1) +
+                        "\n");
     ++n;
   }
   return n;
@@ -93,7 +96,8 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
     const fs::path out = answers / (f.stem + ".txt");
     Job j{f.stem, som, {}};
     for (const auto& mk : json::parse(readFileBytes(marksFile.string()))["marks"]) {
-      if (!mk.contains("mark") || !mk["mark"].is_number_integer()) throw std::runtime_error(marksFile.string() + ": a mark without an integer 'mark'");
+      if (!mk.contains("mark") || !mk["mark"].is_number_integer())
+        throw std::runtime_error(marksFile.string() + ": a mark without an integer 'mark'");
       j.marks.insert(mk["mark"].get<int>());
     }
     if (fs::exists(out)) {
@@ -114,12 +118,15 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
     for (size_t k; (k = next++) < jobs.size();) {
       const Job& j = jobs[k];
       const fs::path out = answers / (j.stem + ".txt");
-      json req{{"model", o.model},
-               {"temperature", 0},
-               {"messages", json::array({{{"role", "user"},
-                                          {"content", json::array({{{"type", "text"}, {"text", prompt}},
-                                                                   {{"type", "image_url"},
-                                                                    {"image_url", {{"url", "data:image/png;base64," + base64Encode(readFileBytes(j.som))}}}}})}}})}};
+      json req{
+          {"model", o.model},
+          {"temperature", 0},
+          {"messages",
+           json::array(
+               {{{"role", "user"},
+                 {"content", json::array({{{"type", "text"}, {"text", prompt}},
+                                          {{"type", "image_url"},
+                                           {"image_url", {{"url", "data:image/png;base64," + base64Encode(readFileBytes(j.som))}}}}})}}})}};
       if (o.jsonMode) req["response_format"] = {{"type", "json_object"}};
       int tries = 0;
       HttpResponse r = httpPostJsonWithRetry(o.endpoint, req.dump(), headers, o.timeoutSeconds, o.attempts, o.backoffSeconds, &tries);
@@ -134,8 +141,7 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
             body["choices"][0].contains("message") && body["choices"][0]["message"].contains("content") &&
             body["choices"][0]["message"]["content"].is_string())
           content = body["choices"][0]["message"]["content"].get<std::string>();
-        else
-          error = "reply has no choices[0].message.content: " + r.body.substr(0, 200);
+        else error = "reply has no choices[0].message.content: " + r.body.substr(0, 200);
       }
       if (!error.empty()) {
         say(progress + error);
@@ -145,7 +151,7 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
         continue;
       }
       LlmAnswer a = parseLlmAnswer(content, j.marks, out.string());
-      json meta{{"model", o.model}, {"endpoint", o.endpoint}, {"status", r.status}, {"tries", tries},
+      json meta{{"model", o.model},       {"endpoint", o.endpoint},          {"status", r.status},    {"tries", tries},
                 {"readable", a.readable}, {"relations", a.relations.size()}, {"problems", a.problems}};
       writeFileAtomic(out.string(), content);
       writeFileAtomic((answers / (j.stem + ".meta.json")).string(), meta.dump(1) + "\n");
@@ -164,8 +170,8 @@ AskReport askDataset(const std::string& dataDir, const AskOptions& o, const LogF
   return rep;
 }
 
-RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir,
-                                        int factor, int maxMasks, SuperviseReport* report) {
+RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir, int factor,
+                                        int maxMasks, SuperviseReport* report) {
   SuperviseReport rep;
   RelationshipStoreBuilder b(encoder, factor);
   for (const auto& f : supervisionFrames(dataDir, answersDir)) {

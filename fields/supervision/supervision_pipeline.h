@@ -18,17 +18,17 @@ size_t writeSetOfMarkImages(const std::string& dataDir, int maxMasks, const LogF
 
 // How `splatrel ask` talks to an OpenAI-compatible chat completions endpoint.
 struct AskOptions {
-  std::string endpoint;                   // e.g. https://api.openai.com/v1/chat/completions
-  std::string model;                      // e.g. gpt-4o, llama3.2-vision
-  std::string apiKey;  // sent as a bearer token when set (local servers need none); the CLI reads it from --key-env
-  std::string answersDir;                 // default DATA/answers
-  bool redo = false;                      // re-ask images whose stored answer does not parse
-  bool jsonMode = true;                   // response_format json_object (turn off for servers without it)
+  std::string endpoint;    // e.g. https://api.openai.com/v1/chat/completions
+  std::string model;       // e.g. gpt-4o, llama3.2-vision
+  std::string apiKey;      // sent as a bearer token when set (local servers need none); the CLI reads it from --key-env
+  std::string answersDir;  // default DATA/answers
+  bool redo = false;       // re-ask images whose stored answer does not parse
+  bool jsonMode = true;    // response_format json_object (turn off for servers without it)
   double timeoutSeconds = 120;
-  int attempts = 4;                       // tries per image while the server answers 408/429/5xx or not at all
-  double backoffSeconds = 2.0;            // first retry wait; doubles each time
-  int maxImages = -1;                     // ask at most this many (-1 = all)
-  int jobs = 1;                           // requests in flight at once
+  int attempts = 4;             // tries per image while the server answers 408/429/5xx or not at all
+  double backoffSeconds = 2.0;  // first retry wait; doubles each time
+  int maxImages = -1;           // ask at most this many (-1 = all)
+  int jobs = 1;                 // requests in flight at once
 };
 
 struct AskReport {
@@ -49,8 +49,7 @@ struct SuperviseReport {
 
 // `splatrel supervise`: the relationship store of a dataset (masks in Set-of-Mark numbering, parsed answers,
 // embeddings from `encoder`); frames without masks or answers get no relations.
-RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir,
-                                        int factor, int maxMasks, SuperviseReport* report);
-
+RelationshipStore buildSupervisionStore(const std::string& dataDir, TextEncoder& encoder, const std::string& answersDir, int factor,
+                                        int maxMasks, SuperviseReport* report);
 
 }  // namespace splatrel

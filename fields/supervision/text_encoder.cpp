@@ -44,7 +44,6 @@ std::string hex64(uint64_t h) {
   return b;
 }
 
-
 // Crude English stem: enough to put "stands", "standing" and "stand" on one feature.
 std::string stem(const std::string& w) {
   for (const char* suf : {"ying", "ies"}) {  // lying, lies -> lie
@@ -83,8 +82,9 @@ std::string HashTextEncoder::id() const { return "hash-v" + std::to_string(versi
 namespace {
 // Words that relate content words rather than name anything: prepositions, articles, copulas, conjunctions.
 bool functionWord(const std::string& w) {
-  static const std::set<std::string> words = {"a", "an", "the", "on", "in", "at", "to", "of", "by", "than", "as", "is", "are", "be",
-                                              "and", "or", "with", "from", "for", "into", "onto", "over", "under", "up", "its", "it"};
+  static const std::set<std::string> words = {"a",    "an",   "the",  "on",   "in",    "at",  "to",  "of",   "by",
+                                              "than", "as",   "is",   "are",  "be",    "and", "or",  "with", "from",
+                                              "for",  "into", "onto", "over", "under", "up",  "its", "it"};
   return words.count(w) > 0;
 }
 }  // namespace
@@ -141,12 +141,14 @@ TableTextEncoder::TableTextEncoder(const std::string& path) : path_(path) {
       throw std::runtime_error(where + ": field 'embedding' missing or not a list of numbers");
     std::vector<float> v;
     for (const auto& x : j["embedding"]) {
-      if (!x.is_number() || !std::isfinite(x.get<double>())) throw std::runtime_error(where + ": field 'embedding' holds a non-finite or non-number entry");
+      if (!x.is_number() || !std::isfinite(x.get<double>()))
+        throw std::runtime_error(where + ": field 'embedding' holds a non-finite or non-number entry");
       v.push_back(x.get<float>());
     }
     if (dim_ == 0) dim_ = int(v.size());
     if (int(v.size()) != dim_)
-      throw std::runtime_error(where + ": field 'embedding' has " + std::to_string(v.size()) + " entries, the table's first has " + std::to_string(dim_));
+      throw std::runtime_error(where + ": field 'embedding' has " + std::to_string(v.size()) + " entries, the table's first has " +
+                               std::to_string(dim_));
     normalize(v);
     table_[j["text"].get<std::string>()] = std::move(v);
   }
@@ -177,7 +179,8 @@ std::vector<std::vector<float>> HttpTextEncoder::encode(const std::vector<std::s
     json req{{"model", model_}, {"input", batch}};
     HttpResponse r = httpPostJsonWithRetry(url_, req.dump(), headers, 60.0, 4, backoff_);
     if (!r.ok())
-      throw std::runtime_error(url_ + ": embeddings request failed: " + (r.status ? "HTTP " + std::to_string(r.status) + " " + r.body.substr(0, 200) : r.error));
+      throw std::runtime_error(
+          url_ + ": embeddings request failed: " + (r.status ? "HTTP " + std::to_string(r.status) + " " + r.body.substr(0, 200) : r.error));
     json j = json::parse(r.body, nullptr, false);
     if (j.is_discarded() || !j.contains("data") || !j["data"].is_array() || j["data"].size() != batch.size())
       throw std::runtime_error(url_ + ": embeddings reply: field 'data' missing or not one entry per input");
@@ -189,7 +192,8 @@ std::vector<std::vector<float>> HttpTextEncoder::encode(const std::vector<std::s
         throw std::runtime_error(url_ + ": embeddings reply: data[" + std::to_string(i) + "] has no 'embedding' list or a bad 'index'");
       std::vector<float> v;
       for (const auto& x : d["embedding"]) {
-        if (!x.is_number()) throw std::runtime_error(url_ + ": embeddings reply: data[" + std::to_string(i) + "].embedding holds a non-number");
+        if (!x.is_number())
+          throw std::runtime_error(url_ + ": embeddings reply: data[" + std::to_string(i) + "].embedding holds a non-number");
         v.push_back(x.get<float>());
       }
       if (dim_ == 0) dim_ = int(v.size());

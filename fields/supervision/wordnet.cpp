@@ -15,7 +15,8 @@ namespace {
 std::ifstream openOrThrow(const std::string& path) {
   std::ifstream f(path);
   if (!f)
-    throw std::runtime_error(path + ": cannot open the WordNet file (install Debian's wordnet-base, or point $SPLATREL_WORDNET_DIR or "
+    throw std::runtime_error(path +
+                             ": cannot open the WordNet file (install Debian's wordnet-base, or point $SPLATREL_WORDNET_DIR or "
                              "--text-encoder wordnet:DIR at a WordNet 3.0 dict folder)");
   return f;
 }
@@ -44,7 +45,8 @@ WordNetNouns::WordNetNouns(const std::string& dir) {
       std::vector<uint32_t> offs;
       for (size_t k = 0; k < synsetCount; ++k) {
         unsigned long o = 0;
-        if (!(s >> o)) throw std::runtime_error(indexPath + ":" + std::to_string(lineNo) + ": field synset_offset missing for '" + lemma + "'");
+        if (!(s >> o))
+          throw std::runtime_error(indexPath + ":" + std::to_string(lineNo) + ": field synset_offset missing for '" + lemma + "'");
         offs.push_back(uint32_t(o));
       }
       index_[lemma] = std::move(offs);
@@ -91,7 +93,8 @@ WordNetNouns::WordNetNouns(const std::string& dir) {
       for (size_t k = 0; k < pointers; ++k) {
         std::string sym, pos, st;
         unsigned long target = 0;
-        if (!(s >> sym >> target >> pos >> st)) throw std::runtime_error(dataPath + ":" + std::to_string(lineNo) + ": pointer " + std::to_string(k) + " truncated");
+        if (!(s >> sym >> target >> pos >> st))
+          throw std::runtime_error(dataPath + ":" + std::to_string(lineNo) + ": pointer " + std::to_string(k) + " truncated");
         if ((sym == "@" || sym == "@i") && pos == "n") syn.hypernyms.push_back(uint32_t(target));
       }
       synsets_[uint32_t(off)] = std::move(syn);
@@ -105,7 +108,8 @@ WordNetNouns::WordNetNouns(const std::string& dir) {
     for (auto& [o, s] : synsets_)
       for (uint32_t h : s.hypernyms) {
         auto it = synsets_.find(h);
-        if (it != synsets_.end() && it->second.depth != 255 && it->second.depth + 1 < s.depth) s.depth = uint8_t(it->second.depth + 1), changed = true;
+        if (it != synsets_.end() && it->second.depth != 255 && it->second.depth + 1 < s.depth)
+          s.depth = uint8_t(it->second.depth + 1), changed = true;
       }
   }
   {
@@ -146,8 +150,8 @@ std::string WordNetNouns::lemma(const std::string& word) const {
   auto ex = exceptions_.find(word);
   if (ex != exceptions_.end() && index_.count(ex->second)) return ex->second;
   // morphy's noun rules, on the last word of a collocation
-  static const std::pair<const char*, const char*> rules[] = {{"ses", "s"}, {"xes", "x"}, {"zes", "z"}, {"ches", "ch"}, {"shes", "sh"},
-                                                              {"men", "man"}, {"ies", "y"}, {"s", ""}};
+  static const std::pair<const char*, const char*> rules[] = {{"ses", "s"},   {"xes", "x"},   {"zes", "z"}, {"ches", "ch"},
+                                                              {"shes", "sh"}, {"men", "man"}, {"ies", "y"}, {"s", ""}};
   for (const auto& [suf, rep] : rules) {
     const size_t n = std::strlen(suf);
     if (word.size() > n + 1 && word.compare(word.size() - n, n, suf) == 0) {

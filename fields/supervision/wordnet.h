@@ -20,8 +20,8 @@ class WordNetNouns {
   static std::shared_ptr<const WordNetNouns> shared(const std::string& dir);
 
   struct Synset {
-    uint8_t lexFile = 0;             // 6 = noun.artifact, 13 = noun.food, ... (WordNet's lexnames)
-    uint8_t depth = 0;               // shortest hypernym path to a root (entity = 0)
+    uint8_t lexFile = 0;              // 6 = noun.artifact, 13 = noun.food, ... (WordNet's lexnames)
+    uint8_t depth = 0;                // shortest hypernym path to a root (entity = 0)
     std::vector<uint32_t> hypernyms;  // @ and @i pointers (offsets into data.noun)
     std::vector<std::string> words;   // the synset's lemmas, lower case ("sofa", "couch", "lounge")
     std::string gloss;                // the definition, without the examples

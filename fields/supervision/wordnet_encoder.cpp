@@ -31,32 +31,43 @@ std::vector<std::string> tokens(const std::string& t) {
 
 // Words that end a relation phrase ("standing on", "bigger than", "part of", "leaning against").
 bool preposition(const std::string& w) {
-  static const std::set<std::string> p = {"on", "in", "at", "to", "of", "by", "than", "as", "with", "from", "into", "onto", "over",
-                                          "under", "against", "behind", "above", "below", "beside", "near", "inside", "upon", "off"};
+  static const std::set<std::string> p = {"on",    "in",    "at",     "to",   "of",     "by",    "than",    "as",
+                                          "with",  "from",  "into",   "onto", "over",   "under", "against", "behind",
+                                          "above", "below", "beside", "near", "inside", "upon",  "off"};
   return p.count(w) > 0;
 }
 
 // Bare relation words: WordNet's noun senses of these are positions or acts, not objects.
 bool spatialWord(const std::string& w) {
-  static const std::set<std::string> s = {"left", "right", "front", "behind", "back", "cover", "none", "above", "below", "under", "over",
-                                          "near", "beside", "inside", "outside", "top", "bottom", "same", "between"};
+  static const std::set<std::string> s = {"left", "right", "front",  "behind", "back",    "cover", "none",   "above", "below",  "under",
+                                          "over", "near",  "beside", "inside", "outside", "top",   "bottom", "same",  "between"};
   return s.count(w) > 0;
 }
 
 bool dropped(const std::string& w) {
-  static const std::set<std::string> d = {"a", "an", "the", "this", "that", "these", "those", "some", "my", "your", "his", "her", "its",
-                                          "our", "their", "and", "or", "is", "are", "be", "it"};
+  static const std::set<std::string> d = {"a",   "an",  "the", "this",  "that", "these", "those", "some", "my", "your", "his",
+                                          "her", "its", "our", "their", "and",  "or",    "is",    "are",  "be", "it"};
   return d.count(w) > 0;
 }
 
 // Sense weight by lexicographer file: the scenes hold artifacts; food, plants and natural objects come next.
 float kindPrior(uint8_t lexFile, float other) {
   switch (lexFile) {
-    case 6: return 1.0f;                                    // noun.artifact
-    case 3: case 13: case 20: return 0.7f;                  // tops (plant, animal), food, plant
-    case 17: case 27: return 0.5f;                          // natural object, substance
-    case 5: case 15: case 25: return 0.25f;                 // animal, location, shape
-    default: return other;
+    case 6:
+      return 1.0f;  // noun.artifact
+    case 3:
+    case 13:
+    case 20:
+      return 0.7f;  // tops (plant, animal), food, plant
+    case 17:
+    case 27:
+      return 0.5f;  // natural object, substance
+    case 5:
+    case 15:
+    case 25:
+      return 0.25f;  // animal, location, shape
+    default:
+      return other;
   }
 }
 
@@ -72,7 +83,8 @@ std::string WordNetTextEncoder::defaultDir() {
 WordNetTextEncoder::WordNetTextEncoder(const std::string& dir, WordNetEncoderOptions options)
     : wn_(WordNetNouns::shared(dir)), options_(options), lexical_(512, 2) {
   if (options_.semanticDim < 8) throw std::runtime_error("wordnet text encoder: semantic dimension must be at least 8");
-  if (!(options_.semanticShare >= 0 && options_.semanticShare <= 1)) throw std::runtime_error("wordnet text encoder: semantic share must be in [0, 1]");
+  if (!(options_.semanticShare >= 0 && options_.semanticShare <= 1))
+    throw std::runtime_error("wordnet text encoder: semantic share must be in [0, 1]");
 }
 
 std::string WordNetTextEncoder::id() const {
@@ -138,7 +150,8 @@ const std::vector<WordNetTextEncoder::Sense>& WordNetTextEncoder::senses(const s
     if (!s) continue;
     Sense sense;
     sense.offset = offsets[i];
-    sense.weight = kindPrior(s->lexFile, options_.otherKinds) * std::pow(wn_->senseCount(lemma, i + 1) + 1.0, double(options_.senseCountPower)) /
+    sense.weight = kindPrior(s->lexFile, options_.otherKinds) *
+                   std::pow(wn_->senseCount(lemma, i + 1) + 1.0, double(options_.senseCountPower)) /
                    std::pow(double(i + 1), double(options_.senseRankPower));
     // Breadth-first up the hypernyms; a synset reached on several paths keeps its shortest.
     sense.ancestors[offsets[i]] = 0;

@@ -16,13 +16,13 @@ namespace splatrel {
 
 // The encoder's weights (the defaults are the measured ones; the id names any other setting).
 struct WordNetEncoderOptions {
-  float semanticShare = 0.85f;    // cos = (1 - share) cos_lexical + share cos_semantic (both halves unit length)
-  float hypernymDecay = 0.85f;    // weight per hypernym step
-  int hypernymSteps = 8;          // steps followed up from each sense
-  int genericDepth = 5;           // synsets shallower than this ('object', 'artifact') carry nothing
-  float modifierWeight = 0.35f;   // a modifier noun ("coffee" in "coffee cup") against the head's 1
-  float glossWeight = 0.5f;       // the sense's synonyms and the nouns of its definition ("cupboard: ... cabinet")
-  float senseCountPower = 0.5f;   // sense weight ~ kind prior x (tagged count + 1)^power / rank^rankPower
+  float semanticShare = 0.85f;   // cos = (1 - share) cos_lexical + share cos_semantic (both halves unit length)
+  float hypernymDecay = 0.85f;   // weight per hypernym step
+  int hypernymSteps = 8;         // steps followed up from each sense
+  int genericDepth = 5;          // synsets shallower than this ('object', 'artifact') carry nothing
+  float modifierWeight = 0.35f;  // a modifier noun ("coffee" in "coffee cup") against the head's 1
+  float glossWeight = 0.5f;      // the sense's synonyms and the nouns of its definition ("cupboard: ... cabinet")
+  float senseCountPower = 0.5f;  // sense weight ~ kind prior x (tagged count + 1)^power / rank^rankPower
   float senseRankPower = 0.5f;
   float otherKinds = 0.1f;        // kind prior of senses other than artifacts, food, plants, natural objects
   float isaStep = 0.9f;           // similarity(): a sense k hypernym steps from the other's, isaStep^k ...

@@ -58,7 +58,10 @@ std::string writtenBy(const std::string& ext, const std::function<void(const std
   fs::remove(p);
   return bytes;
 }
-template <class T> void putPod(std::string& s, T v) { s.append(reinterpret_cast<const char*>(&v), sizeof v); }
+template <class T>
+void putPod(std::string& s, T v) {
+  s.append(reinterpret_cast<const char*>(&v), sizeof v);
+}
 
 GaussianModel smallModel(uint32_t channels) {
   GaussianModel m;
@@ -90,7 +93,8 @@ std::string triangleGltfJson(const std::string& buffer) {
  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
                {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}],
  "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
- "buffers": [)") + buffer + "]}\n";
+ "buffers": [)") +
+         buffer + "]}\n";
 }
 std::string minimalGltf() {
   return triangleGltfJson(R"({"byteLength": 44, "uri": "data:application/octet-stream;base64,)" + base64Encode(triangleBytes()) + "\"}");
@@ -145,8 +149,9 @@ std::map<std::string, std::string> colmapBinaryModel() {
 
 // A binary point-cloud PLY with positions and colors (what nerfstudio's ply_file_path names).
 std::string pointCloudPly() {
-  std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                  "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty float nx\nend_header\n";
+  std::string s =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty float nx\nend_header\n";
   for (int i = 0; i < 3; ++i) {
     for (float v : {0.1f * float(i), -0.2f, 0.3f}) putPod<float>(s, v);
     for (uint8_t c : {uint8_t(10 * i), uint8_t(200), uint8_t(7)}) putPod<uint8_t>(s, c);
@@ -174,31 +179,34 @@ FieldDecoders smallDecoders() {
 
 std::vector<FuzzTarget> makeTargets() {
   std::vector<FuzzTarget> t;
-  t.push_back({"gltf", "scene.gltf", [](const std::string&) {},
-               [](const std::string& dir) { loadGltfScene(dir + "/scene.gltf"); },
+  t.push_back({"gltf", "scene.gltf", [](const std::string&) {}, [](const std::string& dir) { loadGltfScene(dir + "/scene.gltf"); },
                [] {
                  return std::vector<std::string>{minimalGltf(), readAll(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/office.gltf")};
                }});
-  t.push_back({"gaussian_ply", "point_cloud.ply", [](const std::string&) {},
-               [](const std::string& dir) { readGaussianPly(dir + "/point_cloud.ply"); },
-               [] {
-                 return std::vector<std::string>{writtenBy(".ply", [](const std::string& p) { writeGaussianPly(p, smallModel(2), 1); })};
-               }});
+  t.push_back(
+      {"gaussian_ply", "point_cloud.ply", [](const std::string&) {},
+       [](const std::string& dir) { readGaussianPly(dir + "/point_cloud.ply"); },
+       [] { return std::vector<std::string>{writtenBy(".ply", [](const std::string& p) { writeGaussianPly(p, smallModel(2), 1); })}; }});
   auto datasetRead = [](const std::string& dir) {
     DatasetOptions o;
     o.testEvery = 0;
     loadDataset(dir, o);
   };
-  t.push_back({"transforms_nerfstudio", "transforms.json", [](const std::string& dir) { tinyImages(dir, {"images/a.png", "images/b.png"}); },
-               datasetRead, [] {
+  t.push_back({"transforms_nerfstudio", "transforms.json",
+               [](const std::string& dir) {
+                 tinyImages(dir, {"images/a.png", "images/b.png"});
+               },
+               datasetRead,
+               [] {
                  return std::vector<std::string>{std::string(R"({"fl_x": 4, "fl_y": 4, "cx": 2, "cy": 2, "w": 4, "h": 4, "k1": 0.01,
- "frames": [{"file_path": "images/a.png", "transform_matrix": )") + kPose + R"(},
+ "frames": [{"file_path": "images/a.png", "transform_matrix": )") +
+                                                 kPose + R"(},
             {"file_path": "images/b.png", "fl_x": 5, "transform_matrix": [[0,0,1,2],[0,1,0,0],[-1,0,0,0],[0,0,0,1]]}]})"};
                }});
-  t.push_back({"transforms_blender", "transforms_train.json", [](const std::string& dir) { tinyImages(dir, {"train/a.png"}); },
-               datasetRead, [] {
-                 return std::vector<std::string>{std::string(R"({"camera_angle_x": 0.69, "frames": [{"file_path": "./train/a", "transform_matrix": )") +
-                                                 kPose + "}]}"};
+  t.push_back({"transforms_blender", "transforms_train.json", [](const std::string& dir) { tinyImages(dir, {"train/a.png"}); }, datasetRead,
+               [] {
+                 return std::vector<std::string>{
+                     std::string(R"({"camera_angle_x": 0.69, "frames": [{"file_path": "./train/a", "transform_matrix": )") + kPose + "}]}"};
                }});
   // COLMAP text: one file fuzzed, the other two valid.
   const std::map<std::string, std::string> colmap = {
@@ -215,10 +223,12 @@ std::vector<FuzzTarget> makeTargets() {
                  },
                  datasetRead, [seed] { return std::vector<std::string>{seed}; }});
   }
-  t.push_back({"camera_json", "camera.json", [](const std::string&) {}, [](const std::string& dir) { loadCameraJson(dir + "/camera.json"); },
+  t.push_back({"camera_json", "camera.json", [](const std::string&) {},
+               [](const std::string& dir) { loadCameraJson(dir + "/camera.json"); },
                [] {
-                 return std::vector<std::string>{std::string(R"({"w": 64, "h": 48, "fl_x": 50, "cx": 32, "cy": 24, "transform_matrix": )") + kPose + "}",
-                                                 std::string(R"({"w": 64, "h": 64, "camera_angle_x": 0.8, "transform_matrix": )") + kPose + "}"};
+                 return std::vector<std::string>{
+                     std::string(R"({"w": 64, "h": 48, "fl_x": 50, "cx": 32, "cy": 24, "transform_matrix": )") + kPose + "}",
+                     std::string(R"({"w": 64, "h": 64, "camera_angle_x": 0.8, "transform_matrix": )") + kPose + "}"};
                }});
   t.push_back({"masks_png", "masks.png", [](const std::string&) {}, [](const std::string& dir) { loadMasks(dir + "/masks.png", 8, 8); },
                [] {
@@ -226,10 +236,12 @@ std::vector<FuzzTarget> makeTargets() {
                  for (size_t i = 0; i < ids.size(); ++i) ids[i] = uint16_t((i / 8) % 4 + (i % 8 > 5 ? 300 : 0));
                  return std::vector<std::string>{writtenBy(".png", [&](const std::string& p) { savePng16(p, 8, 8, 1, ids); })};
                }});
-  t.push_back({"masks_sam_json", "masks.json", [](const std::string&) {}, [](const std::string& dir) { loadMasks(dir + "/masks.json", 8, 8); },
+  t.push_back({"masks_sam_json", "masks.json", [](const std::string&) {},
+               [](const std::string& dir) { loadMasks(dir + "/masks.json", 8, 8); },
                [] {
                  return std::vector<std::string>{R"([{"segmentation": {"size": [8, 8], "counts": [10, 5, 49]}, "area": 5},
- {"segmentation": {"size": [8, 8], "counts": ")" + cocoCountsString({3, 7, 20, 4, 30}) + R"("}, "area": 11}])"};
+ {"segmentation": {"size": [8, 8], "counts": ")" +
+                                                 cocoCountsString({3, 7, 20, 4, 30}) + R"("}, "area": 11}])"};
                }});
   t.push_back({"relationship_store", "store.bin", [](const std::string&) {},
                [](const std::string& dir) { RelationshipStore::load(dir + "/store.bin"); },
@@ -281,21 +293,23 @@ std::vector<FuzzTarget> makeTargets() {
                  readPointCloudPly(dir + "/points.ply", ds);
                },
                [] { return std::vector<std::string>{pointCloudPly()}; }});
-  t.push_back({"checkpoint", "checkpoint.bin", [](const std::string&) {}, [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
-               [] {
-                 const GaussianModel m = smallModel(2);
-                 AdamMoments mom;
-                 for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
-                 auto write = [&](const AdamMoments& moments, const std::string& objective) {
-                   return writtenBy(".bin", [&](const std::string& p) { writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, objective); });
-                 };
-                 // With every optional section (appearance, 3D filter, learned background).
-                 const std::string sections = writtenBy(".bin", [&](const std::string& p) {
-                   writeCheckpoint(p, 40, m, mom, {0.5f, 0, 2}, {3, 0, 1}, "", "appearance bytes", {0.1f, 0.2f}, std::string(44, '\0'));
-                 });
-                 return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, ""), sections};
-               }});
-  t.push_back({"fields_bin", "fields.bin", [](const std::string&) {}, [](const std::string& dir) { FieldDecoders::load(dir + "/fields.bin"); },
+  t.push_back(
+      {"checkpoint", "checkpoint.bin", [](const std::string&) {}, [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
+       [] {
+         const GaussianModel m = smallModel(2);
+         AdamMoments mom;
+         for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
+         auto write = [&](const AdamMoments& moments, const std::string& objective) {
+           return writtenBy(".bin", [&](const std::string& p) { writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, objective); });
+         };
+         // With every optional section (appearance, 3D filter, learned background).
+         const std::string sections = writtenBy(".bin", [&](const std::string& p) {
+           writeCheckpoint(p, 40, m, mom, {0.5f, 0, 2}, {3, 0, 1}, "", "appearance bytes", {0.1f, 0.2f}, std::string(44, '\0'));
+         });
+         return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, ""), sections};
+       }});
+  t.push_back({"fields_bin", "fields.bin", [](const std::string&) {},
+               [](const std::string& dir) { FieldDecoders::load(dir + "/fields.bin"); },
                [] {
                  FieldDecoders d = smallDecoders();
                  std::vector<std::string> seeds{writtenBy(".bin", [&](const std::string& p) { d.save(p); })};
@@ -304,8 +318,7 @@ std::vector<FuzzTarget> makeTargets() {
                  seeds.push_back(writtenBy(".bin", [&](const std::string& p) { d.save(p); }));
                  return seeds;
                }});
-  t.push_back({"run_config", "config.json",
-               [](const std::string& dir) { writeGaussianPly(dir + "/point_cloud.ply", smallModel(2), 1); },
+  t.push_back({"run_config", "config.json", [](const std::string& dir) { writeGaussianPly(dir + "/point_cloud.ply", smallModel(2), 1); },
                [](const std::string& dir) { loadRun(dir); },
                [] {
                  FitCommandOptions o;
@@ -385,7 +398,8 @@ std::string mutate(const std::string& seed, uint64_t& rng) {
       }
       case 5:
       case 6: {  // a number in text replaced by an extreme one
-        static const char* extremes[] = {"-1", "0", "4294967296", "1e308", "-1e308", "nan", "18446744073709551615", "1e-320", "2147483647", "65536"};
+        static const char* extremes[] = {"-1",     "0",          "4294967296", "1e308", "-1e308", "nan", "18446744073709551615",
+                                         "1e-320", "2147483647", "65536"};
         std::vector<size_t> starts;
         for (size_t i = 0; i < n; ++i)
           if ((s[i] >= '0' && s[i] <= '9') && (i == 0 || !(s[i - 1] >= '0' && s[i - 1] <= '9'))) starts.push_back(i);

@@ -13,10 +13,10 @@ namespace splatrel::fuzz {
 
 struct FuzzTarget {
   std::string name;
-  std::string file;  // the input's path inside the scratch folder
+  std::string file;                                     // the input's path inside the scratch folder
   std::function<void(const std::string& dir)> prepare;  // the valid companion files, written once
-  std::function<void(const std::string& dir)> read;      // reads the folder's input
-  std::function<std::vector<std::string>()> seeds;       // valid inputs, the start of every corpus
+  std::function<void(const std::string& dir)> read;     // reads the folder's input
+  std::function<std::vector<std::string>()> seeds;      // valid inputs, the start of every corpus
 };
 
 const std::vector<FuzzTarget>& fuzzTargets();

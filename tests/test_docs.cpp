@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -28,6 +29,19 @@ TEST_CASE("docs and README name no machine paths", "[docs]") {
       if (std::regex_search(line, m, machinePath)) FAIL_CHECK(f.filename().string() << ":" << n << " names a machine path: " << m.str(0));
     }
   }
+}
+
+TEST_CASE("the pictures in docs carry no machine path in their metadata (a PNG's Software or history text)", "[docs]") {
+  const fs::path root = SPLATREL_SOURCE_DIR;
+  size_t pictures = 0;
+  for (const auto& e : fs::directory_iterator(root / "docs" / "images")) {
+    std::ifstream in(e.path(), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    ++pictures;
+    for (const char* p : {"/tmp/", "/work/", "/root/", "/home/", "/Users/"})
+      if (bytes.find(p) != std::string::npos) FAIL_CHECK(e.path().filename().string() << " holds the machine path " << p << "...");
+  }
+  CHECK(pictures >= 5);
 }
 
 TEST_CASE("test names hold no semicolon (CTest splits a discovered name on it and runs no test)", "[docs]") {

@@ -119,6 +119,19 @@ options::Option<T> deviceOption(std::string T::*field) {
                        "Vulkan device: index or name substring (empty: SPLATREL_DEVICE, else the first GPU, else lavapipe)");
 }
 
+// `--relevancy` and `--text-encoder`, as query, eval and the graph commands take them (relevancyModeOf reads the
+// first's value).
+template <class T>
+options::Option<T> relevancyOption(std::string T::*field) {
+  return options::choice(
+      "--relevancy", "relevancy", field, {"vocabulary", "canonical"},
+      "vocabulary: a predicate against the other trained sets and the negatives; canonical: the paper's, against the negatives");
+}
+template <class T>
+options::Option<T> textEncoderOption(std::string T::*field) {
+  return options::text("--text-encoder", "text_encoder", field, "SPEC", "the query text encoder (default: the field's)");
+}
+
 // Stores the flags of `table` that `a` holds into `opt`, in the table's order (a repeatable flag's values in the
 // order given); a value the table refuses is a usage error naming the flag. `given` gets their config keys.
 template <class T>

@@ -31,15 +31,6 @@ namespace splatrel {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-namespace {
-RelevancyMode relevancyModeFlag(const std::string& v) {
-  if (v == "vocabulary") return RelevancyMode::Vocabulary;
-  if (v == "canonical") return RelevancyMode::Canonical;
-  throw std::runtime_error("--relevancy must be vocabulary or canonical, got '" + v + "'");
-}
-
-}  // namespace
-
 int evalFields(const std::string& run, const std::string& device, const std::string& textEncoder, const std::string& relevancy) {
   RunFiles rf = loadRun(run);
   FieldDecoders dec = loadRunFields(rf, run);
@@ -51,7 +42,7 @@ int evalFields(const std::string& run, const std::string& device, const std::str
   auto enc = queryTextEncoder(dec, textEncoder, textEncoderKeyFromEnvironment());
   VulkanContext ctx(contextOptions(device));
   RelevancyOptions ro;
-  ro.mode = relevancyModeFlag(relevancy);
+  ro.mode = relevancyModeOf(relevancy);
   FieldEvalResult r = evaluateRelationQueries(ctx, rf.model, rf.shDegree, dec, *enc, ds.test, rf.dataDir, rf.dataset.background, ro);
   std::printf("%-16s %8s %8s %8s %10s %8s %8s\n", "predicate", "queries", "hit@1", "IoU", "precision", "recall", "chance");
   json per = json::object();
@@ -198,12 +189,10 @@ const options::Table<QueryOptions>& queryCommandTable() {
          options::list("--object", "objects", &Q::objects, "TEXT", "an object text to map (the semantic head)"),
          options::choice("--role", "role", &Q::role, {"subject", "object"},
                          "subject: what is <click> RELATION?; object: what is RELATION <click>?"),
-         options::choice("--relevancy", "relevancy", &Q::relevancy, {"vocabulary", "canonical"},
-                         "vocabulary: against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
+         cli::relevancyOption(&Q::relevancy),
          options::text("--gaussians", "gaussians", &Q::gaussians, "FILE.ply",
                        "also the per-Gaussian relevancy of each --relation as a PLY"),
-         options::text("--text-encoder", "text_encoder", &Q::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
-         cli::deviceOption(&Q::device)},
+         cli::textEncoderOption(&Q::textEncoder), cli::deviceOption(&Q::device)},
         options::lift(relevancy, &Q::ro));
   }();
   return table;
@@ -406,7 +395,7 @@ int cmdQuery(int argc, char** argv) {
   const Camera fileCamera = has("camera") ? loadCameraJson(o.camera) : Camera{};
   auto [cxf, cyf] = click;
   RelevancyOptions ro = o.ro;
-  ro.mode = relevancyModeFlag(o.relevancy);
+  ro.mode = relevancyModeOf(o.relevancy);
   const std::string gaussiansPly = o.gaussians;
   if (!gaussiansPly.empty()) {
     fs::path parent = fs::path(gaussiansPly).parent_path();

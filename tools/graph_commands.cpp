@@ -91,6 +91,12 @@ std::vector<std::string> defaultPredicateVocabulary(const FieldDecoders& dec) {
   return out;
 }
 
+RelevancyMode relevancyModeOf(const std::string& name) {
+  if (name == "vocabulary") return RelevancyMode::Vocabulary;
+  if (name == "canonical") return RelevancyMode::Canonical;
+  throw std::runtime_error("--relevancy must be vocabulary or canonical, got '" + name + "'");
+}
+
 const options::Table<GraphCommandOptions>& graphOptionTable() {
   using G = GraphCommandOptions;
   using options::number;
@@ -150,10 +156,8 @@ const options::Table<GraphCommandOptions>& graphOptionTable() {
                             "where there are mask files"),
             options::choice("--latents", "latents", &G::latents, {"lifted", "own"},
                             "lifted: the training renders' latents per Gaussian; own: the Gaussians' own"),
-            options::choice(
-                "--relevancy", "relevancy", &G::relevancy, {"vocabulary", "canonical"},
-                "vocabulary: a predicate against the other trained sets and the negatives; canonical: the paper's, against the negatives"),
-            options::text("--text-encoder", "text_encoder", &G::textEncoder, "SPEC", "the query text encoder (default: the field's)"),
+            cli::relevancyOption(&G::relevancy),
+            cli::textEncoderOption(&G::textEncoder),
             cli::deviceOption(&G::device),
         });
   }();
@@ -193,7 +197,7 @@ GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
   s.latents = o.latents;
   s.device = o.device;
   s.relevancy = o.relevancy;
-  s.go.relevancy.mode = s.relevancy == "vocabulary" ? RelevancyMode::Vocabulary : RelevancyMode::Canonical;
+  s.go.relevancy.mode = relevancyModeOf(s.relevancy);
   if (!o.vocab.empty()) {
     const fs::path v = o.vocab;
     if (!fs::is_directory(v))

@@ -33,6 +33,8 @@ struct GraphCommandOptions {
   std::string instances = "auto";  // auto: masks where the training views have mask files, else modes
 };
 const options::Table<GraphCommandOptions>& graphOptionTable();
+// --relevancy's value as the rule ("vocabulary" or "canonical"; anything else throws naming the flag).
+RelevancyMode relevancyModeOf(const std::string& name);
 // The flags of graph and segment, for the help and docs/cli.md.
 cli::CommandFlags graphCommandFlags();
 cli::CommandFlags segmentCommandFlags();

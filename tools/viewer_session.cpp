@@ -97,6 +97,8 @@ ViewerSession::ViewerSession(const GraphCommandOptions& options, const std::stri
     }
   }
   for (const auto& o : readSceneObjects(rf_.dataDir)) objects_.emplace_back(o.id, o.name);
+  if (fs::exists(fs::path(rf_.dataDir) / "transforms.json"))
+    for (const auto& [stem, f] : readSceneMaps(rf_.dataDir).frames) instanceMaps_[stem] = f.instance;
   ctx_ = std::make_unique<VulkanContext>(contextOptions(setup_ ? setup_->device : std::string()));
   raster_ = std::make_unique<SplatRasterizer>(*ctx_, rf_.model.featureChannels);
   dev_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "serve.");
@@ -371,12 +373,10 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
 }
 
 std::vector<uint16_t> ViewerSession::instanceMap(const SessionView& v) const {
-  if (!fs::exists(fs::path(rf_.dataDir) / "transforms.json")) return {};
-  const auto maps = readSceneMaps(rf_.dataDir).frames;
-  auto it = maps.find(fs::path(v.view.imagePath).stem().string());
-  if (it == maps.end()) return {};
+  auto it = instanceMaps_.find(fs::path(v.view.imagePath).stem().string());
+  if (it == instanceMaps_.end()) return {};
   int w, h, ch;
-  auto m = loadPng16(it->second.instance, &w, &h, &ch);
+  auto m = loadPng16(it->second, &w, &h, &ch);
   if (w == v.view.camera.width && h == v.view.camera.height && ch == 1) return m;
   return {};
 }

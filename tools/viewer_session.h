@@ -5,6 +5,7 @@
 // (the server answers 4xx with its message); docs/viewer.md has the API.
 #include <nlohmann/json.hpp>
 
+#include <map>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -84,6 +85,7 @@ class ViewerSession {
   std::unique_ptr<GraphSetup> setup_;  // null: a color-only run
   std::vector<SessionView> views_;
   std::vector<std::pair<int, std::string>> objects_;  // objects.json of scene datasets: id, name
+  std::map<std::string, std::string> instanceMaps_;   // scene datasets: frame stem -> instance map file (read at start)
   std::unique_ptr<VulkanContext> ctx_;
   std::unique_ptr<SplatRasterizer> raster_;
   std::unique_ptr<GaussianDeviceArrays> dev_;

@@ -11,7 +11,12 @@ const options::Table<FieldOptions>& fieldOptionTable() {
       options::text("--store", "field_store", &F::store, "FILE", "relationship store (empty: DATA/relations/store.bin)"),
       options::choice("--field-design", "field_design", &F::design, {"factorized", "conditioned"},
                       "factorized: pair decoder on rendered latents; conditioned: per-query head rendered per query (the paper's)"),
-      number("--field-queries", "field_queries", &F::queries, 1, 64, "Q", "conditioned design: query masks per step"),
+      options::choice("--field-query-sampler", "field_query_sampler", &F::querySampler, {"pairs", "masks"},
+                      "conditioned design: pairs: one query per pixel pair, the head on the Gaussians its ray pixel blends (the "
+                      "paper's); masks: Q query masks, the head on every Gaussian"),
+      number("--field-blend-min", "field_blend_min", &F::blendMin, 0, 1, "W",
+             "conditioned design, pairs: Gaussians blended into a ray pixel with a lower weight are left out"),
+      number("--field-queries", "field_queries", &F::queries, 1, 64, "Q", "conditioned design, masks: query masks per step"),
       number("--field-render-dims", "field_render_dims", &F::renderDims, 1, 64, "D", "conditioned design: channels rendered per query"),
       number("--field-channels", "field_channels", &F::channels, 1, 256, "C", "latent channels per Gaussian for the fields"),
       number("--fields-start", "fields_start", &F::start, 0, 10000000, "N", "field losses from step N on (the geometry settles first)"),

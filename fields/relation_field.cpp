@@ -83,7 +83,7 @@ RelationFieldObjective::RelationFieldObjective(const Dataset& data, const std::s
   dec_.relationBasis = spanBasis(table, o.basis);
   const int K = int(dec_.relationBasis.rows());
   if (o.design == "conditioned") {
-    if (o.queries * o.renderDims > 256)
+    if (o.querySampler == "masks" && o.queries * o.renderDims > 256)
       throw std::runtime_error("--field-queries x --field-render-dims must be at most 256 (rendered channels)");
     dec_.relation = Mlp({dec_.relationInputs(), o.hidden, o.hidden, o.renderDims}, seed * 31u + 1u);
     std::mt19937 rng(seed * 31u + 4u);
@@ -126,7 +126,7 @@ size_t RelationFieldObjective::supervisedViews() const {
 
 std::vector<uint8_t> RelationFieldObjective::featureRegions(const View& view, size_t trainIndex, int step) const {
   const int img = trainIndex < storeImage_.size() ? storeImage_[trainIndex] : -1;
-  if (img < 0 || opt_.area >= 1.0 || dec_.conditioned()) return {};
+  if (img < 0 || opt_.area >= 1.0 || (dec_.conditioned() && opt_.querySampler == "masks")) return {};
   const StoreImage& im = store_.image(size_t(img));
   const int W = view.camera.width, H = view.camera.height;
   const glm::uvec2 grid = SplatRasterizer::regionGrid(W, H);
@@ -154,6 +154,150 @@ std::vector<uint8_t> RelationFieldObjective::featureRegions(const View& view, si
   return regions;
 }
 
+float RelationFieldObjective::pairWeight(const PairSample& s) const {
+  return s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
+}
+
+void RelationFieldObjective::stepHeadAndProjection(const Eigen::MatrixXf& dProj) {
+  adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
+  std::vector<float> pv(dec_.projection.data(), dec_.projection.data() + dec_.projection.size()),
+      gv(dProj.data(), dProj.data() + dProj.size());
+  adamProjection_.step(pv, gv, opt_.lr);
+  std::copy(pv.begin(), pv.end(), dec_.projection.data());
+}
+
+double RelationFieldObjective::conditionedLossOnRays(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                                                     std::vector<float>& grad, bool update) {
+  // The paper's sampler on splats: each pair's query conditions the head on the Gaussians its ray pixel blends,
+  // and the pixel's feature is their weighted sum, as the rasterizer would blend it (the weights of the step's
+  // render, held fixed: the head's loss does not move the geometry).
+  const size_t C = dec_.channels;
+  std::vector<uint32_t> rays(batch.size());
+  for (size_t b = 0; b < batch.size(); ++b) rays[b] = uint32_t(batch[b].ray);
+  const PixelBlends bl = f.renderer->blends(rays, float(opt_.blendMin));
+  lastColumns_ = bl.ids.size();
+  if (bl.ids.empty()) return 0.0;
+  const Eigen::Index cols = Eigen::Index(bl.ids.size()), D = dec_.projection.cols(), K = dec_.projection.rows();
+  const auto& feat = f.model->group(ParamGroup::Features);
+  const auto& mean = f.model->group(ParamGroup::Means);
+  Eigen::MatrixXf X(dec_.relationInputs(), cols);
+  for (size_t b = 0; b < batch.size(); ++b) {
+    const glm::vec3 xq = pointOf(batch[b].query);
+    const float* fq = &f.features[batch[b].query * C];
+    for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e) {
+      const size_t i = bl.ids[e];
+      dec_.relationInput(&feat[i * C], fq, glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]), xq, X, Eigen::Index(e));
+    }
+  }
+  const Eigen::MatrixXf& H = dec_.relation.forward(X);  // D x cols
+  Eigen::MatrixXf dH = Eigen::MatrixXf::Zero(D, cols), dProj = Eigen::MatrixXf::Zero(K, D);
+  const float invB = 1.0f / float(batch.size());
+  double loss = 0;
+  Eigen::VectorXf r(D), dz(K);
+  for (size_t b = 0; b < batch.size(); ++b) {
+    if (bl.offsets[b] == bl.offsets[b + 1]) continue;
+    r.setZero();
+    for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e) r += bl.weights[e] * H.col(Eigen::Index(e));
+    const Eigen::VectorXf z = dec_.projection * r;
+    const float w = pairWeight(batch[b]);
+    loss += w * (1.0f - cosineLossGradient(z, targetCoords_[batch[b].target], -w * invB, dz));
+    dProj.noalias() += dz * r.transpose();
+    const Eigen::VectorXf dr = dec_.projection.transpose() * dz;
+    for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e) dH.col(Eigen::Index(e)) = bl.weights[e] * dr;
+  }
+  dec_.relation.zeroGrads();
+  const Eigen::MatrixXf dX = dec_.relation.backward(dH);
+  auto& gg = *f.gradGaussianFeatures;
+  for (size_t b = 0; b < batch.size(); ++b)
+    for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e)
+      for (size_t c = 0; c < C; ++c) {
+        gg[size_t(bl.ids[e]) * C + c] += dX(Eigen::Index(c), Eigen::Index(e));
+        grad[batch[b].query * C + c] += dX(Eigen::Index(C + c), Eigen::Index(e));
+      }
+  if (update) stepHeadAndProjection(dProj);
+  return loss * invB;
+}
+
+double RelationFieldObjective::conditionedLossOnMasks(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                                                      std::vector<float>& grad, bool update) {
+  double relLoss = 0;
+  const size_t C = dec_.channels;
+  // The conditioned design (the paper's): the head gives every Gaussian a feature per query; the features of the
+  // Q queries are rendered together (Q x D channels, one pass), projected to the basis and compared with the
+  // targets at the ray pixels. Pairs are kept for Q query masks drawn uniformly among the batch's (seeded by the
+  // step; by pair count the large masks would always win and small objects would never be queries), one query
+  // pixel per mask (its first pair's).
+  const GaussianModel& M = *f.model;
+  const size_t N = M.count;
+  std::map<int, size_t> perMark;
+  for (const auto& s : batch) perMark[s.queryMark]++;
+  std::vector<std::pair<size_t, int>> order;
+  for (const auto& [m, n] : perMark) order.push_back({n, m});
+  std::mt19937_64 pick((uint64_t(seed_) << 32) ^ (uint64_t(f.step) * 0xD1B54A32D192ED03ull));
+  for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[size_t(pick() % i)]);  // Fisher-Yates, portable
+  const size_t Q = std::min(size_t(opt_.queries), order.size());
+  std::map<int, size_t> slotOf;
+  std::vector<size_t> qPixel(Q, 0);
+  for (size_t k = 0; k < Q; ++k) slotOf[order[k].second] = k;
+  std::vector<bool> have(Q, false);
+  std::vector<std::pair<const PairSample*, size_t>> used;
+  for (const auto& s : batch) {
+    auto it = slotOf.find(s.queryMark);
+    if (it == slotOf.end()) continue;
+    if (!have[it->second]) have[it->second] = true, qPixel[it->second] = s.query;
+    used.push_back({&s, it->second});
+  }
+  lastPairs_ = used.size();
+  const Eigen::Index D = dec_.projection.cols(), K = dec_.projection.rows();
+  const size_t CH = Q * size_t(D);
+  const auto& feat = M.group(ParamGroup::Features);
+  const auto& mean = M.group(ParamGroup::Means);
+  Eigen::MatrixXf X(dec_.relationInputs(), Eigen::Index(N * Q));
+  for (size_t k = 0; k < Q; ++k) {
+    const glm::vec3 xq = pointOf(qPixel[k]);
+    const float* fq = &f.features[qPixel[k] * C];
+    for (size_t i = 0; i < N; ++i)
+      dec_.relationInput(&feat[i * C], fq, glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]), xq, X, Eigen::Index(k * N + i));
+  }
+  const Eigen::MatrixXf& H = dec_.relation.forward(X);  // D x (N Q)
+  std::vector<float> values(N * CH);
+  for (size_t k = 0; k < Q; ++k)
+    for (size_t i = 0; i < N; ++i)
+      for (Eigen::Index j = 0; j < D; ++j) values[i * CH + k * size_t(D) + size_t(j)] = H(j, Eigen::Index(k * N + i));
+  const std::vector<float> R = f.renderer->render(values, uint32_t(CH));
+  std::vector<float> G(R.size(), 0.0f);
+  Eigen::MatrixXf dProj = Eigen::MatrixXf::Zero(K, D);
+  const float invU = 1.0f / float(std::max<size_t>(1, used.size()));
+  for (const auto& [sp, k] : used) {
+    const PairSample& s = *sp;
+    Eigen::Map<const Eigen::VectorXf> rr(&R[s.ray * CH + k * size_t(D)], D);
+    const Eigen::VectorXf z = dec_.projection * rr;
+    const float w = pairWeight(s);
+    const Eigen::VectorXf& t = targetCoords_[s.target];
+    Eigen::VectorXf dz(z.size());
+    relLoss += w * (1.0f - cosineLossGradient(z, t, -w * invU, dz));
+    dProj.noalias() += dz * rr.transpose();
+    Eigen::Map<Eigen::VectorXf>(&G[s.ray * CH + k * size_t(D)], D) += dec_.projection.transpose() * dz;
+  }
+  relLoss *= invU;
+  const std::vector<float> dValues = f.renderer->backward(G);
+  Eigen::MatrixXf dH(D, Eigen::Index(N * Q));
+  for (size_t k = 0; k < Q; ++k)
+    for (size_t i = 0; i < N; ++i)
+      for (Eigen::Index j = 0; j < D; ++j) dH(j, Eigen::Index(k * N + i)) = dValues[i * CH + k * size_t(D) + size_t(j)];
+  dec_.relation.zeroGrads();
+  const Eigen::MatrixXf dX = dec_.relation.backward(dH);
+  auto& gg = *f.gradGaussianFeatures;
+  for (size_t k = 0; k < Q; ++k)
+    for (size_t i = 0; i < N; ++i)
+      for (size_t c = 0; c < C; ++c) {
+        gg[i * C + c] += dX(Eigen::Index(c), Eigen::Index(k * N + i));
+        grad[qPixel[k] * C + c] += dX(Eigen::Index(C + c), Eigen::Index(k * N + i));
+      }
+  if (update) stepHeadAndProjection(dProj);
+  return relLoss;
+}
+
 double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float>& grad, bool update) {
   const int img = f.trainIndex < storeImage_.size() ? storeImage_[f.trainIndex] : -1;
   if (img < 0) return 0.0;
@@ -176,18 +320,12 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
                                    return regions[(p / size_t(W)) / R * gridX + (p % size_t(W)) / R] != 0;
                                  });
   const glm::mat4 c2w = glm::inverse(cam.viewmat);
-  auto pointOf = [&](size_t p) {
+  const PointOf pointOf = [&](size_t p) {
     float z = f.depth[p];
     glm::vec4 c(((float(p % size_t(W)) + 0.5f) - cam.cx) / cam.fx * z, ((float(p / size_t(W)) + 0.5f) - cam.cy) / cam.fy * z, z, 1.0f);
     return glm::vec3(c2w * c);
   };
-  struct Sample {
-    size_t ray, query;
-    uint32_t target;
-    bool sameMask;
-    int queryMark;
-  };
-  std::vector<Sample> batch;
+  std::vector<PairSample> batch;
   batch.reserve(pairs.size());
   for (const auto& pp : pairs) {
     if (pp.target == RelationshipStore::kUnlabeled) continue;
@@ -201,9 +339,6 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   const Eigen::Index B = Eigen::Index(batch.size());
   const float invB = 1.0f / float(B);
 
-  auto pairWeight = [&](const Sample& s) {
-    return s.sameMask ? float(opt_.selfWeight) : s.target == RelationshipStore::kNone ? float(opt_.noneWeight) : 1.0f;
-  };
   // The instance and semantic losses (their own decoders and moments) on a second thread while this one takes the
   // relation's; their pixel gradients are added after the relation's, as one thread would.
   double instLoss = 0, semLoss = 0;
@@ -292,98 +427,21 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   } joiner{side};
   double relLoss = 0;
   if (dec_.conditioned()) {
-    // The conditioned design (the paper's): the head gives every Gaussian a feature per query; the features of the
-    // Q queries are rendered together (Q x D channels, one pass), projected to the basis and compared with the
-    // targets at the ray pixels. Pairs are kept for Q query masks drawn uniformly among the batch's (seeded by the
-    // step; by pair count the large masks would always win and small objects would never be queries), one query
-    // pixel per mask (its first pair's).
     if (!f.model || !f.renderer || !f.gradGaussianFeatures)
       throw std::logic_error("the conditioned field design needs the trainer's channel renderer");
-    const GaussianModel& M = *f.model;
-    const size_t N = M.count;
-    std::map<int, size_t> perMark;
-    for (const auto& s : batch) perMark[s.queryMark]++;
-    std::vector<std::pair<size_t, int>> order;
-    for (const auto& [m, n] : perMark) order.push_back({n, m});
-    std::mt19937_64 pick((uint64_t(seed_) << 32) ^ (uint64_t(f.step) * 0xD1B54A32D192ED03ull));
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[size_t(pick() % i)]);  // Fisher-Yates, portable
-    const size_t Q = std::min(size_t(opt_.queries), order.size());
-    std::map<int, size_t> slotOf;
-    std::vector<size_t> qPixel(Q, 0);
-    for (size_t k = 0; k < Q; ++k) slotOf[order[k].second] = k;
-    std::vector<bool> have(Q, false);
-    std::vector<std::pair<const Sample*, size_t>> used;
-    for (const auto& s : batch) {
-      auto it = slotOf.find(s.queryMark);
-      if (it == slotOf.end()) continue;
-      if (!have[it->second]) have[it->second] = true, qPixel[it->second] = s.query;
-      used.push_back({&s, it->second});
-    }
-    lastPairs_ = used.size();
-    const Eigen::Index D = dec_.projection.cols(), K = dec_.projection.rows();
-    const size_t CH = Q * size_t(D);
-    const auto& feat = M.group(ParamGroup::Features);
-    const auto& mean = M.group(ParamGroup::Means);
-    Eigen::MatrixXf X(dec_.relationInputs(), Eigen::Index(N * Q));
-    for (size_t k = 0; k < Q; ++k) {
-      const glm::vec3 xq = pointOf(qPixel[k]);
-      const float* fq = &f.features[qPixel[k] * C];
-      for (size_t i = 0; i < N; ++i)
-        dec_.relationInput(&feat[i * C], fq, glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]), xq, X, Eigen::Index(k * N + i));
-    }
-    const Eigen::MatrixXf& H = dec_.relation.forward(X);  // D x (N Q)
-    std::vector<float> values(N * CH);
-    for (size_t k = 0; k < Q; ++k)
-      for (size_t i = 0; i < N; ++i)
-        for (Eigen::Index j = 0; j < D; ++j) values[i * CH + k * size_t(D) + size_t(j)] = H(j, Eigen::Index(k * N + i));
-    const std::vector<float> R = f.renderer->render(values, uint32_t(CH));
-    std::vector<float> G(R.size(), 0.0f);
-    Eigen::MatrixXf dProj = Eigen::MatrixXf::Zero(K, D);
-    const float invU = 1.0f / float(std::max<size_t>(1, used.size()));
-    for (const auto& [sp, k] : used) {
-      const Sample& s = *sp;
-      Eigen::Map<const Eigen::VectorXf> rr(&R[s.ray * CH + k * size_t(D)], D);
-      const Eigen::VectorXf z = dec_.projection * rr;
-      const float w = pairWeight(s);
-      const Eigen::VectorXf& t = targetCoords_[s.target];
-      Eigen::VectorXf dz(z.size());
-      relLoss += w * (1.0f - cosineLossGradient(z, t, -w * invU, dz));
-      dProj.noalias() += dz * rr.transpose();
-      Eigen::Map<Eigen::VectorXf>(&G[s.ray * CH + k * size_t(D)], D) += dec_.projection.transpose() * dz;
-    }
-    relLoss *= invU;
-    const std::vector<float> dValues = f.renderer->backward(G);
-    Eigen::MatrixXf dH(D, Eigen::Index(N * Q));
-    for (size_t k = 0; k < Q; ++k)
-      for (size_t i = 0; i < N; ++i)
-        for (Eigen::Index j = 0; j < D; ++j) dH(j, Eigen::Index(k * N + i)) = dValues[i * CH + k * size_t(D) + size_t(j)];
-    dec_.relation.zeroGrads();
-    const Eigen::MatrixXf dX = dec_.relation.backward(dH);
-    auto& gg = *f.gradGaussianFeatures;
-    for (size_t k = 0; k < Q; ++k)
-      for (size_t i = 0; i < N; ++i)
-        for (size_t c = 0; c < C; ++c) {
-          gg[i * C + c] += dX(Eigen::Index(c), Eigen::Index(k * N + i));
-          grad[qPixel[k] * C + c] += dX(Eigen::Index(C + c), Eigen::Index(k * N + i));
-        }
-    if (update) {
-      adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
-      std::vector<float> pv(dec_.projection.data(), dec_.projection.data() + dec_.projection.size()),
-          gv(dProj.data(), dProj.data() + dProj.size());
-      adamProjection_.step(pv, gv, opt_.lr);
-      std::copy(pv.begin(), pv.end(), dec_.projection.data());
-    }
+    relLoss = opt_.querySampler == "masks" ? conditionedLossOnMasks(f, batch, pointOf, grad, update)
+                                           : conditionedLossOnRays(f, batch, pointOf, grad, update);
   } else {
     // Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
     Eigen::MatrixXf X(dec_.relationInputs(), B);
     for (Eigen::Index b = 0; b < B; ++b) {
-      const Sample& s = batch[size_t(b)];
+      const PairSample& s = batch[size_t(b)];
       dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
     }
     const Eigen::MatrixXf& Y = dec_.relation.forward(X);
     Eigen::MatrixXf dY(Y.rows(), B);
     for (Eigen::Index b = 0; b < B; ++b) {
-      const Sample& s = batch[size_t(b)];
+      const PairSample& s = batch[size_t(b)];
       const float w = pairWeight(s);
       const Eigen::VectorXf& t = targetCoords_[s.target];
       relLoss += w * (1.0f - cosineLossGradient(Y.col(b), t, -w * invB, dY.col(b)));
@@ -392,7 +450,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     dec_.relation.zeroGrads();
     Eigen::MatrixXf dX = dec_.relation.backward(dY);
     for (Eigen::Index b = 0; b < B; ++b) {
-      const Sample& s = batch[size_t(b)];
+      const PairSample& s = batch[size_t(b)];
       for (size_t c = 0; c < C; ++c) {
         grad[s.ray * C + c] += dX(Eigen::Index(c), b);
         grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
@@ -484,7 +542,10 @@ void RelationFieldObjective::writeOutputs(const std::string& runDir) const { dec
 
 std::string RelationFieldObjective::progress() const {
   char buf[128];
-  std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f sem %.4f (%zu pairs)", lastRelation_, lastInstance_, lastSemantic_, lastPairs_);
+  if (dec_.conditioned() && opt_.querySampler == "pairs")
+    std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f sem %.4f (%zu pairs, %zu head columns)", lastRelation_, lastInstance_, lastSemantic_,
+                  lastPairs_, lastColumns_);
+  else std::snprintf(buf, sizeof buf, "rel %.4f inst %.4f sem %.4f (%zu pairs)", lastRelation_, lastInstance_, lastSemantic_, lastPairs_);
   return buf;
 }
 

@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <glm/glm.hpp>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -49,6 +50,23 @@ class RelationFieldObjective : public FeatureObjective {
   size_t supervisedViews() const;
 
  private:
+  struct PairSample {  // a sampled (ray, query) pair at the frame's pixels
+    size_t ray, query;
+    uint32_t target;
+    bool sameMask;
+    int queryMark;
+  };
+  using PointOf = std::function<glm::vec3(size_t pixel)>;  // a pixel's rendered 3D point
+  float pairWeight(const PairSample& s) const;
+  // The conditioned design's relation loss of a batch (adds the pixel gradients into grad, the Gaussians' into
+  // frame.gradGaussianFeatures): the head on the Gaussians each ray pixel blends, one query per pair (the paper's
+  // sampler), or on every Gaussian for a few query masks rendered as channels.
+  double conditionedLossOnRays(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                               std::vector<float>& grad, bool update);
+  double conditionedLossOnMasks(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                                std::vector<float>& grad, bool update);
+  void stepHeadAndProjection(const Eigen::MatrixXf& dProj);
+
   FieldOptions opt_;
   uint32_t seed_;
   RelationshipStore store_;
@@ -59,7 +77,7 @@ class RelationFieldObjective : public FeatureObjective {
   std::vector<Eigen::VectorXf> targetCoords_;  // per store embedding id: its unit direction in basis coordinates
   std::vector<Eigen::VectorXf> classCoords_;   // per store class id: its unit direction in the semantic basis
   double lastRelation_ = 0, lastInstance_ = 0, lastSemantic_ = 0;
-  size_t lastPairs_ = 0;
+  size_t lastPairs_ = 0, lastColumns_ = 0;  // pairs, and head columns of the conditioned design
 };
 
 }  // namespace splatrel

@@ -167,6 +167,15 @@ class LinearChannels : public ChannelRenderer {
           for (uint32_t c = 0; c < C_; ++c) out[i * C_ + c] += a * g[p * C_ + c];
     return out;
   }
+  PixelBlends blends(const std::vector<uint32_t>& pixels, float minWeight) override {
+    PixelBlends b;
+    for (uint32_t p : pixels) {
+      for (size_t i = 0; i < N_; ++i)
+        if (float a = A_[p * N_ + i]; a > 0.0f && a >= minWeight) b.ids.push_back(uint32_t(i)), b.weights.push_back(a);
+      b.offsets.push_back(uint32_t(b.ids.size()));
+    }
+    return b;
+  }
 
  private:
   size_t P_, N_;
@@ -175,9 +184,10 @@ class LinearChannels : public ChannelRenderer {
 };
 }  // namespace
 
-TEST_CASE("conditioned field design: gradients for the rendered latents and the Gaussians' own match finite differences",
-          "[fields][gradients]") {
-  fs::path dir = supervisedScene("fields_grad_cond", 4, 32, false);
+namespace {
+// The conditioned design's gradients with a query sampler, on the linear stand-in.
+void checkConditionedGradients(const std::string& sampler) {
+  fs::path dir = supervisedScene("fields_grad_cond_" + sampler, 4, 32, false);
   DatasetOptions d;
   d.testEvery = 0;
   Dataset ds = loadDataset(dir.string(), d);
@@ -189,6 +199,8 @@ TEST_CASE("conditioned field design: gradients for the rendered latents and the 
   fo.instanceDim = 5;
   fo.queries = 2;
   fo.renderDims = 3;
+  fo.querySampler = sampler;
+  fo.blendMin = 0.05f;  // some of the stand-in's weights are left out
   RelationFieldObjective obj(ds, dir.string(), fo, 9);
   REQUIRE(obj.decoders().conditioned());
   const View& v = ds.train[0];
@@ -235,6 +247,17 @@ TEST_CASE("conditioned field design: gradients for the rendered latents and the 
   CHECK(sg.median < 1e-2);
   CHECK(sg.within >= 0.9);
   fs::remove_all(dir);
+}
+}  // namespace
+
+TEST_CASE("conditioned field design, query masks: gradients for the rendered latents and the Gaussians' own match finite differences",
+          "[fields][gradients]") {
+  checkConditionedGradients("masks");
+}
+
+TEST_CASE("conditioned field design, query per pair: gradients for the rendered latents and the Gaussians' own match finite differences",
+          "[fields][gradients]") {
+  checkConditionedGradients("pairs");
 }
 
 namespace {

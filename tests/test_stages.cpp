@@ -523,3 +523,49 @@ TEST_CASE("stages: the sorts are stable permutations and every sort layout gives
   }
   CHECK(test::gpu().validationMessages() == 0);
 }
+
+TEST_CASE("stages: pixel blends (a host walk of the tile lists) give the rendered features and alpha", "[stages]") {
+  VulkanContext& ctx = test::gpu();
+  const Camera cam = test::testCamera(100, 75);
+  const uint32_t C = 3;
+  const GaussianModel m = test::randomScene(1500, C, 6161, test::SceneKind::Mixed);
+  std::vector<uint32_t> pixels;
+  for (uint32_t p = 0; p < uint32_t(cam.width * cam.height); p += 7) pixels.push_back(p);
+  std::vector<uint32_t> tiles{16};
+  if (binsEight()) tiles.push_back(8);
+  for (uint32_t tile : tiles) {
+    INFO("binning " << tile << "x" << tile);
+    GaussianDeviceArrays params(ctx, "blends.");
+    params.upload(m);
+    SplatRasterizer r(ctx, C, RasterKernels::Auto, true, binning(tile, false));
+    r.forward(cam, params, m.count, 1, glm::vec3(0.0f));
+    REQUIRE(r.tileSize() == tile);
+    const std::vector<float> feats = r.readFeatures(), rgbt = r.readRgbT();
+    const PixelBlends all = r.readPixelBlends(pixels);
+    REQUIRE(all.pixels() == pixels.size());
+    double worst = 0, worstAlpha = 0;
+    size_t blended = 0;
+    for (size_t k = 0; k < pixels.size(); ++k) {
+      double a = 0, f[C] = {0, 0, 0};
+      for (uint32_t e = all.offsets[k]; e < all.offsets[k + 1]; ++e) {
+        a += all.weights[e];
+        for (uint32_t c = 0; c < C; ++c) f[c] += all.weights[e] * m.group(ParamGroup::Features)[all.ids[e] * C + c];
+      }
+      blended += all.offsets[k + 1] > all.offsets[k];
+      worstAlpha = std::max(worstAlpha, std::abs(a - (1.0 - rgbt[pixels[k] * 4 + 3])));
+      for (uint32_t c = 0; c < C; ++c) worst = std::max(worst, std::abs(f[c] - feats[pixels[k] * C + c]) / (1.0 + std::abs(f[c])));
+    }
+    INFO(blended << " of " << pixels.size() << " pixels blend something; worst feature error " << worst << ", alpha " << worstAlpha);
+    CHECK(blended > pixels.size() / 2);
+    CHECK(worst < 1e-4);
+    CHECK(worstAlpha < 1e-4);
+    // A weight floor leaves out exactly the entries below it, in the same order.
+    const PixelBlends some = r.readPixelBlends(pixels, 0.05f);
+    std::vector<uint32_t> kept;
+    for (size_t e = 0; e < all.ids.size(); ++e)
+      if (all.weights[e] >= 0.05f) kept.push_back(all.ids[e]);
+    CHECK(some.ids == kept);
+    CHECK(some.ids.size() < all.ids.size());
+  }
+  CHECK_THROWS_AS(walkPixelBlends({}, {}, {}, 16, 100, 75, {0}), std::invalid_argument);
+}

@@ -510,6 +510,12 @@ std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ra
   return order;
 }
 
+PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels, float minWeight) const {
+  std::vector<glm::uvec2> ranges;
+  const std::vector<uint32_t> lists = readTileLists(ranges);
+  return walkPixelBlends(readSplats(), lists, ranges, binTile_, cam_.width, cam_.height, pixels, minWeight);
+}
+
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
   for (const GpuBuffer* b : {&splats_,   &rects_,   &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_, &ids_,      &depthKeysB_,

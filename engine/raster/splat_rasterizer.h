@@ -12,6 +12,7 @@
 #include "engine/raster/camera.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/gpu_sort.h"
+#include "engine/raster/pixel_blends.h"
 #include "engine/raster/raster_layout.h"
 #include "engine/raster/tile_binning.h"
 #include "engine/vulkan/command_sequence.h"
@@ -90,6 +91,9 @@ class SplatRasterizer {
   std::vector<gpu::Splat2D> readSplats() const;
   // The tile lists of the last forward: Gaussian ids in blending order, and per tile its [begin, end) in them.
   std::vector<uint32_t> readTileLists(std::vector<glm::uvec2>& ranges) const;
+  // The Gaussians each of `pixels` blended in the last forward and their weights (pixel_blends.h), from a walk of
+  // its tile lists on the host.
+  PixelBlends readPixelBlends(const std::vector<uint32_t>& pixels, float minWeight = 0.0f) const;
 
   uint32_t featureChannels() const { return C_; }
   size_t intersections() const { return intersections_; }

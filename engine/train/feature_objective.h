@@ -8,6 +8,7 @@
 
 #include "engine/io/dataset.h"
 #include "engine/raster/gaussian_model.h"
+#include "engine/raster/pixel_blends.h"
 
 namespace splatrel {
 
@@ -21,6 +22,9 @@ class ChannelRenderer {
   virtual std::vector<float> render(const std::vector<float>& values, uint32_t C) = 0;
   // dL/d(values), C per Gaussian, for dL/d(render) (C per pixel) of the last render.
   virtual std::vector<float> backward(const std::vector<float>& pixelGrads) = 0;
+  // The Gaussians each of `pixels` blended in the step's render and their weights: channels of a few pixels as
+  // weighted sums on the host, without a render (their gradients: the same weights, the geometry held fixed).
+  virtual PixelBlends blends(const std::vector<uint32_t>& pixels, float minWeight) = 0;
 };
 
 // What the trainer rendered for one training view, pixel-major at the view's resolution.

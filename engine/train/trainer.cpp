@@ -264,10 +264,11 @@ size_t Trainer::viewForStep(int step) const {
 // geometry uploaded with the channels.
 class StepChannelRenderer : public ChannelRenderer {
  public:
-  StepChannelRenderer(VulkanContext& ctx, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters, GaussianDeviceArrays& params,
-                      GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam, int shDegree, const glm::vec3& background,
-                      const RasterOptions& options)
+  StepChannelRenderer(VulkanContext& ctx, const SplatRasterizer& stepRaster, std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters,
+                      GaussianDeviceArrays& params, GaussianDeviceArrays& grads, const GaussianModel& model, const Camera& cam,
+                      int shDegree, const glm::vec3& background, const RasterOptions& options)
       : ctx_(ctx),
+        stepRaster_(stepRaster),
         rasters_(rasters),
         model_(model),
         cam_(cam),
@@ -298,9 +299,13 @@ class StepChannelRenderer : public ChannelRenderer {
     raster_->backward(params_, pg, grads_);
     return grads_[ParamGroup::Features].downloadVector<float>(model_.count * C);  // only the channels' gradients
   }
+  PixelBlends blends(const std::vector<uint32_t>& pixels, float minWeight) override {
+    return stepRaster_.readPixelBlends(pixels, minWeight);
+  }
 
  private:
   VulkanContext& ctx_;
+  const SplatRasterizer& stepRaster_;
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>>& rasters_;
   const GaussianModel& model_;
   Camera cam_;
@@ -358,7 +363,7 @@ double Trainer::stepOnce(size_t viewIndex) {
       channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
       channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
     }
-    StepChannelRenderer channels(*ctx_, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
+    StepChannelRenderer channels(*ctx_, raster, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
     gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
     lastFieldLoss_ =
         objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);

@@ -279,9 +279,10 @@ struct FittedField {
   FieldDecoders dec;
   FitOptions options;
 };
-FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir) {
+FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir, const std::string& design = "factorized") {
   FieldOptions fo;
   fo.enabled = true;
+  fo.design = design;
   fo.start = 300;
   RelationFieldObjective obj(ds, dir.string(), fo, 0);
   FittedField f;
@@ -329,6 +330,29 @@ TEST_CASE("fields on the default scene: relation queries on held-out views beat 
   CHECK(r.instanceAri >= 0.7);
   CHECK(r.semanticTop1 >= 0.9);
   CHECK(psnr >= 25.0);
+  CHECK(ctx.validationMessages() == 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("conditioned field design (the paper's pair sampler): queries far above chance, no collapse to \"none\"", "[fields][fit][slow]") {
+  fs::path dir = supervisedScene("fields_fit_conditioned", 32, 96, true);  // the teacher's default noise
+  Dataset ds = loadDataset(dir.string(), DatasetOptions{});
+  VulkanContext& ctx = test::gpu();
+  const FittedField fit = fitFields(ctx, ds, dir, "conditioned");
+  REQUIRE(fit.dec.conditioned());
+  HashTextEncoder enc;
+  FieldEvalResult r = evaluateRelationQueries(ctx, fit.model, fit.options.shDegree, fit.dec, enc, ds.test, dir.string(),
+                                              fit.options.background, RelevancyOptions{});
+  size_t mapped = 0;  // queries whose map (relevancy > 0.5) reaches a true answer
+  for (const auto& q : r.queries) mapped += q.recall > 0;
+  WARN("conditioned, living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1
+                                                                      << " (chance " << r.overall.chance << "), IoU " << r.overall.iou
+                                                                      << ", maps reaching an answer " << mapped);
+  CHECK(r.overall.queries >= 20);
+  CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
+  CHECK(r.overall.hitAt1 >= 0.8);
+  CHECK(r.overall.iou >= 0.4);
+  CHECK(double(mapped) >= 0.8 * double(r.queries.size()));
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }

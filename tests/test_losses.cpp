@@ -3,6 +3,8 @@
 
 #include <Eigen/Dense>
 
+#include <cmath>
+
 #include "fields/losses/cosine_loss.h"
 
 using namespace splatrel;
@@ -29,4 +31,20 @@ TEST_CASE("cosine loss: w (1 - cos) and its gradient match finite differences", 
   cosineLossGradient(Y.col(1), tf, -w, dY.col(1));
   CHECK((dY.col(1) - grad).norm() == 0.0f);
   CHECK(dY.col(0).norm() == 0.0f);
+}
+
+TEST_CASE("cosine loss: a prediction of (near) zero length gives cos 0 and a zero gradient, not an overflow", "[fields]") {
+  Eigen::VectorXf t = Eigen::VectorXf::Ones(4).normalized(), grad(4);
+  for (float scale : {0.0f, 1e-9f, 1e-7f}) {
+    const Eigen::VectorXf y = Eigen::VectorXf::Constant(4, scale);
+    grad.setConstant(7.0f);
+    CHECK(cosineLossGradient(y, t, -1.0f, grad) == 0.0f);
+    CHECK(grad.norm() == 0.0f);
+  }
+  const Eigen::VectorXf y = Eigen::VectorXf::Constant(4, 1e-5f);  // short but with a direction: the usual gradient, finite
+  CHECK(cosineLossGradient(y, t, -1.0f, grad) == Approx(1.0f));
+  CHECK(std::isfinite(grad.norm()));
+  const Eigen::VectorXf bad = Eigen::VectorXf::Constant(4, std::nanf(""));
+  CHECK(cosineLossGradient(bad, t, -1.0f, grad) == 0.0f);
+  CHECK(grad.norm() == 0.0f);
 }

@@ -7,10 +7,14 @@
 
 #include <unistd.h>
 
+#include "engine/io/dataset.h"
 #include "engine/raster/reference_rasterizer.h"
+#include "engine/train/trainer.h"
+#include "fields/scene/scene_dataset.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "tests/gpu_fixture.h"
 #include "tests/random_scenes.h"
+#include "tests/temp_dir.h"
 
 using namespace splatrel;
 
@@ -394,4 +398,71 @@ TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of eac
         CHECK(bad == 0);
       }
   CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("many channels on a fitted scene: the subgroup kernels render the tile kernels' features, their backward the same bits twice",
+          "[rasterizer][slow]") {
+  // Random scenes did not show it: on fitted scenes lavapipe's subgroup forward with 2-4 rows per invocation lost
+  // the features of some pixels at 40-64 channels (the conditioned field design renders 4 x 16). A short fit of
+  // the default scene, then 48 channels through both kernel families, one row per invocation (the default there)
+  // and, to show the test sees the failure, the 4 rows that failed.
+  VulkanContext& ctx = test::gpu();
+  if (!SplatRasterizer::subgroupKernelsSupported(ctx)) {
+    WARN("skipped: no subgroup kernels on this device");
+    return;
+  }
+  const std::filesystem::path dir = test::freshTempDir("raster_fitted");
+  SceneDatasetOptions so;
+  so.views = 16;
+  so.width = so.height = 128;
+  writeSceneDataset(ctx, loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/living_room.gltf"), so, dir.string());
+  Dataset ds = loadDataset(dir.string(), DatasetOptions{});
+  FitOptions fo;
+  fo.steps = 700;
+  fo.checkpointEvery = 0;
+  fo.logEvery = 1000000;
+  Trainer t(ctx, ds, fo, (dir / "run").string());
+  t.run();
+  const uint32_t C = 48;
+  GaussianModel m = t.model();
+  m.featureChannels = C;
+  m.group(ParamGroup::Features).resize(m.count * C);
+  for (size_t i = 0; i < m.group(ParamGroup::Features).size(); ++i) m.group(ParamGroup::Features)[i] = 0.5f + 0.01f * float(i % 53);
+  GaussianDeviceArrays params(ctx, "fitted.");
+  params.upload(m);
+  auto render = [&](RasterKernels k, uint32_t rows, const Camera& cam, std::vector<float>& grads) {
+    RasterOptions ro;
+    ro.forwardRows = ro.backwardRows = rows;
+    SplatRasterizer r(ctx, C, k, false, ro);
+    r.forward(cam, params, m.count, fo.shDegree, glm::vec3(1.0f));
+    PixelGrads pg;
+    pg.rgba.assign(size_t(cam.width) * cam.height * 4, 0.0f);
+    pg.features.resize(size_t(cam.width) * cam.height * C);
+    for (size_t i = 0; i < pg.features.size(); ++i) pg.features[i] = 0.01f * float(int(i % 13) - 6);
+    GaussianDeviceArrays g(ctx, "fitted.g.");
+    r.backward(params, pg, g);
+    grads = g[ParamGroup::Features].downloadVector<float>(m.count * C);
+    return r.readFeatures();
+  };
+  size_t badRows4 = 0, tileGradsOff = 0;
+  for (size_t v = 0; v < 3; ++v) {
+    const Camera& cam = ds.train[v].camera;
+    std::vector<float> gTile, gSub, gSubAgain, gSub4;
+    const std::vector<float> tile = render(RasterKernels::Tile, 0, cam, gTile), sub = render(RasterKernels::Subgroup, 0, cam, gSub),
+                             sub4 = render(RasterKernels::Subgroup, 4, cam, gSub4);
+    render(RasterKernels::Subgroup, 0, cam, gSubAgain);  // in the memory the others left
+    size_t bad = 0;
+    for (size_t i = 0; i < tile.size(); ++i) bad += !(std::abs(tile[i] - sub[i]) <= 1e-4f * (1.0f + std::abs(tile[i])));
+    for (size_t i = 0; i < tile.size(); ++i) badRows4 += !(std::abs(tile[i] - sub4[i]) <= 1e-4f * (1.0f + std::abs(tile[i])));
+    for (size_t i = 0; i < gTile.size(); ++i) tileGradsOff += !(std::abs(gTile[i] - gSub[i]) <= 1e-3f * (1.0f + std::abs(gTile[i])));
+    INFO("view " << v << ": " << bad << " of " << tile.size() << " feature values differ");
+    CHECK(bad == 0);
+    CHECK(gSub == gSubAgain);
+  }
+  // Known and open: the tile kernels' backward (the GPU path) at 48 channels differs from run to run on lavapipe
+  // on this scene (it passes the finite-difference tests on small ones); reported, not asserted.
+  WARN("tile-kernel backward: " << tileGradsOff << " feature gradients away from the subgroup kernels' over 3 views");
+  WARN("4 rows per invocation at 48 channels: " << badRows4 << " feature values differ from the tile kernels'");
+  CHECK(ctx.validationMessages() == 0);
+  std::filesystem::remove_all(dir);
 }

@@ -7,17 +7,19 @@
 
 namespace splatrel {
 
-PixelBlends walkPixelBlends(const std::vector<gpu::Splat2D>& splats, const std::vector<uint32_t>& lists, const std::vector<glm::uvec2>& ranges,
-                            uint32_t tile, int width, int height, const std::vector<uint32_t>& pixels, float minWeight) {
+PixelBlends walkPixelBlends(const std::vector<gpu::Splat2D>& splats, const std::vector<uint32_t>& lists,
+                            const std::vector<glm::uvec2>& ranges, uint32_t tile, int width, int height,
+                            const std::vector<uint32_t>& pixels, float minWeight) {
   if (tile == 0 || width <= 0 || height <= 0) throw std::invalid_argument("walkPixelBlends: empty image or tile");
   const uint32_t tilesX = (uint32_t(width) + tile - 1) / tile, tilesY = (uint32_t(height) + tile - 1) / tile;
   if (ranges.size() != size_t(tilesX) * tilesY)
-    throw std::invalid_argument("walkPixelBlends: " + std::to_string(ranges.size()) + " tile ranges for " + std::to_string(tilesX * tilesY) +
-                                " tiles");
+    throw std::invalid_argument("walkPixelBlends: " + std::to_string(ranges.size()) + " tile ranges for " +
+                                std::to_string(tilesX * tilesY) + " tiles");
   PixelBlends out;
   out.offsets.reserve(pixels.size() + 1);
   for (uint32_t p : pixels) {
-    if (p >= uint32_t(width) * uint32_t(height)) throw std::out_of_range("walkPixelBlends: pixel " + std::to_string(p) + " outside the image");
+    if (p >= uint32_t(width) * uint32_t(height))
+      throw std::out_of_range("walkPixelBlends: pixel " + std::to_string(p) + " outside the image");
     const uint32_t x = p % uint32_t(width), y = p / uint32_t(width);
     const glm::uvec2 range = ranges[size_t(y / tile) * tilesX + x / tile];
     if (range.y > lists.size() || range.x > range.y) throw std::out_of_range("walkPixelBlends: a tile range past the lists");

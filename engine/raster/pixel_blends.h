@@ -22,7 +22,8 @@ struct PixelBlends {
 // The blends of `pixels` (row-major indices into a width-pixel-wide image) from a forward's projected splats and its
 // tile lists (Gaussian ids in blending order per `tile` x `tile` tile, `ranges` row-major over the tiles), with the
 // kernels' blend rule (shaders/blend.glsl). Weights below minWeight are left out (the walk goes on past them).
-PixelBlends walkPixelBlends(const std::vector<gpu::Splat2D>& splats, const std::vector<uint32_t>& lists, const std::vector<glm::uvec2>& ranges,
-                            uint32_t tile, int width, int height, const std::vector<uint32_t>& pixels, float minWeight = 0.0f);
+PixelBlends walkPixelBlends(const std::vector<gpu::Splat2D>& splats, const std::vector<uint32_t>& lists,
+                            const std::vector<glm::uvec2>& ranges, uint32_t tile, int width, int height,
+                            const std::vector<uint32_t>& pixels, float minWeight = 0.0f);
 
 }  // namespace splatrel

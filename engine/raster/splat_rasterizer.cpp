@@ -20,8 +20,11 @@ constexpr uint32_t kSharedBudget = 24 * 1024;
 // list, while every hit costs all of the block's rows (they are unrolled and masked): the forward takes 8, the
 // backward up to 16 where the binning is 16x16 (half the blocks: half the gradient slots for AccumulateSplatGrads
 // to read); docs/perf.md has the measurements. The rows are unrolled with the feature channels inside, and LLVM's
-// compile time grows faster than their product, so rows x (C + 8) stays <= 256.
+// compile time grows faster than their product, so rows x (C + 8) stays <= 256. Above 32 channels one row: with
+// 2 or 4 rows at 40-64 channels lavapipe (LLVM 15) rendered wrong features and gradients at some pixels of fitted
+// scenes (tests/test_rasterizer.cpp, "many channels").
 uint32_t subgroupRows(uint32_t C, uint32_t maxRows) {
+  if (C > 32) return 1;
   uint32_t rows = maxRows;
   while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
   return rows;

@@ -279,10 +279,12 @@ struct FittedField {
   FieldDecoders dec;
   FitOptions options;
 };
-FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir, const std::string& design = "factorized") {
+FittedField fitFields(VulkanContext& ctx, const Dataset& ds, const fs::path& dir, const std::string& design = "factorized",
+                      int pairs = 4096) {
   FieldOptions fo;
   fo.enabled = true;
   fo.design = design;
+  fo.pairs = pairs;
   fo.start = 300;
   RelationFieldObjective obj(ds, dir.string(), fo, 0);
   FittedField f;
@@ -338,16 +340,16 @@ TEST_CASE("conditioned field design (the paper's pair sampler): queries far abov
   fs::path dir = supervisedScene("fields_fit_conditioned", 32, 96, true);  // the teacher's default noise
   Dataset ds = loadDataset(dir.string(), DatasetOptions{});
   VulkanContext& ctx = test::gpu();
-  const FittedField fit = fitFields(ctx, ds, dir, "conditioned");
+  const FittedField fit = fitFields(ctx, ds, dir, "conditioned", 1024);  // a quarter of the pairs: CI's time
   REQUIRE(fit.dec.conditioned());
   HashTextEncoder enc;
   FieldEvalResult r = evaluateRelationQueries(ctx, fit.model, fit.options.shDegree, fit.dec, enc, ds.test, dir.string(),
                                               fit.options.background, RelevancyOptions{});
   size_t mapped = 0;  // queries whose map (relevancy > 0.5) reaches a true answer
   for (const auto& q : r.queries) mapped += q.recall > 0;
-  WARN("conditioned, living_room 96x96, 900 steps, fields from 300: " << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1
-                                                                      << " (chance " << r.overall.chance << "), IoU " << r.overall.iou
-                                                                      << ", maps reaching an answer " << mapped);
+  WARN("conditioned, living_room 96x96, 900 steps, fields from 300, 1024 pairs: "
+       << r.overall.queries << " queries, hit@1 " << r.overall.hitAt1 << " (chance " << r.overall.chance << "), IoU " << r.overall.iou
+       << ", maps reaching an answer " << mapped);
   CHECK(r.overall.queries >= 20);
   CHECK(r.overall.hitAt1 >= r.overall.chance + 0.4);
   CHECK(r.overall.hitAt1 >= 0.8);

@@ -7,8 +7,10 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_vote : require
+#extension GL_EXT_control_flow_attributes : require
 #include "raster_layout.h"
 #include "blend.glsl"
+#include "loop_guard.glsl"
 
 const uint THREADS = TILE_SIZE * TILE_SIZE;
 layout(local_size_x = THREADS) in;
@@ -36,6 +38,7 @@ layout(std430, binding = RASTER_BWD_GRAD_RGBA) readonly buffer GradRgbA { vec4 g
 layout(std430, binding = RASTER_BWD_GRAD_DEPTH) readonly buffer GradDepth { float grad_depth[]; };
 layout(std430, binding = RASTER_BWD_GRAD_FEATURES) readonly buffer GradFeat { float grad_feat[]; };
 layout(std430, binding = RASTER_BWD_SLOTS) writeonly buffer Slots { float slots[]; };  // [intersection index * VS + k]
+layout(std430, binding = RASTER_BWD_LOOP_STATUS) buffer LoopStatus { uint loop_status[]; };
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -77,7 +80,7 @@ void backPixel(uint i, uint pos) {
   float w = alpha * Ti;
   vec4 g4 = gC;
   float q = dot(g4.xyz, rgb) + gD * xyzo.z;
-  for (uint c = 0u; c < FEAT_C; ++c) {
+  [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) {
     float gf = gF[c];
     if (FEATURES_TO_GEOMETRY != 0u) q += gf * s_feat[i * FEAT_ARR + c];
     vf[c] += w * gf;
@@ -117,9 +120,9 @@ void main() {
   T = Tfinal;
   // The background is seen through Tfinal (color Tfinal bg), and alpha = 1 - Tfinal: both lose a splat's share.
   S = Tfinal * (dot(gC.xyz, cam.background.xyz) - gC.w);
-  for (uint c = 0u; c < FEAT_ARR; ++c) gF[c] = 0.0;
+  [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) gF[c] = 0.0;
   if (inside)
-    for (uint c = 0u; c < FEAT_C; ++c) gF[c] = grad_feat[p * FEAT_C + c];
+    [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) gF[c] = grad_feat[p * FEAT_C + c];
 
   uint total = range.y - range.x;
   uint nbatches = (total + BATCH - 1u) / BATCH;
@@ -135,12 +138,12 @@ void main() {
       s_conic[l] = s.conic_radius;
       s_rgb[l] = s.rgb;
       s_slot[l] = j;
-      for (uint c = 0u; c < FEAT_C; ++c) s_feat[l * FEAT_ARR + c] = features[g * FEAT_C + c];
+      [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) s_feat[l * FEAT_ARR + c] = features[g * FEAT_C + c];
     }
     barrier();
     for (uint i = cnt; i-- > 0u;) {
-      for (uint k = 0u; k < GRAD2D_BASE; ++k) v[k] = 0.0;
-      for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
+      [[unroll]] for (uint k = 0u; k < GRAD2D_BASE; ++k) v[k] = 0.0;
+      [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       contributed = false;
       uint pos = bi * BATCH + i;  // position in the tile's list
       backPixel(i, pos);
@@ -148,29 +151,30 @@ void main() {
       // Subgroups without a contribution write zeros instead of reducing; the condition is uniform within the
       // subgroup, so the reduction order stays fixed.
       if (subgroupAny(contributed)) {
-        for (uint k = 0u; k < GRAD2D_TERMS; ++k) {
+        [[unroll]] for (uint k = 0u; k < GRAD2D_TERMS; ++k) {
           float s = subgroupAdd(v[k]);
           if (subgroupElect()) s_part[po + k] = s;
         }
-        for (uint k = GRAD2D_ABS_MEAN2D; k < GRAD2D_ABS_MEAN2D + 2u; ++k) {
+        [[unroll]] for (uint k = GRAD2D_ABS_MEAN2D; k < GRAD2D_ABS_MEAN2D + 2u; ++k) {
           // v holds this pixel's own contribution alone (one pixel per invocation): its magnitude, summed.
           float s = ABS_MEAN2D != 0u ? subgroupAdd(abs(v[k - GRAD2D_ABS_MEAN2D])) : 0.0;
           if (subgroupElect()) s_part[po + k] = s;
         }
-        for (uint c = 0u; c < FEAT_C; ++c) {
+        [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) {
           float s = subgroupAdd(vf[c]);
           if (subgroupElect()) s_part[po + GRAD2D_BASE + c] = s;
         }
       } else if (subgroupElect()) {
-        for (uint k = 0u; k < V; ++k) s_part[po + k] = 0.0;
+        [[unroll]] for (uint k = 0u; k < V; ++k) s_part[po + k] = 0.0;
       }
     }
     barrier();
     for (uint o = tid; o < cnt * V; o += THREADS) {
       uint i = o / V, k = o - i * V;
       float sum = 0.0;
-      for (uint sg = 0u; sg < NUM_SG; ++sg) sum += s_part[(i * NUM_SG + sg) * V + k];
+      [[unroll]] for (uint sg = 0u; sg < NUM_SG; ++sg) sum += s_part[(i * NUM_SG + sg) * V + k];
       slots[s_slot[i] * VS + k] = sum;
     }
   }
+  if (loopBudgetSpent((cam.dims.x >> 31) + 2u)) loop_status[LOOP_STATUS_BWD] = 1u;
 }

@@ -8,12 +8,14 @@
 // with every lane writing its entry's record to slot (entry * NB + block): AccumulateSplatGrads adds the NB blocks
 // of a tile in index order, so the same inputs give the same bits.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
 #include "blend.glsl"
+#include "loop_guard.glsl"
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -56,6 +58,7 @@ layout(binding = RASTER_BWD_GRAD_DEPTH) uniform samplerBuffer grad_depth;
 layout(binding = RASTER_BWD_GRAD_FEATURES) uniform samplerBuffer grad_feat;
 layout(std430, binding = RASTER_BWD_SLOTS) writeonly buffer Slots { vec4 slots[]; };  // [(intersection * NB + block) * V4 + k]
 layout(binding = RASTER_BWD_TILE_LIST) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
+layout(std430, binding = RASTER_BWD_LOOP_STATUS) buffer LoopStatus { uint loop_status[]; };
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
@@ -76,7 +79,7 @@ void main() {
   vec2 rectLo = vec2(origin + uvec2(bx, by)) + 0.5;
   vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
   float pfx[COLS];
-  for (uint c = 0u; c < COLS; ++c) pfx[c] = float(origin.x + bx + lane + c * SG) + 0.5;
+  [[unroll]] for (uint c = 0u; c < COLS; ++c) pfx[c] = float(origin.x + bx + lane + c * SG) + 0.5;
 
   // Per-pixel state of this lane's NPX pixels. dL/d(alpha) of an entry is T q - S / (1 - alpha) with
   // q = dL/dC . rgb + dL/dD z + dL/dF . f (the entry's own terms) and S = the same sum over the entries behind it,
@@ -88,7 +91,7 @@ void main() {
   float gF[NPX * FEAT_ARR];
   uint maxCount = 0u;
   vec3 bg0 = cam.background.xyz;
-  for (uint i = 0u; i < NPX; ++i) {
+  [[unroll]] for (uint i = 0u; i < NPX; ++i) {
     uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     bool inside = pxx < W && pxy < H;
     uint p = inside ? pxy * W + pxx : 0u;
@@ -99,9 +102,9 @@ void main() {
     T[i] = Tfinal;
     // The background is seen through Tfinal (color Tfinal bg), and alpha = 1 - Tfinal: both lose an entry's share.
     S[i] = Tfinal * (dot(gC[i].xyz, bg0) - gC[i].w);
-    for (uint c = 0u; c < FEAT_ARR; ++c) gF[i * FEAT_ARR + c] = 0.0;
+    [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) gF[i * FEAT_ARR + c] = 0.0;
     if (inside)
-      for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = texelFetch(grad_feat, int(p * FEAT_C + c)).x;
+      [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) gF[i * FEAT_ARR + c] = texelFetch(grad_feat, int(p * FEAT_C + c)).x;
     maxCount = max(maxCount, count[i]);
   }
   // The walk starts at the block's last contribution; the host zeroed the slots of the entries after it.
@@ -120,7 +123,7 @@ void main() {
     bool hit = valid && splatReachesBlock(s, rectLo, rectHi, BLOCK_TEST != 0u);
     uint m = subgroupBallot(hit).x;
     float mine[V4 * 4u];  // this lane's entry: its record summed over the block
-    for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;
+    [[unroll]] for (uint k = 0u; k < V4 * 4u; ++k) mine[k] = 0.0;
     // do-while: llvmpipe runs a loop body once more with every lane off before leaving; checking at the end
     // spares that pass after the last hit (a chunk without hits still pays one masked pass in the if).
     if (m != 0u) do {
@@ -134,12 +137,12 @@ void main() {
       vec4 rgb4 = texelFetch(splat_texels, int(3u * gk + 2u));
       float v[GRAD2D_BASE];
       float vf[FEAT_ARR];
-      for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
-      for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
+      [[unroll]] for (uint c = 0u; c < GRAD2D_BASE; ++c) v[c] = 0.0;
+      [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) vf[c] = 0.0;
       vec3 co = co4.xyz, rgb = rgb4.xyz;
       float fk[FEAT_ARR];  // the entry's features, fetched once for all rows
       if (FEAT_VEC4) {
-        for (uint c = 0u; c < FEAT_C / 4u; ++c) {
+        [[unroll]] for (uint c = 0u; c < FEAT_C / 4u; ++c) {
           vec4 f4 = texelFetch(feature_texels, int(gk * (FEAT_C / 4u) + c));
           fk[4u * c] = f4.x;
           fk[4u * c + 1u] = f4.y;
@@ -147,13 +150,13 @@ void main() {
           fk[4u * c + 3u] = f4.w;
         }
       } else {
-        for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+        [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
       }
       // The exponent in base 2 (see the forward); the gradient terms below are in natural units.
       const float L2E = 1.4426950408889634;
       float qa = -0.5 * L2E * co.x, qb = -L2E * co.y, qc = -0.5 * L2E * co.z;
       // Masked, not branch-free as in the forward: branch-free was slower in the 16-row layout (docs/perf.md).
-      for (uint i = 0u; i < NPX; ++i) {
+      [[unroll]] for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
         if (pk >= count[i] || outsideSupport(dx, dy, co4.w, rgb4.w)) continue;  // after the last contribution / outside
@@ -167,7 +170,7 @@ void main() {
         float w = alpha * Ti;
         vec4 g4 = gC[i];
         float q = dot(g4.xyz, rgb) + gD[i] * xyzo.z;
-        for (uint c = 0u; c < FEAT_C; ++c) {
+        [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) {
           float gf = gF[i * FEAT_ARR + c];
           if (FEATURES_TO_GEOMETRY != 0u) q += gf * fk[c];
           vf[c] += w * gf;
@@ -195,17 +198,18 @@ void main() {
         }
       }
       bool isK = lane == k;
-      for (uint c = 0u; c < (ABS_MEAN2D != 0u ? GRAD2D_BASE : GRAD2D_TERMS); ++c) {  // else mine's |mean2d| stay 0
+      [[unroll]] for (uint c = 0u; c < (ABS_MEAN2D != 0u ? GRAD2D_BASE : GRAD2D_TERMS); ++c) {  // else mine's |mean2d| stay 0
         float sum = subgroupAdd(v[c]);
         if (isK) mine[c] = sum;
       }
-      for (uint c = 0u; c < FEAT_C; ++c) {
+      [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) {
         float sum = subgroupAdd(vf[c]);
         if (isK) mine[GRAD2D_BASE + c] = sum;
       }
     } while (m != 0u);
     if (hit)  // entries without a hit in this block keep the zeros the host filled
-      for (uint c = 0u; c < V4; ++c)
+      [[unroll]] for (uint c = 0u; c < V4; ++c)
         slots[(j * NB + blk) * V4 + c] = vec4(mine[4u * c], mine[4u * c + 1u], mine[4u * c + 2u], mine[4u * c + 3u]);
   }
+  if (loopBudgetSpent((cam.dims.x >> 31) + 2u)) loop_status[LOOP_STATUS_BWD] = 1u;
 }

@@ -4,8 +4,10 @@
 // rasterize_fwd_subgroup.comp). Writes rgb + transmittance, expected depth, C feature channels and the list
 // position of the last contribution.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 #include "raster_layout.h"
 #include "blend.glsl"
+#include "loop_guard.glsl"
 
 const uint THREADS = TILE_SIZE * TILE_SIZE;
 layout(local_size_x = THREADS) in;
@@ -24,6 +26,7 @@ layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 ou
 layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
 layout(std430, binding = RASTER_FWD_OUT_FEATURES) writeonly buffer OutFeat { float out_feat[]; };
 layout(std430, binding = RASTER_FWD_OUT_COUNT) writeonly buffer OutCount { uint out_count[]; };
+layout(std430, binding = RASTER_FWD_LOOP_STATUS) buffer LoopStatus { uint loop_status[]; };
 
 shared vec4 s_xyzo[BATCH];
 shared vec4 s_conic[BATCH];
@@ -56,7 +59,7 @@ void blend(uint i, uint pos) {
   float w = alpha * T;
   C += w * s_rgb[i].xyz;
   D += w * xyzo.z;
-  for (uint c = 0u; c < FEAT_C; ++c) F[c] += w * s_feat[i * FEAT_ARR + c];
+  [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) F[c] += w * s_feat[i * FEAT_ARR + c];
   T = nextT;
   last = pos + 1u;
 }
@@ -75,7 +78,7 @@ void main() {
   C = vec3(0.0);
   last = 0u;
   done = !inside;
-  for (uint c = 0u; c < FEAT_ARR; ++c) F[c] = 0.0;
+  [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) F[c] = 0.0;
 
   // s_alive[b & 1]: invocations still blending when batch b starts; the workgroup stops when none is.
   if (tid < 2u) s_alive[tid] = 0u;
@@ -91,17 +94,18 @@ void main() {
       s_xyzo[l] = s.xy_depth_opacity;
       s_conic[l] = s.conic_radius;
       s_rgb[l] = s.rgb;
-      for (uint c = 0u; c < FEAT_C; ++c) s_feat[l * FEAT_ARR + c] = features[g * FEAT_C + c];
+      [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) s_feat[l * FEAT_ARR + c] = features[g * FEAT_C + c];
     }
     barrier();
     if (s_alive[b & 1u] == 0u) break;
     for (uint i = 0u; i < cnt; ++i) blend(i, base - range.x + i);
     barrier();
   }
+  if (loopBudgetSpent((cam.dims.x >> 31) + 2u)) loop_status[LOOP_STATUS_FWD] = 1u;
   if (!inside) return;
   uint p = px.y * W + px.x;
   out_rgbt[p] = vec4(C + T * cam.background.xyz, T);
   out_depth[p] = D;
-  for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[c];
+  [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[c];
   out_count[p] = last;
 }

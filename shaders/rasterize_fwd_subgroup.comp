@@ -7,12 +7,14 @@
 // read by every lane (its id broadcast, its splat fetched again at that uniform address) and blended. Same outputs as
 // rasterize_fwd.comp.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_vote : require
 #include "raster_layout.h"
 #include "tile_cull.glsl"
 #include "blend.glsl"
+#include "loop_guard.glsl"
 
 layout(local_size_x_id = 2) in;
 layout(constant_id = 0) const uint FEAT_C = 0;
@@ -45,6 +47,7 @@ layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float
 layout(std430, binding = RASTER_FWD_OUT_FEATURES) writeonly buffer OutFeat { float out_feat[]; };
 layout(std430, binding = RASTER_FWD_OUT_COUNT) writeonly buffer OutCount { uint out_count[]; };
 layout(binding = RASTER_FWD_TILE_LIST) uniform usamplerBuffer tile_list;  // TILE_LIST: the count, then tile ids (ty * tiles_x + tx)
+layout(std430, binding = RASTER_FWD_LOOP_STATUS) buffer LoopStatus { uint loop_status[]; };
 
 void main() {
   uvec2 tile = gl_WorkGroupID.xy;
@@ -65,7 +68,7 @@ void main() {
   vec2 rectHi = rectLo + vec2(SG * COLS - 1u, PPT - 1u);
   float pfx[COLS];
   bool colIn[COLS];
-  for (uint c = 0u; c < COLS; ++c) {
+  [[unroll]] for (uint c = 0u; c < COLS; ++c) {
     uint x = origin.x + bx + lane + c * SG;
     pfx[c] = float(x) + 0.5;
     colIn[c] = x < W;
@@ -76,18 +79,18 @@ void main() {
   float F[NPX * FEAT_ARR];
   uint last[NPX];
   bool done[NPX];
-  for (uint i = 0u; i < NPX; ++i) {
+  [[unroll]] for (uint i = 0u; i < NPX; ++i) {
     T[i] = 1.0;
     D[i] = 0.0;
     C[i] = vec3(0.0);
     last[i] = 0u;
     done[i] = !(colIn[i / PPT] && origin.y + by + i % PPT < H);
-    for (uint c = 0u; c < FEAT_ARR; ++c) F[i * FEAT_ARR + c] = 0.0;
+    [[unroll]] for (uint c = 0u; c < FEAT_ARR; ++c) F[i * FEAT_ARR + c] = 0.0;
   }
 
   for (uint base = range.x; base < range.y; base += SG) {
     bool all_done = true;
-    for (uint i = 0u; i < NPX; ++i) all_done = all_done && done[i];
+    [[unroll]] for (uint i = 0u; i < NPX; ++i) all_done = all_done && done[i];
     if (subgroupAll(all_done)) break;
     // Each lane loads one list entry of this chunk.
     uint l = base + lane;
@@ -116,7 +119,7 @@ void main() {
       float qa = -0.5 * L2E * co4.x, qb = -L2E * co4.y, qc = -0.5 * L2E * co4.z;
       float fk[FEAT_ARR];  // the entry's features, fetched once for all rows
       if (FEAT_VEC4) {
-        for (uint c = 0u; c < FEAT_C / 4u; ++c) {
+        [[unroll]] for (uint c = 0u; c < FEAT_C / 4u; ++c) {
           vec4 f4 = texelFetch(feature_texels, int(gk * (FEAT_C / 4u) + c));
           fk[4u * c] = f4.x;
           fk[4u * c + 1u] = f4.y;
@@ -124,9 +127,9 @@ void main() {
           fk[4u * c + 3u] = f4.w;
         }
       } else {
-        for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
+        [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) fk[c] = texelFetch(feature_texels, int(gk * FEAT_C + c)).x;
       }
-      for (uint i = 0u; i < NPX; ++i) {
+      [[unroll]] for (uint i = 0u; i < NPX; ++i) {
         float dx = xyzo.x - pfx[i / PPT];
         float dy = xyzo.y - (rectLo.y + float(i % PPT));
         float power = dx * (qa * dx + qb * dy) + qc * dy * dy;  // base 2
@@ -138,19 +141,20 @@ void main() {
         float w = a * T[i];
         C[i] += w * rgb4.xyz;
         D[i] += w * xyzo.z;
-        for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * fk[c];
+        [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) F[i * FEAT_ARR + c] += w * fk[c];
         T[i] = T[i] * (1.0 - a);
         last[i] = a > 0.0 ? base - range.x + k + 1u : last[i];
       }
     } while (m != 0u);
   }
-  for (uint i = 0u; i < NPX; ++i) {
+  if (loopBudgetSpent((cam.dims.x >> 31) + 2u)) loop_status[LOOP_STATUS_FWD] = 1u;
+  [[unroll]] for (uint i = 0u; i < NPX; ++i) {
     uint pxx = origin.x + bx + lane + (i / PPT) * SG, pxy = origin.y + by + i % PPT;
     if (pxx >= W || pxy >= H) continue;
     uint p = pxy * W + pxx;
     out_rgbt[p] = vec4(C[i] + T[i] * cam.background.xyz, T[i]);
     out_depth[p] = D[i];
-    for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[i * FEAT_ARR + c];
+    [[unroll]] for (uint c = 0u; c < FEAT_C; ++c) out_feat[p * FEAT_C + c] = F[i * FEAT_ARR + c];
     out_count[p] = last[i];
   }
 }

@@ -288,14 +288,18 @@ TEST_CASE("feature regions: features only where asked, everything else as a rend
   CHECK(ctx.validationMessages() == 0);
 }
 
-TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU reference (loop-cap edge)", "[rasterizer]") {
+TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU reference, or the loop guard says why not", "[rasterizer]") {
   // llvmpipe ends an invocation's loops after 65535 iterations in all (docs/loop_bounds.md): a pixel walking a long
-  // tile list must stay under it. Small faint Gaussians (about a pixel, opacity 0.01) spread over a 16x16 image: a
-  // pixel is touched by a few hundred of them, nothing saturates, so every pixel walks its tile's whole list.
+  // tile list must stay under it, and a kernel that does not sets its loop-status word (the render throws). Small
+  // faint Gaussians (about a pixel, opacity 0.01) spread over a 16x16 image (one tile): a pixel is touched by a few
+  // hundred of them, nothing saturates, so every pixel walks the whole list. The tile kernels (the GPU path; a CPU
+  // device runs the subgroup ones) take one iteration or more per entry: on llvmpipe the forward fits 50000 entries and
+  // not 70000, their backward (more per entry) fits neither; the subgroup kernels fit all.
   VulkanContext& ctx = test::gpu();
+  const bool llvmpipe = ctx.deviceName().find("llvmpipe") != std::string::npos;
   Camera cam = test::testCamera(16, 16);
   const glm::mat4 c2w = glm::inverse(cam.viewmat);
-  for (size_t n : {size_t(8000), size_t(70000)}) {
+  for (size_t n : {size_t(8000), size_t(50000), size_t(70000)}) {
     for (uint32_t C : {0u, 16u}) {
       GaussianModel m = test::randomScene(n, C, 91, test::SceneKind::Mixed);
       std::mt19937 rng(5);
@@ -308,16 +312,27 @@ TEST_CASE("a tile with tens of thousands of faint Gaussians renders as the CPU r
       std::vector<RasterKernels> kernels{RasterKernels::Tile};
       if (SplatRasterizer::subgroupKernelsSupported(ctx)) kernels.push_back(RasterKernels::Subgroup);
       for (RasterKernels k : kernels) {
-        // The tile kernels (the GPU path; a CPU device picks the subgroup ones) stop short of such lists on
-        // llvmpipe: measured wrong at 70000 there (docs/loop_bounds.md).
-        if (k == RasterKernels::Tile && n > 8000 && ctx.deviceName().find("llvmpipe") != std::string::npos) continue;
+        const bool tile = k == RasterKernels::Tile;
+        INFO((tile ? "tile" : "subgroup") << " kernels, n=" << n << " C=" << C);
+        if (tile && llvmpipe && n > 50000) {
+          CHECK_THROWS_WITH(compareForward(ctx, m, cam, 1, k), Catch::Contains("65535") && Catch::Contains("forward"));
+          continue;
+        }
         Diff d = compareForward(ctx, m, cam, 1, k);
-        INFO((k == RasterKernels::Tile ? "tile" : "subgroup") << " kernels, n=" << n << " C=" << C << " coverage=" << d.coverage
-                                                              << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " feat=" << d.feat);
+        INFO("coverage=" << d.coverage << " max diff rgb=" << d.rgb << " alpha=" << d.alpha << " feat=" << d.feat);
         CHECK(d.coverage > 0.05);
         CHECK(d.rgb <= 1e-3);
         CHECK(d.alpha <= 1e-4);
         CHECK(d.feat <= 1e-3);
+        GaussianDeviceArrays params(ctx, "faint."), grads(ctx, "faint.g.");
+        params.upload(m);
+        SplatRasterizer r(ctx, C, k);
+        r.forward(cam, params, m.count, 1, glm::vec3(0.2f));
+        PixelGrads pg;
+        pg.rgba.assign(size_t(cam.width) * cam.height * 4, 0.01f);
+        if (tile && llvmpipe && n > 8000)
+          CHECK_THROWS_WITH(r.backward(params, pg, grads), Catch::Contains("65535") && Catch::Contains("backward"));
+        else CHECK_NOTHROW(r.backward(params, pg, grads));
       }
     }
   }
@@ -400,12 +415,14 @@ TEST_CASE("absgrad: the record's |mean2d| entries are the sum over pixels of eac
   CHECK(ctx.validationMessages() == 0);
 }
 
-TEST_CASE("many channels on a fitted scene: the subgroup kernels render the tile kernels' features, their backward the same bits twice",
-          "[rasterizer][slow]") {
-  // Random scenes did not show it: on fitted scenes lavapipe's subgroup forward with 2-4 rows per invocation lost
-  // the features of some pixels at 40-64 channels (the conditioned field design renders 4 x 16). A short fit of
-  // the default scene, then 48 channels through both kernel families, one row per invocation (the default there)
-  // and, to show the test sees the failure, the 4 rows that failed.
+TEST_CASE(
+    "many channels on a fitted scene: the subgroup kernels render the tile kernels' features, both backwards agree, the same bits twice",
+    "[rasterizer][slow]") {
+  // Random scenes did not show it: on fitted scenes the kernels at 40-64 channels stopped short on llvmpipe, the
+  // channel loops not unrolled there counting against its 65535-iteration loop budget (docs/loop_bounds.md): the
+  // subgroup forward with 2-4 rows per invocation lost the features of some pixels (the conditioned field design
+  // renders 4 x 16 channels), the tile backward whole splats. Now those loops are unrolled. A short fit of the
+  // default scene, then 48 channels through both kernel families, at one row per invocation and at 4.
   VulkanContext& ctx = test::gpu();
   if (!SplatRasterizer::subgroupKernelsSupported(ctx)) {
     WARN("skipped: no subgroup kernels on this device");
@@ -459,10 +476,10 @@ TEST_CASE("many channels on a fitted scene: the subgroup kernels render the tile
     CHECK(bad == 0);
     CHECK(gSub == gSubAgain);
   }
-  // Known and open: the tile kernels' backward (the GPU path) at 48 channels differs from run to run on lavapipe
-  // on this scene (it passes the finite-difference tests on small ones); reported, not asserted.
-  WARN("tile-kernel backward: " << tileGradsOff << " feature gradients away from the subgroup kernels' over 3 views");
-  WARN("4 rows per invocation at 48 channels: " << badRows4 << " feature values differ from the tile kernels'");
+  INFO("tile-kernel backward: " << tileGradsOff << " feature gradients away from the subgroup kernels' over 3 views; 4 rows: " << badRows4
+                                << " feature values away from the tile kernels'");
+  CHECK(tileGradsOff == 0);
+  CHECK(badRows4 == 0);
   CHECK(ctx.validationMessages() == 0);
   std::filesystem::remove_all(dir);
 }

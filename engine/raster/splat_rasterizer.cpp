@@ -95,7 +95,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       rgbGrad_(ctx, "grad_rgb"),
       dummy_(ctx, "dummy"),
       regionTiles_(ctx, "region_tiles"),
-      colorTiles_(ctx, "color_tiles") {
+      colorTiles_(ctx, "color_tiles"),
+      loopStatus_(ctx, "loop_status") {
   if (C_ > 256) throw std::runtime_error("at most 256 feature channels are supported, asked for " + std::to_string(C_));
   // CPU drivers get the subgroup kernels where their SIMD width tiles a 16-pixel row (why: docs/architecture.md,
   // "What a load costs on llvmpipe").
@@ -262,6 +263,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   tileCounts_.reserve(n * 4);
   tileCountsSmall_.reserve(n * 4);
   totals_.reserve(16);
+  loopStatus_.reserve(8);
   depthKeys_.reserve(n * 4);
   ids_.reserve(n * 4);
   offsets_.reserve((n + 1) * 4);
@@ -366,6 +368,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   binning_->record(*seq_, camPush_, *sortedIds_, offsets_, rects_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
   // Every forward kernel takes the same bindings; the tile list is read only by the kernels over listed tiles.
   if (regionMode_) seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
+  seq_->fill(loopStatus_, 0, 8);
   SubgroupKernels* sk = subgroupFwd_ ? &subgroupKernels(binTile_) : nullptr;
   dispatchRasterize(sk ? *sk->fwd : *rasterFwd_, sk ? sk->regionFwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
                     [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
@@ -374,11 +377,25 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
                                 {gpu::RASTER_FWD_OUT_DEPTH, &outDepth_},
                                 {gpu::RASTER_FWD_OUT_FEATURES, &outFeat_},
                                 {gpu::RASTER_FWD_OUT_COUNT, &outCount_},
-                                {gpu::RASTER_FWD_TILE_LIST, &list}});
+                                {gpu::RASTER_FWD_TILE_LIST, &list},
+                                {gpu::RASTER_FWD_LOOP_STATUS, &loopStatus_}});
                     });
   seq_->mark("rasterize_fwd");
   seq_->submit();
   for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
+  checkLoopStatus(gpu::LOOP_STATUS_FWD, "forward");
+}
+
+void SplatRasterizer::checkLoopStatus(uint32_t word, const char* pass) const {
+  uint32_t spent = 0;
+  loopStatus_.download(&spent, 4, word * 4);
+  if (spent)
+    throw std::runtime_error(std::string("rasterize ") + pass + ": " + ctx_->deviceName() +
+                             " ended the kernel's loops early (llvmpipe stops " +
+                             "an invocation's loops after 65535 iterations in all, docs/loop_bounds.md), so the " +
+                             std::to_string(cam_.width) + "x" + std::to_string(cam_.height) + " render with " +
+                             std::to_string(intersections_) + " tile entries in " + std::to_string(tilesX_ * tilesY_) + " tiles and " +
+                             std::to_string(C_) + " feature channels would be short; fewer Gaussians per tile or a GPU avoid it");
 }
 
 void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGrads& pg, GaussianDeviceArrays& grads) {
@@ -429,6 +446,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   seq_->begin();
   // The subgroup backward writes only the entries up to each block's last contribution.
   if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
+  seq_->fill(loopStatus_, 0, 8);
   dispatchRasterize(*bwd, subgroupBwd_ ? subgroupKernels(binTile_).regionBwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
                     [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
                       return listInputs(k, features)
@@ -438,7 +456,8 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                 {gpu::RASTER_BWD_GRAD_DEPTH, &gradDepth_},
                                 {gpu::RASTER_BWD_GRAD_FEATURES, &gradFeat_},
                                 {gpu::RASTER_BWD_SLOTS, &slots_},
-                                {gpu::RASTER_BWD_TILE_LIST, &list}});
+                                {gpu::RASTER_BWD_TILE_LIST, &list},
+                                {gpu::RASTER_BWD_LOOP_STATUS, &loopStatus_}});
                     });
   seq_->mark("rasterize_bwd");
   const gpu::AccumulateArgs aa{uint32_t(n_), V, blocks};
@@ -465,6 +484,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
+  checkLoopStatus(gpu::LOOP_STATUS_BWD, "backward");
 }
 
 void SplatRasterizer::downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const {
@@ -521,9 +541,9 @@ PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
-  for (const GpuBuffer* b : {&splats_,   &rects_,   &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_, &ids_,      &depthKeysB_,
-                             &idsB_,     &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,  &gradRgba_, &gradDepth_,
-                             &gradFeat_, &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_})
+  for (const GpuBuffer* b : {&splats_,   &rects_,   &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_,  &ids_,       &depthKeysB_,
+                             &idsB_,     &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,   &gradRgba_,  &gradDepth_,
+                             &gradFeat_, &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_, &loopStatus_})
     s += b->capacity();
   return s;
 }

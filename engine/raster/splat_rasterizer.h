@@ -161,6 +161,7 @@ class SplatRasterizer {
       outFeat_, outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
+  GpuBuffer loopStatus_;  // words LOOP_STATUS_FWD / _BWD: a rasterize kernel ran out of the device's loop budget
   uint32_t regionCounts_[2] = {0, 0};
   bool regionMode_ = false;
   const GpuBuffer* sortedIds_ = nullptr;  // depth-sorted Gaussian ids (ids_ or idsB_)
@@ -170,6 +171,8 @@ class SplatRasterizer {
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;
   uint32_t tilesX_ = 0, tilesY_ = 0;
   std::vector<std::pair<std::string, double>> fwdTimes_, bwdTimes_;
+  // Throws where the last pass's rasterize kernel set its loop-status word (a short render on llvmpipe).
+  void checkLoopStatus(uint32_t word, const char* pass) const;
 };
 
 }  // namespace splatrel

@@ -20,13 +20,14 @@ constexpr uint32_t kSharedBudget = 24 * 1024;
 // list, while every hit costs all of the block's rows (they are unrolled and masked): the forward takes 8, the
 // backward up to 16 where the binning is 16x16 (half the blocks: half the gradient slots for AccumulateSplatGrads
 // to read); docs/perf.md has the measurements. The rows are unrolled with the feature channels inside, and LLVM's
-// compile time grows faster than their product, so rows x (C + 8) stays <= 256. Above 32 channels one row: with
-// 2 or 4 rows at 40-64 channels lavapipe (LLVM 15) rendered wrong features and gradients at some pixels of fitted
-// scenes (tests/test_rasterizer.cpp, "many channels").
+// compile time grows faster than their product, so rows x (C + 8) stays <= 256 up to 32 channels. Above, fewer rows
+// mean more blocks, so more gradient slots: at 64 channels the main job's 8x8 slots passed maxStorageBufferRange at
+// 1 row, and the fallback (16x16 binning, the tile backward) took 10.7 s a step on lavapipe against 0.2 s at 4-8 rows
+// (docs/perf.md); there rows x (C + 8) stays <= 640 (that bench at 8 x 64, kernel builds included, ran in 5.6 s).
 uint32_t subgroupRows(uint32_t C, uint32_t maxRows) {
-  if (C > 32) return 1;
+  const uint32_t budget = C > 32 ? 640 : 256;
   uint32_t rows = maxRows;
-  while (rows > 1 && rows * (C + 8) > 256) rows /= 2;
+  while (rows > 1 && rows * (C + 8) > budget) rows /= 2;
   return rows;
 }
 // Columns per invocation (SG apart). 1: with 2 (one block = the whole tile on 8-lane SIMD) the accumulation halves

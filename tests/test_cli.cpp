@@ -524,14 +524,19 @@ TEST_CASE("graph: a scene graph from a fitted field, the same bytes twice, bad i
   CHECK(r.code != 0);
   CHECK(r.output.find("nowhere: not a folder") != std::string::npos);
   CHECK_FALSE(fs::exists(page));
-  r = runCli("report " + run.string() + " -o " + page.string() + " --include " + out.string() + " --include " + seg.string());
+  // A folder of figures beside the run's outputs (the main job includes docs/figures): every SVG in it shows.
+  const fs::path figures = dir / "figures";
+  fs::create_directories(figures);
+  std::ofstream(figures / "designs_compared.svg") << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"4\" height=\"4\"></svg>\n";
+  r = runCli("report " + run.string() + " -o " + page.string() + " --include " + out.string() + " --include " + seg.string() +
+             " --include " + figures.string());
   INFO(r.output);
   REQUIRE(r.code == 0);
   const std::string html = splatrel::readFileBytes(page.string());
   for (const char* s : {"<h2>Scene graph (3DSSG protocol)", "relationship field", "2D baseline, vote of views", "data:image/png;base64,",
                         "data:image/svg+xml;base64,", "predicted scene graph", "what stands on the floor", "<h2>Training", "<polyline",
                         "Held-out views: render | photo", "ms per step", "splatrel fit ", "<th>edge precision</th>",
-                        "x the observable objects", "<th>edges as subject</th>", "fused rule"})
+                        "x the observable objects", "<th>edges as subject</th>", "fused rule", "figures/designs_compared.svg"})
     CHECK(html.find(s) != std::string::npos);
   CHECK(html.find("src=\"file:") == std::string::npos);  // nothing outside the page
   CHECK(html.find(dir.string()) == std::string::npos);   // paths relative to the page, not the machine's

@@ -309,8 +309,8 @@ void sceneGraphSection(std::ostringstream& h, const json& ge, const std::functio
   }
 }
 
-// The ground-truth graph, then every picture of the included folders (with each predicted graph its edges per
-// object); returns how many of the folders' pictures it showed.
+// The ground-truth graph, then every picture (PNG, SVG) of the included folders (with each predicted graph its edges
+// per object); returns how many of the folders' pictures it showed.
 size_t picturesSection(std::ostringstream& h, const RunFiles& rf, const std::vector<fs::path>& includes, const fs::path& parent) {
   h << "<h2>Pictures</h2>\n";
   const fs::path gtGraph = fs::path(rf.dataDir) / "scene_graph.svg";
@@ -322,7 +322,7 @@ size_t picturesSection(std::ostringstream& h, const RunFiles& rf, const std::vec
       const std::string n = e.path().filename().string();
       const bool png = e.path().extension() == ".png" && n.find("_relevancy") == std::string::npos && n.rfind("mask_", 0) != 0 &&
                        n.find("_heat") == std::string::npos;
-      if (png || n == "scene_graph.svg") files.push_back(e.path());
+      if (png || e.path().extension() == ".svg") files.push_back(e.path());
     }
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {

@@ -466,36 +466,41 @@ TEST_CASE("fields meet the goals on the living room without teacher noise", "[fi
   sceneFieldsMeetGoals("living_room", false, 0.90, 0.60, 0.95, GraphGoals{0.70, 0.55, 0.55, 0.05, 0.0, 0.55, 0.45, 0.6, 0.45, 0.35});
 }
 
-TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one",
+TEST_CASE("fields: same seed gives byte-identical decoders and PLY, a resumed run equals an uninterrupted one, both designs",
           "[fields][determinism][slow]") {
   fs::path dir = supervisedScene("fields_det", 12, 48, true);
   DatasetOptions d;
   d.testEvery = 0;
   Dataset ds = loadDataset(dir.string(), d);
   VulkanContext& ctx = test::gpu();
-  FieldOptions fo;
-  fo.start = 60;
-  fo.pairs = 512;
-  FitOptions o = fieldFit(200, uint32_t(fo.channels));
-  o.refineStart = 50;
-  o.refineEvery = 50;
-  auto fit = [&](const fs::path& run, int stopAt, bool resume) {
-    RelationFieldObjective obj(ds, dir.string(), fo, 0);
-    Trainer t(ctx, ds, o, run.string());
-    t.setFeatureObjective(&obj);
-    if (resume) REQUIRE(t.resume());
-    t.run({}, stopAt);
-  };
-  fit(dir / "a", -1, false);
-  fit(dir / "b", -1, false);
-  CHECK(fileBytes(dir / "a" / "fields.bin") == fileBytes(dir / "b" / "fields.bin"));
-  CHECK(fileBytes(dir / "a" / "point_cloud.ply") == fileBytes(dir / "b" / "point_cloud.ply"));
-  o.checkpointEvery = 100;  // a checkpoint after the fields started, interrupted at 150, resumed
-  fit(dir / "c", 150, false);
-  CHECK_FALSE(fs::exists(dir / "c" / "fields.bin"));
-  fit(dir / "c", -1, true);
-  CHECK(fileBytes(dir / "c" / "fields.bin") == fileBytes(dir / "a" / "fields.bin"));
-  CHECK(fileBytes(dir / "c" / "point_cloud.ply") == fileBytes(dir / "a" / "point_cloud.ply"));
+  for (const std::string design : {"factorized", "conditioned"}) {
+    INFO(design);
+    FieldOptions fo;
+    fo.design = design;
+    fo.start = 60;
+    fo.pairs = 512;
+    FitOptions o = fieldFit(200, uint32_t(fo.channels));
+    o.refineStart = 50;
+    o.refineEvery = 50;
+    auto fit = [&](const fs::path& run, int stopAt, bool resume) {
+      RelationFieldObjective obj(ds, dir.string(), fo, 0);
+      Trainer t(ctx, ds, o, run.string());
+      t.setFeatureObjective(&obj);
+      if (resume) REQUIRE(t.resume());
+      t.run({}, stopAt);
+    };
+    const fs::path a = dir / (design + "_a"), b = dir / (design + "_b"), c = dir / (design + "_c");
+    fit(a, -1, false);
+    fit(b, -1, false);
+    CHECK(fileBytes(a / "fields.bin") == fileBytes(b / "fields.bin"));
+    CHECK(fileBytes(a / "point_cloud.ply") == fileBytes(b / "point_cloud.ply"));
+    o.checkpointEvery = 100;  // a checkpoint after the fields started, interrupted at 150, resumed
+    fit(c, 150, false);
+    CHECK_FALSE(fs::exists(c / "fields.bin"));
+    fit(c, -1, true);
+    CHECK(fileBytes(c / "fields.bin") == fileBytes(a / "fields.bin"));
+    CHECK(fileBytes(c / "point_cloud.ply") == fileBytes(a / "point_cloud.ply"));
+  }
   CHECK(ctx.validationMessages() == 0);
   fs::remove_all(dir);
 }

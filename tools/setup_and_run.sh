@@ -33,7 +33,7 @@ if [ -n "$FIELDS" ] && [ -f "$DATA/relationships.json" ]; then
   ./build/splatrel eval "$OUT/fit" --graph --queries assets/queries/living_room.json | sed -n -e "/^graph (same/,+3p" -e "/^segmentation (/p"
   ./build/splatrel segment "$OUT/fit" "the cup standing on the table" --view 3 -o "$OUT/segment" | sed -n 1p
   ./build/splatrel report "$OUT/fit" -o "$OUT/report.html" --include "$OUT/queries/table" --include "$OUT/queries/on_table" \
-    --include "$OUT/graph" --include "$OUT/segment"
+    --include "$OUT/graph" --include "$OUT/segment" --include docs/figures
 fi
 [ -n "$FIELDS" ] && echo "open the viewer (click an object, ask a relation): ./build/splatrel serve $OUT/fit   then http://127.0.0.1:8080/"
 echo "done: $OUT/fit/point_cloud.ply (3DGS PLY with feat_* latents), $OUT/fit/eval.json, $OUT/renders/"

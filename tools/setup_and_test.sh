@@ -14,7 +14,9 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 stage "tests"
-(cd build && SPLATREL_VALIDATION=1 ctest --output-on-failure -j1 --timeout 900)
+# Two at a time: a test is partly single-threaded (pipeline compiles, host losses) and lavapipe takes both cores for
+# the rest, so two interleave (docs/perf.md, "CI").
+(cd build && SPLATREL_VALIDATION=1 ctest --output-on-failure -j2 --timeout 900)
 stage "sanitizer build and tests"
 # The host-only tests (the readers and their fuzz replay, checkpoints, options, the LLM answer parser and text
 # encoders) again under AddressSanitizer + UndefinedBehaviorSanitizer: a few files, not the whole engine

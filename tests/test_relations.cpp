@@ -54,13 +54,16 @@ TEST_CASE("relationships of a hand-built scene are exactly the expected ones", "
   s.objects[7].extras = {{"class", "light switch"}, {"relationships", {{{"predicate", "turns on"}, {"object", "lamp"}}}}};
   const std::set<std::string> expected = {"table | standing on | floor", "leg | part of | table",       "boxA | standing on | table",
                                           "boxA | smaller than | table", "table | bigger than | boxA",  "boxB | standing on | floor",
-                                          "boxB | smaller than | floor", "floor | bigger than | boxB",  "boxA | same as | boxB",
+                                          "boxA | higher than | boxB",   "boxB | lower than | boxA",    "boxA | same as | boxB",
                                           "boxB | same as | boxA",       "picture | hanging on | wall", "switch | attached to | wall",
                                           "switch | turns on | lamp",    "lamp | standing on | table",  "lamp | smaller than | table",
                                           "table | bigger than | lamp",  "wall | attached to | floor"};
   std::set<std::string> got = named(s, deriveRelations(s));
   for (const auto& e : expected) CHECK(got.count(e) == 1);
-  for (const auto& g : got) CHECK(expected.count(g) == 1);
+  for (const auto& g : got) {
+    INFO(g);
+    CHECK(expected.count(g) == 1);
+  }
   // Lifting boxA off the table removes its support and its comparatives.
   s.objects[4].bboxMin.y += 0.05f;
   s.objects[4].bboxMax.y += 0.05f;
@@ -133,10 +136,16 @@ TEST_CASE("support: an object sunk 2 cm into the floor still stands on it, one s
 TEST_CASE("authored scenes: derived relationships against the reviewed fixtures, precision and recall overall and per predicate",
           "[relations]") {
   const std::string dir = std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes";
+  // The studio is furnished with third-party models (../shared/data/gltf): written here, left out when absent.
+  const std::string models = std::string(SPLATREL_SOURCE_DIR) + "/../shared/data/gltf";
+  const std::string studioDir = std::filesystem::temp_directory_path() / ("splatrel_studio_" + std::to_string(::getpid()));
+  std::vector<std::string> scenes = {"living_room", "kitchen", "office", "lounge"};
+  if (std::filesystem::exists(models + "/SheenChair")) scenes.push_back("studio");
+  else WARN("studio left out: no Khronos sample models at " << models);
   size_t predicates = 0;
   std::set<std::string> allPredicates;
-  for (const char* name : {"living_room", "kitchen", "office", "lounge"}) {
-    SceneMesh s = loadGltfScene(dir + "/" + name + ".gltf");
+  for (const std::string& name : scenes) {
+    SceneMesh s = loadGltfScene(name == "studio" ? writeStudio(studioDir, models) : dir + "/" + name + ".gltf");
     INFO(name);
     CHECK(s.objects.size() >= 8);
     std::set<std::string> got = named(s, deriveRelations(s));
@@ -149,19 +158,28 @@ TEST_CASE("authored scenes: derived relationships against the reviewed fixtures,
       allPredicates.insert(r[1].get<std::string>());
     }
     // Per predicate: reviewed (want), derived (got), both.
-    std::map<std::string, std::array<int, 3>> count;
+    std::map<std::string, std::array<int, 3>> count, family;
     auto predicateOf = [](const std::string& t) {
       size_t a = t.find(" | "), b = t.rfind(" | ");
       return t.substr(a + 3, b - a - 3);
     };
+    // The predicate families of issue #33's acceptance.
+    auto familyOf = [](const std::string& p) -> std::string {
+      if (p == "standing on" || p == "lying on" || p == "standing in") return "support";
+      if (p == "attached to" || p == "hanging on") return "attachment";
+      if (p == "bigger than" || p == "smaller than" || p == "higher than" || p == "lower than") return "comparatives";
+      return p;
+    };
     std::ostringstream missed, extra;
     for (const auto& w : want) {
       count[predicateOf(w)][0]++;
-      if (got.count(w)) count[predicateOf(w)][2]++;
+      family[familyOf(predicateOf(w))][0]++;
+      if (got.count(w)) count[predicateOf(w)][2]++, family[familyOf(predicateOf(w))][2]++;
       else missed << "\n  " << w;
     }
     for (const auto& g : got) {
       count[predicateOf(g)][1]++;
+      family[familyOf(predicateOf(g))][1]++;
       if (!want.count(g)) extra << "\n  " << g;
     }
     int both = 0;
@@ -181,8 +199,15 @@ TEST_CASE("authored scenes: derived relationships against the reviewed fixtures,
       if (c[0] >= 5) CHECK(double(c[2]) / c[0] >= 0.80);
       if (c[1] >= 5) CHECK(double(c[2]) / c[1] >= 0.80);
     }
+    for (const auto& [f, c] : family) {
+      INFO("family " << f);
+      if (c[0] >= 5) CHECK(double(c[2]) / c[0] >= 0.85);
+      if (c[1] >= 5) CHECK(double(c[2]) / c[1] >= 0.85);
+    }
+    if (name == "studio") CHECK(s.objects.size() >= 25);
     predicates += want.size();
   }
+  std::filesystem::remove_all(studioDir);
   CHECK(allPredicates.size() >= 10);
   CHECK(predicates > 100);
 }
@@ -203,9 +228,15 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
   HashTextEncoder enc;
   const Vocabulary predicates = embedVocabulary(enc, geometricPredicates());
   const bool wordnet = classMatchingEncoder(enc).id().rfind("wordnet-", 0) == 0;
-  for (const char* name : {"living_room", "kitchen", "office", "lounge"}) {
+  const std::string models = std::string(SPLATREL_SOURCE_DIR) + "/../shared/data/gltf";
+  const std::string studioDir = std::filesystem::temp_directory_path() / ("splatrel_studio_q_" + std::to_string(::getpid()));
+  std::vector<std::string> scenes = {"living_room", "kitchen", "office", "lounge"};
+  if (std::filesystem::exists(models + "/SheenChair")) scenes.push_back("studio");
+  else WARN("studio left out: no Khronos sample models at " << models);
+  for (const std::string& name : scenes) {
     INFO(name);
-    const SceneMesh s = loadGltfScene(std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/" + name + ".gltf");
+    const SceneMesh s = loadGltfScene(name == "studio" ? writeStudio(studioDir, models)
+                                                       : std::string(SPLATREL_SOURCE_DIR) + "/assets/scenes/" + name + ".gltf");
     const std::vector<Relation> rel = deriveRelations(s);
     std::vector<std::string> classes;  // in order of first appearance, as sceneClassVocabulary reads objects.json
     for (const auto& o : s.objects)
@@ -241,4 +272,5 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
     CHECK(objectRole >= 3);
     if (skipped) WARN(name << ": " << skipped << " queries not checked: no WordNet to take their nouns to classes");
   }
+  std::filesystem::remove_all(studioDir);
 }

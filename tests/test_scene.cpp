@@ -1,8 +1,10 @@
 // glTF loading and the mesh renderer: a unit cube against analytic ray casting, and the Khronos samples.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <tiny_gltf.h>
 #include <unistd.h>
 #include <glm/gtc/matrix_transform.hpp>
@@ -11,6 +13,7 @@
 #include "fields/scene/scene_dataset.h"
 #include "tests/gpu_fixture.h"
 #include "tests/shared_data.h"
+#include "tools/scene_authoring.h"
 
 using namespace splatrel;
 namespace fs = std::filesystem;
@@ -377,6 +380,69 @@ TEST_CASE("the Khronos glTF samples load with warnings and render", "[scene]") {
   SceneMesh vase = loadGltfScene(dir + "/GlassVaseFlowers/glTF/GlassVaseFlowers.gltf");
   CHECK_THROWS_WITH(sceneCameras(vase, o), Catch::Contains("no perspective cameras"));
   CHECK(ctx.validationMessages() == 0);
+}
+
+TEST_CASE("textures past the renderer's budget: the largest halved by a 2x2 box filter until they fit, with a warning", "[scene]") {
+  SceneMesh s;
+  auto texture = [](int w, int h) {
+    SceneTexture t{w, h, std::vector<uint32_t>(size_t(w) * h)};
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) t.rgba8[size_t(y) * w + x] = uint32_t((x * 7 + y) & 0xFF) | uint32_t(x & 0xFF) << 8 | 0xFF000000u;
+    return t;
+  };
+  s.textures = {texture(64, 32), texture(16, 16), texture(33, 9)};
+  const SceneTexture before = s.textures[0];
+  limitSceneTexels(s, 64 * 32 + 256 + 297);  // everything fits: nothing changes
+  CHECK(s.warnings.empty());
+  CHECK(s.textures[0].width == 64);
+  limitSceneTexels(s, 1200);  // 2601 texels: the 64x32 goes to 32x16 (1065 in all)
+  REQUIRE(s.warnings.size() == 1);
+  CHECK(s.warnings[0].find("halved 1 times") != std::string::npos);
+  CHECK(s.textures[0].width == 32);
+  CHECK(s.textures[0].height == 16);
+  CHECK(s.textures[1].width == 16);
+  CHECK(s.textures[2].width == 33);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 32; ++x)
+      for (int k = 0; k < 4; ++k) {
+        uint32_t sum = 0;
+        for (int d = 0; d < 4; ++d) sum += (before.rgba8[size_t(2 * y + d / 2) * 64 + 2 * x + d % 2] >> (8 * k)) & 0xFFu;
+        CHECK(((s.textures[0].rgba8[size_t(y) * 32 + x] >> (8 * k)) & 0xFFu) == (sum + 2) / 4);
+      }
+  limitSceneTexels(s, 400);  // then the 33x9 (297) and the 32x16 (512) in turn, largest first
+  CHECK(s.textures[0].width * s.textures[0].height + s.textures[1].width * s.textures[1].height +
+            s.textures[2].width * s.textures[2].height <=
+        400);
+}
+
+TEST_CASE("the studio: third-party models composed into one room load with base color textures within the budget and render", "[scene]") {
+  REQUIRE_SHARED_DATA(dir, "gltf");
+  VulkanContext& ctx = test::gpu();
+  const std::string out = std::filesystem::temp_directory_path() / ("splatrel_studio_scene_" + std::to_string(::getpid()));
+  const SceneMesh s = loadGltfScene(writeStudio(out, dir));
+  CHECK(s.objects.size() == 41);
+  CHECK(s.triangles.size() > 100000);
+  size_t texels = 0;
+  for (const auto& t : s.textures) texels += t.rgba8.size();
+  CHECK(texels <= kSceneMaxTexels);
+  CHECK(std::any_of(s.warnings.begin(), s.warnings.end(), [](const std::string& w) { return w.find("halved") != std::string::npos; }));
+  std::vector<size_t> trianglesOf(s.objects.size() + 1, 0);
+  for (uint32_t o : s.triangleObject) trianglesOf[o]++;
+  for (const auto& o : s.objects) {
+    INFO(o.name);
+    CHECK(trianglesOf[size_t(o.id)] > 0);
+  }
+  // The sofa (GlamVelvetSofa) at its real size: 2.19 m long, turned along the left wall.
+  const auto sofa = std::find_if(s.objects.begin(), s.objects.end(), [](const SceneObject& o) { return o.name == "sofa"; });
+  REQUIRE(sofa != s.objects.end());
+  CHECK(sofa->bboxMax.z - sofa->bboxMin.z == Approx(2.188f).margin(0.01));
+  MeshRenderer r(ctx, s);
+  const MeshView v = r.render(lookAtCamera(glm::vec3(1.5f, 1.6f, 1.2f), glm::vec3(-1.0f, 0.5f, 0.0f), 96, 96, 70.0f));
+  std::set<uint32_t> seen(v.objects.begin(), v.objects.end());
+  CHECK(seen.count(uint32_t(sofa->id)) == 1);
+  CHECK(seen.size() >= 8);
+  CHECK(ctx.validationMessages() == 0);
+  std::filesystem::remove_all(out);
 }
 
 TEST_CASE("a .glb file loads the same scene as its .gltf", "[scene]") {

@@ -4,7 +4,8 @@
 # then graph and eval --graph --queries assets/queries/SCENE.json, each under /usr/bin/time. One row per scene and
 # size: Gaussians, instances (x the observable objects), objects matched, the field's object R@5 / predicate R@3 /
 # relationship R@50, the baselines' relationship R@50 (one view, vote), kept edges (x the ground truth) and their
-# precision, segmentation accuracy / IoU, and graph / eval seconds and peak RSS.
+# precision, segmentation accuracy / IoU, and graph / eval seconds and peak RSS. The studio (third-party models,
+# `make-scenes DIR --studio`) joins the scenes where ../shared/data/gltf (SPLATREL_MODELS) is present.
 #
 #   tools/bench_graphs.sh [--jobs N] [--docs] [OUT]   every row (N at a time), then the table on stdout; --docs also
 #                                                     writes it into docs/graphs.md (between its bench_graphs marks)
@@ -20,7 +21,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN="${SPLATREL_BIN:-./build/splatrel}"  # another binary: SPLATREL_BIN=PATH
-SCENES="${SCENES:-living_room kitchen office lounge}"
+MODELS="${SPLATREL_MODELS:-../shared/data/gltf}"  # the studio's third-party models (make-scenes --studio)
+SCENES="${SCENES:-living_room kitchen office lounge$([ -d "$MODELS" ] && echo " studio")}"
 SIZES="${SIZES:-main room}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
@@ -46,11 +48,16 @@ row() {  # row OUT SCENE SIZE: fits (unless OUT holds the fit), scores, writes O
     room) views=100; px=256x256; steps=3000 ;;
     *) echo "unknown size '$size' (main or room)" >&2; exit 2 ;;
   esac
-  [ -f "assets/scenes/$scene.gltf" ] || { echo "no scene assets/scenes/$scene.gltf" >&2; exit 2; }
-  local run="$out/${scene}_$size"
+  local run="$out/${scene}_$size" gltf="assets/scenes/$scene.gltf"
+  if [ "$scene" = studio ]; then gltf="$run/studio/studio.gltf"  # third-party models: written into the run, never assets/
+  else [ -f "$gltf" ] || { echo "no scene $gltf" >&2; exit 2; }; fi
   if [ ! -f "$run/fit/fields.bin" ]; then
     rm -rf "$run"; mkdir -p "$run"
-    "$BIN" scene "assets/scenes/$scene.gltf" -o "$run/dataset" --views $views --size $px > "$run/scene.log" 2>&1
+    if [ "$scene" = studio ]; then
+      [ -d "$MODELS" ] || { echo "the studio needs the Khronos sample models at $MODELS (SPLATREL_MODELS=DIR)" >&2; exit 2; }
+      "$BIN" make-scenes "$run/studio" --studio "$MODELS" > /dev/null
+    fi
+    "$BIN" scene "$gltf" -o "$run/dataset" --views $views --size $px > "$run/scene.log" 2>&1
     "$BIN" som "$run/dataset" > /dev/null
     "$BIN" supervise "$run/dataset" > "$run/supervise.log" 2>&1
     "$BIN" fit "$run/dataset" -o "$run/fit" --steps $steps --fields --checkpoint-every 0 > "$run/fit.log" 2>&1 \

@@ -5,10 +5,13 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <stdexcept>
 
 #include <glm/glm.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
 
 #include "engine/io/base64.h"
 #include "engine/io/image_io.h"
@@ -58,6 +61,116 @@ class GltfBuilder {
     nodes_[parent]["children"].push_back(c);
     isChild_.push_back(c);
   }
+  // Another glTF file's nodes (the third-party models of ../shared/data/gltf): its meshes, materials and base
+  // color textures taken in (other textures, extensions, morph targets and alpha modes dropped: the scene loader
+  // reads none of them), its buffers and those images copied beside the written file under `folder`.
+  struct Model {
+    std::vector<std::string> names;  // per node of the file ("#k" when unnamed)
+    std::vector<int> mesh;           // this builder's mesh index, -1 = none
+    std::vector<glm::mat4> world;    // the node's matrix in the file's default scene
+  };
+  Model import(const std::string& path, const std::string& folder) {
+    const std::filesystem::path src = std::filesystem::path(path).parent_path();
+    const json g = json::parse(readFileBytes(path));
+    auto copyUri = [&](json& item) {
+      const std::string uri = item.value("uri", "");
+      if (uri.empty() || uri.rfind("data:", 0) == 0) return;
+      const std::string rel = folder + "/" + std::filesystem::path(uri).lexically_normal().string();
+      copies_.push_back({(src / uri).string(), rel});
+      item["uri"] = rel;
+    };
+    const int bufOff = 1 + int(buffers_.size()), viewOff = int(views_.size()), accOff = int(accessors_.size());
+    for (json b : g.value("buffers", json::array())) copyUri(b), buffers_.push_back(b);
+    for (json v : g.value("bufferViews", json::array())) v["buffer"] = v["buffer"].get<int>() + bufOff, views_.push_back(v);
+    for (json a : g.value("accessors", json::array())) {
+      if (a.contains("sparse")) throw std::runtime_error(path + ": sparse accessors are not imported");
+      if (a.contains("bufferView")) a["bufferView"] = a["bufferView"].get<int>() + viewOff;
+      accessors_.push_back(a);
+    }
+    // Materials keep their base color; only the textures those use come along, with their images.
+    std::map<int, int> textureOf, imageOf;
+    const int matOff = int(materials_.size());
+    for (const json& m : g.value("materials", json::array())) {
+      json out{{"name", m.value("name", "")}, {"pbrMetallicRoughness", json::object()}};
+      const json pbr = m.value("pbrMetallicRoughness", json::object());
+      if (pbr.contains("baseColorFactor")) out["pbrMetallicRoughness"]["baseColorFactor"] = pbr["baseColorFactor"];
+      if (pbr.contains("baseColorTexture")) {
+        const json& t = g.at("textures").at(pbr["baseColorTexture"].at("index").get<size_t>());
+        const int source = t.at("source").get<int>();
+        if (!imageOf.count(source)) {
+          json img = g.at("images").at(size_t(source));
+          if (img.contains("bufferView")) img["bufferView"] = img["bufferView"].get<int>() + viewOff;
+          copyUri(img);
+          img.erase("name");
+          images_.push_back(img);
+          imageOf[source] = int(images_.size()) - 1;
+        }
+        const int key = pbr["baseColorTexture"]["index"].get<int>();
+        if (!textureOf.count(key)) {
+          textures_.push_back({{"source", imageOf[source]}});
+          textureOf[key] = int(textures_.size()) - 1;
+        }
+        out["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", textureOf[key]},
+                                                           {"texCoord", pbr["baseColorTexture"].value("texCoord", 0)}};
+      }
+      materials_.push_back(out);
+    }
+    Model model;
+    std::vector<int> meshOf;
+    for (const json& m : g.value("meshes", json::array())) {
+      json out{{"name", m.value("name", "")}, {"primitives", json::array()}};
+      for (const json& p : m.at("primitives")) {
+        json q{{"attributes", json::object()}};
+        for (const auto& [k, v] : p.at("attributes").items()) q["attributes"][k] = v.get<int>() + accOff;
+        if (p.contains("indices")) q["indices"] = p["indices"].get<int>() + accOff;
+        if (p.contains("material")) q["material"] = p["material"].get<int>() + matOff;
+        if (p.contains("mode")) q["mode"] = p["mode"];
+        out["primitives"].push_back(q);
+      }
+      meshes_.push_back(out);
+      meshOf.push_back(int(meshes_.size()) - 1);
+    }
+    const json& nodes = g.at("nodes");
+    model.names.resize(nodes.size());
+    model.mesh.assign(nodes.size(), -1);
+    model.world.assign(nodes.size(), glm::mat4(1.0f));
+    std::function<void(int, glm::mat4)> walk = [&](int i, glm::mat4 parent) {
+      const json& n = nodes.at(size_t(i));
+      glm::mat4 local(1.0f);
+      if (n.contains("matrix")) {
+        for (int k = 0; k < 16; ++k) local[k / 4][k % 4] = n["matrix"][size_t(k)].get<float>();
+      } else {
+        const json t = n.value("translation", json{0, 0, 0}), r = n.value("rotation", json{0, 0, 0, 1}),
+                   sc = n.value("scale", json{1, 1, 1});
+        const glm::quat q(r[3].get<float>(), r[0].get<float>(), r[1].get<float>(), r[2].get<float>());
+        local = glm::translate(glm::mat4(1.0f), glm::vec3(t[0].get<float>(), t[1].get<float>(), t[2].get<float>())) * glm::mat4_cast(q) *
+                glm::scale(glm::mat4(1.0f), glm::vec3(sc[0].get<float>(), sc[1].get<float>(), sc[2].get<float>()));
+      }
+      model.world[size_t(i)] = parent * local;
+      model.names[size_t(i)] = n.value("name", "#" + std::to_string(i));
+      if (n.contains("mesh")) model.mesh[size_t(i)] = meshOf.at(n["mesh"].get<size_t>());
+      for (const json& c : n.value("children", json::array())) walk(c.get<int>(), model.world[size_t(i)]);
+    };
+    for (const json& r : g.at("scenes").at(size_t(g.value("scene", 0))).at("nodes")) walk(r.get<int>(), glm::mat4(1.0f));
+    return model;
+  }
+  // An object made of an imported model's nodes (each its mesh at its matrix in the file, without its children):
+  // node `name` of class `cls` at t, turned by yawDeg about y.
+  int place(const Model& m, const std::vector<std::string>& parts, const std::string& name, const std::string& cls, glm::vec3 t,
+            float yawDeg = 0, json rel = json()) {
+    const int o = node(name, cls, -1, t, yawDeg, rel);
+    for (const std::string& p : parts) {
+      const auto it = std::find(m.names.begin(), m.names.end(), p);
+      if (it == m.names.end()) throw std::runtime_error("imported model has no node '" + p + "'");
+      const size_t i = size_t(it - m.names.begin());
+      json n{{"name", name + "_" + std::to_string(i)}, {"matrix", json::array()}};
+      for (int k = 0; k < 16; ++k) n["matrix"].push_back(m.world[i][k / 4][k % 4]);
+      if (m.mesh[i] >= 0) n["mesh"] = m.mesh[i];
+      nodes_.push_back(n);
+      child(o, int(nodes_.size()) - 1);
+    }
+    return o;
+  }
   void save(const std::string& path) const {
     json scene{{"nodes", json::array()}};
     for (int i = 0; i < int(nodes_.size()); ++i)
@@ -74,6 +187,13 @@ class GltfBuilder {
             {{{"byteLength", data_.size()},
               {"uri", "data:application/octet-stream;base64," +
                           base64Encode(std::string_view(reinterpret_cast<const char*>(data_.data()), data_.size()))}}}}};
+    for (const json& b : buffers_) j["buffers"].push_back(b);
+    if (!images_.empty()) j["images"] = images_, j["textures"] = textures_;
+    const std::filesystem::path dir = std::filesystem::path(path).parent_path();
+    for (const auto& [from, rel] : copies_) {
+      std::filesystem::create_directories((dir / rel).parent_path());
+      std::filesystem::copy_file(from, dir / rel, std::filesystem::copy_options::overwrite_existing);
+    }
     writeFileAtomic(path, j.dump(1) + "\n");
   }
 
@@ -183,6 +303,8 @@ class GltfBuilder {
 
   std::vector<uint8_t> data_;
   json nodes_ = json::array(), meshes_ = json::array(), materials_ = json::array(), accessors_ = json::array(), views_ = json::array();
+  json buffers_ = json::array(), images_ = json::array(), textures_ = json::array();  // imported (buffer 0 is data_)
+  std::vector<std::pair<std::string, std::string>> copies_;                           // imported files: source, relative target
   std::vector<int> isChild_;
   std::map<std::string, int> cache_;
 };
@@ -396,11 +518,111 @@ std::string writeLounge(const std::string& dir) {
   b.save(path);
   return path;
 }
+
+// The studio (issue #33): a closed room furnished with real third-party models (Khronos glTF sample assets, CC0 /
+// CC-BY, read from modelsDir = ../shared/data/gltf, copied beside the written file and never into assets/) among the
+// project's own boxes: a sofa and a cabinet against walls, a floor lamp that floats 1.1 cm as its file has it,
+// curtains on a rod beside a window set in the wall, lidded and handled tableware and clutter on a coffee table, a
+// cabinet and a bookcase's boards. Its relationships are reviewed by hand in tests/fixtures/studio.relationships.json.
+std::string writeStudioScene(const std::string& dir, const std::string& modelsDir) {
+  GltfBuilder b;
+  auto model = [&](const std::string& name) {
+    const std::string p = modelsDir + "/" + name + "/glTF/" + name + ".gltf";
+    if (!std::filesystem::exists(p)) throw std::runtime_error(p + ": no such model (the studio reads the Khronos sample models)");
+    return b.import(p, "studio_models/" + name);
+  };
+  const float W = 5.0f, D = 4.0f, H = 2.6f;
+  b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.6f, 0.5f, 0.38f})), {0, -0.02f, 0});
+  b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", {0.95f, 0.95f, 0.94f})), {0, H + 0.02f, 0});
+  const int wallMat = b.material("wall", {0.78f, 0.82f, 0.8f});
+  const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
+  b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
+  b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
+  b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
+  b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
+  const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
+  b.node(
+      "door_frame", "door frame",
+      b.boxes(
+          {{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}}, {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}},
+          frameMat),
+      {0.5f * W, 0, 1.0f});
+  b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.5f, 0.35f, 0.22f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
+  b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})),
+         {0.5f * W - 0.01f, 1.2f, 0.3f}, 0, json::array({{{"predicate", "turns on"}, {"object", "light"}}}));
+  b.node("light", "ceiling light", b.cylinder(0.22f, 0.08f, b.material("ceiling light", {1.0f, 0.97f, 0.85f})), {0.0f, H - 0.08f, 0.0f});
+  // The window (a real model, 4 cm deep) set 2 cm into the back wall; the rod's brackets reach the wall; the
+  // curtains hang from the rod on both sides of the window.
+  const auto window = model("GlassBrokenWindow");
+  b.place(window, {"WindowFrame", "WindowsGlass", "WindowClasp"}, "window", "window", {-0.9f, 1.1f, -0.5f * D});
+  b.node("curtain_rod", "curtain rod",
+         b.boxes(
+             {{{1.3f, 0.03f, 0.03f}, {0, 0, 0}}, {{0.02f, 0.03f, 0.07f}, {-0.6f, 0, -0.035f}}, {{0.02f, 0.03f, 0.07f}, {0.6f, 0, -0.035f}}},
+             b.material("curtain rod", {0.3f, 0.3f, 0.32f})),
+         {-0.9f, 1.8f, -0.5f * D + 0.07f});
+  const int curtainMat = b.material("curtain", {0.3f, 0.45f, 0.6f});
+  b.node("curtain1", "curtain", b.box({0.35f, 1.1f, 0.03f}, curtainMat, true), {-1.35f, 1.82f - 0.55f, -0.5f * D + 0.07f});
+  b.node("curtain2", "curtain", b.box({0.35f, 1.1f, 0.03f}, curtainMat, true), {-0.45f, 1.82f - 0.55f, -0.5f * D + 0.07f});
+  // The sofa with its back against the left wall; the coffee table in front of it on a rug; an armchair across.
+  b.place(model("GlamVelvetSofa"), {"GlamVelvetSofa_legs", "GlamVelvetSofa_fabric", "GlamVelvetSofa_feet"}, "sofa", "sofa",
+          {-0.5f * W + 0.628f, 0, 0}, 90);
+  table(b, "coffee_table", {-0.95f, 0, 0}, {0.7f, 1.2f}, 0.45f, b.material("coffee table", {0.45f, 0.3f, 0.2f}));
+  b.node("rug", "rug", b.box({1.3f, 0.01f, 1.8f}, b.material("rug", {0.75f, 0.68f, 0.52f})), {-0.8f, 0.005f, 0});
+  b.place(model("SheenChair"), {"SheenChair_fabric", "SheenChair_wood", "SheenChair_metal", "SheenChair_label"}, "armchair", "chair",
+          {0.15f, 0, 0}, -90);
+  b.place(model("LightsPunctualLamp"), {"#0", "#1", "#2"}, "floor_lamp", "lamp", {-2.0f, 0, 1.55f});
+  // On the coffee table: the covered dish's bowl with its olives (the cover's file pose is mid-animation: left
+  // out), a teapot with its lid, a cup with its handle on a saucer, an avocado.
+  const auto dish = model("IridescentDishWithOlives");
+  b.place(dish, {"glassDish", "goldLeaf"}, "dish", "dish", {-0.95f, 0.45f, -0.3f});
+  b.place(dish, {"olives"}, "olives", "olives", {-0.95f, 0.45f, -0.3f});
+  const int porcelain = b.material("porcelain", {0.93f, 0.93f, 0.96f}), red = b.material("teapot", {0.7f, 0.25f, 0.2f});
+  b.node("teapot", "teapot", b.cylinder(0.07f, 0.12f, red), {-1.1f, 0.45f, 0.3f});
+  b.node("teapot_lid", "lid", b.cylinder(0.05f, 0.02f, red), {-1.1f, 0.57f, 0.3f});
+  b.node("saucer", "saucer", b.cylinder(0.07f, 0.012f, porcelain), {-0.8f, 0.45f, 0.35f});
+  const int cupMat = b.material("cup", {0.95f, 0.85f, 0.6f});
+  b.node("cup", "cup", b.cylinder(0.04f, 0.07f, cupMat), {-0.8f, 0.462f, 0.35f});
+  b.node("cup_handle", "handle", b.box({0.02f, 0.045f, 0.012f}, cupMat), {-0.8f + 0.048f, 0.5f, 0.35f});
+  b.place(model("Avocado"), {"Avocado"}, "avocado", "avocado", {-0.75f, 0.45f, -0.03f});
+  // A cabinet against the back wall with a table lamp, a vase of flowers and a candle holder on it.
+  b.node("cabinet", "cabinet", b.box({1.4f, 0.8f, 0.45f}, b.material("cabinet", {0.8f, 0.75f, 0.65f})), {1.0f, 0.4f, -0.5f * D + 0.225f});
+  b.place(model("IridescenceLamp"), {"lamp", "lamp_transmission", "lamp_iridescence"}, "table_lamp", "lamp", {0.55f, 0.8f, -1.775f});
+  b.place(model("GlassVaseFlowers"), {"GlassAlpha", "Flowers1"}, "vase", "vase", {1.32f, 0.8f, -1.775f});
+  b.place(model("GlassHurricaneCandleHolder"), {"GlassHurricaneCandleHolder-opaque", "GlassHurricaneCandleHolder-glass"}, "candle_holder",
+          "candle holder", {1.1f, 0.8f, -1.8f});
+  // A bookcase of one mesh against the front wall (boards inside), books and a water bottle on its boards.
+  const int bookcaseMat = b.material("bookcase", {0.42f, 0.3f, 0.2f});
+  b.node("bookcase", "bookshelf",
+         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}},
+                  {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, -0.01f}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 1.2f, -0.01f}},
+                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, 0.155f}}},
+                 bookcaseMat),
+         {1.3f, 0, 0.5f * D - 0.16f});
+  const int bookMat = b.material("book", {0.55f, 0.2f, 0.25f});
+  b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.15f, 0.63f, 1.84f});
+  b.node("book2", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.42f, 0.63f, 1.84f});
+  b.place(model("WaterBottle"), {"WaterBottle"}, "bottle", "bottle", {1.3f, 1.21f + 0.13f, 1.84f});
+  b.place(model("MaterialsVariantsShoe"), {"Shoe"}, "shoe", "shoe", {1.9f, 0.001f, -0.3f}, 30);
+  b.node("picture", "picture", b.box({0.03f, 0.5f, 0.8f}, b.material("picture", {0.25f, 0.45f, 0.3f})), {-0.5f * W + 0.015f, 1.5f, 0});
+  const std::string path = dir + "/studio.gltf";
+  b.save(path);
+  return path;
+}
+
 }  // namespace
 
 std::vector<std::string> writeAuthoredScenes(const std::string& dir) {
   std::filesystem::create_directories(dir);
   return {writeLivingRoom(dir), writeKitchen(dir), writeOffice(dir), writeLounge(dir)};
+}
+
+std::string writeStudio(const std::string& dir, const std::string& modelsDir) {
+  std::filesystem::create_directories(dir);
+  return writeStudioScene(dir, modelsDir);
 }
 
 }  // namespace splatrel

@@ -56,7 +56,8 @@ usage:
   splatrel serve RUN [--port 8080] [--host 127.0.0.1]   the browser viewer: click an object, ask a relation
   splatrel report RUN -o report.html [--include DIR ...]   one self-contained page: metric tables, graphs, pictures
   splatrel export RUN --ply FILE | --splat FILE
-  splatrel make-scenes DIR               write the project's authored glTF scenes (assets/scenes)
+  splatrel make-scenes DIR [--studio MODELS_DIR]   write the project's authored glTF scenes (assets/scenes); with
+        --studio, only DIR/studio.gltf: a room furnished with the Khronos sample models in MODELS_DIR (../shared/data/gltf)
   splatrel scene SCENE.gltf -o DATASET [--views 100 --size 256x256 --rig auto|hemisphere|orbit|interior|gltf]
         [--noise default|none --seed S --min-visible F --miss-object P --paraphrase P --wrong P
          --split-mask P --merge-mask P --no-teacher]
@@ -502,8 +503,12 @@ int dispatch(const std::string& cmd, int argc, char** argv) {
   if (cmd == "export") return cmdExport(argc, argv);
   if (cmd == "scene") return cmdScene(argc, argv);
   if (cmd == "make-scenes") {
-    cli::Args a(argc, argv, 2, {}, {});
-    if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel make-scenes DIR");
+    cli::Args a(argc, argv, 2, {"--studio"}, {});
+    if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel make-scenes DIR [--studio MODELS_DIR]");
+    if (a.has("--studio")) {  // third-party models: the studio only, never into assets/ (tests and benches write it)
+      std::printf("wrote %s\n", writeStudio(a.positional()[0], a.str("--studio")).c_str());
+      return 0;
+    }
     for (const auto& p : writeAuthoredScenes(a.positional()[0])) std::printf("wrote %s\n", p.c_str());
     return 0;
   }

@@ -4,6 +4,7 @@
 #include <glm/gtc/quaternion.hpp>
 #include <glm/gtc/type_ptr.hpp>
 
+#include <algorithm>
 #include <cctype>
 #include <functional>
 #include <set>
@@ -174,6 +175,51 @@ std::vector<uint32_t> readIndices(const tinygltf::Model& m, int idx, const std::
 }  // namespace
 
 namespace {
+// A texture at half its size (2x2 box filter of the encoded values; an odd last row or column is dropped).
+void halve(SceneTexture& t) {
+  const int w = std::max(1, t.width / 2), h = std::max(1, t.height / 2);
+  std::vector<uint32_t> out(size_t(w) * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      uint32_t sum[4] = {0, 0, 0, 0};
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+          const uint32_t v = t.rgba8[size_t(std::min(2 * y + dy, t.height - 1)) * t.width + std::min(2 * x + dx, t.width - 1)];
+          for (int k = 0; k < 4; ++k) sum[k] += (v >> (8 * k)) & 0xFFu;
+        }
+      uint32_t v = 0;
+      for (int k = 0; k < 4; ++k) v |= ((sum[k] + 2) / 4) << (8 * k);
+      out[size_t(y) * w + x] = v;
+    }
+  t.width = w, t.height = h, t.rgba8 = std::move(out);
+}
+
+}  // namespace
+
+// The renderer holds every texel in one storage buffer: past the budget (fixed, so every device renders the same
+// bits) the largest textures are halved until the total fits; one warning says so.
+void limitSceneTexels(SceneMesh& scene, size_t budget) {
+  auto total = [&] {
+    size_t n = 0;
+    for (const auto& t : scene.textures) n += t.rgba8.size();
+    return n;
+  };
+  const size_t before = total();
+  int halvings = 0;
+  while (total() > budget) {
+    size_t largest = 0;
+    for (size_t i = 1; i < scene.textures.size(); ++i)
+      if (scene.textures[i].rgba8.size() > scene.textures[largest].rgba8.size()) largest = i;
+    halve(scene.textures[largest]);
+    ++halvings;
+  }
+  if (halvings)
+    scene.warnings.push_back("textures hold " + std::to_string(before) + " texels, over the renderer's " + std::to_string(budget) +
+                             ": the largest halved " + std::to_string(halvings) + " times (" + std::to_string(total()) + " texels)");
+}
+
+namespace {
+
 SceneMesh loadGltfSceneUnchecked(const std::string& path) {
   tinygltf::Model model;
   tinygltf::TinyGLTF loader;
@@ -188,9 +234,18 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
     if (!supported.count(e)) scene.warnings.push_back("extension " + e + " is not supported and is ignored");
   scene.nodeCount = model.nodes.size();
 
-  // Textures: base color only, decoded by tinygltf into RGBA8 (other channel layouts expanded).
+  // Textures: base color only (images no material uses that way, normal or roughness maps, are left out), decoded
+  // by tinygltf into RGBA8 (other channel layouts expanded).
+  std::vector<bool> baseColorImage(model.images.size(), false);
+  for (const auto& mat : model.materials) {
+    const int ti = mat.pbrMetallicRoughness.baseColorTexture.index;
+    if (ti >= 0 && ti < int(model.textures.size()) && model.textures[ti].source >= 0 &&
+        model.textures[ti].source < int(model.images.size()))
+      baseColorImage[size_t(model.textures[ti].source)] = true;
+  }
   std::vector<int> imageToTexture(model.images.size(), -1);
   for (size_t i = 0; i < model.images.size(); ++i) {
+    if (!baseColorImage[i]) continue;
     const auto& im = model.images[i];
     if (im.width <= 0 || im.height <= 0 || im.image.empty()) {
       scene.warnings.push_back("image " + std::to_string(i) + " (" + im.uri + ") could not be decoded; its materials use the factor only");
@@ -213,6 +268,7 @@ SceneMesh loadGltfSceneUnchecked(const std::string& path) {
     imageToTexture[i] = int(scene.textures.size());
     scene.textures.push_back(std::move(t));
   }
+  limitSceneTexels(scene);
   for (const auto& mat : model.materials) {
     SceneMaterial sm;
     const auto& f = mat.pbrMetallicRoughness.baseColorFactor;

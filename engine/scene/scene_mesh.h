@@ -35,6 +35,9 @@ struct SceneMaterial {
   int texture = -1;  // index into SceneMesh::textures
 };
 
+// Texels of all a scene's textures together: the loader halves the largest textures past it (64 MiB of RGBA8).
+constexpr size_t kSceneMaxTexels = size_t(16) << 20;
+
 struct SceneTexture {
   int width = 0, height = 0;
   std::vector<uint32_t> rgba8;  // packed R | G << 8 | B << 16 | A << 24
@@ -73,5 +76,9 @@ struct SurfacePoint {
 
 // Loads a .gltf or .glb file; unsupported extensions and features add one warning each (never an error).
 SceneMesh loadGltfScene(const std::string& path);
+
+// Halves the largest of the scene's textures (2x2 box filter) until all hold at most `budget` texels, with one
+// warning; the loader calls it with kSceneMaxTexels.
+void limitSceneTexels(SceneMesh& scene, size_t budget = kSceneMaxTexels);
 
 }  // namespace splatrel

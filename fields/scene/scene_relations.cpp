@@ -203,16 +203,16 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
   // surface is a floor, wall or ceiling, or a box A's footprint lies within (an apple sunk into its bowl stands in it).
   auto supportOf = [&](size_t i) {
     const Box& a = full[i];
-    const float sink = std::max(r.contact, r.sinkShare * a.size().y);
+    const float sink = std::max(r.contact, r.sinkShare * a.size().y), hover = std::max(r.contact, r.hoverShare * a.size().y);
     int best = 0;
     float bestTop = -1e30f;
     for (size_t j = 0; j < n; ++j) {
       if (i == j || ancestorOf(s.objects[i].id, s.objects[j].id) || ancestorOf(s.objects[j].id, s.objects[i].id)) continue;
       const Box& b = box[j];
       const float sunk = isStructural(j) || !within(a, b, r.contact) ? sink : r.contact;  // how far A may sit below
-      if (b.hi.y < a.lo.y - r.contact || b.lo.y > a.lo.y + sunk) continue;
+      if (b.hi.y < a.lo.y - hover || b.lo.y > a.lo.y + sunk) continue;
       if (overlap1(a.lo.x, a.hi.x, b.lo.x, b.hi.x) <= 0 || overlap1(a.lo.z, a.hi.z, b.lo.z, b.hi.z) <= 0) continue;
-      const Cover c = coverUnder(a, b, surf.up[j], a.lo.y - r.contact, a.lo.y + sunk);
+      const Cover c = coverUnder(a, b, surf.up[j], a.lo.y - hover, a.lo.y + sunk);
       if (c.share < r.footprintOverlap) continue;
       if (c.top > bestTop) {
         bestTop = c.top;
@@ -235,8 +235,9 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       const Box& b = full[j];
       const bool lid = sup == s.objects[j].id && within(a, b, r.contact) && footprintArea(a) >= r.lidShare * footprintArea(b) &&
                        a.size().y <= 0.5f * b.size().y;
+      // (A curtain rod beside a floor lamp's box is no handle: a handle is small against its object's extent too.)
       const bool handle = !sup && gap(a, b) <= r.contact && !within(a, b, r.contact) && a.volume() <= r.partShare * b.volume() &&
-                          a.lo.y >= b.lo.y - r.contact && a.hi.y <= b.hi.y + r.contact;
+                          a.lo.y >= b.lo.y - r.contact && a.hi.y <= b.hi.y + r.contact && largest(a) <= 0.5f * glm::length(b.size());
       if (lid || handle) parent[i] = s.objects[j].id;
     }
   }
@@ -250,12 +251,14 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
   };
   for (size_t i = 0; i < n; ++i)
     if (parent[i]) add(s.objects[i].id, parent[i], "part of");
-  // Floors, walls and ceilings: a wall is attached to the floor and the ceiling it meets.
+  // Floors, walls and ceilings: what is held is attached to what holds it: a wall to the floor it meets, the ceiling
+  // to the walls it meets.
   for (size_t i = 0; i < n; ++i)
     for (size_t j = 0; j < n; ++j)
-      if (s.objects[i].className == "wall" && (s.objects[j].className == "floor" || s.objects[j].className == "ceiling") &&
-          gap(box[i], box[j]) <= r.contact)
-        add(s.objects[i].id, s.objects[j].id, "attached to");
+      if (s.objects[i].className == "wall" && gap(box[i], box[j]) <= r.contact) {
+        if (s.objects[j].className == "floor") add(s.objects[i].id, s.objects[j].id, "attached to");
+        if (s.objects[j].className == "ceiling") add(s.objects[j].id, s.objects[i].id, "attached to");
+      }
   std::vector<int> support(n, 0), surfaceSupport(n, 0);
   for (size_t i = 0; i < n; ++i)
     if (!parent[i] && !isStructural(i)) surfaceSupport[i] = supportOf(i);
@@ -281,15 +284,11 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       // compartment).
       const bool around = box[si].hi.y > a.lo.y + r.contact && within(a, box[si], r.contact);
       const bool roofed = around && coverUnder(a, box[si], surf.all[si], a.lo.y + r.contact, 1e30f).share >= 0.5f;
-      if (builtIn && isStructural(si)) add(A.id, sup, "attached to");
-      else if (around && !roofed && !surf.all[si].empty()) add(A.id, sup, "standing in");
+      // A door frame set in a wall stands on the floor: its weight rests there (support wins over attachment).
+      if (around && !roofed && !surf.all[si].empty()) add(A.id, sup, "standing in");
       else {
         const float flat = a.size().y / std::max(a.size().x, a.size().z);
         add(A.id, sup, flat < r.flatRatio ? "lying on" : "standing on");
-      }
-      if (!builtIn && full[si].volume() >= r.sizeRatio * a.volume()) {
-        add(sup, A.id, "bigger than");
-        add(A.id, sup, "smaller than");
       }
       continue;
     }
@@ -363,21 +362,66 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       if ((s.objects[i].mesh >= 0 && s.objects[i].mesh == s.objects[j].mesh) || sig[i].same(sig[j]))
         out.insert({s.objects[i].id, s.objects[j].id, "same as"});
     }
-  // Close by, higher / lower than: nearby movable objects without a contact or hierarchy relation.
+  // Close by: nearby movable objects without a contact or hierarchy relation (gap under half the mean of their
+  // largest sides, within [closeByMin, closeBy]), each among the other's closeByNeighbours nearest: a sofa is close
+  // by the coffee table, the rug and the lamp beside it, not by each dish on the table.
+  auto movable = [&](size_t i) { return !parent[i] && !isStructural(i); };
+  std::vector<std::vector<std::pair<float, size_t>>> candidates(n);
   for (size_t i = 0; i < n; ++i)
     for (size_t j = 0; j < n; ++j) {
-      const SceneObject &A = s.objects[i], &B = s.objects[j];
-      if (i == j || structural(A.className) || structural(B.className) || related.count({A.id, B.id})) continue;
-      if (parent[i] || parent[j]) continue;
-      // Near for the objects' sizes: half the mean of their largest sides, within [closeByMin, closeBy].
+      if (i == j || !movable(i) || !movable(j) || related.count({s.objects[i].id, s.objects[j].id})) continue;
       const float t = std::clamp(r.closeByShare * 0.5f * (largest(full[i]) + largest(full[j])), r.closeByMin, r.closeBy);
-      if (gap(full[i], full[j]) >= t) continue;
-      out.insert({A.id, B.id, "close by"});
-      if (full[i].lo.y >= full[j].hi.y - r.contact) {
-        out.insert({A.id, B.id, "higher than"});
-        out.insert({B.id, A.id, "lower than"});
-      }
+      const float g = gap(full[i], full[j]);
+      if (g < t) candidates[i].push_back({g, j});
     }
+  auto nearest = [&](size_t i, size_t j) {
+    auto c = candidates[i];
+    std::sort(c.begin(), c.end());
+    for (size_t k = 0; k < c.size() && k < size_t(r.closeByNeighbours); ++k)
+      if (c[k].second == j) return true;
+    return false;
+  };
+  std::set<std::pair<size_t, size_t>> near;
+  for (size_t i = 0; i < n; ++i)
+    for (const auto& [g, j] : candidates[i])
+      if (nearest(i, j) && nearest(j, i)) {
+        out.insert({s.objects[i].id, s.objects[j].id, "close by"});
+        near.insert({i, j});
+      }
+  // Comparatives between neighbours, as 3DSSG relates them: an object and its supporter (bigger / smaller), close-by
+  // pairs and objects of one class (also higher / lower: two cups on different boards). Bigger by the apparent size
+  // (the geometric mean of the two largest sides: a curtain is not smaller than a cabinet for its thinness). Never
+  // floors, walls, ceilings or floor coverings (a rug lies under what it would be compared with).
+  auto covering = [&](size_t i) {
+    return support[i] && isStructural(size_t(support[i] - 1)) &&
+           full[i].size().y < r.flatRatio * std::max(full[i].size().x, full[i].size().z);
+  };
+  auto comparable = [&](size_t i) { return movable(i) && !covering(i); };
+  auto apparent = [&](size_t i) {
+    glm::vec3 d = full[i].size();
+    std::array<float, 3> v = {d.x, d.y, d.z};
+    std::sort(v.begin(), v.end());
+    return std::sqrt(v[1] * v[2]);
+  };
+  auto compare = [&](size_t i, size_t j, bool heights) {
+    if (apparent(i) >= r.biggerRatio * apparent(j)) {
+      out.insert({s.objects[i].id, s.objects[j].id, "bigger than"});
+      out.insert({s.objects[j].id, s.objects[i].id, "smaller than"});
+    }
+    if (heights && full[i].lo.y >= full[j].hi.y - r.contact) {
+      out.insert({s.objects[i].id, s.objects[j].id, "higher than"});
+      out.insert({s.objects[j].id, s.objects[i].id, "lower than"});
+    }
+  };
+  for (size_t i = 0; i < n; ++i) {
+    if (!comparable(i)) continue;
+    const size_t si = support[i] ? size_t(rootOf(support[i]) - 1) : n;
+    if (si < n && comparable(si)) compare(si, i, false), compare(i, si, false);
+    for (size_t j = 0; j < n; ++j) {
+      if (i == j || !comparable(j) || j == si || (support[j] && size_t(rootOf(support[j]) - 1) == i)) continue;
+      if (near.count({i, j}) || s.objects[i].className == s.objects[j].className) compare(i, j, true);
+    }
+  }
   // Authored relationships (affordances geometry cannot see): extras.relationships [{predicate, object: name}].
   std::map<std::string, int> byName;
   for (const auto& o : s.objects) byName[o.name] = o.id;

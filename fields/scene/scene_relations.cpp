@@ -5,6 +5,8 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <string>
+#include <tuple>
 
 namespace splatrel {
 
@@ -166,42 +168,60 @@ bool within(const Box& a, const Box& b, float tol) {  // a's footprint inside b'
 }
 }  // namespace
 
-std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r) {
-  const size_t n = s.objects.size();
-  const Surfaces surf = surfaces(s);
-  std::vector<Box> box(n);
-  for (size_t i = 0; i < n; ++i) box[i] = {s.objects[i].bboxMin, s.objects[i].bboxMax};
-  // Parents: the node hierarchy, then parts an exporter wrote as nodes of their own (lids, handles; found below).
-  std::vector<int> parent(n);
-  for (size_t i = 0; i < n; ++i) parent[i] = s.objects[i].parent;
-  std::vector<Box> full;
-  auto ancestorOf = [&](int a, int d) {  // is object a an ancestor of object d (ids)?
-    for (int p = parent[d - 1]; p; p = parent[p - 1])
+namespace {
+// One derivation: the scene's boxes, parts and supports, and the relations found so far; each rule family is a step.
+struct Derivation {
+  const SceneMesh& s;
+  const RelationRules& r;
+  const size_t n;
+  const Surfaces surf;
+  std::vector<Box> box, full;  // own box; with the parts
+  std::vector<int> parent;     // the node hierarchy, then parts an exporter wrote as nodes of their own
+  std::vector<int> support, surfaceSupport;
+  std::set<std::tuple<int, int, std::string>> out;
+  std::set<std::pair<int, int>> related;     // pairs already in a contact/hierarchy relation (both orders)
+  std::set<std::pair<size_t, size_t>> near;  // close-by pairs (indices)
+
+  Derivation(const SceneMesh& scene, const RelationRules& rules)
+      : s(scene), r(rules), n(scene.objects.size()), surf(surfaces(scene)), box(n), parent(n), support(n, 0), surfaceSupport(n, 0) {
+    for (size_t i = 0; i < n; ++i) box[i] = {s.objects[i].bboxMin, s.objects[i].bboxMax}, parent[i] = s.objects[i].parent;
+    extents();
+  }
+  bool ancestorOf(int a, int d) const {  // is object a an ancestor of object d (ids)?
+    for (int p = parent[size_t(d - 1)]; p; p = parent[size_t(p - 1)])
       if (p == a) return true;
     return false;
-  };
-  auto rootOf = [&](int id) {
-    while (parent[id - 1]) id = parent[id - 1];
+  }
+  int rootOf(int id) const {
+    while (parent[size_t(id - 1)]) id = parent[size_t(id - 1)];
     return id;
-  };
-  auto extents = [&] {
+  }
+  void extents() {  // each object's extent with its parts
     full = box;
-    for (size_t i = 0; i < n; ++i)  // extent of an object with its parts
-      for (int p = parent[i]; p; p = parent[p - 1]) {
-        full[p - 1].lo = glm::min(full[p - 1].lo, box[i].lo);
-        full[p - 1].hi = glm::max(full[p - 1].hi, box[i].hi);
+    for (size_t i = 0; i < n; ++i)
+      for (int p = parent[i]; p; p = parent[size_t(p - 1)]) {
+        full[size_t(p - 1)].lo = glm::min(full[size_t(p - 1)].lo, box[i].lo);
+        full[size_t(p - 1)].hi = glm::max(full[size_t(p - 1)].hi, box[i].hi);
       }
-  };
-  auto hasParts = [&](size_t i) {
+  }
+  bool hasParts(size_t i) const {
     for (size_t j = 0; j < n; ++j)
       if (parent[j] == s.objects[i].id) return true;
     return false;
-  };
-  auto isStructural = [&](size_t i) { return structural(s.objects[i].className); };
+  }
+  bool isStructural(size_t i) const { return structural(s.objects[i].className); }
+  bool movable(size_t i) const { return !parent[i] && !isStructural(i); }
+  void add(int a, int b, const std::string& p) {
+    out.insert({a, b, p});
+    related.insert({a, b});
+    related.insert({b, a});
+  }
+
   // The support of root A (index i): the highest surface near its bottom under at least half its footprint; near =
-  // within `contact` above it, or below it by up to a quarter of A's height (models sunk into the floor) when the
-  // surface is a floor, wall or ceiling, or a box A's footprint lies within (an apple sunk into its bowl stands in it).
-  auto supportOf = [&](size_t i) {
+  // within `contact` (or 1% of A's height: an export's float) above it, or below it by up to a quarter of A's height
+  // (models sunk into the floor) when the surface is a floor, wall or ceiling, or a box A's footprint lies within (an
+  // apple sunk into its bowl stands in it).
+  int supportOf(size_t i) const {
     const Box& a = full[i];
     const float sink = std::max(r.contact, r.sinkShare * a.size().y), hover = std::max(r.contact, r.hoverShare * a.size().y);
     int best = 0;
@@ -220,91 +240,92 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       }
     }
     return best;
-  };
-  extents();
+  }
+
   // Parts written as top-level nodes: a lid rests on its container and covers most of its top (footprint at least 40%
   // of the container's, within it, at most half its height); a handle hangs on the side of a much bigger object
-  // (at most 15% of its volume, touching or in it, sticking out of its footprint, within its height) with nothing
-  // under it.
-  for (size_t i = 0; i < n; ++i) {
-    if (parent[i] || hasParts(i) || isStructural(i)) continue;
-    const Box& a = box[i];
-    const int sup = supportOf(i);
-    for (size_t j = 0; j < n && !parent[i]; ++j) {
-      if (i == j || parent[j] || isStructural(j) || full[j].volume() <= a.volume()) continue;
-      const Box& b = full[j];
-      const bool lid = sup == s.objects[j].id && within(a, b, r.contact) && footprintArea(a) >= r.lidShare * footprintArea(b) &&
-                       a.size().y <= 0.5f * b.size().y;
-      // (A curtain rod beside a floor lamp's box is no handle: a handle is small against its object's extent too.)
-      const bool handle = !sup && gap(a, b) <= r.contact && !within(a, b, r.contact) && a.volume() <= r.partShare * b.volume() &&
-                          a.lo.y >= b.lo.y - r.contact && a.hi.y <= b.hi.y + r.contact && largest(a) <= 0.5f * glm::length(b.size());
-      if (lid || handle) parent[i] = s.objects[j].id;
+  // (at most 15% of its volume and half its extent, touching or in it, sticking out of its footprint, within its
+  // height) with nothing under it (a curtain rod beside a floor lamp's box is no handle).
+  void parts() {
+    for (size_t i = 0; i < n; ++i) {
+      if (parent[i] || hasParts(i) || isStructural(i)) continue;
+      const Box& a = box[i];
+      const int sup = supportOf(i);
+      for (size_t j = 0; j < n && !parent[i]; ++j) {
+        if (i == j || parent[j] || isStructural(j) || full[j].volume() <= a.volume()) continue;
+        const Box& b = full[j];
+        const bool lid = sup == s.objects[j].id && within(a, b, r.contact) && footprintArea(a) >= r.lidShare * footprintArea(b) &&
+                         a.size().y <= 0.5f * b.size().y;
+        const bool handle = !sup && gap(a, b) <= r.contact && !within(a, b, r.contact) && a.volume() <= r.partShare * b.volume() &&
+                            a.lo.y >= b.lo.y - r.contact && a.hi.y <= b.hi.y + r.contact && largest(a) <= 0.5f * glm::length(b.size());
+        if (lid || handle) parent[i] = s.objects[j].id;
+      }
     }
+    extents();
+    for (size_t i = 0; i < n; ++i)
+      if (parent[i]) add(s.objects[i].id, parent[i], "part of");
   }
-  extents();
-  std::set<std::tuple<int, int, std::string>> out;
-  std::set<std::pair<int, int>> related;  // pairs already in a contact/hierarchy relation
-  auto add = [&](int a, int b, const std::string& p) {
-    out.insert({a, b, p});
-    related.insert({a, b});
-    related.insert({b, a});
-  };
-  for (size_t i = 0; i < n; ++i)
-    if (parent[i]) add(s.objects[i].id, parent[i], "part of");
+
   // Floors, walls and ceilings: what is held is attached to what holds it: a wall to the floor it meets, the ceiling
   // to the walls it meets.
-  for (size_t i = 0; i < n; ++i)
-    for (size_t j = 0; j < n; ++j)
-      if (s.objects[i].className == "wall" && gap(box[i], box[j]) <= r.contact) {
-        if (s.objects[j].className == "floor") add(s.objects[i].id, s.objects[j].id, "attached to");
-        if (s.objects[j].className == "ceiling") add(s.objects[j].id, s.objects[i].id, "attached to");
-      }
-  std::vector<int> support(n, 0), surfaceSupport(n, 0);
-  for (size_t i = 0; i < n; ++i)
-    if (!parent[i] && !isStructural(i)) surfaceSupport[i] = supportOf(i);
-  auto restsOn = [&](size_t j, int a) { return surfaceSupport[j] && rootOf(surfaceSupport[j]) == a; };  // j on a or its parts
+  void structure() {
+    for (size_t i = 0; i < n; ++i)
+      for (size_t j = 0; j < n; ++j)
+        if (s.objects[i].className == "wall" && gap(box[i], box[j]) <= r.contact) {
+          if (s.objects[j].className == "floor") add(s.objects[i].id, s.objects[j].id, "attached to");
+          if (s.objects[j].className == "ceiling") add(s.objects[j].id, s.objects[i].id, "attached to");
+        }
+  }
+
   // Support and contact are relations of whole objects (roots, with their parts); parts only hold things up.
-  for (size_t i = 0; i < n; ++i) {
+  void contacts() {
+    for (size_t i = 0; i < n; ++i)
+      if (movable(i)) surfaceSupport[i] = supportOf(i);
+    for (size_t i = 0; i < n; ++i) {
+      if (!movable(i)) continue;
+      const SceneObject& A = s.objects[i];
+      const Box& a = full[i];
+      // Set into a floor, wall or ceiling other than the support (door frames and windows in walls): attached to it;
+      // a door frame still stands on the floor (support wins over attachment).
+      bool builtIn = false;
+      const int sup = surfaceSupport[i];
+      for (size_t j = 0; j < n; ++j)
+        if (isStructural(j) && s.objects[j].id != sup && overlapDepth(a, box[j]) > r.contact) {
+          add(A.id, s.objects[j].id, "attached to");
+          builtIn = true;
+        }
+      if (sup) {
+        support[i] = sup;
+        const size_t si = size_t(sup - 1);
+        // Standing in: the supporter's box rises around the bottom and nothing of it lies above (a bowl, not a
+        // bookcase's compartment).
+        const bool around = box[si].hi.y > a.lo.y + r.contact && within(a, box[si], r.contact);
+        const bool roofed = around && coverUnder(a, box[si], surf.all[si], a.lo.y + r.contact, 1e30f).share >= 0.5f;
+        if (around && !roofed && !surf.all[si].empty()) add(A.id, sup, "standing in");
+        else add(A.id, sup, a.size().y / std::max(a.size().x, a.size().z) < r.flatRatio ? "lying on" : "standing on");
+        continue;
+      }
+      if (builtIn) continue;
+      // Standing in: no support, but the bottom is inside another object's box, the footprint within it and the
+      // object's own bottom under it (fruit sunk into a bowl; not a door in the opening of its frame).
+      for (size_t j = 0; j < n && !support[i]; ++j) {
+        const Box& b = box[j];
+        if (i == j || isStructural(j) || ancestorOf(A.id, s.objects[j].id)) continue;
+        if (within(a, b, r.contact) && a.lo.y >= b.lo.y - r.contact && a.lo.y < b.hi.y - r.contact &&
+            (surf.all[j].empty() || coverUnder(a, b, surf.all[j], -1e30f, a.lo.y + r.contact).share >= 0.5f)) {
+          add(A.id, s.objects[j].id, "standing in");
+          support[i] = s.objects[j].id;
+        }
+      }
+      if (!support[i]) unsupported(i);
+    }
+  }
+
+  // An object without support: in another object, under one, or against a side.
+  void unsupported(size_t i) {
     const SceneObject& A = s.objects[i];
-    if (parent[i] || isStructural(i)) continue;
     const Box& a = full[i];
-    // Set into a floor, wall or ceiling other than the support (door frames and windows in walls): attached to it,
-    // and to the floor it stands on.
-    bool builtIn = false;
-    const int sup = surfaceSupport[i];
-    for (size_t j = 0; j < n; ++j)
-      if (isStructural(j) && s.objects[j].id != sup && overlapDepth(a, box[j]) > r.contact) {
-        add(A.id, s.objects[j].id, "attached to");
-        builtIn = true;
-      }
-    if (sup) {
-      support[i] = sup;
-      const size_t si = size_t(sup - 1);
-      // Standing in: the supporter's box rises around the bottom and nothing of it lies above (a bowl, not a bookcase's
-      // compartment).
-      const bool around = box[si].hi.y > a.lo.y + r.contact && within(a, box[si], r.contact);
-      const bool roofed = around && coverUnder(a, box[si], surf.all[si], a.lo.y + r.contact, 1e30f).share >= 0.5f;
-      // A door frame set in a wall stands on the floor: its weight rests there (support wins over attachment).
-      if (around && !roofed && !surf.all[si].empty()) add(A.id, sup, "standing in");
-      else {
-        const float flat = a.size().y / std::max(a.size().x, a.size().z);
-        add(A.id, sup, flat < r.flatRatio ? "lying on" : "standing on");
-      }
-      continue;
-    }
-    if (builtIn) continue;
-    // Standing in: no support, but the bottom is inside another object's box, the footprint within it and the
-    // object's own bottom under it (fruit sunk into a bowl; not a door in the opening of its frame).
-    for (size_t j = 0; j < n && !support[i]; ++j) {
-      const Box& b = box[j];
-      if (i == j || isStructural(j) || ancestorOf(A.id, s.objects[j].id)) continue;
-      if (within(a, b, r.contact) && a.lo.y >= b.lo.y - r.contact && a.lo.y < b.hi.y - r.contact &&
-          (surf.all[j].empty() || coverUnder(a, b, surf.all[j], -1e30f, a.lo.y + r.contact).share >= 0.5f)) {
-        add(A.id, s.objects[j].id, "standing in");
-        support[i] = s.objects[j].id;
-      }
-    }
-    if (support[i]) continue;
+    auto restsOn = [&](size_t j, int o) { return surfaceSupport[j] && rootOf(surfaceSupport[j]) == o; };  // j on o or its parts
     for (size_t j = 0; j < n; ++j) {
       if (i == j || ancestorOf(A.id, s.objects[j].id) || ancestorOf(s.objects[j].id, A.id) || restsOn(j, A.id)) continue;
       const Box& b = box[j];
@@ -334,107 +355,132 @@ std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r
       add(A.id, s.objects[j].id, a.size().y >= r.hangingMinHeight ? "hanging on" : "attached to");
     }
   }
+
   // Inside: contained in a container's full extent (it has parts), not one of its parts, and not standing on one
   // of its parts (shelf boards hold things on, not in).
-  for (size_t i = 0; i < n; ++i)
-    for (size_t j = 0; j < n; ++j) {
-      if (i == j || parent[i] || isStructural(j) || parent[j]) continue;
-      if (support[i] && ancestorOf(s.objects[j].id, support[i])) continue;
-      const Box& a = full[i];
-      const Box& b = full[j];
-      bool contained = glm::all(glm::greaterThanEqual(a.lo, b.lo - r.contact)) && glm::all(glm::lessThanEqual(a.hi, b.hi + r.contact));
-      if (contained && b.volume() > r.sizeRatio * a.volume() && full[j].volume() > box[j].volume() * 1.5f)
-        add(s.objects[i].id, s.objects[j].id, "inside");
-    }
-  // Objects on one support chain (a cup on a saucer on a table; a book on a shelf's board) are related: no "close by".
-  for (size_t i = 0; i < n; ++i) {
-    std::set<int> seen;
-    for (int p = support[i]; p && seen.insert(p).second; p = support[size_t(rootOf(p) - 1)]) {
-      related.insert({s.objects[i].id, rootOf(p)});
-      related.insert({rootOf(p), s.objects[i].id});
+  void inside() {
+    for (size_t i = 0; i < n; ++i)
+      for (size_t j = 0; j < n; ++j) {
+        if (i == j || parent[i] || isStructural(j) || parent[j]) continue;
+        if (support[i] && ancestorOf(s.objects[j].id, support[i])) continue;
+        const Box& a = full[i];
+        const Box& b = full[j];
+        bool contained = glm::all(glm::greaterThanEqual(a.lo, b.lo - r.contact)) && glm::all(glm::lessThanEqual(a.hi, b.hi + r.contact));
+        if (contained && b.volume() > r.sizeRatio * a.volume() && full[j].volume() > box[j].volume() * 1.5f)
+          add(s.objects[i].id, s.objects[j].id, "inside");
+      }
+    // Objects on one support chain (a cup on a saucer on a table; a book on a shelf's board) are related: no "close by".
+    for (size_t i = 0; i < n; ++i) {
+      std::set<int> seen;
+      for (int p = support[i]; p && seen.insert(p).second; p = support[size_t(rootOf(p) - 1)]) {
+        related.insert({s.objects[i].id, rootOf(p)});
+        related.insert({rootOf(p), s.objects[i].id});
+      }
     }
   }
+
   // Same as: objects of the same class with the same mesh, or the same geometry up to a rigid motion.
-  const std::vector<GeometrySignature> sig = signatures(s);
-  for (size_t i = 0; i < n; ++i)
-    for (size_t j = 0; j < n; ++j) {
-      if (i == j || s.objects[i].className != s.objects[j].className) continue;
-      if ((s.objects[i].mesh >= 0 && s.objects[i].mesh == s.objects[j].mesh) || sig[i].same(sig[j]))
-        out.insert({s.objects[i].id, s.objects[j].id, "same as"});
-    }
+  void sameAs() {
+    const std::vector<GeometrySignature> sig = signatures(s);
+    for (size_t i = 0; i < n; ++i)
+      for (size_t j = 0; j < n; ++j) {
+        if (i == j || s.objects[i].className != s.objects[j].className) continue;
+        if ((s.objects[i].mesh >= 0 && s.objects[i].mesh == s.objects[j].mesh) || sig[i].same(sig[j]))
+          out.insert({s.objects[i].id, s.objects[j].id, "same as"});
+      }
+  }
+
   // Close by: nearby movable objects without a contact or hierarchy relation (gap under half the mean of their
   // largest sides, within [closeByMin, closeBy]), each among the other's closeByNeighbours nearest: a sofa is close
   // by the coffee table, the rug and the lamp beside it, not by each dish on the table.
-  auto movable = [&](size_t i) { return !parent[i] && !isStructural(i); };
-  std::vector<std::vector<std::pair<float, size_t>>> candidates(n);
-  for (size_t i = 0; i < n; ++i)
-    for (size_t j = 0; j < n; ++j) {
-      if (i == j || !movable(i) || !movable(j) || related.count({s.objects[i].id, s.objects[j].id})) continue;
-      const float t = std::clamp(r.closeByShare * 0.5f * (largest(full[i]) + largest(full[j])), r.closeByMin, r.closeBy);
-      const float g = gap(full[i], full[j]);
-      if (g < t) candidates[i].push_back({g, j});
-    }
-  auto nearest = [&](size_t i, size_t j) {
-    auto c = candidates[i];
-    std::sort(c.begin(), c.end());
-    for (size_t k = 0; k < c.size() && k < size_t(r.closeByNeighbours); ++k)
-      if (c[k].second == j) return true;
-    return false;
-  };
-  std::set<std::pair<size_t, size_t>> near;
-  for (size_t i = 0; i < n; ++i)
-    for (const auto& [g, j] : candidates[i])
-      if (nearest(i, j) && nearest(j, i)) {
-        out.insert({s.objects[i].id, s.objects[j].id, "close by"});
-        near.insert({i, j});
+  void closeBy() {
+    std::vector<std::vector<std::pair<float, size_t>>> candidates(n);
+    for (size_t i = 0; i < n; ++i)
+      for (size_t j = 0; j < n; ++j) {
+        if (i == j || !movable(i) || !movable(j) || related.count({s.objects[i].id, s.objects[j].id})) continue;
+        const float t = std::clamp(r.closeByShare * 0.5f * (largest(full[i]) + largest(full[j])), r.closeByMin, r.closeBy);
+        const float g = gap(full[i], full[j]);
+        if (g < t) candidates[i].push_back({g, j});
       }
+    for (auto& c : candidates) std::sort(c.begin(), c.end());
+    auto nearest = [&](size_t i, size_t j) {
+      for (size_t k = 0; k < candidates[i].size() && k < size_t(r.closeByNeighbours); ++k)
+        if (candidates[i][k].second == j) return true;
+      return false;
+    };
+    for (size_t i = 0; i < n; ++i)
+      for (const auto& [g, j] : candidates[i])
+        if (nearest(i, j) && nearest(j, i)) {
+          out.insert({s.objects[i].id, s.objects[j].id, "close by"});
+          near.insert({i, j});
+        }
+  }
+
   // Comparatives between neighbours, as 3DSSG relates them: an object and its supporter (bigger / smaller), close-by
   // pairs and objects of one class (also higher / lower: two cups on different boards). Bigger by the apparent size
   // (the geometric mean of the two largest sides: a curtain is not smaller than a cabinet for its thinness). Never
   // floors, walls, ceilings or floor coverings (a rug lies under what it would be compared with).
-  auto covering = [&](size_t i) {
-    return support[i] && isStructural(size_t(support[i] - 1)) &&
-           full[i].size().y < r.flatRatio * std::max(full[i].size().x, full[i].size().z);
-  };
-  auto comparable = [&](size_t i) { return movable(i) && !covering(i); };
-  auto apparent = [&](size_t i) {
-    glm::vec3 d = full[i].size();
-    std::array<float, 3> v = {d.x, d.y, d.z};
-    std::sort(v.begin(), v.end());
-    return std::sqrt(v[1] * v[2]);
-  };
-  auto compare = [&](size_t i, size_t j, bool heights) {
-    if (apparent(i) >= r.biggerRatio * apparent(j)) {
-      out.insert({s.objects[i].id, s.objects[j].id, "bigger than"});
-      out.insert({s.objects[j].id, s.objects[i].id, "smaller than"});
-    }
-    if (heights && full[i].lo.y >= full[j].hi.y - r.contact) {
-      out.insert({s.objects[i].id, s.objects[j].id, "higher than"});
-      out.insert({s.objects[j].id, s.objects[i].id, "lower than"});
-    }
-  };
-  for (size_t i = 0; i < n; ++i) {
-    if (!comparable(i)) continue;
-    const size_t si = support[i] ? size_t(rootOf(support[i]) - 1) : n;
-    if (si < n && comparable(si)) compare(si, i, false), compare(i, si, false);
-    for (size_t j = 0; j < n; ++j) {
-      if (i == j || !comparable(j) || j == si || (support[j] && size_t(rootOf(support[j]) - 1) == i)) continue;
-      if (near.count({i, j}) || s.objects[i].className == s.objects[j].className) compare(i, j, true);
+  void comparatives() {
+    auto covering = [&](size_t i) {
+      return support[i] && isStructural(size_t(support[i] - 1)) &&
+             full[i].size().y < r.flatRatio * std::max(full[i].size().x, full[i].size().z);
+    };
+    auto comparable = [&](size_t i) { return movable(i) && !covering(i); };
+    auto apparent = [&](size_t i) {
+      glm::vec3 d = full[i].size();
+      std::array<float, 3> v = {d.x, d.y, d.z};
+      std::sort(v.begin(), v.end());
+      return std::sqrt(v[1] * v[2]);
+    };
+    auto compare = [&](size_t i, size_t j, bool heights) {
+      if (apparent(i) >= r.biggerRatio * apparent(j)) {
+        out.insert({s.objects[i].id, s.objects[j].id, "bigger than"});
+        out.insert({s.objects[j].id, s.objects[i].id, "smaller than"});
+      }
+      if (heights && full[i].lo.y >= full[j].hi.y - r.contact) {
+        out.insert({s.objects[i].id, s.objects[j].id, "higher than"});
+        out.insert({s.objects[j].id, s.objects[i].id, "lower than"});
+      }
+    };
+    for (size_t i = 0; i < n; ++i) {
+      if (!comparable(i)) continue;
+      const size_t si = support[i] ? size_t(rootOf(support[i]) - 1) : n;
+      if (si < n && comparable(si)) compare(si, i, false), compare(i, si, false);
+      for (size_t j = 0; j < n; ++j) {
+        if (i == j || !comparable(j) || j == si || (support[j] && size_t(rootOf(support[j]) - 1) == i)) continue;
+        if (near.count({i, j}) || s.objects[i].className == s.objects[j].className) compare(i, j, true);
+      }
     }
   }
+
   // Authored relationships (affordances geometry cannot see): extras.relationships [{predicate, object: name}].
-  std::map<std::string, int> byName;
-  for (const auto& o : s.objects) byName[o.name] = o.id;
-  for (const auto& o : s.objects) {
-    if (!o.extras.is_object() || !o.extras.contains("relationships")) continue;
-    for (const auto& e : o.extras["relationships"]) {
-      if (!e.is_object() || !e.contains("predicate") || !e.contains("object")) continue;
-      auto it = byName.find(e["object"].get<std::string>());
-      if (it != byName.end()) out.insert({o.id, it->second, e["predicate"].get<std::string>()});
+  void authored() {
+    std::map<std::string, int> byName;
+    for (const auto& o : s.objects) byName[o.name] = o.id;
+    for (const auto& o : s.objects) {
+      if (!o.extras.is_object() || !o.extras.contains("relationships")) continue;
+      for (const auto& e : o.extras["relationships"]) {
+        if (!e.is_object() || !e.contains("predicate") || !e.contains("object")) continue;
+        auto it = byName.find(e["object"].get<std::string>());
+        if (it != byName.end()) out.insert({o.id, it->second, e["predicate"].get<std::string>()});
+      }
     }
   }
+};
+}  // namespace
+
+std::vector<Relation> deriveRelations(const SceneMesh& s, const RelationRules& r) {
+  Derivation d(s, r);
+  d.parts();
+  d.structure();
+  d.contacts();
+  d.inside();
+  d.sameAs();
+  d.closeBy();
+  d.comparatives();
+  d.authored();
   std::vector<Relation> rel;
-  for (const auto& [a, b, p] : out) rel.push_back({a, b, p});
+  for (const auto& [a, b, p] : d.out) rel.push_back({a, b, p});
   return rel;
 }
 

@@ -22,11 +22,7 @@ SCENES="${SCENES:-living_room kitchen office lounge}"
 STEPS5000="${STEPS5000:-living_room}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
-timed() {  # timed LOG COMMAND...: runs it, keeps its output in LOG, writes "seconds peak-KB" to LOG.time
-  local log=$1; shift
-  if [ -x /usr/bin/time ]; then /usr/bin/time -f "%e %M" -o "$log.time" "$@" > "$log" 2>&1
-  else local t0=$SECONDS; "$@" > "$log" 2>&1; echo "$((SECONDS - t0)) 0" > "$log.time"; fi
-}
+source tools/bench_common.sh  # timed
 
 scene_base() {  # scene_base OUT SCENE: the dataset, the teacher's store and the color-only fit, once
   local dir="$1/$2"

@@ -35,11 +35,7 @@ header() {
   printf "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
 }
 
-timed() {  # timed LOG COMMAND...: runs it, keeps its output in LOG, appends "seconds peak-KB" to LOG.time
-  local log=$1; shift
-  if [ -x /usr/bin/time ]; then /usr/bin/time -f "%e %M" -o "$log.time" "$@" > "$log" 2>&1
-  else local t0=$SECONDS; "$@" > "$log" 2>&1; echo "$((SECONDS - t0)) 0" > "$log.time"; fi
-}
+source tools/bench_common.sh  # timed
 
 row() {  # row OUT SCENE SIZE: fits (unless OUT holds the fit), scores, writes OUT/SCENE_SIZE/row.md
   local out=$1 scene=$2 size=$3 views px steps

@@ -336,85 +336,27 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   }
   lastPairs_ = batch.size();
   if (batch.empty()) return 0.0;
-  const Eigen::Index B = Eigen::Index(batch.size());
-  const float invB = 1.0f / float(B);
 
+  // The semantic term's pixels: each sampled pixel's mask class where the teacher named one.
+  std::vector<std::pair<size_t, uint32_t>> px;
+  if (dec_.hasSemantic() && opt_.semanticWeight > 0)
+    for (const auto& pp : pairs) {
+      if (pp.target == RelationshipStore::kUnlabeled) continue;
+      for (auto [sx, sy] : {std::pair<int, int>{pp.rayX, pp.rayY}, std::pair<int, int>{pp.queryX, pp.queryY}}) {
+        const uint32_t c = store_.markClass(size_t(img), im.markAt(sx, sy));
+        const size_t p = pixelOf(sx, sy);
+        if (c != RelationshipStore::kUnlabeled && f.alpha[p] >= 0.5f) px.push_back({p, c});
+      }
+    }
   // The instance and semantic losses (their own decoders and moments) on a second thread while this one takes the
   // relation's; their pixel gradients are added after the relation's, as one thread would.
   double instLoss = 0, semLoss = 0;
   Eigen::MatrixXf dXi, dXs;
-  std::vector<std::pair<size_t, uint32_t>> px;  // semantic: pixel, class
   std::exception_ptr sideError;
   std::thread side([&] {
     try {
-      // Instance: contrastive over the same pixel pairs, on L2-normalized embeddings.
-      if (opt_.instanceWeight > 0) {
-        Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
-        for (Eigen::Index b = 0; b < B; ++b)
-          for (size_t c = 0; c < C; ++c) {
-            Xi(Eigen::Index(c), b) = f.features[batch[size_t(b)].ray * C + c];
-            Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
-          }
-        const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
-        Eigen::MatrixXf A(U.rows(), 2 * B);
-        Eigen::VectorXf norms(2 * B);
-        for (Eigen::Index k = 0; k < 2 * B; ++k) {
-          norms(k) = std::max(U.col(k).norm(), 1e-8f);
-          A.col(k) = U.col(k) / norms(k);
-        }
-        Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
-        const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
-        for (Eigen::Index b = 0; b < B; ++b) {
-          Eigen::VectorXf d = A.col(b) - A.col(B + b);
-          const float dist = d.norm();
-          Eigen::VectorXf g;
-          if (batch[size_t(b)].sameMask) {
-            instLoss += dist * dist;
-            g = 2.0f * d;
-          } else if (dist < margin) {
-            instLoss += (margin - dist) * (margin - dist);
-            g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
-          } else {
-            continue;
-          }
-          dA.col(b) += wI * g;
-          dA.col(B + b) -= wI * g;
-        }
-        instLoss *= opt_.instanceWeight * invB;
-        Eigen::MatrixXf dU(U.rows(), 2 * B);
-        for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
-        dec_.instance.zeroGrads();
-        dXi = dec_.instance.backward(dU);
-        if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
-      }
-      // Semantic: cosine loss against the teacher's class name of each sampled pixel's mask.
-      if (dec_.hasSemantic() && opt_.semanticWeight > 0) {
-        for (const auto& pp : pairs) {
-          if (pp.target == RelationshipStore::kUnlabeled) continue;
-          for (auto [sx, sy] : {std::pair<int, int>{pp.rayX, pp.rayY}, std::pair<int, int>{pp.queryX, pp.queryY}}) {
-            const uint32_t c = store_.markClass(size_t(img), im.markAt(sx, sy));
-            const size_t p = pixelOf(sx, sy);
-            if (c != RelationshipStore::kUnlabeled && f.alpha[p] >= 0.5f) px.push_back({p, c});
-          }
-        }
-        if (!px.empty()) {
-          const Eigen::Index N = Eigen::Index(px.size());
-          Eigen::MatrixXf Xs(Eigen::Index(C), N);
-          for (Eigen::Index k = 0; k < N; ++k)
-            for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
-          const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
-          Eigen::MatrixXf dYs(Ys.rows(), N);
-          const float w = float(opt_.semanticWeight) / float(N);
-          for (Eigen::Index k = 0; k < N; ++k) {
-            const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
-            semLoss += 1.0f - cosineLossGradient(Ys.col(k), t, -w, dYs.col(k));
-          }
-          semLoss *= opt_.semanticWeight / double(N);
-          dec_.semantic.zeroGrads();
-          dXs = dec_.semantic.backward(dYs);
-          if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
-        }
-      }
+      if (opt_.instanceWeight > 0) instLoss = instanceLoss(f, batch, update, dXi);
+      if (!px.empty()) semLoss = semanticLoss(f, px, update, dXs);
     } catch (...) {
       sideError = std::current_exception();
     }
@@ -432,31 +374,7 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
     relLoss = opt_.querySampler == "masks" ? conditionedLossOnMasks(f, batch, pointOf, grad, update)
                                            : conditionedLossOnRays(f, batch, pointOf, grad, update);
   } else {
-    // Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
-    Eigen::MatrixXf X(dec_.relationInputs(), B);
-    for (Eigen::Index b = 0; b < B; ++b) {
-      const PairSample& s = batch[size_t(b)];
-      dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
-    }
-    const Eigen::MatrixXf& Y = dec_.relation.forward(X);
-    Eigen::MatrixXf dY(Y.rows(), B);
-    for (Eigen::Index b = 0; b < B; ++b) {
-      const PairSample& s = batch[size_t(b)];
-      const float w = pairWeight(s);
-      const Eigen::VectorXf& t = targetCoords_[s.target];
-      relLoss += w * (1.0f - cosineLossGradient(Y.col(b), t, -w * invB, dY.col(b)));
-    }
-    relLoss *= invB;
-    dec_.relation.zeroGrads();
-    Eigen::MatrixXf dX = dec_.relation.backward(dY);
-    for (Eigen::Index b = 0; b < B; ++b) {
-      const PairSample& s = batch[size_t(b)];
-      for (size_t c = 0; c < C; ++c) {
-        grad[s.ray * C + c] += dX(Eigen::Index(c), b);
-        grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
-      }
-    }
-    if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
+    relLoss = factorizedRelationLoss(f, batch, pointOf, grad, update);
   }
 
   side.join();
@@ -473,6 +391,110 @@ double RelationFieldObjective::evaluate(const FeatureFrame& f, std::vector<float
   lastInstance_ = instLoss;
   lastSemantic_ = semLoss;
   return relLoss + instLoss + semLoss;
+}
+
+// Relation: cosine loss in basis coordinates (the targets lie in the basis' span).
+double RelationFieldObjective::factorizedRelationLoss(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                                                      std::vector<float>& grad, bool update) {
+  const size_t C = dec_.channels;
+  const Eigen::Index B = Eigen::Index(batch.size());
+  const float invB = 1.0f / float(B);
+  Eigen::MatrixXf X(dec_.relationInputs(), B);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const PairSample& s = batch[size_t(b)];
+    dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
+  }
+  const Eigen::MatrixXf& Y = dec_.relation.forward(X);
+  Eigen::MatrixXf dY(Y.rows(), B);
+  double loss = 0;
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const PairSample& s = batch[size_t(b)];
+    const float w = pairWeight(s);
+    const Eigen::VectorXf& t = targetCoords_[s.target];
+    loss += w * (1.0f - cosineLossGradient(Y.col(b), t, -w * invB, dY.col(b)));
+  }
+  loss *= invB;
+  dec_.relation.zeroGrads();
+  Eigen::MatrixXf dX = dec_.relation.backward(dY);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    const PairSample& s = batch[size_t(b)];
+    for (size_t c = 0; c < C; ++c) {
+      grad[s.ray * C + c] += dX(Eigen::Index(c), b);
+      grad[s.query * C + c] += dX(Eigen::Index(C + c), b);
+    }
+  }
+  if (update) adamRelation_.step(dec_.relation.params(), dec_.relation.grads(), opt_.lr);
+  return loss;
+}
+
+// Instance: contrastive over the pairs, on L2-normalized embeddings (pulled together within a mask, pushed past
+// the margin across masks).
+double RelationFieldObjective::instanceLoss(const FeatureFrame& f, const std::vector<PairSample>& batch, bool update, Eigen::MatrixXf& dX) {
+  const size_t C = dec_.channels;
+  const Eigen::Index B = Eigen::Index(batch.size());
+  const float invB = 1.0f / float(B);
+  double loss = 0;
+  Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
+  for (Eigen::Index b = 0; b < B; ++b)
+    for (size_t c = 0; c < C; ++c) {
+      Xi(Eigen::Index(c), b) = f.features[batch[size_t(b)].ray * C + c];
+      Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
+    }
+  const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
+  Eigen::MatrixXf A(U.rows(), 2 * B);
+  Eigen::VectorXf norms(2 * B);
+  for (Eigen::Index k = 0; k < 2 * B; ++k) {
+    norms(k) = std::max(U.col(k).norm(), 1e-8f);
+    A.col(k) = U.col(k) / norms(k);
+  }
+  Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
+  const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
+  for (Eigen::Index b = 0; b < B; ++b) {
+    Eigen::VectorXf d = A.col(b) - A.col(B + b);
+    const float dist = d.norm();
+    Eigen::VectorXf g;
+    if (batch[size_t(b)].sameMask) {
+      loss += dist * dist;
+      g = 2.0f * d;
+    } else if (dist < margin) {
+      loss += (margin - dist) * (margin - dist);
+      g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
+    } else {
+      continue;
+    }
+    dA.col(b) += wI * g;
+    dA.col(B + b) -= wI * g;
+  }
+  loss *= opt_.instanceWeight * invB;
+  Eigen::MatrixXf dU(U.rows(), 2 * B);
+  for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
+  dec_.instance.zeroGrads();
+  dX = dec_.instance.backward(dU);
+  if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);
+  return loss;
+}
+
+// Semantic: cosine loss against the teacher's class name of each sampled pixel's mask.
+double RelationFieldObjective::semanticLoss(const FeatureFrame& f, const std::vector<std::pair<size_t, uint32_t>>& px, bool update,
+                                            Eigen::MatrixXf& dX) {
+  const size_t C = dec_.channels;
+  const Eigen::Index N = Eigen::Index(px.size());
+  Eigen::MatrixXf Xs(Eigen::Index(C), N);
+  for (Eigen::Index k = 0; k < N; ++k)
+    for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
+  const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
+  Eigen::MatrixXf dYs(Ys.rows(), N);
+  const float w = float(opt_.semanticWeight) / float(N);
+  double loss = 0;
+  for (Eigen::Index k = 0; k < N; ++k) {
+    const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
+    loss += 1.0f - cosineLossGradient(Ys.col(k), t, -w, dYs.col(k));
+  }
+  loss *= opt_.semanticWeight / double(N);
+  dec_.semantic.zeroGrads();
+  dX = dec_.semantic.backward(dYs);
+  if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
+  return loss;
 }
 
 namespace {

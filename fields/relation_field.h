@@ -66,6 +66,13 @@ class RelationFieldObjective : public FeatureObjective {
   double conditionedLossOnMasks(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
                                 std::vector<float>& grad, bool update);
   void stepHeadAndProjection(const Eigen::MatrixXf& dProj);
+  // The other terms of evaluate(), each returning its loss: the factorized relation head (pixel gradients into
+  // grad), the instance contrastive loss over the same pairs and the semantic cosine loss at the pairs' pixels
+  // (their pixel gradients returned in dX, added by the caller in a fixed order: same bits).
+  double factorizedRelationLoss(const FeatureFrame& f, const std::vector<PairSample>& batch, const PointOf& pointOf,
+                                std::vector<float>& grad, bool update);
+  double instanceLoss(const FeatureFrame& f, const std::vector<PairSample>& batch, bool update, Eigen::MatrixXf& dX);
+  double semanticLoss(const FeatureFrame& f, const std::vector<std::pair<size_t, uint32_t>>& pixelClass, bool update, Eigen::MatrixXf& dX);
 
   FieldOptions opt_;
   uint32_t seed_;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <set>
 #include <stdexcept>
 #include <Eigen/Dense>
@@ -76,6 +77,125 @@ std::vector<int> kmeans(const Eigen::MatrixXf& X, int k, int iterations) {
   }
   return label;
 }
+
+using Visible = std::function<bool(int)>;  // an instance id seen enough in the view to ask about it
+
+// Instance separation on up to 4096 foreground pixels of visible instances, every n-th in pixel order: the adjusted
+// Rand index of k-means on the instance embeddings against the instance map.
+void scoreInstances(const FieldDecoders& dec, const FieldView& fv, const std::vector<uint16_t>& inst, const Visible& visible,
+                    FieldEvalResult& res) {
+  const size_t C = dec.channels, P = inst.size();
+  std::vector<size_t> px;
+  for (size_t p = 0; p < P; ++p)
+    if (inst[p] && visible(inst[p]) && fv.alpha[p] >= 0.5f) px.push_back(p);
+  const size_t stride = std::max<size_t>(1, px.size() / 4096);
+  std::vector<size_t> pick;
+  for (size_t i = 0; i < px.size(); i += stride) pick.push_back(px[i]);
+  std::set<int> ids;
+  for (size_t p : pick) ids.insert(inst[p]);
+  if (ids.size() < 2) return;
+  Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(pick.size())};
+  for (size_t k = 0; k < pick.size(); ++k)
+    for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[pick[k] * C + c];
+  Eigen::MatrixXf U = dec.instance.apply(X);
+  for (Eigen::Index k = 0; k < U.cols(); ++k) U.col(k) /= std::max(U.col(k).norm(), 1e-8f);
+  std::vector<int> truthLabels;
+  for (size_t p : pick) truthLabels.push_back(inst[p]);
+  res.instanceAri += adjustedRandIndex(kmeans(U, int(ids.size()), 20), truthLabels);
+  res.instanceViews++;
+}
+
+// Semantic top-1 per visible instance: its pixels' mean semantic direction against the scene's class vocabulary;
+// returns how many were right.
+int scoreSemantics(const FieldDecoders& dec, const FieldView& fv, const std::vector<uint16_t>& inst, const Visible& visible,
+                   const std::map<int, std::string>& classOf, const std::vector<std::string>& vocab,
+                   const std::vector<Eigen::VectorXf>& vocabCoords, FieldEvalResult& res) {
+  const size_t C = dec.channels, P = inst.size();
+  std::map<int, Eigen::VectorXf> meanDir;
+  for (size_t a = 0; a < P; a += 16384) {
+    const size_t n = std::min<size_t>(16384, P - a);
+    Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(n)};
+    for (size_t k = 0; k < n; ++k)
+      for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[(a + k) * C + c];
+    Eigen::MatrixXf Y = dec.semantic.apply(X);
+    for (size_t k = 0; k < n; ++k) {
+      const int id = inst[a + k];
+      if (!id || !visible(id) || fv.alpha[a + k] < 0.5f) continue;
+      auto it = meanDir.find(id);
+      Eigen::VectorXf y = Y.col(Eigen::Index(k)) / std::max(Y.col(Eigen::Index(k)).norm(), 1e-8f);
+      if (it == meanDir.end()) meanDir[id] = y;
+      else it->second += y;
+    }
+  }
+  int correct = 0;
+  for (const auto& [id, m] : meanDir) {
+    if (!classOf.count(id)) continue;
+    size_t best = 0;
+    float bestCos = -2;
+    for (size_t c = 0; c < vocabCoords.size(); ++c) {
+      float cs = m.dot(vocabCoords[c]);
+      if (cs > bestCos) bestCos = cs, best = c;
+    }
+    const std::string& cls = classOf.at(id);
+    const bool ok = vocab[best] == cls;
+    correct += ok;
+    res.semanticInstances++;
+    res.semanticPerClass[cls].first += ok;
+    res.semanticPerClass[cls].second++;
+  }
+  return correct;
+}
+
+// One query's scores from its relevancy map: the top instance (hit@1), chance, and the map's IoU, precision and
+// recall against the answers' pixels at the threshold.
+void scoreRelevancy(const std::vector<float>& rel, const std::vector<uint16_t>& inst, const std::map<int, size_t>& area,
+                    const Visible& visible, const std::set<int>& answers, float threshold, RelationQueryScore& q) {
+  const size_t P = inst.size();
+  std::map<int, double> sum;
+  for (size_t p = 0; p < P; ++p)
+    if (inst[p]) sum[inst[p]] += rel[p];
+  double best = -1;
+  int candidates = 0, answersVisible = 0;
+  for (const auto& [id, ar] : area)
+    if (id != q.clicked && visible(id)) ++candidates, answersVisible += answers.count(id) ? 1 : 0;
+  q.chance = candidates ? double(answersVisible) / candidates : 0.0;
+  for (const auto& [id, s] : sum) {
+    if (id == q.clicked || !visible(id)) continue;
+    double mean = s / double(area.at(id));
+    if (mean > best) best = mean, q.top = id;
+  }
+  q.hit = answers.count(q.top) > 0;
+  size_t inter = 0, uni = 0, mapped = 0, truth = 0;
+  for (size_t p = 0; p < P; ++p) {
+    bool a = rel[p] > threshold, b = inst[p] && answers.count(inst[p]);
+    inter += a && b;
+    uni += a || b;
+    mapped += a;
+    truth += b;
+  }
+  q.iou = uni ? double(inter) / double(uni) : 0.0;
+  q.precision = mapped ? double(inter) / double(mapped) : 1.0;
+  q.recall = truth ? double(inter) / double(truth) : 0.0;
+}
+
+// Per predicate and overall: the queries' means.
+void averageScores(FieldEvalResult& res) {
+  for (const auto& q : res.queries) {
+    for (PredicateScore* s : {&res.perPredicate[q.predicate], &res.overall}) {
+      s->queries++;
+      s->hitAt1 += q.hit;
+      s->iou += q.iou;
+      s->chance += q.chance;
+      s->precision += q.precision;
+      s->recall += q.recall;
+    }
+  }
+  auto mean = [](PredicateScore& s) {
+    if (s.queries) s.hitAt1 /= s.queries, s.iou /= s.queries, s.chance /= s.queries, s.precision /= s.queries, s.recall /= s.queries;
+  };
+  mean(res.overall);
+  for (auto& [p, s] : res.perPredicate) mean(s);
+}
 }  // namespace
 
 bool hasSceneGroundTruth(const std::string& dataDir) {
@@ -109,7 +229,7 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
   std::map<std::string, RelationTerms> terms;
   for (const auto& p : preds) terms[p] = relationTerms(dec, p, predVec.at(p), negatives, ro.mode);
   // The scene's class vocabulary (objects of relationships.json), in the semantic basis.
-  std::map<int, std::string> classOf = truth.classOf;  // operator[] below: ids outside it read as ""
+  const std::map<int, std::string>& classOf = truth.classOf;
   std::vector<std::string> vocab;
   for (const auto& [id, c] : classOf)
     if (std::find(vocab.begin(), vocab.end(), c) == vocab.end()) vocab.push_back(c);
@@ -161,62 +281,8 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
     }
 
     FieldView fv = renderFieldView(raster, dev, model, v.camera, shDegree, background);
-    {
-      // Instance separation on up to 4096 foreground pixels of visible instances, every n-th in pixel order.
-      const size_t C = dec.channels;
-      std::vector<size_t> px;
-      for (size_t p = 0; p < P; ++p)
-        if (inst[p] && visible(inst[p]) && fv.alpha[p] >= 0.5f) px.push_back(p);
-      const size_t stride = std::max<size_t>(1, px.size() / 4096);
-      std::vector<size_t> pick;
-      for (size_t i = 0; i < px.size(); i += stride) pick.push_back(px[i]);
-      std::set<int> ids;
-      for (size_t p : pick) ids.insert(inst[p]);
-      if (ids.size() >= 2) {
-        Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(pick.size())};
-        for (size_t k = 0; k < pick.size(); ++k)
-          for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[pick[k] * C + c];
-        Eigen::MatrixXf U = dec.instance.apply(X);
-        for (Eigen::Index k = 0; k < U.cols(); ++k) U.col(k) /= std::max(U.col(k).norm(), 1e-8f);
-        std::vector<int> truthLabels;
-        for (size_t p : pick) truthLabels.push_back(inst[p]);
-        res.instanceAri += adjustedRandIndex(kmeans(U, int(ids.size()), 20), truthLabels);
-        res.instanceViews++;
-      }
-    }
-    if (!vocabCoords.empty()) {
-      const size_t C = dec.channels;
-      std::map<int, Eigen::VectorXf> meanDir;
-      for (size_t a = 0; a < P; a += 16384) {
-        const size_t n = std::min<size_t>(16384, P - a);
-        Eigen::MatrixXf X{Eigen::Index(C), Eigen::Index(n)};
-        for (size_t k = 0; k < n; ++k)
-          for (size_t c = 0; c < C; ++c) X(Eigen::Index(c), Eigen::Index(k)) = fv.features[(a + k) * C + c];
-        Eigen::MatrixXf Y = dec.semantic.apply(X);
-        for (size_t k = 0; k < n; ++k) {
-          const int id = inst[a + k];
-          if (!id || !visible(id) || fv.alpha[a + k] < 0.5f) continue;
-          auto it = meanDir.find(id);
-          Eigen::VectorXf y = Y.col(Eigen::Index(k)) / std::max(Y.col(Eigen::Index(k)).norm(), 1e-8f);
-          if (it == meanDir.end()) meanDir[id] = y;
-          else it->second += y;
-        }
-      }
-      for (const auto& [id, m] : meanDir) {
-        if (!classOf.count(id)) continue;
-        size_t best = 0;
-        float bestCos = -2;
-        for (size_t c = 0; c < vocabCoords.size(); ++c) {
-          float cs = m.dot(vocabCoords[c]);
-          if (cs > bestCos) bestCos = cs, best = c;
-        }
-        const bool ok = vocab[best] == classOf[id];
-        semCorrect += ok;
-        res.semanticInstances++;
-        res.semanticPerClass[classOf[id]].first += ok;
-        res.semanticPerClass[classOf[id]].second++;
-      }
-    }
+    scoreInstances(dec, fv, inst, visible, res);
+    if (!vocabCoords.empty()) semCorrect += scoreSemantics(dec, fv, inst, visible, classOf, vocab, vocabCoords, res);
     for (const auto& [key, answers] : asks) {
       const auto& [clicked, pred, roleIdx] = key;
       const QueryRole role = roleIdx == 0 ? QueryRole::Subject : QueryRole::Object;
@@ -237,49 +303,11 @@ FieldEvalResult evaluateRelationQueries(VulkanContext& ctx, const GaussianModel&
       auto rel = dec.conditioned() ? conditionedRelationRelevancy(*conditionedRaster, *conditionedDev, model, shDegree, background, dec, fv,
                                                                   qp, role, terms.at(pred), ro.temperature)
                                    : relationRelevancy(dec, fv, qp, role, terms.at(pred), ro.temperature);
-      std::map<int, double> sum;
-      for (size_t p = 0; p < P; ++p)
-        if (inst[p]) sum[inst[p]] += rel[p];
-      double best = -1;
-      int candidates = 0, answersVisible = 0;
-      for (const auto& [id, ar] : area)
-        if (id != clicked && visible(id)) ++candidates, answersVisible += answers.count(id) ? 1 : 0;
-      q.chance = candidates ? double(answersVisible) / candidates : 0.0;
-      for (const auto& [id, s] : sum) {
-        if (id == clicked || !visible(id)) continue;
-        double mean = s / double(area[id]);
-        if (mean > best) best = mean, q.top = id;
-      }
-      q.hit = answers.count(q.top) > 0;
-      size_t inter = 0, uni = 0, mapped = 0, truth = 0;
-      for (size_t p = 0; p < P; ++p) {
-        bool a = rel[p] > ro.threshold, b = inst[p] && answers.count(inst[p]);
-        inter += a && b;
-        uni += a || b;
-        mapped += a;
-        truth += b;
-      }
-      q.iou = uni ? double(inter) / double(uni) : 0.0;
-      q.precision = mapped ? double(inter) / double(mapped) : 1.0;
-      q.recall = truth ? double(inter) / double(truth) : 0.0;
+      scoreRelevancy(rel, inst, area, visible, answers, ro.threshold, q);
       res.queries.push_back(q);
     }
   }
-  for (const auto& q : res.queries) {
-    for (PredicateScore* s : {&res.perPredicate[q.predicate], &res.overall}) {
-      s->queries++;
-      s->hitAt1 += q.hit;
-      s->iou += q.iou;
-      s->chance += q.chance;
-      s->precision += q.precision;
-      s->recall += q.recall;
-    }
-  }
-  auto mean = [](PredicateScore& s) {
-    if (s.queries) s.hitAt1 /= s.queries, s.iou /= s.queries, s.chance /= s.queries, s.precision /= s.queries, s.recall /= s.queries;
-  };
-  mean(res.overall);
-  for (auto& [p, s] : res.perPredicate) mean(s);
+  averageScores(res);
   if (res.instanceViews) res.instanceAri /= res.instanceViews;
   if (!vocabCoords.empty() && res.semanticInstances) {
     res.semanticTop1 = double(semCorrect) / res.semanticInstances;

@@ -154,40 +154,12 @@ std::vector<float> liftedLatents(VulkanContext& ctx, const GaussianModel& model,
   return out;
 }
 
-PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
-                               const Vocabulary& predicates, const GraphOptions& opt, const std::vector<float>* latents) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const size_t N = model.count, C = dec.channels;
-  if (model.featureChannels != C)
-    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field " +
-                             std::to_string(C));
-  if (!dec.hasSemantic())
-    throw std::runtime_error("the field has no semantic head (its store held no class names): instances cannot be labelled");
-  if (classes.names.empty()) throw std::runtime_error("the class vocabulary is empty");
-  if (predicates.names.empty()) throw std::runtime_error("the predicate vocabulary is empty");
-  const auto& mean = model.group(ParamGroup::Means);
-  const auto& logit = model.group(ParamGroup::OpacityLogits);
-  if (latents && latents->size() != N * C)
-    throw std::invalid_argument("buildSceneGraph: latents of another size than the model's features");
-  const auto& feat = latents ? *latents : model.group(ParamGroup::Features);
-  std::vector<glm::vec3> pos(N);
-  std::vector<float> opacity(N);
-  for (size_t i = 0; i < N; ++i) {
-    pos[i] = glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
-    opacity[i] = sigmoid(logit[i]);
-  }
-  const Eigen::Map<const Eigen::MatrixXf> F(feat.data(), Eigen::Index(C), Eigen::Index(N));
-  Eigen::MatrixXf E = dec.instance.apply(F);
-  for (Eigen::Index i = 0; i < E.cols(); ++i) E.col(i) /= std::max(E.col(i).norm(), 1e-8f);
-  // The semantic head on each Gaussian's latent: its nearest class splits the clusters (opt.splitByClass) or moves
-  // it to a touching instance of that class (opt.refineByClass), and the opacity-weighted mean per instance gives
-  // the instance's softmax over the classes.
-  const Eigen::MatrixXf S = dec.semantic.apply(F);
-  Eigen::MatrixXf classCoords(S.rows(), Eigen::Index(classes.names.size()));
-  for (size_t c = 0; c < classes.names.size(); ++c) {
-    Eigen::VectorXf t = dec.projectSemantic(classes.embeddings[c]);
-    classCoords.col(Eigen::Index(c)) = t / std::max(t.norm(), 1e-8f);
-  }
+namespace {
+// The instances: the training views' masks associated across views (opt.masks) or the instance embedding's modes,
+// then refined by each Gaussian's nearest class (opt.refineByClass).
+InstanceClusters findInstances(const GraphOptions& opt, const std::vector<glm::vec3>& pos, const std::vector<float>& opacity,
+                               const Eigen::MatrixXf& E, const Eigen::MatrixXf& S, const Eigen::MatrixXf& classCoords) {
+  const size_t N = pos.size();
   std::vector<int> nearestClass(N, 0);
   Eigen::MatrixXf classCos;  // classes x N: cosines of each Gaussian's semantic feature to the classes
   if (opt.splitByClass || opt.refineByClass) {
@@ -218,10 +190,14 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
     cl = clusterInstances(pos, E, opacity, opt.cluster, opt.splitByClass ? &nearestClass : nullptr);
   }
   if (opt.refineByClass) refineByClass(pos, nearestClass, cl, &classCos, opt.classRefineGap);
+  return cl;
+}
 
-  PredictedGraph g;
-  g.clusterRadius = cl.radius;
-  g.gaussianInstance.assign(N, 0);
+// One instance per cluster: its Gaussians, box, opacity-weighted centroid and softmax over the classes of the
+// opacity-weighted mean semantic feature, with its top tags.
+void labelInstances(const InstanceClusters& cl, const std::vector<glm::vec3>& pos, const std::vector<float>& opacity,
+                    const Eigen::MatrixXf& S, const Eigen::MatrixXf& classCoords, const Vocabulary& classes, const GraphOptions& opt,
+                    PredictedGraph& g) {
   for (size_t k = 0; k < cl.members.size(); ++k) {
     GraphInstance inst;
     inst.id = int(k) + 1;
@@ -250,10 +226,15 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
       inst.tags.push_back({classes.names[order[i]], p(Eigen::Index(order[i]))});
     g.instances.push_back(std::move(inst));
   }
+}
 
-  // Relations: each instance in turn is the query (its opacity-weighted mean latent at its member nearest to the
-  // centroid); the relation head on every clustered Gaussian, unit outputs averaged per other instance (opacity
-  // weights), each predicate scored on the mean.
+// Relations: each instance in turn is the query (its opacity-weighted mean latent at its member nearest to the
+// centroid); the relation head on every clustered Gaussian, unit outputs averaged per other instance (opacity
+// weights), each predicate scored on the mean.
+void scorePairs(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& predicates,
+                const GraphOptions& opt, const std::vector<float>& feat, const std::vector<glm::vec3>& pos,
+                const std::vector<float>& opacity, PredictedGraph& g) {
+  const size_t C = dec.channels;
   std::vector<std::vector<float>> negatives = encoder.encode(opt.relevancy.relationNegatives);
   std::vector<RelationTerms> terms;
   for (size_t p = 0; p < predicates.names.size(); ++p)
@@ -309,6 +290,51 @@ PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& mo
       g.pairs.push_back(std::move(rel));
     }
   }
+}
+}  // namespace
+
+PredictedGraph buildSceneGraph(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,
+                               const Vocabulary& predicates, const GraphOptions& opt, const std::vector<float>* latents) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t N = model.count, C = dec.channels;
+  if (model.featureChannels != C)
+    throw std::runtime_error("the model has " + std::to_string(model.featureChannels) + " feature channels, the field " +
+                             std::to_string(C));
+  if (!dec.hasSemantic())
+    throw std::runtime_error("the field has no semantic head (its store held no class names): instances cannot be labelled");
+  if (classes.names.empty()) throw std::runtime_error("the class vocabulary is empty");
+  if (predicates.names.empty()) throw std::runtime_error("the predicate vocabulary is empty");
+  const auto& mean = model.group(ParamGroup::Means);
+  const auto& logit = model.group(ParamGroup::OpacityLogits);
+  if (latents && latents->size() != N * C)
+    throw std::invalid_argument("buildSceneGraph: latents of another size than the model's features");
+  const auto& feat = latents ? *latents : model.group(ParamGroup::Features);
+  std::vector<glm::vec3> pos(N);
+  std::vector<float> opacity(N);
+  for (size_t i = 0; i < N; ++i) {
+    pos[i] = glm::vec3(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+    opacity[i] = sigmoid(logit[i]);
+  }
+  const Eigen::Map<const Eigen::MatrixXf> F(feat.data(), Eigen::Index(C), Eigen::Index(N));
+  Eigen::MatrixXf E = dec.instance.apply(F);
+  for (Eigen::Index i = 0; i < E.cols(); ++i) E.col(i) /= std::max(E.col(i).norm(), 1e-8f);
+  // The semantic head on each Gaussian's latent: its nearest class splits the clusters (opt.splitByClass) or moves
+  // it to a touching instance of that class (opt.refineByClass), and the opacity-weighted mean per instance gives
+  // the instance's softmax over the classes.
+  const Eigen::MatrixXf S = dec.semantic.apply(F);
+  Eigen::MatrixXf classCoords(S.rows(), Eigen::Index(classes.names.size()));
+  for (size_t c = 0; c < classes.names.size(); ++c) {
+    Eigen::VectorXf t = dec.projectSemantic(classes.embeddings[c]);
+    classCoords.col(Eigen::Index(c)) = t / std::max(t.norm(), 1e-8f);
+  }
+  InstanceClusters cl = findInstances(opt, pos, opacity, E, S, classCoords);
+
+  PredictedGraph g;
+  g.clusterRadius = cl.radius;
+  g.gaussianInstance.assign(N, 0);
+  labelInstances(cl, pos, opacity, S, classCoords, classes, opt, g);
+
+  scorePairs(dec, model, encoder, predicates, opt, feat, pos, opacity, g);
   keepEdgesAbove(g, opt.edgeThreshold);
   g.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return g;

@@ -59,17 +59,12 @@ json TeacherStats::toJson(const TeacherNoise& n) const {
                 {"masks", masks}}}};
 }
 
-TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations, const std::vector<SurfacePoint>& samples,
-                                const Camera& cam, const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
-                                const TeacherNoise& noise, uint32_t viewIndex, TeacherStats& st) {
+namespace {
+// Visibility of each object: visible / in-frustum camera-facing surface samples (a sample is visible when the depth
+// map at its pixel is within 2% of its own depth and the pixel shows the same object).
+std::vector<float> objectVisibility(size_t nObj, const std::vector<SurfacePoint>& samples, const Camera& cam,
+                                    const std::vector<uint32_t>& objectMap, const std::vector<float>& depth) {
   const int W = cam.width, H = cam.height;
-  const size_t P = size_t(W) * H;
-  std::mt19937 rng(noise.seed * 2654435761u + viewIndex * 40503u + 17u);
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  const size_t nObj = scene.objects.size();
-
-  // Visibility of each object: visible / in-frustum camera-facing surface samples (a sample is visible when the
-  // depth map at its pixel is within 2% of its own depth and the pixel shows the same object).
   std::vector<size_t> inFrustum(nObj + 1, 0), visible(nObj + 1, 0);
   const glm::vec3 camPos = glm::vec3(glm::inverse(cam.viewmat)[3]);
   for (const SurfacePoint& sp : samples) {
@@ -82,9 +77,29 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
     inFrustum[sp.object]++;
     if (objectMap[p] == sp.object && std::abs(depth[p] - pc.z) < 0.02f * pc.z) visible[sp.object]++;
   }
-  auto visibility = [&](uint32_t id) { return inFrustum[id] ? float(visible[id]) / float(inFrustum[id]) : 0.0f; };
+  std::vector<float> out(nObj + 1, 0.0f);
+  for (size_t id = 0; id <= nObj; ++id) out[id] = inFrustum[id] ? float(visible[id]) / float(inFrustum[id]) : 0.0f;
+  return out;
+}
 
-  // Masks: one per visible object, largest first, SAM-style cap; optional splits and merges.
+// A view's masks: the object each comes from, whether it is the right half of a split object, and its mark (1..m by
+// area, largest first; 0 = merged away).
+struct TeacherMask {
+  uint32_t object;
+  bool splitHalf;
+};
+struct TeacherMasks {
+  std::vector<TeacherMask> masks;
+  std::vector<int> order, mark;  // surviving masks by area; each mask's mark
+};
+
+// Masks: one per visible object, largest first, SAM-style cap; optional splits and merges (noise, drawn from rng in
+// a fixed order). Fills out.masks and out.maskMap.
+TeacherMasks teacherMasks(size_t nObj, const Camera& cam, const std::vector<uint32_t>& objectMap, const TeacherNoise& noise,
+                          std::mt19937& rng, TeacherStats& st, TeacherView& out) {
+  const int W = cam.width, H = cam.height;
+  const size_t P = size_t(W) * H;
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
   std::vector<size_t> area(nObj + 1, 0);
   for (size_t p = 0; p < P; ++p) area[objectMap[p]]++;
   std::vector<uint32_t> ids;
@@ -92,12 +107,8 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
     if (area[id] >= size_t(noise.minMaskPixels)) ids.push_back(id);
   std::stable_sort(ids.begin(), ids.end(), [&](uint32_t a, uint32_t b) { return area[a] > area[b]; });
   if (ids.size() > size_t(noise.maxMasks)) ids.resize(noise.maxMasks);
-  // Each mask: the object it comes from, and whether it is the right half of a split object.
-  struct Mask {
-    uint32_t object;
-    bool splitHalf;
-  };
-  std::vector<Mask> masks;
+  TeacherMasks tm;
+  std::vector<TeacherMask>& masks = tm.masks;
   std::vector<int> firstMask(nObj + 1, -1), secondMask(nObj + 1, -1), cut(nObj + 1, 0);
   for (uint32_t id : ids) {
     firstMask[id] = int(masks.size());
@@ -146,12 +157,12 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
   std::vector<size_t> marea(masks.size(), 0);
   for (size_t p = 0; p < P; ++p)
     if (maskOfPixel[p] >= 0) marea[maskOfPixel[p]]++;
-  std::vector<int> order;
+  std::vector<int>& order = tm.order;
   for (size_t m = 0; m < masks.size(); ++m)
     if (marea[m] > 0) order.push_back(int(m));
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return marea[a] > marea[b]; });
-  std::vector<int> mark(masks.size(), 0);
-  TeacherView out;
+  std::vector<int>& mark = tm.mark;
+  mark.assign(masks.size(), 0);
   out.masks = json::array();
   for (size_t k = 0; k < order.size(); ++k) {
     mark[order[k]] = int(k) + 1;
@@ -162,6 +173,25 @@ TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relati
   out.maskMap.assign(P, 0);
   for (size_t p = 0; p < P; ++p)
     if (maskOfPixel[p] >= 0) out.maskMap[p] = uint16_t(mark[maskOfPixel[p]]);
+  return tm;
+}
+}  // namespace
+
+TeacherView simulateTeacherView(const SceneMesh& scene, const std::vector<Relation>& relations, const std::vector<SurfacePoint>& samples,
+                                const Camera& cam, const std::vector<uint32_t>& objectMap, const std::vector<float>& depth,
+                                const TeacherNoise& noise, uint32_t viewIndex, TeacherStats& st) {
+  std::mt19937 rng(noise.seed * 2654435761u + viewIndex * 40503u + 17u);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const size_t nObj = scene.objects.size();
+
+  const std::vector<float> vis = objectVisibility(nObj, samples, cam, objectMap, depth);
+  auto visibility = [&](uint32_t id) { return vis[id]; };
+
+  TeacherView out;
+  const TeacherMasks tm = teacherMasks(nObj, cam, objectMap, noise, rng, st, out);
+  const auto& masks = tm.masks;
+  const auto& order = tm.order;
+  const auto& mark = tm.mark;
 
   // The LLM's answer: objects it names (some missed), relations among named, visible-enough objects.
   json objects = json::object();

@@ -105,12 +105,9 @@ std::string predicateList(const Vocabulary& predicates) {
 }
 }  // namespace
 
-RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, const Vocabulary& predicates) {
-  RelationQueryText q;
-  q.text = text;
-  const std::vector<std::string> w = words(text);
-  const size_t n = w.size();
-  if (w.empty()) throw std::runtime_error("the query text is empty");
+namespace {
+// Refuses what the parser does not understand: negations, several nouns or relations joined, directions.
+void refuseUnderstoodNot(const std::string& text, const std::vector<std::string>& w, const Vocabulary& predicates) {
   for (const auto& x : w) {
     if (kNegations.count(x) || (x.size() > 3 && x.compare(x.size() - 3, 3, "n't") == 0))
       throw std::runtime_error(quoted(text) + ": negation ('" + x +
@@ -123,20 +120,20 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
       throw std::runtime_error(quoted(text) + ": directions ('" + x + "') are not understood; the relations are " +
                                predicateList(predicates));
   }
-  size_t first = 0;
-  while (first < n && kLead.count(w[first])) ++first;
-  bool question = false;
-  if (first < n && (w[first] == "what" || w[first] == "which")) question = true, ++first;
-  while (first < n && kArticles.count(w[first])) ++first;
+}
 
-  // Every span of up to four words that holds no structural word, scored against the predicates: an alias gives 1,
-  // else the best cosine of the span's embedding (one batch: an embedding service is asked once).
-  struct Span {
-    size_t i, j;
-    float score;
-    std::vector<std::string> preds;
-  };
-  std::vector<Span> spans;
+// A span of the query's words read as a relation: its predicates and how well they match.
+struct RelationSpan {
+  size_t i, j;
+  float score;
+  std::vector<std::string> preds;
+};
+
+// Every span of up to four words from `first` that holds no structural word, scored against the predicates: an
+// alias gives 1, else the best cosine of the span's embedding (one batch: an embedding service is asked once).
+std::vector<RelationSpan> relationSpans(const std::vector<std::string>& w, size_t first, TextEncoder& enc, const Vocabulary& predicates) {
+  const size_t n = w.size();
+  std::vector<RelationSpan> spans;
   std::vector<std::string> texts;
   for (size_t i = first; i < n; ++i)
     for (size_t j = i + 1; j <= n && j <= i + 4 && !structural(w[j - 1]); ++j) {
@@ -146,7 +143,7 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
   std::set<std::string> vocab(predicates.names.begin(), predicates.names.end());
   const std::vector<std::vector<float>> embedded = texts.empty() ? std::vector<std::vector<float>>{} : enc.encode(texts);
   for (size_t k = 0; k < spans.size(); ++k) {
-    Span& s = spans[k];
+    RelationSpan& s = spans[k];
     auto al = aliases().find(texts[k]);
     if (al != aliases().end())
       for (const auto& p : al->second)
@@ -160,7 +157,25 @@ RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, 
       if (v > s.score) s.score = v, s.preds.assign(1, predicates.names[p]);
     }
   }
-  const Span* best = nullptr;
+  return spans;
+}
+}  // namespace
+
+RelationQueryText parseRelationQuery(const std::string& text, TextEncoder& enc, const Vocabulary& predicates) {
+  RelationQueryText q;
+  q.text = text;
+  const std::vector<std::string> w = words(text);
+  const size_t n = w.size();
+  if (w.empty()) throw std::runtime_error("the query text is empty");
+  refuseUnderstoodNot(text, w, predicates);
+  size_t first = 0;
+  while (first < n && kLead.count(w[first])) ++first;
+  bool question = false;
+  if (first < n && (w[first] == "what" || w[first] == "which")) question = true, ++first;
+  while (first < n && kArticles.count(w[first])) ++first;
+
+  const std::vector<RelationSpan> spans = relationSpans(w, first, enc, predicates);
+  const RelationSpan* best = nullptr;
   for (const auto& s : spans)  // the better match; on a tie the longer span ("on top of" over "on")
     if (!best || s.score > best->score + 1e-6f || (std::abs(s.score - best->score) <= 1e-6f && s.j - s.i > best->j - best->i)) best = &s;
   if (!best || best->score < 0.5f)

@@ -73,11 +73,11 @@ std::vector<int> gaussianGroundTruth(const GaussianModel& m, const std::vector<V
   return out;
 }
 
-GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::string>& classes, const std::vector<std::string>& predicates,
-                              const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o) {
-  if (truth.size() != g.gaussianInstance.size()) throw std::invalid_argument("evaluateGraph: the ground truth is for another model");
-  GraphEvalResult r;
-  r.objects = int(gt.classOf.size());
+namespace {
+// Matches ground-truth objects to instances (the best IoU among the instances whose majority object it is, at
+// least minIoU); returns the observable objects, fills r.matchOf and r.unmatched.
+std::set<int> matchObjects(const PredictedGraph& g, const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o,
+                           GraphEvalResult& r) {
   // Gaussians the ground truth cannot label (truth 0: seen on the surface by fewer than two views, or by views that
   // disagree) are void, as unlabelled points are in ScanNet's instance benchmark: they count on neither side of an
   // IoU. An interior wall's instance holds its back face's Gaussians, which no view sees within the ground truth's
@@ -88,8 +88,6 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     if (truth[i]) gtSize[truth[i]]++;
     if (truth[i] && g.gaussianInstance[i]) overlap[{truth[i], g.gaussianInstance[i]}]++, labelledOf[g.gaussianInstance[i]]++;
   }
-  std::map<int, const GraphInstance*> inst;
-  for (const auto& x : g.instances) inst[x.id] = &x;
   // An instance's majority object (the object most of its labelled Gaussians belong to).
   std::map<int, std::pair<int, size_t>> majority;
   for (const auto& [key, n] : overlap)
@@ -122,11 +120,13 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     if (u.bestInstance) u.instanceMajority = majority[u.bestInstance].first;
     r.unmatched.push_back(u);
   }
-  r.observable = int(observable.size());
-  r.matched = int(r.matchOf.size());
+  return observable;
+}
+
+// Objects: the ground-truth class within the matched instance's top k.
+void scoreObjects(const std::set<int>& observable, const std::map<int, const GraphInstance*>& inst, const std::vector<std::string>& classes,
+                  const GroundTruthGraph& gt, const GraphEvalOptions& o, std::set<std::string>& missingC, GraphEvalResult& r) {
   auto classIndex = [&](const std::string& c) { return int(std::find(classes.begin(), classes.end(), c) - classes.begin()); };
-  std::set<std::string> missingC, missingP;
-  // Objects: the ground-truth class within the matched instance's top k.
   for (int id : observable) {
     r.object.total++;
     auto m = r.matchOf.find(id);
@@ -140,6 +140,13 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     for (int k : o.objectK)
       if (rank < k) r.object.hits[k]++;
   }
+}
+
+// Predicates and triplets of the ground-truth relationships between matched, observable objects.
+void scoreTriples(const PredictedGraph& g, const std::set<int>& observable, const std::map<int, const GraphInstance*>& inst,
+                  const std::vector<std::string>& classes, const std::vector<std::string>& predicates, const GroundTruthGraph& gt,
+                  const GraphEvalOptions& o, std::set<std::string>& missingP, GraphEvalResult& r) {
+  auto classIndex = [&](const std::string& c) { return int(std::find(classes.begin(), classes.end(), c) - classes.begin()); };
   // Pairs by (subject, object) instance.
   std::map<std::pair<int, int>, const GraphRelation*> pairOf;
   for (const auto& rel : g.pairs) pairOf[{rel.subject, rel.object}] = &rel;
@@ -193,7 +200,10 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
     for (int k : o.tripletK)
       if (above < size_t(k)) r.triplet.hits[k]++, r.tripletPer[tr.predicate].hits[k]++;
   }
-  // Edges: the kept ones of every pair, judged by the objects their instances are matched to.
+}
+
+// Edges: the kept ones of every pair, judged by the objects their instances are matched to.
+void scoreEdges(const PredictedGraph& g, const std::set<int>& observable, const GroundTruthGraph& gt, GraphEvalResult& r) {
   r.instances = int(g.instances.size());
   r.instanceRatio = r.observable ? double(r.instances) / double(r.observable) : 0.0;
   std::map<int, int> objectOfInstance;
@@ -210,6 +220,23 @@ GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::st
       r.edges.correct += ok, r.edgesPer[name].correct += ok;
     }
   }
+}
+}  // namespace
+
+GraphEvalResult evaluateGraph(const PredictedGraph& g, const std::vector<std::string>& classes, const std::vector<std::string>& predicates,
+                              const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o) {
+  if (truth.size() != g.gaussianInstance.size()) throw std::invalid_argument("evaluateGraph: the ground truth is for another model");
+  GraphEvalResult r;
+  r.objects = int(gt.classOf.size());
+  const std::set<int> observable = matchObjects(g, gt, truth, o, r);
+  r.observable = int(observable.size());
+  r.matched = int(r.matchOf.size());
+  std::map<int, const GraphInstance*> inst;
+  for (const auto& x : g.instances) inst[x.id] = &x;
+  std::set<std::string> missingC, missingP;
+  scoreObjects(observable, inst, classes, gt, o, missingC, r);
+  scoreTriples(g, observable, inst, classes, predicates, gt, o, missingP, r);
+  scoreEdges(g, observable, gt, r);
   r.missingClasses.assign(missingC.begin(), missingC.end());
   r.missingPredicates.assign(missingP.begin(), missingP.end());
   return r;

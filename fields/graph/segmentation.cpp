@@ -328,6 +328,105 @@ NounMatch matchQueryNoun(const std::string& noun, TextEncoder& enc, const std::v
   return r;
 }
 
+namespace {
+// Which pairs a query's predicates may score, and how: support and containment need contact (the subject, or one
+// of its parts, touches the object: a cup on the shelf board does not stand on the table, whatever the head says;
+// docs/graphs.md measures it); support also leaves out a subject's own parts and the object's (a table does not
+// stand on its leg, nor a leg on its table).
+struct PairRules {
+  const PredictedGraph& graph;
+  InstanceRelations& rel;
+  const std::vector<std::string>& predicates;  // the query's
+  const std::string& objectClass;              // the query's object class, empty when open
+  const std::set<size_t> objectSet;            // the object side's instances
+  const float threshold;
+  bool needContact = false, support = false, havePartOf = false, partOf = false;
+  float reach = 1e-6f;
+  std::map<size_t, size_t> wholeCache;  // part -> its best whole (itself for none)
+  std::map<size_t, std::vector<size_t>> partsCache;
+
+  PairRules(const PredictedGraph& g, InstanceRelations& r, const RelationQueryText& q, const std::string& objClass,
+            const std::vector<size_t>& objects, const Vocabulary& vocabulary, float thr, bool contactForSupport)
+      : graph(g), rel(r), predicates(q.predicates), objectClass(objClass), objectSet(objects.begin(), objects.end()), threshold(thr) {
+    static const std::set<std::string> contactPredicates = {"standing on", "lying on", "hanging on", "attached to",
+                                                            "standing in", "inside",   "part of"};
+    static const std::set<std::string> supportPredicates = {"standing on", "lying on", "hanging on", "standing in", "inside"};
+    needContact = contactForSupport && !predicates.empty(), support = !predicates.empty();
+    for (const auto& p : predicates)
+      needContact = needContact && contactPredicates.count(p) > 0, support = support && supportPredicates.count(p) > 0;
+    havePartOf = std::find(vocabulary.names.begin(), vocabulary.names.end(), std::string("part of")) != vocabulary.names.end();
+    partOf = predicates == std::vector<std::string>{"part of"};
+    reach = std::max(graph.clusterRadius, 1e-6f);
+  }
+  static bool boxesMeet(const GraphInstance& a, const GraphInstance& b, float d) {
+    for (int k = 0; k < 3; ++k)
+      if (a.boxMin[k] - d > b.boxMax[k] || b.boxMin[k] - d > a.boxMax[k]) return false;
+    return true;
+  }
+  static float largestSide(const GraphInstance& a) {
+    const glm::vec3 d = a.boxMax - a.boxMin;
+    return std::max(d.x, std::max(d.y, d.z));
+  }
+  // The parts of an instance: those whose relevancy for "<instance> part of <it>" (it the query, in the object role)
+  // passes the threshold, no larger than it (largest box sides), whose boxes come within half its largest side (at
+  // least the radius) of its box, and of which it is the best-scored such whole: thin legs are mostly faint
+  // Gaussians, left out of the clusters, so a leg's instance need not touch the top's; a leg near a lamp on the
+  // table is the table's part, not the lamp's. Where the object is named, its instances are no part of anything
+  // (the floor is no part of the table); where it is open, size keeps the rug a table stands on from being the
+  // table's part. One level.
+  float partScore(size_t whole, size_t part) {
+    const GraphInstance &w = graph.instances[whole], &p = graph.instances[part];
+    if (whole == part || (!objectClass.empty() && objectSet.count(part)) || largestSide(p) > largestSide(w) + reach) return -1.0f;
+    if (!boxesMeet(w, p, std::max(reach, 0.5f * largestSide(w)))) return -1.0f;
+    const float v = rel.relevancy(w.id, QueryRole::Object, "part of", p.id);
+    return v > threshold ? v : -1.0f;
+  }
+  size_t wholeOf(size_t part) {
+    auto it = wholeCache.find(part);
+    if (it != wholeCache.end()) return it->second;
+    size_t best = part;
+    float bestScore = -1.0f;
+    for (size_t w = 0; w < graph.instances.size(); ++w)
+      if (const float v = partScore(w, part); v > bestScore) bestScore = v, best = w;
+    return wholeCache[part] = best;
+  }
+  const std::vector<size_t>& partsOf(size_t k) {
+    auto it = partsCache.find(k);
+    if (it != partsCache.end()) return it->second;
+    std::vector<size_t> parts;
+    if (needContact && havePartOf)
+      for (size_t o = 0; o < graph.instances.size(); ++o)
+        if (partScore(k, o) > 0 && wholeOf(o) == k) parts.push_back(o);
+    return partsCache[k] = std::move(parts);
+  }
+  bool isPartOf(size_t part, size_t whole) {
+    const auto& p = partsOf(whole);
+    return std::find(p.begin(), p.end(), part) != p.end();
+  }
+  // A part touches its whole or another of the whole's parts: a shelf board is held by the shelf's sides.
+  bool contact(size_t s, size_t o) {
+    if (rel.touching(graph.instances[s].id, graph.instances[o].id)) return true;
+    for (size_t y : partsOf(s))
+      if (y != o && rel.touching(graph.instances[y].id, graph.instances[o].id)) return true;
+    if (partOf)
+      for (size_t y : partsOf(o))
+        if (y != s && rel.touching(graph.instances[s].id, graph.instances[y].id)) return true;
+    return false;
+  }
+  // A pair's score: the head's best mean relevancy over the query's predicates, the subject as the query; -1
+  // where the rules above leave the pair out.
+  float pairScore(size_t s, size_t o) {
+    if (s == o) return -1.0f;
+    if (needContact && !contact(s, o)) return -1.0f;
+    if (needContact && support && (isPartOf(o, s) || isPartOf(s, o))) return -1.0f;
+    float best = -1.0f;
+    for (const auto& p : predicates)
+      best = std::max(best, rel.relevancy(graph.instances[s].id, QueryRole::Subject, p, graph.instances[o].id));
+    return best;
+  }
+};
+}  // namespace
+
 SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& rel, TextEncoder& enc, const Vocabulary& classes,
                                   const Vocabulary& predicates, const std::string& text, float threshold, bool contactForSupport) {
   SegmentResult r;
@@ -351,88 +450,9 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
   const bool answerIsSubject = r.query.answer == QueryRole::Subject;
   for (size_t k : answerIsSubject ? objects : subjects) r.partnerInstances.push_back(graph.instances[k].id);
 
-  // Support and containment need contact: for those predicates a pair counts only where the subject, or one of
-  // its parts, touches the object (a cup on the shelf board does not stand on the table, whatever the head says;
-  // docs/graphs.md measures it). Support also leaves out a subject's own parts and the object's: a table does not
-  // stand on its leg, nor a leg on its table.
-  static const std::set<std::string> contactPredicates = {"standing on", "lying on", "hanging on", "attached to",
-                                                          "standing in", "inside",   "part of"};
-  static const std::set<std::string> supportPredicates = {"standing on", "lying on", "hanging on", "standing in", "inside"};
-  bool needContact = contactForSupport && !r.query.predicates.empty(), support = !r.query.predicates.empty();
-  for (const auto& p : r.query.predicates)
-    needContact = needContact && contactPredicates.count(p) > 0, support = support && supportPredicates.count(p) > 0;
-  const bool havePartOf = std::find(predicates.names.begin(), predicates.names.end(), std::string("part of")) != predicates.names.end();
-  const float reach = std::max(graph.clusterRadius, 1e-6f);
-  auto boxesMeet = [](const GraphInstance& a, const GraphInstance& b, float d) {
-    for (int k = 0; k < 3; ++k)
-      if (a.boxMin[k] - d > b.boxMax[k] || b.boxMin[k] - d > a.boxMax[k]) return false;
-    return true;
-  };
-  auto largestSide = [](const GraphInstance& a) {
-    const glm::vec3 d = a.boxMax - a.boxMin;
-    return std::max(d.x, std::max(d.y, d.z));
-  };
-  // The parts of an instance: those whose relevancy for "<instance> part of <it>" (it the query, in the object role)
-  // passes the threshold, no larger than it (largest box sides), whose boxes come within half its largest side (at
-  // least the radius) of its box, and of which it is the best-scored such whole: thin legs are mostly faint
-  // Gaussians, left out of the clusters, so a leg's instance need not touch the top's; a leg near a lamp on the
-  // table is the table's part, not the lamp's. Where the object is named, its instances are no part of anything
-  // (the floor is no part of the table); where it is open, size keeps the rug a table stands on from being the
-  // table's part. One level.
-  const std::set<size_t> objectSet(objects.begin(), objects.end());
-  auto partScore = [&](size_t whole, size_t part) {
-    const GraphInstance &w = graph.instances[whole], &p = graph.instances[part];
-    if (whole == part || (!r.objectClass.empty() && objectSet.count(part)) || largestSide(p) > largestSide(w) + reach) return -1.0f;
-    if (!boxesMeet(w, p, std::max(reach, 0.5f * largestSide(w)))) return -1.0f;
-    const float v = rel.relevancy(w.id, QueryRole::Object, "part of", p.id);
-    return v > threshold ? v : -1.0f;
-  };
-  std::map<size_t, size_t> wholeCache;  // part -> its best whole (itself for none)
-  auto wholeOf = [&](size_t part) {
-    auto it = wholeCache.find(part);
-    if (it != wholeCache.end()) return it->second;
-    size_t best = part;
-    float bestScore = -1.0f;
-    for (size_t w = 0; w < graph.instances.size(); ++w)
-      if (const float v = partScore(w, part); v > bestScore) bestScore = v, best = w;
-    return wholeCache[part] = best;
-  };
-  std::map<size_t, std::vector<size_t>> partsCache;
-  auto partsOf = [&](size_t k) -> const std::vector<size_t>& {
-    auto it = partsCache.find(k);
-    if (it != partsCache.end()) return it->second;
-    std::vector<size_t>& parts = partsCache[k];
-    if (!needContact || !havePartOf) return parts;
-    for (size_t o = 0; o < graph.instances.size(); ++o)
-      if (partScore(k, o) > 0 && wholeOf(o) == k) parts.push_back(o);
-    return parts;
-  };
-  auto isPartOf = [&](size_t part, size_t whole) {
-    const auto& p = partsOf(whole);
-    return std::find(p.begin(), p.end(), part) != p.end();
-  };
-  // A part touches its whole or another of the whole's parts: a shelf board is held by the shelf's sides.
-  const bool partOf = r.query.predicates == std::vector<std::string>{"part of"};
-  auto contact = [&](size_t s, size_t o) {
-    if (rel.touching(graph.instances[s].id, graph.instances[o].id)) return true;
-    for (size_t y : partsOf(s))
-      if (y != o && rel.touching(graph.instances[y].id, graph.instances[o].id)) return true;
-    if (partOf)
-      for (size_t y : partsOf(o))
-        if (y != s && rel.touching(graph.instances[s].id, graph.instances[y].id)) return true;
-    return false;
-  };
-  // A pair's score: the head's best mean relevancy over the query's predicates, the subject as the query; -1
-  // where the rules above leave the pair out.
-  auto pairScore = [&](size_t s, size_t o) {
-    if (s == o) return -1.0f;
-    if (needContact && !contact(s, o)) return -1.0f;
-    if (needContact && support && (isPartOf(o, s) || isPartOf(s, o))) return -1.0f;
-    float best = -1.0f;
-    for (const auto& p : r.query.predicates)
-      best = std::max(best, rel.relevancy(graph.instances[s].id, QueryRole::Subject, p, graph.instances[o].id));
-    return best;
-  };
+  PairRules rules(graph, rel, r.query, r.objectClass, objects, predicates, threshold, contactForSupport);
+  const bool support = rules.support;
+  auto pairScore = [&](size_t s, size_t o) { return rules.pairScore(s, o); };
   const std::vector<size_t>& candidates = answerIsSubject ? subjects : objects;
   const std::vector<size_t>& partners = answerIsSubject ? objects : subjects;
   // Asked what something stands on (the object role of support), each subject answers with its best-scored

@@ -370,6 +370,52 @@ QueryPoint queryAtWorldPoint(const GaussianModel& model, const Camera& cam, cons
 
 cli::CommandFlags queryCommandFlags() { return cli::commandFlags(queryCommandTable()); }
 
+namespace {
+// The view a query renders: view `index` of the split ("train" or "test").
+View viewOfSplit(const Dataset& ds, const std::string& split, long index) {
+  const auto& views = split == "test" ? ds.test : ds.train;
+  if (index < 0 || size_t(index) >= views.size())
+    throw std::runtime_error("--view " + std::to_string(index) + " is out of range: the " + split + " split has " +
+                             std::to_string(views.size()) + " views");
+  return views[size_t(index)];
+}
+
+// One relation's relevancy from the query point: its maps written under outDir, its scores per instance where the
+// dataset has instance maps; query.json's entry.
+json relationQuery(VulkanContext& ctx, const RunFiles& rf, const FieldDecoders& dec, const FieldView& fv, const ViewTruth& vt,
+                   const QueryPoint& qp, QueryRole role, const std::string& relation, const std::vector<float>& phrase,
+                   const std::vector<std::vector<float>>& negatives, const RelevancyOptions& ro, const glm::vec3& background, int clicked,
+                   int cx, int cy, const std::string& outDir) {
+  auto t0 = std::chrono::steady_clock::now();
+  const RelationTerms terms = relationTerms(dec, relation, phrase, negatives, ro.mode);
+  std::unique_ptr<SplatRasterizer> craster;
+  std::unique_ptr<GaussianDeviceArrays> cdev;
+  if (dec.conditioned()) {
+    craster = std::make_unique<SplatRasterizer>(ctx, uint32_t(dec.projection.cols()));
+    cdev = std::make_unique<GaussianDeviceArrays>(ctx, "query.conditioned.");
+  }
+  auto rho = dec.conditioned() ? conditionedRelationRelevancy(*craster, *cdev, rf.model, rf.shDegree, background, dec, fv, qp, role, terms,
+                                                              ro.temperature)
+                               : relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
+  double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const std::string base = (fs::path(outDir) / slug(relation)).string();
+  writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);
+  json q{{"relation", relation},
+         {"heat_map", base + "_heat.png"},
+         {"relevancy", base + "_relevancy.png"},
+         {"ms", ms},
+         {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"},
+         {"trained_sets", terms.matched}};
+  if (!vt.inst.empty()) {
+    scoreRelationInstances(q, vt, fv, rho, relation, role, clicked, cx, cy, ro.threshold, base);
+    std::printf("  (%.0f ms)\n", ms);
+  } else {
+    std::printf("%s: map written (%.0f ms)\n", relation.c_str(), ms);
+  }
+  return q;
+}
+}  // namespace
+
 int cmdQuery(int argc, char** argv) {
   QueryOptions o;
   std::set<std::string> given;
@@ -411,25 +457,15 @@ int cmdQuery(int argc, char** argv) {
   DatasetOptions dopt = rf.dataset;
   Dataset ds = loadDataset(rf.dataDir, dopt);
   const std::string split = o.split;
-  const auto& views = split == "test" ? ds.test : ds.train;
-  long vi = o.view;
   View view;
-  if (has("camera")) {
-    view.camera = fileCamera;
-    view.imagePath = o.camera;
-  } else {
-    if (vi < 0 || size_t(vi) >= views.size())
-      throw std::runtime_error("--view " + std::to_string(vi) + " is out of range: the " + split + " split has " +
-                               std::to_string(views.size()) + " views");
-    view = views[size_t(vi)];
-  }
+  if (has("camera")) view.camera = fileCamera, view.imagePath = o.camera;
+  else view = viewOfSplit(ds, split, o.view);
   VulkanContext ctx(contextOptions(o.device));
   SplatRasterizer raster(ctx, rf.model.featureChannels);
   GaussianDeviceArrays dev(ctx, "query.");
   FieldView fv = renderFieldView(raster, dev, rf.model, view.camera, rf.shDegree, dopt.background);
   // Instance maps of scene datasets give per-instance scores (and --click-object its pixel).
   const ViewTruth vt = viewTruth(rf.dataDir, view, !has("camera"));
-  const std::vector<uint16_t>& inst = vt.inst;
   int cx = int(cxf), cy = int(cyf);
   if (has("click_object")) std::tie(cx, cy) = objectPixel(vt, view.camera, o.clickObject, rf.dataDir);
   QueryPoint qp;
@@ -458,34 +494,9 @@ int cmdQuery(int argc, char** argv) {
                {"negatives", ro.relationNegatives},
                {"queries", json::array()}};
   for (size_t k = 0; k < relations.size(); ++k) {
-    auto t0 = std::chrono::steady_clock::now();
-    const RelationTerms terms = relationTerms(dec, relations[k], phrases[k], negatives, ro.mode);
-    std::unique_ptr<SplatRasterizer> craster;
-    std::unique_ptr<GaussianDeviceArrays> cdev;
-    if (dec.conditioned()) {
-      craster = std::make_unique<SplatRasterizer>(ctx, uint32_t(dec.projection.cols()));
-      cdev = std::make_unique<GaussianDeviceArrays>(ctx, "query.conditioned.");
-    }
-    auto rho = dec.conditioned() ? conditionedRelationRelevancy(*craster, *cdev, rf.model, rf.shDegree, dopt.background, dec, fv, qp, role,
-                                                                terms, ro.temperature)
-                                 : relationRelevancy(dec, fv, qp, role, terms, ro.temperature);
-    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const std::string base = (fs::path(outDir) / slug(relations[k])).string();
-    writeRelevancyMaps(base, fv, rho, ro.threshold, cx, cy);
-    json q{{"relation", relations[k]},
-           {"heat_map", base + "_heat.png"},
-           {"relevancy", base + "_relevancy.png"},
-           {"ms", ms},
-           {"relevancy_rule", terms.vocabulary ? "vocabulary" : "canonical"},
-           {"trained_sets", terms.matched}};
-    if (!inst.empty()) {
-      const int clicked = cx >= 0 && cy >= 0 && !pointHidden ? inst[size_t(cy) * view.camera.width + cx] : 0;
-      scoreRelationInstances(q, vt, fv, rho, relations[k], role, clicked, cx, cy, ro.threshold, base);
-      std::printf("  (%.0f ms)\n", ms);
-    } else {
-      std::printf("%s: map written (%.0f ms)\n", relations[k].c_str(), ms);
-    }
-    summary["queries"].push_back(q);
+    const int clicked = !vt.inst.empty() && cx >= 0 && cy >= 0 && !pointHidden ? vt.inst[size_t(cy) * view.camera.width + cx] : 0;
+    summary["queries"].push_back(
+        relationQuery(ctx, rf, dec, fv, vt, qp, role, relations[k], phrases[k], negatives, ro, dopt.background, clicked, cx, cy, outDir));
   }
   if (!gaussiansPly.empty()) {
     std::vector<RelationTerms> terms;

@@ -669,6 +669,102 @@ const options::Table<SegmentRunOptions>& segmentCommandTable() {
 
 cli::CommandFlags segmentCommandFlags() { return cli::commandFlags(segmentCommandTable()); }
 
+namespace {
+// The views --view names (the split's first where none), checked against the split.
+std::vector<long> segmentViews(const std::vector<std::string>& given, const std::vector<View>& views, const std::string& split) {
+  std::vector<long> viewIds;
+  for (const auto& v : given) {
+    char* end = nullptr;
+    const long i = std::strtol(v.c_str(), &end, 10);
+    if (!end || *end || i < 0 || size_t(i) >= views.size())
+      throw std::runtime_error("--view " + v + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
+    viewIds.push_back(i);
+  }
+  if (viewIds.empty() && !views.empty()) viewIds.push_back(0);
+  return viewIds;
+}
+
+// Per view: the answer's mask (16-bit PNG) and a picture of the render with the answer and its partners tinted.
+json segmentPictures(VulkanContext& ctx, const GraphSetup& setup, const std::vector<View>& views, const std::vector<long>& viewIds,
+                     const std::string& split, const std::vector<float>& mask, const std::vector<float>& objects, StagedDir& out) {
+  json viewsJson = json::array();
+  for (long vi : viewIds) {
+    const Camera& cam = views[size_t(vi)].camera;
+    std::vector<float> rgb;
+    const std::vector<float> m2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, mask, &rgb);
+    const std::vector<float> o2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, objects, nullptr);
+    const size_t P = m2.size();
+    std::vector<uint16_t> bits(P);
+    size_t on = 0;
+    for (size_t p = 0; p < P; ++p) {
+      bits[p] = m2[p] > 0.5f ? 65535 : 0;
+      on += m2[p] > 0.5f;
+    }
+    const Image pic = tintedAnswer(Image{cam.width, cam.height, 3, rgb}, m2, o2);
+    char name[64];
+    std::snprintf(name, sizeof name, "%s_%03ld", split.c_str(), vi);
+    savePng16(out.path(std::string("mask_") + name + ".png"), cam.width, cam.height, 1, bits);
+    savePng(out.path(std::string("picture_") + name + ".png"), pic);
+    viewsJson.push_back({{"split", split},
+                         {"view", vi},
+                         {"camera", cam.name},
+                         {"mask", std::string("mask_") + name + ".png"},
+                         {"picture", std::string("picture_") + name + ".png"},
+                         {"mask_pixels", on}});
+  }
+  return viewsJson;
+}
+
+// segment.json: the text as parsed, the classes taken, every candidate's score and the answer.
+json segmentJson(const SegmentResult& r, const std::string& text, const GraphSetup& setup, double seconds, const json& viewsJson) {
+  json cands = json::array();
+  for (const auto& c : r.candidates)
+    cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_partner", c.bestObject}, {"kept", c.kept}});
+  json j{{"text", text},
+         {"parsed",
+          {{"subject", r.query.subject},
+           {"relation", r.query.predicateText},
+           {"predicates", r.query.predicates},
+           {"object", r.query.object},
+           {"relation_match", r.query.predicateScore},
+           {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},
+           {"other_partner", r.query.otherPartner}}},
+         {"subject_class", r.subjectClass},
+         {"object_class", r.objectClass},
+         {"subject_match", r.subjectMatch},
+         {"object_match", r.objectMatch},
+         {"object_instances", r.objectInstances},
+         {"partner_instances", r.partnerInstances},
+         {"evidence", setup.go.evidence ? "teacher views fused" : "field alone"},
+         {"candidates", cands},
+         {"answer", r.kept},
+         {"threshold", setup.go.edgeThreshold},
+         {"seconds", seconds},
+         {"views", viewsJson},
+         {"instances", r.graph.instances.size()}};
+  return j;
+}
+
+void printSegment(const SegmentResult& r, const std::string& text, double seconds, const std::string& outDir) {
+  std::printf(
+      "'%s': subject %s, relation '%s' (%s), object %s (%zu instances), the answer is the %s: answer", text.c_str(),
+      r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
+      [&] {
+        std::string p;
+        for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x;
+        return p;
+      }()
+          .c_str(),
+      r.objectClass.empty() ? "(any)" : r.objectMatch.c_str(), r.objectInstances.size(),
+      r.query.answer == QueryRole::Subject ? "subject" : "object");
+  if (r.kept.empty()) std::printf(" none");
+  for (int id : r.kept) std::printf(" %d", id);
+  std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
+  for (const auto& c : r.candidates)
+    std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
+}
+}  // namespace
+
 int cmdSegment(int argc, char** argv) {
   SegmentRunOptions o;
   cli::Args a = cli::parseCommandLine(argc, argv, segmentCommandTable(), o);
@@ -683,15 +779,7 @@ int cmdSegment(int argc, char** argv) {
   GraphSetup setup = graphSetup(o.graph, run);
   const Dataset ds = loadDataset(setup.rf.dataDir, setup.rf.dataset);
   const auto& views = split == "test" ? ds.test : ds.train;
-  std::vector<long> viewIds;
-  for (const auto& v : o.views) {
-    char* end = nullptr;
-    const long i = std::strtol(v.c_str(), &end, 10);
-    if (!end || *end || i < 0 || size_t(i) >= views.size())
-      throw std::runtime_error("--view " + v + " is out of range: the " + split + " split has " + std::to_string(views.size()) + " views");
-    viewIds.push_back(i);
-  }
-  if (viewIds.empty() && !views.empty()) viewIds.push_back(0);
+  const std::vector<long> viewIds = segmentViews(o.views, views, split);
   const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames), predicates = embedVocabulary(*setup.enc, setup.predicateNames);
   // Everything that can be refused is checked before the work: the text must parse and its nouns name classes.
   parseRelationQuery(text, *setup.enc, predicates);
@@ -729,74 +817,11 @@ int cmdSegment(int argc, char** argv) {
                        return v;
                      }(),
                      true}});
-  json viewsJson = json::array();
-  for (long vi : viewIds) {
-    const Camera& cam = views[size_t(vi)].camera;
-    std::vector<float> rgb;
-    const std::vector<float> m2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, mask, &rgb);
-    const std::vector<float> o2 = renderChannel(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, cam, objects, nullptr);
-    const size_t P = m2.size();
-    std::vector<uint16_t> bits(P);
-    size_t on = 0;
-    for (size_t p = 0; p < P; ++p) {
-      bits[p] = m2[p] > 0.5f ? 65535 : 0;
-      on += m2[p] > 0.5f;
-    }
-    const Image pic = tintedAnswer(Image{cam.width, cam.height, 3, rgb}, m2, o2);
-    char name[64];
-    std::snprintf(name, sizeof name, "%s_%03ld", split.c_str(), vi);
-    savePng16(out.path(std::string("mask_") + name + ".png"), cam.width, cam.height, 1, bits);
-    savePng(out.path(std::string("picture_") + name + ".png"), pic);
-    viewsJson.push_back({{"split", split},
-                         {"view", vi},
-                         {"camera", cam.name},
-                         {"mask", std::string("mask_") + name + ".png"},
-                         {"picture", std::string("picture_") + name + ".png"},
-                         {"mask_pixels", on}});
-  }
-  json cands = json::array();
-  for (const auto& c : r.candidates)
-    cands.push_back({{"instance", c.instance}, {"class", c.label}, {"score", c.score}, {"best_partner", c.bestObject}, {"kept", c.kept}});
-  json j{{"text", text},
-         {"parsed",
-          {{"subject", r.query.subject},
-           {"relation", r.query.predicateText},
-           {"predicates", r.query.predicates},
-           {"object", r.query.object},
-           {"relation_match", r.query.predicateScore},
-           {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},
-           {"other_partner", r.query.otherPartner}}},
-         {"subject_class", r.subjectClass},
-         {"object_class", r.objectClass},
-         {"subject_match", r.subjectMatch},
-         {"object_match", r.objectMatch},
-         {"object_instances", r.objectInstances},
-         {"partner_instances", r.partnerInstances},
-         {"evidence", setup.go.evidence ? "teacher views fused" : "field alone"},
-         {"candidates", cands},
-         {"answer", r.kept},
-         {"threshold", setup.go.edgeThreshold},
-         {"seconds", seconds},
-         {"views", viewsJson},
-         {"instances", r.graph.instances.size()}};
+  const json viewsJson = segmentPictures(ctx, setup, views, viewIds, split, mask, objects, out);
+  const json j = segmentJson(r, text, setup, seconds, viewsJson);
   writeFileAtomic(out.path("segment.json"), j.dump(2) + "\n");
   out.commit();
-  std::printf(
-      "'%s': subject %s, relation '%s' (%s), object %s (%zu instances), the answer is the %s: answer", text.c_str(),
-      r.subjectClass.empty() ? "(any)" : r.subjectMatch.c_str(), r.query.predicateText.c_str(),
-      [&] {
-        std::string p;
-        for (const auto& x : r.query.predicates) p += (p.empty() ? "" : " | ") + x;
-        return p;
-      }()
-          .c_str(),
-      r.objectClass.empty() ? "(any)" : r.objectMatch.c_str(), r.objectInstances.size(),
-      r.query.answer == QueryRole::Subject ? "subject" : "object");
-  if (r.kept.empty()) std::printf(" none");
-  for (int id : r.kept) std::printf(" %d", id);
-  std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
-  for (const auto& c : r.candidates)
-    std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");
+  printSegment(r, text, seconds, outDir);
   return 0;
 }
 

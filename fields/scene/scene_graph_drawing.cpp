@@ -63,58 +63,93 @@ std::string sceneGraphDot(const std::vector<GraphNode>& nodes, const std::vector
   return s + "}\n";
 }
 
-std::string sceneGraphSvg(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, const std::string& title) {
-  // Layer = 1 + the highest layer among an object's supporters; objects that nothing holds are layer 0.
+namespace {
+// Where each box goes: layer = 1 + the highest layer among an object's supporters (objects nothing holds are layer
+// 0); layers bottom-up, each ordered by the mean x of its supporters.
+struct SupportLayout {
+  static constexpr double charW = 7.2, boxH = 26, padX = 10, gapX = 18, layerH = 92, margin = 30, titleH = 34;
   std::map<int, std::vector<int>> supporters;
-  for (const auto& e : edges)
-    if (isSupportPredicate(e.predicate)) supporters[e.subject].push_back(e.object);
   std::map<int, int> layer;
-  std::set<int> visiting;
-  std::function<int(int)> layerOf = [&](int id) -> int {
-    if (auto it = layer.find(id); it != layer.end()) return it->second;
-    if (visiting.count(id)) return 0;  // a cycle in authored relations: break it here
-    visiting.insert(id);
-    int l = 0;
-    for (int s : supporters[id]) l = std::max(l, layerOf(s) + 1);
-    visiting.erase(id);
-    return layer[id] = l;
-  };
-  int maxLayer = 0;
-  for (const auto& n : nodes) maxLayer = std::max(maxLayer, layerOf(n.id));
-
-  // Node sizes and positions: layers bottom-up, each ordered by the mean x of its supporters.
-  const double charW = 7.2, boxH = 26, padX = 10, gapX = 18, layerH = 92, margin = 30, titleH = 34;
   std::map<int, double> width, cx;
-  std::map<int, const GraphNode*> byId;
-  for (const auto& n : nodes) {
-    width[n.id] = n.label.size() * charW + 2 * padX;
-    byId[n.id] = &n;
-  }
-  std::vector<std::vector<int>> rows(maxLayer + 1);
-  for (const auto& n : nodes) rows[layer[n.id]].push_back(n.id);
-  std::vector<double> rowW(maxLayer + 1, 0);
-  double canvasW = title.size() * 8.5 + 2 * margin;
-  for (int l = 0; l <= maxLayer; ++l) {
-    for (int id : rows[l]) rowW[l] += width[id] + gapX;
-    canvasW = std::max(canvasW, rowW[l] - gapX + 2 * margin);
-  }
-  for (int l = 0; l <= maxLayer; ++l) {  // bottom-up, so a row's supporters are already placed
-    auto key = [&](int id) {
-      double sum = 0;
-      int k = 0;
-      for (int s : supporters[id])
-        if (cx.count(s)) sum += cx[s], ++k;
-      return k ? sum / k : 1e9 + id;
+  int maxLayer = 0;
+  double canvasW = 0, canvasH = 0;
+  double cy(int id) { return titleH + margin + (maxLayer - layer[id]) * layerH + boxH / 2 + 20; }
+
+  SupportLayout(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, const std::string& title) {
+    for (const auto& e : edges)
+      if (isSupportPredicate(e.predicate)) supporters[e.subject].push_back(e.object);
+    std::set<int> visiting;
+    std::function<int(int)> layerOf = [&](int id) -> int {
+      if (auto it = layer.find(id); it != layer.end()) return it->second;
+      if (visiting.count(id)) return 0;  // a cycle in authored relations: break it here
+      visiting.insert(id);
+      int l = 0;
+      for (int s : supporters[id]) l = std::max(l, layerOf(s) + 1);
+      visiting.erase(id);
+      return layer[id] = l;
     };
-    std::stable_sort(rows[l].begin(), rows[l].end(), [&](int a, int b) { return key(a) < key(b); });
-    double x = (canvasW - (rowW[l] - gapX)) / 2;
-    for (int id : rows[l]) {
-      cx[id] = x + width[id] / 2;
-      x += width[id] + gapX;
+    for (const auto& n : nodes) maxLayer = std::max(maxLayer, layerOf(n.id));
+    for (const auto& n : nodes) width[n.id] = n.label.size() * charW + 2 * padX;
+    std::vector<std::vector<int>> rows(maxLayer + 1);
+    for (const auto& n : nodes) rows[layer[n.id]].push_back(n.id);
+    std::vector<double> rowW(maxLayer + 1, 0);
+    canvasW = title.size() * 8.5 + 2 * margin;
+    for (int l = 0; l <= maxLayer; ++l) {
+      for (int id : rows[l]) rowW[l] += width[id] + gapX;
+      canvasW = std::max(canvasW, rowW[l] - gapX + 2 * margin);
     }
+    for (int l = 0; l <= maxLayer; ++l) {  // bottom-up, so a row's supporters are already placed
+      auto key = [&](int id) {
+        double sum = 0;
+        int k = 0;
+        for (int s : supporters[id])
+          if (cx.count(s)) sum += cx[s], ++k;
+        return k ? sum / k : 1e9 + id;
+      };
+      std::stable_sort(rows[l].begin(), rows[l].end(), [&](int a, int b) { return key(a) < key(b); });
+      double x = (canvasW - (rowW[l] - gapX)) / 2;
+      for (int id : rows[l]) {
+        cx[id] = x + width[id] / 2;
+        x += width[id] + gapX;
+      }
+    }
+    canvasH = titleH + margin + (maxLayer + 1) * layerH + 40;
   }
-  const double canvasH = titleH + margin + (maxLayer + 1) * layerH + 40;
-  auto cy = [&](int id) { return titleH + margin + (maxLayer - layer[id]) * layerH + boxH / 2 + 20; };
+};
+
+// The edges drawn: support, and "same as" (an equivalence) as a chain of each group's members from left to right;
+// `undrawn` counts the rest.
+std::vector<GraphEdge> drawnEdges(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, SupportLayout& L,
+                                  size_t& undrawn) {
+  auto& cx = L.cx;
+  std::map<int, int> group;
+  std::function<int(int)> find = [&](int a) { return group.count(a) && group[a] != a ? group[a] = find(group[a]) : a; };
+  for (const auto& e : edges)
+    if (e.predicate == "same as" && cx.count(e.subject) && cx.count(e.object)) group[find(e.subject)] = find(e.object);
+  std::map<int, std::vector<int>> members;
+  for (const auto& n : nodes)
+    if (group.count(n.id)) members[find(n.id)].push_back(n.id);
+  std::vector<GraphEdge> drawn;
+  undrawn = 0;
+  for (const auto& e : edges) {
+    if (isSupportPredicate(e.predicate) && cx.count(e.subject) && cx.count(e.object)) drawn.push_back(e);
+    else if (e.predicate != "same as") ++undrawn;
+  }
+  for (auto& [root, ids] : members) {
+    std::sort(ids.begin(), ids.end(), [&](int a, int b) { return cx[a] < cx[b]; });
+    for (size_t k = 1; k < ids.size(); ++k) drawn.push_back({ids[k - 1], ids[k], "same as"});
+  }
+  return drawn;
+}
+}  // namespace
+
+std::string sceneGraphSvg(const std::vector<GraphNode>& nodes, const std::vector<GraphEdge>& edges, const std::string& title) {
+  SupportLayout L(nodes, edges, title);
+  const double boxH = SupportLayout::boxH, margin = SupportLayout::margin, canvasW = L.canvasW, canvasH = L.canvasH;
+  auto& layer = L.layer;
+  auto& width = L.width;
+  auto& cx = L.cx;
+  auto cy = [&](int id) { return L.cy(id); };
 
   char buf[512];
   std::string s;
@@ -129,24 +164,8 @@ std::string sceneGraphSvg(const std::vector<GraphNode>& nodes, const std::vector
   std::snprintf(buf, sizeof buf, "<text x=\"%.1f\" y=\"22\" font-size=\"15\" font-weight=\"bold\">%s</text>\n", margin,
                 escapeXml(title).c_str());
   s += buf;
-  // "same as" is an equivalence: draw each group as a chain of its members from left to right.
-  std::map<int, int> group;
-  std::function<int(int)> find = [&](int a) { return group.count(a) && group[a] != a ? group[a] = find(group[a]) : a; };
-  for (const auto& e : edges)
-    if (e.predicate == "same as" && cx.count(e.subject) && cx.count(e.object)) group[find(e.subject)] = find(e.object);
-  std::map<int, std::vector<int>> members;
-  for (const auto& n : nodes)
-    if (group.count(n.id)) members[find(n.id)].push_back(n.id);
-  std::vector<GraphEdge> drawn;
   size_t undrawn = 0;
-  for (const auto& e : edges) {
-    if (isSupportPredicate(e.predicate) && cx.count(e.subject) && cx.count(e.object)) drawn.push_back(e);
-    else if (e.predicate != "same as") ++undrawn;
-  }
-  for (auto& [root, ids] : members) {
-    std::sort(ids.begin(), ids.end(), [&](int a, int b) { return cx[a] < cx[b]; });
-    for (size_t k = 1; k < ids.size(); ++k) drawn.push_back({ids[k - 1], ids[k], "same as"});
-  }
+  const std::vector<GraphEdge> drawn = drawnEdges(nodes, edges, L, undrawn);
   std::string labels;
   for (const auto& e : drawn) {
     bool support = isSupportPredicate(e.predicate), same = e.predicate == "same as";

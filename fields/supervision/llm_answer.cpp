@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <functional>
+#include <map>
 
 #include "fields/supervision/relaxed_json.h"
 
@@ -147,6 +149,134 @@ json LlmAnswer::toJson() const {
   return json{{"objects", objs}, {"relationships_affordances", rels}};
 }
 
+namespace {
+using Problem = std::function<void(const std::string& field, const std::string& what)>;
+using ValidMark = std::function<bool(int)>;
+
+// objects: {mark: class} or [{id, class}] or ["3: cup"]
+void readObjects(const json& doc, const ValidMark& valid, const Problem& problem, LlmAnswer& a) {
+  const json* objs = findKey(doc, {"objects", "object", "tags"});
+  if (!objs) {
+    problem("objects", "missing");
+  } else if (objs->is_object()) {
+    for (auto it = objs->begin(); it != objs->end(); ++it) {
+      int id = 0;
+      std::string why;
+      if (it.key().rfind("_", 0) == 0) problem("objects", "unreadable entry " + asText(it.value()).substr(0, 40) + " (truncated?)");
+      else if (!readId(json(it.key()), &id, &why)) problem("objects." + it.key(), why);
+      else if (!valid(id)) problem("objects." + it.key(), "unknown mark " + std::to_string(id));
+      else if (trim(asText(it.value())).empty()) problem("objects." + it.key(), "empty class");
+      else a.objects[id] = lower(trim(asText(it.value())));
+    }
+  } else if (objs->is_array()) {
+    for (size_t i = 0; i < objs->size(); ++i) {
+      const json& e = (*objs)[i];
+      const std::string f = "objects[" + std::to_string(i) + "]";
+      const json* idv = findKey(e, {"id", "mark", "tag_id", "tag"});
+      const json* cls = findKey(e, {"class", "class_name", "name", "label"});
+      int id = 0;
+      std::string why;
+      if (idv && cls && readId(*idv, &id, &why)) {
+        if (valid(id)) a.objects[id] = lower(trim(asText(*cls)));
+        else problem(f, "unknown mark " + std::to_string(id));
+      } else if (e.is_string() && e.get<std::string>().find(':') != std::string::npos) {
+        std::string s = e.get<std::string>();
+        size_t c = s.find(':');
+        if (readId(json(s.substr(0, c)), &id, &why) && valid(id)) a.objects[id] = lower(trim(s.substr(c + 1)));
+        else problem(f, why.empty() ? "unknown mark " + std::to_string(id) : why);
+      } else {
+        problem(f, why.empty() ? "expected {id, class}" : why);
+      }
+    }
+  } else {
+    problem("objects", "expected an object or a list");
+  }
+}
+
+// relationships_affordances: a list (or the prompt's {[...], [...]}) of {s_id, o_id, predicates}; the predicates of
+// one pair merged in order.
+std::map<std::pair<int, int>, std::vector<std::string>> readRelations(const json& doc, const ValidMark& valid, const Problem& problem,
+                                                                      LlmAnswer& a) {
+  const json* rels = findKey(doc, {"relationships_affordances", "relationship_affordances", "relationships_and_affordances",
+                                   "relationships", "relations", "affordances"});
+  std::map<std::pair<int, int>, std::vector<std::string>> pairs;
+  if (!rels) {
+    problem("relationships_affordances", "missing");
+  } else {
+    std::vector<const json*> entries;
+    if (rels->is_array())
+      for (const auto& e : *rels) entries.push_back(&e);
+    else if (rels->is_object())
+      for (auto it = rels->begin(); it != rels->end(); ++it) entries.push_back(&it.value());
+    else problem("relationships_affordances", "expected a list");
+    for (size_t i = 0; i < entries.size(); ++i) {
+      const json& e = *entries[i];
+      const std::string f = "relationships_affordances[" + std::to_string(i) + "]";
+      if (!e.is_object()) {
+        problem(f, "expected an object, got " + e.dump().substr(0, 40));
+        continue;
+      }
+      const json* sv = findKey(e, {"s_id", "subject_id", "sid", "subject"});
+      const json* ov = findKey(e, {"o_id", "object_id", "oid", "object"});
+      const json* pv = findKey(e, {"predicates", "predicate", "relationship", "relationships", "relation", "affordance", "affordances"});
+      int s = 0, o = 0;
+      std::string why;
+      if (!sv) {
+        problem(f + ".s_id", "missing");
+        continue;
+      }
+      if (!ov) {
+        problem(f + ".o_id", "missing");
+        continue;
+      }
+      if (!readId(*sv, &s, &why)) {
+        problem(f + ".s_id", why);
+        continue;
+      }
+      if (!readId(*ov, &o, &why)) {
+        problem(f + ".o_id", why);
+        continue;
+      }
+      if (!valid(s)) {
+        problem(f + ".s_id", "unknown mark " + std::to_string(s));
+        continue;
+      }
+      if (!valid(o)) {
+        problem(f + ".o_id", "unknown mark " + std::to_string(o));
+        continue;
+      }
+      if (s == o) {
+        problem(f, "subject and object are the same mark " + std::to_string(s));
+        continue;
+      }
+      if (!pv) {
+        problem(f + ".predicates", "missing");
+        continue;
+      }
+      std::vector<std::string> preds;
+      if (pv->is_array()) {
+        for (const auto& p : *pv)
+          for (const auto& q : splitPredicates(asText(p))) preds.push_back(q);
+      } else {
+        preds = splitPredicates(asText(*pv));
+      }
+      if (preds.empty()) {
+        problem(f + ".predicates", "empty");
+        continue;
+      }
+      auto& dst = pairs[{s, o}];
+      for (const auto& p : preds)
+        if (std::find(dst.begin(), dst.end(), p) == dst.end()) dst.push_back(p);
+      // The classes a relation names fill in objects the model forgot to list.
+      for (auto [id, key] : {std::pair{s, "subject_class"}, std::pair{o, "object_class"}})
+        if (!a.objects.count(id))
+          if (const json* c = findKey(e, {key}); c && !trim(asText(*c)).empty()) a.objects[id] = lower(trim(asText(*c)));
+    }
+  }
+  return pairs;
+}
+}  // namespace
+
 LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMarks, const std::string& source) {
   LlmAnswer a;
   auto problem = [&](const std::string& field, const std::string& what) { a.problems.push_back(source + ": " + field + ": " + what); };
@@ -166,121 +296,8 @@ LlmAnswer parseLlmAnswer(const std::string& text, const std::set<int>& validMark
     }
     auto valid = [&](int id) { return id > 0 && (validMarks.empty() || validMarks.count(id)); };
 
-    // objects: {mark: class} or [{id, class}] or ["3: cup"]
-    const json* objs = findKey(doc, {"objects", "object", "tags"});
-    if (!objs) {
-      problem("objects", "missing");
-    } else if (objs->is_object()) {
-      for (auto it = objs->begin(); it != objs->end(); ++it) {
-        int id = 0;
-        std::string why;
-        if (it.key().rfind("_", 0) == 0) problem("objects", "unreadable entry " + asText(it.value()).substr(0, 40) + " (truncated?)");
-        else if (!readId(json(it.key()), &id, &why)) problem("objects." + it.key(), why);
-        else if (!valid(id)) problem("objects." + it.key(), "unknown mark " + std::to_string(id));
-        else if (trim(asText(it.value())).empty()) problem("objects." + it.key(), "empty class");
-        else a.objects[id] = lower(trim(asText(it.value())));
-      }
-    } else if (objs->is_array()) {
-      for (size_t i = 0; i < objs->size(); ++i) {
-        const json& e = (*objs)[i];
-        const std::string f = "objects[" + std::to_string(i) + "]";
-        const json* idv = findKey(e, {"id", "mark", "tag_id", "tag"});
-        const json* cls = findKey(e, {"class", "class_name", "name", "label"});
-        int id = 0;
-        std::string why;
-        if (idv && cls && readId(*idv, &id, &why)) {
-          if (valid(id)) a.objects[id] = lower(trim(asText(*cls)));
-          else problem(f, "unknown mark " + std::to_string(id));
-        } else if (e.is_string() && e.get<std::string>().find(':') != std::string::npos) {
-          std::string s = e.get<std::string>();
-          size_t c = s.find(':');
-          if (readId(json(s.substr(0, c)), &id, &why) && valid(id)) a.objects[id] = lower(trim(s.substr(c + 1)));
-          else problem(f, why.empty() ? "unknown mark " + std::to_string(id) : why);
-        } else {
-          problem(f, why.empty() ? "expected {id, class}" : why);
-        }
-      }
-    } else {
-      problem("objects", "expected an object or a list");
-    }
-
-    // relationships_affordances: a list (or the prompt's {[...], [...]}) of {s_id, o_id, predicates}
-    const json* rels = findKey(doc, {"relationships_affordances", "relationship_affordances", "relationships_and_affordances",
-                                     "relationships", "relations", "affordances"});
-    std::map<std::pair<int, int>, std::vector<std::string>> pairs;
-    if (!rels) {
-      problem("relationships_affordances", "missing");
-    } else {
-      std::vector<const json*> entries;
-      if (rels->is_array())
-        for (const auto& e : *rels) entries.push_back(&e);
-      else if (rels->is_object())
-        for (auto it = rels->begin(); it != rels->end(); ++it) entries.push_back(&it.value());
-      else problem("relationships_affordances", "expected a list");
-      for (size_t i = 0; i < entries.size(); ++i) {
-        const json& e = *entries[i];
-        const std::string f = "relationships_affordances[" + std::to_string(i) + "]";
-        if (!e.is_object()) {
-          problem(f, "expected an object, got " + e.dump().substr(0, 40));
-          continue;
-        }
-        const json* sv = findKey(e, {"s_id", "subject_id", "sid", "subject"});
-        const json* ov = findKey(e, {"o_id", "object_id", "oid", "object"});
-        const json* pv = findKey(e, {"predicates", "predicate", "relationship", "relationships", "relation", "affordance", "affordances"});
-        int s = 0, o = 0;
-        std::string why;
-        if (!sv) {
-          problem(f + ".s_id", "missing");
-          continue;
-        }
-        if (!ov) {
-          problem(f + ".o_id", "missing");
-          continue;
-        }
-        if (!readId(*sv, &s, &why)) {
-          problem(f + ".s_id", why);
-          continue;
-        }
-        if (!readId(*ov, &o, &why)) {
-          problem(f + ".o_id", why);
-          continue;
-        }
-        if (!valid(s)) {
-          problem(f + ".s_id", "unknown mark " + std::to_string(s));
-          continue;
-        }
-        if (!valid(o)) {
-          problem(f + ".o_id", "unknown mark " + std::to_string(o));
-          continue;
-        }
-        if (s == o) {
-          problem(f, "subject and object are the same mark " + std::to_string(s));
-          continue;
-        }
-        if (!pv) {
-          problem(f + ".predicates", "missing");
-          continue;
-        }
-        std::vector<std::string> preds;
-        if (pv->is_array()) {
-          for (const auto& p : *pv)
-            for (const auto& q : splitPredicates(asText(p))) preds.push_back(q);
-        } else {
-          preds = splitPredicates(asText(*pv));
-        }
-        if (preds.empty()) {
-          problem(f + ".predicates", "empty");
-          continue;
-        }
-        auto& dst = pairs[{s, o}];
-        for (const auto& p : preds)
-          if (std::find(dst.begin(), dst.end(), p) == dst.end()) dst.push_back(p);
-        // The classes a relation names fill in objects the model forgot to list.
-        for (auto [id, key] : {std::pair{s, "subject_class"}, std::pair{o, "object_class"}})
-          if (!a.objects.count(id))
-            if (const json* c = findKey(e, {key}); c && !trim(asText(*c)).empty()) a.objects[id] = lower(trim(asText(*c)));
-      }
-    }
+    readObjects(doc, valid, problem, a);
+    const auto pairs = readRelations(doc, valid, problem, a);
     for (auto& [k, p] : pairs) a.relations.push_back({k.first, k.second, p});
     a.readable = true;
   } catch (const std::exception& e) {

@@ -343,6 +343,44 @@ int shelf(GltfBuilder& b, glm::vec3 at, const std::vector<float>& boards, int ma
     b.child(s, b.node("shelf_board" + std::to_string(i + 1), "shelf board", board, {0, boards[i] - 0.015f - 0.015f, 0}));
   return s;
 }
+
+// A closed room W x H x D centered on the origin: floor, ceiling, four walls and, through the right wall, a door
+// frame with its door standing in the opening (1 cm into each jamb, 3 cm above the floor).
+void closedRoom(GltfBuilder& b, float W, float H, float D, glm::vec3 floorColor, glm::vec3 ceilingColor, glm::vec3 wallColor,
+                glm::vec3 doorColor) {
+  b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", floorColor)), {0, -0.02f, 0});
+  b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", ceilingColor)), {0, H + 0.02f, 0});
+  const int wallMat = b.material("wall", wallColor);
+  const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
+  b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
+  b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
+  b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
+  b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
+  const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
+  b.node(
+      "door_frame", "door frame",
+      b.boxes(
+          {{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}}, {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}},
+          frameMat),
+      {0.5f * W, 0, 1.0f});
+  b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", doorColor)), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
+}
+
+// A bookcase exported as one mesh (sides, bottom, top, back and two boards at 0.6 and 1.2 m) with its back against
+// a wall: back = -1 puts the back panel toward -z (a back wall), +1 toward +z (a front wall).
+void bookcase(GltfBuilder& b, glm::vec3 at, float back, glm::vec3 color) {
+  const int mat = b.material("bookcase", color);
+  b.node("bookcase", "bookshelf",
+         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}},
+                  {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}},
+                  {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, -0.01f * back}},
+                  {{0.74f, 0.02f, 0.3f}, {0, 1.2f, -0.01f * back}},
+                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, 0.155f * back}}},
+                 mat),
+         at);
+}
 }  // namespace
 
 namespace {
@@ -426,24 +464,7 @@ std::string writeLounge(const std::string& dir) {
   // mesh (boards inside) beside a shelf whose boards are parts.
   GltfBuilder b;
   const float W = 5.0f, D = 4.0f, H = 2.6f;
-  b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.55f, 0.42f, 0.3f})), {0, -0.02f, 0});
-  b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", {0.95f, 0.95f, 0.93f})), {0, H + 0.02f, 0});
-  const int wallMat = b.material("wall", {0.82f, 0.8f, 0.72f});
-  const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
-  b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
-  b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
-  b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
-  b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
-  // The door frame reaches through the right wall; the door stands in its opening, 1 cm into each jamb, 3 cm
-  // above the floor.
-  const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
-  b.node(
-      "door_frame", "door frame",
-      b.boxes(
-          {{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}}, {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}},
-          frameMat),
-      {0.5f * W, 0, 1.0f});
-  b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.45f, 0.3f, 0.2f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
+  closedRoom(b, W, H, D, {0.55f, 0.42f, 0.3f}, {0.95f, 0.95f, 0.93f}, {0.82f, 0.8f, 0.72f}, {0.45f, 0.3f, 0.2f});
   // A window set 5 cm into the back wall, its rod (with the brackets that hold it to the wall) above it.
   const int windowMat = b.material("window", {0.9f, 0.9f, 0.88f});
   b.node("window", "window",
@@ -489,17 +510,7 @@ std::string writeLounge(const std::string& dir) {
     b.node("cup" + n + "_handle", "handle", b.box({0.02f, 0.045f, 0.012f}, cupMat, true), {cups[k].x + 0.048f, 0.5f, cups[k].y});
   }
   // A bookcase exported as one mesh (sides, bottom, top, back and two boards) against the back wall.
-  const int bookcaseMat = b.material("bookcase", {0.4f, 0.28f, 0.18f});
-  b.node("bookcase", "bookshelf",
-         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}},
-                  {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
-                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}},
-                  {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
-                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, 0.01f}},
-                  {{0.74f, 0.02f, 0.3f}, {0, 1.2f, 0.01f}},
-                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, -0.155f}}},
-                 bookcaseMat),
-         {1.6f, 0, -1.84f});
+  bookcase(b, {1.6f, 0, -1.84f}, -1.0f, {0.4f, 0.28f, 0.18f});
   const int bookMat = b.material("book", {0.2f, 0.45f, 0.3f});
   b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.5f, 0.63f, -1.84f});
   b.node("cup3", "cup", b.cylinder(0.04f, 0.07f, cupMat, true), {1.75f, 1.21f, -1.84f});
@@ -532,22 +543,7 @@ std::string writeStudioScene(const std::string& dir, const std::string& modelsDi
     return b.import(p, "studio_models/" + name);
   };
   const float W = 5.0f, D = 4.0f, H = 2.6f;
-  b.node("floor", "floor", b.box({W, 0.04f, D}, b.material("floor", {0.6f, 0.5f, 0.38f})), {0, -0.02f, 0});
-  b.node("ceiling", "ceiling", b.box({W, 0.04f, D}, b.material("ceiling", {0.95f, 0.95f, 0.94f})), {0, H + 0.02f, 0});
-  const int wallMat = b.material("wall", {0.78f, 0.82f, 0.8f});
-  const int wallZ = b.box({W + 0.12f, H, 0.06f}, wallMat), wallX = b.box({0.06f, H, D}, wallMat);
-  b.node("wall_back", "wall", wallZ, {0, 0.5f * H, -0.5f * D - 0.03f});
-  b.node("wall_front", "wall", wallZ, {0, 0.5f * H, 0.5f * D + 0.03f});
-  b.node("wall_left", "wall", wallX, {-0.5f * W - 0.03f, 0.5f * H, 0});
-  b.node("wall_right", "wall", wallX, {0.5f * W + 0.03f, 0.5f * H, 0});
-  const int frameMat = b.material("door frame", {0.95f, 0.95f, 0.95f});
-  b.node(
-      "door_frame", "door frame",
-      b.boxes(
-          {{{0.12f, 2.1f, 0.08f}, {0, 1.05f, -0.49f}}, {{0.12f, 2.1f, 0.08f}, {0, 1.05f, 0.49f}}, {{0.12f, 0.08f, 1.06f}, {0, 2.06f, 0}}},
-          frameMat),
-      {0.5f * W, 0, 1.0f});
-  b.node("door", "door", b.box({0.04f, 1.97f, 0.92f}, b.material("door", {0.5f, 0.35f, 0.22f})), {0.5f * W - 0.04f, 0.03f + 0.985f, 1.0f});
+  closedRoom(b, W, H, D, {0.6f, 0.5f, 0.38f}, {0.95f, 0.95f, 0.94f}, {0.78f, 0.82f, 0.8f}, {0.5f, 0.35f, 0.22f});
   b.node("switch", "light switch", b.box({0.02f, 0.12f, 0.08f}, b.material("switch", {0.97f, 0.97f, 0.97f})),
          {0.5f * W - 0.01f, 1.2f, 0.3f}, 0, json::array({{{"predicate", "turns on"}, {"object", "light"}}}));
   b.node("light", "ceiling light", b.cylinder(0.22f, 0.08f, b.material("ceiling light", {1.0f, 0.97f, 0.85f})), {0.0f, H - 0.08f, 0.0f});
@@ -591,17 +587,7 @@ std::string writeStudioScene(const std::string& dir, const std::string& modelsDi
   b.place(model("GlassHurricaneCandleHolder"), {"GlassHurricaneCandleHolder-opaque", "GlassHurricaneCandleHolder-glass"}, "candle_holder",
           "candle holder", {1.1f, 0.8f, -1.8f});
   // A bookcase of one mesh against the front wall (boards inside), books and a water bottle on its boards.
-  const int bookcaseMat = b.material("bookcase", {0.42f, 0.3f, 0.2f});
-  b.node("bookcase", "bookshelf",
-         b.boxes({{{0.03f, 1.8f, 0.32f}, {-0.385f, 0.9f, 0}},
-                  {{0.03f, 1.8f, 0.32f}, {0.385f, 0.9f, 0}},
-                  {{0.74f, 0.03f, 0.32f}, {0, 0.015f, 0}},
-                  {{0.74f, 0.03f, 0.32f}, {0, 1.785f, 0}},
-                  {{0.74f, 0.02f, 0.3f}, {0, 0.6f, -0.01f}},
-                  {{0.74f, 0.02f, 0.3f}, {0, 1.2f, -0.01f}},
-                  {{0.74f, 1.74f, 0.01f}, {0, 0.9f, 0.155f}}},
-                 bookcaseMat),
-         {1.3f, 0, 0.5f * D - 0.16f});
+  bookcase(b, {1.3f, 0, 0.5f * D - 0.16f}, 1.0f, {0.42f, 0.3f, 0.2f});
   const int bookMat = b.material("book", {0.55f, 0.2f, 0.25f});
   b.node("book1", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.15f, 0.63f, 1.84f});
   b.node("book2", "book", b.box({0.2f, 0.04f, 0.15f}, bookMat, true), {1.42f, 0.63f, 1.84f});

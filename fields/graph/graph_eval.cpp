@@ -74,6 +74,11 @@ std::vector<int> gaussianGroundTruth(const GaussianModel& m, const std::vector<V
 }
 
 namespace {
+// A class's index in the vocabulary, classes.size() when it has none.
+int classIndex(const std::vector<std::string>& classes, const std::string& c) {
+  return int(std::find(classes.begin(), classes.end(), c) - classes.begin());
+}
+
 // Matches ground-truth objects to instances (the best IoU among the instances whose majority object it is, at
 // least minIoU); returns the observable objects, fills r.matchOf and r.unmatched.
 std::set<int> matchObjects(const PredictedGraph& g, const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o,
@@ -126,11 +131,10 @@ std::set<int> matchObjects(const PredictedGraph& g, const GroundTruthGraph& gt, 
 // Objects: the ground-truth class within the matched instance's top k.
 void scoreObjects(const std::set<int>& observable, const std::map<int, const GraphInstance*>& inst, const std::vector<std::string>& classes,
                   const GroundTruthGraph& gt, const GraphEvalOptions& o, std::set<std::string>& missingC, GraphEvalResult& r) {
-  auto classIndex = [&](const std::string& c) { return int(std::find(classes.begin(), classes.end(), c) - classes.begin()); };
   for (int id : observable) {
     r.object.total++;
     auto m = r.matchOf.find(id);
-    const int c = classIndex(gt.classOf.at(id));
+    const int c = classIndex(classes, gt.classOf.at(id));
     if (c == int(classes.size())) missingC.insert(gt.classOf.at(id));
     if (m == r.matchOf.end() || c == int(classes.size())) continue;
     // Ties rank pessimistically: a class scoring the same as the true one counts as ahead of it.
@@ -146,7 +150,6 @@ void scoreObjects(const std::set<int>& observable, const std::map<int, const Gra
 void scoreTriples(const PredictedGraph& g, const std::set<int>& observable, const std::map<int, const GraphInstance*>& inst,
                   const std::vector<std::string>& classes, const std::vector<std::string>& predicates, const GroundTruthGraph& gt,
                   const GraphEvalOptions& o, std::set<std::string>& missingP, GraphEvalResult& r) {
-  auto classIndex = [&](const std::string& c) { return int(std::find(classes.begin(), classes.end(), c) - classes.begin()); };
   // Pairs by (subject, object) instance.
   std::map<std::pair<int, int>, const GraphRelation*> pairOf;
   for (const auto& rel : g.pairs) pairOf[{rel.subject, rel.object}] = &rel;
@@ -175,7 +178,7 @@ void scoreTriples(const PredictedGraph& g, const std::set<int>& observable, cons
       if (rank < k) r.predicate.hits[k]++, r.predicatePer[tr.predicate].hits[k]++;
     // Triplet: the rank of (class s, class o, predicate) among every class x class x predicate combination of the
     // pair, scored p_s(a) p_o(b) p(predicate).
-    const int cs = classIndex(gt.classOf.at(tr.s)), co = classIndex(gt.classOf.at(tr.o));
+    const int cs = classIndex(classes, gt.classOf.at(tr.s)), co = classIndex(classes, gt.classOf.at(tr.o));
     if (cs == int(classes.size()) || co == int(classes.size())) continue;
     const auto& ps = inst.at(ms->second)->classProbs;
     const auto& po = inst.at(mo->second)->classProbs;

@@ -182,3 +182,34 @@ TEST_CASE("mask association: stretches of one wall no view links are joined, two
   joined = cl;
   CHECK(joinFragments(obs, pos, cls, joined, off) == 0);
 }
+
+TEST_CASE("mask association: a small object's masks link across views however many Gaussians its room has", "[graph]") {
+  // A floor of 20000 Gaussians and a lid of 30 on it, seen by 6 views; each view sees a different 12 of the lid's
+  // Gaussians (half of them seen by the view before too). Compared on 2000 evenly spread Gaussians alone,
+  // each lid mask has two or three of them, too few to link (minShared), and the lid falls apart into fragments
+  // under the size filter; about 200 per mask link them.
+  const size_t floor = 20000, lid = 30, N = floor + lid;
+  MaskObservations obs;
+  obs.gaussians = N;
+  for (int v = 0; v < 6; ++v) {
+    std::vector<int16_t> of(N, 1);
+    for (size_t j = 0; j < lid; ++j) of[floor + j] = (j + size_t(v) * 6) % lid < 12 ? int16_t(2) : int16_t(-1);
+    obs.maskOf.push_back(of);
+    obs.masks.push_back(2);
+  }
+  const std::vector<float> opacity(N, 0.8f);
+  MaskAssociationOptions few;
+  few.samples = 2000;
+  few.samplesPerMask = 0;
+  const InstanceClusters sparse = associateMasks(obs, opacity, few);
+  REQUIRE(sparse.members.size() == 1);  // the floor only
+  CHECK(sparse.members[0].size() == floor);
+  MaskAssociationOptions perMask = few;
+  perMask.samplesPerMask = 200;
+  const InstanceClusters linked = associateMasks(obs, opacity, perMask);
+  REQUIRE(linked.members.size() == 2);
+  CHECK(linked.members[0].size() == floor);
+  CHECK(linked.members[1].size() == lid);
+  // The floor's own links are unchanged by the lid's extra samples.
+  for (size_t i = 0; i < floor; ++i) REQUIRE(linked.label[i] == 0);
+}

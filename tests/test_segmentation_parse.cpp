@@ -327,8 +327,8 @@ struct Room {
     rel.score[{2, QueryRole::Object, "part of", 3}] = 0.8f;
     for (auto [a, b] : {std::pair{4, 2}, {6, 2}, {5, 6}, {7, 2}, {3, 2}, {3, 1}}) rel.touch(a, b);
   }
-  SegmentResult ask(const std::string& text, bool contact = true) {
-    return answerRelationQuery(graph, rel, enc, classes, predicates, text, 0.5f, contact);
+  SegmentResult ask(const std::string& text, bool contact = true, float floor = 1.0f) {
+    return answerRelationQuery(graph, rel, enc, classes, predicates, text, AnswerRule{0.5f, floor, contact});
   }
   std::vector<int> answer(const std::string& text, bool contact = true) {
     std::vector<int> k = ask(text, contact).kept;
@@ -361,6 +361,7 @@ TEST_CASE("segment answer: subject and object roles on a hand-built graph, conta
   CHECK(room.answer("the cup lower than the other cup") == Ids{5});
 
   const SegmentResult r = room.ask("the plate the cup is standing on");
+  CHECK_FALSE(r.belowThreshold);
   CHECK(r.query.answer == QueryRole::Object);
   CHECK(r.subjectClass == "cup");
   CHECK(r.objectClass == "plate");
@@ -377,6 +378,31 @@ TEST_CASE("segment answer: subject and object roles on a hand-built graph, conta
   CHECK(open.objectClass.empty());
   CHECK(open.objectInstances.size() == 6);  // every instance but the lamp
   CHECK(open.partnerInstances == std::vector<int>{7});
+}
+
+TEST_CASE("segment answer: the best candidate below the threshold answers above the floor, nothing below it", "[segment]") {
+  Room room;
+  const auto S = QueryRole::Subject;
+  // The lamp on the table, scored 0.4 with the plate (they touch): not past 0.5, but the best the query can mean.
+  room.rel.score[{7, S, "close by", 6}] = 0.4f;
+  room.rel.score[{4, S, "close by", 6}] = 0.3f;
+  room.rel.touch(7, 6);
+  const SegmentResult off = room.ask("the lamp next to the plate", true, 1.0f);
+  CHECK(off.kept.empty());
+  const SegmentResult on = room.ask("the lamp next to the plate", true, 0.25f);
+  CHECK(on.kept == std::vector<int>{7});
+  CHECK(on.belowThreshold);
+  REQUIRE(on.candidates.size() == 1);
+  CHECK(on.candidates[0].kept);
+  // Only the best: of the two things close by the plate, the lamp (0.4), not the cup (0.3).
+  CHECK(room.ask("what is next to the plate", true, 0.25f).kept == std::vector<int>{7});
+  // Below the floor the answer stays empty: the cup is not on the lamp by any evidence.
+  const SegmentResult none = room.ask("the cup standing on the lamp", true, 0.25f);
+  CHECK(none.kept.empty());
+  CHECK_FALSE(none.belowThreshold);
+  // Where a candidate passes the threshold, the floor adds nothing.
+  CHECK(room.ask("the cups on the table", true, 0.25f).kept == std::vector<int>{4});
+  CHECK_FALSE(room.ask("the cups on the table", true, 0.25f).belowThreshold);
 }
 
 TEST_CASE(
@@ -416,7 +442,7 @@ TEST_CASE(
   rel.score[{9, S, "part of", 7}] = 0.7f;  // the board is too, and touches only the side
   for (auto [a, b] : {std::pair{1, 2}, {2, 4}, {4, 3}, {5, 3}, {6, 3}, {6, 5}, {8, 7}, {9, 8}}) rel.touch(a, b);
   auto answer = [&](const std::string& text) {
-    std::vector<int> k = answerRelationQuery(graph, rel, enc, classes, predicates, text, 0.5f, true).kept;
+    std::vector<int> k = answerRelationQuery(graph, rel, enc, classes, predicates, text, AnswerRule{0.5f, 1.0f, true}).kept;
     std::sort(k.begin(), k.end());
     return k;
   };

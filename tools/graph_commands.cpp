@@ -115,6 +115,10 @@ const options::Table<GraphCommandOptions>& graphOptionTable() {
         number("--fragment-gap", "fragment_gap", &MaskAssociationOptions::fragmentGap, -1, 1, "G",
                "masks: stretches of one surface no view links are joined where their boxes come this close, x the larger one's side (< 0: "
                "off)"),
+        number("--mask-samples", "mask_samples", &MaskAssociationOptions::samples, 1, 1e9, "N",
+               "masks: Gaussians the masks of different views are compared on (spread evenly)"),
+        number("--mask-samples-per-mask", "mask_samples_per_mask", &MaskAssociationOptions::samplesPerMask, 0, 1e9, "N",
+               "masks: ... and more where a mask has fewer, so that each has about N (a small object's masks link)"),
     };
     options::Table<GraphOptions> graph =
         options::concat(options::lift(cluster, &GraphOptions::cluster), options::lift(masks, &GraphOptions::maskAssociation));
@@ -133,6 +137,8 @@ const options::Table<GraphCommandOptions>& graphOptionTable() {
                           "a Gaussian moves to a touching instance of its class where its cosine to it beats its instance's class by G"),
                    options::unset("--no-contact", "contact", &GraphOptions::contactForSupport,
                                   "segmentation: support predicates without the contact rule"),
+                   number("--answer-floor", "answer_floor", &GraphOptions::answerFloor, 0, 1, "F",
+                          "segmentation: where no candidate passes the threshold, the best one above F answers (>= the threshold: off)"),
                });
     const options::Table<EdgeRuleOptions> edges = {
         options::unset("--no-consistency", "consistency", &EdgeRuleOptions::consistency,
@@ -739,6 +745,8 @@ json segmentJson(const SegmentResult& r, const std::string& text, const GraphSet
          {"candidates", cands},
          {"answer", r.kept},
          {"threshold", setup.go.edgeThreshold},
+         {"answer_floor", setup.go.answerFloor},
+         {"answer_below_threshold", r.belowThreshold},
          {"seconds", seconds},
          {"views", viewsJson},
          {"instances", r.graph.instances.size()}};
@@ -759,6 +767,7 @@ void printSegment(const SegmentResult& r, const std::string& text, double second
       r.query.answer == QueryRole::Subject ? "subject" : "object");
   if (r.kept.empty()) std::printf(" none");
   for (int id : r.kept) std::printf(" %d", id);
+  if (r.belowThreshold) std::printf(" (the best candidate, below the threshold)");
   std::printf(" (%.2f s) -> %s\n", seconds, outDir.c_str());
   for (const auto& c : r.candidates)
     std::printf("  %3d %-16s %.3f (partner %d)%s\n", c.instance, c.label.c_str(), c.score, c.bestObject, c.kept ? "  kept" : "");

@@ -365,6 +365,7 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
               {"subject_match", r.subjectMatch},
               {"object_match", r.objectMatch},
               {"kept", kept},
+              {"below_threshold", r.belowThreshold},
               {"object_instances", r.objectInstances},
               {"partner_instances", r.partnerInstances},
               {"answer_role", r.query.answer == QueryRole::Subject ? "subject" : "object"},

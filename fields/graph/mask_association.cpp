@@ -90,13 +90,33 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
     if (in) ids.push_back(i);
   }
   if (ids.empty() || M == 0) return out;
-  // On evenly spaced samples: vis[a, w] = a's Gaussians visible in view w; shared[a, b] = Gaussians in both a and b.
-  std::vector<uint32_t> vis(size_t(M) * V, 0);
-  std::unordered_map<uint64_t, uint32_t> shared;
-  const size_t step = std::max<size_t>(1, ids.size() / std::max<size_t>(1, o.samples));
+  // On samples: vis[a, w] = a's Gaussians visible in view w; shared[a, b] = Gaussians in both a and b, each
+  // Gaussian weighted by 1 / its sampling rate. The rate is `samples` / the Gaussians taking part, raised for the
+  // Gaussians of small masks so that every mask has about `samplesPerMask` of them: evenly spaced samples alone
+  // leave a vase's or a lid's masks a handful of Gaussians each, too few to link them across views.
+  std::vector<uint32_t> maskSize(M, 0);
+  for (uint32_t i : ids)
+    for (size_t v = 0; v < V; ++v)
+      if (obs.maskOf[v][i] > 0) maskSize[offset[v] + uint32_t(obs.maskOf[v][i]) - 1]++;
+  const double baseRate = std::min(1.0, double(std::max<size_t>(1, o.samples)) / double(ids.size()));
+  std::vector<float> vis(size_t(M) * V, 0.0f);
+  struct Shared {
+    float weight = 0;
+    uint32_t count = 0;
+  };
+  std::unordered_map<uint64_t, Shared> shared;
   std::vector<std::pair<uint32_t, int>> seen;  // (view, local mask or 0) of one Gaussian
-  for (size_t s = 0; s < ids.size(); s += step) {
+  for (size_t s = 0; s < ids.size(); ++s) {
     const uint32_t i = ids[s];
+    double rate = baseRate;
+    for (size_t v = 0; v < V && rate < 1.0; ++v)
+      if (obs.maskOf[v][i] > 0)
+        rate = std::max(rate, double(o.samplesPerMask) / double(maskSize[offset[v] + uint32_t(obs.maskOf[v][i]) - 1]));
+    rate = std::min(rate, 1.0);
+    // A low-discrepancy sequence in the Gaussians' order: deterministic and evenly spread at every rate.
+    const double u = std::fmod(double(s) * 0.6180339887498949, 1.0);
+    if (!(u < rate)) continue;
+    const float w = float(1.0 / rate);
     seen.clear();
     for (size_t v = 0; v < V; ++v)
       if (obs.maskOf[v][i] >= 0) seen.push_back({uint32_t(v), obs.maskOf[v][i]});
@@ -105,8 +125,12 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
       const uint32_t a = offset[va] + uint32_t(ma) - 1;
       for (const auto& [vb, mb] : seen) {
         if (vb == va) continue;
-        vis[size_t(a) * V + vb]++;
-        if (mb > 0 && offset[vb] + uint32_t(mb) - 1 > a) shared[(uint64_t(a) << 32) | (offset[vb] + uint32_t(mb) - 1)]++;
+        vis[size_t(a) * V + vb] += w;
+        if (mb > 0 && offset[vb] + uint32_t(mb) - 1 > a) {
+          Shared& sh = shared[(uint64_t(a) << 32) | (offset[vb] + uint32_t(mb) - 1)];
+          sh.weight += w;
+          sh.count++;
+        }
       }
     }
   }
@@ -120,11 +144,11 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
     uint32_t a, b;
   };
   std::vector<Candidate> cand;
-  for (const auto& [key, n] : shared) {
+  for (const auto& [key, sh] : shared) {
     const uint32_t a = uint32_t(key >> 32), b = uint32_t(key & 0xFFFFFFFFu);
-    if (int(n) < o.minShared) continue;
-    const uint32_t visA = vis[size_t(a) * V + viewOf[b]], visB = vis[size_t(b) * V + viewOf[a]];
-    const float strength = float(std::min(double(n) / double(std::max(visA, 1u)), double(n) / double(std::max(visB, 1u))));
+    if (int(sh.count) < o.minShared) continue;
+    const double n = sh.weight, visA = vis[size_t(a) * V + viewOf[b]], visB = vis[size_t(b) * V + viewOf[a]];
+    const float strength = float(std::min(n / std::max(visA, 1.0), n / std::max(visB, 1.0)));
     if (strength >= o.containment) cand.push_back({strength, a, b});
   }
   std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) {

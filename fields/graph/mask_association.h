@@ -35,13 +35,14 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
                               const std::vector<View>& views, const std::string& dataDir, float depthTolerance = 0.10f);
 
 struct MaskAssociationOptions {
-  float containment = 0.5f;   // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
-  int minShared = 3;          // ... and they share at least this many sampled Gaussians
-  size_t samples = 20000;     // evenly spaced Gaussians the masks are compared on
-  int minVotes = 1;           // a Gaussian joins the object most of its masks belong to, with at least this many of them
-  float minOpacity = 0.02f;   // fainter Gaussians take no part (label -1)
-  size_t minSize = 15;        // objects with fewer Gaussians are dropped
-  float fragmentGap = 0.05f;  // joinFragments: boxes this close (x the larger one's largest side) touch; < 0: off
+  float containment = 0.5f;     // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
+  int minShared = 3;            // ... and they share at least this many sampled Gaussians
+  size_t samples = 20000;       // Gaussians the masks are compared on (spread evenly) ...
+  size_t samplesPerMask = 200;  // ... and more where a mask has fewer: about this many of each mask's
+  int minVotes = 1;             // a Gaussian joins the object most of its masks belong to, with at least this many of them
+  float minOpacity = 0.02f;     // fainter Gaussians take no part (label -1)
+  size_t minSize = 15;          // objects with fewer Gaussians are dropped
+  float fragmentGap = 0.05f;    // joinFragments: boxes this close (x the larger one's largest side) touch; < 0: off
 };
 
 // The instances: `label` per Gaussian (-1 none), `members` by size (largest first), `modes` = the objects the masks

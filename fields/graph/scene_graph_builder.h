@@ -60,6 +60,7 @@ struct GraphOptions {
   bool refineByClass = true;       // Gaussians of another class than their instance's move to a touching instance of their class,
   float classRefineGap = 0.4f;     // where their cosine to it beats their instance's class by this much (docs/graphs.md)
   bool contactForSupport = true;   // segmentation: support and containment predicates need the instances to touch
+  float answerFloor = 0.25f;       // segmentation: where no candidate passes edgeThreshold, the best one above this answers
   int topTags = 5;                 // tags kept per node
   float classTemperature = 10.0f;  // softmax temperature over the class vocabulary's cosines
   float edgeThreshold = 0.5f;      // an edge is kept where a predicate's relevancy passes this

@@ -428,7 +428,8 @@ struct PairRules {
 }  // namespace
 
 SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& rel, TextEncoder& enc, const Vocabulary& classes,
-                                  const Vocabulary& predicates, const std::string& text, float threshold, bool contactForSupport) {
+                                  const Vocabulary& predicates, const std::string& text, const AnswerRule& rule) {
+  const float threshold = rule.threshold;
   SegmentResult r;
   r.query = parseRelationQuery(text, enc, predicates);
   if (!r.query.object.empty()) {
@@ -450,7 +451,7 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
   const bool answerIsSubject = r.query.answer == QueryRole::Subject;
   for (size_t k : answerIsSubject ? objects : subjects) r.partnerInstances.push_back(graph.instances[k].id);
 
-  PairRules rules(graph, rel, r.query, r.objectClass, objects, predicates, threshold, contactForSupport);
+  PairRules rules(graph, rel, r.query, r.objectClass, objects, predicates, threshold, rule.contactForSupport);
   const bool support = rules.support;
   auto pairScore = [&](size_t s, size_t o) { return rules.pairScore(s, o); };
   const std::vector<size_t>& candidates = answerIsSubject ? subjects : objects;
@@ -480,6 +481,11 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
   std::stable_sort(r.candidates.begin(), r.candidates.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
   for (const auto& c : r.candidates)
     if (c.kept) r.kept.push_back(c.instance);
+  // Nothing passes: the query still names something that exists, so its best candidate answers above the floor.
+  if (r.kept.empty() && !r.candidates.empty() && r.candidates[0].bestObject != 0 && r.candidates[0].score > rule.floor) {
+    r.candidates[0].kept = true, r.belowThreshold = true;
+    r.kept.push_back(r.candidates[0].instance);
+  }
   return r;
 }
 
@@ -632,11 +638,12 @@ SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders&
   if (latents.size() != model.count * model.featureChannels)
     throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
   FieldInstanceRelations relations(graph, dec, model, latents, enc, predicates, opt);
+  const AnswerRule rule{opt.edgeThreshold, opt.answerFloor, opt.contactForSupport};
   if (opt.evidence) {
     FusedInstanceRelations fused(relations, *opt.evidence, predicates, opt.fieldViews);
-    return answerRelationQuery(graph, fused, enc, classes, predicates, text, opt.edgeThreshold, opt.contactForSupport);
+    return answerRelationQuery(graph, fused, enc, classes, predicates, text, rule);
   }
-  return answerRelationQuery(graph, relations, enc, classes, predicates, text, opt.edgeThreshold, opt.contactForSupport);
+  return answerRelationQuery(graph, relations, enc, classes, predicates, text, rule);
 }
 
 SegmentResult segmentByRelation(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& enc, const Vocabulary& classes,

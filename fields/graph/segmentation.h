@@ -55,7 +55,17 @@ struct SegmentCandidate {
   std::string label;
   float score = 0;     // the best mean relevancy over the partner instances and the query's predicates
   int bestObject = 0;  // the partner instance giving it: the relation's object, or its subject when the answer is the object
-  bool kept = false;   // the score passes the threshold
+  bool kept = false;   // an answer: the score passes the threshold, or it is the best one above the floor (below)
+};
+
+// What makes a candidate an answer.
+struct AnswerRule {
+  float threshold = 0.5f;  // a candidate whose best partner's relevancy passes this answers
+  // A query names something that exists ("the cup standing on the saucer" says a cup stands on a saucer): where no
+  // candidate passes the threshold, the best one answers if it passes this floor (flagged `belowThreshold`); the
+  // floor keeps the answer empty where every candidate's evidence speaks against the relation. >= threshold: off.
+  float floor = 0.25f;
+  bool contactForSupport = true;  // support and containment predicates need the instances to touch
 };
 
 struct SegmentResult {
@@ -66,6 +76,7 @@ struct SegmentResult {
   std::vector<int> partnerInstances;         // the other side's: objectInstances, or the subject's when the answer is the object
   std::vector<SegmentCandidate> candidates;  // best score first
   std::vector<int> kept;                     // instance ids kept
+  bool belowThreshold = false;               // the answer is the best candidate, below the threshold and above the floor
   PredictedGraph graph;                      // segmentByRelation: its instances, and the pairs scored for the query
 };
 
@@ -84,12 +95,12 @@ class InstanceRelations {
 
 // The answer from `relations`: candidates are the instances of the answer's class (every instance not of the
 // partner's class when open), partners those of the other noun's; the subject of each pair is the head's query.
-// A candidate is an answer when a partner's relevancy passes `threshold`. For support and containment predicates
-// (`contactForSupport`) a pair counts only where the subject, or one of its parts, touches the object; and for
-// support a subject is not on its own part, nor on anything it holds as a part (docs/graphs.md).
+// A candidate is an answer when a partner's relevancy passes the rule's threshold, else the best one above its
+// floor. For support and containment predicates (`contactForSupport`) a pair counts only where the subject, or one
+// of its parts, touches the object; and for support a subject is not on its own part, nor on anything it holds as
+// a part (docs/graphs.md).
 SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& relations, TextEncoder& encoder,
-                                  const Vocabulary& classes, const Vocabulary& predicates, const std::string& text, float threshold,
-                                  bool contactForSupport);
+                                  const Vocabulary& classes, const Vocabulary& predicates, const std::string& text, const AnswerRule& rule);
 
 // The answer among the instances of a graph already built (its pairs are not needed): what eval --graph --queries
 // uses. `latents`: the ones the graph was built from.

@@ -193,7 +193,7 @@ async function segment(text) {
     state.overlay = true;
     window.splatrel.lastSegment = r;
     $('segment-answer').textContent = r.kept.length
-      ? `${r.kept.map((k) => `${k.label} (instance ${k.instance})`).join(', ')} — red; the ${r.object_match || r.object} green (${Math.round(r.ms)} ms)`
+      ? `${r.kept.map((k) => `${k.label} (instance ${k.instance})`).join(', ')}${r.below_threshold ? ' (the best match, below the threshold)' : ''} — red; the ${r.object_match || r.object} green (${Math.round(r.ms)} ms)`
       : `none found (${r.subject_class || 'any'} ${r.relation} ${r.object_class})`;
   } catch (e) {
     $('segment-answer').textContent = e.message;

@@ -181,3 +181,23 @@ TEST_CASE("fused labels: the views that name an instance outvote a field prior w
   ev.instanceIds = {1, 2};
   CHECK_THROWS(fuseLabels(g, ev, classes, 2.0f));
 }
+
+TEST_CASE("edge rules: the graph with fused scores ranks each seen pair's predicates by field and views, unseen pairs by the field",
+          "[graph]") {
+  Fixture f({"cup", "table", "lamp"});
+  f.field(1, 2, {{"standing on", 0.4f}, {"close by", 0.9f}});
+  f.seen(1, 2, 4, {{"standing on", 3}});  // standing on (3 + 0.8) / 6 = 0.633 above close by 1.8 / 6 = 0.3
+  f.field(1, 3, {{"close by", 0.95f}});   // never seen together: the field's order stands
+  const PredictedGraph fused = withFusedScores(f.g, f.ev, kPredicates, 2.0f);
+  REQUIRE(fused.pairs.size() == 2);
+  CHECK(fused.pairs[0].predicates[0].first == "standing on");
+  CHECK(fused.pairs[0].predicates[0].second == Approx(3.8f / 6.0f));
+  CHECK(fused.pairs[0].predicates[1].first == "close by");
+  CHECK(fused.pairs[0].predicates[1].second == Approx(0.3f));
+  CHECK(fused.pairs[1].predicates == f.g.pairs[1].predicates);
+  // The graph given keeps the field's own scores.
+  CHECK(f.g.pairs[0].predicates[1] == std::pair<std::string, float>{"standing on", 0.4f});
+  // Evidence of other instances is refused.
+  Fixture other({"cup"});
+  CHECK_THROWS_AS(withFusedScores(f.g, other.ev, kPredicates, 2.0f), std::invalid_argument);
+}

@@ -3,7 +3,7 @@
 # 192x192, 1500 steps) and at a room's (100 views, 256x256, 3000 steps): scene, som, supervise, fit --fields,
 # then graph and eval --graph --queries assets/queries/SCENE.json, each under /usr/bin/time. One row per scene and
 # size: Gaussians, instances (x the observable objects), objects matched, the field's object R@5 / predicate R@3 /
-# relationship R@50, the baselines' relationship R@50 (one view, vote), kept edges (x the ground truth) and their
+# relationship R@50 (predicate R@3 also with the views fused, as the kept edges score), the baselines' relationship R@50 (one view, vote), kept edges (x the ground truth) and their
 # precision, segmentation accuracy / IoU, and graph / eval seconds and peak RSS. The studio (third-party models,
 # `make-scenes DIR --studio`) joins the scenes where ../shared/data/gltf (SPLATREL_MODELS) is present.
 #
@@ -31,7 +31,7 @@ manifest() {
 }
 
 header() {
-  printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation | graph s / MB | eval s / MB |\n"
+  printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 (fused) | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation | graph s / MB | eval s / MB |\n"
   printf "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
 }
 
@@ -70,9 +70,10 @@ gr = json.load(open(f"{run}/graph/graph.json"))
 t = lambda name: open(f"{run}/{name}.log.time").read().split()
 g, e = t("graph"), t("eval")
 f, one, vote = ev["field"], ev["baseline_single_view"], ev["baseline_vote"]
+fused = ev.get("field_fused", f)
 seg = ev.get("segmentation") or {}
 print(f"| {scene} | {size} | {gr['gaussians']} | {ev['instances']} ({ev['instance_ratio']:.2f}x) | {ev['objects']['matched']}/{ev['objects']['observable']} "
-      f"| {f['object_r5']:.3f} | {f['predicate_r3']:.3f} | {f['relationship_r50']:.3f} | {one['relationship_r50']:.3f} / {vote['relationship_r50']:.3f} "
+      f"| {f['object_r5']:.3f} | {f['predicate_r3']:.3f} ({fused['predicate_r3']:.3f}) | {f['relationship_r50']:.3f} | {one['relationship_r50']:.3f} / {vote['relationship_r50']:.3f} "
       f"| {ev['edges']['kept']} ({ev['edges']['ratio']:.2f}x) | {ev['edges']['precision']:.3f} "
       f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
 EOF

@@ -548,6 +548,9 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   const PredictedGraph vote = baselineGraph(evidence, g, classes, setup.predicateNames, BaselineMode::Vote, setup.go.edgeThreshold);
   const GraphEvalResult rs = evaluateGraph(single, setup.classNames, setup.predicateNames, gt, truth, eo);
   const GraphEvalResult rv = evaluateGraph(vote, setup.classNames, setup.predicateNames, gt, truth, eo);
+  // The scores behind the kept edges: the field fused with the same views (edge_rules.h).
+  const GraphEvalResult rf = evaluateGraph(withFusedScores(g, evidence, setup.predicateNames, setup.edges.fieldViews), setup.classNames,
+                                           setup.predicateNames, gt, truth, eo);
   setup.stage("protocol and baselines");
   std::printf(
       "ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d "
@@ -577,6 +580,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
                 x.predicate.at(5), x.triplet.at(50), x.triplet.at(100), x.edges.precision(), x.edges.ratio());
   };
   row("relationship field", r);
+  row("field + views (fused)", rf);
   row("2D baseline, one view", rs);
   row("2D baseline, vote of views", rv);
   if (!r.missingClasses.empty())
@@ -626,6 +630,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
            {"instance_rule", setup.instances},
            {"segmentation", seg},
            {"field", summaryOf(r)},
+           {"field_fused", summaryOf(rf)},
            {"baseline_single_view", summaryOf(rs)},
            {"baseline_vote", summaryOf(rv)}};
   out["stage_seconds"] = stagesJsonOf(setup);

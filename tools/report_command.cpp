@@ -261,6 +261,7 @@ void sceneGraphSection(std::ostringstream& h, const json& ge, const std::functio
   h << "<table><tr><th>graph (same instances)</th><th>object R@5</th><th>object R@10</th><th>predicate R@3</th><th>predicate R@5</th>"
        "<th>relationship R@50</th><th>relationship R@100</th><th>edge precision</th><th>edge ratio</th></tr>\n";
   for (const auto& [key, name] : std::vector<std::pair<std::string, std::string>>{{"field", "relationship field"},
+                                                                                  {"field_fused", "field + views (fused)"},
                                                                                   {"baseline_single_view", "2D baseline, one view"},
                                                                                   {"baseline_vote", "2D baseline, vote of views"}}) {
     if (!ge.contains(key)) continue;

@@ -19,6 +19,26 @@ const std::vector<std::pair<std::string, std::string>> kComparatives = {{"bigger
 using Key = std::tuple<int, int, std::string>;  // (subject id, object id, predicate)
 }  // namespace
 
+PredictedGraph withFusedScores(const PredictedGraph& g, const TeacherEvidence& ev, const std::vector<std::string>& predicates,
+                               float fieldViews) {
+  if (ev.instanceIds.size() != g.instances.size()) throw std::invalid_argument("withFusedScores: the evidence is of other instances");
+  std::unordered_map<int, size_t> row;
+  for (size_t k = 0; k < g.instances.size(); ++k) row[g.instances[k].id] = k;
+  std::unordered_map<std::string, size_t> predicateIndex;
+  for (size_t p = 0; p < predicates.size(); ++p) predicateIndex[predicates[p]] = p;
+  PredictedGraph out = g;
+  for (auto& r : out.pairs) {
+    const PairEvidence* e = ev.find(row.at(r.subject), row.at(r.object));
+    if (!e || e->views == 0) continue;
+    for (auto& [p, score] : r.predicates) {
+      auto pi = predicateIndex.find(p);
+      score = fusedScore(e, pi != predicateIndex.end() ? pi->second : size_t(-1), score, fieldViews);
+    }
+    std::stable_sort(r.predicates.begin(), r.predicates.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  }
+  return out;
+}
+
 EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& ev, const std::vector<std::string>& predicates,
                          const EdgeRuleOptions& o) {
   if (ev.instanceIds.size() != g.instances.size()) throw std::invalid_argument("keepEdges: the evidence is of other instances");

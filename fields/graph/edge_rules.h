@@ -41,6 +41,12 @@ struct EdgeRuleReport {
 EdgeRuleReport keepEdges(PredictedGraph& g, const TeacherEvidence& evidence, const std::vector<std::string>& predicates,
                          const EdgeRuleOptions& options = {});
 
+// The graph with every pair's predicates scored by the fused rule above (best first) instead of the field alone;
+// a pair no view saw together keeps the field's scores. Labels, instances and kept edges are g's. What eval --graph
+// ranks as "field + views": the scores behind the kept edges, against the field's own and the views' alone.
+PredictedGraph withFusedScores(const PredictedGraph& g, const TeacherEvidence& evidence, const std::vector<std::string>& predicates,
+                               float fieldViews);
+
 // The labels by the same rule: class c of an instance scores (marks the teacher named c + k p_c) / (its named marks
 // + k), p the field's class probabilities, k = fieldViews; an instance no view named keeps the field's. Small
 // objects beside a larger one of another class (a saucer under a cup) have latents their neighbour's pull, while

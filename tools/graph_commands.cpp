@@ -489,9 +489,13 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
   const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
   std::vector<std::vector<int>> answered;
   std::vector<std::string> errors;
+  // One relationship head for all queries: they ask about the same instances, often the same ones.
+  const std::unique_ptr<InstanceRelations> field =
+      fieldInstanceRelations(g, setup.dec, setup.rf.model, latents, *setup.enc, predicates, setup.go);
   for (const auto& q : queries) {
     try {
-      answered.push_back(segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go).kept);
+      answered.push_back(
+          segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go, field.get()).kept);
       errors.emplace_back();
     } catch (const std::runtime_error& e) {
       answered.emplace_back();

@@ -349,7 +349,8 @@ json ViewerSession::segment(const Camera& cam, const std::string& text, bool jpe
   const auto t0 = std::chrono::steady_clock::now();
   SegmentResult r;
   try {
-    r = segmentInstances(graph_, setup_->dec, rf_.model, lifted_, *setup_->enc, classes_, predicates_, text, setup_->go);
+    if (!relations_) relations_ = fieldInstanceRelations(graph_, setup_->dec, rf_.model, lifted_, *setup_->enc, predicates_, setup_->go);
+    r = segmentInstances(graph_, setup_->dec, rf_.model, lifted_, *setup_->enc, classes_, predicates_, text, setup_->go, relations_.get());
   } catch (const std::runtime_error& e) {
     throw BadRequest(400, e.what());
   }

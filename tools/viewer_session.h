@@ -17,6 +17,7 @@
 #include "engine/vulkan/vulkan_context.h"
 #include "fields/field_query.h"
 #include "fields/graph/scene_graph_builder.h"
+#include "fields/graph/segmentation.h"
 #include "tools/graph_commands.h"
 
 namespace splatrel {
@@ -94,6 +95,7 @@ class ViewerSession {
   std::vector<float> lifted_;
   PredictedGraph graph_;
   Vocabulary classes_, predicates_;
+  std::unique_ptr<InstanceRelations> relations_;  // the head's scores on graph_, kept across segment queries (made at the first)
   double startSeconds_ = 0;
 };
 

@@ -632,12 +632,20 @@ class FusedInstanceRelations : public InstanceRelations {
 };
 }  // namespace
 
+std::unique_ptr<InstanceRelations> fieldInstanceRelations(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
+                                                          const std::vector<float>& latents, TextEncoder& enc, const Vocabulary& predicates,
+                                                          const GraphOptions& opt) {
+  return std::make_unique<FieldInstanceRelations>(graph, dec, model, latents, enc, predicates, opt);
+}
+
 SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
                                const std::vector<float>& latents, TextEncoder& enc, const Vocabulary& classes, const Vocabulary& predicates,
-                               const std::string& text, const GraphOptions& opt) {
+                               const std::string& text, const GraphOptions& opt, InstanceRelations* field) {
   if (latents.size() != model.count * model.featureChannels)
     throw std::invalid_argument("segmentInstances: latents of another size than the model's features");
-  FieldInstanceRelations relations(graph, dec, model, latents, enc, predicates, opt);
+  std::unique_ptr<InstanceRelations> own;
+  if (!field) own = fieldInstanceRelations(graph, dec, model, latents, enc, predicates, opt);
+  InstanceRelations& relations = field ? *field : *own;
   const AnswerRule rule{opt.edgeThreshold, opt.answerFloor, opt.contactForSupport};
   if (opt.evidence) {
     FusedInstanceRelations fused(relations, *opt.evidence, predicates, opt.fieldViews);

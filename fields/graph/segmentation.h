@@ -3,6 +3,7 @@
 // instances of class picture whose relation "standing on" to an instance of class shelf passes the threshold;
 // "the saucer the cup is standing on" -> the saucers some cup stands on. docs/graphs.md says what the parser
 // understands.
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -102,11 +103,20 @@ class InstanceRelations {
 SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations& relations, TextEncoder& encoder,
                                   const Vocabulary& classes, const Vocabulary& predicates, const std::string& text, const AnswerRule& rule);
 
+// The relationship head on the graph's Gaussians (the field's side of segmentInstances), each (query instance,
+// role, predicate) scored once and kept: one for all the queries asked of one graph (eval --graph --queries, the
+// viewer). It holds references to every argument, which must outlive it.
+std::unique_ptr<InstanceRelations> fieldInstanceRelations(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
+                                                          const std::vector<float>& latents, TextEncoder& encoder,
+                                                          const Vocabulary& predicates, const GraphOptions& options);
+
 // The answer among the instances of a graph already built (its pairs are not needed): what eval --graph --queries
-// uses. `latents`: the ones the graph was built from.
+// uses. `latents`: the ones the graph was built from. `field`: a fieldInstanceRelations of the same graph and
+// arguments, kept across queries (null: one for this query).
 SegmentResult segmentInstances(const PredictedGraph& graph, const FieldDecoders& dec, const GaussianModel& model,
                                const std::vector<float>& latents, TextEncoder& encoder, const Vocabulary& classes,
-                               const Vocabulary& predicates, const std::string& text, const GraphOptions& options);
+                               const Vocabulary& predicates, const std::string& text, const GraphOptions& options,
+                               InstanceRelations* field = nullptr);
 
 // The graph's instances (buildSceneGraph without pairs), then segmentInstances.
 SegmentResult segmentByRelation(const FieldDecoders& dec, const GaussianModel& model, TextEncoder& encoder, const Vocabulary& classes,

@@ -213,3 +213,31 @@ TEST_CASE("mask association: a small object's masks link across views however ma
   // The floor's own links are unchanged by the lid's extra samples.
   for (size_t i = 0; i < floor; ++i) REQUIRE(linked.label[i] == 0);
 }
+
+TEST_CASE("mask association: two walls are not linked through the slivers each view sees of the other", "[graph]") {
+  // Walls A and B (1000 Gaussians each) meet at a corner; views 0-2 face A, views 3-5 face B, and none sees both
+  // apart. Near the corner 20 Gaussians of B fall into A's mask in views 0-2 (within the depth tolerance) and 20 of
+  // A into B's mask in views 3-5; each view sees of the other wall only those 40. By shares alone the two walls'
+  // masks hold all of what the other's view sees of them and link; 40 Gaussians are 4% of either mask.
+  const size_t wall = 1000, sliver = 20, N = 2 * wall;
+  MaskObservations obs;
+  obs.gaussians = N;
+  auto isSliver = [&](size_t i) { return (i < wall && i >= wall - sliver) || (i >= wall && i < wall + sliver); };
+  for (int v = 0; v < 6; ++v) {
+    std::vector<int16_t> of(N, -1);
+    const bool facesA = v < 3;
+    for (size_t i = 0; i < N; ++i)
+      if ((i < wall) == facesA || isSliver(i)) of[i] = 1;
+    obs.maskOf.push_back(of);
+    obs.masks.push_back(1);
+  }
+  const std::vector<float> opacity(N, 0.8f);
+  MaskAssociationOptions shares;
+  shares.minOverlap = 0;
+  CHECK(associateMasks(obs, opacity, shares).members.size() == 1);
+  const InstanceClusters c = associateMasks(obs, opacity);  // the default asks 20% of the smaller mask
+  REQUIRE(c.members.size() == 2);
+  CHECK(c.members[0].size() + c.members[1].size() == N);
+  CHECK(c.members[1].size() >= wall - sliver);  // a sliver's Gaussian with as many votes for each goes to the lower mask id
+  CHECK(c.label[0] != c.label[N - 1]);
+}

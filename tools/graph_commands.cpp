@@ -115,6 +115,8 @@ const options::Table<GraphCommandOptions>& graphOptionTable() {
         number("--fragment-gap", "fragment_gap", &MaskAssociationOptions::fragmentGap, -1, 1, "G",
                "masks: stretches of one surface no view links are joined where their boxes come this close, x the larger one's side (< 0: "
                "off)"),
+        number("--mask-overlap", "mask_overlap", &MaskAssociationOptions::minOverlap, 0, 1, "F",
+               "masks: two masks of different views are linked only where they share at least this share of the smaller one's Gaussians"),
         number("--mask-samples", "mask_samples", &MaskAssociationOptions::samples, 1, 1e9, "N",
                "masks: Gaussians the masks of different views are compared on (spread evenly)"),
         number("--mask-samples-per-mask", "mask_samples_per_mask", &MaskAssociationOptions::samplesPerMask, 0, 1e9, "N",

@@ -147,6 +147,7 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
   for (const auto& [key, sh] : shared) {
     const uint32_t a = uint32_t(key >> 32), b = uint32_t(key & 0xFFFFFFFFu);
     if (int(sh.count) < o.minShared) continue;
+    if (double(sh.weight) < double(o.minOverlap) * double(std::min(maskSize[a], maskSize[b]))) continue;
     const double n = sh.weight, visA = vis[size_t(a) * V + viewOf[b]], visB = vis[size_t(b) * V + viewOf[a]];
     const float strength = float(std::min(n / std::max(visA, 1.0), n / std::max(visB, 1.0)));
     if (strength >= o.containment) cand.push_back({strength, a, b});

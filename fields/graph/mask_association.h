@@ -37,6 +37,7 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
 struct MaskAssociationOptions {
   float containment = 0.5f;     // masks a, b of two views join where each holds at least this share of the other's Gaussians its view sees
   int minShared = 3;            // ... and they share at least this many sampled Gaussians
+  float minOverlap = 0.2f;      // ... and at least this share of the smaller mask's Gaussians (not a sliver of it)
   size_t samples = 20000;       // Gaussians the masks are compared on (spread evenly) ...
   size_t samplesPerMask = 200;  // ... and more where a mask has fewer: about this many of each mask's
   int minVotes = 1;             // a Gaussian joins the object most of its masks belong to, with at least this many of them

@@ -8,6 +8,9 @@
 #include <vector>
 
 #include "engine/raster/gpu_sort.h"
+#include "engine/raster/raster_kernels.h"
+#include "engine/vulkan/command_sequence.h"
+#include "engine/vulkan/compute_kernel.h"
 #include "engine/raster/tile_binning.h"
 #include "tests/gpu_fixture.h"
 
@@ -152,4 +155,35 @@ TEST_CASE("binning choice: 8x8 up to the growth its tile sort allows and only wh
   in.forceSmall = false;
   in.intersections16 = 0;
   CHECK(at(0, true) == 8);  // an empty render
+}
+
+TEST_CASE("stream copy (bench's bandwidth kernel) copies every vec4, and a stage counts its buffers' bytes once per dispatch", "[sort]") {
+  VulkanContext& ctx = test::gpu();
+  ComputeKernel k(ctx, raster_kernels::streamCopy());
+  const size_t vec4s = 1000;  // not a multiple of the 256-wide group: the last group's tail is left alone
+  std::vector<float> in(vec4s * 4);
+  for (size_t i = 0; i < in.size(); ++i) in[i] = float(i) * 0.5f - 7.0f;
+  GpuBuffer src(ctx, "copy_src"), dst(ctx, "copy_dst");
+  src.uploadVector(in);
+  dst.uploadVector(std::vector<float>(vec4s * 4 + 4, -1.0f));  // one vec4 more than the copy writes
+  CommandSequence seq(ctx);
+  seq.begin();
+  seq.dispatch(Bindings(k).set(gpu::STREAM_COPY_SRC, src).set(gpu::STREAM_COPY_DST, dst), gpu::StreamArgs{uint32_t(vec4s)}, 4);
+  seq.mark("copy");
+  seq.fill(dst, 0u, 0);  // an empty fill moves nothing
+  seq.dispatch(Bindings(k).set(gpu::STREAM_COPY_SRC, src).set(gpu::STREAM_COPY_DST, dst), gpu::StreamArgs{uint32_t(vec4s)}, 4);
+  seq.dispatch(Bindings(k).set(gpu::STREAM_COPY_SRC, src).set(gpu::STREAM_COPY_DST, dst), gpu::StreamArgs{uint32_t(vec4s)}, 4);
+  seq.mark("twice");
+  seq.submit();
+  const std::vector<float> out = dst.downloadVector<float>(vec4s * 4 + 4);
+  CHECK(std::equal(in.begin(), in.end(), out.begin()));
+  CHECK(out[vec4s * 4] == -1.0f);
+  if (!seq.stageTimes().empty()) {  // the bytes come with the timestamps' labels
+    const auto& bytes = seq.stageBytes();
+    REQUIRE(bytes.size() == 2);
+    CHECK(bytes[0].first == "copy");
+    CHECK(bytes[0].second == double(src.used() + dst.used()));
+    CHECK(bytes[1].second == 2.0 * double(src.used() + dst.used()));
+    CHECK(src.used() == vec4s * 16);
+  }
 }

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <random>
 #include <sstream>
@@ -149,10 +150,65 @@ double measureNativeFmaPeak() {
   return best;
 }
 
+// Memory bandwidth in GB/s (bytes read + bytes written), best of 3: the StreamCopy kernel between two 64 MiB
+// buffers, from its timestamps and from the wall clock around the submission; and a native copy on the host's
+// threads (each copies its share with memcpy), the cross-check on a CPU driver, where device memory is host memory,
+// and the bound of the host's stages (Adam).
+struct Bandwidth {
+  double timestamps = 0, wallClock = 0, native = 0;
+};
+Bandwidth measureBandwidth(VulkanContext& ctx) {
+  const size_t bytes = size_t(64) << 20, vec4s = bytes / 16;
+  ComputeKernel k(ctx, raster_kernels::streamCopy());
+  GpuBuffer src(ctx, "stream_src"), dst(ctx, "stream_dst");
+  src.uploadVector(std::vector<float>(bytes / 4, 1.0f));
+  dst.reserve(bytes);
+  CommandSequence seq(ctx);
+  const gpu::StreamArgs a{uint32_t(vec4s)};
+  const uint32_t groups = uint32_t((vec4s + 255) / 256);
+  Bandwidth best;
+  for (int r = 0; r < 4; ++r) {  // the first one warms up
+    seq.begin();
+    seq.dispatch(Bindings(k).set(gpu::STREAM_COPY_SRC, src).set(gpu::STREAM_COPY_DST, dst), a, groups);
+    seq.mark("copy");
+    const auto t0 = std::chrono::steady_clock::now();
+    seq.submit();
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double msv = seq.stageTimes().empty() ? 0 : seq.stageTimes()[0].second;
+    if (r == 0) continue;
+    if (msv > 0) best.timestamps = std::max(best.timestamps, 2.0 * double(bytes) / (msv * 1e6));
+    if (wall > 0) best.wallClock = std::max(best.wallClock, 2.0 * double(bytes) / wall / 1e9);
+  }
+  const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
+  std::vector<char> from(bytes, 1), to(bytes, 0);
+  for (int r = 0; r < 4; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> pool;
+    const size_t share = bytes / threads;
+    for (unsigned t = 0; t < threads; ++t)
+      pool.emplace_back(
+          [&, t] { std::memcpy(to.data() + t * share, from.data() + t * share, t + 1 == threads ? bytes - t * share : share); });
+    for (auto& th : pool) th.join();
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (r > 0 && sec > 0 && to[bytes / 2] == 1) best.native = std::max(best.native, 2.0 * double(bytes) / sec / 1e9);
+  }
+  return best;
+}
+
+// What a row's stages are measured against: the multiply-add peak (GFLOP/s) and the memory bandwidth of the device
+// and of the host (GB/s).
+struct Peaks {
+  double flops = 0, deviceBandwidth = 0, hostBandwidth = 0;
+};
+
 // One training step at a time on model m seen from cam against target (interleaved RGB); prints one table row of
-// the median stage times over `steps` timed steps (after one warm-up).
-void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps, uint32_t C, double peak,
-              const std::vector<uint8_t>* featureRegions = nullptr) {
+// the median stage times over `steps` timed steps (after one warm-up), and under it the memory roofline: per stage
+// the bytes it moves at least (its dispatches' buffers once through; Adam: 7 floats per parameter, reading the
+// parameter, its gradient and both moments and writing three of them) and its time over the time those bytes take
+// at a copy's rate on its side and at the memory's ("x1.0": at the bound).
+void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps, uint32_t C,
+              const Peaks& peaks, const std::vector<uint8_t>* featureRegions = nullptr) {
+  const double peak = peaks.flops;
   const char* stages[] = {"upload", "project",       "depth_sort", "emit",        "tile_sort",     "rasterize_fwd", "readback",
                           "loss",   "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   static bool header = false;
@@ -173,6 +229,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   AdamOptimizer adam(LearningRates{}, 1.0, 1000);
   const size_t P = size_t(W) * H;
   std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
+  std::map<std::string, double> stageBytes;            // per device stage, of the last step
   for (int it = 0; it <= steps; ++it) {
     std::map<std::string, double> t;
     auto t0 = clk::now();
@@ -181,6 +238,8 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     r.forward(cam, dp, n, 3, glm::vec3(1.0f), featureRegions);
     auto t2 = clk::now();
     for (auto& [k, v] : r.forwardTimes()) t[k] += v;
+    stageBytes.clear();
+    for (auto& [k, v] : r.forwardBytes()) stageBytes[k] += v;
     std::vector<float> rgb = rgbOfRgbT(r.readRgbT());
     auto t3 = clk::now();
     std::vector<float> g;
@@ -193,6 +252,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     r.backward(dp, pg, dg);
     auto t5 = clk::now();
     for (auto& [k, v] : r.backwardTimes()) t[k] += v;
+    for (auto& [k, v] : r.backwardBytes()) stageBytes[k] += v;
     r.downloadGrads(dg, m, grads);
     auto t6 = clk::now();
     adam.step(m, grads, it);
@@ -242,6 +302,21 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   std::printf(" %9.1f %9.1f %9.1f %7.1f%% %7.1f%% %8.1f %8.1f\n", acc["total"], pairs / (acc["rasterize_fwd"] * 1e3),
               pairs / (acc["rasterize_bwd"] * 1e3), 100 * fwdG / peak, 100 * bwdG / peak, walk / double(P),
               double(ctx.peakAllocatedBytes()) / double(1 << 20));
+  size_t params = 0;
+  for (const auto& g : m.data) params += g.size();
+  stageBytes["adam"] = 7.0 * 4.0 * double(params);
+  std::printf("%24s", "roofline (MB, x copy / x memory):");
+  for (const char* s : stages) {
+    auto b = stageBytes.find(s);
+    if (b == stageBytes.end()) continue;
+    const bool host = std::string(s) == "adam";
+    // x copy: the stage's time over its bytes at the rate of a copy on the same side (the device kernel, or the
+    // host's threads); x memory: at the memory's (the faster of the two copies).
+    const double copy = host ? peaks.hostBandwidth : peaks.deviceBandwidth, memory = std::max(peaks.deviceBandwidth, peaks.hostBandwidth);
+    auto over = [&](double gbs) { return gbs > 0 ? acc[s] / (b->second / (gbs * 1e6)) : 0.0; };
+    std::printf(" %s %.1f x%.1f/%.1f", s, b->second / 1e6, over(copy), over(memory));
+  }
+  std::printf("\n");
   std::fflush(stdout);
 }
 double median(std::vector<double> v) {
@@ -308,7 +383,7 @@ void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, 
   }
 }
 
-void benchFields(VulkanContext& ctx, const std::string& run, int steps, double peak) {
+void benchFields(VulkanContext& ctx, const std::string& run, int steps, const Peaks& peak) {
   RunFiles rf = loadRun(run);
   FieldDecoders dec = loadRunFields(rf, run);
   Dataset ds = loadDataset(rf.dataDir, rf.dataset);
@@ -454,13 +529,18 @@ int runBench(int argc, char** argv) {
   // The kernels' fractions: against the highest figure (the device kernel's timestamps are trusted only as far as the
   // wall clock agrees, so the lower of those two counts for it).
   const double devicePeak = std::min(device.timestamps, device.wallClock);
-  const double peak = std::max(devicePeak, nativePeak);
+  const double flops = std::max(devicePeak, nativePeak);
+  const Bandwidth bw = measureBandwidth(ctx);
+  // The bounds: the device kernel's figure as far as the wall clock agrees; the host's native copy for Adam.
+  const Peaks peak{flops, std::min(bw.timestamps, bw.wallClock), bw.native};
   std::printf(
       "device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel (%.1f by the wall clock), %.1f GFLOP/s in a "
-      "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); median of %d timed steps per row (after 1 "
-      "warm-up), C = %u\n",
+      "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); memory %.1f GB/s in a device copy (%.1f by the "
+      "wall clock), %.1f GB/s in a native copy on the host threads (the roofline's bounds: %.1f device, %.1f host); median of %d "
+      "timed steps per row (after 1 warm-up), C = %u\n",
       ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
-      std::max(1u, std::thread::hardware_concurrency()), peak, steps, C);
+      std::max(1u, std::thread::hardware_concurrency()), flops, bw.timestamps, bw.wallClock, bw.native, peak.deviceBandwidth,
+      peak.hostBandwidth, steps, C);
   if (!o.fields.empty()) {  // the relationship field of a fitted run
     benchFields(ctx, o.fields, steps, peak);
     return 0;

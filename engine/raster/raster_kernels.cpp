@@ -107,4 +107,6 @@ KernelLayout projectBwd() {
 
 KernelLayout fmaPeak() { return KernelLayout("fma_peak", FMA_PEAK_BINDINGS, sizeof(FmaArgs)); }
 
+KernelLayout streamCopy() { return KernelLayout("stream_copy", STREAM_COPY_BINDINGS, sizeof(StreamArgs)); }
+
 }  // namespace splatrel::raster_kernels

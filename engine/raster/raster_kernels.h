@@ -24,5 +24,6 @@ KernelLayout rasterizeBwdSubgroup(bool vec4Features);
 KernelLayout accumulateGrads();
 KernelLayout projectBwd();
 KernelLayout fmaPeak();
+KernelLayout streamCopy();
 
 }  // namespace splatrel::raster_kernels

@@ -99,6 +99,9 @@ struct AccumulateArgs {  // accumulate_grads
 struct FmaArgs {  // fma_peak
   uint iterations;
 };
+struct StreamArgs {  // stream_copy
+  uint vec4s;
+};
 
 // Push constants of a radix sort pass. Keys are sorted as min(key - base, top): depth keys span a narrow range of
 // float bits (lego: 24 of 32), so rebasing them saves passes; keys past the visible ones (culled) clamp to top.
@@ -159,6 +162,7 @@ SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUA
               PROJECT_BWD_BINDINGS = 13;
 // fma_peak.comp
 SR_CONST uint FMA_PEAK_OUT = 0, FMA_PEAK_BINDINGS = 1;
+SR_CONST uint STREAM_COPY_SRC = 0, STREAM_COPY_DST = 1, STREAM_COPY_BINDINGS = 2;
 
 #ifdef __cplusplus
 }  // namespace splatrel::gpu

@@ -274,6 +274,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   outCount_.reserve(pixels_ * 4);
 
   fwdTimes_.clear();
+  fwdBytes_.clear();
   // Phase 1: project; count intersections at 16x16 and, where the subgroup kernels could bin 8x8, also at 8x8,
   // and find the range of the depth keys. Then pick the binning from the two counts (a pure function of this
   // render, so a resumed run makes the same choice).
@@ -307,6 +308,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->mark("project");
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
+  fwdBytes_ = seq_->stageBytes();
   uint32_t totals[4] = {0, 0, 0, 0};
   totals_.download(totals, sizeof(totals), 0);
   const uint32_t total16 = totals[0], totalSmall = totals[1];
@@ -384,6 +386,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->mark("rasterize_fwd");
   seq_->submit();
   for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
+  for (auto& b : seq_->stageBytes()) fwdBytes_.push_back(b);
   checkLoopStatus(gpu::LOOP_STATUS_FWD, "forward");
 }
 
@@ -485,6 +488,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
+  bwdBytes_ = seq_->stageBytes();
   checkLoopStatus(gpu::LOOP_STATUS_BWD, "backward");
 }
 

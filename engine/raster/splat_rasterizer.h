@@ -103,6 +103,9 @@ class SplatRasterizer {
   // Stage timings of the last forward and backward, milliseconds, from timestamp queries.
   const std::vector<std::pair<std::string, double>>& forwardTimes() const { return fwdTimes_; }
   const std::vector<std::pair<std::string, double>>& backwardTimes() const { return bwdTimes_; }
+  // (stage, bytes) of the same stages (CommandSequence::stageBytes): the memory roofline's numerators.
+  const std::vector<std::pair<std::string, double>>& forwardBytes() const { return fwdBytes_; }
+  const std::vector<std::pair<std::string, double>>& backwardBytes() const { return bwdBytes_; }
   // Bytes of device memory held by the rasterizer's work buffers.
   size_t workBytes() const;
 
@@ -170,7 +173,7 @@ class SplatRasterizer {
   gpu::RasterCamera camPush_{};  // push constants of the current phase of the last render
   size_t n_ = 0, pixels_ = 0, intersections_ = 0;
   uint32_t tilesX_ = 0, tilesY_ = 0;
-  std::vector<std::pair<std::string, double>> fwdTimes_, bwdTimes_;
+  std::vector<std::pair<std::string, double>> fwdTimes_, bwdTimes_, fwdBytes_, bwdBytes_;
   // Throws where the last pass's rasterize kernel set its loop-status word (a short render on llvmpipe).
   void checkLoopStatus(uint32_t word, const char* pass) const;
 };

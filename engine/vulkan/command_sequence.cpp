@@ -43,6 +43,8 @@ void CommandSequence::begin() {
   bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   vkBeginCommandBuffer(cb_, &bi);
   labels_.clear();
+  markBytes_.clear();
+  pendingBytes_ = 0;
   recording_ = true;
   if (queries_) {
     vkCmdResetQueryPool(cb_, queries_, 0, maxQueries_);
@@ -118,6 +120,7 @@ void CommandSequence::record(const Bindings& bindings, const void* push, uint32_
   if (k.pushBytes()) vkCmdPushConstants(cb_, k.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, k.pushBytes(), push);
   vkCmdDispatch(cb_, gx, gy, gz);
   barrier();
+  for (const GpuBuffer* b : buffers) pendingBytes_ += double(b->used());
 }
 
 void CommandSequence::fill(const GpuBuffer& b, uint32_t value, size_t bytes) {
@@ -125,11 +128,14 @@ void CommandSequence::fill(const GpuBuffer& b, uint32_t value, size_t bytes) {
   if (bytes == 0) return;
   vkCmdFillBuffer(cb_, b.handle(), 0, bytes, value);
   barrier();
+  pendingBytes_ += double(bytes);
 }
 
 void CommandSequence::mark(const std::string& label) {
   if (!queries_ || labels_.size() + 1 >= maxQueries_) return;
   labels_.push_back(label);
+  markBytes_.push_back(pendingBytes_);
+  pendingBytes_ = 0;
   vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_, uint32_t(labels_.size()));
 }
 
@@ -143,6 +149,8 @@ void CommandSequence::submit() {
   vkCheck(vkWaitForFences(ctx_->device(), 1, &fence_, VK_TRUE, UINT64_MAX), "vkWaitForFences");
   vkResetFences(ctx_->device(), 1, &fence_);
   stages_.clear();
+  stageBytes_.clear();
+  for (size_t i = 0; i < labels_.size(); ++i) stageBytes_.push_back({labels_[i], markBytes_[i]});
   if (queries_ && !labels_.empty()) {
     std::vector<uint64_t> ts(labels_.size() + 1);
     vkCheck(vkGetQueryPoolResults(ctx_->device(), queries_, 0, uint32_t(ts.size()), ts.size() * 8, ts.data(), 8,

@@ -65,6 +65,10 @@ class CommandSequence {
   void submit();
   // (label, milliseconds) of each stage of the last submitted recording; empty without timestamps.
   const std::vector<std::pair<std::string, double>>& stageTimes() const { return stages_; }
+  // (label, bytes) of the same stages: every buffer bound to each of its dispatches counted once through (its
+  // used() bytes) plus the bytes filled. What the stage moves at least if each dispatch reads or writes each of its
+  // buffers once: bench's memory roofline divides it by the stage's time.
+  const std::vector<std::pair<std::string, double>>& stageBytes() const { return stageBytes_; }
 
  private:
   void record(const Bindings& b, const void* push, uint32_t gx, uint32_t gy, uint32_t gz);
@@ -76,7 +80,9 @@ class CommandSequence {
   VkQueryPool queries_ = VK_NULL_HANDLE;
   uint32_t maxQueries_ = 64;
   std::vector<std::string> labels_;
-  std::vector<std::pair<std::string, double>> stages_;
+  std::vector<std::pair<std::string, double>> stages_, stageBytes_;
+  std::vector<double> markBytes_;  // per label of the recording: the bytes of its dispatches and fills
+  double pendingBytes_ = 0;        // since the last mark
   bool recording_ = false;
 };
 

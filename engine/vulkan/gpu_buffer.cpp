@@ -122,6 +122,7 @@ void GpuBuffer::release() {
 
 void GpuBuffer::reserve(size_t bytes) {
   if (bytes == 0) bytes = 4;
+  used_ = bytes;
   if (bytes <= capacity_) return;
   const size_t limit = ctx_->properties().limits.maxStorageBufferRange;
   if (bytes > limit)

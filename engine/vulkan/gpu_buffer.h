@@ -40,6 +40,8 @@ class GpuBuffer {
 
   VkBuffer handle() const { return buffer_; }
   size_t capacity() const { return capacity_; }
+  // The bytes last asked for (reserve, upload): what a kernel bound to it reads or writes at most, once through.
+  size_t used() const { return used_; }
   const std::string& name() const { return name_; }
   // True when the memory is mapped and host-visible (no staging copies).
   bool hostVisible() const { return mapped_ != nullptr; }
@@ -54,6 +56,7 @@ class GpuBuffer {
   VkDeviceMemory memory_ = VK_NULL_HANDLE;
   void* mapped_ = nullptr;
   size_t capacity_ = 0;
+  size_t used_ = 0;
   uint64_t allocBytes_ = 0;  // the memory allocation's size (>= capacity_), reported to the context
   mutable std::vector<std::pair<VkFormat, VkBufferView>> views_;
 };

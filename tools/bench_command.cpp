@@ -150,15 +150,17 @@ double measureNativeFmaPeak() {
   return best;
 }
 
-// Memory bandwidth in GB/s (bytes read + bytes written), best of 3: the StreamCopy kernel between two 64 MiB
-// buffers, from its timestamps and from the wall clock around the submission; and a native copy on the host's
-// threads (each copies its share with memcpy), the cross-check on a CPU driver, where device memory is host memory,
-// and the bound of the host's stages (Adam).
+// Memory bandwidth in GB/s (bytes read + bytes written), best of 3 after a warm-up, on 128-256 MiB (more than the
+// host's last-level cache: at 64 MiB a native copy measured 1.6x faster, from the cache): the StreamCopy kernel
+// between two device buffers, from its timestamps and from the wall clock around the submission; and on the host's
+// threads, a memcpy and an in-place update (x = 0.999 x + 0.001, each line read and written back, as Adam's arrays
+// are), the cross-check on a CPU driver, where device memory is host memory.
 struct Bandwidth {
-  double timestamps = 0, wallClock = 0, native = 0;
+  double timestamps = 0, wallClock = 0, hostCopy = 0, hostInPlace = 0;
 };
 Bandwidth measureBandwidth(VulkanContext& ctx) {
-  const size_t bytes = size_t(64) << 20, vec4s = bytes / 16;
+  // The device's buffers as large as one binding may be (lavapipe: 128 MiB), up to the host's 256 MiB.
+  const size_t bytes = std::min<size_t>(size_t(256) << 20, ctx.properties().limits.maxStorageBufferRange) / 16 * 16, vec4s = bytes / 16;
   ComputeKernel k(ctx, raster_kernels::streamCopy());
   GpuBuffer src(ctx, "stream_src"), dst(ctx, "stream_dst");
   src.uploadVector(std::vector<float>(bytes / 4, 1.0f));
@@ -180,17 +182,23 @@ Bandwidth measureBandwidth(VulkanContext& ctx) {
     if (wall > 0) best.wallClock = std::max(best.wallClock, 2.0 * double(bytes) / wall / 1e9);
   }
   const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
-  std::vector<char> from(bytes, 1), to(bytes, 0);
-  for (int r = 0; r < 4; ++r) {
+  const size_t hostBytes = size_t(256) << 20, n = hostBytes / 4;
+  std::vector<float> from(n, 1.0f), to(n, 0.0f);
+  auto parallel = [&](auto&& work) {  // work(begin, end) over the threads' shares of [0, n); seconds
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<std::thread> pool;
-    const size_t share = bytes / threads;
-    for (unsigned t = 0; t < threads; ++t)
-      pool.emplace_back(
-          [&, t] { std::memcpy(to.data() + t * share, from.data() + t * share, t + 1 == threads ? bytes - t * share : share); });
+    for (unsigned t = 0; t < threads; ++t) pool.emplace_back([&, t] { work(n * t / threads, n * (t + 1) / threads); });
     for (auto& th : pool) th.join();
-    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (r > 0 && sec > 0 && to[bytes / 2] == 1) best.native = std::max(best.native, 2.0 * double(bytes) / sec / 1e9);
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  for (int r = 0; r < 4; ++r) {
+    const double copy = parallel([&](size_t b, size_t e) { std::memcpy(to.data() + b, from.data() + b, (e - b) * 4); });
+    const double inPlace = parallel([&](size_t b, size_t e) {
+      for (size_t i = b; i < e; ++i) from[i] = 0.999f * from[i] + 0.001f;
+    });
+    if (r == 0 || to[n / 2] != 1.0f) continue;
+    if (copy > 0) best.hostCopy = std::max(best.hostCopy, 2.0 * double(hostBytes) / copy / 1e9);
+    if (inPlace > 0) best.hostInPlace = std::max(best.hostInPlace, 2.0 * double(hostBytes) / inPlace / 1e9);
   }
   return best;
 }
@@ -532,15 +540,15 @@ int runBench(int argc, char** argv) {
   const double flops = std::max(devicePeak, nativePeak);
   const Bandwidth bw = measureBandwidth(ctx);
   // The bounds: the device kernel's figure as far as the wall clock agrees; the host's native copy for Adam.
-  const Peaks peak{flops, std::min(bw.timestamps, bw.wallClock), bw.native};
+  const Peaks peak{flops, std::min(bw.timestamps, bw.wallClock), std::max(bw.hostCopy, bw.hostInPlace)};
   std::printf(
       "device: %s, subgroup size %u; FMA peak %.1f GFLOP/s in a device kernel (%.1f by the wall clock), %.1f GFLOP/s in a "
       "native loop on %u host threads (fwd_peak / bwd_peak below are of %.1f); memory %.1f GB/s in a device copy (%.1f by the "
-      "wall clock), %.1f GB/s in a native copy on the host threads (the roofline's bounds: %.1f device, %.1f host); median of %d "
-      "timed steps per row (after 1 warm-up), C = %u\n",
+      "wall clock), on the host threads %.1f GB/s by memcpy and %.1f in place (the roofline's bounds: %.1f device, %.1f host); "
+      "median of %d timed steps per row (after 1 warm-up), C = %u\n",
       ctx.deviceName().c_str(), ctx.subgroupSize(), device.timestamps, device.wallClock, nativePeak,
-      std::max(1u, std::thread::hardware_concurrency()), flops, bw.timestamps, bw.wallClock, bw.native, peak.deviceBandwidth,
-      peak.hostBandwidth, steps, C);
+      std::max(1u, std::thread::hardware_concurrency()), flops, bw.timestamps, bw.wallClock, bw.hostCopy, bw.hostInPlace,
+      peak.deviceBandwidth, peak.hostBandwidth, steps, C);
   if (!o.fields.empty()) {  // the relationship field of a fitted run
     benchFields(ctx, o.fields, steps, peak);
     return 0;

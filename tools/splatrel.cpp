@@ -156,6 +156,23 @@ const options::Table<FitRunFlags>& fitRunTable() {
   return table;
 }
 
+struct MakeScenesOptions {
+  std::string studio;
+};
+const options::Table<MakeScenesOptions>& makeScenesCommandTable() {
+  static const options::Table<MakeScenesOptions> table = {
+      options::text("--studio", "studio", &MakeScenesOptions::studio, "MODELS_DIR",
+                    "write only the studio, composed from the Khronos sample models in MODELS_DIR (NAME/glTF/NAME.gltf)"),
+  };
+  return table;
+}
+
+struct NoOptions {};
+const options::Table<NoOptions>& noOptionsTable() {
+  static const options::Table<NoOptions> table = {};
+  return table;
+}
+
 int cmdFit(int argc, char** argv) {
   const auto& table = fitCommandTable();
   std::set<std::string> valueFlags, switches;
@@ -503,10 +520,11 @@ int dispatch(const std::string& cmd, int argc, char** argv) {
   if (cmd == "export") return cmdExport(argc, argv);
   if (cmd == "scene") return cmdScene(argc, argv);
   if (cmd == "make-scenes") {
-    cli::Args a(argc, argv, 2, {"--studio"}, {});
-    if (a.positional().size() != 1) throw cli::UsageError("usage: splatrel make-scenes DIR [--studio MODELS_DIR]");
-    if (a.has("--studio")) {  // third-party models: the studio only, never into assets/ (tests and benches write it)
-      std::printf("wrote %s\n", writeStudio(a.positional()[0], a.str("--studio")).c_str());
+    MakeScenesOptions o;
+    cli::Args a = cli::parseCommandLine(argc, argv, makeScenesCommandTable(), o);
+    if (a.positional().size() != 1) throw cli::UsageError("make-scenes takes one output DIR");
+    if (!o.studio.empty()) {  // third-party models: the studio only, never into assets/ (tests and benches write it)
+      std::printf("wrote %s\n", writeStudio(a.positional()[0], o.studio).c_str());
       return 0;
     }
     for (const auto& p : writeAuthoredScenes(a.positional()[0])) std::printf("wrote %s\n", p.c_str());
@@ -517,7 +535,9 @@ int dispatch(const std::string& cmd, int argc, char** argv) {
   if (cmd == "ask") return cmdAsk(argc, argv);
   if (cmd == "supervise") return cmdSupervise(argc, argv);
   if (cmd == "devices") {
-    cli::Args a(argc, argv, 2, {}, {});
+    NoOptions none;
+    cli::Args a = cli::parseCommandLine(argc, argv, noOptionsTable(), none);
+    if (!a.positional().empty()) throw cli::UsageError("devices takes no arguments");
     for (auto& d : VulkanContext::listDevices()) std::printf("%s\n", d.c_str());
     return 0;
   }
@@ -553,6 +573,8 @@ const std::vector<CommandEntry>& commandEntries() {
       {"ask", askCommandFlags},
       {"supervise", superviseCommandFlags},
       {"bench", benchCommandFlags},
+      {"make-scenes", [] { return cli::commandFlags(makeScenesCommandTable()); }},
+      {"devices", [] { return cli::commandFlags(noOptionsTable()); }},
   };
   return entries;
 }

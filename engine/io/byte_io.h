@@ -68,6 +68,12 @@ class ByteReader {
     at_ += size_t(n);
     return s;
   }
+  // Steps over n bytes (a field the reader does not keep).
+  void skip(uint64_t n, const std::string& field) {
+    if (n > remaining())
+      fail("truncated in " + field + " (" + std::to_string(n) + " bytes claimed, " + std::to_string(remaining()) + " left)");
+    at_ += size_t(n);
+  }
   // The next bytes are `magic` (n bytes), else fail(`otherwise`).
   void expect(const char* magic, size_t n, const std::string& otherwise) {
     if (n > remaining() || std::memcmp(b_.data() + at_, magic, n) != 0) fail(otherwise);

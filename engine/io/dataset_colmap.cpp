@@ -10,8 +10,10 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "engine/io/byte_io.h"
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_readers.h"
+#include "engine/io/image_io.h"
 
 namespace splatrel::datasets {
 
@@ -36,32 +38,25 @@ const char* kModelNames[] = {
     "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE"};
 const int kModelParams[] = {3, 4, 4, 5, 8, 8, 12, 5, 4, 5, 12};
 
-template <class T>
-T readPod(std::ifstream& f, const std::string& file) {
-  T v;
-  f.read(reinterpret_cast<char*>(&v), sizeof(T));
-  if (!f) fail(file, "truncated binary file");
-  return v;
-}
-
 std::map<int, ColmapCamera> readCamerasBin(const std::string& file) {
-  std::ifstream f(file, std::ios::binary);
-  if (!f) fail(file, "cannot open");
+  const std::string bytes = readFileBytes(file);
+  ByteReader r(bytes, file);
   std::map<int, ColmapCamera> out;
-  uint64_t n = readPod<uint64_t>(f, file);
+  const uint64_t n = r.scalar<uint64_t>("camera count");
   if (n > 1000000) fail(file, "implausible camera count");
   for (uint64_t i = 0; i < n; ++i) {
-    int id = readPod<int32_t>(f, file);
-    int model = readPod<int32_t>(f, file);
+    const std::string at = "camera " + std::to_string(i);
+    const int id = r.scalar<int32_t>(at + " id");
+    const int model = r.scalar<int32_t>(at + " model");
     if (model < 0 || model > 10) fail(file, "camera " + std::to_string(id) + ": unknown model id " + std::to_string(model));
     ColmapCamera c;
     c.model = kModelNames[model];
-    const uint64_t w = readPod<uint64_t>(f, file), h = readPod<uint64_t>(f, file);
+    const uint64_t w = r.scalar<uint64_t>(at + " width"), h = r.scalar<uint64_t>(at + " height");
     if (w < 1 || h < 1 || w > 32768 || h > 32768)
       fail(file, "camera " + std::to_string(id) + ": size " + std::to_string(w) + "x" + std::to_string(h) + " (1 to 32768 a side)");
     c.width = int(w);
     c.height = int(h);
-    for (int k = 0; k < kModelParams[model]; ++k) c.params.push_back(readPod<double>(f, file));
+    c.params = r.array<double>(uint64_t(kModelParams[model]), at + " parameters");
     out[id] = c;
   }
   return out;
@@ -89,25 +84,26 @@ std::map<int, ColmapCamera> readCamerasTxt(const std::string& file) {
 }
 
 std::vector<ColmapImage> readImagesBin(const std::string& file) {
-  std::ifstream f(file, std::ios::binary);
-  if (!f) fail(file, "cannot open");
+  const std::string bytes = readFileBytes(file);
+  ByteReader r(bytes, file);
   std::vector<ColmapImage> out;
-  uint64_t n = readPod<uint64_t>(f, file);
+  const uint64_t n = r.scalar<uint64_t>("image count");
   if (n > 10000000) fail(file, "implausible image count");
   for (uint64_t i = 0; i < n; ++i) {
+    const std::string at = "image " + std::to_string(i);
     ColmapImage im;
-    readPod<int32_t>(f, file);
+    r.scalar<int32_t>(at + " id");
     double q[4], t[3];
-    for (double& v : q) v = readPod<double>(f, file);
-    for (double& v : t) v = readPod<double>(f, file);
+    r.into(q, 4, at + " rotation");
+    r.into(t, 3, at + " translation");
     im.q = glm::dquat(q[0], q[1], q[2], q[3]);
     im.t = glm::dvec3(t[0], t[1], t[2]);
-    im.camera = readPod<int32_t>(f, file);
+    im.camera = r.scalar<int32_t>(at + " camera id");
     char ch;
-    while ((ch = readPod<char>(f, file)) != 0) im.name += ch;
-    uint64_t np = readPod<uint64_t>(f, file);
-    if (np > (uint64_t(1) << 40)) fail(file, "image " + im.name + ": " + std::to_string(np) + " 2D points, more than a file holds");
-    f.seekg(std::streamoff(np * 24), std::ios::cur);
+    while ((ch = r.scalar<char>(at + " name")) != 0) im.name += ch;
+    const uint64_t np = r.scalar<uint64_t>(at + " 2D point count");
+    if (np > r.remaining() / 24) fail(file, "image " + im.name + ": " + std::to_string(np) + " 2D points, more than the file holds");
+    r.skip(np * 24, at + " 2D points");
     out.push_back(im);
   }
   return out;
@@ -143,25 +139,29 @@ std::vector<ColmapImage> readImagesTxt(const std::string& file) {
 }
 
 void readPointsBin(const std::string& file, Dataset& ds) {
-  std::ifstream f(file, std::ios::binary);
-  if (!f) return;
   std::error_code ec;
-  const uint64_t size = fs::file_size(file, ec);
-  uint64_t n = readPod<uint64_t>(f, file);
-  if (ec || n > size / 43) fail(file, "claims " + std::to_string(n) + " points, more than its " + std::to_string(size) + " bytes hold");
+  if (!fs::is_regular_file(file, ec)) return;  // the points are optional
+  const std::string bytes = readFileBytes(file);
+  ByteReader r(bytes, file);
+  const uint64_t n = r.scalar<uint64_t>("point count");
+  if (n > r.remaining() / 43)
+    fail(file, "claims " + std::to_string(n) + " points, more than its " + std::to_string(bytes.size()) + " bytes hold");
   for (uint64_t i = 0; i < n; ++i) {
-    const uint64_t id = readPod<uint64_t>(f, file);
-    double x = readPod<double>(f, file), y = readPod<double>(f, file), z = readPod<double>(f, file);
-    uint8_t r = readPod<uint8_t>(f, file), g = readPod<uint8_t>(f, file), b = readPod<uint8_t>(f, file);
-    readPod<double>(f, file);
-    uint64_t track = readPod<uint64_t>(f, file);
-    if (track > size / 8)
+    const std::string at = "point " + std::to_string(i);
+    const uint64_t id = r.scalar<uint64_t>(at + " id");
+    double xyz[3];
+    r.into(xyz, 3, at + " position");
+    uint8_t rgb[3];
+    r.into(rgb, 3, at + " color");
+    r.scalar<double>(at + " error");
+    const uint64_t track = r.scalar<uint64_t>(at + " track length");
+    if (track > r.remaining() / 8)
       fail(file, "point " + std::to_string(id) + ": a track of " + std::to_string(track) + " entries, longer than the file");
-    f.seekg(std::streamoff(track * 8), std::ios::cur);
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
+    r.skip(track * 8, at + " track");
+    if (!std::isfinite(xyz[0]) || !std::isfinite(xyz[1]) || !std::isfinite(xyz[2]))
       fail(file, "point " + std::to_string(id) + " has a non-finite coordinate");
-    ds.points.push_back(glm::vec3(x, y, z));
-    ds.pointColors.push_back(glm::vec3(r, g, b) / 255.0f);
+    ds.points.push_back(glm::vec3(xyz[0], xyz[1], xyz[2]));
+    ds.pointColors.push_back(glm::vec3(rgb[0], rgb[1], rgb[2]) / 255.0f);
   }
 }
 

@@ -270,6 +270,29 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
       objectRole += t.answer == QueryRole::Object;
     }
     CHECK(objectRole >= 3);
+    // The queries without a true answer: none on the ground truth either.
+    const std::vector<std::string> negatives = loadNegativeQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + name + ".json");
+    CHECK(negatives.size() >= 10);
+    for (const auto& text : negatives) {
+      INFO(text);
+      const RelationQueryText t = parseRelationQuery(text, enc, predicates);
+      std::string subjectClass, objectClass;
+      try {
+        if (!t.subject.empty()) subjectClass = matchQueryNoun(t.subject, enc, classes).match.name;
+        if (!t.object.empty()) objectClass = matchQueryNoun(t.object, enc, classes).match.name;
+      } catch (const std::runtime_error& e) {
+        if (wordnet) FAIL(e.what());
+        ++skipped;
+        continue;
+      }
+      for (const Relation& r : rel) {
+        const SceneObject &a = s.objects[size_t(r.subject) - 1], &b = s.objects[size_t(r.object) - 1];
+        if (std::find(t.predicates.begin(), t.predicates.end(), r.predicate) == t.predicates.end()) continue;
+        const bool subjectFits = subjectClass.empty() ? a.className != objectClass : a.className == subjectClass;
+        const bool objectFits = objectClass.empty() ? b.className != subjectClass : b.className == objectClass;
+        CHECK_FALSE((subjectFits && objectFits));
+      }
+    }
     if (skipped) WARN(name << ": " << skipped << " queries not checked: no WordNet to take their nouns to classes");
   }
   std::filesystem::remove_all(studioDir);

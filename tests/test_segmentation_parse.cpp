@@ -400,6 +400,13 @@ TEST_CASE("segment answer: the best candidate below the threshold answers above 
   const SegmentResult none = room.ask("the cup standing on the lamp", true, 0.25f);
   CHECK(none.kept.empty());
   CHECK_FALSE(none.belowThreshold);
+  // A thing rests on one support: the lamp scores 0.4 "standing on" the plate it touches, but stands on the table at
+  // 0.9, so the floor gives no answer; the plate's 0.4 alone (the table's score lowered) would.
+  room.rel.score[{7, S, "standing on", 6}] = 0.4f;
+  CHECK(room.ask("the lamp standing on the plate", true, 0.25f).kept.empty());
+  room.rel.score[{7, S, "standing on", 2}] = 0.3f;
+  CHECK(room.ask("the lamp standing on the plate", true, 0.25f).kept == std::vector<int>{7});
+  room.rel.score[{7, S, "standing on", 2}] = 0.9f;
   // Where a candidate passes the threshold, the floor adds nothing.
   CHECK(room.ask("the cups on the table", true, 0.25f).kept == std::vector<int>{4});
   CHECK_FALSE(room.ask("the cups on the table", true, 0.25f).belowThreshold);

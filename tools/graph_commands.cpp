@@ -522,7 +522,25 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
                     {"correct", q.correct},
                     {"error", q.error}});
   }
-  return {{"queries_file", queriesFile}, {"accuracy", se.accuracy}, {"mean_iou", se.meanIoU}, {"queries", list}};
+  // Queries with no true answer: any answer is a false one.
+  const std::vector<std::string> negatives = loadNegativeQueries(queriesFile);
+  json falseAnswers = json::array();
+  for (const auto& text : negatives) {
+    std::vector<int> got;
+    try {
+      got = segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, text, setup.go, field.get()).kept;
+    } catch (const std::runtime_error&) {  // refused: nothing answered
+    }
+    if (!got.empty()) falseAnswers.push_back({{"text", text}, {"instances", got}});
+  }
+  if (!negatives.empty()) {
+    std::printf("queries without a true answer: %zu of %zu answered (each a false answer)\n", falseAnswers.size(), negatives.size());
+    for (const auto& f : falseAnswers) std::printf("  %s: %s\n", f["text"].get<std::string>().c_str(), f["instances"].dump().c_str());
+  }
+  return {{"queries_file", queriesFile},   {"accuracy", se.accuracy},
+          {"mean_iou", se.meanIoU},        {"queries", list},
+          {"negatives", negatives.size()}, {"negatives_answered", falseAnswers.size()},
+          {"false_answers", falseAnswers}};
 }
 }  // namespace
 

@@ -266,6 +266,21 @@ std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path) 
   return out;
 }
 
+std::vector<std::string> loadNegativeQueries(const std::string& path) {
+  json j = readJsonFile(path);
+  std::vector<std::string> out;
+  if (!j.contains("negatives")) return out;
+  try {
+    for (const auto& q : j.at("negatives")) {
+      out.push_back(q.get<std::string>());
+      if (out.back().empty()) throw std::runtime_error("an empty text");
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": negatives[" + std::to_string(out.size()) + "]: " + e.what());
+  }
+  return out;
+}
+
 SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& truth, const std::vector<SegmentationQuery>& queries,
                                       const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors) {
   if (answered.size() != queries.size() || errors.size() != queries.size())

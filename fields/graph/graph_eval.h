@@ -84,6 +84,9 @@ struct SegmentationQuery {
   std::vector<int> answers;
 };
 std::vector<SegmentationQuery> loadSegmentationQueries(const std::string& path);
+// The file's "negatives": queries with no true answer in the scene (what the answer rules must leave empty), each a
+// non-empty text; none where the file has no such list.
+std::vector<std::string> loadNegativeQueries(const std::string& path);
 
 struct SegmentationScore {
   std::string text, error;     // error: the query could not be answered (its text or nouns did not parse)

@@ -481,10 +481,22 @@ SegmentResult answerRelationQuery(const PredictedGraph& graph, InstanceRelations
   std::stable_sort(r.candidates.begin(), r.candidates.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
   for (const auto& c : r.candidates)
     if (c.kept) r.kept.push_back(c.instance);
-  // Nothing passes: the query still names something that exists, so its best candidate answers above the floor.
+  // Nothing passes: the query still names something that exists, so its best candidate answers above the floor;
+  // but not where the pair's subject stands (hangs, lies...) on something else above the threshold: a thing rests
+  // on one support (a shoe on the floor by the rug scores 0.35 "standing on" the rug and 0.86 on the floor).
   if (r.kept.empty() && !r.candidates.empty() && r.candidates[0].bestObject != 0 && r.candidates[0].score > rule.floor) {
-    r.candidates[0].kept = true, r.belowThreshold = true;
-    r.kept.push_back(r.candidates[0].instance);
+    std::map<int, size_t> indexOf;
+    for (size_t k = 0; k < graph.instances.size(); ++k) indexOf[graph.instances[k].id] = k;
+    const size_t c = indexOf.at(r.candidates[0].instance), p = indexOf.at(r.candidates[0].bestObject);
+    const size_t subject = answerIsSubject ? c : p, object = answerIsSubject ? p : c;
+    bool elsewhere = false;
+    if (support)
+      for (size_t k = 0; k < graph.instances.size() && !elsewhere; ++k)
+        elsewhere = k != subject && k != object && pairScore(subject, k) > threshold;
+    if (!elsewhere) {
+      r.candidates[0].kept = true, r.belowThreshold = true;
+      r.kept.push_back(r.candidates[0].instance);
+    }
   }
   return r;
 }

@@ -245,9 +245,10 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
         loadSegmentationQueries(std::string(SPLATREL_SOURCE_DIR) + "/assets/queries/" + name + ".json");
     CHECK(queries.size() >= 20);
     int objectRole = 0, skipped = 0;
-    for (const auto& q : queries) {
-      INFO(q.text);
-      const RelationQueryText t = parseRelationQuery(q.text, enc, predicates);
+    // What segmentation answers for `text` on the ground truth (a named side is its class, an open one every other
+    // class); false where a noun takes no class without WordNet (skipped).
+    auto truthOf = [&](const std::string& text, RelationQueryText& t, std::set<int>& want) {
+      t = parseRelationQuery(text, enc, predicates);
       std::string subjectClass, objectClass;
       try {
         if (!t.subject.empty()) subjectClass = matchQueryNoun(t.subject, enc, classes).match.name;
@@ -255,10 +256,8 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
       } catch (const std::runtime_error& e) {
         if (wordnet) FAIL(e.what());
         ++skipped;  // a noun only the wordnet encoder takes to a class
-        continue;
+        return false;
       }
-      // What segmentation answers, on the ground truth: a named side is its class, an open one every other class.
-      std::set<int> want;
       for (const Relation& r : rel) {
         const SceneObject &a = s.objects[size_t(r.subject) - 1], &b = s.objects[size_t(r.object) - 1];
         if (std::find(t.predicates.begin(), t.predicates.end(), r.predicate) == t.predicates.end()) continue;
@@ -266,6 +265,13 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
         const bool objectFits = objectClass.empty() ? b.className != subjectClass : b.className == objectClass;
         if (subjectFits && objectFits) want.insert(t.answer == QueryRole::Subject ? r.subject : r.object);
       }
+      return true;
+    };
+    for (const auto& q : queries) {
+      INFO(q.text);
+      RelationQueryText t;
+      std::set<int> want;
+      if (!truthOf(q.text, t, want)) continue;
       CHECK(std::set<int>(q.answers.begin(), q.answers.end()) == want);
       objectRole += t.answer == QueryRole::Object;
     }
@@ -275,23 +281,9 @@ TEST_CASE("query files: each answer set is what the derived ground truth says of
     CHECK(negatives.size() >= 10);
     for (const auto& text : negatives) {
       INFO(text);
-      const RelationQueryText t = parseRelationQuery(text, enc, predicates);
-      std::string subjectClass, objectClass;
-      try {
-        if (!t.subject.empty()) subjectClass = matchQueryNoun(t.subject, enc, classes).match.name;
-        if (!t.object.empty()) objectClass = matchQueryNoun(t.object, enc, classes).match.name;
-      } catch (const std::runtime_error& e) {
-        if (wordnet) FAIL(e.what());
-        ++skipped;
-        continue;
-      }
-      for (const Relation& r : rel) {
-        const SceneObject &a = s.objects[size_t(r.subject) - 1], &b = s.objects[size_t(r.object) - 1];
-        if (std::find(t.predicates.begin(), t.predicates.end(), r.predicate) == t.predicates.end()) continue;
-        const bool subjectFits = subjectClass.empty() ? a.className != objectClass : a.className == subjectClass;
-        const bool objectFits = objectClass.empty() ? b.className != subjectClass : b.className == objectClass;
-        CHECK_FALSE((subjectFits && objectFits));
-      }
+      RelationQueryText t;
+      std::set<int> want;
+      if (truthOf(text, t, want)) CHECK(want.empty());
     }
     if (skipped) WARN(name << ": " << skipped << " queries not checked: no WordNet to take their nouns to classes");
   }

@@ -487,22 +487,25 @@ json perPredicateTable(const GraphEvalResult& r) {
 // printed, and returned as graph_eval.json's segmentation.
 json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, const std::vector<float>& latents,
                           const std::vector<int>& truth, const Vocabulary& classes, const std::vector<SegmentationQuery>& queries,
-                          const std::string& queriesFile) {
+                          const std::vector<std::string>& negatives, const std::string& queriesFile) {
   const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
   std::vector<std::vector<int>> answered;
   std::vector<std::string> errors;
   // One relationship head for all queries: they ask about the same instances, often the same ones.
   const std::unique_ptr<InstanceRelations> field =
       fieldInstanceRelations(g, setup.dec, setup.rf.model, latents, *setup.enc, predicates, setup.go);
-  for (const auto& q : queries) {
+  // The instances answered, or none with the parser's or the noun matcher's refusal in `error`.
+  auto answer = [&](const std::string& text, std::string& error) -> std::vector<int> {
     try {
-      answered.push_back(
-          segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, q.text, setup.go, field.get()).kept);
-      errors.emplace_back();
+      return segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, text, setup.go, field.get()).kept;
     } catch (const std::runtime_error& e) {
-      answered.emplace_back();
-      errors.push_back(e.what());
+      error = e.what();
+      return {};
     }
+  };
+  for (const auto& q : queries) {
+    errors.emplace_back();
+    answered.push_back(answer(q.text, errors.back()));
   }
   const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
   std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU,
@@ -522,15 +525,11 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
                     {"correct", q.correct},
                     {"error", q.error}});
   }
-  // Queries with no true answer: any answer is a false one.
-  const std::vector<std::string> negatives = loadNegativeQueries(queriesFile);
+  // Queries with no true answer: any answer is a false one (a refusal answers nothing).
   json falseAnswers = json::array();
   for (const auto& text : negatives) {
-    std::vector<int> got;
-    try {
-      got = segmentInstances(g, setup.dec, setup.rf.model, latents, *setup.enc, classes, predicates, text, setup.go, field.get()).kept;
-    } catch (const std::runtime_error&) {  // refused: nothing answered
-    }
+    std::string refused;
+    const std::vector<int> got = answer(text, refused);
     if (!got.empty()) falseAnswers.push_back({{"text", text}, {"instances", got}});
   }
   if (!negatives.empty()) {
@@ -551,6 +550,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
     throw std::runtime_error(data + ": no relationships.json: the graph protocol needs a scene dataset's ground truth (splatrel scene)");
   const std::vector<SegmentationQuery> segQueries =
       !queriesFile.empty() ? loadSegmentationQueries(queriesFile) : std::vector<SegmentationQuery>{};
+  const std::vector<std::string> negatives = !queriesFile.empty() ? loadNegativeQueries(queriesFile) : std::vector<std::string>{};
   const GroundTruthGraph gt = loadGroundTruthGraph(data);
   for (const auto& q : segQueries)
     for (int id : q.answers)
@@ -614,7 +614,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   // Relationship-guided segmentation over the query file, answered from the same graph.
   json seg = nullptr;
   if (!segQueries.empty()) {
-    seg = segmentationProtocol(setup, g, latents, truth, classes, segQueries, queriesFile);
+    seg = segmentationProtocol(setup, g, latents, truth, classes, segQueries, negatives, queriesFile);
     setup.stage("segmentation");
   }
   auto summaryOf = [](const GraphEvalResult& x) {

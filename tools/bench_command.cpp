@@ -159,8 +159,11 @@ struct Bandwidth {
   double timestamps = 0, wallClock = 0, hostCopy = 0, hostInPlace = 0;
 };
 Bandwidth measureBandwidth(VulkanContext& ctx) {
-  // The device's buffers as large as one binding may be (lavapipe: 128 MiB), up to the host's 256 MiB.
-  const size_t bytes = std::min<size_t>(size_t(256) << 20, ctx.properties().limits.maxStorageBufferRange) / 16 * 16, vec4s = bytes / 16;
+  // The device's buffers as large as one binding may be (lavapipe: 128 MiB), up to the host's 256 MiB and to one
+  // vec4 per invocation of a one-dimensional grid (65535 groups of 256 on most GPUs: just under 256 MiB).
+  const auto& lim = ctx.properties().limits;
+  const size_t limit = std::min({size_t(256) << 20, size_t(lim.maxStorageBufferRange), size_t(lim.maxComputeWorkGroupCount[0]) * 256 * 16});
+  const size_t bytes = limit / 16 * 16, vec4s = bytes / 16;
   ComputeKernel k(ctx, raster_kernels::streamCopy());
   GpuBuffer src(ctx, "stream_src"), dst(ctx, "stream_dst");
   src.uploadVector(std::vector<float>(bytes / 4, 1.0f));

@@ -9,6 +9,9 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
+// PACKED (the counting sort's keys): one word per entry, tile id << ENTRY_TILE_SHIFT | Gaussian, in isect_tile (a
+// store per entry is most of this kernel's time on CPU drivers); else tile ids and Gaussians in two arrays.
+layout(constant_id = 0) const bool PACKED = false;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(binding = EMIT_SORTED_IDS) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (llvmpipe: docs/architecture.md)
@@ -36,13 +39,21 @@ void main() {
   for (uint y = r.y; y < r.w; ++y) {
     uvec2 run = rowTiles(cull, r, y, cam.counts.w, cam.dims.xy);
     for (uint x = run.x; x < run.y && o < end; ++x) {
-      isect_tile[o] = y * tw + x;
-      isect_gauss[o] = g;
+      if (PACKED) {
+        isect_tile[o] = (y * tw + x) << ENTRY_TILE_SHIFT | g;
+      } else {
+        isect_tile[o] = y * tw + x;
+        isect_gauss[o] = g;
+      }
       ++o;
     }
   }
   for (; o < end; ++o) {
-    isect_tile[o] = tw * cam.dims.w;
-    isect_gauss[o] = g;
+    if (PACKED) {
+      isect_tile[o] = (tw * cam.dims.w) << ENTRY_TILE_SHIFT | g;
+    } else {
+      isect_tile[o] = tw * cam.dims.w;
+      isect_gauss[o] = g;
+    }
   }
 }

@@ -30,7 +30,7 @@ layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(std430, binding = RASTER_BWD_SPLATS) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = RASTER_BWD_FEATURES) readonly buffer FeatBuf { float features[]; };
 layout(std430, binding = RASTER_BWD_SORTED_INDEX) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = RASTER_BWD_ISECT_GAUSS) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = RASTER_BWD_GAUSS) readonly buffer ListGauss { uint list_gauss[]; };
 layout(std430, binding = RASTER_BWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = RASTER_BWD_OUT_RGBT) readonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = RASTER_BWD_OUT_COUNT) readonly buffer OutCount { uint out_count[]; };
@@ -132,7 +132,7 @@ void main() {
     barrier();
     for (uint l = tid; l < cnt; l += THREADS) {
       uint j = sorted_index[base + l];
-      uint g = isect_gauss[j];
+      uint g = list_gauss[base + l];
       Splat2D s = splats[g];
       s_xyzo[l] = s.xy_depth_opacity;
       s_conic[l] = s.conic_radius;

@@ -49,7 +49,7 @@ layout(binding = RASTER_BWD_SPLATS) uniform samplerBuffer splat_texels;  // Spla
 layout(binding = RASTER_BWD_FEATURES) uniform samplerBuffer feature_texels;
 const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
 layout(binding = RASTER_BWD_SORTED_INDEX) uniform usamplerBuffer sorted_index;
-layout(binding = RASTER_BWD_ISECT_GAUSS) uniform usamplerBuffer isect_gauss;
+layout(binding = RASTER_BWD_GAUSS) uniform usamplerBuffer list_gauss;
 layout(std430, binding = RASTER_BWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(binding = RASTER_BWD_OUT_RGBT) uniform samplerBuffer out_rgbt;
 layout(binding = RASTER_BWD_OUT_COUNT) uniform usamplerBuffer out_count;
@@ -115,7 +115,7 @@ void main() {
     bool valid = done + lane < total;
     uint pos = valid ? top - lane : 0u;
     uint j = valid ? texelFetch(sorted_index, int(range.x + pos)).x : 0u;
-    uint g = valid ? texelFetch(isect_gauss, int(j)).x : 0u;
+    uint g = valid ? texelFetch(list_gauss, int(range.x + pos)).x : 0u;
     Splat2D s;
     s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
     s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));

@@ -20,7 +20,7 @@ layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(std430, binding = RASTER_FWD_SPLATS) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = RASTER_FWD_FEATURES) readonly buffer FeatBuf { float features[]; };
 layout(std430, binding = RASTER_FWD_SORTED_INDEX) readonly buffer SortedIndex { uint sorted_index[]; };
-layout(std430, binding = RASTER_FWD_ISECT_GAUSS) readonly buffer IsectGauss { uint isect_gauss[]; };
+layout(std430, binding = RASTER_FWD_GAUSS) readonly buffer ListGauss { uint list_gauss[]; };
 layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
@@ -89,7 +89,7 @@ void main() {
     if (tid == 0u) s_alive[(b + 1u) & 1u] = 0u;
     uint cnt = min(BATCH, range.y - base);
     for (uint l = tid; l < cnt; l += THREADS) {
-      uint g = isect_gauss[sorted_index[base + l]];
+      uint g = list_gauss[base + l];
       Splat2D s = splats[g];
       s_xyzo[l] = s.xy_depth_opacity;
       s_conic[l] = s.conic_radius;

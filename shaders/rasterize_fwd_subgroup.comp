@@ -40,7 +40,7 @@ layout(binding = RASTER_FWD_SPLATS) uniform samplerBuffer splat_texels;  // Spla
 layout(binding = RASTER_FWD_FEATURES) uniform samplerBuffer feature_texels;
 const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
 layout(binding = RASTER_FWD_SORTED_INDEX) uniform usamplerBuffer sorted_index;
-layout(binding = RASTER_FWD_ISECT_GAUSS) uniform usamplerBuffer isect_gauss;
+layout(binding = RASTER_FWD_GAUSS) uniform usamplerBuffer list_gauss;
 layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };
 layout(std430, binding = RASTER_FWD_OUT_DEPTH) writeonly buffer OutDepth { float out_depth[]; };
@@ -95,7 +95,7 @@ void main() {
     // Each lane loads one list entry of this chunk.
     uint l = base + lane;
     bool valid = l < range.y;
-    uint g = valid ? texelFetch(isect_gauss, int(texelFetch(sorted_index, int(l)).x)).x : 0u;
+    uint g = valid ? texelFetch(list_gauss, int(l)).x : 0u;
     Splat2D s;
     s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
     s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));

@@ -220,8 +220,8 @@ struct Peaks {
 void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std::vector<float>& target, int steps, uint32_t C,
               const Peaks& peaks, const std::vector<uint8_t>* featureRegions = nullptr) {
   const double peak = peaks.flops;
-  const char* stages[] = {"upload", "project",       "depth_sort", "emit",        "tile_sort",     "rasterize_fwd", "readback",
-                          "loss",   "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
+  const char* stages[] = {"upload",   "project", "depth_sort",    "scan",       "emit",        "tile_sort",     "rasterize_fwd",
+                          "readback", "loss",    "rasterize_bwd", "accumulate", "project_bwd", "grad_readback", "adam"};
   static bool header = false;
   if (!header) {
     header = true;

@@ -57,7 +57,8 @@ KernelLayout tileRangesFromOffsets() {
 }
 
 KernelLayout tileRanges() {
-  return KernelLayout("tile_ranges", TILE_RANGES_BINDINGS, sizeof(TileRangeArgs)).texels({{TILE_RANGES_KEYS, kUint}});
+  return KernelLayout("tile_ranges", TILE_RANGES_BINDINGS, sizeof(TileRangeArgs))
+      .texels({{TILE_RANGES_KEYS, kUint}, {TILE_RANGES_ORDER, kUint}, {TILE_RANGES_ISECT_GAUSS, kUint}});
 }
 
 // The tile kernels do not read the tile list: its binding stays in the layout (a storage buffer) so that every
@@ -69,7 +70,7 @@ KernelLayout rasterizeFwdSubgroup(bool vec4Features) {
       .texels({{RASTER_FWD_SPLATS, kVec4},
                {RASTER_FWD_FEATURES, vec4Features ? kVec4 : kFloat},
                {RASTER_FWD_SORTED_INDEX, kUint},
-               {RASTER_FWD_ISECT_GAUSS, kUint},
+               {RASTER_FWD_GAUSS, kUint},
                {RASTER_FWD_TILE_LIST, kUint}});
 }
 
@@ -80,7 +81,7 @@ KernelLayout rasterizeBwdSubgroup(bool vec4Features) {
       .texels({{RASTER_BWD_SPLATS, kVec4},
                {RASTER_BWD_FEATURES, vec4Features ? kVec4 : kFloat},
                {RASTER_BWD_SORTED_INDEX, kUint},
-               {RASTER_BWD_ISECT_GAUSS, kUint},
+               {RASTER_BWD_GAUSS, kUint},
                {RASTER_BWD_OUT_RGBT, kVec4},
                {RASTER_BWD_OUT_COUNT, kUint},
                {RASTER_BWD_GRAD_RGBA, kVec4},

@@ -23,9 +23,12 @@ SR_CONST uint TILE_SIZE = 16;
 SR_CONST uint SMALL_TILE_SIZE = 8;
 // Tile ids (the padding id included) up to this many are sorted by one counting-sort pass (count_tile_keys.comp)
 // instead of the radix sort; each counting invocation keeps this many counters. Keys per counting invocation: the
-// exclusive scan then covers bins x keys / 8192 entries.
+// exclusive scan then covers bins x keys / 8192 entries. The keys of the counting sort pack an entry in one word,
+// tile id << ENTRY_TILE_SHIFT | Gaussian (one store per entry in EmitIntersections), for up to 2^22 Gaussians.
 SR_CONST uint COUNTING_SORT_BINS = 1024;
 SR_CONST uint COUNTING_SORT_BLOCK = 8192;
+SR_CONST uint ENTRY_TILE_SHIFT = 22;
+SR_CONST uint ENTRY_GAUSS_MASK = (1u << ENTRY_TILE_SHIFT) - 1u;
 // Keys per workgroup of the radix sort (radix_common.glsl).
 SR_CONST uint RADIX_BLOCK = 2048;
 // 3DGS constants (graphdeco): near plane, low-pass added to the 2D covariance, alpha clamp and cut-offs.
@@ -133,20 +136,22 @@ SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_
               EMIT_BINDINGS = 6;
 // count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
 SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
-SR_CONST uint SCATTER_TILES_KEYS = 0, SCATTER_TILES_BLOCK_OFFSETS = 1, SCATTER_TILES_ORDER = 2, SCATTER_TILES_BINDINGS = 3;
+SR_CONST uint SCATTER_TILES_KEYS = 0, SCATTER_TILES_BLOCK_OFFSETS = 1, SCATTER_TILES_ORDER = 2, SCATTER_TILES_GAUSS = 3,
+              SCATTER_TILES_BINDINGS = 4;
 SR_CONST uint OFFSET_RANGES_BLOCK_OFFSETS = 0, OFFSET_RANGES_RANGES = 1, OFFSET_RANGES_BINDINGS = 2;
-SR_CONST uint TILE_RANGES_KEYS = 0, TILE_RANGES_RANGES = 1, TILE_RANGES_BINDINGS = 2;
-// The intersection-list inputs every rasterize kernel reads, forward and backward, at the same bindings.
-SR_CONST uint RASTER_LIST_SPLATS = 0, RASTER_LIST_FEATURES = 1, RASTER_LIST_SORTED_INDEX = 2, RASTER_LIST_ISECT_GAUSS = 3,
-              RASTER_LIST_RANGES = 4;
+SR_CONST uint TILE_RANGES_KEYS = 0, TILE_RANGES_ORDER = 1, TILE_RANGES_ISECT_GAUSS = 2, TILE_RANGES_RANGES = 3, TILE_RANGES_GAUSS = 4,
+              TILE_RANGES_BINDINGS = 5;
+// The intersection-list inputs every rasterize kernel reads, forward and backward, at the same bindings: per sorted
+// list position its entry index (the backward's gradient slot) and its Gaussian.
+SR_CONST uint RASTER_LIST_SPLATS = 0, RASTER_LIST_FEATURES = 1, RASTER_LIST_SORTED_INDEX = 2, RASTER_LIST_GAUSS = 3, RASTER_LIST_RANGES = 4;
 // rasterize_fwd.comp and rasterize_fwd_subgroup.comp (the tile list: the subgroup kernel over listed tiles)
 SR_CONST uint RASTER_FWD_SPLATS = RASTER_LIST_SPLATS, RASTER_FWD_FEATURES = RASTER_LIST_FEATURES,
-              RASTER_FWD_SORTED_INDEX = RASTER_LIST_SORTED_INDEX, RASTER_FWD_ISECT_GAUSS = RASTER_LIST_ISECT_GAUSS,
+              RASTER_FWD_SORTED_INDEX = RASTER_LIST_SORTED_INDEX, RASTER_FWD_GAUSS = RASTER_LIST_GAUSS,
               RASTER_FWD_RANGES = RASTER_LIST_RANGES, RASTER_FWD_OUT_RGBT = 5, RASTER_FWD_OUT_DEPTH = 6, RASTER_FWD_OUT_FEATURES = 7,
               RASTER_FWD_OUT_COUNT = 8, RASTER_FWD_TILE_LIST = 9, RASTER_FWD_LOOP_STATUS = 10, RASTER_FWD_BINDINGS = 11;
 // rasterize_bwd.comp and rasterize_bwd_subgroup.comp
 SR_CONST uint RASTER_BWD_SPLATS = RASTER_LIST_SPLATS, RASTER_BWD_FEATURES = RASTER_LIST_FEATURES,
-              RASTER_BWD_SORTED_INDEX = RASTER_LIST_SORTED_INDEX, RASTER_BWD_ISECT_GAUSS = RASTER_LIST_ISECT_GAUSS,
+              RASTER_BWD_SORTED_INDEX = RASTER_LIST_SORTED_INDEX, RASTER_BWD_GAUSS = RASTER_LIST_GAUSS,
               RASTER_BWD_RANGES = RASTER_LIST_RANGES, RASTER_BWD_OUT_RGBT = 5, RASTER_BWD_OUT_COUNT = 6, RASTER_BWD_GRAD_RGBA = 7,
               RASTER_BWD_GRAD_DEPTH = 8, RASTER_BWD_GRAD_FEATURES = 9, RASTER_BWD_SLOTS = 10, RASTER_BWD_TILE_LIST = 11,
               RASTER_BWD_LOOP_STATUS = 12, RASTER_BWD_BINDINGS = 13;

@@ -221,7 +221,7 @@ Bindings SplatRasterizer::listInputs(const ComputeKernel& k, const GpuBuffer& fe
   return Bindings(k, {{gpu::RASTER_LIST_SPLATS, &splats_},
                       {gpu::RASTER_LIST_FEATURES, &features},
                       {gpu::RASTER_LIST_SORTED_INDEX, &binning_->sortedIndex()},
-                      {gpu::RASTER_LIST_ISECT_GAUSS, &binning_->isectGauss()},
+                      {gpu::RASTER_LIST_GAUSS, &binning_->listGauss()},
                       {gpu::RASTER_LIST_RANGES, &binning_->ranges()}});
 }
 
@@ -319,7 +319,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   BinningInputs bin;
   bin.smallAllowed = maySmall;
   bin.forceSmall = forceSmall_;
-  bin.smallCounting = binning_->counting(groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE));
+  bin.smallCounting = binning_->counting(groups(cam.width, gpu::SMALL_TILE_SIZE) * groups(cam.height, gpu::SMALL_TILE_SIZE), n);
   bin.intersections16 = total16;
   bin.intersectionsSmall = totalSmall;
   bin.smallSlotBytes = slotBytes(totalSmall, backwardBlocks(gpu::SMALL_TILE_SIZE));
@@ -335,8 +335,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // Every buffer phase 2 records is sized before recording: one that grew after a recorded dispatch used it would
   // leave that dispatch on the freed one. The radix sort serves the depth sort and, without the counting sort, the
   // tile sort: sized for the larger.
-  binning_->reserve(total, tiles);
-  radix_->reserve(std::max<size_t>(n, binning_->counting(tiles) ? 0 : total));
+  binning_->reserve(n, total, tiles);
+  radix_->reserve(std::max<size_t>(n, binning_->counting(tiles, n) ? 0 : total));
   depthKeysB_.reserve(n * 4);
   idsB_.reserve(n * 4);
 
@@ -368,6 +368,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
   scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
+  seq_->mark("scan");
   binning_->record(*seq_, camPush_, *sortedIds_, offsets_, rects_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
   // Every forward kernel takes the same bindings; the tile list is read only by the kernels over listed tiles.
   if (regionMode_) seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
@@ -532,10 +533,7 @@ std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.d
 std::vector<uint32_t> SplatRasterizer::readTileLists(std::vector<glm::uvec2>& ranges) const {
   ranges = binning_->ranges().downloadVector<glm::uvec2>(size_t(tilesX_) * tilesY_);
   if (intersections_ == 0) return {};
-  std::vector<uint32_t> order = binning_->sortedIndex().downloadVector<uint32_t>(intersections_);
-  std::vector<uint32_t> gauss = binning_->isectGauss().downloadVector<uint32_t>(intersections_);
-  for (auto& o : order) o = gauss[o];
-  return order;
+  return binning_->listGauss().downloadVector<uint32_t>(intersections_);
 }
 
 PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels, float minWeight) const {

@@ -19,7 +19,8 @@ uint32_t chooseBinningTile(const BinningInputs& in) {
 
 TileBinning::TileBinning(VulkanContext& ctx, bool countingSort)
     : counting_(countingSort),
-      emit_(std::make_unique<ComputeKernel>(ctx, raster_kernels::emitIntersections())),
+      emit_(std::make_unique<ComputeKernel>(ctx, raster_kernels::emitIntersections(), std::vector<uint32_t>{0u})),
+      emitPacked_(std::make_unique<ComputeKernel>(ctx, raster_kernels::emitIntersections(), std::vector<uint32_t>{1u})),
       countTiles_(std::make_unique<ComputeKernel>(ctx, raster_kernels::countTileKeys())),
       scatterTiles_(std::make_unique<ComputeKernel>(ctx, raster_kernels::scatterTileKeys())),
       rangesFromOffsets_(std::make_unique<ComputeKernel>(ctx, raster_kernels::tileRangesFromOffsets())),
@@ -27,22 +28,24 @@ TileBinning::TileBinning(VulkanContext& ctx, bool countingSort)
       isectTile_(ctx, "isect_tile"),
       isectIndex_(ctx, "isect_index"),
       isectGauss_(ctx, "isect_gauss"),
+      listGauss_(ctx, "list_gauss"),
       tileB_(ctx, "isect_tile_b"),
       indexB_(ctx, "isect_index_b"),
       tileRanges_(ctx, "tile_ranges"),
       countHist_(ctx, "tile_count_hist"),
       countOffsets_(ctx, "tile_count_offsets") {}
 
-void TileBinning::reserve(size_t intersections, uint32_t tiles) {
+void TileBinning::reserve(size_t gaussians, size_t intersections, uint32_t tiles) {
   tileRanges_.reserve(size_t(tiles + 1) * 8);  // + the range of EmitIntersections' guard entries, past the grid
   isectTile_.reserve(intersections * 4);
   isectIndex_.reserve(intersections * 4);
-  isectGauss_.reserve(intersections * 4);
-  if (counting(tiles)) {
+  listGauss_.reserve(intersections * 4);
+  if (counting(tiles, gaussians)) {
     const size_t entries = size_t(tiles + 1) * std::max(1u, groups(intersections, gpu::COUNTING_SORT_BLOCK));
     countHist_.reserve(entries * 4);
     countOffsets_.reserve((entries + 1) * 4);
   } else {
+    isectGauss_.reserve(intersections * 4);
     tileB_.reserve(intersections * 4);
     indexB_.reserve(intersections * 4);
   }
@@ -51,17 +54,17 @@ void TileBinning::reserve(size_t intersections, uint32_t tiles) {
 void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
                          const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t total, uint32_t tiles, GpuRadixSort& radix,
                          const GpuScan& scan) {
-  seq.dispatch(Bindings(*emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
-                                 {gpu::EMIT_OFFSETS, &offsets},
-                                 {gpu::EMIT_RECTS, &rects},
-                                 {gpu::EMIT_ISECT_TILE, &isectTile_},
-                                 {gpu::EMIT_ISECT_GAUSS, &isectGauss_},
-                                 {gpu::EMIT_SPLATS, &splats}}),
-               camera, groups(n, kEmitGroup));
-  seq.mark("emit");
   // Tile ids with the guard entries' id past the grid.
   const uint32_t bins = tiles + 1;
-  if (counting(tiles)) {
+  if (counting(tiles, n)) {
+    seq.dispatch(Bindings(*emitPacked_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
+                                         {gpu::EMIT_OFFSETS, &offsets},
+                                         {gpu::EMIT_RECTS, &rects},
+                                         {gpu::EMIT_ISECT_TILE, &isectTile_},
+                                         {gpu::EMIT_ISECT_GAUSS, &isectTile_},
+                                         {gpu::EMIT_SPLATS, &splats}}),
+                 camera, groups(n, kEmitGroup));
+    seq.mark("emit");
     const uint32_t blocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
     const gpu::TileKeyArgs ka{total, blocks, bins};
     seq.dispatch(Bindings(*countTiles_, {{gpu::COUNT_TILES_KEYS, &isectTile_}, {gpu::COUNT_TILES_BLOCK_HIST, &countHist_}}), ka,
@@ -69,7 +72,8 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
     scan.record(seq, countHist_, nullptr, countOffsets_, bins * blocks);
     seq.dispatch(Bindings(*scatterTiles_, {{gpu::SCATTER_TILES_KEYS, &isectTile_},
                                            {gpu::SCATTER_TILES_BLOCK_OFFSETS, &countOffsets_},
-                                           {gpu::SCATTER_TILES_ORDER, &isectIndex_}}),
+                                           {gpu::SCATTER_TILES_ORDER, &isectIndex_},
+                                           {gpu::SCATTER_TILES_GAUSS, &listGauss_}}),
                  ka, groups(blocks, 8));
     const gpu::OffsetRangeArgs ra{bins, blocks};
     seq.dispatch(
@@ -77,19 +81,32 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
         groups(bins, 64));
     sortedIndex_ = &isectIndex_;
   } else {
+    seq.dispatch(Bindings(*emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
+                                   {gpu::EMIT_OFFSETS, &offsets},
+                                   {gpu::EMIT_RECTS, &rects},
+                                   {gpu::EMIT_ISECT_TILE, &isectTile_},
+                                   {gpu::EMIT_ISECT_GAUSS, &isectGauss_},
+                                   {gpu::EMIT_SPLATS, &splats}}),
+                 camera, groups(n, kEmitGroup));
+    seq.mark("emit");
     const bool inB = radix.record(seq, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
     sortedIndex_ = inB ? &indexB_ : &isectIndex_;
     seq.fill(tileRanges_, 0, size_t(bins) * 8);
     const gpu::TileRangeArgs ra{total};
-    seq.dispatch(Bindings(*ranges_, {{gpu::TILE_RANGES_KEYS, &(inB ? tileB_ : isectTile_)}, {gpu::TILE_RANGES_RANGES, &tileRanges_}}), ra,
-                 groups(total, 256));
+    seq.dispatch(Bindings(*ranges_, {{gpu::TILE_RANGES_KEYS, &(inB ? tileB_ : isectTile_)},
+                                     {gpu::TILE_RANGES_ORDER, sortedIndex_},
+                                     {gpu::TILE_RANGES_ISECT_GAUSS, &isectGauss_},
+                                     {gpu::TILE_RANGES_RANGES, &tileRanges_},
+                                     {gpu::TILE_RANGES_GAUSS, &listGauss_}}),
+                 ra, groups(total, 256));
   }
   seq.mark("tile_sort");
 }
 
 size_t TileBinning::workBytes() const {
   size_t s = 0;
-  for (const GpuBuffer* b : {&isectTile_, &isectIndex_, &isectGauss_, &tileB_, &indexB_, &tileRanges_, &countHist_, &countOffsets_})
+  for (const GpuBuffer* b :
+       {&isectTile_, &isectIndex_, &isectGauss_, &listGauss_, &tileB_, &indexB_, &tileRanges_, &countHist_, &countOffsets_})
     s += b->capacity();
   return s;
 }

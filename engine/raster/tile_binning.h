@@ -1,8 +1,9 @@
 #pragma once
 // Tile binning: which tile size a render bins into (a pure function of the render's numbers), and the lists it bins
-// into: EmitIntersections writes a (tile id, Gaussian) pair for every tile a depth-sorted Gaussian touches, a stable
-// sort by tile id keeps each tile's list in depth order (a one-pass counting sort for grids of up to
-// COUNTING_SORT_BINS tile ids on CPU drivers, else the radix sort), and each tile's [begin, end) in the sorted list.
+// into: EmitIntersections writes an entry (tile id, Gaussian) for every tile a depth-sorted Gaussian touches, sorted stably by tile id so
+// that each tile's list keeps depth order, and each tile's [begin, end) in the sorted list. On CPU drivers, for grids
+// of up to COUNTING_SORT_BINS tile ids, a one-pass counting sort of entries packed in one word each; else the radix
+// sort of the tile ids.
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -32,27 +33,30 @@ class TileBinning {
  public:
   // `countingSort`: use the counting sort where the grid allows (CPU drivers).
   TileBinning(VulkanContext& ctx, bool countingSort);
-  // Whether a grid of `tiles` tiles sorts its ids by the counting sort.
-  bool counting(uint32_t tiles) const { return counting_ && tiles + 1 <= gpu::COUNTING_SORT_BINS; }
-  // Sizes the lists for `intersections` entries over `tiles` tiles; before recording.
-  void reserve(size_t intersections, uint32_t tiles);
+  // Whether a grid of `tiles` tiles with `gaussians` Gaussians sorts its ids by the counting sort (its keys pack a
+  // tile id and a Gaussian in one word).
+  bool counting(uint32_t tiles, size_t gaussians) const {
+    return counting_ && tiles + 1 <= gpu::COUNTING_SORT_BINS && gaussians <= size_t(gpu::ENTRY_GAUSS_MASK) + 1;
+  }
+  // Sizes the lists for `intersections` entries of `gaussians` Gaussians over `tiles` tiles; before recording.
+  void reserve(size_t gaussians, size_t intersections, uint32_t tiles);
   // Records emit, the sort by tile and the ranges for `n` Gaussians (sortedIds: depth order; offsets: each one's
   // first intersection; rects and splats from ProjectFwd) binned by `camera` (dims: the binning's tile grid). The
   // radix sort, where it is used, must be reserved for `intersections` keys. Marks the stages "emit", "tile_sort".
   void record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
               const GpuBuffer& rects, const GpuBuffer& splats, uint32_t n, uint32_t intersections, uint32_t tiles, GpuRadixSort& radix,
               const GpuScan& scan);
-  // The result of the last record: intersection indices in tile order, each intersection's Gaussian, per tile
-  // its [begin, end) in the sorted indices.
+  // The result of the last record, per sorted position: the entry's index (its gradient slot) and its Gaussian;
+  // per tile its [begin, end) in the sorted list.
   const GpuBuffer& sortedIndex() const { return *sortedIndex_; }
-  const GpuBuffer& isectGauss() const { return isectGauss_; }
+  const GpuBuffer& listGauss() const { return listGauss_; }
   const GpuBuffer& ranges() const { return tileRanges_; }
   size_t workBytes() const;
 
  private:
   bool counting_;
-  std::unique_ptr<ComputeKernel> emit_, countTiles_, scatterTiles_, rangesFromOffsets_, ranges_;
-  GpuBuffer isectTile_, isectIndex_, isectGauss_, tileB_, indexB_, tileRanges_, countHist_, countOffsets_;
+  std::unique_ptr<ComputeKernel> emit_, emitPacked_, countTiles_, scatterTiles_, rangesFromOffsets_, ranges_;
+  GpuBuffer isectTile_, isectIndex_, isectGauss_, listGauss_, tileB_, indexB_, tileRanges_, countHist_, countOffsets_;
   const GpuBuffer* sortedIndex_ = &isectIndex_;
 };
 

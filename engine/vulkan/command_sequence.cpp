@@ -1,5 +1,6 @@
 #include "engine/vulkan/command_sequence.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace splatrel {
@@ -120,7 +121,9 @@ void CommandSequence::record(const Bindings& bindings, const void* push, uint32_
   if (k.pushBytes()) vkCmdPushConstants(cb_, k.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, k.pushBytes(), push);
   vkCmdDispatch(cb_, gx, gy, gz);
   barrier();
-  for (const GpuBuffer* b : buffers) pendingBytes_ += double(b->used());
+  // Each buffer once, however many bindings it fills.
+  for (size_t j = 0; j < buffers.size(); ++j)
+    if (std::find(buffers.begin(), buffers.begin() + j, buffers[j]) == buffers.begin() + j) pendingBytes_ += double(buffers[j]->used());
 }
 
 void CommandSequence::fill(const GpuBuffer& b, uint32_t value, size_t bytes) {

@@ -102,7 +102,7 @@ TEST_CASE("exclusive scan, direct and through a gather", "[sort]") {
   VulkanContext& ctx = test::gpu();
   GpuScan scan(ctx);
   std::mt19937 rng(3);
-  for (uint32_t n : {1u, 255u, 256u, 257u, 70000u}) {
+  for (uint32_t n : {1u, 255u, 256u, 257u, 16384u, 16385u, 70000u, 1100000u}) {  // one workgroup; 2, 5 and 64 parts
     CAPTURE(n);
     std::vector<uint32_t> in(n), gather(n);
     for (auto& v : in) v = rng() % 40;

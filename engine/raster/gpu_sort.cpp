@@ -14,13 +14,35 @@ uint32_t groups(size_t n, uint32_t per) { return uint32_t((n + per - 1) / per); 
 }  // namespace
 
 GpuScan::GpuScan(VulkanContext& ctx)
-    : kernel_(std::make_unique<ComputeKernel>(ctx, raster_kernels::scanExclusive())), noGather_(ctx, "scan_no_gather") {
+    : kernel_(std::make_unique<ComputeKernel>(ctx, raster_kernels::scanExclusive())),
+      noGather_(ctx, "scan_no_gather"),
+      partials_(ctx, "scan_partials"),
+      partOffsets_(ctx, "scan_part_offsets") {
   noGather_.reserve(16);
+  partials_.reserve(kMaxParts * 4);
+  partOffsets_.reserve((kMaxParts + 1) * 4);
 }
 
 void GpuScan::record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const {
-  const gpu::ScanArgs a{n, gather ? 1u : 0u};
-  seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &in}, {gpu::SCAN_GATHER, &(gather ? *gather : noGather_)}, {gpu::SCAN_OUT, &out}}), a, 1);
+  const GpuBuffer& idx = gather ? *gather : noGather_;
+  const uint32_t g = gather ? 1u : 0u;
+  auto pass = [&](const GpuBuffer& input, const GpuBuffer& indices, const GpuBuffer& offsets, const GpuBuffer& output,
+                  const GpuBuffer& partials, const gpu::ScanArgs& a, uint32_t groups) {
+    seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &input},
+                                     {gpu::SCAN_GATHER, &indices},
+                                     {gpu::SCAN_PART_OFFSETS, &offsets},
+                                     {gpu::SCAN_OUT, &output},
+                                     {gpu::SCAN_PARTIALS, &partials}}),
+                 a, groups);
+  };
+  if (n <= kSmall) {
+    pass(in, idx, noGather_, out, noGather_, gpu::ScanArgs{n, g, 1, gpu::SCAN_WHOLE}, 1);
+    return;
+  }
+  const uint32_t parts = std::min(kMaxParts, (n + kSmall - 1) / kSmall);
+  pass(in, idx, noGather_, noGather_, partials_, gpu::ScanArgs{n, g, parts, gpu::SCAN_REDUCE}, parts);
+  pass(partials_, noGather_, noGather_, partOffsets_, noGather_, gpu::ScanArgs{parts, 0, 1, gpu::SCAN_WHOLE}, 1);
+  pass(in, idx, partOffsets_, out, noGather_, gpu::ScanArgs{n, g, parts, gpu::SCAN_DOWNSWEEP}, parts);
 }
 
 GpuRadixSort::GpuRadixSort(VulkanContext& ctx, const GpuScan& scan, uint32_t threads)

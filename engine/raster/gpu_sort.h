@@ -12,14 +12,19 @@
 namespace splatrel {
 
 // out[i] = sum of in[j] for j < i, for i in 0..n (n + 1 values: the last is the total). With `gather`, in[gather[i]].
+// Up to kSmall values in one workgroup; more in up to kMaxParts workgroups over contiguous parts (the sums of the
+// parts, their scan, then each part from its offset: three dispatches), so a CPU driver runs them on all its threads.
 class GpuScan {
  public:
+  static constexpr uint32_t kSmall = 16384, kMaxParts = 64;
   explicit GpuScan(VulkanContext& ctx);
+  // The scans of one sequence share the parts' buffers: each is done before the next starts (a barrier per dispatch).
   void record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const;
 
  private:
   std::unique_ptr<ComputeKernel> kernel_;
-  GpuBuffer noGather_;  // bound where there is no gather
+  GpuBuffer noGather_;  // bound where there is no gather (and as the unused parts' buffers)
+  GpuBuffer partials_, partOffsets_;
 };
 
 class GpuRadixSort {

@@ -34,7 +34,8 @@ KernelLayout radixScatter() {
 }
 
 KernelLayout scanExclusive() {
-  return KernelLayout("scan_exclusive", SCAN_BINDINGS, sizeof(ScanArgs)).texels({{SCAN_IN, kUint}, {SCAN_GATHER, kUint}});
+  return KernelLayout("scan_exclusive", SCAN_BINDINGS, sizeof(ScanArgs))
+      .texels({{SCAN_IN, kUint}, {SCAN_GATHER, kUint}, {SCAN_PART_OFFSETS, kUint}});
 }
 
 KernelLayout emitIntersections() {

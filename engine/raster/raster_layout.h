@@ -81,7 +81,10 @@ struct Splat2D {
 struct ScanArgs {  // scan_exclusive
   uint n;
   uint gather;  // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order)
+  uint groups;  // workgroups, each over a contiguous part of the input
+  uint mode;    // SCAN_WHOLE (one group), SCAN_REDUCE or SCAN_DOWNSWEEP
 };
+SR_CONST uint SCAN_WHOLE = 0, SCAN_REDUCE = 1, SCAN_DOWNSWEEP = 2;
 struct TileKeyArgs {  // count_tile_keys, scatter_tile_keys
   uint keys;
   uint blocks;  // COUNTING_SORT_BLOCK keys each
@@ -130,7 +133,7 @@ SR_CONST uint RADIX_COUNT_KEYS = 0, RADIX_COUNT_BLOCK_HIST = 1, RADIX_COUNT_THRE
 SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTER_BLOCK_OFFSETS = 2, RADIX_SCATTER_THREAD_OFFSETS = 3,
               RADIX_SCATTER_KEYS_OUT = 4, RADIX_SCATTER_VALS_OUT = 5, RADIX_SCATTER_BINDINGS = 6;
 // scan_exclusive.comp
-SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_OUT = 2, SCAN_BINDINGS = 3;
+SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_PART_OFFSETS = 2, SCAN_OUT = 3, SCAN_PARTIALS = 4, SCAN_BINDINGS = 5;
 // emit_intersections.comp
 SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_TILE = 3, EMIT_ISECT_GAUSS = 4, EMIT_SPLATS = 5,
               EMIT_BINDINGS = 6;

@@ -1,7 +1,7 @@
 #pragma once
-// Bounded reading and writing of splatrel's own binary formats (checkpoints and their sections, optimizer and module
-// state, and the formats the upper layers keep: decoders, supervision stores, caches): every read checks what is
-// left before it copies or allocates, and every error names the file, the field and the byte offset.
+// Bounded reading and writing of binary data (splatrel's own formats: checkpoints and their sections, optimizer and
+// module state, the formats the upper layers keep; and the bodies of the files users bring: PLY, COLMAP): every read
+// checks what is left before it copies or allocates, and every error names the file, the field and the byte offset.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -67,6 +67,14 @@ class ByteReader {
     std::string s = b_.substr(at_, size_t(n));
     at_ += size_t(n);
     return s;
+  }
+  // The next n bytes in place (valid while the reader's bytes live): a row a reader picks fields from.
+  const char* view(uint64_t n, const std::string& field) {
+    if (n > remaining())
+      fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
+    const char* p = b_.data() + at_;
+    at_ += size_t(n);
+    return p;
   }
   // Steps over n bytes (a field the reader does not keep).
   void skip(uint64_t n, const std::string& field) {

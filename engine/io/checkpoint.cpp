@@ -3,8 +3,6 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <stdexcept>
 
 #include "engine/io/byte_io.h"
@@ -60,9 +58,7 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
 Checkpoint readCheckpoint(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw std::runtime_error(path + ": not a file");
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(path + ": cannot open");
-  const std::string bytes((std::istreambuf_iterator<char>(f)), {});
+  const std::string bytes = readFileBytes(path);
   const uint64_t size = bytes.size();
   ByteReader in(bytes, path);
   auto fail = [&](const std::string& why) { in.fail(why); };

@@ -5,11 +5,12 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <utility>
 
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_readers.h"
+#include "engine/io/byte_io.h"
+#include "engine/io/image_io.h"
 #include "engine/io/ply_header.h"
 
 namespace splatrel {
@@ -44,9 +45,13 @@ void loadNerfstudio(const fs::path& p, const DatasetOptions& opt, Dataset& ds) {
 // Points of a PLY point cloud with x y z (float) and optional red green blue (uchar); other properties skipped.
 void readPointCloudPly(const std::string& path, Dataset& ds) {
   using datasets::fail;
-  std::ifstream f(path, std::ios::binary);
-  if (!f) fail(path, "cannot open the point cloud named by 'ply_file_path'");
-  const ply::Header header = ply::readHeader(f, path, false);
+  std::string bytes;
+  try {
+    bytes = readFileBytes(path);
+  } catch (const std::exception&) {
+    fail(path, "cannot open the point cloud named by 'ply_file_path'");
+  }
+  const ply::Header header = ply::readHeader(bytes, path, false);
   const ply::Element* vertex = header.find("vertex");
   if (vertex)
     for (const auto& p : vertex->properties)
@@ -62,11 +67,9 @@ void readPointCloudPly(const std::string& path, Dataset& ds) {
   const uint64_t size = header.streamSize;
   if (stride == 0 && count > 0) fail(path, "the vertex element has no properties");
   if (stride && count > size / stride) fail(path, "claims " + std::to_string(count) + " vertices, more than the file holds");
-  f.seekg(std::streamoff(header.dataOffset + header.offsetOf(*vertex, path)));
-  std::vector<char> row(stride);
+  ByteReader in(bytes, path, size_t(header.dataOffset + header.offsetOf(*vertex, path)));
   for (size_t i = 0; i < count; ++i) {
-    f.read(row.data(), std::streamsize(stride));
-    if (!f) fail(path, "truncated point cloud");
+    const char* row = in.view(stride, "the point cloud's vertex " + std::to_string(i));
     glm::vec3 p(0.0f), c(0.5f);
     for (const auto& pr : vertex->properties) {
       if (pr.bytes == 4 && (pr.name == "x" || pr.name == "y" || pr.name == "z")) {

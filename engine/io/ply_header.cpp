@@ -49,12 +49,21 @@ uint64_t Header::offsetOf(const Element& e, const std::string& path) const {
   return off;
 }
 
-Header readHeader(std::istream& in, const std::string& path, bool requireMagic) {
+Header readHeader(const std::string& bytes, const std::string& path, bool requireMagic) {
   Header h;
-  const std::streampos start = in.tellg();
+  size_t at = 0;
+  // The next line (getline's: up to '\n', which is dropped; the last one may lack it); false at the end.
+  auto nextLine = [&](std::string& line) {
+    if (at >= bytes.size()) return false;
+    const size_t nl = bytes.find('\n', at);
+    const size_t end = nl == std::string::npos ? bytes.size() : nl;
+    line.assign(bytes, at, end - at);
+    at = nl == std::string::npos ? bytes.size() : nl + 1;
+    return true;
+  };
   std::string line;
-  if (requireMagic && (!std::getline(in, line) || line != "ply")) throw std::runtime_error(path + ": not a PLY file");
-  while (std::getline(in, line)) {
+  if (requireMagic && (!nextLine(line) || line != "ply")) throw std::runtime_error(path + ": not a PLY file");
+  while (nextLine(line)) {
     if (line == "end_header") {
       h.complete = true;
       break;
@@ -80,13 +89,8 @@ Header readHeader(std::istream& in, const std::string& path, bool requireMagic) 
       e.properties.push_back(std::move(p));
     }
   }
-  in.clear();
-  const std::streampos here = in.tellg();
-  in.seekg(0, std::ios::end);
-  const std::streampos end = in.tellg();
-  h.streamSize = end > start ? uint64_t(end - start) : 0;
-  h.dataOffset = h.complete && here > start ? uint64_t(here - start) : h.streamSize;
-  in.seekg(start + std::streamoff(h.dataOffset));
+  h.streamSize = bytes.size();
+  h.dataOffset = h.complete ? at : h.streamSize;
   return h;
 }
 

@@ -4,7 +4,6 @@
 // splat (engine/io/ply_io.h) and the nerfstudio point cloud (readPointCloudPly in engine/io/dataset.h); what each
 // accepts (formats, property types, the elements it reads) is theirs to check.
 #include <cstdint>
-#include <istream>
 #include <string>
 #include <vector>
 
@@ -35,8 +34,8 @@ struct Header {
   bool complete = false;  // an "end_header" line ends it
   std::string format;     // "binary_little_endian", "ascii", ... (the last "format" line; empty without one)
   std::vector<Element> elements;
-  uint64_t dataOffset = 0;  // the bytes before the data: past "end_header", or the stream's end without it
-  uint64_t streamSize = 0;  // the stream's length in bytes
+  uint64_t dataOffset = 0;  // the bytes before the data: past "end_header", or the file's end without it
+  uint64_t streamSize = 0;  // the file's length in bytes
   // The first element named `name`, or null.
   const Element* find(const std::string& name) const;
   // The bytes after the data start that the elements before `e` take. Throws std::runtime_error naming `path` when
@@ -45,10 +44,10 @@ struct Header {
   uint64_t offsetOf(const Element& e, const std::string& path) const;
 };
 
-// Reads the header from `in` (positioned at its start): every line up to "end_header" (exactly; the whole stream
-// without one). Lines of other keywords (comment, obj_info, ply) are skipped; properties before any element line
-// make an element of their own, with no name and no rows. Leaves `in` at dataOffset, cleared. Throws
+// Reads the header at the start of a file's bytes: every line up to "end_header" (exactly; the whole file without
+// one). Lines of other keywords (comment, obj_info, ply) are skipped; properties before any element line make an
+// element of their own, with no name and no rows. The body is then read with a ByteReader from dataOffset. Throws
 // std::runtime_error naming `path` when `requireMagic` and the first line is not "ply".
-Header readHeader(std::istream& in, const std::string& path, bool requireMagic);
+Header readHeader(const std::string& bytes, const std::string& path, bool requireMagic);
 
 }  // namespace splatrel::ply

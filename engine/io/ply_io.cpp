@@ -4,13 +4,13 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <map>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
 
 #include "engine/io/image_io.h"
+#include "engine/io/byte_io.h"
 #include "engine/io/ply_header.h"
 #include "engine/raster/sh_basis.h"
 
@@ -72,12 +72,10 @@ namespace {
 constexpr float kOpacityLogitClamp = 20.0f;
 
 // The other splat formats a user may bring, by their first bytes and name: which one it is and how to convert it.
-void refuseOtherSplatFormats(std::istream& f, const std::string& path) {
+void refuseOtherSplatFormats(const std::string& bytes, const std::string& path) {
   char head[4] = {0, 0, 0, 0};
-  f.read(head, 4);
-  const std::streamsize got = f.gcount();
-  f.clear();
-  f.seekg(0);
+  const size_t got = std::min<size_t>(4, bytes.size());
+  std::memcpy(head, bytes.data(), got);
   if (got >= 3 && std::memcmp(head, "ply", 3) == 0) return;
   const std::string ext = [&] {
     const size_t dot = path.find_last_of('.');
@@ -97,10 +95,9 @@ void refuseOtherSplatFormats(std::istream& f, const std::string& path) {
 }  // namespace
 
 GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(path + ": cannot open");
-  refuseOtherSplatFormats(f, path);
-  const ply::Header header = ply::readHeader(f, path, true);
+  const std::string bytes = readFileBytes(path);
+  refuseOtherSplatFormats(bytes, path);
+  const ply::Header header = ply::readHeader(bytes, path, true);
   const ply::Element* vertex = header.find("vertex");
   static const std::vector<ply::Property> kNone;
   const std::vector<ply::Property>& props = vertex ? vertex->properties : kNone;  // none: refused as missing x below
@@ -139,7 +136,6 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   // The vertex count against the bytes there are, before anything is allocated for it.
   const uint64_t body = header.dataOffset + header.offsetOf(*vertex, path);
   const size_t available = header.streamSize > body ? size_t(header.streamSize - body) : 0;
-  f.seekg(std::streamoff(body));
   const size_t count = vertex->count;
   const size_t rowBytes = size_t(vertex->rowBytes());
   if (count > available / rowBytes)
@@ -148,13 +144,12 @@ GaussianModel readGaussianPly(const std::string& path, int* shDegree) {
   GaussianModel m;
   m.featureChannels = C;
   m.resize(count);
-  std::vector<char> row(rowBytes);
+  ByteReader in(bytes, path, size_t(body));
   for (size_t i = 0; i < count; ++i) {
-    f.read(row.data(), std::streamsize(row.size()));
-    if (!f) throw std::runtime_error(path + ": truncated (vertex " + std::to_string(i) + " of " + std::to_string(count) + ")");
+    const char* row = in.view(rowBytes, "vertex " + std::to_string(i) + " of " + std::to_string(count));
     auto v = [&](const std::string& n) {
       float x;
-      std::memcpy(&x, row.data() + col[n], 4);
+      std::memcpy(&x, row + col[n], 4);
       return x;
     };
     for (int k = 0; k < 3; ++k) m.group(ParamGroup::Means)[3 * i + k] = v(std::string(1, "xyz"[k]));

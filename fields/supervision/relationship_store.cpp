@@ -5,9 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 
 #include "engine/io/byte_io.h"
@@ -120,11 +118,7 @@ void RelationshipStore::save(const std::string& path) const {
 }
 
 RelationshipStore RelationshipStore::load(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(path + ": cannot open the relationship store");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string b = ss.str();
+  const std::string b = readFileBytes(path);
   const bool v1 = b.compare(0, sizeof kMagicV1 - 1, kMagicV1) == 0;
   if (!v1 && b.compare(0, sizeof kMagic - 1, kMagic) != 0) throw std::runtime_error(path + ": not a splatrel relationship store");
   ByteReader in(b, path + ": relationship store", sizeof kMagic - 1);

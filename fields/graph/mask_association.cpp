@@ -67,51 +67,53 @@ MaskObservations observeMasks(VulkanContext& ctx, const GaussianModel& model, in
   return obs;
 }
 
-InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& o) {
-  const size_t N = obs.gaussians, V = obs.maskOf.size();
-  if (opacity.size() != N || obs.masks.size() != V)
-    throw std::invalid_argument("associateMasks: observations and opacities differ in count");
-  for (const auto& row : obs.maskOf)
-    if (row.size() != N) throw std::invalid_argument("associateMasks: a view's observations are of another model");
-  // Global mask ids: view v's k-th mask is offset[v] + k - 1.
-  std::vector<uint32_t> offset(V + 1, 0), viewOf;
-  for (size_t v = 0; v < V; ++v) {
-    offset[v + 1] = offset[v] + uint32_t(obs.masks[v]);
-    for (int k = 0; k < obs.masks[v]; ++k) viewOf.push_back(uint32_t(v));
+namespace {
+
+// Global mask ids: view v's k-th mask is offset[v] + k - 1.
+struct MaskIds {
+  std::vector<uint32_t> offset, viewOf;
+  uint32_t count = 0;
+  explicit MaskIds(const std::vector<int>& masks) : offset(masks.size() + 1, 0) {
+    for (size_t v = 0; v < masks.size(); ++v) {
+      offset[v + 1] = offset[v] + uint32_t(masks[v]);
+      for (int k = 0; k < masks[v]; ++k) viewOf.push_back(uint32_t(v));
+    }
+    count = offset.back();
   }
-  const uint32_t M = offset[V];
-  InstanceClusters out;
-  out.label.assign(N, -1);
-  std::vector<uint32_t> ids;  // Gaussians taking part: opaque enough and inside some mask
-  for (uint32_t i = 0; i < N; ++i) {
-    if (!(opacity[i] >= o.minOpacity)) continue;
-    bool in = false;
-    for (size_t v = 0; v < V && !in; ++v) in = obs.maskOf[v][i] > 0;
-    if (in) ids.push_back(i);
-  }
-  if (ids.empty() || M == 0) return out;
-  // On samples: vis[a, w] = a's Gaussians visible in view w; shared[a, b] = Gaussians in both a and b, each
-  // Gaussian weighted by 1 / its sampling rate. The rate is `samples` / the Gaussians taking part, raised for the
-  // Gaussians of small masks so that every mask has about `samplesPerMask` of them: evenly spaced samples alone
-  // leave a vase's or a lid's masks a handful of Gaussians each, too few to link them across views.
-  std::vector<uint32_t> maskSize(M, 0);
-  for (uint32_t i : ids)
-    for (size_t v = 0; v < V; ++v)
-      if (obs.maskOf[v][i] > 0) maskSize[offset[v] + uint32_t(obs.maskOf[v][i]) - 1]++;
-  const double baseRate = std::min(1.0, double(std::max<size_t>(1, o.samples)) / double(ids.size()));
-  std::vector<float> vis(size_t(M) * V, 0.0f);
+  uint32_t of(size_t view, int local) const { return offset[view] + uint32_t(local) - 1; }
+};
+
+// What the sampled Gaussians say of the masks: vis[a * V + w] = mask a's Gaussians visible in view w, shared[(a, b)]
+// = Gaussians in both a and b (a < b), each Gaussian weighted by 1 / its sampling rate.
+struct MaskOverlaps {
   struct Shared {
     float weight = 0;
     uint32_t count = 0;
   };
+  std::vector<uint32_t> size;  // per mask: its Gaussians taking part
+  std::vector<float> vis;
   std::unordered_map<uint64_t, Shared> shared;
+};
+
+// The rate is `samples` / the Gaussians taking part, raised for the Gaussians of small masks so that every mask has
+// about `samplesPerMask` of them: evenly spaced samples alone leave a vase's or a lid's masks a handful of Gaussians
+// each, too few to link them across views.
+MaskOverlaps sampleOverlaps(const MaskObservations& obs, const MaskIds& ids, const std::vector<uint32_t>& taking,
+                            const MaskAssociationOptions& o) {
+  const size_t V = obs.maskOf.size();
+  MaskOverlaps ov;
+  ov.size.assign(ids.count, 0);
+  for (uint32_t i : taking)
+    for (size_t v = 0; v < V; ++v)
+      if (obs.maskOf[v][i] > 0) ov.size[ids.of(v, obs.maskOf[v][i])]++;
+  const double baseRate = std::min(1.0, double(std::max<size_t>(1, o.samples)) / double(taking.size()));
+  ov.vis.assign(size_t(ids.count) * V, 0.0f);
   std::vector<std::pair<uint32_t, int>> seen;  // (view, local mask or 0) of one Gaussian
-  for (size_t s = 0; s < ids.size(); ++s) {
-    const uint32_t i = ids[s];
+  for (size_t s = 0; s < taking.size(); ++s) {
+    const uint32_t i = taking[s];
     double rate = baseRate;
     for (size_t v = 0; v < V && rate < 1.0; ++v)
-      if (obs.maskOf[v][i] > 0)
-        rate = std::max(rate, double(o.samplesPerMask) / double(maskSize[offset[v] + uint32_t(obs.maskOf[v][i]) - 1]));
+      if (obs.maskOf[v][i] > 0) rate = std::max(rate, double(o.samplesPerMask) / double(ov.size[ids.of(v, obs.maskOf[v][i])]));
     rate = std::min(rate, 1.0);
     // A low-discrepancy sequence in the Gaussians' order: deterministic and evenly spread at every rate.
     const double u = std::fmod(double(s) * 0.6180339887498949, 1.0);
@@ -122,43 +124,49 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
       if (obs.maskOf[v][i] >= 0) seen.push_back({uint32_t(v), obs.maskOf[v][i]});
     for (const auto& [va, ma] : seen) {
       if (ma <= 0) continue;
-      const uint32_t a = offset[va] + uint32_t(ma) - 1;
+      const uint32_t a = ids.of(va, ma);
       for (const auto& [vb, mb] : seen) {
         if (vb == va) continue;
-        vis[size_t(a) * V + vb] += w;
-        if (mb > 0 && offset[vb] + uint32_t(mb) - 1 > a) {
-          Shared& sh = shared[(uint64_t(a) << 32) | (offset[vb] + uint32_t(mb) - 1)];
+        ov.vis[size_t(a) * V + vb] += w;
+        if (mb > 0 && ids.of(vb, mb) > a) {
+          MaskOverlaps::Shared& sh = ov.shared[(uint64_t(a) << 32) | ids.of(vb, mb)];
           sh.weight += w;
           sh.count++;
         }
       }
     }
   }
-  // Two masks are one object where each holds most of what the other's view sees of it (a mask of a cup and one
-  // of the table under it: the table's mask holds the cup's Gaussians, the cup's few of the table's, so they stay
-  // apart). Joined strongest first into components, each rooted at its smallest mask id, never two components
-  // that hold masks of one view: a view's masks are different objects. That stops the chains a single mask would
-  // start (a wall seen from behind, whose mask also holds the picture hanging on its other side).
+  return ov;
+}
+
+// Two masks are one object where each holds most of what the other's view sees of it (a mask of a cup and one of
+// the table under it: the table's mask holds the cup's Gaussians, the cup's few of the table's, so they stay apart).
+// Joined strongest first into components, each rooted at its smallest mask id, never two components that hold masks
+// of one view: a view's masks are different objects. That stops the chains a single mask would start (a wall seen
+// from behind, whose mask also holds the picture hanging on its other side). Returns each mask's parent (roots point
+// at themselves).
+std::vector<uint32_t> linkMasks(const MaskOverlaps& ov, const MaskIds& ids, size_t V, const MaskAssociationOptions& o) {
   struct Candidate {
     float strength;
     uint32_t a, b;
   };
   std::vector<Candidate> cand;
-  for (const auto& [key, sh] : shared) {
+  for (const auto& [key, sh] : ov.shared) {
     const uint32_t a = uint32_t(key >> 32), b = uint32_t(key & 0xFFFFFFFFu);
     if (int(sh.count) < o.minShared) continue;
-    if (double(sh.weight) < double(o.minOverlap) * double(std::min(maskSize[a], maskSize[b]))) continue;
-    const double n = sh.weight, visA = vis[size_t(a) * V + viewOf[b]], visB = vis[size_t(b) * V + viewOf[a]];
+    if (double(sh.weight) < double(o.minOverlap) * double(std::min(ov.size[a], ov.size[b]))) continue;
+    const double n = sh.weight, visA = ov.vis[size_t(a) * V + ids.viewOf[b]], visB = ov.vis[size_t(b) * V + ids.viewOf[a]];
     const float strength = float(std::min(n / std::max(visA, 1.0), n / std::max(visB, 1.0)));
     if (strength >= o.containment) cand.push_back({strength, a, b});
   }
   std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) {
     return x.strength != y.strength ? x.strength > y.strength : (x.a != y.a ? x.a < y.a : x.b < y.b);
   });
+  const uint32_t M = ids.count;
   std::vector<uint32_t> root(M);
   const size_t words = (V + 63) / 64;
   std::vector<uint64_t> viewsOf(size_t(M) * words, 0);  // per root: the views its masks come from
-  for (uint32_t a = 0; a < M; ++a) root[a] = a, viewsOf[size_t(a) * words + viewOf[a] / 64] |= uint64_t(1) << (viewOf[a] % 64);
+  for (uint32_t a = 0; a < M; ++a) root[a] = a, viewsOf[size_t(a) * words + ids.viewOf[a] / 64] |= uint64_t(1) << (ids.viewOf[a] % 64);
   auto find = [&](uint32_t x) {
     while (root[x] != x) x = root[x] = root[root[x]];
     return x;
@@ -173,15 +181,42 @@ InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<f
     root[from] = to;
     for (size_t w = 0; w < words; ++w) viewsOf[size_t(to) * words + w] |= viewsOf[size_t(from) * words + w];
   }
+  return root;
+}
+
+}  // namespace
+
+InstanceClusters associateMasks(const MaskObservations& obs, const std::vector<float>& opacity, const MaskAssociationOptions& o) {
+  const size_t N = obs.gaussians, V = obs.maskOf.size();
+  if (opacity.size() != N || obs.masks.size() != V)
+    throw std::invalid_argument("associateMasks: observations and opacities differ in count");
+  for (const auto& row : obs.maskOf)
+    if (row.size() != N) throw std::invalid_argument("associateMasks: a view's observations are of another model");
+  const MaskIds ids(obs.masks);
+  InstanceClusters out;
+  out.label.assign(N, -1);
+  std::vector<uint32_t> taking;  // Gaussians taking part: opaque enough and inside some mask
+  for (uint32_t i = 0; i < N; ++i) {
+    if (!(opacity[i] >= o.minOpacity)) continue;
+    bool in = false;
+    for (size_t v = 0; v < V && !in; ++v) in = obs.maskOf[v][i] > 0;
+    if (in) taking.push_back(i);
+  }
+  if (taking.empty() || ids.count == 0) return out;
+  std::vector<uint32_t> root = linkMasks(sampleOverlaps(obs, ids, taking, o), ids, V, o);
+  auto find = [&](uint32_t x) {
+    while (root[x] != x) x = root[x] = root[root[x]];
+    return x;
+  };
   // Every Gaussian: the object most of its masks belong to (ties: the smallest root).
   std::map<uint32_t, std::vector<uint32_t>> members;
   std::vector<std::pair<uint32_t, int>> votes;
-  for (uint32_t i : ids) {
+  for (uint32_t i : taking) {
     votes.clear();
     for (size_t v = 0; v < V; ++v) {
       const int m = obs.maskOf[v][i];
       if (m <= 0) continue;
-      const uint32_t r = find(offset[v] + uint32_t(m) - 1);
+      const uint32_t r = find(ids.of(v, m));
       auto it = std::find_if(votes.begin(), votes.end(), [&](const auto& x) { return x.first == r; });
       if (it == votes.end()) votes.push_back({r, 1});
       else it->second++;

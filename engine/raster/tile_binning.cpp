@@ -56,15 +56,17 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
                          const GpuScan& scan) {
   // Tile ids with the guard entries' id past the grid.
   const uint32_t bins = tiles + 1;
-  if (counting(tiles, n)) {
-    seq.dispatch(Bindings(*emitPacked_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
-                                         {gpu::EMIT_OFFSETS, &offsets},
-                                         {gpu::EMIT_RECTS, &rects},
-                                         {gpu::EMIT_ISECT_TILE, &isectTile_},
-                                         {gpu::EMIT_ISECT_GAUSS, &isectTile_},
-                                         {gpu::EMIT_SPLATS, &splats}}),
-                 camera, groups(n, kEmitGroup));
-    seq.mark("emit");
+  // Packed entries (one word each) where the counting sort takes them; the Gaussian binding is then unused.
+  const bool packed = counting(tiles, n);
+  seq.dispatch(Bindings(packed ? *emitPacked_ : *emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
+                                                         {gpu::EMIT_OFFSETS, &offsets},
+                                                         {gpu::EMIT_RECTS, &rects},
+                                                         {gpu::EMIT_ISECT_TILE, &isectTile_},
+                                                         {gpu::EMIT_ISECT_GAUSS, packed ? &isectTile_ : &isectGauss_},
+                                                         {gpu::EMIT_SPLATS, &splats}}),
+               camera, groups(n, kEmitGroup));
+  seq.mark("emit");
+  if (packed) {
     const uint32_t blocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));
     const gpu::TileKeyArgs ka{total, blocks, bins};
     seq.dispatch(Bindings(*countTiles_, {{gpu::COUNT_TILES_KEYS, &isectTile_}, {gpu::COUNT_TILES_BLOCK_HIST, &countHist_}}), ka,
@@ -81,14 +83,6 @@ void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, 
         groups(bins, 64));
     sortedIndex_ = &isectIndex_;
   } else {
-    seq.dispatch(Bindings(*emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
-                                   {gpu::EMIT_OFFSETS, &offsets},
-                                   {gpu::EMIT_RECTS, &rects},
-                                   {gpu::EMIT_ISECT_TILE, &isectTile_},
-                                   {gpu::EMIT_ISECT_GAUSS, &isectGauss_},
-                                   {gpu::EMIT_SPLATS, &splats}}),
-                 camera, groups(n, kEmitGroup));
-    seq.mark("emit");
     const bool inB = radix.record(seq, isectTile_, isectIndex_, tileB_, indexB_, total, 0, tiles);  // tile ids 0..tiles
     sortedIndex_ = inB ? &indexB_ : &isectIndex_;
     seq.fill(tileRanges_, 0, size_t(bins) * 8);

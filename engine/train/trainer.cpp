@@ -19,10 +19,9 @@
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
 #include "engine/raster/sh_basis.h"
-#include "engine/train/densify.h"
 #include "engine/train/filter3d.h"
-#include "engine/train/mcmc.h"
 #include "engine/train/ray_seeds.h"
+#include "engine/train/strategy.h"
 
 namespace splatrel {
 
@@ -134,6 +133,7 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   dparams_ = std::make_unique<GaussianDeviceArrays>(ctx, "param.");
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
+  strategy_ = makeDensifyStrategy(opt);
   background_ = LearnedBackground(opt.background, opt.backgroundLr);
   if (opt.learnBackground)
     for (const View& v : data.train)
@@ -166,8 +166,7 @@ void Trainer::initialize() {
     std::normal_distribution<float> nd(0.0f, 0.1f);
     for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
     grads_ = model_;
-    gradAccum_.assign(model_.count, 0.0f);
-    visibleCount_.assign(model_.count, 0);
+    strategy_->resetStatistics(model_.count);
     step_ = 0;
     return;
   }
@@ -229,8 +228,7 @@ void Trainer::initialize() {
   std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
   for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
   grads_ = model_;
-  gradAccum_.assign(model_.count, 0.0f);
-  visibleCount_.assign(model_.count, 0);
+  strategy_->resetStatistics(model_.count);
   step_ = 0;
 }
 
@@ -417,21 +415,8 @@ double Trainer::stepOnce(size_t viewIndex) {
     auto& gf = grads_.group(ParamGroup::Features);
     for (size_t i = 0; i < gf.size(); ++i) gf[i] += gaussianFeatureGrads_[i];
   }
-  // Screen-space gradient norms for densification, in NDC units as in 3DGS (pixels x size / 2).
-  if (opt_.strategy == "default" && RefineSchedule::of(opt_).gathers(step_)) {
-    auto g2 = raster.readGrad2d();
-    auto tc = raster.readTileCounts();
-    const size_t V = gpu::gradStride(raster.featureChannels());
-    for (size_t i = 0; i < model_.count; ++i) {
-      if (!tc[i]) continue;
-      const size_t k = i * V + (opt_.absgrad ? gpu::GRAD2D_ABS_MEAN2D : 0);
-      double gx = g2[k] * cam.width * 0.5, gy = g2[k + 1] * cam.height * 0.5;
-      gradAccum_[i] += float(std::sqrt(gx * gx + gy * gy));
-      visibleCount_[i] += 1;
-    }
-  }
+  strategy_->afterBackward(strategyState(), raster, cam, grads_);
   lap("grad_readback");
-  if (opt_.strategy == "mcmc") mcmc::addRegularization(model_, opt_.opacityReg, opt_.scaleReg, grads_);
   // The color-only steps computed no feature gradient: the features keep still (no momentum drift between the
   // steps of a feature loss that runs every few steps).
   adam_->step(model_, grads_, step_, &raster == colorRaster_.get() ? 1u << int(ParamGroup::Features) : 0u);
@@ -447,34 +432,11 @@ double Trainer::stepOnce(size_t viewIndex) {
   return lv.loss;
 }
 
+StrategyState Trainer::strategyState() { return StrategyState{model_, *adam_, opt_, data_->extent, step_}; }
+
 void Trainer::densify() {
-  const int s = step_;
-  const RefineSchedule sched = RefineSchedule::of(opt_);
-  const double extent = data_->extent;
-  if (opt_.strategy == "mcmc") {
-    if (sched.refines(s)) {
-      std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
-      mcmc::relocateDead(model_, adam_->moments(), float(opt_.pruneOpacity), rng);
-      mcmc::addByOpacity(model_, adam_->moments(), opt_.maxGaussians, opt_.mcmcGrowth, float(opt_.pruneOpacity), rng);  // moments grown too
-      gradAccum_.assign(model_.count, 0.0f);
-      visibleCount_.assign(model_.count, 0);
-      if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
-    }
-    std::mt19937 rng(opt_.seed * 2246822519u + uint32_t(s));
-    mcmc::perturbPositions(model_, adam_->lr(ParamGroup::Means, s - 1) * opt_.mcmcNoiseLr, rng);
-    return;
-  }
-  if (sched.refines(s)) {
-    std::mt19937 rng(opt_.seed * 1000003u + uint32_t(s));
-    densify::grow(model_, *adam_, gradAccum_, visibleCount_, opt_.gradThreshold, opt_.growScale3d * extent, opt_.maxGaussians, rng);
-    // After the first reset the too large go too.
-    const double maxScale = s > opt_.resetEvery ? opt_.pruneScale3d * extent : std::numeric_limits<double>::infinity();
-    densify::prune(model_, *adam_, opt_.pruneOpacity, maxScale);
-    gradAccum_.assign(model_.count, 0.0f);
-    visibleCount_.assign(model_.count, 0);
-    if (opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
-  }
-  if (sched.resets(s)) densify::reset(model_, *adam_, 2 * opt_.pruneOpacity);
+  if (strategy_->refine(strategyState()) && opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
+  strategy_->afterRefine(strategyState());
 }
 
 void Trainer::writeProfile() const {
@@ -487,9 +449,9 @@ void Trainer::writeProfile() const {
 }
 
 void Trainer::saveCheckpoint() const {
-  writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(), gradAccum_,
-                  visibleCount_, objective_ ? objective_->saveState() : std::string(), appearance_ ? appearance_->save() : std::string(),
-                  filter3d_, opt_.learnBackground ? background_.save() : std::string());
+  writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(),
+                  strategy_->gradAccum(), strategy_->visibleCount(), objective_ ? objective_->saveState() : std::string(),
+                  appearance_ ? appearance_->save() : std::string(), filter3d_, opt_.learnBackground ? background_.save() : std::string());
 }
 
 bool Trainer::resume() {
@@ -523,8 +485,7 @@ bool Trainer::resume() {
   filter3d_ = std::move(c.filter3d);
   model_ = std::move(c.model);
   adam_->moments() = std::move(c.moments);
-  gradAccum_ = std::move(c.gradAccum);
-  visibleCount_ = std::move(c.visibleCount);
+  strategy_->restoreStatistics(std::move(c.gradAccum), std::move(c.visibleCount));
   step_ = c.step;
   grads_ = model_;
   return true;

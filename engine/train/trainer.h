@@ -14,6 +14,7 @@
 #include "engine/optim/learned_background.h"
 #include "engine/train/feature_objective.h"
 #include "engine/train/fit_options.h"
+#include "engine/train/strategy.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/splat_rasterizer.h"
 
@@ -85,9 +86,10 @@ class Trainer {
 
  private:
   void initialize();
-  // After a step, at the steps RefineSchedule picks: the strategy's densification (engine/train/densify.h for the
-  // default one, engine/train/mcmc.h), then the statistics and the 3D filter sized again for the new Gaussians.
+  // After a step: the strategy's refinement (engine/train/strategy.h), the 3D filter sized again where it changed
+  // the Gaussians, then what the strategy does on every step.
   void densify();
+  StrategyState strategyState();
   // Writes RUN/profile.json: ms per step of each stage over the steps this process ran.
   void writeProfile() const;
   size_t viewForStep(int step) const;
@@ -109,8 +111,7 @@ class Trainer {
   std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;
   std::vector<float> gaussianFeatureGrads_;
   std::unique_ptr<GaussianDeviceArrays> dparams_, dgrads_;
-  std::vector<float> gradAccum_;
-  std::vector<uint32_t> visibleCount_;
+  std::unique_ptr<DensifyStrategy> strategy_;
   int step_ = 0;
   StageProfile profile_;
   double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0, lastFieldLoss_ = 0;

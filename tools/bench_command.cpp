@@ -151,7 +151,7 @@ double measureNativeFmaPeak() {
 }
 
 // Memory bandwidth in GB/s (bytes read + bytes written), best of 3 after a warm-up, on 128-256 MiB (more than the
-// host's last-level cache: at 64 MiB a native copy measured 1.6x faster, from the cache): the StreamCopy kernel
+// host's last-level cache, which would flatter smaller arrays: docs/perf.md): the StreamCopy kernel
 // between two device buffers, from its timestamps and from the wall clock around the submission; and on the host's
 // threads, a memcpy and an in-place update (x = 0.999 x + 0.001, each line read and written back, as Adam's arrays
 // are), the cross-check on a CPU driver, where device memory is host memory.

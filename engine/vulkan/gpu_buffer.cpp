@@ -10,8 +10,7 @@ namespace {
 constexpr VkBufferUsageFlags kUsage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT |
                                       VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
 
-// memcpy on two threads above this size: one core copied ~10 GB/s here, two ~1.6x that (the 24 MB of a 100k
-// Gaussian model per step; docs/perf.md).
+// memcpy on two threads above this size (a model's parameters each step; measured in docs/perf.md).
 constexpr size_t kParallelCopyBytes = size_t(4) << 20;
 void copyBytes(void* dst, const void* src, size_t bytes) {
   if (bytes < kParallelCopyBytes) {

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "engine/io/image_io.h"
+#include "fields/losses/contrastive_loss.h"
 #include "fields/losses/cosine_loss.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "fields/supervision/supervision_layout.h"
@@ -433,7 +434,6 @@ double RelationFieldObjective::instanceLoss(const FeatureFrame& f, const std::ve
   const size_t C = dec_.channels;
   const Eigen::Index B = Eigen::Index(batch.size());
   const float invB = 1.0f / float(B);
-  double loss = 0;
   Eigen::MatrixXf Xi(Eigen::Index(C), 2 * B);
   for (Eigen::Index b = 0; b < B; ++b)
     for (size_t c = 0; c < C; ++c) {
@@ -441,33 +441,11 @@ double RelationFieldObjective::instanceLoss(const FeatureFrame& f, const std::ve
       Xi(Eigen::Index(c), B + b) = f.features[batch[size_t(b)].query * C + c];
     }
   const Eigen::MatrixXf& U = dec_.instance.forward(Xi);
-  Eigen::MatrixXf A(U.rows(), 2 * B);
-  Eigen::VectorXf norms(2 * B);
-  for (Eigen::Index k = 0; k < 2 * B; ++k) {
-    norms(k) = std::max(U.col(k).norm(), 1e-8f);
-    A.col(k) = U.col(k) / norms(k);
-  }
-  Eigen::MatrixXf dA = Eigen::MatrixXf::Zero(U.rows(), 2 * B);
-  const float wI = float(opt_.instanceWeight) * invB, margin = float(opt_.instanceMargin);
-  for (Eigen::Index b = 0; b < B; ++b) {
-    Eigen::VectorXf d = A.col(b) - A.col(B + b);
-    const float dist = d.norm();
-    Eigen::VectorXf g;
-    if (batch[size_t(b)].sameMask) {
-      loss += dist * dist;
-      g = 2.0f * d;
-    } else if (dist < margin) {
-      loss += (margin - dist) * (margin - dist);
-      g = dist > 1e-8f ? Eigen::VectorXf(-2.0f * (margin - dist) / dist * d) : Eigen::VectorXf::Zero(d.size());
-    } else {
-      continue;
-    }
-    dA.col(b) += wI * g;
-    dA.col(B + b) -= wI * g;
-  }
+  std::vector<uint8_t> sameMask(batch.size());
+  for (size_t b = 0; b < batch.size(); ++b) sameMask[b] = batch[b].sameMask ? 1 : 0;
+  Eigen::MatrixXf dU;
+  double loss = contrastiveLossGradient(U, sameMask, float(opt_.instanceMargin), float(opt_.instanceWeight) * invB, dU);
   loss *= opt_.instanceWeight * invB;
-  Eigen::MatrixXf dU(U.rows(), 2 * B);
-  for (Eigen::Index k = 0; k < 2 * B; ++k) dU.col(k) = (dA.col(k) - A.col(k) * A.col(k).dot(dA.col(k))) / norms(k);
   dec_.instance.zeroGrads();
   dX = dec_.instance.backward(dU);
   if (update) adamInstance_.step(dec_.instance.params(), dec_.instance.grads(), opt_.lr);

@@ -3,8 +3,12 @@
 
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <vector>
 
+#include "fields/losses/contrastive_loss.h"
 #include "fields/losses/cosine_loss.h"
 
 using namespace splatrel;
@@ -47,4 +51,40 @@ TEST_CASE("cosine loss: a prediction of (near) zero length gives cos 0 and a zer
   const Eigen::VectorXf bad = Eigen::VectorXf::Constant(4, std::nanf(""));
   CHECK(cosineLossGradient(bad, t, -1.0f, grad) == 0.0f);
   CHECK(grad.norm() == 0.0f);
+}
+
+TEST_CASE("contrastive loss: the instance term and its gradient match finite differences", "[gradients][fields]") {
+  // Three pairs: one mask (pulled together), two masks under the margin (pushed apart), two masks past it (nothing).
+  Eigen::MatrixXd U(4, 6);
+  U << 0.9, 0.2, 1.0, 0.8, -0.3, -1.0,  //
+      0.1, 0.7, -0.2, 0.3, 0.9, 0.1,    //
+      -0.4, 0.1, 0.3, -0.5, 0.2, 0.2,   //
+      0.2, -0.6, 0.1, 0.4, 0.5, 0.0;
+  const std::vector<uint8_t> same = {1, 0, 0};
+  const float margin = 1.2f, weight = 0.4f;
+  auto loss = [&](const Eigen::MatrixXd& X) {
+    double sum = 0;
+    for (int b = 0; b < 3; ++b) {
+      const double dist = (X.col(b).normalized() - X.col(3 + b).normalized()).norm();
+      sum += same[size_t(b)] ? dist * dist : std::pow(std::max(0.0, double(margin) - dist), 2.0);
+    }
+    return weight * sum;
+  };
+  // The pairs are where the case says: the third past the margin, the second under it.
+  CHECK((U.col(1).normalized() - U.col(4).normalized()).norm() < margin);
+  CHECK((U.col(2).normalized() - U.col(5).normalized()).norm() > margin);
+  Eigen::MatrixXf dU;
+  const double value = contrastiveLossGradient(U.cast<float>(), same, margin, weight, dU);
+  CHECK(weight * value == Approx(loss(U)).epsilon(1e-5));
+  REQUIRE(dU.rows() == 4);
+  REQUIRE(dU.cols() == 6);
+  for (int c = 0; c < 6; ++c)
+    for (int r = 0; r < 4; ++r) {
+      Eigen::MatrixXd a = U, b = U;
+      a(r, c) += 1e-6, b(r, c) -= 1e-6;
+      CHECK(dU(r, c) == Approx((loss(a) - loss(b)) / 2e-6).margin(1e-5));
+    }
+  CHECK(dU.col(2).norm() == 0.0f);  // past the margin: no gradient
+  CHECK(dU.col(5).norm() == 0.0f);
+  CHECK_THROWS_AS(contrastiveLossGradient(U.cast<float>(), {1, 0}, margin, weight, dU), std::invalid_argument);
 }

@@ -67,7 +67,8 @@ class McmcStrategy : public DensifyStrategy {
     if (!RefineSchedule::of(s.opt).refines(s.step)) return false;
     std::mt19937 rng(s.opt.seed * 1000003u + uint32_t(s.step));
     mcmc::relocateDead(s.model, s.adam.moments(), float(s.opt.pruneOpacity), rng);
-    mcmc::addByOpacity(s.model, s.adam.moments(), s.opt.maxGaussians, s.opt.mcmcGrowth, float(s.opt.pruneOpacity), rng);  // moments grown too
+    mcmc::addByOpacity(s.model, s.adam.moments(), s.opt.maxGaussians, s.opt.mcmcGrowth, float(s.opt.pruneOpacity),
+                       rng);  // moments grown too
     resetStatistics(s.model.count);
     return true;
   }

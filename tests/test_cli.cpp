@@ -577,6 +577,8 @@ TEST_CASE("every command answers --help and help CMD with its usage and flags an
   CHECK(runCli("fit x -o y --steps 1e3").code == 2);        // not an integer
   CHECK(runCli("fit x -o y --steps -3").code == 2);         // out of range
   CHECK(runCli("graph /nonexistent/run -o y --threshold 2").code == 2);
+  CHECK(runCli("bench --ply-scales 0").code == 2);  // a factor out of range, refused before any device work
+  CHECK(runCli("bench --ply-scales 2,x").code == 2);
   CHECK(runCli("query /nonexistent/run -o y --view 0 --click 1,2").code == 2);  // nothing to query
   CHECK(runCli("eval /nonexistent/run --fields --graph").code == 2);            // contradicting flags
   CHECK(runCli("render /nonexistent/run -o /tmp/x").code == 2);                 // neither --camera nor --all-test

@@ -486,7 +486,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, const Pe
 
 namespace {
 struct BenchOptions {
-  std::string gaussians = "10000,100000,500000", sizes = "200,400", ply, data, fields, device;
+  std::string gaussians = "10000,100000,500000", sizes = "200,400", plyScales = "1", ply, data, fields, device;
   int steps = 5, features = 0, view = 0;
 };
 const options::Table<BenchOptions>& benchCommandTable() {
@@ -500,6 +500,8 @@ const options::Table<BenchOptions>& benchCommandTable() {
       options::text("--ply", "ply", &B::ply, "FILE", "a real model (a fit's point_cloud.ply) instead of the synthetic scenes; with --data"),
       options::text("--data", "data", &B::data, "DATA", "the dataset whose training view --ply is stepped against"),
       number("--view", "view", &B::view, 0, 1e9, "I", "that training view"),
+      options::text("--ply-scales", "ply_scales", &B::plyScales, "K,K",
+                    "--ply rows with that view at K times its resolution (its target image repeated K x K per pixel)"),
       options::text("--fields", "fields", &B::fields, "RUN",
                     "the fields of a fitted run: step with and without channels, host losses, a 256x256 map, per-Gaussian relevancy"),
       cli::deviceOption(&B::device),
@@ -531,6 +533,9 @@ int runBench(int argc, char** argv) {
   if (!a.positional().empty()) throw cli::UsageError("bench takes no arguments, only flags");
   const std::vector<size_t> counts = parseCountList<size_t>("--gaussians", o.gaussians);
   const std::vector<int> sizes = parseCountList<int>("--sizes", o.sizes);
+  const std::vector<int> plyScales = parseCountList<int>("--ply-scales", o.plyScales);
+  for (int k : plyScales)
+    if (k < 1 || k > 16) throw cli::UsageError("--ply-scales: each factor 1..16, got " + std::to_string(k));
   const int steps = o.steps;
   const uint32_t C = uint32_t(o.features);
   if (o.ply.empty() != o.data.empty()) throw cli::UsageError("--ply FILE and --data DATA go together");
@@ -565,7 +570,21 @@ int runBench(int argc, char** argv) {
                                std::to_string(ds.train.size()) + " training views");
     const View& view = ds.train[size_t(v)];
     std::printf("model: %s, view %s\n", o.ply.c_str(), view.camera.name.c_str());
-    benchRow(ctx, m, view.camera, view.rgb.pixels, steps, C, peak);
+    for (int k : plyScales) {
+      Camera cam = view.camera;
+      cam.width *= k;
+      cam.height *= k;
+      cam.fx *= float(k);
+      cam.fy *= float(k);
+      cam.cx *= float(k);
+      cam.cy *= float(k);
+      std::vector<float> target(size_t(cam.width) * cam.height * 3);
+      for (int y = 0; y < cam.height; ++y)
+        for (int x = 0; x < cam.width; ++x)
+          for (int c = 0; c < 3; ++c)
+            target[(size_t(y) * cam.width + x) * 3 + c] = view.rgb.pixels[(size_t(y / k) * view.camera.width + x / k) * 3 + c];
+      benchRow(ctx, m, cam, target, steps, C, peak);
+    }
     return 0;
   }
   for (int size : sizes)

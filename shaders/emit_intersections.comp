@@ -21,6 +21,16 @@ layout(std430, binding = EMIT_ISECT_TILE) writeonly buffer IsectTile { uint isec
 layout(std430, binding = EMIT_ISECT_GAUSS) writeonly buffer IsectGauss { uint isect_gauss[]; };
 layout(binding = EMIT_SPLATS) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
 
+// Entry o: tile id `tile` of Gaussian g.
+void putEntry(uint o, uint tile, uint g) {
+  if (PACKED) {
+    isect_tile[o] = tile << ENTRY_TILE_SHIFT | g;
+  } else {
+    isect_tile[o] = tile;
+    isect_gauss[o] = g;
+  }
+}
+
 void main() {
   uint i = gl_GlobalInvocationID.x;
   if (i >= cam.counts.x) return;
@@ -38,22 +48,7 @@ void main() {
   const RowCull cull = rowCullOf(s, alphaLevel(s.xy_depth_opacity.w));
   for (uint y = r.y; y < r.w; ++y) {
     uvec2 run = rowTiles(cull, r, y, cam.counts.w, cam.dims.xy);
-    for (uint x = run.x; x < run.y && o < end; ++x) {
-      if (PACKED) {
-        isect_tile[o] = (y * tw + x) << ENTRY_TILE_SHIFT | g;
-      } else {
-        isect_tile[o] = y * tw + x;
-        isect_gauss[o] = g;
-      }
-      ++o;
-    }
+    for (uint x = run.x; x < run.y && o < end; ++x) putEntry(o++, y * tw + x, g);
   }
-  for (; o < end; ++o) {
-    if (PACKED) {
-      isect_tile[o] = (tw * cam.dims.w) << ENTRY_TILE_SHIFT | g;
-    } else {
-      isect_tile[o] = tw * cam.dims.w;
-      isect_gauss[o] = g;
-    }
-  }
+  for (; o < end; ++o) putEntry(o, tw * cam.dims.w, g);
 }

@@ -31,8 +31,7 @@ class ByteReader {
 
   // n bytes into dst.
   void read(void* dst, size_t n, const std::string& field) {
-    if (n > remaining())
-      fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
+    need(n, field);
     if (n) std::memcpy(dst, b_.data() + at_, n);
     at_ += n;
   }
@@ -62,24 +61,21 @@ class ByteReader {
     read(dst, size_t(n) * sizeof(T), field);
   }
   std::string bytes(uint64_t n, const std::string& field) {
-    if (n > remaining())
-      fail("truncated in " + field + " (" + std::to_string(n) + " bytes claimed, " + std::to_string(remaining()) + " left)");
+    need(n, field);
     std::string s = b_.substr(at_, size_t(n));
     at_ += size_t(n);
     return s;
   }
   // The next n bytes in place (valid while the reader's bytes live): a row a reader picks fields from.
   const char* view(uint64_t n, const std::string& field) {
-    if (n > remaining())
-      fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
+    need(n, field);
     const char* p = b_.data() + at_;
     at_ += size_t(n);
     return p;
   }
   // Steps over n bytes (a field the reader does not keep).
   void skip(uint64_t n, const std::string& field) {
-    if (n > remaining())
-      fail("truncated in " + field + " (" + std::to_string(n) + " bytes claimed, " + std::to_string(remaining()) + " left)");
+    need(n, field);
     at_ += size_t(n);
   }
   // The next bytes are `magic` (n bytes), else fail(`otherwise`).
@@ -93,6 +89,11 @@ class ByteReader {
   }
 
  private:
+  // n more bytes are there for `field`, else fail naming it.
+  void need(uint64_t n, const std::string& field) const {
+    if (n > remaining())
+      fail("truncated in " + field + " (" + std::to_string(n) + " bytes needed, " + std::to_string(remaining()) + " left)");
+  }
   const std::string& b_;
   std::string where_;
   size_t at_, end_;

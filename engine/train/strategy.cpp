@@ -23,6 +23,9 @@ void DensifyStrategy::restoreStatistics(std::vector<float> gradAccum, std::vecto
 
 namespace {
 
+// The draws of the refinement after the step that made the step count `step` (a resumed run needs no RNG state).
+std::mt19937 refineRng(const StrategyState& s) { return std::mt19937(s.opt.seed * 1000003u + uint32_t(s.step)); }
+
 // 3DGS: Gaussians with a large mean screen-space gradient grow, the transparent and too large go, opacities are
 // reset now and then.
 class DefaultStrategy : public DensifyStrategy {
@@ -43,7 +46,7 @@ class DefaultStrategy : public DensifyStrategy {
   }
   bool refine(const StrategyState& s) override {
     if (!RefineSchedule::of(s.opt).refines(s.step)) return false;
-    std::mt19937 rng(s.opt.seed * 1000003u + uint32_t(s.step));
+    std::mt19937 rng = refineRng(s);
     densify::grow(s.model, s.adam, gradAccum_, visibleCount_, s.opt.gradThreshold, s.opt.growScale3d * s.extent, s.opt.maxGaussians, rng);
     // After the first reset the too large go too.
     const double maxScale = s.step > s.opt.resetEvery ? s.opt.pruneScale3d * s.extent : std::numeric_limits<double>::infinity();
@@ -65,7 +68,7 @@ class McmcStrategy : public DensifyStrategy {
   }
   bool refine(const StrategyState& s) override {
     if (!RefineSchedule::of(s.opt).refines(s.step)) return false;
-    std::mt19937 rng(s.opt.seed * 1000003u + uint32_t(s.step));
+    std::mt19937 rng = refineRng(s);
     mcmc::relocateDead(s.model, s.adam.moments(), float(s.opt.pruneOpacity), rng);
     mcmc::addByOpacity(s.model, s.adam.moments(), s.opt.maxGaussians, s.opt.mcmcGrowth, float(s.opt.pruneOpacity),
                        rng);  // moments grown too

@@ -19,7 +19,6 @@ const uint FEAT_ARR = FEAT_C + 1u;  // local arrays cannot have size 0
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(std430, binding = RASTER_FWD_SPLATS) readonly buffer SplatBuf { Splat2D splats[]; };
 layout(std430, binding = RASTER_FWD_FEATURES) readonly buffer FeatBuf { float features[]; };
-layout(std430, binding = RASTER_FWD_SORTED_INDEX) readonly buffer SortedIndex { uint sorted_index[]; };
 layout(std430, binding = RASTER_FWD_GAUSS) readonly buffer ListGauss { uint list_gauss[]; };
 layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };

@@ -39,7 +39,6 @@ layout(binding = RASTER_FWD_SPLATS) uniform samplerBuffer splat_texels;  // Spla
 // host creates the view with the matching format (SplatRasterizer::subgroupKernel).
 layout(binding = RASTER_FWD_FEATURES) uniform samplerBuffer feature_texels;
 const bool FEAT_VEC4 = FEAT_C % 4u == 0u;
-layout(binding = RASTER_FWD_SORTED_INDEX) uniform usamplerBuffer sorted_index;
 layout(binding = RASTER_FWD_GAUSS) uniform usamplerBuffer list_gauss;
 layout(std430, binding = RASTER_FWD_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 layout(std430, binding = RASTER_FWD_OUT_RGBT) writeonly buffer OutRgbT { vec4 out_rgbt[]; };

@@ -145,7 +145,7 @@ SR_CONST uint OFFSET_RANGES_BLOCK_OFFSETS = 0, OFFSET_RANGES_RANGES = 1, OFFSET_
 SR_CONST uint TILE_RANGES_KEYS = 0, TILE_RANGES_ORDER = 1, TILE_RANGES_ISECT_GAUSS = 2, TILE_RANGES_RANGES = 3, TILE_RANGES_GAUSS = 4,
               TILE_RANGES_BINDINGS = 5;
 // The intersection-list inputs every rasterize kernel reads, forward and backward, at the same bindings: per sorted
-// list position its entry index (the backward's gradient slot) and its Gaussian.
+// list position its entry index (the backward's gradient slot: the forward kernels leave it unread) and its Gaussian.
 SR_CONST uint RASTER_LIST_SPLATS = 0, RASTER_LIST_FEATURES = 1, RASTER_LIST_SORTED_INDEX = 2, RASTER_LIST_GAUSS = 3, RASTER_LIST_RANGES = 4;
 // rasterize_fwd.comp and rasterize_fwd_subgroup.comp (the tile list: the subgroup kernel over listed tiles)
 SR_CONST uint RASTER_FWD_SPLATS = RASTER_LIST_SPLATS, RASTER_FWD_FEATURES = RASTER_LIST_FEATURES,

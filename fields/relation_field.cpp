@@ -14,7 +14,7 @@
 
 #include "engine/io/image_io.h"
 #include "fields/losses/contrastive_loss.h"
-#include "fields/losses/cosine_loss.h"
+#include "fields/losses/head_cosine_loss.h"
 #include "engine/raster/splat_rasterizer.h"
 #include "fields/supervision/supervision_layout.h"
 
@@ -199,10 +199,8 @@ double RelationFieldObjective::conditionedLossOnRays(const FeatureFrame& f, cons
     if (bl.offsets[b] == bl.offsets[b + 1]) continue;
     r.setZero();
     for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e) r += bl.weights[e] * H.col(Eigen::Index(e));
-    const Eigen::VectorXf z = dec_.projection * r;
     const float w = pairWeight(batch[b]);
-    loss += w * (1.0f - cosineLossGradient(z, targetCoords_[batch[b].target], -w * invB, dz));
-    dProj.noalias() += dz * r.transpose();
+    loss += w * (1.0f - projectedCosineLoss(dec_.projection, r, targetCoords_[batch[b].target], -w * invB, dz, dProj));
     const Eigen::VectorXf dr = dec_.projection.transpose() * dz;
     for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e) dH.col(Eigen::Index(e)) = bl.weights[e] * dr;
   }
@@ -272,12 +270,9 @@ double RelationFieldObjective::conditionedLossOnMasks(const FeatureFrame& f, con
   for (const auto& [sp, k] : used) {
     const PairSample& s = *sp;
     Eigen::Map<const Eigen::VectorXf> rr(&R[s.ray * CH + k * size_t(D)], D);
-    const Eigen::VectorXf z = dec_.projection * rr;
     const float w = pairWeight(s);
-    const Eigen::VectorXf& t = targetCoords_[s.target];
-    Eigen::VectorXf dz(z.size());
-    relLoss += w * (1.0f - cosineLossGradient(z, t, -w * invU, dz));
-    dProj.noalias() += dz * rr.transpose();
+    Eigen::VectorXf dz;
+    relLoss += w * (1.0f - projectedCosineLoss(dec_.projection, rr, targetCoords_[s.target], -w * invU, dz, dProj));
     Eigen::Map<Eigen::VectorXf>(&G[s.ray * CH + k * size_t(D)], D) += dec_.projection.transpose() * dz;
   }
   relLoss *= invU;
@@ -405,18 +400,14 @@ double RelationFieldObjective::factorizedRelationLoss(const FeatureFrame& f, con
     const PairSample& s = batch[size_t(b)];
     dec_.relationInput(&f.features[s.ray * C], &f.features[s.query * C], pointOf(s.ray), pointOf(s.query), X, b);
   }
-  const Eigen::MatrixXf& Y = dec_.relation.forward(X);
-  Eigen::MatrixXf dY(Y.rows(), B);
-  double loss = 0;
-  for (Eigen::Index b = 0; b < B; ++b) {
-    const PairSample& s = batch[size_t(b)];
-    const float w = pairWeight(s);
-    const Eigen::VectorXf& t = targetCoords_[s.target];
-    loss += w * (1.0f - cosineLossGradient(Y.col(b), t, -w * invB, dY.col(b)));
+  std::vector<const Eigen::VectorXf*> targets(batch.size());
+  std::vector<float> weights(batch.size());
+  for (size_t b = 0; b < batch.size(); ++b) {
+    targets[b] = &targetCoords_[batch[b].target];
+    weights[b] = pairWeight(batch[b]);
   }
-  loss *= invB;
-  dec_.relation.zeroGrads();
-  Eigen::MatrixXf dX = dec_.relation.backward(dY);
+  Eigen::MatrixXf dX;
+  const double loss = headCosineLoss(dec_.relation, X, targets, weights, invB, dX) * invB;
   for (Eigen::Index b = 0; b < B; ++b) {
     const PairSample& s = batch[size_t(b)];
     for (size_t c = 0; c < C; ++c) {
@@ -460,17 +451,11 @@ double RelationFieldObjective::semanticLoss(const FeatureFrame& f, const std::ve
   Eigen::MatrixXf Xs(Eigen::Index(C), N);
   for (Eigen::Index k = 0; k < N; ++k)
     for (size_t c = 0; c < C; ++c) Xs(Eigen::Index(c), k) = f.features[px[size_t(k)].first * C + c];
-  const Eigen::MatrixXf& Ys = dec_.semantic.forward(Xs);
-  Eigen::MatrixXf dYs(Ys.rows(), N);
-  const float w = float(opt_.semanticWeight) / float(N);
-  double loss = 0;
-  for (Eigen::Index k = 0; k < N; ++k) {
-    const Eigen::VectorXf& t = classCoords_[px[size_t(k)].second];
-    loss += 1.0f - cosineLossGradient(Ys.col(k), t, -w, dYs.col(k));
-  }
-  loss *= opt_.semanticWeight / double(N);
-  dec_.semantic.zeroGrads();
-  dX = dec_.semantic.backward(dYs);
+  std::vector<const Eigen::VectorXf*> targets(px.size());
+  for (size_t k = 0; k < px.size(); ++k) targets[k] = &classCoords_[px[k].second];
+  const double loss =
+      headCosineLoss(dec_.semantic, Xs, targets, std::vector<float>(px.size(), 1.0f), float(opt_.semanticWeight) / float(N), dX) *
+      (opt_.semanticWeight / double(N));
   if (update) adamSemantic_.step(dec_.semantic.params(), dec_.semantic.grads(), opt_.lr);
   return loss;
 }

@@ -46,9 +46,10 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
   const std::vector<uint32_t> seen{1, 0, 7, 70000, 2};
   for (const std::string& objective : {std::string("decoder bytes\0x", 15), std::string()}) {
     const std::string p = (dir / "checkpoint.bin").string();
-    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen, objective, objective.empty() ? "" : "affine",
-                    objective.empty() ? std::vector<float>{} : std::vector<float>{0.1f, 0, 0.2f, 0.3f, 0.4f},
-                    objective.empty() ? "" : std::string(44, '\x01'));
+    writeCheckpoint(p, 123, m, objective.empty() ? AdamMoments{} : mom, accum, seen,
+                    CheckpointSections{objective, objective.empty() ? "" : "affine",
+                                       objective.empty() ? std::vector<float>{} : std::vector<float>{0.1f, 0, 0.2f, 0.3f, 0.4f},
+                                       objective.empty() ? "" : std::string(44, '\x01')});
     const Checkpoint c = readCheckpoint(p);
     CHECK(c.step == 123);
     CHECK(c.model.count == 5);
@@ -59,14 +60,14 @@ TEST_CASE("checkpoint: written and read back bit for bit, with and without momen
     }
     CHECK(c.gradAccum == accum);
     CHECK(c.visibleCount == seen);
-    CHECK(c.objectiveState == objective);
-    CHECK(c.appearanceState == (objective.empty() ? "" : "affine"));
-    CHECK(c.filter3d.size() == (objective.empty() ? 0u : 5u));
-    CHECK(c.backgroundState == (objective.empty() ? "" : std::string(44, '\x01')));
+    CHECK(c.sections.objective == objective);
+    CHECK(c.sections.appearance == (objective.empty() ? "" : "affine"));
+    CHECK(c.sections.filter3d.size() == (objective.empty() ? 0u : 5u));
+    CHECK(c.sections.background == (objective.empty() ? "" : std::string(44, '\x01')));
   }
   // A learned background section of another length is refused.
   const std::string p = (dir / "checkpoint.bin").string();
-  writeCheckpoint(p, 1, m, AdamMoments{}, accum, seen, "", "", {}, std::string(40, '\0'));
+  writeCheckpoint(p, 1, m, AdamMoments{}, accum, seen, CheckpointSections{"", "", {}, std::string(40, '\0')});
   CHECK_THROWS_WITH(readCheckpoint(p),
                     Catch::Contains("checkpoint.bin") && Catch::Contains("the learned background holds 40 bytes, not 44"));
   fs::remove_all(dir);
@@ -76,7 +77,7 @@ TEST_CASE("checkpoint: truncated, oversized, inconsistent or non-finite files ar
   const fs::path dir = test::freshTempDir("checkpoint_bad");
   const std::string p = (dir / "checkpoint.bin").string();
   const GaussianModel m = model(4, 2);
-  writeCheckpoint(p, 10, m, AdamMoments{}, {0, 0, 0, 0}, {0, 0, 0, 0}, "");
+  writeCheckpoint(p, 10, m, AdamMoments{}, {0, 0, 0, 0}, {0, 0, 0, 0});
   const std::string good = readFileBytes(p);
   // Every truncation is refused and names the file.
   for (size_t n = 0; n < good.size(); n += 3) {

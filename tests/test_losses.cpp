@@ -10,6 +10,7 @@
 
 #include "fields/losses/contrastive_loss.h"
 #include "fields/losses/cosine_loss.h"
+#include "fields/losses/head_cosine_loss.h"
 
 using namespace splatrel;
 
@@ -87,4 +88,88 @@ TEST_CASE("contrastive loss: the instance term and its gradient match finite dif
   CHECK(dU.col(2).norm() == 0.0f);  // past the margin: no gradient
   CHECK(dU.col(5).norm() == 0.0f);
   CHECK_THROWS_AS(contrastiveLossGradient(U.cast<float>(), {1, 0}, margin, weight, dU), std::invalid_argument);
+}
+
+TEST_CASE("head cosine loss: the factorized relation and semantic term, through the head, match finite differences",
+          "[gradients][fields]") {
+  // A 4 -> 6 -> 3 head on three columns, each with its own unit target and weight (a "none" pair weighs less).
+  Mlp head({4, 6, 3}, 11u);
+  Eigen::MatrixXf X(4, 3);
+  X << 0.5f, -0.2f, 0.9f,  //
+      0.1f, 0.8f, -0.4f,   //
+      -0.7f, 0.3f, 0.2f,   //
+      0.4f, -0.6f, 0.6f;
+  Eigen::VectorXf t0(3), t1(3), t2(3);
+  t0 << 1, 0, 0;
+  t1 << 0.3f, -0.8f, 0.5f;
+  t2 << -0.2f, 0.4f, 0.9f;
+  t1.normalize(), t2.normalize();
+  const std::vector<const Eigen::VectorXf*> targets{&t0, &t1, &t2};
+  const std::vector<float> weights{1.0f, 0.25f, 2.0f};
+  const float scale = 1.0f / 3.0f;
+  Eigen::MatrixXf dX;
+  const double value = headCosineLoss(head, X, targets, weights, scale, dX);
+  const std::vector<float> grads = head.grads();
+  // The same sum in double from the head's own forward.
+  auto loss = [&](const Mlp& h, const Eigen::MatrixXf& x) {
+    const Eigen::MatrixXd Y = h.apply(x).cast<double>();
+    double sum = 0;
+    for (int b = 0; b < 3; ++b) sum += weights[size_t(b)] * (1.0 - Y.col(b).dot(targets[size_t(b)]->cast<double>()) / Y.col(b).norm());
+    return sum;
+  };
+  CHECK(value == Approx(loss(head, X)).epsilon(1e-5));
+  REQUIRE(dX.rows() == 4);
+  REQUIRE(dX.cols() == 3);
+  const float h = 1e-3f;
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 4; ++r) {
+      Eigen::MatrixXf a = X, b = X;
+      a(r, c) += h, b(r, c) -= h;
+      CHECK(dX(r, c) == Approx(scale * (loss(head, a) - loss(head, b)) / (2 * h)).margin(2e-4));
+    }
+  REQUIRE(grads.size() == head.params().size());
+  for (size_t k = 0; k < head.params().size(); k += 3) {
+    Mlp a = head, b = head;
+    a.params()[k] += h, b.params()[k] -= h;
+    CHECK(grads[k] == Approx(scale * (loss(a, X) - loss(b, X)) / (2 * h)).margin(2e-4));
+  }
+  // The head's gradients start from zero on every call (not summed over calls).
+  headCosineLoss(head, X, targets, weights, scale, dX);
+  CHECK(head.grads() == grads);
+  CHECK_THROWS_AS(headCosineLoss(head, X, {&t0}, weights, scale, dX), std::invalid_argument);
+}
+
+TEST_CASE("projected cosine loss: the conditioned designs' term, its gradients in the feature and the projection, match finite differences",
+          "[gradients][fields]") {
+  Eigen::MatrixXf P(3, 4);
+  P << 0.6f, -0.1f, 0.3f, 0.2f,  //
+      -0.4f, 0.5f, 0.1f, 0.7f,   //
+      0.2f, 0.3f, -0.8f, 0.1f;
+  Eigen::VectorXf r(4), t(3);
+  r << 0.9f, -0.3f, 0.4f, 1.1f;
+  t << 0.2f, 0.7f, -0.5f;
+  t.normalize();
+  const float w = 0.8f;
+  auto loss = [&](const Eigen::MatrixXd& Pd, const Eigen::VectorXd& rd) {
+    const Eigen::VectorXd z = Pd * rd;
+    return w * (1.0 - z.dot(t.cast<double>()) / z.norm());
+  };
+  Eigen::VectorXf dz;
+  Eigen::MatrixXf dProj = Eigen::MatrixXf::Constant(3, 4, 0.5f);  // added into, not overwritten
+  const float c = projectedCosineLoss(P, r, t, -w, dz, dProj);
+  const Eigen::MatrixXd Pd = P.cast<double>();
+  const Eigen::VectorXd rd = r.cast<double>();
+  CHECK(w * (1.0f - c) == Approx(loss(Pd, rd)).epsilon(1e-5));
+  const Eigen::VectorXf dr = P.transpose() * dz;
+  for (int k = 0; k < 4; ++k) {
+    Eigen::VectorXd a = rd, b = rd;
+    a[k] += 1e-6, b[k] -= 1e-6;
+    CHECK(dr[k] == Approx((loss(Pd, a) - loss(Pd, b)) / 2e-6).margin(1e-5));
+  }
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 4; ++j) {
+      Eigen::MatrixXd a = Pd, b = Pd;
+      a(i, j) += 1e-6, b(i, j) -= 1e-6;
+      CHECK(dProj(i, j) - 0.5f == Approx((loss(a, rd) - loss(b, rd)) / 2e-6).margin(1e-5));
+    }
 }

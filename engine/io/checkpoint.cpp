@@ -19,8 +19,7 @@ constexpr uint32_t kBackgroundTag = 0x44474b42u;  // "BKGD"
 }  // namespace
 
 void writeCheckpoint(const std::string& path, int step, const GaussianModel& model, const AdamMoments& moments,
-                     const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount, const std::string& objectiveState,
-                     const std::string& appearanceState, const std::vector<float>& filter3d, const std::string& backgroundState) {
+                     const std::vector<float>& gradAccum, const std::vector<uint32_t>& visibleCount, const CheckpointSections& sections) {
   std::string out(kMagic, 8);
   auto put = [&](const void* p, size_t n) { out.append(static_cast<const char*>(p), n); };
   auto putVec = [&](const std::vector<float>& v) {
@@ -39,9 +38,9 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
     for (int k = 0; k < 2; ++k) putVec(moments[size_t(g)][size_t(k)]);
   putVec(gradAccum);
   putVec(std::vector<float>(visibleCount.begin(), visibleCount.end()));
-  const uint64_t on = objectiveState.size();  // length-prefixed, 0 without an objective
+  const uint64_t on = sections.objective.size();  // length-prefixed, 0 without an objective
   put(&on, 8);
-  out += objectiveState;
+  out += sections.objective;
   // Then optional sections to the end of the file: uint32 tag, uint64 length, bytes.
   auto section = [&](uint32_t tag, const void* p, uint64_t n) {
     if (!n) return;
@@ -49,9 +48,9 @@ void writeCheckpoint(const std::string& path, int step, const GaussianModel& mod
     put(&n, 8);
     put(p, n);
   };
-  section(kAppearanceTag, appearanceState.data(), appearanceState.size());
-  section(kFilter3dTag, filter3d.data(), filter3d.size() * 4);
-  section(kBackgroundTag, backgroundState.data(), backgroundState.size());
+  section(kAppearanceTag, sections.appearance.data(), sections.appearance.size());
+  section(kFilter3dTag, sections.filter3d.data(), sections.filter3d.size() * 4);
+  section(kBackgroundTag, sections.background.data(), sections.background.size());
   writeFileAtomic(path, out);
 }
 
@@ -108,7 +107,7 @@ Checkpoint readCheckpoint(const std::string& path) {
     get(&on, 8, "the feature objective's length");
     if (on > in.remaining())
       fail("the feature objective's state claims " + std::to_string(on) + " bytes, " + std::to_string(in.remaining()) + " follow");
-    c.objectiveState = in.bytes(on, "the feature objective's state");
+    c.sections.objective = in.bytes(on, "the feature objective's state");
   }
   while (!in.atEnd()) {
     uint32_t tag;
@@ -116,17 +115,18 @@ Checkpoint readCheckpoint(const std::string& path) {
     get(&tag, 4, "a section's tag");
     get(&n, 8, "a section's length");
     if (n > in.remaining()) fail("a section claims " + std::to_string(n) + " bytes, " + std::to_string(in.remaining()) + " follow");
-    if (tag == kAppearanceTag && c.appearanceState.empty()) {
-      c.appearanceState = in.bytes(n, "the appearance state");
-    } else if (tag == kFilter3dTag && c.filter3d.empty()) {
+    if (tag == kAppearanceTag && c.sections.appearance.empty()) {
+      c.sections.appearance = in.bytes(n, "the appearance state");
+    } else if (tag == kFilter3dTag && c.sections.filter3d.empty()) {
       if (n != count * 4) fail("the 3D filter holds " + std::to_string(n / 4) + " sizes for " + std::to_string(count) + " Gaussians");
-      c.filter3d.resize(size_t(count));
-      get(c.filter3d.data(), n, "the 3D filter");
-      for (size_t i = 0; i < c.filter3d.size(); ++i)
-        if (!(c.filter3d[i] >= 0 && std::isfinite(c.filter3d[i]))) fail("3D filter size " + std::to_string(i) + " is not a size");
-    } else if (tag == kBackgroundTag && c.backgroundState.empty()) {
+      c.sections.filter3d.resize(size_t(count));
+      get(c.sections.filter3d.data(), n, "the 3D filter");
+      for (size_t i = 0; i < c.sections.filter3d.size(); ++i)
+        if (!(c.sections.filter3d[i] >= 0 && std::isfinite(c.sections.filter3d[i])))
+          fail("3D filter size " + std::to_string(i) + " is not a size");
+    } else if (tag == kBackgroundTag && c.sections.background.empty()) {
       if (n != 44) fail("the learned background holds " + std::to_string(n) + " bytes, not 44");
-      c.backgroundState = in.bytes(n, "the learned background");
+      c.sections.background = in.bytes(n, "the learned background");
     } else {
       fail("unknown or repeated section " + std::to_string(tag));
     }

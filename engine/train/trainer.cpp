@@ -19,7 +19,6 @@
 #include "engine/io/ply_io.h"
 #include "engine/optim/image_loss.h"
 #include "engine/raster/sh_basis.h"
-#include "engine/train/filter3d.h"
 #include "engine/train/ray_seeds.h"
 #include "engine/train/strategy.h"
 
@@ -134,20 +133,24 @@ Trainer::Trainer(VulkanContext& ctx, const Dataset& data, const FitOptions& opt,
   dgrads_ = std::make_unique<GaussianDeviceArrays>(ctx, "grad.");
   adam_ = std::make_unique<AdamOptimizer>(opt.lr, data.extent, opt.steps);
   strategy_ = makeDensifyStrategy(opt);
-  background_ = LearnedBackground(opt.background, opt.backgroundLr);
   if (opt.learnBackground)
     for (const View& v : data.train)
       if (std::any_of(v.alpha.begin(), v.alpha.end(), [](uint8_t a) { return a < 255; }))
         throw std::runtime_error(
             "--learn-background: the images have see-through pixels (alpha), so their background is --background's color, not one to learn "
             "(use --background or --random-background)");
-  if (opt.appearance == "affine")
-    appearance_ = std::make_unique<ViewAppearance>(data.train.size(), opt.appearanceLr, opt.appearanceIdentity);
   if (opt.freezeGeometry)
     for (int g = 0; g < kParamGroups; ++g)
       if (ParamGroup(g) != ParamGroup::Features) adam_->freeze(ParamGroup(g));
   initialize();
-  if (opt.filter3d) filter3d_ = filter3d::sizes(model_, data.train);
+  auto add = [&](auto module) {
+    auto* typed = module.get();
+    modules_.push_back(std::move(module));
+    return typed;
+  };
+  if (opt.filter3d) filter3d_ = add(std::make_unique<Filter3dModule>(model_, data.train));
+  if (opt.learnBackground) background_ = add(std::make_unique<BackgroundModule>(opt));
+  if (opt.appearance == "affine") appearance_ = add(std::make_unique<AppearanceModule>(data.train.size(), opt));
   fs::create_directories(run_);  // after everything that can refuse the options or the initial PLY
 }
 
@@ -232,7 +235,7 @@ void Trainer::initialize() {
   step_ = 0;
 }
 
-GaussianModel Trainer::exportModel() const { return filter3d_.empty() ? model_ : filter3d::baked(model_, filter3d_); }
+GaussianModel Trainer::exportModel() const { return filter3d_ ? filter3d_->baked(model_) : model_; }
 
 glm::vec3 Trainer::backgroundForStep(int step) const {
   if (!opt_.randomBackground) return background();
@@ -328,14 +331,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   const View& v = data_->train[viewIndex];
   const Camera& cam = v.camera;
   const int deg = activeShDegree();
-  // With the 3D filter the step renders the filtered model: its scales and opacities stand in for the raw ones
-  // until the gradients are read back.
-  const bool filtered = !filter3d_.empty();
-  if (filtered) {
-    filter3d::apply(model_, filter3d_, filteredScales_, filteredLogits_);
-    std::swap(model_.group(ParamGroup::LogScales), filteredScales_);
-    std::swap(model_.group(ParamGroup::OpacityLogits), filteredLogits_);
-  }
+  for (auto& m : modules_) m->beforeRender(model_);
   dparams_->upload(model_);
   lap("upload");
   const bool fieldStep = objective_ && model_.featureChannels > 0 && objective_->active(step_);
@@ -351,46 +347,11 @@ double Trainer::stepOnce(size_t viewIndex) {
   lap("readback");
   PixelGrads pg;
   if (fieldStep) {
-    std::vector<float> feats = raster.readFeatures(), depth = raster.readDepth(), alpha(P);
-    for (size_t p = 0; p < P; ++p) {
-      alpha[p] = 1.0f - rgbt[p * 4 + 3];
-      depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
-    }
-    pg.features.assign(P * model_.featureChannels, 0.0f);
-    if (!channelParams_) {
-      channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
-      channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
-    }
-    StepChannelRenderer channels(*ctx_, raster, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
-    gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
-    lastFieldLoss_ =
-        objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
-    if (!std::isfinite(lastFieldLoss_))
-      throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
+    featureStep(viewIndex, raster, rgbt, deg, bg, pg);
     lap("fields");
   }
-  // Over another background than the dataset's, an image with alpha shows that background where it is see-through
-  // (an opaque photo is its own target whatever the background).
-  const std::vector<float>* target = &v.rgb.pixels;
-  std::vector<float> retargeted;
-  // (--learn-background keeps the alpha only to refuse see-through images: all opaque, nothing to retarget.)
-  if (bg != opt_.background && !v.alpha.empty() && !opt_.learnBackground) {
-    retargeted = v.rgb.pixels;
-    for (size_t p = 0; p < P; ++p)
-      for (int k = 0; k < 3; ++k) retargeted[p * 3 + k] += (1.0f - v.alpha[p] / 255.0f) * (bg[k] - opt_.background[k]);
-    target = &retargeted;
-  }
   std::vector<float> grad;
-  LossValue lv;
-  if (appearance_) {
-    const std::vector<float> shown = appearance_->apply(viewIndex, rgb);
-    lv = photometricLoss(shown, *target, cam.width, cam.height, opt_.ssimLambda, &grad);
-    grad = appearance_->step(viewIndex, rgb, grad);
-  } else {
-    lv = photometricLoss(rgb, *target, cam.width, cam.height, opt_.ssimLambda, &grad);
-  }
-  if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
-  if (opt_.learnBackground) background_.step(LearnedBackground::gradient(grad, rgbt));
+  const LossValue lv = photometricStep(viewIndex, rgb, rgbt, bg, grad);
   pg.rgba.assign(P * 4, 0.0f);
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = grad[p * 3 + k];
@@ -403,11 +364,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   grads_.featureChannels = raster.featureChannels();
   grads_.resize(model_.count);
   raster.downloadGrads(*dgrads_, model_, grads_);
-  if (filtered) {
-    std::swap(model_.group(ParamGroup::LogScales), filteredScales_);
-    std::swap(model_.group(ParamGroup::OpacityLogits), filteredLogits_);
-    filter3d::backward(model_, filter3d_, filteredLogits_, grads_);
-  }
+  for (auto m = modules_.rbegin(); m != modules_.rend(); ++m) (*m)->afterGradients(model_, grads_);
   if (grads_.featureChannels != model_.featureChannels) {
     grads_.featureChannels = model_.featureChannels;
     grads_.group(ParamGroup::Features).assign(model_.count * model_.featureChannels, 0.0f);
@@ -425,17 +382,63 @@ double Trainer::stepOnce(size_t viewIndex) {
   lastPsnr_ = lv.psnr();
   ++step_;
   densify();
-  // The appearance transforms' common part moves into the colors every refinement interval and at the end.
-  if (appearance_ && opt_.appearanceRecenter && (step_ % opt_.refineEvery == 0 || step_ == opt_.steps)) appearance_->recenter(model_);
+  for (auto& m : modules_) m->afterStep(model_, step_);
   lap("densify");
   ++profile_.steps;
   return lv.loss;
 }
 
+void Trainer::featureStep(size_t viewIndex, SplatRasterizer& raster, const std::vector<float>& rgbt, int deg, const glm::vec3& bg,
+                          PixelGrads& pg) {
+  const View& v = data_->train[viewIndex];
+  const Camera& cam = v.camera;
+  const size_t P = size_t(cam.width) * cam.height;
+  std::vector<float> feats = raster.readFeatures(), depth = raster.readDepth(), alpha(P);
+  for (size_t p = 0; p < P; ++p) {
+    alpha[p] = 1.0f - rgbt[p * 4 + 3];
+    depth[p] = alpha[p] > 1e-4f ? depth[p] / alpha[p] : 0.0f;
+  }
+  pg.features.assign(P * model_.featureChannels, 0.0f);
+  if (!channelParams_) {
+    channelParams_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.p.");
+    channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
+  }
+  StepChannelRenderer channels(*ctx_, raster, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
+  gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
+  lastFieldLoss_ =
+      objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
+  if (!std::isfinite(lastFieldLoss_))
+    throw std::runtime_error("feature loss became " + std::to_string(lastFieldLoss_) + " at step " + std::to_string(step_));
+}
+
+LossValue Trainer::photometricStep(size_t viewIndex, const std::vector<float>& rgb, const std::vector<float>& rgbt, const glm::vec3& bg,
+                                   std::vector<float>& grad) {
+  const View& v = data_->train[viewIndex];
+  const size_t P = size_t(v.camera.width) * v.camera.height;
+  // Over another background than the dataset's, an image with alpha shows that background where it is see-through
+  // (an opaque photo is its own target whatever the background).
+  const std::vector<float>* target = &v.rgb.pixels;
+  std::vector<float> retargeted;
+  // (--learn-background keeps the alpha only to refuse see-through images: all opaque, nothing to retarget.)
+  if (bg != opt_.background && !v.alpha.empty() && !opt_.learnBackground) {
+    retargeted = v.rgb.pixels;
+    for (size_t p = 0; p < P; ++p)
+      for (int k = 0; k < 3; ++k) retargeted[p * 3 + k] += (1.0f - v.alpha[p] / 255.0f) * (bg[k] - opt_.background[k]);
+    target = &retargeted;
+  }
+  std::vector<float> shown = rgb;
+  for (auto& m : modules_) m->colorsForLoss(viewIndex, shown);
+  const LossValue lv = photometricLoss(shown, *target, v.camera.width, v.camera.height, opt_.ssimLambda, &grad);
+  if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
+  for (auto m = modules_.rbegin(); m != modules_.rend(); ++m) (*m)->backwardColors(viewIndex, rgb, rgbt, grad);
+  return lv;
+}
+
 StrategyState Trainer::strategyState() { return StrategyState{model_, *adam_, opt_, data_->extent, step_}; }
 
 void Trainer::densify() {
-  if (strategy_->refine(strategyState()) && opt_.filter3d) filter3d_ = filter3d::sizes(model_, data_->train);
+  const bool changed = strategy_->refine(strategyState());
+  for (auto& m : modules_) m->afterRefine(model_, changed);
   strategy_->afterRefine(strategyState());
 }
 
@@ -449,9 +452,11 @@ void Trainer::writeProfile() const {
 }
 
 void Trainer::saveCheckpoint() const {
+  CheckpointSections sections;
+  if (objective_) sections.objective = objective_->saveState();
+  for (auto& m : modules_) m->save(sections);
   writeCheckpoint((fs::path(run_) / "checkpoint.bin").string(), step_, model_, const_cast<AdamOptimizer&>(*adam_).moments(),
-                  strategy_->gradAccum(), strategy_->visibleCount(), objective_ ? objective_->saveState() : std::string(),
-                  appearance_ ? appearance_->save() : std::string(), filter3d_, opt_.learnBackground ? background_.save() : std::string());
+                  strategy_->gradAccum(), strategy_->visibleCount(), sections);
 }
 
 bool Trainer::resume() {
@@ -464,25 +469,11 @@ bool Trainer::resume() {
   if (c.model.count > opt_.maxGaussians)
     throw std::runtime_error(path + ": " + std::to_string(c.model.count) + " Gaussians, more than --max-gaussians " +
                              std::to_string(opt_.maxGaussians));
-  if (objective_) objective_->loadState(c.objectiveState, path);
-  else if (!c.objectiveState.empty())
+  if (objective_) objective_->loadState(c.sections.objective, path);
+  else if (!c.sections.objective.empty())
     throw std::runtime_error(path + ": the checkpoint holds feature fields, the run has none (resume with the same field options)");
-  if (appearance_) {
-    if (c.appearanceState.empty())
-      throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance " + opt_.appearance);
-    appearance_->load(c.appearanceState, path);
-  } else if (!c.appearanceState.empty()) {
-    throw std::runtime_error(path + ": the checkpoint holds appearance transforms, the run has none (resume with the same --appearance)");
-  }
-  if (opt_.filter3d != !c.filter3d.empty())
-    throw std::runtime_error(path + (opt_.filter3d ? ": the checkpoint has no 3D filter, the run asks for --filter-3d"
-                                                   : ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)"));
-  if (opt_.learnBackground != !c.backgroundState.empty())
-    throw std::runtime_error(
-        path + (opt_.learnBackground ? ": the checkpoint has no learned background, the run asks for --learn-background"
-                                     : ": the checkpoint holds a learned background, the run has none (resume with --learn-background)"));
-  if (opt_.learnBackground) background_.load(c.backgroundState, path);
-  filter3d_ = std::move(c.filter3d);
+  for (auto& m : modules_) m->load(c.sections, path);
+  refuseUnclaimedSections(c.sections, path);
   model_ = std::move(c.model);
   adam_->moments() = std::move(c.moments);
   strategy_->restoreStatistics(std::move(c.gradAccum), std::move(c.visibleCount));

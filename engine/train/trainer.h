@@ -11,9 +11,10 @@
 #include "engine/io/dataset.h"
 #include "engine/optim/adam.h"
 #include "engine/optim/appearance.h"
-#include "engine/optim/learned_background.h"
+#include "engine/optim/image_loss.h"
 #include "engine/train/feature_objective.h"
 #include "engine/train/fit_options.h"
+#include "engine/train/step_modules.h"
 #include "engine/train/strategy.h"
 #include "engine/raster/gaussian_model.h"
 #include "engine/raster/splat_rasterizer.h"
@@ -75,20 +76,27 @@ class Trainer {
   // Seconds of wall time spent in steps so far.
   double trainSeconds() const { return trainSeconds_; }
   // The per-view appearance transforms (null without --appearance).
-  const ViewAppearance* appearance() const { return appearance_.get(); }
+  const ViewAppearance* appearance() const { return appearance_ ? &appearance_->transforms() : nullptr; }
   // The background color the step from `step` renders over: the fit's, or with --random-background one drawn
   // from the seed and the step.
   glm::vec3 backgroundForStep(int step) const;
   // The background the model is rendered over: --background, or the learned color.
-  glm::vec3 background() const { return background_.color(); }
+  glm::vec3 background() const { return background_ ? background_->color() : opt_.background; }
   // Per-stage time of the steps run by this process (not those before a resume).
   const StageProfile& profile() const { return profile_; }
 
  private:
   void initialize();
-  // After a step: the strategy's refinement (engine/train/strategy.h), the 3D filter sized again where it changed
-  // the Gaussians, then what the strategy does on every step.
+  // After a step: the strategy's refinement (engine/train/strategy.h), the modules' afterRefine, then what the
+  // strategy does on every step.
   void densify();
+  // The feature objective's loss on the step's render of training view `viewIndex`: its pixel gradients into
+  // `pg.features`, its Gaussian ones into gaussianFeatureGrads_.
+  void featureStep(size_t viewIndex, SplatRasterizer& raster, const std::vector<float>& rgbt, int deg, const glm::vec3& bg, PixelGrads& pg);
+  // The photometric loss of training view `viewIndex` through the modules; `grad` its gradient with respect to the
+  // rendered colors `rgb`.
+  LossValue photometricStep(size_t viewIndex, const std::vector<float>& rgb, const std::vector<float>& rgbt, const glm::vec3& bg,
+                            std::vector<float>& grad);
   StrategyState strategyState();
   // Writes RUN/profile.json: ms per step of each stage over the steps this process ran.
   void writeProfile() const;
@@ -103,9 +111,10 @@ class Trainer {
   std::string run_;
   GaussianModel model_, grads_;
   std::unique_ptr<AdamOptimizer> adam_;
-  std::unique_ptr<ViewAppearance> appearance_;                           // with --appearance affine
-  LearnedBackground background_;                                         // --background, learned with --learn-background
-  std::vector<float> filter3d_, filteredScales_, filteredLogits_;        // with --filter-3d: sizes per Gaussian, scratch
+  std::vector<std::unique_ptr<StepModule>> modules_;  // in the forward pipeline's order (engine/train/step_modules.h)
+  Filter3dModule* filter3d_ = nullptr;                // the modules by kind (null without their option)
+  BackgroundModule* background_ = nullptr;
+  AppearanceModule* appearance_ = nullptr;
   std::unique_ptr<SplatRasterizer> raster_, colorRaster_;                // colorRaster_: C = 0, where raster_ has channels
   std::map<uint32_t, std::unique_ptr<SplatRasterizer>> channelRasters_;  // the objective's other channels, by count
   std::unique_ptr<GaussianDeviceArrays> channelParams_, channelGrads_;

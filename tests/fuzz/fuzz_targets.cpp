@@ -293,21 +293,24 @@ std::vector<FuzzTarget> makeTargets() {
                  readPointCloudPly(dir + "/points.ply", ds);
                },
                [] { return std::vector<std::string>{pointCloudPly()}; }});
-  t.push_back(
-      {"checkpoint", "checkpoint.bin", [](const std::string&) {}, [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
-       [] {
-         const GaussianModel m = smallModel(2);
-         AdamMoments mom;
-         for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
-         auto write = [&](const AdamMoments& moments, const std::string& objective) {
-           return writtenBy(".bin", [&](const std::string& p) { writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, objective); });
-         };
-         // With every optional section (appearance, 3D filter, learned background).
-         const std::string sections = writtenBy(".bin", [&](const std::string& p) {
-           writeCheckpoint(p, 40, m, mom, {0.5f, 0, 2}, {3, 0, 1}, "", "appearance bytes", {0.1f, 0.2f}, std::string(44, '\0'));
-         });
-         return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, ""), sections};
-       }});
+  t.push_back({"checkpoint", "checkpoint.bin", [](const std::string&) {},
+               [](const std::string& dir) { readCheckpoint(dir + "/checkpoint.bin"); },
+               [] {
+                 const GaussianModel m = smallModel(2);
+                 AdamMoments mom;
+                 for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
+                 auto write = [&](const AdamMoments& moments, const std::string& objective) {
+                   return writtenBy(".bin", [&](const std::string& p) {
+                     writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, CheckpointSections{objective});
+                   });
+                 };
+                 // With every optional section (appearance, 3D filter, learned background).
+                 const std::string sections = writtenBy(".bin", [&](const std::string& p) {
+                   writeCheckpoint(p, 40, m, mom, {0.5f, 0, 2}, {3, 0, 1},
+                                   CheckpointSections{"", "appearance bytes", {0.1f, 0.2f}, std::string(44, '\0')});
+                 });
+                 return std::vector<std::string>{write(mom, "field state"), write(AdamMoments{}, ""), sections};
+               }});
   t.push_back({"fields_bin", "fields.bin", [](const std::string&) {},
                [](const std::string& dir) { FieldDecoders::load(dir + "/fields.bin"); },
                [] {

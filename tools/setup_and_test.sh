@@ -21,8 +21,9 @@ stage "sanitizer build and tests"
 # The host-only tests (the readers and their fuzz replay, checkpoints, options, the LLM answer parser and text
 # encoders) again under AddressSanitizer + UndefinedBehaviorSanitizer: a few files, not the whole engine
 # (tests/fuzz/README.md). OpenImageIO keeps error strings it never frees: suppressed.
-# -g1: line tables are enough for the sanitizers' stack traces and compile much faster than full debug info.
-cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DSPLATREL_SANITIZE=ON > /dev/null
+# -g1: line tables are enough for the sanitizers' stack traces and compile much faster than full debug info; -O1, as
+# the sanitizers' documentation suggests, compiles faster than -O2 and replays as fast (docs/perf.md, "CI").
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DSPLATREL_SANITIZE=ON > /dev/null
 cmake --build build-asan -j2 --target splatrel_sanitized_tests
 ASAN_OPTIONS=detect_leaks=1:max_allocation_size_mb=1024 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   LSAN_OPTIONS=suppressions="$PWD/tests/fuzz/lsan.supp" ./build-asan/splatrel_sanitized_tests

@@ -169,8 +169,10 @@ if(SPLATREL_TESTS)
   # --warn NoTests: a test name that matches nothing (e.g. one with a ";") fails instead of passing silently.
   # Two tiers: `ctest -L fast` for the edit loop (units, gradients, readers, small renders: every test not tagged
   # [slow]), the whole suite for CI; a test that takes seconds of fitting is tagged [slow] (README).
-  catch_discover_tests(splatrel_tests TEST_SPEC "~[slow]" EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1" LABELS fast)
+  # The slow tier first: a clean clone's ctest has no timings and runs the tests in this order, so the long fits start
+  # early and the short tests fill the end of `-j2` (docs/perf.md, "CI").
   catch_discover_tests(splatrel_tests TEST_SPEC "[slow]" EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1" LABELS slow)
+  catch_discover_tests(splatrel_tests TEST_SPEC "~[slow]" EXTRA_ARGS --warn NoTests PROPERTIES ENVIRONMENT "SPLATREL_VALIDATION=1" LABELS fast)
   # The suite's host-only tests (readers, fuzz replay, checkpoints, options, supervision parsers, text encoders):
   # the sanitizer build CI runs (these files and what they use, not the whole engine).
   if(SPLATREL_SANITIZE)

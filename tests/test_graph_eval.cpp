@@ -151,3 +151,37 @@ TEST_CASE("graph eval: Gaussians the ground truth cannot label are void on both 
   CHECK(w.accuracy == 0.0);
   CHECK(w.meanIoU == Approx(0.0));
 }
+
+TEST_CASE("segmentation eval: answers no instance can name are told apart, and scored apart", "[graph]") {
+  // Objects: 1 (a wall, its own instance), 2 (a cup of 4 labelled Gaussians: unobservable), 3 (a saucer of 12, every
+  // one in the wall's instance: observable but in no instance of its own).
+  PredictedGraph g;
+  std::vector<int> truth;
+  auto add = [&](int object, int instance, int n) {
+    for (int k = 0; k < n; ++k) truth.push_back(object), g.gaussianInstance.push_back(instance);
+  };
+  add(1, 1, 40), add(2, 0, 4), add(3, 1, 12);
+  GraphInstance wall;
+  wall.id = 1;
+  for (uint32_t i = 0; i < g.gaussianInstance.size(); ++i)
+    if (g.gaussianInstance[i] == 1) wall.gaussians.push_back(i);
+  g.instances.push_back(wall);
+  const std::vector<SegmentationQuery> queries{{"the wall", {1}}, {"the cup", {2}}, {"the saucer", {3}}, {"the cup and the wall", {1, 2}}};
+  const SegmentationEval s = evaluateSegmentation(g, truth, queries, {{1}, {}, {1}, {1}}, {"", "", "", ""});
+  REQUIRE(s.queries.size() == 4);
+  CHECK(s.queries[0].unreachable.empty());
+  REQUIRE(s.queries[1].unreachable.size() == 1);
+  CHECK(s.queries[1].unreachable[0] == "2 unobservable (4 labelled Gaussians)");
+  REQUIRE(s.queries[2].unreachable.size() == 1);
+  CHECK(s.queries[2].unreachable[0] == "3 in no instance");
+  CHECK(s.queries[3].unreachable.size() == 1);
+  // Every query counts in the accuracy; the reachable accuracy is over the wall's query alone.
+  CHECK(s.accuracy == Approx(0.25));
+  CHECK(s.reachable == 1);
+  CHECK(s.reachableAccuracy == Approx(1.0));
+  // The protocol's threshold decides what is observable.
+  GraphEvalOptions o;
+  o.minGaussians = 3;
+  const SegmentationEval t = evaluateSegmentation(g, truth, queries, {{1}, {}, {1}, {1}}, {"", "", "", ""}, o);
+  CHECK(t.queries[1].unreachable[0] == "2 in no instance");
+}

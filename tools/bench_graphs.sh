@@ -4,7 +4,7 @@
 # then graph and eval --graph --queries assets/queries/SCENE.json, each under /usr/bin/time. One row per scene and
 # size: Gaussians, instances (x the observable objects), objects matched, the field's object R@5 / predicate R@3 /
 # relationship R@50 (predicate R@3 also with the views fused, as the kept edges score), the baselines' relationship R@50 (one view, vote), kept edges (x the ground truth) and their
-# precision, segmentation accuracy / IoU (and how many of the file's queries without a true answer got one), and graph / eval seconds and peak RSS. The studio (third-party models,
+# precision, segmentation accuracy / IoU (and the accuracy over the queries whose answers all have an instance, and how many of the file's queries without a true answer got one), and graph / eval seconds and peak RSS. The studio (third-party models,
 # `make-scenes DIR --studio`) joins the scenes where ../shared/data/gltf (SPLATREL_MODELS) is present.
 #
 #   tools/bench_graphs.sh [--jobs N] [--docs] [OUT]   every row (N at a time), then the table on stdout; --docs also
@@ -31,7 +31,7 @@ manifest() {
 }
 
 header() {
-  printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 (fused) | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation (false answers) | graph s / MB | eval s / MB |\n"
+  printf "| scene | size | Gaussians | instances | matched | obj R@5 | pred R@3 (fused) | rel R@50 | one view / vote | edges kept (x GT) | edge precision | segmentation (of the queries whose answers have an instance; false answers) | graph s / MB | eval s / MB |\n"
   printf "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
 }
 
@@ -75,7 +75,7 @@ seg = ev.get("segmentation") or {}
 print(f"| {scene} | {size} | {gr['gaussians']} | {ev['instances']} ({ev['instance_ratio']:.2f}x) | {ev['objects']['matched']}/{ev['objects']['observable']} "
       f"| {f['object_r5']:.3f} | {f['predicate_r3']:.3f} ({fused['predicate_r3']:.3f}) | {f['relationship_r50']:.3f} | {one['relationship_r50']:.3f} / {vote['relationship_r50']:.3f} "
       f"| {ev['edges']['kept']} ({ev['edges']['ratio']:.2f}x) | {ev['edges']['precision']:.3f} "
-      f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} ({seg.get('negatives_answered', 0)}/{seg.get('negatives', 0)} false) | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
+      f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} ({seg.get('reachable_accuracy', 0):.3f} of {seg.get('reachable', 0)}/{len(seg.get('queries', []))}; {seg.get('negatives_answered', 0)}/{seg.get('negatives', 0)} false) | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
 EOF
   mv "$run/row.md.partial" "$run/row.md"
   echo "$scene $size: $run/row.md" >&2

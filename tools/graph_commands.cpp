@@ -508,22 +508,26 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
     answered.push_back(answer(q.text, errors.back()));
   }
   const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
-  std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries\n", queriesFile.c_str(), se.accuracy, se.meanIoU,
-              se.queries.size());
+  std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries (%.3f over the %d whose answers all have an instance)\n",
+              queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size(), se.reachableAccuracy, se.reachable);
   json list = json::array();
   for (const auto& q : se.queries) {
     std::string ans, got;
     for (int x : q.answers) ans += (ans.empty() ? "" : ",") + std::to_string(x);
     for (int x : q.objects) got += (got.empty() ? "" : ",") + std::to_string(x);
-    std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
-                q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str());
+    std::string unreachable;
+    for (const auto& u : q.unreachable) unreachable += (unreachable.empty() ? "  (answer " : ", ") + u;
+    if (!unreachable.empty()) unreachable += ")";
+    std::printf("  %-44s answers %-10s got %-12s IoU %.2f %s%s%s\n", q.text.c_str(), ans.c_str(), got.empty() ? "-" : got.c_str(), q.iou,
+                q.correct ? "ok" : "", q.error.empty() ? "" : ("  (" + q.error + ")").c_str(), unreachable.c_str());
     list.push_back({{"text", q.text},
                     {"answers", q.answers},
                     {"instances", q.instances},
                     {"objects", q.objects},
                     {"iou", q.iou},
                     {"correct", q.correct},
-                    {"error", q.error}});
+                    {"error", q.error},
+                    {"unreachable", q.unreachable}});
   }
   // Queries with no true answer: any answer is a false one (a refusal answers nothing).
   json falseAnswers = json::array();
@@ -536,9 +540,14 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
     std::printf("queries without a true answer: %zu of %zu answered (each a false answer)\n", falseAnswers.size(), negatives.size());
     for (const auto& f : falseAnswers) std::printf("  %s: %s\n", f["text"].get<std::string>().c_str(), f["instances"].dump().c_str());
   }
-  return {{"queries_file", queriesFile},   {"accuracy", se.accuracy},
-          {"mean_iou", se.meanIoU},        {"queries", list},
-          {"negatives", negatives.size()}, {"negatives_answered", falseAnswers.size()},
+  return {{"queries_file", queriesFile},
+          {"accuracy", se.accuracy},
+          {"mean_iou", se.meanIoU},
+          {"reachable", se.reachable},
+          {"reachable_accuracy", se.reachableAccuracy},
+          {"queries", list},
+          {"negatives", negatives.size()},
+          {"negatives_answered", falseAnswers.size()},
           {"false_answers", falseAnswers}};
 }
 }  // namespace

@@ -43,7 +43,8 @@ void BackgroundModule::backwardColors(size_t, const std::vector<float>&, const s
 }
 
 void BackgroundModule::load(CheckpointSections& s, const std::string& path) {
-  if (s.background.empty()) throw std::runtime_error(path + ": the checkpoint has no learned background, the run asks for --learn-background");
+  if (s.background.empty())
+    throw std::runtime_error(path + ": the checkpoint has no learned background, the run asks for --learn-background");
   background_.load(s.background, path);
   s.background.clear();
 }
@@ -54,7 +55,8 @@ AppearanceModule::AppearanceModule(size_t views, const FitOptions& opt)
       refineEvery_(opt.refineEvery),
       steps_(opt.steps) {}
 
-void AppearanceModule::backwardColors(size_t view, const std::vector<float>& rendered, const std::vector<float>&, std::vector<float>& grad) {
+void AppearanceModule::backwardColors(size_t view, const std::vector<float>& rendered, const std::vector<float>&,
+                                      std::vector<float>& grad) {
   grad = transforms_.step(view, rendered, grad);
 }
 
@@ -63,7 +65,8 @@ void AppearanceModule::afterStep(GaussianModel& model, int step) {
 }
 
 void AppearanceModule::load(CheckpointSections& s, const std::string& path) {
-  if (s.appearance.empty()) throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance affine");
+  if (s.appearance.empty())
+    throw std::runtime_error(path + ": the checkpoint has no appearance transforms, the run asks for --appearance affine");
   transforms_.load(s.appearance, path);
   s.appearance.clear();
 }
@@ -71,7 +74,8 @@ void AppearanceModule::load(CheckpointSections& s, const std::string& path) {
 void refuseUnclaimedSections(const CheckpointSections& s, const std::string& path) {
   if (!s.appearance.empty())
     throw std::runtime_error(path + ": the checkpoint holds appearance transforms, the run has none (resume with the same --appearance)");
-  if (!s.filter3d.empty()) throw std::runtime_error(path + ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)");
+  if (!s.filter3d.empty())
+    throw std::runtime_error(path + ": the checkpoint holds a 3D filter, the run has none (resume with --filter-3d)");
   if (!s.background.empty())
     throw std::runtime_error(path + ": the checkpoint holds a learned background, the run has none (resume with --learn-background)");
 }

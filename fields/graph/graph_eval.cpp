@@ -282,7 +282,8 @@ std::vector<std::string> loadNegativeQueries(const std::string& path) {
 }
 
 SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& truth, const std::vector<SegmentationQuery>& queries,
-                                      const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors) {
+                                      const std::vector<std::vector<int>>& answered, const std::vector<std::string>& errors,
+                                      const GraphEvalOptions& options) {
   if (answered.size() != queries.size() || errors.size() != queries.size())
     throw std::invalid_argument("evaluateSegmentation: one answer per query");
   // Each instance's majority object over its labelled Gaussians (at least half of them), else 0.
@@ -298,6 +299,12 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
       if (c > n) best = o, n = c;
     objectOf[inst] = 2 * n >= labelled[inst] ? best : 0;
   }
+  std::map<int, size_t> labelledOf;  // per ground-truth object
+  for (int t : truth)
+    if (t) labelledOf[t]++;
+  std::set<int> held;  // objects some instance is mostly
+  for (const auto& [inst, o] : objectOf)
+    if (o) held.insert(o);
   SegmentationEval e;
   for (size_t k = 0; k < queries.size(); ++k) {
     SegmentationScore s;
@@ -320,11 +327,19 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
       uni += p || t;
     }
     s.iou = uni ? double(inter) / double(uni) : 0.0;
+    for (int a : s.answers) {
+      const size_t n = labelledOf.count(a) ? labelledOf[a] : 0;
+      if (n < size_t(options.minGaussians))
+        s.unreachable.push_back(std::to_string(a) + " unobservable (" + std::to_string(n) + " labelled Gaussians)");
+      else if (!held.count(a)) s.unreachable.push_back(std::to_string(a) + " in no instance");
+    }
     e.accuracy += s.correct;
     e.meanIoU += s.iou;
+    if (s.unreachable.empty()) e.reachable++, e.reachableAccuracy += s.correct;
     e.queries.push_back(s);
   }
   if (!queries.empty()) e.accuracy /= double(queries.size()), e.meanIoU /= double(queries.size());
+  if (e.reachable) e.reachableAccuracy /= double(e.reachable);
   return e;
 }
 

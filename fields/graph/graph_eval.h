@@ -95,14 +95,21 @@ struct SegmentationScore {
   std::vector<int> objects;    // the objects they are (each instance's majority object; 0 for none)
   double iou = 0;              // Gaussians answered vs Gaussians of the answers (ground-truth labels)
   bool correct = false;        // the objects answered are exactly the answers
+  // Answers no answer could name: "34 unobservable (3 labelled Gaussians)" (fewer than the protocol's
+  // minGaussians), "25 in no instance" (no instance is mostly it). Empty: every answer has an instance.
+  std::vector<std::string> unreachable;
 };
 struct SegmentationEval {
   std::vector<SegmentationScore> queries;
   double accuracy = 0, meanIoU = 0;
+  // Over the queries whose answers all have an instance: what the answering rules got right where the instances
+  // allowed it (the rest are the instances' or the views' misses).
+  int reachable = 0;
+  double reachableAccuracy = 0;
 };
 // Scores answered instance sets against the answers: `answered[k]` are the instance ids answering query k.
 SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector<int>& gaussianTruth,
                                       const std::vector<SegmentationQuery>& queries, const std::vector<std::vector<int>>& answered,
-                                      const std::vector<std::string>& errors);
+                                      const std::vector<std::string>& errors, const GraphEvalOptions& options = {});
 
 }  // namespace splatrel

@@ -295,8 +295,12 @@ void sceneGraphSection(std::ostringstream& h, const json& ge, const std::functio
   if (ge.contains("segmentation") && ge["segmentation"].is_object()) {
     const json& s = ge["segmentation"];
     h << "<h3>Relationship-guided segmentation</h3>\n<p>accuracy " << num(s.value("accuracy", 0.0)) << ", mean IoU "
-      << num(s.value("mean_iou", 0.0)) << " (" << esc(s.value("queries_file", std::string())) << ")</p>\n"
-      << "<table><tr><th>query</th><th>answers</th><th>answered objects</th><th>IoU</th><th>correct</th></tr>\n";
+      << num(s.value("mean_iou", 0.0)) << " (" << esc(s.value("queries_file", std::string())) << ")";
+    if (s.contains("reachable"))
+      h << "; accuracy " << num(s.value("reachable_accuracy", 0.0)) << " over the " << s.value("reachable", 0)
+        << " queries whose answers all have an instance";
+    h << "</p>\n<table><tr><th>query</th><th>answers</th><th>answered objects</th><th>IoU</th><th>correct</th><th>answers with no "
+         "instance</th></tr>\n";
     for (const auto& q : s["queries"]) {
       auto list = [](const json& v) {
         std::string o;
@@ -304,7 +308,12 @@ void sceneGraphSection(std::ostringstream& h, const json& ge, const std::functio
         return o.empty() ? std::string("-") : o;
       };
       h << "<tr><td>" << esc(q.value("text", std::string())) << "</td><td>" << list(q["answers"]) << "</td><td>" << list(q["objects"])
-        << "</td><td>" << num(q.value("iou", 0.0), 2) << "</td><td>" << (q.value("correct", false) ? "yes" : "") << "</td></tr>\n";
+        << "</td><td>" << num(q.value("iou", 0.0), 2) << "</td><td>" << (q.value("correct", false) ? "yes" : "") << "</td><td>";
+      std::string unreachable;
+      if (q.contains("unreachable") && q["unreachable"].is_array())
+        for (const auto& u : q["unreachable"])
+          if (u.is_string()) unreachable += (unreachable.empty() ? "" : ", ") + u.get<std::string>();
+      h << esc(unreachable) << "</td></tr>\n";
     }
     h << "</table>\n";
   }

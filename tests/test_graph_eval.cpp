@@ -173,7 +173,7 @@ TEST_CASE("segmentation eval: answers no instance can name are told apart, and s
   REQUIRE(s.queries[1].unreachable.size() == 1);
   CHECK(s.queries[1].unreachable[0] == "2 unobservable (4 labelled Gaussians)");
   REQUIRE(s.queries[2].unreachable.size() == 1);
-  CHECK(s.queries[2].unreachable[0] == "3 in no instance");
+  CHECK(s.queries[2].unreachable[0] == "3 in no instance of its own");
   CHECK(s.queries[3].unreachable.size() == 1);
   // Every query counts in the accuracy; the reachable accuracy is over the wall's query alone.
   CHECK(s.accuracy == Approx(0.25));
@@ -183,5 +183,5 @@ TEST_CASE("segmentation eval: answers no instance can name are told apart, and s
   GraphEvalOptions o;
   o.minGaussians = 3;
   const SegmentationEval t = evaluateSegmentation(g, truth, queries, {{1}, {}, {1}, {1}}, {"", "", "", ""}, o);
-  CHECK(t.queries[1].unreachable[0] == "2 in no instance");
+  CHECK(t.queries[1].unreachable[0] == "2 in no instance of its own");
 }

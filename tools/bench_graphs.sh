@@ -75,7 +75,7 @@ seg = ev.get("segmentation") or {}
 print(f"| {scene} | {size} | {gr['gaussians']} | {ev['instances']} ({ev['instance_ratio']:.2f}x) | {ev['objects']['matched']}/{ev['objects']['observable']} "
       f"| {f['object_r5']:.3f} | {f['predicate_r3']:.3f} ({fused['predicate_r3']:.3f}) | {f['relationship_r50']:.3f} | {one['relationship_r50']:.3f} / {vote['relationship_r50']:.3f} "
       f"| {ev['edges']['kept']} ({ev['edges']['ratio']:.2f}x) | {ev['edges']['precision']:.3f} "
-      f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} ({seg.get('reachable_accuracy', 0):.3f} of {seg.get('reachable', 0)}/{len(seg.get('queries', []))}; {seg.get('negatives_answered', 0)}/{seg.get('negatives', 0)} false) | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
+      f"| {seg.get('accuracy', 0):.3f} / {seg.get('mean_iou', 0):.3f} ({(format(seg['reachable_accuracy'], '.3f') + ' of ' + str(seg['reachable']) + '/' + str(len(seg['queries']))) if 'reachable' in seg else '-'}; {seg.get('negatives_answered', 0)}/{seg.get('negatives', 0)} false) | {float(g[0]):.1f} / {int(g[1]) // 1024} | {float(e[0]):.1f} / {int(e[1]) // 1024} |")
 EOF
   mv "$run/row.md.partial" "$run/row.md"
   echo "$scene $size: $run/row.md" >&2

@@ -487,7 +487,7 @@ json perPredicateTable(const GraphEvalResult& r) {
 // printed, and returned as graph_eval.json's segmentation.
 json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, const std::vector<float>& latents,
                           const std::vector<int>& truth, const Vocabulary& classes, const std::vector<SegmentationQuery>& queries,
-                          const std::vector<std::string>& negatives, const std::string& queriesFile) {
+                          const std::vector<std::string>& negatives, const std::string& queriesFile, const GraphEvalOptions& eo) {
   const Vocabulary predicates = embedVocabulary(*setup.enc, setup.predicateNames);
   std::vector<std::vector<int>> answered;
   std::vector<std::string> errors;
@@ -507,7 +507,7 @@ json segmentationProtocol(const GraphSetup& setup, const PredictedGraph& g, cons
     errors.emplace_back();
     answered.push_back(answer(q.text, errors.back()));
   }
-  const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors);
+  const SegmentationEval se = evaluateSegmentation(g, truth, queries, answered, errors, eo);
   std::printf("\nsegmentation (%s): accuracy %.3f, mean IoU %.3f over %zu queries (%.3f over the %d whose answers all have an instance)\n",
               queriesFile.c_str(), se.accuracy, se.meanIoU, se.queries.size(), se.reachableAccuracy, se.reachable);
   json list = json::array();
@@ -586,9 +586,9 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
                                            setup.predicateNames, gt, truth, eo);
   setup.stage("protocol and baselines");
   std::printf(
-      "ground truth: %d objects (%d observable: >= 10 labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d "
+      "ground truth: %d objects (%d observable: >= %d labelled Gaussians; %d matched to an instance), %d relationships (%d observable, %d "
       "with both matched)\n",
-      r.objects, r.observable, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
+      r.objects, r.observable, eo.minGaussians, r.matched, r.triples, r.triplesObservable, r.triplesMatched);
   std::printf("prediction: %zu instances (%.2f x the observable objects), %zu ordered pairs, %.2f s\n", g.instances.size(), r.instanceRatio,
               g.pairs.size(), g.seconds);
   std::printf("edges (%s rule, threshold %.2f): %d kept (%.2f x the %d ground-truth relationships), %d correct: precision %.3f\n",
@@ -623,7 +623,7 @@ int evalGraph(const std::string& run, const GraphCommandOptions& options, const 
   // Relationship-guided segmentation over the query file, answered from the same graph.
   json seg = nullptr;
   if (!segQueries.empty()) {
-    seg = segmentationProtocol(setup, g, latents, truth, classes, segQueries, negatives, queriesFile);
+    seg = segmentationProtocol(setup, g, latents, truth, classes, segQueries, negatives, queriesFile, eo);
     setup.stage("segmentation");
   }
   auto summaryOf = [](const GraphEvalResult& x) {

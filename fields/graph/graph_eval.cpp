@@ -302,7 +302,7 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
   std::map<int, size_t> labelledOf;  // per ground-truth object
   for (int t : truth)
     if (t) labelledOf[t]++;
-  std::set<int> held;  // objects some instance is mostly
+  std::set<int> held;  // objects some instance is at least half
   for (const auto& [inst, o] : objectOf)
     if (o) held.insert(o);
   SegmentationEval e;
@@ -331,7 +331,7 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
       const size_t n = labelledOf.count(a) ? labelledOf[a] : 0;
       if (n < size_t(options.minGaussians))
         s.unreachable.push_back(std::to_string(a) + " unobservable (" + std::to_string(n) + " labelled Gaussians)");
-      else if (!held.count(a)) s.unreachable.push_back(std::to_string(a) + " in no instance");
+      else if (!held.count(a)) s.unreachable.push_back(std::to_string(a) + " in no instance of its own");
     }
     e.accuracy += s.correct;
     e.meanIoU += s.iou;

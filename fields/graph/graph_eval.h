@@ -95,8 +95,8 @@ struct SegmentationScore {
   std::vector<int> objects;    // the objects they are (each instance's majority object; 0 for none)
   double iou = 0;              // Gaussians answered vs Gaussians of the answers (ground-truth labels)
   bool correct = false;        // the objects answered are exactly the answers
-  // Answers no answer could name: "34 unobservable (3 labelled Gaussians)" (fewer than the protocol's
-  // minGaussians), "25 in no instance" (no instance is mostly it). Empty: every answer has an instance.
+  // Answers no instance holds: "34 unobservable (3 labelled Gaussians)" (fewer than the protocol's minGaussians),
+  // "25 in no instance of its own" (no instance is at least half it). Empty: every answer has an instance.
   std::vector<std::string> unreachable;
 };
 struct SegmentationEval {

@@ -1,8 +1,8 @@
 #pragma once
 // Densification strategies as objects (gsplat's shape): each owns the statistics it refines by (saved in
 // checkpoints) and the trainer calls its hooks around a step: after the backward (gather statistics, add
-// regularization gradients), then after Adam its refinement, the 3D filter sized again where the Gaussians
-// changed, and what follows every refinement check (opacity resets, position noise). DefaultStrategy: 3DGS's clone,
+// regularization gradients), then after Adam its refinement, the step modules' afterRefine (the 3D filter sized
+// again where the Gaussians changed), and what follows every refinement check (opacity resets, position noise). DefaultStrategy: 3DGS's clone,
 // split, prune and reset (engine/train/densify.h); McmcStrategy: relocation, growth by opacity, noise and the L1
 // terms (engine/train/mcmc.h). Each draws from the fit's seed and the step only.
 #include <cstdint>
@@ -35,7 +35,7 @@ class DensifyStrategy {
   virtual void afterBackward(const StrategyState& s, const SplatRasterizer& raster, const Camera& cam, GaussianModel& grads) = 0;
   // After Adam: densify / prune / relocate where the schedule says; true when the Gaussians changed.
   virtual bool refine(const StrategyState& s) = 0;
-  // After refine and the trainer's 3D filter: what runs on every step (resets, noise).
+  // After refine and the step modules' afterRefine: what runs on every step (resets, noise).
   virtual void afterRefine(const StrategyState& s) = 0;
   // The statistics, for checkpoints.
   const std::vector<float>& gradAccum() const { return gradAccum_; }

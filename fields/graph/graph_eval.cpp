@@ -79,24 +79,38 @@ int classIndex(const std::vector<std::string>& classes, const std::string& c) {
   return int(std::find(classes.begin(), classes.end(), c) - classes.begin());
 }
 
+// How the labelled Gaussians fall into objects and instances. Gaussians the ground truth cannot label (truth 0:
+// seen on the surface by fewer than two views, or by views that disagree) are void, as unlabelled points are in
+// ScanNet's instance benchmark: they count on neither side of an IoU. An interior wall's instance holds its back
+// face's Gaussians, which no view sees within the ground truth's 5%; with them in the denominator a wall matched
+// nothing however right its labelled Gaussians were.
+struct LabelCounts {
+  std::map<int, size_t> objectSize;               // per ground-truth object: its labelled Gaussians
+  std::map<int, size_t> instanceLabelled;         // per instance: its Gaussians with a label
+  std::map<std::pair<int, int>, size_t> overlap;  // (object, instance) -> Gaussians
+  // Per instance: the object most of its labelled Gaussians belong to (the smaller id on a tie) and how many.
+  std::map<int, std::pair<int, size_t>> majority;
+};
+LabelCounts labelCounts(const PredictedGraph& g, const std::vector<int>& truth) {
+  LabelCounts c;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    if (truth[i]) c.objectSize[truth[i]]++;
+    if (truth[i] && g.gaussianInstance[i]) c.overlap[{truth[i], g.gaussianInstance[i]}]++, c.instanceLabelled[g.gaussianInstance[i]]++;
+  }
+  for (const auto& [key, n] : c.overlap)
+    if (n > c.majority[key.second].second) c.majority[key.second] = {key.first, n};
+  return c;
+}
+
 // Matches ground-truth objects to instances (the best IoU among the instances whose majority object it is, at
 // least minIoU); returns the observable objects, fills r.matchOf and r.unmatched.
 std::set<int> matchObjects(const PredictedGraph& g, const GroundTruthGraph& gt, const std::vector<int>& truth, const GraphEvalOptions& o,
                            GraphEvalResult& r) {
-  // Gaussians the ground truth cannot label (truth 0: seen on the surface by fewer than two views, or by views that
-  // disagree) are void, as unlabelled points are in ScanNet's instance benchmark: they count on neither side of an
-  // IoU. An interior wall's instance holds its back face's Gaussians, which no view sees within the ground truth's
-  // 5%; with them in the denominator a wall matched nothing however right its labelled Gaussians were.
-  std::map<int, size_t> gtSize, labelledOf;       // per object; per instance: its Gaussians with a label
-  std::map<std::pair<int, int>, size_t> overlap;  // (gt object, instance) -> Gaussians
-  for (size_t i = 0; i < truth.size(); ++i) {
-    if (truth[i]) gtSize[truth[i]]++;
-    if (truth[i] && g.gaussianInstance[i]) overlap[{truth[i], g.gaussianInstance[i]}]++, labelledOf[g.gaussianInstance[i]]++;
-  }
-  // An instance's majority object (the object most of its labelled Gaussians belong to).
-  std::map<int, std::pair<int, size_t>> majority;
-  for (const auto& [key, n] : overlap)
-    if (n > majority[key.second].second) majority[key.second] = {key.first, n};
+  LabelCounts c = labelCounts(g, truth);
+  auto& gtSize = c.objectSize;
+  auto& labelledOf = c.instanceLabelled;
+  auto& overlap = c.overlap;
+  auto& majority = c.majority;
   std::set<int> observable;
   for (const auto& [id, cls] : gt.classOf) {
     if (gtSize[id] < size_t(o.minGaussians)) continue;
@@ -286,22 +300,11 @@ SegmentationEval evaluateSegmentation(const PredictedGraph& g, const std::vector
                                       const GraphEvalOptions& options) {
   if (answered.size() != queries.size() || errors.size() != queries.size())
     throw std::invalid_argument("evaluateSegmentation: one answer per query");
+  LabelCounts c = labelCounts(g, truth);
   // Each instance's majority object over its labelled Gaussians (at least half of them), else 0.
-  std::map<int, std::map<int, size_t>> counts;
-  std::map<int, size_t> labelled;
-  for (size_t i = 0; i < truth.size(); ++i)
-    if (g.gaussianInstance[i] && truth[i]) counts[g.gaussianInstance[i]][truth[i]]++, labelled[g.gaussianInstance[i]]++;
   std::map<int, int> objectOf;
-  for (const auto& [inst, byObj] : counts) {
-    int best = 0;
-    size_t n = 0;
-    for (const auto& [o, c] : byObj)
-      if (c > n) best = o, n = c;
-    objectOf[inst] = 2 * n >= labelled[inst] ? best : 0;
-  }
-  std::map<int, size_t> labelledOf;  // per ground-truth object
-  for (int t : truth)
-    if (t) labelledOf[t]++;
+  for (const auto& [inst, m] : c.majority) objectOf[inst] = 2 * m.second >= c.instanceLabelled[inst] ? m.first : 0;
+  std::map<int, size_t>& labelledOf = c.objectSize;
   std::set<int> held;  // objects some instance is at least half
   for (const auto& [inst, o] : objectOf)
     if (o) held.insert(o);

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "engine/io/dataset.h"
+#include "engine/optim/adam.h"
 #include "engine/raster/reference_rasterizer.h"
 #include "engine/train/trainer.h"
 #include "fields/scene/scene_dataset.h"
@@ -482,4 +483,50 @@ TEST_CASE(
   CHECK(badRows4 == 0);
   CHECK(ctx.validationMessages() == 0);
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("Adam on the SH gradient's rows: the same bits as on the expanded gradient", "[rasterizer][optim]") {
+  // The trainer keeps the SH gradient as dL/d(rgb) and view directions and Adam expands each Gaussian's 48 values
+  // where it uses them; the means move in the same step, so a row expanded from the moved means would differ.
+  VulkanContext& ctx = test::gpu();
+  const GaussianModel m0 = test::randomScene(300, 4, 41);
+  const Camera cam = test::testCamera();
+  GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
+  SplatRasterizer r(ctx, 4, RasterKernels::Auto, true);
+  GaussianModel full = m0, rows = m0;
+  AdamOptimizer adamFull(LearningRates{}, 1.0, 10), adamRows(LearningRates{}, 1.0, 10);
+  for (int step = 0; step < 3; ++step) {
+    params.upload(full);
+    r.forward(cam, params, full.count, 3, glm::vec3(0.3f));
+    PixelGrads pg;
+    const size_t P = size_t(cam.width) * cam.height;
+    pg.rgba.assign(P * 4, 0.0f);
+    for (size_t p = 0; p < P; ++p)
+      for (int k = 0; k < 3; ++k) pg.rgba[p * 4 + k] = float((p * 7 + size_t(k) * 3) % 11) / 11.0f - 0.45f;
+    r.backward(params, pg, grads);
+    GaussianModel gFull = full, gRows = full;
+    std::vector<float>().swap(gRows.group(ParamGroup::ShCoeffs));
+    ShGradientRows sh;
+    r.downloadGrads(grads, full, gFull);
+    r.downloadGrads(grads, rows, gRows, sh);
+    REQUIRE(sh.count() == full.count);
+    float row[48];
+    sh.row(7, row);
+    CHECK(std::vector<float>(row, row + 48) ==
+          std::vector<float>(gFull.group(ParamGroup::ShCoeffs).begin() + 7 * 48, gFull.group(ParamGroup::ShCoeffs).begin() + 8 * 48));
+    adamFull.step(full, gFull, step);
+    adamRows.step(rows, gRows, step, 0, &sh);
+    for (int g = 0; g < kParamGroups; ++g) {
+      INFO("step " << step << ", group " << paramGroupName(ParamGroup(g)));
+      CHECK(rows.data[g] == full.data[g]);
+      CHECK(adamRows.moments()[g][1] == adamFull.moments()[g][1]);
+    }
+  }
+  CHECK(full.group(ParamGroup::Means) != m0.group(ParamGroup::Means));  // the means did move
+  GaussianModel wrong = m0;
+  std::vector<float>().swap(wrong.group(ParamGroup::ShCoeffs));
+  ShGradientRows none;
+  CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3, 0, &none), Catch::Contains("SH gradient rows"));
+  CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3), Catch::Contains("another model"));
+  CHECK(ctx.validationMessages() == 0);
 }

@@ -237,6 +237,8 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   SplatRasterizer r(ctx, C, RasterKernels::Auto, true, rasterOptionsFromEnvironment());
   GaussianDeviceArrays dp(ctx, "bench.p."), dg(ctx, "bench.g.");
   GaussianModel grads = m;
+  std::vector<float>().swap(grads.group(ParamGroup::ShCoeffs));  // as the trainer: the SH gradient stays in rows
+  ShGradientRows shGrads;
   AdamOptimizer adam(LearningRates{}, 1.0, 1000);
   const size_t P = size_t(W) * H;
   std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
@@ -264,9 +266,9 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     auto t5 = clk::now();
     for (auto& [k, v] : r.backwardTimes()) t[k] += v;
     for (auto& [k, v] : r.backwardBytes()) stageBytes[k] += v;
-    r.downloadGrads(dg, m, grads);
+    r.downloadGrads(dg, m, grads, shGrads);
     auto t6 = clk::now();
-    adam.step(m, grads, it);
+    adam.step(m, grads, it, 0, &shGrads);
     auto t7 = clk::now();
     t["upload"] = ms(t0, t1);
     t["readback"] = ms(t2, t3);
@@ -315,7 +317,9 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
               double(ctx.peakAllocatedBytes()) / double(1 << 20));
   size_t params = 0;
   for (const auto& g : m.data) params += g.size();
-  stageBytes["adam"] = 7.0 * 4.0 * double(params);
+  // Parameter, gradient and both moments read, three written; the SH gradient is read as its rows (6 floats a Gaussian).
+  const double shParams = double(m.group(ParamGroup::ShCoeffs).size());
+  stageBytes["adam"] = 4.0 * (7.0 * double(params) - shParams + 6.0 * double(n));
   std::printf("%24s", "roofline (MB, x copy / x memory):");
   for (const char* s : stages) {
     auto b = stageBytes.find(s);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <thread>
 
 namespace splatrel {
@@ -48,7 +49,7 @@ void adamSpan(float* p, const float* g, float* m, float* v, size_t n, float rate
 }
 }  // namespace
 
-void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip) {
+void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip, const ShGradientRows* sh) {
   const float c1 = float(1 - std::pow(0.9, step + 1)), c2 = float(1 - std::pow(0.999, step + 1));
   for (int gi = 0; gi < kParamGroups; ++gi) {
     ParamGroup g = ParamGroup(gi);
@@ -60,20 +61,37 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     v.resize(p.size(), 0.0f);
     if (frozen_[size_t(gi)] || (skip >> gi & 1u)) continue;
     const size_t w = model.width(g);
+    const size_t rows = w ? p.size() / w : 0;
+    const bool shRows = g == ParamGroup::ShCoeffs && sh;
+    if (shRows && sh->count() != rows) throw std::logic_error("Adam: the SH gradient rows are of another model");
+    if (!shRows && gr.size() != p.size()) throw std::logic_error("Adam: the gradients are of another model");
     const float lrMain = float(lr(g, step)), lrRest = float(lr(g, step, true));
     // Rows [begin, end) of the group; element-wise, so splitting the rows over threads leaves the bits unchanged.
     auto update = [&](size_t begin, size_t end) {
       if (g != ParamGroup::ShCoeffs) {
-        adamSpan(&p[begin * w], &gr[begin * w], &m[begin * w], &v[begin * w], (end - begin) * w, lrMain, c1, c2);
+        adamSpan(p.data() + begin * w, gr.data() + begin * w, m.data() + begin * w, v.data() + begin * w, (end - begin) * w, lrMain, c1,
+                 c2);
         return;
       }
-      for (size_t r = begin; r < end; ++r) {  // SH: DC at lrMain, the rest at lrRest
-        const size_t o = r * w;
-        adamSpan(&p[o], &gr[o], &m[o], &v[o], 3, lrMain, c1, c2);
-        adamSpan(&p[o + 3], &gr[o + 3], &m[o + 3], &v[o + 3], w - 3, lrRest, c1, c2);
+      // SH rows expanded a block at a time: read back right after they are written, a row's vector loads wait on
+      // its scalar stores (measured 3x slower than reading the expanded array).
+      constexpr size_t kBlock = 64;
+      std::vector<float> block(shRows ? kBlock * w : 0);
+      for (size_t b = begin; b < end; b += kBlock) {
+        const size_t e = std::min(end, b + kBlock);
+        const float* src = gr.data() + b * w;
+        if (shRows) {
+          for (size_t r = b; r < e; ++r) sh->row(r, &block[(r - b) * w]);
+          src = block.data();
+        }
+        for (size_t r = b; r < e; ++r) {  // SH: DC at lrMain, the rest at lrRest
+          const size_t o = r * w;
+          const float* gv = src + (r - b) * w;
+          adamSpan(&p[o], gv, &m[o], &v[o], 3, lrMain, c1, c2);
+          adamSpan(&p[o + 3], gv + 3, &m[o + 3], &v[o + 3], w - 3, lrRest, c1, c2);
+        }
       }
     };
-    const size_t rows = w ? p.size() / w : 0;
     if (p.size() > 65536) {
       std::thread t(update, rows / 2, rows);
       update(0, rows / 2);

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "engine/raster/gaussian_model.h"
+#include "engine/raster/sh_gradients.h"
 
 namespace splatrel {
 
@@ -21,7 +22,9 @@ class AdamOptimizer {
   AdamOptimizer(const LearningRates& lr, double extent, int totalSteps);
   // Applies one step with gradients `grads` (same layout as the model) at `step` (0-based). Groups whose bit is set
   // in `skip` (1 << group) are left alone this step, moments included: a step that computed no gradient for them.
-  void step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip = 0);
+  // With `sh`, the SH group's gradient is its rows (sh_gradients.h), expanded per Gaussian as they are used, and the
+  // SH group of `grads` is not read (it may be empty).
+  void step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip = 0, const ShGradientRows* sh = nullptr);
   // Learning rate of group g at step `step`.
   double lr(ParamGroup g, int step, bool shRest = false) const;
   // Keeps the moments of Gaussians with keep[i] (densification prune).

@@ -1,5 +1,7 @@
 #include "engine/raster/splat_rasterizer.h"
 
+#include "engine/raster/sh_gradients.h"
+
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -8,7 +10,6 @@
 #include <thread>
 
 #include "engine/raster/raster_kernels.h"
-#include "engine/raster/sh_basis.h"
 
 namespace splatrel {
 
@@ -493,33 +494,46 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   checkLoopStatus(gpu::LOOP_STATUS_BWD, "backward");
 }
 
-void SplatRasterizer::downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const {
+namespace {
+// Runs f(begin, end) over [0, n), on two threads above 16384 (element-wise work: the bits do not depend on it).
+template <class F>
+void halves(size_t n, F f) {
+  if (n > 16384) {
+    std::thread t(f, n / 2, n);
+    f(0, n / 2);
+    t.join();
+  } else {
+    f(0, n);
+  }
+}
+}  // namespace
+
+void SplatRasterizer::downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out,
+                                    ShGradientRows& sh) const {
   if (params.count != n_ || out.count != n_) throw std::runtime_error("downloadGrads: the models do not match the last render");
   grads.download(out, false);
-  const std::vector<float> rgb = rgbGrad_.downloadVector<float>(n_ * 3);
+  sh.rgb = rgbGrad_.downloadVector<float>(n_ * 3);
+  sh.dir.resize(n_ * 3);
+  sh.degree = shDegree_;
   const auto& means = params.group(ParamGroup::Means);
-  auto& sh = out.group(ParamGroup::ShCoeffs);
   const glm::vec3 eye = cam_.center();
-  const int degree = shDegree_;
-  // The same float expressions as ProjectBwd: direction from the camera center, basis, times dL/d(rgb).
-  auto expand = [&](size_t begin, size_t end) {
-    float Y[16];
+  // The same float expressions as ProjectBwd: the direction from the camera center.
+  halves(n_, [&](size_t begin, size_t end) {
     for (size_t g = begin; g < end; ++g) {
       const glm::vec3 v = glm::vec3(means[3 * g], means[3 * g + 1], means[3 * g + 2]) - eye;
       const glm::vec3 d = v / glm::length(v);
-      shBasis(d.x, d.y, d.z, degree, Y);
-      float* o = &sh[g * GaussianModel::kShSlots * 3];
-      for (uint32_t k = 0; k < GaussianModel::kShSlots; ++k)
-        for (int j = 0; j < 3; ++j) o[3 * k + j] = Y[k] * rgb[3 * g + j];
+      for (int k = 0; k < 3; ++k) sh.dir[3 * g + k] = d[k];
     }
-  };
-  if (n_ > 16384) {  // element-wise: splitting over threads leaves the bits unchanged
-    std::thread t(expand, n_ / 2, n_);
-    expand(0, n_ / 2);
-    t.join();
-  } else {
-    expand(0, n_);
-  }
+  });
+}
+
+void SplatRasterizer::downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const {
+  ShGradientRows sh;
+  downloadGrads(grads, params, out, sh);
+  auto& full = out.group(ParamGroup::ShCoeffs);
+  halves(n_, [&](size_t begin, size_t end) {
+    for (size_t g = begin; g < end; ++g) sh.row(g, &full[g * GaussianModel::kShSlots * 3]);
+  });
 }
 
 std::vector<float> SplatRasterizer::readRgbT() const { return outRgbT_.downloadVector<float>(pixels_ * 4); }

@@ -14,6 +14,7 @@
 #include "engine/raster/gpu_sort.h"
 #include "engine/raster/pixel_blends.h"
 #include "engine/raster/raster_layout.h"
+#include "engine/raster/sh_gradients.h"
 #include "engine/raster/tile_binning.h"
 #include "engine/vulkan/command_sequence.h"
 #include "engine/vulkan/compute_kernel.h"
@@ -77,6 +78,9 @@ class SplatRasterizer {
   // leaves the SH group of `grads` alone and writes dL/d(rgb) per Gaussian; this multiplies it by the SH basis of
   // each view direction on the host (3 floats stored and read back per Gaussian instead of 48).
   void downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out) const;
+  // The same with the SH group of `out` left alone (it may be empty): its gradient goes to `sh` as dL/d(rgb) and the
+  // view directions, for Adam to expand row by row (sh_gradients.h).
+  void downloadGrads(const GaussianDeviceArrays& grads, const GaussianModel& params, GaussianModel& out, ShGradientRows& sh) const;
 
   // Outputs of the last forward, pixel-major.
   std::vector<float> readRgbT() const;       // 4 per pixel: r, g, b (with background), transmittance T

@@ -82,6 +82,15 @@ std::vector<float> nearestNeighbourScale(const std::vector<glm::vec3>& pts) {
   }
   return out;
 }
+// The gradients' groups sized for n Gaussians (at grads.featureChannels), all but SH: the SH gradient of a step is
+// kept in rows (sh_gradients.h), which Adam expands as it goes.
+void shapeGradients(GaussianModel& grads, size_t n) {
+  grads.count = n;
+  for (int g = 0; g < kParamGroups; ++g) {
+    if (ParamGroup(g) == ParamGroup::ShCoeffs) std::vector<float>().swap(grads.data[g]);
+    else grads.data[g].resize(n * grads.width(ParamGroup(g)), 0.0f);
+  }
+}
 }  // namespace
 
 void StageProfile::add(const std::string& name, bool device, double v) {
@@ -168,7 +177,7 @@ void Trainer::initialize() {
     std::mt19937 rng(opt_.seed);
     std::normal_distribution<float> nd(0.0f, 0.1f);
     for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
-    grads_ = model_;
+    grads_ = GaussianModel{};  // shaped by each step
     strategy_->resetStatistics(model_.count);
     step_ = 0;
     return;
@@ -230,7 +239,7 @@ void Trainer::initialize() {
   }
   std::normal_distribution<float> nd(0.0f, 0.1f);  // features start small and random (all zero has no gradient)
   for (auto& f : model_.group(ParamGroup::Features)) f = nd(rng);
-  grads_ = model_;
+  grads_ = GaussianModel{};  // shaped by each step
   strategy_->resetStatistics(model_.count);
   step_ = 0;
 }
@@ -362,8 +371,8 @@ double Trainer::stepOnce(size_t viewIndex) {
   // The color-only rasterizer has no feature gradients: the features get zeros (Adam leaves them where they are
   // while their moments are zero, as in a warm-up).
   grads_.featureChannels = raster.featureChannels();
-  grads_.resize(model_.count);
-  raster.downloadGrads(*dgrads_, model_, grads_);
+  shapeGradients(grads_, model_.count);
+  raster.downloadGrads(*dgrads_, model_, grads_, shGrads_);
   for (auto m = modules_.rbegin(); m != modules_.rend(); ++m) (*m)->afterGradients(model_, grads_);
   if (grads_.featureChannels != model_.featureChannels) {
     grads_.featureChannels = model_.featureChannels;
@@ -376,7 +385,7 @@ double Trainer::stepOnce(size_t viewIndex) {
   lap("grad_readback");
   // The color-only steps computed no feature gradient: the features keep still (no momentum drift between the
   // steps of a feature loss that runs every few steps).
-  adam_->step(model_, grads_, step_, &raster == colorRaster_.get() ? 1u << int(ParamGroup::Features) : 0u);
+  adam_->step(model_, grads_, step_, &raster == colorRaster_.get() ? 1u << int(ParamGroup::Features) : 0u, &shGrads_);
   lap("adam");
   lastLoss_ = lv.loss;
   lastPsnr_ = lv.psnr();
@@ -478,7 +487,7 @@ bool Trainer::resume() {
   adam_->moments() = std::move(c.moments);
   strategy_->restoreStatistics(std::move(c.gradAccum), std::move(c.visibleCount));
   step_ = c.step;
-  grads_ = model_;
+  grads_ = GaussianModel{};  // shaped by each step
   return true;
 }
 

@@ -109,7 +109,8 @@ class Trainer {
   RasterOptions rasterOptions_;
   size_t raySeedsKept_ = 0, raySeedsTried_ = 0;
   std::string run_;
-  GaussianModel model_, grads_;
+  GaussianModel model_, grads_;  // grads_ without its SH group: that gradient is shGrads_
+  ShGradientRows shGrads_;
   std::unique_ptr<AdamOptimizer> adam_;
   std::vector<std::unique_ptr<StepModule>> modules_;  // in the forward pipeline's order (engine/train/step_modules.h)
   Filter3dModule* filter3d_ = nullptr;                // the modules by kind (null without their option)

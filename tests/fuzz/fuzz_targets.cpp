@@ -301,7 +301,9 @@ std::vector<FuzzTarget> makeTargets() {
                  for (int g = 0; g < kParamGroups; ++g) mom[size_t(g)][0] = mom[size_t(g)][1] = m.data[size_t(g)];
                  auto write = [&](const AdamMoments& moments, const std::string& objective) {
                    return writtenBy(".bin", [&](const std::string& p) {
-                     writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, CheckpointSections{objective});
+                     CheckpointSections sections;
+                     sections.objective = objective;
+                     writeCheckpoint(p, 40, m, moments, {0.5f, 0, 2}, {3, 0, 1}, sections);
                    });
                  };
                  // With every optional section (appearance, 3D filter, learned background).

@@ -128,6 +128,10 @@ struct RadixArgs {
 SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3, PROJECT_FWD_SH = 4,
               PROJECT_FWD_SPLATS = 5, PROJECT_FWD_RECTS = 6, PROJECT_FWD_TILE_COUNTS = 7, PROJECT_FWD_DEPTH_KEYS = 8,
               PROJECT_FWD_SMALL_TILE_COUNTS = 9, PROJECT_FWD_TOTALS = 10, PROJECT_FWD_BINDINGS = 11;
+// ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key) in TOTALS_SLOTS
+// copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
+// copy had both cores' atomics contend for one line: 5 of ProjectFwd's 26 ms at 500k Gaussians (docs/perf.md).
+SR_CONST uint TOTALS_SLOTS = 256, TOTALS_STRIDE = 16;
 // radix_count.comp, radix_scatter.comp
 SR_CONST uint RADIX_COUNT_KEYS = 0, RADIX_COUNT_BLOCK_HIST = 1, RADIX_COUNT_THREAD_OFFSETS = 2, RADIX_COUNT_BINDINGS = 3;
 SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTER_BLOCK_OFFSETS = 2, RADIX_SCATTER_THREAD_OFFSETS = 3,

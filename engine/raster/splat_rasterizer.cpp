@@ -264,7 +264,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   rects_.reserve(n * 16);
   tileCounts_.reserve(n * 4);
   tileCountsSmall_.reserve(n * 4);
-  totals_.reserve(16);
+  totals_.reserve(gpu::TOTALS_SLOTS * gpu::TOTALS_STRIDE * 4);
   loopStatus_.reserve(8);
   depthKeys_.reserve(n * 4);
   ids_.reserve(n * 4);
@@ -291,8 +291,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, countsW);
   };
   setCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
-  const uint32_t totalsInit[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
-  totals_.upload(totalsInit, sizeof(totalsInit));
+  std::vector<uint32_t> totalsInit(gpu::TOTALS_SLOTS * gpu::TOTALS_STRIDE, 0u);
+  for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) totalsInit[t * gpu::TOTALS_STRIDE + 2] = 0xFFFFFFFFu;
+  totals_.uploadVector(totalsInit);
   seq_->begin();
   seq_->dispatch(Bindings(*project_, {{gpu::PROJECT_FWD_MEANS, &params[ParamGroup::Means]},
                                       {gpu::PROJECT_FWD_LOG_SCALES, &params[ParamGroup::LogScales]},
@@ -310,8 +311,15 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->submit();
   fwdTimes_ = seq_->stageTimes();
   fwdBytes_ = seq_->stageBytes();
-  uint32_t totals[4] = {0, 0, 0, 0};
-  totals_.download(totals, sizeof(totals), 0);
+  const std::vector<uint32_t> copies = totals_.downloadVector<uint32_t>(totalsInit.size());
+  uint32_t totals[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
+  for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) {
+    const uint32_t* c = &copies[t * gpu::TOTALS_STRIDE];
+    totals[0] += c[0];
+    totals[1] += c[1];
+    totals[2] = std::min(totals[2], c[2]);
+    totals[3] = std::max(totals[3], c[3]);
+  }
   const uint32_t total16 = totals[0], totalSmall = totals[1];
   // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
   const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;

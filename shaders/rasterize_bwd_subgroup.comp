@@ -35,6 +35,9 @@ layout(constant_id = 7) const uint TILE_LIST = 0;
 layout(constant_id = 8) const uint SLOT_C = 0;
 // 1: also the sums of |dL/dmean2d| of each pixel (record entries GRAD2D_ABS_MEAN2D, +1); 0: zeros there.
 layout(constant_id = 9) const uint ABS_MEAN2D = 0;
+// 0: the pixels' depth gradient is zero (the host's zeros), so the depth term's sum is skipped: each cross-lane sum
+// is a loop over the lanes on llvmpipe (docs/perf.md). Its slot entry keeps the +0 the sum would give.
+layout(constant_id = 10) const uint DEPTH_GRAD = 1;
 const uint NPX = PPT * COLS;                       // pixels per invocation: slot i = column (i / PPT), row (i % PPT)
 const uint FEAT_ARR = FEAT_C + 1u;
 const uint V = GRAD2D_BASE + FEAT_C;
@@ -181,7 +184,7 @@ void main() {
         v[6] += w * g4.x;
         v[7] += w * g4.y;
         v[8] += w * g4.z;
-        v[9] += w * gD[i];
+        if (DEPTH_GRAD != 0u) v[GRAD2D_DEPTH] += w * gD[i];
         if (!alphaClamped(raw)) {
           float dpower = dalpha * alpha;
           v[5] += dalpha * G;
@@ -199,6 +202,7 @@ void main() {
       }
       bool isK = lane == k;
       [[unroll]] for (uint c = 0u; c < (ABS_MEAN2D != 0u ? GRAD2D_BASE : GRAD2D_TERMS); ++c) {  // else mine's |mean2d| stay 0
+        if (DEPTH_GRAD == 0u && c == GRAD2D_DEPTH) continue;
         float sum = subgroupAdd(v[c]);
         if (isK) mine[c] = sum;
       }

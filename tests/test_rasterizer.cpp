@@ -530,3 +530,38 @@ TEST_CASE("Adam on the SH gradient's rows: the same bits as on the expanded grad
   CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3), Catch::Contains("another model"));
   CHECK(ctx.validationMessages() == 0);
 }
+
+TEST_CASE("backward without a depth gradient: the same bits as with a zero one", "[rasterizer]") {
+  // The subgroup backward skips the depth term's cross-lane sum where no depth gradient is given (every training
+  // step); the slots must be those of the kernel that sums the zeros.
+  VulkanContext& ctx = test::gpu();
+  for (uint32_t C : {0u, 8u}) {
+    INFO("channels " << C);
+    const GaussianModel m = test::randomScene(400, C, 52 + C);
+    const Camera cam = test::testCamera();
+    GaussianDeviceArrays params(ctx, "p."), ga(ctx, "ga."), gb(ctx, "gb.");
+    params.upload(m);
+    SplatRasterizer r(ctx, C, RasterKernels::Auto, true);
+    r.forward(cam, params, m.count, 3, glm::vec3(0.2f));
+    const size_t P = size_t(cam.width) * cam.height;
+    PixelGrads pg;
+    pg.rgba.resize(P * 4);
+    for (size_t i = 0; i < pg.rgba.size(); ++i) pg.rgba[i] = float((i * 13) % 17) / 17.0f - 0.5f;
+    pg.features.assign(P * C, 0.25f);
+    r.backward(params, pg, ga);
+    GaussianModel a = m, b = m;
+    r.downloadGrads(ga, m, a);
+    pg.depth.assign(P, 0.0f);
+    r.backward(params, pg, gb);
+    r.downloadGrads(gb, m, b);
+    for (int g = 0; g < kParamGroups; ++g) {
+      INFO("group " << paramGroupName(ParamGroup(g)));
+      CHECK(a.data[g] == b.data[g]);
+    }
+    pg.depth.assign(P, 0.5f);  // and a real depth gradient moves the means
+    r.backward(params, pg, gb);
+    r.downloadGrads(gb, m, b);
+    CHECK(a.group(ParamGroup::Means) != b.group(ParamGroup::Means));
+  }
+  CHECK(ctx.validationMessages() == 0);
+}

@@ -47,6 +47,7 @@ SR_CONST uint SH_SLOTS = 16;
 // GRAD2D_TERMS gradients), then the sums over pixels of |dL/dmean2d| of each pixel (2, gsplat's absgrad: zero unless
 // the backward computes them), then C features. With C a multiple of 4 the stride is what it was without them.
 SR_CONST uint GRAD2D_TERMS = 10;
+SR_CONST uint GRAD2D_DEPTH = 9;  // the depth term: zero in a backward without a depth gradient (every training step)
 SR_CONST uint GRAD2D_ABS_MEAN2D = 10;
 SR_CONST uint GRAD2D_BASE = 12;
 // Floats per gradient record in the slot and grad2d buffers: GRAD2D_BASE + C rounded up to whole vec4s, so the

@@ -168,12 +168,12 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
 SplatRasterizer::~SplatRasterizer() = default;
 
 std::unique_ptr<ComputeKernel> SplatRasterizer::subgroupKernel(bool backward, uint32_t rows, uint32_t cols, uint32_t tile, uint32_t featC,
-                                                               bool tileList) const {
+                                                               bool tileList, bool depthGrad) const {
   // Features: vec4 texels where C is a multiple of 4 (FEAT_VEC4 in the shaders), the dummy buffer's float texel at C = 0.
   const bool vec4Features = featC > 0 && featC % 4 == 0;
   const uint32_t blockTest = rows * cols * ctx_->subgroupSize() < tile * tile ? 1u : 0u;  // blocks smaller than the tile
   std::vector<uint32_t> spec{featC, rows, tile * tile / (rows * cols), cols, tile, blockTest};
-  if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_, absMean2d_ ? 1u : 0u});
+  if (backward) spec.insert(spec.end(), {featuresToGeometry_ ? 1u : 0u, tileList ? 1u : 0u, C_, absMean2d_ ? 1u : 0u, depthGrad ? 1u : 0u});
   else spec.push_back(tileList ? 1u : 0u);
   return std::make_unique<ComputeKernel>(
       *ctx_, backward ? raster_kernels::rasterizeBwdSubgroup(vec4Features) : raster_kernels::rasterizeFwdSubgroup(vec4Features), spec);
@@ -185,12 +185,12 @@ std::unique_ptr<ComputeKernel> SplatRasterizer::tileBackwardKernel() const {
       std::vector<uint32_t>{C_, bwdBatch_, numSubgroups_, featuresToGeometry_ ? 1u : 0u, absMean2d_ ? 1u : 0u});
 }
 
-std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile) const {
+std::unique_ptr<ComputeKernel> SplatRasterizer::oneBlockBackwardKernel(uint32_t tile, bool depthGrad) const {
   // One block per tile (all rows x tile / SG columns per lane) needs the fewest slots. Above 8 feature channels that
   // unroll would take minutes to compile, so there the tile kernel (also one slot per intersection) stands in where
   // the binning is its 16x16.
   if (C_ > 8 && tile == gpu::TILE_SIZE) return tileBackwardKernel();
-  return subgroupKernel(true, tile, tile / ctx_->subgroupSize(), tile, C_, false);
+  return subgroupKernel(true, tile, tile / ctx_->subgroupSize(), tile, C_, false, depthGrad);
 }
 
 SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile) {
@@ -198,10 +198,7 @@ SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile
   if (!k) {
     k = std::make_unique<SubgroupKernels>();
     if (subgroupFwd_) k->fwd = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, C_, false);
-    if (subgroupBwd_) {
-      k->blocks = backwardBlocks(tile);
-      k->bwd = subgroupKernel(true, backwardRows(tile), sgCols_, tile, C_, false);
-    }
+    if (subgroupBwd_) k->blocks = backwardBlocks(tile);
   }
   return *k;
 }
@@ -210,11 +207,13 @@ void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
   if (k.regionFwd[0]) return;
   // The same layout as the kernels above (the same blocks per tile, so one slot layout), over listed tiles: [0] with
   // the feature channels, [1] without them.
-  for (int i = 0; i < 2; ++i) {
-    const uint32_t featC = i == 0 ? C_ : 0u;
-    k.regionFwd[i] = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, featC, true);
-    k.regionBwd[i] = subgroupKernel(true, backwardRows(tile), sgCols_, tile, featC, true);
-  }
+  for (int i = 0; i < 2; ++i) k.regionFwd[i] = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, i == 0 ? C_ : 0u, true);
+}
+
+void SplatRasterizer::buildRegionBackward(SubgroupKernels& k, uint32_t tile, bool depthGrad) {
+  auto& b = k.regionBwd[depthGrad ? 1 : 0];
+  if (b[0]) return;
+  for (int i = 0; i < 2; ++i) b[i] = subgroupKernel(true, backwardRows(tile), sgCols_, tile, i == 0 ? C_ : 0u, true, depthGrad);
 }
 
 // The forward and the backward rasterize kernels read the tile lists at the same bindings (RASTER_LIST_*).
@@ -438,15 +437,18 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   // maxStorageBufferRange (128 MiB on lavapipe): then a one-block kernel, built on first use.
   const ComputeKernel* bwd = rasterBwd_.get();
   uint32_t blocks = 1;
+  const int depthGrad = pg.depth.empty() ? 0 : 1;
   if (subgroupBwd_) {
     SubgroupKernels& k = subgroupKernels(binTile_);
-    bwd = k.bwd.get();
+    if (!k.bwd[depthGrad]) k.bwd[depthGrad] = subgroupKernel(true, backwardRows(binTile_), sgCols_, binTile_, C_, false, depthGrad);
+    bwd = k.bwd[depthGrad].get();
     blocks = k.blocks;
     if (blocks > 1 && (forceOneBlock_ || slotBytes(intersections_, blocks) > slotLimit_)) {
-      if (!k.oneBlockBwd) k.oneBlockBwd = oneBlockBackwardKernel(binTile_);
-      bwd = k.oneBlockBwd.get();
+      if (!k.oneBlockBwd[depthGrad]) k.oneBlockBwd[depthGrad] = oneBlockBackwardKernel(binTile_, depthGrad);
+      bwd = k.oneBlockBwd[depthGrad].get();
       blocks = 1;
     }
+    if (regionMode_) buildRegionBackward(k, binTile_, depthGrad);
   }
   const size_t slotSize = slotBytes(intersections_, blocks);
   slots_.reserve(slotSize);
@@ -461,7 +463,8 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
   // The subgroup backward writes only the entries up to each block's last contribution.
   if (subgroupBwd_) seq_->fill(slots_, 0, slotSize);
   seq_->fill(loopStatus_, 0, 8);
-  dispatchRasterize(*bwd, subgroupBwd_ ? subgroupKernels(binTile_).regionBwd : nullptr, C_ ? params[ParamGroup::Features] : dummy_,
+  dispatchRasterize(*bwd, subgroupBwd_ ? subgroupKernels(binTile_).regionBwd[depthGrad] : nullptr,
+                    C_ ? params[ParamGroup::Features] : dummy_,
                     [&](const ComputeKernel& k, const GpuBuffer& features, const GpuBuffer& list) {
                       return listInputs(k, features)
                           .set({{gpu::RASTER_BWD_OUT_RGBT, &outRgbT_},

@@ -116,20 +116,24 @@ class SplatRasterizer {
  private:
   // The subgroup rasterize kernels for one binning tile size, and the backward's gradient slots per intersection.
   struct SubgroupKernels {
-    std::unique_ptr<ComputeKernel> fwd, bwd, oneBlockBwd;  // oneBlockBwd: built on first use
-    // Renders with feature regions: over a tile list, [0] with the feature channels, [1] without (first use).
-    std::unique_ptr<ComputeKernel> regionFwd[2], regionBwd[2];
+    std::unique_ptr<ComputeKernel> fwd;
+    // The backward kernels by [a depth gradient given] (without one the depth term is not summed), built on first use.
+    std::unique_ptr<ComputeKernel> bwd[2], oneBlockBwd[2];
+    // Renders with feature regions: over a tile list, [0] with the feature channels, [1] without (first use);
+    // the backward's by [depth gradient] as above.
+    std::unique_ptr<ComputeKernel> regionFwd[2], regionBwd[2][2];
     uint32_t blocks = 1;
   };
   void buildRegionKernels(SubgroupKernels& k, uint32_t tile);
+  void buildRegionBackward(SubgroupKernels& k, uint32_t tile, bool depthGrad);
   // The subgroup kernels binning `tile` x `tile` pixels, built on first use.
   // Rows of a subgroup backward block at this binning (a block never spans more than the tile).
   uint32_t backwardRows(uint32_t tile) const { return std::min(bwdRows_, tile); }
   SubgroupKernels& subgroupKernels(uint32_t tile);
   // A subgroup rasterize kernel (rasterize_*_subgroup.comp) with `rows` x `cols` pixels per invocation, `featC`
   // feature channels, over all tiles or (tileList) over the tiles a list names.
-  std::unique_ptr<ComputeKernel> subgroupKernel(bool backward, uint32_t rows, uint32_t cols, uint32_t tile, uint32_t featC,
-                                                bool tileList) const;
+  std::unique_ptr<ComputeKernel> subgroupKernel(bool backward, uint32_t rows, uint32_t cols, uint32_t tile, uint32_t featC, bool tileList,
+                                                bool depthGrad = true) const;
   // A rasterize kernel's bindings of the splats, their features and the tile lists of the last forward.
   Bindings listInputs(const ComputeKernel& k, const GpuBuffer& features) const;
   // Records a rasterize pass over all tiles, or with feature regions over the two tile lists (`region`: the kernels
@@ -143,7 +147,7 @@ class SplatRasterizer {
   // rasterize_bwd.comp with this rasterizer's batch and layout.
   std::unique_ptr<ComputeKernel> tileBackwardKernel() const;
   // The backward with one slot per intersection (the fallback when per-block slots would not fit in a buffer).
-  std::unique_ptr<ComputeKernel> oneBlockBackwardKernel(uint32_t tile) const;
+  std::unique_ptr<ComputeKernel> oneBlockBackwardKernel(uint32_t tile, bool depthGrad) const;
 
   VulkanContext* ctx_;
   uint32_t C_;

@@ -489,7 +489,8 @@ TEST_CASE("Adam on the SH gradient's rows: the same bits as on the expanded grad
   // The trainer keeps the SH gradient as dL/d(rgb) and view directions and Adam expands each Gaussian's 48 values
   // where it uses them; the means move in the same step, so a row expanded from the moved means would differ.
   VulkanContext& ctx = test::gpu();
-  const GaussianModel m0 = test::randomScene(300, 4, 41);
+  // 20000 Gaussians: both halves of downloadGrads' and Adam's two-thread splits run.
+  const GaussianModel m0 = test::randomScene(20000, 4, 41);
   const Camera cam = test::testCamera();
   GaussianDeviceArrays params(ctx, "p."), grads(ctx, "g.");
   SplatRasterizer r(ctx, 4, RasterKernels::Auto, true);
@@ -519,6 +520,7 @@ TEST_CASE("Adam on the SH gradient's rows: the same bits as on the expanded grad
     for (int g = 0; g < kParamGroups; ++g) {
       INFO("step " << step << ", group " << paramGroupName(ParamGroup(g)));
       CHECK(rows.data[g] == full.data[g]);
+      CHECK(adamRows.moments()[g][0] == adamFull.moments()[g][0]);
       CHECK(adamRows.moments()[g][1] == adamFull.moments()[g][1]);
     }
   }
@@ -526,23 +528,37 @@ TEST_CASE("Adam on the SH gradient's rows: the same bits as on the expanded grad
   GaussianModel wrong = m0;
   std::vector<float>().swap(wrong.group(ParamGroup::ShCoeffs));
   ShGradientRows none;
+  const GaussianModel before = rows;
   CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3, 0, &none), Catch::Contains("SH gradient rows"));
-  CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3), Catch::Contains("another model"));
+  CHECK_THROWS_WITH(adamRows.step(rows, wrong, 3), Catch::Contains("the sh gradients are of another model"));
+  for (int g = 0; g < kParamGroups; ++g) CHECK(rows.data[g] == before.data[g]);  // a refused step moves nothing
   CHECK(ctx.validationMessages() == 0);
 }
 
 TEST_CASE("backward without a depth gradient: the same bits as with a zero one", "[rasterizer]") {
   // The subgroup backward skips the depth term's cross-lane sum where no depth gradient is given (every training
-  // step); the slots must be those of the kernel that sums the zeros.
+  // step); the slots must be those of the kernel that sums the zeros: with and without channels, with feature
+  // regions (their own kernels) and on the one-block fallback (16x16 binning, one slot per entry).
   VulkanContext& ctx = test::gpu();
-  for (uint32_t C : {0u, 8u}) {
-    INFO("channels " << C);
+  struct Case {
+    uint32_t C;
+    bool regions, oneBlock;
+  };
+  for (const Case c : {Case{0, false, false}, Case{8, false, false}, Case{8, true, false}, Case{0, false, true}}) {
+    const uint32_t C = c.C;
+    INFO("channels " << C << (c.regions ? ", regions" : "") << (c.oneBlock ? ", one block" : ""));
     const GaussianModel m = test::randomScene(400, C, 52 + C);
     const Camera cam = test::testCamera();
     GaussianDeviceArrays params(ctx, "p."), ga(ctx, "ga."), gb(ctx, "gb.");
     params.upload(m);
-    SplatRasterizer r(ctx, C, RasterKernels::Auto, true);
-    r.forward(cam, params, m.count, 3, glm::vec3(0.2f));
+    RasterOptions options;
+    if (c.oneBlock) options.tileSize = 16, options.oneBlockBackward = true;
+    SplatRasterizer r(ctx, C, RasterKernels::Auto, true, options);
+    const glm::uvec2 grid = SplatRasterizer::regionGrid(cam.width, cam.height);
+    std::vector<uint8_t> regions(size_t(grid.x) * grid.y, 0);
+    for (size_t i = 0; i < regions.size(); i += 2) regions[i] = 1;
+    r.forward(cam, params, m.count, 3, glm::vec3(0.2f), c.regions ? &regions : nullptr);
+    if (c.regions) CHECK(r.renderedRegions() == SplatRasterizer::subgroupKernelsSupported(ctx));
     const size_t P = size_t(cam.width) * cam.height;
     PixelGrads pg;
     pg.rgba.resize(P * 4);

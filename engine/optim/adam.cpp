@@ -51,6 +51,18 @@ void adamSpan(float* p, const float* g, float* m, float* v, size_t n, float rate
 
 void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int step, uint32_t skip, const ShGradientRows* sh) {
   const float c1 = float(1 - std::pow(0.9, step + 1)), c2 = float(1 - std::pow(0.999, step + 1));
+  // Every group's gradient checked before any moves: a refused step leaves the model and the moments as they were.
+  for (int gi = 0; gi < kParamGroups; ++gi) {
+    if (frozen_[size_t(gi)] || (skip >> gi & 1u)) continue;
+    const ParamGroup g = ParamGroup(gi);
+    const size_t w = model.width(g), n = model.data[gi].size();
+    if (g == ParamGroup::ShCoeffs && sh) {
+      if (sh->count() != (w ? n / w : 0) || sh->dir.size() != sh->rgb.size())
+        throw std::logic_error("Adam: the SH gradient rows are of another model");
+    } else if (grads.data[gi].size() != n) {
+      throw std::logic_error(std::string("Adam: the ") + paramGroupName(g) + " gradients are of another model");
+    }
+  }
   for (int gi = 0; gi < kParamGroups; ++gi) {
     ParamGroup g = ParamGroup(gi);
     auto& p = model.data[gi];
@@ -63,8 +75,6 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
     const size_t w = model.width(g);
     const size_t rows = w ? p.size() / w : 0;
     const bool shRows = g == ParamGroup::ShCoeffs && sh;
-    if (shRows && sh->count() != rows) throw std::logic_error("Adam: the SH gradient rows are of another model");
-    if (!shRows && gr.size() != p.size()) throw std::logic_error("Adam: the gradients are of another model");
     const float lrMain = float(lr(g, step)), lrRest = float(lr(g, step, true));
     // Rows [begin, end) of the group; element-wise, so splitting the rows over threads leaves the bits unchanged.
     auto update = [&](size_t begin, size_t end) {
@@ -79,12 +89,10 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
       std::vector<float> block(shRows ? kBlock * w : 0);
       for (size_t b = begin; b < end; b += kBlock) {
         const size_t e = std::min(end, b + kBlock);
-        const float* src = gr.data() + b * w;
-        if (shRows) {
+        if (shRows)
           for (size_t r = b; r < e; ++r) sh->row(r, &block[(r - b) * w]);
-          src = block.data();
-        }
-        for (size_t r = b; r < e; ++r) {  // SH: DC at lrMain, the rest at lrRest
+        const float* src = shRows ? block.data() : gr.data() + b * w;  // (the SH group of `grads` may be empty)
+        for (size_t r = b; r < e; ++r) {                               // SH: DC at lrMain, the rest at lrRest
           const size_t o = r * w;
           const float* gv = src + (r - b) * w;
           adamSpan(&p[o], gv, &m[o], &v[o], 3, lrMain, c1, c2);

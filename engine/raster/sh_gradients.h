@@ -1,7 +1,8 @@
 #pragma once
 // dL/d(SH coefficients) of a backward in the form the device leaves it: dL/d(rgb) per Gaussian and the direction it
 // was seen from. The full gradient is 48 floats per Gaussian; written out and read back by Adam it is the largest
-// host traffic of a step (96 MB each way at 500k Gaussians), so Adam expands one Gaussian's row where it uses it.
+// host traffic of a step (96 MB each way at 500k Gaussians), so Adam expands the rows 64 Gaussians at a time as it
+// updates them.
 #include <cstddef>
 #include <vector>
 

@@ -1,7 +1,5 @@
 #include "engine/raster/splat_rasterizer.h"
 
-#include "engine/raster/sh_gradients.h"
-
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -205,11 +203,12 @@ SplatRasterizer::SubgroupKernels& SplatRasterizer::subgroupKernels(uint32_t tile
 
 void SplatRasterizer::buildRegionKernels(SubgroupKernels& k, uint32_t tile) {
   if (k.regionFwd[0]) return;
-  // The same layout as the kernels above (the same blocks per tile, so one slot layout), over listed tiles: [0] with
-  // the feature channels, [1] without them.
+  // The same layout as the kernels above, over listed tiles: [0] with the feature channels, [1] without them.
   for (int i = 0; i < 2; ++i) k.regionFwd[i] = subgroupKernel(false, std::min(fwdRows_, tile), sgCols_, tile, i == 0 ? C_ : 0u, true);
 }
 
+// The backward's region kernels of one depth variant: the blocks per tile of the full backward (one slot layout for
+// both lists), [0] with the feature channels, [1] without them.
 void SplatRasterizer::buildRegionBackward(SubgroupKernels& k, uint32_t tile, bool depthGrad) {
   auto& b = k.regionBwd[depthGrad ? 1 : 0];
   if (b[0]) return;

@@ -16,7 +16,6 @@ layout(constant_id = 0) const bool PACKED = false;
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(binding = EMIT_SORTED_IDS) uniform usamplerBuffer sorted_ids;  // inputs as texel buffers (llvmpipe: docs/architecture.md)
 layout(binding = EMIT_OFFSETS) uniform usamplerBuffer offsets;
-layout(binding = EMIT_RECTS) uniform usamplerBuffer rects;  // one uvec4 per Gaussian
 layout(std430, binding = EMIT_ISECT_TILE) writeonly buffer IsectTile { uint isect_tile[]; };
 layout(std430, binding = EMIT_ISECT_GAUSS) writeonly buffer IsectGauss { uint isect_gauss[]; };
 layout(binding = EMIT_SPLATS) uniform samplerBuffer splat_texels;  // Splat2D as 3 vec4 per Gaussian
@@ -38,13 +37,14 @@ void main() {
   uint o = texelFetch(offsets, int(i)).x;
   uint end = texelFetch(offsets, int(i + 1u)).x;
   if (end == o) return;
-  uvec4 packed = texelFetch(rects, int(g));  // the rectangles ProjectFwd packed: 16x16, small
-  uvec4 r = unpackTileRect(cam.counts.w == TILE_SIZE ? packed.xy : packed.zw);
   uint tw = cam.dims.z;
   Splat2D s;
   s.xy_depth_opacity = texelFetch(splat_texels, int(3u * g));
   s.conic_radius = texelFetch(splat_texels, int(3u * g + 1u));
   s.rgb = texelFetch(splat_texels, int(3u * g + 2u));
+  // The tile rectangle again from the splat's center and support box, as ProjectFwd computed it (the same floats):
+  // cheaper than fetching ProjectFwd's, a fifth random fetch per Gaussian in depth order (docs/perf.md).
+  uvec4 r = tileRect(s.xy_depth_opacity.xy, vec2(s.conic_radius.w, s.rgb.w), cam.counts.w, cam.dims.x, cam.dims.y);
   const RowCull cull = rowCullOf(s, alphaLevel(s.xy_depth_opacity.w));
   for (uint y = r.y; y < r.w; ++y) {
     uvec2 run = rowTiles(cull, r, y, cam.counts.w, cam.dims.xy);

@@ -18,7 +18,6 @@ layout(binding = PROJECT_FWD_OPACITY) uniform samplerBuffer opacity_logits;
 // SH as a uniform texel buffer of vec4 (12 per Gaussian), like the other inputs (docs/architecture.md, "What a load costs on llvmpipe").
 layout(binding = PROJECT_FWD_SH) uniform samplerBuffer sh_texels;
 layout(std430, binding = PROJECT_FWD_SPLATS) writeonly buffer SplatBuf { Splat2D splats[]; };
-layout(std430, binding = PROJECT_FWD_RECTS) writeonly buffer RectBuf { uvec4 rects[]; };  // packTileRects(16x16, small)
 layout(std430, binding = PROJECT_FWD_TILE_COUNTS) writeonly buffer CountBuf { uint tile_counts[]; };  // 16x16 tiles touched
 layout(std430, binding = PROJECT_FWD_DEPTH_KEYS) writeonly buffer KeyBuf { uint depth_keys[]; };
 layout(std430, binding = PROJECT_FWD_SMALL_TILE_COUNTS) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
@@ -27,7 +26,7 @@ layout(std430, binding = PROJECT_FWD_SMALL_TILE_COUNTS) writeonly buffer SmallCo
 layout(std430, binding = PROJECT_FWD_TOTALS) buffer Totals { uint totals[]; };  // TOTALS_SLOTS copies of 4
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
-bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint touchedSmall) {
+bool project(uint g, out Splat2D sp, out uint touched, out uint touchedSmall) {
   touched = 0u;
   touchedSmall = 0u;
   vec3 m = vec3(texelFetch(means, int(3u * g)).x, texelFetch(means, int(3u * g + 1u)).x, texelFetch(means, int(3u * g + 2u)).x);
@@ -98,12 +97,7 @@ bool project(uint g, out Splat2D sp, out uvec4 rect, out uint touched, out uint 
   const RowCull cull = rowCullOf(sp, level);
   touched = tilesTouched(cull, r16, TILE_SIZE, cam.dims.xy);
   uint small = cam.counts.w;
-  uvec4 rs = uvec4(0u);
-  if (small != 0u) {
-    rs = tileRect(xy, ext, small, cam.dims.x, cam.dims.y);
-    touchedSmall = tilesTouched(cull, rs, small, cam.dims.xy);
-  }
-  rect = packTileRects(r16, rs);
+  if (small != 0u) touchedSmall = tilesTouched(cull, tileRect(xy, ext, small, cam.dims.x, cam.dims.y), small, cam.dims.xy);
   return touched > 0u;
 }
 
@@ -111,10 +105,9 @@ void main() {
   uint g = gl_GlobalInvocationID.x;
   if (g >= cam.counts.x) return;
   Splat2D sp;
-  uvec4 rect;
   uint touched, touchedSmall;
   // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
-  bool visible = project(g, sp, rect, touched, touchedSmall);
+  bool visible = project(g, sp, touched, touchedSmall);
   tile_counts[g] = visible ? touched : 0u;
   if (cam.counts.w != 0u) small_tile_counts[g] = visible ? touchedSmall : 0u;  // read only when 8x8 may be picked
   // Summed over the subgroup first: one atomic per subgroup, into the workgroup's copy of the totals (TOTALS_SLOTS:
@@ -130,6 +123,5 @@ void main() {
     atomicMax(totals[t + 3u], keyMax);
   }
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
-  rects[g] = visible ? rect : uvec4(0u);
   if (visible) splats[g] = sp;
 }

@@ -95,11 +95,6 @@ uvec4 tileRect(vec2 xy, vec2 ext, uint ts, uint W, uint H) {
   return uvec4(lo, hi);
 }
 
-// Packs two tile rectangles (16-bit coordinates) into one uvec4: .xy the first, .zw the second.
-uvec4 packTileRects(uvec4 a, uvec4 b) {
-  return uvec4(a.x | (a.z << 16), a.y | (a.w << 16), b.x | (b.z << 16), b.y | (b.w << 16));
-}
-uvec4 unpackTileRect(uvec2 p) { return uvec4(p.x & 0xFFFFu, p.y & 0xFFFFu, p.x >> 16, p.y >> 16); }
 
 // Tiles of rectangle r (size ts) that the splat reaches (rowTiles).
 uint tilesTouched(RowCull c, uvec4 r, uint ts, uvec2 dims) {

@@ -40,7 +40,7 @@ KernelLayout scanExclusive() {
 
 KernelLayout emitIntersections() {
   return KernelLayout("emit_intersections", EMIT_BINDINGS, kCamera)
-      .texels({{EMIT_SORTED_IDS, kUint}, {EMIT_OFFSETS, kUint}, {EMIT_RECTS, kUvec4}, {EMIT_SPLATS, kVec4}});
+      .texels({{EMIT_SORTED_IDS, kUint}, {EMIT_OFFSETS, kUint}, {EMIT_SPLATS, kVec4}});
 }
 
 KernelLayout countTileKeys() {

@@ -127,8 +127,8 @@ struct RadixArgs {
 // (engine/raster/raster_kernels.cpp), which give each binding its descriptor type. *_BINDINGS: the count.
 // project_fwd.comp
 SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3, PROJECT_FWD_SH = 4,
-              PROJECT_FWD_SPLATS = 5, PROJECT_FWD_RECTS = 6, PROJECT_FWD_TILE_COUNTS = 7, PROJECT_FWD_DEPTH_KEYS = 8,
-              PROJECT_FWD_SMALL_TILE_COUNTS = 9, PROJECT_FWD_TOTALS = 10, PROJECT_FWD_BINDINGS = 11;
+              PROJECT_FWD_SPLATS = 5, PROJECT_FWD_TILE_COUNTS = 6, PROJECT_FWD_DEPTH_KEYS = 7, PROJECT_FWD_SMALL_TILE_COUNTS = 8,
+              PROJECT_FWD_TOTALS = 9, PROJECT_FWD_BINDINGS = 10;
 // ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key) in TOTALS_SLOTS
 // copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
 // copy had both cores' atomics contend for one line: 5 of ProjectFwd's 26 ms at 500k Gaussians (docs/perf.md).
@@ -140,8 +140,7 @@ SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTE
 // scan_exclusive.comp
 SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_PART_OFFSETS = 2, SCAN_OUT = 3, SCAN_PARTIALS = 4, SCAN_BINDINGS = 5;
 // emit_intersections.comp
-SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_RECTS = 2, EMIT_ISECT_TILE = 3, EMIT_ISECT_GAUSS = 4, EMIT_SPLATS = 5,
-              EMIT_BINDINGS = 6;
+SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_ISECT_TILE = 2, EMIT_ISECT_GAUSS = 3, EMIT_SPLATS = 4, EMIT_BINDINGS = 5;
 // count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
 SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
 SR_CONST uint SCATTER_TILES_KEYS = 0, SCATTER_TILES_BLOCK_OFFSETS = 1, SCATTER_TILES_ORDER = 2, SCATTER_TILES_GAUSS = 3,

@@ -74,7 +74,6 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       C_(featureChannels),
       featuresToGeometry_(featuresToGeometry),
       splats_(ctx, "splats"),
-      rects_(ctx, "rects"),
       tileCounts_(ctx, "tile_counts"),
       tileCountsSmall_(ctx, "tile_counts_8"),
       totals_(ctx, "isect_totals"),
@@ -259,7 +258,6 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   pixels_ = size_t(cam.width) * cam.height;
 
   splats_.reserve(n * sizeof(gpu::Splat2D));
-  rects_.reserve(n * 16);
   tileCounts_.reserve(n * 4);
   tileCountsSmall_.reserve(n * 4);
   totals_.reserve(gpu::TOTALS_SLOTS * gpu::TOTALS_STRIDE * 4);
@@ -299,7 +297,6 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
                                       {gpu::PROJECT_FWD_OPACITY, &params[ParamGroup::OpacityLogits]},
                                       {gpu::PROJECT_FWD_SH, &params[ParamGroup::ShCoeffs]},
                                       {gpu::PROJECT_FWD_SPLATS, &splats_},
-                                      {gpu::PROJECT_FWD_RECTS, &rects_},
                                       {gpu::PROJECT_FWD_TILE_COUNTS, &tileCounts_},
                                       {gpu::PROJECT_FWD_DEPTH_KEYS, &depthKeys_},
                                       {gpu::PROJECT_FWD_SMALL_TILE_COUNTS, &tileCountsSmall_},
@@ -376,7 +373,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   seq_->mark("depth_sort");
   scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
   seq_->mark("scan");
-  binning_->record(*seq_, camPush_, *sortedIds_, offsets_, rects_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
+  binning_->record(*seq_, camPush_, *sortedIds_, offsets_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
   // Every forward kernel takes the same bindings; the tile list is read only by the kernels over listed tiles.
   if (regionMode_) seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
   seq_->fill(loopStatus_, 0, 8);
@@ -568,9 +565,9 @@ PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
-  for (const GpuBuffer* b : {&splats_,   &rects_,   &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_,  &ids_,       &depthKeysB_,
-                             &idsB_,     &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,   &gradRgba_,  &gradDepth_,
-                             &gradFeat_, &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_, &loopStatus_})
+  for (const GpuBuffer* b : {&splats_,  &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_,  &ids_,       &depthKeysB_, &idsB_,
+                             &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,   &gradRgba_,  &gradDepth_,  &gradFeat_,
+                             &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_, &loopStatus_})
     s += b->capacity();
   return s;
 }

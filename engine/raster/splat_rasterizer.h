@@ -168,8 +168,8 @@ class SplatRasterizer {
   std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_;
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
-  GpuBuffer splats_, rects_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_,
-      outFeat_, outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
+  GpuBuffer splats_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_, outFeat_,
+      outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   GpuBuffer loopStatus_;  // words LOOP_STATUS_FWD / _BWD: a rasterize kernel ran out of the device's loop budget

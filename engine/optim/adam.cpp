@@ -86,13 +86,13 @@ void AdamOptimizer::step(GaussianModel& model, const GaussianModel& grads, int s
       // SH rows expanded a block at a time: read back right after they are written, a row's vector loads wait on
       // its scalar stores (measured 3x slower than reading the expanded array).
       constexpr size_t kBlock = 64;
-      std::vector<float> block(shRows ? kBlock * w : 0);
+      float block[kBlock * GaussianModel::kShSlots * 3];  // on the stack: no allocation per step and thread
       for (size_t b = begin; b < end; b += kBlock) {
         const size_t e = std::min(end, b + kBlock);
         if (shRows)
           for (size_t r = b; r < e; ++r) sh->row(r, &block[(r - b) * w]);
-        const float* src = shRows ? block.data() : gr.data() + b * w;  // (the SH group of `grads` may be empty)
-        for (size_t r = b; r < e; ++r) {                               // SH: DC at lrMain, the rest at lrRest
+        const float* src = shRows ? block : gr.data() + b * w;  // (the SH group of `grads` may be empty)
+        for (size_t r = b; r < e; ++r) {                        // SH: DC at lrMain, the rest at lrRest
           const size_t o = r * w;
           const float* gv = src + (r - b) * w;
           adamSpan(&p[o], gv, &m[o], &v[o], 3, lrMain, c1, c2);

@@ -287,8 +287,11 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     rc.counts = glm::uvec4(uint32_t(n), uint32_t(shDegree), C_, countsW);
   };
   setCamera(gpu::TILE_SIZE, maySmall ? gpu::SMALL_TILE_SIZE : 0);
-  std::vector<uint32_t> totalsInit(gpu::TOTALS_SLOTS * gpu::TOTALS_STRIDE, 0u);
-  for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) totalsInit[t * gpu::TOTALS_STRIDE + 2] = 0xFFFFFFFFu;
+  static const std::vector<uint32_t> totalsInit = [] {  // each copy's identities: sums 0, smallest key ~0, largest 0
+    std::vector<uint32_t> v(gpu::TOTALS_SLOTS * gpu::TOTALS_STRIDE, 0u);
+    for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) v[t * gpu::TOTALS_STRIDE + 2] = 0xFFFFFFFFu;
+    return v;
+  }();
   totals_.uploadVector(totalsInit);
   seq_->begin();
   seq_->dispatch(Bindings(*project_, {{gpu::PROJECT_FWD_MEANS, &params[ParamGroup::Means]},

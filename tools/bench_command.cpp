@@ -241,6 +241,8 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   ShGradientRows shGrads;
   AdamOptimizer adam(LearningRates{}, 1.0, 1000);
   const size_t P = size_t(W) * H;
+  std::vector<float> g;  // the loss's gradient and planes, reused every step as the trainer does
+  SsimScratch ssimScratch;
   std::map<std::string, std::vector<double>> samples;  // per stage, one value per timed step
   std::map<std::string, double> stageBytes;            // per device stage, of the last step
   for (int it = 0; it <= steps; ++it) {
@@ -255,8 +257,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
     for (auto& [k, v] : r.forwardBytes()) stageBytes[k] += v;
     std::vector<float> rgb = rgbOfRgbT(r.readRgbT());
     auto t3 = clk::now();
-    std::vector<float> g;
-    photometricLoss(rgb, target, W, H, 0.2, &g);
+    photometricLoss(rgb, target, W, H, 0.2, &g, &ssimScratch);
     PixelGrads pg;
     pg.rgba.assign(P * 4, 0.0f);
     for (size_t p = 0; p < P; ++p)

@@ -437,7 +437,7 @@ LossValue Trainer::photometricStep(size_t viewIndex, const std::vector<float>& r
   }
   std::vector<float> shown = rgb;
   for (auto& m : modules_) m->colorsForLoss(viewIndex, shown);
-  const LossValue lv = photometricLoss(shown, *target, v.camera.width, v.camera.height, opt_.ssimLambda, &grad);
+  const LossValue lv = photometricLoss(shown, *target, v.camera.width, v.camera.height, opt_.ssimLambda, &grad, &ssimScratch_);
   if (!std::isfinite(lv.loss)) throw std::runtime_error("loss became " + std::to_string(lv.loss) + " at step " + std::to_string(step_));
   for (auto m = modules_.rbegin(); m != modules_.rend(); ++m) (*m)->backwardColors(viewIndex, rgb, rgbt, grad);
   return lv;

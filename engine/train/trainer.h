@@ -124,6 +124,7 @@ class Trainer {
   std::unique_ptr<DensifyStrategy> strategy_;
   int step_ = 0;
   StageProfile profile_;
+  SsimScratch ssimScratch_;  // the photometric loss's planes, reused every step
   double trainSeconds_ = 0, lastLoss_ = 0, lastPsnr_ = 0, lastFieldLoss_ = 0;
 };
 

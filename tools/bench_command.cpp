@@ -30,6 +30,7 @@
 #include "fields/relation_field.h"
 #include "tools/cli_args.h"
 #include "tools/environment.h"
+#include "tools/graph_commands.h"
 #include "tools/run_files.h"
 
 namespace splatrel {
@@ -356,46 +357,49 @@ GaussianModel tiledModel(const GaussianModel& model, size_t atLeast) {
   return tiled;
 }
 
-// The scene graph (graph's defaults): latents lifted from the training renders, then instances, labels and every
-// pair's predicates, and one segmentation query; once per model (each takes seconds).
-void benchSceneGraph(VulkanContext& ctx, const RunFiles& rf, const Dataset& ds, const FieldDecoders& dec,
-                     const std::vector<const GaussianModel*>& models) {
-  HashTextEncoder enc;
-  const bool hashEncoder = dec.encoderId == enc.id();
-  const std::vector<std::string> classNames = sceneClassVocabulary(rf.dataDir);
-  std::vector<std::string> predicateNames = scenePredicateVocabulary(rf.dataDir);
-  if (predicateNames.empty()) predicateNames = trainedPredicateVocabulary(dec);
-  if (hashEncoder && dec.hasSemantic() && !classNames.empty() && predicateNames.size() > 1) {
-    const Vocabulary classes = embedVocabulary(enc, classNames), predicates = embedVocabulary(enc, predicateNames);
-    for (const GaussianModel* m : models) {
-      auto t0 = clk::now();
-      const std::vector<float> lifted = liftedLatents(ctx, *m, rf.shDegree, rf.dataset.background, liftingViews(ds.train));
-      auto t1 = clk::now();
-      const PredictedGraph g = buildSceneGraph(dec, *m, enc, classes, predicates, GraphOptions{}, &lifted);
-      auto t2 = clk::now();
-      std::printf(
-          "scene graph, %zu Gaussians: lift %.0f ms (%zu training renders) + build %.0f ms (%zu instances, %zu pairs x %zu predicates) = "
-          "%.2f s\n",
-          m->count, ms(t0, t1), liftingViews(ds.train).size(), ms(t1, t2), g.instances.size(), g.pairs.size(), predicateNames.size(),
-          ms(t0, t2) / 1000.0);
-      // segment: the same lift, then instances and the query's candidates only (no pairs); the text from the
-      // scene's first ground-truth relationship with a support predicate.
-      std::string text;
-      try {
-        const GroundTruthGraph gt = loadGroundTruthGraph(rf.dataDir);
-        for (const auto& t : gt.triples)
-          if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
-            text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
-      } catch (const std::exception&) {}
-      if (!text.empty()) {
-        auto s0 = clk::now();
-        const SegmentResult sr = segmentByRelation(dec, *m, enc, classes, predicates, text, GraphOptions{}, &lifted);
-        std::printf("segment '%s', %zu Gaussians: lift %.0f ms + answer %.0f ms (%zu candidates) = %.2f s\n", text.c_str(), m->count,
-                    ms(t0, t1), ms(s0, clk::now()), sr.candidates.size(), (ms(t0, t1) + ms(s0, clk::now())) / 1000.0);
+// The scene graph as `graph` builds it with its defaults (graphSetup and buildGraph: the training views' masks
+// where the data has them, latents lifted from the training renders, the fused edge rule) and what `segment`
+// answers for one query, per stage; once per model (each takes seconds). Another model than the run's replaces it
+// in the setup (its masks observed again).
+void benchSceneGraph(const std::string& run, const std::vector<const GaussianModel*>& models) {
+  const GraphCommandOptions defaults;
+  for (const GaussianModel* m : models) {
+    GraphSetup s = graphSetup(defaults, run);
+    // The graph's stages from the masks' observation on (not the run's loading).
+    std::erase_if(s.stages, [](const auto& st) { return st.first == "load"; });
+    if (m != nullptr && m->count != s.rf.model.count) {
+      s.rf.model = *m;
+      s.stages.clear();
+      s.last = clk::now();
+      if (s.masks) {
+        observeTrainingMasks(s);
+        s.go.masks = s.masks.get();
       }
     }
-  } else {
-    std::printf("scene graph: not timed (needs the hash encoder, a semantic head and a scene dataset's classes)\n");
+    s.last = clk::now();
+    const PredictedGraph g = buildGraph(s, run);
+    double total = 0;
+    for (const auto& st : s.stages) total += st.second;
+    size_t edges = 0;
+    for (const auto& r : g.pairs) edges += r.kept.size();
+    std::printf("scene graph, %zu Gaussians (instances from %s, %s edges): %zu instances, %zu pairs, %zu edges in %.2f s (%s)\n",
+                s.rf.model.count, s.instances.c_str(), s.edgeRuleUsed.c_str(), g.instances.size(), g.pairs.size(), edges, total,
+                s.stagesText().c_str());
+    // segment: the text from the scene's first ground-truth relationship with a support predicate.
+    std::string text;
+    try {
+      const GroundTruthGraph gt = loadGroundTruthGraph(s.rf.dataDir);
+      for (const auto& t : gt.triples)
+        if (text.empty() && (t.predicate == "standing on" || t.predicate == "lying on" || t.predicate == "hanging on"))
+          text = "the " + gt.classOf.at(t.s) + " " + t.predicate + " the " + gt.classOf.at(t.o);
+    } catch (const std::exception&) {}
+    if (text.empty()) continue;
+    const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
+    VulkanContext ctx(contextOptions(s.device));
+    const auto s0 = clk::now();
+    const SegmentResult r = segmentWithSetup(s, ctx, ds, text);
+    std::printf("segment '%s', %zu Gaussians: %.2f s (%zu candidates, %zu kept)\n", text.c_str(), s.rf.model.count,
+                ms(s0, clk::now()) / 1000.0, r.candidates.size(), r.kept.size());
   }
 }
 
@@ -485,7 +489,7 @@ void benchFields(VulkanContext& ctx, const std::string& run, int steps, const Pe
     std::printf("per-Gaussian relevancy, %zu Gaussians: %.2f ms (%u threads)\n", m->count, median(t),
                 std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
   }
-  benchSceneGraph(ctx, rf, ds, dec, {&rf.model, &tiled});
+  benchSceneGraph(run, {&rf.model, &tiled});
 }
 }  // namespace
 

@@ -182,7 +182,8 @@ bool hasMaskFiles(const std::string& dataDir) {
   return false;
 }
 
-// The training views' masks on the run's Gaussians (observeMasks), into s.masks.
+}  // namespace
+
 void observeTrainingMasks(GraphSetup& s) {
   const Dataset ds = loadDataset(s.rf.dataDir, s.rf.dataset);
   VulkanContext ctx(contextOptions(s.device));
@@ -190,7 +191,6 @@ void observeTrainingMasks(GraphSetup& s) {
       std::make_shared<MaskObservations>(observeMasks(ctx, s.rf.model, s.rf.shDegree, s.rf.dataset.background, ds.train, s.rf.dataDir));
   s.stage("observe masks");
 }
-}  // namespace
 
 GraphSetup graphSetup(const GraphCommandOptions& o, const std::string& run) {
   if (!o.vocab.empty() && (!o.classes.empty() || !o.predicates.empty()))
@@ -289,8 +289,7 @@ void keepGraphEdges(GraphSetup& s, PredictedGraph& g) {
   s.stage("edges");
 }
 
-namespace {
-PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut = nullptr) {
+PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<float>* latentsOut) {
   const Vocabulary classes = embedVocabulary(*s.enc, s.classNames), predicates = embedVocabulary(*s.enc, s.predicateNames);
   std::vector<float> lifted;
   if (s.latents == "lifted") {  // the rendered latents of the training views, per Gaussian
@@ -307,7 +306,25 @@ PredictedGraph buildGraph(GraphSetup& s, const std::string& run, std::vector<flo
   keepGraphEdges(s, g);
   return g;
 }
-}  // namespace
+
+SegmentResult segmentWithSetup(GraphSetup& setup, VulkanContext& ctx, const Dataset& ds, const std::string& text) {
+  const Vocabulary classes = embedVocabulary(*setup.enc, setup.classNames), predicates = embedVocabulary(*setup.enc, setup.predicateNames);
+  std::vector<float> lifted;
+  if (setup.latents == "lifted")
+    lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
+  // The instances (no pairs), the teacher's views on them, then the answer from both (as eval --graph answers).
+  GraphOptions go = setup.go;
+  go.pairFilter = [](const GraphInstance&, const GraphInstance&) { return false; };
+  PredictedGraph instances =
+      buildSceneGraph(setup.dec, setup.rf.model, *setup.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
+  keepGraphEdges(setup, instances);
+  go.evidence = setup.go.evidence;
+  SegmentResult r =
+      segmentInstances(instances, setup.dec, setup.rf.model, lifted.empty() ? setup.rf.model.group(ParamGroup::Features) : lifted,
+                       *setup.enc, classes, predicates, text, go);
+  r.graph = std::move(instances);
+  return r;
+}
 
 namespace {
 struct GraphRunOptions {
@@ -832,20 +849,7 @@ int cmdSegment(int argc, char** argv) {
   parseRelationQuery(text, *setup.enc, predicates);
   const auto t0 = std::chrono::steady_clock::now();
   VulkanContext ctx(contextOptions(setup.device));
-  std::vector<float> lifted;
-  if (setup.latents == "lifted")
-    lifted = liftedLatents(ctx, setup.rf.model, setup.rf.shDegree, setup.rf.dataset.background, liftingViews(ds.train));
-  // The instances (no pairs), the teacher's views on them, then the answer from both (as eval --graph answers).
-  GraphOptions go = setup.go;
-  go.pairFilter = [](const GraphInstance&, const GraphInstance&) { return false; };
-  PredictedGraph instances =
-      buildSceneGraph(setup.dec, setup.rf.model, *setup.enc, classes, predicates, go, lifted.empty() ? nullptr : &lifted);
-  keepGraphEdges(setup, instances);
-  go.evidence = setup.go.evidence;
-  SegmentResult r =
-      segmentInstances(instances, setup.dec, setup.rf.model, lifted.empty() ? setup.rf.model.group(ParamGroup::Features) : lifted,
-                       *setup.enc, classes, predicates, text, go);
-  r.graph = std::move(instances);
+  SegmentResult r = segmentWithSetup(setup, ctx, ds, text);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   StagedDir out(outDir);
   const size_t N = setup.rf.model.count;

@@ -8,11 +8,14 @@
 
 #include "fields/graph/edge_rules.h"
 #include "fields/graph/scene_graph_builder.h"
+#include "fields/graph/segmentation.h"
 #include "fields/field_decoders.h"
 #include "tools/cli_args.h"
 #include "tools/run_files.h"
 
 namespace splatrel {
+struct Dataset;
+class VulkanContext;
 int cmdGraph(int argc, char** argv);  // splatrel graph RUN -o DIR ...
 struct GraphCommandOptions;
 // splatrel eval RUN --graph ...: queriesFile (--queries, may be empty) adds the segmentation queries.
@@ -64,6 +67,16 @@ struct GraphSetup {
   std::string stagesText() const;
 };
 GraphSetup graphSetup(const GraphCommandOptions& options, const std::string& run);
+// The training views' masks on setup.rf.model (observeMasks), into setup.masks (graphSetup calls it where the
+// instances come from masks; again after setup.rf.model is replaced, with setup.go.masks pointed at them).
+void observeTrainingMasks(GraphSetup& setup);
+// The graph as `graph` builds it: latents lifted from the training renders (--latents lifted), instances, labels
+// and pairs, then the kept edges (keepGraphEdges); latentsOut (optional) gets the per-Gaussian latents it used.
+// `run` names the run in errors.
+PredictedGraph buildGraph(GraphSetup& setup, const std::string& run, std::vector<float>* latentsOut = nullptr);
+// What `segment` answers for `text` (lifted latents, the instances without pairs, the teacher's evidence on them,
+// then segmentInstances); ds is the run's dataset. r.graph holds the instances.
+SegmentResult segmentWithSetup(GraphSetup& setup, VulkanContext& ctx, const Dataset& ds, const std::string& text);
 // The run's relationship store (its fit options', else DATA/relations/store.bin).
 std::string storePathOf(const RunFiles& rf);
 // The graph's kept edges by setup.edgeRule: the teacher's evidence lifted onto g's instances (the store and the

@@ -1,11 +1,16 @@
 #version 450
-// ProjectBwd: one invocation per Gaussian. Chain rule from the screen-space gradient record (mean2d, conic,
+// ProjectBwd: one invocation per Gaussian (INDIRECT: per visible Gaussian, in depth order). Chain rule from the screen-space gradient record (mean2d, conic,
 // opacity, rgb, depth, features) to means, log-scales, quaternions, opacity logits, SH coefficients, features.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
+// INDIRECT: invocation i takes Gaussian sorted_ids[i], i < cam.counts.x (the visible ones, first in depth order);
+// the host has zeroed the others' gradients. Where a view sees few of the Gaussians (a room: ~10%), a subgroup of
+// the direct kernel that holds one visible Gaussian runs the whole chain rule for all its lanes, and the others
+// store zeros one lane at a time.
+layout(constant_id = 0) const bool INDIRECT = false;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 // Inputs are uniform texel buffers (docs/architecture.md, "What a load costs on llvmpipe").
@@ -16,6 +21,7 @@ layout(binding = PROJECT_BWD_OPACITY) uniform samplerBuffer opacity_logits;
 layout(binding = PROJECT_BWD_SH) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
 layout(binding = PROJECT_BWD_TILE_COUNTS) uniform usamplerBuffer tile_counts;
 layout(binding = PROJECT_BWD_GRAD2D) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
+layout(binding = PROJECT_BWD_SORTED_IDS) uniform usamplerBuffer sorted_ids;
 layout(std430, binding = PROJECT_BWD_GRAD_MEANS) writeonly buffer GMeans { float g_means[]; };
 layout(std430, binding = PROJECT_BWD_GRAD_LOG_SCALES) writeonly buffer GScales { float g_log_scales[]; };
 layout(std430, binding = PROJECT_BWD_GRAD_QUATS) writeonly buffer GQuats { vec4 g_quats4[]; };
@@ -52,8 +58,9 @@ vec3 shDirGrad(vec3 d, uint degree, vec3 shc[16], vec3 grgb) {
 }
 
 void main() {
-  uint g = gl_GlobalInvocationID.x;
-  if (g >= cam.counts.x) return;
+  uint i = gl_GlobalInvocationID.x;
+  if (i >= cam.counts.x) return;
+  uint g = INDIRECT ? texelFetch(sorted_ids, int(i)).x : i;
   uint C = cam.counts.z;
   uint V4 = gradStride(C) / 4u;
   uint degree = cam.counts.y;

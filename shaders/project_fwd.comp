@@ -23,7 +23,7 @@ layout(std430, binding = PROJECT_FWD_DEPTH_KEYS) writeonly buffer KeyBuf { uint 
 layout(std430, binding = PROJECT_FWD_SMALL_TILE_COUNTS) writeonly buffer SmallCountBuf { uint small_tile_counts[]; };  // small tiles touched
 // Intersections in all at 16x16 and at the small size, and the smallest and largest depth key of the visible
 // Gaussians (the host sets 0, 0, ~0, 0; integer sums and min / max: order-independent).
-layout(std430, binding = PROJECT_FWD_TOTALS) buffer Totals { uint totals[]; };  // TOTALS_SLOTS copies of 4
+layout(std430, binding = PROJECT_FWD_TOTALS) buffer Totals { uint totals[]; };  // TOTALS_SLOTS copies of 5
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uint touched, out uint touchedSmall) {
@@ -113,6 +113,7 @@ void main() {
   // Summed over the subgroup first: one atomic per subgroup, into the workgroup's copy of the totals (TOTALS_SLOTS:
   // atomics on one address from both cores of a CPU driver contend for its cache line).
   uint sum16 = subgroupAdd(visible ? touched : 0u), sumSmall = subgroupAdd(visible ? touchedSmall : 0u);
+  uint visibleCount = subgroupAdd(visible ? 1u : 0u);
   uint key = floatBitsToUint(sp.xy_depth_opacity.z);
   uint keyMin = subgroupMin(visible ? key : 0xFFFFFFFFu), keyMax = subgroupMax(visible ? key : 0u);
   if (subgroupElect()) {  // identity values where no lane is visible
@@ -121,6 +122,7 @@ void main() {
     atomicAdd(totals[t + 1u], sumSmall);
     atomicMin(totals[t + 2u], keyMin);
     atomicMax(totals[t + 3u], keyMax);
+    atomicAdd(totals[t + 4u], visibleCount);
   }
   depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   if (visible) splats[g] = sp;

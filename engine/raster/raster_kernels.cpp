@@ -104,7 +104,8 @@ KernelLayout projectBwd() {
                {PROJECT_BWD_OPACITY, kFloat},
                {PROJECT_BWD_SH, kVec4},
                {PROJECT_BWD_TILE_COUNTS, kUint},
-               {PROJECT_BWD_GRAD2D, kVec4}});
+               {PROJECT_BWD_GRAD2D, kVec4},
+               {PROJECT_BWD_SORTED_IDS, kUint}});
 }
 
 KernelLayout fmaPeak() { return KernelLayout("fma_peak", FMA_PEAK_BINDINGS, sizeof(FmaArgs)); }

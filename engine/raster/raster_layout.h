@@ -129,7 +129,8 @@ struct RadixArgs {
 SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3, PROJECT_FWD_SH = 4,
               PROJECT_FWD_SPLATS = 5, PROJECT_FWD_TILE_COUNTS = 6, PROJECT_FWD_DEPTH_KEYS = 7, PROJECT_FWD_SMALL_TILE_COUNTS = 8,
               PROJECT_FWD_TOTALS = 9, PROJECT_FWD_BINDINGS = 10;
-// ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key) in TOTALS_SLOTS
+// ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key, visible
+// Gaussians) in TOTALS_SLOTS
 // copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
 // copy had both cores' atomics contend for one line: 5 of ProjectFwd's 26 ms at 500k Gaussians (docs/perf.md).
 SR_CONST uint TOTALS_SLOTS = 256, TOTALS_STRIDE = 16;
@@ -168,10 +169,11 @@ SR_CONST uint LOOP_STATUS_FWD = 0, LOOP_STATUS_BWD = 1;
 // accumulate_grads.comp
 SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3, ACCUMULATE_BINDINGS = 4;
 // project_bwd.comp
+// PROJECT_BWD_SORTED_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian in depth order.
 SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3, PROJECT_BWD_SH = 4,
               PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7, PROJECT_BWD_GRAD_LOG_SCALES = 8,
               PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10, PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12,
-              PROJECT_BWD_BINDINGS = 13;
+              PROJECT_BWD_SORTED_IDS = 13, PROJECT_BWD_BINDINGS = 14;
 // fma_peak.comp
 SR_CONST uint FMA_PEAK_OUT = 0, FMA_PEAK_BINDINGS = 1;
 SR_CONST uint STREAM_COPY_SRC = 0, STREAM_COPY_DST = 1, STREAM_COPY_BINDINGS = 2;

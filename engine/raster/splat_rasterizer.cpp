@@ -158,6 +158,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   if (!subgroupBwd_) rasterBwd_ = tileBackwardKernel();
   accumulate_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::accumulateGrads());
   projectBwd_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectBwd());
+  projectBwdIndirect_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectBwd(), std::vector<uint32_t>{1u});
   seq_ = std::make_unique<CommandSequence>(ctx);
   dummy_.reserve(16);
 }
@@ -310,14 +311,18 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   fwdTimes_ = seq_->stageTimes();
   fwdBytes_ = seq_->stageBytes();
   const std::vector<uint32_t> copies = totals_.downloadVector<uint32_t>(totalsInit.size());
-  uint32_t totals[4] = {0u, 0u, 0xFFFFFFFFu, 0u};
+  uint32_t totals[5] = {0u, 0u, 0xFFFFFFFFu, 0u, 0u};
   for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) {
     const uint32_t* c = &copies[t * gpu::TOTALS_STRIDE];
     totals[0] += c[0];
     totals[1] += c[1];
     totals[2] = std::min(totals[2], c[2]);
     totals[3] = std::max(totals[3], c[3]);
+    totals[4] += c[4];
   }
+  // The culled sort last (their keys clamp past the largest visible one): the stages after the sort that work per
+  // Gaussian in depth order take the first visible_.
+  visible_ = totals[4];
   const uint32_t total16 = totals[0], totalSmall = totals[1];
   // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
   const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;
@@ -374,9 +379,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   const bool inB = radix_->record(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
-  scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(n));  // where each Gaussian's entries go
+  scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(visible_));  // where each Gaussian's entries go
   seq_->mark("scan");
-  binning_->record(*seq_, camPush_, *sortedIds_, offsets_, splats_, uint32_t(n), total, tiles, *radix_, *scan_);
+  binning_->record(*seq_, camPush_, *sortedIds_, offsets_, splats_, uint32_t(n), uint32_t(visible_), total, tiles, *radix_, *scan_);
   // Every forward kernel takes the same bindings; the tile list is read only by the kernels over listed tiles.
   if (regionMode_) seq_->fill(outFeat_, 0, pixels_ * 4 * C_);
   seq_->fill(loopStatus_, 0, 8);
@@ -476,27 +481,40 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                 {gpu::RASTER_BWD_LOOP_STATUS, &loopStatus_}});
                     });
   seq_->mark("rasterize_bwd");
-  const gpu::AccumulateArgs aa{uint32_t(n_), V, blocks};
+  const gpu::AccumulateArgs aa{uint32_t(visible_), V, blocks};
   seq_->dispatch(Bindings(*accumulate_, {{gpu::ACCUMULATE_SORTED_IDS, sortedIds_},
                                          {gpu::ACCUMULATE_OFFSETS, &offsets_},
                                          {gpu::ACCUMULATE_SLOTS, &slots_},
                                          {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
-                 aa, groups(n_, kProjectGroup));
+                 aa, groups(visible_, kProjectGroup));
   seq_->mark("accumulate");
-  seq_->dispatch(Bindings(*projectBwd_, {{gpu::PROJECT_BWD_MEANS, &params[ParamGroup::Means]},
-                                         {gpu::PROJECT_BWD_LOG_SCALES, &params[ParamGroup::LogScales]},
-                                         {gpu::PROJECT_BWD_QUATS, &params[ParamGroup::Quats]},
-                                         {gpu::PROJECT_BWD_OPACITY, &params[ParamGroup::OpacityLogits]},
-                                         {gpu::PROJECT_BWD_SH, &params[ParamGroup::ShCoeffs]},
-                                         {gpu::PROJECT_BWD_TILE_COUNTS, counts_},
-                                         {gpu::PROJECT_BWD_GRAD2D, &grad2d_},
-                                         {gpu::PROJECT_BWD_GRAD_MEANS, &grads[ParamGroup::Means]},
-                                         {gpu::PROJECT_BWD_GRAD_LOG_SCALES, &grads[ParamGroup::LogScales]},
-                                         {gpu::PROJECT_BWD_GRAD_QUATS, &grads[ParamGroup::Quats]},
-                                         {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
-                                         {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
-                                         {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)}}),
-                 camPush_, groups(n_, kProjectGroup));
+  // Where the view sees at most half of the Gaussians, ProjectBwd runs over the visible ones only and the others'
+  // gradients are zero-filled (the same values either way).
+  const bool indirect = 2 * visible_ <= n_;
+  gpu::RasterCamera bwdCam = camPush_;
+  if (indirect) {
+    bwdCam.counts.x = uint32_t(visible_);
+    for (ParamGroup g : {ParamGroup::Means, ParamGroup::LogScales, ParamGroup::Quats, ParamGroup::OpacityLogits})
+      seq_->fill(grads[g], 0, n_ * shape.width(g) * 4);
+    seq_->fill(rgbGrad_, 0, n_ * 3 * 4);
+    if (C_) seq_->fill(grads[ParamGroup::Features], 0, n_ * C_ * 4);
+  }
+  seq_->dispatch(Bindings(indirect ? *projectBwdIndirect_ : *projectBwd_,
+                          {{gpu::PROJECT_BWD_MEANS, &params[ParamGroup::Means]},
+                           {gpu::PROJECT_BWD_LOG_SCALES, &params[ParamGroup::LogScales]},
+                           {gpu::PROJECT_BWD_QUATS, &params[ParamGroup::Quats]},
+                           {gpu::PROJECT_BWD_OPACITY, &params[ParamGroup::OpacityLogits]},
+                           {gpu::PROJECT_BWD_SH, &params[ParamGroup::ShCoeffs]},
+                           {gpu::PROJECT_BWD_TILE_COUNTS, counts_},
+                           {gpu::PROJECT_BWD_GRAD2D, &grad2d_},
+                           {gpu::PROJECT_BWD_GRAD_MEANS, &grads[ParamGroup::Means]},
+                           {gpu::PROJECT_BWD_GRAD_LOG_SCALES, &grads[ParamGroup::LogScales]},
+                           {gpu::PROJECT_BWD_GRAD_QUATS, &grads[ParamGroup::Quats]},
+                           {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
+                           {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
+                           {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)},
+                           {gpu::PROJECT_BWD_SORTED_IDS, sortedIds_}}),
+                 bwdCam, groups(indirect ? visible_ : n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();
@@ -550,7 +568,15 @@ std::vector<float> SplatRasterizer::readRgbT() const { return outRgbT_.downloadV
 std::vector<float> SplatRasterizer::readDepth() const { return outDepth_.downloadVector<float>(pixels_); }
 std::vector<float> SplatRasterizer::readFeatures() const { return outFeat_.downloadVector<float>(pixels_ * C_); }
 std::vector<uint32_t> SplatRasterizer::readCounts() const { return outCount_.downloadVector<uint32_t>(pixels_); }
-std::vector<float> SplatRasterizer::readGrad2d() const { return grad2d_.downloadVector<float>(n_ * gpu::gradStride(C_)); }
+std::vector<float> SplatRasterizer::readGrad2d() const {
+  // AccumulateSplatGrads writes the records of the visible Gaussians only.
+  const size_t V = gpu::gradStride(C_);
+  std::vector<float> r = grad2d_.downloadVector<float>(n_ * V);
+  const std::vector<uint32_t> tc = readTileCounts();
+  for (size_t i = 0; i < n_; ++i)
+    if (!tc[i]) std::fill(r.begin() + long(i * V), r.begin() + long((i + 1) * V), 0.0f);
+  return r;
+}
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return counts_->downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 

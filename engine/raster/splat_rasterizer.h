@@ -87,8 +87,11 @@ class SplatRasterizer {
   std::vector<float> readDepth() const;      // expected depth sum w_i z_i
   std::vector<float> readFeatures() const;   // C per pixel
   std::vector<uint32_t> readCounts() const;  // list entries walked up to the last contribution
-  // Screen-space gradient records of the last backward: gradStride(C) floats per Gaussian (GRAD2D_BASE + C used).
+  // Screen-space gradient records of the last backward: gradStride(C) floats per Gaussian (GRAD2D_BASE + C used;
+  // zeros for the culled).
   std::vector<float> readGrad2d() const;
+  // Gaussians the last forward did not cull (tile count > 0 at 16x16).
+  size_t visibleCount() const { return visible_; }
   // Per-Gaussian tile counts of the last forward (0 = culled).
   std::vector<uint32_t> readTileCounts() const;
   // The projected splats of the last forward (one per Gaussian; tile count 0 = culled).
@@ -165,7 +168,8 @@ class SplatRasterizer {
   std::unique_ptr<GpuScan> scan_;
   std::unique_ptr<GpuRadixSort> radix_;
   std::unique_ptr<TileBinning> binning_;
-  std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_;
+  std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_, projectBwdIndirect_;
+  size_t visible_ = 0;  // Gaussians the last forward did not cull: the first visible_ of the depth order
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
   GpuBuffer splats_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_, outFeat_,

@@ -52,17 +52,20 @@ void TileBinning::reserve(size_t gaussians, size_t intersections, uint32_t tiles
 }
 
 void TileBinning::record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
-                         const GpuBuffer& splats, uint32_t n, uint32_t total, uint32_t tiles, GpuRadixSort& radix, const GpuScan& scan) {
+                         const GpuBuffer& splats, uint32_t n, uint32_t visible, uint32_t total, uint32_t tiles, GpuRadixSort& radix,
+                         const GpuScan& scan) {
   // Tile ids with the guard entries' id past the grid.
   const uint32_t bins = tiles + 1;
   // Packed entries (one word each) where the counting sort takes them; the Gaussian binding is then unused.
   const bool packed = counting(tiles, n);
+  gpu::RasterCamera emitCamera = camera;  // counts.x: the invocations (the visible Gaussians)
+  emitCamera.counts.x = visible;
   seq.dispatch(Bindings(packed ? *emitPacked_ : *emit_, {{gpu::EMIT_SORTED_IDS, &sortedIds},
                                                          {gpu::EMIT_OFFSETS, &offsets},
                                                          {gpu::EMIT_ISECT_TILE, &isectTile_},
                                                          {gpu::EMIT_ISECT_GAUSS, packed ? &isectTile_ : &isectGauss_},
                                                          {gpu::EMIT_SPLATS, &splats}}),
-               camera, groups(n, kEmitGroup));
+               emitCamera, groups(visible, kEmitGroup));
   seq.mark("emit");
   if (packed) {
     const uint32_t blocks = std::max(1u, groups(total, gpu::COUNTING_SORT_BLOCK));

@@ -40,11 +40,13 @@ class TileBinning {
   }
   // Sizes the lists for `intersections` entries of `gaussians` Gaussians over `tiles` tiles; before recording.
   void reserve(size_t gaussians, size_t intersections, uint32_t tiles);
-  // Records emit, the sort by tile and the ranges for `n` Gaussians (sortedIds: depth order; offsets: each one's
-  // first intersection; the splats from ProjectFwd) binned by `camera` (dims: the binning's tile grid). The
+  // Records emit, the sort by tile and the ranges for `n` Gaussians of which the first `visible` in depth order
+  // have entries (sortedIds: depth order; offsets: each one's first intersection, visible + 1 of them; the splats
+  // from ProjectFwd) binned by `camera` (dims: the binning's tile grid). The
   // radix sort, where it is used, must be reserved for `intersections` keys. Marks the stages "emit", "tile_sort".
   void record(CommandSequence& seq, const gpu::RasterCamera& camera, const GpuBuffer& sortedIds, const GpuBuffer& offsets,
-              const GpuBuffer& splats, uint32_t n, uint32_t intersections, uint32_t tiles, GpuRadixSort& radix, const GpuScan& scan);
+              const GpuBuffer& splats, uint32_t n, uint32_t visible, uint32_t intersections, uint32_t tiles, GpuRadixSort& radix,
+              const GpuScan& scan);
   // The result of the last record, per sorted position: the entry's index (its gradient slot) and its Gaussian;
   // per tile its [begin, end) in the sorted list.
   const GpuBuffer& sortedIndex() const { return *sortedIndex_; }

@@ -4,7 +4,8 @@
 // threads, which run one workgroup each): mode SCAN_REDUCE writes each part's sum to partials[group], the partials
 // are scanned by a one-group dispatch, and mode SCAN_DOWNSWEEP scans each part from its offset. Each invocation of a
 // group scans a contiguous chunk of its part. Optional gather (args.gather = 1): the input is in[idx[i]], so tile
-// counts can be scanned in depth order. Integer sums: the same result for any split.
+// counts can be scanned in depth order; args.gather = 2: in[i] != 0 counts 1 (the ranks of the visible Gaussians).
+// Integer sums: the same result for any split.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 
@@ -18,7 +19,10 @@ layout(push_constant) uniform Push { ScanArgs args; };
 
 shared uint s_sums[256];
 
-uint load(uint i) { return texelFetch(in_vals, int(args.gather != 0u ? texelFetch(gather_idx, int(i)).x : i)).x; }
+uint load(uint i) {
+  uint v = texelFetch(in_vals, int(args.gather == SCAN_GATHER_INPUT ? texelFetch(gather_idx, int(i)).x : i)).x;
+  return args.gather == SCAN_FLAGS ? min(v, 1u) : v;
+}
 
 void main() {
   uint t = gl_LocalInvocationID.x, part = gl_WorkGroupID.x;

@@ -24,8 +24,17 @@ GpuScan::GpuScan(VulkanContext& ctx)
 }
 
 void GpuScan::record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const {
+  recordMode(seq, in, gather, gather ? gpu::SCAN_GATHER_INPUT : gpu::SCAN_PLAIN, out, n);
+}
+
+void GpuScan::recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const {
+  recordMode(seq, in, nullptr, gpu::SCAN_FLAGS, out, n);
+}
+
+void GpuScan::recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t input, GpuBuffer& out,
+                         uint32_t n) const {
   const GpuBuffer& idx = gather ? *gather : noGather_;
-  const uint32_t g = gather ? 1u : 0u;
+  const uint32_t g = input;
   auto pass = [&](const GpuBuffer& input, const GpuBuffer& indices, const GpuBuffer& offsets, const GpuBuffer& output,
                   const GpuBuffer& partials, const gpu::ScanArgs& a, uint32_t groups) {
     seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &input},
@@ -71,7 +80,7 @@ void GpuRadixSort::reserve(size_t keys) {
 }
 
 bool GpuRadixSort::record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB, uint32_t n,
-                          uint32_t base, uint32_t top) {
+                          uint32_t base, uint32_t top, bool givenValues) {
   const uint32_t bits = std::max(1u, uint32_t(32 - __builtin_clz(std::max(1u, top))));  // bits of 0..top
   const uint32_t digit = digitBits(bits);
   const uint32_t passCount = passes(bits, digit);  // at least one: it writes the permutation
@@ -81,13 +90,13 @@ bool GpuRadixSort::record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& val
     throw std::logic_error("radix sort of " + std::to_string(n) + " keys recorded without reserve()");
   GpuBuffer *kin = &keysA, *vin = &valsA, *kout = &keysB, *vout = &valsB;
   for (uint32_t p = 0; p < passCount; ++p) {
-    const gpu::RadixArgs a{n, digit * p, nblocks, p == 0 ? 1u : 0u, base, top, 0, 0};
+    const gpu::RadixArgs a{n, digit * p, nblocks, p == 0 && !givenValues ? 1u : 0u, base, top, 0, 0};
     seq.dispatch(Bindings(*count_[digit - 4], {{gpu::RADIX_COUNT_KEYS, kin},
                                                {gpu::RADIX_COUNT_BLOCK_HIST, &blockHist_},
                                                {gpu::RADIX_COUNT_THREAD_OFFSETS, &threadOffsets_}}),
                  a, nblocks);
     scan_->record(seq, blockHist_, nullptr, blockOffsets_, bins * nblocks);
-    // vals_in is not read in the first pass (identity).
+    // vals_in is not read in the first pass (identity) unless the values are given.
     seq.dispatch(Bindings(*scatter_[digit - 4], {{gpu::RADIX_SCATTER_KEYS_IN, kin},
                                                  {gpu::RADIX_SCATTER_VALS_IN, vin},
                                                  {gpu::RADIX_SCATTER_BLOCK_OFFSETS, &blockOffsets_},

@@ -20,8 +20,11 @@ class GpuScan {
   explicit GpuScan(VulkanContext& ctx);
   // The scans of one sequence share the parts' buffers: each is done before the next starts (a barrier per dispatch).
   void record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const;
+  // The exclusive scan of in[i] != 0 as 1 or 0: each nonzero element's rank among them (out[n]: how many).
+  void recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const;
 
  private:
+  void recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t input, GpuBuffer& out, uint32_t n) const;
   std::unique_ptr<ComputeKernel> kernel_;
   GpuBuffer noGather_;  // bound where there is no gather (and as the unused parts' buffers)
   GpuBuffer partials_, partOffsets_;
@@ -39,10 +42,10 @@ class GpuRadixSort {
   // recorded dispatch uses it would leave that dispatch on the freed one.
   void reserve(size_t keys);
   // Records a stable sort of `n` keys by min(key - base, top), with the permutation (each key's original index) as
-  // values: valsA is not read. keysB and valsB must hold n values. Returns true when the result is in the B buffers
-  // (an odd pass count).
+  // values (valsA is not read), or with `givenValues` the values in valsA moved with their keys. keysB and valsB
+  // must hold n values. Returns true when the result is in the B buffers (an odd pass count).
   bool record(CommandSequence& seq, GpuBuffer& keysA, GpuBuffer& valsA, GpuBuffer& keysB, GpuBuffer& valsB, uint32_t n, uint32_t base,
-              uint32_t top);
+              uint32_t top, bool givenValues = false);
   uint32_t threads() const { return threads_; }
   size_t workBytes() const;
 

@@ -38,6 +38,11 @@ KernelLayout scanExclusive() {
       .texels({{SCAN_IN, kUint}, {SCAN_GATHER, kUint}, {SCAN_PART_OFFSETS, kUint}});
 }
 
+KernelLayout compactVisible() {
+  return KernelLayout("compact_visible", COMPACT_BINDINGS, sizeof(CompactArgs))
+      .texels({{COMPACT_TILE_COUNTS, kUint}, {COMPACT_RANKS, kUint}, {COMPACT_DEPTH_KEYS, kUint}});
+}
+
 KernelLayout emitIntersections() {
   return KernelLayout("emit_intersections", EMIT_BINDINGS, kCamera)
       .texels({{EMIT_SORTED_IDS, kUint}, {EMIT_OFFSETS, kUint}, {EMIT_SPLATS, kVec4}});

@@ -10,6 +10,7 @@ KernelLayout projectFwd();
 KernelLayout radixCount();
 KernelLayout radixScatter();
 KernelLayout scanExclusive();
+KernelLayout compactVisible();
 KernelLayout emitIntersections();
 KernelLayout countTileKeys();
 KernelLayout scatterTileKeys();

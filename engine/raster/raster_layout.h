@@ -81,11 +81,15 @@ struct Splat2D {
 // Push constants of the kernels without the camera.
 struct ScanArgs {  // scan_exclusive
   uint n;
-  uint gather;  // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order)
+  uint gather;  // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order); 2: in[i] != 0 as 1 or 0
   uint groups;  // workgroups, each over a contiguous part of the input
   uint mode;    // SCAN_WHOLE (one group), SCAN_REDUCE or SCAN_DOWNSWEEP
 };
 SR_CONST uint SCAN_WHOLE = 0, SCAN_REDUCE = 1, SCAN_DOWNSWEEP = 2;
+SR_CONST uint SCAN_PLAIN = 0, SCAN_GATHER_INPUT = 1, SCAN_FLAGS = 2;
+struct CompactArgs {  // compact_visible
+  uint n;
+};
 struct TileKeyArgs {  // count_tile_keys, scatter_tile_keys
   uint keys;
   uint blocks;  // COUNTING_SORT_BLOCK keys each
@@ -141,6 +145,8 @@ SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTE
 // scan_exclusive.comp
 SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_PART_OFFSETS = 2, SCAN_OUT = 3, SCAN_PARTIALS = 4, SCAN_BINDINGS = 5;
 // emit_intersections.comp
+SR_CONST uint COMPACT_TILE_COUNTS = 0, COMPACT_RANKS = 1, COMPACT_DEPTH_KEYS = 2, COMPACT_KEYS_OUT = 3, COMPACT_IDS_OUT = 4,
+              COMPACT_VISIBLE_IDS = 5, COMPACT_BINDINGS = 6;
 SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_ISECT_TILE = 2, EMIT_ISECT_GAUSS = 3, EMIT_SPLATS = 4, EMIT_BINDINGS = 5;
 // count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
 SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
@@ -169,7 +175,7 @@ SR_CONST uint LOOP_STATUS_FWD = 0, LOOP_STATUS_BWD = 1;
 // accumulate_grads.comp
 SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3, ACCUMULATE_BINDINGS = 4;
 // project_bwd.comp
-// PROJECT_BWD_SORTED_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian in depth order.
+// PROJECT_BWD_SORTED_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian (CompactVisible's order).
 SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3, PROJECT_BWD_SH = 4,
               PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7, PROJECT_BWD_GRAD_LOG_SCALES = 8,
               PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10, PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12,

@@ -93,6 +93,9 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       grad2d_(ctx, "grad2d"),
       rgbGrad_(ctx, "grad_rgb"),
       dummy_(ctx, "dummy"),
+      visibleRanks_(ctx, "visible_ranks"),
+      compactKeys_(ctx, "compact_keys"),
+      visibleIds_(ctx, "visible_ids"),
       regionTiles_(ctx, "region_tiles"),
       colorTiles_(ctx, "color_tiles"),
       loopStatus_(ctx, "loop_status") {
@@ -142,6 +145,7 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const uint32_t V = gpu::GRAD2D_BASE + C_;
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   project_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectFwd());
+  compact_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::compactVisible());
   uint32_t radixThreads = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
   if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0)
     radixThreads = v;  // tests: the GPU layout on lavapipe
@@ -351,6 +355,14 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   radix_->reserve(std::max<size_t>(n, binning_->counting(tiles, n) ? 0 : total));
   depthKeysB_.reserve(n * 4);
   idsB_.reserve(n * 4);
+  // Where a view sees at most half of the Gaussians, the depth sort takes the visible ones only (CompactVisible),
+  // and the backward's ProjectBwd walks them in index order.
+  compacted_ = 2 * visible_ <= n;
+  if (compacted_) {
+    visibleRanks_.reserve((n + 1) * 4);
+    compactKeys_.reserve(std::max<size_t>(1, visible_) * 4);
+    visibleIds_.reserve(std::max<size_t>(1, visible_) * 4);
+  }
 
   // Feature regions: where both passes run the subgroup kernels with per-block slots (the backward's choice, made
   // here from the same numbers). The tile lists go up before recording (an upload may reallocate).
@@ -376,7 +388,20 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
 
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
-  const bool inB = radix_->record(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
+  bool inB = false;
+  if (compacted_) {
+    scan_->recordFlags(*seq_, tileCounts_, visibleRanks_, uint32_t(n));
+    seq_->dispatch(Bindings(*compact_, {{gpu::COMPACT_TILE_COUNTS, &tileCounts_},
+                                        {gpu::COMPACT_RANKS, &visibleRanks_},
+                                        {gpu::COMPACT_DEPTH_KEYS, &depthKeys_},
+                                        {gpu::COMPACT_KEYS_OUT, &compactKeys_},
+                                        {gpu::COMPACT_IDS_OUT, &ids_},
+                                        {gpu::COMPACT_VISIBLE_IDS, &visibleIds_}}),
+                   gpu::CompactArgs{uint32_t(n)}, groups(n, kProjectGroup));
+    inB = radix_->record(*seq_, compactKeys_, ids_, depthKeysB_, idsB_, uint32_t(visible_), keyBase, keyTop, true);
+  } else {
+    inB = radix_->record(*seq_, depthKeys_, ids_, depthKeysB_, idsB_, uint32_t(n), keyBase, keyTop);
+  }
   sortedIds_ = inB ? &idsB_ : &ids_;
   seq_->mark("depth_sort");
   scan_->record(*seq_, *counts_, sortedIds_, offsets_, uint32_t(visible_));  // where each Gaussian's entries go
@@ -488,9 +513,9 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                          {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
                  aa, groups(visible_, kProjectGroup));
   seq_->mark("accumulate");
-  // Where the view sees at most half of the Gaussians, ProjectBwd runs over the visible ones only and the others'
-  // gradients are zero-filled (the same values either way).
-  const bool indirect = 2 * visible_ <= n_;
+  // Where the view sees at most half of the Gaussians, ProjectBwd runs over the visible ones only (in index order)
+  // and the others' gradients are zero-filled (the same values either way).
+  const bool indirect = compacted_;
   gpu::RasterCamera bwdCam = camPush_;
   if (indirect) {
     bwdCam.counts.x = uint32_t(visible_);
@@ -513,7 +538,7 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                            {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
                            {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
                            {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)},
-                           {gpu::PROJECT_BWD_SORTED_IDS, sortedIds_}}),
+                           {gpu::PROJECT_BWD_SORTED_IDS, indirect ? &visibleIds_ : sortedIds_}}),
                  bwdCam, groups(indirect ? visible_ : n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
@@ -594,9 +619,10 @@ PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels
 
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
-  for (const GpuBuffer* b : {&splats_,  &tileCounts_, &tileCountsSmall_, &totals_,      &depthKeys_,  &ids_,       &depthKeysB_, &idsB_,
-                             &offsets_, &outRgbT_,    &outDepth_,        &outFeat_,     &outCount_,   &gradRgba_,  &gradDepth_,  &gradFeat_,
-                             &slots_,   &grad2d_,     &rgbGrad_,         &regionTiles_, &colorTiles_, &loopStatus_})
+  for (const GpuBuffer* b :
+       {&splats_,  &tileCounts_,  &tileCountsSmall_, &totals_,     &depthKeys_,    &ids_,         &depthKeysB_, &idsB_,  &offsets_,
+        &outRgbT_, &outDepth_,    &outFeat_,         &outCount_,   &gradRgba_,     &gradDepth_,   &gradFeat_,   &slots_, &grad2d_,
+        &rgbGrad_, &regionTiles_, &colorTiles_,      &loopStatus_, &visibleRanks_, &compactKeys_, &visibleIds_})
     s += b->capacity();
   return s;
 }

@@ -168,12 +168,14 @@ class SplatRasterizer {
   std::unique_ptr<GpuScan> scan_;
   std::unique_ptr<GpuRadixSort> radix_;
   std::unique_ptr<TileBinning> binning_;
-  std::unique_ptr<ComputeKernel> project_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_, projectBwdIndirect_;
-  size_t visible_ = 0;  // Gaussians the last forward did not cull: the first visible_ of the depth order
+  std::unique_ptr<ComputeKernel> project_, compact_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_, projectBwdIndirect_;
+  size_t visible_ = 0;      // Gaussians the last forward did not cull: the first visible_ of the depth order
+  bool compacted_ = false;  // the last forward sorted the visible only (at most half visible): visibleIds_ holds them
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
   GpuBuffer splats_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
+  GpuBuffer visibleRanks_, compactKeys_, visibleIds_;  // CompactVisible: ranks (scan), the sort's keys, ids in index order
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   GpuBuffer loopStatus_;  // words LOOP_STATUS_FWD / _BWD: a rasterize kernel ran out of the device's loop budget

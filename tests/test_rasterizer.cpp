@@ -278,6 +278,15 @@ TEST_CASE("a view that culls most Gaussians: the visible ones' gradients as with
         for (float v : a.data[g]) nonZero += v != 0.0f;
         if (w > 0 && !(ParamGroup(g) == ParamGroup::Features && C == 0)) CHECK(nonZero > 0);
       }
+      for (bool absolute : {false, true}) {  // what densification reads: the same Gaussians and values either way
+        std::vector<uint32_t> idSeen, idAll;
+        std::vector<glm::vec2> mSeen, mAll;
+        rSeen.readMean2dGrads(absolute, idSeen, mSeen);
+        rAll.readMean2dGrads(absolute, idAll, mAll);
+        CHECK(idSeen.size() <= rSeen.visibleCount());
+        CHECK(idAll == idSeen);
+        CHECK(mAll == mSeen);
+      }
       const auto rs = rSeen.readGrad2d(), ra = rAll.readGrad2d();
       CHECK(std::equal(rs.begin(), rs.end(), ra.begin()));
       CHECK(std::all_of(ra.begin() + long(rs.size()), ra.end(), [](float v) { return v == 0.0f; }));

@@ -602,6 +602,29 @@ std::vector<float> SplatRasterizer::readGrad2d() const {
     if (!tc[i]) std::fill(r.begin() + long(i * V), r.begin() + long((i + 1) * V), 0.0f);
   return r;
 }
+void SplatRasterizer::readMean2dGrads(bool absolute, std::vector<uint32_t>& gaussians, std::vector<glm::vec2>& grads) const {
+  const size_t V = gpu::gradStride(C_), k = absolute ? gpu::GRAD2D_ABS_MEAN2D : 0;
+  const std::vector<uint32_t> tc = readTileCounts();  // the binning's counts: a visible Gaussian may have none at 8x8
+  gaussians.clear();
+  grads.clear();
+  if (compacted_ && grad2d_.hostVisible()) {  // the few visible ones' records, two floats each
+    for (uint32_t g : visibleIds_.downloadVector<uint32_t>(visible_)) {
+      if (!tc[g]) continue;
+      glm::vec2 v;
+      grad2d_.download(&v, sizeof v, (g * V + k) * 4);
+      gaussians.push_back(g);
+      grads.push_back(v);
+    }
+    return;
+  }
+  const std::vector<float> r = grad2d_.downloadVector<float>(n_ * V);
+  for (size_t g = 0; g < n_; ++g)
+    if (tc[g]) {
+      gaussians.push_back(uint32_t(g));
+      grads.push_back(glm::vec2(r[g * V + k], r[g * V + k + 1]));
+    }
+}
+
 std::vector<uint32_t> SplatRasterizer::readTileCounts() const { return counts_->downloadVector<uint32_t>(n_); }
 std::vector<gpu::Splat2D> SplatRasterizer::readSplats() const { return splats_.downloadVector<gpu::Splat2D>(n_); }
 

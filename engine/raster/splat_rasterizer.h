@@ -90,6 +90,10 @@ class SplatRasterizer {
   // Screen-space gradient records of the last backward: gradStride(C) floats per Gaussian (GRAD2D_BASE + C used;
   // zeros for the culled).
   std::vector<float> readGrad2d() const;
+  // What densification accumulates from the last backward: the Gaussians with a tile count > 0 in index order and
+  // their records' screen-space mean gradient (the first two floats, or with `absolute` the sums of the pixels'
+  // magnitudes). Where the forward compacted, only those records are read.
+  void readMean2dGrads(bool absolute, std::vector<uint32_t>& gaussians, std::vector<glm::vec2>& grads) const;
   // Gaussians the last forward did not cull (tile count > 0 at 16x16).
   size_t visibleCount() const { return visible_; }
   // Per-Gaussian tile counts of the last forward (0 = culled).

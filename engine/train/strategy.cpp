@@ -33,13 +33,12 @@ class DefaultStrategy : public DensifyStrategy {
   void afterBackward(const StrategyState& s, const SplatRasterizer& raster, const Camera& cam, GaussianModel&) override {
     if (!RefineSchedule::of(s.opt).gathers(s.step)) return;
     // Screen-space gradient norms, in NDC units as in 3DGS (pixels x size / 2).
-    const auto g2 = raster.readGrad2d();
-    const auto tc = raster.readTileCounts();
-    const size_t V = gpu::gradStride(raster.featureChannels());
-    for (size_t i = 0; i < s.model.count; ++i) {
-      if (!tc[i]) continue;
-      const size_t k = i * V + (s.opt.absgrad ? gpu::GRAD2D_ABS_MEAN2D : 0);
-      double gx = g2[k] * cam.width * 0.5, gy = g2[k + 1] * cam.height * 0.5;
+    std::vector<uint32_t> seen;
+    std::vector<glm::vec2> g2;
+    raster.readMean2dGrads(s.opt.absgrad, seen, g2);
+    for (size_t j = 0; j < seen.size(); ++j) {
+      const size_t i = seen[j];
+      double gx = g2[j].x * cam.width * 0.5, gy = g2[j].y * cam.height * 0.5;
       gradAccum_[i] += float(std::sqrt(gx * gx + gy * gy));
       visibleCount_[i] += 1;
     }

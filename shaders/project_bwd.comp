@@ -1,12 +1,12 @@
 #version 450
-// ProjectBwd: one invocation per Gaussian (INDIRECT: per visible Gaussian, in depth order). Chain rule from the screen-space gradient record (mean2d, conic,
+// ProjectBwd: one invocation per Gaussian (INDIRECT: per visible one). Chain rule from the screen-space gradient record (mean2d, conic,
 // opacity, rgb, depth, features) to means, log-scales, quaternions, opacity logits, SH coefficients, features.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
-// INDIRECT: invocation i takes Gaussian sorted_ids[i], i < cam.counts.x (the visible ones, first in depth order);
+// INDIRECT: invocation i takes Gaussian visible_ids[i], i < cam.counts.x (CompactVisible's list, in index order);
 // the host has zeroed the others' gradients. Where a view sees few of the Gaussians (a room: ~10%), a subgroup of
 // the direct kernel that holds one visible Gaussian runs the whole chain rule for all its lanes, and the others
 // store zeros one lane at a time.
@@ -21,7 +21,7 @@ layout(binding = PROJECT_BWD_OPACITY) uniform samplerBuffer opacity_logits;
 layout(binding = PROJECT_BWD_SH) uniform samplerBuffer sh4;           // 12 vec4 = 16 x rgb per Gaussian
 layout(binding = PROJECT_BWD_TILE_COUNTS) uniform usamplerBuffer tile_counts;
 layout(binding = PROJECT_BWD_GRAD2D) uniform samplerBuffer grad2d;        // gradStride(C) / 4 vec4 per Gaussian
-layout(binding = PROJECT_BWD_SORTED_IDS) uniform usamplerBuffer sorted_ids;
+layout(binding = PROJECT_BWD_VISIBLE_IDS) uniform usamplerBuffer visible_ids;  // INDIRECT only
 layout(std430, binding = PROJECT_BWD_GRAD_MEANS) writeonly buffer GMeans { float g_means[]; };
 layout(std430, binding = PROJECT_BWD_GRAD_LOG_SCALES) writeonly buffer GScales { float g_log_scales[]; };
 layout(std430, binding = PROJECT_BWD_GRAD_QUATS) writeonly buffer GQuats { vec4 g_quats4[]; };
@@ -60,7 +60,7 @@ vec3 shDirGrad(vec3 d, uint degree, vec3 shc[16], vec3 grgb) {
 void main() {
   uint i = gl_GlobalInvocationID.x;
   if (i >= cam.counts.x) return;
-  uint g = INDIRECT ? texelFetch(sorted_ids, int(i)).x : i;
+  uint g = INDIRECT ? texelFetch(visible_ids, int(i)).x : i;
   uint C = cam.counts.z;
   uint V4 = gradStride(C) / 4u;
   uint degree = cam.counts.y;

@@ -3,8 +3,8 @@
 // (args.groups of them: one on its own, or several in three dispatches so that a CPU driver spreads the work over its
 // threads, which run one workgroup each): mode SCAN_REDUCE writes each part's sum to partials[group], the partials
 // are scanned by a one-group dispatch, and mode SCAN_DOWNSWEEP scans each part from its offset. Each invocation of a
-// group scans a contiguous chunk of its part. Optional gather (args.gather = 1): the input is in[idx[i]], so tile
-// counts can be scanned in depth order; args.gather = 2: in[i] != 0 counts 1 (the ranks of the visible Gaussians).
+// group scans a contiguous chunk of its part. args.source SCAN_GATHER_INPUT: the input is in[idx[i]], so tile
+// counts can be scanned in depth order; SCAN_FLAGS: in[i] != 0 counts 1 (the ranks of the visible Gaussians).
 // Integer sums: the same result for any split.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
@@ -20,8 +20,8 @@ layout(push_constant) uniform Push { ScanArgs args; };
 shared uint s_sums[256];
 
 uint load(uint i) {
-  uint v = texelFetch(in_vals, int(args.gather == SCAN_GATHER_INPUT ? texelFetch(gather_idx, int(i)).x : i)).x;
-  return args.gather == SCAN_FLAGS ? min(v, 1u) : v;
+  uint v = texelFetch(in_vals, int(args.source == SCAN_GATHER_INPUT ? texelFetch(gather_idx, int(i)).x : i)).x;
+  return args.source == SCAN_FLAGS ? min(v, 1u) : v;
 }
 
 void main() {

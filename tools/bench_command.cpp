@@ -338,7 +338,7 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   // most half are visible the sort and ProjectBwd too (the roofline's bytes count the bound buffers whole).
   const size_t visible = r.visibleCount();
   std::printf("%24s %zu of %zu (%.1f%%)%s\n", "visible Gaussians:", visible, n, n ? 100.0 * double(visible) / double(n) : 0.0,
-              2 * visible <= n ? ": depth sort and ProjectBwd over those only" : "");
+              r.sortedVisibleOnly() ? ": depth sort and ProjectBwd over those only" : "");
   std::fflush(stdout);
 }
 double median(std::vector<double> v) {

@@ -31,10 +31,9 @@ void GpuScan::recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& 
   recordMode(seq, in, nullptr, gpu::SCAN_FLAGS, out, n);
 }
 
-void GpuScan::recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t input, GpuBuffer& out,
+void GpuScan::recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t source, GpuBuffer& out,
                          uint32_t n) const {
   const GpuBuffer& idx = gather ? *gather : noGather_;
-  const uint32_t g = input;
   auto pass = [&](const GpuBuffer& input, const GpuBuffer& indices, const GpuBuffer& offsets, const GpuBuffer& output,
                   const GpuBuffer& partials, const gpu::ScanArgs& a, uint32_t groups) {
     seq.dispatch(Bindings(*kernel_, {{gpu::SCAN_IN, &input},
@@ -45,13 +44,13 @@ void GpuScan::recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuf
                  a, groups);
   };
   if (n <= kSmall) {
-    pass(in, idx, noGather_, out, noGather_, gpu::ScanArgs{n, g, 1, gpu::SCAN_WHOLE}, 1);
+    pass(in, idx, noGather_, out, noGather_, gpu::ScanArgs{n, source, 1, gpu::SCAN_WHOLE}, 1);
     return;
   }
   const uint32_t parts = std::min(kMaxParts, (n + kSmall - 1) / kSmall);
-  pass(in, idx, noGather_, noGather_, partials_, gpu::ScanArgs{n, g, parts, gpu::SCAN_REDUCE}, parts);
-  pass(partials_, noGather_, noGather_, partOffsets_, noGather_, gpu::ScanArgs{parts, 0, 1, gpu::SCAN_WHOLE}, 1);
-  pass(in, idx, partOffsets_, out, noGather_, gpu::ScanArgs{n, g, parts, gpu::SCAN_DOWNSWEEP}, parts);
+  pass(in, idx, noGather_, noGather_, partials_, gpu::ScanArgs{n, source, parts, gpu::SCAN_REDUCE}, parts);
+  pass(partials_, noGather_, noGather_, partOffsets_, noGather_, gpu::ScanArgs{parts, gpu::SCAN_PLAIN, 1, gpu::SCAN_WHOLE}, 1);
+  pass(in, idx, partOffsets_, out, noGather_, gpu::ScanArgs{n, source, parts, gpu::SCAN_DOWNSWEEP}, parts);
 }
 
 GpuRadixSort::GpuRadixSort(VulkanContext& ctx, const GpuScan& scan, uint32_t threads)

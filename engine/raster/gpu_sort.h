@@ -24,7 +24,7 @@ class GpuScan {
   void recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const;
 
  private:
-  void recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t input, GpuBuffer& out, uint32_t n) const;
+  void recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t source, GpuBuffer& out, uint32_t n) const;
   std::unique_ptr<ComputeKernel> kernel_;
   GpuBuffer noGather_;  // bound where there is no gather (and as the unused parts' buffers)
   GpuBuffer partials_, partOffsets_;

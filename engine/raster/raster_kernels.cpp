@@ -110,7 +110,7 @@ KernelLayout projectBwd() {
                {PROJECT_BWD_SH, kVec4},
                {PROJECT_BWD_TILE_COUNTS, kUint},
                {PROJECT_BWD_GRAD2D, kVec4},
-               {PROJECT_BWD_SORTED_IDS, kUint}});
+               {PROJECT_BWD_VISIBLE_IDS, kUint}});
 }
 
 KernelLayout fmaPeak() { return KernelLayout("fma_peak", FMA_PEAK_BINDINGS, sizeof(FmaArgs)); }

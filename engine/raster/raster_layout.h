@@ -81,7 +81,7 @@ struct Splat2D {
 // Push constants of the kernels without the camera.
 struct ScanArgs {  // scan_exclusive
   uint n;
-  uint gather;  // 1: the input is in[gather_idx[i]] (tile counts scanned in depth order); 2: in[i] != 0 as 1 or 0
+  uint source;  // SCAN_PLAIN: in[i]; SCAN_GATHER_INPUT: in[gather_idx[i]] (tile counts in depth order); SCAN_FLAGS: in[i] != 0
   uint groups;  // workgroups, each over a contiguous part of the input
   uint mode;    // SCAN_WHOLE (one group), SCAN_REDUCE or SCAN_DOWNSWEEP
 };
@@ -134,8 +134,7 @@ SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUA
               PROJECT_FWD_SPLATS = 5, PROJECT_FWD_TILE_COUNTS = 6, PROJECT_FWD_DEPTH_KEYS = 7, PROJECT_FWD_SMALL_TILE_COUNTS = 8,
               PROJECT_FWD_TOTALS = 9, PROJECT_FWD_BINDINGS = 10;
 // ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key, visible
-// Gaussians) in TOTALS_SLOTS
-// copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
+// Gaussians) in TOTALS_SLOTS copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
 // copy had both cores' atomics contend for one line: 5 of ProjectFwd's 26 ms at 500k Gaussians (docs/perf.md).
 SR_CONST uint TOTALS_SLOTS = 256, TOTALS_STRIDE = 16;
 // radix_count.comp, radix_scatter.comp
@@ -175,11 +174,11 @@ SR_CONST uint LOOP_STATUS_FWD = 0, LOOP_STATUS_BWD = 1;
 // accumulate_grads.comp
 SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3, ACCUMULATE_BINDINGS = 4;
 // project_bwd.comp
-// PROJECT_BWD_SORTED_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian (CompactVisible's order).
+// PROJECT_BWD_VISIBLE_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian (CompactVisible's, index order).
 SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3, PROJECT_BWD_SH = 4,
               PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7, PROJECT_BWD_GRAD_LOG_SCALES = 8,
               PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10, PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12,
-              PROJECT_BWD_SORTED_IDS = 13, PROJECT_BWD_BINDINGS = 14;
+              PROJECT_BWD_VISIBLE_IDS = 13, PROJECT_BWD_BINDINGS = 14;
 // fma_peak.comp
 SR_CONST uint FMA_PEAK_OUT = 0, FMA_PEAK_BINDINGS = 1;
 SR_CONST uint STREAM_COPY_SRC = 0, STREAM_COPY_DST = 1, STREAM_COPY_BINDINGS = 2;

@@ -513,18 +513,17 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                          {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
                  aa, groups(visible_, kProjectGroup));
   seq_->mark("accumulate");
-  // Where the view sees at most half of the Gaussians, ProjectBwd runs over the visible ones only (in index order)
-  // and the others' gradients are zero-filled (the same values either way).
-  const bool indirect = compacted_;
+  // Where the forward compacted, ProjectBwd runs over the visible ones only (in index order) and the others'
+  // gradients are zero-filled (the same values either way).
   gpu::RasterCamera bwdCam = camPush_;
-  if (indirect) {
+  if (compacted_) {
     bwdCam.counts.x = uint32_t(visible_);
     for (ParamGroup g : {ParamGroup::Means, ParamGroup::LogScales, ParamGroup::Quats, ParamGroup::OpacityLogits})
       seq_->fill(grads[g], 0, n_ * shape.width(g) * 4);
     seq_->fill(rgbGrad_, 0, n_ * 3 * 4);
     if (C_) seq_->fill(grads[ParamGroup::Features], 0, n_ * C_ * 4);
   }
-  seq_->dispatch(Bindings(indirect ? *projectBwdIndirect_ : *projectBwd_,
+  seq_->dispatch(Bindings(compacted_ ? *projectBwdIndirect_ : *projectBwd_,
                           {{gpu::PROJECT_BWD_MEANS, &params[ParamGroup::Means]},
                            {gpu::PROJECT_BWD_LOG_SCALES, &params[ParamGroup::LogScales]},
                            {gpu::PROJECT_BWD_QUATS, &params[ParamGroup::Quats]},
@@ -538,8 +537,8 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                            {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
                            {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
                            {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)},
-                           {gpu::PROJECT_BWD_SORTED_IDS, indirect ? &visibleIds_ : sortedIds_}}),
-                 bwdCam, groups(indirect ? visible_ : n_, kProjectGroup));
+                           {gpu::PROJECT_BWD_VISIBLE_IDS, compacted_ ? &visibleIds_ : &dummy_}}),
+                 bwdCam, groups(compacted_ ? visible_ : n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
   bwdTimes_ = seq_->stageTimes();

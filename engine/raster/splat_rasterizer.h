@@ -96,6 +96,9 @@ class SplatRasterizer {
   void readMean2dGrads(bool absolute, std::vector<uint32_t>& gaussians, std::vector<glm::vec2>& grads) const;
   // Gaussians the last forward did not cull (tile count > 0 at 16x16).
   size_t visibleCount() const { return visible_; }
+  // Whether the last forward sorted the visible Gaussians only (at most half visible): the next backward's
+  // ProjectBwd then runs over those.
+  bool sortedVisibleOnly() const { return compacted_; }
   // Per-Gaussian tile counts of the last forward (0 = culled).
   std::vector<uint32_t> readTileCounts() const;
   // The projected splats of the last forward (one per Gaussian; tile count 0 = culled).

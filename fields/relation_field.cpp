@@ -206,7 +206,7 @@ double RelationFieldObjective::conditionedLossOnRays(const FeatureFrame& f, cons
   }
   dec_.relation.zeroGrads();
   const Eigen::MatrixXf dX = dec_.relation.backward(dH);
-  auto& gg = *f.gradGaussianFeatures;
+  auto& gg = gaussianFeatureGrads(f);
   for (size_t b = 0; b < batch.size(); ++b)
     for (uint32_t e = bl.offsets[b]; e < bl.offsets[b + 1]; ++e)
       for (size_t c = 0; c < C; ++c) {
@@ -283,7 +283,7 @@ double RelationFieldObjective::conditionedLossOnMasks(const FeatureFrame& f, con
       for (Eigen::Index j = 0; j < D; ++j) dH(j, Eigen::Index(k * N + i)) = dValues[i * CH + k * size_t(D) + size_t(j)];
   dec_.relation.zeroGrads();
   const Eigen::MatrixXf dX = dec_.relation.backward(dH);
-  auto& gg = *f.gradGaussianFeatures;
+  auto& gg = gaussianFeatureGrads(f);
   for (size_t k = 0; k < Q; ++k)
     for (size_t i = 0; i < N; ++i)
       for (size_t c = 0; c < C; ++c) {

@@ -30,15 +30,24 @@ class ChannelRenderer {
 // What the trainer rendered for one training view, pixel-major at the view's resolution.
 struct FeatureFrame {
   const View& view;
-  size_t trainIndex = 0;                               // index of the view in Dataset::train
-  int step = 0;                                        // the step being taken (0-based)
-  const std::vector<float>& features;                  // C per pixel
-  const std::vector<float>& depth;                     // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
-  const std::vector<float>& alpha;                     // 1 - transmittance
-  const GaussianModel* model = nullptr;                // the Gaussians rendered (their features are the channels above)
-  ChannelRenderer* renderer = nullptr;                 // other channels with the same Gaussians and view
-  std::vector<float>* gradGaussianFeatures = nullptr;  // N x C, zero: dL/d(feature) found without the rasterizer
+  size_t trainIndex = 0;                 // index of the view in Dataset::train
+  int step = 0;                          // the step being taken (0-based)
+  const std::vector<float>& features;    // C per pixel
+  const std::vector<float>& depth;       // expected camera-space depth per pixel (sum w z / alpha), 0 where alpha is 0
+  const std::vector<float>& alpha;       // 1 - transmittance
+  const GaussianModel* model = nullptr;  // the Gaussians rendered (their features are the channels above)
+  ChannelRenderer* renderer = nullptr;   // other channels with the same Gaussians and view
+  // dL/d(feature) found without the rasterizer, N x C: empty until an objective that finds some sizes it (zeros,
+  // gaussianFeatureGrads) and adds in; the designs that find none leave it empty and cost nothing.
+  std::vector<float>* gradGaussianFeatures = nullptr;
 };
+
+// The frame's N x C Gaussian feature gradient, sized with zeros on first use.
+inline std::vector<float>& gaussianFeatureGrads(const FeatureFrame& f) {
+  std::vector<float>& g = *f.gradGaussianFeatures;
+  if (g.empty()) g.assign(f.model->count * f.model->featureChannels, 0.0f);
+  return g;
+}
 
 class FeatureObjective {
  public:

@@ -413,7 +413,7 @@ void Trainer::featureStep(size_t viewIndex, SplatRasterizer& raster, const std::
     channelGrads_ = std::make_unique<GaussianDeviceArrays>(*ctx_, "channels.g.");
   }
   StepChannelRenderer channels(*ctx_, raster, channelRasters_, *channelParams_, *channelGrads_, model_, cam, deg, bg, rasterOptions_);
-  gaussianFeatureGrads_.assign(model_.count * model_.featureChannels, 0.0f);
+  gaussianFeatureGrads_.clear();  // sized by an objective that writes it
   lastFieldLoss_ =
       objective_->step(FeatureFrame{v, viewIndex, step_, feats, depth, alpha, &model_, &channels, &gaussianFeatureGrads_}, pg.features);
   if (!std::isfinite(lastFieldLoss_))

@@ -6,7 +6,8 @@
 #include "common.glsl"
 
 layout(local_size_x = 128) in;
-// INDIRECT: invocation i takes Gaussian visible_ids[i], i < cam.counts.x (CompactVisible's list, in index order);
+// INDIRECT: invocation i takes Gaussian visible_ids[i], i < cam.counts.x (the visible ones: CompactVisible's list in
+// index order, or the head of the depth order);
 // the host has zeroed the others' gradients. Where a view sees few of the Gaussians (a room: ~10%), a subgroup of
 // the direct kernel that holds one visible Gaussian runs the whole chain rule for all its lanes, and the others
 // store zeros one lane at a time.

@@ -1,5 +1,5 @@
 #version 450
-// ProjectFwd: one invocation per Gaussian. EWA projection to a 2D splat, SH color, depth key, and the tiles it
+// ProjectFwd: one invocation per Gaussian (CANDIDATES: per candidate of CullCandidates). EWA projection to a 2D splat, SH color, depth key, and the tiles it
 // touches at 16x16 and, where cam.counts.w names it, at that smaller tile size (the host then picks the binning).
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -9,6 +9,9 @@
 #include "tile_cull.glsl"
 
 layout(local_size_x = 128) in;
+// CANDIDATES: invocation i < cam.counts.x takes Gaussian candidates[i] (in index order) and writes its depth key at i
+// (the depth sort's input); the host has zeroed every tile count before.
+layout(constant_id = 0) const bool CANDIDATES = false;
 // The camera as push constants (RasterCamera in raster_layout.h says why).
 layout(push_constant) uniform CameraPush { RasterCamera cam; };
 layout(binding = PROJECT_FWD_MEANS) uniform samplerBuffer means;  // inputs as texel buffers: see sh_texels
@@ -24,6 +27,7 @@ layout(std430, binding = PROJECT_FWD_SMALL_TILE_COUNTS) writeonly buffer SmallCo
 // Intersections in all at 16x16 and at the small size, and the smallest and largest depth key of the visible
 // Gaussians (the host sets 0, 0, ~0, 0; integer sums and min / max: order-independent).
 layout(std430, binding = PROJECT_FWD_TOTALS) buffer Totals { uint totals[]; };  // TOTALS_SLOTS copies of 5
+layout(binding = PROJECT_FWD_CANDIDATES) uniform usamplerBuffer candidates;  // CANDIDATES only
 
 // Projects Gaussian g; false when it is culled (behind the near plane, degenerate, transparent or off-screen).
 bool project(uint g, out Splat2D sp, out uint touched, out uint touchedSmall) {
@@ -102,8 +106,9 @@ bool project(uint g, out Splat2D sp, out uint touched, out uint touchedSmall) {
 }
 
 void main() {
-  uint g = gl_GlobalInvocationID.x;
-  if (g >= cam.counts.x) return;
+  uint i = gl_GlobalInvocationID.x;
+  if (i >= cam.counts.x) return;
+  uint g = CANDIDATES ? texelFetch(candidates, int(i)).x : i;
   Splat2D sp;
   uint touched, touchedSmall;
   // Each output is written once (buffer stores cost a loop over the lanes on CPU drivers).
@@ -124,6 +129,6 @@ void main() {
     atomicMax(totals[t + 3u], keyMax);
     atomicAdd(totals[t + 4u], visibleCount);
   }
-  depth_keys[g] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
+  depth_keys[i] = visible ? floatBitsToUint(sp.xy_depth_opacity.z) : 0xFFFFFFFFu;  // z > 0 orders like its bits
   if (visible) splats[g] = sp;
 }

@@ -4,7 +4,8 @@
 // threads, which run one workgroup each): mode SCAN_REDUCE writes each part's sum to partials[group], the partials
 // are scanned by a one-group dispatch, and mode SCAN_DOWNSWEEP scans each part from its offset. Each invocation of a
 // group scans a contiguous chunk of its part. args.source SCAN_GATHER_INPUT: the input is in[idx[i]], so tile
-// counts can be scanned in depth order; SCAN_FLAGS: in[i] != 0 counts 1 (the ranks of the visible Gaussians).
+// counts can be scanned in depth order; SCAN_FLAGS: in[i] != 0 counts 1 (the ranks of the visible Gaussians);
+// SCAN_BIT_COUNT: the set bits of in[i] (the ranks of CullCandidates' candidates).
 // Integer sums: the same result for any split.
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
@@ -21,7 +22,7 @@ shared uint s_sums[256];
 
 uint load(uint i) {
   uint v = texelFetch(in_vals, int(args.source == SCAN_GATHER_INPUT ? texelFetch(gather_idx, int(i)).x : i)).x;
-  return args.source == SCAN_FLAGS ? min(v, 1u) : v;
+  return args.source == SCAN_FLAGS ? min(v, 1u) : args.source == SCAN_BIT_COUNT ? uint(bitCount(v)) : v;
 }
 
 void main() {

@@ -230,67 +230,82 @@ TEST_CASE("a view that culls most Gaussians: the visible ones' gradients as with
   const Camera cam = test::testCamera(64, 48);
   const glm::vec3 eye = cam.center();
   for (RasterKernels kernels : {RasterKernels::Tile, RasterKernels::Auto})
-    for (uint32_t C : {0u, 8u}) {
-      INFO("kernels " << (kernels == RasterKernels::Tile ? "tile" : "auto") << ", C = " << C);
-      const GaussianModel seen = test::randomScene(600, C, 23 + C);
-      // The same Gaussians followed by 3 x as many mirrored through the camera center: behind it, all culled.
-      GaussianModel all = seen;
-      all.resize(seen.count * 4);
-      for (size_t i = seen.count; i < all.count; ++i) {
-        const size_t j = i % seen.count;
+    for (uint32_t C : {0u, 8u})
+      for (CandidateCull cull : {CandidateCull::Off, CandidateCull::On}) {
+        INFO("kernels " << (kernels == RasterKernels::Tile ? "tile" : "auto") << ", C = " << C << ", culling first "
+                        << (cull == CandidateCull::On));
+        const GaussianModel seen = test::randomScene(600, C, 23 + C);
+        // The same Gaussians followed by 3 x as many mirrored through the camera center: behind it, all culled.
+        GaussianModel all = seen;
+        all.resize(seen.count * 4);
+        for (size_t i = seen.count; i < all.count; ++i) {
+          const size_t j = i % seen.count;
+          for (int g = 0; g < kParamGroups; ++g) {
+            const size_t w = all.width(ParamGroup(g));
+            std::copy_n(seen.data[g].begin() + long(j * w), w, all.data[g].begin() + long(i * w));
+          }
+          for (int a = 0; a < 3; ++a) {
+            float& x = all.group(ParamGroup::Means)[3 * i + a];
+            x = 2.0f * eye[a] - x;
+          }
+        }
+        GaussianDeviceArrays pSeen(ctx, "ps."), pAll(ctx, "pa."), gSeen(ctx, "gs."), gAll(ctx, "ga.");
+        pSeen.upload(seen);
+        pAll.upload(all);
+        RasterOptions cullOptions;
+        cullOptions.candidateCull = cull;
+        SplatRasterizer rSeen(ctx, C, kernels, true), rAll(ctx, C, kernels, true, cullOptions);
+        const PixelGrads pg = test::randomPixelGrads(size_t(cam.width) * cam.height, C, 31, 0.1f);
+        // First a step turned around (the mirrored ones in view, with gradients), so that stale values would show.
+        Camera back = cam;
+        back.viewmat =
+            glm::mat4(glm::vec4(-1, 0, 0, 0), glm::vec4(0, 1, 0, 0), glm::vec4(0, 0, -1, 0), glm::vec4(0, 0, 0, 1)) * cam.viewmat;
+        rAll.forward(back, pAll, all.count, 3, glm::vec3(0.3f));
+        rAll.backward(pAll, pg, gAll);
+        rSeen.forward(cam, pSeen, seen.count, 3, glm::vec3(0.3f));
+        rAll.forward(cam, pAll, all.count, 3, glm::vec3(0.3f));
+        REQUIRE(rAll.visibleCount() == rSeen.visibleCount());
+        REQUIRE(2 * rSeen.visibleCount() > seen.count);  // the direct ProjectBwd here
+        REQUIRE(2 * rAll.visibleCount() <= all.count);   // over the visible only there
+        REQUIRE(rAll.culledFirst() == (cull == CandidateCull::On));
+        if (cull == CandidateCull::On) {  // those behind the camera not projected
+          CHECK(rAll.candidateCount() >= rAll.visibleCount());
+          CHECK(rAll.candidateCount() <= seen.count);
+        }
+        {
+          const auto ta = rAll.readTileCounts(), ts = rSeen.readTileCounts();
+          CHECK(std::equal(ts.begin(), ts.end(), ta.begin()));
+          CHECK(std::all_of(ta.begin() + long(ts.size()), ta.end(), [](uint32_t c) { return c == 0u; }));
+        }
+        CHECK(rAll.readRgbT() == rSeen.readRgbT());
+        rSeen.backward(pSeen, pg, gSeen);
+        rAll.backward(pAll, pg, gAll);
+        GaussianModel a = seen, b = all;
+        rSeen.downloadGrads(gSeen, seen, a);
+        rAll.downloadGrads(gAll, all, b);
         for (int g = 0; g < kParamGroups; ++g) {
-          const size_t w = all.width(ParamGroup(g));
-          std::copy_n(seen.data[g].begin() + long(j * w), w, all.data[g].begin() + long(i * w));
+          INFO("group " << paramGroupName(ParamGroup(g)));
+          const size_t w = seen.width(ParamGroup(g)), head = seen.count * w;
+          REQUIRE(b.data[g].size() == all.count * w);
+          CHECK(std::equal(a.data[g].begin(), a.data[g].end(), b.data[g].begin()));
+          CHECK(std::all_of(b.data[g].begin() + long(head), b.data[g].end(), [](float v) { return v == 0.0f; }));
+          size_t nonZero = 0;
+          for (float v : a.data[g]) nonZero += v != 0.0f;
+          if (w > 0 && !(ParamGroup(g) == ParamGroup::Features && C == 0)) CHECK(nonZero > 0);
         }
-        for (int a = 0; a < 3; ++a) {
-          float& x = all.group(ParamGroup::Means)[3 * i + a];
-          x = 2.0f * eye[a] - x;
+        for (bool absolute : {false, true}) {  // what densification reads: the same Gaussians and values either way
+          std::vector<uint32_t> idSeen, idAll;
+          std::vector<glm::vec2> mSeen, mAll;
+          rSeen.readMean2dGrads(absolute, idSeen, mSeen);
+          rAll.readMean2dGrads(absolute, idAll, mAll);
+          CHECK(idSeen.size() <= rSeen.visibleCount());
+          CHECK(idAll == idSeen);
+          CHECK(mAll == mSeen);
         }
+        const auto rs = rSeen.readGrad2d(), ra = rAll.readGrad2d();
+        CHECK(std::equal(rs.begin(), rs.end(), ra.begin()));
+        CHECK(std::all_of(ra.begin() + long(rs.size()), ra.end(), [](float v) { return v == 0.0f; }));
       }
-      GaussianDeviceArrays pSeen(ctx, "ps."), pAll(ctx, "pa."), gSeen(ctx, "gs."), gAll(ctx, "ga.");
-      pSeen.upload(seen);
-      pAll.upload(all);
-      SplatRasterizer rSeen(ctx, C, kernels, true), rAll(ctx, C, kernels, true);
-      const PixelGrads pg = test::randomPixelGrads(size_t(cam.width) * cam.height, C, 31, 0.1f);
-      // First a step turned around (the mirrored ones in view, with gradients), so that stale values would show.
-      Camera back = cam;
-      back.viewmat = glm::mat4(glm::vec4(-1, 0, 0, 0), glm::vec4(0, 1, 0, 0), glm::vec4(0, 0, -1, 0), glm::vec4(0, 0, 0, 1)) * cam.viewmat;
-      rAll.forward(back, pAll, all.count, 3, glm::vec3(0.3f));
-      rAll.backward(pAll, pg, gAll);
-      rSeen.forward(cam, pSeen, seen.count, 3, glm::vec3(0.3f));
-      rAll.forward(cam, pAll, all.count, 3, glm::vec3(0.3f));
-      REQUIRE(rAll.visibleCount() == rSeen.visibleCount());
-      REQUIRE(2 * rSeen.visibleCount() > seen.count);  // the direct ProjectBwd here
-      REQUIRE(2 * rAll.visibleCount() <= all.count);   // over the visible only there
-      CHECK(rAll.readRgbT() == rSeen.readRgbT());
-      rSeen.backward(pSeen, pg, gSeen);
-      rAll.backward(pAll, pg, gAll);
-      GaussianModel a = seen, b = all;
-      rSeen.downloadGrads(gSeen, seen, a);
-      rAll.downloadGrads(gAll, all, b);
-      for (int g = 0; g < kParamGroups; ++g) {
-        INFO("group " << paramGroupName(ParamGroup(g)));
-        const size_t w = seen.width(ParamGroup(g)), head = seen.count * w;
-        REQUIRE(b.data[g].size() == all.count * w);
-        CHECK(std::equal(a.data[g].begin(), a.data[g].end(), b.data[g].begin()));
-        CHECK(std::all_of(b.data[g].begin() + long(head), b.data[g].end(), [](float v) { return v == 0.0f; }));
-        size_t nonZero = 0;
-        for (float v : a.data[g]) nonZero += v != 0.0f;
-        if (w > 0 && !(ParamGroup(g) == ParamGroup::Features && C == 0)) CHECK(nonZero > 0);
-      }
-      for (bool absolute : {false, true}) {  // what densification reads: the same Gaussians and values either way
-        std::vector<uint32_t> idSeen, idAll;
-        std::vector<glm::vec2> mSeen, mAll;
-        rSeen.readMean2dGrads(absolute, idSeen, mSeen);
-        rAll.readMean2dGrads(absolute, idAll, mAll);
-        CHECK(idSeen.size() <= rSeen.visibleCount());
-        CHECK(idAll == idSeen);
-        CHECK(mAll == mSeen);
-      }
-      const auto rs = rSeen.readGrad2d(), ra = rAll.readGrad2d();
-      CHECK(std::equal(rs.begin(), rs.end(), ra.begin()));
-      CHECK(std::all_of(ra.begin() + long(rs.size()), ra.end(), [](float v) { return v == 0.0f; }));
-    }
   CHECK(ctx.validationMessages() == 0);
 }
 

@@ -6,12 +6,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <iterator>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
 
 #include "engine/raster/raster_layout.h"
 #include "engine/raster/reference_rasterizer.h"
@@ -112,7 +116,8 @@ struct Stages {
   std::vector<uint32_t> counts, lists;
   std::vector<glm::uvec2> ranges;
   uint32_t tile = 0, tilesX = 0, tilesY = 0;
-  size_t intersections = 0;
+  size_t intersections = 0, visible = 0, candidates = 0;
+  bool culledFirst = false;
   std::vector<uint32_t> list(size_t t) const {
     return std::vector<uint32_t>(lists.begin() + ranges[t].x, lists.begin() + std::max(ranges[t].x, ranges[t].y));
   }
@@ -132,6 +137,9 @@ Stages runStages(const GaussianModel& m, const Camera& cam, int degree, const Ra
   s.tilesX = (uint32_t(cam.width) + s.tile - 1) / s.tile;
   s.tilesY = (uint32_t(cam.height) + s.tile - 1) / s.tile;
   s.intersections = r.intersections();
+  s.visible = r.visibleCount();
+  s.candidates = r.candidateCount();
+  s.culledFirst = r.culledFirst();
   return s;
 }
 
@@ -568,4 +576,57 @@ TEST_CASE("stages: pixel blends (a host walk of the tile lists) give the rendere
     CHECK(some.ids.size() < all.ids.size());
   }
   CHECK_THROWS_AS(walkPixelBlends({}, {}, {}, 16, 100, 75, {0}), std::invalid_argument);
+}
+
+TEST_CASE("stages: culling first keeps every Gaussian the projection keeps: the same splats, counts and lists", "[stages]") {
+  // CullCandidates bounds each Gaussian's support from its largest scale; ProjectFwd then runs over the candidates
+  // only. A Gaussian it dropped that ProjectFwd would keep would change the counts and lists below.
+  const Camera base = test::testCamera(64, 48);
+  GaussianModel m = test::randomScene(3000, 0, 41);
+  const size_t random = m.count;
+  // The edge cases: just past each image border with scales that reach in or not, past the Jacobian's clamp, at
+  // the near plane, at the opacity cut, behind the camera.
+  const float cut = std::log(gpu::ALPHA_MIN / (1.0f - gpu::ALPHA_MIN));
+  std::vector<std::tuple<glm::vec3, float, float>> edge;
+  for (float z : {0.2f, 0.2001f, 0.21f, 0.5f, 2.0f, 8.0f})
+    for (float side : {-1.0f, 1.0f})
+      for (float reach : {0.9f, 1.0f, 1.1f, 1.6f, 3.0f})
+        for (float ls : {-4.0f, -2.0f, -0.5f, 0.5f}) {
+          edge.push_back({glm::vec3(side * reach * 0.5f * 64.0f / base.fx * z, 0.1f * z, z), ls, 2.0f});
+          edge.push_back({glm::vec3(0.1f * z, side * reach * 0.5f * 48.0f / base.fy * z, z), ls, 2.0f});
+        }
+  for (float dlogit : {-1e-3f, 0.0f, 1e-3f}) edge.push_back({glm::vec3(0.0f, 0.0f, 2.0f), -1.0f, cut + dlogit});
+  for (float z : {-0.5f, 0.0f, 0.1999f}) edge.push_back({glm::vec3(0.0f, 0.0f, z), 0.5f, 3.0f});
+  m.resize(random + edge.size());
+  for (size_t i = 0; i < edge.size(); ++i) {
+    const auto& [pc, ls, logit] = edge[i];
+    placeGaussian(m, random + i, base, pc, ls, logit);
+  }
+  // The scene seen head on and turned away from it (around the camera's center): most of it to the side or behind.
+  for (float yaw : {0.0f, 0.5f, 1.2f, 2.2f, 3.1416f}) {
+    Camera cam = base;
+    const glm::mat4 turn = glm::rotate(glm::mat4(1.0f), yaw, glm::vec3(0.0f, 1.0f, 0.0f));
+    cam.viewmat = turn * base.viewmat;
+    for (uint32_t tile : {0u, 16u}) {
+      INFO("yaw " << yaw << ", binning " << (tile ? "16x16" : "by the render"));
+      RasterOptions off = binning(tile, false), on = off;
+      off.candidateCull = CandidateCull::Off;
+      on.candidateCull = CandidateCull::On;
+      const Stages a = runStages(m, cam, 3, off), b = runStages(m, cam, 3, on);
+      REQUIRE(!a.culledFirst);
+      REQUIRE(b.culledFirst);
+      CHECK(b.candidates >= b.visible);
+      if (yaw > 1.0f) CHECK(b.candidates < m.count / 2);  // the cull does cull
+      CHECK(b.visible == a.visible);
+      CHECK(b.intersections == a.intersections);
+      CHECK(b.counts == a.counts);
+      CHECK(b.lists == a.lists);
+      CHECK(b.ranges == a.ranges);
+      size_t differ = 0;
+      for (size_t g = 0; g < m.count; ++g)
+        if (a.counts[g] > 0 && std::memcmp(&a.splats[g], &b.splats[g], sizeof(gpu::Splat2D)) != 0) ++differ;
+      CHECK(differ == 0);
+    }
+  }
+  CHECK(test::gpu().validationMessages() == 0);
 }

@@ -335,10 +335,16 @@ void benchRow(VulkanContext& ctx, GaussianModel m, const Camera& cam, const std:
   }
   std::printf("\n");
   // Which paths the step took: the stages after the depth sort work on the visible Gaussians only, and where at
-  // most half are visible the sort and ProjectBwd too (the roofline's bytes count the bound buffers whole).
+  // most half are visible the sort and ProjectBwd too; where the forward culled first, ProjectFwd and the sort ran
+  // over the candidates (the roofline's bytes count the bound buffers whole).
   const size_t visible = r.visibleCount();
-  std::printf("%24s %zu of %zu (%.1f%%)%s\n", "visible Gaussians:", visible, n, n ? 100.0 * double(visible) / double(n) : 0.0,
-              r.sortedVisibleOnly() ? ": depth sort and ProjectBwd over those only" : "");
+  const double pct = n ? 100.0 / double(n) : 0.0;
+  std::printf("%24s %zu of %zu (%.1f%%)", "visible Gaussians:", visible, n, pct * double(visible));
+  if (r.culledFirst())
+    std::printf(": culled first, ProjectFwd and the depth sort over %zu candidates (%.1f%%), ProjectBwd over the visible",
+                r.candidateCount(), pct * double(r.candidateCount()));
+  else if (r.sortedVisibleOnly()) std::printf(": depth sort and ProjectBwd over those only");
+  std::printf("\n");
   std::fflush(stdout);
 }
 double median(std::vector<double> v) {

@@ -49,6 +49,11 @@ RasterOptions rasterOptionsFromEnvironment() {
   o.radixThreads = uint32_t(whole("SPLATREL_RADIX_THREADS", 1, 256, true));
   o.slotLimit = size_t(whole("SPLATREL_SLOT_LIMIT", 1, ~uint64_t(0) >> 1, false));
   o.oneBlockBackward = env("SPLATREL_BWD_ONE_BLOCK") != nullptr;
+  if (const char* v = env("SPLATREL_CULL_FIRST")) {
+    if (std::string(v) != "on" && std::string(v) != "off")
+      throw std::runtime_error(std::string("SPLATREL_CULL_FIRST=") + v + ": expected on or off");
+    o.candidateCull = std::string(v) == "on" ? CandidateCull::On : CandidateCull::Off;
+  }
   return o;
 }
 

@@ -10,7 +10,8 @@ namespace splatrel {
 
 // SPLATREL_FWD_LAYOUT / SPLATREL_BWD_LAYOUT (tile | subgroup), SPLATREL_TILE_SIZE (16 | 8),
 // SPLATREL_FWD_ROWS_PER_THREAD / SPLATREL_BWD_ROWS_PER_THREAD, SPLATREL_SUBGROUP_COLS, SPLATREL_TILE_SORT (radix),
-// SPLATREL_RADIX_THREADS, SPLATREL_SLOT_LIMIT, SPLATREL_BWD_ONE_BLOCK. Throws naming the variable on a bad value.
+// SPLATREL_RADIX_THREADS, SPLATREL_SLOT_LIMIT, SPLATREL_BWD_ONE_BLOCK, SPLATREL_CULL_FIRST (on | off). Throws naming the
+// variable on a bad value.
 RasterOptions rasterOptionsFromEnvironment();
 // `device` (a --device flag; empty: SPLATREL_DEVICE), validation layers where SPLATREL_VALIDATION is set and not 0.
 ContextOptions contextOptions(const std::string& device);

@@ -31,6 +31,10 @@ void GpuScan::recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& 
   recordMode(seq, in, nullptr, gpu::SCAN_FLAGS, out, n);
 }
 
+void GpuScan::recordBitCounts(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const {
+  recordMode(seq, in, nullptr, gpu::SCAN_BIT_COUNT, out, n);
+}
+
 void GpuScan::recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t source, GpuBuffer& out,
                          uint32_t n) const {
   const GpuBuffer& idx = gather ? *gather : noGather_;

@@ -22,6 +22,8 @@ class GpuScan {
   void record(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, GpuBuffer& out, uint32_t n) const;
   // The exclusive scan of in[i] != 0 as 1 or 0: each nonzero element's rank among them (out[n]: how many).
   void recordFlags(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const;
+  // The exclusive scan of the set bits of each in[i] (mask words): each word's first rank among the set bits.
+  void recordBitCounts(CommandSequence& seq, const GpuBuffer& in, GpuBuffer& out, uint32_t n) const;
 
  private:
   void recordMode(CommandSequence& seq, const GpuBuffer& in, const GpuBuffer* gather, uint32_t source, GpuBuffer& out, uint32_t n) const;

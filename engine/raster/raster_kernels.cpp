@@ -5,8 +5,8 @@
 namespace splatrel::raster_kernels {
 
 namespace {
-constexpr VkFormat kFloat = VK_FORMAT_R32_SFLOAT, kVec4 = VK_FORMAT_R32G32B32A32_SFLOAT, kUint = VK_FORMAT_R32_UINT,
-                   kUvec4 = VK_FORMAT_R32G32B32A32_UINT;
+constexpr VkFormat kFloat = VK_FORMAT_R32_SFLOAT, kVec3 = VK_FORMAT_R32G32B32_SFLOAT, kVec4 = VK_FORMAT_R32G32B32A32_SFLOAT,
+                   kUint = VK_FORMAT_R32_UINT, kUvec4 = VK_FORMAT_R32G32B32A32_UINT;
 constexpr uint32_t kCamera = sizeof(gpu::RasterCamera);  // the camera as push constants (raster_layout.h)
 }  // namespace
 
@@ -18,7 +18,18 @@ KernelLayout projectFwd() {
                {PROJECT_FWD_LOG_SCALES, kFloat},
                {PROJECT_FWD_QUATS, kVec4},
                {PROJECT_FWD_OPACITY, kFloat},
-               {PROJECT_FWD_SH, kVec4}});
+               {PROJECT_FWD_SH, kVec4},
+               {PROJECT_FWD_CANDIDATES, kUint}});
+}
+
+// Means and log-scales as one three-float texel per Gaussian: one fetch instead of three (docs/perf.md).
+KernelLayout cullCandidates() {
+  return KernelLayout("cull_candidates", CULL_BINDINGS, kCamera)
+      .texels({{CULL_MEANS, kVec3}, {CULL_LOG_SCALES, kVec3}, {CULL_OPACITY, kFloat}});
+}
+
+KernelLayout expandCandidates() {
+  return KernelLayout("expand_candidates", EXPAND_BINDINGS, sizeof(ExpandArgs)).texels({{EXPAND_MASKS, kUint}, {EXPAND_OFFSETS, kUint}});
 }
 
 KernelLayout radixCount() {

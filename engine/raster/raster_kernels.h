@@ -7,6 +7,8 @@
 namespace splatrel::raster_kernels {
 
 KernelLayout projectFwd();
+KernelLayout cullCandidates();
+KernelLayout expandCandidates();
 KernelLayout radixCount();
 KernelLayout radixScatter();
 KernelLayout scanExclusive();

@@ -81,14 +81,20 @@ struct Splat2D {
 // Push constants of the kernels without the camera.
 struct ScanArgs {  // scan_exclusive
   uint n;
-  uint source;  // SCAN_PLAIN: in[i]; SCAN_GATHER_INPUT: in[gather_idx[i]] (tile counts in depth order); SCAN_FLAGS: in[i] != 0
+  uint source;  // SCAN_PLAIN: in[i]; SCAN_GATHER_INPUT: in[gather_idx[i]] (tile counts in depth order); SCAN_FLAGS: in[i] != 0;
+                // SCAN_BIT_COUNT: the set bits of in[i] (CullCandidates' masks)
   uint groups;  // workgroups, each over a contiguous part of the input
   uint mode;    // SCAN_WHOLE (one group), SCAN_REDUCE or SCAN_DOWNSWEEP
 };
 SR_CONST uint SCAN_WHOLE = 0, SCAN_REDUCE = 1, SCAN_DOWNSWEEP = 2;
-SR_CONST uint SCAN_PLAIN = 0, SCAN_GATHER_INPUT = 1, SCAN_FLAGS = 2;
+SR_CONST uint SCAN_PLAIN = 0, SCAN_GATHER_INPUT = 1, SCAN_FLAGS = 2, SCAN_BIT_COUNT = 3;
 struct CompactArgs {  // compact_visible
   uint n;
+};
+// CullCandidates tests CULL_CHUNK consecutive Gaussians per invocation, one bit each in one mask word.
+SR_CONST uint CULL_CHUNK = 8;
+struct ExpandArgs {  // expand_candidates
+  uint chunks;       // mask words
 };
 struct TileKeyArgs {  // count_tile_keys, scatter_tile_keys
   uint keys;
@@ -130,9 +136,13 @@ struct RadixArgs {
 // Named bindings (descriptor set 0) of every kernel, used by its shader and by the host's kernel descriptions
 // (engine/raster/raster_kernels.cpp), which give each binding its descriptor type. *_BINDINGS: the count.
 // project_fwd.comp
+// PROJECT_FWD_CANDIDATES: with CANDIDATES, invocation i takes Gaussian candidates[i] (ExpandCandidates' list).
 SR_CONST uint PROJECT_FWD_MEANS = 0, PROJECT_FWD_LOG_SCALES = 1, PROJECT_FWD_QUATS = 2, PROJECT_FWD_OPACITY = 3, PROJECT_FWD_SH = 4,
               PROJECT_FWD_SPLATS = 5, PROJECT_FWD_TILE_COUNTS = 6, PROJECT_FWD_DEPTH_KEYS = 7, PROJECT_FWD_SMALL_TILE_COUNTS = 8,
-              PROJECT_FWD_TOTALS = 9, PROJECT_FWD_BINDINGS = 10;
+              PROJECT_FWD_TOTALS = 9, PROJECT_FWD_CANDIDATES = 10, PROJECT_FWD_BINDINGS = 11;
+// cull_candidates.comp, expand_candidates.comp
+SR_CONST uint CULL_MEANS = 0, CULL_LOG_SCALES = 1, CULL_OPACITY = 2, CULL_MASKS = 3, CULL_BINDINGS = 4;
+SR_CONST uint EXPAND_MASKS = 0, EXPAND_OFFSETS = 1, EXPAND_LIST = 2, EXPAND_IDS = 3, EXPAND_BINDINGS = 4;
 // ProjectFwd's totals (16x16 and small-tile intersections, smallest and largest visible depth key, visible
 // Gaussians) in TOTALS_SLOTS copies a cache line apart, workgroup w adding into copy w % TOTALS_SLOTS; the host combines them. One shared
 // copy had both cores' atomics contend for one line: 5 of ProjectFwd's 26 ms at 500k Gaussians (docs/perf.md).
@@ -143,9 +153,10 @@ SR_CONST uint RADIX_SCATTER_KEYS_IN = 0, RADIX_SCATTER_VALS_IN = 1, RADIX_SCATTE
               RADIX_SCATTER_KEYS_OUT = 4, RADIX_SCATTER_VALS_OUT = 5, RADIX_SCATTER_BINDINGS = 6;
 // scan_exclusive.comp
 SR_CONST uint SCAN_IN = 0, SCAN_GATHER = 1, SCAN_PART_OFFSETS = 2, SCAN_OUT = 3, SCAN_PARTIALS = 4, SCAN_BINDINGS = 5;
-// emit_intersections.comp
+// compact_visible.comp
 SR_CONST uint COMPACT_TILE_COUNTS = 0, COMPACT_RANKS = 1, COMPACT_DEPTH_KEYS = 2, COMPACT_KEYS_OUT = 3, COMPACT_IDS_OUT = 4,
               COMPACT_VISIBLE_IDS = 5, COMPACT_BINDINGS = 6;
+// emit_intersections.comp
 SR_CONST uint EMIT_SORTED_IDS = 0, EMIT_OFFSETS = 1, EMIT_ISECT_TILE = 2, EMIT_ISECT_GAUSS = 3, EMIT_SPLATS = 4, EMIT_BINDINGS = 5;
 // count_tile_keys.comp, scatter_tile_keys.comp, tile_ranges_from_offsets.comp, tile_ranges.comp
 SR_CONST uint COUNT_TILES_KEYS = 0, COUNT_TILES_BLOCK_HIST = 1, COUNT_TILES_BINDINGS = 2;
@@ -174,7 +185,8 @@ SR_CONST uint LOOP_STATUS_FWD = 0, LOOP_STATUS_BWD = 1;
 // accumulate_grads.comp
 SR_CONST uint ACCUMULATE_SORTED_IDS = 0, ACCUMULATE_OFFSETS = 1, ACCUMULATE_SLOTS = 2, ACCUMULATE_GRAD2D = 3, ACCUMULATE_BINDINGS = 4;
 // project_bwd.comp
-// PROJECT_BWD_VISIBLE_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian (CompactVisible's, index order).
+// PROJECT_BWD_VISIBLE_IDS: with INDIRECT, invocation i takes the i-th visible Gaussian (CompactVisible's, in index order, or the
+// depth order's where the forward culled first).
 SR_CONST uint PROJECT_BWD_MEANS = 0, PROJECT_BWD_LOG_SCALES = 1, PROJECT_BWD_QUATS = 2, PROJECT_BWD_OPACITY = 3, PROJECT_BWD_SH = 4,
               PROJECT_BWD_TILE_COUNTS = 5, PROJECT_BWD_GRAD2D = 6, PROJECT_BWD_GRAD_MEANS = 7, PROJECT_BWD_GRAD_LOG_SCALES = 8,
               PROJECT_BWD_GRAD_QUATS = 9, PROJECT_BWD_GRAD_OPACITY = 10, PROJECT_BWD_GRAD_RGB = 11, PROJECT_BWD_GRAD_FEATURES = 12,

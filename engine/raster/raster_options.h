@@ -12,6 +12,11 @@ namespace splatrel {
 // Auto picks by device type.
 enum class RasterKernels { Auto, Tile, Subgroup };
 
+// Whether the forward culls before it projects (CullCandidates, then ProjectFwd over the candidates only). Auto: on
+// CPU drivers, where the previous forward of the rasterizer saw at most half of its Gaussians (or it is the first);
+// On: wherever the device reads three-float texel buffers. The outputs are the same either way.
+enum class CandidateCull { Auto, Off, On };
+
 struct RasterOptions {
   RasterKernels forward = RasterKernels::Auto, backward = RasterKernels::Auto;  // kernels of each pass
   uint32_t tileSize = 0;                       // binning: 0 picks per render, 16 never bins 8x8, 8 bins 8x8 wherever the slots fit
@@ -23,6 +28,7 @@ struct RasterOptions {
   bool oneBlockBackward = false;               // one gradient slot block per tile (the fallback for huge renders)
   // The backward also sums |dL/dmean2d| over pixels (record entries GRAD2D_ABS_MEAN2D..+1; absgrad densification).
   bool absMean2dGrad = false;
+  CandidateCull candidateCull = CandidateCull::Auto;
 };
 
 }  // namespace splatrel

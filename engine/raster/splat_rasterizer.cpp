@@ -13,6 +13,7 @@ namespace splatrel {
 
 namespace {
 constexpr uint32_t kProjectGroup = 128;  // local_size_x of the per-Gaussian kernels
+constexpr uint32_t kCullGroup = 64;      // local_size_x of CullCandidates and ExpandCandidates
 // Shared memory budget per rasterizer workgroup: lavapipe offers 32 KiB; leave room for the small arrays.
 constexpr uint32_t kSharedBudget = 24 * 1024;
 // Rows per invocation of the subgroup kernels: a subgroup owns SG columns x rows. Each block re-walks the tile's
@@ -96,6 +97,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
       visibleRanks_(ctx, "visible_ranks"),
       compactKeys_(ctx, "compact_keys"),
       visibleIds_(ctx, "visible_ids"),
+      cullMasks_(ctx, "cull_masks"),
+      cullRanks_(ctx, "cull_ranks"),
       regionTiles_(ctx, "region_tiles"),
       colorTiles_(ctx, "color_tiles"),
       loopStatus_(ctx, "loop_status") {
@@ -103,6 +106,8 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   // CPU drivers get the subgroup kernels where their SIMD width tiles a 16-pixel row (why: docs/architecture.md,
   // "What a load costs on llvmpipe").
   const bool cpu = ctx.properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  cpu_ = cpu;
+  candidateCull_ = options.candidateCull;
   // The counting sort of tile ids runs one invocation per 8192 keys with 1024 private counters: made for CPU
   // drivers; GPUs (one invocation per 8192 keys would idle them) keep the radix sort.
   bool countingTiles = cpu;
@@ -145,6 +150,14 @@ SplatRasterizer::SplatRasterizer(VulkanContext& ctx, uint32_t featureChannels, R
   const uint32_t V = gpu::GRAD2D_BASE + C_;
   bwdBatch_ = std::clamp(pow2Floor(shared / (52 + 4 * (C_ + 1) + 4 * numSubgroups_ * V)), 1u, 64u);
   project_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectFwd());
+  projectCandidates_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::projectFwd(), std::vector<uint32_t>{1u});
+  // CullCandidates fetches means and scales as three-float texels, which Vulkan does not require of a device.
+  VkFormatProperties rgb32{};
+  vkGetPhysicalDeviceFormatProperties(ctx.physical(), VK_FORMAT_R32G32B32_SFLOAT, &rgb32);
+  if (rgb32.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) {
+    cull_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::cullCandidates());
+    expand_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::expandCandidates());
+  }
   compact_ = std::make_unique<ComputeKernel>(ctx, raster_kernels::compactVisible());
   uint32_t radixThreads = cpu ? ctx.subgroupSize() : 256u;  // radix_common.glsl
   if (const uint32_t v = options.radixThreads; v >= 1 && v <= 256 && (v & (v - 1)) == 0)
@@ -298,22 +311,59 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
     return v;
   }();
   totals_.uploadVector(totalsInit);
+  auto collect = [&] {
+    for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
+    for (auto& b : seq_->stageBytes()) fwdBytes_.push_back(b);
+  };
+  // Culling first (CullCandidates: a superset of what ProjectFwd keeps, in index order), then ProjectFwd over those
+  // only. The tile counts of the others are the zeros ProjectFwd would have written; their depth keys and splats
+  // are not read.
+  culledFirst_ =
+      n > 0 && cull_ && (candidateCull_ == CandidateCull::On || (candidateCull_ == CandidateCull::Auto && cpu_ && mostlyCulled_));
+  uint32_t projected = uint32_t(n);
+  if (culledFirst_) {
+    const uint32_t chunks = groups(n, gpu::CULL_CHUNK);
+    cullMasks_.reserve(size_t(chunks) * 4);
+    cullRanks_.reserve((size_t(chunks) + 1) * 4);
+    visibleIds_.reserve(n * 4);
+    seq_->begin();
+    seq_->fill(tileCounts_, 0, n * 4);
+    if (maySmall) seq_->fill(tileCountsSmall_, 0, n * 4);
+    seq_->dispatch(Bindings(*cull_, {{gpu::CULL_MEANS, &params[ParamGroup::Means]},
+                                     {gpu::CULL_LOG_SCALES, &params[ParamGroup::LogScales]},
+                                     {gpu::CULL_OPACITY, &params[ParamGroup::OpacityLogits]},
+                                     {gpu::CULL_MASKS, &cullMasks_}}),
+                   camPush_, groups(chunks, kCullGroup));
+    scan_->recordBitCounts(*seq_, cullMasks_, cullRanks_, chunks);
+    seq_->dispatch(Bindings(*expand_, {{gpu::EXPAND_MASKS, &cullMasks_},
+                                       {gpu::EXPAND_OFFSETS, &cullRanks_},
+                                       {gpu::EXPAND_LIST, &visibleIds_},
+                                       {gpu::EXPAND_IDS, &ids_}}),
+                   gpu::ExpandArgs{chunks}, groups(chunks, kCullGroup));
+    seq_->mark("project");
+    seq_->submit();
+    collect();
+    cullRanks_.download(&projected, 4, size_t(chunks) * 4);
+    compactKeys_.reserve(std::max<size_t>(1, projected) * 4);
+    camPush_.counts.x = projected;
+  }
   seq_->begin();
-  seq_->dispatch(Bindings(*project_, {{gpu::PROJECT_FWD_MEANS, &params[ParamGroup::Means]},
-                                      {gpu::PROJECT_FWD_LOG_SCALES, &params[ParamGroup::LogScales]},
-                                      {gpu::PROJECT_FWD_QUATS, &params[ParamGroup::Quats]},
-                                      {gpu::PROJECT_FWD_OPACITY, &params[ParamGroup::OpacityLogits]},
-                                      {gpu::PROJECT_FWD_SH, &params[ParamGroup::ShCoeffs]},
-                                      {gpu::PROJECT_FWD_SPLATS, &splats_},
-                                      {gpu::PROJECT_FWD_TILE_COUNTS, &tileCounts_},
-                                      {gpu::PROJECT_FWD_DEPTH_KEYS, &depthKeys_},
-                                      {gpu::PROJECT_FWD_SMALL_TILE_COUNTS, &tileCountsSmall_},
-                                      {gpu::PROJECT_FWD_TOTALS, &totals_}}),
-                 camPush_, groups(n, kProjectGroup));
+  seq_->dispatch(
+      Bindings(culledFirst_ ? *projectCandidates_ : *project_, {{gpu::PROJECT_FWD_MEANS, &params[ParamGroup::Means]},
+                                                                {gpu::PROJECT_FWD_LOG_SCALES, &params[ParamGroup::LogScales]},
+                                                                {gpu::PROJECT_FWD_QUATS, &params[ParamGroup::Quats]},
+                                                                {gpu::PROJECT_FWD_OPACITY, &params[ParamGroup::OpacityLogits]},
+                                                                {gpu::PROJECT_FWD_SH, &params[ParamGroup::ShCoeffs]},
+                                                                {gpu::PROJECT_FWD_SPLATS, &splats_},
+                                                                {gpu::PROJECT_FWD_TILE_COUNTS, &tileCounts_},
+                                                                {gpu::PROJECT_FWD_DEPTH_KEYS, culledFirst_ ? &compactKeys_ : &depthKeys_},
+                                                                {gpu::PROJECT_FWD_SMALL_TILE_COUNTS, &tileCountsSmall_},
+                                                                {gpu::PROJECT_FWD_TOTALS, &totals_},
+                                                                {gpu::PROJECT_FWD_CANDIDATES, culledFirst_ ? &visibleIds_ : &dummy_}}),
+      camPush_, groups(projected, kProjectGroup));
   seq_->mark("project");
   seq_->submit();
-  fwdTimes_ = seq_->stageTimes();
-  fwdBytes_ = seq_->stageBytes();
+  collect();
   const std::vector<uint32_t> copies = totals_.downloadVector<uint32_t>(totalsInit.size());
   uint32_t totals[5] = {0u, 0u, 0xFFFFFFFFu, 0u, 0u};
   for (uint32_t t = 0; t < gpu::TOTALS_SLOTS; ++t) {
@@ -327,6 +377,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // The culled sort last (their keys clamp past the largest visible one): the stages after the sort that work per
   // Gaussian in depth order take the first visible_.
   visible_ = totals[4];
+  mostlyCulled_ = 2 * visible_ <= n;
   const uint32_t total16 = totals[0], totalSmall = totals[1];
   // Depth keys rebased on the smallest visible one; culled Gaussians (key ~0) clamp to one past the largest.
   const uint32_t keyBase = totals[2] <= totals[3] ? totals[2] : 0u;
@@ -357,8 +408,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   idsB_.reserve(n * 4);
   // Where a view sees at most half of the Gaussians, the depth sort takes the visible ones only (CompactVisible),
   // and the backward's ProjectBwd walks them in index order.
-  compacted_ = 2 * visible_ <= n;
-  if (compacted_) {
+  compacted_ = culledFirst_ || 2 * visible_ <= n;
+  listed_ = culledFirst_ ? projected : visible_;
+  if (compacted_ && !culledFirst_) {
     visibleRanks_.reserve((n + 1) * 4);
     compactKeys_.reserve(std::max<size_t>(1, visible_) * 4);
     visibleIds_.reserve(std::max<size_t>(1, visible_) * 4);
@@ -389,7 +441,9 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   // Phase 2: sort by depth, emit (tile, Gaussian) pairs, sort them by tile, find tile ranges, blend.
   seq_->begin();
   bool inB = false;
-  if (compacted_) {
+  if (culledFirst_) {  // the candidates' keys (ProjectFwd's, in list order) with their ids (ExpandCandidates')
+    inB = radix_->record(*seq_, compactKeys_, ids_, depthKeysB_, idsB_, projected, keyBase, keyTop, true);
+  } else if (compacted_) {
     scan_->recordFlags(*seq_, tileCounts_, visibleRanks_, uint32_t(n));
     seq_->dispatch(Bindings(*compact_, {{gpu::COMPACT_TILE_COUNTS, &tileCounts_},
                                         {gpu::COMPACT_RANKS, &visibleRanks_},
@@ -423,8 +477,7 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
                     });
   seq_->mark("rasterize_fwd");
   seq_->submit();
-  for (auto& t : seq_->stageTimes()) fwdTimes_.push_back(t);
-  for (auto& b : seq_->stageBytes()) fwdBytes_.push_back(b);
+  collect();
   checkLoopStatus(gpu::LOOP_STATUS_FWD, "forward");
 }
 
@@ -513,8 +566,9 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                                          {gpu::ACCUMULATE_GRAD2D, &grad2d_}}),
                  aa, groups(visible_, kProjectGroup));
   seq_->mark("accumulate");
-  // Where the forward compacted, ProjectBwd runs over the visible ones only (in index order) and the others'
-  // gradients are zero-filled (the same values either way).
+  // Where the forward compacted, ProjectBwd runs over the visible ones only (CompactVisible's list in index order,
+  // or where it culled first the head of the depth order) and the others' gradients are zero-filled (each
+  // Gaussian's the same values in any order).
   gpu::RasterCamera bwdCam = camPush_;
   if (compacted_) {
     bwdCam.counts.x = uint32_t(visible_);
@@ -537,7 +591,9 @@ void SplatRasterizer::backward(const GaussianDeviceArrays& params, const PixelGr
                            {gpu::PROJECT_BWD_GRAD_OPACITY, &grads[ParamGroup::OpacityLogits]},
                            {gpu::PROJECT_BWD_GRAD_RGB, &rgbGrad_},
                            {gpu::PROJECT_BWD_GRAD_FEATURES, &(C_ ? grads[ParamGroup::Features] : dummy_)},
-                           {gpu::PROJECT_BWD_VISIBLE_IDS, compacted_ ? &visibleIds_ : &dummy_}}),
+                           {gpu::PROJECT_BWD_VISIBLE_IDS, !compacted_    ? &dummy_
+                                                          : culledFirst_ ? sortedIds_
+                                                                         : &visibleIds_}}),
                  bwdCam, groups(compacted_ ? visible_ : n_, kProjectGroup));
   seq_->mark("project_bwd");
   seq_->submit();
@@ -607,7 +663,7 @@ void SplatRasterizer::readMean2dGrads(bool absolute, std::vector<uint32_t>& gaus
   gaussians.clear();
   grads.clear();
   if (compacted_ && grad2d_.hostVisible()) {  // the few visible ones' records, two floats each
-    for (uint32_t g : visibleIds_.downloadVector<uint32_t>(visible_)) {
+    for (uint32_t g : visibleIds_.downloadVector<uint32_t>(listed_)) {
       if (!tc[g]) continue;
       glm::vec2 v;
       grad2d_.download(&v, sizeof v, (g * V + k) * 4);
@@ -642,9 +698,9 @@ PixelBlends SplatRasterizer::readPixelBlends(const std::vector<uint32_t>& pixels
 size_t SplatRasterizer::workBytes() const {
   size_t s = radix_->workBytes() + binning_->workBytes();
   for (const GpuBuffer* b :
-       {&splats_,  &tileCounts_,  &tileCountsSmall_, &totals_,     &depthKeys_,    &ids_,         &depthKeysB_, &idsB_,  &offsets_,
-        &outRgbT_, &outDepth_,    &outFeat_,         &outCount_,   &gradRgba_,     &gradDepth_,   &gradFeat_,   &slots_, &grad2d_,
-        &rgbGrad_, &regionTiles_, &colorTiles_,      &loopStatus_, &visibleRanks_, &compactKeys_, &visibleIds_})
+       {&splats_,  &tileCounts_,  &tileCountsSmall_, &totals_,     &depthKeys_,    &ids_,         &depthKeysB_, &idsB_,      &offsets_,
+        &outRgbT_, &outDepth_,    &outFeat_,         &outCount_,   &gradRgba_,     &gradDepth_,   &gradFeat_,   &slots_,     &grad2d_,
+        &rgbGrad_, &regionTiles_, &colorTiles_,      &loopStatus_, &visibleRanks_, &compactKeys_, &visibleIds_, &cullMasks_, &cullRanks_})
     s += b->capacity();
   return s;
 }

@@ -96,9 +96,13 @@ class SplatRasterizer {
   void readMean2dGrads(bool absolute, std::vector<uint32_t>& gaussians, std::vector<glm::vec2>& grads) const;
   // Gaussians the last forward did not cull (tile count > 0 at 16x16).
   size_t visibleCount() const { return visible_; }
-  // Whether the last forward sorted the visible Gaussians only (at most half visible): the next backward's
-  // ProjectBwd then runs over those.
+  // Whether the last forward sorted a list only (the visible Gaussians where at most half are, or the candidates
+  // where it culled first): the next backward's ProjectBwd then runs over those.
   bool sortedVisibleOnly() const { return compacted_; }
+  // Whether the last forward culled before projecting (CullCandidates: ProjectFwd over the candidates only), and how
+  // many candidates it projected.
+  bool culledFirst() const { return culledFirst_; }
+  size_t candidateCount() const { return culledFirst_ ? listed_ : n_; }
   // Per-Gaussian tile counts of the last forward (0 = culled).
   std::vector<uint32_t> readTileCounts() const;
   // The projected splats of the last forward (one per Gaussian; tile count 0 = culled).
@@ -175,14 +179,23 @@ class SplatRasterizer {
   std::unique_ptr<GpuScan> scan_;
   std::unique_ptr<GpuRadixSort> radix_;
   std::unique_ptr<TileBinning> binning_;
-  std::unique_ptr<ComputeKernel> project_, compact_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_, projectBwdIndirect_;
-  size_t visible_ = 0;      // Gaussians the last forward did not cull: the first visible_ of the depth order
-  bool compacted_ = false;  // the last forward sorted the visible only (at most half visible): visibleIds_ holds them
+  std::unique_ptr<ComputeKernel> project_, projectCandidates_, cull_, expand_, compact_, rasterFwd_, rasterBwd_, accumulate_, projectBwd_,
+      projectBwdIndirect_;
+  size_t visible_ = 0;  // Gaussians the last forward did not cull: the first visible_ of the depth order
+  // The last forward sorted a list only: the visible ones (at most half visible), or the candidates where it culled
+  // first; visibleIds_ holds the listed_ of them in index order. ProjectBwd then walks the visible ones only.
+  bool compacted_ = false;
+  size_t listed_ = 0;
+  CandidateCull candidateCull_ = CandidateCull::Auto;
+  bool cpu_ = false;
+  bool culledFirst_ = false;  // the last forward projected CullCandidates' candidates only
+  bool mostlyCulled_ = true;  // the last forward saw at most half of its Gaussians (Auto culls first then)
   std::unique_ptr<CommandSequence> seq_;
   // Work buffers.
   GpuBuffer splats_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
   GpuBuffer visibleRanks_, compactKeys_, visibleIds_;  // CompactVisible: ranks (scan), the sort's keys, ids in index order
+  GpuBuffer cullMasks_, cullRanks_;                    // CullCandidates' mask words and their scanned bit counts
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   GpuBuffer loopStatus_;  // words LOOP_STATUS_FWD / _BWD: a rasterize kernel ran out of the device's loop budget

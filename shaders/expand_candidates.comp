@@ -1,7 +1,7 @@
 #version 450
 // ExpandCandidates: one invocation per mask word of CullCandidates. Each candidate's index goes to its rank (the
-// exclusive scan of the masks' bit counts), in the Gaussians' order: `list` for ProjectFwd and ProjectBwd over the
-// candidates, `ids` the depth sort's values (which the sort moves).
+// exclusive scan of the masks' bit counts), in the Gaussians' order: `list` for ProjectFwd over the candidates (and
+// densification's read of their screen-space gradients), `ids` the depth sort's values (which the sort moves).
 #extension GL_GOOGLE_include_directive : require
 #include "raster_layout.h"
 

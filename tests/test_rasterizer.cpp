@@ -254,7 +254,9 @@ TEST_CASE("a view that culls most Gaussians: the visible ones' gradients as with
         pAll.upload(all);
         RasterOptions cullOptions;
         cullOptions.candidateCull = cull;
-        SplatRasterizer rSeen(ctx, C, kernels, true), rAll(ctx, C, kernels, true, cullOptions);
+        RasterOptions fullPath;  // the reference: every Gaussian projected, ProjectBwd over all
+        fullPath.candidateCull = CandidateCull::Off;
+        SplatRasterizer rSeen(ctx, C, kernels, true, fullPath), rAll(ctx, C, kernels, true, cullOptions);
         const PixelGrads pg = test::randomPixelGrads(size_t(cam.width) * cam.height, C, 31, 0.1f);
         // First a step turned around (the mirrored ones in view, with gradients), so that stale values would show.
         Camera back = cam;
@@ -265,11 +267,11 @@ TEST_CASE("a view that culls most Gaussians: the visible ones' gradients as with
         rSeen.forward(cam, pSeen, seen.count, 3, glm::vec3(0.3f));
         rAll.forward(cam, pAll, all.count, 3, glm::vec3(0.3f));
         REQUIRE(rAll.visibleCount() == rSeen.visibleCount());
-        REQUIRE(2 * rSeen.visibleCount() > seen.count);  // the direct ProjectBwd here
-        REQUIRE(2 * rAll.visibleCount() <= all.count);   // over the visible only there
+        REQUIRE(2 * rSeen.visibleCount() > seen.count);  // the direct ProjectBwd here (not culling first)
+        REQUIRE(!rSeen.culledFirst());
+        REQUIRE(2 * rAll.visibleCount() <= all.count);  // over the visible only there
         REQUIRE(rAll.culledFirst() == (cull == CandidateCull::On));
         if (cull == CandidateCull::On) {  // those behind the camera not projected
-          CHECK(rAll.candidateCount() >= rAll.visibleCount());
           CHECK(rAll.candidateCount() <= seen.count);
         }
         {

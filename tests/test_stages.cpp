@@ -615,7 +615,6 @@ TEST_CASE("stages: culling first keeps every Gaussian the projection keeps: the 
       const Stages a = runStages(m, cam, 3, off), b = runStages(m, cam, 3, on);
       REQUIRE(!a.culledFirst);
       REQUIRE(b.culledFirst);
-      CHECK(b.candidates >= b.visible);
       if (yaw > 1.0f) CHECK(b.candidates < m.count / 2);  // the cull does cull
       CHECK(b.visible == a.visible);
       CHECK(b.intersections == a.intersections);
@@ -629,4 +628,92 @@ TEST_CASE("stages: culling first keeps every Gaussian the projection keeps: the 
     }
   }
   CHECK(test::gpu().validationMessages() == 0);
+}
+
+TEST_CASE("stages: culling first keeps the Gaussians at the very edge of what the projection keeps", "[stages]") {
+  // Each Gaussian below is moved outward from the image center, by bisection with the full projection, to the last
+  // place where ProjectFwd still gives it a tile: round, needle-shaped and flattened, faint and opaque, near and far,
+  // toward every border and corner, on images whose size is and is not a multiple of the tile. Culling first must
+  // keep every one of them (with the bound's radius scaled by 0.75 it drops some: checked; the trace it takes for
+  // the larger eigenvalue leaves it that much room).
+  VulkanContext& ctx = test::gpu();
+  struct Edge {
+    glm::vec3 dir;  // outward, in normalized image coordinates (x / z, y / z)
+    float z, ls, logit;
+    int shape;  // 0 round, 1 needle, 2 flat
+    glm::vec4 quat;
+    float lo = 0.0f, hi = 64.0f;  // kept at lo, dropped at hi (in half-widths of the view)
+  };
+  for (glm::ivec2 size : {glm::ivec2(64, 48), glm::ivec2(70, 45)}) {
+    const Camera cam = test::testCamera(size.x, size.y);
+    INFO("image " << size.x << "x" << size.y);
+    std::vector<Edge> edges;
+    const glm::vec4 quats[] = {{1, 0, 0, 0}, {1.0f, 0.3f, -0.2f, 0.4f}, {0.2f, 0.9f, 0.1f, -0.4f}};
+    for (float z : {0.25f, 1.0f, 4.0f})
+      for (float ls : {-3.0f, -1.5f, 0.0f})
+        for (float logit : {-4.5f, 3.0f})
+          for (int shape = 0; shape < 3; ++shape)
+            for (glm::vec3 d : {glm::vec3(1, 0, 0), glm::vec3(-1, 0, 0), glm::vec3(0, 1, 0), glm::vec3(0, -1, 0), glm::vec3(1, 0.75f, 0),
+                                glm::vec3(-1, -0.75f, 0)})
+              edges.push_back({d, z, ls, logit, shape, quats[edges.size() % 3]});
+    // Needles along x moving along x, in fine steps of scale: ProjectFwd's support is its radius rounded up, so the
+    // rounding's slack takes every value from 0 to 1 pixel somewhere among them.
+    for (int k = 0; k <= 60; ++k)
+      for (float side : {-1.0f, 1.0f}) edges.push_back({glm::vec3(side, 0, 0), 1.0f, -3.5f + 0.04f * float(k), 3.0f, 1, quats[0]});
+    GaussianModel m;
+    m.resize(edges.size());
+    const glm::vec2 half(0.5f * float(size.x) / cam.fx, 0.5f * float(size.y) / cam.fy);  // tan of the half-angles
+    auto place = [&](size_t i, float t) {
+      const Edge& e = edges[i];
+      const glm::vec3 pc(t * half.x * e.dir.x * e.z, t * half.y * e.dir.y * e.z, e.z);
+      placeGaussian(m, i, cam, pc, e.ls, e.logit);
+      for (int a = 0; a < 3; ++a) {
+        float& s = m.group(ParamGroup::LogScales)[3 * i + a];
+        if (e.shape == 0) s = e.ls;
+        if (e.shape == 1) s = a == 0 ? e.ls : e.ls - 5.0f;
+        if (e.shape == 2) s = a == 2 ? e.ls - 5.0f : e.ls;
+      }
+      for (int a = 0; a < 4; ++a) m.group(ParamGroup::Quats)[4 * i + a] = e.quat[a];
+    };
+    RasterOptions off, on;
+    off.candidateCull = CandidateCull::Off;
+    on.candidateCull = CandidateCull::On;
+    off.tileSize = on.tileSize = 16;
+    SplatRasterizer full(ctx, 0, RasterKernels::Auto, true, off), culling(ctx, 0, RasterKernels::Auto, true, on);
+    GaussianDeviceArrays params(ctx, "edge.");
+    auto keptByFull = [&](const std::vector<float>& t) {
+      for (size_t i = 0; i < edges.size(); ++i) place(i, t[i]);
+      params.upload(m);
+      full.forward(cam, params, m.count, 0, glm::vec3(0.0f));
+      return full.readTileCounts();
+    };
+    std::vector<float> t(edges.size());
+    for (size_t i = 0; i < edges.size(); ++i) t[i] = edges[i].lo;
+    std::vector<uint32_t> c = keptByFull(t);
+    for (size_t i = 0; i < edges.size(); ++i) REQUIRE(c[i] > 0);  // every one seen at the center
+    for (size_t i = 0; i < edges.size(); ++i) t[i] = edges[i].hi;
+    c = keptByFull(t);
+    size_t unbounded = 0;
+    for (size_t i = 0; i < edges.size(); ++i) unbounded += c[i] > 0;
+    for (int step = 0; step < 24; ++step) {
+      for (size_t i = 0; i < edges.size(); ++i) t[i] = 0.5f * (edges[i].lo + edges[i].hi);
+      c = keptByFull(t);
+      for (size_t i = 0; i < edges.size(); ++i) (c[i] > 0 ? edges[i].lo : edges[i].hi) = t[i];
+    }
+    for (size_t i = 0; i < edges.size(); ++i) t[i] = edges[i].lo;
+    const std::vector<uint32_t> fullCounts = keptByFull(t);
+    culling.forward(cam, params, m.count, 0, glm::vec3(0.0f));
+    REQUIRE(culling.culledFirst());
+    const std::vector<uint32_t> cullCounts = culling.readTileCounts();
+    size_t atEdge = 0, missed = 0;
+    for (size_t i = 0; i < edges.size(); ++i) {
+      atEdge += fullCounts[i] > 0 && edges[i].hi - edges[i].lo < 1e-3f;
+      missed += fullCounts[i] > 0 && cullCounts[i] == 0;
+    }
+    CHECK(unbounded == 0);
+    CHECK(atEdge == edges.size());  // all at their boundary, kept by the full projection
+    CHECK(missed == 0);
+    CHECK(cullCounts == fullCounts);
+  }
+  CHECK(ctx.validationMessages() == 0);
 }

@@ -407,7 +407,8 @@ void SplatRasterizer::forward(const Camera& cam, const GaussianDeviceArrays& par
   depthKeysB_.reserve(n * 4);
   idsB_.reserve(n * 4);
   // Where a view sees at most half of the Gaussians, the depth sort takes the visible ones only (CompactVisible),
-  // and the backward's ProjectBwd walks them in index order.
+  // and the backward's ProjectBwd walks them in index order; where the forward culled first, the sort takes the
+  // candidates ProjectFwd keyed and ProjectBwd walks the visible ones in depth order.
   compacted_ = culledFirst_ || 2 * visible_ <= n;
   listed_ = culledFirst_ ? projected : visible_;
   if (compacted_ && !culledFirst_) {

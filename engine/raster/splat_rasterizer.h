@@ -194,8 +194,10 @@ class SplatRasterizer {
   // Work buffers.
   GpuBuffer splats_, tileCounts_, tileCountsSmall_, totals_, depthKeys_, ids_, depthKeysB_, idsB_, offsets_, outRgbT_, outDepth_, outFeat_,
       outCount_, gradRgba_, gradDepth_, gradFeat_, slots_, grad2d_, rgbGrad_, dummy_;
-  GpuBuffer visibleRanks_, compactKeys_, visibleIds_;  // CompactVisible: ranks (scan), the sort's keys, ids in index order
-  GpuBuffer cullMasks_, cullRanks_;                    // CullCandidates' mask words and their scanned bit counts
+  // CompactVisible: ranks (scan), the sort's keys, ids in index order; where the forward culls first, ExpandCandidates'
+  // list of candidates (visibleIds_) and ProjectFwd's keys in that order (compactKeys_).
+  GpuBuffer visibleRanks_, compactKeys_, visibleIds_;
+  GpuBuffer cullMasks_, cullRanks_;  // CullCandidates' mask words and their scanned bit counts
   // Renders with feature regions: the tiles with features and the others, each list as its count then tile ids.
   GpuBuffer regionTiles_, colorTiles_;
   GpuBuffer loopStatus_;  // words LOOP_STATUS_FWD / _BWD: a rasterize kernel ran out of the device's loop budget

@@ -40,7 +40,7 @@ int PairSampler::drawMark(const ImageIndex& ix, std::mt19937_64& rng) {
 }
 
 void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, uint16_t* x, uint16_t* y, std::mt19937_64& rng,
-                          const std::function<bool(int, int)>* allowed) {
+                          const std::vector<uint8_t>* allowed) {
   const auto& cells = ix.cells[size_t(slot)];
   uint32_t c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
   // A random full-resolution pixel of the reduced cell (the cell's label is its supervision).
@@ -51,7 +51,7 @@ void PairSampler::pixelOf(const StoreImage& im, const ImageIndex& ix, int slot, 
     int ok[256][2], n = 0;
     for (int yy = y0; yy < y0 + h; ++yy)
       for (int xx = x0; xx < x0 + w && n < 256; ++xx)
-        if ((*allowed)(xx, yy)) ok[n][0] = xx, ok[n][1] = yy, ++n;
+        if ((*allowed)[size_t(yy) * size_t(im.fullWidth) + size_t(xx)]) ok[n][0] = xx, ok[n][1] = yy, ++n;
     const int k = std::uniform_int_distribution<int>(0, std::max(0, n - 1))(rng);
     *x = uint16_t(n ? ok[k][0] : x0);
     *y = uint16_t(n ? ok[k][1] : y0);
@@ -87,6 +87,8 @@ std::vector<PixelPair> PairSampler::sampleImage(uint32_t image, int count, uint6
   const StoreImage& im = store_.image(image);
   const ImageIndex& full = index_[image];
   if (im.factor > 16) throw std::runtime_error("pair sampler: cells of more than 16 x 16 pixels");
+  // The predicate once per pixel of the masks' cells (every drawn pixel used to ask it for its whole cell).
+  std::vector<uint8_t> map(size_t(im.fullWidth) * size_t(im.fullHeight), 0);
   // The index of the allowed part: marks with an allowed cell, weighted by the kept share of their area.
   ImageIndex ix;
   std::vector<int> slotOf(full.marks.size(), -1);
@@ -96,8 +98,9 @@ std::vector<PixelPair> PairSampler::sampleImage(uint32_t image, int count, uint6
       const int x0 = int(c % uint32_t(im.width)) * im.factor, y0 = int(c / uint32_t(im.width)) * im.factor;
       const int x1 = std::min(x0 + im.factor, im.fullWidth), y1 = std::min(y0 + im.factor, im.fullHeight);
       bool any = false;
-      for (int y = y0; y < y1 && !any; ++y)
-        for (int x = x0; x < x1 && !any; ++x) any = allowed(x, y);
+      for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x)
+          if (allowed(x, y)) map[size_t(y) * size_t(im.fullWidth) + size_t(x)] = 1, any = true;
       if (any) kept.push_back(c);
     }
     if (kept.empty()) continue;
@@ -113,12 +116,12 @@ std::vector<PixelPair> PairSampler::sampleImage(uint32_t image, int count, uint6
   if (ix.marks.empty() || count <= 0) return out;
   out.reserve(size_t(count));
   std::mt19937_64 rng(seed);
-  drawPairs(image, ix, count, rng, out, &allowed);
+  drawPairs(image, ix, count, rng, out, &map);
   return out;
 }
 
 void PairSampler::drawPairs(uint32_t i, const ImageIndex& ix, int count, std::mt19937_64& rng, std::vector<PixelPair>& out,
-                            const std::function<bool(int, int)>* allowed) {
+                            const std::vector<uint8_t>* allowed) {
   std::uniform_real_distribution<float> u01(0.0f, 1.0f);
   const StoreImage& im = store_.image(i);
   for (int n = 0; n < count; ++n) {

@@ -51,10 +51,11 @@ class PairSampler {
     std::vector<std::pair<int, int>> related;  // (subject, object) marks present in the map
   };
   int drawMark(const ImageIndex& ix, std::mt19937_64& rng);
+  // `allowed`: null, or one flag per full-resolution pixel of the image (row-major).
   void pixelOf(const StoreImage& im, const ImageIndex& ix, int markSlot, uint16_t* x, uint16_t* y, std::mt19937_64& rng,
-               const std::function<bool(int, int)>* allowed);
+               const std::vector<uint8_t>* allowed);
   void drawPairs(uint32_t image, const ImageIndex& ix, int count, std::mt19937_64& rng, std::vector<PixelPair>& out,
-                 const std::function<bool(int, int)>* allowed = nullptr);
+                 const std::vector<uint8_t>* allowed = nullptr);
   const RelationshipStore& store_;
   PairSamplerOptions opt_;
   std::mt19937_64 rng_;
